@@ -1,0 +1,272 @@
+"""The rig configuration schema (pydantic, strict).
+
+Every quantity accepts a plain SI number or a unit string ("13.3 mm", "20 bar", "320 cm^3").
+Unknown keys are errors (`extra="forbid"`), as are missing keys and impossible values; the loader
+turns pydantic's errors into one line naming the YAML path.
+
+Pressures are gauge pressures, as a rig engineer reads them off the gauge; the model converts to
+absolute pressure where the gas law needs it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+from hiscli.units import P_ATM, parse_quantity
+
+
+def _q(dimension: str):
+    return BeforeValidator(lambda v: parse_quantity(v, dimension))
+
+
+def _positive(v: float) -> float:
+    if not v > 0:
+        raise ValueError(f"must be positive, got {v:g}")
+    return v
+
+
+def _nonnegative(v: float) -> float:
+    if v < 0:
+        raise ValueError(f"must not be negative, got {v:g}")
+    return v
+
+
+Pos = AfterValidator(_positive)
+NonNeg = AfterValidator(_nonnegative)
+
+Length = Annotated[float, _q("length"), Pos]
+Volume = Annotated[float, _q("volume"), Pos]
+VolumeNonNeg = Annotated[float, _q("volume"), NonNeg]
+Mass = Annotated[float, _q("mass"), Pos]
+Inertia = Annotated[float, _q("inertia"), Pos]
+Stiffness = Annotated[float, _q("stiffness"), Pos]
+Damping = Annotated[float, _q("damping"), NonNeg]
+Pressure = Annotated[float, _q("pressure")]
+PressurePos = Annotated[float, _q("pressure"), Pos]
+Density = Annotated[float, _q("density"), Pos]
+Viscosity = Annotated[float, _q("viscosity"), Pos]
+LossCoefficient = Annotated[float, _q("loss_coefficient"), NonNeg]
+Dimensionless = Annotated[float, _q("dimensionless")]
+
+Arrangement = Literal["anti-oppositional", "anti-synchronous", "none"]
+LineModel = Literal["distributed", "linear_friction", "lumped", "rl"]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=False)
+
+
+class LeftRight(Strict):
+    left: float
+    right: float
+
+
+class StiffnessLR(Strict):
+    left: Stiffness
+    right: Stiffness
+
+
+class DampingLR(Strict):
+    left: Damping = 0.0
+    right: Damping = 0.0
+
+
+class MassLR(Strict):
+    left: Mass
+    right: Mass
+
+
+class Mechanics(Strict):
+    """Constant mechanical parameters (the paper's Table 1)."""
+
+    half_track: Length = Field(description="b: distance from the c.g. to each strut")
+    unsprung_mass: MassLR
+    unsprung_mass_without_hydraulics: MassLR | None = None
+    suspension_stiffness: StiffnessLR
+    suspension_damping: DampingLR = DampingLR()
+    tyre_stiffness: StiffnessLR
+    tyre_damping: DampingLR = DampingLR()
+
+
+class MassConfig(Strict):
+    """One sprung-mass configuration (the paper's Table 2)."""
+
+    sprung_mass: Mass
+    roll_inertia: Inertia
+    sprung_mass_without_hydraulics: Mass | None = None
+    roll_inertia_without_hydraulics: Inertia | None = None
+
+
+class Fluid(Strict):
+    density: Density
+    viscosity: Viscosity
+    bulk_modulus: PressurePos
+
+
+class Cylinder(Strict):
+    """Double-acting cylinder: barrel on the wheel, rod up to the sprung mass."""
+
+    bore: Length
+    rod: Length
+    dead_volume: VolumeNonNeg = Field(0.0, description="chamber volume at mid stroke beyond A*half_stroke")
+    stroke: Annotated[float, _q("length"), NonNeg] = 0.0
+
+    @model_validator(mode="after")
+    def _rod_fits(self):
+        if self.rod >= self.bore:
+            raise ValueError(f"rod ({self.rod:g} m) must be thinner than the bore ({self.bore:g} m)")
+        return self
+
+
+class Valve(Strict):
+    type: Literal["valve"]
+    loss_coefficient: LossCoefficient = Field(description="k_v = Δp/q")
+
+
+class Pipe(Strict):
+    """Rigid steel pipe: the fluid's own bulk modulus, unless given."""
+
+    type: Literal["pipe"]
+    bore: Length
+    length: Length
+    bulk_modulus: PressurePos | None = None
+
+
+class Hose(Strict):
+    """Flexible hose: an effective bulk modulus (fluid plus wall compliance)."""
+
+    type: Literal["hose"]
+    bore: Length
+    length: Length
+    bulk_modulus: PressurePos
+
+
+Component = Annotated[Valve | Pipe | Hose, Field(discriminator="type")]
+
+
+class Accumulator(Strict):
+    """Diaphragm accumulator on the junction's third port.
+
+    The gas is charged isothermally from the precharge to the mean pressure,
+    V_m = V_0 p_0 / p_m (absolute), and then behaves polytropically with index n.
+    """
+
+    shell_volume: Volume
+    gas_volume: Volume = Field(description="effective gas volume at precharge, V_0")
+    precharge: Pressure = Field(description="gauge precharge pressure p_0")
+    polytropic_index: Annotated[float, _q("dimensionless"), Pos]
+    valve: str | None = Field(None, description="name of the accumulator damper valve component, if any")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.gas_volume > self.shell_volume:
+            raise ValueError(
+                f"gas_volume ({self.gas_volume:g} m^3) exceeds shell_volume ({self.shell_volume:g} m^3)"
+            )
+        if self.precharge + P_ATM <= 0:
+            raise ValueError("precharge must be above vacuum")
+        if not 1.0 <= self.polytropic_index <= 1.67:
+            raise ValueError(f"polytropic_index {self.polytropic_index:g} outside [1, 1.67]")
+        return self
+
+
+class Branch(Strict):
+    """A circuit's two branches, each an ordered list of component names from chamber to junction."""
+
+    left: list[str]
+    right: list[str]
+
+
+class Hydraulics(Strict):
+    arrangement: Arrangement
+    mean_pressure: Pressure = Field(description="mean system pressure, gauge")
+    line_model: LineModel = "lumped"
+    lumped_segments: Annotated[int, Field(ge=1, le=64)] = 1
+    fluid: Fluid
+    cylinder: Cylinder
+    components: dict[str, Component]
+    accumulator: Accumulator
+    circuits: dict[Literal["A", "B"], Branch]
+
+    @model_validator(mode="after")
+    def _check(self):
+        if set(self.circuits) != {"A", "B"}:
+            raise ValueError("circuits must define both A and B")
+        for cname, br in self.circuits.items():
+            for side in ("left", "right"):
+                for name in getattr(br, side):
+                    if name not in self.components:
+                        raise ValueError(f"circuits.{cname}.{side}: unknown component {name!r}")
+        if self.accumulator.valve is not None:
+            comp = self.components.get(self.accumulator.valve)
+            if comp is None or comp.type != "valve":
+                raise ValueError(f"accumulator.valve: {self.accumulator.valve!r} is not a valve component")
+        if self.arrangement != "none":
+            if self.mean_pressure <= self.accumulator.precharge:
+                raise ValueError(
+                    f"accumulator.precharge ({self.accumulator.precharge / 1e5:g} bar gauge) is at or above "
+                    f"mean_pressure ({self.mean_pressure / 1e5:g} bar gauge): the diaphragm is bottomed"
+                )
+        return self
+
+
+class Effects(Strict):
+    """Optional physics beyond the nominal model (specs/effects.md).  Absent means null."""
+
+    top_mount_compliance: TopMount | None = None
+    valve_nonlinearity: ValveNonlinearity | None = None
+    coulomb_friction: CoulombFriction | None = None
+    gas_polytropic: GasPolytropic | None = None
+    fluid_compliance: FluidCompliance | None = None
+
+
+class TopMount(Strict):
+    stiffness: Stiffness
+    damping: Damping = 0.0
+    loss_factor: Annotated[float, _q("dimensionless"), NonNeg] = 0.0
+
+
+class ValveNonlinearity(Strict):
+    knee_flow: Annotated[float, _q("flow"), Pos]
+    slope_ratio: Annotated[float, _q("dimensionless"), Pos]
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.slope_ratio > 1:
+            raise ValueError(f"slope_ratio {self.slope_ratio:g} must be in (0, 1]")
+        return self
+
+
+class CoulombFriction(Strict):
+    force: Annotated[float, _q("force"), NonNeg]
+
+
+class GasPolytropic(Strict):
+    n: Annotated[float, _q("dimensionless"), Pos]
+    thermal_time_constant: Annotated[float, _q("time"), Pos] | None = None
+
+
+class FluidCompliance(Strict):
+    bulk_modulus: PressurePos
+
+
+Effects.model_rebuild()
+
+
+class RigConfig(Strict):
+    """A whole rig: mechanics, mass configurations, hydraulics and optional effects."""
+
+    name: str
+    synthetic: bool = False
+    mechanics: Mechanics
+    mass_configs: dict[int, MassConfig]
+    hydraulics: Hydraulics
+    effects: Effects = Effects()
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.mass_configs:
+            raise ValueError("mass_configs must hold at least one configuration")
+        return self

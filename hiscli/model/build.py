@@ -1,0 +1,89 @@
+"""Build the frequency-domain model of one rig setup from a validated config."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hiscli.config.schema import Hose, Pipe, RigConfig, Valve
+from hiscli.errors import InputError
+from hiscli.model.halfcar import HalfCar, TopMount
+from hiscli.model.hydraulics import FluidProps
+from hiscli.model.mechanics import Mechanics, chamber_areas
+from hiscli.model.system import AccumulatorSpec, HydraulicSystem, LineSpec, ValveSpec
+from hiscli.units import gauge_to_absolute
+
+
+def mechanics_from_config(cfg: RigConfig, mass_config: int, with_hydraulics: bool = True) -> Mechanics:
+    if mass_config not in cfg.mass_configs:
+        raise InputError("--mass-config", f"mass config {mass_config} is not in the config "
+                         f"(has {sorted(cfg.mass_configs)})")
+    mc = cfg.mass_configs[mass_config]
+    me = cfg.mechanics
+    unsprung = me.unsprung_mass
+    sprung, inertia = mc.sprung_mass, mc.roll_inertia
+    if not with_hydraulics:
+        unsprung = me.unsprung_mass_without_hydraulics or unsprung
+        sprung = mc.sprung_mass_without_hydraulics or sprung
+        inertia = mc.roll_inertia_without_hydraulics or inertia
+    return Mechanics.build(
+        unsprung=(unsprung.left, unsprung.right), sprung_mass=sprung, roll_inertia=inertia,
+        half_track=me.half_track,
+        k_s=(me.suspension_stiffness.left, me.suspension_stiffness.right),
+        c_s=(me.suspension_damping.left, me.suspension_damping.right),
+        k_t=(me.tyre_stiffness.left, me.tyre_stiffness.right),
+        c_t=(me.tyre_damping.left, me.tyre_damping.right),
+    )
+
+
+def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: float) -> HydraulicSystem:
+    h = cfg.hydraulics
+    acc = h.accumulator
+    if mean_pressure <= acc.precharge:
+        raise InputError("--pressure", f"mean pressure {mean_pressure / 1e5:g} bar is at or below the "
+                         f"accumulator precharge {acc.precharge / 1e5:g} bar (diaphragm bottomed)")
+    fluid = FluidProps(h.fluid.density, h.fluid.viscosity, h.fluid.bulk_modulus)
+
+    def spec(name: str):
+        c = h.components[name]
+        if isinstance(c, Valve):
+            return ValveSpec(name, c.loss_coefficient)
+        if isinstance(c, Pipe):
+            return LineSpec(name, c.bore, c.length, c.bulk_modulus)
+        if isinstance(c, Hose):
+            return LineSpec(name, c.bore, c.length, c.bulk_modulus)
+        raise TypeError(name)
+
+    circuits = {k: (tuple(map(spec, b.left)), tuple(map(spec, b.right))) for k, b in h.circuits.items()}
+    areas = chamber_areas(h.cylinder.bore, h.cylinder.rod)
+    volumes = h.cylinder.dead_volume + areas * h.cylinder.stroke / 2.0
+    fx = cfg.effects
+    n = acc.polytropic_index
+    tau = None
+    if fx.gas_polytropic is not None:
+        n, tau = fx.gas_polytropic.n, fx.gas_polytropic.thermal_time_constant
+    valve_loss = h.components[acc.valve].loss_coefficient if acc.valve else 0.0
+    accumulator = AccumulatorSpec(
+        gas_volume=acc.gas_volume, precharge_abs=gauge_to_absolute(acc.precharge),
+        mean_pressure_abs=gauge_to_absolute(mean_pressure), polytropic_index=n,
+        thermal_time_constant=tau, valve_loss=valve_loss,
+    )
+    system = HydraulicSystem(fluid=fluid, areas=areas, chamber_volumes=np.asarray(volumes, dtype=float),
+                             arrangement=arrangement, circuits=circuits, accumulator=accumulator,
+                             line_model=h.line_model, segments=h.lumped_segments)
+    if fx.fluid_compliance is not None:
+        system = system.with_fluid_bulk_modulus(fx.fluid_compliance.bulk_modulus)
+    return system
+
+
+def halfcar_from_config(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
+                        mean_pressure: float | None = None) -> HalfCar:
+    """The linear model of one setup.  `arrangement`/`mean_pressure` (gauge Pa) override the config."""
+    arrangement = arrangement or cfg.hydraulics.arrangement
+    p = cfg.hydraulics.mean_pressure if mean_pressure is None else mean_pressure
+    with_h = arrangement != "none"
+    mech = mechanics_from_config(cfg, mass_config, with_hydraulics=with_h)
+    hyd = hydraulics_from_config(cfg, arrangement, p) if with_h else None
+    tm = cfg.effects.top_mount_compliance
+    mount = TopMount(tm.stiffness, tm.damping, tm.loss_factor) if tm is not None else None
+    label = {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": p if with_h else 0.0}
+    return HalfCar(mech=mech, hyd=hyd, top_mount=mount, label=label)

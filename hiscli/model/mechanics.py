@@ -1,0 +1,76 @@
+r"""The 4-DOF roll-plane half-car: M, C, K, the cylinder coupling and the road forcing.
+
+Coordinates y = [y_wl, y_wr, y_v, θ] (m, m, m, rad), up positive; θ > 0 lifts the left side.
+The body points above the struts are at y_v ± bθ (+ left).  Suspension compressions:
+
+    δ_l = y_wl − y_v − bθ,    δ_r = y_wr − y_v + bθ.
+
+Cylinders (rig of record): barrel on the wheel, rod up to the sprung mass; chambers
+1 left annulus, 2 left bore, 3 right annulus, 4 right bore.  Compression pushes oil out of the bore
+(q = A_p δ̇) and draws it into the annulus (q = −A_a δ̇).  In the paper's notation (Eqs. 1–2)
+
+    q = A D2 ẏ,   generalised force = D1 A p,   D1 = −D2ᵀ,
+
+so the hydraulic damping matrix is C'(s) = −D1 A Z(s) A D2 = (A D2)ᵀ Z(s) (A D2), and power
+balance reads (D1 A p)ᵀ ẏ = −pᵀ q.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+DOF = ("wheel_left", "wheel_right", "bounce", "roll")
+
+
+@dataclass(frozen=True)
+class Mechanics:
+    """Mechanical matrices of the half-car, all SI."""
+
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    half_track: float
+    tyre_stiffness: tuple[float, float]
+    tyre_damping: tuple[float, float]
+
+    @classmethod
+    def build(cls, *, unsprung: tuple[float, float], sprung_mass: float, roll_inertia: float,
+              half_track: float, k_s: tuple[float, float], c_s: tuple[float, float],
+              k_t: tuple[float, float], c_t: tuple[float, float]) -> Mechanics:
+        """Assemble M, C, K from springs as Σ k e eᵀ over the spring elongation vectors e."""
+        b = half_track
+        e_sl = np.array([1.0, 0.0, -1.0, -b])  # δ_l
+        e_sr = np.array([0.0, 1.0, -1.0, b])  # δ_r
+        e_tl = np.array([1.0, 0.0, 0.0, 0.0])  # tyre deflections (road at rest)
+        e_tr = np.array([0.0, 1.0, 0.0, 0.0])
+
+        def assemble(ks, kt):
+            return (ks[0] * np.outer(e_sl, e_sl) + ks[1] * np.outer(e_sr, e_sr)
+                    + kt[0] * np.outer(e_tl, e_tl) + kt[1] * np.outer(e_tr, e_tr))
+
+        M = np.diag([unsprung[0], unsprung[1], sprung_mass, roll_inertia]).astype(float)
+        return cls(M=M, C=assemble(c_s, c_t), K=assemble(k_s, k_t), half_track=b,
+                   tyre_stiffness=tuple(k_t), tyre_damping=tuple(c_t))
+
+    def strut_kinematics(self) -> np.ndarray:
+        """D2 (4×4): chamber volume rates per unit area, q = A D2 ẏ (rows: chambers 1–4)."""
+        b = self.half_track
+        d_l = np.array([1.0, 0.0, -1.0, -b])
+        d_r = np.array([0.0, 1.0, -1.0, b])
+        return np.vstack([-d_l, d_l, -d_r, d_r])
+
+    def road_forcing(self, s: np.ndarray) -> np.ndarray:
+        """F̄(s) (n, 4, 2): generalised force per unit road displacement [ξ_l, ξ_r] (Eq. 4)."""
+        F = np.zeros(s.shape + (4, 2), dtype=complex)
+        F[:, 0, 0] = self.tyre_stiffness[0] + s * self.tyre_damping[0]
+        F[:, 1, 1] = self.tyre_stiffness[1] + s * self.tyre_damping[1]
+        return F
+
+
+def chamber_areas(bore: float, rod: float) -> np.ndarray:
+    """A = diag(A1..A4) as a vector: annulus, bore, annulus, bore (chambers 1–4)."""
+    a_p = np.pi * bore**2 / 4.0
+    a_a = np.pi * (bore**2 - rod**2) / 4.0
+    return np.array([a_a, a_p, a_a, a_p])

@@ -1,0 +1,170 @@
+r"""Complex modes of the integrated half-car: the nonlinear eigenproblem det B(s) = 0.
+
+Z depends on s, so the modes are roots of det B(s) = 0 rather than eigenvalues of a matrix pencil.
+Each root is found in two stages:
+
+1. Seed.  At a trial frequency ω0 the hydraulics are frozen into an equivalent stiffness and damping,
+   K_eq = Re B(jω0) + ω0² M and C_eq = Im B(jω0)/ω0, and the quadratic eigenproblem
+   (s² M + s C_eq + K_eq) v = 0 is solved; ω0 ← |s_k| is iterated for each mode k (a lumped linear
+   model at that mode's own frequency).
+2. Newton on the determinant, using d/ds ln det B = tr(B⁻¹ B'(s)):
+   s ← s − 1 / tr(B⁻¹ B'),  with B' by a central difference.
+
+ω_n = |s|, ζ = −Re s/|s|.  Modes are named by their mode shapes (null vectors of B(s)): the
+kinetic-energy shares of bounce, roll, in-phase and out-of-phase wheel hop, assigned one-to-one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from hiscli.units import rad_to_hz
+
+MODE_NAMES = ("bounce", "roll", "wheel_hop_in_phase", "wheel_hop_out_of_phase")
+
+
+@dataclass(frozen=True)
+class Mode:
+    name: str
+    s: complex
+    shape: np.ndarray  # null vector of B(s) in y = [y_wl, y_wr, y_v, θ]
+    energy_shares: dict
+    residual: float  # smallest singular value of B(s) relative to its largest
+    iterations: int
+
+    @property
+    def omega_n(self) -> float:
+        return float(abs(self.s))
+
+    @property
+    def zeta(self) -> float:
+        return float(-self.s.real / abs(self.s))
+
+    @property
+    def frequency_hz(self) -> float:
+        return rad_to_hz(self.omega_n)
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "omega_n_rad_s": self.omega_n, "frequency_Hz": self.frequency_hz,
+                "zeta": self.zeta, "s_real": float(self.s.real), "s_imag": float(self.s.imag)}
+
+
+@dataclass
+class ModalResult:
+    modes: list[Mode]
+    label: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> Mode:
+        for m in self.modes:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    def table(self):
+        import pandas as pd
+
+        rows = []
+        for m in self.modes:
+            d = m.as_dict()
+            rows.append({"mode": d["name"], "omega_n_rad_s": d["omega_n_rad_s"],
+                         "frequency_Hz": d["frequency_Hz"], "zeta": d["zeta"],
+                         **{f"share_{k}": v for k, v in m.energy_shares.items()}})
+        return pd.DataFrame(rows)
+
+
+def _energy_shares(model, v: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares of [bounce, roll, wheel in phase, wheel out of phase] in a shape."""
+    M = np.diag(model.mech.M)
+    wi = (v[0] + v[1]) / 2.0
+    wo = (v[0] - v[1]) / 2.0
+    e = np.array([M[2] * abs(v[2]) ** 2, M[3] * abs(v[3]) ** 2,
+                  (M[0] + M[1]) * abs(wi) ** 2, (M[0] + M[1]) * abs(wo) ** 2])
+    return e / e.sum()
+
+
+def _seed_eigs(model, omega0: float) -> np.ndarray:
+    """Eigenvalues (Im > 0) of the quadratic problem with the hydraulics frozen at ω0."""
+    M = model.mech.M
+    B0 = model.dynamic_stiffness(np.array([1j * omega0]))[0]
+    K_eq = B0.real + omega0**2 * M
+    C_eq = B0.imag / omega0
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((4, 4)), np.eye(4)], [-Minv @ K_eq, -Minv @ C_eq]])
+    lam = np.linalg.eigvals(A)
+    lam = lam[lam.imag > 1e-9]
+    return lam[np.argsort(np.abs(lam))]
+
+
+def _newton(model, s0: complex, tol: float = 1e-12, maxit: int = 60) -> tuple[complex, int, bool]:
+    s = complex(s0)
+    for it in range(1, maxit + 1):
+        h = 1e-6 * abs(s)
+        Bs = model.dynamic_stiffness(np.array([s, s + h, s - h]))
+        dB = (Bs[1] - Bs[2]) / (2 * h)
+        try:
+            g = np.trace(np.linalg.solve(Bs[0], dB))
+        except np.linalg.LinAlgError:
+            return s, it, True  # exactly singular: s is a root
+        if g == 0:
+            return s, it, False
+        step = 1.0 / g
+        # damp huge steps (stay near the seed's basin)
+        if abs(step) > 0.3 * abs(s):
+            step *= 0.3 * abs(s) / abs(step)
+        s -= step
+        if abs(step) < tol * abs(s):
+            return s, it, True
+    return s, maxit, False
+
+
+def solve_modes(model, seed_iterations: int = 8) -> ModalResult:
+    """The four structural modes (bounce, roll, in/out-of-phase wheel hop) of a `HalfCar`."""
+    M, K = model.mech.M, model.mech.K
+    w_mech = np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(M, K))))
+    w_cap = 10.0 * w_mech.max()  # structural modes only, not line resonances
+    # each seed: a trial frequency ω0, then the fixed point ω0 <- |s| on the nearest eigenvalue
+    trial = np.concatenate([w_mech, np.abs(_seed_eigs(model, 1.0))])
+    seeds: list[complex] = []
+    for w0 in trial:
+        w = float(w0)
+        lam = None
+        for _ in range(seed_iterations):
+            eig = _seed_eigs(model, w)
+            if eig.size == 0:
+                break
+            lam = eig[np.argmin(np.abs(np.abs(eig) - w))]
+            if abs(abs(lam) - w) < 1e-8 * w:
+                break
+            w = abs(lam)
+        if lam is not None:
+            seeds.append(lam)
+    for w0 in w_mech:  # and every frozen eigenvalue at each mechanical frequency, as a fallback
+        seeds.extend(_seed_eigs(model, float(w0)))
+    roots: list[tuple[complex, int]] = []
+    for lam in seeds:
+        s, its, ok = _newton(model, lam)
+        if (ok and s.imag > 0 and abs(s) < w_cap
+                and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots)):
+            roots.append((s, its))
+    shapes, shares = [], []
+    for s, _ in roots:
+        B = model.dynamic_stiffness(np.array([s]))[0]
+        _, sv, vh = np.linalg.svd(B)
+        v = vh[-1].conj()
+        shapes.append((v, sv[-1] / sv[0]))
+        shares.append(_energy_shares(model, v))
+    modes: list[Mode] = []
+    if roots:
+        cost = -np.log(np.array(shares) + 1e-300)
+        rows, cols = linear_sum_assignment(cost)
+        for r, c in zip(rows, cols, strict=True):
+            s, its = roots[r]
+            v, res = shapes[r]
+            v = v / v[np.argmax(np.abs(v))]
+            modes.append(Mode(name=MODE_NAMES[c], s=s, shape=v, residual=float(res), iterations=its,
+                              energy_shares=dict(zip(MODE_NAMES, map(float, shares[r]), strict=True))))
+    modes.sort(key=lambda m: MODE_NAMES.index(m.name))
+    return ModalResult(modes=modes, label=dict(model.label))

@@ -1,0 +1,136 @@
+r"""The two-circuit HIS: circuits assembled from a config into the 4×4 chamber impedance Z(s).
+
+Each circuit runs chamber (left cylinder) → its branch → three-way junction ← other branch ← chamber
+(right cylinder), with the accumulator on the junction's third port.  A branch is an ordered list of
+components from its chamber to the junction; each chamber end first sees its own compressibility.
+
+    T_circuit = T_left ** T_junction ** rev(T_right)      (chamber a → chamber b)
+    [p_a; p_b] = Z_circuit [q_a; q_b]                       (q out of the chambers)
+
+The circuits' chambers depend on the arrangement (rig of record, chambers 1–4 = indices 0–3):
+anti-oppositional A = {1, 4}, B = {2, 3}; anti-synchronous A = {1, 3}, B = {2, 4}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from hiscli.model.hydraulics import (
+    FluidProps,
+    Medium,
+    TwoPort,
+    accumulator_impedance,
+    circuit_impedance,
+)
+
+ARRANGEMENTS: dict[str, dict[str, tuple[int, int]]] = {
+    "anti-oppositional": {"A": (0, 3), "B": (1, 2)},
+    "anti-synchronous": {"A": (0, 2), "B": (1, 3)},
+}
+
+
+@dataclass(frozen=True)
+class LineSpec:
+    name: str
+    bore: float
+    length: float
+    bulk_modulus: float | None  # None: the fluid's own (rigid pipe)
+
+
+@dataclass(frozen=True)
+class ValveSpec:
+    name: str
+    loss_coefficient: float
+
+
+@dataclass(frozen=True)
+class AccumulatorSpec:
+    gas_volume: float  # V_0 at precharge
+    precharge_abs: float
+    mean_pressure_abs: float
+    polytropic_index: float
+    thermal_time_constant: float | None = None
+    valve_loss: float = 0.0
+
+    @property
+    def mean_volume(self) -> float:
+        """Isothermal charging: V_m = V_0 p_0 / p_m (absolute pressures)."""
+        return self.gas_volume * self.precharge_abs / self.mean_pressure_abs
+
+    def index(self, s: np.ndarray) -> np.ndarray | float:
+        r"""Effective polytropic index.  With a thermal time constant τ the gas moves from
+        isothermal (1) to the index n with frequency: n(s) = (1 + sτ)/(1 + sτ/n)."""
+        if self.thermal_time_constant is None:
+            return self.polytropic_index
+        tau = self.thermal_time_constant
+        return (1.0 + s * tau) / (1.0 + s * tau / self.polytropic_index)
+
+    def impedance(self, s: np.ndarray) -> np.ndarray:
+        return accumulator_impedance(s, self.mean_volume, self.mean_pressure_abs, self.index(s),
+                                     self.valve_loss)
+
+
+@dataclass(frozen=True)
+class HydraulicSystem:
+    """Everything the frequency-domain hydraulics need, in SI."""
+
+    fluid: FluidProps
+    areas: np.ndarray  # chamber piston areas, chambers 1–4
+    chamber_volumes: np.ndarray  # mean chamber volumes (0: incompressible chamber)
+    arrangement: str
+    circuits: dict[str, tuple[tuple, tuple]]  # name -> (left branch specs, right branch specs)
+    accumulator: AccumulatorSpec
+    line_model: str = "lumped"
+    segments: int = 1
+    # per-valve k_v multipliers keyed 'A.left' etc. (describing functions of nonlinear valves)
+    valve_scale: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def chambers(self, circuit: str) -> tuple[int, int]:
+        return ARRANGEMENTS[self.arrangement][circuit]
+
+    def with_fluid_bulk_modulus(self, beta: float) -> HydraulicSystem:
+        """Lower (or raise) the oil's bulk modulus; hose walls stay in series with the oil."""
+        nominal = self.fluid.bulk_modulus
+
+        def adjust(spec):
+            if isinstance(spec, LineSpec) and spec.bulk_modulus is not None:
+                inv = 1.0 / spec.bulk_modulus - 1.0 / nominal + 1.0 / beta
+                return replace(spec, bulk_modulus=1.0 / inv)
+            return spec
+
+        circuits = {k: (tuple(map(adjust, l)), tuple(map(adjust, r))) for k, (l, r) in self.circuits.items()}
+        return replace(self, fluid=replace(self.fluid, bulk_modulus=beta), circuits=circuits)
+
+    def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
+        out = medium.chamber(self.chamber_volumes[chamber], name=f"chamber{chamber + 1}")
+        for spec in specs:
+            if isinstance(spec, ValveSpec):
+                k = spec.loss_coefficient * self.valve_scale.get(f"{circuit}.{side}", 1.0)
+                el = medium.valve(k, spec.name)
+            else:
+                el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
+                                 self.segments, spec.name)
+            out = out ** el
+        return out
+
+    def circuit_transfer(self, s: np.ndarray, circuit: str) -> TwoPort:
+        """End-to-end transfer matrix of one circuit, chamber a (left) → chamber b (right)."""
+        medium = Medium(self.fluid, np.asarray(s, dtype=complex))
+        left_specs, right_specs = self.circuits[circuit]
+        a, b = self.chambers(circuit)
+        left = self._branch(medium, left_specs, a, circuit, "left")
+        right = self._branch(medium, right_specs, b, circuit, "right")
+        junction = medium.junction(self.accumulator.impedance(medium.s))
+        return left ** junction ** right.reversed
+
+    def impedance(self, s: np.ndarray) -> np.ndarray:
+        """Z(s) (n, 4, 4): chamber pressures from chamber outflows, p = Z q."""
+        s = np.asarray(s, dtype=complex)
+        Z = np.zeros(s.shape + (4, 4), dtype=complex)
+        for name in ("A", "B"):
+            a, b = self.chambers(name)
+            Zc = circuit_impedance(self.circuit_transfer(s, name))
+            Z[:, [a, a, b, b], [a, b, a, b]] = Zc.reshape(-1, 4)
+        return Z
