@@ -25,7 +25,7 @@ mass_configs:
 hydraulics:
   arrangement: anti-oppositional         # or anti-synchronous, or none
   mean_pressure: 10 bar                  # gauge
-  line_model: rl                         # lumped incompressible lines, as the rig-of-record calibration
+  line_model: rl                         # distributed | linear_friction | lumped | rl (rig-of-record calibration: rl)
   lumped_segments: 1
   fluid:
     density: 870 kg/m^3

@@ -22,6 +22,14 @@ import numpy as np
 from hiscli.model.mechanics import Mechanics, chamber_areas
 from hiscli.model.system import HydraulicSystem
 
+def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
+    """Pᵀ X Q for a stack X (n, k, k) and constant P (k, i), Q (k, j), as two BLAS products."""
+    Q = P if Q is None else Q
+    n, k, _ = X.shape
+    XQ = (X.reshape(n * k, k) @ Q).reshape(n, k, Q.shape[1])  # X Q
+    return (np.swapaxes(XQ, 1, 2).reshape(-1, k) @ P).reshape(n, Q.shape[1], P.shape[1]).swapaxes(1, 2)
+
+
 # compressions (left, right) -> chambers 1..4: annulus fills (−), bore empties (+)
 S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 
@@ -71,17 +79,15 @@ class HalfCar:
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
         """C'(s) = −D1 A Z(s) A D2 (n, 4, 4), force per velocity (without top mounts)."""
         Z = self.hyd.impedance(s)
-        AD2 = self.A @ self.D2
-        return -np.einsum("ij,njk,kl->nil", self.D1 @ self.A, Z, AD2)
+        return congruence(Z, -(self.D1 @ self.A).T, self.A @ self.D2)
 
     def strut_stiffness(self, s: np.ndarray) -> np.ndarray:
         """K_c(s) = s Sᵀ A Z(s) A S (n, 2, 2): the cylinders' dynamic stiffness on their compressions."""
         s = np.asarray(s, dtype=complex)
         if self.hyd is None:
             return np.zeros(s.shape + (2, 2), dtype=complex)
-        AS = self.A @ S_CHAMBERS
         Z = self.hyd.impedance(s)
-        return s[:, None, None] * np.einsum("ji,njk,kl->nil", AS, Z, AS)
+        return s[:, None, None] * congruence(Z, self.A @ S_CHAMBERS)
 
     def dynamic_stiffness(self, s: np.ndarray) -> np.ndarray:
         """B(s) = s² M + s C + K + (hydraulic struts, through the top mounts if any), (n, 4, 4)."""
@@ -93,14 +99,15 @@ class HalfCar:
         Kc = self.strut_stiffness(s)
         E = self.E
         if self.top_mount is None:
-            return B + np.einsum("ji,njk,kl->nil", E, Kc, E)
+            return B + congruence(Kc, E)
         # extended coordinates: cylinders between wheels and mount nodes z, mounts between z and body
         km = self.top_mount.dynamic_stiffness(s)[:, None, None] * np.eye(2)
         W = E + np.array([[0, 0, 1.0, m.half_track], [0, 0, 1.0, -m.half_track]])  # wheels only
         Bdy = W - E  # body points: y_v ± bθ
         # c = W y − z,   mount deflection = z − Bdy y
-        L_yy = np.einsum("ji,njk,kl->nil", W, Kc, W) + np.einsum("ji,njk,kl->nil", Bdy, km, Bdy)
-        L_yz = -np.einsum("ji,njk->nik", W, Kc) - np.einsum("ji,njk->nik", Bdy, km)
+        L_yy = congruence(Kc, W) + congruence(km, Bdy)
+        eye = np.eye(2)
+        L_yz = -congruence(Kc, W, eye) - congruence(km, Bdy, eye)
         L_zz = Kc + km
         red = L_yy - L_yz @ np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))
         return B + red

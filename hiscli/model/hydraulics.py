@@ -15,7 +15,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import special
 
-_P = np.diag([1.0, -1.0])  # flips the flow direction
+
+
+def _mul2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for stacks of 2×2 matrices, written out (much faster than a batched matmul)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    a00, a01, a10, a11 = a[..., 0, 0], a[..., 0, 1], a[..., 1, 0], a[..., 1, 1]
+    b00, b01, b10, b11 = b[..., 0, 0], b[..., 0, 1], b[..., 1, 0], b[..., 1, 1]
+    out[..., 0, 0] = a00 * b00 + a01 * b10
+    out[..., 0, 1] = a00 * b01 + a01 * b11
+    out[..., 1, 0] = a10 * b00 + a11 * b10
+    out[..., 1, 1] = a10 * b01 + a11 * b11
+    return out
 
 
 @dataclass(frozen=True)
@@ -31,7 +42,7 @@ class TwoPort:
             return NotImplemented
         if other.T.shape != self.T.shape:
             raise ValueError(f"cannot cascade {self.name or 'two-port'} {self.T.shape} with {other.T.shape}")
-        return TwoPort(other.T @ self.T, f"{self.name}**{other.name}".strip("*"))
+        return TwoPort(_mul2(other.T, self.T), f"{self.name}**{other.name}".strip("*"))
 
     @property
     def det(self) -> np.ndarray:
@@ -42,16 +53,20 @@ class TwoPort:
     def inv(self) -> TwoPort:
         """Inverse transfer: x_A = T⁻¹ x_B (same flow direction)."""
         T = self.T
-        d = self.det[:, None, None]
-        adj = np.empty_like(T)
-        adj[:, 0, 0], adj[:, 1, 1] = T[:, 1, 1], T[:, 0, 0]
-        adj[:, 0, 1], adj[:, 1, 0] = -T[:, 0, 1], -T[:, 1, 0]
-        return TwoPort(adj / d, f"inv({self.name})")
+        out = np.empty_like(T)
+        out[:, 0, 0], out[:, 1, 1] = T[:, 1, 1], T[:, 0, 0]
+        out[:, 0, 1], out[:, 1, 0] = -T[:, 0, 1], -T[:, 1, 0]
+        return TwoPort(out / self.det[:, None, None], f"inv({self.name})")
 
     @property
     def reversed(self) -> TwoPort:
-        """The same element seen from the other end: T_rev = P T⁻¹ P, P = diag(1, −1)."""
-        return TwoPort(_P @ self.inv.T @ _P, f"rev({self.name})")
+        """The same element seen from the other end: T_rev = P T⁻¹ P, P = diag(1, −1),
+        i.e. [[T22, T12], [T21, T11]] / det T."""
+        T = self.T
+        out = np.empty_like(T)
+        out[:, 0, 0], out[:, 1, 1] = T[:, 1, 1], T[:, 0, 0]
+        out[:, 0, 1], out[:, 1, 0] = T[:, 0, 1], T[:, 1, 0]
+        return TwoPort(out / self.det[:, None, None], f"rev({self.name})")
 
     def input_impedance(self, z_load: np.ndarray | None) -> np.ndarray:
         """Z_in = p_A/q_A with p_B = Z_L q_B at port B; Z_L = None is a closed end (q_B = 0).
@@ -141,44 +156,51 @@ class Medium:
 
     # --- lines -------------------------------------------------------------------------------
     def line(self, bore: float, length: float, model: str = "distributed",
-             bulk_modulus: float | None = None, segments: int = 1, name: str = "line") -> TwoPort:
+             bulk_modulus: float | None = None, segments: int = 1, name: str = "line",
+             friction: str | None = None) -> TwoPort:
         r"""A circular line of the given bore and length.
 
-        Models (his-physics.md §1.1):
-        - ``distributed``: Z' = (ρ s/A) N(s) with the Bessel friction factor, Y' = sA/β_e;
-        - ``linear_friction``: Z' = R' + sρ/A with R' = 128μ/(πd⁴), Y' = sA/β_e, distributed;
-        - ``lumped``: `segments` π-sections, each shunt C/2, series R + sL, shunt C/2,
-          with R = R'l, L = ρl/A, C = Al/β_e;
-        - ``rl``: incompressible series R + sL (no compliance).
+        Series impedance per metre Z'(s) and shunt admittance per metre Y'(s) = sA/β_e, with
+        laminar friction either frequency dependent (Bessel), Z' = (ρ s/A) N(s), or linear,
+        Z' = R' + sρ/A with R' = 128μ/(πd⁴) (his-physics.md §1.1).  Models:
+
+        - ``distributed``: the exact uniform line with Bessel friction (cosh/sinh of Γ = l√(Z'Y'));
+        - ``linear_friction``: the exact uniform line with linear friction;
+        - ``lumped``: `segments` π-sections (shunt C/2, series Z' l/N, shunt C/2) with Bessel friction,
+          i.e. R(ω) and L(ω) of the laminar line lumped; valid for f ≪ c/(4l);
+        - ``rl``: incompressible series R + sL with R = R'l, L = ρl/A (the rig-of-record model).
+
+        `friction` ("bessel" | "linear") overrides the friction law of the model.
         """
         beta = self.fluid.bulk_modulus if bulk_modulus is None else bulk_modulus
         rho, mu = self.fluid.density, self.fluid.viscosity
         r = bore / 2.0
         area = np.pi * r * r
         s = self.s
-        r_per_m = 8.0 * mu / (np.pi * r**4)  # = 128 μ/(π d⁴)
+        if model not in ("distributed", "linear_friction", "lumped", "rl"):
+            raise ValueError(f"unknown line model {model!r}")
+        if friction is None:
+            friction = "linear" if model in ("linear_friction", "rl") else "bessel"
+        if friction == "bessel":
+            zp = rho * s / area * bessel_friction_factor(s, r, self.fluid.nu)
+        else:
+            zp = 8.0 * mu / (np.pi * r**4) + s * rho / area  # R' = 128 μ/(π d⁴)
+        yp = s * area / beta
         if model in ("distributed", "linear_friction"):
-            if model == "distributed":
-                zp = rho * s / area * bessel_friction_factor(s, r, self.fluid.nu)
-            else:
-                zp = r_per_m + s * rho / area
-            yp = s * area / beta
             gamma = length * np.sqrt(zp * yp)
             zc = zp * length / gamma
             return transmission_line(gamma, zc, name)
-        if model in ("lumped", "rl"):
-            seg_len = length / segments
-            z = series((r_per_m + s * rho / area) * seg_len)
-            if model == "lumped":
-                half = shunt(s * area * seg_len / beta / 2.0)
-                section = half ** z ** half
-            else:
-                section = z
-            out = section
-            for _ in range(segments - 1):
-                out = out ** section
-            return TwoPort(out.T, name)
-        raise ValueError(f"unknown line model {model!r}")
+        seg_len = length / segments
+        z = series(zp * seg_len)
+        if model == "lumped":
+            half = shunt(yp * seg_len / 2.0)
+            section = half ** z ** half
+        else:
+            section = z
+        out = section
+        for _ in range(segments - 1):
+            out = out ** section
+        return TwoPort(out.T, name)
 
     # --- lumped elements -----------------------------------------------------------------------
     def valve(self, loss_coefficient: float | np.ndarray, name: str = "valve") -> TwoPort:

@@ -129,8 +129,13 @@ class HydraulicSystem:
         """Z(s) (n, 4, 4): chamber pressures from chamber outflows, p = Z q."""
         s = np.asarray(s, dtype=complex)
         Z = np.zeros(s.shape + (4, 4), dtype=complex)
+        done: dict = {}
         for name in ("A", "B"):
             a, b = self.chambers(name)
-            Zc = circuit_impedance(self.circuit_transfer(s, name))
-            Z[:, [a, a, b, b], [a, b, a, b]] = Zc.reshape(-1, 4)
+            # circuits built alike (same branches, chamber volumes and valve laws) are computed once
+            key = (self.circuits[name], self.chamber_volumes[a], self.chamber_volumes[b],
+                   id(self.valve_scale.get(f"{name}.left")), id(self.valve_scale.get(f"{name}.right")))
+            if key not in done:
+                done[key] = circuit_impedance(self.circuit_transfer(s, name))
+            Z[:, [a, a, b, b], [a, b, a, b]] = done[key].reshape(-1, 4)
         return Z

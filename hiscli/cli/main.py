@@ -1,0 +1,87 @@
+"""`his`: the command-line entry point.  Commands are listed in workflow order."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import click
+
+from hiscli import __version__
+from hiscli.errors import InputError
+
+WORKFLOW = ["check-config", "predict", "simulate", "fit-free", "fit-forced", "diagnose", "report"]
+
+
+class WorkflowGroup(click.Group):
+    def list_commands(self, ctx):
+        known = [c for c in WORKFLOW if c in self.commands]
+        return known + sorted(c for c in self.commands if c not in WORKFLOW)
+
+
+@click.group(cls=WorkflowGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="his")
+@click.option("-v", "--verbose", count=True, help="More log output on stderr (-vv for debug).")
+@click.option("-q", "--quiet", count=True, help="Less output on stderr.")
+def cli(verbose: int, quiet: int) -> None:
+    """Analyse half-car HIS rig experiments: from recordings to a validated model.
+
+    \b
+    Workflow:
+      his check-config configs/uts-halfcar.yaml
+      his predict configs/uts-halfcar.yaml --mass-config 4 --pressure "20 bar"
+      his simulate ...   his fit-free ...   his fit-forced ...   his diagnose ...
+    """
+    level = logging.WARNING - 10 * verbose + 10 * quiet
+    logging.basicConfig(level=max(logging.DEBUG, min(level, logging.CRITICAL)), stream=sys.stderr,
+                        format="%(levelname)s: %(message)s")
+    logging.getLogger("matplotlib").setLevel(logging.WARNING)
+
+
+def _register() -> None:
+    from hiscli.cli import check_config, predict
+
+    for mod in (check_config, predict):
+        cli.add_command(mod.command)
+    for name in ("simulate", "fit_free", "fit_forced", "diagnose", "report"):
+        try:
+            mod = __import__(f"hiscli.cli.{name}", fromlist=["command"])
+        except ModuleNotFoundError as exc:
+            if exc.name != f"hiscli.cli.{name}":
+                raise
+            continue
+        cli.add_command(mod.command)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run `his`; bad input exits 2 with one line on stderr, internal errors exit 1."""
+    try:
+        cli.main(args=argv, prog_name="his", standalone_mode=False)
+    except InputError as exc:
+        click.echo(f"his: error: {exc}", err=True)
+        return 2
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.exceptions.Abort:
+        click.echo("his: aborted", err=True)
+        return 1
+    except click.ClickException as exc:
+        msg = exc.format_message().replace("\n", " ")
+        click.echo(f"his: error: {msg}", err=True)
+        return 2 if isinstance(exc, click.UsageError) or exc.exit_code == 2 else exc.exit_code
+    except KeyboardInterrupt:
+        click.echo("his: interrupted", err=True)
+        return 130
+    except Exception as exc:  # an internal error: one line, the traceback only with -vv
+        if logging.getLogger().getEffectiveLevel() <= logging.DEBUG:
+            raise
+        click.echo(f"his: internal error: {type(exc).__name__}: {exc}", err=True)
+        return 1
+    return 0
+
+
+def entry() -> None:
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""`his predict`: modes and transmissibilities of the frequency-domain model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import click
+
+from hiscli.cli.common import config_argument, echo, load, out_option, resolve_setup, set_option, setup_options
+from hiscli.config import config_to_si_dict
+from hiscli.model import halfcar_from_config
+from hiscli.report.figures import plot_transmissibility, save
+from hiscli.report.output import atomic_output, check_target
+from hiscli.report.provenance import provenance, write_json
+from hiscli.report.tables import write_table
+from hiscli.units import hz_to_rad
+
+
+@click.command("predict")
+@config_argument
+@setup_options
+@set_option
+@click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency (Hz).")
+@click.option("--points", type=click.IntRange(10, 200_000), default=801, show_default=True,
+              help="Frequency points from 0 to --fmax.")
+@out_option("results/predict")
+def command(config, mass_config, arrangement, pressures, overrides, fmax, points, out, force):
+    """Predict the modes (ω_n, ζ) and transmissibilities of one rig setup.
+
+    Writes modes.csv/.md, transmissibility.csv (per pressure when several), summary.json and
+    transmissibility.png/.pdf (right wheel, bounce, roll against frequency, one curve per pressure).
+
+    \b
+    Examples:
+      his predict configs/uts-halfcar.yaml --mass-config 1 --pressure "10 bar"
+      his predict configs/uts-halfcar.yaml --mass-config 4 --arrangement anti-synchronous \\
+          --pressure "15 bar" --pressure "20 bar" --pressure "25 bar" --out results/as
+    """
+    if not 0 < fmax <= 1000:
+        raise click.BadParameter("must be in (0, 1000] Hz", param_hint="--fmax")
+    cfg = load(config, overrides)
+    mc, arr, ps = resolve_setup(cfg, mass_config, arrangement, pressures)
+    check_target(out, force)
+    f_hz = np.linspace(0.0, fmax, points)[1:]  # ω > 0: the static limit is a separate row
+    omega = hz_to_rad(f_hz)
+    setups, curves, labels = [], [], []
+    mode_rows = []
+    for p in ps:
+        model = halfcar_from_config(cfg, mc, arr, p)
+        modes = model.modes()
+        tr = model.transmissibility(omega)
+        curves.append(tr)
+        labels.append(f"{p / 1e5:g} bar" if arr != "none" else "no hydraulics")
+        table = modes.table()
+        table.insert(0, "mean_pressure_bar", p / 1e5)
+        mode_rows.append(table)
+        setups.append({"mean_pressure_Pa": p, "modes": [m.as_dict() for m in modes.modes]})
+    import pandas as pd
+
+    modes_df = pd.concat(mode_rows, ignore_index=True)
+    with atomic_output(out, force) as tmp:
+        write_table(modes_df, tmp / "modes", formats=("csv", "md"),
+                    caption=f"Modes: mass config {mc}, {arr}")
+        for i, (p, tr) in enumerate(zip(ps, curves, strict=True)):
+            df = tr.table()
+            df.to_csv(tmp / ("transmissibility.csv" if i == 0 else f"transmissibility_{p / 1e5:g}bar.csv"),
+                      index=False)
+            setups[i]["transmissibility_csv"] = ("transmissibility.csv" if i == 0
+                                                 else f"transmissibility_{p / 1e5:g}bar.csv")
+        fig = plot_transmissibility(curves, labels, title=f"Mass config {mc}, {arr}", fmax_hz=fmax)
+        save(fig, tmp / "transmissibility")
+        summary = {
+            "command": "predict",
+            "setup": {"mass_config": mc, "arrangement": arr, "mean_pressures_Pa": ps},
+            "modes": setups[0]["modes"],
+            "setups": setups,
+            "provenance": provenance(config, [], config_to_si_dict(cfg)),
+        }
+        write_json(tmp / "summary.json", summary)
+    echo(f"his predict: mass config {mc}, {arr} -> {out}")
+    echo(modes_df[["mean_pressure_bar", "mode", "omega_n_rad_s", "frequency_Hz", "zeta"]]
+         .to_string(index=False, float_format=lambda x: f"{x:.4g}"))

@@ -1,0 +1,1 @@
+"""Report layer: output folders, provenance, tables and figures.  Numerics never import from here."""

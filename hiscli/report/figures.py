@@ -1,0 +1,72 @@
+"""Figures in the paper's style.  Frequencies are shown in Hz; roll transmissibility in rad/m."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+PANELS = (("wheel_right", "Right wheel", "|y_wr / y_wl|  (–)"),
+          ("bounce", "Bounce", "|y_v / y_wl|  (–)"),
+          ("roll", "Roll", "|θ / y_wl|  (rad/m)"))
+
+plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 200, "font.size": 9, "axes.grid": True,
+                     "grid.alpha": 0.3, "legend.fontsize": 8})
+
+
+def three_panels(title: str | None = None):
+    fig, axes = plt.subplots(3, 1, figsize=(6.0, 7.5), sharex=True, constrained_layout=True)
+    for ax, (_, name, ylabel) in zip(axes, PANELS, strict=True):
+        ax.set_title(name, loc="left", fontsize=9)
+        ax.set_ylabel(ylabel)
+    axes[-1].set_xlabel("Frequency (Hz)")
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig, axes
+
+
+def plot_transmissibility(curves: Sequence, labels: Sequence[str] | None = None, measured: Sequence = (),
+                          measured_labels: Sequence[str] | None = None, axes=None, title: str | None = None,
+                          fmax_hz: float = 20.0, styles: Sequence[dict] | None = None):
+    """Three panels (right wheel, bounce, roll) of |T| against frequency in Hz.
+
+    `curves` are model `Transmissibility` objects (lines); `measured` objects with the same
+    attributes are drawn as markers.
+    """
+    if axes is None:
+        fig, axes = three_panels(title)
+    else:
+        fig = axes[0].figure
+    labels = labels or [None] * len(curves)
+    styles = styles or [{}] * len(curves)
+    for curve, lab, st in zip(curves, labels, styles, strict=True):
+        f = curve.frequency_hz
+        for ax, (ch, _, _) in zip(axes, PANELS, strict=True):
+            ax.plot(f, np.abs(getattr(curve, ch)), label=lab, **st)
+    mlabels = measured_labels or [None] * len(measured)
+    for i, (m, lab) in enumerate(zip(measured, mlabels, strict=True)):
+        f = m.frequency_hz
+        for ax, (ch, _, _) in zip(axes, PANELS, strict=True):
+            ax.plot(f, np.abs(getattr(m, ch)), ls="none", marker="o", ms=3, mfc="none",
+                    color=f"C{i}", label=lab)
+    for ax in axes:
+        ax.set_xlim(0.0, fmax_hz)
+        ax.set_ylim(bottom=0.0)
+    if any(labels) or any(mlabels):
+        axes[0].legend(loc="upper right")
+    return fig
+
+
+def save(fig, stem: str | Path) -> list[Path]:
+    """Save PNG and PDF next to each other, then close the figure."""
+    stem = Path(stem)
+    out = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    for p in out:
+        fig.savefig(p)
+    plt.close(fig)
+    return out

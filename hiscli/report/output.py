@@ -1,0 +1,58 @@
+"""Output folders that appear whole or not at all.
+
+Results are written into a hidden temporary sibling folder, then moved into place with one
+`rename`.  On Linux renaming a folder onto an existing non-empty folder fails, so of two runs racing
+into the same folder one wins and the other fails cleanly; neither leaves a half-written folder.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from hiscli.errors import InputError
+
+
+def check_target(out: Path, force: bool) -> None:
+    """Refuse early (before any work) to overwrite an existing folder without --force."""
+    if out.exists() and not force:
+        raise InputError(str(out), "output folder exists (use --force to replace it)")
+    if out.exists() and not out.is_dir():
+        raise InputError(str(out), "exists and is not a folder")
+
+
+@contextmanager
+def atomic_output(out: str | Path, force: bool = False) -> Iterator[Path]:
+    """Yield a temporary folder; on success move it to `out` (replacing it only with `force`)."""
+    out = Path(out)
+    check_target(out, force)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        yield tmp
+        _commit(tmp, out, force)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _commit(tmp: Path, out: Path, force: bool) -> None:
+    old = None
+    if out.exists():
+        if not force:
+            raise InputError(str(out), "output folder appeared while this run was writing (another run won)")
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        os.rename(out, old)
+    try:
+        os.rename(tmp, out)
+    except OSError:
+        if old is not None and not out.exists():
+            os.rename(old, out)
+        raise InputError(str(out), "output folder appeared while this run was writing (another run won)") \
+            from None
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
+
+
+def _shared() -> Path:
+    for cand in (ROOT.parent / "shared", ROOT.parent.parent / "shared"):
+        if (cand / "specs").is_dir():
+            return cand
+    raise FileNotFoundError("../shared not found next to the repository")
+
+
+@pytest.fixture(scope="session")
+def config_path() -> Path:
+    return CONFIG
+
+
+@pytest.fixture(scope="session")
+def cfg():
+    from hiscli.config import load_config
+
+    return load_config(CONFIG)
+
+
+@pytest.fixture(scope="session")
+def shared() -> Path:
+    return _shared()
+
+
+@pytest.fixture
+def run_his(capsys):
+    """Run `his` in-process; returns (exit status, stdout, stderr)."""
+    from hiscli.cli.main import main
+
+    def run(*args: str):
+        code = main([str(a) for a in args])
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
