@@ -1,0 +1,584 @@
+"""Read and write rig recordings: HDF5 files in the format of specs/recording-format.md (version 1).
+
+`read_recording` accepts any file that follows the format, whoever wrote it, and refuses one that breaks
+it with an `InputError` naming the file, the object (root, group or member) and the one thing wrong.
+`write_recording` checks a `Recording` the same way, then writes it atomically.
+
+Layout (see the spec for meanings)::
+
+    /                     root attributes: format, format_version, kind, arrangement, ...
+    /events/000, 001, ... free decay: dataset `acceleration`, attrs impulse_side [, impulse_time_s]
+    /steps/000, 001, ...  stepped sine: dataset `acceleration`, attrs frequency_Hz, amplitude_m
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import uuid
+from collections.abc import Mapping
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from hiscli.errors import InputError
+from hiscli.io.types import CHANNELS, Event, Recording, Step
+
+FORMAT = "his-recording"
+FORMAT_VERSION = 1  # the version written
+SUPPORTED_VERSIONS = (1,)  # the versions read
+KINDS = ("free-decay", "stepped-sine")
+ARRANGEMENTS = ("anti-oppositional", "anti-synchronous", "none")
+IMPULSE_SIDES = ("left", "right")
+
+# Channels each kind needs; other known channels are allowed.
+NEEDED_CHANNELS = {
+    "free-decay": ("sprung_left", "sprung_right"),
+    "stepped-sine": CHANNELS,
+}
+GROUP = {"free-decay": "events", "stepped-sine": "steps"}
+MEMBER_ATTRS = {
+    "free-decay": ("impulse_side", "impulse_time_s"),
+    "stepped-sine": ("frequency_Hz", "amplitude_m"),
+}
+
+# Enough data to analyse.
+MIN_DECAY_SAMPLES = 64  # per free-decay event
+MIN_STEP_SAMPLES = 16  # per stepped-sine step
+MIN_STEP_CYCLES = 2.0  # full cycles of the step frequency, duration = n_samples / sample_rate_Hz
+
+# Refuse a file whose datasets would need more memory than this (bytes, all datasets together).
+# Looked up at each call, so tests and callers may change it.
+MAX_BYTES = 2 * 1024**3
+
+COMPRESSION_LEVEL = 4  # gzip level of written datasets (with shuffle)
+
+# Root attributes, in the order they are checked and written.
+REQUIRED_ATTRS = (
+    "format",
+    "format_version",
+    "kind",
+    "arrangement",
+    "dampers_installed",
+    "mass_config",
+    "mean_pressure_Pa",
+    "sample_rate_Hz",
+    "channels",
+    "sprung_sensor_offset_m",
+)
+OPTIONAL_STR_ATTRS = ("rig", "description", "created", "software")
+OPTIONAL_BOOL_ATTRS = ("synthetic",)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Public API
+
+
+def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> Recording:
+    """Read and validate a recording file.  Opens it read-only and never changes it.
+
+    Returns a `Recording` whose `events` (free decay) or `steps` (stepped sine) are in numeric member
+    order, each `acceleration` of the stored dtype (float32 or float64) with columns in the order of
+    `channels`.  Optional and unknown root attributes go to `rec.attrs`; `rec.source` is `str(path)`.
+    Raises `InputError(where, what)` for the first defect found; `where` is "<file>" for root attributes
+    and "<file>:/events/003" (or group) for an object inside.  `max_bytes` (default `MAX_BYTES`) bounds
+    the memory all datasets together may claim; it is checked from their shapes before any data is read.
+    """
+    src = str(path)
+    p = Path(path)
+    if not p.exists():
+        raise InputError(src, "no such file")
+    if p.is_dir():
+        raise InputError(src, "is a directory, not a recording file")
+    try:
+        is_hdf5 = h5py.is_hdf5(p)
+    except OSError as exc:
+        raise InputError(src, f"cannot read ({_first_line(exc)})") from None
+    if not is_hdf5:
+        raise InputError(src, "not an HDF5 file")
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        raise InputError(src, f"cannot open as HDF5 ({_first_line(exc)})") from None
+    with f:
+        rec = _read_open_file(f, src, MAX_BYTES if max_bytes is None else max_bytes)
+    rec.source = src
+    return rec
+
+
+def write_recording(rec: Recording, path: str | os.PathLike) -> None:
+    """Write `rec` to `path` in the recording format, replacing any file there.
+
+    The recording is first checked exactly as `read_recording` checks a file (an `InputError` naming
+    `path` and the object if it is not valid; nothing is written then).  The file is written to a
+    temporary file in the same directory and moved into place with `os.replace`, so `path` is either
+    the old file or the complete new one.  Members are named 000, 001, ... in list order; datasets keep
+    their dtype (float32 or float64) and are gzip-compressed (level 4, shuffle).  Root attributes in
+    `rec.attrs` (optional and unknown ones) are written too; the required ones come from the fields.
+    """
+    dest = Path(path)
+    _check_recording(rec, str(path))
+    tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with h5py.File(tmp, "x") as f:  # "x": never clobber anything
+            _write_open_file(f, rec)
+        _fsync(tmp)
+        os.replace(tmp, dest)
+    except OSError as exc:
+        raise InputError(str(path), f"cannot write ({_first_line(exc)})") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Reading
+
+
+def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
+    raw = {}
+    for name in REQUIRED_ATTRS:
+        if name not in f.attrs:
+            hint = " (not a his-recording file?)" if name == "format" else ""
+            raise InputError(src, f"root attribute {name} is missing{hint}")
+        raw[name] = _get_attr(f, name, src, "root attribute")
+    root = _check_root(raw, src)
+    extras = _extra_attrs(f, src)
+
+    kind, fs = root["kind"], root["sample_rate_Hz"]
+    gname = GROUP[kind]
+    gwhere = f"{src}:/{gname}"
+    if gname not in f:
+        raise InputError(gwhere, f"group is missing (a {kind} file keeps its data there)")
+    group = _get_object(f, gname, gwhere)
+    if not isinstance(group, h5py.Group):
+        raise InputError(gwhere, "is not a group")
+    names = _member_names(list(group.keys()), gwhere)
+
+    # Pass 1: structure, attributes and sizes from metadata only; no samples are read.
+    members = []
+    total = 0
+    for name in names:
+        where = f"{gwhere}/{name}"
+        obj = _get_object(group, name, where)
+        if not isinstance(obj, h5py.Group):
+            raise InputError(where, "is not a group")
+        if "acceleration" not in obj:
+            raise InputError(where, "dataset acceleration is missing")
+        ds = _get_object(obj, "acceleration", where)
+        if not isinstance(ds, h5py.Dataset):
+            raise InputError(where, "acceleration is not a dataset")
+        _check_array_meta(ds.shape, ds.dtype, len(root["channels"]), where)
+        n = ds.shape[0]
+        total += n * ds.shape[1] * ds.dtype.itemsize
+        if total > max_bytes:
+            raise InputError(
+                where,
+                f"dataset acceleration {ds.shape} of {ds.dtype} brings the file to {total} bytes, "
+                f"more than the limit of {max_bytes} bytes",
+            )
+        member_attrs = {
+            k: _get_attr(obj, k, where, "attribute") for k in MEMBER_ATTRS[kind] if k in obj.attrs
+        }
+        members.append((name, where, ds, _check_member(kind, member_attrs, n, fs, where)))
+
+    # Pass 2: load the samples and check they are finite.
+    events, steps = [], []
+    for name, where, ds, attrs in members:
+        try:
+            data = ds[()]
+        except (OSError, ValueError, TypeError) as exc:
+            raise InputError(where, f"cannot read dataset acceleration ({_first_line(exc)})") from None
+        data = data.astype(data.dtype.newbyteorder("="), copy=False)  # native byte order
+        _check_finite(data, root["channels"], fs, where)
+        if kind == "free-decay":
+            events.append(Event(data, attrs["impulse_side"], attrs["impulse_time_s"], name=name))
+        else:
+            steps.append(Step(data, attrs["frequency_Hz"], attrs["amplitude_m"], name=name))
+
+    return Recording(
+        kind=kind,
+        arrangement=root["arrangement"],
+        dampers_installed=root["dampers_installed"],
+        mass_config=root["mass_config"],
+        mean_pressure_Pa=root["mean_pressure_Pa"],
+        sample_rate_Hz=fs,
+        channels=root["channels"],
+        sprung_sensor_offset_m=root["sprung_sensor_offset_m"],
+        events=events,
+        steps=steps,
+        attrs=extras,
+        source=src,
+    )
+
+
+def _get_object(group: h5py.Group, name: str, where: str) -> Any:
+    """`group[name]`, refusing a link that leads nowhere (a soft or external link can dangle)."""
+    try:
+        return group[name]
+    except (KeyError, OSError) as exc:
+        raise InputError(where, f"{name} cannot be opened, a broken link? ({_first_line(exc)})") from None
+
+
+def _get_attr(obj: h5py.HLObject, name: str, where: str, label: str) -> Any:
+    try:
+        return obj.attrs[name]
+    except (OSError, TypeError, ValueError, KeyError) as exc:
+        raise InputError(where, f"{label} {name} cannot be read ({_first_line(exc)})") from None
+
+
+def _extra_attrs(f: h5py.File, src: str) -> dict:
+    """Optional root attributes (type-checked) and unknown ones (kept as read, unreadable ones skipped)."""
+    out: dict = {}
+    for name in f.attrs:
+        if name in REQUIRED_ATTRS:
+            continue
+        if name in OPTIONAL_STR_ATTRS or name in OPTIONAL_BOOL_ATTRS:
+            out[name] = _get_attr(f, name, src, "root attribute")
+            continue
+        try:
+            out[name] = _plain(f.attrs[name])
+        except (OSError, TypeError, ValueError):
+            continue  # an unknown attribute of a type h5py cannot read: ignored, as the spec allows
+    _check_optional(out, src)
+    return out
+
+
+def _member_names(names: list[str], gwhere: str) -> list[str]:
+    """Members in numeric order; each name must be a decimal number, and no number may repeat."""
+    if not names:
+        raise InputError(gwhere, "group has no members")
+    seen: dict[int, str] = {}
+    for name in names:
+        if not (name.isascii() and name.isdigit()):
+            raise InputError(f"{gwhere}/{name}", "member name is not a number (expected 000, 001, ...)")
+        if int(name) in seen:
+            raise InputError(gwhere, f"members {seen[int(name)]!r} and {name!r} have the same number")
+        seen[int(name)] = name
+    return [seen[k] for k in sorted(seen)]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Checks shared by the reader (values from a file) and the writer (values from a Recording)
+
+
+def _check_root(raw: Mapping[str, Any], where: str) -> dict:
+    """Coerce and check the required root attributes; returns them as plain Python values."""
+    a = "root attribute"
+    fmt = _as_str(raw["format"], where, f"{a} format")
+    if fmt != FORMAT:
+        raise InputError(where, f"{a} format is {fmt!r}, expected {FORMAT!r}")
+    version = _as_int(raw["format_version"], where, f"{a} format_version")
+    if version not in SUPPORTED_VERSIONS:
+        supported = ", ".join(str(v) for v in SUPPORTED_VERSIONS)
+        raise InputError(
+            where, f"{a} format_version is {version}, not supported (this version reads {supported})"
+        )
+    kind = _as_str(raw["kind"], where, f"{a} kind")
+    _one_of(kind, KINDS, where, f"{a} kind")
+    arrangement = _as_str(raw["arrangement"], where, f"{a} arrangement")
+    _one_of(arrangement, ARRANGEMENTS, where, f"{a} arrangement")
+    dampers = _as_bool(raw["dampers_installed"], where, f"{a} dampers_installed")
+    mass_config = _as_int(raw["mass_config"], where, f"{a} mass_config")
+    if mass_config < 1:
+        raise InputError(where, f"{a} mass_config is {mass_config}, must be 1 or more")
+    pressure = _as_real(raw["mean_pressure_Pa"], where, f"{a} mean_pressure_Pa")
+    if not (math.isfinite(pressure) and pressure >= 0):
+        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be finite and >= 0")
+    if arrangement == "none" and pressure != 0:
+        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be 0 when arrangement is 'none'")
+    fs = _as_real(raw["sample_rate_Hz"], where, f"{a} sample_rate_Hz")
+    if not (math.isfinite(fs) and fs > 0):
+        raise InputError(where, f"{a} sample_rate_Hz is {fs}, must be finite and > 0")
+    channels = _as_channels(raw["channels"], where)
+    missing = [c for c in NEEDED_CHANNELS[kind] if c not in channels]
+    if missing:
+        raise InputError(where, f"{a} channels lacks {', '.join(missing)}, which a {kind} file needs")
+    offset = _as_real(raw["sprung_sensor_offset_m"], where, f"{a} sprung_sensor_offset_m")
+    if not (math.isfinite(offset) and offset > 0):
+        raise InputError(where, f"{a} sprung_sensor_offset_m is {offset}, must be finite and > 0")
+    return {
+        "kind": kind,
+        "arrangement": arrangement,
+        "dampers_installed": dampers,
+        "mass_config": mass_config,
+        "mean_pressure_Pa": pressure,
+        "sample_rate_Hz": fs,
+        "channels": channels,
+        "sprung_sensor_offset_m": offset,
+    }
+
+
+def _as_channels(value: Any, where: str) -> list[str]:
+    """A 1-D array (or list) of channel names, bytes or unicode; known names, each once."""
+    label = "root attribute channels"
+    if isinstance(value, (list, tuple)):
+        value = np.array(value, dtype=object)
+    if not isinstance(value, np.ndarray) or value.ndim != 1:
+        raise InputError(where, f"{label} must be a 1-D array of strings, got {_describe(value)}")
+    names = []
+    for item in value.tolist():
+        if isinstance(item, bytes):
+            try:
+                item = item.decode("utf-8")
+            except UnicodeDecodeError:
+                raise InputError(where, f"{label} holds {item!r}, which is not UTF-8") from None
+        if not isinstance(item, str):
+            raise InputError(where, f"{label} must be an array of strings, got {_describe(value)}")
+        names.append(item.rstrip(" \0"))  # fixed-length strings may be space- or NUL-padded
+    for name in names:
+        if name not in CHANNELS:
+            raise InputError(where, f"{label} holds unknown channel {name!r} (known: {', '.join(CHANNELS)})")
+        if names.count(name) > 1:
+            raise InputError(where, f"{label} names channel {name!r} more than once")
+    return names
+
+
+def _check_array_meta(shape: tuple | None, dtype: np.dtype, n_channels: int, where: str) -> None:
+    """Dtype and shape of an `acceleration` array, from metadata only."""
+    ds = "dataset acceleration"
+    if dtype.kind != "f" or dtype.itemsize not in (4, 8):
+        raise InputError(where, f"{ds} has dtype {dtype}; the format requires float32 or float64")
+    if shape is None or (len(shape) == 2 and 0 in shape) or (len(shape) == 1 and shape[0] == 0):
+        raise InputError(where, f"{ds} is empty")
+    if len(shape) == 1:
+        raise InputError(where, f"{ds} is one-dimensional {shape}; expected (n_samples, n_channels)")
+    if len(shape) != 2:
+        raise InputError(where, f"{ds} has shape {shape}; expected (n_samples, n_channels)")
+    if shape[1] != n_channels:
+        raise InputError(where, f"{ds} has {shape[1]} columns but root attribute channels names {n_channels}")
+
+
+def _check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
+    """The attributes of one event or step, and whether it holds enough samples to analyse."""
+    duration = n / fs
+    if kind == "free-decay":
+        if "impulse_side" not in attrs:
+            raise InputError(where, "attribute impulse_side is missing")
+        side = _as_str(attrs["impulse_side"], where, "attribute impulse_side")
+        _one_of(side, IMPULSE_SIDES, where, "attribute impulse_side")
+        t_imp = None
+        if attrs.get("impulse_time_s") is not None:
+            t_imp = _as_real(attrs["impulse_time_s"], where, "attribute impulse_time_s")
+            if not (math.isfinite(t_imp) and 0 <= t_imp < duration):
+                raise InputError(
+                    where, f"attribute impulse_time_s is {t_imp}, outside the recording (0 to {duration:g} s)"
+                )
+        if n < MIN_DECAY_SAMPLES:
+            raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_DECAY_SAMPLES})")
+        return {"impulse_side": side, "impulse_time_s": t_imp}
+
+    for name in ("frequency_Hz", "amplitude_m"):
+        if name not in attrs:
+            raise InputError(where, f"attribute {name} is missing")
+    freq = _as_real(attrs["frequency_Hz"], where, "attribute frequency_Hz")
+    if not (math.isfinite(freq) and freq > 0):
+        raise InputError(where, f"attribute frequency_Hz is {freq}, must be finite and > 0")
+    if freq >= fs / 2:
+        raise InputError(
+            where, f"attribute frequency_Hz is {freq}, not below the Nyquist frequency {fs / 2:g} Hz"
+        )
+    amp = _as_real(attrs["amplitude_m"], where, "attribute amplitude_m")
+    if not (math.isfinite(amp) and amp > 0):
+        raise InputError(where, f"attribute amplitude_m is {amp}, must be finite and > 0")
+    if n < MIN_STEP_SAMPLES:
+        raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_STEP_SAMPLES})")
+    cycles = duration * freq
+    if cycles < MIN_STEP_CYCLES * (1 - 1e-9):
+        raise InputError(
+            where,
+            f"holds {cycles:.3g} cycles of {freq:g} Hz ({n} samples), "
+            f"too few to analyse (at least {MIN_STEP_CYCLES:g} full cycles)",
+        )
+    return {"frequency_Hz": freq, "amplitude_m": amp}
+
+
+def _check_finite(data: np.ndarray, channels: list[str], fs: float, where: str) -> None:
+    bad = ~np.isfinite(data)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        what = "NaN" if np.isnan(data[i, j]) else "an infinite value"
+        raise InputError(
+            where, f"dataset acceleration, channel {channels[j]}, has {what} at sample {i} (t = {i / fs:g} s)"
+        )
+
+
+def _check_optional(attrs: dict, where: str) -> None:
+    """Check (and convert in place) the optional root attributes the spec names; unknown ones are kept."""
+    for name in OPTIONAL_STR_ATTRS:
+        if name in attrs:
+            attrs[name] = _as_str(attrs[name], where, f"root attribute {name}")
+    for name in OPTIONAL_BOOL_ATTRS:
+        if name in attrs:
+            attrs[name] = _as_bool(attrs[name], where, f"root attribute {name}")
+    if "created" in attrs:
+        try:
+            datetime.fromisoformat(attrs["created"])
+        except ValueError:
+            raise InputError(
+                where, f"root attribute created is {attrs['created']!r}, not an ISO 8601 date and time"
+            ) from None
+
+
+def _check_recording(rec: Recording, where: str) -> None:
+    """Check an in-memory recording as the reader checks a file (used before writing)."""
+    raw = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "kind": rec.kind,
+        "arrangement": rec.arrangement,
+        "dampers_installed": rec.dampers_installed,
+        "mass_config": rec.mass_config,
+        "mean_pressure_Pa": rec.mean_pressure_Pa,
+        "sample_rate_Hz": rec.sample_rate_Hz,
+        "channels": rec.channels,
+        "sprung_sensor_offset_m": rec.sprung_sensor_offset_m,
+    }
+    root = _check_root(raw, where)
+    _check_optional(dict(rec.attrs), where)
+    kind, fs, gname = root["kind"], root["sample_rate_Hz"], GROUP[root["kind"]]
+    members = rec.events if kind == "free-decay" else rec.steps
+    if not members:
+        raise InputError(f"{where}:/{gname}", f"group has no members (a {kind} recording needs {gname})")
+    for i, m in enumerate(members):
+        mwhere = f"{where}:/{gname}/{i:03d}"
+        data = np.asarray(m.acceleration)
+        _check_array_meta(data.shape, data.dtype, len(root["channels"]), mwhere)
+        if isinstance(m, Event):
+            attrs = {"impulse_side": m.impulse_side, "impulse_time_s": m.impulse_time_s}
+        else:
+            attrs = {"frequency_Hz": m.frequency_hz, "amplitude_m": m.amplitude_m}
+        _check_member(kind, attrs, data.shape[0], fs, mwhere)
+        _check_finite(data, root["channels"], fs, mwhere)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Writing
+
+
+def _write_open_file(f: h5py.File, rec: Recording) -> None:
+    for name, value in rec.attrs.items():
+        if name not in REQUIRED_ATTRS and value is not None:
+            f.attrs[name] = value
+    f.attrs["format"] = FORMAT
+    f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+    f.attrs["kind"] = rec.kind
+    f.attrs["arrangement"] = rec.arrangement
+    f.attrs["dampers_installed"] = np.bool_(rec.dampers_installed)
+    f.attrs["mass_config"] = np.int64(rec.mass_config)
+    f.attrs["mean_pressure_Pa"] = np.float64(rec.mean_pressure_Pa)
+    f.attrs["sample_rate_Hz"] = np.float64(rec.sample_rate_Hz)
+    f.attrs.create("channels", data=[str(c) for c in rec.channels], dtype=h5py.string_dtype())
+    f.attrs["sprung_sensor_offset_m"] = np.float64(rec.sprung_sensor_offset_m)
+
+    group = f.create_group(GROUP[rec.kind])
+    members = rec.events if rec.kind == "free-decay" else rec.steps
+    for i, m in enumerate(members):
+        g = group.create_group(f"{i:03d}")
+        g.create_dataset(
+            "acceleration",
+            data=np.asarray(m.acceleration),
+            compression="gzip",
+            compression_opts=COMPRESSION_LEVEL,
+            shuffle=True,
+        )
+        if isinstance(m, Event):
+            g.attrs["impulse_side"] = m.impulse_side
+            if m.impulse_time_s is not None:
+                g.attrs["impulse_time_s"] = np.float64(m.impulse_time_s)
+        else:
+            g.attrs["frequency_Hz"] = np.float64(m.frequency_hz)
+            g.attrs["amplitude_m"] = np.float64(m.amplitude_m)
+
+
+def _fsync(path: Path) -> None:
+    """Push a closed file's data to disk before it is renamed into place."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Value coercion: HDF5 attributes come back as numpy scalars, bytes or 1-element arrays
+
+
+def _scalar(value: Any) -> Any:
+    """Unwrap a 1-element array (as some writers, e.g. MATLAB, store scalars); other values unchanged."""
+    if isinstance(value, np.ndarray) and value.size == 1:
+        return value.reshape(-1)[0]
+    return value
+
+
+def _as_str(value: Any, where: str, label: str) -> str:
+    v = _scalar(value)
+    if isinstance(v, bytes):
+        try:
+            return v.decode("utf-8").rstrip("\0")
+        except UnicodeDecodeError:
+            raise InputError(where, f"{label} is not UTF-8 text") from None
+    if isinstance(v, str):
+        return str(v)
+    raise InputError(where, f"{label} must be a string, got {_describe(value)}")
+
+
+def _as_int(value: Any, where: str, label: str) -> int:
+    v = _scalar(value)
+    if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)):
+        return int(v)
+    raise InputError(where, f"{label} must be an integer, got {_describe(value)}")
+
+
+def _as_bool(value: Any, where: str, label: str) -> bool:
+    v = _scalar(value)
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)) and v in (0, 1):
+        return bool(v)
+    raise InputError(where, f"{label} must be a boolean (or 0/1), got {_describe(value)}")
+
+
+def _as_real(value: Any, where: str, label: str) -> float:
+    v = _scalar(value)
+    if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)):
+        return float(v)
+    raise InputError(where, f"{label} must be a number, got {_describe(value)}")
+
+
+def _one_of(value: str, allowed: tuple[str, ...], where: str, label: str) -> None:
+    if value not in allowed:
+        raise InputError(where, f"{label} is {value!r}, expected one of {', '.join(allowed)}")
+
+
+def _plain(value: Any) -> Any:
+    """Numpy scalars to Python ones and bytes to str, so `rec.attrs` is easy to use and to write back."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bytes):
+        try:
+            return value.decode("utf-8")
+        except UnicodeDecodeError:
+            return value
+    return value
+
+
+def _describe(value: Any) -> str:
+    """A short description of a value for messages, e.g. "str 'four'" or "array of shape (2, 3)"."""
+    if isinstance(value, h5py.Empty):
+        return "an empty attribute"
+    if isinstance(value, np.ndarray) and value.size != 1:
+        return f"an array of shape {value.shape}"
+    v = _scalar(value)
+    text = repr(v.item() if isinstance(v, np.generic) else v)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{type(v).__name__} {text}"
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else exc.__class__.__name__
