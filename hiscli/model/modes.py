@@ -120,8 +120,16 @@ def _newton(model, s0: complex, tol: float = 1e-12, maxit: int = 60) -> tuple[co
     return s, maxit, False
 
 
-def solve_modes(model, seed_iterations: int = 8) -> ModalResult:
-    """The four structural modes (bounce, roll, in/out-of-phase wheel hop) of a `HalfCar`."""
+def solve_modes(model, seed_iterations: int = 8, guesses: ModalResult | None = None) -> ModalResult:
+    """The four structural modes (bounce, roll, in/out-of-phase wheel hop) of a `HalfCar`.
+
+    `guesses` (the modes of a nearby model, e.g. the previous step of a fit) start Newton directly
+    and skip the seeding; if any of them fails to converge the full search runs.
+    """
+    if guesses is not None:
+        warm = _from_guesses(model, guesses)
+        if warm is not None:
+            return warm
     M, K = model.mech.M, model.mech.K
     w_mech = np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(M, K))))
     w_cap = 10.0 * w_mech.max()  # structural modes only, not line resonances
@@ -149,6 +157,23 @@ def solve_modes(model, seed_iterations: int = 8) -> ModalResult:
         if (ok and s.imag > 0 and abs(s) < w_cap
                 and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots)):
             roots.append((s, its))
+    return _classify(model, roots)
+
+
+def _from_guesses(model, guesses: ModalResult) -> ModalResult | None:
+    roots: list[tuple[complex, int]] = []
+    for m in guesses.modes:
+        s, its, ok = _newton(model, m.s)
+        if not ok or s.imag <= 0 or any(abs(s - r) <= 1e-6 * abs(s) for r, _ in roots):
+            return None
+        roots.append((s, its))
+    result = _classify(model, roots)
+    if [m.name for m in result.modes] != [m.name for m in guesses.modes]:
+        return None  # the modes swapped character: search afresh
+    return result
+
+
+def _classify(model, roots: list[tuple[complex, int]]) -> ModalResult:
     shapes, shares = [], []
     for s, _ in roots:
         B = model.dynamic_stiffness(np.array([s]))[0]

@@ -1,0 +1,224 @@
+"""Fit parameters with bounds, applied to a rig config, and bounded least squares with an honest report.
+
+A parameter is named by a config path (`hydraulics.cylinder.bore`, or the short forms `cylinder.bore`,
+`accumulator.gas_volume`) or by an alias:
+
+- `k_v_cyl` (or `k_v`): the loss coefficient of every cylinder damper valve in the circuits;
+- `k_v_acc`: the accumulator damper valve (added to the config if it has none).
+
+`least_squares_fit` wraps `scipy.optimize.least_squares` (trust-region reflective, bounds) and returns
+a `FitReport` with standard errors from the Jacobian, correlations, and warnings when a parameter sits
+at a bound or the problem is ill-conditioned (in the manner of lmfit's fit report).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from hiscli.config.schema import RigConfig
+from hiscli.errors import InputError
+
+ALIASES = {"k_v": "k_v_cyl"}
+ACC_VALVE = "accumulator_valve"
+
+
+@dataclass
+class Param:
+    """A free parameter: value (SI), bounds and a typical scale for the optimiser."""
+
+    name: str
+    value: float
+    lower: float = 0.0
+    upper: float = math.inf
+    scale: float | None = None
+
+    def __post_init__(self):
+        self.name = ALIASES.get(self.name, self.name)
+        if self.scale is None:
+            self.scale = abs(self.value) if self.value else 1.0
+        if not self.lower <= self.value <= self.upper:
+            raise InputError(f"parameter {self.name}", f"start value {self.value:g} outside its bounds "
+                             f"[{self.lower:g}, {self.upper:g}]")
+
+
+def resolve_path(name: str) -> list[str]:
+    """`cylinder.bore` -> ['hydraulics', 'cylinder', 'bore']; full paths pass through."""
+    keys = name.split(".")
+    top = set(RigConfig.model_fields)
+    if keys[0] in top:
+        return keys
+    from hiscli.config.schema import Hydraulics, Mechanics
+
+    if keys[0] in Hydraulics.model_fields:
+        return ["hydraulics", *keys]
+    if keys[0] in Mechanics.model_fields:
+        return ["mechanics", *keys]
+    raise InputError("--free", f"{name!r} is not a config path (e.g. cylinder.bore, accumulator.gas_volume)")
+
+
+def cylinder_valves(cfg: RigConfig) -> list[str]:
+    names = []
+    for br in cfg.hydraulics.circuits.values():
+        for comp in (*br.left, *br.right):
+            if cfg.hydraulics.components[comp].type == "valve" and comp not in names:
+                names.append(comp)
+    return names
+
+
+def get_param(cfg: RigConfig, name: str) -> float:
+    name = ALIASES.get(name, name)
+    h = cfg.hydraulics
+    if name == "k_v_cyl":
+        valves = cylinder_valves(cfg)
+        if not valves:
+            raise InputError("k_v_cyl", "the circuits hold no damper valve")
+        return float(h.components[valves[0]].loss_coefficient)
+    if name == "k_v_acc":
+        return float(h.components[h.accumulator.valve].loss_coefficient) if h.accumulator.valve else 0.0
+    node = cfg.model_dump()
+    for k in resolve_path(name):
+        key = int(k) if isinstance(node, dict) and k.isdigit() and int(k) in node else k
+        if not isinstance(node, dict) or key not in node:
+            raise InputError("--free", f"{name!r} is not a key of the config")
+        node = node[key]
+    if not isinstance(node, int | float) or isinstance(node, bool):
+        raise InputError("--free", f"{name!r} is not a number in the config")
+    return float(node)
+
+
+def with_params(cfg: RigConfig, values: dict[str, float]) -> RigConfig:
+    """A copy of `cfg` with each named parameter set (validated again, so bounds of the schema hold)."""
+    data = cfg.model_dump()
+    h = data["hydraulics"]
+    for name, v in values.items():
+        name = ALIASES.get(name, name)
+        if name == "k_v_cyl":
+            for comp in cylinder_valves(cfg):
+                h["components"][comp]["loss_coefficient"] = float(v)
+        elif name == "k_v_acc":
+            comp = h["accumulator"].get("valve") or ACC_VALVE
+            h["components"][comp] = {"type": "valve", "loss_coefficient": float(v)}
+            h["accumulator"]["valve"] = comp
+        else:
+            keys = resolve_path(name)
+            node = data
+            for k in keys[:-1]:
+                node = node[int(k) if k.isdigit() and int(k) in node else k]
+            node[keys[-1]] = float(v)
+    return RigConfig.model_validate(data)
+
+
+@dataclass
+class FitReport:
+    """Result of a bounded least-squares fit."""
+
+    names: list[str]
+    values: np.ndarray
+    stderr: np.ndarray
+    correlation: np.ndarray
+    residuals: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    success: bool
+    message: str
+    nfev: int
+    warnings: list[str] = field(default_factory=list)
+    condition: float = float("nan")
+    scale: np.ndarray | None = None  # typical magnitudes: "at a bound" means within 1e-4 of them
+
+    @property
+    def chi2(self) -> float:
+        return float(np.sum(self.residuals**2))
+
+    @property
+    def params(self) -> dict[str, float]:
+        return dict(zip(self.names, map(float, self.values), strict=True))
+
+    def at_bound(self) -> list[str]:
+        out = []
+        scale = self.scale if self.scale is not None else np.maximum(np.abs(self.values), 1e-30)
+        for n, v, lo, hi, sc in zip(self.names, self.values, self.lower, self.upper, scale, strict=True):
+            tol = 1e-4 * sc
+            if abs(v - lo) <= tol or (math.isfinite(hi) and abs(hi - v) <= tol):
+                out.append(n)
+        return out
+
+    def table(self):
+        import pandas as pd
+
+        return pd.DataFrame({"parameter": self.names, "value": self.values, "stderr": self.stderr,
+                             "lower": self.lower, "upper": self.upper,
+                             "at_bound": [n in self.at_bound() for n in self.names]})
+
+    def as_dict(self) -> dict:
+        return {"params": self.params, "stderr": dict(zip(self.names, map(float, self.stderr), strict=True)),
+                "correlation": self.correlation.tolist(), "chi2": self.chi2, "n_data": int(self.residuals.size),
+                "success": self.success, "message": self.message, "nfev": self.nfev,
+                "at_bound": self.at_bound(), "warnings": list(self.warnings), "condition": self.condition}
+
+    def __str__(self) -> str:
+        lines = [f"fit: {'converged' if self.success else 'NOT converged'} ({self.message}); "
+                 f"{self.nfev} evaluations; chi2 {self.chi2:.4g} over {self.residuals.size} residuals"]
+        for n, v, e in zip(self.names, self.values, self.stderr, strict=True):
+            rel = f" ({100 * e / abs(v):.2g} %)" if v and np.isfinite(e) else ""
+            lines.append(f"  {n:32s} = {v:.6g} ± {e:.2g}{rel}")
+        lines += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params: Sequence[Param],
+                      sigma_known: bool = True, max_nfev: int = 200) -> FitReport:
+    """Minimise ‖r(θ)‖² within bounds; standard errors from the Jacobian at the optimum.
+
+    With `sigma_known` the residuals are already divided by their standard deviations, so
+    cov = (JᵀJ)⁻¹; otherwise cov is scaled by the reduced chi-square χ²/(m − n).
+    """
+    names = [p.name for p in params]
+    scale = np.array([p.scale for p in params], dtype=float)
+    lo = np.array([p.lower for p in params], dtype=float)
+    hi = np.array([p.upper for p in params], dtype=float)
+    x0 = np.array([p.value for p in params], dtype=float) / scale
+
+    def fun(x):
+        return np.asarray(residual(dict(zip(names, x * scale, strict=True))), dtype=float)
+
+    res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
+                        diff_step=1e-6, max_nfev=max_nfev)
+    values = res.x * scale
+    Js = res.jac  # d r / d x in the scaled variables x = θ / scale (columns comparable)
+    m, n = Js.shape
+    warnings: list[str] = []
+    sv = np.linalg.svd(Js, compute_uv=False)
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    try:
+        cov = np.linalg.inv(Js.T @ Js) * np.outer(scale, scale)  # covariance of θ
+        if not sigma_known and m > n:
+            cov *= float(np.sum(res.fun**2)) / (m - n)
+        stderr = np.sqrt(np.clip(np.diag(cov), 0, None))
+        d = np.where(stderr > 0, stderr, np.nan)
+        corr = cov / np.outer(d, d)
+    except np.linalg.LinAlgError:
+        stderr = np.full(n, np.nan)
+        corr = np.full((n, n), np.nan)
+        warnings.append("uncertainties could not be estimated (singular Jacobian)")
+    report = FitReport(names=names, values=values, stderr=stderr, correlation=corr, residuals=res.fun,
+                       lower=lo, upper=hi, success=bool(res.success), message=str(res.message),
+                       nfev=int(res.nfev), warnings=warnings, condition=cond, scale=scale)
+    for name in report.at_bound():
+        warnings.append(f"{name} sits at its bound; its standard error is not meaningful")
+    if cond > 1e8:
+        warnings.append(f"ill-conditioned: the data barely constrain some combination of parameters "
+                        f"(condition number {cond:.2g})")
+    if n > 1 and np.all(np.isfinite(corr)):
+        iu = np.triu_indices(n, 1)
+        for i, j in zip(*iu, strict=True):
+            if abs(corr[i, j]) > 0.98:
+                warnings.append(f"{names[i]} and {names[j]} are strongly correlated (r = {corr[i, j]:+.3f})")
+    if not res.success:
+        warnings.append(f"the optimiser did not converge: {res.message}")
+    return report
