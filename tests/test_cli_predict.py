@@ -68,11 +68,13 @@ def _mutate(path: Path, old: str, new: str, tmp: Path) -> Path:
 
 BAD = [
     ("syntax", "name: UTS", "name: [UTS", "YAML syntax error"),
-    ("unknown key", "  half_track: 0.75 m", "  half_track: 0.75 m\n  halftrack: 3", "mechanics.halftrack: unknown key"),
+    ("unknown key", "  half_track: 0.75 m", "  half_track: 0.75 m\n  halftrack: 3",
+     "mechanics.halftrack: unknown key"),
     ("missing key", "  half_track: 0.75 m                     # b, c.g. to each strut\n", "",
      "mechanics.half_track: missing"),
     ("wrong dimension", "bore: 30.1 mm", "bore: 30.1 kg", "hydraulics.cylinder.bore"),
-    ("zero mass", "sprung_mass: 599.6 kg", "sprung_mass: 0 kg", "mass_configs.4.sprung_mass: must be positive"),
+    ("zero mass", "sprung_mass: 599.6 kg", "sprung_mass: 0 kg",
+     "mass_configs.4.sprung_mass: must be positive"),
     ("negative mass", "unsprung_mass: {left: 51.1 kg", "unsprung_mass: {left: -51.1 kg",
      "mechanics.unsprung_mass.left: must be positive"),
     ("negative length", "hose_1: {type: hose, bore: 12.7 mm, length: 300 mm",

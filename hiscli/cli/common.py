@@ -56,7 +56,8 @@ def load(config: Path, overrides) -> object:
 def resolve_setup(cfg, mass_config, arrangement, pressures):
     mc = mass_config if mass_config is not None else min(cfg.mass_configs)
     if mc not in cfg.mass_configs:
-        raise InputError("--mass-config", f"{mc} is not a mass config of this rig (has {sorted(cfg.mass_configs)})")
+        raise InputError("--mass-config",
+                         f"{mc} is not a mass config of this rig (has {sorted(cfg.mass_configs)})")
     arr = arrangement or cfg.hydraulics.arrangement
     ps = [parse_pressure(p) for p in pressures] or [cfg.hydraulics.mean_pressure]
     if arr != "none":

@@ -77,7 +77,8 @@ class FRFModel:
     def transmissibility(self, values: dict[str, float]) -> Transmissibility:
         cfg = with_params(self.cfg, values) if values else self.cfg
         d = self.data
-        return halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa).transmissibility(d.omega)
+        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa)
+        return model.transmissibility(d.omega)
 
     def magnitudes(self, values: dict[str, float]) -> np.ndarray:
         return self.transmissibility(values).magnitudes()
@@ -133,7 +134,8 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
     for end in (lo, hi):
         if g(end) <= 0:
             edges.append(end)
-            warnings.append("the profile interval reaches the edge of the search range (k_v poorly determined)")
+            warnings.append("the profile interval reaches the edge of the search range "
+                            "(k_v poorly determined)")
         else:
             edges.append(brentq(g, min(end, opt.x), max(end, opt.x), xtol=1e-7))
     ci = (float(10.0 ** edges[0]), float(10.0 ** edges[1]))

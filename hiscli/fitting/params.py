@@ -157,7 +157,8 @@ class FitReport:
 
     def as_dict(self) -> dict:
         return {"params": self.params, "stderr": dict(zip(self.names, map(float, self.stderr), strict=True)),
-                "correlation": self.correlation.tolist(), "chi2": self.chi2, "n_data": int(self.residuals.size),
+                "correlation": self.correlation.tolist(), "chi2": self.chi2,
+                "n_data": int(self.residuals.size),
                 "success": self.success, "message": self.message, "nfev": self.nfev,
                 "at_bound": self.at_bound(), "warnings": list(self.warnings), "condition": self.condition}
 

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hiscli.model.mechanics import Mechanics, chamber_areas
+from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
+
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
     """Pᵀ X Q for a stack X (n, k, k) and constant P (k, i), Q (k, j), as two BLAS products."""

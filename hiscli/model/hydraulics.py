@@ -16,7 +16,6 @@ import numpy as np
 from scipy import special
 
 
-
 def _mul2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a @ b for stacks of 2×2 matrices, written out (much faster than a batched matmul)."""
     out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
