@@ -29,7 +29,16 @@ def cfg():
 
 @pytest.fixture(scope="session")
 def shared() -> Path:
-    return _shared()
+    try:
+        return _shared()
+    except FileNotFoundError:
+        pytest.skip("../shared (the specs and references) is not next to this checkout")
+
+
+@pytest.fixture(scope="session")
+def paper_csv() -> Path:
+    """The paper's Table 3 as committed (a copy of shared/reference/paper-tables.csv)."""
+    return ROOT / "data" / "paper-table3.csv"
 
 
 @pytest.fixture

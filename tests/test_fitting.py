@@ -14,8 +14,8 @@ from hiscli.model import halfcar_from_config
 
 
 @pytest.fixture(scope="module")
-def paper(config_path):
-    t = read_modal_csv(config_path.parents[1] / "data" / "paper-table3.csv")
+def paper(paper_csv):
+    t = read_modal_csv(paper_csv)
     return ModalData(t.data, t.meta["arrangement"], float(t.meta["mean_pressure_Pa"]), t.source)
 
 

@@ -15,8 +15,8 @@ BAR = 1e5
 
 
 @pytest.fixture(scope="module")
-def paper_table3(shared):
-    return pd.read_csv(shared / "reference" / "paper-tables.csv", comment="#")
+def paper_table3(paper_csv):
+    return pd.read_csv(paper_csv, comment="#")
 
 
 def test_table3_modes_match_the_paper(cfg, paper_table3):
