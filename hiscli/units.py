@@ -60,6 +60,12 @@ def parse_quantity(value: object, dimension: str) -> float:
         if not text:
             raise ValueError(f"expected a {dimension} quantity, got an empty string")
         try:
+            number = float(text)  # a plain number in a string ("2e-5"): SI
+        except ValueError:
+            number = None
+        if number is not None:
+            return _finite(number, value)
+        try:
             q = ureg().Quantity(text)
         except Exception as exc:  # pint raises several types for unparsable text
             raise ValueError(f"cannot read {value!r} as a quantity ({type(exc).__name__})") from None
@@ -75,6 +81,10 @@ def parse_quantity(value: object, dimension: str) -> float:
                 ) from None
     else:
         raise ValueError(f"expected a number or a unit string for a {dimension}, got {type(value).__name__}")
+    return _finite(out, value)
+
+
+def _finite(out: float, value: object) -> float:
     if not math.isfinite(out):
         raise ValueError(f"{value!r} is not finite")
     return out

@@ -85,5 +85,10 @@ def halfcar_from_config(cfg: RigConfig, mass_config: int, arrangement: str | Non
     hyd = hydraulics_from_config(cfg, arrangement, p) if with_h else None
     tm = cfg.effects.top_mount_compliance
     mount = TopMount(tm.stiffness, tm.damping, tm.loss_factor) if tm is not None else None
+    vn = cfg.effects.valve_nonlinearity
+    valve_law = (vn.knee_flow, vn.slope_ratio) if vn is not None and vn.slope_ratio < 1 else None
+    cf = cfg.effects.coulomb_friction
+    friction = cf.force if cf is not None else 0.0
     label = {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": p if with_h else 0.0}
-    return HalfCar(mech=mech, hyd=hyd, top_mount=mount, label=label)
+    return HalfCar(mech=mech, hyd=hyd, top_mount=mount, valve_law=valve_law, friction_force=friction,
+                   label=label)

@@ -15,7 +15,7 @@ rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -30,6 +30,8 @@ def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.
     XQ = (X.reshape(n * k, k) @ Q).reshape(n, k, Q.shape[1])  # X Q
     return (np.swapaxes(XQ, 1, 2).reshape(-1, k) @ P).reshape(n, Q.shape[1], P.shape[1]).swapaxes(1, 2)
 
+
+C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
 
 # compressions (left, right) -> chambers 1..4: annulus fills (−), bore empties (+)
 S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
@@ -54,6 +56,8 @@ class HalfCar:
     mech: Mechanics
     hyd: HydraulicSystem | None
     top_mount: TopMount | None = None
+    valve_law: tuple[float, float] | None = None  # (knee_flow, slope_ratio) of valve_nonlinearity
+    friction_force: float = 0.0  # coulomb_friction per strut, N
     label: dict = field(default_factory=dict)
 
     # --- matrices of the paper ---------------------------------------------------------------
@@ -90,17 +94,29 @@ class HalfCar:
         Z = self.hyd.impedance(s)
         return s[:, None, None] * congruence(Z, self.A @ S_CHAMBERS)
 
-    def dynamic_stiffness(self, s: np.ndarray) -> np.ndarray:
-        """B(s) = s² M + s C + K + (hydraulic struts, through the top mounts if any), (n, 4, 4)."""
+    def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
+        """B(s) = s² M + s C + K + (hydraulic struts, through the top mounts if any), (n, 4, 4).
+
+        `strut_damping` (n, 2) adds per-frequency viscous coefficients across each strut (the
+        describing function of dry friction)."""
+        return self._assemble(s, strut_damping)[0]
+
+    def _assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
+        """B(s) and the map P(s) (n, 2, 4) from y to the cylinder compressions."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         m = self.mech
-        B = s[:, None, None] ** 2 * m.M + s[:, None, None] * m.C + m.K
-        if self.hyd is None:
-            return B
-        Kc = self.strut_stiffness(s)
         E = self.E
+        B = s[:, None, None] ** 2 * m.M + s[:, None, None] * m.C + m.K
+        if strut_damping is not None:
+            cd = np.zeros(s.shape + (2, 2), dtype=complex)
+            cd[:, 0, 0], cd[:, 1, 1] = strut_damping[:, 0], strut_damping[:, 1]
+            B = B + s[:, None, None] * congruence(cd, E)
+        P = np.broadcast_to(E, s.shape + E.shape)
+        if self.hyd is None:
+            return B, P
+        Kc = self.strut_stiffness(s)
         if self.top_mount is None:
-            return B + congruence(Kc, E)
+            return B + congruence(Kc, E), P
         # extended coordinates: cylinders between wheels and mount nodes z, mounts between z and body
         km = self.top_mount.dynamic_stiffness(s)[:, None, None] * np.eye(2)
         W = E + np.array([[0, 0, 1.0, m.half_track], [0, 0, 1.0, -m.half_track]])  # wheels only
@@ -110,8 +126,9 @@ class HalfCar:
         eye = np.eye(2)
         L_yz = -congruence(Kc, W, eye) - congruence(km, Bdy, eye)
         L_zz = Kc + km
-        red = L_yy - L_yz @ np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))
-        return B + red
+        z_of_y = -np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))  # z = z_of_y · y
+        red = L_yy + L_yz @ z_of_y
+        return B + red, W[None] - z_of_y
 
     # --- responses ---------------------------------------------------------------------------
     def road_frf(self, omega: np.ndarray) -> np.ndarray:
@@ -119,20 +136,112 @@ class HalfCar:
         s = 1j * np.asarray(omega, dtype=float)
         return np.linalg.solve(self.dynamic_stiffness(s), self.mech.road_forcing(s))
 
-    def transmissibility(self, omega: np.ndarray) -> Transmissibility:
-        """Right wheel, bounce (m/m) and roll (rad/m) per unit left-wheel displacement, complex."""
+    def transmissibility(self, omega: np.ndarray, amplitude: float | None = None) -> Transmissibility:
+        """Right wheel, bounce (m/m) and roll (rad/m) per unit left-wheel displacement, complex.
+
+        With `amplitude` (the left wheel's displacement amplitude, m) the amplitude-dependent elements
+        enter as describing functions solved to a fixed point (`response`); without it the model is
+        the paper's linear one."""
+        return self.response(omega, amplitude).transmissibility
+
+    def _solve_driven(self, s: np.ndarray, strut_damping=None):
+        B, P = self._assemble(s, strut_damping)
+        Yr = np.linalg.solve(B[:, 1:, 1:], -B[:, 1:, 0:1])[:, :, 0]
+        return np.column_stack([np.ones(s.shape[0], dtype=complex), Yr]), P
+
+    def response(self, omega: np.ndarray, amplitude: float | None = None, tol: float = 1e-7,
+                 max_iter: int = 400, relax: float = 0.5) -> Response:
+        r"""The driven response, with the describing functions iterated to a fixed point.
+
+        At the drive amplitude X every frequency's element amplitudes follow from the response:
+        cylinder compressions ĉ = |P y| X, chamber flows q = A S s c, valve flows and accumulator
+        flows through each circuit, strut compressions δ̂ = |E y| X.  They set the gas-law,
+        valve and friction describing functions (`hiscli.model.describing`), which are updated with
+        relaxation until the largest relative change is below `tol` at every frequency.
+        """
+        from hiscli.model.describing import EPS_MAX, coulomb_df, gas_law_df, valve_df
+
         omega = np.asarray(omega, dtype=float).reshape(-1)
-        B = self.dynamic_stiffness(1j * omega)
-        rhs = -B[:, 1:, 0:1]
-        Y = np.linalg.solve(B[:, 1:, 1:], rhs)[:, :, 0]
-        return Transmissibility(omega=omega, wheel_right=Y[:, 0], bounce=Y[:, 1], roll=Y[:, 2],
-                                label=dict(self.label))
+        s = 1j * omega
+        y, P = self._solve_driven(s)
+        info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
+        if amplitude is None or self.hyd is None and self.friction_force == 0:
+            return Response(omega, y, self, info)
+        hyd = self.hyd
+        n = omega.size
+        names = ("A", "B")
+        valve = {f"{c}.{side}": np.ones(n) for c in names for side in ("left", "right")}
+        gas = {c: np.ones(n) for c in names}
+        fric = np.zeros((n, 2))
+        model = self
+        w = np.full(n, relax)  # per-frequency relaxation, halved where the iteration oscillates
+        prev = np.full(n, np.inf)
+        for it in range(1, max_iter + 1):
+            y, P = model._solve_driven(s, fric if self.friction_force else None)
+            new_valve, new_gas, eps_max = {}, {}, 0.0
+            if hyd is not None:
+                c = np.einsum("nij,nj->ni", P, y) * amplitude  # cylinder compressions (complex, m)
+                q = (hyd.areas[None, :] * (c @ S_CHAMBERS.T)) * s[:, None]  # chamber outflows
+                for name in names:
+                    a, b = hyd.chambers(name)
+                    flows = model.hyd.circuit_flows(s, name, q[:, a], q[:, b])
+                    if self.valve_law is not None:
+                        knee, ratio = self.valve_law
+                        for side in ("left", "right"):
+                            q_valve = np.abs(flows[f"{side}_valve"])
+                            new_valve[f"{name}.{side}"] = valve_df(q_valve, knee, ratio)
+                    e = np.abs(flows["accumulator"] / s) / hyd.accumulator.mean_volume
+                    eps_max = max(eps_max, float(e.max()))
+                    new_gas[name] = gas_law_df(e, hyd.accumulator.polytropic_index)
+            new_fric = fric
+            if self.friction_force:
+                delta = np.abs(np.einsum("ij,nj->ni", self.E, y)) * amplitude
+                new_fric = coulomb_df(self.friction_force, omega[:, None], delta)
+            change = np.zeros(n)
+            for d_old, d_new in ((valve, new_valve), (gas, new_gas)):
+                for k, v in d_new.items():
+                    change = np.maximum(change, np.abs(v - d_old[k]) / np.abs(d_old[k]))
+            if self.friction_force:  # compared as φ = c/(c + c_ref) ∈ [0, 1): a stuck strut is φ → 1
+                phi_old, phi_new = fric / (fric + C_REF), new_fric / (new_fric + C_REF)
+                change = np.maximum(change, np.max(np.abs(phi_new - phi_old), axis=1))
+            w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
+            prev = change
+            for d_old, d_new in ((valve, new_valve), (gas, new_gas)):
+                for k, v in d_new.items():
+                    d_old[k] = d_old[k] + w * (v - d_old[k])
+            if self.friction_force:
+                phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
+                fric = C_REF * phi / (1.0 - phi)
+            if hyd is not None:
+                model = replace(self, hyd=replace(hyd, valve_scale=dict(valve), gas_scale=dict(gas)))
+            info.update(iterations=it, converged=change < tol)
+            if np.all(change < tol):
+                break
+        y, P = model._solve_driven(s, fric if self.friction_force else None)
+        info.update(valve_scale=valve, gas_scale=gas, strut_damping=fric, max_gas_swing=eps_max,
+                    gas_swing_valid=eps_max < EPS_MAX)
+        return Response(omega, y, model, info)
 
     def modes(self, **kw):
         """Complex modes: roots of det B(s) = 0 (see `hiscli.model.modes`)."""
         from hiscli.model.modes import solve_modes
 
         return solve_modes(self, **kw)
+
+
+@dataclass
+class Response:
+    """The driven response y (n, 4) per unit left-wheel displacement, with the model it was solved on."""
+
+    omega: np.ndarray
+    y: np.ndarray
+    model: HalfCar
+    info: dict
+
+    @property
+    def transmissibility(self) -> Transmissibility:
+        return Transmissibility(omega=self.omega, wheel_right=self.y[:, 1], bounce=self.y[:, 2],
+                                roll=self.y[:, 3], label=dict(self.model.label), info=self.info)
 
 
 @dataclass
@@ -144,6 +253,7 @@ class Transmissibility:
     bounce: np.ndarray
     roll: np.ndarray
     label: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
 
     CHANNELS = ("wheel_right", "bounce", "roll")
 

@@ -67,9 +67,10 @@ class AccumulatorSpec:
         tau = self.thermal_time_constant
         return (1.0 + s * tau) / (1.0 + s * tau / self.polytropic_index)
 
-    def impedance(self, s: np.ndarray) -> np.ndarray:
-        return accumulator_impedance(s, self.mean_volume, self.mean_pressure_abs, self.index(s),
-                                     self.valve_loss)
+    def impedance(self, s: np.ndarray, gas_scale: np.ndarray | float = 1.0) -> np.ndarray:
+        """Port impedance; `gas_scale` multiplies the gas stiffness (a describing function)."""
+        return accumulator_impedance(s, self.mean_volume, self.mean_pressure_abs,
+                                     self.index(s) * gas_scale, self.valve_loss)
 
 
 @dataclass(frozen=True)
@@ -84,8 +85,10 @@ class HydraulicSystem:
     accumulator: AccumulatorSpec
     line_model: str = "lumped"
     segments: int = 1
-    # per-valve k_v multipliers keyed 'A.left' etc. (describing functions of nonlinear valves)
+    # describing functions over the axis: k_v multipliers per branch ('A.left', ...) for nonlinear
+    # valves, and gas-stiffness multipliers per circuit ('A', 'B') for the nonlinear gas law
     valve_scale: dict[str, np.ndarray] = field(default_factory=dict)
+    gas_scale: dict[str, np.ndarray] = field(default_factory=dict)
 
     def chambers(self, circuit: str) -> tuple[int, int]:
         return ARRANGEMENTS[self.arrangement][circuit]
@@ -122,8 +125,44 @@ class HydraulicSystem:
         a, b = self.chambers(circuit)
         left = self._branch(medium, left_specs, a, circuit, "left")
         right = self._branch(medium, right_specs, b, circuit, "right")
-        junction = medium.junction(self.accumulator.impedance(medium.s))
+        junction = medium.junction(self.accumulator.impedance(medium.s, self.gas_scale.get(circuit, 1.0)))
         return left ** junction ** right.reversed
+
+    def circuit_flows(self, s: np.ndarray, circuit: str, q_a: np.ndarray, q_b: np.ndarray) -> dict:
+        """Flows inside one circuit for chamber outflows q_a, q_b (complex amplitudes over s).
+
+        Returns the flow through each branch's valve (`left_valve`, `right_valve`), the flow into the
+        accumulator (`accumulator`) and the junction pressure (`junction_pressure`).  The chamber
+        pressures come from Z; each branch is then walked element by element from its chamber.
+        """
+        s = np.asarray(s, dtype=complex)
+        medium = Medium(self.fluid, s)
+        Zc = circuit_impedance(self.circuit_transfer(s, circuit))
+        p_a = Zc[:, 0, 0] * q_a + Zc[:, 0, 1] * q_b
+        p_b = Zc[:, 1, 0] * q_a + Zc[:, 1, 1] * q_b
+        out = {}
+        a, b = self.chambers(circuit)
+        q_junction = []
+        for side, specs, ch, p, q in (("left", self.circuits[circuit][0], a, p_a, q_a),
+                                      ("right", self.circuits[circuit][1], b, p_b, q_b)):
+            x = np.stack([p, q], axis=-1)[..., None]
+            x = medium.chamber(self.chamber_volumes[ch]).T @ x
+            valve_flow = None
+            for spec in specs:
+                if isinstance(spec, ValveSpec):
+                    if valve_flow is None:
+                        valve_flow = x[:, 1, 0].copy()
+                    k = spec.loss_coefficient * self.valve_scale.get(f"{circuit}.{side}", 1.0)
+                    el = medium.valve(k)
+                else:
+                    el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
+                                     self.segments)
+                x = el.T @ x
+            out[f"{side}_valve"] = valve_flow if valve_flow is not None else np.zeros_like(q)
+            q_junction.append(x[:, 1, 0])
+            out["junction_pressure"] = x[:, 0, 0]
+        out["accumulator"] = q_junction[0] + q_junction[1]
+        return out
 
     def impedance(self, s: np.ndarray) -> np.ndarray:
         """Z(s) (n, 4, 4): chamber pressures from chamber outflows, p = Z q."""
@@ -134,7 +173,8 @@ class HydraulicSystem:
             a, b = self.chambers(name)
             # circuits built alike (same branches, chamber volumes and valve laws) are computed once
             key = (self.circuits[name], self.chamber_volumes[a], self.chamber_volumes[b],
-                   id(self.valve_scale.get(f"{name}.left")), id(self.valve_scale.get(f"{name}.right")))
+                   id(self.valve_scale.get(f"{name}.left")), id(self.valve_scale.get(f"{name}.right")),
+                   id(self.gas_scale.get(name)))
             if key not in done:
                 done[key] = circuit_impedance(self.circuit_transfer(s, name))
             Z[:, [a, a, b, b], [a, b, a, b]] = done[key].reshape(-1, 4)
