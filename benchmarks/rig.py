@@ -1,0 +1,87 @@
+"""Virtual-rig speed: a full stepped-sine campaign (79 steps, one batched RK4 run) against integrating the
+same steps one at a time with scipy.integrate.solve_ivp (RK45, rtol 1e-8), measured in the same run.
+
+solve_ivp is timed on a few steps spread over the band and extrapolated to all 79 (said in the output);
+the same steps' right-wheel transmissibility from both integrators is compared as a sanity check.
+
+    .venv/bin/python benchmarks/rig.py [--steps-ivp 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hiscli.config import load_config
+from hiscli.rig import RigOptions, build_system, ramped_sine_drive, resolve_setup, simulate_stepped_sine
+
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "uts-halfcar.yaml"
+
+
+def fundamental(x: np.ndarray, omega: float, fs: float) -> complex:
+    t = np.arange(len(x)) / fs
+    A = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
+    c = np.linalg.lstsq(A, x, rcond=None)[0]
+    return complex(c[0], -c[1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps-ivp", type=int, default=4, help="steps integrated by solve_ivp (extrapolated)")
+    ap.add_argument("--pressure-bar", type=float, default=25.0)
+    args = ap.parse_args()
+    cfg = load_config(CONFIG)
+    p = args.pressure_bar * 1e5
+    arrangement, fs = "anti-oppositional", 500.0
+
+    t0 = time.perf_counter()
+    rec, truth = simulate_stepped_sine(cfg, 4, arrangement, p, fs=fs, noise_std=0.0)
+    t_batch = time.perf_counter() - t0
+    n_steps = len(rec.steps)
+    print(f"batched RK4 campaign: {n_steps} steps, {truth['run_length_s']:.1f} s simulated each, "
+          f"dt = {truth['integrator']['dt_s'] * 1e3:g} ms: {t_batch:.2f} s")
+
+    # the same equations, one step at a time
+    setup = resolve_setup(cfg, 4, arrangement, p)
+    system = build_system(setup, RigOptions(), prescribe_left_wheel=True)
+    freqs = np.array(truth["frequencies_Hz"])
+    pick = np.unique(np.linspace(0, n_steps - 1, args.steps_ivp).round().astype(int))
+    t_end = truth["run_length_s"]
+    t_ivp, dev = 0.0, []
+    for i in pick:
+        w = 2 * math.pi * freqs[i]
+        t_ramp = np.array([truth["ramp_cycles"] / freqs[i]])
+        drive = ramped_sine_drive(truth["amplitude_m"], np.array([w]), t_ramp)
+        f = system.make_rhs(drive=drive)
+
+        def fun(t, x, f=f):
+            return f(t, x[None, :])[0]
+
+        n_rec = int(round(truth["record_s"][i] * fs))
+        t_eval = t_end - (n_rec - 1 - np.arange(n_rec)) / fs
+        t0 = time.perf_counter()
+        sol = solve_ivp(fun, (0.0, t_end), np.zeros(system.n_states),
+                        method="RK45", rtol=1e-8, atol=1e-11, t_eval=t_eval)
+        t_ivp += time.perf_counter() - t0
+        acc = np.array([system.accelerations(f(t, x[None, :]), drive(t))[0] for t, x in zip(sol.t, sol.y.T,
+                                                                                             strict=True)])
+        ref = fundamental(acc[:, 1], w, fs) / fundamental(acc[:, 0], w, fs)
+        a = rec.steps[i].acceleration
+        ours = fundamental(a[:, 3], w, fs) / fundamental(a[:, 2], w, fs)
+        dev.append(abs(abs(ours) / abs(ref) - 1))
+    per_step = t_ivp / len(pick)
+    t_ivp_all = per_step * n_steps
+    print(f"solve_ivp (RK45, rtol 1e-8), one step at a time: {len(pick)} of {n_steps} steps measured "
+          f"({per_step:.2f} s each), extrapolated to {n_steps}: {t_ivp_all:.1f} s")
+    print(f"speed-up of the batched campaign: {t_ivp_all / t_batch:.1f}x")
+    print(f"|T_wheel_right| batched vs solve_ivp on those steps (noise-free): max rel. diff "
+          f"{max(dev):.1e}")
+
+
+if __name__ == "__main__":
+    main()

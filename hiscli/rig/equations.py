@@ -1,0 +1,646 @@
+r"""Nonlinear time-domain equations of the virtual half-car rig, vectorised over a batch of runs.
+
+Everything is about the static equilibrium (constant preloads cancel) and SI.  The virtual rig shares only the
+configuration with the frequency-domain model (`hiscli.model`); nothing here imports it.
+
+Coordinates and kinematics
+--------------------------
+Generalised coordinates c = [y_wl, y_wr, y_v, θ] (m, m, m, rad), plus one rod-end node per strut
+[z_l, z_r] when top mounts are fitted.  θ > 0 lifts the left side; the body points above the struts are at
+y_v ± bθ (+ left).  Strut (cylinder) compressions δ = W c:
+
+    no mounts:  δ_l = y_wl − y_v − bθ,  δ_r = y_wr − y_v + bθ
+    mounts:     δ_l = y_wl − z_l,       δ_r = y_wr − z_r,      mount deflection d = z − (y_v ± bθ)
+
+The coil springs and mechanical dampers act on the suspension deflection E y (as in the frequency-domain
+mechanics): f_mech = −K y − C ẏ, K = Σ k e eᵀ over the spring elongation vectors e.
+
+Chambers 1 left annulus, 2 left bore, 3 right annulus, 4 right bore.  Chamber outflows into the circuits
+(piston flows) are q = G ċ with G = diag(A) S W, S = [[−1, 0], [1, 0], [0, −1], [0, 1]] (compression
+empties the bore, fills the annulus).  The chamber pressures p (perturbations) act on the mechanics as the
+generalised force −Gᵀ p (= D1 A p, power −pᵀq).  Circuits per arrangement: anti-oppositional
+A = {1, 4}, B = {2, 3}; anti-synchronous A = {1, 3}, B = {2, 4}; each circuit's `left` branch serves its
+left chamber, `right` its right chamber.
+
+Hydraulics (nominal: lumped incompressible lines)
+-------------------------------------------------
+Branch i (chamber → cylinder valve → lines → junction) has laminar resistance R_i = Σ 128 μ l/(π d⁴),
+inertance L_i = Σ ρ l/A_line, and valve loss k_v,i.  With incompressible lines the branch flow is the
+piston flow q_i, so
+
+    p_i = Δp_J,c + Δp_v(q_i) + R_i q_i + L_i q̇_i,     Δp_J,c = p_gas,c − p_m + k_v,acc Σ_{j∈c} q_j,
+
+and the line inertance is an added mass through the kinematics: (M + Gᵀ L G) c̈ = … (solved exactly, the
+mass matrix is constant).  The accumulator gas volume is V_c = V_m − Σ_{i∈c} (G c)_i, charged isothermally
+from the precharge, V_m = V_0 p_0/p_m (absolute), then p_gas = p_m (V_m/V)^n.
+
+Effects (specs/effects.md; absent = nominal exactly)
+----------------------------------------------------
+- top_mount_compliance: mount k, c (+ loss factor η as c_eq = η k/ω_ref) between z and the body point.  The
+  rod node is massless: it still has mass through the line inertance (Gᵀ L G), which keeps M regular;
+  only if it would be singular is `RigOptions.mount_node_mass_fallback` added.
+- valve_nonlinearity: Δp_v(q) = k_v [r q + (1 − r) q_k sat_ε(q/q_k)], r = slope_ratio, q_k = knee_flow,
+  sat_ε(x) = [√((x+1)² + ε²) − √((x−1)² + ε²)]/(2/√(1+ε²)), a hyperbolic smooth clip to ±1, odd, with
+  sat_ε'(0) = 1 exactly (incremental k_v below the knee, r k_v above), ε = `valve_knee_smoothing`.
+- coulomb_friction: F tanh(δ̇/v_ε) opposing each strut's (cylinder's) relative velocity, and optionally
+  F_g tanh(ẏ_w/v_ε) on each unsprung mass's guide bearings; v_ε = `friction_velocity`.
+- gas_polytropic: index n replaces the config's.  With a thermal time constant τ the gas temperature
+  ϑ = T/T_w − 1 (wall at the mean temperature T_w) obeys the gas energy equation with heat exchange,
+
+      ϑ̇ = −(n − 1)(1 + ϑ) V̇/V − (n/τ) ϑ,      p_gas = p_m (V_m/V)(1 + ϑ),
+
+  isothermal for slow motion, polytropic with index n for fast.  Linearised, the effective index is
+  n(s) = (1 + sτ)/(1 + sτ/n), the frequency-domain model's convention (τ is the constant-pressure thermal
+  time constant m c_p/(hA); the constant-volume one is τ/n).
+- fluid_compliance: one pressure node per branch at the middle of its lines (a T-section): compliance
+  C_i = V_i/β_e on the branch's fluid volume (lines + chamber dead volume), inertance and resistance split
+  L_i/2, R_i/2 on either side.  States: node pressures P_i and junction-side flows Q_i:
+
+      p_i = P_i + Δp_v(q_i) + (R_i/2) q_i + (L_i/2) q̇_i,     C_i Ṗ_i = q_i − Q_i,
+      (L_i/2) Q̇_i = P_i − (R_i/2) Q_i − Δp_J,c,           V_c = V_m − Σ_{i∈c} [(G c)_i − C_i P_i].
+
+  This adds fast modes (Helmholtz ω ≈ √(2/(L_i C_i)), valve time constant k_v C_i); the step is chosen from
+  the linearisation (`max_stable_rate`), which makes low bulk moduli cheap and the oil's 1.5 GPa costly.
+
+Form of the equations
+---------------------
+The descriptor system M_X Ẋ = A_X X + Γ φ(J X + j0) + b(t) over X = [c, ċ, extras] is reduced by the
+prescribed coordinates (the driven left wheel: u = [y, ẏ, ÿ] given) and solved for Ẋ once, at build time:
+
+    Ẋ = A x + B_u u + F φ(J x + J_u u + j0) + g p(t),
+
+a Lur'e form: three small matrix products and a few elementwise nonlinearities per evaluation, for all
+runs of the batch at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from hiscli.config.schema import Effects, Hose, Pipe, RigConfig, Valve
+from hiscli.errors import InputError
+from hiscli.units import P_ATM
+
+# chambers 0..3 of each circuit (rig of record): (left chamber, right chamber)
+ARRANGEMENTS: dict[str, dict[str, tuple[int, int]]] = {
+    "anti-oppositional": {"A": (0, 3), "B": (1, 2)},
+    "anti-synchronous": {"A": (0, 2), "B": (1, 3)},
+}
+CIRCUITS = ("A", "B")
+# strut compressions (left, right) -> chamber outflows per unit area: annulus fills (−), bore empties (+)
+S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+COORDS = ("y_wl", "y_wr", "y_v", "theta")
+
+
+@dataclass(frozen=True)
+class RigOptions:
+    """Numerical and modelling knobs of the virtual rig (all recorded in the truth sidecar)."""
+
+    friction_velocity: float = 5e-4  # m/s, v_ε of the smoothed Coulomb law F tanh(v/v_ε)
+    guide_friction_force: float = 0.0  # N per unsprung mass (guide bearings), same law; 0 = off
+    valve_knee_smoothing: float = 0.05  # ε of sat_ε, as a fraction of the knee flow
+    mount_loss_reference_hz: float | None = None  # ω_ref/2π for η; None: drive frequency / 3 Hz
+    mount_node_mass: float = 0.0  # kg at each rod node (massless by default)
+    mount_node_mass_fallback: float = 0.2  # kg, added only if the node would have no mass at all
+    line_resistance: bool = True  # False: R = 0 in every line (conservative test rig)
+    step_rate_limit: float = 1.5  # RK4 step chosen so that |λ|max·dt ≤ this (stability region ≈ 2.8)
+    drive_phase_limit: float = 0.3  # and ω_drive·dt ≤ this (accuracy of the forced response)
+    substeps: int | None = None  # integrator steps per sample; None = from the two limits above
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+# --- the physical setup -----------------------------------------------------------------------------
+
+
+@dataclass
+class Setup:
+    """Resolved SI parameters of one rig setup (what the truth sidecar reports)."""
+
+    arrangement: str
+    mass_config: int
+    mean_pressure: float  # gauge Pa (0 when arrangement is none)
+    half_track: float
+    unsprung_mass: tuple[float, float]
+    sprung_mass: float
+    roll_inertia: float
+    suspension_stiffness: tuple[float, float]
+    suspension_damping: tuple[float, float]
+    tyre_stiffness: tuple[float, float]
+    tyre_damping: tuple[float, float]
+    effects: Effects
+    dampers_installed: bool = True
+    # hydraulics (empty/zero when arrangement is none), per chamber 0..3
+    areas: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    branch_resistance: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    branch_inertance: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    branch_volume: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    branch_compliance: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    valve_loss: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    accumulator_valve_loss: float = 0.0
+    gas_volume_precharge: float = 0.0
+    precharge_abs: float = 0.0
+    mean_pressure_abs: float = 0.0
+    polytropic_index: float = 1.4
+    thermal_time_constant: float | None = None
+
+    @property
+    def hydraulic(self) -> bool:
+        return self.arrangement != "none"
+
+    @property
+    def mean_gas_volume(self) -> float:
+        """Isothermal charging V_m = V_0 p_0/p_m (absolute)."""
+        return self.gas_volume_precharge * self.precharge_abs / self.mean_pressure_abs
+
+    def circuit_chambers(self) -> dict[str, tuple[int, int]]:
+        return ARRANGEMENTS[self.arrangement]
+
+    def as_dict(self) -> dict:
+        out = {}
+        for k, v in asdict(self).items():
+            if k == "effects":
+                v = self.effects.model_dump(mode="json", exclude_none=True)
+            elif isinstance(v, np.ndarray):
+                v = v.tolist()
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[k] = v
+        if self.hydraulic:
+            out["mean_gas_volume"] = self.mean_gas_volume
+            out["circuits"] = {k: list(v) for k, v in self.circuit_chambers().items()}
+        return out
+
+
+def merge_effects(base: Effects, overrides: dict | None) -> Effects:
+    """`base` with `overrides` {name: {param: value} | None} merged on top, validated by the schema.
+
+    None removes an effect.  Unknown names/parameters or impossible values raise InputError('--effect').
+    """
+    if not overrides:
+        return base
+    from pydantic import ValidationError
+
+    known = Effects.model_fields
+    merged = base.model_dump(exclude_none=True)
+    for name, params in overrides.items():
+        if name not in known:
+            raise InputError("--effect", f"unknown effect {name!r} (known: {', '.join(known)})")
+        if params is None:
+            merged.pop(name, None)
+            continue
+        if not isinstance(params, dict):
+            raise InputError("--effect", f"{name}: parameters must be a mapping, got {params!r}")
+        cls = known[name].annotation.__args__[0]  # TopMount | None -> TopMount
+        for p in params:
+            if p not in cls.model_fields:
+                raise InputError("--effect", f"{name}: unknown parameter {p!r} "
+                                 f"(parameters: {', '.join(cls.model_fields)})")
+        merged[name] = {**merged.get(name, {}), **params}
+    try:
+        out = Effects.model_validate(merged)
+    except ValidationError as err:
+        e = err.errors()[0]
+        where = ".".join(str(x) for x in e["loc"])
+        raise InputError("--effect", f"{where}: {e['msg']}") from None
+    gp = out.gas_polytropic
+    if gp is not None and not 1.0 <= gp.n <= 1.67:
+        raise InputError("--effect", f"gas_polytropic.n: {gp.n:g} outside [1, 1.67] "
+                         "(isothermal to monatomic)")
+    return out
+
+
+def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
+                  mean_pressure: float | None = None, effects: dict | None = None,
+                  dampers_installed: bool = True, options: RigOptions | None = None) -> Setup:
+    """All SI parameters of one setup from the config (+ overrides), in the rig's lumped terms."""
+    opts = options or RigOptions()
+    arrangement = arrangement or cfg.hydraulics.arrangement
+    if arrangement not in (*ARRANGEMENTS, "none"):
+        raise InputError("--arrangement", f"unknown arrangement {arrangement!r}")
+    if mass_config not in cfg.mass_configs:
+        raise InputError("--mass-config", f"mass config {mass_config} is not in the config "
+                         f"(has {sorted(cfg.mass_configs)})")
+    fx = merge_effects(cfg.effects, effects)
+    me, mc, h = cfg.mechanics, cfg.mass_configs[mass_config], cfg.hydraulics
+    hyd = arrangement != "none"
+    unsprung, sprung, inertia = me.unsprung_mass, mc.sprung_mass, mc.roll_inertia
+    if not hyd:
+        unsprung = me.unsprung_mass_without_hydraulics or unsprung
+        sprung = mc.sprung_mass_without_hydraulics or sprung
+        inertia = mc.roll_inertia_without_hydraulics or inertia
+    p_mean = h.mean_pressure if mean_pressure is None else float(mean_pressure)
+    s = Setup(
+        arrangement=arrangement, mass_config=mass_config, mean_pressure=p_mean if hyd else 0.0,
+        half_track=me.half_track, unsprung_mass=(unsprung.left, unsprung.right),
+        sprung_mass=sprung, roll_inertia=inertia,
+        suspension_stiffness=(me.suspension_stiffness.left, me.suspension_stiffness.right),
+        suspension_damping=(me.suspension_damping.left, me.suspension_damping.right),
+        tyre_stiffness=(me.tyre_stiffness.left, me.tyre_stiffness.right),
+        tyre_damping=(me.tyre_damping.left, me.tyre_damping.right),
+        effects=fx, dampers_installed=dampers_installed,
+    )
+    if not hyd:
+        return s
+    acc = h.accumulator
+    if p_mean <= acc.precharge:
+        raise InputError("--pressure", f"mean pressure {p_mean / 1e5:g} bar is at or below the accumulator "
+                         f"precharge {acc.precharge / 1e5:g} bar (diaphragm bottomed)")
+    rho, mu = h.fluid.density, h.fluid.viscosity
+    a_p = np.pi * h.cylinder.bore**2 / 4.0
+    a_a = np.pi * (h.cylinder.bore**2 - h.cylinder.rod**2) / 4.0
+    s.areas = np.array([a_a, a_p, a_a, a_p])
+    chamber_volume = h.cylinder.dead_volume + s.areas * h.cylinder.stroke / 2.0
+    beta = fx.fluid_compliance.bulk_modulus if fx.fluid_compliance is not None else None
+    R, L, V, kv = (np.zeros(4) for _ in range(4))
+    for cname, (ia, ib) in ARRANGEMENTS[arrangement].items():
+        branches = h.circuits[cname]
+        for idx, names in ((ia, branches.left), (ib, branches.right)):
+            for name in names:
+                comp = h.components[name]
+                if isinstance(comp, Valve):
+                    kv[idx] += comp.loss_coefficient if dampers_installed else 0.0
+                elif isinstance(comp, Pipe | Hose):
+                    area = np.pi * comp.bore**2 / 4.0
+                    R[idx] += 128.0 * mu * comp.length / (np.pi * comp.bore**4)
+                    L[idx] += rho * comp.length / area
+                    V[idx] += area * comp.length
+    if not opts.line_resistance:
+        R[:] = 0.0
+    s.branch_resistance, s.branch_inertance, s.valve_loss = R, L, kv
+    s.branch_volume = V + chamber_volume
+    if beta is not None:
+        if np.any(L <= 0):
+            raise InputError("--effect", "fluid_compliance needs at least one line in every branch")
+        s.branch_compliance = s.branch_volume / beta
+    s.accumulator_valve_loss = h.components[acc.valve].loss_coefficient if acc.valve else 0.0
+    s.gas_volume_precharge = acc.gas_volume
+    s.precharge_abs = acc.precharge + P_ATM
+    s.mean_pressure_abs = p_mean + P_ATM
+    s.polytropic_index = acc.polytropic_index
+    if fx.gas_polytropic is not None:
+        s.polytropic_index = fx.gas_polytropic.n
+        s.thermal_time_constant = fx.gas_polytropic.thermal_time_constant
+    return s
+
+
+# --- smooth nonlinear laws --------------------------------------------------------------------------
+
+
+def smooth_clip(x: np.ndarray, eps: float) -> np.ndarray:
+    """sat_ε(x): odd, smooth clip of x to about ±1, slope exactly 1 at 0; ε → 0 gives clip(x, −1, 1)."""
+    e2 = eps * eps
+    return (np.sqrt((x + 1.0) ** 2 + e2) - np.sqrt((x - 1.0) ** 2 + e2)) * (0.5 * np.sqrt(1.0 + e2))
+
+
+# --- the reduced Lur'e system -----------------------------------------------------------------------
+
+
+@dataclass
+class RigSystem:
+    """Ẋ = A x + B_u u + F φ(J x + J_u u + j0) (+ per-batch mount damping, + pulse forcing).
+
+    x: (batch, n) states named `state_names`; u: (batch, 3 n_p) = [positions, velocities, accelerations] of
+    the prescribed coordinates.  `blocks` evaluate φ from a: each is (fn, arg slice, phi slice).
+    """
+
+    setup: Setup
+    options: RigOptions
+    state_names: list[str]
+    prescribed: list[str]
+    A: np.ndarray
+    Bu: np.ndarray
+    F: np.ndarray
+    J: np.ndarray
+    Ju: np.ndarray
+    j0: np.ndarray
+    blocks: list
+    A1: np.ndarray  # per-run mount damping: Ẋ += c_b (A1 x + B1 u)
+    B1: np.ndarray
+    force_map: np.ndarray  # (n, 4): generalised forces on y -> Ẋ
+    out_x: np.ndarray  # (n, 4) maps Ẋ to ÿ = [ÿ_wl, ÿ_wr, ÿ_v, θ̈]
+    out_u: np.ndarray  # (3 n_p, 4) maps u to the prescribed accelerations
+    gas_args: slice | None  # where w = V/V_m sits in a (for the observed gas pressure)
+    mount_damping: float = 0.0  # N s/m per strut in A (k η/ω_ref included when ω_ref is fixed)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    def phi(self, a: np.ndarray) -> np.ndarray:
+        out = np.empty(a.shape[:-1] + (self.F.shape[1],))
+        for fn, sa, sp in self.blocks:
+            out[..., sp] = fn(a[..., sa])
+        return out
+
+    def make_rhs(self, drive=None, pulses=None, mount_damping_extra: np.ndarray | None = None):
+        """f(t, x) -> Ẋ for a batch, with optional `drive(t) -> u`, `pulses(t) -> (batch, 4)` forces.
+
+        `mount_damping_extra` (batch,) adds c_b per run (a loss factor at each run's own frequency).
+        """
+        AT, BuT, FT, JT, JuT = (m.T.copy() for m in (self.A, self.Bu, self.F, self.J, self.Ju))
+        j0, GT, phi = self.j0, self.force_map.T.copy(), self.phi
+        has_nl = self.F.shape[1] > 0
+        if mount_damping_extra is not None:  # per-run matrices (batch, n, n)
+            cb = np.asarray(mount_damping_extra, dtype=float)[:, None, None]
+            AT, BuT = AT[None] + cb * self.A1.T[None], BuT[None] + cb * self.B1.T[None]
+
+        def mat(x, M):
+            return np.matmul(x[:, None, :], M)[:, 0, :] if M.ndim == 3 else x @ M
+
+        def f(t: float, x: np.ndarray) -> np.ndarray:
+            dx = mat(x, AT)
+            u = drive(t) if drive is not None else None
+            if u is not None:
+                dx += mat(u, BuT)
+            if has_nl:
+                a = x @ JT + j0
+                if u is not None:
+                    a += u @ JuT
+                dx += phi(a) @ FT
+            if pulses is not None:
+                dx += pulses(t) @ GT
+            return dx
+
+        return f
+
+    def accelerations(self, dx: np.ndarray, u: np.ndarray | None) -> np.ndarray:
+        """ÿ = [ÿ_wl, ÿ_wr, ÿ_v, θ̈] (batch, 4) from Ẋ and the prescribed accelerations."""
+        acc = dx @ self.out_x
+        if u is not None:
+            acc += u @ self.out_u
+        return acc
+
+    def gas_pressure(self, x: np.ndarray, u: np.ndarray | None) -> np.ndarray | None:
+        """Gas pressure perturbation p_gas − p_m per circuit (batch, 2), or None without hydraulics."""
+        if self.gas_args is None:
+            return None
+        a = x @ self.J[self.gas_args].T + self.j0[self.gas_args]
+        if u is not None:
+            a += u @ self.Ju[self.gas_args].T
+        w = a[:, :2]
+        s = self.setup
+        if s.thermal_time_constant is None:
+            return s.mean_pressure_abs * (w ** (-s.polytropic_index) - 1.0)
+        return s.mean_pressure_abs * ((1.0 + a[:, 2:4]) / w - 1.0)
+
+    def jacobian(self, mount_damping_extra: float = 0.0) -> np.ndarray:
+        """∂Ẋ/∂x at equilibrium (u = 0), by central differences over a batch of perturbed states."""
+        n = self.n_states
+        scale = np.array([_STATE_SCALE[name.split(":")[0]] for name in self.state_names])
+        eps = 1e-6 * scale
+        f = self.make_rhs(mount_damping_extra=np.full(2 * n, mount_damping_extra)
+                          if mount_damping_extra else None)
+        X = np.vstack([np.diag(eps), -np.diag(eps)])
+        d = f(0.0, X)
+        return ((d[:n] - d[n:]) / (2.0 * eps[:, None])).T
+
+    def max_stable_rate(self, mount_damping_extra: float = 0.0) -> float:
+        """Spectral radius of the linearisation, max |λ| (1/s): sets the explicit step."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.jacobian(mount_damping_extra)))))
+
+
+_STATE_SCALE = {"pos": 1e-3, "vel": 1e-2, "P": 1e4, "Q": 1e-4, "gas_temp": 1e-2}
+
+
+def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left_wheel: bool = False,
+                 mount_loss_omega: float | None = None) -> RigSystem:
+    """Assemble the descriptor equations of `setup` and reduce them to a `RigSystem`.
+
+    `mount_loss_omega` (rad/s) turns a top-mount loss factor η into the viscous c = η k/ω_ref in A; with
+    None the loss factor must be supplied per run through `make_rhs(mount_damping_extra=...)`.
+    """
+    opts = options or RigOptions()
+    s, fx = setup, setup.effects
+    b = s.half_track
+    hyd = s.hydraulic
+    mount = fx.top_mount_compliance if hyd else None
+    compl = hyd and fx.fluid_compliance is not None
+    thermal = hyd and s.thermal_time_constant is not None
+
+    # coordinates
+    coord_names = list(COORDS) + (["z_l", "z_r"] if mount else [])
+    nc = len(coord_names)
+    e_sl = np.zeros(nc)
+    e_sl[:4] = [1.0, 0.0, -1.0, -b]
+    e_sr = np.zeros(nc)
+    e_sr[:4] = [0.0, 1.0, -1.0, b]
+    e_w = np.eye(nc)[:2]
+    if mount:
+        W = np.zeros((2, nc))
+        W[0, 0], W[0, 4], W[1, 1], W[1, 5] = 1.0, -1.0, 1.0, -1.0
+        H = np.zeros((2, nc))  # mount deflection z − (y_v ± bθ)
+        H[0, [2, 3, 4]] = [-1.0, -b, 1.0]
+        H[1, [2, 3, 5]] = [-1.0, b, 1.0]
+    else:
+        W = np.vstack([e_sl, e_sr])
+        H = np.zeros((2, nc))
+
+    ks, cs, kt, ct = s.suspension_stiffness, s.suspension_damping, s.tyre_stiffness, s.tyre_damping
+    K = ks[0] * np.outer(e_sl, e_sl) + ks[1] * np.outer(e_sr, e_sr) + kt[0] * np.outer(e_w[0], e_w[0]) \
+        + kt[1] * np.outer(e_w[1], e_w[1])
+    C = cs[0] * np.outer(e_sl, e_sl) + cs[1] * np.outer(e_sr, e_sr) + ct[0] * np.outer(e_w[0], e_w[0]) \
+        + ct[1] * np.outer(e_w[1], e_w[1])
+    Mc = np.diag([*s.unsprung_mass, s.sprung_mass, s.roll_inertia] + [opts.mount_node_mass] * (nc - 4))
+
+    mount_c = 0.0
+    info: dict = {}
+    if mount:
+        K += mount.stiffness * H.T @ H
+        mount_c = mount.damping
+        if mount.loss_factor > 0 and mount_loss_omega is not None:
+            mount_c += mount.loss_factor * mount.stiffness / mount_loss_omega
+        C += mount_c * H.T @ H
+
+    # extras: node pressures P (4), junction-side flows Q (4), gas temperatures (2)
+    extra_names: list[str] = []
+    if compl:
+        extra_names += [f"P:{i + 1}" for i in range(4)] + [f"Q:{i + 1}" for i in range(4)]
+    if thermal:
+        extra_names += ["gas_temp:A", "gas_temp:B"]
+    ne = len(extra_names)
+    n = 2 * nc + ne
+    iP, iQ = 2 * nc, 2 * nc + 4
+    iT = 2 * nc + (8 if compl else 0)
+    vel = slice(nc, 2 * nc)
+
+    MX = np.eye(n)
+    AX = np.zeros((n, n))
+    AX[:nc, vel] = np.eye(nc)
+    arg_rows: list[np.ndarray] = []
+    arg_off: list[float] = []
+    gam_cols: list[np.ndarray] = []
+    blocks_spec: list[tuple] = []  # (fn, n_args, n_phi)
+    gas_args = None
+
+    if hyd:
+        G = np.diag(s.areas) @ S_CHAMBERS @ W  # (4, nc): piston outflows q = G ċ
+        L_p = s.branch_inertance / 2.0 if compl else s.branch_inertance
+        R_p = s.branch_resistance / 2.0 if compl else s.branch_resistance
+        vn = fx.valve_nonlinearity
+        r = vn.slope_ratio if vn is not None else 1.0
+        Mc = Mc + G.T @ np.diag(L_p) @ G
+        C = C + G.T @ np.diag(R_p + r * s.valve_loss) @ G
+        chambers = s.circuit_chambers()
+        Pc = np.zeros((4, 2))  # chamber -> circuit membership
+        for j, cn in enumerate(CIRCUITS):
+            Pc[list(chambers[cn]), j] = 1.0
+        N = Pc.T @ G  # (2, nc): net volume displaced into each circuit
+        k_acc = s.accumulator_valve_loss
+        Vm, pm = s.mean_gas_volume, s.mean_pressure_abs
+        if compl:
+            Ci = s.branch_compliance
+            MX[iP:iP + 4, iP:iP + 4] = np.diag(Ci)
+            MX[iQ:iQ + 4, iQ:iQ + 4] = np.diag(s.branch_inertance / 2.0)
+            AX[vel, iP:iP + 4] = -G.T  # node pressure acts on the pistons
+            AX[iP:iP + 4, vel] = G  # C Ṗ = q − Q
+            AX[iP:iP + 4, iQ:iQ + 4] = -np.eye(4)
+            AX[iQ:iQ + 4, iP:iP + 4] = np.eye(4)  # (L/2) Q̇ = P − (R/2) Q − Δp_J
+            AX[iQ:iQ + 4, iQ:iQ + 4] = -np.diag(s.branch_resistance / 2.0) - k_acc * Pc @ Pc.T
+        else:
+            C = C + k_acc * N.T @ N
+        # gas: w = V/V_m = 1 − (N c − Σ C P)/V_m, optionally with ϑ and the net inflow ṅ
+        w_rows = np.zeros((2, n))
+        w_rows[:, :nc] = -N / Vm
+        if compl:
+            w_rows[:, iP:iP + 4] = (Pc * Ci[:, None]).T / Vm
+        nd_rows = np.zeros((2, n))
+        if compl:
+            nd_rows[:, iQ:iQ + 4] = Pc.T
+        else:
+            nd_rows[:, vel] = N
+        g_p = np.zeros((n, 2))  # where the gas pressure acts
+        if compl:
+            g_p[iQ:iQ + 4, :] = -Pc
+        else:
+            g_p[vel, :] = -N.T
+        gas_args = slice(0, 4 if thermal else 2)
+        arg_rows.append(w_rows)
+        arg_off += [1.0, 1.0]
+        if thermal:
+            t_rows = np.zeros((2, n))
+            t_rows[:, iT:iT + 2] = np.eye(2)
+            arg_rows += [t_rows, nd_rows]
+            arg_off += [0.0] * 4
+            g_t = np.zeros((n, 2))
+            g_t[iT:iT + 2] = np.eye(2)
+            gam_cols += [g_p, g_t]
+            AX[iT:iT + 2, iT:iT + 2] = -(s.polytropic_index / s.thermal_time_constant) * np.eye(2)
+            blocks_spec.append((_gas_thermal(pm, Vm, s.polytropic_index), 6, 4))
+        else:
+            gam_cols.append(g_p)
+            blocks_spec.append((_gas_polytropic(pm, s.polytropic_index), 2, 2))
+        if vn is not None and r < 1.0:
+            q_rows = np.zeros((4, n))
+            q_rows[:, vel] = G
+            arg_rows.append(q_rows)
+            arg_off += [0.0] * 4
+            g_v = np.zeros((n, 4))
+            g_v[vel] = -G.T
+            gam_cols.append(g_v)
+            blocks_spec.append((_valve_excess(s.valve_loss * (1.0 - r), vn.knee_flow,
+                                              opts.valve_knee_smoothing), 4, 4))
+
+    fr = fx.coulomb_friction
+    f_strut = fr.force if fr is not None else 0.0
+    if f_strut > 0 or opts.guide_friction_force > 0:
+        rows = np.zeros((4, n))
+        rows[:2, vel] = W  # strut relative velocities δ̇
+        rows[2:, vel] = e_w  # wheel velocities (guide bearings)
+        arg_rows.append(rows)
+        arg_off += [0.0] * 4
+        g_f = np.zeros((n, 4))
+        g_f[vel, :2] = -W.T
+        g_f[vel, 2:] = -e_w.T
+        gam_cols.append(g_f)
+        forces = np.array([f_strut, f_strut, opts.guide_friction_force, opts.guide_friction_force])
+        blocks_spec.append((_friction(forces, opts.friction_velocity), 4, 4))
+
+    if mount:
+        zi = [coord_names.index("z_l"), coord_names.index("z_r")]
+        if np.linalg.eigvalsh(Mc[np.ix_(zi, zi)]).min() < 1e-6:
+            Mc[zi, zi] += opts.mount_node_mass_fallback
+            info["mount_node_mass_added"] = opts.mount_node_mass_fallback
+    MX[vel, vel] = Mc
+    AX[vel, :nc] = -K
+    AX[vel, vel] += -C
+    A1X = np.zeros((n, n))
+    A1X[vel, vel] = -(H.T @ H)
+
+    J = np.vstack(arg_rows) if arg_rows else np.zeros((0, n))
+    j0 = np.array(arg_off, dtype=float)
+    GX = np.hstack(gam_cols) if gam_cols else np.zeros((n, 0))
+    blocks, ia, ip = [], 0, 0
+    for fn, na, nphi in blocks_spec:
+        blocks.append((fn, slice(ia, ia + na), slice(ip, ip + nphi)))
+        ia, ip = ia + na, ip + nphi
+
+    names = [f"pos:{c}" for c in coord_names] + [f"vel:{c}" for c in coord_names] + extra_names
+    presc = ["y_wl"] if prescribe_left_wheel else []
+    p_pos = [coord_names.index(c) for c in presc]
+    p_vel = [nc + k for k in p_pos]
+    free = [i for i in range(n) if i not in p_pos + p_vel]
+    Mf = MX[np.ix_(free, free)]
+    Minv = np.linalg.inv(Mf)
+
+    def inputs(X, mass):  # columns of prescribed positions, velocities, accelerations (−M)
+        return np.hstack([X[np.ix_(free, p_pos)], X[np.ix_(free, p_vel)], -mass[np.ix_(free, p_vel)]]) \
+            if presc else np.zeros((len(free), 0))
+
+    A = Minv @ AX[np.ix_(free, free)]
+    Bu = Minv @ inputs(AX, MX)
+    A1 = Minv @ A1X[np.ix_(free, free)]
+    B1 = Minv @ inputs(A1X, np.zeros_like(MX))
+    F = Minv @ GX[free]
+    Jf = J[:, free]
+    Ju = np.hstack([J[:, p_pos], J[:, p_vel], np.zeros((J.shape[0], len(p_pos)))]) if presc \
+        else np.zeros((J.shape[0], 0))
+    Gy = np.zeros((n, 4))
+    Gy[vel, :] = np.eye(nc)[:, :4]
+    force_map = Minv @ Gy[free]
+    out_x = np.zeros((len(free), 4))
+    out_u = np.zeros((3 * len(presc), 4))
+    for k in range(4):
+        if k in p_pos:
+            out_u[2 * len(presc) + p_pos.index(k), k] = 1.0
+        else:
+            out_x[free.index(nc + k), k] = 1.0
+    return RigSystem(setup=s, options=opts, state_names=[names[i] for i in free], prescribed=presc,
+                     A=A, Bu=Bu, F=F, J=Jf, Ju=Ju, j0=j0, blocks=blocks, A1=A1, B1=B1, force_map=force_map,
+                     out_x=out_x, out_u=out_u, gas_args=gas_args, mount_damping=mount_c, info=info)
+
+
+# --- nonlinear blocks (closures over their constants) -------------------------------------------------
+
+
+def _gas_polytropic(pm: float, n: float):
+    def fn(w):  # w = V/V_m
+        return pm * (w ** (-n) - 1.0)
+
+    return fn
+
+
+def _gas_thermal(pm: float, vm: float, n: float):
+    def fn(a):  # a = [w (2), ϑ (2), ṅ (2)] -> [Δp_gas (2), −(n−1)(1+ϑ) V̇/V (2)]
+        w, th, nd = a[..., :2], 1.0 + a[..., 2:4], a[..., 4:6]
+        return np.concatenate([pm * (th / w - 1.0), ((n - 1.0) / vm) * th * nd / w], axis=-1)
+
+    return fn
+
+
+def _valve_excess(k_excess: np.ndarray, knee: float, eps: float):
+    def fn(q):  # the part of Δp_v beyond r k_v q: k_v (1 − r) q_k sat_ε(q/q_k)
+        return (k_excess * knee) * smooth_clip(q * (1.0 / knee), eps)
+
+    return fn
+
+
+def _friction(forces: np.ndarray, v_eps: float):
+    def fn(v):
+        return forces * np.tanh(v * (1.0 / v_eps))
+
+    return fn
