@@ -38,17 +38,25 @@ def test_valve_df_dissipates_the_energy_of_the_piecewise_law():
     assert valve_df(np.array([1e-6]), knee, r)[0] == 1.0  # below the knee: linear
 
 
-def test_coulomb_df_dissipates_4FX_per_cycle():
-    F, w, X = 40.0, 12.0, 2e-3
-    c = coulomb_df(F, np.array([w]), np.array([X]))[0]
-    assert np.pi * c * w * X**2 == pytest.approx(4 * F * X)
+def test_friction_df_dissipates_the_energy_of_its_law():
+    F, w, ve = 40.0, 12.0, 5e-4
+    for X in (1e-5, 2e-4, 2e-3, 2e-2):
+        V = w * X
+        # energy per cycle of F tanh(v/v_ε) under v = V cos: ∮ f dx = ∫ F tanh(V cos θ/v_ε) V cos θ dθ/ω
+        e = quad(lambda th, a=V: F * np.tanh(a * np.cos(th) / ve) * a * np.cos(th), 0, 2 * np.pi,
+                 limit=400)[0] / w
+        c = coulomb_df(F, np.array([w]), np.array([X]), ve)[0]
+        assert np.pi * c * w * X**2 == pytest.approx(e, rel=1e-4)
+    # Coulomb limit far above the regularising velocity: 4 F X per cycle
+    c = coulomb_df(F, np.array([w]), np.array([0.05]), ve)[0]
+    assert np.pi * c * w * 0.05**2 == pytest.approx(4 * F * 0.05, rel=1e-3)
+    assert coulomb_df(F, np.array([w]), np.array([0.0]), ve)[0] == pytest.approx(F / ve)
 
 
 def test_null_effects_reproduce_the_nominal_model_exactly(config_path):
     base = halfcar_from_config(load_config(config_path), 4, "anti-oppositional", 20e5)
     nulls = ["effects.valve_nonlinearity.knee_flow=1e-4", "effects.valve_nonlinearity.slope_ratio=1",
-             "effects.coulomb_friction.force=0", "effects.gas_polytropic.n=1.4",
-             "effects.fluid_compliance.bulk_modulus=1.5e9"]
+             "effects.coulomb_friction.force=0", "effects.gas_polytropic.n=1.4"]
     null = halfcar_from_config(load_config(config_path, nulls), 4, "anti-oppositional", 20e5)
     for amp in (None, 2.6e-3):
         a = base.transmissibility(OMEGA, amp).magnitudes()
@@ -95,3 +103,14 @@ def test_valve_blow_off_and_friction_describing_functions_act_where_their_physic
     small, large = r_small.info["strut_damping"][ok], r_large.info["strut_damping"][ok]
     assert np.all(small >= large)  # equal only where both are stuck at the rigid cap
     assert np.mean(small > large) > 0.8
+
+
+def test_fluid_compliance_softens_and_vanishes_at_a_stiff_modulus(config_path, cfg):
+    base = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5)
+    stiff = halfcar_from_config(load_config(config_path, ["effects.fluid_compliance.bulk_modulus=1e13"]),
+                                4, "anti-oppositional", 20e5)
+    np.testing.assert_allclose(stiff.transmissibility(OMEGA).magnitudes(),
+                               base.transmissibility(OMEGA).magnitudes(), rtol=1e-5)
+    soft = halfcar_from_config(load_config(config_path, ["effects.fluid_compliance.bulk_modulus=1e8"]),
+                               4, "anti-oppositional", 20e5)
+    assert soft.modes()["roll"].omega_n < 0.99 * base.modes()["roll"].omega_n

@@ -71,7 +71,7 @@ def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: floa
                              arrangement=arrangement, circuits=circuits, accumulator=accumulator,
                              line_model=h.line_model, segments=h.lumped_segments)
     if fx.fluid_compliance is not None:
-        system = system.with_fluid_bulk_modulus(fx.fluid_compliance.bulk_modulus)
+        system = system.with_effective_bulk_modulus(fx.fluid_compliance.bulk_modulus)
     return system
 
 

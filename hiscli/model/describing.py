@@ -9,7 +9,10 @@ Each returns the ratio of the equivalent linear coefficient at amplitude to the 
 - Valve bleed → blow-off (`valve_nonlinearity`): Δp = k_v q up to the knee flow q_k, slope r·k_v above.
   Under q = Q̂ sin φ:  k_eq/k_v = r + (1 − r)·N_sat(q_k/Q̂),
       N_sat(a) = (2/π)(asin a + a√(1 − a²)) for a < 1, and 1 for a ≥ 1.
-- Coulomb friction F·sgn(v) under x = X̂ sin ωt: an equivalent viscous c_eq = 4F/(π ω X̂).
+- Dry friction F·tanh(v/v_ε) under v = V̂ cos ωt (V̂ = ω X̂): an equivalent viscous
+      c_eq = (F/(π V̂)) ∫₀^{2π} tanh(V̂ sin φ / v_ε) sin φ dφ  →  4F/(π V̂)  (Coulomb) for V̂ ≫ v_ε,
+  and F/v_ε (a stuck strut's pre-sliding damping) for V̂ → 0.  v_ε = 0.5 mm/s regularises stick;
+  it is a numerical scale, not a fitted parameter.
 """
 
 from __future__ import annotations
@@ -45,7 +48,17 @@ def valve_df(flow_amplitude: np.ndarray, knee_flow: float, slope_ratio: float) -
     return slope_ratio + (1.0 - slope_ratio) * saturation_df(knee_flow / q)
 
 
-def coulomb_df(force: float, omega: np.ndarray, displacement_amplitude: np.ndarray) -> np.ndarray:
-    """Equivalent viscous damping 4F/(π ω X̂) of dry friction F (N s/m)."""
-    x = np.maximum(np.asarray(displacement_amplitude, dtype=float), 1e-7)  # stuck: rigid, not singular
-    return 4.0 * force / (np.pi * np.asarray(omega, dtype=float) * x)
+FRICTION_VELOCITY = 5e-4  # m/s, v_ε
+_PHI_F = np.linspace(0.0, 2.0 * np.pi, 1024, endpoint=False)  # finer: tanh is steep where V̂ ≫ v_ε
+_SIN_F = np.sin(_PHI_F)
+
+
+def coulomb_df(force: float, omega: np.ndarray, displacement_amplitude: np.ndarray,
+               velocity_scale: float = FRICTION_VELOCITY) -> np.ndarray:
+    """Equivalent viscous damping (N s/m) of dry friction F·tanh(v/v_ε) at amplitude X̂ and ω."""
+    v = np.asarray(omega, dtype=float) * np.asarray(displacement_amplitude, dtype=float)
+    u = (v / velocity_scale)[..., None] * _SIN_F
+    tiny = v < 1e-9 * velocity_scale
+    vv = np.where(tiny, 1.0, v)
+    c = 2.0 * force * np.mean(np.tanh(u) * _SIN_F, axis=-1) / vv  # (F/(π V̂))·∫ = 2F·mean/V̂
+    return np.where(tiny, force / velocity_scale, c)

@@ -85,6 +85,7 @@ class HydraulicSystem:
     accumulator: AccumulatorSpec
     line_model: str = "lumped"
     segments: int = 1
+    line_friction: str | None = None  # None: the line model's own friction law
     # describing functions over the axis: k_v multipliers per branch ('A.left', ...) for nonlinear
     # valves, and gas-stiffness multipliers per circuit ('A', 'B') for the nonlinear gas law
     valve_scale: dict[str, np.ndarray] = field(default_factory=dict)
@@ -93,18 +94,17 @@ class HydraulicSystem:
     def chambers(self, circuit: str) -> tuple[int, int]:
         return ARRANGEMENTS[self.arrangement][circuit]
 
-    def with_fluid_bulk_modulus(self, beta: float) -> HydraulicSystem:
-        """Lower (or raise) the oil's bulk modulus; hose walls stay in series with the oil."""
-        nominal = self.fluid.bulk_modulus
+    def with_effective_bulk_modulus(self, beta: float) -> HydraulicSystem:
+        """Every line and chamber at the effective bulk modulus β (effect `fluid_compliance`:
+        entrained air or wall compliance).  Incompressible `rl` lines become lumped π-sections so that
+        the compliance C = A l/β acts."""
 
         def adjust(spec):
-            if isinstance(spec, LineSpec) and spec.bulk_modulus is not None:
-                inv = 1.0 / spec.bulk_modulus - 1.0 / nominal + 1.0 / beta
-                return replace(spec, bulk_modulus=1.0 / inv)
-            return spec
+            return replace(spec, bulk_modulus=beta) if isinstance(spec, LineSpec) else spec
 
         circuits = {k: (tuple(map(adjust, l)), tuple(map(adjust, r))) for k, (l, r) in self.circuits.items()}
-        return replace(self, fluid=replace(self.fluid, bulk_modulus=beta), circuits=circuits)
+        extra = {"line_model": "lumped", "line_friction": "linear"} if self.line_model == "rl" else {}
+        return replace(self, fluid=replace(self.fluid, bulk_modulus=beta), circuits=circuits, **extra)
 
     def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
         out = medium.chamber(self.chamber_volumes[chamber], name=f"chamber{chamber + 1}")
@@ -114,7 +114,7 @@ class HydraulicSystem:
                 el = medium.valve(k, spec.name)
             else:
                 el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
-                                 self.segments, spec.name)
+                                 self.segments, spec.name, self.line_friction)
             out = out ** el
         return out
 
@@ -156,7 +156,7 @@ class HydraulicSystem:
                     el = medium.valve(k)
                 else:
                     el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
-                                     self.segments)
+                                     self.segments, friction=self.line_friction)
                 x = el.T @ x
             out[f"{side}_valve"] = valve_flow if valve_flow is not None else np.zeros_like(q)
             q_junction.append(x[:, 1, 0])
