@@ -75,3 +75,65 @@ def echo(msg: str = "") -> None:
 
 def progress_enabled() -> bool:
     return sys.stderr.isatty() and log.getEffectiveLevel() <= logging.INFO
+
+
+def parse_kv(text: str) -> float:
+    try:
+        value = parse_quantity(text, "loss_coefficient")
+    except ValueError as exc:
+        raise InputError("--kv", str(exc)) from None
+    if value <= 0:
+        raise InputError("--kv", "must be positive")
+    return value
+
+
+def parse_free(cfg, text: str | None) -> list:
+    """`--free a.b,c.d` -> Params starting at the config's values, bounded within a factor 10."""
+    from hiscli.fitting.params import Param, get_param
+
+    if not text:
+        return []
+    out = []
+    for name in (n.strip() for n in text.split(",")):
+        if not name:
+            continue
+        if name in ("k_v", "k_v_cyl"):
+            continue  # k_v is always free
+        v = get_param(cfg, name)
+        if v > 0:
+            out.append(Param(name, v, v / 10.0, v * 10.0, scale=v))
+        else:
+            big = name == "k_v_acc"
+            out.append(Param(name, v, 0.0, 1e13 if big else 1.0, scale=1e9 if big else 1.0))
+    return out
+
+
+def read_any_recording(path: Path, kind: str):
+    """Read an HDF5 recording and check its kind."""
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(path)
+    if rec.kind != kind:
+        raise InputError(str(path), f"is a {rec.kind} recording; this command needs {kind}")
+    return rec
+
+
+def load_forced(path: Path, fmax_hz: float = 20.0):
+    """A stepped-sine HDF5 recording (processed) or a transmissibility CSV, as `FRFData`."""
+    from hiscli.fitting.forced import FRFData
+
+    suffix = path.suffix.lower()
+    if suffix in (".h5", ".hdf5"):
+        from hiscli.analysis.stepped_sine import process_stepped_sine
+
+        rec = read_any_recording(path, "stepped-sine")
+        data = FRFData.from_stepped_sine(rec, process_stepped_sine(rec, str(path)), fmax_hz)
+    elif suffix == ".csv":
+        from hiscli.io.csvdata import read_transmissibility_csv
+
+        data = FRFData.from_table(read_transmissibility_csv(path), fmax_hz)
+    else:
+        raise InputError(str(path), "expected a stepped-sine .h5 recording or a transmissibility .csv")
+    if data.frequency_hz.size < 3:
+        raise InputError(str(path), f"only {data.frequency_hz.size} usable frequencies up to {fmax_hz:g} Hz")
+    return data

@@ -10,13 +10,30 @@ import click
 from hiscli import __version__
 from hiscli.errors import InputError
 
-WORKFLOW = ["check-config", "predict", "simulate", "fit-free", "fit-forced", "diagnose", "report"]
+# subcommand -> module, in workflow order; each module is imported only when its command runs
+WORKFLOW = {"check-config": "check_config", "predict": "predict", "simulate": "simulate",
+            "fit-free": "fit_free", "fit-forced": "fit_forced", "diagnose": "diagnose", "report": "report"}
+
+
+def _available(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(f"hiscli.cli.{module}") is not None
 
 
 class WorkflowGroup(click.Group):
+    """Lists the subcommands in workflow order and imports each one lazily."""
+
     def list_commands(self, ctx):
-        known = [c for c in WORKFLOW if c in self.commands]
-        return known + sorted(c for c in self.commands if c not in WORKFLOW)
+        return [name for name, mod in WORKFLOW.items() if _available(mod)]
+
+    def get_command(self, ctx, name):
+        mod = WORKFLOW.get(name)
+        if mod is None or not _available(mod):
+            return None
+        import importlib
+
+        return importlib.import_module(f"hiscli.cli.{mod}").command
 
 
 @click.group(cls=WorkflowGroup, context_settings={"help_option_names": ["-h", "--help"]})
@@ -36,24 +53,6 @@ def cli(verbose: int, quiet: int) -> None:
     logging.basicConfig(level=max(logging.DEBUG, min(level, logging.CRITICAL)), stream=sys.stderr,
                         format="%(levelname)s: %(message)s")
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
-
-
-def _register() -> None:
-    from hiscli.cli import check_config, predict
-
-    for mod in (check_config, predict):
-        cli.add_command(mod.command)
-    for name in ("simulate", "fit_free", "fit_forced", "diagnose", "report"):
-        try:
-            mod = __import__(f"hiscli.cli.{name}", fromlist=["command"])
-        except ModuleNotFoundError as exc:
-            if exc.name != f"hiscli.cli.{name}":
-                raise
-            continue
-        cli.add_command(mod.command)
-
-
-_register()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -61,6 +61,37 @@ class FRFData:
     def label(self) -> str:
         return f"{self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar"
 
+    @classmethod
+    def from_stepped_sine(cls, rec, result, fmax_hz: float = 20.0, usable_only: bool = True) -> FRFData:
+        """From a processed stepped-sine recording (`hiscli.analysis.stepped_sine`), 0 < f ≤ fmax."""
+        keep = (result.frequency_hz <= fmax_hz + 1e-9) & (result.usable if usable_only else True)
+        T = np.column_stack([result.wheel_right, result.bounce, result.roll])[keep]
+        sig = np.column_stack([result.sigma_wheel_right, result.sigma_bounce, result.sigma_roll])[keep]
+        amp = result.amplitude_m[keep]
+        return cls(frequency_hz=result.frequency_hz[keep], magnitude=np.abs(T), arrangement=rec.arrangement,
+                   mass_config=rec.mass_config, mean_pressure_Pa=rec.mean_pressure_Pa, sigma=sig,
+                   complex_values=T, amplitude_m=float(np.median(amp)) if amp.size else None,
+                   source=rec.source)
+
+    @classmethod
+    def from_table(cls, table, fmax_hz: float = 20.0) -> FRFData:
+        """From a transmissibility CSV (`hiscli.io.csvdata.read_transmissibility_csv`)."""
+        df = table.data[table.data.frequency_Hz <= fmax_hz + 1e-9]
+        m = table.meta
+        amp = m.get("amplitude_m")
+        return cls(frequency_hz=df.frequency_Hz.to_numpy(float),
+                   magnitude=df[list(CHANNELS)].to_numpy(float), arrangement=str(m["arrangement"]),
+                   mass_config=int(m["mass_config"]), mean_pressure_Pa=float(m["mean_pressure_Pa"]),
+                   amplitude_m=float(amp) if amp is not None else None, source=table.source)
+
+
+def model_curve(cfg, data: FRFData, k_v: float, omega: np.ndarray,
+                describing: bool = False) -> Transmissibility:
+    """The model's transmissibility for `data`'s setup at `k_v` on any axis (e.g. a dense one for plots)."""
+    cfg = with_params(cfg, {"k_v_cyl": k_v})
+    model = halfcar_from_config(cfg, data.mass_config, data.arrangement, data.mean_pressure_Pa)
+    return model.transmissibility(omega, data.amplitude_m if describing else None)
+
 
 def epsilon(model_mag: np.ndarray, measured_mag: np.ndarray) -> float:
     """Eq. 8: mean over frequency points of the summed squared magnitude differences (Eq. 9)."""
@@ -69,16 +100,27 @@ def epsilon(model_mag: np.ndarray, measured_mag: np.ndarray) -> float:
 
 
 class FRFModel:
-    """Model transmissibility magnitudes at a data set's frequencies for parameter values."""
+    """Model transmissibility magnitudes at a data set's frequencies for parameter values.
 
-    def __init__(self, cfg, data: FRFData):
-        self.cfg, self.data = cfg, data
+    With `describing` the amplitude-dependent elements (gas law, and any nonlinear effect of the
+    config) enter as describing functions at the data's drive amplitude; otherwise the model is the
+    paper's linear one."""
+
+    def __init__(self, cfg, data: FRFData, describing: bool = False):
+        self.cfg, self.data, self.describing = cfg, data, describing
+        self._last: dict | None = None  # the previous describing-function state: a warm start
+        if describing and data.amplitude_m is None:
+            raise ValueError(f"{data.source}: describing functions need the drive amplitude")
 
     def transmissibility(self, values: dict[str, float]) -> Transmissibility:
         cfg = with_params(self.cfg, values) if values else self.cfg
         d = self.data
         model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa)
-        return model.transmissibility(d.omega)
+        if not self.describing:
+            return model.transmissibility(d.omega)
+        res = model.response(d.omega, d.amplitude_m, start=self._last)
+        self._last = res.info
+        return res.transmissibility
 
     def magnitudes(self, values: dict[str, float]) -> np.ndarray:
         return self.transmissibility(values).magnitudes()
@@ -99,6 +141,8 @@ class Theory2Fit:
     noise_epsilon: float | None
     label: str = ""
     warnings: list[str] = field(default_factory=list)
+    curves: dict = field(default_factory=dict)  # model Transmissibility per data set: theory1, theory2
+    describing: bool = False
 
     def as_dict(self) -> dict:
         return {"k_v": self.k_v, "epsilon": self.epsilon, "k_v_ci95": list(self.ci),
@@ -108,10 +152,10 @@ class Theory2Fit:
 
 
 def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = None,
-                bounds_factor: float = 30.0, label: str = "") -> Theory2Fit:
+                bounds_factor: float = 30.0, label: str = "", describing: bool = False) -> Theory2Fit:
     """Minimise ε (Eq. 8, pooled over `datasets`) over log k_v, with its profile interval."""
     kv1 = k_v_theory1 if k_v_theory1 is not None else get_param(cfg, "k_v_cyl")
-    models = [FRFModel(cfg, d) for d in datasets]
+    models = [FRFModel(cfg, d, describing) for d in datasets]
     n_total = sum(d.frequency_hz.size for d in datasets)
 
     def eps_at(kv: float) -> tuple[float, list[float]]:
@@ -121,7 +165,7 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
 
     lo, hi = np.log10(kv1 / bounds_factor), np.log10(kv1 * bounds_factor)
     opt = minimize_scalar(lambda x: eps_at(10.0**x)[0], bounds=(lo, hi), method="bounded",
-                          options={"xatol": 1e-6})
+                          options={"xatol": 1e-5})
     kv = float(10.0**opt.x)
     eps_min, per_min = eps_at(kv)
     eps1, per1 = eps_at(kv1)
@@ -137,10 +181,10 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
             warnings.append("the profile interval reaches the edge of the search range "
                             "(k_v poorly determined)")
         else:
-            edges.append(brentq(g, min(end, opt.x), max(end, opt.x), xtol=1e-7))
+            edges.append(brentq(g, min(end, opt.x), max(end, opt.x), xtol=1e-5))
     ci = (float(10.0 ** edges[0]), float(10.0 ** edges[1]))
     half = max(opt.x - edges[0], edges[1] - opt.x, 1e-4)
-    xs = np.linspace(opt.x - 3 * half, opt.x + 3 * half, 41)
+    xs = np.linspace(opt.x - 3 * half, opt.x + 3 * half, 25)
     grid = 10.0**xs
     prof = np.array([eps_at(k)[0] for k in grid])
     if abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3:
@@ -153,12 +197,16 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
                 for d, e, e1, en in zip(datasets, per_min, per1, noise, strict=True)]
     return Theory2Fit(k_v=kv, epsilon=eps_min, epsilon_theory1=eps1, k_v_theory1=kv1, ci=ci,
                       profile_k=grid, profile_eps=prof, per_data=per_data, noise_epsilon=noise_eps,
-                      label=label, warnings=warnings)
+                      label=label, warnings=warnings,
+                      curves={"theory1": [m.transmissibility({"k_v_cyl": kv1}) for m in models],
+                              "theory2": [m.transmissibility({"k_v_cyl": kv}) for m in models]},
+                      describing=describing)
 
 
-def fit_forced_params(cfg, datasets: Sequence[FRFData], params: Sequence[Param]) -> FitReport:
+def fit_forced_params(cfg, datasets: Sequence[FRFData], params: Sequence[Param],
+                      describing: bool = False) -> FitReport:
     """Theory 2 with more free parameters: least squares on the Eq. 9 differences (χ² = n·ε pooled)."""
-    models = [FRFModel(cfg, d) for d in datasets]
+    models = [FRFModel(cfg, d, describing) for d in datasets]
 
     def residual(values):
         return np.concatenate([(m.magnitudes(values) - m.data.magnitude).ravel() for m in models])

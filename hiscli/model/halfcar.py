@@ -149,15 +149,16 @@ class HalfCar:
         Yr = np.linalg.solve(B[:, 1:, 1:], -B[:, 1:, 0:1])[:, :, 0]
         return np.column_stack([np.ones(s.shape[0], dtype=complex), Yr]), P
 
-    def response(self, omega: np.ndarray, amplitude: float | None = None, tol: float = 1e-7,
-                 max_iter: int = 400, relax: float = 0.5) -> Response:
+    def response(self, omega: np.ndarray, amplitude: float | None = None, tol: float = 1e-6,
+                 max_iter: int = 400, relax: float = 0.5, start: dict | None = None) -> Response:
         r"""The driven response, with the describing functions iterated to a fixed point.
 
         At the drive amplitude X every frequency's element amplitudes follow from the response:
         cylinder compressions ĉ = |P y| X, chamber flows q = A S s c, valve flows and accumulator
         flows through each circuit, strut compressions δ̂ = |E y| X.  They set the gas-law,
         valve and friction describing functions (`hiscli.model.describing`), which are updated with
-        relaxation until the largest relative change is below `tol` at every frequency.
+        relaxation until the largest relative change is below `tol` at every frequency.  `start` (the
+        `info` of a response of a nearby model on the same axis) warm-starts the iteration.
         """
         from hiscli.model.describing import EPS_MAX, coulomb_df, gas_law_df, valve_df
 
@@ -173,6 +174,12 @@ class HalfCar:
         valve = {f"{c}.{side}": np.ones(n) for c in names for side in ("left", "right")}
         gas = {c: np.ones(n) for c in names}
         fric = np.zeros((n, 2))
+        if start is not None and start.get("gas_scale") and len(start["gas_scale"]["A"]) == n:
+            valve = {k: v.copy() for k, v in start["valve_scale"].items()}
+            gas = {k: v.copy() for k, v in start["gas_scale"].items()}
+            fric = start["strut_damping"].copy()
+        if hyd is not None:
+            model = replace(self, hyd=replace(hyd, valve_scale=dict(valve), gas_scale=dict(gas)))
         model = self
         w = np.full(n, relax)  # per-frequency relaxation, halved where the iteration oscillates
         prev = np.full(n, np.inf)

@@ -32,7 +32,8 @@ def three_panels(title: str | None = None):
 
 def plot_transmissibility(curves: Sequence, labels: Sequence[str] | None = None, measured: Sequence = (),
                           measured_labels: Sequence[str] | None = None, axes=None, title: str | None = None,
-                          fmax_hz: float = 20.0, styles: Sequence[dict] | None = None):
+                          fmax_hz: float = 20.0, styles: Sequence[dict] | None = None,
+                          measured_line: str = "none"):
     """Three panels (right wheel, bounce, roll) of |T| against frequency in Hz.
 
     `curves` are model `Transmissibility` objects (lines); `measured` objects with the same
@@ -52,8 +53,8 @@ def plot_transmissibility(curves: Sequence, labels: Sequence[str] | None = None,
     for i, (m, lab) in enumerate(zip(measured, mlabels, strict=True)):
         f = m.frequency_hz
         for ax, (ch, _, _) in zip(axes, PANELS, strict=True):
-            ax.plot(f, np.abs(getattr(m, ch)), ls="none", marker="o", ms=3, mfc="none",
-                    color=f"C{i}", label=lab)
+            ax.plot(f, np.abs(getattr(m, ch)), ls=measured_line, lw=0.8, marker="o", ms=3, mfc="none",
+                    color="k" if len(measured) == 1 and curves else f"C{i}", label=lab)
     for ax in axes:
         ax.set_xlim(0.0, fmax_hz)
         ax.set_ylim(bottom=0.0)
@@ -70,3 +71,20 @@ def save(fig, stem: str | Path) -> list[Path]:
         fig.savefig(p)
     plt.close(fig)
     return out
+
+
+def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, float], k1: float | None = None,
+                 title: str | None = None):
+    """ε (Eq. 8) against k_v around the Theory 2 optimum, with its profile interval."""
+    fig, ax = plt.subplots(figsize=(5.0, 3.4), constrained_layout=True)
+    ax.plot(k / 1e9, eps * 1e2, color="C0")
+    ax.axvline(k_opt / 1e9, color="C0", ls="--", lw=0.8, label=f"Theory 2: {k_opt / 1e9:.4g}")
+    ax.axvspan(ci[0] / 1e9, ci[1] / 1e9, color="C0", alpha=0.15, label="95 % profile interval")
+    if k1 is not None and k.min() <= k1 <= k.max():
+        ax.axvline(k1 / 1e9, color="C1", ls=":", label=f"Theory 1: {k1 / 1e9:.4g}")
+    ax.set_xlabel("k_v × 10⁻⁹ (kg s⁻¹ m⁻⁴)")
+    ax.set_ylabel("ε × 10²")
+    ax.legend()
+    if title:
+        ax.set_title(title, fontsize=9)
+    return fig

@@ -1,0 +1,126 @@
+"""`his fit-forced`: Theory 2 — the valve loss coefficient from stepped-sine transmissibilities."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import numpy as np
+import pandas as pd
+
+from hiscli.cli.common import (
+    config_argument,
+    echo,
+    load,
+    load_forced,
+    out_option,
+    parse_free,
+    parse_kv,
+    set_option,
+)
+from hiscli.config import config_to_si_dict
+from hiscli.fitting.forced import fit_forced_params, fit_theory2, model_curve, table4
+from hiscli.fitting.params import Param, get_param
+from hiscli.report.figures import plot_profile, plot_transmissibility, save
+from hiscli.report.output import atomic_output, check_target
+from hiscli.report.provenance import provenance, write_json
+from hiscli.report.tables import write_table
+from hiscli.units import hz_to_rad
+
+
+@click.command("fit-forced")
+@config_argument
+@click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--kv", default=None, help="Theory 1 k_v to compare with (default: the config's).")
+@click.option("--free", "free", default=None, metavar="PATH[,PATH...]",
+              help="Also fit these config parameters jointly with k_v (e.g. accumulator.gas_volume).")
+@click.option("--describing-functions/--linear", "describing", default=False, show_default=True,
+              help="Model the gas law (and any nonlinear effect of the config) at the drive amplitude.")
+@click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
+@set_option
+@out_option("results/fit-forced")
+def command(config, recordings, kv, free, describing, fmax, overrides, out, force):
+    """Fit k_v to stepped-sine transmissibilities by the paper's Eq. 8 (Theory 2).
+
+    RECORDINGS are stepped-sine HDF5 files or transmissibility CSVs.  Each is fitted alone, and all
+    together.  Writes table4.csv/.md/.tex (Theory 1 and Theory 2 k_v ×10⁻⁹ and ε ×10²), one
+    transmissibility CSV per recording with the measured and fitted curves, summary.json and figures
+    in the paper's form (measured transmissibilities per arrangement; measured against Theory 1 and 2).
+
+    \\b
+    Examples:
+      his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_ao_20bar.h5
+      his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 \\
+          --free accumulator.gas_volume
+    """
+    cfg = load(config, overrides)
+    kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
+    free_params = parse_free(cfg, free)
+    check_target(out, force)
+    datasets = [load_forced(p, fmax) for p in recordings]
+    fits = [(d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label())) for d in datasets]
+    joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint")
+             if len(datasets) > 1 else None)
+    rows = fits + ([("joint", joint)] if joint else [])
+    t4 = table4(rows)
+    extra = None
+    if free_params:
+        start = [Param("k_v_cyl", kv1, 0.0, 1e13, scale=1e9), *free_params]
+        extra = fit_forced_params(cfg, datasets, start, describing=describing)
+    with atomic_output(out, force) as tmp:
+        write_table(t4, tmp / "table4", formats=("csv", "md", "tex"),
+                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration")
+        per = []
+        for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
+            stem = f"{i:02d}_{Path(d.source).stem}"
+            t1, t2 = fit.curves["theory1"][0], fit.curves["theory2"][0]
+            cols = {"frequency_Hz": d.frequency_hz}
+            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
+                cols[ch] = d.magnitude[:, j]
+            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
+                cols[f"{ch}_theory1"] = np.abs(getattr(t1, ch))
+                cols[f"{ch}_theory2"] = np.abs(getattr(t2, ch))
+                if d.sigma is not None:
+                    cols[f"{ch}_std"] = d.sigma[:, j]
+            pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
+            dense = hz_to_rad(np.linspace(0.05, fmax, 400))
+            c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
+            c2 = model_curve(cfg, d, fit.k_v, dense, describing)
+            fig = plot_transmissibility([c1, c2], [f"Theory 1 (k_v {fit.k_v_theory1 / 1e9:.4g}e9)",
+                                                   f"Theory 2 (k_v {fit.k_v / 1e9:.4g}e9)"],
+                                        measured=[d.as_transmissibility()], measured_labels=["measured"],
+                                        title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
+                                        styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
+            save(fig, tmp / f"theory_{stem}")
+            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci, fit.k_v_theory1, name),
+                 tmp / f"profile_{stem}")
+            per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
+                        "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
+                        "transmissibility_csv": f"transmissibility_{stem}.csv", **fit.as_dict()})
+        for arr in sorted({d.arrangement for d in datasets}):
+            sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
+            fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
+                                        measured_labels=[f"{d.mean_pressure_Pa / 1e5:g} bar" for d in sel],
+                                        title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
+                                        measured_line="-")
+            save(fig, tmp / f"measured_{arr}")
+        best = joint or fits[0][1]
+        summary = {
+            "command": "fit-forced",
+            "theory2": {"k_v": best.k_v, "epsilon": best.epsilon, "k_v_ci95": list(best.ci),
+                        "epsilon_noise": best.noise_epsilon},
+            "theory1": {"k_v": best.k_v_theory1, "epsilon": best.epsilon_theory1},
+            "model": "describing functions at the drive amplitude" if describing else "linear (paper)",
+            "recordings": per,
+            "joint": joint.as_dict() if joint else None,
+            "free_fit": extra.as_dict() if extra else None,
+            "provenance": provenance(config, list(recordings), config_to_si_dict(cfg)),
+        }
+        write_json(tmp / "summary.json", summary)
+    echo(f"his fit-forced: {len(datasets)} recording(s) -> {out}")
+    echo(t4.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    if extra:
+        echo(str(extra))
+    for _, f in rows:
+        for w in f.warnings:
+            echo(f"warning ({f.label or 'fit'}): {w}")
