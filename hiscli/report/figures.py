@@ -73,8 +73,8 @@ def save(fig, stem: str | Path) -> list[Path]:
     return out
 
 
-def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, float], k1: float | None = None,
-                 title: str | None = None):
+def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, float],
+                 k1: float | None = None, title: str | None = None):
     """ε (Eq. 8) against k_v around the Theory 2 optimum, with its profile interval."""
     fig, ax = plt.subplots(figsize=(5.0, 3.4), constrained_layout=True)
     ax.plot(k / 1e9, eps * 1e2, color="C0")
