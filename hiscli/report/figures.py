@@ -88,3 +88,65 @@ def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, 
     if title:
         ax.set_title(title, fontsize=9)
     return fig
+
+
+def plot_decays(fit, title: str | None = None, max_events: int = 8):
+    """Each impulse's measured bounce and roll decay against the fitted modal sum."""
+    events = fit.events[:max_events]
+    fig, axes = plt.subplots(len(events), 2, figsize=(7.5, 1.35 * len(events) + 0.8), sharex="col",
+                             squeeze=False, constrained_layout=True)
+    for i, ev in enumerate(events):
+        for j, ch in enumerate(("bounce", "roll")):
+            ax = axes[i, j]
+            if ch not in ev.channels:
+                ax.set_visible(False)
+                continue
+            k = ev.channels.index(ch)
+            ax.plot(ev.t, ev.data_signals[:, k], color="0.55", lw=0.7, label="measured")
+            ax.plot(ev.t, ev.model_signals[:, k], color="C0", lw=1.0, label="modal fit")
+            m = ev.modes.get(ch)
+            txt = f"ω_n {m['omega_n']:.3g} rad/s, ζ {100 * m['zeta']:.3g} %" if m else "not identified"
+            ax.set_title(f"{ev.event} ({ev.impulse_side}) {ch}: {txt}", fontsize=7, loc="left")
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6, loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("m/s²", fontsize=7)
+    axes[0, 1].set_ylabel("rad/s²", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return fig
+
+
+def plot_zeta_vs_amplitude(tables: Sequence, labels: Sequence[str]):
+    """ζ of each impulse against its modal amplitude: a trend hints at a nonlinearity."""
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.0), constrained_layout=True)
+    for i, (df, lab) in enumerate(zip(tables, labels, strict=True)):
+        for ax, mode in zip(axes, ("bounce", "roll"), strict=True):
+            sel = df[df["mode"] == mode]
+            ax.plot(sel.amplitude, 100 * sel.zeta, "o", color=f"C{i}", ms=4, label=lab)
+    for ax, mode, unit in zip(axes, ("bounce", "roll"), ("m/s²", "rad/s²"), strict=True):
+        ax.set_title(mode, loc="left", fontsize=9)
+        ax.set_xlabel(f"initial modal amplitude ({unit})")
+        ax.set_ylabel("ζ (%)")
+    axes[0].legend()
+    return fig
+
+
+def plot_modal_comparison(table3):
+    """Model (fitted and nominal) against measured ω_n and ζ across mass configs."""
+    fig, axes = plt.subplots(2, 2, figsize=(7.5, 5.0), sharex=True, constrained_layout=True)
+    mc = table3.mass_config
+    for j, mode in enumerate(("bounce", "roll")):
+        for i, (q, unit) in enumerate((("omega_n", "rad/s"), ("zeta", "%"))):
+            ax = axes[i, j]
+            suffix = "_pct" if q == "zeta" else ""
+            ax.plot(mc, table3[f"{mode}_{q}_measured{suffix}"], "ko", mfc="none", label="measured")
+            ax.plot(mc, table3[f"{mode}_{q}_fitted{suffix}"], "C0s-", ms=4, label="Theory 1 (fitted)")
+            ax.plot(mc, table3[f"{mode}_{q}_model{suffix}"], "C1^--", ms=4, label="model (config k_v)")
+            ax.set_ylabel(f"{mode} {'ω_n' if q == 'omega_n' else 'ζ'} ({unit})")
+            ax.set_xticks(list(mc))
+    for ax in axes[-1]:
+        ax.set_xlabel("mass config")
+    axes[0, 0].legend(fontsize=7)
+    return fig
