@@ -1,0 +1,115 @@
+"""The data a diagnosis works on, its held-out split, and the noise-weighted residuals of a model.
+
+Stepped-sine transmissibilities enter as r = (|T_model| − |T_meas|)/σ, σ the standard deviation of each
+measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with a small
+relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FLOOR`).  The model sees
+each setup at its own drive amplitude, through describing functions.
+
+Held-out data are whole blocks, never interleaved frequencies: by default every sweep at the middle
+pressure (e.g. 20 bar of 15/20/25) is held out from the fits and used only to score them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hiscli.fitting.forced import FRFData, FRFModel, epsilon
+from hiscli.model import Transmissibility
+
+MODEL_FLOOR = 2e-3  # relative: 0.2 % of |T|
+
+
+@dataclass
+class DiagnosisData:
+    frf: list[FRFData]
+    split: list[str]  # "train" or "test", per sweep
+    processed: list = field(default_factory=list)  # SteppedSineResult per sweep (THD diagnostics)
+    decays: list = field(default_factory=list)  # FreeDecayResult per free-decay recording
+    notes: list[str] = field(default_factory=list)
+
+    def indices(self, which: str) -> list[int]:
+        return [i for i, s in enumerate(self.split) if which in ("all", s)]
+
+    def sigma(self, i: int) -> np.ndarray:
+        d = self.frf[i]
+        base = d.sigma if d.sigma is not None else np.full_like(d.magnitude, np.nan)
+        floor = MODEL_FLOOR * d.magnitude
+        s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2)
+        if d.sigma is None:  # a CSV without noise estimates: take the spread of the data itself
+            s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
+        return s
+
+    def setups(self, which: str = "all") -> list[str]:
+        return [self.frf[i].label() for i in self.indices(which)]
+
+
+def hold_out(frf: Sequence[FRFData]) -> tuple[list[str], str]:
+    """Split sweeps into train/test by whole pressures: the middle pressure is held out.
+
+    With a single pressure but two arrangements, one arrangement is held out; with a single sweep
+    nothing can be held out (the caller then cannot separate fit from test and says so)."""
+    pressures = sorted({round(d.mean_pressure_Pa) for d in frf})
+    arrangements = sorted({d.arrangement for d in frf})
+    if len(pressures) >= 3:
+        mid = pressures[len(pressures) // 2]
+        return ["test" if round(d.mean_pressure_Pa) == mid else "train" for d in frf], \
+            f"held out: every sweep at {mid / 1e5:g} bar"
+    if len(pressures) == 2:
+        hi = pressures[-1]
+        return ["test" if round(d.mean_pressure_Pa) == hi else "train" for d in frf], \
+            f"held out: every sweep at {hi / 1e5:g} bar (extrapolation in pressure)"
+    if len(arrangements) == 2:
+        return ["test" if d.arrangement == arrangements[1] else "train" for d in frf], \
+            f"held out: the {arrangements[1]} sweeps"
+    return ["train"] * len(frf), "nothing held out: one setup only"
+
+
+class Evaluator:
+    """Residuals and Eq. 8 errors of configs on the data, warm-starting each setup's describing functions."""
+
+    def __init__(self, data: DiagnosisData):
+        self.data = data
+        self._warm: dict[int, dict] = {}
+        self.n_evals = 0
+
+    def curves(self, cfg, which: str = "all") -> list[Transmissibility]:
+        out = []
+        for i in self.data.indices(which):
+            m = FRFModel(cfg, self.data.frf[i], describing=True)
+            m._last = self._warm.get(i)
+            out.append(m.transmissibility({}))
+            self._warm[i] = m._last
+        self.n_evals += 1
+        return out
+
+    def residuals(self, cfg, which: str = "train") -> np.ndarray:
+        idx = self.data.indices(which)
+        curves = self.curves(cfg, which)
+        r = [((c.magnitudes() - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
+             for i, c in zip(idx, curves, strict=True)]
+        return np.concatenate(r) if r else np.zeros(0)
+
+    def chi2(self, cfg, which: str) -> float:
+        return float(np.sum(self.residuals(cfg, which) ** 2))
+
+    def n_points(self, which: str) -> int:
+        return sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
+
+    def epsilon(self, cfg, which: str = "test") -> float:
+        """Eq. 8 pooled over the sweeps of `which`."""
+        idx = self.data.indices(which)
+        curves = self.curves(cfg, which)
+        n = sum(self.data.frf[i].frequency_hz.size for i in idx)
+        return sum(epsilon(c.magnitudes(), self.data.frf[i].magnitude) * self.data.frf[i].frequency_hz.size
+                   for i, c in zip(idx, curves, strict=True)) / max(n, 1)
+
+    def noise_epsilon(self, which: str = "test") -> float | None:
+        idx = self.data.indices(which)
+        vals = [self.data.frf[i].noise_epsilon() for i in idx]
+        if any(v is None for v in vals):
+            return None
+        n = sum(self.data.frf[i].frequency_hz.size for i in idx)
+        return sum(v * self.data.frf[i].frequency_hz.size for v, i in zip(vals, idx, strict=True)) / n
