@@ -13,9 +13,12 @@ STAMP   := $(VENV)/.installed
 SRC     := $(shell find hiscli -name '*.py' 2>/dev/null) pyproject.toml
 DEPS    := $(STAMP) $(CONFIG) $(SRC)
 
-.PHONY: all setup test predict lint bench clean
+RIGDATA := rig_data
+NOMINAL := $(RIGDATA)/nominal
 
-all: predict
+.PHONY: all setup test predict table3 table4 figures rig-data lint bench clean
+
+all: predict table3 table4
 
 setup: $(STAMP)
 
@@ -48,6 +51,32 @@ $(RESULTS)/predict/table3-mc%/summary.json: $(DEPS) $(PAPER)
 $(RESULTS)/predict/mc4-%/summary.json: $(DEPS)
 	$(HIS) predict $(CONFIG) --mass-config 4 --arrangement $* \
 	    --pressure "15 bar" --pressure "20 bar" --pressure "25 bar" --out $(@D) --force
+
+# --- virtual-rig data (committed; regenerated only when missing, or by `make rig-data`) -----------
+$(RIGDATA)/README.md:
+	$(BIN)/python -m hiscli.rig.campaign $(RIGDATA)
+
+rig-data: $(STAMP)
+	$(BIN)/python -m hiscli.rig.campaign $(RIGDATA)
+
+# --- Table 3: free vibration, from the paper's numbers and from the virtual rig's decays ----------
+table3: $(RESULTS)/fit-free/paper/summary.json $(RESULTS)/fit-free/rig-nominal/summary.json
+
+$(RESULTS)/fit-free/paper/summary.json: $(DEPS) $(PAPER)
+	$(HIS) fit-free $(CONFIG) $(PAPER) --free cylinder.bore,accumulator.gas_volume --out $(@D) --force
+
+$(RESULTS)/fit-free/rig-nominal/summary.json: $(DEPS) $(RIGDATA)/README.md
+	$(HIS) fit-free $(CONFIG) $(NOMINAL)/free-decay_*.h5 --out $(@D) --force
+
+# --- Table 4 and Figures 7-10: forced vibration on the virtual rig's sweeps ------------------------
+table4 figures: $(RESULTS)/fit-forced/rig-nominal/summary.json $(RESULTS)/fit-forced/rig-nominal-df/summary.json
+
+$(RESULTS)/fit-forced/rig-nominal/summary.json: $(DEPS) $(RIGDATA)/README.md
+	$(HIS) fit-forced $(CONFIG) $(NOMINAL)/stepped-sine_*.h5 --out $(@D) --force
+
+$(RESULTS)/fit-forced/rig-nominal-df/summary.json: $(DEPS) $(RIGDATA)/README.md
+	$(HIS) fit-forced $(CONFIG) $(NOMINAL)/stepped-sine_*20bar.h5 --describing-functions \
+	    --out $(@D) --force
 
 clean:
 	rm -rf $(RESULTS)
