@@ -20,6 +20,7 @@ from hiscli.fitting.forced import FRFData, FRFModel, epsilon
 from hiscli.model import Transmissibility
 
 MODEL_FLOOR = 2e-3  # relative: 0.2 % of |T|
+DF_TOL = 1e-9  # describing functions solved tightly, so finite-difference Jacobians are clean
 
 
 @dataclass
@@ -78,7 +79,7 @@ class Evaluator:
     def curves(self, cfg, which: str = "all") -> list[Transmissibility]:
         out = []
         for i in self.data.indices(which):
-            m = FRFModel(cfg, self.data.frf[i], describing=True)
+            m = FRFModel(cfg, self.data.frf[i], describing=True, tol=DF_TOL)
             m._last = self._warm.get(i)
             out.append(m.transmissibility({}))
             self._warm[i] = m._last

@@ -17,6 +17,11 @@ from dataclasses import dataclass
 from hiscli.config.schema import RigConfig
 
 
+# A valve whose knee sits below ~14 mm/s of piston speed (1e-5 m³/s on the rig's 30 mm bore) is not a
+# bleed → blow-off valve but a dry-friction element in disguise: the bound keeps the two identifiable.
+KNEE_MIN = 1e-5
+
+
 @dataclass(frozen=True)
 class CandidateParam:
     name: str
@@ -81,7 +86,7 @@ def library(cfg: RigConfig) -> list[Candidate]:
                   "amplitude-independent; softens the gas spring's path (roll in AO, bounce in AS) and "
                   "detunes the valves' damping of wheel hop"),
         Candidate("valve_nonlinearity",
-                  (CandidateParam("knee_flow", 1e-4, 1e-6, 1e-3, 1e-4, 1e-4, "m^3/s"),
+                  (CandidateParam("knee_flow", 1e-4, KNEE_MIN, 1e-3, 1e-4, 1e-4, "m^3/s"),
                    CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, "")),
                   _valve, "cylinder damper valves (bleed → blow-off past a knee flow)",
                   "damping falls at high flow: wheel-hop and resonant peaks rise with amplitude"),

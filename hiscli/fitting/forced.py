@@ -106,8 +106,8 @@ class FRFModel:
     config) enter as describing functions at the data's drive amplitude; otherwise the model is the
     paper's linear one."""
 
-    def __init__(self, cfg, data: FRFData, describing: bool = False):
-        self.cfg, self.data, self.describing = cfg, data, describing
+    def __init__(self, cfg, data: FRFData, describing: bool = False, tol: float = 1e-6):
+        self.cfg, self.data, self.describing, self.tol = cfg, data, describing, tol
         self._last: dict | None = None  # the previous describing-function state: a warm start
         if describing and data.amplitude_m is None:
             raise ValueError(f"{data.source}: describing functions need the drive amplitude")
@@ -118,7 +118,7 @@ class FRFModel:
         model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa)
         if not self.describing:
             return model.transmissibility(d.omega)
-        res = model.response(d.omega, d.amplitude_m, start=self._last)
+        res = model.response(d.omega, d.amplitude_m, start=self._last, tol=self.tol)
         self._last = res.info
         return res.transmissibility
 

@@ -173,7 +173,7 @@ class FitReport:
 
 
 def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params: Sequence[Param],
-                      sigma_known: bool = True, max_nfev: int = 200) -> FitReport:
+                      sigma_known: bool = True, max_nfev: int = 200, diff_step: float = 1e-6) -> FitReport:
     """Minimise ‖r(θ)‖² within bounds; standard errors from the Jacobian at the optimum.
 
     With `sigma_known` the residuals are already divided by their standard deviations, so
@@ -189,7 +189,7 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
         return np.asarray(residual(dict(zip(names, x * scale, strict=True))), dtype=float)
 
     res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
-                        diff_step=1e-6, max_nfev=max_nfev)
+                        diff_step=diff_step, max_nfev=max_nfev)
     values = res.x * scale
     Js = res.jac  # d r / d x in the scaled variables x = θ / scale (columns comparable)
     m, n = Js.shape

@@ -175,9 +175,12 @@ class HalfCar:
         gas = {c: np.ones(n) for c in names}
         fric = np.zeros((n, 2))
         if start is not None and start.get("gas_scale") and len(start["gas_scale"]["A"]) == n:
-            valve = {k: v.copy() for k, v in start["valve_scale"].items()}
+            # warm start only the elements this model has (a linear valve keeps its scale of 1)
             gas = {k: v.copy() for k, v in start["gas_scale"].items()}
-            fric = start["strut_damping"].copy()
+            if self.valve_law is not None:
+                valve = {k: v.copy() for k, v in start["valve_scale"].items()}
+            if self.friction_force:
+                fric = start["strut_damping"].copy()
         if hyd is not None:
             model = replace(self, hyd=replace(hyd, valve_scale=dict(valve), gas_scale=dict(gas)))
         model = self

@@ -1,0 +1,923 @@
+r"""Free-decay modal identification (the input of the paper's Theory 1).
+
+Each event of a free-decay recording is a human push on one side of the sprung mass; afterwards the
+bounce and roll modes (and, briefly, the wheel-hop modes) decay freely.  After the force is over every
+channel c is a sum of damped exponentials with poles shared by all channels:
+
+    y_c(t) = d_c + g_c t + Σ_k e^{-α_k t} (a_{ck} cos β_k t + b_{ck} sin β_k t)
+           = d_c + g_c t + Σ_k Re[R_{ck} e^{s_k t}],
+
+    s_k = -α_k + jβ_k,   R_{ck} = a_{ck} - j b_{ck},   ω_n = |s_k|,   ζ = -Re s_k / |s_k|,
+
+with t measured from the start of the fitted window; d_c + g_c t is a sensor offset and slow drift
+(a drift of a few per cent of the peak otherwise biases the heavily damped bounce).  The fit runs on
+the recorded channels sprung_left, sprung_right (independent noise); bounce = (sl + sr)/2 and
+roll = (sl − sr)/(2·offset) are linear in them, so their poles are the same and their residues follow
+linearly — this is the joint bounce/roll fit with the noise correlation between bounce and roll
+respected.  Results are reported for
+bounce (m/s²) and roll (rad/s²).  The wheel channels can join the fit (`use_wheels`), off by default.
+
+Method, per event:
+
+1. Checks: finite samples, no clipped (flat-topped) channel.
+2. `find_impulse`: onset from the smoothed |a| of the sprung channels against the pre-trigger noise,
+   and a conservative (late) end of the forced part (see its docstring).
+3. Channels are weighted by 1/σ_c (σ_c: pre-trigger noise std), so the joint fit is a maximum-likelihood
+   fit for white noise.
+4. Seed: matrix pencil (ESPRIT on the stacked multi-channel Hankel matrix of data block-averaged to
+   ~100 Hz).  Model order = number of Hankel singular values clearly above the noise floor; poles stable
+   (ω_n within 5 %, ζ within 0.05 + 20 %) across three consecutive model orders are preferred.
+5. Fit: variable projection (Golub-Pereyra with Kaufman's Jacobian) — the poles (α_k, β_k) by
+   `scipy.optimize.least_squares` (Levenberg-Marquardt on ln α_k, β_k), the offsets and residues of
+   every channel by linear least squares.  Above 130 Hz it runs on block means of q samples (an FIR
+   filter: poles unchanged, out-of-band noise averaged); the residues are then re-solved at full rate.
+   Poorly determined or insignificant poles are pruned and the fit repeated (`_fit_pruned`).
+6. Start of the free decay: from the conservative end, the window start is moved back one sample at a
+   time while the poles of the current fit, with residues re-solved on the longer window, still explain
+   the first samples of the window at the noise level (χ² tests on the sprung channels over the first
+   3 samples and the first 40 ms).  The force is unknown, but while it acts the acceleration carries
+   its direct feed-through F/m, which no free-decay model can follow, so the test stops where the force
+   ends.  Steps 4–6 repeat until the start no longer moves; new pencil poles seen in the longer window
+   are added.  When the start stops, pencils on the fit residual, on bounce, roll and the unfitted
+   wheel channels offer a missed pole (wheel hop, a transient); it is taken if the start can then move
+   back.  A final strict pruning decides which poles stay, and the start moves forward again if the
+   poles that stay do not explain it (`_check_start`).
+7. Standard errors from the Jacobian: Cov(α, β) = s² (J_rᵀ J_r)⁻¹ with J_r the Jacobian projected onto
+   the complement of the linear parameters (the exact marginal covariance), then the delta method:
+   ∂ω_n/∂(α, β) = (α, β)/ω_n,  ∂ζ/∂(α, β) = (β², −αβ)/ω_n³.
+8. Naming: `bounce` is the pole with the largest energy Σ_t |Re R_{ck} e^{s_k t}|² in the bounce channel,
+   `roll` the pole with the largest energy in the roll channel.  If one pole dominates both channels it
+   takes the name of the channel where its share of the energy is larger, and the other name goes to
+   the strongest other pole in the other channel (if any).  With the wheels in the fit, poles that move
+   a wheel more than the sprung mass (max |R| over the wheel channels > max |R| over the sprung
+   channels, all m/s²: wheel hop) are not candidates.
+
+Accuracy (tests): at 500 Hz and 2 % noise the errors are unbiased and at the Cramér-Rao bound.  That
+bound is 0.2–0.5 % on ω_n for ζ = 0.3–0.5 (barely one visible cycle), so a 0.5 % tolerance on such
+modes holds only at about 1–2 σ; for ζ ≤ 0.25 it holds at > 3.5 σ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NoReturn
+
+import numpy as np
+import pandas as pd
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.ndimage import uniform_filter1d
+from scipy.optimize import least_squares
+from scipy.stats import chi2
+from threadpoolctl import threadpool_limits
+
+from hiscli.errors import InputError
+from hiscli.io.types import Recording
+from hiscli.units import rad_to_hz
+
+BODY_MODES = ("bounce", "roll")
+MAX_FORCE_S = 0.6  # cap on the conservative end of the forced part after onset
+MIN_FORCE_S = 0.35  # the conservative end is at least this long after onset (pushes last ≤ 0.3 s)
+MIN_DECAY_S = 0.5  # a free decay shorter than this is refused
+MIN_BOUNCE_PERIODS = 1.5  # ... and so is one holding fewer bounce periods
+SEED_RATE_HZ = 100.0  # the pencil works on data block-averaged to about this rate
+MAX_FIT_RATE_HZ = 130.0  # above this the nonlinear fit works on block-averaged data
+MAX_MODES = 6  # poles per pencil order estimate
+NUISANCE_ZETA = 0.9  # poles damped more than this are transients (kept if significant, never named)
+N_LIN = 2  # offset and linear drift per channel, linear parameters besides the residues
+KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
+
+
+# ------------------------------------------------------------------------------------------ BLAS threads
+def blas_single_thread():
+    """Run BLAS on one thread inside the block (threadpoolctl), restoring the thread count after.
+
+    The fits here are many small dense problems (n × ≤ 13).  Under CPU contention BLAS worker threads
+    make them 10–20× slower (measured: 0.13 s → 3 s for one long event) while they gain nothing idle.
+    """
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+# ----------------------------------------------------------------------------------------------- results
+@dataclass
+class DecayFit:
+    """The modal fit of one free-decay event.
+
+    `modes[name]` holds `omega_n` (rad/s), `zeta`, `omega_n_se`, `zeta_se` for `bounce` and `roll` (a mode
+    that could not be identified is absent).  `amplitude[name]` is |R| of the mode in its own channel at
+    the start of the fitted window (m/s² for bounce, rad/s² for roll).  `window` = (start, end) sample
+    indices of the fitted free decay (end exclusive); `t` the times of those samples (s, event time base
+    i/fs); `model_signals` (n_window, n_channels) the fitted model in channel units, for `channels`;
+    `data_signals` the measured channels on the same window; `residual_rms` per channel.  `poles` holds
+    every fitted pole s_k (rad/s, Im > 0) with `pole_names` ("bounce", "roll" or "mode<k>") and
+    `residues` (n_channels, n_poles), complex, channel units.
+    """
+
+    event: str
+    impulse_side: str
+    modes: dict[str, dict[str, float]]
+    amplitude: dict[str, float]
+    window: tuple[int, int]
+    onset: int
+    sample_rate_Hz: float
+    channels: tuple[str, ...]
+    t: np.ndarray
+    model_signals: np.ndarray
+    data_signals: np.ndarray
+    residual_rms: np.ndarray
+    poles: np.ndarray
+    pole_names: list[str]
+    residues: np.ndarray
+    pole_cov: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 0)))
+
+    @property
+    def window_s(self) -> tuple[float, float]:
+        return self.window[0] / self.sample_rate_Hz, self.window[1] / self.sample_rate_Hz
+
+    def table(self) -> pd.DataFrame:
+        rows = []
+        for name, m in self.modes.items():
+            rows.append({"event": self.event, "impulse_side": self.impulse_side, "mode": name,
+                         "omega_n_rad_s": m["omega_n"], "frequency_Hz": rad_to_hz(m["omega_n"]),
+                         "zeta": m["zeta"], "omega_n_se": m["omega_n_se"], "zeta_se": m["zeta_se"],
+                         "amplitude": self.amplitude[name], "window_start_s": self.window_s[0],
+                         "window_end_s": self.window_s[1]})
+        return pd.DataFrame(rows)
+
+
+@dataclass
+class FreeDecayResult:
+    """All events of a free-decay recording.
+
+    `mean[mode]` / `std[mode]`: {"omega_n", "zeta"} over the events that identified the mode (std with
+    ddof = 1; NaN for a single event), as the paper averaged its eight impulses.  `n_events[mode]` counts
+    them.  `zeta_vs_amplitude`: one row per event and mode (event, impulse_side, mode, amplitude, zeta,
+    omega_n).
+    """
+
+    source: str
+    events: list[DecayFit]
+    mean: dict[str, dict[str, float]]
+    std: dict[str, dict[str, float]]
+    n_events: dict[str, int]
+    zeta_vs_amplitude: pd.DataFrame
+
+    def table(self) -> pd.DataFrame:
+        """One row per event and mode."""
+        frames = [e.table() for e in self.events]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+    def summary(self) -> pd.DataFrame:
+        """One row per mode: mean and std over the events."""
+        rows = [{"mode": m, "omega_n_rad_s": self.mean[m]["omega_n"], "omega_n_std": self.std[m]["omega_n"],
+                 "zeta": self.mean[m]["zeta"], "zeta_std": self.std[m]["zeta"], "n_events": self.n_events[m]}
+                for m in self.mean]
+        return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------------- checks, impulse
+def _longest_run(mask: np.ndarray) -> int:
+    if not mask.any():
+        return 0
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return int((np.nonzero(d == -1)[0] - np.nonzero(d == 1)[0]).max())
+
+
+def clipping_problem(x: np.ndarray) -> str | None:
+    """Why channel `x` looks clipped or flat, or None.
+
+    Clipped: ≥ 5 consecutive samples, or ≥ max(3, 0.5 % of the samples), sitting exactly at the channel's
+    maximum or minimum (a saturated sensor flat-tops; real noisy data never repeats its extreme exactly).
+    """
+    hi, lo = float(np.max(x)), float(np.min(x))
+    if hi == lo:
+        return f"is flat (constant {hi:.6g})"
+    for val in (hi, lo):
+        at = x == val
+        count = int(at.sum())
+        run = _longest_run(at)
+        if run >= 5 or count >= max(3, 0.005 * len(x)):
+            return f"is clipped: {count} samples sit at {val:+.6g} (longest run {run})"
+    return None
+
+
+def _envelope(x: np.ndarray, w: int) -> np.ndarray:
+    """Centred moving RMS over w samples of the rows of x (summed over columns)."""
+    return np.sqrt(np.maximum(uniform_filter1d((x * x).sum(axis=1), size=w, mode="nearest"), 0.0))
+
+
+def find_impulse(accel_sprung: np.ndarray, fs: float, hint_s: float | None = None, *,
+                 where: str = "") -> tuple[int, int]:
+    """Locate the impulse in the sprung-mass accelerations (n, 2) (or (n,)): (start_idx, end_idx).
+
+    e(t) = moving RMS (10 ms, centred) of the bias-free channels, summed over channels.  The peak e_pk
+    is searched in the whole record, or in [hint − 0.25 s, hint + 0.5 s] with a hint.  The noise floor N
+    is the median of e over the record up to 0.3 s before the peak (the pre-trigger), or its 10th
+    percentile if that is lower or there is no pre-trigger.  The impulse is detectable if e_pk > 10 N.
+    start = the last sample before the peak where e < max(4 N, 0.05 e_pk), less half the smoothing window.
+
+    end is a conservative (late) end of the forced part: start + clip(3 (t_pk − t_start), 0.35 s, 0.6 s)
+    (pushes last 0.05–0.3 s; the acceleration peaks during the push or in the first half cycle after it).
+    The decay fit moves it back to where the force really ends (see the module docstring, step 6).
+
+    Raises InputError(where, "no detectable impulse ...") when the signal never rises clearly above noise.
+    """
+    x = np.asarray(accel_sprung, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    n = len(x)
+    w = max(3, int(round(0.01 * fs)))
+    if n < 4 * w:
+        raise InputError(where, f"no detectable impulse (record of {n} samples is too short)")
+    x = x - np.median(x, axis=0)
+    e = _envelope(x, w)
+    lo, hi = 0, n
+    if hint_s is not None:
+        ih = int(round(float(hint_s) * fs))
+        lo, hi = max(0, ih - int(0.25 * fs)), min(n, ih + int(0.5 * fs))
+        if hi - lo < w:
+            raise InputError(where, f"no detectable impulse: impulse_time_s = {hint_s} s is outside the "
+                                    "record")
+    i_pk = lo + int(np.argmax(e[lo:hi]))
+    e_pk = float(e[i_pk])
+    floor = float(np.percentile(e, 10))
+    pre = e[: max(0, i_pk - int(0.3 * fs))]
+    if len(pre) >= 5 * w:
+        floor = min(floor, float(np.median(pre)))
+    if not e_pk > 10.0 * floor:
+        ratio = e_pk / max(floor, 1e-300)
+        raise InputError(where, f"no detectable impulse (peak of the smoothed |a| is {ratio:.3g} times the "
+                                "noise level, need > 10)")
+    thr = max(4.0 * floor, 0.05 * e_pk)
+    below = np.nonzero(e[:i_pk] < thr)[0]
+    start = int(below[-1]) + 1 if len(below) else 0
+    start = max(0, start - w // 2)
+    dur = min(max(MIN_FORCE_S, 3.0 * (i_pk - start) / fs), MAX_FORCE_S)
+    end = min(n - 1, start + int(round(dur * fs)))
+    return start, end
+
+
+# ---------------------------------------------------------------------------------------- matrix pencil
+def _block_mean(y: np.ndarray, q: int) -> np.ndarray:
+    m = len(y) // q
+    return y[: m * q].reshape(m, q, y.shape[1]).mean(axis=1) if q > 1 else y
+
+
+def _lsq_qr(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """min ||A X − B|| by QR (LAPACK's SVD-based drivers are avoided: erratic under thread contention)."""
+    Q, R = np.linalg.qr(A)
+    return np.linalg.lstsq(R, Q.T @ B, rcond=None)[0]
+
+
+def _esprit(U: np.ndarray, order: int, dt: float) -> np.ndarray:
+    Um = U[:, :order]
+    A = _lsq_qr(Um[:-1], Um[1:])
+    z = np.linalg.eigvals(A).astype(complex)
+    z = z[np.abs(z) > 1e-12]
+    return np.log(z) / dt
+
+
+def _physical(s: np.ndarray, t_span: float, nyq_rad: float) -> np.ndarray:
+    """Oscillatory, decaying poles that the window can resolve (Im s > 0)."""
+    s = s[(s.imag > 0) & (s.real < 0)]
+    if len(s) == 0:
+        return s
+    zeta = -s.real / np.abs(s)
+    keep = (zeta < 0.95) & (s.imag > np.pi / (2.0 * t_span)) & (np.abs(s) < 0.8 * nyq_rad)
+    return s[keep]
+
+
+def _near(a: complex, b: complex) -> bool:
+    wa, wb = abs(a), abs(b)
+    za, zb = -a.real / wa, -b.real / wb
+    return abs(wa - wb) < 0.05 * wa and abs(za - zb) < 0.05 + 0.2 * za
+
+
+def seed_poles(y: np.ndarray, fs: float, max_modes: int = MAX_MODES) -> np.ndarray:
+    """Matrix-pencil (ESPRIT) pole estimates of the free decay y (n, n_channels), with a stabilisation check.
+
+    The data are block-averaged to ~100 Hz (an FIR filter: it changes residues, not poles).  With the
+    stacked Hankel matrices H_c (L × K, L ≤ 150) of all channels, G = Σ_c H_c H_cᵀ = U Λ Uᵀ; the model
+    order M counts the eigenvalues above max(4·median Λ, 1e-10·max Λ) (at least 4); poles z = eig(U_M↑⁺ U_M↓),
+    s = ln z / Δt.  A pole of order M is stable when orders M+1 and M+2 reproduce it (`_near`).  The
+    physical poles of order M are returned, the stable ones first when more than `max_modes`; spurious
+    ones are left to the significance tests of the nonlinear fit (`_fit_pruned`), since a heavily damped
+    mode in noise need not be stable to 5 % across orders.  Returns complex s (Im > 0), rad/s.
+    """
+    y = np.asarray(y, dtype=float)
+    if y.ndim == 1:
+        y = y[:, None]
+    q = max(1, int(fs // SEED_RATE_HZ))
+    yd = _block_mean(y, q)
+    dt = q / fs
+    m = len(yd)
+    L = int(min(max(m // 3, 4), 150))
+    if m - L < 4:
+        return np.empty(0, complex)
+    G = np.zeros((L, L))
+    for c in range(yd.shape[1]):
+        H = sliding_window_view(yd[:, c], L)
+        G += H.T @ H
+    ev, U = np.linalg.eigh(G)
+    ev, U = np.clip(ev[::-1], 0.0, None), U[:, ::-1]
+    n_sig = int(np.sum(ev > max(KAPPA * np.median(ev), 1e-10 * ev[0])))
+    m0 = int(np.clip(n_sig, 4, min(2 * max_modes + 1, L - 4)))
+    t_span = len(y) / fs
+    nyq = np.pi / dt
+    sets = [_physical(_esprit(U, k, dt), t_span, nyq) for k in (m0, m0 + 1, m0 + 2) if k <= L - 2]
+    cand = sets[0]
+    stable = np.array([all(any(_near(s, o) for o in other) for other in sets[1:]) for s in cand], dtype=bool)
+    out = np.concatenate([cand[stable], cand[~stable]])[:max_modes]  # stable poles first
+    return out[np.argsort(np.abs(out))]
+
+
+# -------------------------------------------------------------------------------- variable projection
+class _VarPro:
+    """r(θ) = (I − Φ Φ⁺) Y for θ = (α_1, β_1, …), Φ = [1, t, e^{-α t} cos β t, e^{-α t} sin β t]."""
+
+    def __init__(self, t: np.ndarray, Y: np.ndarray):
+        self.t, self.Y = t, Y
+        self._x = None
+
+    def basis(self, x: np.ndarray):
+        a, b = x[0::2], x[1::2]
+        env = np.exp(-np.outer(self.t, a))
+        wt = np.outer(self.t, b)
+        Ec, Es = env * np.cos(wt), env * np.sin(wt)
+        return np.column_stack([np.ones_like(self.t), self.t, Ec, Es]), Ec, Es
+
+    def _eval(self, x: np.ndarray) -> None:
+        if self._x is not None and np.array_equal(x, self._x):
+            return
+        if not np.all(np.isfinite(x)):
+            raise FloatingPointError("non-finite pole parameters")
+        Phi, Ec, Es = self.basis(x)
+        Q, R = np.linalg.qr(Phi)
+        QtY = Q.T @ self.Y
+        self.coef = np.linalg.lstsq(R, QtY, rcond=None)[0]
+        self.resid = self.Y - Q @ QtY
+        self.Q, self.Ec, self.Es = Q, Ec, Es
+        self._x = x.copy()
+
+    def fun(self, x: np.ndarray) -> np.ndarray:
+        self._eval(x)
+        return self.resid.ravel()
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        self._eval(x)
+        p = len(x) // 2
+        n, C = self.Y.shape
+        cc, cs = self.coef[N_LIN:N_LIN + p], self.coef[N_LIN + p:]  # (p, C)
+        Ec, Es, t = self.Ec[:, :, None], self.Es[:, :, None], self.t[:, None, None]
+        D = np.empty((n, p, 2, C))
+        D[:, :, 0] = -t * (Ec * cc + Es * cs)  # ∂(Φc)/∂α
+        D[:, :, 1] = t * (Ec * cs - Es * cc)  # ∂(Φc)/∂β
+        Dm = D.reshape(n, 2 * p * C)
+        Dm = Dm - self.Q @ (self.Q.T @ Dm)  # project out the linear parameters (Kaufman)
+        return -Dm.reshape(n, 2 * p, C).transpose(0, 2, 1).reshape(n * C, 2 * p)
+
+
+@dataclass
+class _Fit:
+    poles: np.ndarray  # complex, Im > 0
+    cov: np.ndarray  # (2p, 2p) of (α_1, β_1, ...)
+    resid_ms: np.ndarray  # per channel mean squared weighted residual
+    coef: np.ndarray  # (N_LIN + 2p, C) weighted units: offset, drift, cos, sin
+
+
+def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
+    """Variable-projection fit of shared poles to y (n, C) (weighted units), t from the first sample.
+
+    Levenberg-Marquardt on u = (ln α_k, β_k) (α > 0 without bounds; the sign of β is immaterial).
+    """
+    q = max(1, int(np.ceil(fs / MAX_FIT_RATE_HZ)))
+    yq = _block_mean(y, q)
+    t = np.arange(len(yq)) * (q / fs)
+    vp = _VarPro(t, yq)
+    a0 = np.maximum(-poles0.real, 1e-4)
+    u0 = np.column_stack([np.log(a0), np.abs(poles0.imag)]).ravel()
+
+    def to_ab(u: np.ndarray) -> np.ndarray:
+        x = u.copy()
+        x[0::2] = np.exp(np.clip(u[0::2], -15.0, 15.0))
+        return x
+
+    def jac(u: np.ndarray) -> np.ndarray:
+        x = to_ab(u)
+        J = vp.jac(x)
+        J[:, 0::2] *= x[0::2]
+        return J
+
+    try:
+        sol = least_squares(lambda u: vp.fun(to_ab(u)), u0, jac=jac, method="lm", x_scale="jac",
+                            max_nfev=min(120, 20 * (len(u0) + 1)), xtol=1e-8, ftol=1e-10, gtol=1e-10)
+        x = to_ab(sol.x)
+    except (np.linalg.LinAlgError, FloatingPointError):  # a wild step: bounded trust-region instead
+        vp._x = None
+        x0 = to_ab(u0)
+        lb, ub = np.tile([1e-6, 1e-6], len(a0)), np.tile([np.inf, np.pi * fs / q], len(a0))
+        x0 = np.clip(x0, 2 * lb, 0.999 * ub)
+        x = least_squares(vp.fun, x0, jac=vp.jac, bounds=(lb, ub), method="trf", x_scale=np.abs(x0),
+                          max_nfev=200, xtol=1e-10, ftol=1e-12, gtol=1e-12).x
+    x[1::2] = np.abs(x[1::2])
+    vp._x = None
+    vp._eval(x)
+    J = vp.jac(x)
+    n, C = yq.shape
+    p = len(x) // 2
+    dof = max(n * C - 2 * p - (N_LIN + 2 * p) * C, 1)
+    s2 = float(np.sum(vp.resid ** 2)) / dof
+    # a pole that has left the data (α huge: its columns vanish) makes JᵀJ singular; the others keep
+    # their covariance (pseudo-inverse), the dead one gets inf
+    JtJ = J.T @ J
+    dead = np.diag(JtJ) <= 1e-12 * max(float(np.max(np.diag(JtJ))), 1e-300)
+    dead = np.repeat(dead[0::2] | dead[1::2], 2)
+    cov = np.full((2 * p, 2 * p), np.inf)
+    if (~dead).any():
+        live = np.ix_(~dead, ~dead)
+        try:
+            cov[live] = s2 * np.linalg.inv(JtJ[live])
+        except np.linalg.LinAlgError:
+            pass
+    # block averaging scales the residue of each pole by H_q(s) (a phase delay and a tiny gain); refit
+    # the linear part at full rate for the residues
+    Phi, _, _ = _VarPro(np.arange(len(y)) / fs, y).basis(x)
+    coef = _lsq_qr(Phi, y)
+    res = y - Phi @ coef
+    return _Fit(-x[0::2] + 1j * x[1::2], cov, np.mean(res ** 2, axis=0), coef)
+
+
+def _modal_params(fit: _Fit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """ω_n, ζ and their standard errors (delta method) for every pole of a fit."""
+    a, b = -fit.poles.real, fit.poles.imag
+    wn = np.hypot(a, b)
+    zeta = a / wn
+    wn_se, z_se = np.empty_like(wn), np.empty_like(wn)
+    for k in range(len(wn)):
+        c = fit.cov[2 * k:2 * k + 2, 2 * k:2 * k + 2]
+        if not np.all(np.isfinite(c)):
+            wn_se[k] = z_se[k] = np.inf
+            continue
+        g_w = np.array([a[k], b[k]]) / wn[k]
+        g_z = np.array([b[k] ** 2, -a[k] * b[k]]) / wn[k] ** 3
+        wn_se[k] = np.sqrt(max(g_w @ c @ g_w, 0.0))
+        z_se[k] = np.sqrt(max(g_z @ c @ g_z, 0.0))
+    return wn, zeta, wn_se, z_se
+
+
+def _pole_energy(fit: _Fit, n: int, fs: float) -> np.ndarray:
+    """Σ_t Σ_c (contribution of pole k)² in weighted (noise = 1) units, for every pole."""
+    p = len(fit.poles)
+    t = np.arange(n) / fs
+    env = np.exp(-np.outer(t, -fit.poles.real))
+    wt = np.outer(t, fit.poles.imag)
+    Ec, Es = env * np.cos(wt), env * np.sin(wt)
+    out = np.empty(p)
+    for k in range(p):
+        m = np.outer(Ec[:, k], fit.coef[N_LIN + k]) + np.outer(Es[:, k], fit.coef[N_LIN + p + k])
+        out[k] = np.sum(m * m)
+    return out
+
+
+def _ssr(y: np.ndarray, fs: float, poles) -> float:
+    """Residual sum of squares of the linear fit (offset, drift, residues) with the poles fixed."""
+    ps = np.asarray(poles, complex)
+    x = np.column_stack([-ps.real, ps.imag]).ravel()
+    Phi, _, _ = _VarPro(np.arange(len(y)) / fs, y).basis(x)
+    r = y - Phi @ _lsq_qr(Phi, y)
+    return float(np.sum(r * r))
+
+
+def _pole_gain(y: np.ndarray, fs: float, poles: np.ndarray) -> np.ndarray:
+    """For each pole, the rise of the residual sum of squares (noise = 1) when it is left out and the
+    linear parameters refitted: its unique contribution, the likelihood-ratio statistic of the pole."""
+    full = _ssr(y, fs, poles)
+    return np.array([_ssr(y, fs, np.delete(poles, k)) - full for k in range(len(poles))])
+
+
+def _model(fit: _Fit, n: int, fs: float) -> np.ndarray:
+    """The fitted model (n, C) in weighted units, t from the window start."""
+    x = np.column_stack([-fit.poles.real, fit.poles.imag]).ravel()
+    Phi, _, _ = _VarPro(np.arange(n) / fs, np.empty((n, 1))).basis(x)
+    return Phi @ fit.coef
+
+
+def _far(z: complex, poles) -> bool:
+    """z is a new candidate: its ω_n is more than 15 % from every pole of `poles`."""
+    return all(abs(abs(z) - abs(p)) > 0.15 * abs(p) for p in poles)
+
+
+def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bool = True) -> _Fit | None:
+    """NLS fit of the poles `base`, pruned until all are sound; then greedy forward selection of `cands`.
+
+    Pruning (`_prune`) drops a pole when
+    - its relative standard error (ω_n or ζ) exceeds 25 %; for a transient (ζ ≥ 0.9: a non-oscillatory
+      part of the response such as hydraulic relaxation, kept as a nuisance term and never named) when
+      that of |s| exceeds 50 %;
+    - it does not complete a quarter cycle in the window, or duplicates another pole;
+    - its contribution dwarfs the data (cancelling pairs);
+    - its gain (rise of the residual sum of squares, noise = 1, without it: `_pole_gain`) is below
+      30 + 3 ln(n·C); the best noise line a fit can pick out of white noise gains ~2 ln(n·C).
+    While the window start is still moving (`strict` False) there is no limit on the standard error and
+    the gain limit is 10 + 2 ln(n·C): a mode weak in the late, conservative window becomes strong once
+    the window reaches the push.
+
+    Candidates (pencil poles; those within 15 % in ω_n of a pole already in the model are skipped) are
+    tried one at a time, strongest first (gain in a linear fit with the model's poles, at least
+    30 + 3 ln(n·C)), and kept when the refit keeps more poles.  Adding
+    one at a time keeps near-collinear seed sets from collapsing the fit.  None when no sound pole is
+    left.
+    """
+    n, C = y.shape
+    t_span = n / fs
+    e_add = 30.0 + 3.0 * np.log(n * C)
+    fit = _prune(y, fs, np.asarray(base, complex), strict) if len(base) else None
+    have = list(fit.poles) if fit is not None else []
+    cands = [z for z in cands if z.imag >= np.pi / (2.0 * t_span) and -z.real / abs(z) < 0.95]
+    tried: list[complex] = []
+    while True:
+        todo = [z for z in cands if _far(z, have) and _far(z, tried)]
+        if not todo:
+            return fit
+        base_ssr = _ssr(y, fs, have)
+        energy = []
+        for z in todo:  # gain of a linear fit with the current poles and the candidate
+            e = base_ssr - _ssr(y, fs, have + [z])
+            energy.append(e if np.isfinite(e) else 0.0)
+        k = int(np.argmax(energy))
+        z = todo[k]
+        tried.append(z)
+        if energy[k] < e_add:
+            return fit
+        trial = _prune(y, fs, np.array(have + [z]), strict)
+        if trial is not None and len(trial.poles) > len(have):
+            fit, have = trial, list(trial.poles)
+
+
+def _prune(y: np.ndarray, fs: float, poles: np.ndarray, strict: bool) -> _Fit | None:
+    """The pruning loop of `_fit_pruned`."""
+    n, C = y.shape
+    t_span = n / fs
+    e_min = 30.0 + 3.0 * np.log(n * C) if strict else 10.0 + 2.0 * np.log(n * C)
+    e_max = 100.0 * float(np.sum(y * y))
+    se_max = 0.25 if strict else np.inf
+    while True:
+        fit = _nls(y, fs, poles)
+        wn, zeta, wn_se, z_se = _modal_params(fit)
+        energy = np.maximum(_pole_energy(fit, n, fs), 1e-300)
+        gain = _pole_gain(y, fs, fit.poles) if len(fit.poles) > 1 else energy
+        # badness: relative SE; the worst category goes first, the weakest pole within a category
+        bad = np.maximum(wn_se / wn, z_se / np.maximum(zeta, 0.01))
+        tr = zeta >= NUISANCE_ZETA  # a transient: only its rate |s| must be determined (to 50 %)
+        bad[tr] = wn_se[tr] / wn[tr] / 2.0
+        bad = np.where(np.isfinite(bad), bad, 1e9 + 1.0 / energy)  # undetermined
+        weak = gain < e_min
+        bad[weak] = np.maximum(bad[weak], 1e6 / np.maximum(gain[weak], 1e-300))
+        dup = [j for i in range(len(wn)) for j in range(i + 1, len(wn)) if _near(fit.poles[i], fit.poles[j])]
+        degenerate = (fit.poles.imag < np.pi / (2.0 * t_span)) | ~np.isfinite(energy)
+        degenerate |= energy > e_max
+        degenerate[dup[:1]] = True
+        bad[degenerate] = 1e12 + 1.0 / np.minimum(energy[degenerate], 1e300)
+        if bad.max() < 1e6 and bad.max() <= se_max:
+            return fit
+        # degenerate, insignificant and undetermined (SE > 100 %) poles go all at once, otherwise the
+        # worst-determined one
+        drop = np.nonzero(bad >= 1.0)[0] if bad.max() >= 1.0 else [int(np.argmax(bad))]
+        if len(drop) >= len(poles):
+            return None
+        poles = np.delete(fit.poles, drop)
+
+
+def _scan_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, lo: int, i0: int,
+                i_e: int, n_test: int = 2) -> int:
+    """Move the window start back from i0 towards lo while the free-decay model explains its first samples.
+
+    For each candidate start i the offsets and residues are re-solved (normal equations, updated one row
+    at a time) on [i, i_e) with the poles fixed.  With z = r²/s2 (normalised squared residuals), the
+    start may move to i while both the mean of z over the block [i, i + 40 ms) and over [i, i + 3) stay
+    below their χ² bounds (tail probability 1e-5).  Only the first `n_test` columns (the sprung channels,
+    where the push acts and its feed-through shows) are tested.  The start returned is the last accepted
+    candidate plus a margin of max(2, 6 ms) samples, for the samples of a smoothly ending force that slip
+    through.
+    """
+    if i0 <= lo:
+        return i0
+    C = n_test
+    nb = max(8, int(round(0.04 * fs)))
+    ns = 3
+    thr_b = chi2.isf(1e-5, nb * C) / (nb * C)
+    thr_s = chi2.isf(1e-5, ns * C) / (ns * C)
+    x = np.column_stack([-poles.real, poles.imag]).ravel()
+    Phi, _, _ = _VarPro(np.arange(lo, i_e) / fs, yw).basis(x)
+    scale = 1.0 / np.sqrt(np.mean(Phi ** 2, axis=0) + 1e-300)
+    Phi = Phi * scale
+    Y = yw[lo:i_e]
+    k0 = i0 - lo
+    G = Phi[k0:].T @ Phi[k0:]
+    B = Phi[k0:].T @ Y[k0:]
+    inv_s2 = 1.0 / s2[:n_test]
+    best = k0
+    for k in range(k0 - 1, -1, -1):
+        ph = Phi[k]
+        G += np.outer(ph, ph)
+        B += np.outer(ph, Y[k])
+        try:
+            coef = np.linalg.solve(G, B)
+        except np.linalg.LinAlgError:
+            break
+        r = Y[k:k + nb, :n_test] - Phi[k:k + nb] @ coef[:, :n_test]
+        z = r * r * inv_s2
+        if np.mean(z) > thr_b or np.mean(z[:ns]) > thr_s:
+            break
+        best = k
+    if best == k0:
+        return i0
+    return lo + min(k0, best + max(2, int(round(0.006 * fs))))
+
+
+def _check_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, i0: int, i_e: int,
+                 n_test: int = 2) -> int:
+    """The first start ≥ i0 at which the model with `poles` passes the tests of `_scan_start` (plus its
+    margin), moving forward one sample at a time (normal equations downdated a row at a time), at most
+    0.4 s; i0 itself when it passes."""
+    C = n_test
+    nb = max(8, int(round(0.04 * fs)))
+    ns = 3
+    thr_b = chi2.isf(1e-5, nb * C) / (nb * C)
+    thr_s = chi2.isf(1e-5, ns * C) / (ns * C)
+    x = np.column_stack([-poles.real, poles.imag]).ravel()
+    Phi, _, _ = _VarPro(np.arange(i0, i_e) / fs, yw).basis(x)
+    Phi = Phi / np.sqrt(np.mean(Phi ** 2, axis=0) + 1e-300)
+    Y = yw[i0:i_e]
+    G, B = Phi.T @ Phi, Phi.T @ Y
+    inv_s2 = 1.0 / s2[:n_test]
+    last = min(len(Y) - 2 * nb, int(0.4 * fs))
+    for k in range(max(last, 0) + 1):
+        if k:
+            G -= np.outer(Phi[k - 1], Phi[k - 1])
+            B -= np.outer(Phi[k - 1], Y[k - 1])
+        try:
+            coef = np.linalg.solve(G, B)
+        except np.linalg.LinAlgError:
+            return i0
+        z = (Y[k:k + nb, :n_test] - Phi[k:k + nb] @ coef[:, :n_test]) ** 2 * inv_s2
+        if np.mean(z) <= thr_b and np.mean(z[:ns]) <= thr_s:
+            return i0 + (k + max(2, int(round(0.006 * fs))) if k else 0)
+    return i0
+
+
+# ------------------------------------------------------------------------------------------ one event
+def _noise_std(y: np.ndarray, onset: int, fs: float) -> np.ndarray:
+    """Per-channel noise std: pre-trigger std if ≥ 0.1 s of it, else from the 2nd difference (MAD)."""
+    pre = y[: max(0, onset - int(0.02 * fs))]
+    if len(pre) >= max(20, int(0.1 * fs)):
+        sig = np.std(pre, axis=0)
+    else:
+        d2 = np.diff(y[onset:], n=2, axis=0)
+        sig = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0) / 0.6745 / np.sqrt(6.0)
+    peak = np.max(np.abs(y - np.median(y, axis=0)), axis=0)
+    return np.maximum(sig, 1e-6 * peak)  # noise-free (synthetic) data: as if 1e-6 of the peak
+
+
+def fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float, *,
+              hint_s: float | None = None, impulse_side: str = "", name: str = "", where: str = "",
+              use_wheels: bool = False) -> DecayFit:
+    """Identify the bounce and roll modes of one free-decay event (acceleration array (n, n_channels)).
+
+    `hint_s`: the event's impulse_time_s, if any; `where` prefixes error messages.  With `use_wheels` the
+    wheel channels join the joint fit (off by default: the two wheel-hop modes, close and heavily damped,
+    are poorly resolved, and their misfit biased the body-mode damping by ~1–3 % in tests, while the
+    wheels add little information on the body modes).
+    """
+    with blas_single_thread():
+        return _fit_event(data, fs, channels, offset_m, hint_s=hint_s, impulse_side=impulse_side, name=name,
+                          where=where, use_wheels=use_wheels)
+
+
+def _fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float, *,
+              hint_s: float | None = None, impulse_side: str = "", name: str = "", where: str = "",
+              use_wheels: bool = False) -> DecayFit:
+    """The work of `fit_event`.
+
+    The fit runs on the recorded channels sprung_left, sprung_right (and the wheels), whose noise is
+    independent, each weighted by 1/σ_c.  Bounce = (sl + sr)/2 and roll = (sl − sr)/(2·offset) are linear
+    in them, so the shared poles are those of the bounce/roll model and its residues follow linearly:
+    R_bounce = (R_sl + R_sr)/2, R_roll = (R_sl − R_sr)/(2·offset).  This is the joint bounce/roll fit with
+    the noise correlation between bounce and roll accounted for.  Results are reported for the channels
+    bounce, roll (and wheel_left, wheel_right).
+    """
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[1] != len(channels):
+        raise InputError(where, f"acceleration has shape {data.shape}, expected (n, {len(channels)})")
+    for ch in ("sprung_left", "sprung_right"):
+        if ch not in channels:
+            raise InputError(where, f"missing channel {ch} (a free-decay recording needs sprung_left and "
+                                    "sprung_right)")
+    used = ["sprung_left", "sprung_right"]
+    if use_wheels:
+        used += [c for c in ("wheel_left", "wheel_right") if c in channels]
+    y = np.column_stack([data[:, channels.index(c)] for c in used])
+    for c, x in zip(used, y.T, strict=True):
+        bad = ~np.isfinite(x)
+        if bad.any():
+            raise InputError(where, f"channel {c} has {int(bad.sum())} NaN/inf samples "
+                                    f"(first at sample {int(np.argmax(bad))})")
+        why = clipping_problem(x)
+        if why:
+            raise InputError(where, f"channel {c} {why}")
+    n, C = y.shape
+    onset, i_c = find_impulse(y[:, :2], fs, hint_s, where=where)
+    if (n - i_c) / fs < MIN_DECAY_S:
+        raise InputError(where, f"decay too short to fit: {(n - onset) / fs:.3g} s after the impulse "
+                                f"(need ≥ {MIN_DECAY_S + (i_c - onset) / fs:.3g} s)")
+    # outputs = Tm @ recorded channels: bounce, roll, then the wheels as they are
+    Tm = np.zeros((C, C))
+    Tm[0, :2] = 0.5
+    Tm[1, :2] = np.array([1.0, -1.0]) / (2.0 * offset_m)
+    Tm[2:, 2:] = np.eye(C - 2)
+    names = ("bounce", "roll") + tuple(used[2:])
+    sig = _noise_std(y, onset, fs)
+    pre = y[: max(0, onset - int(0.02 * fs))]
+    bias = np.mean(pre, axis=0) if len(pre) >= 20 else np.zeros(C)
+    yw = (y - bias) / sig
+    # end of the window: the weighted envelope back at the noise level, plus a generous margin
+    env = np.sqrt(uniform_filter1d(np.mean(yw ** 2, axis=1), size=max(3, int(0.1 * fs)), mode="nearest"))
+    loud = np.nonzero(env[i_c:] > 2.0)[0]
+    i_last = i_c + (int(loud[-1]) if len(loud) else 0)
+    i_e = int(min(n, i_last + int(1.0 * fs) + (i_last - i_c) // 2))
+    i_e = max(i_e, min(n, i_c + int(MIN_DECAY_S * fs)))
+
+    def fail() -> NoReturn:
+        have = (n - onset) / fs
+        if have < 2.0:
+            raise InputError(where, f"decay too short to fit: {have:.3g} s after the impulse onset, and no "
+                                    "decaying oscillation could be fitted to it")
+        raise InputError(where, "no oscillatory free decay found after the impulse")
+
+    # wheel channels left out of the fit still show the wheel-hop poles clearly; they are offered as
+    # candidates (the poles are shared), kept only if significant in the fitted channels
+    aux = [c for c in ("wheel_left", "wheel_right") if c in channels and c not in used]
+    if aux:
+        ya = np.column_stack([data[:, channels.index(c)] for c in aux])
+        if np.all(np.isfinite(ya)):
+            ya = (ya - np.mean(ya[: max(1, onset - int(0.02 * fs))], axis=0)) / _noise_std(ya, onset, fs)
+        else:
+            aux = []
+
+    # bounce and roll separately: each is dominated by its own mode, so a pencil on it resolves that
+    # mode even when the joint pencil merges two heavily damped neighbours
+    ybr = (y[:, :2] - bias[:2]) @ Tm[:2, :2].T
+    ybr = ybr / np.sqrt((Tm[:2, :2] ** 2) @ sig[:2] ** 2)
+
+    def seeds(i: int) -> list[complex]:
+        out = list(seed_poles(yw[i:i_e], fs))
+        out += list(seed_poles(ybr[i:i_e, :1], fs)) + list(seed_poles(ybr[i:i_e, 1:], fs))
+        return out + list(seed_poles(ya[i:i_e], fs)) if aux else out
+
+    # candidates from the conservative window and from one starting halfway into the push (richer in
+    # signal; poles the push adds there fail the significance tests of the fit)
+    i_s = i_c
+    fit = _fit_pruned(yw[i_s:i_e], fs, [], seeds(i_c) + list(seed_poles(yw[(onset + i_c) // 2:i_e], fs)),
+                      strict=False)
+    if fit is None:
+        fail()
+    i_seeded = i_s
+    for _ in range(8):
+        i_new = _scan_start(yw, fs, fit.poles, np.maximum(fit.resid_ms, 1e-6), onset, i_s, i_e)
+        if i_s - i_new > max(2, int(0.004 * fs)):
+            i_s = i_new
+            cand = seeds(i_s) if i_seeded - i_s > 0.02 * fs else []  # new candidates once it moved 20 ms
+            i_seeded = i_s if cand else i_seeded
+            fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, cand, strict=False)
+            if fit is None:
+                fail()
+            continue
+        # the start no longer moves: look for a pole the model misses (pencils on its residual, on the
+        # channels, bounce, roll and the wheels); one is taken if the window start can then move back
+        y_w = yw[i_s:i_e]
+        cand = list(seed_poles(y_w - _model(fit, i_e - i_s, fs), fs)) + seeds(i_s)
+        cand = [z for z in cand if _far(z, fit.poles) and z.imag >= np.pi / (2.0 * (i_e - i_s) / fs)]
+        base_ssr = _ssr(y_w, fs, fit.poles)
+        cand.sort(key=lambda z: -(base_ssr - _ssr(y_w, fs, list(fit.poles) + [z])))
+        s2 = np.maximum(fit.resid_ms, 1e-6)
+        for z in cand[:4]:
+            # cheap test first: with the candidate as seeded (no refit), can the start move at all?
+            if i_s - _scan_start(yw, fs, np.append(fit.poles, z), s2, onset, i_s, i_e) <= 0:
+                continue
+            trial = _prune(y_w, fs, np.append(fit.poles, z), strict=False)
+            if trial is None or len(trial.poles) <= len(fit.poles):
+                continue
+            i_try = _scan_start(yw, fs, trial.poles, np.maximum(trial.resid_ms, 1e-6), onset, i_s, i_e)
+            if i_s - i_try > max(2, int(0.004 * fs)):
+                fit = trial
+                break
+        else:
+            break
+    fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles)
+    if fit is None:
+        fail()
+    # the final poles must explain the start of their window too (a pole dropped by the strict pruning
+    # may have been what let the start move back): if not, move the start forward until they do
+    i_chk = _check_start(yw, fs, fit.poles, np.maximum(fit.resid_ms, 1e-6), i_s, i_e)
+    if i_chk > i_s:
+        i_s = i_chk
+        fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles)
+        if fit is None:
+            fail()
+
+    wn, zeta, wn_se, z_se = _modal_params(fit)
+    p = len(fit.poles)
+    coef = fit.coef * sig  # recorded-channel units, bias removed
+    R = Tm @ (coef[N_LIN:N_LIN + p] - 1j * coef[N_LIN + p:]).T  # (C, p) output channels: R = a − j b
+    sig_out = np.sqrt((Tm ** 2) @ sig ** 2)
+    t_rel = np.arange(i_e - i_s) / fs
+    contrib = np.real(R[:, None, :] * np.exp(np.outer(t_rel, fit.poles))[None])  # (C, n_w, p)
+    energy_w = np.sum(contrib ** 2, axis=1) / (sig_out[:, None] ** 2)  # (C, p), noise-normalised
+    # body modes move the sprung mass more than the wheels (wheel hop the other way round)
+    R_raw = np.abs(coef[N_LIN:N_LIN + p] - 1j * coef[N_LIN + p:])  # (p, C)
+    body = R_raw[:, :2].max(axis=1) >= (R_raw[:, 2:].max(axis=1) if C > 2 else 0.0)
+    body &= zeta < NUISANCE_ZETA
+    pole_names = [f"mode{k}" for k in range(p)]
+    modes: dict[str, dict[str, float]] = {}
+    amplitude: dict[str, float] = {}
+    cand = [k for k in range(p) if body[k]]
+    assign: dict[int, int] = {}  # channel (0 bounce, 1 roll) -> pole
+    if cand:
+        kb = max(cand, key=lambda j: energy_w[0, j])
+        kr = max(cand, key=lambda j: energy_w[1, j])
+        if kb != kr:
+            assign = {0: kb, 1: kr}
+        else:  # one pole dominates both channels: it takes the channel of its larger share (or SNR)
+            share = energy_w[:2, kb] / np.maximum(energy_w[:2][:, cand].sum(axis=1), 1e-300)
+            c = int(np.argmax(share if len(cand) > 1 and share[0] != share[1] else energy_w[:2, kb]))
+            assign[c] = kb
+            rest = [j for j in cand if j != kb]
+            if rest:
+                assign[1 - c] = max(rest, key=lambda j: energy_w[1 - c, j])
+    for c, k in sorted(assign.items()):
+        nm = BODY_MODES[c]
+        pole_names[k] = nm
+        modes[nm] = {"omega_n": float(wn[k]), "zeta": float(zeta[k]), "omega_n_se": float(wn_se[k]),
+                     "zeta_se": float(z_se[k])}
+        amplitude[nm] = float(np.abs(R[c, k]))
+    # decay length check against the identified bounce (or slowest named) period
+    slow = modes.get("bounce") or (min(modes.values(), key=lambda m: m["omega_n"]) if modes else None)
+    if slow is not None:
+        need = max(MIN_DECAY_S, MIN_BOUNCE_PERIODS * 2.0 * np.pi / slow["omega_n"])
+        have = (n - i_s) / fs
+        if have < need:
+            raise InputError(where, f"decay too short to fit: {have:.3g} s of free decay after the impulse, "
+                                    f"need ≥ {need:.3g} s ({MIN_BOUNCE_PERIODS} bounce periods)")
+    data_out = y[i_s:i_e] @ Tm.T
+    model = (coef[0] + bias + np.outer(t_rel, coef[1])) @ Tm.T + contrib.sum(axis=2).T
+    return DecayFit(event=name, impulse_side=impulse_side, modes=modes, amplitude=amplitude,
+                    window=(int(i_s), int(i_e)), onset=int(onset), sample_rate_Hz=float(fs),
+                    channels=names, t=np.arange(i_s, i_e) / fs, model_signals=model,
+                    data_signals=data_out, residual_rms=np.sqrt(np.mean((data_out - model) ** 2, axis=0)),
+                    poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov)
+
+
+# -------------------------------------------------------------------------------------- a recording
+def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = False) -> FreeDecayResult:
+    """Fit every event of a free-decay recording; mean and std of ω_n and ζ per mode over the events.
+
+    Errors (InputError) name the event as f"{where}:/events/<name>": NaN samples, missing sprung channel,
+    clipped channel, no detectable impulse, decay too short to fit.
+    """
+    where = where or rec.source
+    if rec.kind != "free-decay":
+        raise InputError(where, f"not a free-decay recording (kind = {rec.kind!r})")
+    for ch in ("sprung_left", "sprung_right"):
+        if not rec.has(ch):
+            raise InputError(where, f"missing channel {ch} (a free-decay recording needs sprung_left and "
+                                    "sprung_right)")
+    if not rec.events:
+        raise InputError(where, "no events in /events")
+    if not rec.sprung_sensor_offset_m > 0:
+        raise InputError(where, f"sprung_sensor_offset_m = {rec.sprung_sensor_offset_m} must be > 0")
+    fits = []
+    with blas_single_thread():
+        for i, ev in enumerate(rec.events):
+            nm = ev.name or f"{i:03d}"
+            fits.append(_fit_event(ev.acceleration, rec.sample_rate_Hz, list(rec.channels),
+                                   rec.sprung_sensor_offset_m, hint_s=ev.impulse_time_s,
+                                   impulse_side=ev.impulse_side, name=nm, where=f"{where}:/events/{nm}",
+                                   use_wheels=use_wheels))
+    mean, std, count = {}, {}, {}
+    rows = []
+    for mode in BODY_MODES:
+        got = [f for f in fits if mode in f.modes]
+        if not got:
+            continue
+        wn = np.array([f.modes[mode]["omega_n"] for f in got])
+        z = np.array([f.modes[mode]["zeta"] for f in got])
+        mean[mode] = {"omega_n": float(wn.mean()), "zeta": float(z.mean())}
+        std[mode] = {"omega_n": float(wn.std(ddof=1)) if len(got) > 1 else float("nan"),
+                     "zeta": float(z.std(ddof=1)) if len(got) > 1 else float("nan")}
+        count[mode] = len(got)
+    for f in fits:
+        for mode, m in f.modes.items():
+            rows.append({"event": f.event, "impulse_side": f.impulse_side, "mode": mode,
+                         "amplitude": f.amplitude[mode], "zeta": m["zeta"], "omega_n": m["omega_n"]})
+    zva = pd.DataFrame(rows, columns=["event", "impulse_side", "mode", "amplitude", "zeta", "omega_n"])
+    return FreeDecayResult(source=where, events=fits, mean=mean, std=std, n_events=count,
+                           zeta_vs_amplitude=zva)
