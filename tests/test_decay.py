@@ -327,7 +327,8 @@ def test_recording_mean_std_and_tables():
     assert len(res.events) == 8 and res.n_events == {"bounce": 8, "roll": 8}
     for mode, (wn, z) in zip(("bounce", "roll"), BOUNCE_ROLL, strict=True):
         per = np.array([[e.modes[mode]["omega_n"], e.modes[mode]["zeta"]] for e in res.events])
-        assert res.mean[mode]["omega_n"] == pytest.approx(per[:, 0].mean())
+        w = 1 / np.array([e.modes[mode]["omega_n_se"] for e in res.events]) ** 2
+        assert res.mean[mode]["omega_n"] == pytest.approx(np.sum(w * per[:, 0]) / np.sum(w))
         assert res.std[mode]["zeta"] == pytest.approx(per[:, 1].std(ddof=1))
         assert abs(res.mean[mode]["omega_n"] / wn - 1) < 0.005
         assert abs(res.mean[mode]["zeta"] / z - 1) < 0.03

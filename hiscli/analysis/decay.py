@@ -148,7 +148,8 @@ class DecayFit:
 class FreeDecayResult:
     """All events of a free-decay recording.
 
-    `mean[mode]` / `std[mode]`: {"omega_n", "zeta"} over the events that identified the mode (std with
+    `mean[mode]` / `std[mode]`: {"omega_n", "zeta"} over the events that identified the mode (the mean
+    weighted by each event's inverse variance, std
     ddof = 1; NaN for a single event), as the paper averaged its eight impulses.  `n_events[mode]` counts
     them.  `zeta_vs_amplitude`: one row per event and mode (event, impulse_side, mode, amplitude, zeta,
     omega_n).
@@ -877,6 +878,15 @@ def _fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float
 
 
 # -------------------------------------------------------------------------------------- a recording
+def _weighted_mean(x: np.ndarray, se) -> float:
+    """Σ w x / Σ w with w = 1/se²; the plain mean where a standard error is missing."""
+    se = np.asarray(se, dtype=float)
+    if not np.all(np.isfinite(se) & (se > 0)):
+        return float(np.mean(x))
+    w = 1.0 / se**2
+    return float(np.sum(w * x) / np.sum(w))
+
+
 def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = False) -> FreeDecayResult:
     """Fit every event of a free-decay recording; mean and std of ω_n and ζ per mode over the events.
 
@@ -910,7 +920,9 @@ def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = Fa
             continue
         wn = np.array([f.modes[mode]["omega_n"] for f in got])
         z = np.array([f.modes[mode]["zeta"] for f in got])
-        mean[mode] = {"omega_n": float(wn.mean()), "zeta": float(z.mean())}
+        # inverse-variance weights: a weak push (low SNR) counts for less than a firm one
+        mean[mode] = {"omega_n": _weighted_mean(wn, [f.modes[mode]["omega_n_se"] for f in got]),
+                      "zeta": _weighted_mean(z, [f.modes[mode]["zeta_se"] for f in got])}
         std[mode] = {"omega_n": float(wn.std(ddof=1)) if len(got) > 1 else float("nan"),
                      "zeta": float(z.std(ddof=1)) if len(got) > 1 else float("nan")}
         count[mode] = len(got)

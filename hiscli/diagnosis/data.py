@@ -56,15 +56,18 @@ def hold_out(frf: Sequence[FRFData]) -> tuple[list[str], str]:
     arrangements = sorted({d.arrangement for d in frf})
     if len(pressures) >= 3:
         mid = pressures[len(pressures) // 2]
-        return ["test" if round(d.mean_pressure_Pa) == mid else "train" for d in frf], \
-            f"held out: every sweep at {mid / 1e5:g} bar"
+        return [
+            "test" if round(d.mean_pressure_Pa) == mid else "train" for d in frf
+        ], f"held out: every sweep at {mid / 1e5:g} bar"
     if len(pressures) == 2:
         hi = pressures[-1]
-        return ["test" if round(d.mean_pressure_Pa) == hi else "train" for d in frf], \
-            f"held out: every sweep at {hi / 1e5:g} bar (extrapolation in pressure)"
+        return [
+            "test" if round(d.mean_pressure_Pa) == hi else "train" for d in frf
+        ], f"held out: every sweep at {hi / 1e5:g} bar (extrapolation in pressure)"
     if len(arrangements) == 2:
-        return ["test" if d.arrangement == arrangements[1] else "train" for d in frf], \
-            f"held out: the {arrangements[1]} sweeps"
+        return [
+            "test" if d.arrangement == arrangements[1] else "train" for d in frf
+        ], f"held out: the {arrangements[1]} sweeps"
     return ["train"] * len(frf), "nothing held out: one setup only"
 
 
@@ -89,8 +92,10 @@ class Evaluator:
     def residuals(self, cfg, which: str = "train") -> np.ndarray:
         idx = self.data.indices(which)
         curves = self.curves(cfg, which)
-        r = [((c.magnitudes() - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
-             for i, c in zip(idx, curves, strict=True)]
+        r = [
+            ((c.magnitudes() - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
+            for i, c in zip(idx, curves, strict=True)
+        ]
         return np.concatenate(r) if r else np.zeros(0)
 
     def chi2(self, cfg, which: str) -> float:
@@ -104,8 +109,10 @@ class Evaluator:
         idx = self.data.indices(which)
         curves = self.curves(cfg, which)
         n = sum(self.data.frf[i].frequency_hz.size for i in idx)
-        return sum(epsilon(c.magnitudes(), self.data.frf[i].magnitude) * self.data.frf[i].frequency_hz.size
-                   for i, c in zip(idx, curves, strict=True)) / max(n, 1)
+        return sum(
+            epsilon(c.magnitudes(), self.data.frf[i].magnitude) * self.data.frf[i].frequency_hz.size
+            for i, c in zip(idx, curves, strict=True)
+        ) / max(n, 1)
 
     def noise_epsilon(self, which: str = "test") -> float | None:
         idx = self.data.indices(which)

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 from hiscli.config.schema import RigConfig
 
-
 # A valve whose knee sits below ~14 mm/s of piston speed (1e-5 m³/s on the rig's 30 mm bore) is not a
 # bleed → blow-off valve but a dry-friction element in disguise: the bound keeps the two identifiable.
 KNEE_MIN = 1e-5
@@ -80,28 +79,45 @@ def library(cfg: RigConfig) -> list[Candidate]:
         return None if abs(v["n"] - n0) < 1e-12 else {"n": v["n"]}
 
     return [
-        Candidate("top_mount_compliance",
-                  (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N"),),
-                  _top_mount, "rubber mount in series between each rod and the sprung mass",
-                  "amplitude-independent; softens the gas spring's path (roll in AO, bounce in AS) and "
-                  "detunes the valves' damping of wheel hop"),
-        Candidate("valve_nonlinearity",
-                  (CandidateParam("knee_flow", 1e-4, KNEE_MIN, 1e-3, 1e-4, 1e-4, "m^3/s"),
-                   CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, "")),
-                  _valve, "cylinder damper valves (bleed → blow-off past a knee flow)",
-                  "damping falls at high flow: wheel-hop and resonant peaks rise with amplitude"),
-        Candidate("coulomb_friction",
-                  (CandidateParam("force", 0.0, 0.0, 500.0, 10.0, 2.0, "N"),),
-                  _friction, "dry friction across each strut (seals)",
-                  "damping grows as amplitude falls; odd harmonics; decays lose amplitude linearly"),
-        Candidate("gas_polytropic",
-                  (CandidateParam("n", n0, 1.0, 1.67, 0.1, n0 - 0.05, ""),),
-                  gas, "accumulator gas process (heat transfer)",
-                  "amplitude-independent shift of the gas-spring modes (AO roll, AS bounce)"),
-        Candidate("fluid_compliance",
-                  (CandidateParam("compliance", 0.0, 0.0, 1e-8, 1e-9, 1e-9, "1/Pa"),),
-                  _fluid, "every line and chamber (entrained air, hose walls)",
-                  "broadband softening of the hydraulic stiffness"),
+        Candidate(
+            "top_mount_compliance",
+            (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N"),),
+            _top_mount,
+            "rubber mount in series between each rod and the sprung mass",
+            "amplitude-independent; softens the gas spring's path (roll in AO, bounce in AS) and "
+            "detunes the valves' damping of wheel hop",
+        ),
+        Candidate(
+            "valve_nonlinearity",
+            (
+                CandidateParam("knee_flow", 1e-4, KNEE_MIN, 1e-3, 1e-4, 1e-4, "m^3/s"),
+                CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, ""),
+            ),
+            _valve,
+            "cylinder damper valves (bleed → blow-off past a knee flow)",
+            "damping falls at high flow: wheel-hop and resonant peaks rise with amplitude",
+        ),
+        Candidate(
+            "coulomb_friction",
+            (CandidateParam("force", 0.0, 0.0, 500.0, 10.0, 2.0, "N"),),
+            _friction,
+            "dry friction across each strut (seals)",
+            "damping grows as amplitude falls; odd harmonics; decays lose amplitude linearly",
+        ),
+        Candidate(
+            "gas_polytropic",
+            (CandidateParam("n", n0, 1.0, 1.67, 0.1, n0 - 0.05, ""),),
+            gas,
+            "accumulator gas process (heat transfer)",
+            "amplitude-independent shift of the gas-spring modes (AO roll, AS bounce)",
+        ),
+        Candidate(
+            "fluid_compliance",
+            (CandidateParam("compliance", 0.0, 0.0, 1e-8, 1e-9, 1e-9, "1/Pa"),),
+            _fluid,
+            "every line and chamber (entrained air, hose walls)",
+            "broadband softening of the hydraulic stiffness",
+        ),
     ]
 
 
@@ -116,6 +132,8 @@ def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | N
     return with_params(out, {"k_v_cyl": k_v}) if k_v is not None else out
 
 
-def effects_of(candidates: Sequence[Candidate], values: dict[str, dict[str, float]]) -> dict[str, dict | None]:
+def effects_of(
+    candidates: Sequence[Candidate], values: dict[str, dict[str, float]]
+) -> dict[str, dict | None]:
     """Fitted values per candidate -> the config's effects block entries."""
     return {c.name: c.to_effect(values[c.name]) for c in candidates if c.name in values}

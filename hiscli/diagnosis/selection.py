@@ -71,10 +71,23 @@ class CandidateScore:
     step: int = 1
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "params": self.params, "k_v": self.k_v, "epsilon": self.epsilon_test,
-                "delta_aicc": self.delta_aicc, "chi2_train": self.chi2_train, "chi2_test": self.chi2_test,
-                "lm_score": self.lm, "lrt": self.lrt, "p_value": self.p_value, "at_bound": self.at_bound,
-                "stderr": self.stderr, "accepted": self.accepted, "reasons": self.reasons, "step": self.step}
+        return {
+            "name": self.name,
+            "params": self.params,
+            "k_v": self.k_v,
+            "epsilon": self.epsilon_test,
+            "delta_aicc": self.delta_aicc,
+            "chi2_train": self.chi2_train,
+            "chi2_test": self.chi2_test,
+            "lm_score": self.lm,
+            "lrt": self.lrt,
+            "p_value": self.p_value,
+            "at_bound": self.at_bound,
+            "stderr": self.stderr,
+            "accepted": self.accepted,
+            "reasons": self.reasons,
+            "step": self.step,
+        }
 
 
 def aicc(chi2: float, k: int, n: int) -> float:
@@ -84,8 +97,13 @@ def aicc(chi2: float, k: int, n: int) -> float:
 class Selector:
     """Runs the baseline, screening, refits and forward/backward selection on `DiagnosisData`."""
 
-    def __init__(self, cfg, data: DiagnosisData, library: Sequence[Candidate],
-                 progress: Callable[[str], None] | None = None):
+    def __init__(
+        self,
+        cfg,
+        data: DiagnosisData,
+        library: Sequence[Candidate],
+        progress: Callable[[str], None] | None = None,
+    ):
         self.cfg, self.data = cfg, data
         self.library = {c.name: c for c in library}
         self.ev = Evaluator(data)
@@ -100,8 +118,15 @@ class Selector:
             c = self.library[n]
             vals = state.effects.get(n, {p.name: p.start for p in c.params})
             for p in c.params:
-                out.append(Param(f"{n}.{p.name}", float(np.clip(vals[p.name], p.lower, p.upper)),
-                                 p.lower, p.upper, scale=p.scale))
+                out.append(
+                    Param(
+                        f"{n}.{p.name}",
+                        float(np.clip(vals[p.name], p.lower, p.upper)),
+                        p.lower,
+                        p.upper,
+                        scale=p.scale,
+                    )
+                )
         return out
 
     def _state(self, values: dict[str, float], names: Sequence[str], base: ModelState) -> ModelState:
@@ -151,8 +176,10 @@ class Selector:
             P = Je - J0 @ np.linalg.lstsq(J0, Je, rcond=None)[0]
             coef, *_ = np.linalg.lstsq(P, -r0, rcond=None)
             # only steps into the physical side of a null on its bound
-            ok = all(not (p.null <= p.lower and d < 0) and not (p.null >= p.upper and d > 0)
-                     for p, d in zip(free, coef, strict=True))
+            ok = all(
+                not (p.null <= p.lower and d < 0) and not (p.null >= p.upper and d > 0)
+                for p, d in zip(free, coef, strict=True)
+            )
             lm = float(np.sum((P @ coef) ** 2)) if ok else 0.0
             if lm > best:
                 best = lm
@@ -165,12 +192,17 @@ class Selector:
     def run(self) -> dict:
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
-        out = {"baseline": {"k_v": base.k_v, "fit": rep0.as_dict()}}
+        out = {"baseline": {"k_v": base.k_v, "fit": rep0.as_dict()}, "baseline_state": base}
         chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, "test")
         eps0 = self.epsilon(base, "test")
         red_test0 = chi_te0 / max(self.n_test, 1)
-        out.update(chi2_train_before=chi_tr0, chi2_test_before=chi_te0, epsilon_before=eps0,
-                   reduced_chi2_test_before=red_test0, epsilon_noise=self.ev.noise_epsilon("test"))
+        out.update(
+            chi2_train_before=chi_tr0,
+            chi2_test_before=chi_te0,
+            epsilon_before=eps0,
+            reduced_chi2_test_before=red_test0,
+            epsilon_noise=self.ev.noise_epsilon("test"),
+        )
         gap = red_test0 > GAP_RED_CHI2
         out["gap"] = bool(gap)
         steps, named, candidates = [], [], []
@@ -189,16 +221,33 @@ class Selector:
                 ct, ce = rep.chi2, self.chi2(new, "test")
                 k = len(self.library[n].params)
                 lrt = max(chi_tr - ct, 0.0)
-                p = 0.5 * chi2_dist.sf(lrt, k) + 0.5 * (chi2_dist.sf(lrt, k - 1) if k > 1 else float(lrt <= 0))
-                daicc = aicc(ct, len(rep.names), self.n_train) - aicc(chi_tr, len(rep.names) - k, self.n_train)
+                p = 0.5 * chi2_dist.sf(lrt, k) + 0.5 * (
+                    chi2_dist.sf(lrt, k - 1) if k > 1 else float(lrt <= 0)
+                )
+                daicc = aicc(ct, len(rep.names), self.n_train) - aicc(
+                    chi_tr, len(rep.names) - k, self.n_train
+                )
                 vals = new.effects[n]
-                pinned = [f"{n}.{q.name}" for q in self.library[n].params
-                          if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(vals[q.name], q.null)]
-                sc = CandidateScore(name=n, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce,
-                                    epsilon_test=self.epsilon(new, "test"), lm=scores[n][0], lrt=lrt,
-                                    p_value=float(p), delta_aicc=float(daicc), at_bound=pinned,
-                                    stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)},
-                                    step=len(named) + 1)
+                pinned = [
+                    f"{n}.{q.name}"
+                    for q in self.library[n].params
+                    if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(vals[q.name], q.null)
+                ]
+                sc = CandidateScore(
+                    name=n,
+                    params=vals,
+                    k_v=new.k_v,
+                    chi2_train=ct,
+                    chi2_test=ce,
+                    epsilon_test=self.epsilon(new, "test"),
+                    lm=scores[n][0],
+                    lrt=lrt,
+                    p_value=float(p),
+                    delta_aicc=float(daicc),
+                    at_bound=pinned,
+                    stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)},
+                    step=len(named) + 1,
+                )
                 excess = chi_te - self.n_test  # the part of the held-out χ² above the noise
                 if p >= ALPHA / m:
                     sc.reasons.append(f"not significant (p = {p:.2g})")
@@ -214,11 +263,24 @@ class Selector:
                 results.append((sc, new))
             for n in remaining:
                 if n not in short:
-                    candidates.append(CandidateScore(name=n, params={}, k_v=state.k_v, chi2_train=chi_tr,
-                                                     chi2_test=chi_te, epsilon_test=float("nan"),
-                                                     lm=scores[n][0], lrt=0.0, p_value=1.0, delta_aicc=0.0,
-                                                     at_bound=[], stderr={}, reasons=["not shortlisted"],
-                                                     step=len(named) + 1))
+                    candidates.append(
+                        CandidateScore(
+                            name=n,
+                            params={},
+                            k_v=state.k_v,
+                            chi2_train=chi_tr,
+                            chi2_test=chi_te,
+                            epsilon_test=float("nan"),
+                            lm=scores[n][0],
+                            lrt=0.0,
+                            p_value=1.0,
+                            delta_aicc=0.0,
+                            at_bound=[],
+                            stderr={},
+                            reasons=["not shortlisted"],
+                            step=len(named) + 1,
+                        )
+                    )
             candidates += [sc for sc, _ in results]
             ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
             if not ok:
@@ -226,8 +288,9 @@ class Selector:
             best, best_state = ok[0]
             if len(ok) > 1 and ok[1][0].chi2_test <= best.chi2_test * (1 + AMBIGUITY):
                 rival = ok[1][0]
-                both, _ = self.fit(ModelState(best_state.k_v, {**best_state.effects,
-                                                                rival.name: rival.params}), [rival.name])
+                both, _ = self.fit(
+                    ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}), [rival.name]
+                )
                 if self.chi2(both, "test") > best.chi2_test * (1 - AMBIGUITY):
                     out["ambiguous"] = [best.name, rival.name]
                     steps.append({"step": len(named) + 1, "ambiguous": [best.name, rival.name]})
@@ -246,9 +309,15 @@ class Selector:
                     named.remove(n)
                     state, chi_te = reduced, self.chi2(reduced, "test")
                     steps.append({"removed": n})
-        out.update(state=state, named=named, steps=steps, candidates=candidates,
-                   epsilon_after=self.epsilon(state, "test"), chi2_test_after=self.chi2(state, "test"),
-                   chi2_train_after=self.chi2(state, "train"))
+        out.update(
+            state=state,
+            named=named,
+            steps=steps,
+            candidates=candidates,
+            epsilon_after=self.epsilon(state, "test"),
+            chi2_test_after=self.chi2(state, "test"),
+            chi2_train_after=self.chi2(state, "train"),
+        )
         if not out["gap"]:
             out["outcome"] = "none"
         elif named:

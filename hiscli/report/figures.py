@@ -11,12 +11,22 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-PANELS = (("wheel_right", "Right wheel", "|y_wr / y_wl|  (–)"),
-          ("bounce", "Bounce", "|y_v / y_wl|  (–)"),
-          ("roll", "Roll", "|θ / y_wl|  (rad/m)"))
+PANELS = (
+    ("wheel_right", "Right wheel", "|y_wr / y_wl|  (–)"),
+    ("bounce", "Bounce", "|y_v / y_wl|  (–)"),
+    ("roll", "Roll", "|θ / y_wl|  (rad/m)"),
+)
 
-plt.rcParams.update({"figure.dpi": 110, "savefig.dpi": 200, "font.size": 9, "axes.grid": True,
-                     "grid.alpha": 0.3, "legend.fontsize": 8})
+plt.rcParams.update(
+    {
+        "figure.dpi": 110,
+        "savefig.dpi": 200,
+        "font.size": 9,
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+        "legend.fontsize": 8,
+    }
+)
 
 
 def three_panels(title: str | None = None):
@@ -30,10 +40,17 @@ def three_panels(title: str | None = None):
     return fig, axes
 
 
-def plot_transmissibility(curves: Sequence, labels: Sequence[str] | None = None, measured: Sequence = (),
-                          measured_labels: Sequence[str] | None = None, axes=None, title: str | None = None,
-                          fmax_hz: float = 20.0, styles: Sequence[dict] | None = None,
-                          measured_line: str = "none"):
+def plot_transmissibility(
+    curves: Sequence,
+    labels: Sequence[str] | None = None,
+    measured: Sequence = (),
+    measured_labels: Sequence[str] | None = None,
+    axes=None,
+    title: str | None = None,
+    fmax_hz: float = 20.0,
+    styles: Sequence[dict] | None = None,
+    measured_line: str = "none",
+):
     """Three panels (right wheel, bounce, roll) of |T| against frequency in Hz.
 
     `curves` are model `Transmissibility` objects (lines); `measured` objects with the same
@@ -53,8 +70,17 @@ def plot_transmissibility(curves: Sequence, labels: Sequence[str] | None = None,
     for i, (m, lab) in enumerate(zip(measured, mlabels, strict=True)):
         f = m.frequency_hz
         for ax, (ch, _, _) in zip(axes, PANELS, strict=True):
-            ax.plot(f, np.abs(getattr(m, ch)), ls=measured_line, lw=0.8, marker="o", ms=3, mfc="none",
-                    color="k" if len(measured) == 1 and curves else f"C{i}", label=lab)
+            ax.plot(
+                f,
+                np.abs(getattr(m, ch)),
+                ls=measured_line,
+                lw=0.8,
+                marker="o",
+                ms=3,
+                mfc="none",
+                color="k" if len(measured) == 1 and curves else f"C{i}",
+                label=lab,
+            )
     for ax in axes:
         ax.set_xlim(0.0, fmax_hz)
         ax.set_ylim(bottom=0.0)
@@ -73,8 +99,14 @@ def save(fig, stem: str | Path) -> list[Path]:
     return out
 
 
-def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, float],
-                 k1: float | None = None, title: str | None = None):
+def plot_profile(
+    k: np.ndarray,
+    eps: np.ndarray,
+    k_opt: float,
+    ci: tuple[float, float],
+    k1: float | None = None,
+    title: str | None = None,
+):
     """ε (Eq. 8) against k_v around the Theory 2 optimum, with its profile interval."""
     fig, ax = plt.subplots(figsize=(5.0, 3.4), constrained_layout=True)
     ax.plot(k / 1e9, eps * 1e2, color="C0")
@@ -93,8 +125,14 @@ def plot_profile(k: np.ndarray, eps: np.ndarray, k_opt: float, ci: tuple[float, 
 def plot_decays(fit, title: str | None = None, max_events: int = 8):
     """Each impulse's measured bounce and roll decay against the fitted modal sum."""
     events = fit.events[:max_events]
-    fig, axes = plt.subplots(len(events), 2, figsize=(7.5, 1.35 * len(events) + 0.8), sharex="col",
-                             squeeze=False, constrained_layout=True)
+    fig, axes = plt.subplots(
+        len(events),
+        2,
+        figsize=(7.5, 1.35 * len(events) + 0.8),
+        sharex="col",
+        squeeze=False,
+        constrained_layout=True,
+    )
     for i, ev in enumerate(events):
         for j, ch in enumerate(("bounce", "roll")):
             ax = axes[i, j]
@@ -149,4 +187,26 @@ def plot_modal_comparison(table3):
     for ax in axes[-1]:
         ax.set_xlabel("mass config")
     axes[0, 0].legend(fontsize=7)
+    return fig
+
+
+def plot_residual_maps(before, after, title: str = "Noise-normalised residuals (mean r² per block)"):
+    """Heat maps of the residual map before and after adding the named effects."""
+    bands = [c for c in before.columns if c.endswith("Hz")]
+    labels = [
+        f"{r.setup} · {r.channel}{' (held out)' if r.split == 'test' else ''}" for r in before.itertuples()
+    ]
+    fig, axes = plt.subplots(
+        1, 2, figsize=(9.0, 0.28 * len(labels) + 1.6), sharey=True, constrained_layout=True
+    )
+    vmax = max(np.nanmax(before[bands].to_numpy()), 10.0)
+    for ax, df, name in zip(axes, (before, after), ("before", "after"), strict=True):
+        vals = np.log10(np.clip(df[bands].to_numpy(dtype=float), 1e-2, None))
+        im = ax.imshow(vals, aspect="auto", cmap="magma_r", vmin=-1, vmax=np.log10(vmax))
+        ax.set_xticks(range(len(bands)), bands, fontsize=7, rotation=30)
+        ax.set_yticks(range(len(labels)), labels, fontsize=6)
+        ax.set_title(name, fontsize=9)
+    cb = fig.colorbar(im, ax=axes, shrink=0.8)
+    cb.set_label("log₁₀ mean r²  (0 = noise level)")
+    fig.suptitle(title, fontsize=9)
     return fig

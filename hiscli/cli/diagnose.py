@@ -1,0 +1,148 @@
+"""`his diagnose`: find where model and measurement disagree, name the missing effect, show the gap shrink."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+import yaml
+
+from hiscli.cli.common import config_argument, echo, load, out_option, set_option
+from hiscli.config import config_to_si_dict, read_yaml
+from hiscli.report.output import atomic_output, check_target
+from hiscli.report.provenance import provenance, write_json
+from hiscli.report.tables import write_table
+
+
+def _updated_config(config: Path, overrides, diag) -> dict:
+    """The input config (as written, with the --set overrides) plus the fitted k_v and named effects."""
+    from hiscli.config import apply_overrides
+    from hiscli.fitting.params import cylinder_valves
+
+    data = apply_overrides(read_yaml(config), overrides)
+    state = diag.selection["state"]
+    cfg = diag.config_after
+    for name in cylinder_valves(cfg):
+        data["hydraulics"]["components"][name]["loss_coefficient"] = float(state.k_v)
+    effects = data.get("effects") or {}
+    for name in diag.named:
+        effects[name] = cfg.effects.model_dump(exclude_none=True)[name]
+    data["effects"] = effects
+    data["name"] = f"{data.get('name', 'rig')} (diagnosed: {', '.join(diag.named) or 'no effect named'})"
+    return data
+
+
+@click.command("diagnose")
+@config_argument
+@click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
+@set_option
+@out_option("results/diagnose")
+def command(config, recordings, fmax, overrides, out, force):
+    """Diagnose what the model misses: outcome named, ambiguous, unexplained or none.
+
+    RECORDINGS are stepped-sine sweeps (HDF5 or transmissibility CSVs with an amplitude_m line), at
+    several pressures or arrangements, and optionally free decays.  The baseline (k_v fitted; the gas
+    law as a describing function at the drive amplitude) is compared with the data; candidate effects
+    (top_mount_compliance, valve_nonlinearity, coulomb_friction, gas_polytropic, fluid_compliance) are
+    screened, refitted with k_v and scored on whole sweeps held out from the fit.  Writes report.md,
+    residual maps before and after, overlays, the candidate table, config_out.yaml (the rig config with
+    the named effects: `his predict` with it reproduces the augmented curves) and summary.json.
+
+    \b
+    Examples:
+      his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
+      his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out results/diag-nominal
+    """
+    from tqdm import tqdm
+
+    from hiscli.diagnosis.workflow import run_diagnosis
+    from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
+
+    cfg = load(config, overrides)
+    check_target(out, force)
+    bar = tqdm(
+        desc="diagnose",
+        file=sys.stderr,
+        disable=not sys.stderr.isatty(),
+        bar_format="{desc}: {elapsed} {postfix}",
+    )
+    diag = run_diagnosis(
+        cfg, recordings, progress=lambda msg: (bar.set_postfix_str(msg), bar.update(0)), fmax_hz=fmax
+    )
+    bar.close()
+    s = diag.selection
+    with atomic_output(out, force) as tmp:
+        figs = {}
+        save(plot_residual_maps(diag.residual_before, diag.residual_after), tmp / "residual_map")
+        figs["residual map before and after"] = "residual_map.png"
+        for i, d in enumerate(diag.data.frf):
+            stem = f"overlay_{i:02d}_{Path(d.source).stem}"
+            fig = plot_transmissibility(
+                [diag.curves["nominal"][i], diag.curves["augmented"][i]],
+                ["baseline", f"with {', '.join(diag.named)}" if diag.named else "after (no effect named)"],
+                measured=[d.as_transmissibility()],
+                measured_labels=["measured"],
+                title=f"{d.label()} ({diag.data.split[i]})",
+                fmax_hz=fmax,
+                styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}],
+            )
+            save(fig, tmp / stem)
+            figs[f"{d.label()}"] = f"{stem}.png"
+        cand = diag.candidates_table()
+        write_table(cand, tmp / "candidates", formats=("csv", "md"))
+        write_table(diag.residual_before, tmp / "residual_map_before", formats=("csv",))
+        write_table(diag.residual_after, tmp / "residual_map_after", formats=("csv",))
+        if not diag.peaks.empty:
+            write_table(diag.peaks, tmp / "peaks", formats=("csv", "md"))
+        if not diag.distortion.empty:
+            write_table(diag.distortion, tmp / "distortion", formats=("csv",))
+        if not diag.zeta_trend.empty:
+            write_table(diag.zeta_trend, tmp / "zeta_vs_amplitude", formats=("csv", "md"))
+        updated = _updated_config(config, overrides, diag)
+        (tmp / "config_out.yaml").write_text(
+            "# written by `his diagnose`: the input rig config with the fitted k_v and the named effects\n"
+            + yaml.safe_dump(updated, sort_keys=False),
+            encoding="utf-8",
+        )
+        (tmp / "report.md").write_text(diag.to_markdown(figs), encoding="utf-8")
+        state = s["state"]
+        summary = {
+            "command": "diagnose",
+            "outcome": diag.outcome,
+            "named_effects": list(diag.named),
+            "effects": {n: state.effects[n] for n in diag.named},
+            "k_v": state.k_v,
+            "candidates": [c.as_dict() for c in s["candidates"]],
+            "epsilon_before": s["epsilon_before"],
+            "epsilon_after": s["epsilon_after"],
+            "epsilon_noise": s.get("epsilon_noise"),
+            "reduced_chi2_test_before": s["reduced_chi2_test_before"],
+            "reduced_chi2_test_after": s["chi2_test_after"] / diag.n_test,
+            "ambiguous": s.get("ambiguous"),
+            "recommendation": diag.recommendation,
+            "hold_out": diag.hold_out_note,
+            "splits": [
+                {"file": d.source, "setup": d.label(), "split": sp}
+                for d, sp in zip(diag.data.frf, diag.data.split, strict=True)
+            ],
+            "config_out": str(out / "config_out.yaml"),
+            "warnings": diag.warnings,
+            "provenance": provenance(config, list(recordings), config_to_si_dict(cfg)),
+        }
+        write_json(tmp / "summary.json", summary)
+    echo(
+        f"his diagnose: {diag.outcome}"
+        + (f": {', '.join(diag.named)}" if diag.named else "")
+        + (f" ({' vs '.join(s['ambiguous'])})" if diag.outcome == "ambiguous" and s.get("ambiguous") else "")
+        + f" -> {out}"
+    )
+    echo(
+        f"held-out Eq. 8 error: {s['epsilon_before']:.3g} -> {s['epsilon_after']:.3g}"
+        + (f" (noise {s['epsilon_noise']:.3g})" if s.get("epsilon_noise") else "")
+    )
+    for n in diag.named:
+        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in state.effects[n].items()))
+    if diag.recommendation:
+        echo(f"next experiment: {diag.recommendation}")

@@ -1,0 +1,274 @@
+"""The diagnosis workflow: data in, a decision and its evidence out (`his diagnose` is a thin layer on it)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from hiscli.diagnosis.data import DiagnosisData, hold_out
+from hiscli.diagnosis.diagnostics import distortion, peak_table, residual_map, zeta_amplitude_trend
+from hiscli.diagnosis.effects import library
+from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
+from hiscli.errors import InputError
+
+SEPARATING = {  # the experiment that tells two look-alike effects apart
+    frozenset(
+        {"coulomb_friction", "valve_nonlinearity"}
+    ): "free decays at several push strengths, or sweeps at a smaller drive amplitude (friction damps "
+    "small motions more; blow-off only acts at large flows)",
+    frozenset(
+        {"top_mount_compliance", "gas_polytropic"}
+    ): "sweeps at another mean pressure (the gas index scales with the gas stiffness, the mount does not)",
+    frozenset(
+        {"gas_polytropic", "fluid_compliance"}
+    ): "sweeps at another mean pressure, or the anti-synchronous arrangement",
+    frozenset(
+        {"top_mount_compliance", "valve_nonlinearity"}
+    ): "a second drive amplitude (the mount is amplitude-independent, the valve law is not)",
+}
+
+
+def separating_experiment(a: str, b: str) -> str:
+    return SEPARATING.get(
+        frozenset({a, b}), "a sweep at a second drive amplitude and at another mean pressure"
+    )
+
+
+@dataclass
+class Diagnosis:
+    outcome: str
+    named: list[str]
+    selection: dict
+    data: DiagnosisData
+    hold_out_note: str
+    residual_before: pd.DataFrame
+    residual_after: pd.DataFrame
+    peaks: pd.DataFrame
+    distortion: pd.DataFrame
+    zeta_trend: pd.DataFrame
+    curves: dict  # 'measured' / 'nominal' / 'augmented': per sweep, dense model curves
+    dense_f: np.ndarray
+    config_after: object
+    recommendation: str = ""
+    warnings: list[str] = field(default_factory=list)
+
+    def candidates_table(self) -> pd.DataFrame:
+        rows = []
+        for c in self.selection["candidates"]:
+            d = c.as_dict()
+            rows.append(
+                {
+                    "step": d["step"],
+                    "candidate": d["name"],
+                    "params": ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items()),
+                    "lm_score": d["lm_score"],
+                    "lrt": d["lrt"],
+                    "p_value": d["p_value"],
+                    "delta_aicc": d["delta_aicc"],
+                    "chi2_test_red": d["chi2_test"] / self.n_test,
+                    "epsilon_test": d["epsilon"],
+                    "accepted": d["accepted"],
+                    "why_not": "; ".join(d["reasons"]),
+                }
+            )
+        return pd.DataFrame(rows)
+
+    @property
+    def n_test(self) -> int:
+        return max(sum(self.data.frf[i].magnitude.size for i in self.data.indices("test")), 1)
+
+    def to_markdown(self, figures: dict[str, str]) -> str:
+        s = self.selection
+        lines = [f"# Diagnosis: **{self.outcome}**", ""]
+        setups = ", ".join(
+            f"{d.label()} ({sp})" for d, sp in zip(self.data.frf, self.data.split, strict=True)
+        )
+        lines += [
+            f"Data: {len(self.data.frf)} stepped-sine sweep(s): {setups}; "
+            f"{len(self.data.decays)} free-decay recording(s). {self.hold_out_note}.",
+            "",
+        ]
+        red = s["reduced_chi2_test_before"]
+        lines += [
+            "## What disagreed",
+            "",
+            f"The calibrated baseline (k_v = {s['baseline']['k_v'] / 1e9:.4g}e9 kg s⁻¹ m⁻⁴, gas law as a "
+            f"describing function at each sweep's drive amplitude) leaves a held-out reduced χ² of "
+            f"{red:.3g} (1 is the measurement noise; a gap is practical above {GAP_RED_CHI2:g}).",
+            f"Eq. 8 on the held-out sweeps: ε = {s['epsilon_before']:.3g}"
+            + (f", of which noise explains {s['epsilon_noise']:.3g}." if s.get("epsilon_noise") else "."),
+            "",
+        ]
+        worst = (
+            self.residual_before.melt(id_vars=["setup", "split", "channel"], var_name="band", value_name="r2")
+            .dropna()
+            .sort_values("r2", ascending=False)
+            .head(4)
+        )
+        if s["gap"]:
+            lines.append("Largest noise-normalised residuals (mean r², before):")
+            lines += [f"- {w.setup}, {w.channel}, {w.band}: {w.r2:.3g}" for w in worst.itertuples()]
+            lines.append("")
+        if not self.peaks.empty:
+            big = self.peaks.reindex(
+                self.peaks.frequency_shift_pct.abs().sort_values(ascending=False).index
+            ).head(3)
+            lines.append("Largest resonance shifts (measured against the baseline):")
+            lines += [
+                f"- {p.setup}, {p.channel}: {p.f_measured_Hz:.3g} Hz vs {p.f_model_Hz:.3g} Hz "
+                f"({p.frequency_shift_pct:+.2g} %), peak {p.magnitude_error_pct:+.2g} %"
+                for p in big.itertuples()
+            ]
+            lines.append("")
+        lines += ["## Model-free hints", ""]
+        if not self.distortion.empty:
+            odd = self.distortion.groupby("series").thd_odd_pct.max()
+            even = self.distortion.groupby("series").thd_even_pct.max()
+            lines.append(
+                "Harmonic distortion of the steps (largest band median): "
+                + ", ".join(f"{k} odd {odd[k]:.2g} % / even {even[k]:.2g} %" for k in odd.index)
+                + "."
+            )
+        if not self.zeta_trend.empty:
+            for t in self.zeta_trend.itertuples():
+                sig = "a significant" if t.p_value < 0.01 else "no significant"
+                lines.append(
+                    f"Free decay {t.recording} {t.mode}: {sig} trend of ζ with push amplitude "
+                    f"(dζ/d ln A = {t.dzeta_dlnA:+.3g}, p = {t.p_value:.2g})."
+                )
+        lines.append("")
+        lines += ["## Candidates", "", self.candidates_table().to_markdown(index=False, floatfmt=".4g"), ""]
+        lines += ["## Decision", ""]
+        if self.outcome == "none":
+            lines.append("The gap is at the noise level: no missing physics is named.")
+        elif self.outcome == "named":
+            for n in self.named:
+                p = s["state"].effects[n]
+                lines.append(f"- **{n}** added: " + ", ".join(f"{k} = {v:.4g}" for k, v in p.items()))
+            lines.append("")
+            lines.append(
+                f"Held-out ε fell from {s['epsilon_before']:.3g} to {s['epsilon_after']:.3g} "
+                f"({100 * (1 - s['epsilon_after'] / s['epsilon_before']):.0f} % smaller); "
+                f"held-out reduced χ² from {red:.3g} to {s['chi2_test_after'] / self.n_test:.3g}."
+            )
+        elif self.outcome == "ambiguous":
+            a, b = s.get("ambiguous", ["?", "?"])[:2]
+            lines.append(f"Two effects explain the data equally well: **{a}** and **{b}**.")
+        else:
+            lines.append(
+                "A significant gap remains that no candidate closes (see the residual map for where)."
+            )
+        if self.recommendation:
+            lines += ["", f"Recommended next experiment: {self.recommendation}"]
+        for w in self.warnings:
+            lines.append(f"\n> warning: {w}")
+        lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()]
+        return "\n".join(lines) + "\n"
+
+
+def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0):
+    """Sweeps (FRFData with their processed steps) and free decays from HDF5 files or CSVs."""
+    from hiscli.analysis.decay import analyse_free_decay
+    from hiscli.analysis.stepped_sine import process_stepped_sine
+    from hiscli.fitting.forced import FRFData
+    from hiscli.io.csvdata import read_transmissibility_csv
+    from hiscli.io.recording import read_recording
+
+    frf, processed, decays, labels = [], [], [], []
+    for p in paths:
+        p = Path(p)
+        if p.suffix.lower() == ".csv":
+            frf.append(FRFData.from_table(read_transmissibility_csv(p), fmax_hz))
+            processed.append(None)
+            continue
+        if p.suffix.lower() not in (".h5", ".hdf5"):
+            raise InputError(str(p), "expected an .h5 recording or a transmissibility .csv")
+        rec = read_recording(p)
+        if rec.kind == "stepped-sine":
+            res = process_stepped_sine(rec, str(p))
+            frf.append(FRFData.from_stepped_sine(rec, res, fmax_hz))
+            processed.append(res)
+        else:
+            decays.append(analyse_free_decay(rec, str(p)))
+            labels.append(p.stem)
+    if not frf:
+        raise InputError(", ".join(map(str, paths)), "a diagnosis needs at least one stepped-sine sweep")
+    for d in frf:
+        if d.amplitude_m is None:
+            raise InputError(d.source, "needs the drive amplitude (an amplitude_m meta line)")
+    return frf, processed, decays, labels
+
+
+def run_diagnosis(
+    cfg, paths: Sequence[Path], progress: Callable[[str], None] | None = None, fmax_hz: float = 20.0
+) -> Diagnosis:
+    frf, processed, decays, dlabels = load_inputs(paths, fmax_hz)
+    split, note = hold_out(frf)
+    data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays)
+    sel = Selector(cfg, data, library(cfg), progress=progress)
+    out = sel.run()
+    warnings, recommendation = [], ""
+    no_test = "test" not in split
+    if no_test:
+        # nothing held out: a fit cannot be checked on data it has not seen, so nothing is named
+        warnings.append("no sweep could be held out, so no effect can be named with confidence")
+        if out["outcome"] == "named":
+            out["ambiguous"] = (
+                out["named"][:1]
+                + [c.name for c in out["candidates"] if c.accepted and c.name not in out["named"]][:1]
+            )
+            out["named"] = []
+            out["state"] = out["baseline_state"]
+            out["outcome"] = "ambiguous"
+        recommendation = (
+            "sweeps at two more mean pressures (or the other arrangement) so that whole sweeps "
+            "can be held out, and a second drive amplitude"
+        )
+    if out["outcome"] == "ambiguous":
+        amb = out.get("ambiguous", [])
+        if len(amb) >= 2:
+            recommendation = separating_experiment(amb[0], amb[1])
+        elif not recommendation:
+            recommendation = "a second drive amplitude and another mean pressure"
+    if out["outcome"] == "unexplained":
+        recommendation = "inspect the bands of the residual map; check sensor calibration and fixture modes"
+    base_cfg = out["baseline_state"].config(cfg, sel.library)
+    after_cfg = out["state"].config(cfg, sel.library)
+    before_curves = sel.ev.curves(base_cfg, "all")
+    after_curves = sel.ev.curves(after_cfg, "all")
+    dense_f = np.linspace(0.25, fmax_hz, 300)
+    nominal_dense, augmented_dense = [], []
+    from hiscli.fitting.forced import FRFModel
+
+    for d in frf:
+        dd = type(d)(
+            frequency_hz=dense_f,
+            magnitude=np.zeros((dense_f.size, 3)),
+            arrangement=d.arrangement,
+            mass_config=d.mass_config,
+            mean_pressure_Pa=d.mean_pressure_Pa,
+            amplitude_m=d.amplitude_m,
+        )
+        nominal_dense.append(FRFModel(base_cfg, dd, describing=True).transmissibility({}))
+        augmented_dense.append(FRFModel(after_cfg, dd, describing=True).transmissibility({}))
+    return Diagnosis(
+        outcome=out["outcome"],
+        named=out["named"],
+        selection=out,
+        data=data,
+        hold_out_note=note,
+        residual_before=residual_map(data, before_curves),
+        residual_after=residual_map(data, after_curves),
+        peaks=peak_table(data, nominal_dense, dense_f),
+        distortion=distortion(processed, [d.label() for d in frf]),
+        zeta_trend=zeta_amplitude_trend(decays, dlabels),
+        curves={"nominal": nominal_dense, "augmented": augmented_dense},
+        dense_f=dense_f,
+        config_after=after_cfg,
+        recommendation=recommendation,
+        warnings=warnings,
+    )

@@ -1,0 +1,199 @@
+"""`his report` end to end: a results tree made by the real commands, one self-contained HTML page."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.image as mpimg  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+import pytest  # noqa: E402
+
+from hiscli.report.html import build_report, find_output_folders, pipe_table_to_html  # noqa: E402
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory, config_path) -> Path:
+    """predict, fit-free and fit-forced run in-process, plus hand-made diagnose and other folders."""
+    from hiscli.cli.main import main
+
+    root = tmp_path_factory.mktemp("results")
+    paper = config_path.parents[1] / "data" / "paper-table3.csv"
+    runs = [["predict", config_path, "--mass-config", "4", "--pressure", "15 bar", "--pressure", "25 bar",
+             "--points", "60", "--out", root / "predict" / "mc4"],
+            ["fit-free", config_path, paper, "--out", root / "fit-free" / "paper"]]
+    for args in runs:
+        assert main([str(a) for a in args]) == 0, args
+    # a measured transmissibility CSV (here: the model's own) for fit-forced
+    tr = pd.read_csv(root / "predict" / "mc4" / "transmissibility.csv")
+    meas = root.parent / f"{root.name}-inputs" / "ao15.csv"
+    meas.parent.mkdir()
+    with open(meas, "w") as fh:
+        fh.write("# arrangement: anti-oppositional\n# mass_config: 4\n# mean_pressure_Pa: 1.5e6\n")
+        tr[["frequency_Hz", "wheel_right", "bounce", "roll"]].iloc[::3].to_csv(fh, index=False)
+    assert main(["fit-forced", str(config_path), str(meas), "--out", str(root / "fit-forced" / "ao15")]) == 0
+    # diagnose (written by another module) as the contract describes it; a space in the folder name
+    diag = root / "diagnose" / "campaign one"
+    diag.mkdir(parents=True)
+    (diag / "summary.json").write_text(json.dumps({
+        "command": "diagnose", "outcome": "named", "named_effects": ["top_mount_compliance"],
+        "candidates": [{"name": "top_mount_compliance", "params": {"stiffness": 6.1e6}, "epsilon": 1.2e-4,
+                        "delta_aicc": -42.0, "unknown_key": [1, 2]}],
+        "epsilon_before": 3.4e-3, "epsilon_after": 1.3e-4, "config_out": "x.yaml", "future_key": {"a": 1},
+        "provenance": {"version": "9.9", "command_line": ["his", "diagnose", "c.yaml"], "inputs": []}}))
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.plot([0, 1], [1, 0])
+    fig.savefig(diag / "gap.png")
+    plt.close(fig)
+    # an unknown command with a pipe table that has no CSV twin, and a hidden half-written folder
+    other = root / "misc"
+    other.mkdir()
+    (other / "summary.json").write_text('{"command": "calibrate-sensors", "gain": 1.5, "nested": {"x": 1}}')
+    (other / "notes.md").write_text("Sensor gains\n\n| sensor | gain |\n|:--|--:|\n| a \\| b | 1.5 |\n")
+    hidden = root / "predict" / ".mc9.tmp-123"
+    hidden.mkdir()
+    (hidden / "summary.json").write_text("{half")
+    return root
+
+
+class Page(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.tags, self.imgs, self.refs, self.ids, self.text = set(), [], [], set(), []
+
+    def handle_starttag(self, tag, attrs):
+        self.tags.add(tag)
+        a = dict(attrs)
+        if tag == "img":
+            self.imgs.append(a.get("src", ""))
+        for k, v in attrs:
+            if k in ("src", "href") and v is not None:
+                self.refs.append(v)
+            if k == "id":
+                self.ids.add(v)
+            assert not k.startswith("on"), (tag, k)
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _pngs(root: Path) -> list[Path]:
+    return [p for p in root.rglob("*.png") if "report" not in p.parts and not any(
+        q.startswith(".") for q in p.relative_to(root).parts)]
+
+
+def test_report_is_one_self_contained_page(run_his, tree):
+    code, out, err = run_his("report", tree)
+    assert code == 0, err
+    rep = tree / "report"
+    assert "5 output folder(s)" in out
+    html_text = (rep / "report.html").read_text(encoding="utf-8")
+    page = Page()
+    page.feed(html_text)
+    assert not page.tags & {"script", "link", "iframe", "object", "embed"}
+    assert "http://" not in html_text and "https://" not in html_text
+    assert not [r for r in page.refs if re.match(r"(?i)\s*(https?:|//|file:)", r)]
+    # every figure embedded, decodable as a PNG
+    assert len(page.imgs) == len(_pngs(tree)) >= 5
+    for src in page.imgs:
+        assert src.startswith("data:image/png;base64,"), src[:40]
+        data = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert data.startswith(PNG)
+        assert mpimg.imread(io.BytesIO(data), format="png").ndim == 3
+    # links are in-page anchors that exist
+    for r in page.refs:
+        if not r.startswith("data:"):
+            assert r.startswith("#") and r[1:] in page.ids, r
+    text = " ".join(page.text)
+    folders = ["predict/mc4", "fit-free/paper", "fit-forced/ao15", "diagnose/campaign one", "misc"]
+    for rel in folders:
+        assert rel in text, rel
+    # workflow order of the sections, and some key results
+    sections = ("predict", "fit-free", "fit-forced", "diagnose", "other")
+    starts = [html_text.index(f'id="sec-{s}"') for s in sections]
+    assert starts == sorted(starts)
+    ff = json.loads((tree / "fit-forced" / "ao15" / "summary.json").read_text())
+    assert f"{ff['theory2']['k_v'] / 1e9:.4g}" in text
+    assert "top_mount_compliance" in text and "ΔAICc" in text and "named" in text
+    assert "roll" in text and "wheel_hop_in_phase" in text
+    assert "a | b" in text  # the pipe table without CSV, escaped pipe kept
+    assert "Provenance" in text and ff["provenance"]["config"]["sha256"] in text
+    summary = json.loads((rep / "summary.json").read_text())
+    assert summary["command"] == "report" and len(summary["folders"]) == 5
+
+    # the Markdown twin links every figure by a relative path that exists
+    md = (rep / "report.md").read_text(encoding="utf-8")
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert len(links) == len(_pngs(tree))
+    for link in links:
+        assert not Path(unquote(link)).is_absolute()
+        p = (rep / unquote(link)).resolve()
+        assert p.is_file() and p.read_bytes().startswith(PNG), link
+    for rel in folders:
+        assert f"### {rel}" in md
+
+    # an existing report is not overwritten without --force; with --force it is, and skips itself
+    code, _, err = run_his("report", tree)
+    assert code == 2 and "exists" in err and len(err.strip().splitlines()) == 1
+    code, out, _ = run_his("report", tree, "--force")
+    assert code == 0 and "5 output folder(s)" in out
+    # a report elsewhere: the previous report folder (command "report") is not an output folder
+    code, out, _ = run_his("report", tree, "--out", tree.parent / f"{tree.name}-rep")
+    assert code == 0 and "5 output folder(s)" in out
+    md2 = (tree.parent / f"{tree.name}-rep" / "report.md").read_text()
+    for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md2):
+        assert (tree.parent / f"{tree.name}-rep" / unquote(link)).is_file()
+
+
+def test_bad_results_dirs_exit_2_with_one_line(run_his, tmp_path):
+    for path, expect in ((tmp_path / "nope", "no such folder"), (tmp_path, "no summary.json")):
+        code, _, err = run_his("report", path)
+        assert code == 2 and expect in err and str(path) in err, err
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    (tmp_path / "a.txt").write_text("x")
+    code, _, err = run_his("report", tmp_path / "a.txt")
+    assert code == 2 and "not a folder" in err
+    bad = tmp_path / "r" / "predict" / "x"
+    bad.mkdir(parents=True)
+    (bad / "summary.json").write_text('{"command": "predict", ')
+    code, _, err = run_his("report", tmp_path / "r")
+    assert code == 2 and str(bad / "summary.json") in err and "corrupt" in err
+    assert len(err.strip().splitlines()) == 1
+    (bad / "summary.json").write_text("[1, 2]")
+    code, _, err = run_his("report", tmp_path / "r")
+    assert code == 2 and "JSON object" in err
+    assert not (tmp_path / "r" / "report").exists()
+
+
+def test_library_reads_summaries_defensively(tmp_path):
+    f = tmp_path / "predict" / "odd"
+    f.mkdir(parents=True)
+    # stable keys of the wrong types must not break the page
+    (f / "summary.json").write_text(json.dumps({"command": "predict", "setup": [1], "modes": {"x": 1},
+                                                "setups": "none", "provenance": None}))
+    g = tmp_path / "fit-forced" / "odd"
+    g.mkdir(parents=True)
+    (g / "summary.json").write_text(json.dumps({"command": "fit-forced", "theory2": {"k_v": "big"},
+                                                "recordings": [None, 3]}))
+    folders = find_output_folders(tmp_path)
+    assert [x.rel for x in folders] == ["predict/odd", "fit-forced/odd"]
+    html_text, md = build_report(tmp_path, generated="2000-01-01T00:00:00+00:00")
+    assert "2000-01-01" in html_text and "predict/odd" in md
+    assert "No provenance recorded" in html_text
+
+
+def test_pipe_table_converter():
+    out = pipe_table_to_html("| a | b |\n|:---|---:|\n| x \\| y | 2 |")
+    assert "<th" in out and "x | y" in out and 'text-align: right' in out
+    assert pipe_table_to_html("no table here") is None
