@@ -18,9 +18,26 @@ def sweep(tmp_path_factory, config_path):
 
     d = tmp_path_factory.mktemp("sim")
     out = d / "as20.h5"
-    code = main(["simulate", str(config_path), "--kind", "stepped-sine", "--mass-config", "4",
-                 "--arrangement", "anti-synchronous", "--pressure", "20 bar", "--seed", "7",
-                 "--set", "hydraulics.components.cylinder_valve.loss_coefficient=3.1e9", "--out", str(out)])
+    code = main(
+        [
+            "simulate",
+            str(config_path),
+            "--kind",
+            "stepped-sine",
+            "--mass-config",
+            "4",
+            "--arrangement",
+            "anti-synchronous",
+            "--pressure",
+            "20 bar",
+            "--seed",
+            "7",
+            "--set",
+            "hydraulics.components.cylinder_valve.loss_coefficient=3.1e9",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     return out
 
@@ -36,15 +53,20 @@ def test_simulated_recording_passes_validation_and_has_its_truth_beside_it(sweep
 
 def test_simulate_refuses_bad_effects_and_existing_outputs(run_his, tmp_path, config_path):
     out = tmp_path / "x.h5"
-    for args, expect in ((["--effect", "warp_drive:force=1"], "warp_drive"),
-                         (["--effect", "coulomb_friction:force=-3"], "coulomb_friction"),
-                         (["--effect", "coulomb_friction:speed=3"], "speed")):
-        code, _, err = run_his("simulate", config_path, "--kind", "free-decay", "--mass-config", "1",
-                               *args, "--out", out)
+    for args, expect in (
+        (["--effect", "warp_drive:force=1"], "warp_drive"),
+        (["--effect", "coulomb_friction:force=-3"], "coulomb_friction"),
+        (["--effect", "coulomb_friction:speed=3"], "speed"),
+    ):
+        code, _, err = run_his(
+            "simulate", config_path, "--kind", "free-decay", "--mass-config", "1", *args, "--out", out
+        )
         assert code == 2 and expect in err and len(err.strip().splitlines()) == 1, err
         assert not out.exists()
     out.write_bytes(b"keep")
-    code, _, err = run_his("simulate", config_path, "--kind", "free-decay", "--mass-config", "1", "--out", out)
+    code, _, err = run_his(
+        "simulate", config_path, "--kind", "free-decay", "--mass-config", "1", "--out", out
+    )
     assert code == 2 and "exists" in err and out.read_bytes() == b"keep"
 
 
@@ -74,16 +96,30 @@ def _break_step(src, dst, fn):
     return dst
 
 
-@pytest.mark.parametrize("label,fn,expect", [
-    ("no frequency", lambda f: f["steps/003"].attrs.__delitem__("frequency_Hz"), "frequency_Hz"),
-    ("duplicate frequency", lambda f: f["steps/004"].attrs.__setitem__(
-        "frequency_Hz", f["steps/003"].attrs["frequency_Hz"]), "duplicate"),
-    ("nan samples", lambda f: f["steps/005/acceleration"].__setitem__((10, 1), np.nan), "NaN"),
-    ("no wheel channel", lambda f: f.attrs.__setitem__(
-        "channels", np.array(["sprung_left", "sprung_right", "wheel_left", "wheel_x"], dtype="S")), "wheel"),
-    ("frequency outside the data", lambda f: f["steps/006"].attrs.__setitem__("frequency_Hz", 400.0),
-     "Nyquist"),
-])
+@pytest.mark.parametrize(
+    "label,fn,expect",
+    [
+        ("no frequency", lambda f: f["steps/003"].attrs.__delitem__("frequency_Hz"), "frequency_Hz"),
+        (
+            "duplicate frequency",
+            lambda f: f["steps/004"].attrs.__setitem__("frequency_Hz", f["steps/003"].attrs["frequency_Hz"]),
+            "duplicate",
+        ),
+        ("nan samples", lambda f: f["steps/005/acceleration"].__setitem__((10, 1), np.nan), "NaN"),
+        (
+            "no wheel channel",
+            lambda f: f.attrs.__setitem__(
+                "channels", np.array(["sprung_left", "sprung_right", "wheel_left", "wheel_x"], dtype="S")
+            ),
+            "wheel",
+        ),
+        (
+            "frequency outside the data",
+            lambda f: f["steps/006"].attrs.__setitem__("frequency_Hz", 400.0),
+            "Nyquist",
+        ),
+    ],
+)
 def test_fit_forced_bad_recordings_exit_2(run_his, sweep, tmp_path, config_path, label, fn, expect):
     bad = _break_step(sweep, tmp_path / "bad.h5", fn)
     code, _, err = run_his("fit-forced", config_path, bad, "--out", tmp_path / "o")
@@ -94,7 +130,9 @@ def test_fit_forced_bad_recordings_exit_2(run_his, sweep, tmp_path, config_path,
 
 def test_fit_forced_csv_missing_columns_exit_2(run_his, tmp_path, config_path):
     p = tmp_path / "t.csv"
-    p.write_text("# arrangement: anti-oppositional\n# mass_config: 4\n# mean_pressure_Pa: 2e6\n"
-                 "frequency_Hz,wheel_right,bounce\n1,0.1,0.2\n2,0.2,0.3\n3,0.3,0.2\n")
+    p.write_text(
+        "# arrangement: anti-oppositional\n# mass_config: 4\n# mean_pressure_Pa: 2e6\n"
+        "frequency_Hz,wheel_right,bounce\n1,0.1,0.2\n2,0.2,0.3\n3,0.3,0.2\n"
+    )
     code, _, err = run_his("fit-forced", config_path, p, "--out", tmp_path / "o")
     assert code == 2 and "roll" in err and len(err.strip().splitlines()) == 1, err

@@ -48,14 +48,20 @@ def tree(tmp_path_factory, config_path) -> Path:
     diag.mkdir(parents=True)
     (diag / "summary.json").write_text(json.dumps({
         "command": "diagnose", "outcome": "named", "named_effects": ["top_mount_compliance"],
+        "effects": {"top_mount_compliance": {"stiffness": 6.1e6}}, "k_v": 2.66e9,
         "candidates": [{"name": "top_mount_compliance", "params": {"stiffness": 6.1e6}, "epsilon": 1.2e-4,
-                        "delta_aicc": -42.0, "unknown_key": [1, 2]}],
-        "epsilon_before": 3.4e-3, "epsilon_after": 1.3e-4, "config_out": "x.yaml", "future_key": {"a": 1},
+                        "delta_aicc": -42.0, "accepted": True, "unknown_key": [1, 2]}],
+        "epsilon_before": 3.4e-3, "epsilon_after": 1.3e-4, "epsilon_noise": 1e-4, "config_out": "x.yaml",
+        "future_key": {"a": 1},
         "provenance": {"version": "9.9", "command_line": ["his", "diagnose", "c.yaml"], "inputs": []}}))
     fig, ax = plt.subplots(figsize=(2, 1.5))
     ax.plot([0, 1], [1, 0])
     fig.savefig(diag / "gap.png")
     plt.close(fig)
+    # the command's own write-up (not a table): headings, a list, a table, an image link, raw HTML
+    (diag / "report.md").write_text("# Diagnosis: **named**\n\nThe gap <script>x</script> closes.\n\n"
+                                    "- top mounts added\n- ε fell\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n"
+                                    "![the gap](gap.png)\n")
     # an unknown command with a pipe table that has no CSV twin, and a hidden half-written folder
     other = root / "misc"
     other.mkdir()
@@ -115,7 +121,7 @@ def test_report_is_one_self_contained_page(run_his, tree):
     for r in page.refs:
         if not r.startswith("data:"):
             assert r.startswith("#") and r[1:] in page.ids, r
-    text = " ".join(page.text)
+    text = "".join(page.text)
     folders = ["predict/mc4", "fit-free/paper", "fit-forced/ao15", "diagnose/campaign one", "misc"]
     for rel in folders:
         assert rel in text, rel
@@ -128,6 +134,8 @@ def test_report_is_one_self_contained_page(run_his, tree):
     assert "top_mount_compliance" in text and "ΔAICc" in text and "named" in text
     assert "roll" in text and "wheel_hop_in_phase" in text
     assert "a | b" in text  # the pipe table without CSV, escaped pipe kept
+    assert "Diagnosis: named" in text and "top mounts added" in text  # the write-up, rendered
+    assert "<script>x</script>" in text  # its raw HTML shown as text, not run
     assert "Provenance" in text and ff["provenance"]["config"]["sha256"] in text
     summary = json.loads((rep / "summary.json").read_text())
     assert summary["command"] == "report" and len(summary["folders"]) == 5
@@ -142,12 +150,18 @@ def test_report_is_one_self_contained_page(run_his, tree):
         assert p.is_file() and p.read_bytes().startswith(PNG), link
     for rel in folders:
         assert f"### {rel}" in md
+    assert "[`report.md`](../diagnose/campaign%20one/report.md)" in md
 
     # an existing report is not overwritten without --force; with --force it is, and skips itself
     code, _, err = run_his("report", tree)
     assert code == 2 and "exists" in err and len(err.strip().splitlines()) == 1
     code, out, _ = run_his("report", tree, "--force")
     assert code == 0 and "5 output folder(s)" in out
+    # --force never replaces the results, nor a folder holding results
+    for target in (tree, tree.parent, tree / "predict"):
+        code, _, err = run_his("report", tree, "--out", target, "--force")
+        assert code == 2 and len(err.strip().splitlines()) == 1, (target, err)
+    assert (tree / "predict" / "mc4" / "summary.json").is_file()
     # a report elsewhere: the previous report folder (command "report") is not an output folder
     code, out, _ = run_his("report", tree, "--out", tree.parent / f"{tree.name}-rep")
     assert code == 0 and "5 output folder(s)" in out

@@ -87,8 +87,10 @@ def parse_kv(text: str) -> float:
     return value
 
 
-def parse_free(cfg, text: str | None) -> list:
-    """`--free a.b,c.d` -> Params starting at the config's values, bounded within a factor 10."""
+def parse_free(cfg, text: str | None, kv_always_free: bool = False) -> list:
+    """`--free a.b,c.d` -> Params starting at the config's values, bounded within a factor 10.
+
+    With `kv_always_free` (fit-forced, where k_v is fitted anyway) a k_v in the list is dropped."""
     from hiscli.fitting.params import Param, get_param
 
     if not text:
@@ -97,8 +99,8 @@ def parse_free(cfg, text: str | None) -> list:
     for name in (n.strip() for n in text.split(",")):
         if not name:
             continue
-        if name in ("k_v", "k_v_cyl"):
-            continue  # k_v is always free
+        if name in ("k_v", "k_v_cyl") and kv_always_free:
+            continue
         v = get_param(cfg, name)
         if v > 0:
             out.append(Param(name, v, v / 10.0, v * 10.0, scale=v))

@@ -15,6 +15,15 @@ from hiscli.report.provenance import provenance, write_json
 from hiscli.report.tables import write_table
 
 
+def _candidate(score, lib) -> dict:
+    """A candidate's row for summary.json: `params` in the effect's own terms (specs/effects.md), the
+    fitted internal parameters (compliances) as `fit_params`."""
+    d = score.as_dict()
+    d["fit_params"] = d["params"]
+    d["params"] = (lib[score.name].to_effect(score.params) or {}) if score.params else {}
+    return d
+
+
 def _updated_config(config: Path, overrides, diag) -> dict:
     """The input config (as written, with the --set overrides) plus the fitted k_v and named effects."""
     from hiscli.config import apply_overrides
@@ -57,6 +66,7 @@ def command(config, recordings, fmax, overrides, out, force):
     """
     from tqdm import tqdm
 
+    from hiscli.diagnosis.effects import library
     from hiscli.diagnosis.workflow import run_diagnosis
     from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
 
@@ -108,13 +118,14 @@ def command(config, recordings, fmax, overrides, out, force):
         )
         (tmp / "report.md").write_text(diag.to_markdown(figs), encoding="utf-8")
         state = s["state"]
+        lib = {c.name: c for c in library(cfg)}
         summary = {
             "command": "diagnose",
             "outcome": diag.outcome,
             "named_effects": list(diag.named),
-            "effects": {n: state.effects[n] for n in diag.named},
+            "effects": {n: lib[n].to_effect(state.effects[n]) for n in diag.named},
             "k_v": state.k_v,
-            "candidates": [c.as_dict() for c in s["candidates"]],
+            "candidates": [_candidate(c, lib) for c in s["candidates"]],
             "epsilon_before": s["epsilon_before"],
             "epsilon_after": s["epsilon_after"],
             "epsilon_noise": s.get("epsilon_noise"),
@@ -143,6 +154,6 @@ def command(config, recordings, fmax, overrides, out, force):
         + (f" (noise {s['epsilon_noise']:.3g})" if s.get("epsilon_noise") else "")
     )
     for n in diag.named:
-        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in state.effects[n].items()))
+        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["effects"][n].items()))
     if diag.recommendation:
         echo(f"next experiment: {diag.recommendation}")

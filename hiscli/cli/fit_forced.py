@@ -55,7 +55,7 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
     """
     cfg = load(config, overrides)
     kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
-    free_params = parse_free(cfg, free)
+    free_params = parse_free(cfg, free, kv_always_free=True)
     check_target(out, force)
     datasets = [load_forced(p, fmax) for p in recordings]
     fits = [(d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label())) for d in datasets]

@@ -57,6 +57,9 @@ def cli(verbose: int, quiet: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run `his`; bad input exits 2 with one line on stderr, internal errors exit 1."""
+    from hiscli.report import provenance
+
+    provenance.COMMAND_LINE = ["his", *(sys.argv[1:] if argv is None else argv)]
     try:
         cli.main(args=argv, prog_name="his", standalone_mode=False)
     except InputError as exc:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import click
 
 from hiscli.cli.common import echo
+from hiscli.errors import InputError
 from hiscli.report.html import build_report, find_output_folders, gist
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
@@ -39,6 +41,7 @@ def command(results_dir, out, force, title):
     out = out if out is not None else results_dir / "report"
     folders = find_output_folders(results_dir, exclude=[out])  # bad input before any work
     check_target(out, force)
+    _refuse_to_replace_results(out, results_dir)
     html_text, md_text = build_report(results_dir, out, folders=folders, title=title)
     n_figs = sum(len(f.figures()) for f in folders)
     with atomic_output(out, force) as tmp:
@@ -56,3 +59,18 @@ def command(results_dir, out, force, title):
     for f in folders:
         echo(f"  {f.section:<10} {f.rel:<{width}}  {gist(f)}")
     echo(f"report.html ({len(html_text.encode()) / 1e6:.2f} MB, {n_figs} figure(s) embedded), report.md")
+
+
+def _refuse_to_replace_results(out: Path, results_dir: Path) -> None:
+    """--force replaces the report folder only: never the results, nor a folder holding results."""
+    o, r = out.resolve(), results_dir.resolve()
+    if o == r or o in r.parents:
+        raise InputError("--out", f"{out} would replace the results folder {results_dir} itself")
+    if out.is_dir():
+        for summary in out.rglob("summary.json"):
+            try:
+                command = json.loads(summary.read_text(encoding="utf-8")).get("command")
+            except (OSError, ValueError, AttributeError):
+                command = None
+            if command != "report":
+                raise InputError(str(out), f"holds results ({summary}), not a report: choose another --out")

@@ -117,7 +117,7 @@ class Evaluator:
     def noise_epsilon(self, which: str = "test") -> float | None:
         idx = self.data.indices(which)
         vals = [self.data.frf[i].noise_epsilon() for i in idx]
-        if any(v is None for v in vals):
+        if not idx or any(v is None for v in vals):
             return None
         n = sum(self.data.frf[i].frequency_hz.size for i in idx)
         return sum(v * self.data.frf[i].frequency_hz.size for v, i in zip(vals, idx, strict=True)) / n

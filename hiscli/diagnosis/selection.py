@@ -109,7 +109,9 @@ class Selector:
         self.ev = Evaluator(data)
         self.progress = progress or (lambda msg: None)
         self.n_train = self.ev.n_points("train")
-        self.n_test = self.ev.n_points("test")
+        # with nothing held out the gap is judged on the fitted data (and the workflow names nothing)
+        self.test = "test" if self.ev.n_points("test") else "train"
+        self.n_test = self.ev.n_points(self.test)
 
     # --- fitting ---------------------------------------------------------------------------------
     def _params(self, state: ModelState, names: Sequence[str]) -> list[Param]:
@@ -193,15 +195,15 @@ class Selector:
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
         out = {"baseline": {"k_v": base.k_v, "fit": rep0.as_dict()}, "baseline_state": base}
-        chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, "test")
-        eps0 = self.epsilon(base, "test")
+        chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, self.test)
+        eps0 = self.epsilon(base, self.test)
         red_test0 = chi_te0 / max(self.n_test, 1)
         out.update(
             chi2_train_before=chi_tr0,
             chi2_test_before=chi_te0,
             epsilon_before=eps0,
             reduced_chi2_test_before=red_test0,
-            epsilon_noise=self.ev.noise_epsilon("test"),
+            epsilon_noise=self.ev.noise_epsilon(self.test),
         )
         gap = red_test0 > GAP_RED_CHI2
         out["gap"] = bool(gap)
@@ -218,7 +220,7 @@ class Selector:
                 self.progress(f"refit with {n}")
                 trial = ModelState(state.k_v, {**state.effects, n: scores[n][1]})
                 new, rep = self.fit(trial, [n])
-                ct, ce = rep.chi2, self.chi2(new, "test")
+                ct, ce = rep.chi2, self.chi2(new, self.test)
                 k = len(self.library[n].params)
                 lrt = max(chi_tr - ct, 0.0)
                 p = 0.5 * chi2_dist.sf(lrt, k) + 0.5 * (
@@ -239,7 +241,7 @@ class Selector:
                     k_v=new.k_v,
                     chi2_train=ct,
                     chi2_test=ce,
-                    epsilon_test=self.epsilon(new, "test"),
+                    epsilon_test=self.epsilon(new, self.test),
                     lm=scores[n][0],
                     lrt=lrt,
                     p_value=float(p),
@@ -291,7 +293,7 @@ class Selector:
                 both, _ = self.fit(
                     ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}), [rival.name]
                 )
-                if self.chi2(both, "test") > best.chi2_test * (1 - AMBIGUITY):
+                if self.chi2(both, self.test) > best.chi2_test * (1 - AMBIGUITY):
                     out["ambiguous"] = [best.name, rival.name]
                     steps.append({"step": len(named) + 1, "ambiguous": [best.name, rival.name]})
                     break
@@ -305,17 +307,17 @@ class Selector:
                 self.progress(f"backward check: {n}")
                 without = ModelState(state.k_v, {k: v for k, v in state.effects.items() if k != n})
                 reduced, rep = self.fit(without, [])
-                if self.chi2(reduced, "test") <= chi_te * (1 + 0.05):
+                if self.chi2(reduced, self.test) <= chi_te * (1 + 0.05):
                     named.remove(n)
-                    state, chi_te = reduced, self.chi2(reduced, "test")
+                    state, chi_te = reduced, self.chi2(reduced, self.test)
                     steps.append({"removed": n})
         out.update(
             state=state,
             named=named,
             steps=steps,
             candidates=candidates,
-            epsilon_after=self.epsilon(state, "test"),
-            chi2_test_after=self.chi2(state, "test"),
+            epsilon_after=self.epsilon(state, self.test),
+            chi2_test_after=self.chi2(state, self.test),
             chi2_train_after=self.chi2(state, "train"),
         )
         if not out["gap"]:

@@ -55,6 +55,7 @@ class Diagnosis:
     config_after: object
     recommendation: str = ""
     warnings: list[str] = field(default_factory=list)
+    effects: dict = field(default_factory=dict)  # named effect -> its parameters as in specs/effects.md
 
     def candidates_table(self) -> pd.DataFrame:
         rows = []
@@ -147,7 +148,7 @@ class Diagnosis:
             lines.append("The gap is at the noise level: no missing physics is named.")
         elif self.outcome == "named":
             for n in self.named:
-                p = s["state"].effects[n]
+                p = self.effects.get(n) or s["state"].effects[n]
                 lines.append(f"- **{n}** added: " + ", ".join(f"{k} = {v:.4g}" for k, v in p.items()))
             lines.append("")
             lines.append(
@@ -156,8 +157,16 @@ class Diagnosis:
                 f"held-out reduced χ² from {red:.3g} to {s['chi2_test_after'] / self.n_test:.3g}."
             )
         elif self.outcome == "ambiguous":
-            a, b = s.get("ambiguous", ["?", "?"])[:2]
-            lines.append(f"Two effects explain the data equally well: **{a}** and **{b}**.")
+            amb = s.get("ambiguous") or []
+            if len(amb) >= 2:
+                lines.append(f"Two effects explain the data equally well: **{amb[0]}** and **{amb[1]}**.")
+            elif amb:
+                lines.append(
+                    f"**{amb[0]}** would explain the gap, but nothing could be held out to check it "
+                    "on data the fit has not seen, so it is not named."
+                )
+            else:
+                lines.append("The data cannot decide between the candidates.")
         else:
             lines.append(
                 "A significant gap remains that no candidate closes (see the residual map for where)."
@@ -223,6 +232,7 @@ def run_diagnosis(
             )
             out["named"] = []
             out["state"] = out["baseline_state"]
+            out["epsilon_after"], out["chi2_test_after"] = out["epsilon_before"], out["chi2_test_before"]
             out["outcome"] = "ambiguous"
         recommendation = (
             "sweeps at two more mean pressures (or the other arrangement) so that whole sweeps "
@@ -271,4 +281,5 @@ def run_diagnosis(
         config_after=after_cfg,
         recommendation=recommendation,
         warnings=warnings,
+        effects={n: sel.library[n].to_effect(out["state"].effects[n]) for n in out["named"]},
     )

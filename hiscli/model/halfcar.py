@@ -181,9 +181,9 @@ class HalfCar:
                 valve = {k: v.copy() for k, v in start["valve_scale"].items()}
             if self.friction_force:
                 fric = start["strut_damping"].copy()
+        model = self
         if hyd is not None:
             model = replace(self, hyd=replace(hyd, valve_scale=dict(valve), gas_scale=dict(gas)))
-        model = self
         w = np.full(n, relax)  # per-frequency relaxation, halved where the iteration oscillates
         prev = np.full(n, np.inf)
         for it in range(1, max_iter + 1):

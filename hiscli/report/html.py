@@ -9,7 +9,8 @@ and its provenance.
 - HTML: one file, CSS inline, every figure embedded as a `data:image/png;base64` URI, no JavaScript and
   no network or file references, so it can be mailed or archived alone.  Tables are rendered from the
   CSV beside each `*.md` table (full precision, shown to 4 significant digits), or from the Markdown
-  pipe table itself when there is no readable CSV.
+  pipe table itself when there is no readable CSV.  Other `*.md` files (a command's own write-up, such
+  as the report.md of `his diagnose`) are rendered by a small Markdown subset, in a collapsible block.
 - Markdown: the same content; figures are *linked* by their path relative to the report folder (e.g.
   `../predict/mc4/transmissibility.png` for the default `RESULTS_DIR/report`), not copied, so the twin
   is meant to be read beside the results tree (a file browser, GitHub); the HTML is the portable copy.
@@ -335,7 +336,7 @@ def _diagnose(s: dict) -> list[Block]:
     items = [("outcome", _text(s.get("outcome"))),
              ("named effects", _text(s.get("named_effects")))]
     for name, params in _d(s.get("effects")).items():
-        items.append((f"  {name}", _text(params)))
+        items.append((f"{name} parameters", _text(params)))
     if _l(s.get("ambiguous")):
         items.append(("ambiguous between", _text(s.get("ambiguous"))))
     items += [("ε before (held-out data)", _g(s.get("epsilon_before"))),
@@ -695,8 +696,8 @@ def _folder_html(f: OutputFolder, results_dir: Path) -> str:
             body = markdown_to_html(doc.read_text(encoding="utf-8"), heading_offset=3)
         except (OSError, UnicodeDecodeError):
             body = '<p class="note">(cannot read this file)</p>'
-        out.append(f'<details class="doc"><summary>{_esc(doc.name)}: the command\'s own write-up</summary>'
-                   f'<div class="doc">{body}</div></details>')
+        out.append(f'<h4>Write-up</h4><details class="doc"><summary>{_esc(doc.name)}: the command\'s own '
+                   f'write-up</summary><div class="doc">{body}</div></details>')
     figs = f.figures()
     if figs:
         out.append('<h4>Figures</h4><div class="figs">')

@@ -32,6 +32,9 @@ def atomic_output(out: str | Path, force: bool = False) -> Iterator[Path]:
     check_target(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; results are for everyone who may read
     try:
         yield tmp
         _commit(tmp, out, force)

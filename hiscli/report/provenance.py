@@ -14,6 +14,9 @@ import scipy
 
 from hiscli import __version__
 
+# the command line of the running `his` (set by hiscli.cli.main.main; sys.argv otherwise)
+COMMAND_LINE: list[str] | None = None
+
 
 def sha256_file(path: str | Path) -> str:
     h = hashlib.sha256()
@@ -31,7 +34,8 @@ def provenance(config: str | Path | None = None, inputs: list[str | Path] = (), 
         "python": platform.python_version(),
         "numpy": np.__version__,
         "scipy": scipy.__version__,
-        "command_line": list(sys.argv if argv is None else argv),
+        "command_line": list(argv if argv is not None else COMMAND_LINE if COMMAND_LINE is not None
+                             else sys.argv),
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
     }
     if config is not None:

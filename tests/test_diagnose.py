@@ -1,0 +1,111 @@
+"""The discrepancy workflow on the committed virtual-rig campaigns, each with one hidden effect."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiscli.cli.common import load_forced
+from hiscli.diagnosis.effects import library, with_effects
+from hiscli.fitting.forced import fit_theory2
+from hiscli.model import halfcar_from_config
+
+ROOT = Path(__file__).resolve().parents[1]
+RIG = ROOT / "rig_data"
+EFFECTS = ["top_mount_compliance", "valve_nonlinearity", "coulomb_friction", "gas_polytropic"]
+
+
+def recordings(campaign: str) -> list[Path]:
+    return sorted((RIG / campaign).glob("*.h5"))
+
+
+@pytest.fixture(scope="module")
+def diagnosed(tmp_path_factory, config_path):
+    """Run `his diagnose` once per campaign (in-process) and keep the summaries."""
+    from hiscli.cli.main import main
+
+    out = {}
+    base = tmp_path_factory.mktemp("diag")
+
+    def run(campaign: str, files=None, name=None):
+        key = name or campaign
+        if key not in out:
+            d = base / key
+            code = main(
+                ["diagnose", str(config_path), *map(str, files or recordings(campaign)), "--out", str(d)]
+            )
+            assert code == 0
+            out[key] = (json.loads((d / "summary.json").read_text()), d)
+        return out[key]
+
+    return run
+
+
+def test_null_candidates_leave_the_model_untouched(cfg):
+    omega = 2 * np.pi * np.arange(0.5, 20.01, 0.5)
+    ref = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5).transmissibility(omega, 2.6e-3).magnitudes()
+    for cand in library(cfg):
+        assert cand.to_effect(cand.null_values()) is None, cand.name
+        c = with_effects(cfg, {cand.name: cand.to_effect(cand.null_values())})
+        got = (
+            halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(omega, 2.6e-3).magnitudes()
+        )
+        np.testing.assert_array_equal(got, ref)
+
+
+def test_gas_law_describing_function_brings_theory2_to_the_noise_at_25_bar(cfg):
+    sweeps = [load_forced(p) for p in recordings("nominal") if "25bar" in p.name]
+    assert len(sweeps) == 2
+    for d in sweeps:
+        df = fit_theory2(cfg, [d], describing=True)
+        lin = fit_theory2(cfg, [d], describing=False)
+        assert df.k_v == pytest.approx(2.665e9, rel=0.005)
+        assert df.epsilon < 3 * df.noise_epsilon  # at the noise level
+        assert lin.epsilon > 30 * df.epsilon  # the linear model leaves ε far larger
+
+
+def test_nominal_campaign_gives_none(diagnosed):
+    s, _ = diagnosed("nominal")
+    assert s["outcome"] == "none" and s["named_effects"] == []
+
+
+@pytest.mark.parametrize("effect", EFFECTS)
+def test_hidden_effect_is_named_first_and_the_held_out_gap_halves(diagnosed, effect):
+    s, d = diagnosed(effect)
+    assert s["outcome"] == "named", s
+    assert s["named_effects"][0] == effect
+    assert s["epsilon_after"] <= 0.5 * s["epsilon_before"]
+    assert (d / "config_out.yaml").exists() and (d / "report.md").read_text().startswith("# Diagnosis")
+
+
+def test_config_out_reproduces_the_augmented_model(diagnosed, config_path):
+    from hiscli.config import load_config
+
+    s, d = diagnosed("top_mount_compliance")
+    cfg_out = load_config(d / "config_out.yaml")
+    k = cfg_out.effects.top_mount_compliance.stiffness
+    assert k == pytest.approx(s["effects"]["top_mount_compliance"]["stiffness"])
+    assert k == pytest.approx(6e6, rel=0.1)  # the hidden mount, recovered
+
+
+def test_truth_files_are_never_read(diagnosed, tmp_path):
+    files = recordings("valve_nonlinearity")
+    for f in files:
+        shutil.copy(f, tmp_path / f.name)
+    assert not list(tmp_path.glob("*.truth.json"))
+    a, _ = diagnosed("valve_nonlinearity")
+    b, _ = diagnosed("valve_nonlinearity", sorted(tmp_path.glob("*.h5")), name="valve-no-truth")
+    for key in ("outcome", "named_effects", "effects", "epsilon_before", "epsilon_after", "k_v"):
+        assert a[key] == b[key], key
+
+
+def test_one_sweep_is_never_a_confident_name(diagnosed):
+    one = [p for p in recordings("top_mount_compliance") if p.name == "stepped-sine_mc4_ao_20bar.h5"]
+    s, _ = diagnosed("top_mount_compliance", one, name="one-sweep")
+    assert s["outcome"] in ("ambiguous", "none")
+    assert s["named_effects"] == []
+    assert s["recommendation"]
