@@ -16,9 +16,13 @@ DEPS    := $(STAMP) $(CONFIG) $(SRC)
 RIGDATA := rig_data
 NOMINAL := $(RIGDATA)/nominal
 
-.PHONY: all setup test predict table3 table4 figures rig-data lint bench clean
+CAMPAIGNS := nominal top_mount_compliance valve_nonlinearity coulomb_friction gas_polytropic fluid_compliance
+DIAGNOSES := $(foreach c,$(CAMPAIGNS),$(RESULTS)/diagnose/$(c)/summary.json)
+REPORT  := $(RESULTS)/report/report.html
 
-all: predict table3 table4
+.PHONY: all setup test predict table3 table4 figures diagnose report rig-data lint bench clean
+
+all: predict table3 table4 diagnose report
 
 setup: $(STAMP)
 
@@ -77,6 +81,20 @@ $(RESULTS)/fit-forced/rig-nominal/summary.json: $(DEPS) $(RIGDATA)/README.md
 $(RESULTS)/fit-forced/rig-nominal-df/summary.json: $(DEPS) $(RIGDATA)/README.md
 	$(HIS) fit-forced $(CONFIG) $(NOMINAL)/stepped-sine_*20bar.h5 --describing-functions \
 	    --out $(@D) --force
+
+# --- a diagnosis of every campaign (each with one hidden effect, and the nominal control) -----------
+diagnose: $(DIAGNOSES)
+
+$(RESULTS)/diagnose/%/summary.json: $(DEPS) $(RIGDATA)/README.md
+	$(HIS) diagnose $(CONFIG) $(RIGDATA)/$*/*.h5 --out $(@D) --force
+
+# --- the report: one self-contained HTML page (and a Markdown twin) over results/ ------------------
+report: $(REPORT)
+
+$(REPORT): $(PREDICT_TABLE3) $(PREDICT_MC4) $(RESULTS)/fit-free/paper/summary.json \
+           $(RESULTS)/fit-free/rig-nominal/summary.json $(RESULTS)/fit-forced/rig-nominal/summary.json \
+           $(RESULTS)/fit-forced/rig-nominal-df/summary.json $(DIAGNOSES)
+	$(HIS) report $(RESULTS) --out $(@D) --force
 
 clean:
 	rm -rf $(RESULTS)

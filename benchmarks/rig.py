@@ -30,11 +30,11 @@ def fundamental(x: np.ndarray, omega: float, fs: float) -> complex:
     return complex(c[0], -c[1])
 
 
-def main() -> None:
+def run(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps-ivp", type=int, default=4, help="steps integrated by solve_ivp (extrapolated)")
     ap.add_argument("--pressure-bar", type=float, default=25.0)
-    args = ap.parse_args()
+    args = ap.parse_args([] if argv is None else argv)
     cfg = load_config(CONFIG)
     p = args.pressure_bar * 1e5
     arrangement, fs = "anti-oppositional", 500.0
@@ -81,7 +81,13 @@ def main() -> None:
     print(f"speed-up of the batched campaign: {t_ivp_all / t_batch:.1f}x")
     print(f"|T_wheel_right| batched vs solve_ivp on those steps (noise-free): max rel. diff "
           f"{max(dev):.1e}")
+    print(f"  campaign {t_batch:.2f} s (target < 20 s){'  OK' if t_batch < 20 else '  ABOVE TARGET'}")
+    return [{"name": f"virtual-rig campaign ({n_steps} steps, batched RK4)", "seconds": t_batch,
+             "baseline": f"solve_ivp one step at a time (x{n_steps}, extrapolated)",
+             "baseline_seconds": t_ivp_all, "ratio": t_batch / t_ivp_all, "target": None}]
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    run(sys.argv[1:])
