@@ -135,3 +135,19 @@ def test_bad_decays_exit_2_naming_file_and_event(run_his, decays, tmp_path, conf
     if label != "missing sprung channel":
         assert "/events/" in line, line  # the event at fault is named
     assert not (tmp_path / "o").exists()
+
+
+def test_fit_free_ignores_truth_sidecars(run_his, decays, tmp_path, config_path):
+    files = sorted(decays.glob("*.h5"))
+    assert all(f.with_name(f.stem + ".truth.json").exists() for f in files)
+    code, _, _ = run_his("fit-free", config_path, *files, "--out", tmp_path / "a")
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for f in files:
+        shutil.copy(f, bare / f.name)
+    code2, _, _ = run_his("fit-free", config_path, *sorted(bare.glob("*.h5")), "--out", tmp_path / "b")
+    a = json.loads((tmp_path / "a" / "summary.json").read_text())
+    b = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert code == code2 == 0
+    assert a["theory1"] == b["theory1"]
+    assert [r["modes"] for r in a["recordings"]] == [r["modes"] for r in b["recordings"]]

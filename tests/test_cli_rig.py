@@ -136,3 +136,19 @@ def test_fit_forced_csv_missing_columns_exit_2(run_his, tmp_path, config_path):
     )
     code, _, err = run_his("fit-forced", config_path, p, "--out", tmp_path / "o")
     assert code == 2 and "roll" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_theory2_on_every_nominal_sweep_within_3_percent(cfg):
+    """Acceptance of Theory 2 on the committed nominal sweeps (simulated with k_v = 2.665e9): both
+    arrangements at 15, 20 and 25 bar; the noise part of ε is estimated from the data and reported."""
+    from pathlib import Path
+
+    from hiscli.cli.common import load_forced
+    from hiscli.fitting.forced import fit_theory2
+
+    sweeps = sorted((Path(__file__).resolve().parents[1] / "rig_data" / "nominal").glob("stepped-sine_*.h5"))
+    assert len(sweeps) == 6
+    for p in sweeps:
+        fit = fit_theory2(cfg, [load_forced(p)])
+        assert fit.k_v == pytest.approx(2.665e9, rel=0.03), p.name
+        assert fit.noise_epsilon is not None and fit.epsilon > fit.noise_epsilon  # the gas law shows
