@@ -109,3 +109,21 @@ def test_one_sweep_is_never_a_confident_name(diagnosed):
     assert s["outcome"] in ("ambiguous", "none")
     assert s["named_effects"] == []
     assert s["recommendation"]
+
+
+def test_amplitude_dependence_measures_a_known_change():
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.diagnostics import amplitude_dependence
+    from hiscli.fitting.forced import FRFData
+
+    f = np.arange(0.5, 20.01, 0.25)
+    mag = np.column_stack([np.ones_like(f), 0.5 * np.ones_like(f), 2 * np.ones_like(f)])
+    sig = 1e-3 * mag
+    big = mag.copy()
+    big[(f > 8) & (f <= 15), 0] *= 1.05  # the right wheel grows by 5 % in 8–15 Hz at the larger amplitude
+    a = FRFData(f, mag, "anti-oppositional", 4, 2e6, sigma=sig, amplitude_m=1.3e-3)
+    b = FRFData(f, big, "anti-oppositional", 4, 2e6, sigma=sig, amplitude_m=2.6e-3)
+    t = amplitude_dependence(DiagnosisData([a, b], ["train", "train"])).set_index(["channel", "band"])
+    assert t.loc[("wheel_right", "8-15 Hz"), "mean_change_pct"] == pytest.approx(100 * np.log(1.05), rel=1e-6)
+    assert t.loc[("bounce", "8-15 Hz"), "chi2_per_point"] == 0.0
+    assert t.loc[("wheel_right", "8-15 Hz"), "chi2_per_point"] > 100

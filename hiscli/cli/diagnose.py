@@ -108,6 +108,8 @@ def command(config, recordings, fmax, overrides, out, force):
             write_table(diag.peaks, tmp / "peaks", formats=("csv", "md"))
         if not diag.distortion.empty:
             write_table(diag.distortion, tmp / "distortion", formats=("csv",))
+        if not diag.homogeneity.empty:
+            write_table(diag.homogeneity, tmp / "amplitude_dependence", formats=("csv", "md"))
         if not diag.zeta_trend.empty:
             write_table(diag.zeta_trend, tmp / "zeta_vs_amplitude", formats=("csv", "md"))
         updated = _updated_config(config, overrides, diag)

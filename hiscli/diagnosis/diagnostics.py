@@ -136,3 +136,44 @@ def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFram
                 }
             )
     return pd.DataFrame(rows)
+
+
+def amplitude_dependence(data) -> pd.DataFrame:
+    """Homogeneity where one setup was swept at two drive amplitudes.
+
+    HI(f) = ln|T_A2| − ln|T_A1| on the common frequencies; a linear system gives HI = 0 within the noise
+    σ_HI = √((σ₁/|T₁|)² + (σ₂/|T₂|)²).  Reported per channel and band as the mean HI (%) and χ²/n.
+    """
+    rows = []
+    groups: dict = {}
+    for i, d in enumerate(data.frf):
+        groups.setdefault((d.arrangement, round(d.mean_pressure_Pa), d.mass_config), []).append(i)
+    for idx in groups.values():
+        idx = sorted(idx, key=lambda i: data.frf[i].amplitude_m or 0.0)
+        for a, b in zip(idx[:-1], idx[1:], strict=True):
+            da, db = data.frf[a], data.frf[b]
+            if not da.amplitude_m or not db.amplitude_m or db.amplitude_m < 1.1 * da.amplitude_m:
+                continue
+            f, ia, ib = np.intersect1d(
+                np.round(da.frequency_hz, 6), np.round(db.frequency_hz, 6), return_indices=True
+            )
+            if f.size < 3:
+                continue
+            hi = np.log(db.magnitude[ib] / da.magnitude[ia])
+            sa, sb = data.sigma(a)[ia] / da.magnitude[ia], data.sigma(b)[ib] / db.magnitude[ib]
+            s = np.sqrt(sa**2 + sb**2)
+            for j, ch in enumerate(CHANNELS):
+                for lo, hi_f in BANDS_HZ:
+                    sel = (f > lo) & (f <= hi_f)
+                    if sel.any():
+                        rows.append(
+                            {
+                                "setup": da.label(),
+                                "amplitudes_mm": f"{1e3 * da.amplitude_m:.3g} → {1e3 * db.amplitude_m:.3g}",
+                                "channel": ch,
+                                "band": f"{lo:g}-{hi_f:g} Hz",
+                                "mean_change_pct": 100 * float(np.mean(hi[sel, j])),
+                                "chi2_per_point": float(np.mean((hi[sel, j] / s[sel, j]) ** 2)),
+                            }
+                        )
+    return pd.DataFrame(rows)

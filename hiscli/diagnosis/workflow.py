@@ -10,7 +10,13 @@ import numpy as np
 import pandas as pd
 
 from hiscli.diagnosis.data import DiagnosisData, hold_out
-from hiscli.diagnosis.diagnostics import distortion, peak_table, residual_map, zeta_amplitude_trend
+from hiscli.diagnosis.diagnostics import (
+    amplitude_dependence,
+    distortion,
+    peak_table,
+    residual_map,
+    zeta_amplitude_trend,
+)
 from hiscli.diagnosis.effects import library
 from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
 from hiscli.errors import InputError
@@ -56,6 +62,7 @@ class Diagnosis:
     recommendation: str = ""
     warnings: list[str] = field(default_factory=list)
     effects: dict = field(default_factory=dict)  # named effect -> its parameters as in specs/effects.md
+    homogeneity: pd.DataFrame = field(default_factory=pd.DataFrame)  # sweeps at two drive amplitudes
 
     def candidates_table(self) -> pd.DataFrame:
         rows = []
@@ -141,6 +148,15 @@ class Diagnosis:
                     f"Free decay {t.recording} {t.mode}: {sig} trend of ζ with push amplitude "
                     f"(dζ/d ln A = {t.dzeta_dlnA:+.3g}, p = {t.p_value:.2g})."
                 )
+        if not self.homogeneity.empty:
+            worst = self.homogeneity.sort_values("chi2_per_point", ascending=False).iloc[0]
+            lines.append(
+                f"Amplitude dependence ({worst.setup}, {worst.amplitudes_mm} mm): largest in "
+                f"{worst.channel}, {worst.band}: |T| changes by {worst.mean_change_pct:+.2g} % "
+                f"(χ²/point {worst.chi2_per_point:.3g}; 1 = linear within the noise)."
+            )
+        else:
+            lines.append("Amplitude dependence: no setup was swept at two drive amplitudes.")
         lines.append("")
         lines += ["## Candidates", "", self.candidates_table().to_markdown(index=False, floatfmt=".4g"), ""]
         lines += ["## Decision", ""]
@@ -282,4 +298,5 @@ def run_diagnosis(
         recommendation=recommendation,
         warnings=warnings,
         effects={n: sel.library[n].to_effect(out["state"].effects[n]) for n in out["named"]},
+        homogeneity=amplitude_dependence(data),
     )
