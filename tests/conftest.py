@@ -52,3 +52,19 @@ def run_his(capsys):
         return code, out.out, out.err
 
     return run
+
+
+@pytest.fixture
+def broken_copy():
+    """copy(src, dst, fn): a copy of an HDF5 recording with `fn(h5py.File)` applied to break it."""
+    import shutil
+
+    import h5py
+
+    def copy(src: Path, dst: Path, fn) -> Path:
+        shutil.copy(src, dst)
+        with h5py.File(dst, "r+") as f:
+            fn(f)
+        return dst
+
+    return copy

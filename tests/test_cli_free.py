@@ -86,15 +86,6 @@ def test_paper_table_through_the_cli(run_his, tmp_path, config_path, paper_csv):
     assert s["calibration"]["params"]["accumulator.gas_volume"] == pytest.approx(241e-6, rel=0.03)
 
 
-def _broken(src, dst, fn):
-    import h5py
-
-    shutil.copy(src, dst)
-    with h5py.File(dst, "r+") as f:
-        fn(f)
-    return dst
-
-
 def _set_event(f, name, data):
     del f[f"events/{name}/acceleration"]
     f[f"events/{name}"].create_dataset("acceleration", data=data)
@@ -126,8 +117,10 @@ BAD = [
 
 
 @pytest.mark.parametrize("label,fn,expect", BAD, ids=[b[0] for b in BAD])
-def test_bad_decays_exit_2_naming_file_and_event(run_his, decays, tmp_path, config_path, label, fn, expect):
-    bad = _broken(decays / "mc1.h5", tmp_path / "bad.h5", fn)
+def test_bad_decays_exit_2_naming_file_and_event(
+    run_his, decays, tmp_path, config_path, label, fn, expect, broken_copy
+):
+    bad = broken_copy(decays / "mc1.h5", tmp_path / "bad.h5", fn)
     code, _, err = run_his("fit-free", config_path, bad, "--out", tmp_path / "o")
     assert code == 2, (label, err)
     line = err.strip()

@@ -87,15 +87,6 @@ def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep,
     assert s2["theory2"] == s1["theory2"] and s2["theory1"] == s1["theory1"]
 
 
-def _break_step(src, dst, fn):
-    import h5py
-
-    shutil.copy(src, dst)
-    with h5py.File(dst, "r+") as f:
-        fn(f)
-    return dst
-
-
 @pytest.mark.parametrize(
     "label,fn,expect",
     [
@@ -120,8 +111,10 @@ def _break_step(src, dst, fn):
         ),
     ],
 )
-def test_fit_forced_bad_recordings_exit_2(run_his, sweep, tmp_path, config_path, label, fn, expect):
-    bad = _break_step(sweep, tmp_path / "bad.h5", fn)
+def test_fit_forced_bad_recordings_exit_2(
+    run_his, sweep, tmp_path, config_path, label, fn, expect, broken_copy
+):
+    bad = broken_copy(sweep, tmp_path / "bad.h5", fn)
     code, _, err = run_his("fit-forced", config_path, bad, "--out", tmp_path / "o")
     assert code == 2, (label, err)
     assert len(err.strip().splitlines()) == 1 and expect in err and "bad.h5" in err, err

@@ -602,11 +602,7 @@ def _scan_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, lo
     """
     if i0 <= lo:
         return i0
-    C = n_test
-    nb = max(8, int(round(0.04 * fs)))
-    ns = 3
-    thr_b = chi2.isf(1e-5, nb * C) / (nb * C)
-    thr_s = chi2.isf(1e-5, ns * C) / (ns * C)
+    nb, ns, thr_b, thr_s = _start_tests(fs, n_test)
     x = np.column_stack([-poles.real, poles.imag]).ravel()
     Phi, _, _ = _VarPro(np.arange(lo, i_e) / fs, yw).basis(x)
     scale = 1.0 / np.sqrt(np.mean(Phi ** 2, axis=0) + 1e-300)
@@ -635,16 +631,20 @@ def _scan_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, lo
     return lo + min(k0, best + max(2, int(round(0.006 * fs))))
 
 
+def _start_tests(fs: float, n_test: int) -> tuple[int, int, float, float]:
+    """The window tests of a decay's start: block lengths (40 ms and 3 samples) and their χ² thresholds
+    per degree of freedom at tail probability 1e-5, over `n_test` channels."""
+    nb = max(8, int(round(0.04 * fs)))
+    ns = 3
+    return nb, ns, chi2.isf(1e-5, nb * n_test) / (nb * n_test), chi2.isf(1e-5, ns * n_test) / (ns * n_test)
+
+
 def _check_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, i0: int, i_e: int,
                  n_test: int = 2) -> int:
     """The first start ≥ i0 at which the model with `poles` passes the tests of `_scan_start` (plus its
     margin), moving forward one sample at a time (normal equations downdated a row at a time), at most
     0.4 s; i0 itself when it passes."""
-    C = n_test
-    nb = max(8, int(round(0.04 * fs)))
-    ns = 3
-    thr_b = chi2.isf(1e-5, nb * C) / (nb * C)
-    thr_s = chi2.isf(1e-5, ns * C) / (ns * C)
+    nb, ns, thr_b, thr_s = _start_tests(fs, n_test)
     x = np.column_stack([-poles.real, poles.imag]).ravel()
     Phi, _, _ = _VarPro(np.arange(i0, i_e) / fs, yw).basis(x)
     Phi = Phi / np.sqrt(np.mean(Phi ** 2, axis=0) + 1e-300)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import hashlib
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -106,14 +105,6 @@ def load_config(path: str | Path, overrides: Iterable[str] = ()) -> RigConfig:
     data = read_yaml(Path(path))
     data = apply_overrides(data, overrides)
     return validate(data, str(path))
-
-
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def config_to_si_dict(cfg: RigConfig) -> dict:
