@@ -88,9 +88,9 @@ def run_case(case: dict) -> dict:
         if case["effects"]:
             nom, _ = simulate_stepped_sine(cfg, 4, **{**kw, "noise_std": 0.0})
             eff, _ = simulate_stepped_sine(cfg, 4, effects=case["effects"], **{**kw, "noise_std": 0.0})
-            a = FRFData.from_stepped_sine(nom, process_stepped_sine(nom))
-            b = FRFData.from_stepped_sine(eff, process_stepped_sine(eff))
-            sig = FRFData.from_stepped_sine(rec, process_stepped_sine(rec)).sigma
+            a = FRFData.from_stepped_sine(nom, process_stepped_sine(nom), usable_only=False)
+            b = FRFData.from_stepped_sine(eff, process_stepped_sine(eff), usable_only=False)
+            sig = FRFData.from_stepped_sine(rec, process_stepped_sine(rec), usable_only=False).sigma
             strength.append(float(np.sqrt(np.mean(((b.magnitude - a.magnitude) / sig) ** 2))))
     diag = run_diagnosis(cfg, paths)
     for p in paths:

@@ -11,7 +11,7 @@ import click
 from hiscli.cli.common import config_argument, echo, load, parse_pressure, set_option
 from hiscli.errors import InputError
 from hiscli.io.recording import write_recording
-from hiscli.report.provenance import _jsonable, sha256_file
+from hiscli.report.provenance import jsonable, sha256_file
 from hiscli.units import parse_quantity
 
 
@@ -107,7 +107,7 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
                                  "overrides": list(overrides)}, "effects_requested": fx}
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp_truth = truth_file.with_name(f".{truth_file.name}.tmp-{os.getpid()}")
-    tmp_truth.write_text(json.dumps(_jsonable(truth), indent=2) + "\n", encoding="utf-8")
+    tmp_truth.write_text(json.dumps(jsonable(truth), indent=2) + "\n", encoding="utf-8")
     try:
         write_recording(rec, out)
     except BaseException:

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from hiscli.config import load_config
 from hiscli.io.recording import write_recording
-from hiscli.report.provenance import _jsonable, sha256_file
+from hiscli.report.provenance import jsonable, sha256_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "uts-halfcar.yaml"
 FS = 200.0  # Hz: 10 samples per cycle at 20 Hz keeps the committed data small
@@ -84,7 +84,7 @@ def make_one(run: dict, out_dir: Path) -> Path:
     truth = {**truth, "campaign": run["campaign"], "config": {"file": "configs/uts-halfcar.yaml",
                                                                 "sha256": sha256_file(CONFIG)}}
     truth.pop("created", None)
-    (folder / f"{run['name']}.truth.json").write_text(json.dumps(_jsonable(truth), indent=2, sort_keys=True)
+    (folder / f"{run['name']}.truth.json").write_text(json.dumps(jsonable(truth), indent=2, sort_keys=True)
                                                       + "\n", encoding="utf-8")
     return path
 
