@@ -203,6 +203,7 @@ def plot_residual_maps(before, after, title: str = "Noise-normalised residuals (
     for ax, df, name in zip(axes, (before, after), ("before", "after"), strict=True):
         vals = np.log10(np.clip(df[bands].to_numpy(dtype=float), 1e-2, None))
         im = ax.imshow(vals, aspect="auto", cmap="magma_r", vmin=-1, vmax=np.log10(vmax))
+        ax.grid(False)
         ax.set_xticks(range(len(bands)), bands, fontsize=7, rotation=30)
         ax.set_yticks(range(len(labels)), labels, fontsize=6)
         ax.set_title(name, fontsize=9)
