@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 
 import click
@@ -71,10 +70,6 @@ def resolve_setup(cfg, mass_config, arrangement, pressures):
 def echo(msg: str = "") -> None:
     """Human summary on stdout."""
     click.echo(msg)
-
-
-def progress_enabled() -> bool:
-    return sys.stderr.isatty() and log.getEffectiveLevel() <= logging.INFO
 
 
 def parse_kv(text: str) -> float:

@@ -11,7 +11,7 @@ accumulator, the compliance in every line and chamber.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from hiscli.config.schema import RigConfig
@@ -130,10 +130,3 @@ def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | N
         data["effects"][name] = params
     out = RigConfig.model_validate(data)
     return with_params(out, {"k_v_cyl": k_v}) if k_v is not None else out
-
-
-def effects_of(
-    candidates: Sequence[Candidate], values: dict[str, dict[str, float]]
-) -> dict[str, dict | None]:
-    """Fitted values per candidate -> the config's effects block entries."""
-    return {c.name: c.to_effect(values[c.name]) for c in candidates if c.name in values}
