@@ -54,19 +54,26 @@ def parse_quantity(value: object, dimension: str) -> float:
     if isinstance(value, bool):
         raise ValueError(f"expected a {dimension} quantity, got a boolean")
     if isinstance(value, int | float):
-        out = float(value)
+        try:
+            out = float(value)
+        except OverflowError:
+            raise ValueError(f"{value!r} is beyond the range of a float") from None
     elif isinstance(value, str):
         text = value.strip()
         if not text:
             raise ValueError(f"expected a {dimension} quantity, got an empty string")
+        if len(text) > 100 or "**" in text or text.count("^") > 2:
+            raise ValueError(f"{value!r} is not a plain quantity (number and unit)")
         try:
             number = float(text)  # a plain number in a string ("2e-5"): SI
-        except ValueError:
+        except (ValueError, OverflowError):
             number = None
         if number is not None:
             return _finite(number, value)
         try:
             q = ureg().Quantity(text)
+        except OverflowError:
+            raise ValueError(f"{value!r} is beyond the range of a float") from None
         except Exception as exc:  # pint raises several types for unparsable text
             raise ValueError(f"cannot read {value!r} as a quantity ({type(exc).__name__})") from None
         target = DIMENSIONS[dimension]
@@ -75,6 +82,8 @@ def parse_quantity(value: object, dimension: str) -> float:
         else:
             try:
                 out = float(q.to(target).magnitude)
+            except OverflowError:
+                raise ValueError(f"{value!r} is beyond the range of a float") from None
             except pint.DimensionalityError:
                 raise ValueError(
                     f"{value!r} is not a {dimension} (expected units compatible with {target})"

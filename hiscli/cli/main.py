@@ -55,23 +55,30 @@ def cli(verbose: int, quiet: int) -> None:
     logging.getLogger("matplotlib").setLevel(logging.WARNING)
 
 
+def _one_line(text: str) -> str:
+    return " ".join(text.split("\n"))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run `his`; bad input exits 2 with one line on stderr, internal errors exit 1."""
     from hiscli.report import provenance
 
     provenance.COMMAND_LINE = ["his", *(sys.argv[1:] if argv is None else argv)]
+    # numerical warnings (overflow in extreme inputs) go to the log at -v, never raw onto stderr
+    logging.captureWarnings(True)
+    logging.getLogger("py.warnings").setLevel(logging.ERROR)
     try:
         cli.main(args=argv, prog_name="his", standalone_mode=False)
     except InputError as exc:
-        click.echo(f"his: error: {exc}", err=True)
+        click.echo(f"his: error: {_one_line(str(exc))}", err=True)
         return 2
     except click.exceptions.Exit as exc:
         return exc.exit_code
-    except click.exceptions.Abort:
-        click.echo("his: aborted", err=True)
-        return 1
+    except click.exceptions.Abort:  # click turns Ctrl-C into Abort
+        click.echo("his: interrupted", err=True)
+        return 130
     except click.ClickException as exc:
-        msg = exc.format_message().replace("\n", " ")
+        msg = _one_line(exc.format_message())
         click.echo(f"his: error: {msg}", err=True)
         return 2 if isinstance(exc, click.UsageError) or exc.exit_code == 2 else exc.exit_code
     except KeyboardInterrupt:

@@ -79,6 +79,16 @@ class FRFData:
         df = table.data[table.data.frequency_Hz <= fmax_hz + 1e-9]
         m = table.meta
         amp = m.get("amplitude_m")
+        if amp is not None:
+            try:
+                amp = float(amp)
+            except (TypeError, ValueError):
+                amp = None
+            if amp is None or not np.isfinite(amp) or amp <= 0:
+                from hiscli.errors import InputError
+
+                bad = m.get("amplitude_m")
+                raise InputError(table.source, f"'# amplitude_m: {bad}' is not a positive length")
         return cls(frequency_hz=df.frequency_Hz.to_numpy(float),
                    magnitude=df[list(CHANNELS)].to_numpy(float), arrangement=str(m["arrangement"]),
                    mass_config=int(m["mass_config"]), mean_pressure_Pa=float(m["mean_pressure_Pa"]),
