@@ -652,7 +652,6 @@ def test_fixed_exponent_tower_hangs(tmp_path):
     assert_contract(run_his("check-config", path, timeout=3))
 
 
-@known("schema-valid but extreme values make the model fail (LinAlgError, ZeroDivisionError, ...) -> exit 1")
 @pytest.mark.parametrize("old,new", [
     ("half_track: 0.75 m", "half_track: 7.5e8 m"),
     ("sprung_mass: 599.6 kg", "sprung_mass: 6e-18 kg"),
@@ -662,7 +661,7 @@ def test_fixed_exponent_tower_hangs(tmp_path):
     ("mean_pressure: 10 bar", "mean_pressure: 1e13 bar"),
 ], ids=["half_track 7.5e8 m", "sprung_mass 6e-18 kg", "cylinder bore 301 m", "hose bore 1e-299 mm",
         "hose bore 1e151 mm", "mean_pressure 1e13 bar"])
-def test_known_bug_extreme_config_values_exit_1(old, new, tmp_path):
+def test_fixed_extreme_config_values_exit_2(old, new, tmp_path):
     out, path = tmp_path / "out", config_with(tmp_path, old, new)
     assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
 

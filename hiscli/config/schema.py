@@ -33,17 +33,29 @@ def _nonnegative(v: float) -> float:
     return v
 
 
+def _within(lo: float, hi: float, unit: str):
+    """A plausibility range for a rig of this kind: outside it the model is meaningless (and may not solve)."""
+
+    def check(v: float) -> float:
+        if not lo <= v <= hi:
+            raise ValueError(f"{v:g} {unit} is outside the plausible range [{lo:g}, {hi:g}] {unit}")
+        return v
+
+    return AfterValidator(check)
+
+
 Pos = AfterValidator(_positive)
 NonNeg = AfterValidator(_nonnegative)
 
-Length = Annotated[float, _q("length"), Pos]
+Length = Annotated[float, _q("length"), Pos, _within(1e-3, 100.0, "m")]
+Bore = Annotated[float, _q("length"), Pos, _within(1e-4, 1.0, "m")]
 Volume = Annotated[float, _q("volume"), Pos]
 VolumeNonNeg = Annotated[float, _q("volume"), NonNeg]
-Mass = Annotated[float, _q("mass"), Pos]
-Inertia = Annotated[float, _q("inertia"), Pos]
+Mass = Annotated[float, _q("mass"), Pos, _within(1e-2, 1e6, "kg")]
+Inertia = Annotated[float, _q("inertia"), Pos, _within(1e-3, 1e6, "kg m^2")]
 Stiffness = Annotated[float, _q("stiffness"), Pos]
 Damping = Annotated[float, _q("damping"), NonNeg]
-Pressure = Annotated[float, _q("pressure")]
+Pressure = Annotated[float, _q("pressure"), _within(-1e5, 1e8, "Pa")]
 PressurePos = Annotated[float, _q("pressure"), Pos]
 Density = Annotated[float, _q("density"), Pos]
 Viscosity = Annotated[float, _q("viscosity"), Pos]
@@ -108,8 +120,8 @@ class Fluid(Strict):
 class Cylinder(Strict):
     """Double-acting cylinder: barrel on the wheel, rod up to the sprung mass."""
 
-    bore: Length
-    rod: Length
+    bore: Bore
+    rod: Bore
     dead_volume: VolumeNonNeg = Field(0.0, description="chamber volume at mid stroke beyond A*half_stroke")
     stroke: Annotated[float, _q("length"), NonNeg] = 0.0
 
@@ -129,7 +141,7 @@ class Pipe(Strict):
     """Rigid steel pipe: the fluid's own bulk modulus, unless given."""
 
     type: Literal["pipe"]
-    bore: Length
+    bore: Bore
     length: Length
     bulk_modulus: PressurePos | None = None
 
@@ -138,7 +150,7 @@ class Hose(Strict):
     """Flexible hose: an effective bulk modulus (fluid plus wall compliance)."""
 
     type: Literal["hose"]
-    bore: Length
+    bore: Bore
     length: Length
     bulk_modulus: PressurePos
 
