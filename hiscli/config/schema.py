@@ -34,7 +34,7 @@ def _nonnegative(v: float) -> float:
 
 
 def _within(lo: float, hi: float, unit: str):
-    """A plausibility range for a rig of this kind: outside it the model is meaningless (and may not solve)."""
+    """A plausibility range for a rig of this kind: outside it the model is meaningless (and may fail)."""
 
     def check(v: float) -> float:
         if not lo <= v <= hi:
