@@ -666,10 +666,23 @@ def test_fixed_extreme_config_values_exit_2(old, new, tmp_path):
     assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
 
 
-@known("no mode found (hose bore 1.27 um): predict commits a folder with modes [] then exits 1 (KeyError)")
+@known("quantities without a plausible range (stiffness, density, viscosity, k_v, gas volume) still make the "
+       "model fail (LinAlgError) -> exit 1")
+@pytest.mark.parametrize("old,new", [
+    ("suspension_stiffness: {left: 20.6 kN/m", "suspension_stiffness: {left: 2.06e61 kN/m"),
+    ("density: 870 kg/m^3", "density: 8.7e22 kg/m^3"),
+    ("viscosity: 0.028 Pa*s", "viscosity: 2.8e58 Pa*s"),
+    ("loss_coefficient: 2.665e9 kg/s/m^4", "loss_coefficient: 2.665e29 kg/s/m^4"),
+    ("gas_volume: 241 cm^3", "gas_volume: 2.41e-18 cm^3"),
+], ids=["stiffness 2e64 N/m", "density 8.7e22", "viscosity 2.8e58", "k_v 2.7e29", "gas volume 2.4e-24 m^3"])
+def test_known_bug_unbounded_config_values_exit_1(old, new, tmp_path):
+    out, path = tmp_path / "out", config_with(tmp_path, old, new)
+    assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
+
+
+@known("no mode found (k_v 2.665e69): predict commits a folder with modes [] then exits 1 (KeyError)")
 def test_known_bug_no_modes_found(tmp_path):
-    path = config_with(tmp_path,
-                       "hose_1: {type: hose, bore: 12.7 mm", "hose_1: {type: hose, bore: 1.27e-3 mm")
+    path = config_with(tmp_path, "loss_coefficient: 2.665e9 kg/s/m^4", "loss_coefficient: 2.665e69 kg/s/m^4")
     out = tmp_path / "out"
     run = run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out)
     assert_contract(run, out)
