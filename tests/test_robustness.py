@@ -672,10 +672,17 @@ def test_fixed_extreme_config_values_exit_2(old, new, tmp_path):
     ("suspension_stiffness: {left: 20.6 kN/m", "suspension_stiffness: {left: 2.06e61 kN/m"),
     ("density: 870 kg/m^3", "density: 8.7e22 kg/m^3"),
     ("viscosity: 0.028 Pa*s", "viscosity: 2.8e58 Pa*s"),
+], ids=["stiffness 2e64 N/m", "density 8.7e22", "viscosity 2.8e58"])
+def test_known_bug_unbounded_config_values_exit_1(old, new, tmp_path):
+    out, path = tmp_path / "out", config_with(tmp_path, old, new)
+    assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
+
+
+@pytest.mark.parametrize("old,new", [
     ("loss_coefficient: 2.665e9 kg/s/m^4", "loss_coefficient: 2.665e29 kg/s/m^4"),
     ("gas_volume: 241 cm^3", "gas_volume: 2.41e-18 cm^3"),
-], ids=["stiffness 2e64 N/m", "density 8.7e22", "viscosity 2.8e58", "k_v 2.7e29", "gas volume 2.4e-24 m^3"])
-def test_known_bug_unbounded_config_values_exit_1(old, new, tmp_path):
+], ids=["k_v 2.7e29", "gas volume 2.4e-24 m^3"])
+def test_fixed_config_values_without_modes_exit_2(old, new, tmp_path):
     out, path = tmp_path / "out", config_with(tmp_path, old, new)
     assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
 
@@ -709,9 +716,7 @@ def test_fixed_transmissibility_amplitude_not_a_number(value, inputs, tmp_path):
     assert_contract(run_his("fit-forced", CONFIG, path, "--out", out), out)
 
 
-@known("a modal CSV mass_config beyond int64 ('3e+34' reads as an integer) -> OverflowError in "
-       "read_modal_csv, exit 1 (fit-free, predict --measured-modes)")
-def test_known_bug_modal_csv_mass_config_beyond_int64(tmp_path):
+def test_fixed_modal_csv_mass_config_beyond_int64(tmp_path):
     text = PAPER_CSV.read_text(encoding="utf-8")
     assert "\n3,bounce," in text
     path = tmp_path / "modes.csv"

@@ -64,6 +64,10 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
     for p in ps:
         model = halfcar_from_config(cfg, mc, arr, p)
         modes = model.modes()
+        missing = {"bounce", "roll"} - {m.name for m in modes.modes}
+        if missing:
+            what = " or ".join(sorted(missing))
+            raise InputError(str(config), f"at {p / 1e5:g} bar the model has no {what} mode")
         tr = model.transmissibility(omega)
         curves.append(tr)
         labels.append(f"{p / 1e5:g} bar" if arr != "none" else "no hydraulics")

@@ -112,7 +112,10 @@ def read_modal_csv(path: str | os.PathLike) -> ModalTable:
             out[name].append(_std(fields[col[name]], src, line, name))
 
     data = pd.DataFrame(out)
-    data["mass_config"] = data["mass_config"].astype("int64")
+    try:
+        data["mass_config"] = data["mass_config"].astype("int64")
+    except OverflowError:
+        raise InputError(src, "column mass_config holds a number too large for a mass config") from None
     return ModalTable(data=data, meta=meta, source=src)
 
 
