@@ -292,13 +292,18 @@ def _fit_free(s: dict) -> list[Block]:
     notes = _warnings(t1.get("warnings"), *([f"mass config {mc}: {w}" for w in _l(_d(v).get("warnings"))
                                              if w not in _l(t1.get("warnings"))] for mc, v in per.items()))
     blocks = [Block("Theory 1", items, pd.DataFrame(rows) if rows else None, notes)]
-    cal = _d(s.get("calibration"))
-    if _d(cal.get("params")):
-        cse = _d(cal.get("stderr"))
-        blocks.append(Block("Calibration", [(k, f"{_g(v, 6)} ± {_g(cse.get(k), 2)}")
-                                            for k, v in _d(cal.get("params")).items()],
-                            notes=_warnings(cal.get("warnings"))))
+    blocks += _fit_block("Calibration", s.get("calibration"))
     return blocks
+
+
+def _fit_block(title: str, fit) -> list[Block]:
+    """A FitReport (`as_dict`) as one block of value ± standard error; none when it holds no fit."""
+    fit = _d(fit)
+    if not _d(fit.get("params")):
+        return []
+    se = _d(fit.get("stderr"))
+    return [Block(title, [(k, f"{_g(v, 6)} ± {_g(se.get(k), 2)}") for k, v in _d(fit.get("params")).items()],
+                  notes=_warnings(fit.get("warnings")))]
 
 
 def _fit_forced(s: dict) -> list[Block]:
@@ -323,12 +328,7 @@ def _fit_forced(s: dict) -> list[Block]:
         notes = _warnings(notes, r.get("warnings"))
     blocks = [Block("Theory 1 and 2", items, pd.DataFrame(rows) if rows else None,
                     _warnings(notes, _d(s.get("joint")).get("warnings")))]
-    ff = _d(s.get("free_fit"))
-    if _d(ff.get("params")):
-        fse = _d(ff.get("stderr"))
-        blocks.append(Block("Joint fit of the free parameters", [(k, f"{_g(v, 6)} ± {_g(fse.get(k), 2)}")
-                                                                 for k, v in _d(ff.get("params")).items()],
-                            notes=_warnings(ff.get("warnings"))))
+    blocks += _fit_block("Joint fit of the free parameters", s.get("free_fit"))
     return blocks
 
 
