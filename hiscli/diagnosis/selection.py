@@ -328,8 +328,6 @@ class Selector:
             out["outcome"] = "ambiguous"
         else:
             out["outcome"] = "unexplained"
-        if out.get("ambiguous") and not named:
-            out["outcome"] = "ambiguous"
         return out
 
     def _config_kv(self) -> float:
