@@ -48,7 +48,7 @@ def test_simulated_recording_passes_validation_and_has_its_truth_beside_it(sweep
     assert rec.attrs["synthetic"] is True
     truth = json.loads(sweep.with_name("as20.truth.json").read_text())
     assert truth["seed"] == 7
-    assert "3.1e9" in " ".join(truth["config"]["overrides"]) or truth["config"]["overrides"]
+    assert truth["config"]["overrides"] == ["hydraulics.components.cylinder_valve.loss_coefficient=3.1e9"]
 
 
 def test_simulate_refuses_bad_effects_and_existing_outputs(run_his, tmp_path, config_path):
