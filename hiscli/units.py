@@ -14,6 +14,7 @@ import pint
 
 TWO_PI = 2.0 * math.pi
 P_ATM = 101_325.0  # Pa; gauge pressures are relative to this
+MAX_PRESSURE = 1e8  # Pa gauge (1000 bar): the highest pressure a config or a recording may give
 
 
 @lru_cache(maxsize=1)

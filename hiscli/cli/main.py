@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import warnings
 
 import click
 
@@ -64,9 +65,17 @@ def main(argv: list[str] | None = None) -> int:
     from hiscli.report import provenance
 
     provenance.COMMAND_LINE = ["his", *(sys.argv[1:] if argv is None else argv)]
-    # numerical warnings (overflow in extreme inputs) go to the log at -v, never raw onto stderr
-    logging.captureWarnings(True)
-    logging.getLogger("py.warnings").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        # numerical warnings (overflow in extreme inputs) go to the debug log, never raw onto stderr
+        warnings.showwarning = _log_warning
+        return _run(argv)
+
+
+def _log_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    logging.getLogger("py.warnings").debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
+
+
+def _run(argv: list[str] | None) -> int:
     try:
         cli.main(args=argv, prog_name="his", standalone_mode=False)
     except InputError as exc:

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
-from hiscli.units import P_ATM, parse_quantity
+from hiscli.units import MAX_PRESSURE, P_ATM, parse_quantity
 
 
 def _q(dimension: str):
@@ -38,7 +38,8 @@ def _within(lo: float, hi: float, unit: str):
 
     def check(v: float) -> float:
         if not lo <= v <= hi:
-            raise ValueError(f"{v:g} {unit} is outside the plausible range [{lo:g}, {hi:g}] {unit}")
+            u = f" {unit}" if unit else ""
+            raise ValueError(f"{v:g}{u} is outside the plausible range [{lo:g}, {hi:g}]{u}")
         return v
 
     return AfterValidator(check)
@@ -49,17 +50,17 @@ NonNeg = AfterValidator(_nonnegative)
 
 Length = Annotated[float, _q("length"), Pos, _within(1e-3, 100.0, "m")]
 Bore = Annotated[float, _q("length"), Pos, _within(1e-4, 1.0, "m")]
-Volume = Annotated[float, _q("volume"), Pos]
-VolumeNonNeg = Annotated[float, _q("volume"), NonNeg]
+Volume = Annotated[float, _q("volume"), Pos, _within(1e-9, 1.0, "m^3")]
+VolumeNonNeg = Annotated[float, _q("volume"), NonNeg, _within(0.0, 1.0, "m^3")]
 Mass = Annotated[float, _q("mass"), Pos, _within(1e-2, 1e6, "kg")]
 Inertia = Annotated[float, _q("inertia"), Pos, _within(1e-3, 1e6, "kg m^2")]
-Stiffness = Annotated[float, _q("stiffness"), Pos]
-Damping = Annotated[float, _q("damping"), NonNeg]
-Pressure = Annotated[float, _q("pressure"), _within(-1e5, 1e8, "Pa")]
-PressurePos = Annotated[float, _q("pressure"), Pos]
-Density = Annotated[float, _q("density"), Pos]
-Viscosity = Annotated[float, _q("viscosity"), Pos]
-LossCoefficient = Annotated[float, _q("loss_coefficient"), NonNeg]
+Stiffness = Annotated[float, _q("stiffness"), Pos, _within(1.0, 1e10, "N/m")]
+Damping = Annotated[float, _q("damping"), NonNeg, _within(0.0, 1e7, "N s/m")]
+Pressure = Annotated[float, _q("pressure"), _within(-P_ATM, MAX_PRESSURE, "Pa")]
+BulkModulus = Annotated[float, _q("pressure"), Pos, _within(1e5, 1e11, "Pa")]
+Density = Annotated[float, _q("density"), Pos, _within(100.0, 3e4, "kg/m^3")]
+Viscosity = Annotated[float, _q("viscosity"), Pos, _within(1e-6, 100.0, "Pa s")]
+LossCoefficient = Annotated[float, _q("loss_coefficient"), NonNeg, _within(0.0, 1e14, "kg/s/m^4")]
 Dimensionless = Annotated[float, _q("dimensionless")]
 
 Arrangement = Literal["anti-oppositional", "anti-synchronous", "none"]
@@ -114,7 +115,7 @@ class MassConfig(Strict):
 class Fluid(Strict):
     density: Density
     viscosity: Viscosity
-    bulk_modulus: PressurePos
+    bulk_modulus: BulkModulus
 
 
 class Cylinder(Strict):
@@ -143,7 +144,7 @@ class Pipe(Strict):
     type: Literal["pipe"]
     bore: Bore
     length: Length
-    bulk_modulus: PressurePos | None = None
+    bulk_modulus: BulkModulus | None = None
 
 
 class Hose(Strict):
@@ -152,7 +153,7 @@ class Hose(Strict):
     type: Literal["hose"]
     bore: Bore
     length: Length
-    bulk_modulus: PressurePos
+    bulk_modulus: BulkModulus
 
 
 Component = Annotated[Valve | Pipe | Hose, Field(discriminator="type")]
@@ -237,11 +238,11 @@ class Effects(Strict):
 class TopMount(Strict):
     stiffness: Stiffness
     damping: Damping = 0.0
-    loss_factor: Annotated[float, _q("dimensionless"), NonNeg] = 0.0
+    loss_factor: Annotated[float, _q("dimensionless"), NonNeg, _within(0.0, 10.0, "")] = 0.0
 
 
 class ValveNonlinearity(Strict):
-    knee_flow: Annotated[float, _q("flow"), Pos]
+    knee_flow: Annotated[float, _q("flow"), Pos, _within(1e-9, 1.0, "m^3/s")]
     slope_ratio: Annotated[float, _q("dimensionless"), Pos]
 
     @model_validator(mode="after")
@@ -252,16 +253,16 @@ class ValveNonlinearity(Strict):
 
 
 class CoulombFriction(Strict):
-    force: Annotated[float, _q("force"), NonNeg]
+    force: Annotated[float, _q("force"), NonNeg, _within(0.0, 1e5, "N")]
 
 
 class GasPolytropic(Strict):
-    n: Annotated[float, _q("dimensionless"), Pos]
-    thermal_time_constant: Annotated[float, _q("time"), Pos] | None = None
+    n: Annotated[float, _q("dimensionless"), Pos, _within(1.0, 1.67, "")]
+    thermal_time_constant: Annotated[float, _q("time"), Pos, _within(1e-4, 1e4, "s")] | None = None
 
 
 class FluidCompliance(Strict):
-    bulk_modulus: PressurePos
+    bulk_modulus: BulkModulus
 
 
 Effects.model_rebuild()

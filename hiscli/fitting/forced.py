@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import brentq, minimize_scalar
 
+from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
 from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.units import hz_to_rad
@@ -120,7 +121,11 @@ class FRFModel:
         self.cfg, self.data, self.describing, self.tol = cfg, data, describing, tol
         self._last: dict | None = None  # the previous describing-function state: a warm start
         if describing and data.amplitude_m is None:
-            raise ValueError(f"{data.source}: describing functions need the drive amplitude")
+            raise InputError(data.source, "describing functions need the drive amplitude (amplitude_m)")
+        try:  # the setup itself must be one the config can model (e.g. a pressure above the precharge)
+            halfcar_from_config(cfg, data.mass_config, data.arrangement, data.mean_pressure_Pa)
+        except InputError as exc:
+            raise InputError(data.source, exc.what) from None
 
     def transmissibility(self, values: dict[str, float]) -> Transmissibility:
         cfg = with_params(self.cfg, values) if values else self.cfg
@@ -185,16 +190,16 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
 
     warnings = []
     edges = []
-    for end in (lo, hi):
+    for end, side in ((lo, "lower"), (hi, "upper")):
         if g(end) <= 0:
             edges.append(end)
-            warnings.append("the profile interval reaches the edge of the search range "
-                            "(k_v poorly determined)")
+            warnings.append(f"the profile interval reaches the {side} edge of the search range "
+                            f"({10.0**end:.3g} kg/s/m^4; k_v poorly determined)")
         else:
             edges.append(brentq(g, min(end, opt.x), max(end, opt.x), xtol=1e-5))
     ci = (float(10.0 ** edges[0]), float(10.0 ** edges[1]))
     half = max(opt.x - edges[0], edges[1] - opt.x, 1e-4)
-    xs = np.linspace(opt.x - 3 * half, opt.x + 3 * half, 25)
+    xs = np.linspace(max(lo, opt.x - 3 * half), min(hi, opt.x + 3 * half), 25)
     grid = 10.0**xs
     prof = np.array([eps_at(k)[0] for k in grid])
     if abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3:

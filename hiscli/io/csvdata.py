@@ -32,11 +32,13 @@ import pandas as pd
 
 from hiscli.errors import InputError
 from hiscli.io.recording import ARRANGEMENTS
+from hiscli.units import MAX_PRESSURE
 
 MODAL_COLUMNS = ("mass_config", "mode", "omega_n_rad_s", "zeta")
 MODAL_OPTIONAL_COLUMNS = ("omega_n_std", "zeta_std")
 MODES = ("bounce", "roll")
-ZETA_MAX = 2.0  # zeta must lie in (0, ZETA_MAX)
+ZETA_RANGE = (1e-4, 2.0)  # plausible damping ratios of a suspension mode
+OMEGA_RANGE = (1e-2, 1e4)  # rad/s: plausible natural frequencies
 
 TRANSMISSIBILITY_COLUMNS = ("frequency_Hz", "wheel_right", "bounce", "roll")
 TRANSMISSIBILITY_META = ("arrangement", "mass_config", "mean_pressure_Pa")  # all required
@@ -49,8 +51,8 @@ _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 class ModalTable:
     """Modal results: one row per (mass_config, mode), in file order.
 
-    `data` columns: mass_config (int), mode ("bounce" | "roll"), omega_n_rad_s (float, > 0),
-    zeta (float, in (0, 2)), and omega_n_std, zeta_std (float >= 0, NaN where left empty) when the
+    `data` columns: mass_config (int), mode ("bounce" | "roll"), omega_n_rad_s (float, in [0.01, 1e4]),
+    zeta (float, in [1e-4, 2)), and omega_n_std, zeta_std (float >= 0, NaN where left empty) when the
     file has them.  `meta` holds the `# key: value` comments.
     """
 
@@ -94,11 +96,13 @@ def read_modal_csv(path: str | os.PathLike) -> ModalTable:
         if mode not in MODES:
             raise InputError(src, f"line {line}, column mode: {mode!r} is not one of {', '.join(MODES)}")
         omega = _number(fields[col["omega_n_rad_s"]], src, line, "omega_n_rad_s")
-        if omega <= 0:
-            raise InputError(src, f"line {line}, column omega_n_rad_s: {omega:g} is not > 0")
+        if not OMEGA_RANGE[0] <= omega <= OMEGA_RANGE[1]:
+            raise InputError(src, f"line {line}, column omega_n_rad_s: {omega:g} is not in "
+                             f"[{OMEGA_RANGE[0]:g}, {OMEGA_RANGE[1]:g}] rad/s")
         zeta = _number(fields[col["zeta"]], src, line, "zeta")
-        if not 0 < zeta < ZETA_MAX:
-            raise InputError(src, f"line {line}, column zeta: {zeta:g} is not in (0, {ZETA_MAX:g})")
+        if not ZETA_RANGE[0] <= zeta < ZETA_RANGE[1]:
+            raise InputError(src, f"line {line}, column zeta: {zeta:g} is not in "
+                             f"[{ZETA_RANGE[0]:g}, {ZETA_RANGE[1]:g})")
         if (mass, mode) in seen:
             raise InputError(
                 src, f"line {line}: mass_config {mass}, mode {mode} repeats line {seen[mass, mode]}"
@@ -319,8 +323,8 @@ def _check_meta(meta: dict, src: str, required: Sequence[str]) -> None:
     if "mean_pressure_Pa" in meta:
         p = meta["mean_pressure_Pa"]
         ok = isinstance(p, (int, float, np.integer, np.floating)) and not isinstance(p, bool)
-        if not (ok and math.isfinite(p) and p >= 0):
-            raise InputError(src, f"mean_pressure_Pa is {p!r}, expected a finite number >= 0")
+        if not (ok and math.isfinite(p) and 0 <= p <= MAX_PRESSURE):
+            raise InputError(src, f"mean_pressure_Pa is {p!r}, expected a number in [0, {MAX_PRESSURE:g}] Pa")
         meta["mean_pressure_Pa"] = float(p)
         if meta.get("arrangement") == "none" and p != 0:
             raise InputError(src, f"mean_pressure_Pa is {p!r}, must be 0 when arrangement is 'none'")

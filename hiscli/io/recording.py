@@ -26,6 +26,7 @@ import numpy as np
 
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Event, Recording, Step
+from hiscli.units import MAX_PRESSURE
 
 FORMAT = "his-recording"
 FORMAT_VERSION = 1  # the version written
@@ -286,8 +287,8 @@ def _check_root(raw: Mapping[str, Any], where: str) -> dict:
     if mass_config < 1:
         raise InputError(where, f"{a} mass_config is {mass_config}, must be 1 or more")
     pressure = _as_real(raw["mean_pressure_Pa"], where, f"{a} mean_pressure_Pa")
-    if not (math.isfinite(pressure) and pressure >= 0):
-        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be finite and >= 0")
+    if not (math.isfinite(pressure) and 0 <= pressure <= MAX_PRESSURE):
+        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be in [0, {MAX_PRESSURE:g}] Pa")
     if arrangement == "none" and pressure != 0:
         raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be 0 when arrangement is 'none'")
     fs = _as_real(raw["sample_rate_Hz"], where, f"{a} sample_rate_Hz")
