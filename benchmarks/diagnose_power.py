@@ -1,18 +1,19 @@
 """Power of `his diagnose` on fresh virtual-rig campaigns (new seeds, never the committed ones).
 
-For each effect at three strengths (weak, moderate, strong) and for nominal controls, simulate the six
-stepped sines of the paper's forced programme (mass config 4, both arrangements, 15/20/25 bar) with new
-seeds, diagnose them, and tabulate:
-- the confusion matrix (truth × outcome/first named effect);
-- correct names at moderate strength (target ≥ 90 %), confidently wrong names (target ≤ 5 %), and any
-  name on a nominal campaign (target ≤ 5 %).
+For each effect of specs/effects.md at three strengths (weak, moderate, strong), and for nominal controls,
+run the paper's test programme on the virtual rig with new seeds (3 free decays, mass configs 1-3, and 6
+stepped sines, mass config 4, both arrangements, 15/20/25 bar: the layout of `rig_data/`), diagnose it with
+the truth sidecars deleted, and tabulate:
+- the confusion matrix (truth x first named effect or outcome);
+- correct names at moderate strength (target >= 90 %), confidently wrong names (target <= 5 %), and any
+  name on a nominal campaign (target <= 5 %).
 Strengths are set in data terms: the effect's parameter is chosen (by bisection on the frequency-domain
-model at ±2.6 mm) so that the RMS over the campaign of its change of |T|, divided by the measurement noise
-σ of |T| (from the committed nominal sweeps' harmonic fits), is 1.5 (weak), 4 (moderate) or 10 (strong).
+model at the sweeps' +-2.6 mm, describing functions included) so that the RMS over the six sweeps of its
+change of |T|, divided by the measurement noise sigma of |T| (from the committed nominal sweeps' harmonic
+fits), is 1.5 (weak), 4 (moderate) or 10 (strong).
 
-    python benchmarks/diagnose_power.py [--seeds 3] [--jobs 2] [--out benchmarks/results/diagnose_power.json]
+    python benchmarks/diagnose_power.py [--seeds 4] [--jobs 2] [--out benchmarks/results/diagnose_power.json]
 """
-
 from __future__ import annotations
 
 import argparse
@@ -33,13 +34,14 @@ FAMILIES = {
     "valve_nonlinearity": ("slope_ratio", 1.0, 0.2, False),
     "coulomb_friction": ("force", 0.0, 20.0, False),
     "gas_polytropic": ("n", 1.4, 1.1, False),
+    "fluid_compliance": ("bulk_modulus", 1e11, 5e7, True),
 }
 FIXED = {"valve_nonlinearity": {"knee_flow": 9e-5}}
 LEVELS = {"weak": 1.5, "moderate": 4.0, "strong": 10.0}
-SETUPS = [(arr, bar) for arr in ("anti-oppositional", "anti-synchronous") for bar in (15, 20, 25)]
+FIRST_SEED = 900_000  # far from the committed campaigns' seeds (crc32 of the name mod 1e5)
 
 
-def strength(effect: str, value: float, cfg, sweeps) -> float:
+def strength(effect: str, value: float, cfg, sweeps, nominal: list) -> float:
     """RMS over the sweeps of (|T_effect| − |T_nominal|)/σ, from the frequency-domain model at 2.6 mm."""
     import numpy as np
 
@@ -49,85 +51,86 @@ def strength(effect: str, value: float, cfg, sweeps) -> float:
     param = FAMILIES[effect][0]
     eff = with_effects(cfg, {effect: {**FIXED.get(effect, {}), param: value}})
     r = []
-    for d in sweeps:
-        a = halfcar_from_config(cfg, 4, d.arrangement, d.mean_pressure_Pa).transmissibility(
-            d.omega, d.amplitude_m
-        )
+    for d, a in zip(sweeps, nominal, strict=True):
         b = halfcar_from_config(eff, 4, d.arrangement, d.mean_pressure_Pa).transmissibility(
             d.omega, d.amplitude_m
         )
-        r.append(((b.magnitudes() - a.magnitudes()) / d.sigma).ravel())
+        r.append(((b.magnitudes() - a) / d.sigma).ravel())
     return float(np.sqrt(np.mean(np.concatenate(r) ** 2)))
 
 
-def calibrate(cfg) -> dict:
-    """The parameter value of each effect at each level, by bisection on `strength`."""
+def calibrate_effect(effect: str) -> dict:
+    """The parameter value of `effect` at each level, by bisection on `strength`."""
     import numpy as np
 
     from hiscli.cli.common import load_forced
+    from hiscli.config import load_config
+    from hiscli.model import halfcar_from_config
 
+    cfg = load_config(ROOT / "configs" / "uts-halfcar.yaml")
     sweeps = [load_forced(p) for p in sorted((ROOT / "rig_data" / "nominal").glob("stepped-sine_*.h5"))]
+    nominal = [
+        halfcar_from_config(cfg, 4, d.arrangement, d.mean_pressure_Pa)
+        .transmissibility(d.omega, d.amplitude_m)
+        .magnitudes()
+        for d in sweeps
+    ]
+    param, null, strong, log = FAMILIES[effect]
     out = {}
-    for effect, (param, null, strong, log) in FAMILIES.items():
-        out[effect] = {}
-        for level, target in LEVELS.items():
-            lo, hi = (np.log(null), np.log(strong)) if log else (null, strong)
-            for _ in range(30):  # t in [0, 1] from null to strong end; strength grows with t
-                mid = 0.5 * (lo + hi)
-                value = float(np.exp(mid)) if log else float(mid)
-                if strength(effect, value, cfg, sweeps) < target:
-                    lo = mid
-                else:
-                    hi = mid
-            value = float(np.exp(0.5 * (lo + hi))) if log else float(0.5 * (lo + hi))
-            out[effect][level] = {**FIXED.get(effect, {}), param: value}
+    for level, target in LEVELS.items():
+        lo, hi = (np.log(null), np.log(strong)) if log else (null, strong)
+        for _ in range(16):  # from the null end to the strong end; strength grows along the way
+            mid = 0.5 * (lo + hi)
+            value = float(np.exp(mid)) if log else float(mid)
+            if strength(effect, value, cfg, sweeps, nominal) < target:
+                lo = mid
+            else:
+                hi = mid
+        value = float(np.exp(0.5 * (lo + hi))) if log else float(0.5 * (lo + hi))
+        out[level] = {"params": {**FIXED.get(effect, {}), param: value},
+                      "strength": strength(effect, value, cfg, sweeps, nominal)}
     return out
 
 
 def cases(n_seeds: int, levels: dict) -> list[dict]:
     out = []
-    seed = 900_000  # far from the committed campaigns' seeds
+    seed = FIRST_SEED
     for effect, by_level in levels.items():
-        for level, params in by_level.items():
+        for level, cal in by_level.items():
             for _ in range(n_seeds):
-                out.append({"truth": effect, "level": level, "effects": {effect: params}, "seed": seed})
-                seed += 10
+                out.append({"truth": effect, "level": level, "effects": {effect: cal["params"]},
+                            "strength": cal["strength"], "seed": seed})
+                seed += 100
     for _ in range(2 * n_seeds):
-        out.append({"truth": "none", "level": "control", "effects": {}, "seed": seed})
-        seed += 10
+        out.append({"truth": "none", "level": "control", "effects": {}, "strength": 0.0, "seed": seed})
+        seed += 100
     return out
 
 
 def run_case(case: dict) -> dict:
+    """Simulate one campaign (as `make rig-data` does, new seeds), delete the truth, diagnose it."""
+    import shutil
+    import tempfile
 
     from hiscli.config import load_config
     from hiscli.diagnosis.workflow import run_diagnosis
-    from hiscli.io.recording import write_recording
-    from hiscli.rig.experiments import simulate_stepped_sine
+    from hiscli.rig import campaign
 
     cfg = load_config(ROOT / "configs" / "uts-halfcar.yaml")
     t0 = time.perf_counter()
-    tmp = Path(f"/tmp/his-power-{case['seed']}")
-    tmp.mkdir(exist_ok=True)
-    paths = []
-    for k, (arr, bar) in enumerate(SETUPS):
-        kw = dict(
-            arrangement=arr,
-            mean_pressure=bar * 1e5,
-            seed=case["seed"] + k,
-            fs=200.0,
-            noise_std=0.02,
-            min_record_s=2.0,
-            min_cycles=6.0,
-        )
-        rec, _ = simulate_stepped_sine(cfg, 4, effects=case["effects"] or None, **kw)
-        p = tmp / f"{arr}_{bar}.h5"
-        write_recording(rec, p)
-        paths.append(p)
-    diag = run_diagnosis(cfg, paths)
-    for p in paths:
-        p.unlink()
-    tmp.rmdir()
+    tmp = Path(tempfile.mkdtemp(prefix="his-power-"))
+    try:
+        runs = [r for r in campaign.runs() if r["campaign"] == "nominal"]
+        for k, r in enumerate(runs):
+            r.update(campaign=f"seed{case['seed']}", seed=case["seed"] + k, effects=case["effects"])
+            campaign.make_one(r, tmp)
+        folder = tmp / f"seed{case['seed']}"
+        for t in folder.glob("*.truth.json"):
+            t.unlink()
+        t_sim = time.perf_counter() - t0
+        diag = run_diagnosis(cfg, sorted(folder.glob("*.h5")))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     first = diag.named[0] if diag.named else diag.outcome
     return {
         **case,
@@ -135,24 +138,26 @@ def run_case(case: dict) -> dict:
         "named": diag.named,
         "first": first,
         "ambiguous": diag.selection.get("ambiguous"),
-        "strength_rms_sigma": max(strength, default=0.0),
         "epsilon_before": diag.selection["epsilon_before"],
         "epsilon_after": diag.selection["epsilon_after"],
+        "simulate_s": t_sim,
         "seconds": time.perf_counter() - t0,
     }
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "diagnose_power.json")
     args = ap.parse_args()
-    from hiscli.config import load_config
-
-    levels = calibrate(load_config(ROOT / "configs" / "uts-halfcar.yaml"))
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        levels = dict(zip(FAMILIES, pool.map(calibrate_effect, FAMILIES), strict=True))
     for effect, by_level in levels.items():
-        print(f"  {effect}: " + ", ".join(f"{lv} {p}" for lv, p in by_level.items()), file=sys.stderr)
+        print(f"  {effect}: " + ", ".join(f"{lv} {c['params']} ({c['strength']:.3g} σ)"
+                                          for lv, c in by_level.items()), file=sys.stderr)
+    print(f"  strengths calibrated in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     todo = cases(args.seeds, levels)
     t0 = time.perf_counter()
     results = []
@@ -161,7 +166,7 @@ def main() -> int:
             results.append(r)
             print(
                 f"  {r['truth']:22s} {r['level']:8s} seed {r['seed']}: {r['outcome']:11s} {r['named']} "
-                f"(strength {r['strength_rms_sigma']:.3g} σ, {r['seconds']:.0f} s)",
+                f"(strength {r['strength']:.3g} σ, {r['seconds']:.0f} s)",
                 file=sys.stderr,
             )
     outcomes = sorted({r["first"] for r in results} | {"none"})
@@ -191,6 +196,7 @@ def main() -> int:
         json.dumps(
             {
                 "seeds": args.seeds,
+                "levels": levels,
                 "results": results,
                 "rates": {
                     "correct_moderate": correct_mod,

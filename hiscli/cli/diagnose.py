@@ -110,6 +110,8 @@ def command(config, recordings, fmax, overrides, out, force):
             write_table(diag.distortion, tmp / "distortion", formats=("csv",))
         if not diag.homogeneity.empty:
             write_table(diag.homogeneity, tmp / "amplitude_dependence", formats=("csv", "md"))
+        if not diag.modal.empty:
+            write_table(diag.modal, tmp / "free_decay_modes", formats=("csv", "md"))
         if not diag.zeta_trend.empty:
             write_table(diag.zeta_trend, tmp / "zeta_vs_amplitude", formats=("csv", "md"))
         updated = _updated_config(config, overrides, diag)

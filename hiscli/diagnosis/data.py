@@ -5,6 +5,12 @@ measured |T| from its harmonic fit (the noise, estimated from the data itself), 
 relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FLOOR`).  The model sees
 each setup at its own drive amplitude, through describing functions.
 
+Free decays enter as modal targets: each recording's bounce and roll ω_n and ζ (the inverse-variance
+weighted means over its pushes) against the model's linear modes at that setup,
+r = (x_model − x_meas)/σ with σ² = (std/√n)² + (ρ_x x)², ρ_ω = 0.3 % and ρ_ζ = 2 % (`MODAL_FLOOR`: how far
+a linear model's modes sit from a nonlinear rig's decays, measured on nominal virtual-rig campaigns).  They
+are always training data: the fits see them, the held-out score does not.
+
 Held-out data are whole blocks, never interleaved frequencies: by default every sweep at the middle
 pressure (e.g. 20 bar of 15/20/25) is held out from the fits and used only to score them.
 """
@@ -17,10 +23,48 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hiscli.fitting.forced import FRFData, FRFModel, epsilon
-from hiscli.model import Transmissibility
+from hiscli.model import Transmissibility, halfcar_from_config
+from hiscli.model.modes import solve_modes
 
 MODEL_FLOOR = 2e-3  # relative: 0.2 % of |T|
+MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
+MODAL_MODES = ("bounce", "roll")
+MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)
 DF_TOL = 1e-9  # describing functions solved tightly, so finite-difference Jacobians are clean
+
+
+@dataclass
+class ModalTarget:
+    """A free-decay recording's identified modes, as the likelihood sees them."""
+
+    source: str
+    mass_config: int
+    arrangement: str
+    mean_pressure_Pa: float
+    values: dict[str, dict[str, float]]  # mode -> {"omega_n", "zeta"}
+    sigma: dict[str, dict[str, float]]
+
+    @classmethod
+    def from_decay(cls, rec, res) -> ModalTarget:
+        values, sigma = {}, {}
+        for mode in MODAL_MODES:
+            mean, n = res.mean.get(mode), res.n_events.get(mode, 0)
+            if not mean or n < 1 or not all(np.isfinite(mean[q]) for q in MODAL_FLOOR):
+                continue
+            values[mode] = {q: float(mean[q]) for q in MODAL_FLOOR}
+            std = res.std[mode]
+            sigma[mode] = {
+                q: float(np.hypot(np.nan_to_num(std[q] / np.sqrt(n), nan=0.0), rho * mean[q]))
+                for q, rho in MODAL_FLOOR.items()
+            }
+        return cls(res.source, rec.mass_config, rec.arrangement, rec.mean_pressure_Pa, values, sigma)
+
+    @property
+    def size(self) -> int:
+        return 2 * len(self.values)
+
+    def label(self) -> str:
+        return f"MC{self.mass_config} {self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar (free decay)"
 
 
 @dataclass
@@ -29,6 +73,7 @@ class DiagnosisData:
     split: list[str]  # "train" or "test", per sweep
     processed: list = field(default_factory=list)  # SteppedSineResult per sweep (THD diagnostics)
     decays: list = field(default_factory=list)  # FreeDecayResult per free-decay recording
+    modal: list[ModalTarget] = field(default_factory=list)  # the same decays as modal targets
     notes: list[str] = field(default_factory=list)
 
     def indices(self, which: str) -> list[int]:
@@ -77,7 +122,28 @@ class Evaluator:
     def __init__(self, data: DiagnosisData):
         self.data = data
         self._warm: dict[int, dict] = {}
+        self._warm_modes: dict[int, object] = {}
         self.n_evals = 0
+
+    def modes(self, cfg) -> list[dict[str, dict[str, float]]]:
+        """The model's bounce and roll ω_n, ζ at each modal target's setup (linear modes)."""
+        out = []
+        for i, t in enumerate(self.data.modal):
+            model = halfcar_from_config(cfg, t.mass_config, t.arrangement, t.mean_pressure_Pa)
+            res = solve_modes(model, guesses=self._warm_modes.get(i))
+            self._warm_modes[i] = res
+            found = {m.name: m for m in res.modes}
+            out.append({mode: {"omega_n": found[mode].omega_n, "zeta": found[mode].zeta}
+                        for mode in t.values if mode in found})
+        return out
+
+    def modal_residuals(self, cfg) -> np.ndarray:
+        r = []
+        for t, model in zip(self.data.modal, self.modes(cfg), strict=True):
+            for mode, vals in t.values.items():
+                for q, v in vals.items():
+                    r.append((model[mode][q] - v) / t.sigma[mode][q] if mode in model else MISSING_MODE)
+        return np.asarray(r, dtype=float)
 
     def curves(self, cfg, which: str = "all") -> list[Transmissibility]:
         out = []
@@ -96,13 +162,16 @@ class Evaluator:
             ((c.magnitudes() - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
             for i, c in zip(idx, curves, strict=True)
         ]
+        if which in ("train", "all") and self.data.modal:
+            r.append(self.modal_residuals(cfg))
         return np.concatenate(r) if r else np.zeros(0)
 
     def chi2(self, cfg, which: str) -> float:
         return float(np.sum(self.residuals(cfg, which) ** 2))
 
     def n_points(self, which: str) -> int:
-        return sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
+        n = sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
+        return n + (sum(t.size for t in self.data.modal) if which in ("train", "all") else 0)
 
     def epsilon(self, cfg, which: str = "test") -> float:
         """Eq. 8 pooled over the sweeps of `which`."""

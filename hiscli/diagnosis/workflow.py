@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from hiscli.diagnosis.data import DiagnosisData, hold_out
+from hiscli.diagnosis.data import DiagnosisData, ModalTarget, hold_out
 from hiscli.diagnosis.diagnostics import (
     amplitude_dependence,
     distortion,
@@ -63,6 +63,7 @@ class Diagnosis:
     warnings: list[str] = field(default_factory=list)
     effects: dict = field(default_factory=dict)  # named effect -> its parameters as in specs/effects.md
     homogeneity: pd.DataFrame = field(default_factory=pd.DataFrame)  # sweeps at two drive amplitudes
+    modal: pd.DataFrame = field(default_factory=pd.DataFrame)  # free decays: measured vs model modes
 
     def candidates_table(self) -> pd.DataFrame:
         rows = []
@@ -131,6 +132,14 @@ class Diagnosis:
                 f"({p.frequency_shift_pct:+.2g} %), peak {p.magnitude_error_pct:+.2g} %"
                 for p in big.itertuples()
             ]
+            lines.append("")
+        if not self.modal.empty:
+            worst = self.modal.loc[self.modal.z_before.abs().idxmax()]
+            lines.append(
+                f"Free decays (fitted with the sweeps): {len(self.modal)} modal values; the largest "
+                f"baseline miss is {worst.setup} {worst['mode']} {worst.quantity}: "
+                f"model {worst.baseline:.4g}, measured {worst.measured:.4g} ({worst.z_before:+.2g} σ)."
+            )
             lines.append("")
         lines += ["## Model-free hints", ""]
         if not self.distortion.empty:
@@ -203,7 +212,7 @@ def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0):
     from hiscli.io.csvdata import read_transmissibility_csv
     from hiscli.io.recording import read_recording
 
-    frf, processed, decays, labels = [], [], [], []
+    frf, processed, decays, labels, modal = [], [], [], [], []
     for p in paths:
         p = Path(p)
         if p.suffix.lower() == ".csv":
@@ -220,20 +229,21 @@ def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0):
         else:
             decays.append(analyse_free_decay(rec, str(p)))
             labels.append(p.stem)
+            modal.append(ModalTarget.from_decay(rec, decays[-1]))
     if not frf:
         raise InputError(", ".join(map(str, paths)), "a diagnosis needs at least one stepped-sine sweep")
     for d in frf:
         if d.amplitude_m is None:
             raise InputError(d.source, "needs the drive amplitude (an amplitude_m meta line)")
-    return frf, processed, decays, labels
+    return frf, processed, decays, labels, modal
 
 
 def run_diagnosis(
     cfg, paths: Sequence[Path], progress: Callable[[str], None] | None = None, fmax_hz: float = 20.0
 ) -> Diagnosis:
-    frf, processed, decays, dlabels = load_inputs(paths, fmax_hz)
+    frf, processed, decays, dlabels, modal = load_inputs(paths, fmax_hz)
     split, note = hold_out(frf)
-    data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays)
+    data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal)
     sel = Selector(cfg, data, library(cfg), progress=progress)
     out = sel.run()
     warnings, recommendation = [], ""
@@ -264,6 +274,7 @@ def run_diagnosis(
         recommendation = "inspect the bands of the residual map; check sensor calibration and fixture modes"
     base_cfg = out["baseline_state"].config(cfg, sel.library)
     after_cfg = out["state"].config(cfg, sel.library)
+    modal_table = modal_comparison(data, sel.ev.modes(base_cfg), sel.ev.modes(after_cfg))
     before_curves = sel.ev.curves(base_cfg, "all")
     after_curves = sel.ev.curves(after_cfg, "all")
     dense_f = np.linspace(0.25, fmax_hz, 300)
@@ -299,4 +310,19 @@ def run_diagnosis(
         warnings=warnings,
         effects={n: sel.library[n].to_effect(out["state"].effects[n]) for n in out["named"]},
         homogeneity=amplitude_dependence(data),
+        modal=modal_table,
     )
+
+
+def modal_comparison(data: DiagnosisData, before: list, after: list) -> pd.DataFrame:
+    """Measured free-decay modes against the baseline and the augmented model, in units of σ."""
+    rows = []
+    for t, b, a in zip(data.modal, before, after, strict=True):
+        for mode, vals in t.values.items():
+            for q, v in vals.items():
+                sig = t.sigma[mode][q]
+                mb, ma = b.get(mode, {}).get(q, np.nan), a.get(mode, {}).get(q, np.nan)
+                rows.append({"setup": t.label(), "mode": mode, "quantity": q, "measured": v, "sigma": sig,
+                             "baseline": mb, "augmented": ma, "z_before": (mb - v) / sig,
+                             "z_after": (ma - v) / sig})
+    return pd.DataFrame(rows)
