@@ -5,8 +5,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import re
 import signal
 import sys
 import warnings
@@ -88,49 +86,13 @@ def assert_complete(out: Path, command: str | None = None) -> dict:
     return summary
 
 
-# Signatures of the defects this suite found (tests/test_robustness.py, "KNOWN BUG").  The property tests
-# set such examples aside (`hypothesis.assume`) so they go on hunting for new defects; with
-# HIS_ROBUSTNESS_STRICT=1 they do not, and fail on them.
-STRICT = os.environ.get("HIS_ROBUSTNESS_STRICT", "") not in ("", "0")
-KNOWN_BUGS = {
-    "extreme but valid values break the model": r"internal error: (LinAlgError: (Singular matrix|Array must "
-    r"not contain infs or NaNs)|ZeroDivisionError: float division by zero|OverflowError: \(34, 'Numerical "
-    r"result out of range'\)|ValueError: The function value at x=\S+ is NaN; solver cannot continue)",
-    "no modes found": r"""internal error: KeyError: "\['mode', 'omega_n_rad_s'""",
-    "modal CSV mass_config beyond int64": r"internal error: OverflowError: Python int too large",
-}
-WARNING_LINE = re.compile(r"^\S+:\d+: \w*Warning: ")
-
-
-def known_bug(run: Run) -> str | None:
-    """The name of the known defect `run` shows, if any (never in strict mode)."""
-    if STRICT or run.code != 1:
-        return None
-    return next((name for name, sig in KNOWN_BUGS.items() if re.search(sig, run.err)), None)
-
-
-def error_lines(err: str) -> list[str]:
-    """stderr lines, less Python warnings (a known defect: they join the one error line) unless strict."""
-    lines = err.strip().splitlines()
-    if STRICT:
-        return lines
-    out, skip = [], False
-    for line in lines:
-        if WARNING_LINE.match(line):
-            skip = True  # the warning, then its indented source line
-        elif not (skip and line.startswith("  ")):
-            out.append(line)
-            skip = False
-    return out
-
-
 def assert_contract(run: Run, out: Path | None = None, context: str = "") -> None:
     """Exit 0 with a complete folder, or exit 2 with one stderr line and no folder; never exit 1."""
     msg = f"{context}\n{run.describe()}"
     assert "Traceback" not in run.err, msg
     assert run.code in (0, 2), msg
     if run.code == 2:
-        lines = error_lines(run.err)
+        lines = run.err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("his: error: "), msg
     if out is not None:
         if run.code == 0:

@@ -2,7 +2,8 @@
 when a run is killed or two runs race), inputs are never modified, and YAML tags never construct objects.
 
 Example counts are small so the suite stays quick; set HIS_ROBUSTNESS_SCALE=10 for a longer hunt.
-Tests marked `KNOWN BUG` reproduce defects found by this suite (strict xfail: they fail once fixed).
+Each defect the suite has found is kept as a minimal reproduction (`test_fixed_*`, at the end).  A new
+one goes in as a strict xfail marked `KNOWN BUG` until it is fixed.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ from robustness_helpers import (
     del_path,
     fingerprint,
     get_path,
-    known_bug,
     leftovers,
     run_his,
     set_path,
@@ -51,10 +51,8 @@ def examples(n: int) -> settings:
 
 
 def check(run, out: Path | None = None, context: str = "") -> None:
-    """The exit contract, for a run that does not show one of the KNOWN BUGs (set aside unless strict)."""
-    bug = known_bug(run)
-    event(f"{run.args[0]}: {f'known bug: {bug}' if bug else f'exit {run.code}'}")
-    assume(bug is None)
+    """The exit contract (and a hypothesis event per exit status, shown with --hypothesis-show-statistics)."""
+    event(f"{run.args[0]}: exit {run.code}")
     assert_contract(run, out, context)
 
 
@@ -72,8 +70,6 @@ def fresh(tmp_path: Path) -> Path:
 
 # ------------------------------------------------------------------------------ random values
 LINE_BREAKS = "\n\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"  # what str.splitlines splits on
-# Two KNOWN BUGs are kept out of the strategies: "**" in unit strings (it can hang) and line breaks in keys.
-# Runs showing the others are set aside by `check` (robustness_helpers.KNOWN_BUGS).
 NUMBERS = st.one_of(
     st.integers(-(10**12), 10**12),
     st.floats(allow_nan=True, allow_infinity=True),
@@ -84,7 +80,8 @@ UNITS = ["kg", "mm", "m", "bar", "Pa", "kPa", "GPa", "kN/m", "N*s/m", "cm^3", "m
          "kg m", "bar bar", "1/0", "mm)", "(", "kg/0", "m^0.5"]
 NUMBER_TEXT = st.one_of(
     st.sampled_from(["0", "-3", "12", "1e9", "nan", "inf", "-inf", "1e400", "-1e400", "0.0", "1e-300",
-                     "3.5", "1_000", "1,5", "0x10", "--2", ".", "1e", "1/2", "(2)", "1" + "0" * 400]),
+                     "3.5", "1_000", "1,5", "0x10", "--2", ".", "1e", "1/2", "(2)", "1" + "0" * 400,
+                     "9**9**9", "10**400", "2**-2000"]),
     NUMBERS.map(str),
 )
 UNIT_STRINGS = st.builds(lambda n, u: f"{n} {u}".strip(), NUMBER_TEXT, st.sampled_from(UNITS))
@@ -92,8 +89,9 @@ SPECIAL_STRINGS = st.sampled_from(["", " ", "nan", "inf", "-inf", "bar", "12 mm"
                                    "anti-oppositional", "anti-synchronous", "distributed", "hose", "valve",
                                    "pipe", "cylinder_valve", "true", "~", "[1, 2]", "{a: 1}", "1 kg + 1 m"])
 LEAVES = st.one_of(NUMBERS, UNIT_STRINGS, SPECIAL_STRINGS, st.text(max_size=10), st.none(), st.booleans())
-# keys without line breaks: a key holding one breaks the one-line error message (a KNOWN BUG below)
-KEY_TEXT = st.text(st.characters(blacklist_categories=["Cs"], blacklist_characters=LINE_BREAKS), max_size=8)
+# keys may hold line breaks: the error message must still be one line
+KEY_TEXT = st.text(st.characters(blacklist_categories=["Cs"]), max_size=8) | st.sampled_from(
+    [f"k{c}ey" for c in LINE_BREAKS])
 VALUES = st.recursive(
     LEAVES,
     lambda inner: st.lists(inner, max_size=3) | st.dictionaries(KEY_TEXT, inner, max_size=3),
@@ -499,8 +497,8 @@ def test_killed_run_leaves_no_partial_folder(sig, tmp_path):
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert not out.exists(), err
-    if sig == signal.SIGINT:  # KeyboardInterrupt: the run cleans up (its exit status: a KNOWN BUG below)
-        assert proc.returncode in (1, 130) and "Traceback" not in err, err
+    if sig == signal.SIGINT:  # KeyboardInterrupt: the run cleans up and exits 130
+        assert proc.returncode == 130 and "Traceback" not in err, err
         assert not leftovers(out)
     else:  # no handler runs: a hidden temp folder may stay, never `out`
         assert proc.returncode == -sig
@@ -615,14 +613,10 @@ def test_yaml_alias_bomb_and_cycle_are_refused_quickly(tmp_path):
         assert time.monotonic() - t0 < 30, name
 
 
-# ------------------------------------------------------------------------------ known bugs
+# ------------------------------------------------------------------------------ defects found, fixed
 # Each test below is a minimal reproduction of a defect this suite found, asserting the contract (exit 2,
-# one line on stderr naming the input, no output folder).  Strict xfail: they fail once the bug is fixed,
-# which is the cue to drop the marker and the matching entry of robustness_helpers.KNOWN_BUGS.
-def known(reason: str):
-    return pytest.mark.xfail(strict=True, reason=f"KNOWN BUG: {reason}")
-
-
+# one line on stderr naming the input, no output folder).  A new defect goes in here as a strict xfail,
+# `pytest.mark.xfail(strict=True, reason="KNOWN BUG: ...")`, until it is fixed.
 def config_with(tmp_path: Path, old: str, new: str) -> Path:
     text = CONFIG.read_text(encoding="utf-8")
     assert old in text, old
@@ -666,16 +660,18 @@ def test_fixed_extreme_config_values_exit_2(old, new, tmp_path):
     assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
 
 
-@known("quantities without a plausible range (stiffness, density, viscosity, k_v, gas volume) still make the "
-       "model fail (LinAlgError) -> exit 1")
-@pytest.mark.parametrize("old,new", [
-    ("suspension_stiffness: {left: 20.6 kN/m", "suspension_stiffness: {left: 2.06e61 kN/m"),
-    ("density: 870 kg/m^3", "density: 8.7e22 kg/m^3"),
-    ("viscosity: 0.028 Pa*s", "viscosity: 2.8e58 Pa*s"),
+@pytest.mark.parametrize("old,new,key", [
+    ("suspension_stiffness: {left: 20.6 kN/m", "suspension_stiffness: {left: 2.06e61 kN/m",
+     "mechanics.suspension_stiffness.left"),
+    ("density: 870 kg/m^3", "density: 8.7e22 kg/m^3", "hydraulics.fluid.density"),
+    ("viscosity: 0.028 Pa*s", "viscosity: 2.8e58 Pa*s", "hydraulics.fluid.viscosity"),
 ], ids=["stiffness 2e64 N/m", "density 8.7e22", "viscosity 2.8e58"])
-def test_known_bug_unbounded_config_values_exit_1(old, new, tmp_path):
+def test_fixed_unbounded_config_values_exit_2(old, new, key, tmp_path):
+    """These made the model fail (LinAlgError, exit 1); now a plausible range names the key."""
     out, path = tmp_path / "out", config_with(tmp_path, old, new)
-    assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
+    run = run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out)
+    assert_contract(run, out)
+    assert run.code == 2 and key in run.err and "plausible range" in run.err, run.describe()
 
 
 @pytest.mark.parametrize("old,new", [
@@ -687,23 +683,27 @@ def test_fixed_config_values_without_modes_exit_2(old, new, tmp_path):
     assert_contract(run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out), out)
 
 
-@known("no mode found (k_v 2.665e69): predict commits a folder with modes [] then exits 1 (KeyError)")
-def test_known_bug_no_modes_found(tmp_path):
-    path = config_with(tmp_path, "loss_coefficient: 2.665e9 kg/s/m^4", "loss_coefficient: 2.665e69 kg/s/m^4")
-    out = tmp_path / "out"
-    run = run_his("predict", path, "--points", "20", "--mass-config", "4", "--out", out)
-    assert_contract(run, out)
-    assert {"bounce", "roll"} <= {m["name"] for m in assert_complete(out)["modes"]}
-
-
-@known("a stepped-sine recording with mean_pressure_Pa >= 1e15 makes fit-forced exit 1 (LinAlgError)")
 @pytest.mark.parametrize("pressure", [1e15, 1e300])
-def test_known_bug_recording_with_huge_mean_pressure(pressure, inputs, tmp_path):
+def test_fixed_recording_with_huge_mean_pressure(pressure, inputs, tmp_path):
+    """This made fit-forced fail (LinAlgError, exit 1); now the reader bounds the pressure."""
     rec = Path(shutil.copyfile(inputs["h5"], tmp_path / "sweep.h5"))
     with h5py.File(rec, "r+") as f:
         f.attrs["mean_pressure_Pa"] = np.float64(pressure)
     out = tmp_path / "out"
-    assert_contract(run_his("fit-forced", CONFIG, rec, "--out", out), out)
+    run = run_his("fit-forced", CONFIG, rec, "--out", out)
+    assert_contract(run, out)
+    assert run.code == 2 and "sweep.h5" in run.err and "mean_pressure_Pa" in run.err, run.describe()
+
+
+def test_recording_below_the_precharge_names_the_recording(inputs, tmp_path):
+    rec = Path(shutil.copyfile(inputs["h5"], tmp_path / "sweep.h5"))
+    with h5py.File(rec, "r+") as f:
+        f.attrs["mean_pressure_Pa"] = np.float64(1e4)  # 0.1 bar gauge, below the 2 bar precharge
+    for cmd in ("fit-forced", "diagnose"):
+        out = tmp_path / cmd
+        run = run_his(cmd, CONFIG, rec, "--out", out)
+        assert_contract(run, out)
+        assert run.code == 2 and "sweep.h5" in run.err and "precharge" in run.err, run.describe()
 
 
 @pytest.mark.parametrize("value", ["", "abc"], ids=["empty", "text"])
@@ -732,8 +732,8 @@ def test_fixed_key_with_line_break(tmp_path):
     assert len(run.err.strip().splitlines()) == 1, run.err
 
 
-@known("exit 2 with Python RuntimeWarnings on stderr as well as the one error line (huge accelerations)")
-def test_known_bug_warnings_join_the_error_line(inputs, tmp_path):
+def test_fixed_warnings_join_the_error_line(inputs, tmp_path):
+    """Numerical RuntimeWarnings (huge accelerations) went onto stderr beside the error line."""
     rec = Path(shutil.copyfile(inputs["h5"], tmp_path / "sweep.h5"))
     with h5py.File(rec, "r+") as f:
         for g in f["steps"].values():
