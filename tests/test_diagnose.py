@@ -127,3 +127,35 @@ def test_amplitude_dependence_measures_a_known_change():
     assert t.loc[("wheel_right", "8-15 Hz"), "mean_change_pct"] == pytest.approx(100 * np.log(1.05), rel=1e-6)
     assert t.loc[("bounce", "8-15 Hz"), "chi2_per_point"] == 0.0
     assert t.loc[("wheel_right", "8-15 Hz"), "chi2_per_point"] > 100
+
+
+def test_free_decays_enter_the_likelihood_and_match_the_time_domain_rig(cfg):
+    """The nominal rig's decays (time-domain simulation, k_v 2.665e9) sit within 3σ of the linear modes at
+    the same k_v; 30 % off in k_v they do not, so the decays constrain the baseline's k_v."""
+    from hiscli.analysis.decay import analyse_free_decay
+    from hiscli.diagnosis.data import DiagnosisData, Evaluator, ModalTarget
+    from hiscli.io.recording import read_recording
+
+    targets = []
+    for p in recordings("nominal"):
+        if p.name.startswith("free-decay"):
+            rec = read_recording(p)
+            targets.append(ModalTarget.from_decay(rec, analyse_free_decay(rec, str(p))))
+    ev = Evaluator(DiagnosisData([], [], modal=targets))
+    r = ev.modal_residuals(cfg)
+    assert r.size == ev.n_points("train") == 12  # 3 decays × bounce, roll × ω_n, ζ
+    np.testing.assert_allclose(ev.residuals(cfg, "train"), r, rtol=0, atol=1e-9)  # warm-started Newton
+    assert ev.n_points("test") == 0 and ev.residuals(cfg, "test").size == 0
+    assert np.max(np.abs(r)) < 3.0
+    off = ev.modal_residuals(with_effects(cfg, {}, 1.3 * 2.665e9))
+    assert np.sum(off**2) > 10 * np.sum(r**2) + 100
+
+
+def test_diagnosis_tabulates_the_decays_against_the_model(diagnosed):
+    import pandas as pd
+
+    _, d = diagnosed("nominal")
+    t = pd.read_csv(d / "free_decay_modes.csv")
+    assert len(t) == 12 and set(t["mode"]) == {"bounce", "roll"}
+    assert (t.z_before.abs() < 3).all()
+    np.testing.assert_allclose(t.z_before, (t.baseline - t.measured) / t.sigma, rtol=1e-12)
