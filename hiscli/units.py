@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pint
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 TWO_PI = 2.0 * math.pi
 P_ATM = 101_325.0  # Pa; gauge pressures are relative to this
@@ -100,12 +104,12 @@ def _finite(out: float, value: object) -> float:
     return out
 
 
-def hz_to_rad(f_hz):
+def hz_to_rad(f_hz: ArrayLike) -> np.ndarray | float:
     """Frequency in Hz -> angular frequency in rad/s (ω = 2π f)."""
     return np.asarray(f_hz, dtype=float) * TWO_PI if not np.isscalar(f_hz) else float(f_hz) * TWO_PI
 
 
-def rad_to_hz(omega):
+def rad_to_hz(omega: ArrayLike) -> np.ndarray | float:
     """Angular frequency in rad/s -> frequency in Hz (f = ω / 2π)."""
     return np.asarray(omega, dtype=float) / TWO_PI if not np.isscalar(omega) else float(omega) / TWO_PI
 

@@ -88,7 +88,7 @@ KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
 
 
 # ------------------------------------------------------------------------------------------ BLAS threads
-def blas_single_thread():
+def blas_single_thread() -> threadpool_limits:
     """Run BLAS on one thread inside the block (threadpoolctl), restoring the thread count after.
 
     The fits here are many small dense problems (n × ≤ 13).  Under CPU contention BLAS worker threads

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -26,6 +27,12 @@ from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
 from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.units import hz_to_rad
+
+if TYPE_CHECKING:
+    from hiscli.analysis.stepped_sine import SteppedSineResult
+    from hiscli.config.schema import RigConfig
+    from hiscli.io.csvdata import TransmissibilityTable
+    from hiscli.io.types import Recording
 
 CHI2_1_95 = 3.841458820694124
 CHANNELS = ("wheel_right", "bounce", "roll")
@@ -63,7 +70,8 @@ class FRFData:
         return f"{self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar"
 
     @classmethod
-    def from_stepped_sine(cls, rec, result, fmax_hz: float = 20.0, usable_only: bool = True) -> FRFData:
+    def from_stepped_sine(cls, rec: Recording, result: SteppedSineResult, fmax_hz: float = 20.0,
+                          usable_only: bool = True) -> FRFData:
         """From a processed stepped-sine recording (`hiscli.analysis.stepped_sine`), 0 < f ≤ fmax."""
         keep = (result.frequency_hz <= fmax_hz + 1e-9) & (result.usable if usable_only else True)
         T = np.column_stack([result.wheel_right, result.bounce, result.roll])[keep]
@@ -75,7 +83,7 @@ class FRFData:
                    source=rec.source)
 
     @classmethod
-    def from_table(cls, table, fmax_hz: float = 20.0) -> FRFData:
+    def from_table(cls, table: TransmissibilityTable, fmax_hz: float = 20.0) -> FRFData:
         """From a transmissibility CSV (`hiscli.io.csvdata.read_transmissibility_csv`)."""
         df = table.data[table.data.frequency_Hz <= fmax_hz + 1e-9]
         m = table.meta
@@ -96,7 +104,7 @@ class FRFData:
                    amplitude_m=float(amp) if amp is not None else None, source=table.source)
 
 
-def model_curve(cfg, data: FRFData, k_v: float, omega: np.ndarray,
+def model_curve(cfg: RigConfig, data: FRFData, k_v: float, omega: np.ndarray,
                 describing: bool = False) -> Transmissibility:
     """The model's transmissibility for `data`'s setup at `k_v` on any axis (e.g. a dense one for plots)."""
     cfg = with_params(cfg, {"k_v_cyl": k_v})
@@ -166,7 +174,7 @@ class Theory2Fit:
                 "per_recording": self.per_data, "warnings": self.warnings, "label": self.label}
 
 
-def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = None,
+def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float | None = None,
                 bounds_factor: float = 30.0, label: str = "", describing: bool = False) -> Theory2Fit:
     """Minimise ε (Eq. 8, pooled over `datasets`) over log k_v, with its profile interval."""
     kv1 = k_v_theory1 if k_v_theory1 is not None else get_param(cfg, "k_v_cyl")
@@ -218,7 +226,7 @@ def fit_theory2(cfg, datasets: Sequence[FRFData], k_v_theory1: float | None = No
                       describing=describing)
 
 
-def fit_forced_params(cfg, datasets: Sequence[FRFData], params: Sequence[Param],
+def fit_forced_params(cfg: RigConfig, datasets: Sequence[FRFData], params: Sequence[Param],
                       describing: bool = False) -> FitReport:
     """Theory 2 with more free parameters: least squares on the Eq. 9 differences (χ² = n·ε pooled)."""
     models = [FRFModel(cfg, d, describing) for d in datasets]

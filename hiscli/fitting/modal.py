@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -21,6 +22,9 @@ import pandas as pd
 from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
 from hiscli.model import halfcar_from_config
+
+if TYPE_CHECKING:
+    from hiscli.config.schema import RigConfig
 
 ASSUMED_REL_SIGMA = {"omega_n": 0.005, "zeta": 0.02}
 MODES = ("bounce", "roll")
@@ -117,8 +121,8 @@ class ModalFit:
         return pd.DataFrame(rows)
 
 
-def fit_modal(cfg, data: ModalData, params: Sequence[Param], targets: Sequence[str] = ("omega_n", "zeta"),
-              label: str = "") -> ModalFit:
+def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
+              targets: Sequence[str] = ("omega_n", "zeta"), label: str = "") -> ModalFit:
     """Fit `params` so the model's bounce and roll modes match `data` (bounded least squares)."""
     mm = ModalModel(cfg, data)
     targets = tuple(targets)
@@ -174,7 +178,7 @@ class Theory1Result:
                 "config_k_v": self.config_kv, "warnings": self.warnings + self.joint.report.warnings}
 
 
-def theory1(cfg, data: ModalData, k_v_cyl0: float | None = None) -> Theory1Result:
+def theory1(cfg: RigConfig, data: ModalData, k_v_cyl0: float | None = None) -> Theory1Result:
     """Fit k_v,cyl, k_v,acc ≥ 0 to the bounce and roll ζ of each mass config and of all jointly."""
     kv0 = k_v_cyl0 if k_v_cyl0 is not None else get_param(cfg, "k_v_cyl")
     kv_acc_cfg = get_param(cfg, "k_v_acc")

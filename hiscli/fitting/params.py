@@ -16,12 +16,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from hiscli.config.schema import RigConfig
 from hiscli.errors import InputError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 ALIASES = {"k_v": "k_v_cyl"}
 ACC_VALVE = "accumulator_valve"
@@ -148,7 +152,7 @@ class FitReport:
                 out.append(n)
         return out
 
-    def table(self):
+    def table(self) -> pd.DataFrame:
         import pandas as pd
 
         return pd.DataFrame({"parameter": self.names, "value": self.values, "stderr": self.stderr,

@@ -16,11 +16,21 @@ rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from hiscli.model.modes import ModalResult
 
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
@@ -232,7 +242,7 @@ class HalfCar:
                     gas_swing_valid=eps_max < EPS_MAX)
         return Response(omega, y, model, info)
 
-    def modes(self, **kw):
+    def modes(self, **kw: Any) -> ModalResult:
         """Complex modes: roots of det B(s) = 0 (see `hiscli.model.modes`)."""
         from hiscli.model.modes import solve_modes
 
@@ -277,7 +287,7 @@ class Transmissibility:
         """(n, 3) |T| for right wheel, bounce, roll."""
         return np.abs(np.column_stack([self.wheel_right, self.bounce, self.roll]))
 
-    def table(self):
+    def table(self) -> pd.DataFrame:
         """A DataFrame with the contract's columns (magnitudes) plus phases in degrees."""
         import pandas as pd
 
@@ -288,7 +298,7 @@ class Transmissibility:
             df[f"{ch}_phase_deg"] = np.degrees(np.angle(getattr(self, ch)))
         return df
 
-    def plot(self, axes=None, **kw):
+    def plot(self, axes: Sequence[Axes] | np.ndarray | None = None, **kw: Any) -> Figure:
         from hiscli.report.figures import plot_transmissibility
 
         return plot_transmissibility([self], axes=axes, **kw)

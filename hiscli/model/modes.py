@@ -17,11 +17,17 @@ kinetic-energy shares of bounce, roll, in-phase and out-of-phase wheel hop, assi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from hiscli.units import rad_to_hz
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from hiscli.model.halfcar import HalfCar
 
 MODE_NAMES = ("bounce", "roll", "wheel_hop_in_phase", "wheel_hop_out_of_phase")
 
@@ -63,7 +69,7 @@ class ModalResult:
                 return m
         raise KeyError(name)
 
-    def table(self):
+    def table(self) -> pd.DataFrame:
         import pandas as pd
 
         rows = []
@@ -120,7 +126,7 @@ def _newton(model, s0: complex, tol: float = 1e-12, maxit: int = 60) -> tuple[co
     return s, maxit, False
 
 
-def solve_modes(model, seed_iterations: int = 8, guesses: ModalResult | None = None) -> ModalResult:
+def solve_modes(model: HalfCar, seed_iterations: int = 8, guesses: ModalResult | None = None) -> ModalResult:
     """The four structural modes (bounce, roll, in/out-of-phase wheel hop) of a `HalfCar`.
 
     `guesses` (the modes of a nearby model, e.g. the previous step of a fit) start Newton directly

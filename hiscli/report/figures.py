@@ -4,12 +4,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from hiscli.analysis.decay import FreeDecayResult
 
 PANELS = (
     ("wheel_right", "Right wheel", "|y_wr / y_wl|  (–)"),
@@ -29,7 +37,7 @@ plt.rcParams.update(
 )
 
 
-def three_panels(title: str | None = None):
+def three_panels(title: str | None = None) -> tuple[Figure, np.ndarray]:
     fig, axes = plt.subplots(3, 1, figsize=(6.0, 7.5), sharex=True, constrained_layout=True)
     for ax, (_, name, ylabel) in zip(axes, PANELS, strict=True):
         ax.set_title(name, loc="left", fontsize=9)
@@ -45,12 +53,12 @@ def plot_transmissibility(
     labels: Sequence[str] | None = None,
     measured: Sequence = (),
     measured_labels: Sequence[str] | None = None,
-    axes=None,
+    axes: Sequence[Axes] | np.ndarray | None = None,
     title: str | None = None,
     fmax_hz: float = 20.0,
     styles: Sequence[dict] | None = None,
     measured_line: str = "none",
-):
+) -> Figure:
     """Three panels (right wheel, bounce, roll) of |T| against frequency in Hz.
 
     `curves` are model `Transmissibility` objects (lines); `measured` objects with the same
@@ -89,7 +97,7 @@ def plot_transmissibility(
     return fig
 
 
-def save(fig, stem: str | Path) -> list[Path]:
+def save(fig: Figure, stem: str | Path) -> list[Path]:
     """Save PNG and PDF next to each other, then close the figure."""
     stem = Path(stem)
     out = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
@@ -106,7 +114,7 @@ def plot_profile(
     ci: tuple[float, float],
     k1: float | None = None,
     title: str | None = None,
-):
+) -> Figure:
     """ε (Eq. 8) against k_v around the Theory 2 optimum, with its profile interval."""
     fig, ax = plt.subplots(figsize=(5.0, 3.4), constrained_layout=True)
     ax.plot(k / 1e9, eps * 1e2, color="C0")
@@ -122,7 +130,7 @@ def plot_profile(
     return fig
 
 
-def plot_decays(fit, title: str | None = None, max_events: int = 8):
+def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8) -> Figure:
     """Each impulse's measured bounce and roll decay against the fitted modal sum."""
     events = fit.events[:max_events]
     fig, axes = plt.subplots(
@@ -156,7 +164,7 @@ def plot_decays(fit, title: str | None = None, max_events: int = 8):
     return fig
 
 
-def plot_zeta_vs_amplitude(tables: Sequence, labels: Sequence[str]):
+def plot_zeta_vs_amplitude(tables: Sequence[pd.DataFrame], labels: Sequence[str]) -> Figure:
     """ζ of each impulse against its modal amplitude: a trend hints at a nonlinearity."""
     fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.0), constrained_layout=True)
     for i, (df, lab) in enumerate(zip(tables, labels, strict=True)):
@@ -171,7 +179,7 @@ def plot_zeta_vs_amplitude(tables: Sequence, labels: Sequence[str]):
     return fig
 
 
-def plot_modal_comparison(table3):
+def plot_modal_comparison(table3: pd.DataFrame) -> Figure:
     """Model (fitted and nominal) against measured ω_n and ζ across mass configs."""
     fig, axes = plt.subplots(2, 2, figsize=(7.5, 5.0), sharex=True, constrained_layout=True)
     mc = table3.mass_config
@@ -190,7 +198,8 @@ def plot_modal_comparison(table3):
     return fig
 
 
-def plot_residual_maps(before, after, title: str = "Noise-normalised residuals (mean r² per block)"):
+def plot_residual_maps(before: pd.DataFrame, after: pd.DataFrame,
+                       title: str = "Noise-normalised residuals (mean r² per block)") -> Figure:
     """Heat maps of the residual map before and after adding the named effects."""
     bands = [c for c in before.columns if c.endswith("Hz")]
     labels = [

@@ -8,6 +8,7 @@ import json
 import platform
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import scipy
@@ -26,8 +27,8 @@ def sha256_file(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def provenance(config: str | Path | None = None, inputs: list[str | Path] = (), config_resolved=None,
-               argv: list[str] | None = None) -> dict:
+def provenance(config: str | Path | None = None, inputs: list[str | Path] = (),
+               config_resolved: dict[str, Any] | None = None, argv: list[str] | None = None) -> dict:
     out = {
         "software": "hiscli",
         "version": __version__,
@@ -47,7 +48,7 @@ def provenance(config: str | Path | None = None, inputs: list[str | Path] = (), 
     return out
 
 
-def jsonable(x):
+def jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):

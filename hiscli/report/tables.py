@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 
-def write_table(df: pd.DataFrame, stem: str | Path, formats=("csv", "md"), floatfmt: str = ".4g",
-                caption: str | None = None) -> list[Path]:
+def write_table(df: pd.DataFrame, stem: str | Path, formats: Sequence[str] = ("csv", "md"),
+                floatfmt: str = ".4g", caption: str | None = None) -> list[Path]:
     """Write `df` as `stem.csv` (full precision) and `stem.md` / `stem.tex` (rounded for reading)."""
     stem = Path(stem)
     written = []

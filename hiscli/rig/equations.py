@@ -76,12 +76,16 @@ runs of the batch at once.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hiscli.config.schema import Effects, Hose, Pipe, RigConfig, Valve
 from hiscli.errors import InputError
 from hiscli.units import P_ATM
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
 
 # chambers 0..3 of each circuit (rig of record): (left chamber, right chamber)
 ARRANGEMENTS: dict[str, dict[str, tuple[int, int]]] = {
@@ -337,7 +341,9 @@ class RigSystem:
             out[..., sp] = fn(a[..., sa])
         return out
 
-    def make_rhs(self, drive=None, pulses=None, mount_damping_extra: np.ndarray | None = None):
+    def make_rhs(self, drive: Callable[[float], np.ndarray | None] | None = None,
+                 pulses: Callable[[float], np.ndarray] | None = None,
+                 mount_damping_extra: np.ndarray | None = None) -> Callable[[float, np.ndarray], np.ndarray]:
         """f(t, x) -> Ẋ for a batch, with optional `drive(t) -> u`, `pulses(t) -> (batch, 4)` forces.
 
         `mount_damping_extra` (batch,) adds c_b per run (a loss factor at each run's own frequency).

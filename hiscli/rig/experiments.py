@@ -25,6 +25,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import replace
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +36,11 @@ from hiscli.io.types import CHANNELS, Event, Recording, Step
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
 from hiscli.rig.integrate import rk4
 from hiscli.units import P_ATM
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import ArrayLike
 
 FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ = 3.0  # ω_ref/2π of a mount loss factor in free decay (body modes)
 MAX_SETTLE_S = 60.0  # cap on the stepped-sine settle time (reached only by undamped setups)
@@ -134,7 +140,8 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
                         noise_std: float | Mapping[str, float] = 0.02, n_events: int = 8, *,
                         effects: dict | None = None, dampers_installed: bool = True,
                         sprung_sensor_offset_m: float = 0.6, pre_trigger_s: float = 0.5,
-                        duration_s: float | None = None, impulse_peaks_N=None, impulse_durations_s=None,
+                        duration_s: float | None = None, impulse_peaks_N: ArrayLike | None = None,
+                        impulse_durations_s: ArrayLike | None = None,
                         peak_range_N: tuple[float, float] = (300.0, 900.0),
                         duration_range_s: tuple[float, float] = (0.05, 0.25), decay_tol: float = 1e-4,
                         options: RigOptions | None = None) -> tuple[Recording, dict]:
@@ -211,7 +218,8 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
 # --- stepped sine -----------------------------------------------------------------------------------
 
 
-def ramped_sine_drive(amplitude: float, omega: np.ndarray, t_ramp: np.ndarray):
+def ramped_sine_drive(amplitude: float, omega: np.ndarray,
+                      t_ramp: np.ndarray) -> Callable[[float], np.ndarray]:
     """u(t) = [y, ẏ, ÿ] (steps, 3) of y = X r(t/T_r) sin ωt with the quintic ramp r; last value cached."""
     X = float(amplitude)
     cache: dict = {}
@@ -238,7 +246,8 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
                           mean_pressure: float | None = None, seed: int = 0, fs: float = 500.0,
                           amplitude: float = 2.6e-3, f_start: float = 0.5, f_stop: float = 20.0,
                           f_step: float = 0.25, noise_std: float | Mapping[str, float] = 0.02, *,
-                          frequencies_hz=None, effects: dict | None = None, dampers_installed: bool = True,
+                          frequencies_hz: ArrayLike | None = None, effects: dict | None = None,
+                          dampers_installed: bool = True,
                           sprung_sensor_offset_m: float = 0.6, ramp_cycles: float = 3.0,
                           settle_tol: float = 1e-4, min_record_s: float = 3.0, min_cycles: float = 10.0,
                           options: RigOptions | None = None) -> tuple[Recording, dict]:
