@@ -19,12 +19,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hiscli.fitting.forced import FRFData, FRFModel, epsilon
 from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.model.modes import solve_modes
+
+if TYPE_CHECKING:
+    from hiscli.analysis.decay import FreeDecayResult
+    from hiscli.config.schema import RigConfig
+    from hiscli.io.types import Recording
 
 MODEL_FLOOR = 2e-3  # relative: 0.2 % of |T|
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
@@ -45,7 +51,7 @@ class ModalTarget:
     sigma: dict[str, dict[str, float]]
 
     @classmethod
-    def from_decay(cls, rec, res) -> ModalTarget:
+    def from_decay(cls, rec: Recording, res: FreeDecayResult) -> ModalTarget:
         values, sigma = {}, {}
         for mode in MODAL_MODES:
             mean, n = res.mean.get(mode), res.n_events.get(mode, 0)
@@ -125,7 +131,7 @@ class Evaluator:
         self._warm_modes: dict[int, object] = {}
         self.n_evals = 0
 
-    def modes(self, cfg) -> list[dict[str, dict[str, float]]]:
+    def modes(self, cfg: RigConfig) -> list[dict[str, dict[str, float]]]:
         """The model's bounce and roll ω_n, ζ at each modal target's setup (linear modes)."""
         out = []
         for i, t in enumerate(self.data.modal):
@@ -137,7 +143,7 @@ class Evaluator:
                         for mode in t.values if mode in found})
         return out
 
-    def modal_residuals(self, cfg) -> np.ndarray:
+    def modal_residuals(self, cfg: RigConfig) -> np.ndarray:
         r = []
         for t, model in zip(self.data.modal, self.modes(cfg), strict=True):
             for mode, vals in t.values.items():
@@ -145,7 +151,7 @@ class Evaluator:
                     r.append((model[mode][q] - v) / t.sigma[mode][q] if mode in model else MISSING_MODE)
         return np.asarray(r, dtype=float)
 
-    def curves(self, cfg, which: str = "all") -> list[Transmissibility]:
+    def curves(self, cfg: RigConfig, which: str = "all") -> list[Transmissibility]:
         out = []
         for i in self.data.indices(which):
             m = FRFModel(cfg, self.data.frf[i], describing=True, tol=DF_TOL)
@@ -155,7 +161,7 @@ class Evaluator:
         self.n_evals += 1
         return out
 
-    def residuals(self, cfg, which: str = "train") -> np.ndarray:
+    def residuals(self, cfg: RigConfig, which: str = "train") -> np.ndarray:
         idx = self.data.indices(which)
         curves = self.curves(cfg, which)
         r = [
@@ -166,14 +172,14 @@ class Evaluator:
             r.append(self.modal_residuals(cfg))
         return np.concatenate(r) if r else np.zeros(0)
 
-    def chi2(self, cfg, which: str) -> float:
+    def chi2(self, cfg: RigConfig, which: str) -> float:
         return float(np.sum(self.residuals(cfg, which) ** 2))
 
     def n_points(self, which: str) -> int:
         n = sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
         return n + (sum(t.size for t in self.data.modal) if which in ("train", "all") else 0)
 
-    def epsilon(self, cfg, which: str = "test") -> float:
+    def epsilon(self, cfg: RigConfig, which: str = "test") -> float:
         """Eq. 8 pooled over the sweeps of `which`."""
         idx = self.data.indices(which)
         curves = self.curves(cfg, which)

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -20,8 +21,12 @@ from scipy import stats
 BANDS_HZ = ((0.0, 3.0), (3.0, 8.0), (8.0, 15.0), (15.0, 20.0))
 CHANNELS = ("wheel_right", "bounce", "roll")
 
+if TYPE_CHECKING:
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.model import Transmissibility
 
-def residual_map(data, curves: Sequence) -> pd.DataFrame:
+
+def residual_map(data: DiagnosisData, curves: Sequence[Transmissibility]) -> pd.DataFrame:
     """Rows: setup × channel; columns: bands; values: mean r² (NaN where a band holds no data)."""
     rows = []
     for i, c in enumerate(curves):
@@ -59,7 +64,9 @@ def _peak(f: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
     return float(fp), yp, float(zeta)
 
 
-def peak_table(data, nominal_dense: Sequence, dense_f: np.ndarray) -> pd.DataFrame:
+def peak_table(
+    data: DiagnosisData, nominal_dense: Sequence[Transmissibility], dense_f: np.ndarray
+) -> pd.DataFrame:
     """Per setup and channel: the measured resonance against the model's (frequency, |T|, damping)."""
     rows = []
     for i, c in enumerate(nominal_dense):
@@ -138,7 +145,7 @@ def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-def amplitude_dependence(data) -> pd.DataFrame:
+def amplitude_dependence(data: DiagnosisData) -> pd.DataFrame:
     """Homogeneity where one setup was swept at two drive amplitudes.
 
     HI(f) = ln|T_A2| − ln|T_A1| on the common frequencies; a linear system gives HI = 0 within the noise

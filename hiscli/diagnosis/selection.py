@@ -23,13 +23,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.stats import chi2 as chi2_dist
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import Candidate, with_effects
-from hiscli.fitting.params import Param, least_squares_fit
+from hiscli.fitting.params import FitReport, Param, least_squares_fit
+
+if TYPE_CHECKING:
+    from hiscli.config.schema import RigConfig
 
 GAP_RED_CHI2 = 2.0  # held-out reduced χ² above this is a practical gap
 ALPHA = 0.01
@@ -47,7 +51,7 @@ class ModelState:
     k_v: float
     effects: dict[str, dict[str, float]] = field(default_factory=dict)  # candidate -> param values
 
-    def config(self, cfg, library: dict[str, Candidate]):
+    def config(self, cfg: RigConfig, library: dict[str, Candidate]) -> RigConfig:
         fx = {name: library[name].to_effect(v) for name, v in self.effects.items()}
         return with_effects(cfg, fx, self.k_v)
 
@@ -99,7 +103,7 @@ class Selector:
 
     def __init__(
         self,
-        cfg,
+        cfg: RigConfig,
         data: DiagnosisData,
         library: Sequence[Candidate],
         progress: Callable[[str], None] | None = None,
@@ -137,7 +141,7 @@ class Selector:
             eff[n] = {p.name: values[f"{n}.{p.name}"] for p in self.library[n].params}
         return ModelState(k_v=values["k_v_cyl"], effects=eff)
 
-    def fit(self, base: ModelState, names: Sequence[str], max_nfev: int = 40):
+    def fit(self, base: ModelState, names: Sequence[str], max_nfev: int = 40) -> tuple[ModelState, FitReport]:
         """Refit k_v and the parameters of `names` (the effects in `base` refit too)."""
         names = list(dict.fromkeys([*base.effects, *names]))
         params = self._params(base, names)

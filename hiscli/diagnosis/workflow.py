@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -20,6 +21,9 @@ from hiscli.diagnosis.diagnostics import (
 from hiscli.diagnosis.effects import library
 from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
 from hiscli.errors import InputError
+
+if TYPE_CHECKING:
+    from hiscli.config.schema import RigConfig
 
 SEPARATING = {  # the experiment that tells two look-alike effects apart
     frozenset(
@@ -204,7 +208,7 @@ class Diagnosis:
         return "\n".join(lines) + "\n"
 
 
-def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0):
+def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0) -> tuple[list, list, list, list[str], list]:
     """Sweeps (FRFData with their processed steps) and free decays from HDF5 files or CSVs."""
     from hiscli.analysis.decay import analyse_free_decay
     from hiscli.analysis.stepped_sine import process_stepped_sine
@@ -239,7 +243,10 @@ def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0):
 
 
 def run_diagnosis(
-    cfg, paths: Sequence[Path], progress: Callable[[str], None] | None = None, fmax_hz: float = 20.0
+    cfg: RigConfig,
+    paths: Sequence[Path],
+    progress: Callable[[str], None] | None = None,
+    fmax_hz: float = 20.0,
 ) -> Diagnosis:
     frf, processed, decays, dlabels, modal = load_inputs(paths, fmax_hz)
     split, note = hold_out(frf)
