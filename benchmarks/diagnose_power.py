@@ -138,6 +138,7 @@ def run_case(case: dict) -> dict:
         "named": diag.named,
         "first": first,
         "ambiguous": diag.selection.get("ambiguous"),
+        "reduced_chi2_test_before": diag.selection["reduced_chi2_test_before"],
         "epsilon_before": diag.selection["epsilon_before"],
         "epsilon_after": diag.selection["epsilon_after"],
         "simulate_s": t_sim,

@@ -27,7 +27,7 @@ def test_predict_writes_the_contract(run_his, tmp_path, config_path, cfg):
         assert m["frequency_Hz"] == pytest.approx(m["omega_n_rad_s"] / (2 * np.pi))
     assert summary["provenance"]["config"]["sha256"]
     assert len(summary["setups"]) == 2
-    df = pd.read_csv(out / "transmissibility.csv")
+    df = pd.read_csv(out / "transmissibility.csv", comment="#")
     assert list(df.columns[:4]) == ["frequency_Hz", "wheel_right", "bounce", "roll"]
     # the CSV's frequency_Hz column is evaluated at ω = 2π f (not at ω = f)
     model = halfcar_from_config(cfg, 4, "anti-oppositional", 15e5)

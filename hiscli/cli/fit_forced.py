@@ -6,7 +6,6 @@ from pathlib import Path
 
 import click
 import numpy as np
-import pandas as pd
 
 from hiscli.cli.common import (
     config_argument,
@@ -21,6 +20,7 @@ from hiscli.cli.common import (
 from hiscli.config import config_to_si_dict
 from hiscli.fitting.forced import fit_forced_params, fit_theory2, model_curve, table4
 from hiscli.fitting.params import Param, get_param
+from hiscli.io.csvdata import write_transmissibility_csv
 from hiscli.report.figures import plot_profile, plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
@@ -74,15 +74,20 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
             stem = f"{i:02d}_{Path(d.source).stem}"
             t1, t2 = fit.curves["theory1"][0], fit.curves["theory2"][0]
-            cols = {"frequency_Hz": d.frequency_hz}
+            cols = {}
             for j, ch in enumerate(("wheel_right", "bounce", "roll")):
-                cols[ch] = d.magnitude[:, j]
-            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
-                cols[f"{ch}_theory1"] = np.abs(getattr(t1, ch))
-                cols[f"{ch}_theory2"] = np.abs(getattr(t2, ch))
                 if d.sigma is not None:
                     cols[f"{ch}_std"] = d.sigma[:, j]
-            pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
+                cols[f"{ch}_theory1"] = np.abs(getattr(t1, ch))
+                cols[f"{ch}_theory2"] = np.abs(getattr(t2, ch))
+            # the measured |T| with the setup as meta lines: `his fit-forced`/`diagnose` read it back
+            meta = {"arrangement": d.arrangement, "mass_config": d.mass_config,
+                    "mean_pressure_Pa": d.mean_pressure_Pa, "source": Path(d.source).name,
+                    **({"amplitude_m": d.amplitude_m} if d.amplitude_m is not None else {}),
+                    "synthetic": d.synthetic,
+                    "k_v_theory1": fit.k_v_theory1, "k_v_theory2": fit.k_v}
+            write_transmissibility_csv(tmp / f"transmissibility_{stem}.csv", d.frequency_hz,
+                                       *d.magnitude.T, meta=meta, extra_columns=cols)
             dense = hz_to_rad(np.linspace(0.05, fmax, 400))
             c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
             c2 = model_curve(cfg, d, fit.k_v, dense, describing)

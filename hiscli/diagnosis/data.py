@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
     from hiscli.io.types import Recording
 
-MODEL_FLOOR = 2e-3  # relative: 0.2 % of |T|
+MODEL_FLOOR = 5e-4  # relative: 0.05 % of |T|
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
 MODAL_MODES = ("bounce", "roll")
 MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)

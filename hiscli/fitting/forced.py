@@ -51,6 +51,7 @@ class FRFData:
     complex_values: np.ndarray | None = None  # (n, 3) complex T, if measured
     amplitude_m: float | None = None
     source: str = ""
+    synthetic: bool = False  # from a virtual rig (the recording's or CSV's `synthetic` flag)
 
     @property
     def omega(self) -> np.ndarray:
@@ -80,7 +81,7 @@ class FRFData:
         return cls(frequency_hz=result.frequency_hz[keep], magnitude=np.abs(T), arrangement=rec.arrangement,
                    mass_config=rec.mass_config, mean_pressure_Pa=rec.mean_pressure_Pa, sigma=sig,
                    complex_values=T, amplitude_m=float(np.median(amp)) if amp.size else None,
-                   source=rec.source)
+                   source=rec.source, synthetic=bool(rec.attrs.get("synthetic", False)))
 
     @classmethod
     def from_table(cls, table: TransmissibilityTable, fmax_hz: float = 20.0) -> FRFData:
@@ -98,10 +99,13 @@ class FRFData:
 
                 bad = m.get("amplitude_m")
                 raise InputError(table.source, f"'# amplitude_m: {bad}' is not a positive length")
+        stds = [f"{c}_std" for c in CHANNELS]
+        sigma = df[stds].to_numpy(float) if all(c in df for c in stds) else None
         return cls(frequency_hz=df.frequency_Hz.to_numpy(float),
                    magnitude=df[list(CHANNELS)].to_numpy(float), arrangement=str(m["arrangement"]),
                    mass_config=int(m["mass_config"]), mean_pressure_Pa=float(m["mean_pressure_Pa"]),
-                   amplitude_m=float(amp) if amp is not None else None, source=table.source)
+                   sigma=sigma, amplitude_m=float(amp) if amp is not None else None, source=table.source,
+                   synthetic=str(m.get("synthetic", "")).lower() == "true")
 
 
 def model_curve(cfg: RigConfig, data: FRFData, k_v: float, omega: np.ndarray,

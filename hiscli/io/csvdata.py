@@ -41,6 +41,7 @@ ZETA_RANGE = (1e-4, 2.0)  # plausible damping ratios of a suspension mode
 OMEGA_RANGE = (1e-2, 1e4)  # rad/s: plausible natural frequencies
 
 TRANSMISSIBILITY_COLUMNS = ("frequency_Hz", "wheel_right", "bounce", "roll")
+TRANSMISSIBILITY_STD = ("wheel_right_std", "bounce_std", "roll_std")  # optional, all or none: σ of each |T|
 TRANSMISSIBILITY_META = ("arrangement", "mass_config", "mean_pressure_Pa")  # all required
 
 _META_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
@@ -66,7 +67,8 @@ class TransmissibilityTable:
     """Transmissibility magnitudes relative to the left wheel, sorted by frequency.
 
     `data` columns (float): frequency_Hz (> 0, distinct), wheel_right and bounce (dimensionless, >= 0),
-    roll (rad/m, >= 0).  `meta` has at least arrangement (str), mass_config (int) and
+    roll (rad/m, >= 0), and wheel_right_std, bounce_std, roll_std (>= 0) when the file has them.
+    `meta` has at least arrangement (str), mass_config (int) and
     mean_pressure_Pa (float), plus any other `# key: value` comments.
     """
 
@@ -127,19 +129,28 @@ def read_transmissibility_csv(path: str | os.PathLike) -> TransmissibilityTable:
     """Read and validate a transmissibility CSV (columns frequency_Hz, wheel_right, bounce, roll).
 
     Requires the meta comments arrangement, mass_config and mean_pressure_Pa.  Rows come back sorted by
-    frequency; extra columns (phases, fitted curves, ...) are ignored.
+    frequency.  The standard deviations wheel_right_std, bounce_std, roll_std (as `his fit-forced` writes
+    them) are read when present, all three or none; other extra columns (phases, fitted curves) are ignored.
     """
     src = str(path)
     header, rows, meta = _read_csv(path)
     _require_columns(header, TRANSMISSIBILITY_COLUMNS, src)
     _check_meta(meta, src, required=TRANSMISSIBILITY_META)
-    col = {name: header.index(name) for name in TRANSMISSIBILITY_COLUMNS}
+    stds = [c for c in TRANSMISSIBILITY_STD if c in header]
+    if stds and len(stds) < len(TRANSMISSIBILITY_STD):
+        missing = ", ".join(c for c in TRANSMISSIBILITY_STD if c not in header)
+        raise InputError(src, f"has {', '.join(stds)} but not {missing} (standard deviations come together)")
+    names = (*TRANSMISSIBILITY_COLUMNS, *stds)
+    col = {name: header.index(name) for name in names}
 
-    values = {name: [] for name in TRANSMISSIBILITY_COLUMNS}
+    values = {name: [] for name in names}
     lines = []
     for line, fields in rows:
-        for name in TRANSMISSIBILITY_COLUMNS:
-            values[name].append(_number(fields[col[name]], src, line, name))
+        for name in names:
+            v = _number(fields[col[name]], src, line, name)
+            if name in stds and v < 0:
+                raise InputError(src, f"line {line}, column {name}: {v:g} is negative")
+            values[name].append(v)
         lines.append(line)
     _check_transmissibility(values, src, lines)
 
