@@ -87,6 +87,24 @@ def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep,
     assert s2["theory2"] == s1["theory2"] and s2["theory1"] == s1["theory1"]
 
 
+def test_fit_forced_output_csv_reads_back_to_the_same_fit(run_his, sweep, tmp_path, config_path):
+    """The measured transmissibility CSV fit-forced writes (setup meta, σ columns) is itself an input:
+    fitting it again gives the same k_v, ε and noise ε as the recording did."""
+    code, _, err = run_his("fit-forced", config_path, sweep, "--out", tmp_path / "a")
+    assert code == 0, err
+    s1 = json.loads((tmp_path / "a" / "summary.json").read_text())
+    csv = tmp_path / "a" / s1["recordings"][0]["transmissibility_csv"]
+    text = csv.read_text()
+    assert "# synthetic: True\n" in text and "# amplitude_m: " in text
+    code, _, err = run_his("fit-forced", config_path, csv, "--out", tmp_path / "b")
+    assert code == 0, err
+    s2 = json.loads((tmp_path / "b" / "summary.json").read_text())
+    for key in ("k_v", "epsilon"):
+        assert s2["theory2"][key] == pytest.approx(s1["theory2"][key], rel=1e-9)
+    n1, n2 = (s["theory2"]["epsilon_noise"] for s in (s1, s2))
+    assert n1 is not None and n2 == pytest.approx(n1, rel=1e-12)
+
+
 @pytest.mark.parametrize(
     "label,fn,expect",
     [

@@ -213,6 +213,18 @@ def test_transmissibility_round_trip(tmp_path):
     assert [p.name for p in path.parent.iterdir()] == ["t.csv"]  # no temporary file left
 
 
+def test_transmissibility_standard_deviations_round_trip(tmp_path):
+    f = np.array([1.0, 2.0, 3.0])
+    std = {"wheel_right_std": [0.01, 0.02, 0.03], "bounce_std": [0.1, 0.2, 0.3], "roll_std": [1e-3, 0, 2e-3]}
+    meta = {"arrangement": "anti-oppositional", "mass_config": 4, "mean_pressure_Pa": 2e6}
+    path = tmp_path / "t.csv"
+    write_transmissibility_csv(path, f, f / 10, f / 5, f, meta, extra_columns={**std, "phase_deg": -f})
+    table = read_transmissibility_csv(path)
+    assert list(table.data.columns) == ["frequency_Hz", "wheel_right", "bounce", "roll", *std]
+    for c, v in std.items():
+        assert table.data[c].tolist() == v
+
+
 def test_transmissibility_writer_refuses_bad_data(tmp_path):
     path = tmp_path / "t.csv"
     good = {"arrangement": "anti-oppositional", "mass_config": 1, "mean_pressure_Pa": 1e6}
@@ -284,6 +296,23 @@ TRANS_DEFECTS = [
             "1,0.1,1,0.2", meta="# arrangement: anti-synchronous\n# mass_config: 1\n# mean_pressure_Pa: -5\n"
         ),
         ["mean_pressure_Pa is -5"],
+    ),
+    (
+        "std-columns-partial",
+        trans("1,0.1,1,0.2,0.01", header="frequency_Hz,wheel_right,bounce,roll,bounce_std"),
+        ["has bounce_std but not wheel_right_std, roll_std"],
+    ),
+    (
+        "std-negative",
+        trans("1,0.1,1,0.2,0.01,-0.01,0.02", header="frequency_Hz,wheel_right,bounce,roll,"
+              "wheel_right_std,bounce_std,roll_std"),
+        ["line 5, column bounce_std", "negative"],
+    ),
+    (
+        "meta-pressure-huge",
+        trans("1,0.1,1,0.2", meta="# arrangement: anti-synchronous\n# mass_config: 1\n"
+              "# mean_pressure_Pa: 1e15\n"),
+        ["mean_pressure_Pa is 1000000000000000.0", "[0, 1e+08] Pa"],
     ),
     (
         "meta-pressure-nan",
