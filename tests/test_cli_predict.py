@@ -58,6 +58,39 @@ def test_console_script_runs(tmp_path, config_path):
     assert r.returncode == 0 and "his" in r.stdout
 
 
+def _run_in_pty(args: list[str]) -> tuple[int, bytes]:
+    """Run a command with stdin/stdout/stderr on a pseudo-terminal of no reported size (as in a container)."""
+    import os
+    import pty
+
+    pid, fd = pty.fork()
+    if pid == 0:  # the child
+        os.execv(args[0], args)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    _, status = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(status), out
+
+
+def test_progress_bar_on_a_terminal_only(tmp_path, config_path):
+    """fit-free draws a bar on a terminal (even one that reports no size) and nothing on a pipe."""
+    exe = str(Path(sys.executable).with_name("his"))
+    paper = config_path.parents[1] / "data" / "paper-table3.csv"
+    code, out = _run_in_pty([exe, "fit-free", str(config_path), str(paper), "--out", str(tmp_path / "a")])
+    assert code == 0, out
+    assert b"fit-free: 100%|" in out and b"1/1" in out
+    r = subprocess.run([exe, "fit-free", str(config_path), str(paper), "--out", str(tmp_path / "b")],
+                       capture_output=True)
+    assert r.returncode == 0 and r.stderr == b"", r.stderr
+
+
 def _mutate(path: Path, old: str, new: str, tmp: Path) -> Path:
     text = path.read_text()
     assert old in text, old

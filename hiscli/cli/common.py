@@ -41,6 +41,22 @@ def setup_options(f):
                         help="Mass configuration number (default: the config's first).")(f)
 
 
+def progress_bar(desc: str, total: int, unit: str = "file"):
+    """A tqdm bar on stderr, hidden when stderr is not a terminal.
+
+    The size comes from `shutil.get_terminal_size` (80×24 when the terminal reports none, as a bare pty
+    in a container does; tqdm would then hide the bar)."""
+    import shutil
+    import sys
+
+    from tqdm import tqdm
+
+    cols, rows = shutil.get_terminal_size()
+    return tqdm(desc=desc, total=total, unit=unit, file=sys.stderr, disable=not sys.stderr.isatty(),
+                ncols=min(cols, 100), nrows=max(rows, 2), leave=False,
+                bar_format="{desc}: {percentage:3.0f}%|{bar:20}| {n_fmt}/{total_fmt} {elapsed}{postfix}")
+
+
 def parse_pressure(text: str, option: str = "--pressure") -> float:
     try:
         return parse_quantity(text, "pressure")

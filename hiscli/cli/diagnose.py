@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 import yaml
 
-from hiscli.cli.common import config_argument, echo, load, out_option, set_option
+from hiscli.cli.common import config_argument, echo, load, out_option, progress_bar, set_option
 from hiscli.config import config_to_si_dict, read_yaml
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
@@ -64,24 +63,23 @@ def command(config, recordings, fmax, overrides, out, force):
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out results/diag-nominal
     """
-    from tqdm import tqdm
-
     from hiscli.diagnosis.effects import library
     from hiscli.diagnosis.workflow import run_diagnosis
     from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
 
     cfg = load(config, overrides)
     check_target(out, force)
-    bar = tqdm(
-        desc="diagnose",
-        file=sys.stderr,
-        disable=not sys.stderr.isatty(),
-        bar_format="{desc}: {elapsed} {postfix}",
-    )
-    diag = run_diagnosis(
-        cfg, recordings, progress=lambda msg: (bar.set_postfix_str(msg), bar.update(0)), fmax_hz=fmax
-    )
-    bar.close()
+    # one stage per recording read, the baseline, a screening and three refits per effect, the curves
+    bar = progress_bar("diagnose", len(recordings) + 6, unit="stage")
+
+    def progress(msg: str) -> None:
+        if bar.n >= bar.total - 1:  # more forward steps than foreseen
+            bar.total += 4
+        bar.set_postfix_str(msg, refresh=False)
+        bar.update(1)
+
+    with bar:
+        diag = run_diagnosis(cfg, recordings, progress=progress, fmax_hz=fmax)
     s = diag.selection
     with atomic_output(out, force) as tmp:
         figs = {}

@@ -15,6 +15,7 @@ from hiscli.cli.common import (
     out_option,
     parse_free,
     parse_kv,
+    progress_bar,
     set_option,
 )
 from hiscli.config import config_to_si_dict
@@ -57,10 +58,20 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
     kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
     free_params = parse_free(cfg, free, kv_always_free=True)
     check_target(out, force)
-    datasets = [load_forced(p, fmax) for p in recordings]
-    fits = [(d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label())) for d in datasets]
-    joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint")
-             if len(datasets) > 1 else None)
+    with progress_bar("fit-forced", 2 * len(recordings) + (len(recordings) > 1)) as bar:
+        datasets = []
+        for p in recordings:
+            bar.set_postfix_str(f"reading {Path(p).name}", refresh=False)
+            datasets.append(load_forced(p, fmax))
+            bar.update(1)
+        fits = []
+        for d in datasets:
+            bar.set_postfix_str(f"Theory 2: {d.label()}", refresh=False)
+            fits.append((d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label())))
+            bar.update(1)
+        bar.set_postfix_str("joint fit", refresh=False)
+        joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint")
+                 if len(datasets) > 1 else None)
     rows = fits + ([("joint", joint)] if joint else [])
     t4 = table4(rows)
     extra = None

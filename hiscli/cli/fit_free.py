@@ -14,6 +14,7 @@ from hiscli.cli.common import (
     load,
     out_option,
     parse_free,
+    progress_bar,
     read_any_recording,
     set_option,
 )
@@ -93,13 +94,16 @@ def command(config, recordings, free, overrides, out, force):
     free_params = parse_free(cfg, free)
     check_target(out, force)
     rows, setups, rec_summaries, decays = [], set(), [], []
-    for p in recordings:
-        r, setup, summ, res = _modal_rows(p)
-        rows += r
-        setups.add(setup)
-        rec_summaries += summ
-        if res is not None:
-            decays.append((p, res))
+    with progress_bar("fit-free", len(recordings)) as bar:
+        for p in recordings:
+            bar.set_postfix_str(Path(p).name, refresh=False)
+            r, setup, summ, res = _modal_rows(p)
+            bar.update(1)
+            rows += r
+            setups.add(setup)
+            rec_summaries += summ
+            if res is not None:
+                decays.append((p, res))
     if len(setups) > 1:
         mixed = "; ".join(f"{a} at {p / 1e5:g} bar" for a, p in sorted(setups))
         raise InputError(", ".join(map(str, recordings)), f"the inputs mix setups: {mixed}")

@@ -208,7 +208,9 @@ class Diagnosis:
         return "\n".join(lines) + "\n"
 
 
-def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0) -> tuple[list, list, list, list[str], list]:
+def load_inputs(
+    paths: Sequence[Path], fmax_hz: float = 20.0, progress: Callable[[str], None] | None = None
+) -> tuple[list, list, list, list[str], list]:
     """Sweeps (FRFData with their processed steps) and free decays from HDF5 files or CSVs."""
     from hiscli.analysis.decay import analyse_free_decay
     from hiscli.analysis.stepped_sine import process_stepped_sine
@@ -219,6 +221,8 @@ def load_inputs(paths: Sequence[Path], fmax_hz: float = 20.0) -> tuple[list, lis
     frf, processed, decays, labels, modal = [], [], [], [], []
     for p in paths:
         p = Path(p)
+        if progress:
+            progress(f"reading {p.name}")
         if p.suffix.lower() == ".csv":
             frf.append(FRFData.from_table(read_transmissibility_csv(p), fmax_hz))
             processed.append(None)
@@ -248,7 +252,7 @@ def run_diagnosis(
     progress: Callable[[str], None] | None = None,
     fmax_hz: float = 20.0,
 ) -> Diagnosis:
-    frf, processed, decays, dlabels, modal = load_inputs(paths, fmax_hz)
+    frf, processed, decays, dlabels, modal = load_inputs(paths, fmax_hz, progress)
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal)
     sel = Selector(cfg, data, library(cfg), progress=progress)
@@ -279,6 +283,8 @@ def run_diagnosis(
             recommendation = "a second drive amplitude and another mean pressure"
     if out["outcome"] == "unexplained":
         recommendation = "inspect the bands of the residual map; check sensor calibration and fixture modes"
+    if progress:
+        progress("model curves and tables")
     base_cfg = out["baseline_state"].config(cfg, sel.library)
     after_cfg = out["state"].config(cfg, sel.library)
     modal_table = modal_comparison(data, sel.ev.modes(base_cfg), sel.ev.modes(after_cfg))
