@@ -527,6 +527,44 @@ def test_two_runs_racing_into_one_folder(tmp_path):
     assert not leftovers(out)
 
 
+def test_two_forced_runs_racing_onto_an_existing_folder(tmp_path):
+    """Both with --force onto an existing folder: each exits 0 or 2 with one line, and the folder is one
+    run's whole output, with nothing left beside it."""
+    out = tmp_path / "race"
+    assert run_his("predict", CONFIG, "--points", "20", "--out", out).code == 0
+    procs = [start("predict", CONFIG, "--points", "4000", "--pressure", p, "--out", out, "--force")
+             for p in ("15 bar", "25 bar")]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode in (0, 2) and "Traceback" not in err, err
+        assert p.returncode == 0 or len(err.strip().splitlines()) == 1, err
+    assert 0 in [p.returncode for p in procs]
+    summary = assert_complete(out, "predict")
+    assert summary["setup"]["mean_pressures_Pa"] in ([15e5], [25e5])
+    assert not leftovers(out)
+
+
+def test_forced_commit_when_another_run_moves_the_old_folder_first(tmp_path, monkeypatch):
+    """The window between `exists` and moving the old folder aside: another --force run moved it first.
+    This run then takes the vacant slot (it used to fail with FileNotFoundError, exit 1)."""
+    import hiscli.report.output as output
+
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    real = os.rename
+
+    def rename(src, dst):
+        if Path(src) == out and ".old-" in str(dst):
+            real(out, tmp_path / ".res.old-other")  # the other run got there first
+        return real(src, dst)
+
+    monkeypatch.setattr(output.os, "rename", rename)
+    with output.atomic_output(out, force=True) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+
+
 # ------------------------------------------------------------------------------ 4. inputs untouched
 def test_inputs_are_never_modified(inputs, tmp_path):
     """sha256 and mtime of every input, before and after each command that reads it."""

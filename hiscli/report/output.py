@@ -49,7 +49,10 @@ def _commit(tmp: Path, out: Path, force: bool) -> None:
         if not force:
             raise InputError(str(out), "output folder appeared while this run was writing (another run won)")
         old = out.parent / f".{out.name}.old-{os.getpid()}"
-        os.rename(out, old)
+        try:
+            os.rename(out, old)
+        except FileNotFoundError:  # another --force run moved it aside first: race it for the slot
+            old = None
     try:
         os.rename(tmp, out)
     except OSError:
