@@ -159,3 +159,22 @@ def test_diagnosis_tabulates_the_decays_against_the_model(diagnosed):
     assert len(t) == 12 and set(t["mode"]) == {"bounce", "roll"}
     assert (t.z_before.abs() < 3).all()
     np.testing.assert_allclose(t.z_before, (t.baseline - t.measured) / t.sigma, rtol=1e-12)
+
+
+def test_residual_map_tells_two_drive_amplitudes_apart():
+    """Rows per setup, amplitude and channel; the map of a curve against itself is exactly zero."""
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.diagnostics import residual_map
+    from hiscli.fitting.forced import FRFData
+
+    f = np.arange(0.5, 20.01, 0.25)
+    mag = np.column_stack([np.ones_like(f), 0.5 * np.ones_like(f), 2 * np.ones_like(f)])
+    a = FRFData(f, mag, "anti-oppositional", 4, 2e6, sigma=1e-3 * mag, amplitude_m=1.3e-3)
+    b = FRFData(f, 1.01 * mag, "anti-oppositional", 4, 2e6, sigma=1e-3 * mag, amplitude_m=2.6e-3)
+    t = residual_map(DiagnosisData([a, b], ["train", "test"]), [a.as_transmissibility()] * 2)
+    assert t.amplitude_mm.tolist() == [1.3] * 3 + [2.6] * 3
+    bands = [c for c in t.columns if c.endswith("Hz")]
+    assert (t[bands].iloc[:3].to_numpy() == 0).all()
+    # the 1 % offset of b, against σ = 0.1 % (+ the 0.05 % floor on 1.01|T|): r = 0.01/√(1e-6 + (5.05e-4)²)
+    expect = (0.01 / np.hypot(1e-3, 5.05e-4)) ** 2
+    np.testing.assert_allclose(t[bands].iloc[3:].to_numpy(), expect, rtol=1e-9)

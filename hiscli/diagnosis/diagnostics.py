@@ -33,7 +33,8 @@ def residual_map(data: DiagnosisData, curves: Sequence[Transmissibility]) -> pd.
         d = data.frf[i]
         r = (c.magnitudes() - d.magnitude) / data.sigma(i)
         for j, ch in enumerate(CHANNELS):
-            row = {"setup": d.label(), "split": data.split[i], "channel": ch}
+            amp = d.amplitude_m * 1e3 if d.amplitude_m is not None else np.nan
+            row = {"setup": d.label(), "amplitude_mm": amp, "split": data.split[i], "channel": ch}
             for lo, hi in BANDS_HZ:
                 sel = (d.frequency_hz > lo) & (d.frequency_hz <= hi)
                 row[f"{lo:g}-{hi:g} Hz"] = float(np.mean(r[sel, j] ** 2)) if sel.any() else np.nan

@@ -117,14 +117,19 @@ class Diagnosis:
             "",
         ]
         worst = (
-            self.residual_before.melt(id_vars=["setup", "split", "channel"], var_name="band", value_name="r2")
+            self.residual_before.melt(
+                id_vars=["setup", "amplitude_mm", "split", "channel"], var_name="band", value_name="r2"
+            )
             .dropna()
             .sort_values("r2", ascending=False)
             .head(4)
         )
         if s["gap"]:
             lines.append("Largest noise-normalised residuals (mean r², before):")
-            lines += [f"- {w.setup}, {w.channel}, {w.band}: {w.r2:.3g}" for w in worst.itertuples()]
+            lines += [
+                f"- {w.setup} (±{w.amplitude_mm:.3g} mm), {w.channel}, {w.band}: {w.r2:.3g}"
+                for w in worst.itertuples()
+            ]
             lines.append("")
         if not self.peaks.empty:
             big = self.peaks.reindex(

@@ -202,8 +202,11 @@ def plot_residual_maps(before: pd.DataFrame, after: pd.DataFrame,
                        title: str = "Noise-normalised residuals (mean r² per block)") -> Figure:
     """Heat maps of the residual map before and after adding the named effects."""
     bands = [c for c in before.columns if c.endswith("Hz")]
+    several = "amplitude_mm" in before and before.amplitude_mm.nunique() > 1  # then name each amplitude
     labels = [
-        f"{r.setup} · {r.channel}{' (held out)' if r.split == 'test' else ''}" for r in before.itertuples()
+        f"{r.setup}{f' ±{r.amplitude_mm:.3g} mm' if several else ''} · {r.channel}"
+        f"{' (held out)' if r.split == 'test' else ''}"
+        for r in before.itertuples()
     ]
     fig, axes = plt.subplots(
         1, 2, figsize=(9.0, 0.28 * len(labels) + 1.6), sharey=True, constrained_layout=True
