@@ -88,12 +88,12 @@ def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep,
 
 
 def test_fit_forced_output_csv_reads_back_to_the_same_fit(run_his, sweep, tmp_path, config_path):
-    """The measured transmissibility CSV fit-forced writes (setup meta, σ columns) is itself an input:
+    """The measured transmissibility CSV fit-forced writes (measured_*.csv: setup meta, σ) is an input:
     fitting it again gives the same k_v, ε and noise ε as the recording did."""
     code, _, err = run_his("fit-forced", config_path, sweep, "--out", tmp_path / "a")
     assert code == 0, err
     s1 = json.loads((tmp_path / "a" / "summary.json").read_text())
-    csv = tmp_path / "a" / s1["recordings"][0]["transmissibility_csv"]
+    csv = tmp_path / "a" / s1["recordings"][0]["measured_csv"]
     text = csv.read_text()
     assert "# synthetic: True\n" in text and "# amplitude_m: " in text
     code, _, err = run_his("fit-forced", config_path, csv, "--out", tmp_path / "b")

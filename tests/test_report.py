@@ -36,7 +36,7 @@ def tree(tmp_path_factory, config_path) -> Path:
     for args in runs:
         assert main([str(a) for a in args]) == 0, args
     # a measured transmissibility CSV (here: the model's own) for fit-forced
-    tr = pd.read_csv(root / "predict" / "mc4" / "transmissibility.csv", comment="#")
+    tr = pd.read_csv(root / "predict" / "mc4" / "transmissibility.csv")
     meas = root.parent / f"{root.name}-inputs" / "ao15.csv"
     meas.parent.mkdir()
     with open(meas, "w") as fh:

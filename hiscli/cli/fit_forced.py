@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 import numpy as np
+import pandas as pd
 
 from hiscli.cli.common import (
     config_argument,
@@ -85,20 +86,24 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
             stem = f"{i:02d}_{Path(d.source).stem}"
             t1, t2 = fit.curves["theory1"][0], fit.curves["theory2"][0]
-            cols = {}
+            cols = {"frequency_Hz": d.frequency_hz}
             for j, ch in enumerate(("wheel_right", "bounce", "roll")):
-                if d.sigma is not None:
-                    cols[f"{ch}_std"] = d.sigma[:, j]
+                cols[ch] = d.magnitude[:, j]
+            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
                 cols[f"{ch}_theory1"] = np.abs(getattr(t1, ch))
                 cols[f"{ch}_theory2"] = np.abs(getattr(t2, ch))
-            # the measured |T| with the setup as meta lines: `his fit-forced`/`diagnose` read it back
+                if d.sigma is not None:
+                    cols[f"{ch}_std"] = d.sigma[:, j]
+            pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
+            # the measured |T| and σ in the input format (setup as `# key: value` lines): it reads back
             meta = {"arrangement": d.arrangement, "mass_config": d.mass_config,
                     "mean_pressure_Pa": d.mean_pressure_Pa, "source": Path(d.source).name,
                     **({"amplitude_m": d.amplitude_m} if d.amplitude_m is not None else {}),
-                    "synthetic": d.synthetic,
-                    "k_v_theory1": fit.k_v_theory1, "k_v_theory2": fit.k_v}
-            write_transmissibility_csv(tmp / f"transmissibility_{stem}.csv", d.frequency_hz,
-                                       *d.magnitude.T, meta=meta, extra_columns=cols)
+                    "synthetic": d.synthetic}
+            std = ({f"{ch}_std": d.sigma[:, j] for j, ch in enumerate(("wheel_right", "bounce", "roll"))}
+                   if d.sigma is not None else None)
+            write_transmissibility_csv(tmp / f"measured_{stem}.csv", d.frequency_hz, *d.magnitude.T,
+                                       meta=meta, extra_columns=std)
             dense = hz_to_rad(np.linspace(0.05, fmax, 400))
             c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
             c2 = model_curve(cfg, d, fit.k_v, dense, describing)
@@ -112,7 +117,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
                  tmp / f"profile_{stem}")
             per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
                         "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
-                        "transmissibility_csv": f"transmissibility_{stem}.csv", **fit.as_dict()})
+                        "transmissibility_csv": f"transmissibility_{stem}.csv",
+                        "measured_csv": f"measured_{stem}.csv", **fit.as_dict()})
         for arr in sorted({d.arrangement for d in datasets}):
             sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
             fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],

@@ -19,7 +19,7 @@ from hiscli.cli.common import (
 )
 from hiscli.config import config_to_si_dict
 from hiscli.errors import InputError
-from hiscli.io.csvdata import TRANSMISSIBILITY_COLUMNS, read_modal_csv, write_transmissibility_csv
+from hiscli.io.csvdata import read_modal_csv
 from hiscli.model import halfcar_from_config
 from hiscli.report.figures import plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
@@ -83,12 +83,8 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
                     caption=f"Modes: mass config {mc}, {arr}")
         for i, (p, tr) in enumerate(zip(ps, curves, strict=True)):
             df = tr.table()
-            meta = {"arrangement": arr, "mass_config": mc, "mean_pressure_Pa": p if arr != "none" else 0.0,
-                    "content": "model prediction (linear), his predict", "config": Path(config).name}
-            write_transmissibility_csv(
-                tmp / ("transmissibility.csv" if i == 0 else f"transmissibility_{p / 1e5:g}bar.csv"),
-                df.frequency_Hz, df.wheel_right, df.bounce, df.roll, meta=meta,
-                extra_columns={c: df[c] for c in df.columns if c not in TRANSMISSIBILITY_COLUMNS})
+            df.to_csv(tmp / ("transmissibility.csv" if i == 0 else f"transmissibility_{p / 1e5:g}bar.csv"),
+                      index=False)
             setups[i]["transmissibility_csv"] = ("transmissibility.csv" if i == 0
                                                  else f"transmissibility_{p / 1e5:g}bar.csv")
         if comparison is not None:
