@@ -106,11 +106,18 @@ def test_valve_blow_off_and_friction_describing_functions_act_where_their_physic
 
 
 def test_fluid_compliance_softens_and_vanishes_at_a_stiff_modulus(config_path, cfg):
+    """The added compliance 1/β enters to first order: the change of |T| falls tenfold from β = 1e10 to
+    1e11 Pa (the top of the plausible range) and is small there."""
     base = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5)
-    stiff = halfcar_from_config(load_config(config_path, ["effects.fluid_compliance.bulk_modulus=1e13"]),
-                                4, "anti-oppositional", 20e5)
-    np.testing.assert_allclose(stiff.transmissibility(OMEGA).magnitudes(),
-                               base.transmissibility(OMEGA).magnitudes(), rtol=1e-5)
+    ref = base.transmissibility(OMEGA).magnitudes()
+
+    def change(beta: float) -> float:
+        model = halfcar_from_config(load_config(config_path, [f"effects.fluid_compliance.bulk_modulus={beta}"]),
+                                    4, "anti-oppositional", 20e5)
+        return float(np.max(np.abs(model.transmissibility(OMEGA).magnitudes() / ref - 1)))
+
+    assert change(1e11) < 5e-3
+    assert change(1e10) / change(1e11) == pytest.approx(10.0, rel=0.1)
     soft = halfcar_from_config(load_config(config_path, ["effects.fluid_compliance.bulk_modulus=1e8"]),
                                4, "anti-oppositional", 20e5)
     assert soft.modes()["roll"].omega_n < 0.99 * base.modes()["roll"].omega_n
