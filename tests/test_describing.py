@@ -112,8 +112,8 @@ def test_fluid_compliance_softens_and_vanishes_at_a_stiff_modulus(config_path, c
     ref = base.transmissibility(OMEGA).magnitudes()
 
     def change(beta: float) -> float:
-        model = halfcar_from_config(load_config(config_path, [f"effects.fluid_compliance.bulk_modulus={beta}"]),
-                                    4, "anti-oppositional", 20e5)
+        c = load_config(config_path, [f"effects.fluid_compliance.bulk_modulus={beta}"])
+        model = halfcar_from_config(c, 4, "anti-oppositional", 20e5)
         return float(np.max(np.abs(model.transmissibility(OMEGA).magnitudes() / ref - 1)))
 
     assert change(1e11) < 5e-3
