@@ -13,7 +13,14 @@ change of |T|, divided by the measurement noise sigma of |T| (from the committed
 fits), is 1.5 (weak), 4 (moderate) or 10 (strong).
 
     python benchmarks/diagnose_power.py [--seeds 4] [--jobs 2] [--out benchmarks/results/diagnose_power.json]
+    python benchmarks/diagnose_power.py --levels moderate --seeds 4 --first-seed 950000   # more seeds
+    python benchmarks/diagnose_power.py --report run1.json run2.json                      # merged tables
+
+It prints the confusion matrix and each rate with its exact 95 % interval, and writes every campaign's
+outcome to the JSON file.  About an hour on 2 cores at --seeds 4 (the virtual rig takes most of it; the
+stiff mounts and fluid compliance of the weak levels need small time steps).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -92,9 +99,9 @@ def calibrate_effect(effect: str) -> dict:
     return out
 
 
-def cases(n_seeds: int, levels: dict) -> list[dict]:
+def cases(n_seeds: int, levels: dict, first_seed: int = FIRST_SEED) -> list[dict]:
     out = []
-    seed = FIRST_SEED
+    seed = first_seed
     for effect, by_level in levels.items():
         for level, cal in by_level.items():
             for _ in range(n_seeds):
@@ -105,6 +112,50 @@ def cases(n_seeds: int, levels: dict) -> list[dict]:
         out.append({"truth": "none", "level": "control", "effects": {}, "strength": 0.0, "seed": seed})
         seed += 100
     return out
+
+
+def rate(hits: int, n: int) -> str:
+    """`hits/n = p %` with its exact (Clopper–Pearson) 95 % interval."""
+    from scipy.stats import binomtest
+
+    if n == 0:
+        return "no cases"
+    ci = binomtest(hits, n).proportion_ci(0.95)
+    return f"{hits}/{n} = {100 * hits / n:.0f} % (95 % CI {100 * ci.low:.0f}–{100 * ci.high:.0f} %)"
+
+
+def report(results: list[dict]) -> dict:
+    """Print the confusion matrix and the rates; return the rates."""
+    outcomes = sorted({r["first"] for r in results} | {"none"})
+    truths = list(FAMILIES) + ["none"]
+    print("confusion matrix (rows: truth and strength; columns: first named effect or outcome)")
+    print(f"{'':34s}" + "".join(f"{o[:14]:>16s}" for o in outcomes))
+    for t in truths:
+        for level in (*LEVELS, "control"):
+            sel = [r for r in results if r["truth"] == t and r["level"] == level]
+            if sel:
+                c = Counter(r["first"] for r in sel)
+                print(f"{t + ' ' + level:34s}" + "".join(f"{c.get(o, 0):16d}" for o in outcomes))
+    mod = [r for r in results if r["level"] == "moderate"]
+    eff = [r for r in results if r["truth"] != "none"]
+    ctrl = [r for r in results if r["truth"] == "none"]
+    k_mod = sum(r["first"] == r["truth"] for r in mod)
+    k_wrong = sum(r["outcome"] == "named" and r["first"] != r["truth"] for r in eff)
+    k_fp = sum(r["outcome"] == "named" for r in ctrl)
+    print(f"\ncorrect names at moderate strength: {rate(k_mod, len(mod))} (target >= 90 %)")
+    print(f"confidently wrong names:            {rate(k_wrong, len(eff))} (target <= 5 %)")
+    print(f"any name on a nominal campaign:     {rate(k_fp, len(ctrl))} (target <= 5 %)")
+    for level, target in LEVELS.items():
+        sel = [r for r in results if r["level"] == level]
+        if sel:
+            hits = sum(r["first"] == r["truth"] for r in sel)
+            print(f"  {level:8s} ({target:g} σ RMS): correct {rate(hits, len(sel))}")
+    secs = [r["seconds"] - r.get("simulate_s", 0.0) for r in results]
+    if secs:
+        med = sorted(secs)[len(secs) // 2]
+        print(f"diagnosis alone: median {med:.0f} s, longest {max(secs):.0f} s per campaign")
+    return {"correct_moderate": k_mod / max(len(mod), 1), "confidently_wrong": k_wrong / max(len(eff), 1),
+            "nominal_named": k_fp / max(len(ctrl), 1)}
 
 
 def run_case(case: dict) -> dict:
@@ -148,10 +199,18 @@ def run_case(case: dict) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=4,
+                    help="campaigns per effect and strength (nominal controls: twice as many)")
+    ap.add_argument("--levels", nargs="+", choices=list(LEVELS), default=list(LEVELS))
+    ap.add_argument("--first-seed", type=int, default=FIRST_SEED, help="seeds run from here in steps of 100")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "diagnose_power.json")
+    ap.add_argument("--report", type=Path, nargs="+", metavar="JSON",
+                    help="print the tables of earlier runs (merged) instead of running")
     args = ap.parse_args()
+    if args.report:
+        report([r for p in args.report for r in json.loads(p.read_text())["results"]])
+        return 0
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         levels = dict(zip(FAMILIES, pool.map(calibrate_effect, FAMILIES), strict=True))
@@ -159,7 +218,8 @@ def main() -> int:
         print(f"  {effect}: " + ", ".join(f"{lv} {c['params']} ({c['strength']:.3g} σ)"
                                           for lv, c in by_level.items()), file=sys.stderr)
     print(f"  strengths calibrated in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    todo = cases(args.seeds, levels)
+    chosen = {e: {lv: c for lv, c in by.items() if lv in args.levels} for e, by in levels.items()}
+    todo = cases(args.seeds, chosen, args.first_seed)
     t0 = time.perf_counter()
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -170,44 +230,13 @@ def main() -> int:
                 f"(strength {r['strength']:.3g} σ, {r['seconds']:.0f} s)",
                 file=sys.stderr,
             )
-    outcomes = sorted({r["first"] for r in results} | {"none"})
-    truths = list(FAMILIES) + ["none"]
-    print(f"\nconfusion matrix (rows: truth; columns: first named effect or outcome), {args.seeds} seeds")
-    print(f"{'':24s}" + "".join(f"{o[:14]:>16s}" for o in outcomes))
-    for t in truths:
-        c = Counter(r["first"] for r in results if r["truth"] == t)
-        print(f"{t:24s}" + "".join(f"{c.get(o, 0):16d}" for o in outcomes))
-    mod = [r for r in results if r["level"] == "moderate"]
-    eff = [r for r in results if r["truth"] != "none"]
-    ctrl = [r for r in results if r["truth"] == "none"]
-    correct_mod = sum(r["first"] == r["truth"] for r in mod) / max(len(mod), 1)
-    wrong = sum(r["outcome"] == "named" and r["first"] != r["truth"] for r in eff) / max(len(eff), 1)
-    false_pos = sum(r["outcome"] == "named" for r in ctrl) / max(len(ctrl), 1)
-    print(f"\ncorrect names at moderate strength: {100 * correct_mod:.0f} % (target >= 90 %)")
-    print(f"confidently wrong names:            {100 * wrong:.0f} % (target <= 5 %)")
-    print(f"any name on a nominal campaign:     {100 * false_pos:.0f} % (target <= 5 %)")
-    for level, target in LEVELS.items():
-        sel = [r for r in results if r["level"] == level]
-        if sel:
-            power = sum(r["first"] == r["truth"] for r in sel) / len(sel)
-            print(f"  {level:8s} ({target:g} σ RMS): correct {100 * power:.0f} %")
+    print(f"{args.seeds} seeds per effect and strength, first seed {args.first_seed}\n")
+    rates = report(results)
     print(f"\n{len(results)} campaigns in {time.perf_counter() - t0:.0f} s")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(
-        json.dumps(
-            {
-                "seeds": args.seeds,
-                "levels": levels,
-                "results": results,
-                "rates": {
-                    "correct_moderate": correct_mod,
-                    "confidently_wrong": wrong,
-                    "nominal_named": false_pos,
-                },
-            },
-            indent=2,
-        )
-        + "\n"
+        json.dumps({"seeds": args.seeds, "first_seed": args.first_seed, "levels": levels,
+                    "results": results, "rates": rates}, indent=2) + "\n"
     )
     return 0
 
