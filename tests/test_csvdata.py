@@ -257,6 +257,8 @@ TRANS_DEFECTS = [
         trans("1,0.1,1.0,0.2", "2,-0.1,1.0,0.2"),
         ["line 6, column wheel_right", "negative"],
     ),
+    ("huge-magnitude", trans("1,0.1,1.0,7.6e299"), ["line 5, column roll", "7.6e+299 is implausible"]),
+    ("huge-frequency", trans("1e9,0.1,1.0,0.2"), ["line 5, column frequency_Hz", "is implausible"]),
     ("zero-frequency", trans("0,0.1,1.0,0.2"), ["line 5, column frequency_Hz", "not > 0"]),
     ("negative-frequency", trans("-1,0.1,1.0,0.2"), ["line 5, column frequency_Hz", "not > 0"]),
     (

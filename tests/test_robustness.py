@@ -1,7 +1,8 @@
 """Robustness of `his`: mutated inputs exit 0 or 2 (never 1), outputs appear whole or not at all (also
 when a run is killed or two runs race), inputs are never modified, and YAML tags never construct objects.
 
-Example counts are small so the suite stays quick; set HIS_ROBUSTNESS_SCALE=10 for a longer hunt.
+Example counts are small so the suite stays quick, and seeded so CI is reproducible; for a longer hunt with
+fresh examples set HIS_ROBUSTNESS_SCALE=10 HIS_ROBUSTNESS_RANDOM=1.
 Each defect the suite has found is kept as a minimal reproduction (`test_fixed_*`, at the end).  A new
 one goes in as a strict xfail marked `KNOWN BUG` until it is fixed.
 """
@@ -41,11 +42,14 @@ from robustness_helpers import (
 
 SCALE = float(os.environ.get("HIS_ROBUSTNESS_SCALE", "1"))
 SHRINK = os.environ.get("HIS_ROBUSTNESS_SHRINK", "") not in ("", "0")  # shrinking can take minutes
+# the examples are seeded (the same every run, so CI is reproducible); HIS_ROBUSTNESS_RANDOM=1 draws new ones
+RANDOM = os.environ.get("HIS_ROBUSTNESS_RANDOM", "") not in ("", "0")
 
 
 def examples(n: int) -> settings:
     phases = [Phase.explicit, Phase.reuse, Phase.generate, *([Phase.target, Phase.shrink] if SHRINK else [])]
     return settings(max_examples=max(1, round(n * SCALE)), deadline=None, database=None, phases=phases,
+                    derandomize=not RANDOM,
                     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
                                            HealthCheck.filter_too_much])
 
@@ -752,6 +756,28 @@ def test_fixed_transmissibility_amplitude_not_a_number(value, inputs, tmp_path):
     path.write_text(text.replace("# amplitude_m: 0.0026\n", f"# amplitude_m: {value}\n"), encoding="utf-8")
     out = tmp_path / "out"
     assert_contract(run_his("fit-forced", CONFIG, path, "--out", out), out)
+
+
+def test_fixed_transmissibility_magnitude_that_overflows_eq8(inputs, tmp_path):
+    """|T| = 7.6e299 made Eq. 8 overflow and the profile root search fail (exit 1)."""
+    lines = inputs["tr_csv"].read_text(encoding="utf-8").splitlines()
+    row = next(i for i, line in enumerate(lines) if line.startswith("1.0,"))
+    lines[row] = lines[row].rsplit(",", 1)[0] + ",7.62748e+299"
+    path = tmp_path / "tr.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out = tmp_path / "out"
+    run = run_his("fit-forced", CONFIG, path, "--out", out)
+    assert_contract(run, out)
+    assert run.code == 2 and "implausible" in run.err, run.describe()
+
+
+@pytest.mark.parametrize("sep", ["\x1c", "\u2028", "\x85"], ids=["x1c", "u2028", "x85"])
+def test_fixed_key_with_a_unicode_line_separator(sep, tmp_path):
+    """str.splitlines splits on these too; they used to break the one error line in two."""
+    path = config_with(tmp_path, "effects: {}", f'effects: {{}}\n"k{sep}ey": 1')
+    run = run_his("check-config", path)
+    assert_contract(run)
+    assert run.code == 2, run.describe()
 
 
 def test_fixed_modal_csv_mass_config_beyond_int64(tmp_path):

@@ -57,7 +57,8 @@ def cli(verbose: int, quiet: int) -> None:
 
 
 def _one_line(text: str) -> str:
-    return " ".join(text.split("\n"))
+    """Every line break str.splitlines knows (\\x1c, \\u2028, ...) becomes a space: one line on stderr."""
+    return " ".join(text.splitlines())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,7 +97,7 @@ def _run(argv: list[str] | None) -> int:
     except Exception as exc:  # an internal error: one line, the traceback only with -vv
         if logging.getLogger().getEffectiveLevel() <= logging.DEBUG:
             raise
-        click.echo(f"his: internal error: {type(exc).__name__}: {exc}", err=True)
+        click.echo(f"his: internal error: {type(exc).__name__}: {_one_line(str(exc))}", err=True)
         return 1
     return 0
 

@@ -190,6 +190,9 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
         pooled = sum(e * d.frequency_hz.size for e, d in zip(per, datasets, strict=True)) / n_total
         return pooled, per
 
+    if not np.isfinite(eps_at(kv1)[0]):
+        raise InputError(", ".join(d.source for d in datasets),
+                         "the model or the transmissibilities overflow: Eq. 8 is not finite")
     lo, hi = np.log10(kv1 / bounds_factor), np.log10(kv1 * bounds_factor)
     opt = minimize_scalar(lambda x: eps_at(10.0**x)[0], bounds=(lo, hi), method="bounded",
                           options={"xatol": 1e-5})

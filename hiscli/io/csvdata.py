@@ -37,6 +37,8 @@ from hiscli.units import MAX_PRESSURE
 MODAL_COLUMNS = ("mass_config", "mode", "omega_n_rad_s", "zeta")
 MODAL_OPTIONAL_COLUMNS = ("omega_n_std", "zeta_std")
 MODES = ("bounce", "roll")
+MAX_MAGNITUDE = 1e4  # |T| (m/m, rad/m) beyond this is no suspension's transmissibility
+MAX_FREQUENCY_HZ = 1e4
 ZETA_RANGE = (1e-4, 2.0)  # plausible damping ratios of a suspension mode
 OMEGA_RANGE = (1e-2, 1e4)  # rad/s: plausible natural frequencies
 
@@ -357,6 +359,11 @@ def _check_transmissibility(values: Mapping[str, list[float]], src: str, lines: 
                 raise InputError(src, f"{at(i, name)}: frequency {v:g} is not > 0")
             if name != "frequency_Hz" and v < 0:
                 raise InputError(src, f"{at(i, name)}: magnitude {v:g} is negative")
+            if name != "frequency_Hz" and v > MAX_MAGNITUDE:
+                raise InputError(src, f"{at(i, name)}: magnitude {v:g} is implausible (> {MAX_MAGNITUDE:g})")
+            if name == "frequency_Hz" and v > MAX_FREQUENCY_HZ:
+                raise InputError(src, f"{at(i, name)}: frequency {v:g} Hz is implausible "
+                                 f"(> {MAX_FREQUENCY_HZ:g} Hz)")
     first: dict[float, int] = {}
     for i, f in enumerate(values["frequency_Hz"]):
         if f in first:
