@@ -14,6 +14,7 @@ fits), is 1.5 (weak), 4 (moderate) or 10 (strong).
 
     python benchmarks/diagnose_power.py [--seeds 4] [--jobs 2] [--out benchmarks/results/diagnose_power.json]
     python benchmarks/diagnose_power.py --levels moderate --seeds 4 --first-seed 950000   # more seeds
+    python benchmarks/diagnose_power.py --seeds 0 --controls 56 --first-seed 960000       # controls only
     python benchmarks/diagnose_power.py --report run1.json run2.json                      # merged tables
 
 It prints the confusion matrix and each rate with its exact 95 % interval, and writes every campaign's
@@ -99,7 +100,8 @@ def calibrate_effect(effect: str) -> dict:
     return out
 
 
-def cases(n_seeds: int, levels: dict, first_seed: int = FIRST_SEED) -> list[dict]:
+def cases(n_seeds: int, levels: dict, first_seed: int = FIRST_SEED,
+          n_controls: int | None = None) -> list[dict]:
     out = []
     seed = first_seed
     for effect, by_level in levels.items():
@@ -108,7 +110,7 @@ def cases(n_seeds: int, levels: dict, first_seed: int = FIRST_SEED) -> list[dict
                 out.append({"truth": effect, "level": level, "effects": {effect: cal["params"]},
                             "strength": cal["strength"], "seed": seed})
                 seed += 100
-    for _ in range(2 * n_seeds):
+    for _ in range(2 * n_seeds if n_controls is None else n_controls):
         out.append({"truth": "none", "level": "control", "effects": {}, "strength": 0.0, "seed": seed})
         seed += 100
     return out
@@ -202,6 +204,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=4,
                     help="campaigns per effect and strength (nominal controls: twice as many)")
     ap.add_argument("--levels", nargs="+", choices=list(LEVELS), default=list(LEVELS))
+    ap.add_argument("--controls", type=int, default=None, help="nominal controls (default: 2 × --seeds)")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED, help="seeds run from here in steps of 100")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "diagnose_power.json")
@@ -219,7 +222,7 @@ def main() -> int:
                                           for lv, c in by_level.items()), file=sys.stderr)
     print(f"  strengths calibrated in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     chosen = {e: {lv: c for lv, c in by.items() if lv in args.levels} for e, by in levels.items()}
-    todo = cases(args.seeds, chosen, args.first_seed)
+    todo = cases(args.seeds, chosen, args.first_seed, args.controls)
     t0 = time.perf_counter()
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
