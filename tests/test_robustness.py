@@ -27,6 +27,7 @@ from robustness_helpers import (
     CONFIG,
     HIS,
     PAPER_CSV,
+    ROOT,
     assert_complete,
     assert_contract,
     del_path,
@@ -756,6 +757,18 @@ def test_fixed_transmissibility_amplitude_not_a_number(value, inputs, tmp_path):
     path.write_text(text.replace("# amplitude_m: 0.0026\n", f"# amplitude_m: {value}\n"), encoding="utf-8")
     out = tmp_path / "out"
     assert_contract(run_his("fit-forced", CONFIG, path, "--out", out), out)
+
+
+def test_fixed_decay_below_the_precharge_names_the_recording(tmp_path):
+    """fit-free blamed `--pressure` (an option nobody gave) for a decay recorded below the precharge."""
+    decay = ROOT / "rig_data" / "nominal" / "free-decay_mc1_ao_10bar.h5"
+    rec = Path(shutil.copyfile(decay, tmp_path / "d.h5"))
+    with h5py.File(rec, "r+") as f:
+        f.attrs["mean_pressure_Pa"] = np.float64(1e4)
+    out = tmp_path / "out"
+    run = run_his("fit-free", CONFIG, rec, "--out", out)
+    assert_contract(run, out)
+    assert run.code == 2 and "d.h5: mean pressure 0.1 bar" in run.err, run.describe()
 
 
 def test_fixed_transmissibility_magnitude_that_overflows_eq8(inputs, tmp_path):

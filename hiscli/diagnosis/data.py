@@ -67,7 +67,7 @@ class ModalTarget:
 
     @property
     def size(self) -> int:
-        return 2 * len(self.values)
+        return len(MODAL_FLOOR) * len(self.values)
 
     def label(self) -> str:
         return f"MC{self.mass_config} {self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar (free decay)"
@@ -135,7 +135,7 @@ class Evaluator:
         """The model's bounce and roll ω_n, ζ at each modal target's setup (linear modes)."""
         out = []
         for i, t in enumerate(self.data.modal):
-            model = halfcar_from_config(cfg, t.mass_config, t.arrangement, t.mean_pressure_Pa)
+            model = halfcar_from_config(cfg, t.mass_config, t.arrangement, t.mean_pressure_Pa, t.source)
             res = solve_modes(model, guesses=self._warm_modes.get(i))
             self._warm_modes[i] = res
             found = {m.name: m for m in res.modes}

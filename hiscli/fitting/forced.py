@@ -95,8 +95,6 @@ class FRFData:
             except (TypeError, ValueError):
                 amp = None
             if amp is None or not np.isfinite(amp) or amp <= 0:
-                from hiscli.errors import InputError
-
                 bad = m.get("amplitude_m")
                 raise InputError(table.source, f"'# amplitude_m: {bad}' is not a positive length")
         stds = [f"{c}_std" for c in CHANNELS]
@@ -112,7 +110,7 @@ def model_curve(cfg: RigConfig, data: FRFData, k_v: float, omega: np.ndarray,
                 describing: bool = False) -> Transmissibility:
     """The model's transmissibility for `data`'s setup at `k_v` on any axis (e.g. a dense one for plots)."""
     cfg = with_params(cfg, {"k_v_cyl": k_v})
-    model = halfcar_from_config(cfg, data.mass_config, data.arrangement, data.mean_pressure_Pa)
+    model = halfcar_from_config(cfg, data.mass_config, data.arrangement, data.mean_pressure_Pa, data.source)
     return model.transmissibility(omega, data.amplitude_m if describing else None)
 
 
@@ -134,15 +132,11 @@ class FRFModel:
         self._last: dict | None = None  # the previous describing-function state: a warm start
         if describing and data.amplitude_m is None:
             raise InputError(data.source, "describing functions need the drive amplitude (amplitude_m)")
-        try:  # the setup itself must be one the config can model (e.g. a pressure above the precharge)
-            halfcar_from_config(cfg, data.mass_config, data.arrangement, data.mean_pressure_Pa)
-        except InputError as exc:
-            raise InputError(data.source, exc.what) from None
 
     def transmissibility(self, values: dict[str, float]) -> Transmissibility:
         cfg = with_params(self.cfg, values) if values else self.cfg
         d = self.data
-        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa)
+        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
         if not self.describing:
             return model.transmissibility(d.omega)
         res = model.response(d.omega, d.amplitude_m, start=self._last, tol=self.tol)
@@ -190,7 +184,8 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
         pooled = sum(e * d.frequency_hz.size for e, d in zip(per, datasets, strict=True)) / n_total
         return pooled, per
 
-    if not np.isfinite(eps_at(kv1)[0]):
+    eps1, per1 = eps_at(kv1)
+    if not np.isfinite(eps1):
         raise InputError(", ".join(d.source for d in datasets),
                          "the model or the transmissibilities overflow: Eq. 8 is not finite")
     lo, hi = np.log10(kv1 / bounds_factor), np.log10(kv1 * bounds_factor)
@@ -198,7 +193,6 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
                           options={"xatol": 1e-5})
     kv = float(10.0**opt.x)
     eps_min, per_min = eps_at(kv)
-    eps1, per1 = eps_at(kv1)
     # profile interval: where 3n·ln(ε/ε_min) crosses χ²₁(0.95), found by root bracketing in log k_v
     def g(x: float) -> float:
         return 3 * n_total * np.log(eps_at(10.0**x)[0] / eps_min) - CHI2_1_95

@@ -72,7 +72,8 @@ class ModalModel:
         cfg = with_params(self.cfg, values) if values else self.cfg
         out = {}
         for mc in self.data.mass_configs():
-            model = halfcar_from_config(cfg, mc, self.data.arrangement, self.data.mean_pressure_Pa)
+            model = halfcar_from_config(cfg, mc, self.data.arrangement, self.data.mean_pressure_Pa,
+                                        self.data.source or "modal data")
             res = model.modes(guesses=self._last.get(mc))
             missing = [m for m in MODES if m not in {x.name for x in res.modes}]
             if missing:

@@ -35,11 +35,14 @@ def mechanics_from_config(cfg: RigConfig, mass_config: int, with_hydraulics: boo
     )
 
 
-def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: float) -> HydraulicSystem:
+def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: float,
+                           pressure_source: str = "--pressure") -> HydraulicSystem:
+    """The two circuits at `mean_pressure` (gauge Pa); `pressure_source` (the option or the recording that
+    gave it) is named when the pressure is at or below the precharge."""
     h = cfg.hydraulics
     acc = h.accumulator
     if mean_pressure <= acc.precharge:
-        raise InputError("--pressure", f"mean pressure {mean_pressure / 1e5:g} bar is at or below the "
+        raise InputError(pressure_source, f"mean pressure {mean_pressure / 1e5:g} bar is at or below the "
                          f"accumulator precharge {acc.precharge / 1e5:g} bar (diaphragm bottomed)")
     fluid = FluidProps(h.fluid.density, h.fluid.viscosity, h.fluid.bulk_modulus)
 
@@ -76,13 +79,14 @@ def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: floa
 
 
 def halfcar_from_config(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
-                        mean_pressure: float | None = None) -> HalfCar:
-    """The linear model of one setup.  `arrangement`/`mean_pressure` (gauge Pa) override the config."""
+                        mean_pressure: float | None = None, pressure_source: str = "--pressure") -> HalfCar:
+    """The linear model of one setup.  `arrangement`/`mean_pressure` (gauge Pa) override the config;
+    `pressure_source` names where that pressure came from, should it be unusable."""
     arrangement = arrangement or cfg.hydraulics.arrangement
     p = cfg.hydraulics.mean_pressure if mean_pressure is None else mean_pressure
     with_h = arrangement != "none"
     mech = mechanics_from_config(cfg, mass_config, with_hydraulics=with_h)
-    hyd = hydraulics_from_config(cfg, arrangement, p) if with_h else None
+    hyd = hydraulics_from_config(cfg, arrangement, p, pressure_source) if with_h else None
     tm = cfg.effects.top_mount_compliance
     mount = TopMount(tm.stiffness, tm.damping, tm.loss_factor) if tm is not None else None
     vn = cfg.effects.valve_nonlinearity
