@@ -22,7 +22,6 @@ from hiscli.cli.common import (
 from hiscli.config import config_to_si_dict
 from hiscli.fitting.forced import fit_forced_params, fit_theory2, model_curve, table4
 from hiscli.fitting.params import Param, get_param
-from hiscli.io.csvdata import write_transmissibility_csv
 from hiscli.report.figures import plot_profile, plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
@@ -95,15 +94,7 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
                 if d.sigma is not None:
                     cols[f"{ch}_std"] = d.sigma[:, j]
             pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
-            # the measured |T| and σ in the input format (setup as `# key: value` lines): it reads back
-            meta = {"arrangement": d.arrangement, "mass_config": d.mass_config,
-                    "mean_pressure_Pa": d.mean_pressure_Pa, "source": Path(d.source).name,
-                    **({"amplitude_m": d.amplitude_m} if d.amplitude_m is not None else {}),
-                    "synthetic": d.synthetic}
-            std = ({f"{ch}_std": d.sigma[:, j] for j, ch in enumerate(("wheel_right", "bounce", "roll"))}
-                   if d.sigma is not None else None)
-            write_transmissibility_csv(tmp / f"measured_{stem}.csv", d.frequency_hz, *d.magnitude.T,
-                                       meta=meta, extra_columns=std)
+            d.to_csv(tmp / f"measured_{stem}.csv")  # the measured |T| in the input format: it reads back
             dense = hz_to_rad(np.linspace(0.05, fmax, 400))
             c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
             c2 = model_curve(cfg, d, fit.k_v, dense, describing)

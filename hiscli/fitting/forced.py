@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -104,6 +105,19 @@ class FRFData:
                    mass_config=int(m["mass_config"]), mean_pressure_Pa=float(m["mean_pressure_Pa"]),
                    sigma=sigma, amplitude_m=float(amp) if amp is not None else None, source=table.source,
                    synthetic=str(m.get("synthetic", "")).lower() == "true")
+
+
+    def to_csv(self, path: str | Path) -> None:
+        """The inverse of `from_table`: |T|, σ and the setup as a transmissibility CSV (`# key: value`)."""
+        from hiscli.io.csvdata import write_transmissibility_csv
+
+        meta = {"arrangement": self.arrangement, "mass_config": self.mass_config,
+                "mean_pressure_Pa": self.mean_pressure_Pa, "source": Path(self.source).name,
+                **({"amplitude_m": self.amplitude_m} if self.amplitude_m is not None else {}),
+                "synthetic": self.synthetic}
+        std = ({f"{c}_std": self.sigma[:, j] for j, c in enumerate(CHANNELS)} if self.sigma is not None
+               else None)
+        write_transmissibility_csv(path, self.frequency_hz, *self.magnitude.T, meta=meta, extra_columns=std)
 
 
 def model_curve(cfg: RigConfig, data: FRFData, k_v: float, omega: np.ndarray,
