@@ -482,7 +482,7 @@ def df_to_html(df: pd.DataFrame) -> str:
 def csv_table_html(csv: Path, max_rows: int = MAX_TABLE_ROWS) -> str | None:
     """A CSV table as HTML; None if it cannot be read."""
     try:
-        df = pd.read_csv(csv, comment="#")  # `# key: value` setup lines (transmissibility CSVs)
+        df = pd.read_csv(csv)
     except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
         return None
     note = ""
