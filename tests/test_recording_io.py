@@ -332,7 +332,7 @@ RAND = np.random.default_rng(4)
 DEFECTS = [
     # root attributes: wrong values
     ("format-wrong", "decay", set_attr("format", "his-recordings"), "", "expected 'his-recording'"),
-    ("format-version-2", "decay", set_attr("format_version", 2), "", "format_version is 2, not supported"),
+    ("format-version-3", "decay", set_attr("format_version", 3), "", "format_version is 3, not supported"),
     ("kind-unknown", "decay", set_attr("kind", "impulse"), "", "kind is 'impulse'"),
     ("arrangement-unknown", "decay", set_attr("arrangement", "oppositional"), "", "arrangement is"),
     ("mass-config-zero", "decay", set_attr("mass_config", 0), "", "mass_config is 0"),

@@ -1,4 +1,4 @@
-"""Read and write rig recordings: HDF5 files in the format of specs/recording-format.md (version 1).
+"""Read and write rig recordings: HDF5 files in the format of specs/recording-format.md (versions 1, 2).
 
 `read_recording` accepts any file that follows the format, whoever wrote it, and refuses one that breaks
 it with an `InputError` naming the file, the object (root, group or member) and the one thing wrong.
@@ -9,6 +9,13 @@ Layout (see the spec for meanings)::
     /                     root attributes: format, format_version, kind, arrangement, ...
     /events/000, 001, ... free decay: dataset `acceleration`, attrs impulse_side [, impulse_time_s]
     /steps/000, 001, ...  stepped sine: dataset `acceleration`, attrs frequency_Hz, amplitude_m
+    /runs/000, 001, ...   broadband (v2): dataset `acceleration`, attrs excitation, band_Hz, amplitude_m
+
+Version 2 adds channels beyond the four accelerometers, with units in the root attribute
+`channel_units`.  The reader converts every channel of a known name to SI (the four accelerometers to
+m/s², `drive` to m, `pressure_*` to Pa, `force_*` to N) and sets `channel_units` to those SI strings;
+channels of other names keep their values and unit strings.  `write_recording` writes version 1 when the
+recording is one (four-or-fewer accelerometer channels, no `channel_units`, not broadband), else 2.
 """
 
 from __future__ import annotations
@@ -25,13 +32,25 @@ import h5py
 import numpy as np
 
 from hiscli.errors import InputError
-from hiscli.io.types import CHANNELS, Event, Recording, Step
-from hiscli.units import MAX_PRESSURE
+from hiscli.io.types import (
+    CHANNELS,
+    EXCITATIONS,
+    SI_UNIT,
+    Event,
+    Recording,
+    Run,
+    Step,
+    default_unit,
+    known_dimension,
+)
+from hiscli.units import MAX_PRESSURE, ureg
 
 FORMAT = "his-recording"
-FORMAT_VERSION = 1  # the version written
-SUPPORTED_VERSIONS = (1,)  # the versions read
-KINDS = ("free-decay", "stepped-sine")
+FORMAT_VERSION = 1  # the version written for a recording version 1 can hold
+FORMAT_VERSION_2 = 2  # written for extra channels, channel_units or kind broadband
+SUPPORTED_VERSIONS = (1, 2)  # the versions read
+KINDS = ("free-decay", "stepped-sine", "broadband")
+V2_KINDS = ("broadband",)
 ARRANGEMENTS = ("anti-oppositional", "anti-synchronous", "none")
 IMPULSE_SIDES = ("left", "right")
 
@@ -39,17 +58,23 @@ IMPULSE_SIDES = ("left", "right")
 NEEDED_CHANNELS = {
     "free-decay": ("sprung_left", "sprung_right"),
     "stepped-sine": CHANNELS,
+    "broadband": (*CHANNELS, "drive"),
 }
-GROUP = {"free-decay": "events", "stepped-sine": "steps"}
+GROUP = {"free-decay": "events", "stepped-sine": "steps", "broadband": "runs"}
 MEMBER_ATTRS = {
     "free-decay": ("impulse_side", "impulse_time_s"),
     "stepped-sine": ("frequency_Hz", "amplitude_m"),
+    "broadband": ("excitation", "band_Hz", "amplitude_m"),
 }
 
 # Enough data to analyse.
 MIN_DECAY_SAMPLES = 64  # per free-decay event
 MIN_STEP_SAMPLES = 16  # per stepped-sine step
 MIN_STEP_CYCLES = 2.0  # full cycles of the step frequency, duration = n_samples / sample_rate_Hz
+MIN_RUN_CYCLES = 4.0  # broadband: cycles of the lowest band frequency in a run
+
+STANDARD_GRAVITY = 9.80665  # m/s²: `g` on an acceleration channel (pint's `g` is the gram)
+GRAVITY_NAMES = ("g", "g0", "g_0", "gn", "g_n")
 
 # Refuse a file whose datasets would need more memory than this (bytes, all datasets together).
 # Looked up at each call, so tests and callers may change it.
@@ -72,6 +97,7 @@ REQUIRED_ATTRS = (
 )
 OPTIONAL_STR_ATTRS = ("rig", "description", "created", "software")
 OPTIONAL_BOOL_ATTRS = ("synthetic",)
+V2_ATTRS = ("channel_units",)  # root attributes version 2 defines (an unknown attribute in version 1)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -147,7 +173,12 @@ def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
             raise InputError(src, f"root attribute {name} is missing{hint}")
         raw[name] = _get_attr(f, name, src, "root attribute")
     root = _check_root(raw, src)
-    extras = _extra_attrs(f, src)
+    v2 = root["format_version"] == FORMAT_VERSION_2
+    extras = _extra_attrs(f, src, v2)
+    units, factors = None, None
+    if v2:
+        stored = _get_attr(f, "channel_units", src, "root attribute") if "channel_units" in f.attrs else None
+        units, factors = _check_units(stored, root["channels"], src)
 
     kind, fs = root["kind"], root["sample_rate_Hz"]
     gname = GROUP[kind]
@@ -186,19 +217,25 @@ def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
         }
         members.append((name, where, ds, _check_member(kind, member_attrs, n, fs, where)))
 
-    # Pass 2: load the samples and check they are finite.
-    events, steps = [], []
+    # Pass 2: load the samples, convert known channels to SI (version 2) and check they are finite.
+    events, steps, runs = [], [], []
     for name, where, ds, attrs in members:
         try:
             data = ds[()]
         except (OSError, ValueError, TypeError) as exc:
             raise InputError(where, f"cannot read dataset acceleration ({_first_line(exc)})") from None
         data = data.astype(data.dtype.newbyteorder("="), copy=False)  # native byte order
+        if factors is not None:
+            for j, k in enumerate(factors):
+                if k != 1.0:
+                    data[:, j] *= k
         _check_finite(data, root["channels"], fs, where)
         if kind == "free-decay":
             events.append(Event(data, attrs["impulse_side"], attrs["impulse_time_s"], name=name))
-        else:
+        elif kind == "stepped-sine":
             steps.append(Step(data, attrs["frequency_Hz"], attrs["amplitude_m"], name=name))
+        else:
+            runs.append(Run(data, attrs["excitation"], attrs["band_Hz"], attrs["amplitude_m"], name=name))
 
     return Recording(
         kind=kind,
@@ -213,6 +250,8 @@ def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
         steps=steps,
         attrs=extras,
         source=src,
+        runs=runs,
+        channel_units=units,
     )
 
 
@@ -231,11 +270,11 @@ def _get_attr(obj: h5py.HLObject, name: str, where: str, label: str) -> Any:
         raise InputError(where, f"{label} {name} cannot be read ({_first_line(exc)})") from None
 
 
-def _extra_attrs(f: h5py.File, src: str) -> dict:
+def _extra_attrs(f: h5py.File, src: str, v2: bool = False) -> dict:
     """Optional root attributes (type-checked) and unknown ones (kept as read, unreadable ones skipped)."""
     out: dict = {}
     for name in f.attrs:
-        if name in REQUIRED_ATTRS:
+        if name in REQUIRED_ATTRS or (v2 and name in V2_ATTRS):
             continue
         if name in OPTIONAL_STR_ATTRS or name in OPTIONAL_BOOL_ATTRS:
             out[name] = _get_attr(f, name, src, "root attribute")
@@ -280,6 +319,8 @@ def _check_root(raw: Mapping[str, Any], where: str) -> dict:
         )
     kind = _as_str(raw["kind"], where, f"{a} kind")
     _one_of(kind, KINDS, where, f"{a} kind")
+    if kind in V2_KINDS and version < FORMAT_VERSION_2:
+        raise InputError(where, f"{a} kind is {kind!r}, which needs format_version 2 (file says {version})")
     arrangement = _as_str(raw["arrangement"], where, f"{a} arrangement")
     _one_of(arrangement, ARRANGEMENTS, where, f"{a} arrangement")
     dampers = _as_bool(raw["dampers_installed"], where, f"{a} dampers_installed")
@@ -294,7 +335,7 @@ def _check_root(raw: Mapping[str, Any], where: str) -> dict:
     fs = _as_real(raw["sample_rate_Hz"], where, f"{a} sample_rate_Hz")
     if not (math.isfinite(fs) and fs > 0):
         raise InputError(where, f"{a} sample_rate_Hz is {fs}, must be finite and > 0")
-    channels = _as_channels(raw["channels"], where)
+    channels = _as_channels(raw["channels"], where, version)
     missing = [c for c in NEEDED_CHANNELS[kind] if c not in channels]
     if missing:
         raise InputError(where, f"{a} channels lacks {', '.join(missing)}, which a {kind} file needs")
@@ -302,6 +343,7 @@ def _check_root(raw: Mapping[str, Any], where: str) -> dict:
     if not (math.isfinite(offset) and offset > 0):
         raise InputError(where, f"{a} sprung_sensor_offset_m is {offset}, must be finite and > 0")
     return {
+        "format_version": version,
         "kind": kind,
         "arrangement": arrangement,
         "dampers_installed": dampers,
@@ -313,8 +355,8 @@ def _check_root(raw: Mapping[str, Any], where: str) -> dict:
     }
 
 
-def _as_channels(value: Any, where: str) -> list[str]:
-    """A 1-D array (or list) of channel names, bytes or unicode; known names, each once."""
+def _as_channels(value: Any, where: str, version: int = FORMAT_VERSION) -> list[str]:
+    """A 1-D array (or list) of channel names, bytes or unicode, each once; in version 1 known names only."""
     label = "root attribute channels"
     if isinstance(value, (list, tuple)):
         value = np.array(value, dtype=object)
@@ -331,8 +373,13 @@ def _as_channels(value: Any, where: str) -> list[str]:
             raise InputError(where, f"{label} must be an array of strings, got {_describe(value)}")
         names.append(item.rstrip(" \0"))  # fixed-length strings may be space- or NUL-padded
     for name in names:
-        if name not in CHANNELS:
-            raise InputError(where, f"{label} holds unknown channel {name!r} (known: {', '.join(CHANNELS)})")
+        if version < FORMAT_VERSION_2 and name not in CHANNELS:
+            extra = " (extra channels need format_version 2)" if known_dimension(name) else ""
+            raise InputError(
+                where, f"{label} holds unknown channel {name!r} (known: {', '.join(CHANNELS)}){extra}"
+            )
+        if not name:
+            raise InputError(where, f"{label} holds an empty channel name")
         if names.count(name) > 1:
             raise InputError(where, f"{label} names channel {name!r} more than once")
     return names
@@ -353,6 +400,54 @@ def _check_array_meta(shape: tuple | None, dtype: np.dtype, n_channels: int, whe
         raise InputError(where, f"{ds} has {shape[1]} columns but root attribute channels names {n_channels}")
 
 
+def _check_units(value: Any, channels: list[str], where: str) -> tuple[list[str], list[float]]:
+    """Version 2 `channel_units`: one pint string per channel.  Returns (units as held in memory, factors
+    to SI per column).  Known channels must have their dimension (accelerometers m/s², where `g` is the
+    standard gravity; drive length; pressure_* pressure; force_* force) and become SI; others are kept.
+    Absent (None), every channel is taken in the SI unit of its name."""
+    label = "root attribute channel_units"
+    if value is None:
+        return [default_unit(c) for c in channels], [1.0] * len(channels)
+    if isinstance(value, (list, tuple)):
+        value = np.array(value, dtype=object)
+    if not isinstance(value, np.ndarray) or value.ndim != 1:
+        raise InputError(where, f"{label} must be a 1-D array of strings, got {_describe(value)}")
+    if value.size != len(channels):
+        raise InputError(where, f"{label} holds {value.size} units but root attribute channels names "
+                                f"{len(channels)} channels")
+    units, factors = [], []
+    for name, item in zip(channels, value.tolist(), strict=True):
+        unit = _as_str(item, where, f"{label} of channel {name}").strip(" \0")
+        dim = known_dimension(name)
+        if dim is None:
+            units.append(unit)
+            factors.append(1.0)
+            continue
+        factors.append(_si_factor(unit, dim, where, f"{label} of channel {name}"))
+        units.append(SI_UNIT[dim])
+    return units, factors
+
+
+def _si_factor(unit: str, dim: str, where: str, label: str) -> float:
+    """The factor taking a value in `unit` to the SI unit of `dim` (pint; `g` for an acceleration is the
+    standard gravity).  Offset units (°C) cannot occur: no known dimension has one."""
+    target = SI_UNIT[dim]
+    if dim == "acceleration" and unit in GRAVITY_NAMES:
+        return STANDARD_GRAVITY
+    if not unit:
+        raise InputError(where, f"{label} is empty (a {dim} needs a unit compatible with {target})")
+    try:
+        factor = float(ureg().Quantity(1.0, unit).to(target).magnitude)
+    except Exception as exc:  # pint raises several types for unparsable or incompatible units
+        art = "an" if dim[0] in "aeiou" else "a"
+        kind = f"is not {art}" if "Dimensionality" in type(exc).__name__ else f"cannot be read as {art}"
+        raise InputError(where, f"{label} is {unit!r}, which {kind} {dim} unit (expected units "
+                                f"compatible with {target})") from None
+    if not (math.isfinite(factor) and factor > 0):
+        raise InputError(where, f"{label} is {unit!r}, not a usable {dim} unit")
+    return factor
+
+
 def _check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
     """The attributes of one event or step, and whether it holds enough samples to analyse."""
     duration = n / fs
@@ -371,6 +466,8 @@ def _check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where:
         if n < MIN_DECAY_SAMPLES:
             raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_DECAY_SAMPLES})")
         return {"impulse_side": side, "impulse_time_s": t_imp}
+    if kind == "broadband":
+        return _check_run(attrs, n, fs, where)
 
     for name in ("frequency_Hz", "amplitude_m"):
         if name not in attrs:
@@ -395,6 +492,33 @@ def _check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where:
             f"too few to analyse (at least {MIN_STEP_CYCLES:g} full cycles)",
         )
     return {"frequency_Hz": freq, "amplitude_m": amp}
+
+
+def _check_run(attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
+    """The attributes of one broadband run: excitation, band_Hz [low, high] and amplitude_m."""
+    for name in MEMBER_ATTRS["broadband"]:
+        if name not in attrs:
+            raise InputError(where, f"attribute {name} is missing")
+    exc = _as_str(attrs["excitation"], where, "attribute excitation")
+    _one_of(exc, EXCITATIONS, where, "attribute excitation")
+    band = attrs["band_Hz"]
+    band = np.asarray(band) if isinstance(band, (list, tuple, np.ndarray)) else band
+    if not (isinstance(band, np.ndarray) and band.shape == (2,) and band.dtype.kind in "fiu"):
+        raise InputError(where, f"attribute band_Hz must be two numbers [low, high], got {_describe(band)}")
+    lo, hi = float(band[0]), float(band[1])
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+        raise InputError(where, f"attribute band_Hz is [{lo:g}, {hi:g}], need 0 < low < high")
+    if hi >= fs / 2:
+        raise InputError(where, f"attribute band_Hz is [{lo:g}, {hi:g}], its high end not below the "
+                                f"Nyquist frequency {fs / 2:g} Hz")
+    amp = _as_real(attrs["amplitude_m"], where, "attribute amplitude_m")
+    if not (math.isfinite(amp) and amp > 0):
+        raise InputError(where, f"attribute amplitude_m is {amp}, must be finite and > 0")
+    cycles = n / fs * lo
+    if cycles < MIN_RUN_CYCLES * (1 - 1e-9):
+        raise InputError(where, f"holds {n / fs:g} s ({n} samples), too short for the band's low end "
+                                f"{lo:g} Hz (at least {MIN_RUN_CYCLES:g} cycles, {MIN_RUN_CYCLES / lo:g} s)")
+    return {"excitation": exc, "band_Hz": (lo, hi), "amplitude_m": amp}
 
 
 def _check_finite(data: np.ndarray, channels: list[str], fs: float, where: str) -> None:
@@ -424,11 +548,19 @@ def _check_optional(attrs: dict, where: str) -> None:
             ) from None
 
 
+def version_of(rec: Recording) -> int:
+    """The format version `write_recording` writes: 2 for extra channels, channel_units or broadband."""
+    extra = any(c not in CHANNELS for c in rec.channels)
+    v2 = extra or rec.channel_units is not None or rec.kind in V2_KINDS
+    return FORMAT_VERSION_2 if v2 else FORMAT_VERSION
+
+
 def _check_recording(rec: Recording, where: str) -> None:
     """Check an in-memory recording as the reader checks a file (used before writing)."""
+    version = version_of(rec)
     raw = {
         "format": FORMAT,
-        "format_version": FORMAT_VERSION,
+        "format_version": version,
         "kind": rec.kind,
         "arrangement": rec.arrangement,
         "dampers_installed": rec.dampers_installed,
@@ -440,20 +572,28 @@ def _check_recording(rec: Recording, where: str) -> None:
     }
     root = _check_root(raw, where)
     _check_optional(dict(rec.attrs), where)
+    if version == FORMAT_VERSION_2:
+        _check_units(rec.channel_units, root["channels"], where)
     kind, fs, gname = root["kind"], root["sample_rate_Hz"], GROUP[root["kind"]]
-    members = rec.events if kind == "free-decay" else rec.steps
+    members = rec.members
     if not members:
         raise InputError(f"{where}:/{gname}", f"group has no members (a {kind} recording needs {gname})")
     for i, m in enumerate(members):
         mwhere = f"{where}:/{gname}/{i:03d}"
         data = np.asarray(m.acceleration)
         _check_array_meta(data.shape, data.dtype, len(root["channels"]), mwhere)
-        if isinstance(m, Event):
-            attrs = {"impulse_side": m.impulse_side, "impulse_time_s": m.impulse_time_s}
-        else:
-            attrs = {"frequency_Hz": m.frequency_hz, "amplitude_m": m.amplitude_m}
-        _check_member(kind, attrs, data.shape[0], fs, mwhere)
+        _check_member(kind, _member_attrs(m), data.shape[0], fs, mwhere)
         _check_finite(data, root["channels"], fs, mwhere)
+
+
+def _member_attrs(m: Event | Step | Run) -> dict:
+    """A member's attributes as the file names them."""
+    if isinstance(m, Event):
+        return {"impulse_side": m.impulse_side, "impulse_time_s": m.impulse_time_s}
+    if isinstance(m, Run):
+        return {"excitation": m.excitation, "band_Hz": np.asarray(m.band_hz, dtype=float),
+                "amplitude_m": m.amplitude_m}
+    return {"frequency_Hz": m.frequency_hz, "amplitude_m": m.amplitude_m}
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -461,11 +601,12 @@ def _check_recording(rec: Recording, where: str) -> None:
 
 
 def _write_open_file(f: h5py.File, rec: Recording) -> None:
+    version = version_of(rec)
     for name, value in rec.attrs.items():
-        if name not in REQUIRED_ATTRS and value is not None:
+        if name not in REQUIRED_ATTRS and value is not None and not (version == 2 and name in V2_ATTRS):
             f.attrs[name] = value
     f.attrs["format"] = FORMAT
-    f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+    f.attrs["format_version"] = np.int64(version)
     f.attrs["kind"] = rec.kind
     f.attrs["arrangement"] = rec.arrangement
     f.attrs["dampers_installed"] = np.bool_(rec.dampers_installed)
@@ -474,10 +615,14 @@ def _write_open_file(f: h5py.File, rec: Recording) -> None:
     f.attrs["sample_rate_Hz"] = np.float64(rec.sample_rate_Hz)
     f.attrs.create("channels", data=[str(c) for c in rec.channels], dtype=h5py.string_dtype())
     f.attrs["sprung_sensor_offset_m"] = np.float64(rec.sprung_sensor_offset_m)
+    if version == FORMAT_VERSION_2:
+        units = rec.channel_units
+        if units is None:
+            units = [default_unit(c) for c in rec.channels]
+        f.attrs.create("channel_units", data=[str(u) for u in units], dtype=h5py.string_dtype())
 
     group = f.create_group(GROUP[rec.kind])
-    members = rec.events if rec.kind == "free-decay" else rec.steps
-    for i, m in enumerate(members):
+    for i, m in enumerate(rec.members):
         g = group.create_group(f"{i:03d}")
         g.create_dataset(
             "acceleration",
@@ -490,6 +635,10 @@ def _write_open_file(f: h5py.File, rec: Recording) -> None:
             g.attrs["impulse_side"] = m.impulse_side
             if m.impulse_time_s is not None:
                 g.attrs["impulse_time_s"] = np.float64(m.impulse_time_s)
+        elif isinstance(m, Run):
+            g.attrs["excitation"] = m.excitation
+            g.attrs["band_Hz"] = np.asarray(m.band_hz, dtype=np.float64)
+            g.attrs["amplitude_m"] = np.float64(m.amplitude_m)
         else:
             g.attrs["frequency_Hz"] = np.float64(m.frequency_hz)
             g.attrs["amplitude_m"] = np.float64(m.amplitude_m)
