@@ -118,3 +118,27 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
     echo(f"his simulate: {kind}, mass config {rec.mass_config}, {rec.arrangement}, "
          f"{rec.mean_pressure_Pa / 1e5:g} bar, {n} {'events' if kind == 'free-decay' else 'steps'}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
+
+
+# --- DAQ-like output: `his simulate --daq FORMAT` (the import helper's block; logic in hiscli/rig/daq.py) ---
+def _with_daq(cmd: click.Command) -> click.Command:
+    """Add --daq: one continuous acquisition file per test, its import map and truth beside it."""
+    cmd.params.insert(-3, click.Option(
+        ["--daq"], type=click.Choice(["csv", "tdms", "uff", "mdf"]), default=None,
+        help="Write the test as one continuous DAQ file (idle time, pushes or steps with transitions, "
+             "DAQ units, offsets, drift) in this format, with <out>.map.yaml and .truth.json beside it; "
+             "--out names the file (.csv, .tdms, .uff, .mf4).  Import it with `his import`."))
+    plain = cmd.callback
+
+    def callback(daq=None, **kw):
+        if daq is None:
+            return plain(**kw)
+        from hiscli.rig.daq import simulate_daq_cli
+
+        return simulate_daq_cli(daq, **kw)
+
+    cmd.callback = callback
+    return cmd
+
+
+command = _with_daq(command)

@@ -1,0 +1,331 @@
+"""`his import`: acquisition files + import map -> a recording (specs/daq-import.md).
+
+    read (hiscli.io.daq)  ->  map to rig channels in SI (hiscli.io.importmap)  ->  checks
+    ->  events or steps (hiscli.io.segment)  ->  offset and drift removed per member  ->  Recording
+
+Each SOURCE is read, checked and segmented alone; their events or steps are joined in the order given.
+Offset and drift, per member and channel: free decay, the line through the quiet samples (pre-trigger and
+the last second); stepped sine, c0 + c1·t of the least-squares fit c0 + c1 t + a cos ωt + b sin ωt.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+import hiscli
+from hiscli.errors import InputError
+from hiscli.io.checks import (
+    Finding,
+    data_problems,
+    gap_problems,
+    overlap,
+    polarity_free,
+    polarity_stepped,
+)
+from hiscli.io.daq import SourceOptions, read_source
+from hiscli.io.daq.base import RATE_TOL
+from hiscli.io.importmap import ImportMap, channel_factor
+from hiscli.io.segment import Span, find_events, find_steps
+from hiscli.io.types import CHANNELS, Event, Recording, Step
+
+MIN_STEP_CYCLES = 2.0  # fewer: the step is dropped (the format needs 2)
+FEW_CYCLES = 10.0  # fewer: a warning
+MIN_DECAY_S = 0.5  # a decay shorter than this after the impulse is dropped
+
+
+@dataclass
+class SourceRecord:
+    """One source mapped to rig channels, in SI, on one time base."""
+
+    path: str
+    fs: float
+    t0: float
+    data: dict[str, np.ndarray]
+    units: dict[str, str]
+    problems: list = field(default_factory=list)  # (start, end, Finding)
+
+
+@dataclass
+class ImportResult:
+    recording: Recording
+    members: list[dict]
+    findings: list[Finding]
+    records: list[SourceRecord]
+    spans: list[list[Span]]
+
+    def table(self) -> pd.DataFrame:
+        return pd.DataFrame([{k: v for k, v in m.items() if not isinstance(v, dict)} for m in self.members])
+
+    def as_dict(self) -> dict:
+        key = "events" if self.recording.kind == "free-decay" else "steps"
+        return {"kind": self.recording.kind, key: self.members,
+                "checks": [f.as_dict() for f in self.findings]}
+
+
+def _options(m: ImportMap) -> SourceOptions:
+    s = m.source
+    return SourceOptions(format=s.format, time_column=s.time_column, sample_rate_hz=s.sample_rate,
+                         group=s.group)
+
+
+def map_source(path: Path, m: ImportMap, map_where: str) -> SourceRecord:
+    """Read one source and map its channels to the rig's, in SI, on one time base."""
+    src = read_source(path, _options(m))
+    chans = {rig: src.get(cm.source, f"{map_where}: channels.{rig}.from") for rig, cm in m.channels.items()}
+    for ch in chans.values():
+        if ch.rate_hz is None:
+            raise InputError(f"{path}: {ch.name}", "no sample rate: give source.time_column or "
+                                                  "source.sample_rate in the map")
+    rates = {rig: ch.rate_hz for rig, ch in chans.items()}
+    r0 = max(rates.values())
+    mixed = any(abs(r - r0) > RATE_TOL * r0 for r in rates.values())
+    gaps = []
+    if mixed and m.source.resample is False:
+        desc = ", ".join(f"{chans[r].name} {rates[r]:g} Hz" for r in rates)
+        raise InputError(str(path), f"mixed sample rates ({desc}); set source.resample in the map to "
+                                    "resample them to one time base")
+    if mixed or (m.source.resample not in (False, True)):
+        fs = r0 if m.source.resample is True else float(m.source.resample)
+        t_lo = max(ch.t0_s for ch in chans.values())
+        t_hi = min(ch.t0_s + (len(ch.values) - 1) / ch.rate_hz for ch in chans.values())
+        t = t_lo + np.arange(int(math.floor((t_hi - t_lo) * fs)) + 1) / fs
+        raw = {rig: np.interp(t, ch.time(), ch.values) for rig, ch in chans.items()}
+        t0 = t_lo
+    else:
+        fs = r0
+        n = min(len(ch.values) for ch in chans.values())
+        raw = {rig: ch.values[:n] for rig, ch in chans.items()}
+        t0 = next(iter(chans.values())).t0_s
+        gaps = next(iter(chans.values())).gaps
+    if min(len(v) for v in raw.values()) < 2:
+        raise InputError(str(path), "is empty (fewer than 2 samples)")
+    data, units, problems = {}, {}, []
+    for rig, v in raw.items():
+        fac, unit = channel_factor(rig, m.channels[rig])
+        problems += data_problems(rig, v, fs, str(path))  # on the stored values (flat tops are exact there)
+        data[rig] = v * fac
+        units[rig] = unit
+    problems += gap_problems(gaps, t0, fs, str(path), "time")
+    return SourceRecord(str(path), fs, t0, data, units, problems)
+
+
+def _filled(x: np.ndarray) -> np.ndarray:
+    bad = np.isnan(x)
+    if not bad.any():
+        return x
+    i = np.arange(len(x))
+    return np.interp(i, i[~bad], x[~bad]) if (~bad).any() else np.zeros_like(x)
+
+
+def _line(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    if len(t) < 2:
+        return (float(x.mean()) if len(x) else 0.0), 0.0
+    c1, c0 = np.polyfit(t, x, 1)
+    return float(c0), float(c1)
+
+
+def _sine_trend(x: np.ndarray, fs: float, f: float) -> tuple[float, float, complex]:
+    t = np.arange(len(x)) / fs
+    w = 2 * np.pi * f
+    A = np.column_stack([np.ones_like(t), t, np.cos(w * t), np.sin(w * t)])
+    c = np.linalg.lstsq(A, x, rcond=None)[0]
+    return float(c[0]), float(c[1]), complex(c[2], -c[3])
+
+
+def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResult:
+    kind = m.setup.kind
+    records = [map_source(Path(p), m, map_where) for p in sources]
+    fs = records[0].fs
+    for r in records[1:]:
+        if abs(r.fs - fs) > RATE_TOL * fs:
+            raise InputError(r.path, f"sample rate {r.fs:g} Hz differs from {records[0].path} ({fs:g} Hz)")
+    rigs = [c for c in CHANNELS if c in m.channels] + [c for c in m.channels if c not in CHANNELS]
+    findings: list[Finding] = []
+    members: list[dict] = []
+    arrays: list = []
+    all_spans: list[list[Span]] = []
+    for i_src, rec in enumerate(records):
+        filled = {k: _filled(v) for k, v in rec.data.items()}
+        spans = _segment(m, rec, filled, i_src)
+        names_start = len(members)
+        spans = _screen(spans, rec, kind, findings, names_start)
+        for span in spans:
+            name = f"{len(members):03d}"
+            for a, b, f in rec.problems:
+                if overlap(a, b, span.start, span.end):
+                    f.member = name
+                    raise InputError(f"{rec.path}: {f.channel}", f"{f.message}, inside "
+                                     f"{'event' if kind == 'free-decay' else 'step'} {name} "
+                                     f"({span.start / fs:.3f}–{span.end / fs:.3f} s): unusable")
+            block, info = _member(m, rec, filled, span, rigs)
+            members.append({"name": name, "source": rec.path, "start_s": span.start / fs + rec.t0,
+                            "end_s": span.end / fs + rec.t0, **info})
+            arrays.append((block, span))
+        for _, _, f in rec.problems:
+            if f.member is None:
+                findings.append(f)
+        findings += _polarity(kind, rec, members[names_start:])
+        all_spans.append(spans)
+    if not members:
+        raise InputError(", ".join(map(str, sources)),
+                         f"no {'push (free-decay event)' if kind == 'free-decay' else 'step'} found")
+    findings += _offset_summary(members, rigs, kind)
+    rec_out = _recording(m, arrays, members, rigs, records, fs, sources)
+    return ImportResult(rec_out, members, findings, records, all_spans)
+
+
+def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int) -> list[Span]:
+    fs, seg = rec.fs, m.segment
+    if m.setup.kind == "free-decay":
+        return find_events(np.column_stack([filled["sprung_left"], filled["sprung_right"]]), fs,
+                           pre_trigger_s=seg.pre_trigger, threshold=seg.threshold)
+    if m.setup.steps is not None:
+        from hiscli.io.segment import refine_frequency
+
+        ref = filled.get("drive", filled["wheel_left"])
+        out = []
+        for j, st in enumerate(m.setup.steps):
+            if st.file != i_src:
+                continue
+            a, b = int(round((st.start - rec.t0) * fs)), int(round((st.end - rec.t0) * fs))
+            if not (0 <= a < b <= len(ref)):
+                raise InputError(f"setup.steps.{j}", f"{st.start:g}–{st.end:g} s is outside {rec.path}")
+            f = st.frequency
+            if f is None:
+                from hiscli.io.segment import as_displacement
+
+                y = ref if "drive" in filled else as_displacement(ref, fs)
+                spec = np.abs(np.fft.rfft((y[a:b] - y[a:b].mean()) * np.hanning(b - a), 8 * (b - a)))
+                f0 = float(np.fft.rfftfreq(8 * (b - a), 1 / fs)[np.argmax(spec[1:]) + 1])
+                f = refine_frequency(ref, fs, f0, a, b)
+            out.append(Span(a, b, frequency_hz=f, info={"given": True}))
+        return out
+    ref_name = "drive" if "drive" in filled else "wheel_left"
+    resp = np.column_stack([filled[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
+    return find_steps(filled[ref_name], fs, resp, ref_is_acceleration=ref_name == "wheel_left",
+                      min_step_s=seg.min_step, settle_s=seg.settle)
+
+
+def _screen(spans: list[Span], rec: SourceRecord, kind: str, findings: list, n0: int) -> list[Span]:
+    """Drop members too short to analyse; warn about few cycles."""
+    out = []
+    for s in spans:
+        if kind == "free-decay":
+            after = (s.end - s.info.get("onset", s.start)) / rec.fs
+            if after < MIN_DECAY_S:
+                findings.append(Finding("decay", rec.path, "", s.start / rec.fs, after,
+                                        f"push at t = {s.start / rec.fs:.3f} s dropped: its decay lasts only "
+                                        f"{after:.3g} s before the next push or the end"))
+                continue
+        else:
+            cyc = (s.end - s.start) / rec.fs * s.frequency_hz
+            if cyc < MIN_STEP_CYCLES:
+                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,
+                                        f"step at {s.frequency_hz:.6g} Hz (t = {s.start / rec.fs:.3f} s) "
+                                        f"dropped: {cyc:.3g} cycles of steady state"))
+                continue
+            if cyc < FEW_CYCLES:
+                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,
+                                        f"step at {s.frequency_hz:.6g} Hz (t = {s.start / rec.fs:.3f} s) "
+                                        f"holds only {cyc:.3g} cycles of steady state"))
+        out.append(s)
+    return out
+
+
+def _member(m: ImportMap, rec: SourceRecord, filled: dict, span: Span, rigs: list[str]):
+    fs = rec.fs
+    a, b = span.start, span.end
+    cols, trend = [], {}
+    t = np.arange(b - a) / fs
+    info: dict = {}
+    if m.setup.kind == "free-decay":
+        on = span.info.get("onset", a)
+        quiet = np.zeros(b - a, bool)
+        quiet[: max(0, on - a - int(0.02 * fs))] = True
+        quiet[max(0, b - a - int(fs)):] = True
+        for rig in rigs:
+            x = filled[rig][a:b]
+            if quiet.sum() >= 2:
+                c0, c1 = _line(t[quiet], x[quiet])
+            else:
+                c0, c1 = float(x[: max(1, on - a)].mean()), 0.0
+            cols.append(x - (c0 + c1 * t))
+            trend[rig] = {"offset": c0, "drift_per_s": c1}
+        info.update(impulse_side=span.impulse_side, impulse_time_s=(span.impulse_index - a) / fs,
+                    first_peak=span.info["first_peak"])
+    else:
+        X = {}
+        for rig in rigs:
+            x = filled[rig][a:b]
+            c0, c1, X[rig] = _sine_trend(x, fs, span.frequency_hz)
+            cols.append(x - (c0 + c1 * t))
+            trend[rig] = {"offset": c0, "drift_per_s": c1}
+        amp = abs(X["drive"]) if "drive" in X else m.setup.amplitude
+        if amp is None:
+            raise InputError("setup.amplitude", "a stepped-sine import without a drive channel needs "
+                                                "setup.amplitude (the nominal drive amplitude)")
+        info.update(frequency_Hz=span.frequency_hz, amplitude_m=float(amp),
+                    cycles=(b - a) / fs * span.frequency_hz)
+        if "drive" in X:
+            info["phase_wheel_left_drive_rad"] = float(np.angle(X["wheel_left"] / X["drive"]))
+    info["trend"] = trend
+    return np.column_stack(cols), info
+
+
+def _polarity(kind: str, rec: SourceRecord, members: list[dict]) -> list[Finding]:
+    if kind == "stepped-sine":
+        ph = [mm["phase_wheel_left_drive_rad"] for mm in members if "phase_wheel_left_drive_rad" in mm]
+        return polarity_stepped(np.array(ph), rec.path) if ph else []
+    peaks: dict[str, list[float]] = {"sprung_left": [], "sprung_right": []}
+    for mm in members:
+        ch = "sprung_left" if mm["impulse_side"] == "left" else "sprung_right"
+        peaks[ch].append(mm["first_peak"])
+    return polarity_free(peaks, rec.path)
+
+
+def _offset_summary(members: list[dict], rigs: list[str], kind: str) -> list[Finding]:
+    out = []
+    for rig in rigs:
+        off = np.array([mm["trend"][rig]["offset"] for mm in members])
+        dr = np.array([mm["trend"][rig]["drift_per_s"] for mm in members])
+        out.append(Finding("offset", members[0]["source"], rig, 0.0, 0.0,
+                           f"offset {off.min():.4g} to {off.max():.4g} and drift up to "
+                           f"{np.abs(dr).max():.3g} per s (SI units) removed from {len(members)} "
+                           f"{'events' if kind == 'free-decay' else 'steps'}", severity="info"))
+    return out
+
+
+def _recording(m: ImportMap, arrays, members, rigs, records, fs, sources) -> Recording:
+    s = m.setup
+    if s.impulse_sides is not None and len(s.impulse_sides) != len(members):
+        raise InputError("setup.impulse_sides", f"{len(s.impulse_sides)} sides given for {len(members)} "
+                                                "events found")
+    events, steps = [], []
+    for i, ((block, _), mm) in enumerate(zip(arrays, members, strict=True)):
+        if s.kind == "free-decay":
+            side = s.impulse_sides[i] if s.impulse_sides is not None else mm["impulse_side"]
+            mm["impulse_side"] = side
+            events.append(Event(block, side, mm["impulse_time_s"], mm["name"]))
+        else:
+            steps.append(Step(block, mm["frequency_Hz"], mm["amplitude_m"], mm["name"]))
+    units = records[0].units
+    attrs = {"description": f"imported by his import from {', '.join(Path(p).name for p in sources)}",
+             "software": f"hiscli {hiscli.__version__}",
+             "created": datetime.now(UTC).isoformat(timespec="seconds")}
+    if s.rig:
+        attrs["rig"] = s.rig
+    if s.description:
+        attrs["description"] = s.description
+    if s.synthetic is not None:
+        attrs["synthetic"] = bool(s.synthetic)
+    extra = [c for c in rigs if c not in CHANNELS]
+    return Recording(kind=s.kind, arrangement=s.arrangement, dampers_installed=s.dampers_installed,
+                     mass_config=s.mass_config, mean_pressure_Pa=s.mean_pressure, sample_rate_Hz=fs,
+                     channels=list(rigs), sprung_sensor_offset_m=s.sprung_sensor_offset, events=events,
+                     steps=steps, attrs=attrs, channel_units=[units[c] for c in rigs] if extra else None)
