@@ -38,15 +38,20 @@ from hiscli.units import hz_to_rad
 @click.option("--describing-functions/--linear", "describing", default=False, show_default=True,
               help="Model the gas law (and any nonlinear effect of the config) at the drive amplitude.")
 @click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
+@click.option("--use-phase", "use_phase", is_flag=True,
+              help="Complex Eq. 8: fit phase as well as magnitude, ε over relative complex residuals "
+                   "|T_model − T_measured|²/|T_measured|² (recordings only, not CSVs).")
 @set_option
 @out_option("results/fit-forced")
-def command(config, recordings, kv, free, describing, fmax, overrides, out, force):
-    """Fit k_v to stepped-sine transmissibilities by the paper's Eq. 8 (Theory 2).
+def command(config, recordings, kv, free, describing, fmax, use_phase, overrides, out, force):
+    """Fit k_v to stepped-sine or broadband transmissibilities by the paper's Eq. 8 (Theory 2).
 
-    RECORDINGS are stepped-sine HDF5 files or transmissibility CSVs.  Each is fitted alone, and all
-    together.  Writes table4.csv/.md/.tex (Theory 1 and Theory 2 k_v ×10⁻⁹ and ε ×10²), one
-    transmissibility CSV per recording with the measured and fitted curves, summary.json and figures
-    in the paper's form (measured transmissibilities per arrangement; measured against Theory 1 and 2).
+    RECORDINGS are stepped-sine or broadband HDF5 files or transmissibility CSVs.  A broadband
+    recording is turned into H1 transmissibilities against its drive channel, with σ and Eq. 8 weights
+    from the coherence (hiscli.analysis.broadband).  Each is fitted alone, and all together.  Writes
+    table4.csv/.md/.tex (Theory 1 and Theory 2 k_v ×10⁻⁹ and ε ×10²), one transmissibility CSV per
+    recording with the measured and fitted curves, summary.json and figures in the paper's form
+    (measured transmissibilities per arrangement; measured against Theory 1 and 2).
 
     \\b
     Examples:
@@ -67,17 +72,18 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         fits = []
         for d in datasets:
             bar.set_postfix_str(f"Theory 2: {d.label()}", refresh=False)
-            fits.append((d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label())))
+            fits.append((d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label(),
+                                                use_phase=use_phase)))
             bar.update(1)
         bar.set_postfix_str("joint fit", refresh=False)
-        joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint")
+        joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
                  if len(datasets) > 1 else None)
     rows = fits + ([("joint", joint)] if joint else [])
     t4 = table4(rows)
     extra = None
     if free_params:
         start = [Param("k_v_cyl", kv1, 0.0, 1e13, scale=1e9), *free_params]
-        extra = fit_forced_params(cfg, datasets, start, describing=describing)
+        extra = fit_forced_params(cfg, datasets, start, describing=describing, use_phase=use_phase)
     with atomic_output(out, force) as tmp:
         write_table(t4, tmp / "table4", formats=("csv", "md", "tex"),
                     caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration")
@@ -95,6 +101,9 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
                     cols[f"{ch}_std"] = d.sigma[:, j]
             pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
             d.to_csv(tmp / f"measured_{stem}.csv")  # the measured |T| in the input format: it reads back
+            bb = d.processed if hasattr(d.processed, "summary") else None  # a broadband H1 estimate
+            if bb is not None:
+                bb.table().to_csv(tmp / f"broadband_{stem}.csv", index=False)
             dense = hz_to_rad(np.linspace(0.05, fmax, 400))
             c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
             c2 = model_curve(cfg, d, fit.k_v, dense, describing)
@@ -109,7 +118,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
             per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
                         "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
                         "transmissibility_csv": f"transmissibility_{stem}.csv",
-                        "measured_csv": f"measured_{stem}.csv", **fit.as_dict()})
+                        "measured_csv": f"measured_{stem}.csv", **fit.as_dict(),
+                        **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})})
         for arr in sorted({d.arrangement for d in datasets}):
             sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
             fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
@@ -124,6 +134,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
                         "epsilon_noise": best.noise_epsilon},
             "theory1": {"k_v": best.k_v_theory1, "epsilon": best.epsilon_theory1},
             "model": "describing functions at the drive amplitude" if describing else "linear (paper)",
+            "objective": ("complex Eq. 8 (relative residuals, phase used)" if use_phase
+                          else "Eq. 8 (magnitudes)"),
             "recordings": per,
             "joint": joint.as_dict() if joint else None,
             "free_fit": extra.as_dict() if extra else None,

@@ -32,13 +32,31 @@ def parse_effects(items) -> dict:
     return out
 
 
+def _broadband_options(band: str, duration: str) -> tuple[tuple[float, float], float]:
+    """--band "LOW,HIGH" (Hz, numbers or unit strings) and --duration (s)."""
+    parts = [b.strip() for b in band.split(",")]
+    try:
+        if len(parts) != 2:
+            raise ValueError(f"{band!r}: expected LOW,HIGH")
+        lo, hi = (parse_quantity(b, "frequency") for b in parts)
+    except ValueError as exc:
+        raise InputError("--band", str(exc)) from None
+    try:
+        dur = parse_quantity(duration, "time")
+    except ValueError as exc:
+        raise InputError("--duration", str(exc)) from None
+    if not dur > 0:
+        raise InputError("--duration", "must be positive")
+    return (lo, hi), dur
+
+
 def truth_path(h5: Path) -> Path:
     return h5.with_name(h5.name[: -len(h5.suffix)] + ".truth.json" if h5.suffix else h5.name + ".truth.json")
 
 
 @click.command("simulate")
 @config_argument
-@click.option("--kind", type=click.Choice(["free-decay", "stepped-sine"]), required=True,
+@click.option("--kind", type=click.Choice(["free-decay", "stepped-sine", "broadband"]), required=True,
               help="Experiment to run on the virtual rig.")
 @click.option("--mass-config", "mass_config", type=int, required=True, help="Mass configuration number.")
 @click.option("--arrangement", type=click.Choice(["anti-oppositional", "anti-synchronous", "none"]),
@@ -51,14 +69,26 @@ def truth_path(h5: Path) -> Path:
 @click.option("--noise", default="0.02", show_default=True,
               help="Accelerometer noise, std per channel (m/s^2).")
 @click.option("--amplitude", default="2.6 mm", show_default=True,
-              help="Stepped sine: left-wheel displacement amplitude.")
+              help="Left-wheel displacement: stepped-sine amplitude, broadband RMS (random) or peak (chirp).")
+@click.option("--excitation", type=click.Choice(["random", "chirp"]), default="random", show_default=True,
+              help="Broadband: band-limited random or a swept sine (chirp).")
+@click.option("--sweep", type=click.Choice(["log", "linear"]), default="log", show_default=True,
+              help="Broadband chirp: logarithmic or linear sweep.")
+@click.option("--band", default="0.5,20", show_default=True, metavar="LOW,HIGH",
+              help="Broadband: the excited band (Hz).")
+@click.option("--duration", default="60 s", show_default=True, help="Broadband: length of each run.")
+@click.option("--runs", "n_runs", type=int, default=4, show_default=True,
+              help="Broadband: number of runs (each with its own random drive and noise).")
+@click.option("--extra-channels", "extra_channels", default="", metavar="NAME[,NAME...]",
+              help="Also record drive (the actuator LVDT, m), pressure_A, pressure_B (circuit pressures, "
+                   "Pa gauge); writes format version 2.  A broadband recording always has drive.")
 @set_option
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
 def command(config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise, amplitude,
-            overrides, out, force):
-    """Simulate a free-decay or stepped-sine experiment on the virtual rig.
+            excitation, sweep, band, duration, n_runs, extra_channels, overrides, out, force):
+    """Simulate a free-decay, stepped-sine or broadband experiment on the virtual rig.
 
     The rig integrates the nonlinear equations of motion in time (gas law, valve law, friction, top
     mounts); it shares only the config with the frequency-domain model.  The recording follows the
@@ -72,8 +102,12 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
       his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 \\
           --arrangement anti-synchronous --pressure "20 bar" \\
           --effect "valve_nonlinearity:knee_flow=1e-4,slope_ratio=0.4" --out runs/as20-valve.h5
+      his simulate configs/uts-halfcar.yaml --kind broadband --excitation chirp --mass-config 4 \\
+          --pressure "20 bar" --sample-rate 200 --duration "60 s" --out runs/ao20-chirp.h5
+      his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 --pressure "20 bar" \\
+          --extra-channels drive,pressure_A,pressure_B --out runs/ao20-v2.h5
     """
-    from hiscli.rig.experiments import simulate_free_decay, simulate_stepped_sine
+    from hiscli.rig.experiments import simulate_broadband, simulate_free_decay, simulate_stepped_sine
 
     cfg = load(config, overrides)
     if mass_config not in cfg.mass_configs:
@@ -99,10 +133,15 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
     fx = parse_effects(effects)
     common = dict(arrangement=arrangement, mean_pressure=p, seed=seed, fs=sample_rate, noise_std=noise_std,
                   effects=fx or None)
+    common["extra_channels"] = tuple(c.strip() for c in extra_channels.split(",") if c.strip())
     if kind == "free-decay":
         rec, truth = simulate_free_decay(cfg, mass_config, **common)
-    else:
+    elif kind == "stepped-sine":
         rec, truth = simulate_stepped_sine(cfg, mass_config, amplitude=amp, **common)
+    else:
+        lo_hi, dur = _broadband_options(band, duration)
+        rec, truth = simulate_broadband(cfg, mass_config, excitation=excitation, band_hz=lo_hi, amplitude=amp,
+                                        duration_s=dur, n_runs=n_runs, sweep=sweep, **common)
     truth = {**truth, "config": {"file": str(config), "sha256": sha256_file(config),
                                  "overrides": list(overrides)}, "effects_requested": fx}
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -114,9 +153,10 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
         tmp_truth.unlink(missing_ok=True)
         raise
     os.replace(tmp_truth, truth_file)
-    n = len(rec.events) if kind == "free-decay" else len(rec.steps)
+    n = len(rec.members)
+    what = {"free-decay": "events", "stepped-sine": "steps", "broadband": f"{excitation} runs"}[kind]
     echo(f"his simulate: {kind}, mass config {rec.mass_config}, {rec.arrangement}, "
-         f"{rec.mean_pressure_Pa / 1e5:g} bar, {n} {'events' if kind == 'free-decay' else 'steps'}"
+         f"{rec.mean_pressure_Pa / 1e5:g} bar, {n} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
 
 

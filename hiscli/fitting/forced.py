@@ -11,6 +11,18 @@ it is reported as a profile interval, not as the whole uncertainty.
 
 The part of ε that measurement noise explains is estimated from the data itself: each step's
 harmonic fit gives the standard deviation σ of each |T|, and E[ε] at the true model is (1/n) Σ σ².
+
+Broadband data (`FRFData.from_broadband`, H1 estimates) carry weights w (n, 3) from the coherence-based σ
+(`hiscli.analysis.broadband.eq8_weights`: 1 for a bin measured to 5 % or better, the inverse relative
+variance for a noisier one, 0 for a low-coherence one); Eq. 8 becomes ε = (1/n) Σ_i Σ_c w_ic Δ_ic², the paper's form when every w = 1.
+Stepped sines and CSVs have no weights.
+
+The complex form (`use_phase`, measured complex T needed) compares phase as well as magnitude,
+
+    ε_c = (1/n) Σ_i Σ_c w_ic |T^t_c(f_i) − T^e_c(f_i)|² / |T^e_c(f_i)|²,
+
+relative complex residuals (each channel dimensionless, so roll's rad/m no longer sets its share); its
+noise part is E[ε_c] ≈ (1/n) Σ w·2σ²/|T^e|² (σ of |T| is also the σ of each quadrature component).
 """
 
 from __future__ import annotations
@@ -30,6 +42,7 @@ from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.units import hz_to_rad
 
 if TYPE_CHECKING:
+    from hiscli.analysis.broadband import BroadbandResult
     from hiscli.analysis.stepped_sine import SteppedSineResult
     from hiscli.config.schema import RigConfig
     from hiscli.io.csvdata import TransmissibilityTable
@@ -53,16 +66,24 @@ class FRFData:
     amplitude_m: float | None = None
     source: str = ""
     synthetic: bool = False  # from a virtual rig (the recording's or CSV's `synthetic` flag)
+    weight: np.ndarray | None = None  # (n, 3) Eq. 8 weights (broadband: from the coherence); None = all 1
+    processed: object | None = None  # the processing result it came from (broadband: `BroadbandResult`)
 
     @property
     def omega(self) -> np.ndarray:
         return hz_to_rad(self.frequency_hz)
 
-    def noise_epsilon(self) -> float | None:
-        """E[ε] due to measurement noise alone: (1/n) Σ_i Σ_c σ²."""
+    def noise_epsilon(self, use_phase: bool = False) -> float | None:
+        """E[ε] due to measurement noise alone: (1/n) Σ_i Σ_c w σ² (complex form: w·2σ²/|T|²)."""
         if self.sigma is None:
             return None
-        return float(np.sum(self.sigma**2) / self.frequency_hz.size)
+        w = self.weights()
+        terms = 2.0 * self.sigma**2 / self.magnitude**2 if use_phase else self.sigma**2
+        return float(np.sum(w * terms) / self.frequency_hz.size)
+
+    def weights(self) -> np.ndarray:
+        """The Eq. 8 weights (n, 3): `weight`, or all 1."""
+        return self.weight if self.weight is not None else np.ones_like(self.magnitude)
 
     def as_transmissibility(self) -> Transmissibility:
         v = self.complex_values if self.complex_values is not None else self.magnitude
@@ -83,6 +104,22 @@ class FRFData:
                    mass_config=rec.mass_config, mean_pressure_Pa=rec.mean_pressure_Pa, sigma=sig,
                    complex_values=T, amplitude_m=float(np.median(amp)) if amp.size else None,
                    source=rec.source, synthetic=bool(rec.attrs.get("synthetic", False)))
+
+    @classmethod
+    def from_broadband(cls, rec: Recording, result: BroadbandResult, fmax_hz: float = 20.0) -> FRFData:
+        """From a processed broadband recording (`hiscli.analysis.broadband`, H1), 0 < f ≤ fmax, with the
+        coherence-based σ and Eq. 8 weights (`eq8_weights`).  `amplitude_m`: the equivalent sine amplitude
+        of the drive (√2·RMS for random, the peak for a chirp), for describing functions."""
+        from hiscli.analysis.broadband import eq8_weights
+
+        keep = result.frequency_hz <= fmax_hz + 1e-9
+        T = np.column_stack([result.wheel_right, result.bounce, result.roll])[keep]
+        sig = result.sigma()[keep]
+        return cls(frequency_hz=result.frequency_hz[keep], magnitude=np.abs(T), arrangement=rec.arrangement,
+                   mass_config=rec.mass_config, mean_pressure_Pa=rec.mean_pressure_Pa, sigma=sig,
+                   complex_values=T, amplitude_m=result.amplitude_m, source=rec.source,
+                   synthetic=bool(rec.attrs.get("synthetic", False)),
+                   weight=eq8_weights(np.abs(T), sig, result.low_coherence[keep]), processed=result)
 
     @classmethod
     def from_table(cls, table: TransmissibilityTable, fmax_hz: float = 20.0) -> FRFData:
@@ -128,10 +165,37 @@ def model_curve(cfg: RigConfig, data: FRFData, k_v: float, omega: np.ndarray,
     return model.transmissibility(omega, data.amplitude_m if describing else None)
 
 
-def epsilon(model_mag: np.ndarray, measured_mag: np.ndarray) -> float:
-    """Eq. 8: mean over frequency points of the summed squared magnitude differences (Eq. 9)."""
+def epsilon(model_mag: np.ndarray, measured_mag: np.ndarray, weight: np.ndarray | None = None) -> float:
+    """Eq. 8: mean over frequency points of the summed squared magnitude differences (Eq. 9), each term
+    times its weight when `weight` (n, 3) is given."""
     d = np.asarray(model_mag) - np.asarray(measured_mag)
-    return float(np.sum(d**2) / d.shape[0])
+    d2 = d**2 if weight is None else weight * d**2
+    return float(np.sum(d2) / d.shape[0])
+
+
+def epsilon_complex(model: np.ndarray, measured: np.ndarray, weight: np.ndarray | None = None) -> float:
+    """Complex Eq. 8: (1/n) Σ_i Σ_c w |T^t − T^e|²/|T^e|² over complex (n, 3) transmissibilities."""
+    r2 = np.abs(np.asarray(model) - np.asarray(measured)) ** 2 / np.abs(measured) ** 2
+    return float(np.sum(r2 if weight is None else weight * r2) / r2.shape[0])
+
+
+def _complex(tr: Transmissibility) -> np.ndarray:
+    return np.column_stack([tr.wheel_right, tr.bounce, tr.roll])
+
+
+def data_epsilon(model: FRFModel, values: dict[str, float], use_phase: bool = False) -> float:
+    """Eq. 8 (or its complex form) of one data set at parameter `values`, with the data's weights."""
+    d = model.data
+    if use_phase:
+        return epsilon_complex(_complex(model.transmissibility(values)), d.complex_values, d.weight)
+    return epsilon(model.magnitudes(values), d.magnitude, d.weight)
+
+
+def _check_phase(datasets: Sequence[FRFData]) -> None:
+    for d in datasets:
+        if d.complex_values is None:
+            raise InputError(d.source, "--use-phase needs complex transmissibilities (an .h5 recording); "
+                                       "a transmissibility CSV holds magnitudes only")
 
 
 class FRFModel:
@@ -187,14 +251,18 @@ class Theory2Fit:
 
 
 def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float | None = None,
-                bounds_factor: float = 30.0, label: str = "", describing: bool = False) -> Theory2Fit:
-    """Minimise ε (Eq. 8, pooled over `datasets`) over log k_v, with its profile interval."""
+                bounds_factor: float = 30.0, label: str = "", describing: bool = False,
+                use_phase: bool = False) -> Theory2Fit:
+    """Minimise ε (Eq. 8, or its complex form with `use_phase`, pooled over `datasets`) over log k_v,
+    with its profile interval."""
     kv1 = k_v_theory1 if k_v_theory1 is not None else get_param(cfg, "k_v_cyl")
+    if use_phase:
+        _check_phase(datasets)
     models = [FRFModel(cfg, d, describing) for d in datasets]
     n_total = sum(d.frequency_hz.size for d in datasets)
 
     def eps_at(kv: float) -> tuple[float, list[float]]:
-        per = [epsilon(m.magnitudes({"k_v_cyl": kv}), m.data.magnitude) for m in models]
+        per = [data_epsilon(m, {"k_v_cyl": kv}, use_phase) for m in models]
         pooled = sum(e * d.frequency_hz.size for e, d in zip(per, datasets, strict=True)) / n_total
         return pooled, per
 
@@ -227,7 +295,7 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
     prof = np.array([eps_at(k)[0] for k in grid])
     if abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3:
         warnings.append(f"k_v sits at the bound of its search range [{10**lo:.3g}, {10**hi:.3g}]")
-    noise = [d.noise_epsilon() for d in datasets]
+    noise = [d.noise_epsilon(use_phase) for d in datasets]
     noise_eps = (sum(e * d.frequency_hz.size for e, d in zip(noise, datasets, strict=True)) / n_total
                  if all(e is not None for e in noise) else None)
     per_data = [{"source": d.source, "arrangement": d.arrangement, "mean_pressure_Pa": d.mean_pressure_Pa,
@@ -242,12 +310,23 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
 
 
 def fit_forced_params(cfg: RigConfig, datasets: Sequence[FRFData], params: Sequence[Param],
-                      describing: bool = False) -> FitReport:
-    """Theory 2 with more free parameters: least squares on the Eq. 9 differences (χ² = n·ε pooled)."""
+                      describing: bool = False, use_phase: bool = False) -> FitReport:
+    """Theory 2 with more free parameters: least squares on the Eq. 9 differences (χ² = n·ε pooled), each
+    times √w; with `use_phase` on the real and imaginary parts of the relative complex residuals."""
+    if use_phase:
+        _check_phase(datasets)
     models = [FRFModel(cfg, d, describing) for d in datasets]
 
+    def one(m: FRFModel, values) -> np.ndarray:
+        d = m.data
+        sw = np.sqrt(d.weights())
+        if use_phase:
+            r = sw * (_complex(m.transmissibility(values)) - d.complex_values) / d.magnitude
+            return np.concatenate([r.real.ravel(), r.imag.ravel()])
+        return (sw * (m.magnitudes(values) - d.magnitude)).ravel()
+
     def residual(values):
-        return np.concatenate([(m.magnitudes(values) - m.data.magnitude).ravel() for m in models])
+        return np.concatenate([one(m, values) for m in models])
 
     return least_squares_fit(residual, params, sigma_known=False)
 

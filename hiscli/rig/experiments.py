@@ -17,6 +17,20 @@ The step is dt = 1/(fs·k), samples falling on steps; k is the least integer wit
 linearisation's spectral radius, inside RK4's stability region ≈ 2.8) and ω·dt ≤ 0.3 for the drive or the
 shortest pulse.  Accelerometer noise: white Gaussian, std per channel, from `numpy.random.default_rng(seed)`
 (drawn after the impulse parameters).
+
+Broadband (format version 2): the left wheel follows one long prescribed displacement per run, tapered in
+and out by the quintic ramp (so y, ẏ, ÿ start and end at 0):
+- random: band-limited Gaussian noise by FFT synthesis, a flat displacement spectrum on [f_lo, f_hi] with
+  complex-normal coefficients from the seed, scaled to the RMS `amplitude` before the taper; its exact
+  derivatives come from the same spectrum (jω, −ω²);
+- chirp: y = X sin φ(t), a log (or linear) sweep φ̇ = 2π f(t) from f_lo/1.2 to 1.1 f_hi, X the peak.
+The drive is tabulated on the half-step grid of RK4 (all stage times fall on it).  Several runs go as one
+batch; each has its own drive (random) and noise.
+
+Extra channels (any kind, format version 2): `drive` (the left wheel's prescribed displacement, 0 in free
+decay: the actuator holds still), `pressure_A`, `pressure_B` (gauge circuit pressures p_m + the gas
+pressure perturbation of circuit A, B; 0 without hydraulics).  Their noise comes from a second stream,
+SeedSequence(seed, spawn_key=(1,)), so the accelerometer data do not change when extras are added.
 """
 
 from __future__ import annotations
@@ -32,7 +46,7 @@ import numpy as np
 import hiscli
 from hiscli.config.schema import RigConfig
 from hiscli.errors import InputError
-from hiscli.io.types import CHANNELS, Event, Recording, Step
+from hiscli.io.types import CHANNELS, Event, Recording, Run, Step
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
 from hiscli.rig.integrate import rk4
 from hiscli.units import P_ATM
@@ -42,6 +56,9 @@ if TYPE_CHECKING:
 
     from numpy.typing import ArrayLike
 
+EXTRA_CHANNELS = ("drive", "pressure_A", "pressure_B")  # what the virtual rig can record beyond the four
+EXTRA_UNITS = {"drive": "m", "pressure_A": "Pa", "pressure_B": "Pa"}
+EXTRA_NOISE = {"drive": 1e-6, "pressure_A": 100.0, "pressure_B": 100.0}  # m, Pa: LVDT and transducer noise
 FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ = 3.0  # ω_ref/2π of a mount loss factor in free decay (body modes)
 MAX_SETTLE_S = 60.0  # cap on the stepped-sine settle time (reached only by undamped setups)
 
@@ -76,6 +93,34 @@ def _add_noise(data: np.ndarray, std: dict[str, float], rng: np.random.Generator
     return data + rng.standard_normal(data.shape) * sig
 
 
+def check_extra_channels(extra) -> tuple[str, ...]:
+    """Names of extra channels the rig can record, each once, in the order given."""
+    out = tuple(dict.fromkeys(c.strip() for c in (extra or ()) if c.strip()))
+    bad = [c for c in out if c not in EXTRA_CHANNELS]
+    if bad:
+        raise InputError("--extra-channels", f"unknown channel(s) {', '.join(bad)} "
+                         f"(the virtual rig records: {', '.join(EXTRA_CHANNELS)})")
+    return out
+
+
+def _with_extras(acc4: np.ndarray, drive: np.ndarray, gas: np.ndarray | None, extra: tuple[str, ...],
+                 mean_pressure: float, rng: np.random.Generator) -> np.ndarray:
+    """Accelerometer columns (n, 4) followed by the extra channels (n, len(extra)), noise added."""
+    cols = []
+    for name in extra:
+        if name == "drive":
+            v = drive
+        else:
+            j = 0 if name == "pressure_A" else 1
+            v = mean_pressure + gas[:, j] if gas is not None else np.zeros_like(drive)
+        cols.append(v + EXTRA_NOISE[name] * rng.standard_normal(v.shape))
+    return np.column_stack([acc4, *cols]) if cols else acc4
+
+
+def _extra_rng(seed: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))
+
+
 def _settle_rate(setup: Setup, options: RigOptions, prescribe: bool, mount_omega: float) -> float:
     """Slowest decay rate σ_min (1/s) of the linearised system without friction, valves at r·k_v."""
     fx = setup.effects
@@ -98,10 +143,13 @@ def _substeps(system: RigSystem, fs: float, omega_max: float, cb_max: float = 0.
     return k, rate
 
 
-def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, description: str) -> dict:
+def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, description: str,
+          extra: tuple[str, ...] = ()) -> dict:
+    units = [*(["m/s^2"] * len(CHANNELS)), *(EXTRA_UNITS[c] for c in extra)] if extra else None
     return dict(kind=kind, arrangement=setup.arrangement, dampers_installed=setup.dampers_installed,
                 mass_config=setup.mass_config, mean_pressure_Pa=float(setup.mean_pressure),
-                sample_rate_Hz=float(fs), channels=list(CHANNELS), sprung_sensor_offset_m=float(offset),
+                sample_rate_Hz=float(fs), channels=[*CHANNELS, *extra], channel_units=units,
+                sprung_sensor_offset_m=float(offset),
                 attrs={"synthetic": True, "rig": cfg.name, "description": description,
                        "software": f"hiscli {hiscli.__version__}",
                        "created": datetime.now(UTC).isoformat(timespec="seconds")})
@@ -144,14 +192,16 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
                         impulse_durations_s: ArrayLike | None = None,
                         peak_range_N: tuple[float, float] = (300.0, 900.0),
                         duration_range_s: tuple[float, float] = (0.05, 0.25), decay_tol: float = 1e-4,
-                        options: RigOptions | None = None) -> tuple[Recording, dict]:
+                        options: RigOptions | None = None,
+                        extra_channels: tuple[str, ...] = ()) -> tuple[Recording, dict]:
     """Free-decay recording: `n_events` pushes (first half left, then right), integrated as one batch.
 
     Each event lasts `duration_s` (default: pre-trigger + longest pulse + ln(1/decay_tol)/σ_min, within
-    6–30 s).  `impulse_peaks_N` / `impulse_durations_s` override the drawn pulses.
-    Returns (recording, truth).
+    6–30 s).  `impulse_peaks_N` / `impulse_durations_s` override the drawn pulses.  `extra_channels`
+    (from `EXTRA_CHANNELS`) are recorded too (format version 2).  Returns (recording, truth).
     """
     opts = options or RigOptions()
+    extra = check_extra_channels(extra_channels)
     if n_events < 1:
         raise InputError("--events", f"need at least one event, got {n_events}")
     setup = resolve_setup(cfg, mass_config, arrangement, mean_pressure, effects, dampers_installed, opts)
@@ -199,16 +249,22 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     _check_finite(rec, "free-decay")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_samples, n_events, 4)
     events = []
+    xrng = _extra_rng(seed)
+    gas_all = rec[:, :, 4:] if rec.shape[2] > 4 else None
     for i in range(n_events):
         acc = _add_noise(data[:, i, :], std, rng)
+        acc = _with_extras(acc, np.zeros(n_samples), None if gas_all is None else gas_all[:, i],
+                           extra, setup.mean_pressure, xrng)
         events.append(Event(acceleration=acc, impulse_side=sides[i], impulse_time_s=float(t0 + durs[i] / 2),
                             name=f"{i:03d}"))
     root = _root(cfg, setup, "free-decay", fs, sprung_sensor_offset_m,
-                 f"virtual-rig free decay: {n_events} pushes, mass config {mass_config}, {setup.arrangement}")
+                 f"virtual-rig free decay: {n_events} pushes, mass config {mass_config}, {setup.arrangement}",
+                 extra)
     rec_out = Recording(**root, events=events)
     truth = _truth("free-decay", seed, cfg, setup, system, std, dt, k, rate,
                    rec[:, :, 4:] if rec.shape[2] > 4 else None,
                    mount_loss_reference_hz=ref_hz, event_duration_s=n_samples / fs, decay_rate_per_s=sigma,
+                   extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    events=[{"name": e.name, "side": s, "peak_force_N": float(p), "duration_s": float(d),
                             "start_s": t0, "impulse_Ns": float(2.0 * p * d / math.pi), "direction": "down"}
                            for e, s, p, d in zip(events, sides, peaks, durs, strict=True)])
@@ -216,6 +272,19 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
 
 
 # --- stepped sine -----------------------------------------------------------------------------------
+
+
+def _observer(system: RigSystem, drive: Callable[[float], np.ndarray]):
+    """Records [ÿ_wl, ÿ_wr, ÿ_v, θ̈, y_drive (, p_gas,A − p_m, p_gas,B − p_m)] per run."""
+    def observe(t, x, dx):
+        u = drive(t)
+        gas = system.gas_pressure(x, u)
+        acc = system.accelerations(dx, u)
+        parts = [acc, u[:, :1]] + ([] if gas is None else [gas])
+        return np.concatenate(parts, axis=1)
+
+    return observe
+
 
 
 def ramped_sine_drive(amplitude: float, omega: np.ndarray,
@@ -250,10 +319,13 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
                           dampers_installed: bool = True,
                           sprung_sensor_offset_m: float = 0.6, ramp_cycles: float = 3.0,
                           settle_tol: float = 1e-4, min_record_s: float = 3.0, min_cycles: float = 10.0,
-                          options: RigOptions | None = None) -> tuple[Recording, dict]:
+                          options: RigOptions | None = None,
+                          extra_channels: tuple[str, ...] = ()) -> tuple[Recording, dict]:
     """Stepped-sine recording: left wheel driven at X = `amplitude` over f_start…f_stop in f_step
-    (or `frequencies_hz`), all steps integrated at once.  Returns (recording, truth)."""
+    (or `frequencies_hz`), all steps integrated at once; `extra_channels` recorded too (version 2).
+    Returns (recording, truth)."""
     opts = options or RigOptions()
+    extra = check_extra_channels(extra_channels)
     if frequencies_hz is None:
         if not (0 < f_start <= f_stop and f_step > 0):
             raise InputError("--frequencies", f"need 0 < f_start ≤ f_stop and f_step > 0, got "
@@ -288,28 +360,168 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
     first = n_total - int(n_rec.max()) + 1  # first sample index kept
 
-    def observe(t, x, dx):
-        u = drive(t)
-        gas = system.gas_pressure(x, u)
-        acc = system.accelerations(dx, u)
-        return acc if gas is None else np.concatenate([acc, gas], axis=1)
-
+    observe = _observer(system, drive)
     _, rec = rk4(f, np.zeros((freqs.size, system.n_states)), dt, n_total * k, record_every=k,
                      record_start=first * k, observe=observe)
     _check_finite(rec, "stepped-sine")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_kept, steps, 4)
+    gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
     steps = []
+    xrng = _extra_rng(seed)
     for i, fr in enumerate(freqs):
-        acc = _add_noise(data[data.shape[0] - n_rec[i]:, i, :], std, rng)
+        keep = slice(data.shape[0] - n_rec[i], None)
+        acc = _add_noise(data[keep, i, :], std, rng)
+        acc = _with_extras(acc, rec[keep, i, 4], None if gas_all is None else gas_all[keep, i], extra,
+                           setup.mean_pressure, xrng)
         steps.append(Step(acceleration=acc, frequency_hz=float(fr), amplitude_m=float(amplitude),
                           name=f"{i:03d}"))
     root = _root(cfg, setup, "stepped-sine", fs, sprung_sensor_offset_m,
                  f"virtual-rig stepped sine: left wheel ±{amplitude * 1e3:g} mm, {freqs.size} steps "
-                 f"{freqs.min():g}–{freqs.max():g} Hz, mass config {mass_config}, {setup.arrangement}")
-    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, k, rate,
-                   rec[:, :, 4:] if rec.shape[2] > 4 else None,
+                 f"{freqs.min():g}–{freqs.max():g} Hz, mass config {mass_config}, {setup.arrangement}",
+                 extra)
+    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, k, rate, gas_all,
+                   extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    amplitude_m=float(amplitude), frequencies_Hz=freqs.tolist(), ramp_cycles=ramp_cycles,
                    settle_s=settle, settle_tol=settle_tol, decay_rate_per_s=sigma,
                    record_s=(n_rec / fs).tolist(), run_length_s=n_total / fs,
                    mount_loss_reference_hz=None if per_step_loss else omega_ref / (2 * math.pi))
     return Recording(**root, steps=steps), truth
+
+
+# --- broadband ---------------------------------------------------------------------------------------
+
+CHIRP_EXTEND = (1.2, 1.1)  # the sweep runs from f_lo/1.2 to 1.1·f_hi, so the band's edges get full drive
+
+
+def _ramp(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic ramp r(τ) = τ³(10 − 15τ + 6τ²) on [0, 1] (clipped) and its first two τ-derivatives."""
+    tau = np.clip(tau, 0.0, 1.0)
+    return (tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau)), 30.0 * tau**2 * (1.0 - tau) ** 2,
+            60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau))
+
+
+def _taper(t: np.ndarray, duration: float, t_in: float, t_out: float) -> np.ndarray:
+    """w, ẇ, ẅ (3, n) of the taper r(t/t_in)·r((T − t)/t_out): 0 at both ends with two derivatives."""
+    a, ad, add = _ramp(t / t_in)
+    b, bd, bdd = _ramp((duration - t) / t_out)
+    ad, add, bd, bdd = ad / t_in, add / t_in**2, -bd / t_out, bdd / t_out**2
+    return np.stack([a * b, ad * b + a * bd, add * b + 2.0 * ad * bd + a * bdd])
+
+
+def _apply_taper(y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """[y, ẏ, ÿ] (3, n) of w·y0 from y0's (3, n) and the taper's (3, n)."""
+    return np.stack([w[0] * y[0], w[0] * y[1] + w[1] * y[0], w[0] * y[2] + 2.0 * w[1] * y[1] + w[2] * y[0]])
+
+
+def random_drive(t: np.ndarray, band_hz: tuple[float, float], rms: float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """Band-limited Gaussian displacement [y, ẏ, ÿ] (3, n) on the uniform grid `t` (before the taper).
+
+    FFT synthesis: coefficients Y_k ~ CN(0, 1) for f_k in [f_lo, f_hi] (f_k = k/(n h)), 0 elsewhere;
+    y = irfft(Y), ẏ = irfft(jω Y), ÿ = irfft(−ω² Y), scaled so that RMS(y) = `rms`."""
+    n, h = t.size, float(t[1] - t[0])
+    f = np.fft.rfftfreq(n, h)
+    band = (f >= band_hz[0]) & (f <= band_hz[1])
+    Y = np.zeros(f.size, complex)
+    Y[band] = rng.standard_normal(band.sum()) + 1j * rng.standard_normal(band.sum())
+    w = 2.0 * np.pi * f
+    y = np.stack([np.fft.irfft(Y, n), np.fft.irfft(1j * w * Y, n), np.fft.irfft(-(w**2) * Y, n)])
+    return y * (rms / np.sqrt(np.mean(y[0] ** 2)))
+
+
+def chirp_drive(t: np.ndarray, f0: float, f1: float, duration: float, peak: float,
+                sweep: str = "log") -> np.ndarray:
+    """Swept sine y = X sin φ(t) [y, ẏ, ÿ] (3, n), φ̇ = 2π f(t) from f0 to f1 over `duration`:
+    log f = f0 r^(t/T), r = f1/f0, φ = 2π f0 T (r^(t/T) − 1)/ln r; linear f = f0 + (f1 − f0) t/T."""
+    T = duration
+    if sweep == "log":
+        lr = math.log(f1 / f0)
+        fr = f0 * np.exp(lr * t / T)
+        phi, fdot = 2.0 * np.pi * f0 * T * (np.exp(lr * t / T) - 1.0) / lr, fr * lr / T
+    else:
+        fr = f0 + (f1 - f0) * t / T
+        phi, fdot = 2.0 * np.pi * (f0 * t + 0.5 * (f1 - f0) * t**2 / T), np.full_like(t, (f1 - f0) / T)
+    pd, pdd = 2.0 * np.pi * fr, 2.0 * np.pi * fdot
+    s, c = np.sin(phi), np.cos(phi)
+    return peak * np.stack([s, c * pd, -s * pd**2 + c * pdd])
+
+
+def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
+                       mean_pressure: float | None = None, seed: int = 0, fs: float = 200.0,
+                       excitation: str = "random", band_hz: tuple[float, float] = (0.5, 20.0),
+                       amplitude: float = 2.6e-3, duration_s: float = 30.0, n_runs: int = 4,
+                       noise_std: float | Mapping[str, float] = 0.02, *, sweep: str = "log",
+                       effects: dict | None = None, dampers_installed: bool = True,
+                       sprung_sensor_offset_m: float = 0.6, extra_channels: tuple[str, ...] = (),
+                       options: RigOptions | None = None) -> tuple[Recording, dict]:
+    """Broadband recording (format version 2): `n_runs` runs of `duration_s`, the left wheel driven by a
+    tapered random (RMS `amplitude`) or chirp (peak `amplitude`) displacement over `band_hz`, integrated as
+    one batch from rest.  Channels: the four accelerometers, `drive`, then any other `extra_channels`.
+    Returns (recording, truth)."""
+    opts = options or RigOptions()
+    extra = tuple(dict.fromkeys(("drive", *check_extra_channels(extra_channels))))
+    lo, hi = (float(b) for b in band_hz)
+    if excitation not in ("random", "chirp"):
+        raise InputError("--excitation", f"{excitation!r}: expected random or chirp")
+    if sweep not in ("log", "linear"):
+        raise InputError("--sweep", f"{sweep!r}: expected log or linear")
+    if not (0 < lo < hi and CHIRP_EXTEND[1] * hi < fs / 2):
+        raise InputError("--band", f"need 0 < low < high < {fs / 2 / CHIRP_EXTEND[1]:.4g} Hz "
+                         f"(Nyquist/{CHIRP_EXTEND[1]:g}), got {lo:g}–{hi:g} Hz")
+    if not amplitude > 0:
+        raise InputError("--amplitude", f"amplitude must be positive, got {amplitude:g}")
+    if n_runs < 1:
+        raise InputError("--runs", f"need at least one run, got {n_runs}")
+    t_in, t_out = (2.0 / lo, 2.0 / lo) if excitation == "random" else (CHIRP_EXTEND[0] / lo, 10.0 / hi)
+    if duration_s < 2.0 * (t_in + t_out):
+        raise InputError("--duration", f"{duration_s:g} s is too short for a {lo:g} Hz band edge "
+                         f"(at least {2.0 * (t_in + t_out):.3g} s)")
+    setup = resolve_setup(cfg, mass_config, arrangement, mean_pressure, effects, dampers_installed, opts)
+    omega_ref = 2.0 * math.pi * (opts.mount_loss_reference_hz or 3.0)
+    system = build_system(setup, opts, prescribe_left_wheel=True, mount_loss_omega=omega_ref)
+    std = _noise_std(noise_std)
+    rng = np.random.default_rng(seed)
+    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
+    k, rate = _substeps(system, fs, 2.0 * math.pi * f1)
+    dt = 1.0 / (fs * k)
+    n_samples = int(round(duration_s * fs))
+    n_steps = (n_samples - 1) * k
+    h = dt / 2.0  # RK4 evaluates the drive at t, t + dt/2, t + dt: all on this grid
+    t = np.arange(2 * n_steps + 1) * h
+    w = _taper(t, t[-1], t_in, t_out)
+    drive_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
+    if excitation == "random":
+        tables = [random_drive(t, (lo, hi), amplitude, drive_rng) for _ in range(n_runs)]
+    else:
+        tables = [chirp_drive(t, f0, f1, float(t[-1]), amplitude, sweep)] * n_runs
+    U = np.stack([_apply_taper(y, w).T for y in tables], axis=1)  # (n_grid, runs, 3)
+
+    def drive(tt: float) -> np.ndarray:
+        return U[int(round(tt / h))]
+
+    f = system.make_rhs(drive=drive)
+    _, rec = rk4(f, np.zeros((n_runs, system.n_states)), dt, n_steps, record_every=k,
+                 observe=_observer(system, drive))
+    _check_finite(rec, "broadband")
+    data = _channels(rec[:, :, :4], sprung_sensor_offset_m)
+    gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
+    xrng = _extra_rng(seed)
+    runs = []
+    for i in range(n_runs):
+        acc = _add_noise(data[:, i, :], std, rng)
+        acc = _with_extras(acc, rec[:, i, 4], None if gas_all is None else gas_all[:, i], extra,
+                           setup.mean_pressure, xrng)
+        runs.append(Run(acceleration=acc, excitation=excitation, band_hz=(lo, hi),
+                        amplitude_m=float(amplitude), name=f"{i:03d}"))
+    what = f"RMS {amplitude * 1e3:g} mm" if excitation == "random" else f"peak {amplitude * 1e3:g} mm"
+    root = _root(cfg, setup, "broadband", fs, sprung_sensor_offset_m,
+                 f"virtual-rig broadband: left wheel {excitation} {lo:g}–{hi:g} Hz, {what}, {n_runs} runs of "
+                 f"{n_samples / fs:g} s, mass config {mass_config}, {setup.arrangement}", extra)
+    truth = _truth("broadband", seed, cfg, setup, system, std, dt, k, rate, gas_all,
+                   excitation=excitation, band_Hz=[lo, hi], amplitude_m=float(amplitude), n_runs=n_runs,
+                   run_s=n_samples / fs, sweep=sweep if excitation == "chirp" else None,
+                   sweep_Hz=[f0, f1] if excitation == "chirp" else None, taper_s=[t_in, t_out],
+                   drive_rms_m=[float(np.sqrt(np.mean(rec[:, i, 4] ** 2))) for i in range(n_runs)],
+                   extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
+                   mount_loss_reference_hz=omega_ref / (2 * math.pi))
+    return Recording(**root, runs=runs), truth
