@@ -1,0 +1,134 @@
+"""Acceptance 3: a bad file, map or channel exits 2 with one line naming the file, channel or map key, and
+nothing is written.  Also: a good synthetic record imports, with its events found where they were put."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from _import_helpers import FS, NAMES, free_map, pushes, write_csv
+
+
+@pytest.fixture
+def good(tmp_path):
+    t, chans, times = pushes()
+    src = tmp_path / "rec.csv"
+    write_csv(src, t, chans)
+    return tmp_path, src, free_map(tmp_path / "map.yaml"), (t, chans, times)
+
+
+def _fails(run_his, args, out, *words):
+    code, _, err = run_his("import", *args, "--out", out)
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("his: error: "), err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert not list(out.parent.glob(out.name + "*")), "nothing may be written"
+    return lines[0]
+
+
+def test_good_record_imports_with_its_events(run_his, good):
+    d, src, m, (t, chans, times) = good
+    code, out, err = run_his("import", m, src, "--out", d / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((d / "rec.h5.import.json").read_text())
+    assert len(doc["events"]) == len(times)
+    for ev, t0 in zip(doc["events"], times, strict=True):
+        assert ev["start_s"] == pytest.approx(t0 - 0.5, abs=0.05)  # pre-trigger 0.5 s before the push
+        assert ev["start_s"] + ev["impulse_time_s"] == pytest.approx(t0, abs=0.3)
+    assert [e["impulse_side"] for e in doc["events"]] == ["left", "right", "left"]
+    assert doc["sources"][0]["sha256"] and doc["map"]["sha256"]
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(d / "rec.h5")
+    assert rec.kind == "free-decay" and len(rec.events) == 3 and rec.sample_rate_Hz == pytest.approx(FS)
+
+
+def test_missing_channel(run_his, good):
+    d, src, _, _ = good
+    m = free_map(d / "bad.yaml", channels={"sprung_left": {"from": "AI9 nowhere", "unit": "m/s^2"}})
+    _fails(run_his, [m, src], d / "o.h5", "channels.sprung_left.from", "AI9 nowhere")
+
+
+def test_unknown_map_key(run_his, good):
+    d, src, _, _ = good
+    m = free_map(d / "bad.yaml", setup={"colour": "red"})
+    _fails(run_his, [m, src], d / "o.h5", "bad.yaml", "setup.colour", "unknown key")
+    m = free_map(d / "bad2.yaml", channels={"sprung_left": {"from": NAMES["sprung_left"], "unti": "g"}})
+    _fails(run_his, [m, src], d / "o.h5", "channels.sprung_left.unti", "unknown key")
+
+
+def test_mixed_sample_rates(run_his, tmp_path):
+    from nptdms import ChannelObject, TdmsWriter
+
+    t, chans, _ = pushes()
+    p = tmp_path / "rec.tdms"
+    with TdmsWriter(str(p)) as w:
+        objs = [ChannelObject("Rig", NAMES[c], x if c != "wheel_right" else x[::2],
+                              properties={"wf_increment": (1 if c != "wheel_right" else 2) / FS})
+                for c, x in chans.items()]
+        w.write_segment(objs)
+    m = free_map(tmp_path / "map.yaml", source={"format": "tdms", "time_column": None})
+    line = _fails(run_his, [m, p], tmp_path / "o.h5", "rec.tdms", "mixed sample rates", "AI3 wheel R 250 Hz")
+    assert "resample" in line
+    # asked for, it resamples to one time base
+    m2 = free_map(tmp_path / "map2.yaml", source={"format": "tdms", "time_column": None, "resample": True})
+    code, _, err = run_his("import", m2, p, "--out", tmp_path / "ok.h5")
+    assert code == 0, err
+
+
+def test_clipped_channel(run_his, good):
+    d, _, m, (t, chans, times) = good
+    x = chans["sprung_left"].copy()
+    lim = 0.6 * np.abs(x).max()
+    chans = {**chans, "sprung_left": np.clip(x, -lim, lim)}
+    write_csv(d / "clip.csv", t, chans)
+    _fails(run_his, [m, d / "clip.csv"], d / "o.h5", "clip.csv: sprung_left", "clipped", "t = 3.")
+
+
+def test_nan_run(run_his, good):
+    d, _, m, (t, chans, times) = good
+    x = chans["wheel_left"].copy()
+    i = int((times[1] + 0.4) * FS)
+    x[i:i + 25] = np.nan
+    write_csv(d / "nan.csv", t, {**chans, "wheel_left": x})
+    _fails(run_his, [m, d / "nan.csv"], d / "o.h5", "nan.csv: wheel_left", "25 NaN", "t = 11.400 s")
+
+
+def test_time_going_backwards(run_his, good):
+    d, _, m, (t, chans, _) = good
+    t = t.copy()
+    t[1000], t[1001] = t[1001], t[1000]
+    write_csv(d / "back.csv", t, chans)
+    _fails(run_his, [m, d / "back.csv"], d / "o.h5", "back.csv: Time [s]", "backwards", "sample 1001")
+
+
+def test_g_on_a_non_acceleration_channel(run_his, good):
+    d, src, _, _ = good
+    m = free_map(d / "bad.yaml", channels={"drive": {"from": NAMES["wheel_left"], "unit": "g"}})
+    _fails(run_his, [m, src], d / "o.h5", "channels.drive.unit", "only for acceleration")
+
+
+def test_empty_file(run_his, good):
+    d, _, m, _ = good
+    (d / "empty.csv").write_text("")
+    _fails(run_his, [m, d / "empty.csv"], d / "o.h5", "empty.csv", "empty")
+    (d / "header.csv").write_text("Time [s]," + ",".join(NAMES.values()) + "\n")
+    _fails(run_his, [m, d / "header.csv"], d / "o.h5", "header.csv", "empty")
+
+
+def test_set_overrides_a_map_key_and_sources_stay_untouched(run_his, good):
+    d, src, m, _ = good
+    before = src.read_bytes()
+    code, _, err = run_his("import", m, src, "--set", "setup.mean_pressure=25 bar", "--out", d / "r.h5")
+    assert code == 0, err
+    from hiscli.io.recording import read_recording
+
+    assert read_recording(d / "r.h5").mean_pressure_Pa == pytest.approx(25e5)
+    assert src.read_bytes() == before
+    code, _, err = run_his("import", m, src, "--out", d / "r.h5")
+    assert code == 2 and "exists" in err
+    assert yaml.safe_load(m.read_text())["setup"]["mean_pressure"] == "10 bar"
