@@ -47,6 +47,15 @@ from hiscli.rig.integrate import rk4
 FORMAT_SUFFIX = {"csv": ".csv", "tdms": ".tdms", "uff": ".uff", "mdf": ".mf4"}
 G0 = 9.80665
 LVDT_NOISE_M = 1e-6
+# the header fields pyuff's dataset-58 writer needs beyond the data (spec data type 0: unknown, 17: time)
+UFF58_HEADER = {"abscissa_spec_data_type": 17, "abscissa_len_unit_exp": 0, "abscissa_force_unit_exp": 0,
+                "abscissa_temp_unit_exp": 0, "ordinate_spec_data_type": 0, "ordinate_len_unit_exp": 0,
+                "ordinate_force_unit_exp": 0, "ordinate_temp_unit_exp": 0, "orddenom_spec_data_type": 0,
+                "orddenom_len_unit_exp": 0, "orddenom_force_unit_exp": 0, "orddenom_temp_unit_exp": 0,
+                "orddenom_axis_units_lab": "", "z_axis_spec_data_type": 0, "z_axis_len_unit_exp": 0,
+                "z_axis_force_unit_exp": 0, "z_axis_temp_unit_exp": 0, "z_axis_axis_units_lab": "",
+                "z_axis_value": 0.0, "id2": "", "id3": "", "id4": "", "id5": "", "load_case_id": 0,
+                "ver_num": 0, "rsp_ent_name": "RIG", "ref_ent_name": "NONE"}
 
 
 @dataclass(frozen=True)
@@ -280,7 +289,7 @@ def write_daq(fmt: str, path: Path, t: np.ndarray, values: dict[str, np.ndarray]
                                          ref_dir=0, data=np.asarray(v, float), x=t, abscissa_spacing=1,
                                          abscissa_min=0.0, abscissa_inc=1.0 / fs,
                                          ordinate_axis_units_lab=d.unit, abscissa_axis_units_lab="s",
-                                         ord_data_type=4, binary=1))
+                                         ord_data_type=4, binary=0, **UFF58_HEADER))
         pyuff.UFF(str(path)).write_sets(sets, mode="overwrite")
     elif fmt == "mdf":
         from asammdf import MDF, Signal
