@@ -49,3 +49,48 @@ def free_map(path, source_name="rec.csv", **extra):
         m[k] = {**m.get(k, {}), **v}
     path.write_text(yaml.safe_dump(m, sort_keys=False))
     return path
+
+
+def ramp(tau):
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
+def steps(freqs, seed: int = 0, fs: float = FS, X: float = 2.6e-3, dwell: float = 6.0, gap: float = 1.0):
+    """(pieces, plateaus): per step (t, {rig: SI values incl. drive}) with a 3-cycle ramp up, `dwell` s at
+    full amplitude, a ramp down and `gap` s at rest; plateaus (start, end) in each piece's time."""
+    rng = np.random.default_rng(seed)
+    out, plateaus = [], []
+    for f in freqs:
+        tr = 3.0 / f
+        T = 2 * tr + dwell + gap
+        t = np.arange(int(T * fs)) / fs
+        R = ramp(t / tr) * (1.0 - ramp((t - tr - dwell) / tr))
+        w = 2 * np.pi * f
+        y = X * R * np.sin(w * t)
+        acc = -w**2 * X * R * np.sin(w * t)  # the ramps' own terms are small; a synthetic stand-in
+        ch = {"drive": y + 1e-6 * rng.standard_normal(t.size),
+              "wheel_left": acc + 0.02 * rng.standard_normal(t.size),
+              "wheel_right": 0.5 * w**2 * X * R * np.sin(w * t - 0.3) + 0.02 * rng.standard_normal(t.size),
+              "sprung_left": 0.8 * w**2 * X * R * np.sin(w * t - 1.0) + 0.02 * rng.standard_normal(t.size),
+              "sprung_right": 0.4 * w**2 * X * R * np.sin(w * t - 2.0) + 0.02 * rng.standard_normal(t.size)}
+        out.append((t, ch))
+        plateaus.append((tr, tr + dwell))
+    return out, plateaus
+
+
+def forced_map(path, **extra):
+    m = {"source": {"format": "csv", "time_column": "Time [s]"},
+         "channels": {**{rig: {"from": NAMES[rig], "unit": "m/s^2"} for rig in NAMES},
+                      "drive": {"from": "LVDT", "unit": "mm"}},
+         "setup": {"kind": "stepped-sine", "arrangement": "anti-oppositional", "mass_config": 4,
+                   "mean_pressure": "20 bar", "sprung_sensor_offset": "0.6 m"}}
+    for k, v in extra.items():
+        m[k] = {**m.get(k, {}), **v}
+    path.write_text(yaml.safe_dump(m, sort_keys=False))
+    return path
+
+
+def write_forced_csv(path, t, ch):
+    cols = {"Time [s]": t, **{NAMES[r]: ch[r] for r in NAMES}, "LVDT": ch["drive"] * 1e3}
+    pd.DataFrame(cols).to_csv(path, index=False)

@@ -70,9 +70,8 @@ def _import(map_path, sources, overrides, out, js, png):
         if Path(p).resolve() in (out.resolve(), js.resolve(), png.resolve()):
             raise InputError(str(p), "is also the output")
     res = run_import(m, sources, str(map_path))
-    for f in res.findings:
-        if f.severity != "info":
-            click.echo(f"his: {f.severity}: {f.line()}", err=True)
+    for f in res.findings:  # every check on stderr (offsets and drifts removed are `info`)
+        click.echo(f"his: {f.severity}: {f.line()}", err=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     tag = f".tmp-{os.getpid()}"
     tmp = [p.with_name(f".{p.name}{tag}") for p in (out, js, png)]

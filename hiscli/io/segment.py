@@ -18,7 +18,7 @@ displacement by dividing its spectrum by −ω², below `F_LO` set to zero):
   2. local frequency over 1 s: f(t) = [φ(t + ½ s) − φ(t − ½ s)] / 2π; a sample is steady where the drive
      is on (envelope above the idle level) and f(t ± ½ s) agree within max(0.8 % f, 0.05 Hz);
   3. steps: runs of steady samples at least `min_step` long; the drive's plateau is the part of a run
-     whose envelope is within 0.3 % (or 4 median absolute deviations, if larger) of its median (the
+     whose lock-in envelope (|mean over 2 cycles of y e^{−jωt}|, ω from the run's median f) is within 0.3 % (or 4 median absolute deviations, if larger) of its median (the
      ramps are dropped);
   4. frequency: least-squares phase slope — the complex amplitude at the coarse f of whole-cycle blocks,
      then f ← f + (d arg X / dt)/2π, twice (`refine_frequency`); on a clean drive the error is far below
@@ -162,7 +162,7 @@ def refine_frequency(y: np.ndarray, fs: float, f0: float, start: int, end: int, 
     arg X_k = φ₀ + 2π (f − f0) t_k, so f = f0 + slope/2π (repeated: the blocks are re-cut at each f)."""
     f = float(f0)
     for _ in range(iters):
-        starts, X, _, nb = block_amplitudes(y, fs, f, start, end, block_s=max(0.5, 2.0 / f))
+        starts, X, _, nb = block_amplitudes(y, fs, f, start, end)
         if len(starts) < 2:
             return f
         ph = np.unwrap(np.angle(X[:, 0]))
@@ -205,7 +205,8 @@ def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acce
     floc[h:-h] = (phi[2 * h:] - phi[:-2 * h]) / (2 * np.pi * (2 * h / fs))
     fa, fb = np.roll(floc, h), np.roll(floc, -h)
     tol = np.maximum(0.008 * np.abs(floc), 0.05)
-    steady = on & (np.abs(fa - fb) < tol) & (floc > 0)
+    steady = (np.abs(fa - fb) < tol) & (floc > 0)
+    steady = on & binary_closing(steady, np.ones(max(1, int(0.5 * fs)), bool))  # bridge noisy instants
     steady[:2 * h] = steady[-2 * h:] = False
     spans = []
     for a, b in _runs(steady):
@@ -213,7 +214,11 @@ def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acce
             continue
         a, b = max(0, a - h), min(len(y), b + h)  # the test looked ±h around each sample
         fc = float(np.nanmedian(floc[a:b]))
-        e = uniform_filter1d(np.abs(z[a:b]), size=max(1, int(round(2 * fs / fc))), mode="nearest")
+        # lock-in envelope at fc over 2 cycles: narrow-band, so a noisy reference still shows its plateau
+        ph = np.exp(-2j * np.pi * fc * np.arange(a, b) / fs)
+        w2 = max(1, int(round(2 * fs / fc)))
+        e = 2 * np.abs(uniform_filter1d((y[a:b] * ph).real, w2, mode="nearest")
+                       + 1j * uniform_filter1d((y[a:b] * ph).imag, w2, mode="nearest"))
         mid = e[len(e) // 3: 2 * len(e) // 3]
         med = float(np.median(mid))
         tol_e = max(PLATEAU_TOL, 4.0 * float(np.median(np.abs(mid - med))) / med)

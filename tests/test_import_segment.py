@@ -1,0 +1,100 @@
+"""Segmentation of continuous stepped-sine records: steps from the drive or from wheel_left, frequencies to
+≤ 0.1 %, ramps dropped, whole cycles kept; several files make one recording; a step list overrides; the
+polarity check."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from _import_helpers import FS, forced_map, steps, write_forced_csv
+
+from hiscli.io.segment import find_steps
+
+FREQS = [0.75, 1.5, 3.1, 7.3, 14.6]
+
+
+def _joined(pieces):
+    t0, ts, chans = 0.0, [], {}
+    for t, ch in pieces:
+        ts.append(t + t0)
+        t0 += len(t) / FS
+        for k, v in ch.items():
+            chans.setdefault(k, []).append(v)
+    return np.concatenate(ts), {k: np.concatenate(v) for k, v in chans.items()}
+
+
+@pytest.mark.parametrize("ref", ["drive", "wheel_left"])
+def test_steps_found_with_their_frequencies_and_without_the_ramps(ref):
+    pieces, plateaus = steps(FREQS)
+    t, ch = _joined(pieces)
+    resp = np.column_stack([ch[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
+    found = find_steps(ch[ref], FS, resp, ref_is_acceleration=ref == "wheel_left")
+    assert len(found) == len(FREQS)
+    offsets = np.cumsum([0.0] + [len(p[0]) / FS for p in pieces[:-1]])
+    for s, f, (a, b), off in zip(found, FREQS, plateaus, offsets, strict=True):
+        assert s.frequency_hz == pytest.approx(f, rel=1e-3)  # the spec's 0.1 %
+        assert s.start / FS >= off + a - 1e-9 and s.end / FS <= off + b + 1e-9  # inside the plateau
+        cycles = (s.end - s.start) / FS * s.frequency_hz
+        assert abs(cycles - round(cycles)) < 0.5 * s.frequency_hz / FS + 1e-9  # whole cycles
+        assert cycles >= 0.5 * (b - a) * f  # most of the plateau kept
+
+
+def test_drive_frequency_far_better_than_the_spec():
+    pieces, _ = steps([2.37])
+    t, ch = pieces[0]
+    resp = np.column_stack([ch[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
+    (s,) = find_steps(ch["drive"], FS, resp, ref_is_acceleration=False)
+    assert s.frequency_hz == pytest.approx(2.37, rel=1e-5)
+
+
+def test_one_file_per_step_makes_one_recording_in_order(run_his, tmp_path):
+    pieces, _ = steps(FREQS[:3])
+    files = []
+    for i, (t, ch) in enumerate(pieces):
+        files.append(tmp_path / f"step{i:02d}.csv")
+        write_forced_csv(files[-1], t, ch)
+    m = forced_map(tmp_path / "map.yaml")
+    code, _, err = run_his("import", m, *files, "--out", tmp_path / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    assert [s["source"] for s in doc["steps"]] == [str(f) for f in files]
+    assert [round(s["frequency_Hz"], 3) for s in doc["steps"]] == FREQS[:3]
+    assert [s["sha256"] is not None for s in doc["sources"]] == [True] * 3
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(tmp_path / "rec.h5")
+    assert rec.channels[-1] == "drive" and rec.unit("drive") == "m"
+    for st in rec.steps:
+        assert st.amplitude_m == pytest.approx(2.6e-3, rel=1e-3)  # measured from the LVDT (in mm)
+
+
+def test_a_step_list_in_the_map_overrides_the_search(run_his, tmp_path):
+    pieces, _ = steps(FREQS[:2])
+    t, ch = _joined(pieces)
+    write_forced_csv(tmp_path / "rec.csv", t, ch)
+    given = [{"start": "4.5 s", "end": "8.5 s"}, {"frequency": "1.5 Hz", "start": 17.0, "end": 19.0}]
+    m = forced_map(tmp_path / "map.yaml", setup={"steps": given})
+    code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    got = [(s["start_s"], s["end_s"]) for s in doc["steps"]]
+    assert got == [pytest.approx((4.5, 8.5), abs=1e-9), pytest.approx((17.0, 19.0), abs=1e-9)]
+    assert doc["steps"][0]["frequency_Hz"] == pytest.approx(0.75, rel=1e-3)  # estimated
+    assert doc["steps"][1]["frequency_Hz"] == 1.5  # given
+    assert any(c["check"] == "cycles" for c in doc["checks"])  # 3 cycles at 1.5 Hz: too few, a warning
+    assert "only 3 cycles" in err
+
+
+def test_an_inverted_wheel_left_is_a_polarity_warning(run_his, tmp_path):
+    pieces, _ = steps(FREQS[:2])
+    t, ch = _joined(pieces)
+    write_forced_csv(tmp_path / "rec.csv", t, ch)
+    m = forced_map(tmp_path / "map.yaml", channels={"wheel_left": {"from": "AI2 wheel L", "unit": "m/s^2",
+                                                                   "scale": -1}})
+    code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
+    assert code == 0, err
+    assert "wheel_left: polarity disagrees with drive" in err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    assert [c["channel"] for c in doc["checks"] if c["check"] == "polarity"] == ["wheel_left"]
