@@ -101,7 +101,8 @@ def test_list_shows_channels_units_and_rates(run_his, tmp_path):
     assert len(lines) == 4  # one a line: acc, lvdt, Time, AI0
     acc = next(x for x in lines if "\tacc\t" in x)
     assert "\tg\t" in acc and "1000 Hz" in acc and "2000 samples" in acc
-    assert "\tmm\t" in next(x for x in lines if "lvdt" in x) and "100 Hz" in next(x for x in lines if "lvdt" in x)
+    lvdt = next(x for x in lines if "lvdt" in x)
+    assert "\tmm\t" in lvdt and "100 Hz" in lvdt
 
 
 def test_g_is_standard_gravity_on_accelerations_only():

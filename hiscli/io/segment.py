@@ -16,12 +16,13 @@ Stepped sine (`find_steps`), on the drive displacement (or the left wheel's acce
 displacement by dividing its spectrum by −ω², below `F_LO` set to zero):
   1. analytic signal z = y + j·H[y] (Hilbert); envelope |z|, phase φ = unwrap(arg z);
   2. local frequency over 1 s: f(t) = [φ(t + ½ s) − φ(t − ½ s)] / 2π; a sample is steady where the drive
-     is on (envelope above the idle level) and f(t ± ½ s) agree within max(0.8 % f, 0.05 Hz);
+     is on (envelope above the idle level) and f(t ± ½ s) agree within max(0.8 % f, 0.05 Hz), gaps
+     under 0.5 s bridged;
   3. steps: runs of steady samples at least `min_step` long; the drive's plateau is the part of a run
-     whose lock-in envelope (|mean over 2 cycles of y e^{−jωt}|, ω from the run's median f) is within 0.3 % (or 4 median absolute deviations, if larger) of its median (the
-     ramps are dropped);
+     whose lock-in envelope (|mean over 2 cycles of y e^{−jωt}|, ω from the run's median f) is within
+     0.3 % (or 4 median absolute deviations, if larger) of its median (the ramps are dropped);
   4. frequency: least-squares phase slope — the complex amplitude at the coarse f of whole-cycle blocks,
-     then f ← f + (d arg X / dt)/2π, twice (`refine_frequency`); on a clean drive the error is far below
+     then f ← f + (d arg X / dt)/2π, three times (`refine_frequency`); on a clean drive the error is far below
      0.1 %;
   5. settling: per block of whole cycles (≥ 0.5 s) the complex amplitude X_k of every response channel at
      f; the steady value X_ss from the plateau's second half; the response has settled at the first block
