@@ -181,3 +181,57 @@ def test_cli_exit_2_one_line(tmp_path, broken_copy, run_his, config_path, case):
     code, out, err = run_his("fit-forced", config_path, bad, "--out", tmp_path / "o")
     assert code == 2 and err.count("\n") == 1 and err.startswith(f"his: error: {bad}")
     assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------- issue 12, acceptance 7: a v2 recording goes through every command
+
+
+def _numbers(obj, key=""):
+    """Every number in a summary.json, in order, except provenance (hashes, times, file names)."""
+    if key == "provenance":
+        return []
+    if isinstance(obj, dict):
+        return [x for k, v in obj.items() for x in _numbers(v, k)]
+    if isinstance(obj, list):
+        return [x for v in obj for x in _numbers(v, key)]
+    if isinstance(obj, bool) or not isinstance(obj, (int, float)):
+        return []
+    return [obj]
+
+
+@pytest.mark.slow
+def test_v2_with_lvdt_and_pressures_goes_through_every_command(run_his, config_path, tmp_path):
+    import json
+
+    extra = ["--extra-channels", "drive,pressure_A,pressure_B"]
+    sims = {"fd": ["--kind", "free-decay", "--mass-config", "1", "--pressure", "10 bar"],
+            "ss": ["--kind", "stepped-sine", "--mass-config", "4", "--pressure", "20 bar",
+                   "--sample-rate", "200"]}
+    files = {}
+    for v, flags in (("v1", []), ("v2", extra)):
+        for name, args in sims.items():
+            h5 = tmp_path / v / f"{name}.h5"
+            code, _, err = run_his("simulate", config_path, *args, *flags, "--seed", "7", "--out", h5)
+            assert code == 0, err
+            files[v, name] = h5
+    rec = read_recording(files["v2", "ss"])
+    assert rec.channels == [*CHANNELS, "drive", "pressure_A", "pressure_B"]
+    with h5py.File(files["v2", "fd"]) as f:
+        assert f.attrs["format_version"] == 2
+    with h5py.File(files["v1", "fd"]) as f:
+        assert f.attrs["format_version"] == 1
+    summaries = {}
+    for v in ("v1", "v2"):
+        res = tmp_path / f"results-{v}"
+        runs = {"fit-free": [files[v, "fd"]], "fit-forced": [files[v, "ss"]],
+                "diagnose": [files[v, "ss"], files[v, "fd"]]}
+        for cmd, inputs in runs.items():
+            code, _, err = run_his(cmd, config_path, *inputs, "--out", res / cmd)
+            assert code == 0, (cmd, v, err)
+            summaries[v, cmd] = json.loads((res / cmd / "summary.json").read_text())
+        code, _, err = run_his("report", res, "--out", res / "report")
+        assert code == 0, err
+        assert (res / "report" / "report.html").stat().st_size > 10_000
+    for cmd in ("fit-free", "fit-forced", "diagnose"):
+        a, b = _numbers(summaries["v1", cmd]), _numbers(summaries["v2", cmd])
+        assert len(a) > 5 and a == b, cmd  # the same numbers: analyses ignore the extra channels

@@ -217,6 +217,7 @@ def load_inputs(
     paths: Sequence[Path], fmax_hz: float = 20.0, progress: Callable[[str], None] | None = None
 ) -> tuple[list, list, list, list[str], list]:
     """Sweeps (FRFData with their processed steps) and free decays from HDF5 files or CSVs."""
+    from hiscli.analysis.broadband import process_broadband
     from hiscli.analysis.decay import analyse_free_decay
     from hiscli.analysis.stepped_sine import process_stepped_sine
     from hiscli.fitting.forced import FRFData
@@ -235,7 +236,10 @@ def load_inputs(
         if p.suffix.lower() not in (".h5", ".hdf5"):
             raise InputError(str(p), "expected an .h5 recording or a transmissibility .csv")
         rec = read_recording(p)
-        if rec.kind == "stepped-sine":
+        if rec.kind == "broadband":  # H1 transmissibilities with coherence weights, as fit-forced takes them
+            frf.append(FRFData.from_broadband(rec, process_broadband(rec, str(p)), fmax_hz))
+            processed.append(None)
+        elif rec.kind == "stepped-sine":
             res = process_stepped_sine(rec, str(p))
             frf.append(FRFData.from_stepped_sine(rec, res, fmax_hz))
             processed.append(res)
