@@ -32,12 +32,17 @@ def plot_segmentation(result, channels=("sprung_left", "sprung_right", "wheel_le
             scale = np.nanmax(np.abs(x - np.nanmedian(x))) or 1.0
             tt, xx = _minmax(t, (x - np.nanmedian(x)) / scale)
             ax.plot(tt, xx - 2.2 * j, lw=0.4, color=f"C{j}", label=f"{ch} ({rec.units[ch]})")
-        for _ in spans:
+        every = max(1, -(-len(spans) // 20))  # at most ~20 labels
+        for j in range(len(spans)):
             mm = next(members)
             ax.axvspan(mm["start_s"], mm["end_s"], color="C2" if kind == "free-decay" else "C1", alpha=0.2)
+            if j % every:
+                continue
             label = mm["name"] + (f" {mm['impulse_side'][0].upper()}" if kind == "free-decay"
-                                  else f"\n{mm['frequency_Hz']:.4g} Hz")
-            ax.text((mm["start_s"] + mm["end_s"]) / 2, 1.1, label, ha="center", va="bottom", fontsize=6)
+                                  else f" {mm['frequency_Hz']:.4g} Hz")
+            ax.text((mm["start_s"] + mm["end_s"]) / 2, 0.98, label, ha="center", va="top", fontsize=6,
+                    rotation=0 if kind == "free-decay" else 90, transform=ax.get_xaxis_transform())
+        ax.set_ylim(top=1.6 if kind == "free-decay" else 3.2)
         ax.set_yticks([])
         ax.set_xlabel("time in the source (s)")
         ax.set_title(f"{rec.path}: {len(spans)} {'events' if kind == 'free-decay' else 'steps'} "
