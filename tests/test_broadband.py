@@ -230,3 +230,53 @@ def test_use_phase_recovers_k_v_from_broadband(run_his, config_path, tmp_path):
         out[len(flag)] = json.loads((d / "summary.json").read_text())
     assert out[1]["objective"].startswith("complex")
     assert out[1]["theory2"]["k_v"] == pytest.approx(out[0]["theory2"]["k_v"], rel=0.02)
+
+
+# ------------------------------------------------------------------------------------- bad input, exit 2
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--extra-channels", "drive,force_left"], "--extra-channels: unknown channel(s) force_left"),
+    (["--band", "20,0.5"], "--band: need 0 < low < high"),
+    (["--band", "0.5"], "--band: '0.5': expected LOW,HIGH"),
+    (["--duration", "3 s"], "--duration: 3 s is too short"),
+    (["--duration", "3 bar"], "--duration:"),
+    (["--runs", "0"], "--runs: need at least one run"),
+])
+def test_simulate_broadband_bad_options_exit_2(run_his, config_path, tmp_path, args, fragment):
+    out = tmp_path / "bb.h5"
+    code, _, err = run_his("simulate", config_path, "--kind", "broadband", "--mass-config", "4",
+                           "--pressure", "20 bar", *args, "--out", out)
+    assert code == 2 and err.count("\n") == 1 and fragment in err, err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_use_phase_on_a_csv_exit_2(run_his, config_path, tmp_path):
+    csv = tmp_path / "t.csv"
+    csv.write_text("# arrangement: anti-oppositional\n# mass_config: 4\n# mean_pressure_Pa: 2.0e6\n"
+                   "frequency_Hz,wheel_right,bounce,roll\n1,0.1,0.5,0.7\n2,0.2,0.4,0.9\n3,0.4,0.3,1.2\n"
+                   "4,0.5,0.2,0.8\n")
+    code, _, err = run_his("fit-forced", config_path, csv, "--use-phase", "--out", tmp_path / "o")
+    assert code == 2 and err.count("\n") == 1 and "--use-phase needs complex transmissibilities" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_use_phase_on_the_model_itself_recovers_k_v(cfg):
+    """Data = the linear model's own complex T at k_v = 2e9: both forms of Eq. 8 return it, and a phase
+    error that leaves the magnitudes alone is seen only by the complex form: ε_c = 3·4 sin²(φ/2)."""
+    from hiscli.fitting.forced import FRFData, FRFModel, epsilon_complex, fit_theory2
+    from hiscli.fitting.params import with_params
+    from hiscli.model import halfcar_from_config
+
+    f = np.arange(0.5, 20.01, 0.5)
+    model = halfcar_from_config(with_params(cfg, {"k_v_cyl": 2e9}), 4, "anti-oppositional", 2e6)
+    tr = model.transmissibility(2 * np.pi * f)
+    T = np.column_stack([tr.wheel_right, tr.bounce, tr.roll])
+    d = FRFData(frequency_hz=f, magnitude=np.abs(T), arrangement="anti-oppositional", mass_config=4,
+                mean_pressure_Pa=2e6, complex_values=T, source="model")
+    for phase in (False, True):
+        assert fit_theory2(cfg, [d], use_phase=phase).k_v == pytest.approx(2e9, rel=1e-3)
+    phi = np.radians(10.0)
+    m = FRFModel(cfg, d).transmissibility({"k_v_cyl": 2e9})
+    got = epsilon_complex(np.column_stack([m.wheel_right, m.bounce, m.roll]), T * np.exp(1j * phi))
+    assert got == pytest.approx(3 * 4 * np.sin(phi / 2) ** 2, rel=1e-9)
