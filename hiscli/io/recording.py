@@ -107,9 +107,11 @@ V2_ATTRS = ("channel_units",)  # root attributes version 2 defines (an unknown a
 def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> Recording:
     """Read and validate a recording file.  Opens it read-only and never changes it.
 
-    Returns a `Recording` whose `events` (free decay) or `steps` (stepped sine) are in numeric member
-    order, each `acceleration` of the stored dtype (float32 or float64) with columns in the order of
-    `channels`.  Optional and unknown root attributes go to `rec.attrs`; `rec.source` is `str(path)`.
+    Returns a `Recording` whose `events` (free decay), `steps` (stepped sine) or `runs` (broadband,
+    version 2) are in numeric member order, each `acceleration` of the stored dtype (float32 or float64)
+    with columns in the order of `channels`.  Version 2: columns of known channels converted to SI and
+    `channel_units` set to the SI strings (others as stored); version 1: `channel_units` is None.
+    Optional and unknown root attributes go to `rec.attrs`; `rec.source` is `str(path)`.
     Raises `InputError(where, what)` for the first defect found; `where` is "<file>" for root attributes
     and "<file>:/events/003" (or group) for an object inside.  `max_bytes` (default `MAX_BYTES`) bounds
     the memory all datasets together may claim; it is checked from their shapes before any data is read.
