@@ -132,3 +132,26 @@ def test_set_overrides_a_map_key_and_sources_stay_untouched(run_his, good):
     code, _, err = run_his("import", m, src, "--out", d / "r.h5")
     assert code == 2 and "exists" in err
     assert yaml.safe_load(m.read_text())["setup"]["mean_pressure"] == "10 bar"
+
+
+def test_simulate_daq_writes_file_map_and_truth_in_daq_units(run_his, tmp_path, config_path):
+    base = ("simulate", config_path, "--kind", "free-decay", "--mass-config", "1", "--seed", "2")
+    code, _, err = run_his(*base, "--daq", "tdms", "--out", tmp_path / "x.csv")
+    assert code == 2 and ".tdms" in err and not list(tmp_path.iterdir())
+    code, _, err = run_his(*base, "--daq", "csv", "--out", tmp_path / "x.csv")
+    assert code == 0, err
+    truth = json.loads((tmp_path / "x.truth.json").read_text())
+    daq = truth["daq"]["channels"]
+    assert daq["sprung_right"]["scale"] == -1 and daq["sprung_left"]["unit"] == "g"
+    from hiscli.io.importmap import load_map
+
+    m = load_map(tmp_path / "x.map.yaml")
+    assert m.channels["sprung_right"].scale == -1 and m.channels["wheel_right"].sensitivity
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "x.csv")
+    T = df["Time [s]"].iloc[-1]
+    # idle-dominated median: the offset plus the drift at mid-record, in g (pushes are a small share)
+    expect = daq["sprung_left"]["offset"] + daq["sprung_left"]["drift_per_s"] * T / 2
+    assert df["AI0 body L [g]"].median() == pytest.approx(expect, abs=5e-4)
+    assert len(truth["daq"]["events"]) == 8 and truth["seed"] == 2
