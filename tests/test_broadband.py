@@ -280,3 +280,19 @@ def test_use_phase_on_the_model_itself_recovers_k_v(cfg):
     m = FRFModel(cfg, d).transmissibility({"k_v_cyl": 2e9})
     got = epsilon_complex(np.column_stack([m.wheel_right, m.bounce, m.roll]), T * np.exp(1j * phi))
     assert got == pytest.approx(3 * 4 * np.sin(phi / 2) ** 2, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_diagnose_takes_a_broadband_run(run_his, config_path, tmp_path):
+    """A campaign of one chirp run and one stepped sine: diagnose exits 0 and pools both sweeps."""
+    common = ["--mass-config", "4", "--sample-rate", "200", "--seed", "5"]
+    bb, ss = tmp_path / "bb.h5", tmp_path / "ss.h5"
+    assert run_his("simulate", config_path, "--kind", "broadband", "--excitation", "chirp", "--pressure",
+                   "20 bar", "--duration", "60 s", "--runs", "2", *common, "--out", bb)[0] == 0
+    assert run_his("simulate", config_path, "--kind", "stepped-sine", "--pressure", "15 bar", *common,
+                   "--out", ss)[0] == 0
+    code, _, err = run_his("diagnose", config_path, bb, ss, "--out", tmp_path / "diag")
+    assert code == 0, err
+    summary = json.loads((tmp_path / "diag" / "summary.json").read_text())
+    assert summary["outcome"] in ("none", "named", "ambiguous")
+    assert summary["epsilon_before"] > 0
