@@ -12,12 +12,13 @@ NAMES = {"sprung_left": "AI0 body L", "sprung_right": "AI1 body R", "wheel_left"
          "wheel_right": "AI3 wheel R"}
 
 
-def pushes(seed: int = 0, n_push: int = 3, fs: float = FS) -> tuple[np.ndarray, dict, list[float]]:
+def pushes(seed: int = 0, n_push: int = 3, fs: float = FS, noise: float = 0.02) -> tuple[np.ndarray, dict,
+                                                                                      list[float]]:
     """(t, {rig channel: m/s²}, push times): downward pushes decaying as two damped modes."""
     rng = np.random.default_rng(seed)
     T = 4.0 + 8.0 * n_push
     t = np.arange(int(T * fs)) / fs
-    chans = {c: 0.02 * rng.standard_normal(t.size) for c in NAMES}
+    chans = {c: noise * rng.standard_normal(t.size) for c in NAMES}
     times = [3.0 + 8.0 * i for i in range(n_push)]
     for i, t0 in enumerate(times):
         tau = np.clip(t - t0, 0, None)

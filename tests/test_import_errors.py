@@ -155,3 +155,30 @@ def test_simulate_daq_writes_file_map_and_truth_in_daq_units(run_his, tmp_path, 
     expect = daq["sprung_left"]["offset"] + daq["sprung_left"]["drift_per_s"] * T / 2
     assert df["AI0 body L [g]"].median() == pytest.approx(expect, abs=5e-4)
     assert len(truth["daq"]["events"]) == 8 and truth["seed"] == 2
+
+
+def test_g_in_the_map_is_standard_gravity_end_to_end(run_his, tmp_path):
+    """Sprung channels written in g come back in m/s² with g₀ = 9.80665 exactly (9.81 would be 5e-4 off)."""
+    t, chans, _ = pushes(noise=1e-6)  # quiet, so the offset removed per event is ~1e-7
+    write_csv(tmp_path / "g.csv", t, chans, units={"sprung_left": "g", "sprung_right": "g"})
+    in_g = {c: {"from": NAMES[c], "unit": "g"} for c in ("sprung_left", "sprung_right")}
+    m = free_map(tmp_path / "map.yaml", channels=in_g)
+    code, _, err = run_his("import", m, tmp_path / "g.csv", "--out", tmp_path / "g.h5")
+    assert code == 0, err
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(tmp_path / "g.h5")
+    doc = json.loads((tmp_path / "g.h5.import.json").read_text())
+    ev, info = rec.events[0], doc["events"][0]
+    i0 = int(round(info["start_s"] * FS))
+    si = chans["sprung_left"][i0:i0 + len(ev.acceleration)]
+    got = rec.channel(ev.acceleration, "sprung_left")
+    k = int(np.argmax(np.abs(si)))
+    assert got[k] == pytest.approx(si[k], rel=2e-5)  # ratio 9.80665/9.81 − 1 = −3.4e-4 would fail
+
+
+def test_import_is_listed_after_simulate(run_his):
+    code, out, _ = run_his("--help")
+    assert code == 0
+    names = [ln.split()[0] for ln in out.split("Commands:")[1].strip().splitlines() if ln.strip()]
+    assert names.index("import") == names.index("simulate") + 1
