@@ -182,3 +182,30 @@ def test_import_is_listed_after_simulate(run_his):
     assert code == 0
     names = [ln.split()[0] for ln in out.split("Commands:")[1].strip().splitlines() if ln.strip()]
     assert names.index("import") == names.index("simulate") + 1
+
+
+def test_a_gap_or_a_held_value_inside_a_push_is_an_error(run_his, good):
+    d, _, m, (t, chans, times) = good
+    keep = np.ones(t.size, bool)
+    i = int((times[2] + 0.2) * FS)
+    keep[i:i + 10] = False  # 10 samples missing from the time base
+    write_csv(d / "gap.csv", t[keep], {k: v[keep] for k, v in chans.items()})
+    _fails(run_his, [m, d / "gap.csv"], d / "o.h5", "gap.csv: time", "jumps by 0.02 s", "t = 19.198 s")
+    x = chans["sprung_right"].copy()
+    x[i:i + 40] = x[i]
+    write_csv(d / "held.csv", t, {**chans, "sprung_right": x})
+    _fails(run_his, [m, d / "held.csv"], d / "o.h5", "held.csv: sprung_right", "40 repeated samples")
+
+
+def test_a_dropout_in_idle_time_is_a_warning(run_his, good):
+    d, _, m, (t, chans, times) = good
+    x = chans["wheel_right"].copy()
+    x[int(1.0 * FS):int(1.0 * FS) + 5] = np.nan  # before the first push's pre-trigger
+    write_csv(d / "idle.csv", t, {**chans, "wheel_right": x})
+    code, _, err = run_his("import", m, d / "idle.csv", "--out", d / "o.h5")
+    assert code == 0, err
+    assert "his: warning: " in err and "wheel_right: 5 NaN sample(s) at t = 1.000 s" in err
+    doc = json.loads((d / "o.h5.import.json").read_text())
+    (nan,) = [c for c in doc["checks"] if c["check"] == "nan"]
+    assert nan["channel"] == "wheel_right" and nan["severity"] == "warning"
+    assert nan["t_s"] == pytest.approx(1.0)

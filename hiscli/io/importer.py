@@ -272,6 +272,8 @@ def _member(m: ImportMap, rec: SourceRecord, filled: dict, span: Span, rigs: lis
                                                 "setup.amplitude (the nominal drive amplitude)")
         info.update(frequency_Hz=span.frequency_hz, amplitude_m=float(amp),
                     cycles=(b - a) / fs * span.frequency_hz)
+        if "plateau" in span.info:  # the drive's full-amplitude stretch; before `start_s`: the transient
+            info["drive_plateau_s"] = [p / fs + rec.t0 for p in span.info["plateau"]]
         if "drive" in X:
             info["phase_wheel_left_drive_rad"] = float(np.angle(X["wheel_left"] / X["drive"]))
     info["trend"] = trend
