@@ -226,9 +226,10 @@ def default_resolution(rec: Recording) -> float:
     """Δf = max(1/32 Hz, 4/T_min), T_min the shortest run (s): about 7 half-overlapping segments per run.
 
     The resolution bias of a Hann estimate grows as (Δf/B)² for a mode of half-power bandwidth B, and
-    the virtual rig has a light mode near 3.5 Hz (B ≈ 0.15 Hz).  Theory 2 k_v from 4 random runs of 120 s
-    (mass config 4, 20 bar) against the stepped-sine value on the same rig: +4.5 % at Δf = 0.25 Hz, +0.4 %
-    at 1/15 Hz, −0.2 % at 1/30 Hz; the whole-run (transient) estimate of a chirp: −0.1 % at 1/15 Hz."""
+    the virtual rig has a light mode near 3.5 Hz (B ≈ 0.15 Hz).  Theory 2 k_v from 4 random runs
+    (mass config 4, 20 bar) against the stepped-sine value on the same rig: +4.5 % at Δf = 0.25 Hz (60-s
+    runs); +0.4 % at 1/15 Hz and −0.2 % at 1/30 Hz (120-s runs); the whole-run (transient) estimate of 4
+    chirps of 60 s: −0.15 % at 1/15 Hz."""
     t_min = min(r.acceleration.shape[0] for r in rec.runs) / float(rec.sample_rate_Hz)
     return max(FINEST_RESOLUTION_HZ, MIN_SEGMENT_FRACTION / t_min)
 
