@@ -14,8 +14,8 @@ harmonic fit gives the standard deviation σ of each |T|, and E[ε] at the true 
 
 Broadband data (`FRFData.from_broadband`, H1 estimates) carry weights w (n, 3) from the coherence-based σ
 (`hiscli.analysis.broadband.eq8_weights`: 1 for a bin measured to 5 % or better, the inverse relative
-variance for a noisier one, 0 for a low-coherence one); Eq. 8 becomes ε = (1/n) Σ_i Σ_c w_ic Δ_ic², the paper's form when every w = 1.
-Stepped sines and CSVs have no weights.
+variance for a noisier one, 0 for a low-coherence one); Eq. 8 becomes ε = (1/n) Σ_i Σ_c w_ic Δ_ic², the
+paper's form when every w = 1.  Stepped sines and CSVs have no weights.
 
 The complex form (`use_phase`, measured complex T needed) compares phase as well as magnitude,
 
