@@ -143,6 +143,16 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
         }
         write_json(tmp / "summary.json", summary)
     echo(f"his fit-forced: {len(datasets)} recording(s) -> {out}")
+    for d in datasets:
+        if hasattr(d.processed, "summary"):  # broadband: how the H1 estimate went
+            b = d.processed.summary()
+            low = sum(len(v) for v in b["low_coherence_Hz"].values())
+            echo(f"broadband {Path(d.source).name}: H1 at {b['n_frequencies']} frequencies "
+                 f"(Δf {b['resolution_Hz']:.3g} Hz, {b['method']}), coherence median "
+                 + ", ".join(f"{k} {v:.3f}" for k, v in b["coherence_median"].items())
+                 + f"; {len(b['dropped_Hz'])} bins dropped (drive coherence < "
+                 f"{b['min_drive_coherence']:.3f}), {low} output values with coherence < "
+                 f"{b['min_coherence']:g} weighted 0")
     echo(t4.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     if extra:
         echo(str(extra))
