@@ -13,7 +13,8 @@ from hiscli.errors import InputError
 
 # subcommand -> module, in workflow order; each module is imported only when its command runs
 WORKFLOW = {"check-config": "check_config", "predict": "predict", "simulate": "simulate",
-            "fit-free": "fit_free", "fit-forced": "fit_forced", "diagnose": "diagnose", "report": "report"}
+            "fit-free": "fit_free", "fit-forced": "fit_forced", "diagnose": "diagnose", "report": "report",
+            "study": "study"}
 
 
 def _available(module: str) -> bool:

@@ -1,0 +1,86 @@
+"""`his study`: a design of points (grid or random) over config keys, each a predict or campaign task."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from hiscli.cli.common import echo, out_option, progress_bar
+from hiscli.report.output import atomic_output, check_target
+from hiscli.report.provenance import provenance, write_json
+
+
+@click.command("study")
+@click.argument("study_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on an existing dask cluster (tcp://host:8786).")
+@click.option("--scheduler-file", "scheduler_file", default=None, type=click.Path(path_type=Path),
+              help="Run on the dask cluster this scheduler file names (dask-jobqueue, dask-mpi).")
+@click.option("--serial", is_flag=True, help="Run in this process (tests, debugging).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=None,
+              help="Worker processes of the local cluster (default: one per core).")
+@out_option("results/study")
+def command(study_file, scheduler, scheduler_file, serial, workers, out, force):
+    """Run a study: every point of a design through `predict` (modes, peaks, quasi-static stiffness) or
+    `campaign` (virtual rig, fit-free, fit-forced, diagnose).
+
+    Writes table.parquet and table.csv (one row per point: its values in SI, status, error, results),
+    summary.json (points, failed, table, engine) and figures (a design map of roll f_n and ζ over two
+    grid keys, or histograms for a random design).  Points are cached in .OUT.study/ beside the output
+    folder until the study completes, so a killed study resumes where it stopped.  Runs on a dask
+    LocalCluster unless --serial, --scheduler or --scheduler-file says otherwise.
+
+    \b
+    Examples:
+      his study configs/study-roll-map.yaml --out results/study/roll-map
+      his study configs/study-roll-map.yaml --scheduler tcp://10.0.0.5:8786 --out results/study/roll-map
+    """
+    from hiscli.report.figures import save
+    from hiscli.study.engine import open_engine
+    from hiscli.study.figures import study_figures
+    from hiscli.study.run import describe_axes, execute, prepare, statistics
+    from hiscli.study.store import PointStore, work_folder
+
+    prep = prepare(study_file)
+    check_target(out, force)
+    with open_engine(serial, scheduler, str(scheduler_file) if scheduler_file else None, workers) as engine, \
+            progress_bar("study", len(prep.design.points), unit="point") as bar:
+        res = execute(prep, engine, out, bar)
+    table = res.table
+    name = prep.study.name or study_file.stem
+    with atomic_output(out, force) as tmp:
+        table.to_parquet(tmp / "table.parquet", index=False)
+        table.to_csv(tmp / "table.csv", index=False)
+        figures = {}
+        for stem, fig in study_figures(table, prep.design, name).items():
+            save(fig, tmp / stem)
+            figures[stem] = f"{stem}.png"
+        failures = table[table.status != "ok"]
+        summary = {
+            "command": "study",
+            "study": name,
+            "points": int(len(table)),
+            "failed": res.failed,
+            "table": "table.parquet",
+            "table_csv": "table.csv",
+            "engine": res.engine,
+            "workers": res.workers,
+            "computed": res.computed,
+            "cached": res.cached,
+            "seconds": res.seconds,
+            "task": prep.task,
+            "design": {"kind": prep.design.kind, "axes": describe_axes(prep.design),
+                       "seed": prep.study.seed, "chunk": prep.study.chunk},
+            "setup": prep.setup,
+            "statistics": statistics(table) if prep.design.kind != "grid" else None,
+            "failures": [{"point": int(r.point), "error": r.error} for r in failures.head(100).itertuples()],
+            "figures": figures,
+            "provenance": provenance(study_file, [prep.config], prep.base),
+        }
+        write_json(tmp / "summary.json", summary)
+    PointStore(work_folder(out)).remove()  # the study is whole: its point cache has done its job
+    echo(f"his study: {name}: {len(table)} points ({res.failed} failed; {res.computed} computed, "
+         f"{res.cached} cached) on {res.engine} in {res.seconds:.1f} s -> {out}")
+    for r in failures.head(5).itertuples():
+        echo(f"  point {r.point} failed: {r.error}")

@@ -1,0 +1,270 @@
+r"""What a study computes at each point.  Tasks take plain dicts and return plain numbers (no files).
+
+`predict` (per point, a few milliseconds):
+- the four modes, ω_n = |s| and ζ = −Re s/|s| of the roots of det B(s) = 0 (`fast_modes`): each mode of
+  the base config (the same reference for every point, so a point's result depends on it alone) seeds
+  the point's lumped model frozen at that mode's frequency; the eigenvalue of the same character (kinetic
+  energy shares) starts a Newton iteration on ln det B batched over the four modes.  Where that fails,
+  or the modes come out of another character, the full search of `hiscli.model.modes` runs;
+- the peak of each transmissibility |T_c(f)| (right wheel, bounce, roll) on the study's frequency axis,
+  refined by a parabola through the largest sample and its neighbours;
+- the quasi-static bounce and roll stiffness of the body with the wheels held:
+  K_qs = Re B(jε)[2:, 2:] as ε → 0 (suspension springs and the gas springs of the HIS).
+
+`campaign` (per point, tens of seconds): virtual-rig recordings of the point, then fit-free (Theory 1),
+fit-forced (Theory 2) and optionally diagnose, reduced to numbers.
+"""
+
+from __future__ import annotations
+
+import copy
+import traceback
+
+import numpy as np
+from pydantic import ValidationError
+
+from hiscli.config.load import format_validation_error
+from hiscli.config.schema import RigConfig
+from hiscli.errors import InputError
+from hiscli.model import halfcar_from_config
+from hiscli.model.modes import MODE_NAMES, ModalResult
+from hiscli.units import hz_to_rad, parse_quantity
+
+EPS_QS = 1e-6  # rad/s: the quasi-static limit of B(jε)
+_GUESSES: dict[tuple, ModalResult | None] = {}  # per worker process: the base config's modes by setup
+
+
+# --- configs of a point ------------------------------------------------------------------------
+def set_path(data: dict, key: str, value) -> None:
+    """data[a][b][c] = value for key "a.b.c" (integer-keyed mappings accept "4" for 4)."""
+    keys = key.split(".")
+    node = data
+    for k in keys[:-1]:
+        if not isinstance(node, dict):
+            raise InputError(key, f"{k!r} is not inside a mapping")
+        k = _key(node, k)
+        node = node.setdefault(k, {})
+    if not isinstance(node, dict):
+        raise InputError(key, "parent is not a mapping")
+    node[_key(node, keys[-1])] = value
+
+
+def _key(node: dict, k: str):
+    if k not in node and k.isdigit() and int(k) in node:
+        return int(k)
+    return k
+
+
+def point_setup(base: dict, setup: dict, values: dict) -> tuple[RigConfig, int, str, float | None]:
+    """The validated config and setup (mass config, arrangement, pressure in Pa or None) of a point."""
+    data = copy.deepcopy(base)
+    setup = dict(setup)
+    for k, v in values.items():
+        if k.startswith("setup."):
+            setup[k[len("setup."):]] = v
+        else:
+            set_path(data, k, v)
+    try:
+        cfg = RigConfig.model_validate(data)
+    except ValidationError as err:
+        raise format_validation_error(err, "point") from None
+    mc = setup.get("mass_config")
+    mc = int(mc) if mc is not None else min(cfg.mass_configs)
+    if mc not in cfg.mass_configs:
+        raise InputError("setup.mass_config", f"{mc} is not a mass config of this rig")
+    arr = setup.get("arrangement") or cfg.hydraulics.arrangement
+    p = setup.get("pressure")
+    p = parse_quantity(p, "pressure") if p is not None else None
+    return cfg, mc, arr, p
+
+
+# --- predict -----------------------------------------------------------------------------------
+def _guesses(base: dict, base_id: str, setup: dict, mc: int, arr: str) -> ModalResult | None:
+    key = (base_id, mc, arr, str(setup.get("pressure")))
+    if key not in _GUESSES:
+        try:
+            cfg, _, _, p = point_setup(base, {**setup, "mass_config": mc, "arrangement": arr}, {})
+            _GUESSES[key] = halfcar_from_config(cfg, mc, arr, p).modes()
+        except InputError:
+            _GUESSES[key] = None
+    return _GUESSES[key]
+
+
+def _frozen(model, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (n, 8) and the displacement parts of the eigenvectors (n, 4, 8) of the lumped model
+    with the hydraulics frozen at each ω0: K_eq = Re B(jω0) + ω0² M, C_eq = Im B(jω0)/ω0."""
+    M = model.mech.M
+    B0 = model.dynamic_stiffness(1j * omega0)
+    K_eq = B0.real + omega0[:, None, None] ** 2 * M
+    C_eq = B0.imag / omega0[:, None, None]
+    Minv = np.linalg.inv(M)
+    n = omega0.size
+    A = np.zeros((n, 8, 8))
+    A[:, :4, 4:] = np.eye(4)
+    A[:, 4:, :4] = -Minv @ K_eq
+    A[:, 4:, 4:] = -Minv @ C_eq
+    lam, vec = np.linalg.eig(A)
+    return lam, vec[:, :4, :]
+
+
+def _shares(model, v: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares (…, 4) of bounce, roll, wheel hop in and out of phase in shapes v (…, 4)."""
+    M = np.diag(model.mech.M)
+    wi, wo = (v[..., 0] + v[..., 1]) / 2.0, (v[..., 0] - v[..., 1]) / 2.0
+    e = np.stack([M[2] * abs(v[..., 2]) ** 2, M[3] * abs(v[..., 3]) ** 2,
+                  (M[0] + M[1]) * abs(wi) ** 2, (M[0] + M[1]) * abs(wo) ** 2], axis=-1)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def _newton_batch(model, s: np.ndarray, tol: float = 1e-12, maxit: int = 60) -> np.ndarray | None:
+    """Newton on ln det B for several roots at once: s ← s − 1/tr(B⁻¹ B'), B' by central differences,
+    steps limited to 0.3 |s| (as `hiscli.model.modes`).  None if any root fails to converge."""
+    s = np.array(s, dtype=complex)
+    active = np.arange(s.size)
+    for _ in range(maxit):
+        k = active.size
+        sa = s[active]
+        h = 1e-6 * np.abs(sa)
+        B = model.dynamic_stiffness(np.concatenate([sa, sa + h, sa - h]))
+        dB = (B[k:2 * k] - B[2 * k:]) / (2 * h)[:, None, None]
+        try:
+            g = np.trace(np.linalg.solve(B[:k], dB), axis1=1, axis2=2)
+        except np.linalg.LinAlgError:
+            return None
+        if np.any(g == 0):
+            return None
+        step = 1.0 / g
+        big = np.abs(step) > 0.3 * np.abs(sa)
+        step[big] *= 0.3 * np.abs(sa[big]) / np.abs(step[big])
+        s[active] = sa - step
+        active = active[np.abs(step) >= tol * np.abs(s[active])]
+        if active.size == 0:
+            return s
+    return None
+
+
+def fast_modes(model, ref: ModalResult, seed_iterations: int = 2) -> ModalResult | None:
+    """The modes of `model` seeded from the reference modes `ref` (see the module docstring), or None."""
+    names = [m.name for m in ref.modes]
+    cols = [MODE_NAMES.index(n) for n in names]
+    w = np.array([m.omega_n for m in ref.modes])
+    for _ in range(seed_iterations):  # the fixed point ω0 ← |λ| of each mode's frozen model
+        lam, vec = _frozen(model, w)
+        sh = _shares(model, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
+        sh = np.where((lam.imag > 1e-9)[..., None], sh, -1.0)
+        pick = np.argmax(sh[np.arange(w.size), :, cols], axis=1)
+        seeds = lam[np.arange(w.size), pick]
+        w_new = np.abs(seeds)
+        if np.all(np.abs(w_new - w) < 1e-6 * w):
+            break
+        w = w_new
+    roots = _newton_batch(model, seeds)
+    if roots is None or np.any(roots.imag <= 0):
+        return None
+    gaps = np.abs(roots[:, None] - roots[None, :]) + np.eye(roots.size) * 1e300
+    if gaps.min() <= 1e-6 * np.abs(roots).min():
+        return None  # two seeds found the same root
+    result = classify_batch(model, roots)
+    if sorted(m.name for m in result.modes) != sorted(names):
+        return None
+    return result
+
+
+def classify_batch(model, roots: np.ndarray) -> ModalResult:
+    """`hiscli.model.modes._classify` with B(s) at all roots in one evaluation: mode shapes (null vectors
+    of B), kinetic-energy shares, names assigned one-to-one (linear_sum_assignment on −ln share)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from hiscli.model.modes import Mode
+
+    B = model.dynamic_stiffness(roots)
+    _, sv, vh = np.linalg.svd(B)
+    v = vh[:, -1, :].conj()
+    shares = _shares(model, v)
+    rows, cols = linear_sum_assignment(-np.log(shares + 1e-300))
+    modes = []
+    for r, c in zip(rows, cols, strict=True):
+        shape = v[r] / v[r][np.argmax(np.abs(v[r]))]
+        modes.append(Mode(name=MODE_NAMES[c], s=complex(roots[r]), shape=shape,
+                          residual=float(sv[r, -1] / sv[r, 0]), iterations=0,
+                          energy_shares=dict(zip(MODE_NAMES, map(float, shares[r]), strict=True))))
+    modes.sort(key=lambda m: MODE_NAMES.index(m.name))
+    return ModalResult(modes=modes, label=dict(model.label))
+
+
+def refine_peak(f: np.ndarray, mag: np.ndarray) -> tuple[float, float]:
+    """Peak (frequency, magnitude) of sampled |T|: a parabola through the largest sample and its two
+    neighbours (vertex f* = f_i + h/2 (m₋ − m₊)/(m₋ − 2m_i + m₊) on a uniform axis)."""
+    i = int(np.argmax(mag))
+    if i == 0 or i == mag.size - 1:
+        return float(f[i]), float(mag[i])
+    m0, m1, m2 = mag[i - 1], mag[i], mag[i + 1]
+    den = m0 - 2 * m1 + m2
+    if den >= 0:
+        return float(f[i]), float(m1)
+    x = 0.5 * (m0 - m2) / den  # in steps, within (-1/2, 1/2)
+    h = f[i + 1] - f[i]
+    return float(f[i] + x * h), float(m1 - 0.25 * (m0 - m2) * x)
+
+
+def quasi_static_stiffness(model) -> tuple[float, float]:
+    """Bounce (N/m) and roll (N m/rad) stiffness of the body with the wheels held, at ω → 0."""
+    B = model.dynamic_stiffness(np.array([1j * EPS_QS]))[0]
+    return float(B[2, 2].real), float(B[3, 3].real)
+
+
+def predict_point(base: dict, base_id: str, setup: dict, task: dict, point: dict) -> dict:
+    cfg, mc, arr, p = point_setup(base, setup, point["values"])
+    model = halfcar_from_config(cfg, mc, arr, p, pressure_source="setup.pressure")
+    from hiscli.model.modes import solve_modes
+
+    ref = _guesses(base, base_id, setup, mc, arr)
+    modes = (fast_modes(model, ref) if ref is not None else None) or solve_modes(model)
+    out: dict = {}
+    names = {m.name: m for m in modes.modes}
+    missing = {"bounce", "roll"} - set(names)
+    if missing:
+        raise InputError("point", f"the model has no {' or '.join(sorted(missing))} mode")
+    for name in MODE_NAMES:
+        m = names.get(name)
+        out[f"{name}_omega_n_rad_s"] = m.omega_n if m else float("nan")
+        out[f"{name}_frequency_Hz"] = m.frequency_hz if m else float("nan")
+        out[f"{name}_zeta"] = m.zeta if m else float("nan")
+    f = np.linspace(0.0, task["fmax_Hz"], task["frequencies"] + 1)[1:]
+    mags = model.transmissibility(hz_to_rad(f)).magnitudes()
+    for j, ch in enumerate(("wheel_right", "bounce", "roll")):
+        fp, mp = refine_peak(f, mags[:, j])
+        out[f"{ch}_peak"], out[f"{ch}_peak_Hz"] = mp, fp
+    out["k_bounce_qs_N_m"], out["k_roll_qs_N_m_rad"] = quasi_static_stiffness(model)
+    return out
+
+
+# --- chunks --------------------------------------------------------------------------------------
+def run_chunk(kind: str, base: dict, base_id: str, setup: dict, task: dict, points: list[dict]) -> list:
+    """Evaluate a chunk of points; a failing point returns its error and the chunk goes on.
+
+    Returns [(index, key, {"outputs": {...}} or {"error": "..."}), ...].  BLAS runs on one thread."""
+    from threadpoolctl import threadpool_limits
+
+    fn = {"predict": predict_point, "campaign": campaign_point}[kind]
+    out = []
+    with threadpool_limits(1):
+        for pt in points:
+            try:
+                res = {"outputs": fn(base, base_id, setup, task, pt)}
+            except InputError as exc:
+                res = {"error": f"{exc.where}: {exc.what}"}
+            except Exception as exc:  # a numerical failure at one point: recorded, the study goes on
+                tb = traceback.extract_tb(exc.__traceback__)[-1]
+                res = {"error": f"{type(exc).__name__}: {exc} ({tb.filename.split('/')[-1]}:{tb.lineno})"}
+            out.append((pt["index"], pt["key"], res))
+    return out
+
+
+# --- campaign ------------------------------------------------------------------------------------
+def campaign_point(base: dict, base_id: str, setup: dict, task: dict, point: dict) -> dict:
+    """Virtual-rig decays and sweeps of the point, then Theory 1, Theory 2 and (optionally) diagnose."""
+    from hiscli.study.campaign import run_campaign
+
+    cfg, mc, arr, p = point_setup(base, setup, point["values"])
+    return run_campaign(cfg, task, np.random.SeedSequence(point["seed"]))
