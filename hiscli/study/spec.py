@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from hiscli.config.load import format_validation_error, read_yaml
+from hiscli.config.load import read_yaml
 from hiscli.errors import InputError
 
 Value = float | int | str | bool
@@ -157,14 +157,16 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
 
 
 def _study_error(err: ValidationError, source: str) -> InputError:
-    """pydantic's first error as one line; the tags of discriminated unions are dropped from the path."""
-    e = err.errors()[0]
-    tags = {"normal", "lognormal", "uniform", "predict", "campaign", "list[union[float,int,str,bool]]",
-            "Range", "float", "int", "str", "bool"}
-    loc = [str(x) for x in e["loc"] if str(x) not in tags]
+    """pydantic's first error as one line; the tags of unions are dropped from the path, and a mapping
+    given for a grid key is judged as a range (not as the list it is not)."""
+    errors = err.errors()
+    ranged = [e for e in errors if "Range" in e["loc"]]
+    e = ranged[0] if ranged else errors[0]
+    tags = {"normal", "lognormal", "uniform", "predict", "campaign", "Range"}
+    loc = ".".join(str(x) for x in e["loc"] if str(x) not in tags and not str(x).startswith("list["))
+    where = f"{source}: {loc or '(top level)'}"
     if e["type"] == "union_tag_invalid":
-        exc = InputError(f"{source}: {'.'.join(loc)}", f"unknown {e['ctx']['discriminator']} "
-                         f"{e['ctx']['tag']!r} (expected {e['ctx']['expected_tags']})")
-        return exc
-    out = format_validation_error(err, source)
-    return InputError(f"{source}: {'.'.join(loc) or '(top level)'}", out.what)
+        return InputError(where, f"unknown {e['ctx']['discriminator']} {e['ctx']['tag']!r} "
+                                 f"(expected {e['ctx']['expected_tags']})")
+    msg = {"missing": "missing required key", "extra_forbidden": "unknown key"}.get(e["type"], e["msg"])
+    return InputError(where, msg.removeprefix("Value error, "))
