@@ -8,7 +8,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-MODULES = ["frf", "rig", "fit_free", "fit_forced"]
+MODULES = ["frf", "rig", "fit_free", "fit_forced", "study_speed"]
 
 
 def main() -> int:

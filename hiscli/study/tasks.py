@@ -143,7 +143,7 @@ def _newton_batch(model, s: np.ndarray, tol: float = 1e-12, maxit: int = 60) -> 
     return None
 
 
-def fast_modes(model, ref: ModalResult, seed_iterations: int = 2) -> ModalResult | None:
+def fast_modes(model, ref: ModalResult, seed_iterations: int = 3) -> ModalResult | None:
     """The modes of `model` seeded from the reference modes `ref` (see the module docstring), or None."""
     names = [m.name for m in ref.modes]
     cols = [MODE_NAMES.index(n) for n in names]
