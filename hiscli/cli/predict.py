@@ -37,8 +37,13 @@ from hiscli.units import hz_to_rad
               help="Frequency points from 0 to --fmax.")
 @click.option("--measured-modes", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A modal CSV (e.g. data/paper-table3.csv) to compare the predicted modes with.")
+@click.option("--uncertainty", "fit_summary", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A fit-forced or fit-free summary.json: modes with 95 % intervals from its parameters.")
+@click.option("--draws", type=click.IntRange(10, 100_000), default=200, show_default=True,
+              help="Draws of the fitted parameters for --uncertainty.")
 @out_option("results/predict")
-def command(config, mass_config, arrangement, pressures, overrides, fmax, points, measured_modes, out, force):
+def command(config, mass_config, arrangement, pressures, overrides, fmax, points, measured_modes, fit_summary,
+            draws, out, force):
     """Predict the modes (ω_n, ζ) and transmissibilities of one rig setup.
 
     Writes modes.csv/.md, transmissibility.csv (per pressure when several), summary.json and
@@ -56,10 +61,15 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
     cfg = load(config, overrides)
     mc, arr, ps = resolve_setup(cfg, mass_config, arrangement, pressures)
     measured = read_modal_csv(measured_modes) if measured_modes else None
+    fitted = None
+    if fit_summary is not None:
+        from hiscli.study.uncertainty import fit_parameters, propagate
+
+        fitted = fit_parameters(fit_summary)
     check_target(out, force)
     f_hz = np.linspace(0.0, fmax, points)[1:]  # ω > 0: the static limit is a separate row
     omega = hz_to_rad(f_hz)
-    setups, curves, labels = [], [], []
+    setups, curves, labels, uncertain = [], [], [], []
     mode_rows = []
     for p in ps:
         model = halfcar_from_config(cfg, mc, arr, p)
@@ -75,6 +85,8 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
         table.insert(0, "mean_pressure_bar", p / 1e5)
         mode_rows.append(table)
         setups.append({"mean_pressure_Pa": p, "modes": [m.as_dict() for m in modes.modes]})
+        if fitted is not None:  # a seeded Monte Carlo study over the fit's parameters, in-process
+            uncertain.append(propagate(cfg, mc, arr, p, fitted, draws=draws, seed=0, omega=omega))
     modes_df = pd.concat(mode_rows, ignore_index=True)
     first = modes_df[modes_df.mean_pressure_bar == ps[0] / 1e5]
     comparison = _compare(first, measured, mc) if measured else None
@@ -91,6 +103,12 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
             write_table(comparison, tmp / "modes_vs_measured", formats=("csv", "md"),
                         caption=f"Model against {measured_modes}, mass config {mc}")
         fig = plot_transmissibility(curves, labels, title=f"Mass config {mc}, {arr}", fmax_hz=fmax)
+        if uncertain:
+            from hiscli.study.figures import add_bands
+
+            add_bands(fig, uncertain)
+            pd.concat([u.table().assign(mean_pressure_bar=u.label["mean_pressure_Pa"] / 1e5)
+                       for u in uncertain]).to_csv(tmp / "uncertainty.csv", index=False)
         save(fig, tmp / "transmissibility")
         summary = {
             "command": "predict",
@@ -98,13 +116,16 @@ def command(config, mass_config, arrangement, pressures, overrides, fmax, points
             "modes": setups[0]["modes"],
             "measured_modes": comparison.to_dict(orient="records") if comparison is not None else None,
             "setups": setups,
-            "provenance": provenance(config, [measured_modes] if measured_modes else [],
+            "uncertainty": [u.as_dict() for u in uncertain] or None,
+            "provenance": provenance(config, [f for f in (measured_modes, fit_summary) if f],
                                      config_to_si_dict(cfg)),
         }
         write_json(tmp / "summary.json", summary)
     echo(f"his predict: mass config {mc}, {arr} -> {out}")
     echo(modes_df[["mean_pressure_bar", "mode", "omega_n_rad_s", "frequency_Hz", "zeta"]]
          .to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    for u in uncertain:
+        echo(u.summary_line())
     if comparison is not None:
         echo(f"against {measured_modes}:")
         echo(comparison.to_string(index=False, float_format=lambda x: f"{x:.4g}"))

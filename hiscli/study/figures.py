@@ -110,3 +110,18 @@ def study_figures(table: pd.DataFrame, design: Design, title: str) -> dict[str, 
     if numeric and len(numeric[0].values) >= 2:
         return {"design_lines": design_lines(table, design, title)}
     return {}
+
+
+def add_bands(fig: Figure, uncertain: list) -> None:
+    """Shade each `Uncertainty`'s 95 % band of |T| on the three panels of a transmissibility figure."""
+    from hiscli.units import rad_to_hz
+
+    axes = fig.axes[:3]
+    for i, u in enumerate(uncertain):
+        if u.band is None:
+            continue
+        f = rad_to_hz(u.omega)
+        for j, ax in enumerate(axes):
+            ax.fill_between(f, u.band[0][:, j], u.band[1][:, j], color=f"C{i}", alpha=0.25, lw=0,
+                            label="95 % from the fit" if j == 0 and i == 0 else None)
+    axes[0].legend(loc="upper right")

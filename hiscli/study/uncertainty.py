@@ -1,0 +1,213 @@
+r"""Prediction intervals from a fit's parameter uncertainty (`his predict --uncertainty FIT_SUMMARY`).
+
+The fitted parameters come from a fit's summary.json:
+- fit-forced: the joint free fit's covariance (`free_fit`: params, stderr, correlation) when there is
+  one, else Theory 2's k_v with its profile interval (`theory2.k_v_ci95`), taken as a split log-normal
+  that reproduces the (asymmetric) profile interval: ln k_v = ln k̂_v + z σ_±, σ₋ = (ln k̂_v − ln k_lo)/1.96
+  for z < 0 and σ₊ = (ln k_hi − ln k̂_v)/1.96 for z > 0;
+- fit-free: the calibration's covariance (`calibration`) when there is one, else Theory 1's joint
+  k_v,cyl with its standard error (`theory1`).
+
+Draws: a Latin hypercube in the unit cube (scipy.stats.qmc, seeded) mapped through the normal inverse
+CDF, z = Φ⁻¹(u), then x = μ + L z with L Lᵀ the covariance (log space for a log-normal parameter).  Each
+draw is a point of a Monte Carlo study: the config with the drawn values, its modes (batched Newton
+seeded from the modes at the fitted values, as in `his study`) and, on request, its transmissibilities.
+The 95 % interval of each output is the 2.5–97.5 % range of the draws.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+from scipy.stats import qmc
+
+from hiscli.errors import InputError
+
+Z95 = float(stats.norm.ppf(0.975))
+QUANTITIES = ("omega_n_rad_s", "frequency_Hz", "zeta")
+
+
+@dataclass
+class FitParameters:
+    """Fitted parameters (names as `hiscli.fitting.params` takes them) and their joint distribution."""
+
+    names: list[str]
+    centre: np.ndarray  # in the sampling space (ln of a log-normal parameter)
+    cov: np.ndarray  # in the sampling space
+    log: np.ndarray  # bool per parameter: sampled as ln x
+    source: str
+    what: str
+    split: np.ndarray | None = None  # (d, 2): σ₋, σ₊ of independent split normals (then cov is unused)
+
+    @property
+    def values(self) -> dict[str, float]:
+        c = np.where(self.log, np.exp(self.centre), self.centre)
+        return dict(zip(self.names, map(float, c), strict=True))
+
+    def draw(self, n: int, seed: int = 0) -> np.ndarray:
+        """(n, d) draws: Latin hypercube u, z = Φ⁻¹(u), x = centre + L z (then exp where log)."""
+        d = len(self.names)
+        u = qmc.LatinHypercube(d=d, rng=np.random.default_rng(np.random.SeedSequence(seed))).random(n)
+        z = stats.norm.ppf(u)
+        if self.split is not None:
+            x = self.centre + np.where(z < 0, z * self.split[:, 0], z * self.split[:, 1])
+        else:
+            x = self.centre + z @ np.linalg.cholesky(self.cov + 1e-300 * np.eye(d)).T
+        return np.where(self.log, np.exp(x), x)
+
+    def as_dict(self) -> dict:
+        sd = np.sqrt(np.diag(self.cov))
+        split = {} if self.split is None else {"sigma_minus_plus": dict(zip(self.names, self.split.tolist(),
+                                                                           strict=True))}
+        return {**split, "source": self.source, "what": self.what, "values": self.values,
+                "sampling": {n: ("log-normal, sigma of ln" if lg else "normal, stderr") for n, lg in
+                             zip(self.names, self.log, strict=True)},
+                "sigma": dict(zip(self.names, map(float, sd), strict=True))}
+
+
+def _from_report(rep: dict, source: str, what: str) -> FitParameters | None:
+    """A FitReport.as_dict (params, stderr, correlation): multivariate normal."""
+    params, se = rep.get("params") or {}, rep.get("stderr") or {}
+    names = [n for n in params if np.isfinite(se.get(n, np.nan)) and se[n] > 0]
+    if not names:
+        return None
+    idx = [list(params).index(n) for n in names]
+    corr = np.asarray(rep.get("correlation") or np.eye(len(params)), dtype=float)
+    corr = corr[np.ix_(idx, idx)] if corr.shape == (len(params), len(params)) else np.eye(len(names))
+    corr = np.where(np.isfinite(corr), corr, 0.0)
+    s = np.array([se[n] for n in names])
+    return FitParameters(names, np.array([params[n] for n in names], float), corr * np.outer(s, s),
+                         np.zeros(len(names), bool), source, what)
+
+
+def fit_parameters(path: str | Path) -> FitParameters:
+    """The fitted parameters of a fit-forced or fit-free summary.json (see the module docstring)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(str(path), "no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(str(path), f"not a readable summary.json ({type(exc).__name__})") from None
+    if not isinstance(data, dict):
+        raise InputError(str(path), "not a summary.json of fit-forced or fit-free")
+    return parameters_from_summary(data, str(path))
+
+
+def parameters_from_summary(data: dict, source: str) -> FitParameters:
+    cmd = data.get("command")
+    if cmd == "fit-forced":
+        if data.get("free_fit"):
+            out = _from_report(data["free_fit"], source, "fit-forced joint free fit (covariance)")
+            if out is not None:
+                return out
+        t2 = data.get("theory2") or {}
+        kv, ci = t2.get("k_v"), t2.get("k_v_ci95")
+        if not (isinstance(kv, int | float) and kv > 0 and isinstance(ci, list) and len(ci) == 2
+                and all(isinstance(c, int | float) and c > 0 for c in ci) and ci[0] < ci[1]):
+            raise InputError(f"{source}: theory2", "needs k_v and its interval k_v_ci95 [lo, hi]")
+        if not ci[0] <= kv <= ci[1]:
+            raise InputError(f"{source}: theory2", f"k_v {kv:g} lies outside its interval {ci}")
+        split = np.array([[np.log(kv / ci[0]), np.log(ci[1] / kv)]]) / Z95
+        return FitParameters(["k_v_cyl"], np.array([np.log(kv)]), np.diag(split.mean(axis=1) ** 2),
+                             np.array([True]), source, "Theory 2 k_v, split log-normal on its 95 % profile "
+                             "interval", split)
+    if cmd == "fit-free":
+        if data.get("calibration"):
+            out = _from_report(data["calibration"], source, "fit-free calibration (covariance)")
+            if out is not None:
+                return out
+        t1 = data.get("theory1") or {}
+        kv, se = t1.get("k_v_cyl"), (t1.get("stderr") or {}).get("k_v_cyl")
+        if not (isinstance(kv, int | float) and isinstance(se, int | float) and kv > 0 and se > 0):
+            raise InputError(f"{source}: theory1", "needs k_v_cyl and its standard error")
+        return FitParameters(["k_v_cyl"], np.array([float(kv)]), np.array([[float(se) ** 2]]),
+                             np.array([False]), source, "Theory 1 k_v,cyl, normal with its standard error")
+    raise InputError(source, f"is a summary of {cmd!r}; --uncertainty needs fit-forced or fit-free")
+
+
+@dataclass
+class Uncertainty:
+    """Modes (and optionally transmissibility bands) over the draws of a fit's parameters."""
+
+    params: FitParameters
+    draws: int
+    seed: int
+    samples: pd.DataFrame  # one row per draw: the drawn values, then each mode's ω_n, f, ζ
+    failed: int
+    omega: np.ndarray | None = None
+    band: np.ndarray | None = None  # (2, n, 3): 2.5 and 97.5 % of |T| (right wheel, bounce, roll)
+    label: dict = field(default_factory=dict)
+
+    def interval(self, mode: str, quantity: str) -> tuple[float, float, float]:
+        """(median, 2.5 %, 97.5 %) over the draws that gave the mode."""
+        v = self.samples[f"{mode}_{quantity}"].to_numpy(float)
+        v = v[np.isfinite(v)]
+        med, lo, hi = np.percentile(v, [50, 2.5, 97.5])
+        return float(med), float(lo), float(hi)
+
+    def table(self) -> pd.DataFrame:
+        rows = []
+        for mode in ("bounce", "roll"):
+            for q in QUANTITIES:
+                med, lo, hi = self.interval(mode, q)
+                rows.append({"mode": mode, "quantity": q, "median": med, "lo95": lo, "hi95": hi})
+        return pd.DataFrame(rows)
+
+    def summary_line(self) -> str:
+        """e.g. `20 bar: bounce ω_n 7.60 rad/s (95 %: 7.59–7.61), ζ 41.2 % (…); roll …`."""
+        parts = []
+        for mode in ("bounce", "roll"):
+            w, wl, wh = self.interval(mode, "omega_n_rad_s")
+            z, zl, zh = (100 * v for v in self.interval(mode, "zeta"))
+            parts.append(f"{mode} ω_n {w:.4g} rad/s (95 %: {wl:.4g}–{wh:.4g}), "
+                         f"ζ {z:.3g} % ({zl:.3g}–{zh:.3g})")
+        p = self.label.get("mean_pressure_Pa", 0.0) / 1e5
+        return f"from {self.params.source} ({self.draws} draws), {p:g} bar: " + "; ".join(parts)
+
+    def as_dict(self) -> dict:
+        modes = [{"name": m, **{q: dict(zip(("median", "lo95", "hi95"), self.interval(m, q), strict=True))
+                                for q in QUANTITIES}} for m in ("bounce", "roll")]
+        return {"parameters": self.params.as_dict(), "draws": self.draws, "seed": self.seed,
+                "failed_draws": self.failed, "method": "Latin hypercube through Φ⁻¹, 2.5-97.5 % of the draws",
+                "modes": modes, **self.label}
+
+
+def propagate(cfg, mass_config: int, arrangement: str, pressure: float, params: FitParameters,
+              draws: int = 200, seed: int = 0, omega: np.ndarray | None = None) -> Uncertainty:
+    """Draw the fit's parameters, and evaluate each draw's modes (and |T| on `omega`, if given)."""
+    from hiscli.fitting.params import with_params
+    from hiscli.model import halfcar_from_config
+    from hiscli.model.modes import MODE_NAMES
+    from hiscli.study.tasks import fast_modes
+
+    ref = halfcar_from_config(with_params(cfg, params.values), mass_config, arrangement, pressure).modes()
+    x = params.draw(draws, seed)
+    rows, mags, failed = [], [], 0
+    for xi in x:
+        row = dict(zip(params.names, map(float, xi), strict=True))
+        try:
+            model = halfcar_from_config(with_params(cfg, row), mass_config, arrangement, pressure)
+            modes = fast_modes(model, ref) or model.modes()
+        except (InputError, ValueError):  # a draw the validator refuses (e.g. k_v < 0): not a rig
+            failed += 1
+            continue
+        by = {m.name: m for m in modes.modes}
+        for name in MODE_NAMES:
+            m = by.get(name)
+            row[f"{name}_omega_n_rad_s"] = m.omega_n if m else np.nan
+            row[f"{name}_frequency_Hz"] = m.frequency_hz if m else np.nan
+            row[f"{name}_zeta"] = m.zeta if m else np.nan
+        rows.append(row)
+        if omega is not None:
+            mags.append(model.transmissibility(omega).magnitudes())
+    if not rows:
+        raise InputError(params.source, "no draw of the fitted parameters gives a valid rig")
+    band = np.percentile(np.array(mags), [2.5, 97.5], axis=0) if mags else None
+    return Uncertainty(params, draws, seed, pd.DataFrame(rows), failed, omega, band,
+                       {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": pressure})

@@ -1,0 +1,96 @@
+"""`his predict --uncertainty`: draws from a fit's parameters, intervals on the modes, their coverage."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hiscli.errors import InputError
+from hiscli.fitting.forced import FRFData, fit_theory2
+from hiscli.fitting.params import with_params
+from hiscli.model import halfcar_from_config
+from hiscli.study.uncertainty import parameters_from_summary, propagate
+from hiscli.units import hz_to_rad
+
+KV = 2.665e9
+SETUP = (4, "anti-oppositional", 20e5)
+
+
+def test_draws_follow_the_interval_and_the_covariance():
+    p = parameters_from_summary({"command": "fit-forced", "theory2": {"k_v": KV, "k_v_ci95": [2.5e9, 2.8e9]}},
+                                "s.json")
+    x = p.draw(2000, seed=3)[:, 0]
+    assert np.mean((x > 2.5e9) & (x < 2.8e9)) == pytest.approx(0.95, abs=0.01)  # LHS: nearly exact
+    assert np.median(x) == pytest.approx(KV, rel=2e-3)  # centred on the fit
+    assert np.mean(x < 2.5e9) == pytest.approx(0.025, abs=0.002)  # each tail its own σ
+    rep = {"params": {"a": 1.0, "b": 2.0}, "stderr": {"a": 0.1, "b": 0.2},
+           "correlation": [[1, -0.8], [-0.8, 1]]}
+    q = parameters_from_summary({"command": "fit-free", "calibration": rep}, "f.json")
+    y = q.draw(4000, seed=1)
+    assert np.std(y, axis=0) == pytest.approx([0.1, 0.2], rel=0.05)
+    assert np.corrcoef(y.T)[0, 1] == pytest.approx(-0.8, abs=0.03)
+    with pytest.raises(InputError, match="predict"):
+        parameters_from_summary({"command": "predict"}, "p.json")
+
+
+def _synthetic_fit(cfg, rng, f_hz, truth, sigma):
+    data = FRFData(frequency_hz=f_hz, magnitude=truth + rng.normal(0.0, sigma, truth.shape),
+                   arrangement=SETUP[1], mass_config=SETUP[0], mean_pressure_Pa=SETUP[2], synthetic=True)
+    return fit_theory2(cfg, [data], KV)
+
+
+@pytest.mark.slow
+def test_roll_interval_covers_the_truth_at_95_percent(cfg):
+    """Synthetic sweeps (the model at k_v = 2.665e9 plus white noise σ = 0.03 on every |T|) fitted by
+    Theory 2 many times: the propagated 95 % interval of roll ω_n holds the true ω_n in 95 % of the fits
+    (within the binomial margin), and its half-width matches the scatter of the fitted ω_n."""
+    f_hz = np.linspace(0.5, 6.0, 23)
+    model = halfcar_from_config(with_params(cfg, {"k_v_cyl": KV}), *SETUP)
+    truth = model.transmissibility(hz_to_rad(f_hz)).magnitudes()
+    true_roll = model.modes()["roll"].omega_n
+    rng = np.random.default_rng(20261215)
+    n_fits, covered, centres, halves = 80, 0, [], []
+    for i in range(n_fits):
+        fit = _synthetic_fit(cfg, rng, f_hz, truth, 0.03)
+        summary = {"command": "fit-forced", "theory2": {"k_v": fit.k_v, "k_v_ci95": list(fit.ci)}}
+        unc = propagate(cfg, *SETUP, parameters_from_summary(summary, f"fit {i}"), draws=40, seed=i)
+        med, lo, hi = unc.interval("roll", "omega_n_rad_s")
+        covered += lo <= true_roll <= hi
+        centres.append(med)
+        halves.append((hi - lo) / 2)
+    # binomial: P(X ≤ 69 | n = 80, p = 0.95) ≈ 1e-3
+    assert covered >= 70, covered
+    assert np.mean(halves) / (1.96 * np.std(centres, ddof=1)) == pytest.approx(1.0, abs=0.3)
+
+
+def test_predict_uncertainty_writes_intervals_and_bands(run_his, tmp_path, config_path):
+    fit = tmp_path / "fit.json"
+    fit.write_text(json.dumps({"command": "fit-forced", "theory2": {"k_v": KV, "k_v_ci95": [2.6e9, 2.73e9]}}))
+    out = tmp_path / "p"
+    code, stdout, err = run_his("predict", config_path, "--mass-config", "4", "--pressure", "20 bar",
+                                "--points", "101", "--uncertainty", fit, "--draws", "100", "--out", out)
+    assert code == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    u = s["uncertainty"][0]
+    roll = next(m for m in u["modes"] if m["name"] == "roll")["omega_n_rad_s"]
+    assert roll["lo95"] < roll["median"] < roll["hi95"]
+    # the interval's ends are the modes at (about) the interval's ends of k_v: ω_n is monotone in k_v
+    cfg = _cfg(config_path)
+    ends = sorted(halfcar_from_config(with_params(cfg, {"k_v_cyl": k}), *SETUP).modes()["roll"].omega_n
+                  for k in (2.6e9, 2.73e9))
+    width = ends[1] - ends[0]
+    assert width > 0
+    assert [roll["lo95"], roll["hi95"]] == pytest.approx(ends, abs=0.15 * width)
+    assert "95 %" in stdout and "roll" in stdout
+    assert (out / "uncertainty.csv").stat().st_size > 0
+    code, _, err = run_his("predict", config_path, "--uncertainty", out / "summary.json",
+                           "--out", tmp_path / "q")
+    assert code == 2 and "fit-forced or fit-free" in err
+
+
+def _cfg(path):
+    from hiscli.config import load_config
+
+    return load_config(path)
