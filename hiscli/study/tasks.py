@@ -267,4 +267,5 @@ def campaign_point(base: dict, base_id: str, setup: dict, task: dict, point: dic
     from hiscli.study.campaign import run_campaign
 
     cfg, mc, arr, p = point_setup(base, setup, point["values"])
-    return run_campaign(cfg, task, np.random.SeedSequence(point["seed"]))
+    explicit = setup.get("mass_config") is not None or "setup.mass_config" in point["values"]
+    return run_campaign(cfg, task, np.random.SeedSequence(point["seed"]), mc if explicit else None, p)
