@@ -85,6 +85,22 @@ def test_transmissibility_peaks_against_a_dense_axis():
     assert refine_peak(x, -(x - 0.537) ** 2 + 3) == pytest.approx((0.537, 3.0), rel=1e-12)
 
 
+def test_pressure_and_gas_volume_act_only_through_the_gas_stiffness():
+    """K_g = n p_m²/(V_0 p_0): two points with the same p_m²/V_0 have the same modes and peaks."""
+    prep = prepare(ROOT / "configs" / "study-roll-map.yaml")
+    task = {"kind": "predict", "fmax_Hz": 20.0, "frequencies": 200}
+    p1, v1 = 12e5, 160e-6
+    p2 = 2.0**0.5 * (p1 + P_ATM) - P_ATM  # (p_m)² doubled with V_0 doubled
+    out = [predict_point(prep.base, "t", prep.setup, task,
+                         {"values": {"hydraulics.mean_pressure": p, "hydraulics.accumulator.gas_volume": v},
+                          "seed": [0]}) for p, v in ((p1, v1), (p2, 2 * v1))]
+    for k in ("roll_omega_n_rad_s", "roll_zeta", "bounce_zeta", "roll_peak", "k_roll_qs_N_m_rad"):
+        assert out[0][k] == pytest.approx(out[1][k], rel=1e-9), k
+    values = {"hydraulics.mean_pressure": p2, "hydraulics.accumulator.gas_volume": v1}
+    other = predict_point(prep.base, "t", prep.setup, task, {"values": values, "seed": [0]})
+    assert other["roll_omega_n_rad_s"] > 1.05 * out[0]["roll_omega_n_rad_s"]
+
+
 @pytest.mark.parametrize("arrangement", ["anti-oppositional", "anti-synchronous", "none"])
 def test_quasi_static_stiffness_is_springs_plus_gas_springs(cfg, arrangement):
     """With the wheels held, K_qs = springs + gas springs K_g = n p_m/V_m (absolute, V_m = V_0 p_0/p_m)
