@@ -165,8 +165,8 @@ class Uncertainty:
         for mode in ("bounce", "roll"):
             w, wl, wh = self.interval(mode, "omega_n_rad_s")
             z, zl, zh = (100 * v for v in self.interval(mode, "zeta"))
-            parts.append(f"{mode} ω_n {w:.4g} rad/s (95 %: {wl:.4g}–{wh:.4g}), "
-                         f"ζ {z:.3g} % ({zl:.3g}–{zh:.3g})")
+            parts.append(f"{mode} ω_n {w:.5g} rad/s (95 %: {wl:.5g}–{wh:.5g}), "
+                         f"ζ {z:.4g} % ({zl:.4g}–{zh:.4g})")
         p = self.label.get("mean_pressure_Pa", 0.0) / 1e5
         return f"from {self.params.source} ({self.draws} draws), {p:g} bar: " + "; ".join(parts)
 
