@@ -236,6 +236,19 @@ chunk: 2
     assert "point 2 failed" in out
 
 
+def _live_in_group(pgid: int) -> list[int]:
+    """Processes of a process group that are not zombies (killed, waiting to be reaped)."""
+    live = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            live.append(int(stat.parent.name))
+    return live
+
+
 def _store_points(folder: Path) -> int:
     n = 0
     if (folder / "points.jsonl").exists():
@@ -248,10 +261,14 @@ def _store_points(folder: Path) -> int:
     return n
 
 
-def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path):
-    study = grid_study(tmp_path, 20, 20, chunk=10)
+@pytest.mark.parametrize("engine", [["--serial"], pytest.param(["--workers", "2"], marks=pytest.mark.slow)],
+                         ids=["serial", "local"])
+def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path, engine):
+    n = 20 if engine == ["--serial"] else 40
+    study = grid_study(tmp_path, n, 20, chunk=10)
+    total = 20 * n
     out = tmp_path / "o"
-    proc = subprocess.Popen([str(HIS), "study", str(study), "--serial", "--out", str(out)],
+    proc = subprocess.Popen([str(HIS), "study", str(study), *engine, "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.time() + 120
@@ -261,13 +278,17 @@ def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path
     finally:
         proc.wait()
     assert proc.returncode == -signal.SIGKILL, "the study ended before it could be killed"
+    deadline = time.time() + 5
+    while _live_in_group(proc.pid) and time.time() < deadline:
+        time.sleep(0.1)
+    assert _live_in_group(proc.pid) == []  # the whole group is gone: no worker outlives the kill
     assert not out.exists()  # the output folder appears whole at the end, or not at all
     had = _store_points(work_folder(out))
-    assert 60 <= had < 400
-    code, _, err = run_his("study", study, "--serial", "--out", out)
+    assert 60 <= had < total
+    code, _, err = run_his("study", study, *engine, "--out", out)
     assert code == 0, err
     s = json.loads((out / "summary.json").read_text())
-    assert s["cached"] == had and s["computed"] == 400 - had and s["failed"] == 0
+    assert s["cached"] == had and s["computed"] == total - had and s["failed"] == 0
     assert not work_folder(out).exists()
     code, _, err = run_his("study", study, "--serial", "--out", tmp_path / "whole")
     assert code == 0, err
