@@ -81,3 +81,13 @@ def test_an_unreachable_scheduler_exits_2(run_his, tmp_path):
                            "--out", tmp_path / "o")
     assert code == 2 and "--scheduler" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_engine_options_are_checked_before_any_work(run_his, tmp_path):
+    study = grid_study(tmp_path, 2, 2)
+    out = tmp_path / "o"
+    code, _, err = run_his("study", study, "--scheduler-file", tmp_path / "none.json", "--out", out)
+    assert code == 2 and "none.json" in err and "no such scheduler file" in err
+    code, _, err = run_his("study", study, "--serial", "--scheduler", "tcp://127.0.0.1:1", "--out", out)
+    assert code == 2 and "at most one" in err
+    assert not (tmp_path / "o").exists() and not (tmp_path / ".o.study").exists()

@@ -116,7 +116,7 @@ def _shares(model, v: np.ndarray) -> np.ndarray:
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def _newton_batch(model, s: np.ndarray, tol: float = 1e-12, maxit: int = 60) -> np.ndarray | None:
+def _newton_batch(model, s: np.ndarray, tol: float = 1e-9, maxit: int = 60) -> np.ndarray | None:
     """Newton on ln det B for several roots at once: s ← s − 1/tr(B⁻¹ B'), B' by central differences,
     steps limited to 0.3 |s| (as `hiscli.model.modes`).  None if any root fails to converge."""
     s = np.array(s, dtype=complex)
