@@ -138,6 +138,11 @@ BAD = [
                       "    hydraulics.accumulator.gas_volume: {from: 160 cm^3, to: 320 cm^3, num: NV}\n", ""),
      "design.random.parameters.hydraulics.mean_pressure.std"),
     (GRID.replace("num: NP", "num: 0"), "design.grid.hydraulics.mean_pressure"),
+    (GRID.replace("  grid:\n    hydraulics.mean_pressure: {from: 10 bar, to: 30 bar, num: NP}\n",
+                  "  random:\n    samples: 5\n    parameters:\n      hydraulics.mean_pressure: "
+                  "{distribution: normal, mean: 20 bar, std: 1 kg}\n").replace(
+                      "    hydraulics.accumulator.gas_volume: {from: 160 cm^3, to: 320 cm^3, num: NV}\n", ""),
+     "design.random.parameters.hydraulics.mean_pressure.std"),
     (GRID.replace("mass_config: 4", "mass_config: 9"), "setup.mass_config"),
     (GRID.replace("chunk: CH", "chunk: 0"), "chunk"),
 ]

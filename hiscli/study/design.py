@@ -107,6 +107,7 @@ def _dist(spec, where: str):
     if spec.distribution == "normal":
         m, unit, factor = to_si(spec.mean, f"{where}.mean")
         s, _, _ = to_si(spec.std, f"{where}.std")
+        _same_unit(spec.mean, spec.std, f"{where}.std")
         if not s > 0:
             raise InputError(f"{where}.std", "must be positive")
         return stats.norm(m, s), unit, factor
@@ -117,6 +118,7 @@ def _dist(spec, where: str):
         return stats.lognorm(s=spec.sigma, scale=m), unit, factor
     lo, unit, factor = to_si(spec.low, f"{where}.low")
     hi, _, _ = to_si(spec.high, f"{where}.high")
+    _same_unit(spec.low, spec.high, f"{where}.high")
     if not hi > lo:
         raise InputError(f"{where}.high", "must exceed low")
     return stats.uniform(lo, hi - lo), unit, factor
