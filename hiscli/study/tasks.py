@@ -143,12 +143,13 @@ def _newton_batch(model, s: np.ndarray, tol: float = 1e-9, maxit: int = 60) -> n
     return None
 
 
-def fast_modes(model, ref: ModalResult, seed_iterations: int = 3) -> ModalResult | None:
+def fast_modes(model, ref: ModalResult, seed_iterations: int = 1) -> ModalResult | None:
     """The modes of `model` seeded from the reference modes `ref` (see the module docstring), or None."""
     names = [m.name for m in ref.modes]
     cols = [MODE_NAMES.index(n) for n in names]
     w = np.array([m.omega_n for m in ref.modes])
-    for _ in range(seed_iterations):  # the fixed point ω0 ← |λ| of each mode's frozen model
+    for _ in range(seed_iterations):  # the fixed point ω0 ← |λ| of each mode's frozen model (one step
+        # suffices: more steps do not cut the fallbacks on the README's map, k_v or mass designs)
         lam, vec = _frozen(model, w)
         sh = _shares(model, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
         sh = np.where((lam.imag > 1e-9)[..., None], sh, -1.0)
