@@ -11,8 +11,8 @@ r"""What a study computes at each point.  Tasks take plain dicts and return plai
 - the quasi-static bounce and roll stiffness of the body with the wheels held:
   K_qs = Re B(jε)[2:, 2:] as ε → 0 (suspension springs and the gas springs of the HIS).
 
-`campaign` (per point, tens of seconds): virtual-rig recordings of the point, then fit-free (Theory 1),
-fit-forced (Theory 2) and optionally diagnose, reduced to numbers.
+`campaign` (per point, 5–10 s for the small default programme): virtual-rig recordings of the point,
+then fit-free (Theory 1), fit-forced (Theory 2) and optionally diagnose, reduced to numbers.
 """
 
 from __future__ import annotations
