@@ -100,9 +100,9 @@ def _pngs(root: Path) -> list[Path]:
 
 
 def test_report_is_one_self_contained_page(run_his, tree):
-    code, out, err = run_his("report", tree)
-    assert code == 0, err
     rep = tree / "report"
+    code, out, err = run_his("report", tree, "--out", rep)
+    assert code == 0, err
     assert "5 output folder(s)" in out
     html_text = (rep / "report.html").read_text(encoding="utf-8")
     page = Page()
@@ -153,9 +153,9 @@ def test_report_is_one_self_contained_page(run_his, tree):
     assert "[`report.md`](../diagnose/campaign%20one/report.md)" in md
 
     # an existing report is not overwritten without --force; with --force it is, and skips itself
-    code, _, err = run_his("report", tree)
+    code, _, err = run_his("report", tree, "--out", rep)
     assert code == 2 and "exists" in err and len(err.strip().splitlines()) == 1
-    code, out, _ = run_his("report", tree, "--force")
+    code, out, _ = run_his("report", tree, "--out", rep, "--force")
     assert code == 0 and "5 output folder(s)" in out
     # --force never replaces the results, nor a folder holding results
     for target in (tree, tree.parent, tree / "predict"):
@@ -170,7 +170,20 @@ def test_report_is_one_self_contained_page(run_his, tree):
         assert (tree.parent / f"{tree.name}-rep" / unquote(link)).is_file()
 
 
-def test_bad_results_dirs_exit_2_with_one_line(run_his, tmp_path):
+def test_report_default_is_a_fresh_folder(run_his, tree, tmp_path, monkeypatch):
+    """Without --out each report goes to a new runs/report-<name>-<time>[-n], never onto an earlier one."""
+    monkeypatch.chdir(tmp_path)
+    outs = []
+    for _ in range(2):
+        code, out, err = run_his("report", tree)
+        assert code == 0, err
+        outs.append(out.splitlines()[0].rsplit("-> ", 1)[1])
+    assert outs[0] != outs[1] and all(o.startswith(f"runs/report-{tree.name}-") for o in outs)
+    assert all((tmp_path / o / "report.html").is_file() for o in outs)
+
+
+def test_bad_results_dirs_exit_2_with_one_line(run_his, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     for path, expect in ((tmp_path / "nope", "no such folder"), (tmp_path, "no summary.json")):
         code, _, err = run_his("report", path)
         assert code == 2 and expect in err and str(path) in err, err
@@ -187,7 +200,7 @@ def test_bad_results_dirs_exit_2_with_one_line(run_his, tmp_path):
     (bad / "summary.json").write_text("[1, 2]")
     code, _, err = run_his("report", tmp_path / "r")
     assert code == 2 and "JSON object" in err
-    assert not (tmp_path / "r" / "report").exists()
+    assert not (tmp_path / "r" / "report").exists() and not (tmp_path / "runs").exists()
 
 
 def test_library_reads_summaries_defensively(tmp_path):

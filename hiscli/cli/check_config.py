@@ -7,6 +7,7 @@ import yaml
 
 from hiscli.cli.common import config_argument, echo, load, set_option
 from hiscli.config import config_to_si_dict
+from hiscli.report.tables import clean_floats
 
 
 @click.command("check-config")
@@ -22,4 +23,4 @@ def command(config, overrides):
     """
     cfg = load(config, overrides)
     echo(f"# {config}: valid (all quantities SI: m, kg, N, Pa, m^3, s)")
-    echo(yaml.safe_dump(config_to_si_dict(cfg), sort_keys=False).rstrip())
+    echo(yaml.safe_dump(clean_floats(config_to_si_dict(cfg)), sort_keys=False).rstrip())

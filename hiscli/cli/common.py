@@ -23,12 +23,36 @@ def set_option(f):
                         help='Override a config key, e.g. --set hydraulics.mean_pressure="20 bar".')(f)
 
 
-def out_option(default: str):
+def out_option(command: str):
+    """--out (default: a fresh `runs/<command>-<setup>-<time>`, see `output_folder`) and --force."""
     def deco(f):
-        f = click.option("--force", is_flag=True, help="Replace the output folder if it exists.")(f)
-        return click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path),
-                            default=default, show_default=True, help="Output folder.")(f)
+        f = click.option("--force", is_flag=True,
+                         help="Replace the output folder if it exists (that folder only).")(f)
+        return click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
+                            help=f"Output folder.  [default: a new runs/{command}-<setup>-<time>]")(f)
     return deco
+
+
+def output_folder(out: Path | None, command: str, label: str = "") -> Path:
+    """The --out folder, or a fresh one under runs/ that no earlier run (nor `make all`) has written."""
+    from hiscli.report.output import fresh_folder
+
+    return out if out is not None else fresh_folder(command, label)
+
+
+def recordings_label(recordings) -> str:
+    """A short name for a set of inputs: the file's stem for one, else their common folder's name."""
+    paths = [Path(p) for p in recordings]
+    if len(paths) == 1:
+        return paths[0].stem
+    parents = {p.resolve().parent.name for p in paths}
+    return parents.pop() if len(parents) == 1 else f"{len(paths)}-inputs"
+
+
+def setup_label(mass_config: int, arrangement: str, pressures) -> str:
+    """`mc4-ao-20bar` (several pressures joined by `+`)."""
+    arr = {"anti-oppositional": "ao", "anti-synchronous": "as"}.get(arrangement, arrangement)
+    return f"mc{mass_config}-{arr}-" + "+".join(f"{p / 1e5:g}bar" for p in pressures)
 
 
 def setup_options(f):

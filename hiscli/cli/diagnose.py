@@ -7,7 +7,16 @@ from pathlib import Path
 import click
 import yaml
 
-from hiscli.cli.common import config_argument, echo, load, out_option, progress_bar, set_option
+from hiscli.cli.common import (
+    config_argument,
+    echo,
+    load,
+    out_option,
+    output_folder,
+    progress_bar,
+    recordings_label,
+    set_option,
+)
 from hiscli.config import config_to_si_dict, read_yaml
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
@@ -46,7 +55,7 @@ def _updated_config(config: Path, overrides, diag) -> dict:
 @click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
 @set_option
-@out_option("results/diagnose")
+@out_option("diagnose")
 def command(config, recordings, fmax, overrides, out, force):
     """Diagnose what the model misses: outcome named, ambiguous, unexplained or none.
 
@@ -61,13 +70,14 @@ def command(config, recordings, fmax, overrides, out, force):
     \b
     Examples:
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
-      his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out results/diag-nominal
+      his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out runs/diag-nominal
     """
     from hiscli.diagnosis.effects import library
     from hiscli.diagnosis.workflow import run_diagnosis
     from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
 
     cfg = load(config, overrides)
+    out = output_folder(out, "diagnose", recordings_label(recordings))
     check_target(out, force)
     # one stage per recording read, the baseline, a screening and three refits per effect, the curves
     bar = progress_bar("diagnose", len(recordings) + 6, unit="stage")

@@ -14,9 +14,11 @@ from hiscli.cli.common import (
     load,
     load_forced,
     out_option,
+    output_folder,
     parse_free,
     parse_kv,
     progress_bar,
+    recordings_label,
     set_option,
 )
 from hiscli.config import config_to_si_dict
@@ -39,7 +41,7 @@ from hiscli.units import hz_to_rad
               help="Model the gas law (and any nonlinear effect of the config) at the drive amplitude.")
 @click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
 @set_option
-@out_option("results/fit-forced")
+@out_option("fit-forced")
 def command(config, recordings, kv, free, describing, fmax, overrides, out, force):
     """Fit k_v to stepped-sine transmissibilities by the paper's Eq. 8 (Theory 2).
 
@@ -57,6 +59,7 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
     cfg = load(config, overrides)
     kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
     free_params = parse_free(cfg, free, kv_always_free=True)
+    out = output_folder(out, "fit-forced", recordings_label(recordings))
     check_target(out, force)
     with progress_bar("fit-forced", 2 * len(recordings) + (len(recordings) > 1)) as bar:
         datasets = []

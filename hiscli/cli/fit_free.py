@@ -13,9 +13,11 @@ from hiscli.cli.common import (
     echo,
     load,
     out_option,
+    output_folder,
     parse_free,
     progress_bar,
     read_any_recording,
+    recordings_label,
     set_option,
 )
 from hiscli.config import config_to_si_dict
@@ -75,7 +77,7 @@ def _modal_rows(path: Path):
               help="Calibrate these config parameters to ω_n and ζ "
                    "(e.g. cylinder.bore,accumulator.gas_volume).")
 @set_option
-@out_option("results/fit-free")
+@out_option("fit-free")
 def command(config, recordings, free, overrides, out, force):
     """Free-decay analysis and Theory 1: ω_n and ζ of bounce and roll, then the valve loss coefficients.
 
@@ -92,6 +94,7 @@ def command(config, recordings, free, overrides, out, force):
     """
     cfg = load(config, overrides)
     free_params = parse_free(cfg, free)
+    out = output_folder(out, "fit-free", recordings_label(recordings))
     check_target(out, force)
     rows, setups, rec_summaries, decays = [], set(), [], []
     with progress_bar("fit-free", len(recordings)) as bar:

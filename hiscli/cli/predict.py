@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -9,12 +10,13 @@ import numpy as np
 import pandas as pd
 
 from hiscli.cli.common import (
-    config_argument,
     echo,
     load,
     out_option,
+    output_folder,
     resolve_setup,
     set_option,
+    setup_label,
     setup_options,
 )
 from hiscli.config import config_to_si_dict
@@ -24,12 +26,13 @@ from hiscli.model import halfcar_from_config
 from hiscli.report.figures import plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
-from hiscli.report.tables import write_table
+from hiscli.report.tables import format_frame, write_table
 from hiscli.units import hz_to_rad
 
 
 @click.command("predict")
-@config_argument
+@click.argument("configs", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path),
+                metavar="CONFIG...")
 @setup_options
 @set_option
 @click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency (Hz).")
@@ -37,77 +40,158 @@ from hiscli.units import hz_to_rad
               help="Frequency points from 0 to --fmax.")
 @click.option("--measured-modes", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A modal CSV (e.g. data/paper-table3.csv) to compare the predicted modes with.")
-@out_option("results/predict")
-def command(config, mass_config, arrangement, pressures, overrides, fmax, points, measured_modes, out, force):
-    """Predict the modes (ω_n, ζ) and transmissibilities of one rig setup.
+@out_option("predict")
+def command(configs, mass_config, arrangement, pressures, overrides, fmax, points, measured_modes, out,
+            force):
+    """Predict the modes (ω_n, ζ) and transmissibilities of one rig setup, or compare several configs.
 
-    Writes modes.csv/.md, transmissibility.csv (per pressure when several), summary.json and
-    transmissibility.png/.pdf (right wheel, bounce, roll against frequency, one curve per pressure).
+    Writes modes.csv/.md, transmissibility_<p>bar.csv for every pressure (and transmissibility.csv,
+    the first pressure's), summary.json and transmissibility.png/.pdf (right wheel, bounce, roll against
+    frequency, one curve per pressure).  With several CONFIGs (the same setup options for each) the
+    curves of all of them overlay on one figure, modes.csv/.md hold one column group per config, side
+    by side, and each config's curves go to transmissibility_<config>_<p>bar.csv.
 
     \b
     Examples:
       his predict configs/uts-halfcar.yaml --mass-config 1 --pressure "10 bar" \\
           --measured-modes data/paper-table3.csv
       his predict configs/uts-halfcar.yaml --mass-config 4 --arrangement anti-synchronous \\
-          --pressure "15 bar" --pressure "20 bar" --pressure "25 bar" --out results/as
+          --pressure "15 bar" --pressure "20 bar" --pressure "25 bar" --out runs/as
+      his predict configs/uts-halfcar.yaml runs/bigger-gas.yaml --mass-config 4 --pressure "20 bar"
     """
     if not 0 < fmax <= 1000:
         raise click.BadParameter("must be in (0, 1000] Hz", param_hint="--fmax")
-    cfg = load(config, overrides)
-    mc, arr, ps = resolve_setup(cfg, mass_config, arrangement, pressures)
+    labels = config_labels(configs)
+    cfgs = [load(c, overrides) for c in configs]
+    setups = [resolve_setup(cfg, mass_config, arrangement, pressures) for cfg in cfgs]
     measured = read_modal_csv(measured_modes) if measured_modes else None
+    if len(configs) == 1:
+        out = output_folder(out, "predict", setup_label(*setups[0]))
+    else:
+        out = output_folder(out, "predict", "-vs-".join(labels))
     check_target(out, force)
     f_hz = np.linspace(0.0, fmax, points)[1:]  # ω > 0: the static limit is a separate row
-    omega = hz_to_rad(f_hz)
-    setups, curves, labels = [], [], []
-    mode_rows = []
+    preds = [predict_setup(cfg, str(c), *setup, hz_to_rad(f_hz))
+             for cfg, c, setup in zip(cfgs, configs, setups, strict=True)]
+    first = preds[0]
+    mc0 = setups[0][0]
+    comparison = _compare(first.modes[first.modes.mean_pressure_bar == first.pressures[0] / 1e5],
+                          measured, mc0) if measured else None
+    several = len(configs) > 1
+    modes_df = side_by_side(preds, labels) if several else first.modes
+    inputs = [*configs[1:], *([measured_modes] if measured_modes else [])]
+    with atomic_output(out, force) as tmp:
+        caption = (f"Modes side by side: {', '.join(labels)}" if several
+                   else f"Modes: mass config {mc0}, {first.arrangement}")
+        write_table(modes_df, tmp / "modes", formats=("csv", "md"), caption=caption)
+        for pred, label in zip(preds, labels, strict=True):
+            pred.write_curves(tmp, label if several else None)
+        first.curves[0].table().to_csv(tmp / "transmissibility.csv", index=False)  # the contract's file
+        if comparison is not None:
+            write_table(comparison, tmp / "modes_vs_measured", formats=("csv", "md"),
+                        caption=f"Model against {measured_modes}, mass config {mc0}")
+        curves = [c for pr in preds for c in pr.curves]
+        names = [f"{label}: {n}" if several else n for pr, label in zip(preds, labels, strict=True)
+                 for n in pr.curve_labels]
+        title = (f"{' vs '.join(labels)}" if several else f"Mass config {mc0}, {first.arrangement}")
+        fig = plot_transmissibility(curves, names, title=title, fmax_hz=fmax, styles=_styles(preds))
+        save(fig, tmp / "transmissibility")
+        summary = {
+            "command": "predict",
+            "setup": {"mass_config": mc0, "arrangement": first.arrangement,
+                      "mean_pressures_Pa": first.pressures},
+            "modes": first.setups[0]["modes"],
+            "measured_modes": comparison.to_dict(orient="records") if comparison is not None else None,
+            "setups": first.setups,
+            "provenance": provenance(configs[0], inputs,
+                                     config_to_si_dict(cfgs[0])),
+        }
+        if several:
+            summary["configs"] = [
+                {"file": str(c), "label": label, "mass_config": pr.mass_config, "arrangement": pr.arrangement,
+                 "mean_pressures_Pa": pr.pressures, "setups": pr.setups, "config_si": config_to_si_dict(cfg)}
+                for c, label, pr, cfg in zip(configs, labels, preds, cfgs, strict=True)]
+        write_json(tmp / "summary.json", summary)
+    if several:
+        mcs = sorted({pr.mass_config for pr in preds})
+        arrs = sorted({pr.arrangement for pr in preds})
+        echo(f"his predict: {len(configs)} configs ({', '.join(labels)}), mass config "
+             f"{', '.join(map(str, mcs))}, {', '.join(arrs)} -> {out}")
+        echo(format_frame(modes_df))
+    else:
+        echo(f"his predict: mass config {mc0}, {first.arrangement} -> {out}")
+        echo(format_frame(modes_df[["mean_pressure_bar", "mode", "omega_n_rad_s", "frequency_Hz", "zeta"]]))
+    if comparison is not None:
+        echo(f"against {measured_modes}:")
+        echo(format_frame(comparison))
+
+
+@dataclass
+class Prediction:
+    """One config's modes and transmissibilities at each pressure of one setup."""
+
+    mass_config: int
+    arrangement: str
+    pressures: list[float]
+    modes: pd.DataFrame  # mean_pressure_bar, mode, omega_n_rad_s, frequency_Hz, zeta, share_*
+    curves: list  # Transmissibility per pressure
+    setups: list[dict]  # per pressure, for summary.json
+
+    @property
+    def curve_labels(self) -> list[str]:
+        return [f"{p / 1e5:g} bar" if self.arrangement != "none" else "no hydraulics" for p in self.pressures]
+
+    def write_curves(self, folder: Path, label: str | None = None) -> None:
+        """transmissibility_[<label>_]<p>bar.csv for every pressure."""
+        for p, tr, setup in zip(self.pressures, self.curves, self.setups, strict=True):
+            name = f"transmissibility_{label + '_' if label else ''}{p / 1e5:g}bar.csv"
+            tr.table().to_csv(folder / name, index=False)
+            setup["transmissibility_csv"] = name
+
+
+def predict_setup(cfg, source: str, mc: int, arr: str, ps: list[float], omega: np.ndarray) -> Prediction:
+    curves, tables, setups = [], [], []
     for p in ps:
         model = halfcar_from_config(cfg, mc, arr, p)
         modes = model.modes()
         missing = {"bounce", "roll"} - {m.name for m in modes.modes}
         if missing:
             what = " or ".join(sorted(missing))
-            raise InputError(str(config), f"at {p / 1e5:g} bar the model has no {what} mode")
-        tr = model.transmissibility(omega)
-        curves.append(tr)
-        labels.append(f"{p / 1e5:g} bar" if arr != "none" else "no hydraulics")
+            raise InputError(source, f"at {p / 1e5:g} bar the model has no {what} mode")
+        curves.append(model.transmissibility(omega))
         table = modes.table()
         table.insert(0, "mean_pressure_bar", p / 1e5)
-        mode_rows.append(table)
+        tables.append(table)
         setups.append({"mean_pressure_Pa": p, "modes": [m.as_dict() for m in modes.modes]})
-    modes_df = pd.concat(mode_rows, ignore_index=True)
-    first = modes_df[modes_df.mean_pressure_bar == ps[0] / 1e5]
-    comparison = _compare(first, measured, mc) if measured else None
-    with atomic_output(out, force) as tmp:
-        write_table(modes_df, tmp / "modes", formats=("csv", "md"),
-                    caption=f"Modes: mass config {mc}, {arr}")
-        for i, (p, tr) in enumerate(zip(ps, curves, strict=True)):
-            df = tr.table()
-            df.to_csv(tmp / ("transmissibility.csv" if i == 0 else f"transmissibility_{p / 1e5:g}bar.csv"),
-                      index=False)
-            setups[i]["transmissibility_csv"] = ("transmissibility.csv" if i == 0
-                                                 else f"transmissibility_{p / 1e5:g}bar.csv")
-        if comparison is not None:
-            write_table(comparison, tmp / "modes_vs_measured", formats=("csv", "md"),
-                        caption=f"Model against {measured_modes}, mass config {mc}")
-        fig = plot_transmissibility(curves, labels, title=f"Mass config {mc}, {arr}", fmax_hz=fmax)
-        save(fig, tmp / "transmissibility")
-        summary = {
-            "command": "predict",
-            "setup": {"mass_config": mc, "arrangement": arr, "mean_pressures_Pa": ps},
-            "modes": setups[0]["modes"],
-            "measured_modes": comparison.to_dict(orient="records") if comparison is not None else None,
-            "setups": setups,
-            "provenance": provenance(config, [measured_modes] if measured_modes else [],
-                                     config_to_si_dict(cfg)),
-        }
-        write_json(tmp / "summary.json", summary)
-    echo(f"his predict: mass config {mc}, {arr} -> {out}")
-    echo(modes_df[["mean_pressure_bar", "mode", "omega_n_rad_s", "frequency_Hz", "zeta"]]
-         .to_string(index=False, float_format=lambda x: f"{x:.4g}"))
-    if comparison is not None:
-        echo(f"against {measured_modes}:")
-        echo(comparison.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    return Prediction(mc, arr, list(ps), pd.concat(tables, ignore_index=True), curves, setups)
+
+
+def config_labels(configs) -> list[str]:
+    """Each config's file stem, made unique by its position where two share a stem."""
+    stems = [Path(c).stem for c in configs]
+    return [s if stems.count(s) == 1 else f"{s}#{i + 1}" for i, s in enumerate(stems)]
+
+
+def side_by_side(preds: list[Prediction], labels: list[str]) -> pd.DataFrame:
+    """Modes per (pressure, mode) with one column group `<label>: omega_n_rad_s, frequency_Hz, zeta` per
+    config (empty where a config lacks the mode)."""
+    key = ["mean_pressure_bar", "mode"]
+    out = None
+    for pr, label in zip(preds, labels, strict=True):
+        part = pr.modes[key + ["omega_n_rad_s", "frequency_Hz", "zeta"]].rename(
+            columns={c: f"{label}: {c}" for c in ("omega_n_rad_s", "frequency_Hz", "zeta")})
+        out = part if out is None else out.merge(part, on=key, how="outer", sort=False)
+    if len({pr.mass_config for pr in preds}) > 1 or len({pr.arrangement for pr in preds}) > 1:
+        out.insert(0, "setups", "; ".join(f"{lab}: mc{pr.mass_config} {pr.arrangement}"
+                                          for pr, lab in zip(preds, labels, strict=True)))
+    return out
+
+
+def _styles(preds: list[Prediction]) -> list[dict]:
+    """One colour per pressure, one line style per config."""
+    dashes = ["-", "--", ":", "-."]
+    return [{"color": f"C{j}", "ls": dashes[i % len(dashes)]}
+            for i, pr in enumerate(preds) for j in range(len(pr.pressures))]
 
 
 def _compare(modes: pd.DataFrame, measured, mc: int) -> pd.DataFrame:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from hiscli.cli.common import echo
+from hiscli.cli.common import echo, output_folder
 from hiscli.errors import InputError
 from hiscli.report.html import build_report, find_output_folders, gist
 from hiscli.report.output import atomic_output, check_target
@@ -17,8 +17,8 @@ from hiscli.report.provenance import provenance, write_json
 @click.command("report")
 @click.argument("results_dir", type=click.Path(path_type=Path))
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Output folder.  [default: RESULTS_DIR/report]")
-@click.option("--force", is_flag=True, help="Replace the output folder if it exists.")
+              help="Output folder.  [default: a new runs/report-<RESULTS_DIR name>-<time>]")
+@click.option("--force", is_flag=True, help="Replace the output folder if it exists (that folder only).")
 @click.option("--title", default=None, help="Title of the page (default: 'HIS results: <folder name>').")
 def command(results_dir, out, force, title):
     """Gather every output folder under RESULTS_DIR into one report.
@@ -35,10 +35,10 @@ def command(results_dir, out, force, title):
     \b
     Examples:
       his report results
-      his report results --out /tmp/his-report --force
+      his report results --out runs/report --force
       his report results/fit-forced --title "Forced vibration, nominal campaign"
     """
-    out = out if out is not None else results_dir / "report"
+    out = output_folder(out, "report", results_dir.resolve().name)
     folders = find_output_folders(results_dir, exclude=[out])  # bad input before any work
     check_target(out, force)
     _refuse_to_replace_results(out, results_dir)

@@ -8,21 +8,44 @@ into the same folder one wins and the other fails cleanly; neither leaves a half
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import datetime
 from pathlib import Path
 
 from hiscli.errors import InputError
 
+RUNS = Path("runs")  # where interactive runs go by default; `make all` names its folders under results/
+
+
+def fresh_folder(command: str, label: str = "", root: Path = RUNS, now: datetime | None = None) -> Path:
+    """`root/<command>-<label>-<YYYYmmdd-HHMMSS>`, with `-2`, `-3`, ... if that exists: a default --out
+    that never collides with an earlier run (nor with `make all`'s results/)."""
+    stamp = (now or datetime.now()).strftime("%Y%m%d-%H%M%S")
+    label = re.sub(r"[^A-Za-z0-9_.+-]+", "-", label).strip("-.")[:60]
+    base = "-".join(x for x in (command, label, stamp) if x)
+    out, n = root / base, 1
+    while out.exists():
+        n += 1
+        out = root / f"{base}-{n}"
+    return out
+
 
 def check_target(out: Path, force: bool) -> None:
-    """Refuse early (before any work) to overwrite an existing folder without --force."""
+    """Refuse early (before any work) to overwrite an existing folder without --force, and with --force
+    anything but one earlier output folder (never a folder of output folders, e.g. results/predict)."""
     if out.exists() and not force:
         raise InputError(str(out), "output folder exists (use --force to replace it)")
     if out.exists() and not out.is_dir():
         raise InputError(str(out), "exists and is not a folder")
+    if out.exists() and not (out / "summary.json").exists():
+        inner = next(iter(sorted(out.glob("*/**/summary.json"))), None)
+        if inner is not None:
+            raise InputError(str(out), f"holds other output folders ({inner.parent}): --force replaces one "
+                                       "output folder, not a folder of them; name the one to replace")
 
 
 @contextmanager
