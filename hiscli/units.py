@@ -7,6 +7,7 @@ only places where the factor 2π appears, so a Hz/rad-s mix-up has one place to 
 from __future__ import annotations
 
 import math
+import re
 from functools import lru_cache
 from typing import TYPE_CHECKING
 
@@ -69,6 +70,7 @@ def parse_quantity(value: object, dimension: str) -> float:
             raise ValueError(f"expected a {dimension} quantity, got an empty string")
         if len(text) > 100 or "**" in text or text.count("^") > 2:
             raise ValueError(f"{value!r} is not a plain quantity (number and unit)")
+        _refuse_ambiguous_numerals(text)
         try:
             number = float(text)  # a plain number in a string ("2e-5"): SI
         except (ValueError, OverflowError):
@@ -79,8 +81,14 @@ def parse_quantity(value: object, dimension: str) -> float:
             q = ureg().Quantity(text)
         except OverflowError:
             raise ValueError(f"{value!r} is beyond the range of a float") from None
-        except Exception as exc:  # pint raises several types for unparsable text
-            raise ValueError(f"cannot read {value!r} as a quantity ({type(exc).__name__})") from None
+        except pint.UndefinedUnitError as exc:
+            if not any("0" <= ch <= "9" for ch in text):  # no number at all ('lots'): not a unit typo
+                raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
+                                 f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
+            raise ValueError(_unknown_unit(text, exc, dimension)) from None
+        except Exception:  # pint raises several types for unparsable text
+            raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
+                             f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
         target = DIMENSIONS[dimension]
         if not isinstance(q, pint.Quantity):  # a bare number in a string
             out = float(q)
@@ -96,6 +104,73 @@ def parse_quantity(value: object, dimension: str) -> float:
     else:
         raise ValueError(f"expected a number or a unit string for a {dimension}, got {type(value).__name__}")
     return _finite(out, value)
+
+
+EXAMPLES = {"length": "30.1 mm", "area": "7.1 cm^2", "volume": "241 cm^3", "mass": "51.1 kg",
+            "inertia": "347.4 kg*m^2", "stiffness": "20.6 kN/m", "damping": "1.2 kN*s/m",
+            "pressure": "20 bar",
+            "density": "870 kg/m^3", "viscosity": "0.028 Pa*s", "loss_coefficient": "2.665e9 kg/s/m^4",
+            "flow": "9e-5 m^3/s", "force": "1.5 N", "time": "0.1 s", "frequency": "3 Hz",
+            "dimensionless": "1.4"}
+
+# A digit group, a decimal comma or a number split by a space reads two ways ("30,1 mm": 30.1 or 301?
+# "1 000 bar": pint multiplies 1 by 000).  Refused, never guessed.
+_AMBIGUOUS = [
+    (re.compile(r","), "a comma in a number is ambiguous (a decimal comma or a thousands separator?); "
+                       "write a decimal point and no separators, e.g. 30.1 or 1000"),
+    (re.compile(r"\d[_'’]\d"), "a digit group separator (_ or ') in a number is ambiguous; "
+                               "write the digits alone"),
+    (re.compile(r"[\d.]\s+[\d.]"), "two numbers separated by a space (a thousands separator?); "
+                                    "write one number, e.g. 1000 bar"),
+    (re.compile(r"\d\.\d*\."), "a number with two decimal points"),
+]
+
+
+def _refuse_ambiguous_numerals(text: str) -> None:
+    if any(ch.isdigit() and not "0" <= ch <= "9" for ch in text):
+        raise ValueError(f"{text!r}: write the number with the digits 0-9")
+    for pattern, why in _AMBIGUOUS:
+        if pattern.search(text):
+            raise ValueError(f"{text!r}: {why}")
+
+
+@lru_cache(maxsize=32)
+def _unit_names(dimension: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(units of `dimension`, every unit) by name and symbol, with the usual prefixes of this field."""
+    reg = ureg()
+    names = set(reg._units)  # pint's own table of defined units (names, symbols and aliases)
+    for base in ("m", "g", "N", "Pa", "bar", "L", "s", "Hz"):
+        names |= {f"{pre}{base}" for pre in ("k", "M", "G", "c", "m", "u", "µ")}
+    target = DIMENSIONS.get(dimension)
+    same = set()
+    if target is not None:
+        dim = reg.Quantity(1, target).dimensionality
+        for n in names:
+            try:
+                if reg.Quantity(1, n).dimensionality == dim:
+                    same.add(n)
+            except Exception:  # a name pint lists but cannot build alone (offset units, ...)
+                continue
+    return tuple(sorted(same)), tuple(sorted(names))
+
+
+def _unknown_unit(text: str, exc: Exception, dimension: str) -> str:
+    """`unknown unit 'barr' in '20 barr' (did you mean 'bar'?)`: the nearest unit, of the right kind first."""
+    import difflib
+
+    bad = next(iter(getattr(exc, "unit_names", ()) or ()), None) or str(exc).strip("'\" ")
+    same, every = _unit_names(dimension)
+    power = re.fullmatch(r"([^\W\d_]+)([23])", bad)  # cm3 -> cm^3
+    folded = [n for n in same + every if n.lower() == bad.lower()]  # Bar -> bar
+    if power and power.group(1) in every:
+        near = [f"{power.group(1)}^{power.group(2)}"]
+    elif folded:
+        near = folded[:1]
+    else:
+        near = difflib.get_close_matches(bad, same, n=1, cutoff=0.5) or \
+            difflib.get_close_matches(bad, every, n=1, cutoff=0.7)
+    hint = f" (did you mean {near[0]!r}?)" if near else ""
+    return f"unknown unit {bad!r} in {text!r}{hint}"
 
 
 def _finite(out: float, value: object) -> float:

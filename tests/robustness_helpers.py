@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import re
 import signal
 import sys
 import warnings
@@ -86,14 +87,30 @@ def assert_complete(out: Path, command: str | None = None) -> dict:
     return summary
 
 
+def assert_error_lines(err: str, msg: str = "") -> list[str]:
+    """Bad input on stderr: one line `his: error: WHERE: WHAT`; or, for several problems of one input,
+    `his: error: WHERE: N problems` and then each problem on an indented line of its own (at most 20,
+    then `... and K more`).  Returns the problems."""
+    lines = err.strip("\n").splitlines()
+    assert lines and lines[0].startswith("his: error: "), msg
+    if len(lines) == 1:
+        return [lines[0]]
+    m = re.search(r": (\d+) problems$", lines[0])
+    assert m, f"several lines, but the first does not count the problems\n{msg}"
+    n, rest = int(m.group(1)), lines[1:]
+    assert all(x.startswith("  ") and x.strip() for x in rest), msg
+    shown = n if n <= 20 else 21
+    assert len(rest) == shown and n > 1, msg
+    return rest
+
+
 def assert_contract(run: Run, out: Path | None = None, context: str = "") -> None:
     """Exit 0 with a complete folder, or exit 2 with one stderr line and no folder; never exit 1."""
     msg = f"{context}\n{run.describe()}"
     assert "Traceback" not in run.err, msg
     assert run.code in (0, 2), msg
     if run.code == 2:
-        lines = run.err.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("his: error: "), msg
+        assert_error_lines(run.err, msg)
     if out is not None:
         if run.code == 0:
             assert_complete(out)

@@ -283,3 +283,70 @@ class RigConfig(Strict):
         if not self.mass_configs:
             raise ValueError("mass_configs must hold at least one configuration")
         return self
+
+
+# --- plausibility: numbers a half-car rig can have, checked where a user's config is loaded -------------
+# The ranges above only keep the model computable.  These catch a slip, a 10× one above all (a decimal
+# comma read as a thousands separator, mm for cm): each range holds the rig of record (docs/specs/
+# rig-of-record.md) and the vehicles the method is for, but not the rig of record's values ×10 or ÷10.
+# They are not in the schema itself, so a fit may try values outside them on its way to a result.
+# (path, value, low, high, unit shown, scale to that unit, refuse (else warn), reason)
+
+def _plausible_rows(cfg: RigConfig):
+    me, h = cfg.mechanics, cfg.hydraulics
+    cyl = h.cylinder
+    # a strut cylinder: the record's 30.1 mm, vehicle struts 20-80 mm; 3 mm or 301 mm is no strut
+    yield ("hydraulics.cylinder.bore", cyl.bore, 5e-3, 0.2, "mm", 1e3, True,
+           "strut cylinder bores are 5-200 mm")
+    # the record's rod is 10.4 mm (÷10: 1 mm; ×10 is wider than the bore, refused above)
+    yield "hydraulics.cylinder.rod", cyl.rod, 2e-3, 0.15, "mm", 1e3, True, "piston rods are 2-150 mm"
+    for name, c in h.components.items():
+        if c.type in ("pipe", "hose"):
+            # suspension lines are 1/8-2 inch (3-50 mm); the record's 12.7/13.3 mm ×10 or ÷10 fall outside
+            yield (f"hydraulics.components.{name}.bore", c.bore, 2e-3, 0.05, "mm", 1e3, True,
+                   "hydraulic lines are 2-50 mm in bore")
+            # a line runs from a strut to the junction, about half a track plus routing (record: 0.3-0.5 m,
+            # so 10× is 3-5 m and ÷10 is 3-5 cm)
+            yield (f"hydraulics.components.{name}.length", c.length, 0.1, 2.5, "m", 1.0, False,
+                   "a half-car's lines are 0.1-2.5 m long")
+    # half of a vehicle's track (1.2-2.2 m); the record's 0.75 m ×10 or ÷10 is no vehicle
+    yield "mechanics.half_track", me.half_track, 0.4, 1.2, "m", 1.0, False, "half tracks are 0.4-1.2 m"
+    unsprung_ok = True
+    for side in ("left", "right"):
+        m = getattr(me.unsprung_mass, side)
+        # a wheel, hub and strut: 10-300 kg per corner (record 51.1 kg)
+        unsprung_ok &= 10.0 <= m <= 300.0
+        yield f"mechanics.unsprung_mass.{side}", m, 10.0, 300.0, "kg", 1.0, False, \
+            "unsprung masses are 10-300 kg per wheel"
+    for n, mc in cfg.mass_configs.items():
+        # half a vehicle body: 150-5000 kg (record 599.6-648.8 kg)
+        yield f"mass_configs.{n}.sprung_mass", mc.sprung_mass, 150.0, 5000.0, "kg", 1.0, False, \
+            "half-car sprung masses are 150-5000 kg"
+        if not 150.0 <= mc.sprung_mass <= 5000.0:
+            continue  # the ratios below would only repeat that
+        if unsprung_ok:
+            # unsprung over the sprung mass per wheel: 0.04-0.6 for road vehicles (record 0.16-0.17);
+            # catches a 10× slip the ranges above let through on another rig
+            ratio = max(me.unsprung_mass.left, me.unsprung_mass.right) / (mc.sprung_mass / 2)
+            yield (f"mass_configs.{n}.sprung_mass", ratio, 0.04, 0.6, "", 1.0, False,
+                   f"an unsprung mass over half the sprung mass is {ratio:.3g}; road vehicles have 0.04-0.6")
+        if not 0.4 <= me.half_track <= 1.2:
+            continue
+        # roll radius of gyration over the half track: 0.4-2 (record 0.66-0.98); inertia ×10 gives 2-3
+        r = (mc.roll_inertia / mc.sprung_mass) ** 0.5 / me.half_track
+        yield (f"mass_configs.{n}.roll_inertia", r, 0.4, 2.0, "", 1.0, False,
+               f"the roll radius of gyration is {r:.3g} half tracks; bodies have 0.4-2")
+
+
+def plausibility(cfg: RigConfig) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """(refused, warned): `(YAML path, what)` for each value outside its plausible range (a 10× slip?)."""
+    refused, warned = [], []
+    for path, v, lo, hi, unit, scale, refuse, why in _plausible_rows(cfg):
+        if lo <= v <= hi:
+            continue
+        if unit:
+            what = f"{v * scale:.4g} {unit} is implausible ({why}; a slip of 10×?)"
+        else:
+            what = f"implausible: {why} (a slip of 10×?)"
+        (refused if refuse else warned).append((path, what))
+    return refused, warned
