@@ -50,7 +50,7 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
     transmissibility CSV per recording with the measured and fitted curves, summary.json and figures
     in the paper's form (measured transmissibilities per arrangement; measured against Theory 1 and 2).
 
-    \\b
+    \b
     Examples:
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_ao_20bar.h5
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 \\
@@ -112,7 +112,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
             per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
                         "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
                         "transmissibility_csv": f"transmissibility_{stem}.csv",
-                        "measured_csv": f"measured_{stem}.csv", **fit.as_dict()})
+                        "measured_csv": f"measured_{stem}.csv", "steps_excluded": d.excluded,
+                        **fit.as_dict()})
         for arr in sorted({d.arrangement for d in datasets}):
             sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
             fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
@@ -137,6 +138,12 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
     echo(t4.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     if extra:
         echo(str(extra))
+    for d in datasets:
+        gated = [e for e in d.excluded if not e["problem"].startswith("SNR")]
+        for e in gated:
+            echo(f"unusable step ({d.source}:/steps/{e['step']}, left out): {e['problem']}")
+        if len(d.excluded) > len(gated):
+            echo(f"note ({d.source}): {len(d.excluded) - len(gated)} step(s) left out for a low drive SNR")
     for _, f in rows:
         for w in f.warnings:
             echo(f"warning ({f.label or 'fit'}): {w}")

@@ -77,10 +77,13 @@ def _log_warning(message, category, filename, lineno, file=None, line=None) -> N
 
 
 def _run(argv: list[str] | None) -> int:
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
-        cli.main(args=argv, prog_name="his", standalone_mode=False)
+        cli.main(args=args or ["--help"], prog_name="his", standalone_mode=False)  # `his` alone: the help
     except InputError as exc:
         click.echo(f"his: error: {_one_line(str(exc))}", err=True)
+        for line in exc.details:  # further problems of the same input, one per line
+            click.echo(f"  {_one_line(line)}", err=True)
         return 2
     except click.exceptions.Exit as exc:
         return exc.exit_code

@@ -1,0 +1,51 @@
+"""`his` and every `--help` render cleanly: the help on `his` alone (exit 0), no literal \\b, and the
+examples exactly as written (never re-wrapped, no path broken across lines)."""
+
+from __future__ import annotations
+
+import inspect
+
+import pytest
+
+from hiscli.cli.main import WORKFLOW, cli
+
+
+def _examples(command) -> list[str]:
+    """The lines of each `\\b` paragraph of a command's docstring (click prints them unwrapped)."""
+    doc = inspect.cleandoc(command.callback.__doc__ if command.callback.__doc__ else command.help or "")
+    lines, out, keep = doc.splitlines(), [], False
+    for line in lines:
+        if line.strip() == "\b":
+            keep = True
+            continue
+        if keep and not line.strip():
+            keep = False
+        if keep:
+            out.append(line.strip())
+    return out
+
+
+def test_his_alone_prints_the_help_and_exits_0(run_his):
+    code, out, err = run_his()
+    assert code == 0 and err == "", err
+    assert out.startswith("Usage: his [OPTIONS] COMMAND") and "Commands:" in out
+    assert len(out.splitlines()) > 10  # the help as printed by --help, not squeezed onto one line
+    assert out == run_his("--help")[1]
+
+
+@pytest.mark.parametrize("name", [None, *WORKFLOW])
+def test_help_renders_cleanly(run_his, name):
+    args = [name, "--help"] if name else ["--help"]
+    code, out, err = run_his(*args)
+    assert code == 0 and err == "", err
+    assert "\\b" not in out and "\b" not in out, out
+    command = cli.get_command(None, name) if name else cli
+    examples = _examples(command)
+    assert examples, f"{name}: no examples paragraph (\\b on its own line before it)"
+    printed = [line.strip() for line in out.splitlines()]
+    for ex in examples:
+        assert ex in printed, f"{name}: example line re-wrapped or missing: {ex!r}\n{out}"
+    # no path broken across lines: every path of the docstring appears whole in the help
+    doc = command.callback.__doc__ if name else cli.help
+    for token in {t.strip('",') for t in doc.split() if "/" in t and not t.startswith("-")}:
+        assert token in out, f"{name}: {token!r} broken in the help\n{out}"
