@@ -19,7 +19,7 @@ bounce (m/s²) and roll (rad/s²).  The wheel channels can join the fit (`use_wh
 
 Method, per event:
 
-1. Checks: finite samples, no clipped (flat-topped) channel.
+1. Checks: finite samples, no clipped (flat-topped) channel.  After the fit (step 9), quality gates.
 2. `find_impulse`: onset from the smoothed |a| of the sprung channels against the pre-trigger noise,
    and a conservative (late) end of the forced part (see its docstring).
 3. Channels are weighted by 1/σ_c (σ_c: pre-trigger noise std), so the joint fit is a maximum-likelihood
@@ -51,6 +51,10 @@ Method, per event:
    the strongest other pole in the other channel (if any).  With the wheels in the fit, poles that move
    a wheel more than the sprung mass (max |R| over the wheel channels > max |R| over the sprung
    channels, all m/s²: wheel hop) are not candidates.
+
+9. Quality gates (`decay_quality_problem`): the event must be one push's free decay.  Refused when the
+   smoothed motion rises again after it died away (a second push), when the residual is well above the
+   noise (over the window or any 0.25 s of it), or when a named mode has an implausible ζ or ω_n.
 
 Accuracy (tests): at 500 Hz and 2 % noise the errors are unbiased and at the Cramér-Rao bound.  That
 bound is 0.2–0.5 % on ω_n for ζ = 0.3–0.5 (barely one visible cycle), so a 0.5 % tolerance on such
@@ -85,6 +89,19 @@ MAX_MODES = 6  # poles per pencil order estimate
 NUISANCE_ZETA = 0.9  # poles damped more than this are transients (kept if significant, never named)
 N_LIN = 2  # offset and linear drift per channel, linear parameters besides the residues
 KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
+# quality gates (`decay_quality_problem`).  On the committed campaigns (6 effects × 3 mass configs × 8
+# pushes, 2 % noise) residual_ratio ≤ 1.23, residual_block_ratio ≤ 1.4, rebound ≤ 2.0 (its definition's
+# floor); an event holding all eight pushes of a recording gives 8.2, 46 and 46.
+MAX_RESIDUAL_RATIO = 1.75  # the model must explain the window to within 1.75× the noise RMS ...
+MAX_BLOCK_RATIO = 2.5  # ... and every 0.25 s of it within 2.5× (a second push 1–1.5 s later: 3.4–4)
+MAX_REBOUND = 5.0  # a 0.5 s RMS rising again above 5× noise, after the decay reached the noise: a new push
+REBOUND_OF_PEAK = 0.1  # ... and above 10 % of the push's own 0.5 s RMS peak
+RESIDUAL_FLOOR = 1e-3  # residuals are judged against max(noise, 1e-3 × peak): noise-free synthetic data
+# body modes of a vehicle on its tyres: ζ of a few to ~50 %, never below ~1 % (tyre and mount damping);
+# ω_n 0.5–3 Hz (the rig's 1.1–2.1 Hz).  The limits leave a wide margin: outside them a mode is not a body
+# mode (a misnamed wheel hop, or a fit of several pushes as one slow decay).
+ZETA_MIN = 2e-3
+OMEGA_N_RANGE_HZ = (0.2, 8.0)
 
 
 # ------------------------------------------------------------------------------------------ BLAS threads
@@ -128,6 +145,8 @@ class DecayFit:
     pole_names: list[str]
     residues: np.ndarray
     pole_cov: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 0)))
+    noise_std: np.ndarray = field(default_factory=lambda: np.empty(0))  # per output channel, channel units
+    quality: dict[str, float] = field(default_factory=dict)  # the measures of `decay_quality_problem`
 
     @property
     def window_s(self) -> tuple[float, float]:
@@ -188,15 +207,20 @@ def clipping_problem(x: np.ndarray) -> str | None:
 
     Clipped: ≥ 5 consecutive samples, or ≥ max(3, 0.5 % of the samples), sitting exactly at the channel's
     maximum or minimum (a saturated sensor flat-tops; real noisy data never repeats its extreme exactly).
+    A run of 3 at the extreme suffices when the channel is not coarsely quantised (fewer than 1 % of
+    consecutive samples equal): a sensor saturated for 15 ms at 200 Hz.  Clipping under noise added after
+    the saturation (no exact repeats) is not seen here; the residual gates of the fit refuse it where it
+    distorts the free decay.
     """
     hi, lo = float(np.max(x)), float(np.min(x))
     if hi == lo:
         return f"is flat (constant {hi:.6g})"
+    repeats = float(np.mean(x[1:] == x[:-1])) if len(x) > 1 else 0.0
     for val in (hi, lo):
         at = x == val
         count = int(at.sum())
         run = _longest_run(at)
-        if run >= 5 or count >= max(3, 0.005 * len(x)):
+        if run >= 5 or count >= max(3, 0.005 * len(x)) or (run >= 3 and repeats < 0.01):
             return f"is clipped: {count} samples sit at {val:+.6g} (longest run {run})"
     return None
 
@@ -870,11 +894,64 @@ def _fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float
                                     f"need ≥ {need:.3g} s ({MIN_BOUNCE_PERIODS} bounce periods)")
     data_out = y[i_s:i_e] @ Tm.T
     model = (coef[0] + bias + np.outer(t_rel, coef[1])) @ Tm.T + contrib.sum(axis=2).T
+    floor = RESIDUAL_FLOOR * np.max(np.abs(data_out - np.median(data_out, axis=0)), axis=0)
+    quality = decay_quality(yw, (data_out - model) / np.maximum(sig_out, floor), fs, onset, i_c)
+    why = decay_quality_problem(quality, modes)
+    if why:
+        raise InputError(where, why)
     return DecayFit(event=name, impulse_side=impulse_side, modes=modes, amplitude=amplitude,
                     window=(int(i_s), int(i_e)), onset=int(onset), sample_rate_Hz=float(fs),
                     channels=names, t=np.arange(i_s, i_e) / fs, model_signals=model,
                     data_signals=data_out, residual_rms=np.sqrt(np.mean((data_out - model) ** 2, axis=0)),
-                    poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov)
+                    poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov, noise_std=sig_out,
+                    quality=quality)
+
+
+# ------------------------------------------------------------------------------------ quality gates
+def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int) -> dict[str, float]:
+    """Measures of how well one event fits the model of a single push followed by a free decay.
+
+    `yw` (n, C): the recorded channels over the whole event in noise units (pre-trigger σ = 1);
+    `z` (n_window, C): the fit residual in noise units.  Returns
+    - `residual_ratio`: RMS of z over bounce and roll (≈ 1 when the model explains the decay);
+    - `residual_block_ratio`: the largest RMS of z over 0.25 s blocks of the window;
+    - `rebound`: the largest rise of the smoothed energy (0.1 s moving RMS of the sprung channels) after
+      it first fell to the noise (≤ 3) following the push, in noise units (0 when it never rose again):
+      a second push or knock.
+    """
+    z2 = z[:, :2] ** 2
+    nb = max(4, int(round(0.25 * fs)))
+    m = len(z2) // nb
+    blocks = z2[: m * nb].reshape(m, nb, -1).mean(axis=(1, 2)) if m else z2.mean(keepdims=True)
+    env = np.sqrt(uniform_filter1d(np.mean(yw[:, :2] ** 2, axis=1), size=max(3, int(0.5 * fs)),
+                                   mode="nearest"))
+    quiet = np.nonzero(env[i_c:] <= 2.0)[0]
+    rebound = float(np.max(env[i_c + quiet[0]:])) if len(quiet) else 0.0
+    return {"residual_ratio": float(np.sqrt(np.mean(z2))),
+            "residual_block_ratio": float(np.sqrt(np.max(blocks))), "rebound": rebound,
+            "peak": float(np.max(env[onset:]))}
+
+
+def decay_quality_problem(quality: dict[str, float], modes: dict[str, dict[str, float]]) -> str | None:
+    """Why an event's fit is not a single push's free decay (the gates, see their constants), or None."""
+    q = quality
+    if q["rebound"] > max(MAX_REBOUND, REBOUND_OF_PEAK * q["peak"]):
+        return (f"holds more than one push: the motion rises again to {q['rebound']:.3g}× the noise after "
+                "the decay had died away (an event must hold one push; cut the recording so it does)")
+    if q["residual_ratio"] > MAX_RESIDUAL_RATIO or q["residual_block_ratio"] > MAX_BLOCK_RATIO:
+        return (f"is not a free decay of a single push: the fitted decay leaves a residual of "
+                f"{q['residual_ratio']:.3g}× the noise (RMS; {q['residual_block_ratio']:.3g}× over the worst "
+                f"0.25 s), need ≤ {MAX_RESIDUAL_RATIO:g}× ({MAX_BLOCK_RATIO:g}×): several pushes, a knock, "
+                "clipping or a nonlinearity the model cannot follow")
+    lo, hi = OMEGA_N_RANGE_HZ
+    for name, m in modes.items():
+        f = rad_to_hz(m["omega_n"])
+        if m["zeta"] < ZETA_MIN:
+            return (f"the {name} mode has ζ = {100 * m['zeta']:.2g} %, implausibly small for a body mode "
+                    f"(< {100 * ZETA_MIN:g} %): several pushes fitted as one slow decay?")
+        if not lo <= f <= hi:
+            return (f"the {name} mode at {f:.3g} Hz is outside the range of a body mode ({lo:g}–{hi:g} Hz)")
+    return None
 
 
 # -------------------------------------------------------------------------------------- a recording

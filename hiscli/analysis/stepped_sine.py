@@ -25,7 +25,9 @@ the ratio of displacements, the −ω² cancels):
 bounce = (sl + sr)/2, roll = (sl − sr)/(2·offset) (`Recording.bounce_roll`).  Their noise,
 σ_|T| ≈ |T|·sqrt((σ_out/|X_out|)² + (σ_in/|X_in|)²) = sqrt(σ_out² + |T|² σ_in²) / |X_in|.
 
-A step is `usable` when the SNR of the drive (wheel_left) is ≥ 20 dB (`USABLE_SERIES`, `min_snr_db`).
+A step is `usable` when the SNR of the drive (wheel_left) is ≥ 20 dB (`USABLE_SERIES`, `min_snr_db`) and
+it holds a single tone: no strong non-harmonic peak in the residual's spectrum (`tone_problem`).  Why a
+step is unusable is in `step_problems()` and the table's `problem` column.
 """
 
 from __future__ import annotations
@@ -52,6 +54,12 @@ USABLE_SERIES = ("wheel_left",)
 MIN_CYCLES = 2.0
 DEFAULT_MIN_SNR_DB = 20.0
 NO_DRIVE_FRACTION = 0.1  # |X_wl| below this fraction of ω²·amplitude_m: the wheel is not driven
+# single-tone gate (`tone_problem`).  On the committed campaigns (6 × 6 recordings × 79 steps, 2 % noise)
+# (and a fresh one), where a non-harmonic residual peak is above 5 % of its fundamental it is ≤ 17× the
+# median bin, and where it is above 30× the median it is ≤ 1.1 % of the fundamental; a second tone of
+# comparable amplitude is ~10⁴× the median
+TONE_PEAK_RATIO = 100.0
+TONE_OF_FUNDAMENTAL = 0.05  # a second tone below 5 % of the fundamental is left to the noise estimate
 
 
 # ---------------------------------------------------------------------------------------- harmonic fit
@@ -79,6 +87,7 @@ class HarmonicFit:
     thd_odd: np.ndarray
     thd_even: np.ndarray
     amplitude_se: np.ndarray
+    residual: np.ndarray | None = None  # x minus the fitted model, shaped like x
 
     @property
     def amplitude(self) -> np.ndarray:
@@ -169,7 +178,58 @@ def harmonic_fit(x: np.ndarray, fs: float, f_hz: float, n_harmonics: int = 5,
     return HarmonicFit(frequency_hz=f_hz, omega=float(omega), harmonics=ks, fitted=fitted, X=out(X),
                        offset=out(offset), drift=out(drift), noise_std=out(noise), n_samples=n, snr=out(snr),
                        snr_db=out(snr_db), thd=out(thd), thd_odd=out(thd_odd), thd_even=out(thd_even),
-                       amplitude_se=out(se))
+                       amplitude_se=out(se), residual=out(resid))
+
+
+# ------------------------------------------------------------------------------------- single-tone gate
+def spurious_tone(residual: np.ndarray, fs: float, f_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The strongest tone of a harmonic fit's residual (n, nch) away from every harmonic k·f (k ≥ 0).
+
+    Periodogram with a Hann window w; bins within 3 bins (the main lobe and a margin) of any k·f, k ≥ 0,
+    are left out.  Per channel: the peak's power over the median power of the bins kept (for white noise
+    the bins are exponential about their mean, median = mean·ln 2, so a peak above 60× the median has a
+    tail probability < N·e^{-40}), its frequency (Hz), and its amplitude 2|Σ w x e^{-jωt}| / Σ w.
+    """
+    r = np.asarray(residual, float)
+    if r.ndim == 1:
+        r = r[:, None]
+    n = len(r)
+    w = np.hanning(n)
+    F = np.fft.rfft(r * w[:, None], axis=0)
+    freqs = np.fft.rfftfreq(n, 1.0 / fs)
+    df = fs / n
+    k = np.round(freqs / f_hz)
+    keep = np.abs(freqs - k * f_hz) > 3.0 * df
+    keep &= freqs < 0.98 * fs / 2.0
+    nch = r.shape[1]
+    if keep.sum() < 8:
+        return np.zeros(nch), np.full(nch, np.nan), np.zeros(nch)
+    P = np.abs(F[keep]) ** 2
+    med = np.maximum(np.median(P, axis=0), 1e-300)
+    j = np.argmax(P, axis=0)
+    ratio = P[j, np.arange(nch)] / med
+    amp = 2.0 * np.sqrt(P[j, np.arange(nch)]) / w.sum()
+    return ratio, freqs[keep][j], amp
+
+
+def tone_problem(hf: HarmonicFit, fs: float, names: tuple[str, ...]) -> str | None:
+    """Why a step does not hold a single tone (with its harmonics), or None.
+
+    A second tone is one whose periodogram peak exceeds `TONE_PEAK_RATIO`× the median of the residual's
+    bins and whose amplitude exceeds `TONE_OF_FUNDAMENTAL` of the channel's fundamental: a harmonic fit at
+    the drive frequency neither removes it nor sees it as noise of the right kind (it is not white), so
+    the step's transmissibility and its σ cannot be trusted.
+    """
+    if hf.residual is None:
+        return None
+    ratio, f2, amp = spurious_tone(hf.residual, fs, hf.frequency_hz)
+    rel = amp / np.maximum(np.abs(np.atleast_1d(hf.X[0])), 1e-300)
+    bad = (ratio > TONE_PEAK_RATIO) & (rel > TONE_OF_FUNDAMENTAL)
+    if not bad.any():
+        return None
+    c = int(np.argmax(np.where(bad, rel, -1.0)))
+    return (f"holds a second tone: {f2[c]:.3g} Hz in {names[c]} at {100 * rel[c]:.2g} % of the "
+            f"{hf.frequency_hz:g} Hz fundamental (a step must hold one tone and its harmonics)")
 
 
 # ------------------------------------------------------------------------------------------ a recording
@@ -205,6 +265,7 @@ class SteppedSineResult:
     thd_odd: np.ndarray
     thd_even: np.ndarray
     usable: np.ndarray
+    problems: list[str] | None = None  # per step: "" or why it is unusable besides a low SNR (gates)
     min_snr_db: float = DEFAULT_MIN_SNR_DB
     usable_series: tuple[str, ...] = USABLE_SERIES
     series: tuple[str, ...] = SERIES
@@ -233,7 +294,20 @@ class SteppedSineResult:
             for j, s in enumerate(self.series):
                 cols[f"{key}_{s}"] = arr[:, j]
         cols["usable"] = self.usable
+        cols["problem"] = self.step_problems()
         return pd.DataFrame(cols)
+
+    def step_problems(self) -> list[str]:
+        """Per step: "" for a usable step, else why not (a gate's verdict, or the low SNR of the drive)."""
+        out = []
+        for i in range(len(self.frequency_hz)):
+            why = self.problems[i] if self.problems else ""
+            if not why and not self.usable[i]:
+                cols = [self.series.index(nm) for nm in self.usable_series]
+                why = (f"SNR of {', '.join(self.usable_series)} below {self.min_snr_db:g} dB "
+                       f"({min(self.snr_db[i, cols]):.3g} dB)")
+            out.append(why)
+        return out
 
 
 def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 5,
@@ -287,6 +361,7 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
     snr_db = np.empty_like(noise)
     thd, thd_odd, thd_even = np.empty_like(noise), np.empty_like(noise), np.empty_like(noise)
     n_samp = np.empty(n_st, int)
+    problems = [""] * n_st
     with blas_single_thread():
         for i, st in enumerate(rec.steps):
             data = np.asarray(st.acceleration, dtype=float)
@@ -311,6 +386,7 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
             fund[i], noise[i], snr_db[i] = hf.X[0], hf.noise_std, hf.snr_db
             thd[i], thd_odd[i], thd_even[i] = hf.thd, hf.thd_odd, hf.thd_even
             n_samp[i] = n
+            problems[i] = tone_problem(hf, fs, SERIES) or ""
             # the driven wheel must move: compare with the nominal ω²·amplitude, or with its own noise
             x_wl = abs(hf.X[0][2])
             expected = hz_to_rad(freqs[i]) ** 2 * float(st.amplitude_m)
@@ -333,7 +409,7 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
     if unknown:
         raise ValueError(f"usable_series: unknown series {unknown} (known: {SERIES})")
     cols = [SERIES.index(nm) for nm in usable_series]
-    usable = np.all(snr_db[:, cols] >= min_snr_db, axis=1)
+    usable = np.all(snr_db[:, cols] >= min_snr_db, axis=1) & ~np.array([bool(p) for p in problems])
     o = order
     return SteppedSineResult(
         source=where, step_names=[names[k] for k in o], frequency_hz=freqs[o], omega=omega[o],
@@ -342,4 +418,5 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
         sigma_wheel_right=sig["wheel_right"][o], sigma_bounce=sig["bounce"][o], sigma_roll=sig["roll"][o],
         wheel_left_disp_m=np.abs(x_in[o]) / omega[o] ** 2, fundamental=fund[o], noise_std=noise[o],
         n_samples=n_samp[o], snr_db=snr_db[o], thd=thd[o], thd_odd=thd_odd[o], thd_even=thd_even[o],
-        usable=usable[o], min_snr_db=float(min_snr_db), usable_series=tuple(usable_series))
+        usable=usable[o], problems=[problems[k] for k in o], min_snr_db=float(min_snr_db),
+        usable_series=tuple(usable_series))

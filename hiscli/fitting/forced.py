@@ -53,6 +53,7 @@ class FRFData:
     amplitude_m: float | None = None
     source: str = ""
     synthetic: bool = False  # from a virtual rig (the recording's or CSV's `synthetic` flag)
+    excluded: list[dict] = field(default_factory=list)  # steps left out: step, frequency_Hz, problem
 
     @property
     def omega(self) -> np.ndarray:
@@ -79,10 +80,15 @@ class FRFData:
         T = np.column_stack([result.wheel_right, result.bounce, result.roll])[keep]
         sig = np.column_stack([result.sigma_wheel_right, result.sigma_bounce, result.sigma_roll])[keep]
         amp = result.amplitude_m[keep]
+        why = result.step_problems()
+        excluded = [{"step": result.step_names[i], "frequency_Hz": float(result.frequency_hz[i]),
+                     "problem": why[i]} for i in range(len(why))
+                    if why[i] and result.frequency_hz[i] <= fmax_hz + 1e-9]
         return cls(frequency_hz=result.frequency_hz[keep], magnitude=np.abs(T), arrangement=rec.arrangement,
                    mass_config=rec.mass_config, mean_pressure_Pa=rec.mean_pressure_Pa, sigma=sig,
                    complex_values=T, amplitude_m=float(np.median(amp)) if amp.size else None,
-                   source=rec.source, synthetic=bool(rec.attrs.get("synthetic", False)))
+                   source=rec.source, synthetic=bool(rec.attrs.get("synthetic", False)),
+                   excluded=excluded if usable_only else [])
 
     @classmethod
     def from_table(cls, table: TransmissibilityTable, fmax_hz: float = 20.0) -> FRFData:
