@@ -26,7 +26,7 @@ from hiscli.fitting.modal import ModalData, fit_modal, theory1
 from hiscli.report.figures import plot_decays, plot_modal_comparison, plot_zeta_vs_amplitude, save
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
-from hiscli.report.tables import write_table
+from hiscli.report.tables import fmt_pm, write_table
 
 
 def _modal_rows(path: Path):
@@ -149,8 +149,8 @@ def command(config, recordings, free, overrides, out, force):
                                         "zeta_fitted_pct")] + ["k_v_cyl_e9", "k_v_acc_e9"]
     echo(t3[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     jp = t1.joint.report
-    echo(f"Theory 1, joint: k_v,cyl = {jp.params['k_v_cyl']:.4g} ± {jp.stderr[0]:.2g}, "
-         f"k_v,acc = {jp.params['k_v_acc']:.4g} ± {jp.stderr[1]:.2g} kg s^-1 m^-4")
+    echo(f"Theory 1, joint: k_v,cyl = {fmt_pm(jp.params['k_v_cyl'], jp.stderr[0])}, "
+         f"k_v,acc = {fmt_pm(jp.params['k_v_acc'], jp.stderr[1])} kg s^-1 m^-4")
     for w in jp.warnings:
         echo(f"warning: {w}")
     if calib is not None:

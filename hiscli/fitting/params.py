@@ -167,11 +167,13 @@ class FitReport:
                 "at_bound": self.at_bound(), "warnings": list(self.warnings), "condition": self.condition}
 
     def __str__(self) -> str:
+        from hiscli.report.tables import fmt_pm
+
         lines = [f"fit: {'converged' if self.success else 'NOT converged'} ({self.message}); "
                  f"{self.nfev} evaluations; chi2 {self.chi2:.4g} over {self.residuals.size} residuals"]
         for n, v, e in zip(self.names, self.values, self.stderr, strict=True):
-            rel = f" ({100 * e / abs(v):.2g} %)" if v and np.isfinite(e) else ""
-            lines.append(f"  {n:32s} = {v:.6g} ± {e:.2g}{rel}")
+            rel = f" ({100 * e / abs(v):.2g} %)" if abs(v) > e and np.isfinite(e) else ""
+            lines.append(f"  {n:32s} = {fmt_pm(v, e)}{rel}")  # the value to its error's precision
         lines += [f"  warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
