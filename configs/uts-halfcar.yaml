@@ -1,4 +1,4 @@
-# The UTS half-car rig of record (../shared/specs/rig-of-record.md).
+# The UTS half-car rig of record (docs/specs/rig-of-record.md).
 # Sources: mechanics from the paper's Tables 1-2; cylinder bore and effective gas volume calibrated to
 # the paper's Table 3; rod from the 4.6 mm ride-height change; fluid and gas process are assumptions of record.
 # Quantities take unit strings or plain SI numbers.  Pressures are gauge.
