@@ -260,6 +260,9 @@ def _predict(s: dict) -> list[Block]:
     ps = [p for p in _l(setup.get("mean_pressures_Pa")) if _num(p) is not None]
     if ps:
         items.append(("mean pressure (gauge)", ", ".join(_bar(p) for p in ps)))
+    labels = [_text(_d(c).get("label")) for c in _l(s.get("configs"))]
+    if len(labels) > 1:  # `his predict A.yaml B.yaml`: the side-by-side table is modes.md, under Tables
+        items.append(("configs compared", ", ".join(labels) + f" (the modes below are {labels[0]}'s)"))
     rows = []
     setups = [_d(x) for x in _l(s.get("setups")) if _d(x)]
     for st in setups:
@@ -393,8 +396,10 @@ def gist(folder: OutputFolder) -> str:
             parts = [f"{n} {_g(modes[n].get('frequency_Hz'))} Hz, ζ {_g(modes[n].get('zeta'), 3)}"
                      for n in ("bounce", "roll") if n in modes]
             ps = ", ".join(_bar(p) for p in _l(setup.get("mean_pressures_Pa"))[:1])
-            return f"mass config {_text(setup.get('mass_config'))}, {_text(setup.get('arrangement'))}" \
-                   f"{', ' + ps if ps else ''}: " + "; ".join(parts)
+            labels = [_text(_d(c).get("label")) for c in _l(s.get("configs"))]
+            compared = f"{' vs '.join(labels)} (modes of the first): " if len(labels) > 1 else ""
+            return f"{compared}mass config {_text(setup.get('mass_config'))}, " \
+                   f"{_text(setup.get('arrangement'))}{', ' + ps if ps else ''}: " + "; ".join(parts)
         if folder.section == "fit-free":
             t1 = _d(s.get("theory1"))
             return f"Theory 1 k_v,cyl {_sci(t1.get('k_v_cyl'))}, k_v,acc {_sci(t1.get('k_v_acc'))}"
