@@ -1,0 +1,169 @@
+"""The docs cannot go stale: the README Quick start and every command of docs/walkthrough.md run in order
+(exit 0) in a fresh folder holding the repository's inputs, and the printed lines the walkthrough shows
+match what the tool prints (`...` skips lines, or any text within a line).  Nothing a user reads points
+outside the repository.
+
+`python tests/test_docs.py [README.md|docs/walkthrough.md]` runs the blocks and prints what each printed,
+to update the page by hand."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+INPUTS = ("configs", "data", "rig_data")  # what the documented commands read
+SETUP = re.compile(r"^\s*(make setup|\. \.venv/bin/activate)\b")  # the environment this test already has
+
+
+def blocks(doc: Path, section: str | None = None) -> list[tuple[str, str | None]]:
+    """(shell commands, the printed output shown right after them or None) for each ```sh block (of the
+    `## section` only, if given)."""
+    text = doc.read_text(encoding="utf-8")
+    if section is not None:
+        text = text.split(f"\n## {section}\n", 1)[1].split("\n## ", 1)[0]
+    fence = re.compile(r"^```(\w*)\n(.*?)^```\n", re.M | re.S)
+    found = list(fence.finditer(text))
+    out = []
+    for i, m in enumerate(found):
+        if m.group(1) != "sh":
+            continue
+        nxt = found[i + 1] if i + 1 < len(found) else None
+        shown = nxt.group(2) if nxt and nxt.group(1) == "" and nxt.start() == m.end() else None
+        lines = []
+        for line in m.group(2).splitlines():
+            for part in line.split("&&"):
+                if not SETUP.match(part):
+                    lines.append(part.strip() if "&&" in line else part)
+        out.append(("\n".join(lines), shown))
+    return out
+
+
+def _norm(line: str) -> str:
+    return " ".join(line.split())
+
+
+def matches(shown: str, printed: str) -> str | None:
+    """None if the shown lines appear in `printed` in order, each right after the one before (`...` alone
+    skips any lines; within a line it stands for any text; runs of spaces count as one), else what is
+    missing.  The first shown line may come anywhere."""
+    got = [_norm(x) for x in printed.splitlines()]
+    pos, skip = 0, True
+    for want in (_norm(x) for x in shown.splitlines()):
+        if want == "...":
+            skip = True
+            continue
+        pat = re.compile(".*?".join(re.escape(p) for p in want.split("...")) + "$")
+        for j in range(pos, len(got)):
+            if pat.match(got[j]):
+                pos, skip = j + 1, False
+                break
+            if not skip and j == pos:  # without `...` the next line must follow at once
+                return f"expected {want!r}\nat printed line {j + 1}: {got[j]!r}"
+        else:
+            return f"expected {want!r} (not printed after line {pos})"
+    return None
+
+
+def workspace(tmp: Path) -> Path:
+    """A fresh folder with the repository's inputs linked in (read-only use) and no runs/ or results/."""
+    for name in INPUTS:
+        (tmp / name).symlink_to(ROOT / name, target_is_directory=True)
+    return tmp
+
+
+def run_block(commands: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
+           "COLUMNS": "200"}
+    return subprocess.run(["bash", "-e", "-o", "pipefail", "-c", commands], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=1200)
+
+
+def run_doc(doc: Path, cwd: Path, section: str | None = None) -> None:
+    for i, (commands, shown) in enumerate(blocks(doc, section)):
+        r = run_block(commands, cwd)
+        where = f"{doc.name}, block {i + 1}:\n{commands}"
+        assert r.returncode == 0, f"{where}\nexit {r.returncode}\n{r.stderr[-3000:]}"
+        assert "Traceback" not in r.stderr, f"{where}\n{r.stderr[-3000:]}"
+        if shown is not None:
+            problem = matches(shown, r.stdout)
+            assert problem is None, f"{where}\n{problem}\n--- printed:\n{r.stdout}"
+
+
+def test_matcher():
+    printed = "a  1\nb 2\nc 3\nd 4\n"
+    assert matches("a 1\nb 2", printed) is None
+    assert matches("a 1\n...\nd 4", printed) is None
+    assert matches("b ...\n...\nd 4", printed) is None
+    assert matches("a 1\nc 3", printed) is not None  # a line dropped without `...`
+    assert matches("a 1\nb 3", printed) is not None
+    assert matches("d 4\na 1", printed) is not None  # order
+    assert matches("c 3\nd 4", printed) is None
+
+
+@pytest.mark.slow
+def test_readme_quick_start_runs(tmp_path):
+    run_doc(ROOT / "README.md", workspace(tmp_path), "Quick start")
+    assert not (tmp_path / "results").exists()  # nothing written where `make all` writes
+
+
+@pytest.mark.slow
+def test_walkthrough_runs_and_prints_what_it_shows(tmp_path):
+    run_doc(ROOT / "docs" / "walkthrough.md", workspace(tmp_path))
+    assert not (tmp_path / "results").exists()
+
+
+def test_the_documented_blocks_are_found():
+    readme, walk = blocks(ROOT / "README.md", "Quick start"), blocks(ROOT / "docs" / "walkthrough.md")
+    assert len(readme) == 1
+    quick = readme[0][0]
+    assert "make setup" not in quick and "his report runs" in quick
+    assert len(walk) >= 9 and sum(s is not None for _, s in walk) >= 8
+    for commands, _ in readme + walk:
+        assert "results" not in commands.replace("--measured-modes", ""), commands  # never make all's folder
+
+
+USER_FACING = ["README.md", "docs/**/*.md", "configs/*.yaml", "rig_data/README.md"]
+
+
+def test_nothing_a_user_reads_points_outside_the_repository(run_his):
+    files = sorted({p for pat in USER_FACING for p in ROOT.glob(pat)})
+    assert len(files) >= 8
+    texts = {str(p.relative_to(ROOT)): p.read_text(encoding="utf-8") for p in files}
+    from hiscli.cli.main import WORKFLOW
+
+    texts.update({f"his {n} --help": run_his(n, "--help")[1] for n in WORKFLOW})
+    for name, text in texts.items():
+        assert "../shared" not in text and "/work/" not in text, name
+        for link in re.findall(r"\]\(([^)#\s]+)", text):  # Markdown links: inside the repository, existing
+            if re.match(r"[a-z]+:", link):
+                raise AssertionError(f"{name}: links out: {link}")
+            base = (ROOT / name).parent if (ROOT / name).exists() else ROOT
+            target = (base / link).resolve()
+            assert ROOT in target.parents and target.exists(), f"{name}: {link}"
+        for path in re.findall(r"`((?:docs|configs|data)/[\w./-]+\.(?:md|yaml|csv))`", text):
+            assert (ROOT / path).exists(), f"{name}: `{path}` does not exist"
+
+
+def test_the_contracts_are_copied_verbatim(shared):
+    for name in ("recording-format", "effects", "rig-of-record", "cli-contract"):
+        copy = (ROOT / "docs" / "specs" / f"{name}.md").read_text(encoding="utf-8")
+        header, body = copy.split("\n\n", 1)
+        assert header.startswith("> The project's contract") and "\n" not in header
+        assert body == (shared / "specs" / f"{name}.md").read_text(encoding="utf-8"), name
+
+
+if __name__ == "__main__":  # print what each block prints, to update the docs
+    import tempfile
+
+    for arg in sys.argv[1:] or ["docs/walkthrough.md"]:
+        with tempfile.TemporaryDirectory() as tmp:
+            cwd = workspace(Path(tmp))
+            for commands, _ in blocks(ROOT / arg, "Quick start" if arg == "README.md" else None):
+                r = run_block(commands, cwd)
+                print(f"$ {commands}\n{r.stdout}{r.stderr if r.returncode else ''}[exit {r.returncode}]\n")
