@@ -107,15 +107,23 @@ def test_matcher():
 
 
 @pytest.mark.slow
-def test_readme_quick_start_runs(tmp_path):
-    run_doc(ROOT / "README.md", workspace(tmp_path), "Quick start")
-    assert not (tmp_path / "results").exists()  # nothing written where `make all` writes
-
-
-@pytest.mark.slow
-def test_walkthrough_runs_and_prints_what_it_shows(tmp_path):
-    run_doc(ROOT / "docs" / "walkthrough.md", workspace(tmp_path))
-    assert not (tmp_path / "results").exists()
+def test_readme_then_walkthrough_run_in_sequence_beside_make_all_results(tmp_path):
+    """As a new user would, after `make all`: the Quick start, then the walkthrough, in one folder that
+    already holds a results/ tree like make's; it stays byte for byte untouched."""
+    cwd = workspace(tmp_path)
+    made = {}
+    for rel in ("predict/table3-mc1", "predict/mc4-anti-oppositional", "fit-free/paper", "diagnose/nominal",
+                "report"):
+        (cwd / "results" / rel).mkdir(parents=True)
+        made[rel] = f'{{"command": "{rel.split("/")[0]}", "made_by": "make all"}}'
+        (cwd / "results" / rel / "summary.json").write_text(made[rel])
+    run_doc(ROOT / "README.md", cwd, "Quick start")
+    run_doc(ROOT / "docs" / "walkthrough.md", cwd)
+    found = {str(p.parent.relative_to(cwd / "results")): p.read_text()
+             for p in (cwd / "results").rglob("summary.json")}
+    assert found == made
+    assert sorted(p.name for p in (cwd / "results").iterdir()) == ["diagnose", "fit-free", "predict",
+                                                                   "report"]
 
 
 def test_the_documented_blocks_are_found():
