@@ -138,7 +138,7 @@ def _refuse_ambiguous_numerals(text: str) -> None:
 def _unit_names(dimension: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(units of `dimension`, every unit) by name and symbol, with the usual prefixes of this field."""
     reg = ureg()
-    names = set(reg._units)  # pint's own table of defined units (names, symbols and aliases)
+    names = set(getattr(reg, "_units", ()))  # pint's table of defined units (names, symbols, aliases)
     for base in ("m", "g", "N", "Pa", "bar", "L", "s", "Hz"):
         names |= {f"{pre}{base}" for pre in ("k", "M", "G", "c", "m", "u", "µ")}
     target = DIMENSIONS.get(dimension)

@@ -12,7 +12,7 @@ and its provenance.
   pipe table itself when there is no readable CSV.  Other `*.md` files (a command's own write-up, such
   as the report.md of `his diagnose`) are rendered by a small Markdown subset, in a collapsible block.
 - Markdown: the same content; figures are *linked* by their path relative to the report folder (e.g.
-  `../predict/mc4/transmissibility.png` for the default `RESULTS_DIR/report`), not copied, so the twin
+  `../predict/mc4/transmissibility.png` for a report folder RESULTS_DIR/report), not copied, so the twin
   is meant to be read beside the results tree (a file browser, GitHub); the HTML is the portable copy.
 
 Hidden folders (`.name.tmp-*` of output folders being written), the report folder itself and any folder
