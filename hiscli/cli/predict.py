@@ -57,7 +57,7 @@ def command(configs, mass_config, arrangement, pressures, overrides, fmax, point
           --measured-modes data/paper-table3.csv
       his predict configs/uts-halfcar.yaml --mass-config 4 --arrangement anti-synchronous \\
           --pressure "15 bar" --pressure "20 bar" --pressure "25 bar" --out runs/as
-      his predict configs/uts-halfcar.yaml runs/bigger-gas.yaml --mass-config 4 --pressure "20 bar"
+      his predict configs/uts-halfcar.yaml my-rig.yaml --mass-config 4 --pressure "20 bar"
     """
     if not 0 < fmax <= 1000:
         raise click.BadParameter("must be in (0, 1000] Hz", param_hint="--fmax")
