@@ -198,7 +198,7 @@ def format_validation_error(err: ValidationError, source: str, data: Any = None,
     sets = [p.strip() for p in overridden]
     problems = []
     for path, what in validation_problems(err, data):
-        if any(path == s or path.startswith(s + ".") for s in sets):
+        if any(path == s or path.startswith(s + ".") or s.startswith(path + ".") for s in sets):
             what += " (from --set)"
         problems.append((path, what))
     return problems_error(source, problems)
