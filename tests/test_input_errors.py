@@ -165,4 +165,5 @@ def test_set_problems_are_all_listed_and_marked(run_his, config_path):
     assert code == 2 and err.splitlines()[0] == "his: error: --set: 2 problems", err
     assert len(assert_error_lines(err)) == 2
     code, _, err = run_his("check-config", config_path, "--set", "hydraulics.acumulator.gas_volume=1")
-    assert code == 2 and "hydraulics.acumulator: unknown key (did you mean `accumulator`?) (from --set)" in err
+    assert code == 2, err
+    assert "hydraulics.acumulator: unknown key (did you mean `accumulator`?) (from --set)" in err
