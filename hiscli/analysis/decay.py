@@ -42,8 +42,10 @@ Method, per event:
    wheel channels offer a missed pole (wheel hop, a transient); it is taken if the start can then move
    back.  A final strict pruning decides which poles stay, and the start moves forward again if the
    poles that stay do not explain it (`_check_start`).
-7. Standard errors from the Jacobian: Cov(α, β) = s² (J_rᵀ J_r)⁻¹ with J_r the Jacobian projected onto
-   the complement of the linear parameters (the exact marginal covariance), then the delta method:
+7. Standard errors from the Jacobian: Cov(α, β) = s² A⁻¹, A = J_rᵀ J_r, with J_r the Jacobian projected
+   onto the complement of the linear parameters (the exact marginal covariance) when the noise level is
+   steady along the window (F test, first quarter against the rest); else, e.g. for noise that grows
+   with the signal, the sandwich (HC3) A⁻¹ J_rᵀ diag(r²/(1−h)²) J_r A⁻¹; then the delta method:
    ∂ω_n/∂(α, β) = (α, β)/ω_n,  ∂ζ/∂(α, β) = (β², −αβ)/ω_n³.
 8. Naming: `bounce` is the pole with the largest energy Σ_t |Re R_{ck} e^{s_k t}|² in the bounce channel,
    `roll` the pole with the largest energy in the roll channel.  If one pole dominates both channels it
@@ -449,8 +451,6 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     J = vp.jac(x)
     n, C = yq.shape
     p = len(x) // 2
-    dof = max(n * C - 2 * p - (N_LIN + 2 * p) * C, 1)
-    s2 = float(np.sum(vp.resid ** 2)) / dof
     # a pole that has left the data (α huge: its columns vanish) makes JᵀJ singular; the others keep
     # their covariance (pseudo-inverse), the dead one gets inf
     JtJ = J.T @ J
@@ -460,7 +460,16 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     if (~dead).any():
         live = np.ix_(~dead, ~dead)
         try:
-            cov[live] = s2 * np.linalg.inv(JtJ[live])
+            inv = np.linalg.inv(JtJ[live])
+            if _noise_is_steady(vp.resid):
+                cov[live] = float(np.sum(vp.resid**2)) / max(n * C - 2 * p - (N_LIN + 2 * p) * C, 1) * inv
+            else:  # noise that changes along the window (e.g. grows with the signal): the HC3 sandwich,
+                # each squared residual over (1 − h)², h its leverage (the linear part's, Q Qᵀ, plus the
+                # poles', J A⁻¹ Jᵀ); the early samples that carry the information have the largest h
+                Jl = J[:, ~dead]
+                h = np.repeat(np.sum(vp.Q**2, axis=1), C) + np.sum((Jl @ inv) * Jl, axis=1)
+                e2 = vp.resid.ravel() ** 2 / np.maximum(1.0 - h, 0.05) ** 2
+                cov[live] = inv @ ((Jl * e2[:, None]).T @ Jl) @ inv
         except np.linalg.LinAlgError:
             pass
     # block averaging scales the residue of each pole by H_q(s) (a phase delay and a tiny gain); refit
@@ -469,6 +478,19 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     coef = _lsq_qr(Phi, y)
     res = y - Phi @ coef
     return _Fit(-x[0::2] + 1j * x[1::2], cov, np.mean(res ** 2, axis=0), coef)
+
+
+def _noise_is_steady(resid: np.ndarray, alpha: float = 0.01) -> bool:
+    """F test of one noise level along the window: mean r² over its first quarter against the rest
+    (two-sided at `alpha`)."""
+    from scipy.stats import f as f_dist
+
+    n1 = len(resid) // 4
+    if n1 < 4:
+        return True
+    d1, d2 = n1 * resid.shape[1], (len(resid) - n1) * resid.shape[1]
+    ratio = float(np.mean(resid[:n1] ** 2) / max(float(np.mean(resid[n1:] ** 2)), 1e-300))
+    return bool(f_dist.isf(1 - alpha / 2, d1, d2) <= ratio <= f_dist.isf(alpha / 2, d1, d2))
 
 
 def _modal_params(fit: _Fit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -912,23 +934,37 @@ def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int
     """Measures of how well one event fits the model of a single push followed by a free decay.
 
     `yw` (n, C): the recorded channels over the whole event in noise units (pre-trigger σ = 1);
-    `z` (n_window, C): the fit residual in noise units.  Returns
-    - `residual_ratio`: RMS of z over bounce and roll (≈ 1 when the model explains the decay);
-    - `residual_block_ratio`: the largest RMS of z over 0.25 s blocks of the window;
-    - `rebound`: the largest rise of the smoothed energy (0.1 s moving RMS of the sprung channels) after
-      it first fell to the noise (≤ 3) following the push, in noise units (0 when it never rose again):
-      a second push or knock.
+    `z` (n_window, C): the fit residual in the same units.  The noise a residual is judged against is
+    the larger of the pre-trigger σ and the local white-noise level of the residual itself, σ_loc (median
+    absolute second difference / (0.6745·√6), scaled by the pre-trigger's ratio of the two estimates, 1 for
+    white noise): noise that grows with the signal (proportional noise) raises σ_loc and passes, while a
+    smooth misfit (a second push's decay, a flat top) barely changes it.  Returns
+    - `residual_block_ratio`: the largest RMS of the residual over that noise in 0.25 s blocks of the
+      window, per sprung channel (σ_loc per block);
+    - `residual_ratio`: the RMS of those block ratios (≈ 1 when the model explains the decay);
+    - `rebound`: the largest rise of the smoothed energy (0.5 s moving RMS of the sprung channels) after
+      it first fell to the noise (≤ 2) following the push, in noise units: a second push or knock;
+    - `peak`: the largest value of that smoothed energy (the push's own).
     """
-    z2 = z[:, :2] ** 2
-    nb = max(4, int(round(0.25 * fs)))
-    m = len(z2) // nb
-    blocks = z2[: m * nb].reshape(m, nb, -1).mean(axis=(1, 2)) if m else z2.mean(keepdims=True)
+    def loc_sigma(r: np.ndarray) -> np.ndarray:
+        return np.median(np.abs(np.diff(r, n=2, axis=0)), axis=0) / 0.6745 / np.sqrt(6.0)
+
+    pre = yw[: max(0, onset - int(0.02 * fs)), :2]
+    colour = (float(np.mean(np.std(pre, axis=0) / np.maximum(loc_sigma(pre), 1e-300)))
+              if len(pre) >= 20 else 1.0)
+    r = z[:, :2]
+    nb = max(8, int(round(0.25 * fs)))
+    m = max(1, len(r) // nb)
+    blocks = [r[k * nb:(k + 1) * nb] if k < m - 1 else r[k * nb:] for k in range(m)]
+    ratios = np.array([np.sqrt(np.mean(b**2, axis=0)) / np.maximum(1.0, colour * loc_sigma(b))
+                       for b in blocks])
+    ratio = float(np.sqrt(np.mean(ratios**2)))
+    block = float(np.max(ratios))
     env = np.sqrt(uniform_filter1d(np.mean(yw[:, :2] ** 2, axis=1), size=max(3, int(0.5 * fs)),
                                    mode="nearest"))
     quiet = np.nonzero(env[i_c:] <= 2.0)[0]
     rebound = float(np.max(env[i_c + quiet[0]:])) if len(quiet) else 0.0
-    return {"residual_ratio": float(np.sqrt(np.mean(z2))),
-            "residual_block_ratio": float(np.sqrt(np.max(blocks))), "rebound": rebound,
+    return {"residual_ratio": ratio, "residual_block_ratio": block, "rebound": rebound,
             "peak": float(np.max(env[onset:]))}
 
 

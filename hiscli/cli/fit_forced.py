@@ -22,7 +22,7 @@ from hiscli.cli.common import (
     set_option,
 )
 from hiscli.config import config_to_si_dict
-from hiscli.fitting.forced import fit_forced_params, fit_theory2, model_curve, table4
+from hiscli.fitting.forced import PROFILE_NOTE, fit_forced_params, fit_theory2, model_curve, table4
 from hiscli.fitting.params import Param, get_param
 from hiscli.report.figures import plot_profile, plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
@@ -83,7 +83,10 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         extra = fit_forced_params(cfg, datasets, start, describing=describing)
     with atomic_output(out, force) as tmp:
         write_table(t4, tmp / "table4", formats=("csv", "md", "tex"),
-                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration")
+                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration. "
+                            "theory2_k_v_ci95_e9: 95 % interval, obtained as interval_method says; "
+                            "noise_epsilon_e2: the ε that noise alone explains, from the σ columns or "
+                            "estimated from the residuals (noise_source)")
         per = []
         for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
             stem = f"{i:02d}_{Path(d.source).stem}"
@@ -125,7 +128,10 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         summary = {
             "command": "fit-forced",
             "theory2": {"k_v": best.k_v, "epsilon": best.epsilon, "k_v_ci95": list(best.ci),
-                        "epsilon_noise": best.noise_epsilon},
+                        "interval_method": best.interval_method,
+                        "k_v_profile_ci95": list(best.ci_profile) if best.ci_profile else None,
+                        "profile_note": PROFILE_NOTE,
+                        "epsilon_noise": best.noise_epsilon, "noise_source": best.noise_source},
             "theory1": {"k_v": best.k_v_theory1, "epsilon": best.epsilon_theory1},
             "model": "describing functions at the drive amplitude" if describing else "linear (paper)",
             "recordings": per,
@@ -135,7 +141,11 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         }
         write_json(tmp / "summary.json", summary)
     echo(f"his fit-forced: {len(datasets)} recording(s) -> {out}")
-    echo(t4.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    echo(t4.drop(columns=["interval_method", "noise_source"]).to_string(
+        index=False, float_format=lambda x: f"{x:.4g}"))
+    for name, f in rows:
+        echo(f"  {name}: k_v interval from {f.interval_method}; noise ε {f.noise_source}")
+    echo(f"  note: {PROFILE_NOTE}")
     if extra:
         echo(str(extra))
     for d in datasets:

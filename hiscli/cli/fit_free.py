@@ -124,6 +124,8 @@ def command(config, recordings, free, overrides, out, force):
         write_table(t3, tmp / "table3", formats=("csv", "md", "tex"),
                     caption=f"Bounce and roll ω_n (rad/s), ζ (%) and Theory 1 k_v (×10⁹ kg s⁻¹ m⁻⁴): "
                             f"{arrangement}, {pressure / 1e5:g} bar")
+        write_table(t1.intervals(), tmp / "theory1_intervals", formats=("csv", "md"),
+                    caption="Theory 1 k_v (×10⁹ kg s⁻¹ m⁻⁴) with 95 % intervals and how each was obtained")
         save(plot_modal_comparison(t3), tmp / "modes_model_vs_measured")
         if decays:
             for p, res in decays:
@@ -151,6 +153,8 @@ def command(config, recordings, free, overrides, out, force):
     jp = t1.joint.report
     echo(f"Theory 1, joint: k_v,cyl = {fmt_pm(jp.params['k_v_cyl'], jp.stderr[0])}, "
          f"k_v,acc = {fmt_pm(jp.params['k_v_acc'], jp.stderr[1])} kg s^-1 m^-4")
+    lo, hi = jp.ci95()["k_v_cyl"]
+    echo(f"  95 % interval of k_v,cyl: {lo:.4g}–{hi:.4g} ({jp.interval_method})")
     for w in jp.warnings:
         echo(f"warning: {w}")
     if calib is not None:

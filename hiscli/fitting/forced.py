@@ -6,8 +6,11 @@ r"""Theory 2: the valve loss coefficient from stepped-sine transmissibilities (t
 over the n measured frequencies from 0 to 20 Hz (t: theory, e: experiment; roll in rad/m as the paper
 mixes it).  k_v is found by a bounded search in log k_v.  Its confidence interval comes from the
 profile of ε: with Gaussian residuals of unknown variance, 3n·ln(ε(k)/ε_min) ≤ χ²₁(0.95) = 3.84.
-Residuals that follow model-form error are correlated along frequency, so that interval is optimistic;
-it is reported as a profile interval, not as the whole uncertainty.
+That profile interval assumes independent residuals of one common variance: it is optimistic when the
+noise grows with |T| (proportional noise) or the residuals follow model-form error (correlated along
+frequency).  It is kept as `ci_profile`; the interval reported (`ci`, `interval_method`) is
+`kv_interval`'s: the sandwich variance of the Eq. 8 estimator with each point's own σ, from the data's
+σ columns or, without them, from a noise model fitted to the residuals, widened by the reduced χ².
 
 The part of ε that measurement noise explains is estimated from the data itself: each step's
 harmonic fit gives the standard deviation σ of each |T|, and E[ε] at the true model is (1/n) Σ σ².
@@ -22,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq, minimize_scalar
+from scipy.optimize import brentq, minimize_scalar, nnls
+from scipy.stats import norm
+from scipy.stats import t as student_t
 
 from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
@@ -36,6 +41,8 @@ if TYPE_CHECKING:
     from hiscli.io.types import Recording
 
 CHI2_1_95 = 3.841458820694124
+PROFILE_NOTE = ("the profile interval k_v_profile_ci95 assumes independent residuals of one variance and is "
+                "optimistic under proportional noise or model-form error; k_v_ci95 is the one to quote")
 CHANNELS = ("wheel_right", "bounce", "roll")
 
 
@@ -184,10 +191,18 @@ class Theory2Fit:
     warnings: list[str] = field(default_factory=list)
     curves: dict = field(default_factory=dict)  # model Transmissibility per data set: theory1, theory2
     describing: bool = False
+    ci_profile: tuple[float, float] | None = None  # the ε-profile interval (optimistic, see the docstring)
+    interval_method: str = ""
+    reduced_chi2: float = float("nan")
+    noise_source: str = "sigma columns"  # or "estimated from residuals" (then noise_epsilon is estimated)
 
     def as_dict(self) -> dict:
         return {"k_v": self.k_v, "epsilon": self.epsilon, "k_v_ci95": list(self.ci),
-                "epsilon_noise": self.noise_epsilon, "theory1": {"k_v": self.k_v_theory1,
+                "interval_method": self.interval_method, "reduced_chi2": self.reduced_chi2,
+                "k_v_profile_ci95": list(self.ci_profile) if self.ci_profile else None,
+                "profile_note": PROFILE_NOTE,
+                "epsilon_noise": self.noise_epsilon, "noise_source": self.noise_source,
+                "theory1": {"k_v": self.k_v_theory1,
                                                                  "epsilon": self.epsilon_theory1},
                 "per_recording": self.per_data, "warnings": self.warnings, "label": self.label}
 
@@ -233,18 +248,101 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
     prof = np.array([eps_at(k)[0] for k in grid])
     if abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3:
         warnings.append(f"k_v sits at the bound of its search range [{10**lo:.3g}, {10**hi:.3g}]")
+    honest = kv_interval(models, kv)
     noise = [d.noise_epsilon() for d in datasets]
-    noise_eps = (sum(e * d.frequency_hz.size for e, d in zip(noise, datasets, strict=True)) / n_total
-                 if all(e is not None for e in noise) else None)
+    if any(e is None for e in noise):  # no σ columns: the noise the residuals' model implies
+        noise = honest["noise_epsilon"]
+    noise_eps = sum(e * d.frequency_hz.size for e, d in zip(noise, datasets, strict=True)) / n_total
     per_data = [{"source": d.source, "arrangement": d.arrangement, "mean_pressure_Pa": d.mean_pressure_Pa,
                  "epsilon": e, "epsilon_theory1": e1, "epsilon_noise": en}
                 for d, e, e1, en in zip(datasets, per_min, per1, noise, strict=True)]
-    return Theory2Fit(k_v=kv, epsilon=eps_min, epsilon_theory1=eps1, k_v_theory1=kv1, ci=ci,
+    return Theory2Fit(k_v=kv, epsilon=eps_min, epsilon_theory1=eps1, k_v_theory1=kv1, ci=honest["ci"],
                       profile_k=grid, profile_eps=prof, per_data=per_data, noise_epsilon=noise_eps,
-                      label=label, warnings=warnings,
+                      label=label, warnings=warnings, ci_profile=ci, interval_method=honest["method"],
+                      reduced_chi2=honest["reduced_chi2"], noise_source=honest["noise_source"],
                       curves={"theory1": [m.transmissibility({"k_v_cyl": kv1}) for m in models],
                               "theory2": [m.transmissibility({"k_v_cyl": kv}) for m in models]},
                       describing=describing)
+
+
+def noise_model(resid: np.ndarray, model_mag: np.ndarray, iterations: int = 4) -> np.ndarray:
+    """σ (n, 3) of each |T| from the residuals alone, the best by AIC of three noise models:
+    additive per channel σ²_ic = a_c, proportional σ²_ic = b·|T_ic|², or both.  a_c, b ≥ 0 are fitted to
+    r² by iteratively reweighted non-negative least squares (E r² = σ², Var r² = 2σ⁴: weights 1/σ̂²); AIC
+    from the Gaussian likelihood Σ (ln σ² + r²/σ²) + 2k.  (Always fitting both biases σ up: b̂ ≥ 0 is
+    positive on purely additive noise, and the intervals covered 97 % instead of 95 %.)"""
+    n, C = resid.shape
+    A = np.zeros((n * C, C + 1))
+    for c in range(C):
+        A[c::C, c] = 1.0
+    A[:, C] = (model_mag**2).ravel()
+    y = (resid**2).ravel()
+    floor = 1e-12 * max(float(y.mean()), 1e-300)
+    best = None
+    for cols in (list(range(C)), [C], list(range(C + 1))):
+        Ak = A[:, cols]
+        w = np.ones_like(y)
+        for _ in range(iterations):
+            coef = nnls(Ak * w[:, None], y * w)[0]
+            var = np.maximum(Ak @ coef, floor)
+            w = 1.0 / var
+        aic = float(np.sum(np.log(var) + y / var)) + 2 * len(cols)
+        if best is None or aic < best[0]:
+            best = (aic, var)
+    return np.sqrt(best[1]).reshape(n, C)
+
+
+def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: float = 1e-3) -> dict:
+    """The interval of the Eq. 8 estimator k̂_v, honest about the noise (linearised, in ln k_v).
+
+    With J = ∂|T|/∂ln k_v at k̂ (central difference) and r the residuals, the estimator's sandwich variance
+    is Var(ln k̂) = Σ J²σ² / (Σ J²)² (× max(1, χ²_ν/ν) for given σ), χ²_ν = Σ r²/σ² over ν = m − 1 (− the noise
+    model's parameters) degrees of freedom, r those of the σ-weighted fit (see the code): σ from the
+    data's σ columns ("sigma from data"), else from `noise_model` fitted to the residuals of each data
+    set.  The interval is ln k̂ ± q·SE, q the normal quantile (σ given) or Student's t on ν (σ estimated).
+    Returns ci, method, reduced_chi2, noise_source and noise_epsilon (per data set, (1/n) Σ σ²).
+    """
+    num = den = chi2 = 0.0
+    m = n_par = 0
+    given = all(md.data.sigma is not None for md in models)
+    noise_eps = []
+    for md in models:
+        at = md.magnitudes({"k_v_cyl": k_v})
+        up = md.magnitudes({"k_v_cyl": k_v * np.exp(h)})
+        dn = md.magnitudes({"k_v_cyl": k_v * np.exp(-h)})
+        J = (up - dn) / (2 * h)
+        r = at - md.data.magnitude
+        # σ given, or from the residuals; then the residuals of the σ-weighted fit (a Gauss-Newton step from
+        # k̂), for χ² and, without σ columns, for σ again (twice).  Where one frequency dominates Eq. 8 the
+        # residuals at k̂ elsewhere carry k̂'s own error: a χ² or σ from them grows with it (σ from them
+        # gave intervals covering 98–99 % instead of 95 % under proportional noise)
+        sig = md.data.sigma if given else noise_model(r, at)
+        for _ in range(1 if given else 2):
+            step = -np.sum(J * r / sig**2) / max(float(np.sum(J**2 / sig**2)), 1e-300)
+            r = r + J * step
+            if not given:
+                sig = noise_model(r, at + J * step)
+        n_par += 0 if given else r.shape[1] + 1
+        num += float(np.sum(J**2 * sig**2))
+        den += float(np.sum(J**2))
+        chi2 += float(np.sum(r**2 / sig**2))
+        m += r.size
+        noise_eps.append(float(np.sum(sig**2) / r.shape[0]))
+    dof = max(m - 1 - n_par, 1)
+    red = chi2 / dof
+    widen = max(1.0, red) if given else 1.0  # σ from the residuals makes χ²_ν ≈ 1 by construction
+    se = np.sqrt(num / den**2 * widen) if den > 0 else np.inf
+    q = norm.ppf(0.5 + level / 2) if given else student_t.ppf(0.5 + level / 2, dof)
+    if given:
+        method = f"sigma from data (reduced chi2 = {red:.3g})"
+    else:
+        method = f"sigma from residuals, additive or proportional noise model (reduced chi2 = {red:.3g})"
+    if widen > 1:
+        method += f", widened ×{np.sqrt(widen):.3g}"
+    ci = (float(k_v * np.exp(-q * se)), float(k_v * np.exp(q * se)))
+    return {"ci": ci, "method": method, "reduced_chi2": red,
+            "noise_source": "sigma columns" if given else "estimated from residuals",
+            "noise_epsilon": noise_eps}
 
 
 def fit_forced_params(cfg: RigConfig, datasets: Sequence[FRFData], params: Sequence[Param],
@@ -265,5 +363,7 @@ def table4(rows: Sequence[tuple[str, Theory2Fit]]) -> pd.DataFrame:
         "theory1_k_v_e9": f.k_v_theory1 / 1e9, "theory1_epsilon_e2": f.epsilon_theory1 * 1e2,
         "theory2_k_v_e9": f.k_v / 1e9, "theory2_epsilon_e2": f.epsilon * 1e2,
         "theory2_k_v_ci95_e9": f"{f.ci[0] / 1e9:.3f}–{f.ci[1] / 1e9:.3f}",
+        "interval_method": f.interval_method,
         "noise_epsilon_e2": (f.noise_epsilon * 1e2) if f.noise_epsilon is not None else float("nan"),
+        "noise_source": f.noise_source,
     } for name, f in rows])

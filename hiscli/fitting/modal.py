@@ -133,10 +133,14 @@ def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
 
     sigma_known = data.has_spread()
     n_res = len(data.mass_configs()) * len(MODES) * len(targets)
-    report = least_squares_fit(residual, params, sigma_known=sigma_known or n_res <= len(params))
+    assumed = not sigma_known and n_res <= len(params)  # no spare dof: the assumed σ is all there is
+    report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known)
+    if assumed:
+        report.interval_method = ("assumed sigma (0.5 % on ω_n, 2 % on ζ; no σ columns and no spare "
+                                  "degrees of freedom to estimate it)")
     if not sigma_known:
         report.warnings.append("the data carry no spread: residuals weighted by an assumed 0.5 % on ω_n "
-                               "and 2 % on ζ")
+                               "and 2 % on ζ" + ("" if assumed else ", scaled by the reduced chi2"))
     modes = mm.modes(report.params)
     return ModalFit(report=report, data=data, modes=modes, targets=targets, label=label)
 
@@ -170,10 +174,25 @@ class Theory1Result:
             rows.append(r)
         return pd.DataFrame(rows)
 
+    def intervals(self) -> pd.DataFrame:
+        """One row per fit (each mass config, then joint): k_v,cyl and k_v,acc (×10⁻⁹), their 95 %
+        intervals and how the interval was obtained."""
+        rows = []
+        for name, fit in [*((str(mc), f) for mc, f in self.per_config.items()), ("joint", self.joint)]:
+            rep = fit.report
+            ci = rep.ci95()
+            rows.append({"fit": name, **{f"{k}_e9": rep.params[k] / 1e9 for k in ("k_v_cyl", "k_v_acc")},
+                         **{f"{k}_ci95_e9": f"{ci[k][0] / 1e9:.3f}–{ci[k][1] / 1e9:.3f}"
+                            for k in ("k_v_cyl", "k_v_acc")},
+                         "interval_method": rep.interval_method})
+        return pd.DataFrame(rows)
+
     def as_dict(self) -> dict:
         jp = self.joint.report.params
+        jd = self.joint.report.as_dict()
         return {"k_v_cyl": jp["k_v_cyl"], "k_v_acc": jp["k_v_acc"],
-                "stderr": self.joint.report.as_dict()["stderr"],
+                "stderr": jd["stderr"], "ci95": jd["ci95"], "interval_method": jd["interval_method"],
+                "reduced_chi2": jd["reduced_chi2"],
                 "per_mass_config": {str(mc): {**f.report.params, "warnings": f.report.warnings}
                                     for mc, f in self.per_config.items()},
                 "config_k_v": self.config_kv, "warnings": self.warnings + self.joint.report.warnings}

@@ -134,10 +134,21 @@ class FitReport:
     warnings: list[str] = field(default_factory=list)
     condition: float = float("nan")
     scale: np.ndarray | None = None  # typical magnitudes: "at a bound" means within 1e-4 of them
+    dof: int = 0  # m − n
+    interval_method: str = ""  # how stderr was obtained (see `least_squares_fit`)
+    quantile: float = 1.959963984540054  # the 95 % two-sided quantile for ci95 (normal, or Student's t)
+
+    def ci95(self) -> dict[str, tuple[float, float]]:
+        """value ± quantile·stderr per parameter (NaN where there is no stderr)."""
+        return {n: (float(v - self.quantile * e), float(v + self.quantile * e))
+                for n, v, e in zip(self.names, self.values, self.stderr, strict=True)}
 
     @property
     def chi2(self) -> float:
         return float(np.sum(self.residuals**2))
+
+    def reduced_chi2(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else float("nan")
 
     @property
     def params(self) -> dict[str, float]:
@@ -162,7 +173,8 @@ class FitReport:
     def as_dict(self) -> dict:
         return {"params": self.params, "stderr": dict(zip(self.names, map(float, self.stderr), strict=True)),
                 "correlation": self.correlation.tolist(), "chi2": self.chi2,
-                "n_data": int(self.residuals.size),
+                "n_data": int(self.residuals.size), "ci95": {k: list(v) for k, v in self.ci95().items()},
+                "interval_method": self.interval_method, "reduced_chi2": self.reduced_chi2(),
                 "success": self.success, "message": self.message, "nfev": self.nfev,
                 "at_bound": self.at_bound(), "warnings": list(self.warnings), "condition": self.condition}
 
@@ -179,11 +191,14 @@ class FitReport:
 
 
 def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params: Sequence[Param],
-                      sigma_known: bool = True, max_nfev: int = 200, diff_step: float = 1e-6) -> FitReport:
+                      sigma_known: bool = True, max_nfev: int = 200, diff_step: float = 1e-6,
+                      widen: bool = False) -> FitReport:
     """Minimise ‖r(θ)‖² within bounds; standard errors from the Jacobian at the optimum.
 
     With `sigma_known` the residuals are already divided by their standard deviations, so
-    cov = (JᵀJ)⁻¹; otherwise cov is scaled by the reduced chi-square χ²/(m − n).
+    cov = (JᵀJ)⁻¹ (× max(1, χ²/(m − n)) with `widen`: σ that do not explain the misfit widen the
+    interval), and ci95 uses the normal quantile; otherwise cov is scaled by the reduced chi-square
+    χ²/(m − n) and ci95 uses Student's t on m − n degrees of freedom.
     """
     names = [p.name for p in params]
     scale = np.array([p.scale for p in params], dtype=float)
@@ -204,8 +219,11 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
     try:
         cov = np.linalg.inv(Js.T @ Js) * np.outer(scale, scale)  # covariance of θ
+        red = float(np.sum(res.fun**2)) / (m - n) if m > n else float("nan")
         if not sigma_known and m > n:
-            cov *= float(np.sum(res.fun**2)) / (m - n)
+            cov *= red
+        elif widen and red > 1:
+            cov *= red
         stderr = np.sqrt(np.clip(np.diag(cov), 0, None))
         d = np.where(stderr > 0, stderr, np.nan)
         corr = cov / np.outer(d, d)
@@ -213,9 +231,23 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
         stderr = np.full(n, np.nan)
         corr = np.full((n, n), np.nan)
         warnings.append("uncertainties could not be estimated (singular Jacobian)")
+    from scipy.stats import t as student_t
+
+    red = float(np.sum(res.fun**2)) / (m - n) if m > n else float("nan")
+    if sigma_known:
+        method = f"sigma from data (reduced chi2 = {red:.3g}" + (", widened)" if widen and red > 1 else ")")
+        q = 1.959963984540054
+    elif m > n:
+        method = f"residual scale (reduced chi2 = {red:.3g}, Student t on {m - n} dof)"
+        q = float(student_t.ppf(0.975, m - n))
+    else:
+        method = "not determined: no σ and no spare degrees of freedom"
+        stderr = np.full(n, np.nan)
+        q = float("nan")
     report = FitReport(names=names, values=values, stderr=stderr, correlation=corr, residuals=res.fun,
                        lower=lo, upper=hi, success=bool(res.success), message=str(res.message),
-                       nfev=int(res.nfev), warnings=warnings, condition=cond, scale=scale)
+                       nfev=int(res.nfev), warnings=warnings, condition=cond, scale=scale, dof=m - n,
+                       interval_method=method, quantile=q)
     for name in report.at_bound():
         warnings.append(f"{name} sits at its bound; its standard error is not meaningful")
     if cond > 1e8:
