@@ -9,8 +9,9 @@ region with certainty, and a milder under-coverage with probability > 0.98: 85 %
 - Theory 1 (modal data, k_v,cyl of the joint fit) and Theory 2 (Eq. 8 on transmissibilities, k_v): the
   data are the frequency-domain model's own ζ and |T| at a known k_v, plus noise, additive (one σ) or
   proportional (σ ∝ the value), with and without σ columns.  This tests the statistics, not the physics,
-  so the model is sampled once on a grid of k_v and interpolated (cubic in ln k_v; its error is < 1e-4 of
-  the noise) to keep a few hundred fits fast.
+  so the model is sampled once on a grid and interpolated to keep hundreds of fits fast: |T| cubic in
+  ln k_v (its error against the model is asserted < 1e-4 of the noise), the modes bicubic in
+  (k_v,cyl, k_v,acc) (the interpolant is then the truth the data are drawn from and fitted with).
 - The decay fits (ω_n and ζ of bounce and roll): two damped sinusoids, analytic, after a half-sine
   bump, white noise of one level (additive) or of a level that follows the decay's envelope
   (proportional, with a floor of 0.2 % of the peak), fitted by `fit_event` itself.
@@ -65,8 +66,8 @@ KV1, KACC1 = 3.1e9, 4e8
 @pytest.fixture(scope="module")
 def modal_surrogate(cfg):
     """ζ and ω_n of bounce and roll, mass configs 1–3, on a (k_v,cyl, k_v,acc) grid; bicubic splines."""
-    kc = np.linspace(1.5e9, 5.0e9, 8)
-    ka = np.linspace(0.0, 1.5e9, 7)
+    kc = np.linspace(1.5e9, 5.0e9, 6)
+    ka = np.linspace(0.0, 1.5e9, 5)
     vals = {}
     for mc in (1, 2, 3):
         grid = {(m, q): np.empty((kc.size, ka.size)) for m in MODES for q in ("omega_n", "zeta")}

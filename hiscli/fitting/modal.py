@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -43,12 +44,24 @@ class ModalData:
         return sorted(int(m) for m in self.rows.mass_config.unique())
 
     def get(self, mc: int, mode: str) -> pd.Series:
-        sel = self.rows[(self.rows.mass_config == mc) & (self.rows["mode"] == mode)]
-        if sel.empty:
+        row = self._index.get((mc, mode))
+        if row is None:
             raise InputError(self.source or "modal data", f"no {mode} mode for mass config {mc}")
-        return sel.iloc[0]
+        return row
+
+    @cached_property
+    def _index(self) -> dict[tuple[int, str], pd.Series]:
+        """(mass_config, mode) -> the first such row (looked up in every residual evaluation)."""
+        out: dict[tuple[int, str], pd.Series] = {}
+        for _, r in self.rows.iterrows():
+            out.setdefault((int(r.mass_config), str(r["mode"])), r)
+        return out
 
     def has_spread(self) -> bool:
+        return self._spread
+
+    @cached_property
+    def _spread(self) -> bool:
         return {"omega_n_std", "zeta_std"} <= set(self.rows.columns) and bool(
             self.rows[["omega_n_std", "zeta_std"]].notna().all().all()
             and (self.rows[["omega_n_std", "zeta_std"]] > 0).all().all())
