@@ -164,3 +164,45 @@ def test_fit_forced_reports_the_unusable_step(run_his, tmp_path, config_path, br
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     ex = [e for e in s["recordings"][0]["steps_excluded"] if "SNR" not in e["problem"]]
     assert [e["step"] for e in ex] == [st.name] and "second tone" in ex[0]["problem"]
+
+
+# ---------------------------------------------------------------------------- implausible parameters
+def test_kv_verdict():
+    from hiscli.fitting.params import kv_verdict
+
+    assert kv_verdict(2.665e9) == "ok"
+    assert kv_verdict(7.4e7) == "ok"  # low but a damper valve's: the decay gates catch the issue's case
+    assert kv_verdict(3e12).startswith("unusable") and "outside the range" in kv_verdict(3e12)
+    assert kv_verdict(1e5).startswith("unusable")
+    assert "bound" in kv_verdict(2.665e9, at_bound=True)
+    assert kv_verdict(float("nan")).startswith("unusable")
+
+
+def test_theory2_at_its_search_bound_is_marked_unusable(cfg):
+    """Data made at k_v = 2.665e9, searched from a Theory 1 value 100× too low (range ×/÷ 30): the fit
+    ends on the bound, and the verdict (summary and Table 4) says unusable, not a plain k_v."""
+    from hiscli.fitting.forced import FRFData, FRFModel, fit_theory2, table4
+
+    f = np.arange(0.5, 20.01, 0.5)
+    d = FRFData(frequency_hz=f, magnitude=np.zeros((f.size, 3)), arrangement="anti-oppositional",
+                mass_config=4, mean_pressure_Pa=20e5)
+    d.magnitude = FRFModel(cfg, d).magnitudes({"k_v_cyl": 2.665e9})
+    ok = fit_theory2(cfg, [d], 2.665e9)
+    assert ok.verdict == "ok" and ok.k_v == pytest.approx(2.665e9, rel=1e-3)
+    bad = fit_theory2(cfg, [d], 2.665e7)
+    assert bad.verdict.startswith("unusable") and "bound" in bad.verdict
+    assert bad.as_dict()["verdict"] == bad.verdict
+    assert list(table4([("ok", ok), ("bad", bad)]).verdict) == ["ok", bad.verdict]
+
+
+def test_theory1_on_implausible_damping_is_marked_unusable(cfg):
+    """Modes with ζ = 1e-5 (the issue's multi-push event): k_v,cyl runs to its bound; the verdict says so."""
+    import pandas as pd
+
+    from hiscli.fitting.modal import ModalData, theory1
+
+    rows = [{"mass_config": 1, "mode": m, "omega_n_rad_s": w, "zeta": 1e-5} for m, w in
+            (("bounce", 8.4), ("roll", 13.5))]
+    r = theory1(cfg, ModalData(pd.DataFrame(rows), "anti-oppositional", 10e5, "multi.csv"))
+    assert r.as_dict()["verdict"].startswith("unusable"), r.joint.report.params
+    assert r.intervals().verdict.str.startswith("unusable").all()

@@ -128,7 +128,7 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         summary = {
             "command": "fit-forced",
             "theory2": {"k_v": best.k_v, "epsilon": best.epsilon, "k_v_ci95": list(best.ci),
-                        "interval_method": best.interval_method,
+                        "verdict": best.verdict, "interval_method": best.interval_method,
                         "k_v_profile_ci95": list(best.ci_profile) if best.ci_profile else None,
                         "profile_note": PROFILE_NOTE,
                         "epsilon_noise": best.noise_epsilon, "noise_source": best.noise_source},
@@ -145,6 +145,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
         index=False, float_format=lambda x: f"{x:.4g}"))
     for name, f in rows:
         echo(f"  {name}: k_v interval from {f.interval_method}; noise ε {f.noise_source}")
+        if f.verdict != "ok":
+            echo(f"  {name}: UNUSABLE: {f.verdict.removeprefix('unusable: ')}")
     echo(f"  note: {PROFILE_NOTE}")
     if extra:
         echo(str(extra))

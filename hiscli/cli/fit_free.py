@@ -155,6 +155,9 @@ def command(config, recordings, free, overrides, out, force):
          f"k_v,acc = {fmt_pm(jp.params['k_v_acc'], jp.stderr[1])} kg s^-1 m^-4")
     lo, hi = jp.ci95()["k_v_cyl"]
     echo(f"  95 % interval of k_v,cyl: {lo:.4g}–{hi:.4g} ({jp.interval_method})")
+    v = t1.as_dict()["verdict"]
+    if v != "ok":
+        echo(f"  Theory 1: UNUSABLE: {v.removeprefix('unusable: ')}")
     for w in jp.warnings:
         echo(f"warning: {w}")
     if calib is not None:

@@ -30,7 +30,7 @@ from scipy.stats import norm
 from scipy.stats import t as student_t
 
 from hiscli.errors import InputError
-from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
+from hiscli.fitting.params import FitReport, Param, get_param, kv_verdict, least_squares_fit, with_params
 from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.units import hz_to_rad
 
@@ -195,9 +195,11 @@ class Theory2Fit:
     interval_method: str = ""
     reduced_chi2: float = float("nan")
     noise_source: str = "sigma columns"  # or "estimated from residuals" (then noise_epsilon is estimated)
+    verdict: str = "ok"  # or "unusable: ..." (`kv_verdict`)
 
     def as_dict(self) -> dict:
         return {"k_v": self.k_v, "epsilon": self.epsilon, "k_v_ci95": list(self.ci),
+                "verdict": self.verdict,
                 "interval_method": self.interval_method, "reduced_chi2": self.reduced_chi2,
                 "k_v_profile_ci95": list(self.ci_profile) if self.ci_profile else None,
                 "profile_note": PROFILE_NOTE,
@@ -246,7 +248,8 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
     xs = np.linspace(max(lo, opt.x - 3 * half), min(hi, opt.x + 3 * half), 25)
     grid = 10.0**xs
     prof = np.array([eps_at(k)[0] for k in grid])
-    if abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3:
+    at_bound = abs(opt.x - lo) < 1e-3 or abs(opt.x - hi) < 1e-3
+    if at_bound:
         warnings.append(f"k_v sits at the bound of its search range [{10**lo:.3g}, {10**hi:.3g}]")
     honest = kv_interval(models, kv)
     noise = [d.noise_epsilon() for d in datasets]
@@ -260,6 +263,7 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
                       profile_k=grid, profile_eps=prof, per_data=per_data, noise_epsilon=noise_eps,
                       label=label, warnings=warnings, ci_profile=ci, interval_method=honest["method"],
                       reduced_chi2=honest["reduced_chi2"], noise_source=honest["noise_source"],
+                      verdict=kv_verdict(kv, at_bound),
                       curves={"theory1": [m.transmissibility({"k_v_cyl": kv1}) for m in models],
                               "theory2": [m.transmissibility({"k_v_cyl": kv}) for m in models]},
                       describing=describing)
@@ -361,7 +365,7 @@ def table4(rows: Sequence[tuple[str, Theory2Fit]]) -> pd.DataFrame:
     return pd.DataFrame([{
         "setup": name,
         "theory1_k_v_e9": f.k_v_theory1 / 1e9, "theory1_epsilon_e2": f.epsilon_theory1 * 1e2,
-        "theory2_k_v_e9": f.k_v / 1e9, "theory2_epsilon_e2": f.epsilon * 1e2,
+        "theory2_k_v_e9": f.k_v / 1e9, "theory2_epsilon_e2": f.epsilon * 1e2, "verdict": f.verdict,
         "theory2_k_v_ci95_e9": f"{f.ci[0] / 1e9:.3f}–{f.ci[1] / 1e9:.3f}",
         "interval_method": f.interval_method,
         "noise_epsilon_e2": (f.noise_epsilon * 1e2) if f.noise_epsilon is not None else float("nan"),

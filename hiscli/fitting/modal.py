@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from hiscli.errors import InputError
-from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
+from hiscli.fitting.params import FitReport, Param, get_param, kv_verdict, least_squares_fit, with_params
 from hiscli.model import halfcar_from_config
 
 if TYPE_CHECKING:
@@ -197,7 +197,7 @@ class Theory1Result:
             rows.append({"fit": name, **{f"{k}_e9": rep.params[k] / 1e9 for k in ("k_v_cyl", "k_v_acc")},
                          **{f"{k}_ci95_e9": f"{ci[k][0] / 1e9:.3f}–{ci[k][1] / 1e9:.3f}"
                             for k in ("k_v_cyl", "k_v_acc")},
-                         "interval_method": rep.interval_method})
+                         "interval_method": rep.interval_method, "verdict": verdict(rep)})
         return pd.DataFrame(rows)
 
     def as_dict(self) -> dict:
@@ -208,7 +208,16 @@ class Theory1Result:
                 "reduced_chi2": jd["reduced_chi2"],
                 "per_mass_config": {str(mc): {**f.report.params, "warnings": f.report.warnings}
                                     for mc, f in self.per_config.items()},
-                "config_k_v": self.config_kv, "warnings": self.warnings + self.joint.report.warnings}
+                "config_k_v": self.config_kv, "verdict": verdict(self.joint.report),
+                "warnings": self.warnings + self.joint.report.warnings}
+
+
+def verdict(report: FitReport) -> str:
+    """"ok" or "unusable: ..." for a Theory 1 fit: k_v,cyl must be a damper valve's, inside its search
+    bounds, and the fit must have converged (k_v,acc = 0 at its bound is a rig without accumulator valve)."""
+    if not report.success:
+        return f"unusable: the fit did not converge ({report.message})"
+    return kv_verdict(report.params["k_v_cyl"], "k_v_cyl" in report.at_bound(), "k_v,cyl")
 
 
 def theory1(cfg: RigConfig, data: ModalData, k_v_cyl0: float | None = None) -> Theory1Result:

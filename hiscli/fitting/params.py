@@ -29,6 +29,22 @@ if TYPE_CHECKING:
 
 ALIASES = {"k_v": "k_v_cyl"}
 ACC_VALVE = "accumulator_valve"
+# a damper valve's loss coefficient k_v = Δp/q: strut flows of 7e-6–7e-4 m³/s (0.01–1 m/s on a 20–80 mm
+# bore) against 0.1–100 bar across the valve give 1e7–1e12 kg s⁻¹ m⁻⁴ (the rig of record: 2.665e9)
+K_V_PLAUSIBLE = (1e7, 1e12)
+
+
+def kv_verdict(k_v: float, at_bound: bool = False, what: str = "k_v") -> str:
+    """"ok", or "unusable: <why>" for a fitted valve loss coefficient that is no result."""
+    lo, hi = K_V_PLAUSIBLE
+    if not np.isfinite(k_v):
+        return f"unusable: {what} is not finite"
+    if at_bound:
+        return f"unusable: {what} = {k_v:.3g} sits at the bound of its search (the data do not determine it)"
+    if not lo <= k_v <= hi:
+        return (f"unusable: {what} = {k_v:.3g} kg s^-1 m^-4 is outside the range of a damper valve "
+                f"[{lo:g}, {hi:g}]")
+    return "ok"
 
 
 @dataclass
