@@ -195,3 +195,28 @@ def test_decay_coverage(noise):
             hits[(m, "zeta")] += abs(got["zeta"] - z) <= 1.959964 * got["zeta_se"]
     for (m, q), h in hits.items():
         assert_covers(h, N_DECAY, f"decay {m} {q}, {noise} noise")
+
+
+def test_fit_forced_says_how_it_got_the_interval(run_his, cfg, config_path, tmp_path):
+    """A transmissibility CSV with 2 % proportional noise and no σ columns (the issue's case): the summary
+    and Table 4 name the method, the noise column is a number with its source, the profile caveat shows."""
+    import json
+
+    d = FRFData(frequency_hz=FREQ, magnitude=np.zeros((FREQ.size, 3)), arrangement="anti-oppositional",
+                mass_config=4, mean_pressure_Pa=20e5, synthetic=True, source="prop.csv")
+    true = FRFModel(cfg, d).magnitudes({"k_v_cyl": KV2})
+    d.magnitude = true * (1 + 0.02 * np.random.default_rng(7).standard_normal(true.shape))
+    d.to_csv(tmp_path / "prop.csv")
+    code, out, err = run_his("fit-forced", config_path, tmp_path / "prop.csv", "--out", tmp_path / "o")
+    assert code == 0, err
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["theory2"]["interval_method"].startswith("sigma from residuals")
+    assert s["theory2"]["noise_source"] == "estimated from residuals"
+    assert np.isfinite(s["theory2"]["epsilon_noise"]) and "optimistic" in s["theory2"]["profile_note"]
+    lo, hi = s["theory2"]["k_v_ci95"]
+    plo, phi = s["theory2"]["k_v_profile_ci95"]
+    assert hi / lo > phi / plo  # the honest interval is the wider
+    t4 = pd.read_csv(tmp_path / "o" / "table4.csv")
+    assert t4.noise_source.tolist() == ["estimated from residuals"] and t4.noise_epsilon_e2.notna().all()
+    assert t4.interval_method.str.startswith("sigma from residuals").all() and (t4.verdict == "ok").all()
+    assert "k_v interval from sigma from residuals" in out and "optimistic" in out

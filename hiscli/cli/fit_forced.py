@@ -110,8 +110,8 @@ def command(config, recordings, kv, free, describing, fmax, overrides, out, forc
                                         title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
                                         styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
             save(fig, tmp / f"theory_{stem}")
-            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci, fit.k_v_theory1, name),
-                 tmp / f"profile_{stem}")
+            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci_profile or fit.ci,
+                              fit.k_v_theory1, name), tmp / f"profile_{stem}")  # the ε profile's own interval
             per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
                         "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
                         "transmissibility_csv": f"transmissibility_{stem}.csv",
