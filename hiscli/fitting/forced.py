@@ -361,13 +361,14 @@ def fit_forced_params(cfg: RigConfig, datasets: Sequence[FRFData], params: Seque
 
 
 def table4(rows: Sequence[tuple[str, Theory2Fit]]) -> pd.DataFrame:
-    """The paper's Table 4: arrangement, Theory 1 and Theory 2 k_v (×10⁻⁹) and ε (×10²)."""
+    """The paper's Table 4: arrangement, Theory 1 and Theory 2 k_v (×10⁻⁹) and ε (×10²); then the Theory 2
+    interval and how it was obtained, the ε that noise explains and its source, and the verdict."""
     return pd.DataFrame([{
         "setup": name,
         "theory1_k_v_e9": f.k_v_theory1 / 1e9, "theory1_epsilon_e2": f.epsilon_theory1 * 1e2,
-        "theory2_k_v_e9": f.k_v / 1e9, "theory2_epsilon_e2": f.epsilon * 1e2, "verdict": f.verdict,
+        "theory2_k_v_e9": f.k_v / 1e9, "theory2_epsilon_e2": f.epsilon * 1e2,
         "theory2_k_v_ci95_e9": f"{f.ci[0] / 1e9:.3f}–{f.ci[1] / 1e9:.3f}",
         "interval_method": f.interval_method,
         "noise_epsilon_e2": (f.noise_epsilon * 1e2) if f.noise_epsilon is not None else float("nan"),
-        "noise_source": f.noise_source,
+        "noise_source": f.noise_source, "verdict": f.verdict,
     } for name, f in rows])
