@@ -253,7 +253,7 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
         warnings.append(f"k_v sits at the bound of its search range [{10**lo:.3g}, {10**hi:.3g}]")
     honest = kv_interval(models, kv)
     noise = [d.noise_epsilon() for d in datasets]
-    if any(e is None for e in noise):  # no σ columns: the noise the residuals' model implies
+    if honest["noise_source"] != "sigma columns":  # no usable σ columns: the residuals' noise model
         noise = honest["noise_epsilon"]
     noise_eps = sum(e * d.frequency_hz.size for e, d in zip(noise, datasets, strict=True)) / n_total
     per_data = [{"source": d.source, "arrangement": d.arrangement, "mean_pressure_Pa": d.mean_pressure_Pa,
@@ -308,7 +308,9 @@ def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: 
     """
     num = den = chi2 = 0.0
     m = n_par = 0
-    given = all(md.data.sigma is not None for md in models)
+    # σ columns count when every σ is finite and positive (a zero σ would make χ² infinite)
+    given = all(md.data.sigma is not None and bool(np.all(np.isfinite(md.data.sigma) & (md.data.sigma > 0)))
+                for md in models)
     noise_eps = []
     for md in models:
         at = md.magnitudes({"k_v_cyl": k_v})
