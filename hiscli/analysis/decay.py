@@ -128,7 +128,8 @@ class DecayFit:
     i/fs); `model_signals` (n_window, n_channels) the fitted model in channel units, for `channels`;
     `data_signals` the measured channels on the same window; `residual_rms` per channel.  `poles` holds
     every fitted pole s_k (rad/s, Im > 0) with `pole_names` ("bounce", "roll" or "mode<k>") and
-    `residues` (n_channels, n_poles), complex, channel units.
+    `residues` (n_channels, n_poles), complex, channel units.  `quality`: the gates' measures
+    (`decay_quality`; the table carries `residual_ratio`, residual RMS over the noise, ≈ 1 when good).
     """
 
     event: str
@@ -161,7 +162,8 @@ class DecayFit:
                          "omega_n_rad_s": m["omega_n"], "frequency_Hz": rad_to_hz(m["omega_n"]),
                          "zeta": m["zeta"], "omega_n_se": m["omega_n_se"], "zeta_se": m["zeta_se"],
                          "amplitude": self.amplitude[name], "window_start_s": self.window_s[0],
-                         "window_end_s": self.window_s[1]})
+                         "window_end_s": self.window_s[1],
+                         "residual_ratio": self.quality.get("residual_ratio", float("nan"))})
         return pd.DataFrame(rows)
 
 
