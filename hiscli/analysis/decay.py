@@ -19,7 +19,7 @@ bounce (m/s²) and roll (rad/s²).  The wheel channels can join the fit (`use_wh
 
 Method, per event:
 
-1. Checks: finite samples, no clipped (flat-topped) channel.
+1. Checks: finite samples, no clipped (flat-topped) channel.  After the fit (step 9), quality gates.
 2. `find_impulse`: onset from the smoothed |a| of the sprung channels against the pre-trigger noise,
    and a conservative (late) end of the forced part (see its docstring).
 3. Channels are weighted by 1/σ_c (σ_c: pre-trigger noise std), so the joint fit is a maximum-likelihood
@@ -42,8 +42,10 @@ Method, per event:
    wheel channels offer a missed pole (wheel hop, a transient); it is taken if the start can then move
    back.  A final strict pruning decides which poles stay, and the start moves forward again if the
    poles that stay do not explain it (`_check_start`).
-7. Standard errors from the Jacobian: Cov(α, β) = s² (J_rᵀ J_r)⁻¹ with J_r the Jacobian projected onto
-   the complement of the linear parameters (the exact marginal covariance), then the delta method:
+7. Standard errors from the Jacobian: Cov(α, β) = s² A⁻¹, A = J_rᵀ J_r, with J_r the Jacobian projected
+   onto the complement of the linear parameters (the exact marginal covariance) when the noise level is
+   steady along the window (F test, first quarter against the rest); else, e.g. for noise that grows
+   with the signal, the sandwich (HC3) A⁻¹ J_rᵀ diag(r²/(1−h)²) J_r A⁻¹; then the delta method:
    ∂ω_n/∂(α, β) = (α, β)/ω_n,  ∂ζ/∂(α, β) = (β², −αβ)/ω_n³.
 8. Naming: `bounce` is the pole with the largest energy Σ_t |Re R_{ck} e^{s_k t}|² in the bounce channel,
    `roll` the pole with the largest energy in the roll channel.  If one pole dominates both channels it
@@ -51,6 +53,10 @@ Method, per event:
    the strongest other pole in the other channel (if any).  With the wheels in the fit, poles that move
    a wheel more than the sprung mass (max |R| over the wheel channels > max |R| over the sprung
    channels, all m/s²: wheel hop) are not candidates.
+
+9. Quality gates (`decay_quality_problem`): the event must be one push's free decay.  Refused when the
+   smoothed motion rises again after it died away (a second push), when the residual is well above the
+   noise (over the window or any 0.25 s of it), or when a named mode has an implausible ζ or ω_n.
 
 Accuracy (tests): at 500 Hz and 2 % noise the errors are unbiased and at the Cramér-Rao bound.  That
 bound is 0.2–0.5 % on ω_n for ζ = 0.3–0.5 (barely one visible cycle), so a 0.5 % tolerance on such
@@ -85,6 +91,19 @@ MAX_MODES = 6  # poles per pencil order estimate
 NUISANCE_ZETA = 0.9  # poles damped more than this are transients (kept if significant, never named)
 N_LIN = 2  # offset and linear drift per channel, linear parameters besides the residues
 KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
+# quality gates (`decay_quality_problem`).  On the committed campaigns (6 effects × 3 mass configs × 8
+# pushes, 2 % noise) residual_ratio ≤ 1.23, residual_block_ratio ≤ 1.4, rebound ≤ 2.0 (its definition's
+# floor); an event holding all eight pushes of a recording gives 8.2, 46 and 46.
+MAX_RESIDUAL_RATIO = 1.75  # the model must explain the window to within 1.75× the noise RMS ...
+MAX_BLOCK_RATIO = 2.5  # ... and every 0.25 s of it within 2.5× (a second push 1–1.5 s later: 3.4–4)
+MAX_REBOUND = 5.0  # a 0.5 s RMS rising again above 5× noise, after the decay reached the noise: a new push
+REBOUND_OF_PEAK = 0.1  # ... and above 10 % of the push's own 0.5 s RMS peak
+RESIDUAL_FLOOR = 1e-3  # residuals are judged against max(noise, 1e-3 × peak): noise-free synthetic data
+# body modes of a vehicle on its tyres: ζ of a few to ~50 %, never below ~1 % (tyre and mount damping);
+# ω_n 0.5–3 Hz (the rig's 1.1–2.1 Hz).  The limits leave a wide margin: outside them a mode is not a body
+# mode (a misnamed wheel hop, or a fit of several pushes as one slow decay).
+ZETA_MIN = 2e-3
+OMEGA_N_RANGE_HZ = (0.2, 8.0)
 
 
 # ------------------------------------------------------------------------------------------ BLAS threads
@@ -109,7 +128,8 @@ class DecayFit:
     i/fs); `model_signals` (n_window, n_channels) the fitted model in channel units, for `channels`;
     `data_signals` the measured channels on the same window; `residual_rms` per channel.  `poles` holds
     every fitted pole s_k (rad/s, Im > 0) with `pole_names` ("bounce", "roll" or "mode<k>") and
-    `residues` (n_channels, n_poles), complex, channel units.
+    `residues` (n_channels, n_poles), complex, channel units.  `quality`: the gates' measures
+    (`decay_quality`; the table carries `residual_ratio`, residual RMS over the noise, ≈ 1 when good).
     """
 
     event: str
@@ -128,6 +148,8 @@ class DecayFit:
     pole_names: list[str]
     residues: np.ndarray
     pole_cov: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 0)))
+    noise_std: np.ndarray = field(default_factory=lambda: np.empty(0))  # per output channel, channel units
+    quality: dict[str, float] = field(default_factory=dict)  # the measures of `decay_quality_problem`
 
     @property
     def window_s(self) -> tuple[float, float]:
@@ -140,7 +162,8 @@ class DecayFit:
                          "omega_n_rad_s": m["omega_n"], "frequency_Hz": rad_to_hz(m["omega_n"]),
                          "zeta": m["zeta"], "omega_n_se": m["omega_n_se"], "zeta_se": m["zeta_se"],
                          "amplitude": self.amplitude[name], "window_start_s": self.window_s[0],
-                         "window_end_s": self.window_s[1]})
+                         "window_end_s": self.window_s[1],
+                         "residual_ratio": self.quality.get("residual_ratio", float("nan"))})
         return pd.DataFrame(rows)
 
 
@@ -188,15 +211,20 @@ def clipping_problem(x: np.ndarray) -> str | None:
 
     Clipped: ≥ 5 consecutive samples, or ≥ max(3, 0.5 % of the samples), sitting exactly at the channel's
     maximum or minimum (a saturated sensor flat-tops; real noisy data never repeats its extreme exactly).
+    A run of 3 at the extreme suffices when the channel is not coarsely quantised (fewer than 1 % of
+    consecutive samples equal): a sensor saturated for 15 ms at 200 Hz.  Clipping under noise added after
+    the saturation (no exact repeats) is not seen here; the residual gates of the fit refuse it where it
+    distorts the free decay.
     """
     hi, lo = float(np.max(x)), float(np.min(x))
     if hi == lo:
         return f"is flat (constant {hi:.6g})"
+    repeats = float(np.mean(x[1:] == x[:-1])) if len(x) > 1 else 0.0
     for val in (hi, lo):
         at = x == val
         count = int(at.sum())
         run = _longest_run(at)
-        if run >= 5 or count >= max(3, 0.005 * len(x)):
+        if run >= 5 or count >= max(3, 0.005 * len(x)) or (run >= 3 and repeats < 0.01):
             return f"is clipped: {count} samples sit at {val:+.6g} (longest run {run})"
     return None
 
@@ -425,8 +453,6 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     J = vp.jac(x)
     n, C = yq.shape
     p = len(x) // 2
-    dof = max(n * C - 2 * p - (N_LIN + 2 * p) * C, 1)
-    s2 = float(np.sum(vp.resid ** 2)) / dof
     # a pole that has left the data (α huge: its columns vanish) makes JᵀJ singular; the others keep
     # their covariance (pseudo-inverse), the dead one gets inf
     JtJ = J.T @ J
@@ -436,7 +462,16 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     if (~dead).any():
         live = np.ix_(~dead, ~dead)
         try:
-            cov[live] = s2 * np.linalg.inv(JtJ[live])
+            inv = np.linalg.inv(JtJ[live])
+            if _noise_is_steady(vp.resid):
+                cov[live] = float(np.sum(vp.resid**2)) / max(n * C - 2 * p - (N_LIN + 2 * p) * C, 1) * inv
+            else:  # noise that changes along the window (e.g. grows with the signal): the HC3 sandwich,
+                # each squared residual over (1 − h)², h its leverage (the linear part's, Q Qᵀ, plus the
+                # poles', J A⁻¹ Jᵀ); the early samples that carry the information have the largest h
+                Jl = J[:, ~dead]
+                h = np.repeat(np.sum(vp.Q**2, axis=1), C) + np.sum((Jl @ inv) * Jl, axis=1)
+                e2 = vp.resid.ravel() ** 2 / np.maximum(1.0 - h, 0.05) ** 2
+                cov[live] = inv @ ((Jl * e2[:, None]).T @ Jl) @ inv
         except np.linalg.LinAlgError:
             pass
     # block averaging scales the residue of each pole by H_q(s) (a phase delay and a tiny gain); refit
@@ -445,6 +480,19 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     coef = _lsq_qr(Phi, y)
     res = y - Phi @ coef
     return _Fit(-x[0::2] + 1j * x[1::2], cov, np.mean(res ** 2, axis=0), coef)
+
+
+def _noise_is_steady(resid: np.ndarray, alpha: float = 0.01) -> bool:
+    """F test of one noise level along the window: mean r² over its first quarter against the rest
+    (two-sided at `alpha`)."""
+    from scipy.stats import f as f_dist
+
+    n1 = len(resid) // 4
+    if n1 < 4:
+        return True
+    d1, d2 = n1 * resid.shape[1], (len(resid) - n1) * resid.shape[1]
+    ratio = float(np.mean(resid[:n1] ** 2) / max(float(np.mean(resid[n1:] ** 2)), 1e-300))
+    return bool(f_dist.isf(1 - alpha / 2, d1, d2) <= ratio <= f_dist.isf(alpha / 2, d1, d2))
 
 
 def _modal_params(fit: _Fit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -870,11 +918,78 @@ def _fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float
                                     f"need ≥ {need:.3g} s ({MIN_BOUNCE_PERIODS} bounce periods)")
     data_out = y[i_s:i_e] @ Tm.T
     model = (coef[0] + bias + np.outer(t_rel, coef[1])) @ Tm.T + contrib.sum(axis=2).T
+    floor = RESIDUAL_FLOOR * np.max(np.abs(data_out - np.median(data_out, axis=0)), axis=0)
+    quality = decay_quality(yw, (data_out - model) / np.maximum(sig_out, floor), fs, onset, i_c)
+    why = decay_quality_problem(quality, modes)
+    if why:
+        raise InputError(where, why)
     return DecayFit(event=name, impulse_side=impulse_side, modes=modes, amplitude=amplitude,
                     window=(int(i_s), int(i_e)), onset=int(onset), sample_rate_Hz=float(fs),
                     channels=names, t=np.arange(i_s, i_e) / fs, model_signals=model,
                     data_signals=data_out, residual_rms=np.sqrt(np.mean((data_out - model) ** 2, axis=0)),
-                    poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov)
+                    poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov, noise_std=sig_out,
+                    quality=quality)
+
+
+# ------------------------------------------------------------------------------------ quality gates
+def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int) -> dict[str, float]:
+    """Measures of how well one event fits the model of a single push followed by a free decay.
+
+    `yw` (n, C): the recorded channels over the whole event in noise units (pre-trigger σ = 1);
+    `z` (n_window, C): the fit residual in the same units.  The noise a residual is judged against is
+    the larger of the pre-trigger σ and the local white-noise level of the residual itself, σ_loc (median
+    absolute second difference / (0.6745·√6), scaled by the pre-trigger's ratio of the two estimates, 1 for
+    white noise): noise that grows with the signal (proportional noise) raises σ_loc and passes, while a
+    smooth misfit (a second push's decay, a flat top) barely changes it.  Returns
+    - `residual_block_ratio`: the largest RMS of the residual over that noise in 0.25 s blocks of the
+      window, per sprung channel (σ_loc per block);
+    - `residual_ratio`: the RMS of those block ratios (≈ 1 when the model explains the decay);
+    - `rebound`: the largest rise of the smoothed energy (0.5 s moving RMS of the sprung channels) after
+      it first fell to the noise (≤ 2) following the push, in noise units: a second push or knock;
+    - `peak`: the largest value of that smoothed energy (the push's own).
+    """
+    def loc_sigma(r: np.ndarray) -> np.ndarray:
+        return np.median(np.abs(np.diff(r, n=2, axis=0)), axis=0) / 0.6745 / np.sqrt(6.0)
+
+    pre = yw[: max(0, onset - int(0.02 * fs)), :2]
+    colour = (float(np.mean(np.std(pre, axis=0) / np.maximum(loc_sigma(pre), 1e-300)))
+              if len(pre) >= 20 else 1.0)
+    r = z[:, :2]
+    nb = max(8, int(round(0.25 * fs)))
+    m = max(1, len(r) // nb)
+    blocks = [r[k * nb:(k + 1) * nb] if k < m - 1 else r[k * nb:] for k in range(m)]
+    ratios = np.array([np.sqrt(np.mean(b**2, axis=0)) / np.maximum(1.0, colour * loc_sigma(b))
+                       for b in blocks])
+    ratio = float(np.sqrt(np.mean(ratios**2)))
+    block = float(np.max(ratios))
+    env = np.sqrt(uniform_filter1d(np.mean(yw[:, :2] ** 2, axis=1), size=max(3, int(0.5 * fs)),
+                                   mode="nearest"))
+    quiet = np.nonzero(env[i_c:] <= 2.0)[0]
+    rebound = float(np.max(env[i_c + quiet[0]:])) if len(quiet) else 0.0
+    return {"residual_ratio": ratio, "residual_block_ratio": block, "rebound": rebound,
+            "peak": float(np.max(env[onset:]))}
+
+
+def decay_quality_problem(quality: dict[str, float], modes: dict[str, dict[str, float]]) -> str | None:
+    """Why an event's fit is not a single push's free decay (the gates, see their constants), or None."""
+    q = quality
+    if q["rebound"] > max(MAX_REBOUND, REBOUND_OF_PEAK * q["peak"]):
+        return (f"holds more than one push: the motion rises again to {q['rebound']:.3g}× the noise after "
+                "the decay had died away (an event must hold one push; cut the recording so it does)")
+    if q["residual_ratio"] > MAX_RESIDUAL_RATIO or q["residual_block_ratio"] > MAX_BLOCK_RATIO:
+        return (f"is not a free decay of a single push: the fitted decay leaves a residual of "
+                f"{q['residual_ratio']:.3g}× the noise (RMS; {q['residual_block_ratio']:.3g}× over the worst "
+                f"0.25 s), need ≤ {MAX_RESIDUAL_RATIO:g}× ({MAX_BLOCK_RATIO:g}×): several pushes, a knock, "
+                "clipping or a nonlinearity the model cannot follow")
+    lo, hi = OMEGA_N_RANGE_HZ
+    for name, m in modes.items():
+        f = rad_to_hz(m["omega_n"])
+        if m["zeta"] < ZETA_MIN:
+            return (f"the {name} mode has ζ = {100 * m['zeta']:.2g} %, implausibly small for a body mode "
+                    f"(< {100 * ZETA_MIN:g} %): several pushes fitted as one slow decay?")
+        if not lo <= f <= hi:
+            return (f"the {name} mode at {f:.3g} Hz is outside the range of a body mode ({lo:g}–{hi:g} Hz)")
+    return None
 
 
 # -------------------------------------------------------------------------------------- a recording

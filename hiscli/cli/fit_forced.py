@@ -14,13 +14,15 @@ from hiscli.cli.common import (
     load,
     load_forced,
     out_option,
+    output_folder,
     parse_free,
     parse_kv,
     progress_bar,
+    recordings_label,
     set_option,
 )
 from hiscli.config import config_to_si_dict
-from hiscli.fitting.forced import fit_forced_params, fit_theory2, model_curve, table4
+from hiscli.fitting.forced import PROFILE_NOTE, fit_forced_params, fit_theory2, model_curve, table4
 from hiscli.fitting.params import Param, get_param
 from hiscli.report.figures import plot_profile, plot_transmissibility, save
 from hiscli.report.output import atomic_output, check_target
@@ -42,7 +44,7 @@ from hiscli.units import hz_to_rad
               help="Complex Eq. 8: fit phase as well as magnitude, ε over relative complex residuals "
                    "|T_model − T_measured|²/|T_measured|² (recordings only, not CSVs).")
 @set_option
-@out_option("results/fit-forced")
+@out_option("fit-forced")
 def command(config, recordings, kv, free, describing, fmax, use_phase, overrides, out, force):
     """Fit k_v to stepped-sine or broadband transmissibilities by the paper's Eq. 8 (Theory 2).
 
@@ -53,7 +55,7 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
     recording with the measured and fitted curves, summary.json and figures in the paper's form
     (measured transmissibilities per arrangement; measured against Theory 1 and 2).
 
-    \\b
+    \b
     Examples:
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_ao_20bar.h5
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 \\
@@ -62,6 +64,7 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
     cfg = load(config, overrides)
     kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
     free_params = parse_free(cfg, free, kv_always_free=True)
+    out = output_folder(out, "fit-forced", recordings_label(recordings))
     check_target(out, force)
     with progress_bar("fit-forced", 2 * len(recordings) + (len(recordings) > 1)) as bar:
         datasets = []
@@ -86,7 +89,10 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
         extra = fit_forced_params(cfg, datasets, start, describing=describing, use_phase=use_phase)
     with atomic_output(out, force) as tmp:
         write_table(t4, tmp / "table4", formats=("csv", "md", "tex"),
-                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration")
+                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration. "
+                            "theory2_k_v_ci95_e9: 95 % interval, obtained as interval_method says; "
+                            "noise_epsilon_e2: the ε that noise alone explains, from the σ columns or "
+                            "estimated from the residuals (noise_source)")
         per = []
         for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
             stem = f"{i:02d}_{Path(d.source).stem}"
@@ -113,12 +119,13 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                                         title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
                                         styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
             save(fig, tmp / f"theory_{stem}")
-            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci, fit.k_v_theory1, name),
-                 tmp / f"profile_{stem}")
+            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci_profile or fit.ci,
+                              fit.k_v_theory1, name), tmp / f"profile_{stem}")  # the ε profile's own interval
             per.append({"file": str(d.source), "setup": name, "arrangement": d.arrangement,
                         "mean_pressure_Pa": d.mean_pressure_Pa, "mass_config": d.mass_config,
                         "transmissibility_csv": f"transmissibility_{stem}.csv",
-                        "measured_csv": f"measured_{stem}.csv", **fit.as_dict(),
+                        "measured_csv": f"measured_{stem}.csv", "steps_excluded": d.excluded,
+                        **fit.as_dict(),
                         **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})})
         for arr in sorted({d.arrangement for d in datasets}):
             sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
@@ -131,7 +138,10 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
         summary = {
             "command": "fit-forced",
             "theory2": {"k_v": best.k_v, "epsilon": best.epsilon, "k_v_ci95": list(best.ci),
-                        "epsilon_noise": best.noise_epsilon},
+                        "verdict": best.verdict, "interval_method": best.interval_method,
+                        "k_v_profile_ci95": list(best.ci_profile) if best.ci_profile else None,
+                        "profile_note": PROFILE_NOTE,
+                        "epsilon_noise": best.noise_epsilon, "noise_source": best.noise_source},
             "theory1": {"k_v": best.k_v_theory1, "epsilon": best.epsilon_theory1},
             "model": "describing functions at the drive amplitude" if describing else "linear (paper)",
             "objective": ("complex Eq. 8 (relative residuals, phase used)" if use_phase
@@ -153,9 +163,21 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                  + f"; {len(b['dropped_Hz'])} bins dropped (drive coherence < "
                  f"{b['min_drive_coherence']:.3f}), {low} output values with coherence < "
                  f"{b['min_coherence']:g} weighted 0")
-    echo(t4.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    echo(t4.drop(columns=["interval_method", "noise_source"]).to_string(
+        index=False, float_format=lambda x: f"{x:.4g}"))
+    for name, f in rows:
+        echo(f"  {name}: k_v interval from {f.interval_method}; noise ε {f.noise_source}")
+        if f.verdict != "ok":
+            echo(f"  {name}: UNUSABLE: {f.verdict.removeprefix('unusable: ')}")
+    echo(f"  note: {PROFILE_NOTE}")
     if extra:
         echo(str(extra))
+    for d in datasets:
+        gated = [e for e in d.excluded if not e["problem"].startswith("SNR")]
+        for e in gated:
+            echo(f"unusable step ({d.source}:/steps/{e['step']}, left out): {e['problem']}")
+        if len(d.excluded) > len(gated):
+            echo(f"note ({d.source}): {len(d.excluded) - len(gated)} step(s) left out for a low drive SNR")
     for _, f in rows:
         for w in f.warnings:
             echo(f"warning ({f.label or 'fit'}): {w}")

@@ -13,9 +13,11 @@ from hiscli.cli.common import (
     echo,
     load,
     out_option,
+    output_folder,
     parse_free,
     progress_bar,
     read_any_recording,
+    recordings_label,
     set_option,
 )
 from hiscli.config import config_to_si_dict
@@ -24,7 +26,7 @@ from hiscli.fitting.modal import ModalData, fit_modal, theory1
 from hiscli.report.figures import plot_decays, plot_modal_comparison, plot_zeta_vs_amplitude, save
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance, write_json
-from hiscli.report.tables import write_table
+from hiscli.report.tables import fmt_pm, write_table
 
 
 def _modal_rows(path: Path):
@@ -75,7 +77,7 @@ def _modal_rows(path: Path):
               help="Calibrate these config parameters to ω_n and ζ "
                    "(e.g. cylinder.bore,accumulator.gas_volume).")
 @set_option
-@out_option("results/fit-free")
+@out_option("fit-free")
 def command(config, recordings, free, overrides, out, force):
     """Free-decay analysis and Theory 1: ω_n and ζ of bounce and roll, then the valve loss coefficients.
 
@@ -92,6 +94,7 @@ def command(config, recordings, free, overrides, out, force):
     """
     cfg = load(config, overrides)
     free_params = parse_free(cfg, free)
+    out = output_folder(out, "fit-free", recordings_label(recordings))
     check_target(out, force)
     rows, setups, rec_summaries, decays = [], set(), [], []
     with progress_bar("fit-free", len(recordings)) as bar:
@@ -121,6 +124,8 @@ def command(config, recordings, free, overrides, out, force):
         write_table(t3, tmp / "table3", formats=("csv", "md", "tex"),
                     caption=f"Bounce and roll ω_n (rad/s), ζ (%) and Theory 1 k_v (×10⁹ kg s⁻¹ m⁻⁴): "
                             f"{arrangement}, {pressure / 1e5:g} bar")
+        write_table(t1.intervals(), tmp / "theory1_intervals", formats=("csv", "md"),
+                    caption="Theory 1 k_v (×10⁹ kg s⁻¹ m⁻⁴) with 95 % intervals and how each was obtained")
         save(plot_modal_comparison(t3), tmp / "modes_model_vs_measured")
         if decays:
             for p, res in decays:
@@ -146,8 +151,13 @@ def command(config, recordings, free, overrides, out, force):
                                         "zeta_fitted_pct")] + ["k_v_cyl_e9", "k_v_acc_e9"]
     echo(t3[cols].to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     jp = t1.joint.report
-    echo(f"Theory 1, joint: k_v,cyl = {jp.params['k_v_cyl']:.4g} ± {jp.stderr[0]:.2g}, "
-         f"k_v,acc = {jp.params['k_v_acc']:.4g} ± {jp.stderr[1]:.2g} kg s^-1 m^-4")
+    echo(f"Theory 1, joint: k_v,cyl = {fmt_pm(jp.params['k_v_cyl'], jp.stderr[0])}, "
+         f"k_v,acc = {fmt_pm(jp.params['k_v_acc'], jp.stderr[1])} kg s^-1 m^-4")
+    lo, hi = jp.ci95()["k_v_cyl"]
+    echo(f"  95 % interval of k_v,cyl: {lo:.4g}–{hi:.4g} ({jp.interval_method})")
+    v = t1.as_dict()["verdict"]
+    if v != "ok":
+        echo(f"  Theory 1: UNUSABLE: {v.removeprefix('unusable: ')}")
     for w in jp.warnings:
         echo(f"warning: {w}")
     if calib is not None:

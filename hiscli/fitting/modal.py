@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from hiscli.errors import InputError
-from hiscli.fitting.params import FitReport, Param, get_param, least_squares_fit, with_params
+from hiscli.fitting.params import FitReport, Param, get_param, kv_verdict, least_squares_fit, with_params
 from hiscli.model import halfcar_from_config
 
 if TYPE_CHECKING:
@@ -43,12 +44,24 @@ class ModalData:
         return sorted(int(m) for m in self.rows.mass_config.unique())
 
     def get(self, mc: int, mode: str) -> pd.Series:
-        sel = self.rows[(self.rows.mass_config == mc) & (self.rows["mode"] == mode)]
-        if sel.empty:
+        row = self._index.get((mc, mode))
+        if row is None:
             raise InputError(self.source or "modal data", f"no {mode} mode for mass config {mc}")
-        return sel.iloc[0]
+        return row
+
+    @cached_property
+    def _index(self) -> dict[tuple[int, str], pd.Series]:
+        """(mass_config, mode) -> the first such row (looked up in every residual evaluation)."""
+        out: dict[tuple[int, str], pd.Series] = {}
+        for _, r in self.rows.iterrows():
+            out.setdefault((int(r.mass_config), str(r["mode"])), r)
+        return out
 
     def has_spread(self) -> bool:
+        return self._spread
+
+    @cached_property
+    def _spread(self) -> bool:
         return {"omega_n_std", "zeta_std"} <= set(self.rows.columns) and bool(
             self.rows[["omega_n_std", "zeta_std"]].notna().all().all()
             and (self.rows[["omega_n_std", "zeta_std"]] > 0).all().all())
@@ -133,10 +146,14 @@ def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
 
     sigma_known = data.has_spread()
     n_res = len(data.mass_configs()) * len(MODES) * len(targets)
-    report = least_squares_fit(residual, params, sigma_known=sigma_known or n_res <= len(params))
+    assumed = not sigma_known and n_res <= len(params)  # no spare dof: the assumed σ is all there is
+    report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known)
+    if assumed:
+        report.interval_method = ("assumed sigma (0.5 % on ω_n, 2 % on ζ; no σ columns and no spare "
+                                  "degrees of freedom to estimate it)")
     if not sigma_known:
         report.warnings.append("the data carry no spread: residuals weighted by an assumed 0.5 % on ω_n "
-                               "and 2 % on ζ")
+                               "and 2 % on ζ" + ("" if assumed else ", scaled by the reduced chi2"))
     modes = mm.modes(report.params)
     return ModalFit(report=report, data=data, modes=modes, targets=targets, label=label)
 
@@ -170,13 +187,37 @@ class Theory1Result:
             rows.append(r)
         return pd.DataFrame(rows)
 
+    def intervals(self) -> pd.DataFrame:
+        """One row per fit (each mass config, then joint): k_v,cyl and k_v,acc (×10⁻⁹), their 95 %
+        intervals and how the interval was obtained."""
+        rows = []
+        for name, fit in [*((str(mc), f) for mc, f in self.per_config.items()), ("joint", self.joint)]:
+            rep = fit.report
+            ci = rep.ci95()
+            rows.append({"fit": name, **{f"{k}_e9": rep.params[k] / 1e9 for k in ("k_v_cyl", "k_v_acc")},
+                         **{f"{k}_ci95_e9": f"{ci[k][0] / 1e9:.3f}–{ci[k][1] / 1e9:.3f}"
+                            for k in ("k_v_cyl", "k_v_acc")},
+                         "interval_method": rep.interval_method, "verdict": verdict(rep)})
+        return pd.DataFrame(rows)
+
     def as_dict(self) -> dict:
         jp = self.joint.report.params
+        jd = self.joint.report.as_dict()
         return {"k_v_cyl": jp["k_v_cyl"], "k_v_acc": jp["k_v_acc"],
-                "stderr": self.joint.report.as_dict()["stderr"],
+                "stderr": jd["stderr"], "ci95": jd["ci95"], "interval_method": jd["interval_method"],
+                "reduced_chi2": jd["reduced_chi2"],
                 "per_mass_config": {str(mc): {**f.report.params, "warnings": f.report.warnings}
                                     for mc, f in self.per_config.items()},
-                "config_k_v": self.config_kv, "warnings": self.warnings + self.joint.report.warnings}
+                "config_k_v": self.config_kv, "verdict": verdict(self.joint.report),
+                "warnings": self.warnings + self.joint.report.warnings}
+
+
+def verdict(report: FitReport) -> str:
+    """"ok" or "unusable: ..." for a Theory 1 fit: k_v,cyl must be a damper valve's, inside its search
+    bounds, and the fit must have converged (k_v,acc = 0 at its bound is a rig without accumulator valve)."""
+    if not report.success:
+        return f"unusable: the fit did not converge ({report.message})"
+    return kv_verdict(report.params["k_v_cyl"], "k_v_cyl" in report.at_bound(), "k_v,cyl")
 
 
 def theory1(cfg: RigConfig, data: ModalData, k_v_cyl0: float | None = None) -> Theory1Result:
