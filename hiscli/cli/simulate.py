@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from pathlib import Path
@@ -177,7 +178,7 @@ def _with_daq(cmd: click.Command) -> click.Command:
 
         return simulate_daq_cli(daq, **kw)
 
-    cmd.callback = callback
+    cmd.callback = functools.update_wrapper(callback, plain)
     return cmd
 
 
