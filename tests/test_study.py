@@ -51,7 +51,7 @@ def grid_study(tmp_path, n_p=3, n_v=3, chunk=4, name="grid.yaml"):
 def test_fast_modes_equal_the_full_search_over_the_roll_map():
     """The seeded batched Newton finds the roots the full search of hiscli.model.modes finds, at the
     corners and the middle of the README's map (10-30 bar, 160-320 cm³) and beyond it."""
-    prep = prepare(ROOT / "configs" / "study-roll-map.yaml")
+    prep = prepare(ROOT / "configs" / "studies" / "roll-map.yaml")
     ref = halfcar_from_config(point_setup(prep.base, prep.setup, {})[0], 4, "anti-oppositional").modes()
     corners = [(10, 160), (10, 320), (30, 160), (30, 320), (20, 241), (40, 100), (6, 300), (60, 50)]
     for p_bar, v_cm3 in corners:
@@ -67,7 +67,7 @@ def test_fast_modes_equal_the_full_search_over_the_roll_map():
 
 def test_transmissibility_peaks_against_a_dense_axis():
     """The parabola through the largest sample of 200 points recovers the peak of a 200,000-point axis."""
-    prep = prepare(ROOT / "configs" / "study-roll-map.yaml")
+    prep = prepare(ROOT / "configs" / "studies" / "roll-map.yaml")
     task = {"kind": "predict", "fmax_Hz": 20.0, "frequencies": 200}
     out = predict_point(prep.base, "t", prep.setup, task, {"values": {}, "seed": [0]})
     cfg, mc, arr, p = point_setup(prep.base, prep.setup, {})
@@ -87,7 +87,7 @@ def test_transmissibility_peaks_against_a_dense_axis():
 
 def test_pressure_and_gas_volume_act_only_through_the_gas_stiffness():
     """K_g = n p_m²/(V_0 p_0): two points with the same p_m²/V_0 have the same modes and peaks."""
-    prep = prepare(ROOT / "configs" / "study-roll-map.yaml")
+    prep = prepare(ROOT / "configs" / "studies" / "roll-map.yaml")
     task = {"kind": "predict", "fmax_Hz": 20.0, "frequencies": 200}
     p1, v1 = 12e5, 160e-6
     p2 = 2.0**0.5 * (p1 + P_ATM) - P_ATM  # (p_m)² doubled with V_0 doubled

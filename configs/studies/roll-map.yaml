@@ -1,8 +1,8 @@
-# his study configs/study-roll-map.yaml --out results/study/roll-map
+# his study configs/studies/roll-map.yaml --out results/study/roll-map
 # The anti-oppositional roll mode of the UTS rig (mass config 4) over mean pressure x effective gas volume:
 # 21 x 17 = 357 points of `his predict` (modes, transmissibility peaks, quasi-static stiffness).
 name: AO roll mode over mean pressure and gas volume
-config: uts-halfcar.yaml
+config: ../uts-halfcar.yaml
 setup: {mass_config: 4, arrangement: anti-oppositional}
 design:
   grid:
