@@ -7,8 +7,10 @@ import pytest
 from scipy.integrate import quad
 
 from hiscli.config import load_config
+from hiscli.effects.coulomb_friction import coulomb_df
+from hiscli.effects.valve_nonlinearity import saturation_df, valve_df
 from hiscli.model import halfcar_from_config
-from hiscli.model.describing import coulomb_df, gas_law_df, saturation_df, valve_df
+from hiscli.model.describing import gas_law_df
 from hiscli.units import hz_to_rad
 
 OMEGA = hz_to_rad(np.arange(0.5, 20.01, 0.25))

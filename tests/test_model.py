@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from hiscli.config import load_config
+from hiscli.effects.base import FDElement
+from hiscli.effects.top_mount_compliance import Mount
 from hiscli.model import halfcar_from_config
-from hiscli.model.halfcar import TopMount
 from hiscli.units import P_ATM, hz_to_rad, rad_to_hz
 
 BAR = 1e5
@@ -166,13 +167,13 @@ def test_stiff_top_mount_reproduces_the_nominal_model(cfg):
     from dataclasses import replace
 
     hc = halfcar_from_config(cfg, 4, "anti-oppositional", 20 * BAR)
-    stiff = replace(hc, top_mount=TopMount(stiffness=1e13))
+    stiff = replace(hc, elements=(FDElement(strut_mount=Mount(stiffness=1e13).dynamic_stiffness),))
     omega = hz_to_rad(np.linspace(0.5, 20, 50))
     np.testing.assert_allclose(stiff.transmissibility(omega).magnitudes(),
                                hc.transmissibility(omega).magnitudes(), rtol=1e-5)
     # a soft mount in series with the gas spring lowers roll; in series with the valves it cuts
     # their damping of wheel hop
-    soft = replace(hc, top_mount=TopMount(stiffness=2e5))
+    soft = replace(hc, elements=(FDElement(strut_mount=Mount(stiffness=2e5).dynamic_stiffness),))
     assert soft.modes()["roll"].omega_n < 0.98 * hc.modes()["roll"].omega_n
     assert soft.modes()["wheel_hop_in_phase"].zeta < 0.9 * hc.modes()["wheel_hop_in_phase"].zeta
 

@@ -9,6 +9,8 @@ from pathlib import Path
 import click
 
 from hiscli.cli.common import config_argument, echo, load, parse_pressure, set_option
+from hiscli.effects.registry import effects as registered_effects
+from hiscli.effects.registry import nearest
 from hiscli.errors import InputError
 from hiscli.io.recording import write_recording
 from hiscli.report.provenance import jsonable, sha256_file
@@ -16,13 +18,17 @@ from hiscli.units import parse_quantity
 
 
 def parse_effects(items) -> dict:
-    """`name:param=value[,param=value]` (repeatable) -> {name: {param: value}}; values keep their units."""
+    """`name:param=value[,param=value]` (repeatable) -> {name: {param: value}}; values keep their units.
+    Names are those of the effect registry (built-ins and plug-ins); the values are validated later."""
     out: dict = {}
+    known = registered_effects()
     for item in items:
         name, sep, rest = item.partition(":")
         name = name.strip()
         if not name:
             raise InputError("--effect", f"{item!r}: expected name:param=value")
+        if name not in known:
+            raise InputError("--effect", f"unknown effect {name!r}{nearest(name)}")
         params = out.setdefault(name, {})
         for part in filter(None, (p.strip() for p in rest.split(","))) if sep else ():
             key, eq, value = part.partition("=")
@@ -30,6 +36,11 @@ def parse_effects(items) -> dict:
                 raise InputError("--effect", f"{item!r}: expected name:param=value")
             params[key.strip()] = value.strip()
     return out
+
+
+def effects_help() -> str:
+    """The registered effects and their parameters, for --help."""
+    return "; ".join(f"{n}: {', '.join(e.schema.model_fields)}" for n, e in registered_effects().items())
 
 
 def truth_path(h5: Path) -> Path:
@@ -45,7 +56,7 @@ def truth_path(h5: Path) -> Path:
               default=None, help="HIS arrangement (default: the config's).")
 @click.option("--pressure", default=None, metavar="P", help='Mean pressure, gauge ("20 bar").')
 @click.option("--effect", "effects", multiple=True, metavar="NAME:PARAM=VALUE[,...]",
-              help='Hide an effect in the data, e.g. --effect "top_mount_compliance:stiffness=2e5".')
+              help=f"Hide an effect in the data (repeatable). Effects (parameters): {effects_help()}.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise and the pushes.")
 @click.option("--sample-rate", type=float, default=500.0, show_default=True, help="Sampling rate (Hz).")
 @click.option("--noise", default="0.02", show_default=True,

@@ -12,63 +12,34 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-from hiscli.units import MAX_PRESSURE, P_ATM, parse_quantity
-
-
-def _q(dimension: str):
-    return BeforeValidator(lambda v: parse_quantity(v, dimension))
-
-
-def _positive(v: float) -> float:
-    if not v > 0:
-        raise ValueError(f"must be positive, got {v:g}")
-    return v
-
-
-def _nonnegative(v: float) -> float:
-    if v < 0:
-        raise ValueError(f"must not be negative, got {v:g}")
-    return v
-
-
-def _within(lo: float, hi: float, unit: str):
-    """A plausibility range for a rig of this kind: outside it the model is meaningless (and may fail)."""
-
-    def check(v: float) -> float:
-        if not lo <= v <= hi:
-            u = f" {unit}" if unit else ""
-            raise ValueError(f"{v:g}{u} is outside the plausible range [{lo:g}, {hi:g}]{u}")
-        return v
-
-    return AfterValidator(check)
-
-
-Pos = AfterValidator(_positive)
-NonNeg = AfterValidator(_nonnegative)
-
-Length = Annotated[float, _q("length"), Pos, _within(1e-3, 100.0, "m")]
-Bore = Annotated[float, _q("length"), Pos, _within(1e-4, 1.0, "m")]
-Volume = Annotated[float, _q("volume"), Pos, _within(1e-9, 1.0, "m^3")]
-VolumeNonNeg = Annotated[float, _q("volume"), NonNeg, _within(0.0, 1.0, "m^3")]
-Mass = Annotated[float, _q("mass"), Pos, _within(1e-2, 1e6, "kg")]
-Inertia = Annotated[float, _q("inertia"), Pos, _within(1e-3, 1e6, "kg m^2")]
-Stiffness = Annotated[float, _q("stiffness"), Pos, _within(1.0, 1e10, "N/m")]
-Damping = Annotated[float, _q("damping"), NonNeg, _within(0.0, 1e7, "N s/m")]
-Pressure = Annotated[float, _q("pressure"), _within(-P_ATM, MAX_PRESSURE, "Pa")]
-BulkModulus = Annotated[float, _q("pressure"), Pos, _within(1e5, 1e11, "Pa")]
-Density = Annotated[float, _q("density"), Pos, _within(100.0, 3e4, "kg/m^3")]
-Viscosity = Annotated[float, _q("viscosity"), Pos, _within(1e-6, 100.0, "Pa s")]
-LossCoefficient = Annotated[float, _q("loss_coefficient"), NonNeg, _within(0.0, 1e14, "kg/s/m^4")]
-Dimensionless = Annotated[float, _q("dimensionless")]
+from hiscli.config.quantities import (  # noqa: F401  (re-exported: the schema's quantity types)
+    Bore,
+    BulkModulus,
+    Damping,
+    Density,
+    Dimensionless,
+    Inertia,
+    Length,
+    LossCoefficient,
+    Mass,
+    NonNeg,
+    Pos,
+    Pressure,
+    Stiffness,
+    Strict,
+    Viscosity,
+    Volume,
+    VolumeNonNeg,
+    _q,
+    _within,
+)
+from hiscli.effects.registry import effects_model
+from hiscli.units import P_ATM
 
 Arrangement = Literal["anti-oppositional", "anti-synchronous", "none"]
 LineModel = Literal["distributed", "linear_friction", "lumped", "rl"]
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=False, validate_assignment=False)
 
 
 class LeftRight(Strict):
@@ -225,47 +196,8 @@ class Hydraulics(Strict):
         return self
 
 
-class Effects(Strict):
-    """Optional physics beyond the nominal model (specs/effects.md).  Absent means null."""
-
-    top_mount_compliance: TopMount | None = None
-    valve_nonlinearity: ValveNonlinearity | None = None
-    coulomb_friction: CoulombFriction | None = None
-    gas_polytropic: GasPolytropic | None = None
-    fluid_compliance: FluidCompliance | None = None
-
-
-class TopMount(Strict):
-    stiffness: Stiffness
-    damping: Damping = 0.0
-    loss_factor: Annotated[float, _q("dimensionless"), NonNeg, _within(0.0, 10.0, "")] = 0.0
-
-
-class ValveNonlinearity(Strict):
-    knee_flow: Annotated[float, _q("flow"), Pos, _within(1e-9, 1.0, "m^3/s")]
-    slope_ratio: Annotated[float, _q("dimensionless"), Pos]
-
-    @model_validator(mode="after")
-    def _check(self):
-        if self.slope_ratio > 1:
-            raise ValueError(f"slope_ratio {self.slope_ratio:g} must be in (0, 1]")
-        return self
-
-
-class CoulombFriction(Strict):
-    force: Annotated[float, _q("force"), NonNeg, _within(0.0, 1e5, "N")]
-
-
-class GasPolytropic(Strict):
-    n: Annotated[float, _q("dimensionless"), Pos, _within(1.0, 1.67, "")]
-    thermal_time_constant: Annotated[float, _q("time"), Pos, _within(1e-4, 1e4, "s")] | None = None
-
-
-class FluidCompliance(Strict):
-    bulk_modulus: BulkModulus
-
-
-Effects.model_rebuild()
+# one optional field per registered effect (built-ins and plug-ins): hiscli.effects.registry
+Effects = effects_model()
 
 
 class RigConfig(Strict):

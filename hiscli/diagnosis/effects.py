@@ -1,124 +1,26 @@
 """The library of candidate effects (specs/effects.md), kept apart from the selector that chooses.
 
-Each candidate names an effect of the config's `effects:` block, its free parameters with bounds and
-null values, and how fitted values become the effect's parameters.  Parameters are written so that
-"absent" is a value inside or on the edge of the range (a compliance of 0, a force of 0, a slope ratio
-of 1, the assumed polytropic index), and the null reproduces the nominal model exactly.  The frequency-
-domain model embeds each where it acts (hiscli.model): the mount in series with each strut, the valve
-law in each valve and friction across each strut as describing functions, the gas index in each
-accumulator, the compliance in every line and chamber.
+Each effect of the registry (hiscli.effects: the built-ins and any plug-in of entry-point group
+`hiscli.effects`) brings its candidate: its free parameters with bounds and null values, the grid of its
+alt-only parameters for screening, and how fitted values become the effect's config parameters.
+Parameters are written so that "absent" is a value inside or on the edge of the range (a compliance of
+0, a force of 0, a slope ratio of 1, the assumed polytropic index), the null reproduces the nominal model
+exactly, and every value inside the bounds maps to a config the validator accepts (near-null values map
+to the null).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-
 from hiscli.config.schema import RigConfig
+from hiscli.effects.base import Candidate, CandidateParam
+from hiscli.effects.registry import effects
 
-# A valve whose knee sits below ~14 mm/s of piston speed (1e-5 m³/s on the rig's 30 mm bore) is not a
-# bleed → blow-off valve but a dry-friction element in disguise: the bound keeps the two identifiable.
-KNEE_MIN = 1e-5
-
-
-@dataclass(frozen=True)
-class CandidateParam:
-    name: str
-    null: float
-    lower: float
-    upper: float
-    scale: float
-    start: float  # where a fit starts (a modest strength, so the gradient is informative)
-    unit: str = ""
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """One named effect with its parameters and how they enter the config."""
-
-    name: str
-    params: tuple[CandidateParam, ...]
-    to_effect: Callable[[dict[str, float]], dict | None]  # fitted values -> effect params (None: absent)
-    where: str  # where it acts, in words
-    signature: str  # what it does to the data, in words
-
-    @property
-    def param_names(self) -> list[str]:
-        return [p.name for p in self.params]
-
-    def null_values(self) -> dict[str, float]:
-        return {p.name: p.null for p in self.params}
-
-    def is_null(self, values: dict[str, float], rtol: float = 1e-6) -> bool:
-        return all(abs(values[p.name] - p.null) <= rtol * p.scale for p in self.params)
-
-
-def _top_mount(v):
-    c = v["compliance"]
-    return None if c <= 0 else {"stiffness": 1.0 / c}
-
-
-def _valve(v):
-    return None if v["slope_ratio"] >= 1.0 else {"knee_flow": v["knee_flow"], "slope_ratio": v["slope_ratio"]}
-
-
-def _friction(v):
-    return None if v["force"] <= 0 else {"force": v["force"]}
-
-
-def _fluid(v):
-    x = v["compliance"]
-    return None if x <= 0 else {"bulk_modulus": 1.0 / x}
+__all__ = ["Candidate", "CandidateParam", "library", "with_effects"]
 
 
 def library(cfg: RigConfig) -> list[Candidate]:
-    """The five effects of specs/effects.md, parametrised for fitting."""
-    n0 = cfg.hydraulics.accumulator.polytropic_index
-
-    def gas(v):
-        return None if abs(v["n"] - n0) < 1e-12 else {"n": v["n"]}
-
-    return [
-        Candidate(
-            "top_mount_compliance",
-            (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N"),),
-            _top_mount,
-            "rubber mount in series between each rod and the sprung mass",
-            "amplitude-independent; softens the gas spring's path (roll in AO, bounce in AS) and "
-            "detunes the valves' damping of wheel hop",
-        ),
-        Candidate(
-            "valve_nonlinearity",
-            (
-                CandidateParam("knee_flow", 1e-4, KNEE_MIN, 1e-3, 1e-4, 1e-4, "m^3/s"),
-                CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, ""),
-            ),
-            _valve,
-            "cylinder damper valves (bleed → blow-off past a knee flow)",
-            "damping falls at high flow: wheel-hop and resonant peaks rise with amplitude",
-        ),
-        Candidate(
-            "coulomb_friction",
-            (CandidateParam("force", 0.0, 0.0, 500.0, 10.0, 2.0, "N"),),
-            _friction,
-            "dry friction across each strut (seals)",
-            "damping grows as amplitude falls; odd harmonics; decays lose amplitude linearly",
-        ),
-        Candidate(
-            "gas_polytropic",
-            (CandidateParam("n", n0, 1.0, 1.67, 0.1, n0 - 0.05, ""),),
-            gas,
-            "accumulator gas process (heat transfer)",
-            "amplitude-independent shift of the gas-spring modes (AO roll, AS bounce)",
-        ),
-        Candidate(
-            "fluid_compliance",
-            (CandidateParam("compliance", 0.0, 0.0, 1e-8, 1e-9, 1e-9, "1/Pa"),),
-            _fluid,
-            "every line and chamber (entrained air, hose walls)",
-            "broadband softening of the hydraulic stiffness",
-        ),
-    ]
+    """Every registered effect's candidate, in registry order (the five of specs/effects.md first)."""
+    return [eff.candidate(cfg) for eff in effects().values()]
 
 
 def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | None = None) -> RigConfig:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from hiscli.config.schema import Hose, Pipe, RigConfig, Valve
+from hiscli.effects.base import FDElement
+from hiscli.effects.registry import effects as registered_effects
 from hiscli.errors import InputError
-from hiscli.model.halfcar import HalfCar, TopMount
+from hiscli.model.halfcar import HalfCar
 from hiscli.model.hydraulics import FluidProps
 from hiscli.model.mechanics import Mechanics, chamber_areas
 from hiscli.model.system import AccumulatorSpec, HydraulicSystem, LineSpec, ValveSpec
@@ -35,10 +37,24 @@ def mechanics_from_config(cfg: RigConfig, mass_config: int, with_hydraulics: boo
     )
 
 
+def fd_elements(cfg: RigConfig) -> tuple[FDElement, ...]:
+    """The frequency-domain elements of the effects the config holds, in registry order."""
+    out = []
+    for name, eff in registered_effects().items():
+        params = getattr(cfg.effects, name, None)
+        if params is not None:
+            el = eff.fd_element(params, cfg)
+            if el is not None:
+                out.append(el)
+    return tuple(out)
+
+
 def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: float,
-                           pressure_source: str = "--pressure") -> HydraulicSystem:
+                           pressure_source: str = "--pressure",
+                           elements: tuple[FDElement, ...] | None = None) -> HydraulicSystem:
     """The two circuits at `mean_pressure` (gauge Pa); `pressure_source` (the option or the recording that
-    gave it) is named when the pressure is at or below the precharge."""
+    gave it) is named when the pressure is at or below the precharge.  The effects' `hydraulics` hooks
+    (`elements`, default: the config's) are applied in turn."""
     h = cfg.hydraulics
     acc = h.accumulator
     if mean_pressure <= acc.precharge:
@@ -59,22 +75,18 @@ def hydraulics_from_config(cfg: RigConfig, arrangement: str, mean_pressure: floa
     circuits = {k: (tuple(map(spec, b.left)), tuple(map(spec, b.right))) for k, b in h.circuits.items()}
     areas = chamber_areas(h.cylinder.bore, h.cylinder.rod)
     volumes = h.cylinder.dead_volume + areas * h.cylinder.stroke / 2.0
-    fx = cfg.effects
-    n = acc.polytropic_index
-    tau = None
-    if fx.gas_polytropic is not None:
-        n, tau = fx.gas_polytropic.n, fx.gas_polytropic.thermal_time_constant
     valve_loss = h.components[acc.valve].loss_coefficient if acc.valve else 0.0
     accumulator = AccumulatorSpec(
         gas_volume=acc.gas_volume, precharge_abs=gauge_to_absolute(acc.precharge),
-        mean_pressure_abs=gauge_to_absolute(mean_pressure), polytropic_index=n,
-        thermal_time_constant=tau, valve_loss=valve_loss,
+        mean_pressure_abs=gauge_to_absolute(mean_pressure),
+        polytropic_index=acc.polytropic_index, valve_loss=valve_loss,
     )
     system = HydraulicSystem(fluid=fluid, areas=areas, chamber_volumes=np.asarray(volumes, dtype=float),
                              arrangement=arrangement, circuits=circuits, accumulator=accumulator,
                              line_model=h.line_model, segments=h.lumped_segments)
-    if fx.fluid_compliance is not None:
-        system = system.with_effective_bulk_modulus(fx.fluid_compliance.bulk_modulus)
+    for el in fd_elements(cfg) if elements is None else elements:
+        if el.hydraulics is not None:
+            system = el.hydraulics(system)
     return system
 
 
@@ -86,13 +98,7 @@ def halfcar_from_config(cfg: RigConfig, mass_config: int, arrangement: str | Non
     p = cfg.hydraulics.mean_pressure if mean_pressure is None else mean_pressure
     with_h = arrangement != "none"
     mech = mechanics_from_config(cfg, mass_config, with_hydraulics=with_h)
-    hyd = hydraulics_from_config(cfg, arrangement, p, pressure_source) if with_h else None
-    tm = cfg.effects.top_mount_compliance
-    mount = TopMount(tm.stiffness, tm.damping, tm.loss_factor) if tm is not None else None
-    vn = cfg.effects.valve_nonlinearity
-    valve_law = (vn.knee_flow, vn.slope_ratio) if vn is not None and vn.slope_ratio < 1 else None
-    cf = cfg.effects.coulomb_friction
-    friction = cf.force if cf is not None else 0.0
+    elements = fd_elements(cfg)
+    hyd = hydraulics_from_config(cfg, arrangement, p, pressure_source, elements) if with_h else None
     label = {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": p if with_h else 0.0}
-    return HalfCar(mech=mech, hyd=hyd, top_mount=mount, valve_law=valve_law, friction_force=friction,
-                   label=label)
+    return HalfCar(mech=mech, hyd=hyd, elements=elements, label=label)

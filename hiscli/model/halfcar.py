@@ -6,8 +6,13 @@ The cylinders act on their compressions c = E y (E = [[1, 0, −1, −b], [0, 1,
 flows are q = A S ċ with S mapping compressions to chambers 1–4 (annulus −, bore +).  The hydraulic
 dynamic stiffness on c is K_c(s) = s Sᵀ A Z(s) A S, so D2 = S E and C'(s) = Eᵀ Sᵀ A Z A S E.
 
-Rubber top mounts (effect `top_mount_compliance`) put a massless node between each rod and the
-body; the node is condensed out at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy.
+Effects (hiscli.effects) enter through the elements' hook points (hiscli.effects.base.FDElement):
+- a series strut mount puts a massless node between each rod and the body; the node is condensed out
+  at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy;
+- a chamber admittance Y(s) (flows f = Y p leaving the chambers besides the circuits, p = Z (q − f))
+  replaces the chamber impedance by Z' = (I + Z Y)⁻¹ Z;
+- describing functions of the cylinder valves (k_v multipliers) and of the struts (equivalent viscous
+  dampers) are iterated to a fixed point with the gas law's (`response`).
 
 The rig drives the left wheel by displacement, so its transmissibilities solve the remaining three
 rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.
@@ -30,6 +35,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from hiscli.effects.base import FDElement
     from hiscli.model.modes import ModalResult
 
 
@@ -48,27 +54,46 @@ S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 
 
 @dataclass(frozen=True)
-class TopMount:
-    """Rubber top mount per strut: complex stiffness k (1 + jη) + s c."""
-
-    stiffness: float
-    damping: float = 0.0
-    loss_factor: float = 0.0
-
-    def dynamic_stiffness(self, s: np.ndarray) -> np.ndarray:
-        return self.stiffness * (1.0 + 1j * self.loss_factor) + s * self.damping
-
-
-@dataclass(frozen=True)
 class HalfCar:
     """The linear frequency-domain model of one rig setup."""
 
     mech: Mechanics
     hyd: HydraulicSystem | None
-    top_mount: TopMount | None = None
-    valve_law: tuple[float, float] | None = None  # (knee_flow, slope_ratio) of valve_nonlinearity
-    friction_force: float = 0.0  # coulomb_friction per strut, N
+    elements: tuple[FDElement, ...] = ()  # the effects' frequency-domain elements
     label: dict = field(default_factory=dict)
+
+    # --- the effects' hooks ------------------------------------------------------------------
+    def _hooks(self, kind: str) -> list:
+        return [getattr(e, kind) for e in self.elements if getattr(e, kind) is not None]
+
+    @property
+    def has_valve_df(self) -> bool:
+        return bool(self._hooks("valve_df"))
+
+    @property
+    def has_strut_df(self) -> bool:
+        return bool(self._hooks("strut_df"))
+
+    def mount_stiffness(self, s: np.ndarray) -> np.ndarray | None:
+        """Dynamic stiffness (n,) of what sits in series between each rod and the body (None: nothing);
+        several mounts combine in series."""
+        ks = [f(s) for f in self._hooks("strut_mount")]
+        if not ks:
+            return None
+        return ks[0] if len(ks) == 1 else 1.0 / sum(1.0 / k for k in ks)
+
+    def chamber_admittance(self, s: np.ndarray) -> np.ndarray | None:
+        """Y(s) (n, 4, 4) of the effects' flows between/out of chambers (None: none)."""
+        ys = [f(s, self.hyd) for f in self._hooks("chamber_admittance")]
+        return sum(ys) if ys else None
+
+    def chamber_impedance(self, s: np.ndarray) -> np.ndarray:
+        """Z'(s) (n, 4, 4): chamber pressures from piston outflows, with the chamber admittances."""
+        Z = self.hyd.impedance(s)
+        Y = self.chamber_admittance(s)
+        if Y is None:
+            return Z
+        return np.linalg.solve(np.eye(4) + Z @ Y, Z)
 
     # --- matrices of the paper ---------------------------------------------------------------
     @property
@@ -93,7 +118,7 @@ class HalfCar:
 
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
         """C'(s) = −D1 A Z(s) A D2 (n, 4, 4), force per velocity (without top mounts)."""
-        Z = self.hyd.impedance(s)
+        Z = self.chamber_impedance(s)
         return congruence(Z, -(self.D1 @ self.A).T, self.A @ self.D2)
 
     def strut_stiffness(self, s: np.ndarray) -> np.ndarray:
@@ -101,7 +126,7 @@ class HalfCar:
         s = np.asarray(s, dtype=complex)
         if self.hyd is None:
             return np.zeros(s.shape + (2, 2), dtype=complex)
-        Z = self.hyd.impedance(s)
+        Z = self.chamber_impedance(s)
         return s[:, None, None] * congruence(Z, self.A @ S_CHAMBERS)
 
     def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
@@ -125,10 +150,11 @@ class HalfCar:
         if self.hyd is None:
             return B, P
         Kc = self.strut_stiffness(s)
-        if self.top_mount is None:
+        k_mount = self.mount_stiffness(s)
+        if k_mount is None:
             return B + congruence(Kc, E), P
         # extended coordinates: cylinders between wheels and mount nodes z, mounts between z and body
-        km = self.top_mount.dynamic_stiffness(s)[:, None, None] * np.eye(2)
+        km = np.broadcast_to(k_mount, s.shape)[:, None, None] * np.eye(2)
         W = E + np.array([[0, 0, 1.0, m.half_track], [0, 0, 1.0, -m.half_track]])  # wheels only
         Bdy = W - E  # body points: y_v ± bθ
         # c = W y − z,   mount deflection = z − Bdy y
@@ -170,14 +196,17 @@ class HalfCar:
         relaxation until the largest relative change is below `tol` at every frequency.  `start` (the
         `info` of a response of a nearby model on the same axis) warm-starts the iteration.
         """
-        from hiscli.model.describing import EPS_MAX, coulomb_df, gas_law_df, valve_df
+        from hiscli.model.describing import EPS_MAX, gas_law_df
 
         omega = np.asarray(omega, dtype=float).reshape(-1)
         s = 1j * omega
         y, P = self._solve_driven(s)
         info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
-        if amplitude is None or self.hyd is None and self.friction_force == 0:
+        valve_fns, strut_fns = self._hooks("valve_df"), self._hooks("strut_df")
+        has_valve, has_strut = bool(valve_fns), bool(strut_fns)
+        if amplitude is None or self.hyd is None and not has_strut:
             return Response(omega, y, self, info)
+        Y = self.chamber_admittance(s) if self.hyd is not None else None
         hyd = self.hyd
         n = omega.size
         names = ("A", "B")
@@ -187,9 +216,9 @@ class HalfCar:
         if start is not None and start.get("gas_scale") and len(start["gas_scale"]["A"]) == n:
             # warm start only the elements this model has (a linear valve keeps its scale of 1)
             gas = {k: v.copy() for k, v in start["gas_scale"].items()}
-            if self.valve_law is not None:
+            if has_valve:
                 valve = {k: v.copy() for k, v in start["valve_scale"].items()}
-            if self.friction_force:
+            if has_strut:
                 fric = start["strut_damping"].copy()
         model = self
         if hyd is not None:
@@ -197,31 +226,34 @@ class HalfCar:
         w = np.full(n, relax)  # per-frequency relaxation, halved where the iteration oscillates
         prev = np.full(n, np.inf)
         for it in range(1, max_iter + 1):
-            y, P = model._solve_driven(s, fric if self.friction_force else None)
+            y, P = model._solve_driven(s, fric if has_strut else None)
             new_valve, new_gas, eps_max = {}, {}, 0.0
             if hyd is not None:
                 c = np.einsum("nij,nj->ni", P, y) * amplitude  # cylinder compressions (complex, m)
                 q = (hyd.areas[None, :] * (c @ S_CHAMBERS.T)) * s[:, None]  # chamber outflows
+                if Y is not None:  # what the chamber admittances take leaves the circuits: q − Y p
+                    p_ch = np.einsum("nij,nj->ni", model.chamber_impedance(s), q)
+                    q = q - np.einsum("nij,nj->ni", Y, p_ch)
                 for name in names:
                     a, b = hyd.chambers(name)
                     flows = model.hyd.circuit_flows(s, name, q[:, a], q[:, b])
-                    if self.valve_law is not None:
-                        knee, ratio = self.valve_law
+                    if has_valve:
                         for side in ("left", "right"):
                             q_valve = np.abs(flows[f"{side}_valve"])
-                            new_valve[f"{name}.{side}"] = valve_df(q_valve, knee, ratio)
+                            dfs = [f(q_valve) for f in valve_fns]
+                            new_valve[f"{name}.{side}"] = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
                     e = np.abs(flows["accumulator"] / s) / hyd.accumulator.mean_volume
                     eps_max = max(eps_max, float(e.max()))
                     new_gas[name] = gas_law_df(e, hyd.accumulator.polytropic_index)
             new_fric = fric
-            if self.friction_force:
+            if has_strut:
                 delta = np.abs(np.einsum("ij,nj->ni", self.E, y)) * amplitude
-                new_fric = coulomb_df(self.friction_force, omega[:, None], delta)
+                new_fric = sum(f(omega[:, None], delta) for f in strut_fns)
             change = np.zeros(n)
             for d_old, d_new in ((valve, new_valve), (gas, new_gas)):
                 for k, v in d_new.items():
                     change = np.maximum(change, np.abs(v - d_old[k]) / np.abs(d_old[k]))
-            if self.friction_force:  # compared as φ = c/(c + c_ref) ∈ [0, 1): a stuck strut is φ → 1
+            if has_strut:  # compared as φ = c/(c + c_ref) ∈ [0, 1): a stuck strut is φ → 1
                 phi_old, phi_new = fric / (fric + C_REF), new_fric / (new_fric + C_REF)
                 change = np.maximum(change, np.max(np.abs(phi_new - phi_old), axis=1))
             w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
@@ -229,7 +261,7 @@ class HalfCar:
             for d_old, d_new in ((valve, new_valve), (gas, new_gas)):
                 for k, v in d_new.items():
                     d_old[k] = d_old[k] + w * (v - d_old[k])
-            if self.friction_force:
+            if has_strut:
                 phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
                 fric = C_REF * phi / (1.0 - phi)
             if hyd is not None:
@@ -237,7 +269,7 @@ class HalfCar:
             info.update(iterations=it, converged=change < tol)
             if np.all(change < tol):
                 break
-        y, P = model._solve_driven(s, fric if self.friction_force else None)
+        y, P = model._solve_driven(s, fric if has_strut else None)
         info.update(valve_scale=valve, gas_scale=gas, strut_damping=fric, max_gas_swing=eps_max,
                     gas_swing_valid=eps_max < EPS_MAX)
         return Response(omega, y, model, info)

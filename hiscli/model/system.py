@@ -13,7 +13,8 @@ anti-oppositional A = {1, 4}, B = {2, 3}; anti-synchronous A = {1, 3}, B = {2, 4
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,8 +52,8 @@ class AccumulatorSpec:
     precharge_abs: float
     mean_pressure_abs: float
     polytropic_index: float
-    thermal_time_constant: float | None = None
     valve_loss: float = 0.0
+    index_law: Callable[[np.ndarray], np.ndarray] | None = None  # s -> effective index (heat transfer)
 
     @property
     def mean_volume(self) -> float:
@@ -60,12 +61,8 @@ class AccumulatorSpec:
         return self.gas_volume * self.precharge_abs / self.mean_pressure_abs
 
     def index(self, s: np.ndarray) -> np.ndarray | float:
-        r"""Effective polytropic index.  With a thermal time constant τ the gas moves from
-        isothermal (1) to the index n with frequency: n(s) = (1 + sτ)/(1 + sτ/n)."""
-        if self.thermal_time_constant is None:
-            return self.polytropic_index
-        tau = self.thermal_time_constant
-        return (1.0 + s * tau) / (1.0 + s * tau / self.polytropic_index)
+        """Effective polytropic index: the constant n, or an effect's law n(s) (heat transfer)."""
+        return self.polytropic_index if self.index_law is None else self.index_law(s)
 
     def impedance(self, s: np.ndarray, gas_scale: np.ndarray | float = 1.0) -> np.ndarray:
         """Port impedance; `gas_scale` multiplies the gas stiffness (a describing function)."""
@@ -93,18 +90,6 @@ class HydraulicSystem:
 
     def chambers(self, circuit: str) -> tuple[int, int]:
         return ARRANGEMENTS[self.arrangement][circuit]
-
-    def with_effective_bulk_modulus(self, beta: float) -> HydraulicSystem:
-        """Every line and chamber at the effective bulk modulus β (effect `fluid_compliance`:
-        entrained air or wall compliance).  Incompressible `rl` lines become lumped π-sections so that
-        the compliance C = A l/β acts."""
-
-        def adjust(spec):
-            return replace(spec, bulk_modulus=beta) if isinstance(spec, LineSpec) else spec
-
-        circuits = {k: (tuple(map(adjust, l)), tuple(map(adjust, r))) for k, (l, r) in self.circuits.items()}
-        extra = {"line_model": "lumped", "line_friction": "linear"} if self.line_model == "rl" else {}
-        return replace(self, fluid=replace(self.fluid, bulk_modulus=beta), circuits=circuits, **extra)
 
     def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
         out = medium.chamber(self.chamber_volumes[chamber], name=f"chamber{chamber + 1}")

@@ -34,33 +34,31 @@ and the line inertance is an added mass through the kinematics: (M + Gᵀ L G) c
 mass matrix is constant).  The accumulator gas volume is V_c = V_m − Σ_{i∈c} (G c)_i, charged isothermally
 from the precharge, V_m = V_0 p_0/p_m (absolute), then p_gas = p_m (V_m/V)^n.
 
-Effects (specs/effects.md; absent = nominal exactly)
-----------------------------------------------------
-- top_mount_compliance: mount k, c (+ loss factor η as c_eq = η k/ω_ref) between z and the body point.  The
+Effects (hiscli.effects; absent = nominal exactly)
+--------------------------------------------------
+Each effect's `rig_law` (hiscli.effects.base.RigLaw) acts on these hook points of the rig:
+- series strut mount: k, c (+ loss factor η as c_eq = η k/ω_ref) between z and the body point.  The
   rod node is massless: it still has mass through the line inertance (Gᵀ L G), which keeps M regular;
   only if it would be singular is `RigOptions.mount_node_mass_fallback` added.
-- valve_nonlinearity: Δp_v(q) = k_v [r q + (1 − r) q_k sat_ε(q/q_k)], r = slope_ratio, q_k = knee_flow,
-  sat_ε(x) = [√((x+1)² + ε²) − √((x−1)² + ε²)]/(2/√(1+ε²)), a hyperbolic smooth clip to ±1, odd, with
-  sat_ε'(0) = 1 exactly (incremental k_v below the knee, r k_v above), ε = `valve_knee_smoothing`.
-- coulomb_friction: F tanh(δ̇/v_ε) opposing each strut's (cylinder's) relative velocity, and optionally
+- cylinder valve law: Δp_v(q) = r k_v q + (the effect's excess law), r its incremental slope ratio above
+  the knee; the linear part r k_v enters C, the excess is a nonlinear block on the piston flows.
+- dry friction: F tanh(δ̇/v_ε) opposing each strut's (cylinder's) relative velocity, and optionally
   F_g tanh(ẏ_w/v_ε) on each unsprung mass's guide bearings; v_ε = `friction_velocity`.
-- gas_polytropic: index n replaces the config's.  With a thermal time constant τ the gas temperature
-  ϑ = T/T_w − 1 (wall at the mean temperature T_w) obeys the gas energy equation with heat exchange,
-
-      ϑ̇ = −(n − 1)(1 + ϑ) V̇/V − (n/τ) ϑ,      p_gas = p_m (V_m/V)(1 + ϑ),
-
-  isothermal for slow motion, polytropic with index n for fast.  Linearised, the effective index is
-  n(s) = (1 + sτ)/(1 + sτ/n), the frequency-domain model's convention (τ is the constant-pressure thermal
-  time constant m c_p/(hA); the constant-volume one is τ/n).
-- fluid_compliance: one pressure node per branch at the middle of its lines (a T-section): compliance
-  C_i = V_i/β_e on the branch's fluid volume (lines + chamber dead volume), inertance and resistance split
-  L_i/2, R_i/2 on either side.  States: node pressures P_i and junction-side flows Q_i:
+- gas process: an index n replaces the config's; with a thermal time constant τ the gas temperature
+  ϑ = T/T_w − 1 (wall at the mean temperature T_w) is a state, ϑ̇ = (the effect's law) − (n/τ) ϑ, and
+  p_gas = p_m (V_m/V)(1 + ϑ).
+- line compliance (an effective bulk modulus β_e): one pressure node per branch at the middle of its lines
+  (a T-section): compliance C_i = V_i/β_e on the branch's fluid volume (lines + chamber dead volume),
+  inertance and resistance split L_i/2, R_i/2 on either side.  States: node pressures P_i and junction-side
+  flows Q_i:
 
       p_i = P_i + Δp_v(q_i) + (R_i/2) q_i + (L_i/2) q̇_i,     C_i Ṗ_i = q_i − Q_i,
       (L_i/2) Q̇_i = P_i − (R_i/2) Q_i − Δp_J,c,           V_c = V_m − Σ_{i∈c} [(G c)_i − C_i P_i].
 
   This adds fast modes (Helmholtz ω ≈ √(2/(L_i C_i)), valve time constant k_v C_i); the step is chosen from
   the linearisation (`max_stable_rate`), which makes low bulk moduli cheap and the oil's 1.5 GPa costly.
+- chamber bypasses: laminar flows Q_k = G_k (p_i − p_j) from chamber i to chamber j (a leak across a
+  piston seal, a bypass valve), see `_bypass` below.
 
 Form of the equations
 ---------------------
@@ -81,6 +79,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hiscli.config.schema import Effects, Hose, Pipe, RigConfig, Valve
+from hiscli.effects.base import RigLaw
+from hiscli.effects.registry import effects as registered_effects
+from hiscli.effects.registry import nearest
 from hiscli.errors import InputError
 from hiscli.units import P_ATM
 
@@ -150,6 +151,7 @@ class Setup:
     mean_pressure_abs: float = 0.0
     polytropic_index: float = 1.4
     thermal_time_constant: float | None = None
+    law: RigLaw = field(default_factory=RigLaw)  # the effects' laws, combined (not in the sidecar)
 
     @property
     def hydraulic(self) -> bool:
@@ -166,6 +168,8 @@ class Setup:
     def as_dict(self) -> dict:
         out = {}
         for k, v in asdict(self).items():
+            if k == "law":
+                continue
             if k == "effects":
                 v = self.effects.model_dump(mode="json", exclude_none=True)
             elif isinstance(v, np.ndarray):
@@ -188,17 +192,17 @@ def merge_effects(base: Effects, overrides: dict | None) -> Effects:
         return base
     from pydantic import ValidationError
 
-    known = Effects.model_fields
+    known = registered_effects()
     merged = base.model_dump(exclude_none=True)
     for name, params in overrides.items():
         if name not in known:
-            raise InputError("--effect", f"unknown effect {name!r} (known: {', '.join(known)})")
+            raise InputError("--effect", f"unknown effect {name!r}{nearest(name)}")
         if params is None:
             merged.pop(name, None)
             continue
         if not isinstance(params, dict):
             raise InputError("--effect", f"{name}: parameters must be a mapping, got {params!r}")
-        cls = known[name].annotation.__args__[0]  # TopMount | None -> TopMount
+        cls = known[name].schema
         for p in params:
             if p not in cls.model_fields:
                 raise InputError("--effect", f"{name}: unknown parameter {p!r} "
@@ -210,11 +214,42 @@ def merge_effects(base: Effects, overrides: dict | None) -> Effects:
         e = err.errors()[0]
         where = ".".join(str(x) for x in e["loc"])
         raise InputError("--effect", f"{where}: {e['msg']}") from None
-    gp = out.gas_polytropic
-    if gp is not None and not 1.0 <= gp.n <= 1.67:
-        raise InputError("--effect", f"gas_polytropic.n: {gp.n:g} outside [1, 1.67] "
-                         "(isothermal to monatomic)")
     return out
+
+
+def combine_laws(laws: dict[str, RigLaw]) -> RigLaw:
+    """The effects' rig laws on one set of hook points.  Friction forces add and bypasses accumulate; a
+    hook that holds one law (mount, valve law, gas process, bulk modulus) refuses a second."""
+    out: dict = {"strut_friction": 0.0, "chamber_bypass": ()}
+    owner: dict[str, str] = {}
+    single = {"mount": None, "valve_excess": None, "gas_index": None, "bulk_modulus": None}
+    tied = {"valve_excess": ("valve_slope",), "gas_index": ("gas_thermal_time_constant", "gas_thermal_law")}
+    for name, law in laws.items():
+        out["strut_friction"] += law.strut_friction
+        out["chamber_bypass"] += tuple(law.chamber_bypass)
+        for hook, empty in single.items():
+            if getattr(law, hook) is empty:
+                continue
+            if hook in owner:
+                raise InputError("--effect", f"{name} and {owner[hook]} both set the rig's "
+                                 f"{hook.split('_')[0]} law; combine them in one effect")
+            owner[hook] = name
+            out[hook] = getattr(law, hook)
+            for t in tied.get(hook, ()):
+                out[t] = getattr(law, t)
+    return RigLaw(**out)
+
+
+def effect_laws(cfg: RigConfig, fx: Effects, options: RigOptions) -> RigLaw:
+    """The rig laws of the effects in `fx`, combined."""
+    laws = {}
+    for name, eff in registered_effects().items():
+        params = getattr(fx, name, None)
+        if params is not None:
+            law = eff.rig_law(params, cfg, options)
+            if law is not None:
+                laws[name] = law
+    return combine_laws(laws)
 
 
 def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
@@ -229,6 +264,7 @@ def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = No
         raise InputError("--mass-config", f"mass config {mass_config} is not in the config "
                          f"(has {sorted(cfg.mass_configs)})")
     fx = merge_effects(cfg.effects, effects)
+    law = effect_laws(cfg, fx, opts)
     me, mc, h = cfg.mechanics, cfg.mass_configs[mass_config], cfg.hydraulics
     hyd = arrangement != "none"
     unsprung, sprung, inertia = me.unsprung_mass, mc.sprung_mass, mc.roll_inertia
@@ -245,7 +281,7 @@ def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = No
         suspension_damping=(me.suspension_damping.left, me.suspension_damping.right),
         tyre_stiffness=(me.tyre_stiffness.left, me.tyre_stiffness.right),
         tyre_damping=(me.tyre_damping.left, me.tyre_damping.right),
-        effects=fx, dampers_installed=dampers_installed,
+        effects=fx, dampers_installed=dampers_installed, law=law,
     )
     if not hyd:
         return s
@@ -258,7 +294,7 @@ def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = No
     a_a = np.pi * (h.cylinder.bore**2 - h.cylinder.rod**2) / 4.0
     s.areas = np.array([a_a, a_p, a_a, a_p])
     chamber_volume = h.cylinder.dead_volume + s.areas * h.cylinder.stroke / 2.0
-    beta = fx.fluid_compliance.bulk_modulus if fx.fluid_compliance is not None else None
+    beta = law.bulk_modulus
     R, L, V, kv = (np.zeros(4) for _ in range(4))
     for cname, (ia, ib) in ARRANGEMENTS[arrangement].items():
         branches = h.circuits[cname]
@@ -278,26 +314,21 @@ def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = No
     s.branch_volume = V + chamber_volume
     if beta is not None:
         if np.any(L <= 0):
-            raise InputError("--effect", "fluid_compliance needs at least one line in every branch")
+            raise InputError("--effect", "a line compliance (effective bulk modulus) needs at least one line "
+                             "in every branch")
         s.branch_compliance = s.branch_volume / beta
     s.accumulator_valve_loss = h.components[acc.valve].loss_coefficient if acc.valve else 0.0
     s.gas_volume_precharge = acc.gas_volume
     s.precharge_abs = acc.precharge + P_ATM
     s.mean_pressure_abs = p_mean + P_ATM
     s.polytropic_index = acc.polytropic_index
-    if fx.gas_polytropic is not None:
-        s.polytropic_index = fx.gas_polytropic.n
-        s.thermal_time_constant = fx.gas_polytropic.thermal_time_constant
+    if law.gas_index is not None:
+        s.polytropic_index = law.gas_index
+        s.thermal_time_constant = law.gas_thermal_time_constant
     return s
 
 
 # --- smooth nonlinear laws --------------------------------------------------------------------------
-
-
-def smooth_clip(x: np.ndarray, eps: float) -> np.ndarray:
-    """sat_ε(x): odd, smooth clip of x to about ±1, slope exactly 1 at 0; ε → 0 gives clip(x, −1, 1)."""
-    e2 = eps * eps
-    return (np.sqrt((x + 1.0) ** 2 + e2) - np.sqrt((x - 1.0) ** 2 + e2)) * (0.5 * np.sqrt(1.0 + e2))
 
 
 # --- the reduced Lur'e system -----------------------------------------------------------------------
@@ -421,11 +452,11 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     None the loss factor must be supplied per run through `make_rhs(mount_damping_extra=...)`.
     """
     opts = options or RigOptions()
-    s, fx = setup, setup.effects
+    s, law = setup, setup.law
     b = s.half_track
     hyd = s.hydraulic
-    mount = fx.top_mount_compliance if hyd else None
-    compl = hyd and fx.fluid_compliance is not None
+    mount = law.mount if hyd else None  # (k, c, η)
+    compl = hyd and law.bulk_modulus is not None
     thermal = hyd and s.thermal_time_constant is not None
 
     # coordinates
@@ -456,10 +487,11 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     mount_c = 0.0
     info: dict = {}
     if mount:
-        K += mount.stiffness * H.T @ H
-        mount_c = mount.damping
-        if mount.loss_factor > 0 and mount_loss_omega is not None:
-            mount_c += mount.loss_factor * mount.stiffness / mount_loss_omega
+        k_m, c_m, eta = mount
+        K += k_m * H.T @ H
+        mount_c = c_m
+        if eta > 0 and mount_loss_omega is not None:
+            mount_c += eta * k_m / mount_loss_omega
         C += mount_c * H.T @ H
 
     # extras: node pressures P (4), junction-side flows Q (4), gas temperatures (2)
@@ -487,8 +519,7 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
         G = np.diag(s.areas) @ S_CHAMBERS @ W  # (4, nc): piston outflows q = G ċ
         L_p = s.branch_inertance / 2.0 if compl else s.branch_inertance
         R_p = s.branch_resistance / 2.0 if compl else s.branch_resistance
-        vn = fx.valve_nonlinearity
-        r = vn.slope_ratio if vn is not None else 1.0
+        r = law.valve_slope if law.valve_excess is not None else 1.0
         Mc = Mc + G.T @ np.diag(L_p) @ G
         C = C + G.T @ np.diag(R_p + r * s.valve_loss) @ G
         chambers = s.circuit_chambers()
@@ -536,11 +567,11 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
             g_t[iT:iT + 2] = np.eye(2)
             gam_cols += [g_p, g_t]
             AX[iT:iT + 2, iT:iT + 2] = -(s.polytropic_index / s.thermal_time_constant) * np.eye(2)
-            blocks_spec.append((_gas_thermal(pm, Vm, s.polytropic_index), 6, 4))
+            blocks_spec.append((law.gas_thermal_law(pm, Vm, s.polytropic_index), 6, 4))
         else:
             gam_cols.append(g_p)
             blocks_spec.append((_gas_polytropic(pm, s.polytropic_index), 2, 2))
-        if vn is not None and r < 1.0:
+        if law.valve_excess is not None and r < 1.0:
             q_rows = np.zeros((4, n))
             q_rows[:, vel] = G
             arg_rows.append(q_rows)
@@ -548,11 +579,9 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
             g_v = np.zeros((n, 4))
             g_v[vel] = -G.T
             gam_cols.append(g_v)
-            blocks_spec.append((_valve_excess(s.valve_loss * (1.0 - r), vn.knee_flow,
-                                              opts.valve_knee_smoothing), 4, 4))
+            blocks_spec.append((law.valve_excess(s.valve_loss * (1.0 - r)), 4, 4))
 
-    fr = fx.coulomb_friction
-    f_strut = fr.force if fr is not None else 0.0
+    f_strut = law.strut_friction
     if f_strut > 0 or opts.guide_friction_force > 0:
         rows = np.zeros((4, n))
         rows[:2, vel] = W  # strut relative velocities δ̇
@@ -626,21 +655,6 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
 def _gas_polytropic(pm: float, n: float):
     def fn(w):  # w = V/V_m
         return pm * (w ** (-n) - 1.0)
-
-    return fn
-
-
-def _gas_thermal(pm: float, vm: float, n: float):
-    def fn(a):  # a = [w (2), ϑ (2), ṅ (2)] -> [Δp_gas (2), −(n−1)(1+ϑ) V̇/V (2)]
-        w, th, nd = a[..., :2], 1.0 + a[..., 2:4], a[..., 4:6]
-        return np.concatenate([pm * (th / w - 1.0), ((n - 1.0) / vm) * th * nd / w], axis=-1)
-
-    return fn
-
-
-def _valve_excess(k_excess: np.ndarray, knee: float, eps: float):
-    def fn(q):  # the part of Δp_v beyond r k_v q: k_v (1 − r) q_k sat_ε(q/q_k)
-        return (k_excess * knee) * smooth_clip(q * (1.0 / knee), eps)
 
     return fn
 

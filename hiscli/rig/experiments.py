@@ -78,10 +78,10 @@ def _add_noise(data: np.ndarray, std: dict[str, float], rng: np.random.Generator
 
 def _settle_rate(setup: Setup, options: RigOptions, prescribe: bool, mount_omega: float) -> float:
     """Slowest decay rate σ_min (1/s) of the linearised system without friction, valves at r·k_v."""
-    fx = setup.effects
-    vn = fx.valve_nonlinearity
-    lin = replace(setup, effects=fx.model_copy(update={"coulomb_friction": None, "valve_nonlinearity": None}),
-                  valve_loss=setup.valve_loss * (vn.slope_ratio if vn is not None else 1.0))
+    law = setup.law
+    r = law.valve_slope if law.valve_excess is not None else 1.0
+    lin = replace(setup, law=replace(law, strut_friction=0.0, valve_excess=None, valve_slope=1.0),
+                  valve_loss=setup.valve_loss * r)
     sysl = build_system(lin, replace(options, guide_friction_force=0.0), prescribe_left_wheel=prescribe,
                         mount_loss_omega=mount_omega)
     ev = np.linalg.eigvals(sysl.jacobian())
@@ -266,11 +266,11 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
         raise InputError("--amplitude", f"amplitude must be positive, got {amplitude:g}")
     setup = resolve_setup(cfg, mass_config, arrangement, mean_pressure, effects, dampers_installed, opts)
     omega = 2.0 * np.pi * freqs
-    tm = setup.effects.top_mount_compliance if setup.hydraulic else None
-    per_step_loss = tm is not None and tm.loss_factor > 0 and opts.mount_loss_reference_hz is None
+    tm = setup.law.mount if setup.hydraulic else None  # (k, c, η)
+    per_step_loss = tm is not None and tm[2] > 0 and opts.mount_loss_reference_hz is None
     omega_ref = None if per_step_loss else 2.0 * math.pi * (opts.mount_loss_reference_hz or 3.0)
     system = build_system(setup, opts, prescribe_left_wheel=True, mount_loss_omega=omega_ref)
-    cb = tm.loss_factor * tm.stiffness / omega if per_step_loss else None
+    cb = tm[2] * tm[0] / omega if per_step_loss else None
     std = _noise_std(noise_std)
     rng = np.random.default_rng(seed)
 
