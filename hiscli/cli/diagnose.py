@@ -23,6 +23,16 @@ def _candidate(score, lib) -> dict:
     return d
 
 
+def _effects(diag) -> dict:
+    """Named effects -> their parameters (specs/effects.md); an instrument's params carry its channel.
+    A second fault of the same kind (another channel) is keyed `name:channel`."""
+    lib, state, out = diag.selection["library"], diag.selection["state"], {}
+    for n in diag.named:
+        name = getattr(lib[n], "effect", n)
+        out[name if name not in out else n] = lib[n].to_effect(state.effects[n])
+    return out
+
+
 def _updated_config(config: Path, overrides, diag) -> dict:
     """The input config (as written, with the --set overrides) plus the fitted k_v and named effects."""
     from hiscli.config import apply_overrides
@@ -34,10 +44,13 @@ def _updated_config(config: Path, overrides, diag) -> dict:
     for name in cylinder_valves(cfg):
         data["hydraulics"]["components"][name]["loss_coefficient"] = float(state.k_v)
     effects = data.get("effects") or {}
+    rig = cfg.effects.model_dump(exclude_none=True)
     for name in diag.named:
-        effects[name] = cfg.effects.model_dump(exclude_none=True)[name]
+        if name in rig:  # the measurement chain's faults are not rig config
+            effects[name] = rig[name]
     data["effects"] = effects
-    data["name"] = f"{data.get('name', 'rig')} (diagnosed: {', '.join(diag.named) or 'no effect named'})"
+    named = ", ".join(diag.named_effects) or "no effect named"
+    data["name"] = f"{data.get('name', 'rig')} (diagnosed: {named})"
     return data
 
 
@@ -48,22 +61,25 @@ def _updated_config(config: Path, overrides, diag) -> dict:
 @set_option
 @out_option("results/diagnose")
 def command(config, recordings, fmax, overrides, out, force):
-    """Diagnose what the model misses: outcome named, ambiguous, unexplained or none.
+    """Diagnose what the model misses: outcome named, partial, ambiguous, unexplained or none.
 
     RECORDINGS are stepped-sine sweeps (HDF5 or transmissibility CSVs with an amplitude_m line), at
     several pressures or arrangements, and optionally free decays.  The baseline (k_v fitted; the gas
     law as a describing function at the drive amplitude) is compared with the data; candidate effects
-    (top_mount_compliance, valve_nonlinearity, coulomb_friction, gas_polytropic, fluid_compliance) are
-    screened, refitted with k_v and scored on whole sweeps held out from the fit.  Writes report.md,
-    residual maps before and after, overlays, the candidate table, config_out.yaml (the rig config with
-    the named effects: `his predict` with it reproduces the augmented curves) and summary.json.
+    (the rig effects of the library, and the measurement chain per channel: sensor_gain, sensor_delay,
+    sensor_offset_error) are screened, refitted with k_v and scored on whole sweeps held out from the
+    fit.  `partial`: effects were named but the held-out gap stays; `remainder` says where it sits.
+    Writes report.md, residual maps before and after, overlays, the candidate table, config_out.yaml
+    (the rig config with the named effects: `his predict` with it reproduces the augmented curves) and
+    summary.json.
 
     \b
     Examples:
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out results/diag-nominal
     """
-    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.diagnostics import describe_remainder
+    from hiscli.diagnosis.selection import GAP_RED_CHI2
     from hiscli.diagnosis.workflow import run_diagnosis
     from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
 
@@ -83,13 +99,15 @@ def command(config, recordings, fmax, overrides, out, force):
     s = diag.selection
     with atomic_output(out, force) as tmp:
         figs = {}
-        save(plot_residual_maps(diag.residual_before, diag.residual_after), tmp / "residual_map")
+        save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),
+             tmp / "residual_map")
         figs["residual map before and after"] = "residual_map.png"
         for i, d in enumerate(diag.data.frf):
             stem = f"overlay_{i:02d}_{Path(d.source).stem}"
             fig = plot_transmissibility(
                 [diag.curves["nominal"][i], diag.curves["augmented"][i]],
-                ["baseline", f"with {', '.join(diag.named)}" if diag.named else "after (no effect named)"],
+                ["baseline",
+                 f"with {', '.join(diag.named_effects)}" if diag.named else "after (no effect named)"],
                 measured=[d.as_transmissibility()],
                 measured_labels=["measured"],
                 title=f"{d.label()} ({diag.data.split[i]})",
@@ -120,12 +138,15 @@ def command(config, recordings, fmax, overrides, out, force):
         )
         (tmp / "report.md").write_text(diag.to_markdown(figs), encoding="utf-8")
         state = s["state"]
-        lib = {c.name: c for c in library(cfg)}
+        lib = s["library"]
         summary = {
             "command": "diagnose",
             "outcome": diag.outcome,
-            "named_effects": list(diag.named),
-            "effects": {n: lib[n].to_effect(state.effects[n]) for n in diag.named},
+            "named_effects": diag.named_effects,
+            "effects": _effects(diag),
+            "remainder": diag.remainder,
+            "remainder_text": describe_remainder(diag.remainder) if diag.remainder else "",
+            "measurement_chain": {"phase": diag.phase, "polarity": diag.polarity},
             "k_v": state.k_v,
             "candidates": [_candidate(c, lib) for c in s["candidates"]],
             "epsilon_before": s["epsilon_before"],
@@ -133,6 +154,8 @@ def command(config, recordings, fmax, overrides, out, force):
             "epsilon_noise": s.get("epsilon_noise"),
             "reduced_chi2_test_before": s["reduced_chi2_test_before"],
             "reduced_chi2_test_after": s["chi2_test_after"] / diag.n_test,
+            "gap_threshold_reduced_chi2": GAP_RED_CHI2,
+            "steps": s["steps"],
             "ambiguous": s.get("ambiguous"),
             "recommendation": diag.recommendation,
             "hold_out": diag.hold_out_note,
@@ -147,7 +170,7 @@ def command(config, recordings, fmax, overrides, out, force):
         write_json(tmp / "summary.json", summary)
     echo(
         f"his diagnose: {diag.outcome}"
-        + (f": {', '.join(diag.named)}" if diag.named else "")
+        + (f": {', '.join(diag.named_effects)}" if diag.named else "")
         + (f" ({' vs '.join(s['ambiguous'])})" if diag.outcome == "ambiguous" and s.get("ambiguous") else "")
         + f" -> {out}"
     )
@@ -155,7 +178,10 @@ def command(config, recordings, fmax, overrides, out, force):
         f"held-out Eq. 8 error: {s['epsilon_before']:.3g} -> {s['epsilon_after']:.3g}"
         + (f" (noise {s['epsilon_noise']:.3g})" if s.get("epsilon_noise") else "")
     )
-    for n in diag.named:
-        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" for k, v in summary["effects"][n].items()))
+    for n, params in summary["effects"].items():
+        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                                   for k, v in params.items()))
+    if diag.remainder:
+        echo(describe_remainder(diag.remainder))
     if diag.recommendation:
         echo(f"next experiment: {diag.recommendation}")

@@ -81,6 +81,15 @@ class DiagnosisData:
     decays: list = field(default_factory=list)  # FreeDecayResult per free-decay recording
     modal: list[ModalTarget] = field(default_factory=list)  # the same decays as modal targets
     notes: list[str] = field(default_factory=list)
+    offsets: list[float | None] = field(default_factory=list)  # each sweep's stated sprung-sensor offset (m)
+
+    def offset(self, i: int) -> float | None:
+        return self.offsets[i] if i < len(self.offsets) else None
+
+    def common_offset(self) -> float | None:
+        """The sprung-sensor offset all sweeps state (None: a CSV among them, or they differ)."""
+        vals = {self.offset(i) for i in range(len(self.frf))}
+        return vals.pop() if len(vals) == 1 and None not in vals else None
 
     def indices(self, which: str) -> list[int]:
         return [i for i, s in enumerate(self.split) if which in ("all", s)]
@@ -125,11 +134,21 @@ def hold_out(frf: Sequence[FRFData]) -> tuple[list[str], str]:
 class Evaluator:
     """Residuals and Eq. 8 errors of configs on the data, warm-starting each setup's describing functions."""
 
+    CACHE = 16  # model curves kept per rig state: a fit of the measurement chain reuses them
+
     def __init__(self, data: DiagnosisData):
         self.data = data
         self._warm: dict[int, dict] = {}
         self._warm_modes: dict[int, object] = {}
+        self._cache: dict = {}  # (key, which) -> curves; key names the rig state (the caller's)
         self.n_evals = 0
+
+    def snapshot(self) -> tuple:
+        """Warm starts and cache: restored before each candidate, so serial runs equal parallel ones."""
+        return dict(self._warm), dict(self._warm_modes), dict(self._cache)
+
+    def restore(self, snap: tuple) -> None:
+        self._warm, self._warm_modes, self._cache = dict(snap[0]), dict(snap[1]), dict(snap[2])
 
     def modes(self, cfg: RigConfig) -> list[dict[str, dict[str, float]]]:
         """The model's bounce and roll ω_n, ζ at each modal target's setup (linear modes)."""
@@ -151,7 +170,18 @@ class Evaluator:
                     r.append((model[mode][q] - v) / t.sigma[mode][q] if mode in model else MISSING_MODE)
         return np.asarray(r, dtype=float)
 
-    def curves(self, cfg: RigConfig, which: str = "all") -> list[Transmissibility]:
+    def curves(self, cfg: RigConfig, which: str = "all", key=None) -> list[Transmissibility]:
+        """The model at each sweep of `which`; with a `key` (hashable, naming `cfg`) cached."""
+        if key is not None and (key, which) in self._cache:
+            return self._cache[(key, which)]
+        out = self._curves(cfg, which)
+        if key is not None:
+            if len(self._cache) >= self.CACHE:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[(key, which)] = out
+        return out
+
+    def _curves(self, cfg: RigConfig, which: str) -> list[Transmissibility]:
         out = []
         for i in self.data.indices(which):
             m = FRFModel(cfg, self.data.frf[i], describing=True, tol=DF_TOL)
@@ -161,31 +191,42 @@ class Evaluator:
         self.n_evals += 1
         return out
 
-    def residuals(self, cfg: RigConfig, which: str = "train") -> np.ndarray:
+    def magnitudes(self, i: int, curve: Transmissibility, faults: dict | None = None) -> np.ndarray:
+        """|T| of sweep i as the analysis would see it through a faulty measurement chain (`instruments`)."""
+        if not faults:
+            return curve.magnitudes()
+        from hiscli.diagnosis.instruments import measured_view
+
+        T = np.column_stack([curve.wheel_right, curve.bounce, curve.roll])
+        return np.abs(measured_view(T, curve.omega, self.data.offset(i), faults))
+
+    def residuals(self, cfg: RigConfig, which: str = "train", faults: dict | None = None,
+                  key=None) -> np.ndarray:
         idx = self.data.indices(which)
-        curves = self.curves(cfg, which)
+        curves = self.curves(cfg, which, key)
         r = [
-            ((c.magnitudes() - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
+            ((self.magnitudes(i, c, faults) - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
             for i, c in zip(idx, curves, strict=True)
         ]
         if which in ("train", "all") and self.data.modal:
             r.append(self.modal_residuals(cfg))
         return np.concatenate(r) if r else np.zeros(0)
 
-    def chi2(self, cfg: RigConfig, which: str) -> float:
-        return float(np.sum(self.residuals(cfg, which) ** 2))
+    def chi2(self, cfg: RigConfig, which: str, faults: dict | None = None, key=None) -> float:
+        return float(np.sum(self.residuals(cfg, which, faults, key) ** 2))
 
     def n_points(self, which: str) -> int:
         n = sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
         return n + (sum(t.size for t in self.data.modal) if which in ("train", "all") else 0)
 
-    def epsilon(self, cfg: RigConfig, which: str = "test") -> float:
+    def epsilon(self, cfg: RigConfig, which: str = "test", faults: dict | None = None, key=None) -> float:
         """Eq. 8 pooled over the sweeps of `which`."""
         idx = self.data.indices(which)
-        curves = self.curves(cfg, which)
+        curves = self.curves(cfg, which, key)
         n = sum(self.data.frf[i].frequency_hz.size for i in idx)
         return sum(
-            epsilon(c.magnitudes(), self.data.frf[i].magnitude) * self.data.frf[i].frequency_hz.size
+            epsilon(self.magnitudes(i, c, faults), self.data.frf[i].magnitude)
+            * self.data.frf[i].frequency_hz.size
             for i, c in zip(idx, curves, strict=True)
         ) / max(n, 1)
 

@@ -1,7 +1,8 @@
 """Where model and measurement disagree, and model-free hints, computed before any candidate is fitted.
 
 - Residual map: mean squared noise-normalised residual r = (|T_model| − |T_meas|)/σ per setup × channel
-  × frequency band; ≈ 1 where the model is at the noise level.
+  × frequency band; ≈ 1 where the model is at the noise level.  Its largest blocks after the named
+  effects are the `remainder` of a `partial` or `unexplained` diagnosis.
 - Peak table: each measured resonance's frequency, magnitude and half-power damping against the model.
 - Harmonic distortion of the raw steps, odd and even apart (odd: symmetric nonlinearity such as dry
   friction or a symmetric valve knee; even: asymmetry).
@@ -146,11 +147,14 @@ def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-def amplitude_dependence(data: DiagnosisData) -> pd.DataFrame:
+def amplitude_dependence(data: DiagnosisData, curves: Sequence[Transmissibility] | None = None
+                         ) -> pd.DataFrame:
     """Homogeneity where one setup was swept at two drive amplitudes.
 
     HI(f) = ln|T_A2| − ln|T_A1| on the common frequencies; a linear system gives HI = 0 within the noise
     σ_HI = √((σ₁/|T₁|)² + (σ₂/|T₂|)²).  Reported per channel and band as the mean HI (%) and χ²/n.
+    With model `curves` (one per sweep) the model's own HI is subtracted: what is left is the amplitude
+    dependence the model misses.
     """
     rows = []
     groups: dict = {}
@@ -168,6 +172,8 @@ def amplitude_dependence(data: DiagnosisData) -> pd.DataFrame:
             if f.size < 3:
                 continue
             hi = np.log(db.magnitude[ib] / da.magnitude[ia])
+            if curves is not None:
+                hi = hi - np.log(curves[b].magnitudes()[ib] / curves[a].magnitudes()[ia])
             sa, sb = data.sigma(a)[ia] / da.magnitude[ia], data.sigma(b)[ib] / db.magnitude[ib]
             s = np.sqrt(sa**2 + sb**2)
             for j, ch in enumerate(CHANNELS):
@@ -185,3 +191,46 @@ def amplitude_dependence(data: DiagnosisData) -> pd.DataFrame:
                             }
                         )
     return pd.DataFrame(rows)
+
+
+def remainder(resmap: pd.DataFrame, threshold: float, homogeneity: pd.DataFrame | None = None,
+              top: int = 6) -> list[dict]:
+    """The blocks of a residual map above `threshold` (mean r²: a reduced χ²), largest first.
+
+    Each: {setup, channel, band, reduced_chi2, amplitude_mm, split} and, where the setup was swept at two
+    amplitudes, the amplitude dependence the model misses in that block (`amplitude_dependence` with the
+    model subtracted): its mean change (%) and χ²/point (1 = within the noise)."""
+    long = resmap.melt(id_vars=["setup", "amplitude_mm", "split", "channel"], var_name="band",
+                       value_name="reduced_chi2").dropna(subset=["reduced_chi2"])
+    long = long[long.reduced_chi2 > threshold].sort_values("reduced_chi2", ascending=False).head(top)
+    out = []
+    for r in long.itertuples():
+        item = {"setup": r.setup, "channel": r.channel, "band": r.band, "reduced_chi2": float(r.reduced_chi2),
+                "amplitude_mm": float(r.amplitude_mm), "split": r.split}
+        if homogeneity is not None and not homogeneity.empty:
+            h = homogeneity[(homogeneity.setup == r.setup) & (homogeneity.channel == r.channel)
+                            & (homogeneity.band == r.band)]
+            if len(h):
+                item["amplitude_dependence"] = {
+                    "amplitudes_mm": str(h.iloc[0].amplitudes_mm),
+                    "mean_change_pct": float(h.iloc[0].mean_change_pct),
+                    "chi2_per_point": float(h.iloc[0].chi2_per_point)}
+        out.append(item)
+    return out
+
+
+def describe_remainder(items: Sequence[dict], limit: int = 3) -> str:
+    """The remainder in words: "the gap sits in wheel_right 8–15 Hz at anti-synchronous, 20 bar, …"."""
+    if not items:
+        return "no block of the residual map stays above the threshold"
+    parts = []
+    for it in items[:limit]:
+        band = it["band"].replace("-", "–")
+        held = " (held out)" if it.get("split") == "test" else ""
+        txt = f"{it['channel']} {band} at {it['setup']}{held}, reduced χ² {it['reduced_chi2']:.3g}"
+        amp = it.get("amplitude_dependence")
+        if amp and amp["chi2_per_point"] > 2:
+            txt += (f", changing with amplitude ({amp['amplitudes_mm']} mm: {amp['mean_change_pct']:+.2g} % "
+                    f"beyond the model, χ²/point {amp['chi2_per_point']:.3g})")
+        parts.append(txt)
+    return "the gap sits in " + "; ".join(parts)

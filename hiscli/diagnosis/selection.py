@@ -4,23 +4,32 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    a describing function at each sweep's drive amplitude).
 2. Gap test: the held-out sweeps' reduced χ² (noise-weighted) against `GAP_RED_CHI2`.  Below it the gap
    is at the noise level (and within what a first-harmonic model can represent): outcome `none`.
-3. Screening: a score (Lagrange-multiplier) test per candidate at the baseline.  With residuals r, the
-   baseline Jacobian J₀ (k_v) and the candidate's J_e, P⊥ = I − J₀(J₀ᵀJ₀)⁻¹J₀ᵀ removes what recalibration
-   absorbs; LM = rᵀJ̃(J̃ᵀJ̃)⁻¹J̃ᵀr with J̃ = P⊥J_e is the χ² drop a linear step would give.  For a
-   parameter whose null sits on its bound, only steps into the feasible side count.
+3. Screening: a score (Lagrange-multiplier) test per candidate at the current model.  With residuals r,
+   the baseline Jacobian J₀ (k_v) and the candidate's J_e, P⊥ = I − J₀(J₀ᵀJ₀)⁻¹J₀ᵀ removes what
+   recalibration absorbs; LM = rᵀJ̃(J̃ᵀJ̃)⁻¹J̃ᵀr with J̃ = P⊥J_e is the χ² drop a linear step would give.
+   For a parameter whose null sits on its bound, only steps into the feasible side count.  The candidates
+   are the rig effects of `effects.library` and the measurement chain of `instruments` (per channel).
 4. Refit: k_v plus each shortlisted candidate's parameters by bounded least squares from the
-   Gauss–Newton step of the screen.  Scores: Λ = χ²₀ − χ²_e on the training sweeps (p-value from the
-   boundary mixture ½χ²_{k−1} + ½χ²_k), ΔAICc, and the held-out χ² and Eq. 8 ε.
-5. Naming: an effect is accepted when Λ is significant after Bonferroni over the candidates, ΔAICc ≤ −10,
-   the held-out χ² falls by at least `MIN_HELDOUT_GAIN`, and no parameter is pinned at a bound other than
-   its null.  Effects are added forward (≤ 3), each step re-screening the rest, then each named effect is
-   checked to be still needed (drop-one).  Two accepted candidates whose held-out χ² are within
-   `AMBIGUITY` of each other, and that are not both needed, give `ambiguous`; a gap no candidate closes
-   gives `unexplained`.
+   Gauss–Newton step of the screen (the shortlist in parallel processes).  A candidate whose config the
+   validator refuses, or whose model fails, is a failed candidate with its reason, never an error.
+5. Misspecification: while the current model leaves χ² far above its degrees of freedom, every extra
+   parameter "buys" a large Λ.  The likelihood is scaled by the overdispersion of the current model,
+   ĉ = max(1, χ²_min/(n − k)) (quasi-likelihood), so Λ/ĉ is tested against ½χ²_{k−1} + ½χ²_k and
+   QAICc = χ²/ĉ + 2k + 2k(k+1)/(n − k − 1) is compared; a parameter must buy more than ĉ-sized gains.
+6. Naming: an effect is accepted when Λ/ĉ is significant after Bonferroni over the candidates, ΔQAICc ≤
+   −10, the held-out χ² falls by at least `MIN_HELDOUT_GAIN` of its excess over the noise, and no parameter
+   is pinned at a bound other than its null.  Effects are added forward (≤ 3), each step re-screening the
+   rest; then each named effect must pass the same three tests on its own with the others in (drop-one,
+   ĉ of the full model), else it is removed and the check repeats.  Two accepted candidates whose held-out
+   χ² are within `AMBIGUITY` of each other, and that are not both needed, give `ambiguous`.
+7. Outcome: `named` when the held-out reduced χ² of the final model is at most `GAP_RED_CHI2`; `partial`
+   when effects were named but it stays above; `unexplained` when no candidate closes a significant gap;
+   `none` when there is no gap.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -29,7 +38,7 @@ import numpy as np
 from scipy.stats import chi2 as chi2_dist
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
-from hiscli.diagnosis.effects import Candidate, with_effects
+from hiscli.diagnosis.effects import with_effects
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
@@ -37,23 +46,42 @@ if TYPE_CHECKING:
 
 GAP_RED_CHI2 = 2.0  # held-out reduced χ² above this is a practical gap
 ALPHA = 0.01
-MIN_DAICC = -10.0
+MIN_DAICC = -10.0  # on the quasi-likelihood scale: ΔQAICc
 MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over the noise
 AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tell the two apart
 MAX_EFFECTS = 3
 SHORTLIST = 3
+# the valve's knee exists only under the alternative: screened on a grid (unless its candidate brings one)
+LEGACY_GRIDS = {"valve_nonlinearity": tuple({"knee_flow": q} for q in (3e-5, 1e-4, 3e-4))}
+
+
+def is_instrument(c) -> bool:
+    return bool(getattr(c, "instrument", False))
+
+
+def effect_name(c) -> str:
+    """The name of specs/effects.md (an instrument candidate's key also carries its channel)."""
+    return getattr(c, "effect", c.name)
 
 
 @dataclass
 class ModelState:
-    """A model on the path: k_v and the values of the effects it holds."""
+    """A model on the path: k_v and the values of the candidates it holds (rig effects and instruments)."""
 
     k_v: float
-    effects: dict[str, dict[str, float]] = field(default_factory=dict)  # candidate -> param values
+    effects: dict[str, dict[str, float]] = field(default_factory=dict)  # candidate key -> param values
 
-    def config(self, cfg: RigConfig, library: dict[str, Candidate]) -> RigConfig:
-        fx = {name: library[name].to_effect(v) for name, v in self.effects.items()}
+    def config(self, cfg: RigConfig, library: dict) -> RigConfig:
+        fx = {n: library[n].to_effect(v) for n, v in self.effects.items() if not is_instrument(library[n])}
         return with_effects(cfg, fx, self.k_v)
+
+    def faults(self, library: dict) -> dict:
+        return {library[n]: v for n, v in self.effects.items() if is_instrument(library[n])}
+
+    def rig_key(self, library: dict) -> tuple:
+        """What the model curves depend on (not the measurement chain): the cache key."""
+        return (self.k_v, tuple(sorted((n, tuple(sorted(v.items()))) for n, v in self.effects.items()
+                                       if not is_instrument(library[n]))))
 
 
 @dataclass
@@ -73,14 +101,21 @@ class CandidateScore:
     accepted: bool = False
     reasons: list[str] = field(default_factory=list)
     step: int = 1
+    delta_qaicc: float = float("nan")
+    c_hat: float = 1.0
+    effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
+    failed: bool = False
 
     def as_dict(self) -> dict:
         return {
-            "name": self.name,
+            "name": self.effect or self.name,
+            "key": self.name,
             "params": self.params,
             "k_v": self.k_v,
             "epsilon": self.epsilon_test,
             "delta_aicc": self.delta_aicc,
+            "delta_qaicc": self.delta_qaicc,
+            "c_hat": self.c_hat,
             "chi2_train": self.chi2_train,
             "chi2_test": self.chi2_test,
             "lm_score": self.lm,
@@ -89,6 +124,7 @@ class CandidateScore:
             "at_bound": self.at_bound,
             "stderr": self.stderr,
             "accepted": self.accepted,
+            "failed": self.failed,
             "reasons": self.reasons,
             "step": self.step,
         }
@@ -98,6 +134,35 @@ def aicc(chi2: float, k: int, n: int) -> float:
     return chi2 + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
 
 
+def c_hat(chi2: float, n: int, k: int) -> float:
+    """Overdispersion of a model: χ²_min/(n − k), floored at 1 (at the noise level it is 1)."""
+    return max(1.0, chi2 / max(n - k, 1))
+
+
+def boundary_p(lrt: float, k: int) -> float:
+    """p of Λ under ½χ²_{k−1} + ½χ²_k (one parameter on its boundary)."""
+    return float(0.5 * chi2_dist.sf(lrt, k) + 0.5 * (chi2_dist.sf(lrt, k - 1) if k > 1 else float(lrt <= 0)))
+
+
+def _failed(name: str, effect: str, state: ModelState, chi_tr: float, chi_te: float, step: int,
+            lm: float, why: str) -> CandidateScore:
+    return CandidateScore(name=name, params={}, k_v=state.k_v, chi2_train=chi_tr, chi2_test=chi_te,
+                          epsilon_test=float("nan"), lm=lm, lrt=0.0, p_value=1.0, delta_aicc=0.0,
+                          at_bound=[], stderr={}, reasons=[why], step=step, effect=effect,
+                          failed=why.startswith("failed"))
+
+
+_ACTIVE: Selector | None = None  # the selector a forked worker process works for
+
+
+def _worker(task: tuple) -> object:
+    from threadpoolctl import threadpool_limits
+
+    method, args = task
+    with threadpool_limits(limits=1, user_api="blas"):
+        return getattr(_ACTIVE, method)(*args)
+
+
 class Selector:
     """Runs the baseline, screening, refits and forward/backward selection on `DiagnosisData`."""
 
@@ -105,17 +170,46 @@ class Selector:
         self,
         cfg: RigConfig,
         data: DiagnosisData,
-        library: Sequence[Candidate],
+        library: Sequence,
         progress: Callable[[str], None] | None = None,
+        jobs: int | None = None,
     ):
         self.cfg, self.data = cfg, data
         self.library = {c.name: c for c in library}
         self.ev = Evaluator(data)
         self.progress = progress or (lambda msg: None)
+        self.jobs = jobs if jobs is not None else int(os.environ.get("HIS_JOBS", min(2, os.cpu_count() or 1)))
         self.n_train = self.ev.n_points("train")
         # with nothing held out the gap is judged on the fitted data (and the workflow names nothing)
         self.test = "test" if self.ev.n_points("test") else "train"
         self.n_test = self.ev.n_points(self.test)
+
+    # --- evaluating a state ----------------------------------------------------------------------
+    def residuals(self, state: ModelState, which: str) -> np.ndarray:
+        cfg = state.config(self.cfg, self.library)
+        return self.ev.residuals(cfg, which, state.faults(self.library), state.rig_key(self.library))
+
+    def chi2(self, state: ModelState, which: str) -> float:
+        return float(np.sum(self.residuals(state, which) ** 2))
+
+    def epsilon(self, state: ModelState, which: str = "test") -> float:
+        cfg = state.config(self.cfg, self.library)
+        return self.ev.epsilon(cfg, which, state.faults(self.library), state.rig_key(self.library))
+
+    def curves(self, state: ModelState, which: str = "all") -> list:
+        """Model curves as the analysis would see them through the state's measurement chain."""
+        from hiscli.diagnosis.instruments import measured_view
+
+        curves = self.ev.curves(state.config(self.cfg, self.library), which)
+        faults = state.faults(self.library)
+        if not faults:
+            return curves
+        out = []
+        for i, c in zip(self.data.indices(which), curves, strict=True):
+            T = measured_view(np.column_stack([c.wheel_right, c.bounce, c.roll]), c.omega,
+                              self.data.offset(i), faults)
+            out.append(type(c)(c.omega, T[:, 0], T[:, 1], T[:, 2], label=c.label, info=c.info))
+        return out
 
     # --- fitting ---------------------------------------------------------------------------------
     def _params(self, state: ModelState, names: Sequence[str]) -> list[Param]:
@@ -138,8 +232,8 @@ class Selector:
     def _state(self, values: dict[str, float], names: Sequence[str], base: ModelState) -> ModelState:
         eff = {k: dict(v) for k, v in base.effects.items()}
         for n in names:
-            eff[n] = {p.name: values[f"{n}.{p.name}"] for p in self.library[n].params}
-        return ModelState(k_v=values["k_v_cyl"], effects=eff)
+            eff[n] = {p.name: float(values[f"{n}.{p.name}"]) for p in self.library[n].params}
+        return ModelState(k_v=float(values["k_v_cyl"]), effects=eff)
 
     def fit(self, base: ModelState, names: Sequence[str], max_nfev: int = 40) -> tuple[ModelState, FitReport]:
         """Refit k_v and the parameters of `names` (the effects in `base` refit too)."""
@@ -147,37 +241,33 @@ class Selector:
         params = self._params(base, names)
 
         def residual(values):
-            return self.ev.residuals(self._state(values, names, base).config(self.cfg, self.library), "train")
+            return self.residuals(self._state(values, names, base), "train")
 
         rep = least_squares_fit(residual, params, sigma_known=True, max_nfev=max_nfev, diff_step=1e-3)
         return self._state(rep.params, names, base), rep
 
-    def chi2(self, state: ModelState, which: str) -> float:
-        return self.ev.chi2(state.config(self.cfg, self.library), which)
-
-    def epsilon(self, state: ModelState, which: str = "test") -> float:
-        return self.ev.epsilon(state.config(self.cfg, self.library), which)
-
     # --- screening -------------------------------------------------------------------------------
+    def _grid(self, c) -> tuple[dict, ...]:
+        grid = getattr(c, "screen_grid", None)
+        return tuple(grid) if grid else LEGACY_GRIDS.get(c.name, ({},))
+
     def score(self, state: ModelState, name: str) -> tuple[float, dict[str, float]]:
         """LM statistic of adding `name` at `state`, and the Gauss–Newton start it suggests."""
         c = self.library[name]
-        base_cfg = state.config(self.cfg, self.library)
-        r0 = self.ev.residuals(base_cfg, "train")
+        r0 = self.residuals(state, "train")
         h = 0.01 * state.k_v
-        J0 = ((self.ev.residuals(with_effects(base_cfg, {}, state.k_v + h), "train") - r0) / h)[:, None]
+        kv_up = ModelState(state.k_v + h, state.effects)
+        J0 = ((self.residuals(kv_up, "train") - r0) / h)[:, None]
         best, best_start = 0.0, {p.name: p.start for p in c.params}
-        # parameters that exist only away from the null (the valve's knee) are scanned on a grid
-        grids = [{}] if name != "valve_nonlinearity" else [{"knee_flow": q} for q in (3e-5, 1e-4, 3e-4)]
-        for fixed in grids:
+        for fixed in self._grid(c):
             free = [p for p in c.params if p.name not in fixed]
             cols = []
             for p in free:
                 step = p.start - p.null
                 vals = {q.name: fixed.get(q.name, q.null) for q in c.params}
                 vals[p.name] = p.null + step
-                cfg_e = with_effects(base_cfg, {name: c.to_effect(vals)}, state.k_v)
-                cols.append((self.ev.residuals(cfg_e, "train") - r0) / step)
+                trial = ModelState(state.k_v, {**state.effects, name: vals})
+                cols.append((self.residuals(trial, "train") - r0) / step)
             Je = np.column_stack(cols)
             P = Je - J0 @ np.linalg.lstsq(J0, Je, rcond=None)[0]
             coef, *_ = np.linalg.lstsq(P, -r0, rcond=None)
@@ -194,6 +284,127 @@ class Selector:
                     best_start[p.name] = float(np.clip(p.null + d, p.lower, p.upper))
         return best, best_start
 
+    def safe_score(self, state: ModelState, name: str) -> tuple[float, dict[str, float], str]:
+        """`score`, with a failure (a config the validator refuses, a model that fails) as its reason."""
+        try:
+            lm, start = self.score(state, name)
+            return (lm if np.isfinite(lm) else 0.0), start, ""
+        except Exception as exc:  # noqa: BLE001 - any failure of one candidate is that candidate's
+            return 0.0, {}, f"failed in screening: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
+
+    # --- parallel map over candidates --------------------------------------------------------------
+    def _map(self, method: str, arglist: list[tuple]) -> list:
+        """`getattr(self, method)(*args)` for each args; forked processes when jobs > 1.
+
+        Every call starts from the same warm starts and cache (restored in the serial loop, inherited by
+        the forked workers), so the results do not depend on `jobs`."""
+        global _ACTIVE
+        snap = self.ev.snapshot()
+        if self.jobs > 1 and len(arglist) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            _ACTIVE = self
+            try:
+                ctx = mp.get_context("fork")
+                with ProcessPoolExecutor(max_workers=min(self.jobs, len(arglist)), mp_context=ctx) as pool:
+                    return list(pool.map(_worker, [(method, a) for a in arglist]))
+            except (OSError, ValueError, RuntimeError):
+                pass  # no fork here: serial
+            finally:
+                _ACTIVE = None
+        out = []
+        for a in arglist:
+            self.ev.restore(snap)
+            out.append(getattr(self, method)(*a))
+        self.ev.restore(snap)
+        return out
+
+    # --- one candidate's refit and tests ----------------------------------------------------------
+    def refit(self, state: ModelState, name: str, start: dict, lm: float, chi_tr: float, chi_te: float,
+              step: int) -> tuple[CandidateScore, ModelState | None]:
+        """Refit `state` + `name` and judge it (quasi-likelihood tests); a failure is a failed candidate."""
+        c = self.library[name]
+        try:
+            new, rep = self.fit(ModelState(state.k_v, {**state.effects, name: start}), [name])
+            ct, ce = float(rep.chi2), self.chi2(new, self.test)
+            eps = self.epsilon(new, self.test)
+        except Exception as exc:  # noqa: BLE001
+            why = f"failed in the refit: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
+            return _failed(name, effect_name(c), state, chi_tr, chi_te, step, lm, why), None
+        if not (np.isfinite(ct) and np.isfinite(ce)):
+            return _failed(name, effect_name(c), state, chi_tr, chi_te, step, lm,
+                           "failed in the refit: non-finite χ²"), None
+        k, k_all = len(c.params), len(rep.names)
+        ch = c_hat(chi_tr, self.n_train, k_all - k)
+        lrt = max(chi_tr - ct, 0.0)
+        p = boundary_p(lrt / ch, k)
+        daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
+        dq = aicc(ct / ch, k_all, self.n_train) - aicc(chi_tr / ch, k_all - k, self.n_train)
+        vals = new.effects[name]
+        pinned = [f"{name}.{q.name}" for q in c.params
+                  if f"{name}.{q.name}" in rep.at_bound() and not np.isclose(vals[q.name], q.null)]
+        sc = CandidateScore(
+            name=name, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
+            lrt=lrt, p_value=p, delta_aicc=float(daicc), at_bound=pinned,
+            stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
+            delta_qaicc=float(dq), c_hat=ch, effect=effect_name(c),
+        )
+        sc.reasons = self._why_not(p, dq, ce, chi_te, ch)
+        if pinned:
+            sc.reasons.append(f"pinned at a bound: {', '.join(pinned)}")
+        if c.is_null(vals):
+            sc.reasons.append("fitted to its null value")
+        sc.accepted = not sc.reasons
+        return sc, new
+
+    def _why_not(self, p: float, dq: float, ce: float, chi_te: float, ch: float) -> list[str]:
+        """The three tests an effect must pass (forward and in the drop-one check)."""
+        out = []
+        if p >= ALPHA / len(self.library):
+            out.append(f"not significant (p = {p:.2g}, Λ scaled by ĉ = {ch:.3g})")
+        if dq > MIN_DAICC:
+            out.append(f"ΔQAICc {dq:.1f} > {MIN_DAICC:g} (ĉ = {ch:.3g})")
+        if not (ce < chi_te - MIN_HELDOUT_GAIN * max(chi_te - self.n_test, 0.0)):
+            out.append("held-out error did not fall enough")
+        return out
+
+    def drop_one(self, state: ModelState, name: str) -> tuple[ModelState | None, float, float, str]:
+        """Refit without `name`: (reduced state, χ²_train, χ²_test, failure reason)."""
+        try:
+            reduced, rep = self.fit(ModelState(state.k_v, {k: v for k, v in state.effects.items()
+                                                            if k != name}), [])
+            return reduced, float(rep.chi2), self.chi2(reduced, self.test), ""
+        except Exception as exc:  # noqa: BLE001
+            return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}"
+
+    def backward(self, state: ModelState, named: list[str], steps: list) -> tuple[ModelState, list[str]]:
+        """Drop-one check: each named effect must pass the forward tests with the others in (ĉ of the
+        full model); the weakest that fails is removed, and the check repeats."""
+        while len(named) > 1:
+            self.progress(f"backward check of {len(named)} effects")
+            chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
+            k_all = 1 + sum(len(self.library[n].params) for n in named)
+            ch = c_hat(chi_tr, self.n_train, k_all)
+            res = self._map("drop_one", [(state, n) for n in named])
+            worst, worst_gain = None, np.inf
+            for n, (reduced, ct_w, ce_w, _err) in zip(named, res, strict=True):
+                if reduced is None:
+                    continue
+                k = len(self.library[n].params)
+                lrt = max(ct_w - chi_tr, 0.0)
+                dq = aicc(chi_tr / ch, k_all, self.n_train) - aicc(ct_w / ch, k_all - k, self.n_train)
+                why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch)
+                if why and lrt / ch < worst_gain:
+                    worst, worst_gain = (n, reduced, why), lrt / ch
+            if worst is None:
+                break
+            n, reduced, why = worst
+            named.remove(n)
+            state = reduced
+            steps.append({"removed": n, "why": "; ".join(why)})
+        return state, named
+
     # --- the whole selection ---------------------------------------------------------------------
     def run(self) -> dict:
         self.progress("baseline fit")
@@ -208,85 +419,29 @@ class Selector:
             epsilon_before=eps0,
             reduced_chi2_test_before=red_test0,
             epsilon_noise=self.ev.noise_epsilon(self.test),
+            n_test=self.n_test,
+            n_train=self.n_train,
         )
         gap = red_test0 > GAP_RED_CHI2
         out["gap"] = bool(gap)
         steps, named, candidates = [], [], []
         state, chi_tr, chi_te = base, chi_tr0, chi_te0
-        m = len(self.library)
         while gap and len(named) < MAX_EFFECTS:
             remaining = [n for n in self.library if n not in named]
+            step = len(named) + 1
             self.progress(f"screening {len(remaining)} candidates")
-            scores = {n: self.score(state, n) for n in remaining}
-            short = sorted(remaining, key=lambda n: -scores[n][0])[:SHORTLIST]
-            results = []
-            for n in short:
-                self.progress(f"refit with {n}")
-                trial = ModelState(state.k_v, {**state.effects, n: scores[n][1]})
-                new, rep = self.fit(trial, [n])
-                ct, ce = rep.chi2, self.chi2(new, self.test)
-                k = len(self.library[n].params)
-                lrt = max(chi_tr - ct, 0.0)
-                p = 0.5 * chi2_dist.sf(lrt, k) + 0.5 * (
-                    chi2_dist.sf(lrt, k - 1) if k > 1 else float(lrt <= 0)
-                )
-                daicc = aicc(ct, len(rep.names), self.n_train) - aicc(
-                    chi_tr, len(rep.names) - k, self.n_train
-                )
-                vals = new.effects[n]
-                pinned = [
-                    f"{n}.{q.name}"
-                    for q in self.library[n].params
-                    if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(vals[q.name], q.null)
-                ]
-                sc = CandidateScore(
-                    name=n,
-                    params=vals,
-                    k_v=new.k_v,
-                    chi2_train=ct,
-                    chi2_test=ce,
-                    epsilon_test=self.epsilon(new, self.test),
-                    lm=scores[n][0],
-                    lrt=lrt,
-                    p_value=float(p),
-                    delta_aicc=float(daicc),
-                    at_bound=pinned,
-                    stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)},
-                    step=len(named) + 1,
-                )
-                excess = chi_te - self.n_test  # the part of the held-out χ² above the noise
-                if p >= ALPHA / m:
-                    sc.reasons.append(f"not significant (p = {p:.2g})")
-                if daicc > MIN_DAICC:
-                    sc.reasons.append(f"ΔAICc {daicc:.1f} > {MIN_DAICC:g}")
-                if not (ce < chi_te - MIN_HELDOUT_GAIN * max(excess, 0.0)):
-                    sc.reasons.append("held-out error did not fall enough")
-                if pinned:
-                    sc.reasons.append(f"pinned at a bound: {', '.join(pinned)}")
-                if self.library[n].is_null(vals):
-                    sc.reasons.append("fitted to its null value")
-                sc.accepted = not sc.reasons
-                results.append((sc, new))
+            screened = self._map("safe_score", [(state, n) for n in remaining])
+            scores = dict(zip(remaining, screened, strict=True))
+            ok_names = [n for n in remaining if not scores[n][2]]
+            short = sorted(ok_names, key=lambda n: -scores[n][0])[:SHORTLIST]
+            self.progress(f"refit with {', '.join(short)}")
+            results = self._map("refit", [(state, n, scores[n][1], scores[n][0], chi_tr, chi_te, step)
+                                          for n in short])
             for n in remaining:
                 if n not in short:
-                    candidates.append(
-                        CandidateScore(
-                            name=n,
-                            params={},
-                            k_v=state.k_v,
-                            chi2_train=chi_tr,
-                            chi2_test=chi_te,
-                            epsilon_test=float("nan"),
-                            lm=scores[n][0],
-                            lrt=0.0,
-                            p_value=1.0,
-                            delta_aicc=0.0,
-                            at_bound=[],
-                            stderr={},
-                            reasons=["not shortlisted"],
-                            step=len(named) + 1,
-                        )
-                    )
+                    why = scores[n][2] or "not shortlisted"
+                    candidates.append(_failed(n, effect_name(self.library[n]), state, chi_tr, chi_te, step,
+                                              scores[n][0], why))
             candidates += [sc for sc, _ in results]
             ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
             if not ok:
@@ -294,27 +449,25 @@ class Selector:
             best, best_state = ok[0]
             if len(ok) > 1 and ok[1][0].chi2_test <= best.chi2_test * (1 + AMBIGUITY):
                 rival = ok[1][0]
-                both, _ = self.fit(
-                    ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}), [rival.name]
-                )
-                if self.chi2(both, self.test) > best.chi2_test * (1 - AMBIGUITY):
-                    out["ambiguous"] = [best.name, rival.name]
-                    steps.append({"step": len(named) + 1, "ambiguous": [best.name, rival.name]})
+                try:
+                    both, _ = self.fit(
+                        ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}),
+                        [rival.name],
+                    )
+                    both_te = self.chi2(both, self.test)
+                except Exception:  # noqa: BLE001 - the pair cannot be fitted: not both needed
+                    both_te = np.inf
+                if both_te > best.chi2_test * (1 - AMBIGUITY):
+                    out["ambiguous"] = [effect_name(self.library[best.name]),
+                                        effect_name(self.library[rival.name])]
+                    out["ambiguous_keys"] = [best.name, rival.name]
+                    steps.append({"step": step, "ambiguous": out["ambiguous"]})
                     break
             named.append(best.name)
-            steps.append({"step": len(named), "added": best.name, "chi2_test": best.chi2_test})
+            steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
             state, chi_tr, chi_te = best_state, best.chi2_train, best.chi2_test
             gap = chi_te / max(self.n_test, 1) > GAP_RED_CHI2
-        # backward check: each named effect must still be needed
-        if len(named) > 1:
-            for n in list(named):
-                self.progress(f"backward check: {n}")
-                without = ModelState(state.k_v, {k: v for k, v in state.effects.items() if k != n})
-                reduced, rep = self.fit(without, [])
-                if self.chi2(reduced, self.test) <= chi_te * (1 + 0.05):
-                    named.remove(n)
-                    state, chi_te = reduced, self.chi2(reduced, self.test)
-                    steps.append({"removed": n})
+        state, named = self.backward(state, named, steps)
         out.update(
             state=state,
             named=named,
@@ -324,10 +477,11 @@ class Selector:
             chi2_test_after=self.chi2(state, self.test),
             chi2_train_after=self.chi2(state, "train"),
         )
+        red_after = out["chi2_test_after"] / max(self.n_test, 1)
         if not out["gap"]:
             out["outcome"] = "none"
         elif named:
-            out["outcome"] = "named"
+            out["outcome"] = "named" if red_after <= GAP_RED_CHI2 else "partial"
         elif out.get("ambiguous"):
             out["outcome"] = "ambiguous"
         else:

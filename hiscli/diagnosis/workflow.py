@@ -13,13 +13,16 @@ import pandas as pd
 from hiscli.diagnosis.data import DiagnosisData, ModalTarget, hold_out
 from hiscli.diagnosis.diagnostics import (
     amplitude_dependence,
+    describe_remainder,
     distortion,
     peak_table,
+    remainder,
     residual_map,
     zeta_amplitude_trend,
 )
 from hiscli.diagnosis.effects import library
-from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
+from hiscli.diagnosis.instruments import instrument_library, measured_view, phase_checks
+from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -68,6 +71,14 @@ class Diagnosis:
     effects: dict = field(default_factory=dict)  # named effect -> its parameters as in specs/effects.md
     homogeneity: pd.DataFrame = field(default_factory=pd.DataFrame)  # sweeps at two drive amplitudes
     modal: pd.DataFrame = field(default_factory=pd.DataFrame)  # free decays: measured vs model modes
+    remainder: list = field(default_factory=list)  # partial/unexplained: where the gap sits, largest first
+    phase: list = field(default_factory=list)  # polarity and delay per output from complex data
+    polarity: list = field(default_factory=list)  # sprung channels: χ² as recorded vs with the sign flipped
+
+    @property
+    def named_effects(self) -> list[str]:
+        """The names of specs/effects.md in the order added (an instrument's channel is in its params)."""
+        return [effect_name(self.selection["library"][n]) for n in self.named]
 
     def candidates_table(self) -> pd.DataFrame:
         rows = []
@@ -180,16 +191,23 @@ class Diagnosis:
         lines += ["## Decision", ""]
         if self.outcome == "none":
             lines.append("The gap is at the noise level: no missing physics is named.")
-        elif self.outcome == "named":
+        elif self.outcome in ("named", "partial"):
             for n in self.named:
                 p = self.effects.get(n) or s["state"].effects[n]
-                lines.append(f"- **{n}** added: " + ", ".join(f"{k} = {v:.4g}" for k, v in p.items()))
+                kind = " (measurement chain, not rig physics)" if is_instrument(s["library"][n]) else ""
+                lines.append(f"- **{effect_name(s['library'][n])}**{kind} added: "
+                             + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                                         for k, v in p.items()))
             lines.append("")
             lines.append(
                 f"Held-out ε fell from {s['epsilon_before']:.3g} to {s['epsilon_after']:.3g} "
                 f"({100 * (1 - s['epsilon_after'] / s['epsilon_before']):.0f} % smaller); "
                 f"held-out reduced χ² from {red:.3g} to {s['chi2_test_after'] / self.n_test:.3g}."
             )
+            if self.outcome == "partial":
+                lines += ["", f"**Partial**: the held-out reduced χ² stays above {GAP_RED_CHI2:g}, so these "
+                          "effects do not explain all of the gap; " + describe_remainder(self.remainder)
+                          + " (boxed on the residual map)."]
         elif self.outcome == "ambiguous":
             amb = s.get("ambiguous") or []
             if len(amb) >= 2:
@@ -203,8 +221,19 @@ class Diagnosis:
                 lines.append("The data cannot decide between the candidates.")
         else:
             lines.append(
-                "A significant gap remains that no candidate closes (see the residual map for where)."
+                "A significant gap remains that no candidate closes; "
+                + describe_remainder(self.remainder) + " (boxed on the residual map)."
             )
+        if self.phase:
+            lines += ["", "Measurement chain from the complex data (phase error against the final model):"]
+            for ph in self.phase:
+                flip = "polarity reversed (180°)" if ph["polarity_reversed"] else "polarity as expected"
+                lines.append(f"- {ph['output']}: {flip}; phase error {ph['rms_phase_error_deg']:.2g}° RMS, "
+                             f"as a delay {1e3 * ph['delay_s']:.3g} ± {1e3 * ph['delay_se_s']:.2g} ms")
+        for pol in self.polarity:
+            if pol["reversed"]:
+                lines.append(f"\n> warning: {pol['channel']} looks reversed in polarity: χ² "
+                             f"{pol['chi2']:.3g} as recorded, {pol['chi2_flipped']:.3g} with it flipped")
         if self.recommendation:
             lines += ["", f"Recommended next experiment: {self.recommendation}"]
         for w in self.warnings:
@@ -223,7 +252,7 @@ def load_inputs(
     from hiscli.io.csvdata import read_transmissibility_csv
     from hiscli.io.recording import read_recording
 
-    frf, processed, decays, labels, modal = [], [], [], [], []
+    frf, processed, decays, labels, modal, offsets = [], [], [], [], [], []
     for p in paths:
         p = Path(p)
         if progress:
@@ -231,6 +260,7 @@ def load_inputs(
         if p.suffix.lower() == ".csv":
             frf.append(FRFData.from_table(read_transmissibility_csv(p), fmax_hz))
             processed.append(None)
+            offsets.append(None)
             continue
         if p.suffix.lower() not in (".h5", ".hdf5"):
             raise InputError(str(p), "expected an .h5 recording or a transmissibility .csv")
@@ -239,6 +269,7 @@ def load_inputs(
             res = process_stepped_sine(rec, str(p))
             frf.append(FRFData.from_stepped_sine(rec, res, fmax_hz))
             processed.append(res)
+            offsets.append(float(rec.sprung_sensor_offset_m))
         else:
             decays.append(analyse_free_decay(rec, str(p)))
             labels.append(p.stem)
@@ -248,7 +279,7 @@ def load_inputs(
     for d in frf:
         if d.amplitude_m is None:
             raise InputError(d.source, "needs the drive amplitude (an amplitude_m meta line)")
-    return frf, processed, decays, labels, modal
+    return frf, processed, decays, labels, modal, offsets
 
 
 def run_diagnosis(
@@ -256,22 +287,26 @@ def run_diagnosis(
     paths: Sequence[Path],
     progress: Callable[[str], None] | None = None,
     fmax_hz: float = 20.0,
+    jobs: int | None = None,
 ) -> Diagnosis:
-    frf, processed, decays, dlabels, modal = load_inputs(paths, fmax_hz, progress)
+    frf, processed, decays, dlabels, modal, offsets = load_inputs(paths, fmax_hz, progress)
     split, note = hold_out(frf)
-    data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal)
-    sel = Selector(cfg, data, library(cfg), progress=progress)
+    data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
+                         offsets=offsets)
+    cands = [*library(cfg), *instrument_library(data.common_offset())]
+    sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     out = sel.run()
+    out["library"] = sel.library
     warnings, recommendation = [], ""
     no_test = "test" not in split
     if no_test:
         # nothing held out: a fit cannot be checked on data it has not seen, so nothing is named
         warnings.append("no sweep could be held out, so no effect can be named with confidence")
-        if out["outcome"] == "named":
-            out["ambiguous"] = (
+        if out["outcome"] in ("named", "partial"):
+            out["ambiguous"] = [effect_name(sel.library[n]) for n in (
                 out["named"][:1]
                 + [c.name for c in out["candidates"] if c.accepted and c.name not in out["named"]][:1]
-            )
+            )]
             out["named"] = []
             out["state"] = out["baseline_state"]
             out["epsilon_after"], out["chi2_test_after"] = out["epsilon_before"], out["chi2_test_before"]
@@ -286,15 +321,17 @@ def run_diagnosis(
             recommendation = separating_experiment(amb[0], amb[1])
         elif not recommendation:
             recommendation = "a second drive amplitude and another mean pressure"
-    if out["outcome"] == "unexplained":
-        recommendation = "inspect the bands of the residual map; check sensor calibration and fixture modes"
+    if out["outcome"] in ("unexplained", "partial"):
+        recommendation = ("inspect the remainder's bands on the residual map; check the fixture's modes and "
+                          "the sensors' calibration in those bands")
     if progress:
         progress("model curves and tables")
     base_cfg = out["baseline_state"].config(cfg, sel.library)
     after_cfg = out["state"].config(cfg, sel.library)
     modal_table = modal_comparison(data, sel.ev.modes(base_cfg), sel.ev.modes(after_cfg))
-    before_curves = sel.ev.curves(base_cfg, "all")
-    after_curves = sel.ev.curves(after_cfg, "all")
+    before_curves = sel.curves(out["baseline_state"], "all")
+    after_curves = sel.curves(out["state"], "all")
+    faults = out["state"].faults(sel.library)
     dense_f = np.linspace(0.25, fmax_hz, 300)
     nominal_dense, augmented_dense = [], []
     from hiscli.fitting.forced import FRFModel
@@ -309,7 +346,17 @@ def run_diagnosis(
             amplitude_m=d.amplitude_m,
         )
         nominal_dense.append(FRFModel(base_cfg, dd, describing=True).transmissibility({}))
-        augmented_dense.append(FRFModel(after_cfg, dd, describing=True).transmissibility({}))
+        aug = FRFModel(after_cfg, dd, describing=True).transmissibility({})
+        if faults:  # the augmented curve as the faulty chain would record it
+            T = measured_view(np.column_stack([aug.wheel_right, aug.bounce, aug.roll]), aug.omega,
+                              data.offset(len(augmented_dense)), faults)
+            aug = type(aug)(aug.omega, T[:, 0], T[:, 1], T[:, 2], label=aug.label, info=aug.info)
+        augmented_dense.append(aug)
+    res_after = residual_map(data, after_curves)
+    homog_after = amplitude_dependence(data, after_curves)
+    open_gap = out["outcome"] in ("partial", "unexplained")
+    rem = remainder(res_after, GAP_RED_CHI2, homog_after) if open_gap else []
+    out["remainder"] = rem
     return Diagnosis(
         outcome=out["outcome"],
         named=out["named"],
@@ -317,7 +364,7 @@ def run_diagnosis(
         data=data,
         hold_out_note=note,
         residual_before=residual_map(data, before_curves),
-        residual_after=residual_map(data, after_curves),
+        residual_after=res_after,
         peaks=peak_table(data, nominal_dense, dense_f),
         distortion=distortion(processed, [d.label() for d in frf]),
         zeta_trend=zeta_amplitude_trend(decays, dlabels),
@@ -329,7 +376,29 @@ def run_diagnosis(
         effects={n: sel.library[n].to_effect(out["state"].effects[n]) for n in out["named"]},
         homogeneity=amplitude_dependence(data),
         modal=modal_table,
+        remainder=rem,
+        phase=phase_checks(
+            [np.column_stack([c.wheel_right, c.bounce, c.roll]) for c in after_curves],
+            [d.complex_values for d in frf], [d.omega for d in frf], [data.sigma(i) for i in range(len(frf))],
+            [d.magnitude for d in frf]),
+        polarity=polarity_check(sel, out["state"]),
     )
+
+
+def polarity_check(sel: Selector, state) -> list[dict]:
+    """Each sprung channel with its sign flipped: magnitudes see it (bounce and roll·d swap places)."""
+    from hiscli.diagnosis.instruments import SPRUNG
+
+    gains = {n: c for n, c in sel.library.items() if getattr(c, "effect", "") == "sensor_gain"}
+    rows = []
+    chi = sel.chi2(state, "all")
+    for n, c in gains.items():
+        if c.channel not in SPRUNG or n in state.effects:
+            continue
+        flipped = sel.chi2(type(state)(state.k_v, {**state.effects, n: {"gain": -1.0}}), "all")
+        rows.append({"channel": c.channel, "chi2": chi, "chi2_flipped": flipped,
+                     "reversed": bool(flipped < 0.1 * chi)})
+    return rows
 
 
 def modal_comparison(data: DiagnosisData, before: list, after: list) -> pd.DataFrame:

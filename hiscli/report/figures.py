@@ -199,8 +199,10 @@ def plot_modal_comparison(table3: pd.DataFrame) -> Figure:
 
 
 def plot_residual_maps(before: pd.DataFrame, after: pd.DataFrame,
-                       title: str = "Noise-normalised residuals (mean r² per block)") -> Figure:
-    """Heat maps of the residual map before and after adding the named effects."""
+                       title: str = "Noise-normalised residuals (mean r² per block)",
+                       remainder: list[dict] | None = None) -> Figure:
+    """Heat maps of the residual map before and after adding the named effects; the blocks of a
+    diagnosis' `remainder` (where the gap still sits) are boxed on the "after" map and numbered."""
     bands = [c for c in before.columns if c.endswith("Hz")]
     several = "amplitude_mm" in before and before.amplitude_mm.nunique() > 1  # then name each amplitude
     labels = [
@@ -219,6 +221,17 @@ def plot_residual_maps(before: pd.DataFrame, after: pd.DataFrame,
         ax.set_xticks(range(len(bands)), bands, fontsize=7, rotation=30)
         ax.set_yticks(range(len(labels)), labels, fontsize=6)
         ax.set_title(name, fontsize=9)
+    for k, item in enumerate(remainder or [], start=1):
+        same = (after.setup == item["setup"]).to_numpy() & (after.channel == item["channel"]).to_numpy()
+        amp = np.isclose(after.amplitude_mm.to_numpy(float), item.get("amplitude_mm", np.nan), equal_nan=True)
+        rows = np.nonzero(same & amp)[0]
+        if item["band"] not in bands or not rows.size:
+            continue
+        x, y = bands.index(item["band"]), int(rows[0])
+        axes[1].add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="C0", lw=1.6))
+        axes[1].text(x + 0.42, y - 0.42, str(k), color="C0", fontsize=6, ha="right", va="top")
+    if remainder:
+        axes[1].set_title("after (boxed: the remainder, largest first)", fontsize=9)
     cb = fig.colorbar(im, ax=axes, shrink=0.8)
     cb.set_label("log₁₀ mean r²  (0 = noise level)")
     fig.suptitle(title, fontsize=9)

@@ -1,0 +1,146 @@
+"""The selector in the open world: the measurement chain, failed candidates, quasi-likelihood, `partial`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiscli.diagnosis.instruments import inject_fault, instrument_library, measured_view
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "rig_data" / "nominal"
+
+
+def _faulty_campaign(folder: Path, **fault) -> list[Path]:
+    """The committed nominal campaign with one instrumentation fault in every recording (truth dropped)."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        write_recording(inject_fault(read_recording(p), **fault), folder / p.name)
+        out.append(folder / p.name)
+    return out
+
+
+def _diagnose(config_path, files, out: Path) -> dict:
+    from hiscli.cli.main import main
+
+    assert main(["diagnose", str(config_path), *map(str, files), "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+# ------------------------------------------------------------------------------------- measurement model
+@pytest.mark.parametrize(("channel", "gain", "delay"), [
+    ("wheel_right", 1.03, 0.0), ("wheel_left", 0.96, 0.0), ("sprung_left", 1.04, 0.0),
+    ("sprung_right", 1.0, 3e-3), ("sprung_left", -1.0, 0.0), ("wheel_right", 1.0, 4e-3),
+])
+def test_measured_view_reproduces_the_analysis_of_a_faulty_channel(channel, gain, delay):
+    """A fault injected into the time series and run through `process_stepped_sine` gives the T that
+    `measured_view` predicts from the fault-free analysis (the second method: the analysis itself)."""
+    from hiscli.analysis.stepped_sine import process_stepped_sine
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(NOMINAL / "stepped-sine_mc4_ao_20bar.h5")
+    a = process_stepped_sine(rec)
+    b = process_stepped_sine(inject_fault(rec, channel, gain, delay))
+    Ta = np.column_stack([a.wheel_right, a.bounce, a.roll])
+    Tb = np.column_stack([b.wheel_right, b.bounce, b.roll])
+    lib = {c.name: c for c in instrument_library(rec.sprung_sensor_offset_m)}
+    faults = {}
+    if gain != 1.0:
+        faults[lib[f"sensor_gain:{channel}"]] = {"gain": gain}
+    if delay:
+        # a delay on a wheel channel has no candidate (invisible in |T|): build one to check the equations
+        cand = lib.get(f"sensor_delay:{channel}") or type(lib["sensor_delay:sprung_left"])(
+            "sensor_delay", channel, lib["sensor_delay:sprung_left"].params, "", "")
+        faults[cand] = {"delay": delay}
+    pred = measured_view(Ta, a.omega, rec.sprung_sensor_offset_m, faults)
+    # the spline delay (extrapolated over the first τ) is good to a few 1e-3; gains to the float32 of the recording
+    tol = 5e-3 if delay else 1e-6
+    np.testing.assert_allclose(np.abs(pred - Tb) / np.abs(Tb).max(axis=0), 0, atol=tol)
+    if delay and channel.startswith("wheel"):  # a pure phase: invisible in |T|
+        np.testing.assert_allclose((np.abs(Tb) - np.abs(Ta)) / np.abs(Ta).max(axis=0), 0, atol=tol)
+
+
+def test_offset_error_scales_roll_only():
+    T = np.array([[0.5 + 0.1j, 1.2 - 0.3j, 0.4 + 0.2j]])
+    (c,) = [c for c in instrument_library(0.6) if c.effect == "sensor_offset_error"]
+    out = measured_view(T, np.array([10.0]), 0.6, {c: {"offset": 0.66}})
+    np.testing.assert_allclose(out, [[T[0, 0], T[0, 1], T[0, 2] * 1.1]], rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------ criteria
+def test_quasi_likelihood_scales_lambda_by_the_overdispersion():
+    from hiscli.diagnosis.selection import ALPHA, boundary_p, c_hat
+
+    assert c_hat(50.0, 100, 1) == 1.0  # at the noise level: the plain likelihood
+    assert c_hat(99_000.0, 100, 1) == pytest.approx(1000.0)
+    # Λ = 5000 is overwhelming at the noise level but noise-sized when χ²/dof = 1000
+    assert boundary_p(5000.0, 1) < 1e-100
+    assert boundary_p(5000.0 / 1000.0, 1) > ALPHA / 14
+    # the boundary mixture: half the χ²₁ tail for one parameter
+    assert boundary_p(6.635, 1) == pytest.approx(0.005, rel=1e-3)
+
+
+def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
+    """A fit that maps to a config the validator refuses is recorded as failed, with the reason."""
+    from hiscli.cli.common import load_forced
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.effects import Candidate, CandidateParam
+    from hiscli.diagnosis.selection import ModelState, Selector
+
+    d = [load_forced(p) for p in sorted(NOMINAL.glob("stepped-sine_mc4_ao_*.h5"))[:2]]
+    data = DiagnosisData(d, ["train", "test"])
+    bad = Candidate("top_mount_compliance", (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8),),
+                    lambda v: None if v["compliance"] <= 0 else {"stiffness": -1.0 / v["compliance"]},
+                    "nowhere", "a mapping that leaves the validator's range")
+    sel = Selector(cfg, data, [bad], jobs=1)
+    state = ModelState(2.665e9)
+    lm, start, why = sel.safe_score(state, bad.name)
+    assert lm == 0.0 and why.startswith("failed in screening") and "ValidationError" in why
+    sc, new = sel.refit(state, bad.name, {"compliance": 1e-7}, 0.0, 1.0, 1.0, 1)
+    assert new is None and sc.failed and not sc.accepted and "ValidationError" in sc.reasons[0]
+
+
+# ------------------------------------------------------------------------------------- whole diagnoses
+def test_gain_fault_is_named_as_the_instrument_with_its_channel(tmp_path, config_path):
+    files = _faulty_campaign(tmp_path / "rec", channel="wheel_right", gain=1.03)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert s["named_effects"] == ["sensor_gain"]
+    p = s["effects"]["sensor_gain"]
+    assert p["channel"] == "wheel_right"
+    assert p["gain"] == pytest.approx(1.03, abs=0.003)
+    assert s["reduced_chi2_test_after"] < 2.0
+
+
+def _fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03):
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from outside_effects import fixture_resonance
+
+    return fixture_resonance(rec, channel, f_hz, zeta)
+
+
+def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_located(tmp_path, config_path):
+    """A 14 Hz fixture resonance (ζ 3 %) on the right-wheel accelerometer: no candidate holds it."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    (tmp_path / "rec").mkdir()
+    files = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        write_recording(_fixture_resonance(read_recording(p), "wheel_right"), tmp_path / "rec" / p.name)
+        files.append(tmp_path / "rec" / p.name)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] in ("partial", "unexplained"), s["steps"]
+    top = s["remainder"][0]
+    assert (top["channel"], top["band"]) == ("wheel_right", "8-15 Hz")
+    assert top["reduced_chi2"] > 2.0
+    assert [r["reduced_chi2"] for r in s["remainder"]] == sorted((r["reduced_chi2"] for r in s["remainder"]),
+                                                                 reverse=True)
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "the gap sits in wheel_right 8–15 Hz" in report
