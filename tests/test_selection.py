@@ -60,7 +60,7 @@ def test_measured_view_reproduces_the_analysis_of_a_faulty_channel(channel, gain
             "sensor_delay", channel, lib["sensor_delay:sprung_left"].params, "", "")
         faults[cand] = {"delay": delay}
     pred = measured_view(Ta, a.omega, rec.sprung_sensor_offset_m, faults)
-    # the spline delay (extrapolated over the first τ) is good to a few 1e-3; gains to the float32 of the recording
+    # the spline delay (extrapolated over the first τ) is good to a few 1e-3; gains to float32
     tol = 5e-3 if delay else 1e-6
     np.testing.assert_allclose(np.abs(pred - Tb) / np.abs(Tb).max(axis=0), 0, atol=tol)
     if delay and channel.startswith("wheel"):  # a pure phase: invisible in |T|
@@ -144,3 +144,43 @@ def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_locate
                                                                  reverse=True)
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the gap sits in wheel_right 8–15 Hz" in report
+
+
+def test_parallel_candidates_give_the_serial_result(cfg, tmp_path):
+    """Refits in forked processes start from the same warm starts as the serial loop: identical numbers."""
+    from hiscli.cli.common import load_forced
+    from hiscli.diagnosis.data import DiagnosisData, hold_out
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.selection import Selector
+
+    files = _faulty_campaign(tmp_path, channel="wheel_right", gain=1.03)
+    d = [load_forced(p) for p in files if p.name.startswith("stepped-sine_mc4_ao")]
+    split, _ = hold_out(d)
+    lib = [c for c in library(cfg) if c.name == "gas_polytropic"]
+    keep = ("sensor_gain:wheel_right", "sensor_gain:sprung_left")
+    lib += [c for c in instrument_library(0.6) if c.name in keep]
+    runs = [Selector(cfg, DiagnosisData(d, split, offsets=[0.6] * 3), lib, jobs=j).run() for j in (1, 2)]
+    assert runs[0]["named"] == runs[1]["named"] == ["sensor_gain:wheel_right"]
+    for a, b in zip(runs[0]["candidates"], runs[1]["candidates"], strict=True):
+        assert (a.name, a.chi2_train, a.chi2_test, a.params) == (b.name, b.chi2_train, b.chi2_test, b.params)
+
+
+@pytest.mark.slow
+def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg):
+    """Valve blow-off and Coulomb friction hidden together (virtual rig, 6 sweeps at 0.5 Hz steps)."""
+    from hiscli.io.recording import write_recording
+    from hiscli.rig.experiments import simulate_stepped_sine
+
+    effects = {"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
+               "coulomb_friction": {"force": 4.0}}
+    files = []
+    setups = [(a, b) for a in ("anti-oppositional", "anti-synchronous") for b in (15, 20, 25)]
+    for k, (arr, bar) in enumerate(setups):
+        rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=97_000 + k, fs=200.0, noise_std=0.02,
+                                       f_step=0.5, min_record_s=2.0, min_cycles=6.0, effects=effects)
+        files.append(tmp_path / f"ss_{arr[:6]}_{bar}.h5")
+        write_recording(rec, files[-1])  # no truth sidecar is written
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert sorted(s["named_effects"]) == ["coulomb_friction", "valve_nonlinearity"]
+    assert s["effects"]["coulomb_friction"]["force"] == pytest.approx(4.0, rel=0.25)

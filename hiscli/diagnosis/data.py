@@ -209,7 +209,12 @@ class Evaluator:
             for i, c in zip(idx, curves, strict=True)
         ]
         if which in ("train", "all") and self.data.modal:
-            r.append(self.modal_residuals(cfg))
+            if key is None:
+                r.append(self.modal_residuals(cfg))
+            else:  # the modes depend on the rig state only, like the curves
+                if (key, "modal") not in self._cache:
+                    self._cache[(key, "modal")] = self.modal_residuals(cfg)
+                r.append(self._cache[(key, "modal")])
         return np.concatenate(r) if r else np.zeros(0)
 
     def chi2(self, cfg: RigConfig, which: str, faults: dict | None = None, key=None) -> float:

@@ -153,12 +153,14 @@ def _failed(name: str, effect: str, state: ModelState, chi_tr: float, chi_te: fl
 
 
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
+_SNAP: tuple = ()  # its evaluator's warm starts and cache when the workers were forked
 
 
 def _worker(task: tuple) -> object:
     from threadpoolctl import threadpool_limits
 
     method, args = task
+    _ACTIVE.ev.restore(_SNAP)  # a worker may take several tasks: each starts where the serial loop does
     with threadpool_limits(limits=1, user_api="blas"):
         return getattr(_ACTIVE, method)(*args)
 
@@ -200,7 +202,7 @@ class Selector:
         """Model curves as the analysis would see them through the state's measurement chain."""
         from hiscli.diagnosis.instruments import measured_view
 
-        curves = self.ev.curves(state.config(self.cfg, self.library), which)
+        curves = self.ev.curves(state.config(self.cfg, self.library), which, state.rig_key(self.library))
         faults = state.faults(self.library)
         if not faults:
             return curves
@@ -251,13 +253,18 @@ class Selector:
         grid = getattr(c, "screen_grid", None)
         return tuple(grid) if grid else LEGACY_GRIDS.get(c.name, ({},))
 
-    def score(self, state: ModelState, name: str) -> tuple[float, dict[str, float]]:
-        """LM statistic of adding `name` at `state`, and the Gauss–Newton start it suggests."""
-        c = self.library[name]
+    def base_jacobian(self, state: ModelState) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals r₀ at `state` and J₀ = ∂r/∂k_v (forward difference, 1 %): shared by every screen."""
         r0 = self.residuals(state, "train")
         h = 0.01 * state.k_v
-        kv_up = ModelState(state.k_v + h, state.effects)
-        J0 = ((self.residuals(kv_up, "train") - r0) / h)[:, None]
+        J0 = ((self.residuals(ModelState(state.k_v + h, state.effects), "train") - r0) / h)[:, None]
+        return r0, J0
+
+    def score(self, state: ModelState, name: str, base: tuple | None = None
+              ) -> tuple[float, dict[str, float]]:
+        """LM statistic of adding `name` at `state`, and the Gauss–Newton start it suggests."""
+        c = self.library[name]
+        r0, J0 = base if base is not None else self.base_jacobian(state)
         best, best_start = 0.0, {p.name: p.start for p in c.params}
         for fixed in self._grid(c):
             free = [p for p in c.params if p.name not in fixed]
@@ -284,10 +291,11 @@ class Selector:
                     best_start[p.name] = float(np.clip(p.null + d, p.lower, p.upper))
         return best, best_start
 
-    def safe_score(self, state: ModelState, name: str) -> tuple[float, dict[str, float], str]:
+    def safe_score(self, state: ModelState, name: str, base: tuple | None = None
+                   ) -> tuple[float, dict[str, float], str]:
         """`score`, with a failure (a config the validator refuses, a model that fails) as its reason."""
         try:
-            lm, start = self.score(state, name)
+            lm, start = self.score(state, name, base)
             return (lm if np.isfinite(lm) else 0.0), start, ""
         except Exception as exc:  # noqa: BLE001 - any failure of one candidate is that candidate's
             return 0.0, {}, f"failed in screening: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
@@ -298,13 +306,13 @@ class Selector:
 
         Every call starts from the same warm starts and cache (restored in the serial loop, inherited by
         the forked workers), so the results do not depend on `jobs`."""
-        global _ACTIVE
+        global _ACTIVE, _SNAP
         snap = self.ev.snapshot()
         if self.jobs > 1 and len(arglist) > 1:
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor
 
-            _ACTIVE = self
+            _ACTIVE, _SNAP = self, snap
             try:
                 ctx = mp.get_context("fork")
                 with ProcessPoolExecutor(max_workers=min(self.jobs, len(arglist)), mp_context=ctx) as pool:
@@ -312,11 +320,14 @@ class Selector:
             except (OSError, ValueError, RuntimeError):
                 pass  # no fork here: serial
             finally:
-                _ACTIVE = None
+                _ACTIVE, _SNAP = None, ()
+        from threadpoolctl import threadpool_limits
+
         out = []
-        for a in arglist:
-            self.ev.restore(snap)
-            out.append(getattr(self, method)(*a))
+        with threadpool_limits(limits=1, user_api="blas"):  # as in the workers: the same rounding
+            for a in arglist:
+                self.ev.restore(snap)
+                out.append(getattr(self, method)(*a))
         self.ev.restore(snap)
         return out
 
@@ -430,7 +441,8 @@ class Selector:
             remaining = [n for n in self.library if n not in named]
             step = len(named) + 1
             self.progress(f"screening {len(remaining)} candidates")
-            screened = self._map("safe_score", [(state, n) for n in remaining])
+            r0J0 = self.base_jacobian(state)
+            screened = self._map("safe_score", [(state, n, r0J0) for n in remaining])
             scores = dict(zip(remaining, screened, strict=True))
             ok_names = [n for n in remaining if not scores[n][2]]
             short = sorted(ok_names, key=lambda n: -scores[n][0])[:SHORTLIST]
