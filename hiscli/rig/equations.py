@@ -441,7 +441,7 @@ class RigSystem:
         return float(np.max(np.abs(np.linalg.eigvals(self.jacobian(mount_damping_extra)))))
 
 
-_STATE_SCALE = {"pos": 1e-3, "vel": 1e-2, "P": 1e4, "Q": 1e-4, "gas_temp": 1e-2}
+_STATE_SCALE = {"pos": 1e-3, "vel": 1e-2, "P": 1e4, "Q": 1e-4, "gas_temp": 1e-2, "Qb": 1e-6, "Ub": 1e-8}
 
 
 def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left_wheel: bool = False,
@@ -500,11 +500,23 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
         extra_names += [f"P:{i + 1}" for i in range(4)] + [f"Q:{i + 1}" for i in range(4)]
     if thermal:
         extra_names += ["gas_temp:A", "gas_temp:B"]
+    bypass = law.chamber_bypass if hyd else ()
+    nb = nu = 0
+    if bypass:  # bypass flows Q_b, and the independent volumes U_b they have moved between circuits
+        if compl:
+            raise InputError("--effect", "chamber bypasses with a line compliance (effective bulk modulus) "
+                             "are not implemented in the virtual rig")
+        D, g_b, Bu = _bypass_matrices(bypass, _circuit_membership(s))
+        nb, nu = D.shape[1], Bu.shape[1]
+        extra_names += [f"Qb:{k + 1}" for k in range(nb)] + [f"Ub:{k + 1}" for k in range(nu)]
     ne = len(extra_names)
     n = 2 * nc + ne
     iP, iQ = 2 * nc, 2 * nc + 4
     iT = 2 * nc + (8 if compl else 0)
+    iB = iT + (2 if thermal else 0)
+    iU = iB + nb
     vel = slice(nc, 2 * nc)
+    qb, ub = slice(iB, iB + nb), slice(iU, iU + nu)
 
     MX = np.eye(n)
     AX = np.zeros((n, n))
@@ -522,10 +534,7 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
         r = law.valve_slope if law.valve_excess is not None else 1.0
         Mc = Mc + G.T @ np.diag(L_p) @ G
         C = C + G.T @ np.diag(R_p + r * s.valve_loss) @ G
-        chambers = s.circuit_chambers()
-        Pc = np.zeros((4, 2))  # chamber -> circuit membership
-        for j, cn in enumerate(CIRCUITS):
-            Pc[list(chambers[cn]), j] = 1.0
+        Pc = _circuit_membership(s)  # chamber -> circuit
         N = Pc.T @ G  # (2, nc): net volume displaced into each circuit
         k_acc = s.accumulator_valve_loss
         Vm, pm = s.mean_gas_volume, s.mean_pressure_abs
@@ -540,21 +549,29 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
             AX[iQ:iQ + 4, iQ:iQ + 4] = -np.diag(s.branch_resistance / 2.0) - k_acc * Pc @ Pc.T
         else:
             C = C + k_acc * N.T @ N
+        if nb:
+            _bypass(D, g_b, Bu, Pc, AX, MX, G, L_p, R_p + r * s.valve_loss, k_acc * Pc @ Pc.T, vel, qb, ub)
         # gas: w = V/V_m = 1 − (N c − Σ C P)/V_m, optionally with ϑ and the net inflow ṅ
         w_rows = np.zeros((2, n))
         w_rows[:, :nc] = -N / Vm
         if compl:
             w_rows[:, iP:iP + 4] = (Pc * Ci[:, None]).T / Vm
+        if nb:
+            w_rows[:, ub] = Bu / Vm
         nd_rows = np.zeros((2, n))
         if compl:
             nd_rows[:, iQ:iQ + 4] = Pc.T
         else:
             nd_rows[:, vel] = N
+        if nb:
+            nd_rows[:, qb] = -Pc.T @ D
         g_p = np.zeros((n, 2))  # where the gas pressure acts
         if compl:
             g_p[iQ:iQ + 4, :] = -Pc
         else:
             g_p[vel, :] = -N.T
+        if nb:
+            g_p[qb, :] = D.T @ Pc
         gas_args = slice(0, 4 if thermal else 2)
         arg_rows.append(w_rows)
         arg_off += [1.0, 1.0]
@@ -574,10 +591,14 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
         if law.valve_excess is not None and r < 1.0:
             q_rows = np.zeros((4, n))
             q_rows[:, vel] = G
+            if nb:
+                q_rows[:, qb] = -D
             arg_rows.append(q_rows)
             arg_off += [0.0] * 4
             g_v = np.zeros((n, 4))
             g_v[vel] = -G.T
+            if nb:
+                g_v[qb] = D.T
             gam_cols.append(g_v)
             blocks_spec.append((law.valve_excess(s.valve_loss * (1.0 - r)), 4, 4))
 
@@ -647,6 +668,59 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     return RigSystem(setup=s, options=opts, state_names=[names[i] for i in free], prescribed=presc,
                      A=A, Bu=Bu, F=F, J=Jf, Ju=Ju, j0=j0, blocks=blocks, A1=A1, B1=B1, force_map=force_map,
                      out_x=out_x, out_u=out_u, gas_args=gas_args, mount_damping=mount_c, info=info)
+
+
+def _circuit_membership(s: Setup) -> np.ndarray:
+    """Pc (4, 2): chamber i belongs to circuit j."""
+    Pc = np.zeros((4, 2))
+    for j, cn in enumerate(CIRCUITS):
+        Pc[list(s.circuit_chambers()[cn]), j] = 1.0
+    return Pc
+
+
+def _bypass_matrices(bypass, Pc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """D (4, nb) of the bypasses, their conductances, and an orthonormal basis Bu (2, nu) of the volumes
+    they move between the circuits (Pcᵀ D U = Bu u: only independent, non-conserved combinations are
+    states, so the linearisation has no spurious zero eigenvalue)."""
+    nb = len(bypass)
+    D = np.zeros((4, nb))
+    g = np.zeros(nb)
+    for k, (i, j, cond) in enumerate(bypass):
+        if not (0 <= i < 4 and 0 <= j < 4 and i != j) or not cond > 0:
+            raise InputError("--effect", f"chamber bypass {k + 1}: needs two different chambers 0..3 and a "
+                             f"positive conductance, got ({i}, {j}, {cond:g})")
+        D[i, k], D[j, k], g[k] = 1.0, -1.0, cond
+    U, sv, _ = np.linalg.svd(Pc.T @ D, full_matrices=False)
+    return D, g, U[:, sv > 1e-9 * max(sv.max(), 1.0)]
+
+
+def _bypass(D, g, Bu, Pc, AX, MX, G, L, Rv, Rj, vel, qb, ub) -> None:
+    r"""Laminar bypasses between chambers (no line compliance), in the descriptor matrices.
+
+    Bypass k carries Q_k = G_k (p_i − p_j) from chamber i to chamber j, so the circuits see the branch flows
+    q = G ċ − D Q (D[i, k] = 1, D[j, k] = −1), and every chamber pressure is
+
+        p = Pc Δp_gas + R_t q + L q̇ + Δp_excess(q),   R_t = diag(R + r k_v) + k_acc Pc Pcᵀ.
+
+    The pistons feel −Gᵀ p; the bypass rows are Dᵀ p = diag(1/G_k) Q, i.e.
+
+        Dᵀ L D Q̇ − Dᵀ L G c̈ = Dᵀ R_t G ċ − (Dᵀ R_t D + diag(1/G_k)) Q + Dᵀ Pc Δp_gas + Dᵀ Δp_excess,
+
+    and the volumes moved between the circuits, u̇ = Buᵀ Pcᵀ D Q (Pcᵀ D U = Bu u), enter the gas volumes.
+    The line inertance makes the mass matrix [G, −D]ᵀ L [G, −D] (+ mechanics) regular; the bypass time
+    constants G_k (L_i + L_j) set the step.
+    """
+    Lm = np.diag(L)
+    Rt = np.diag(Rv) + Rj
+    if np.linalg.eigvalsh(D.T @ Lm @ D).min() <= 0:
+        raise InputError("--effect", "a chamber bypass needs line inertance in the branches of both chambers")
+    MX[vel, qb] = -G.T @ Lm @ D
+    MX[qb, vel] = -D.T @ Lm @ G
+    MX[qb, qb] = D.T @ Lm @ D
+    AX[vel, qb] = G.T @ Rt @ D
+    AX[qb, vel] = D.T @ Rt @ G
+    AX[qb, qb] = -D.T @ Rt @ D - np.diag(1.0 / g)
+    AX[ub, qb] = Bu.T @ Pc.T @ D
 
 
 # --- nonlinear blocks (closures over their constants) -------------------------------------------------
