@@ -17,8 +17,24 @@ fits), is 1.5 (weak), 4 (moderate) or 10 (strong).
     python benchmarks/diagnose_power.py --seeds 0 --controls 56 --first-seed 960000       # controls only
     python benchmarks/diagnose_power.py --report run1.json run2.json                      # merged tables
 
-It prints the confusion matrix and each rate with its exact 95 % interval, and writes every campaign's
-outcome to the JSON file.  About an hour on 2 cores at --seeds 4 (the virtual rig takes most of it; the
+Classes of the open world (`--classes`; issue 11), each on fresh seeds:
+- `pairs`: two effects together, each at its moderate strength (both named; no third name);
+- `damped_mount`: the top mount at moderate stiffness with damping (loss 0.1 at 10 Hz; the mount is named);
+- `outside`: effects the library does not hold, implemented only in `benchmarks/outside_effects.py` (a 14 Hz
+  fixture resonance on the right-wheel accelerometer; the body's 17 Hz bending mode on the sprung sensors):
+  never a confident `named`, otherwise `partial`/`unexplained` with the right channel and band first in the
+  remainder;
+- `gain`: a gain fault of 2–5 % (either sign) on one channel, applied to the simulated channels;
+- `delay`: a delay of 1–5 ms on one sprung channel (a wheel channel's delay is a pure phase, invisible in
+  the |T| the likelihood sees; `measurement_chain.phase` of summary.json reports it).
+Instrument faults must be named as the instrument with its channel.
+
+    python benchmarks/diagnose_power.py --classes pairs damped_mount outside gain delay --seeds 4
+    python benchmarks/diagnose_power.py --classes gain --seeds 1 --out /tmp/smoke.json     # a smoke run
+
+It prints the confusion matrix and each rate with its exact 95 % interval, the median and longest time
+per campaign, and writes every campaign's outcome to the JSON file.  About an hour on 2 cores at
+--seeds 4 (the virtual rig takes most of it; the
 stiff mounts and fluid compliance of the weak levels need small time steps).
 """
 
@@ -34,6 +50,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # outside_effects: effects only this study holds
 
 # each effect's strength along one parameter (null at `null`), and the RMS change of |T| over the six
 # sweeps, in units of the measurement noise σ of |T|, that defines weak / moderate / strong
@@ -47,6 +64,12 @@ FAMILIES = {
 FIXED = {"valve_nonlinearity": {"knee_flow": 9e-5}}
 LEVELS = {"weak": 1.5, "moderate": 4.0, "strong": 10.0}
 FIRST_SEED = 900_000  # far from the committed campaigns' seeds (crc32 of the name mod 1e5)
+OPEN_FIRST_SEED = 1_200_000  # the open-world classes: seeds apart from the single-effect study's
+CLASSES = ("single", "pairs", "damped_mount", "outside", "gain", "delay")
+PAIRS = (("valve_nonlinearity", "coulomb_friction"), ("top_mount_compliance", "gas_polytropic"),
+         ("coulomb_friction", "fluid_compliance"), ("valve_nonlinearity", "top_mount_compliance"))
+FAULT_CHANNELS = {"gain": ("wheel_left", "wheel_right", "sprung_left", "sprung_right"),
+                  "delay": ("sprung_left", "sprung_right")}
 
 
 def strength(effect: str, value: float, cfg, sweeps, nominal: list) -> float:
@@ -116,6 +139,106 @@ def cases(n_seeds: int, levels: dict, first_seed: int = FIRST_SEED,
     return out
 
 
+def open_cases(classes: list[str], n_seeds: int, levels: dict,
+               first_seed: int = OPEN_FIRST_SEED) -> list[dict]:
+    """The open-world campaigns: each a truth, its rig effects and any post-processing of the channels."""
+    import numpy as np
+    from outside_effects import OUTSIDE
+
+    out, seed = [], first_seed
+    for cls in classes:
+        for k in range(n_seeds):
+            rng = np.random.default_rng(seed)
+            case = {"class": cls, "level": "moderate", "strength": float("nan"), "seed": seed, "post": []}
+            if cls == "pairs":
+                a, b = PAIRS[k % len(PAIRS)]
+                case |= {"truth": f"{a}+{b}", "expect": [a, b],
+                         "effects": {a: levels[a]["moderate"]["params"], b: levels[b]["moderate"]["params"]}}
+            elif cls == "damped_mount":
+                kt = levels["top_mount_compliance"]["moderate"]["params"]["stiffness"]
+                case |= {"truth": "top_mount_compliance", "expect": ["top_mount_compliance"],
+                         "effects": {"top_mount_compliance": {"stiffness": kt,
+                                                              "damping": 0.1 * kt / (2 * np.pi * 10.0)}}}
+            elif cls == "outside":
+                names = list(OUTSIDE)
+                name = names[k % len(names)]
+                case |= {"truth": name, "expect": [], "where": list(OUTSIDE[name][2]), "effects": {},
+                         "post": [{"kind": "outside", "name": name}]}
+            else:  # gain, delay: one channel of the chain
+                ch = str(rng.choice(FAULT_CHANNELS[cls]))
+                if cls == "gain":
+                    v = float(rng.uniform(0.02, 0.05) * rng.choice([-1, 1]))
+                    post = {"kind": "gain", "channel": ch, "gain": 1.0 + v}
+                else:
+                    post = {"kind": "delay", "channel": ch, "delay": float(rng.uniform(1e-3, 5e-3))}
+                case |= {"truth": f"sensor_{cls}", "expect": [f"sensor_{cls}"], "channel": ch, "effects": {},
+                         "post": [post]}
+            out.append(case)
+            seed += 100
+    return out
+
+
+def _post_process(folder: Path, post: list[dict]) -> None:
+    """Apply the case's channel post-processing (instrument faults, outside effects) to every recording."""
+    from outside_effects import OUTSIDE
+
+    from hiscli.diagnosis.instruments import inject_fault
+    from hiscli.io.recording import read_recording, write_recording
+
+    for p in sorted(folder.glob("*.h5")):
+        rec = read_recording(p)
+        for step in post:
+            if step["kind"] == "outside":
+                fn, kw, _ = OUTSIDE[step["name"]]
+                rec = fn(rec, **kw)
+            else:
+                rec = inject_fault(rec, step["channel"], gain=step.get("gain", 1.0),
+                                   delay=step.get("delay", 0.0))
+        write_recording(rec, p)
+
+
+def score_open(r: dict) -> dict:
+    """Per open-world campaign: correct, a third (spurious) name, confidently wrong, localised."""
+    named = r["named"]
+    if r["class"] == "outside":
+        rem = r.get("remainder") or []
+        loc = bool(rem) and [rem[0]["channel"], rem[0]["band"]] == r["where"]
+        return {"correct": r["outcome"] in ("partial", "unexplained") and loc,
+                "wrong": r["outcome"] == "named", "third": False}
+    if r["class"] in ("gain", "delay"):
+        chans = [p.get("channel") for p in r.get("named_params", [])[:1]]
+        ok = named[:1] == r["expect"] and chans == [r["channel"]]
+        return {"correct": ok, "wrong": r["outcome"] == "named" and not ok, "third": len(named) > 1}
+    exp = r["expect"]
+    ok = set(named[: len(exp)]) == set(exp)
+    return {"correct": ok, "wrong": r["outcome"] == "named" and not set(named) & set(exp),
+            "third": len(named) > len(exp)}
+
+
+def report_open(results: list[dict]) -> None:
+    targets = {"pairs": "both named >= 80 %; no third >= 95 %", "damped_mount": "the mount named",
+               "outside": "partial/unexplained at the right channel and band; confident named <= 5 %",
+               "gain": "instrument and channel named >= 90 %",
+               "delay": "instrument and channel named >= 90 %"}
+    for cls, target in targets.items():
+        sel = [r for r in results if r.get("class") == cls]
+        if not sel:
+            continue
+        sc = [score_open(r) for r in sel]
+        print(f"\n{cls} ({target}):")
+        print(f"  correct:          {rate(sum(s['correct'] for s in sc), len(sc))}")
+        print(f"  confidently wrong: {rate(sum(s['wrong'] for s in sc), len(sc))}")
+        if cls in ("pairs", "damped_mount", "gain", "delay"):
+            print(f"  no extra name:    {rate(sum(not s['third'] for s in sc), len(sc))}")
+        for r in sel:
+            rem = [(x["channel"], x["band"], round(x["reduced_chi2"], 1))
+                   for x in (r.get("remainder") or [])[:2]]
+            after = r.get("reduced_chi2_test_after", float("nan"))
+            print(f"    seed {r['seed']} {r['truth']}: {r['outcome']} {r['named']} {r.get('named_params')} "
+                  f"remainder {rem}; held-out χ²/n {r['reduced_chi2_test_before']:.3g} -> {after:.3g}; "
+                  f"{r['seconds'] - r.get('simulate_s', 0.0):.0f} s")
+
+
 def rate(hits: int, n: int) -> str:
     """`hits/n = p %` with its exact (Clopper–Pearson) 95 % interval."""
     from scipy.stats import binomtest
@@ -128,6 +251,17 @@ def rate(hits: int, n: int) -> str:
 
 def report(results: list[dict]) -> dict:
     """Print the confusion matrix and the rates; return the rates."""
+    opened = [r for r in results if r.get("class", "single") != "single"]
+    results = [r for r in results if r.get("class", "single") == "single"]
+    if opened:
+        report_open(opened)
+    secs_all = [r["seconds"] - r.get("simulate_s", 0.0) for r in (*results, *opened)]
+    if secs_all:
+        med = float(sorted(secs_all)[len(secs_all) // 2])
+        print(f"\ndiagnosis time per campaign (all classes): median {med:.0f} s, longest "
+              f"{max(secs_all):.0f} s ({len(secs_all)} campaigns; target: median 20 s, longest 60 s)")
+    if not results:
+        return {}
     outcomes = sorted({r["first"] for r in results} | {"none"})
     truths = list(FAMILIES) + ["none"]
     print("confusion matrix (rows: truth and strength; columns: first named effect or outcome)")
@@ -180,15 +314,20 @@ def run_case(case: dict) -> dict:
         folder = tmp / f"seed{case['seed']}"
         for t in folder.glob("*.truth.json"):
             t.unlink()
+        if case.get("post"):
+            _post_process(folder, case["post"])
         t_sim = time.perf_counter() - t0
-        diag = run_diagnosis(cfg, sorted(folder.glob("*.h5")))
+        diag = run_diagnosis(cfg, sorted(folder.glob("*.h5")), jobs=case.get("jobs", 1))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    first = diag.named[0] if diag.named else diag.outcome
+    first = diag.named_effects[0] if diag.named else diag.outcome
     return {
         **case,
         "outcome": diag.outcome,
-        "named": diag.named,
+        "named": diag.named_effects,
+        "named_params": [diag.effects[n] for n in diag.named],
+        "remainder": diag.remainder,
+        "reduced_chi2_test_after": diag.selection["chi2_test_after"] / diag.n_test,
         "first": first,
         "ambiguous": diag.selection.get("ambiguous"),
         "reduced_chi2_test_before": diag.selection["reduced_chi2_test_before"],
@@ -206,7 +345,11 @@ def main() -> int:
     ap.add_argument("--levels", nargs="+", choices=list(LEVELS), default=list(LEVELS))
     ap.add_argument("--controls", type=int, default=None, help="nominal controls (default: 2 × --seeds)")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED, help="seeds run from here in steps of 100")
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2, help="campaigns at once (each diagnosis then serial)")
+    ap.add_argument("--classes", nargs="+", choices=CLASSES, default=["single"],
+                    help="single: the five effects alone at three strengths and nominal controls; the rest: "
+                         "the open-world classes of the docstring")
+    ap.add_argument("--open-first-seed", type=int, default=OPEN_FIRST_SEED)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "diagnose_power.json")
     ap.add_argument("--report", type=Path, nargs="+", metavar="JSON",
                     help="print the tables of earlier runs (merged) instead of running")
@@ -215,14 +358,26 @@ def main() -> int:
         report([r for p in args.report for r in json.loads(p.read_text())["results"]])
         return 0
     t0 = time.perf_counter()
+    need = set()
+    if "single" in args.classes:
+        need |= set(FAMILIES)
+    if "pairs" in args.classes:
+        need |= {e for p in PAIRS[: max(args.seeds, 1)] for e in p}
+    if "damped_mount" in args.classes:
+        need.add("top_mount_compliance")
+    fams = [f for f in FAMILIES if f in need]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        levels = dict(zip(FAMILIES, pool.map(calibrate_effect, FAMILIES), strict=True))
+        levels = dict(zip(fams, pool.map(calibrate_effect, fams), strict=True))
     for effect, by_level in levels.items():
         print(f"  {effect}: " + ", ".join(f"{lv} {c['params']} ({c['strength']:.3g} σ)"
                                           for lv, c in by_level.items()), file=sys.stderr)
     print(f"  strengths calibrated in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     chosen = {e: {lv: c for lv, c in by.items() if lv in args.levels} for e, by in levels.items()}
-    todo = cases(args.seeds, chosen, args.first_seed, args.controls)
+    todo = cases(args.seeds, chosen, args.first_seed, args.controls) if "single" in args.classes else []
+    todo += open_cases([c for c in args.classes if c != "single"], args.seeds, levels, args.open_first_seed)
+    if args.jobs == 1:  # one campaign at a time: its diagnosis may use both cores
+        for c in todo:
+            c["jobs"] = 2
     t0 = time.perf_counter()
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -230,6 +385,7 @@ def main() -> int:
             results.append(r)
             print(
                 f"  {r['truth']:22s} {r['level']:8s} seed {r['seed']}: {r['outcome']:11s} {r['named']} "
+                f"{r['named_params']} "
                 f"(strength {r['strength']:.3g} σ, {r['seconds']:.0f} s)",
                 file=sys.stderr,
             )

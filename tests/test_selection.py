@@ -184,3 +184,32 @@ def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg):
     assert s["outcome"] == "named", s["steps"]
     assert sorted(s["named_effects"]) == ["coulomb_friction", "valve_nonlinearity"]
     assert s["effects"]["coulomb_friction"]["force"] == pytest.approx(4.0, rel=0.25)
+
+
+def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_model_misses():
+    """Two amplitudes of one setup; the data's right wheel grows 5 % in 8–15 Hz, the model does not."""
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.diagnostics import amplitude_dependence, describe_remainder, remainder, residual_map
+    from hiscli.fitting.forced import FRFData
+
+    f = np.arange(0.5, 20.01, 0.25)
+    mag = np.column_stack([np.ones_like(f), 0.5 * np.ones_like(f), 2 * np.ones_like(f)])
+    big = mag.copy()
+    big[(f > 8) & (f <= 15), 0] *= 1.05
+    big[(f > 15), 1] *= 1.01
+    a = FRFData(f, mag, "anti-oppositional", 4, 2e6, sigma=1e-3 * mag, amplitude_m=1.3e-3)
+    b = FRFData(f, big, "anti-oppositional", 4, 2e6, sigma=1e-3 * big, amplitude_m=2.6e-3)
+    data = DiagnosisData([a, b], ["train", "test"])
+    model = [a.as_transmissibility(), a.as_transmissibility()]  # amplitude-independent
+    rem = remainder(residual_map(data, model), 2.0, amplitude_dependence(data, model))
+    assert [(r["channel"], r["band"], r["amplitude_mm"]) for r in rem] == [
+        ("wheel_right", "8-15 Hz", 2.6), ("bounce", "15-20 Hz", 2.6)]
+    # r = 0.05/√(σ² + floor²) with σ = 1e-3·1.05, floor 5e-4·1.05 (relative to the measured |T|)
+    assert rem[0]["reduced_chi2"] == pytest.approx((0.05 / (1.05 * np.hypot(1e-3, 5e-4))) ** 2, rel=1e-9)
+    amp = rem[0]["amplitude_dependence"]
+    assert amp["mean_change_pct"] == pytest.approx(100 * np.log(1.05), rel=1e-9)
+    text = describe_remainder(rem)
+    assert text.startswith("the gap sits in wheel_right 8–15 Hz at anti-oppositional, 20 bar (held out)")
+    assert "changing with amplitude" in text
+    # the model that has the amplitude dependence leaves none
+    assert remainder(residual_map(data, [a.as_transmissibility(), b.as_transmissibility()]), 2.0) == []

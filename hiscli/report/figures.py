@@ -228,8 +228,8 @@ def plot_residual_maps(before: pd.DataFrame, after: pd.DataFrame,
         if item["band"] not in bands or not rows.size:
             continue
         x, y = bands.index(item["band"]), int(rows[0])
-        axes[1].add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="C0", lw=1.6))
-        axes[1].text(x + 0.42, y - 0.42, str(k), color="C0", fontsize=6, ha="right", va="top")
+        axes[1].add_patch(plt.Rectangle((x - 0.5, y - 0.5), 1, 1, fill=False, ec="cyan", lw=2.2))
+        axes[1].text(x + 0.42, y - 0.42, str(k), color="cyan", fontsize=7, ha="right", va="top")
     if remainder:
         axes[1].set_title("after (boxed: the remainder, largest first)", fontsize=9)
     cb = fig.colorbar(im, ax=axes, shrink=0.8)

@@ -339,6 +339,8 @@ def _diagnose(s: dict) -> list[Block]:
         items.append((f"{name} parameters", _text(params)))
     if _l(s.get("ambiguous")):
         items.append(("ambiguous between", _text(s.get("ambiguous"))))
+    if isinstance(s.get("remainder_text"), str) and s["remainder_text"]:
+        items.append(("where the gap remains", s["remainder_text"]))
     items += [("ε before (held-out data)", _g(s.get("epsilon_before"))),
               ("ε after (held-out data)", _g(s.get("epsilon_after")))]
     if _num(s.get("epsilon_noise")) is not None:
