@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -70,6 +71,31 @@ class AccumulatorSpec:
                                      self.index(s) * gas_scale, self.valve_loss)
 
 
+def _groups(specs: tuple) -> list[tuple]:
+    """A branch's specs as valves and runs of consecutive lines (a run's product is cached)."""
+    out: list[tuple] = []
+    for spec in specs:
+        if isinstance(spec, ValveSpec) or not out or isinstance(out[-1][0], ValveSpec):
+            out.append((spec,))
+        else:
+            out[-1] = out[-1] + (spec,)
+    return out
+
+
+@lru_cache(maxsize=512)
+def _line_run(fluid: FluidProps, s_key: bytes, run: tuple, model: str, segments: int,
+              friction: str | None) -> TwoPort:
+    """The transfer matrix of consecutive lines on the axis s (bytes of a complex array), cached: the
+    lines do not depend on the describing functions, which the model iterates over the same axis."""
+    medium = Medium(fluid, np.frombuffer(s_key, dtype=complex))
+    out = None
+    for spec in run:
+        el = medium.line(spec.bore, spec.length, model, spec.bulk_modulus, segments, spec.name, friction)
+        out = el if out is None else out ** el
+    out.T.setflags(write=False)
+    return out
+
+
 @dataclass(frozen=True)
 class HydraulicSystem:
     """Everything the frequency-domain hydraulics need, in SI."""
@@ -87,25 +113,39 @@ class HydraulicSystem:
     # valves, and gas-stiffness multipliers per circuit ('A', 'B') for the nonlinear gas law
     valve_scale: dict[str, np.ndarray] = field(default_factory=dict)
     gas_scale: dict[str, np.ndarray] = field(default_factory=dict)
+    # circuit transfers on an axis, per instance (an instance's describing functions are fixed)
+    _transfers: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def chambers(self, circuit: str) -> tuple[int, int]:
         return ARRANGEMENTS[self.arrangement][circuit]
 
+    def _element(self, medium: Medium, group: tuple, circuit: str, side: str) -> TwoPort:
+        """A valve (k_v times its describing function) or a run of lines (cached)."""
+        spec = group[0]
+        if isinstance(spec, ValveSpec):
+            return medium.valve(spec.loss_coefficient * self.valve_scale.get(f"{circuit}.{side}", 1.0),
+                                spec.name)
+        s = np.ascontiguousarray(medium.s, dtype=complex)
+        return _line_run(self.fluid, s.tobytes(), group, self.line_model, self.segments, self.line_friction)
+
     def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
         out = medium.chamber(self.chamber_volumes[chamber], name=f"chamber{chamber + 1}")
-        for spec in specs:
-            if isinstance(spec, ValveSpec):
-                k = spec.loss_coefficient * self.valve_scale.get(f"{circuit}.{side}", 1.0)
-                el = medium.valve(k, spec.name)
-            else:
-                el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
-                                 self.segments, spec.name, self.line_friction)
-            out = out ** el
+        for group in _groups(specs):
+            out = out ** self._element(medium, group, circuit, side)
         return out
 
     def circuit_transfer(self, s: np.ndarray, circuit: str) -> TwoPort:
         """End-to-end transfer matrix of one circuit, chamber a (left) → chamber b (right)."""
-        medium = Medium(self.fluid, np.asarray(s, dtype=complex))
+        s = np.ascontiguousarray(s, dtype=complex)
+        key = (circuit, s.shape, s.tobytes())
+        if key not in self._transfers:
+            if len(self._transfers) > 64:  # e.g. a modal search on many complex s: keep it bounded
+                self._transfers.clear()
+            self._transfers[key] = self._circuit_transfer(s, circuit)
+        return self._transfers[key]
+
+    def _circuit_transfer(self, s: np.ndarray, circuit: str) -> TwoPort:
+        medium = Medium(self.fluid, s)
         left_specs, right_specs = self.circuits[circuit]
         a, b = self.chambers(circuit)
         left = self._branch(medium, left_specs, a, circuit, "left")
@@ -133,16 +173,10 @@ class HydraulicSystem:
             x = np.stack([p, q], axis=-1)[..., None]
             x = medium.chamber(self.chamber_volumes[ch]).T @ x
             valve_flow = None
-            for spec in specs:
-                if isinstance(spec, ValveSpec):
-                    if valve_flow is None:
-                        valve_flow = x[:, 1, 0].copy()
-                    k = spec.loss_coefficient * self.valve_scale.get(f"{circuit}.{side}", 1.0)
-                    el = medium.valve(k)
-                else:
-                    el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus,
-                                     self.segments, friction=self.line_friction)
-                x = el.T @ x
+            for group in _groups(specs):
+                if isinstance(group[0], ValveSpec) and valve_flow is None:
+                    valve_flow = x[:, 1, 0].copy()
+                x = self._element(medium, group, circuit, side).T @ x
             out[f"{side}_valve"] = valve_flow if valve_flow is not None else np.zeros_like(q)
             q_junction.append(x[:, 1, 0])
             out["junction_pressure"] = x[:, 0, 0]

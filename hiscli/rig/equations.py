@@ -587,7 +587,7 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
             blocks_spec.append((law.gas_thermal_law(pm, Vm, s.polytropic_index), 6, 4))
         else:
             gam_cols.append(g_p)
-            blocks_spec.append((_gas_polytropic(pm, s.polytropic_index), 2, 2))
+            blocks_spec.append((_gas_law(pm, s.polytropic_index), 2, 2))
         if law.valve_excess is not None and r < 1.0:
             q_rows = np.zeros((4, n))
             q_rows[:, vel] = G
@@ -726,7 +726,7 @@ def _bypass(D, g, Bu, Pc, AX, MX, G, L, Rv, Rj, vel, qb, ub) -> None:
 # --- nonlinear blocks (closures over their constants) -------------------------------------------------
 
 
-def _gas_polytropic(pm: float, n: float):
+def _gas_law(pm: float, n: float):
     def fn(w):  # w = V/V_m
         return pm * (w ** (-n) - 1.0)
 
