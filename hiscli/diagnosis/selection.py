@@ -51,8 +51,6 @@ MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over
 AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tell the two apart
 MAX_EFFECTS = 3
 SHORTLIST = 3
-# the valve's knee exists only under the alternative: screened on a grid (unless its candidate brings one)
-LEGACY_GRIDS = {"valve_nonlinearity": tuple({"knee_flow": q} for q in (3e-5, 1e-4, 3e-4))}
 
 
 def is_instrument(c) -> bool:
@@ -250,8 +248,8 @@ class Selector:
 
     # --- screening -------------------------------------------------------------------------------
     def _grid(self, c) -> tuple[dict, ...]:
-        grid = getattr(c, "screen_grid", None)
-        return tuple(grid) if grid else LEGACY_GRIDS.get(c.name, ({},))
+        """Values of alt-only parameters held fixed while screening (the candidate's own grid)."""
+        return tuple(getattr(c, "screen_grid", ())) or ({},)
 
     def base_jacobian(self, state: ModelState) -> tuple[np.ndarray, np.ndarray]:
         """Residuals r₀ at `state` and J₀ = ∂r/∂k_v (forward difference, 1 %): shared by every screen."""
