@@ -16,6 +16,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -94,3 +95,68 @@ def test_simulate_hides_the_plugin_effect_and_diagnose_names_it(plugin_dir, tmp_
     assert s["epsilon_after"] < 3 * s["epsilon_noise"]
     # the config written back holds the effect under its own name
     assert "seal_leak" in (out / "config_out.yaml").read_text()
+
+
+RIG_VS_MODEL = """
+import json, sys
+import numpy as np
+from hiscli.config import load_config
+from hiscli.diagnosis.effects import with_effects
+from hiscli.model import halfcar_from_config
+from hiscli.rig import simulate_stepped_sine
+
+cfg = load_config(sys.argv[1])
+freqs = np.array([1.5, 3.0, 5.0, 9.0, 12.0])
+out = {}
+for arr in ("anti-oppositional", "anti-synchronous"):
+    fx = {"seal_leak": {"conductance": float(sys.argv[2])}}
+    rec, _ = simulate_stepped_sine(cfg, 4, arr, 20e5, amplitude=1e-4, noise_std=0.0, fs=200.0,
+                                   frequencies_hz=freqs, effects=fx)
+    rig = []
+    for step in rec.steps:
+        a = step.acceleration
+        t = np.arange(a.shape[0]) / rec.sample_rate_Hz
+        w = 2 * np.pi * step.frequency_hz
+        X = np.column_stack([np.ones_like(t), np.cos(w * t), np.sin(w * t)])
+        bounce, roll = rec.bounce_roll(a)
+        amp = [abs(complex(*np.linalg.lstsq(X, y, rcond=None)[0][1:])) for y in
+               (rec.channel(a, "wheel_left"), rec.channel(a, "wheel_right"), bounce, roll)]
+        rig.append([v / amp[0] for v in amp[1:]])
+    om = 2 * np.pi * freqs
+    fd = halfcar_from_config(with_effects(cfg, fx), 4, arr, 20e5).transmissibility(om).magnitudes()
+    nominal = halfcar_from_config(cfg, 4, arr, 20e5).transmissibility(om).magnitudes()
+    out[arr] = {"rig_over_model": (np.array(rig) / fd).tolist(),
+                "model_over_nominal": (fd / nominal).tolist()}
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.slow
+def test_plugin_rig_law_and_model_element_agree(plugin_dir, config_path):
+    """The seal leak's two halves are independent: the rig's chamber bypass (a state per leak, exact
+    descriptor form) and the model's chamber admittance Y = G Σ d dᵀ.  Their small-amplitude steady states
+    agree within 0.1 %, where the leak moves |T| by tens of per cent."""
+    env = {**os.environ, "PYTHONPATH": str(plugin_dir)}
+    r = subprocess.run([sys.executable, "-c", RIG_VS_MODEL, str(config_path), str(CONDUCTANCE)], env=env,
+                       capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    for arr, res in json.loads(r.stdout).items():
+        ratio, effect = np.array(res["rig_over_model"]), np.array(res["model_over_nominal"])
+        assert np.abs(ratio - 1).max() < 1e-3, (arr, ratio)
+        assert np.abs(effect - 1).max() > 0.2, (arr, effect)
+
+
+def test_broken_or_clashing_plugins_are_skipped_with_a_warning(tmp_path, config_path):
+    (tmp_path / "bad_fx.py").write_text("raise RuntimeError('boom')\n")
+    (tmp_path / "clash_fx.py").write_text(
+        "from hiscli.effects.coulomb_friction import EFFECT\n"  # a built-in under another name
+    )
+    info = tmp_path / "bad_plugins-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: bad-plugins\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[hiscli.effects]\nbad = bad_fx:EFFECT\n"
+                                           "friction2 = clash_fx:EFFECT\n")
+    r = his("check-config", config_path, plugin=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "plug-in 'bad'" in r.stderr and "boom" in r.stderr
+    assert "friction2" in r.stderr and "names must match" in r.stderr
