@@ -235,3 +235,12 @@ def test_kelvin_voigt_lossy_mount_rig_matches_the_model(cfg):
     t_e, t_l = (halfcar_from_config(c, 4, "anti-synchronous", 20e5).transmissibility(hz_to_rad(freqs))
                 .magnitudes() for c in (elastic, lossy))
     assert np.abs(t_l / t_e - 1).max() > 0.03
+
+
+def test_configs_with_effects_pickle(config_path):
+    """The `effects:` model is built from the registry at import; configs holding it still pickle (process
+    pools, caches), as `hiscli.config.schema.Effects`."""
+    import pickle
+
+    c = load_config(config_path, ["effects.coulomb_friction.force=3", "effects.gas_polytropic.n=1.3"])
+    assert pickle.loads(pickle.dumps(c)) == c

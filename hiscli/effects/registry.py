@@ -97,4 +97,5 @@ def effects_model():
             return data
 
     fields = {name: (eff.schema | None, None) for name, eff in effects().items()}
-    return create_model("Effects", __base__=_Base, **fields)
+    # it lives in hiscli.config.schema as `Effects`: pickle finds it there (process pools, caches)
+    return create_model("Effects", __base__=_Base, __module__="hiscli.config.schema", **fields)
