@@ -244,3 +244,10 @@ def test_configs_with_effects_pickle(config_path):
 
     c = load_config(config_path, ["effects.coulomb_friction.force=3", "effects.gas_polytropic.n=1.3"])
     assert pickle.loads(pickle.dumps(c)) == c
+    # and so do models holding every built-in effect's element
+    every = with_effects(c, {cand.name: cand.to_effect({p.name: p.start for p in cand.params})
+                             for cand in library(c)})
+    hc = halfcar_from_config(every, 4, "anti-oppositional", 20e5)
+    again = pickle.loads(pickle.dumps(hc))
+    np.testing.assert_array_equal(again.transmissibility(OMEGA, 2.6e-3).magnitudes(),
+                                  hc.transmissibility(OMEGA, 2.6e-3).magnitudes())

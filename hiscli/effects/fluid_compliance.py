@@ -16,6 +16,7 @@ Candidate: the added compliance x = 1/β_e − 1/β_0 (1/Pa, null 0), with 1/β_
 from __future__ import annotations
 
 from dataclasses import fields, replace
+from functools import partial
 
 from hiscli.config.quantities import BulkModulus, Strict
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
@@ -42,7 +43,7 @@ def with_effective_bulk_modulus(system, beta: float):
 
 
 def fd_element(p: Params, cfg) -> FDElement:
-    return FDElement(hydraulics=lambda system: with_effective_bulk_modulus(system, p.bulk_modulus))
+    return FDElement(hydraulics=partial(with_effective_bulk_modulus, beta=p.bulk_modulus))
 
 
 def rig_law(p: Params, cfg, options) -> RigLaw:

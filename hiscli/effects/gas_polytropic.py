@@ -24,6 +24,7 @@ Candidate: `n` and the thermal rate 1/τ (1/s, null 0: no heat exchange within a
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import partial
 from typing import Annotated
 
 import numpy as np
@@ -50,15 +51,14 @@ def thermal_index(s: np.ndarray, n: float, tau: float) -> np.ndarray:
     return (1.0 + s * tau) / (1.0 + s * tau / n)
 
 
+def _with_gas(system, n: float, tau: float | None):
+    """`system` (a hiscli.model HydraulicSystem) with the accumulator's index n and, with τ, n(s)."""
+    law = None if tau is None else partial(thermal_index, n=n, tau=tau)
+    return replace(system, accumulator=replace(system.accumulator, polytropic_index=n, index_law=law))
+
+
 def fd_element(p: Params, cfg) -> FDElement:
-    tau = p.thermal_time_constant
-
-    def hydraulics(system):
-        acc = system.accumulator
-        law = None if tau is None else (lambda s: thermal_index(s, p.n, tau))
-        return replace(system, accumulator=replace(acc, polytropic_index=p.n, index_law=law))
-
-    return FDElement(hydraulics=hydraulics)
+    return FDElement(hydraulics=partial(_with_gas, n=p.n, tau=p.thermal_time_constant))
 
 
 # --- virtual rig ------------------------------------------------------------------------------------
