@@ -25,8 +25,8 @@ Classes of the open world (`--classes`; issue 11), each on fresh seeds:
   never a confident `named`, otherwise `partial`/`unexplained` with the right channel and band first in the
   remainder;
 - `gain`: a gain fault of 2–5 % (either sign) on one channel, applied to the simulated channels;
-- `delay`: a delay of 1–5 ms on one sprung channel (a wheel channel's delay is a pure phase, invisible in
-  the |T| the likelihood sees; `measurement_chain.phase` of summary.json reports it).
+- `delay`: a delay of 1–5 ms on one channel (on a sprung channel |T| sees it; on a wheel channel it is a
+  pure phase, found from the complex data's phase error, linear in ω).
 Instrument faults must be named as the instrument with its channel.
 
     python benchmarks/diagnose_power.py --classes pairs damped_mount outside gain delay --seeds 4
@@ -69,7 +69,7 @@ CLASSES = ("single", "pairs", "damped_mount", "outside", "gain", "delay")
 PAIRS = (("valve_nonlinearity", "coulomb_friction"), ("top_mount_compliance", "gas_polytropic"),
          ("coulomb_friction", "fluid_compliance"), ("valve_nonlinearity", "top_mount_compliance"))
 FAULT_CHANNELS = {"gain": ("wheel_left", "wheel_right", "sprung_left", "sprung_right"),
-                  "delay": ("sprung_left", "sprung_right")}
+                  "delay": ("wheel_left", "wheel_right", "sprung_left", "sprung_right")}
 
 
 def strength(effect: str, value: float, cfg, sweeps, nominal: list) -> float:

@@ -30,7 +30,8 @@ def _filter(x: np.ndarray, fs: float, H) -> np.ndarray:
     return np.fft.irfft(np.fft.rfft(x, axis=0) * H(f)[:, None], n=x.shape[0], axis=0)
 
 
-def fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03, participation: float = 0.02):
+def fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03,
+                      participation: float = 0.005):
     """A copy of `rec` with a bracket resonance on `channel` (see the module docstring)."""
     out = copy.deepcopy(rec)
     j = out.channels.index(channel)
@@ -42,7 +43,7 @@ def fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03,
     return out
 
 
-def body_bending(rec, f_hz: float = 17.0, zeta: float = 0.02, participation: float = 0.05):
+def body_bending(rec, f_hz: float = 17.0, zeta: float = 0.02, participation: float = 0.01):
     """A copy of `rec` with the body's bending mode on both sprung sensors (see the module docstring)."""
     out = copy.deepcopy(rec)
     jl, jr = out.channels.index("sprung_left"), out.channels.index("sprung_right")

@@ -119,6 +119,17 @@ def test_gain_fault_is_named_as_the_instrument_with_its_channel(tmp_path, config
     assert s["reduced_chi2_test_after"] < 2.0
 
 
+def test_a_wheel_delay_invisible_in_magnitudes_is_named_from_the_phase(tmp_path, config_path):
+    """3 ms on wheel_right changes no |T|; the phase error −ωτ of T_wr names it, with its channel."""
+    files = _faulty_campaign(tmp_path / "rec", channel="wheel_right", delay=3e-3)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert s["named_effects"] == ["sensor_delay"]
+    p = s["effects"]["sensor_delay"]
+    assert p["channel"] == "wheel_right"
+    assert p["delay"] == pytest.approx(3e-3, rel=0.05)
+
+
 def _fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03):
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from outside_effects import fixture_resonance

@@ -159,8 +159,10 @@ def phase_checks(T_model: list[np.ndarray], T_meas: list[np.ndarray | None], ome
         unwrapped = np.angle(np.exp(1j * phi) * (-1 if mean_cos < 0 else 1))
         slope = float(np.sum(w * om * unwrapped) / np.sum(w * om**2))
         se = float(1.0 / np.sqrt(np.sum(w * om**2)))
+        ss = float(np.sum(w * unwrapped**2))
+        r2 = 1.0 - float(np.sum(w * (unwrapped - slope * om) ** 2)) / ss if ss > 0 else 0.0
         rows.append({"output": out, "mean_cos_phase_error": mean_cos, "polarity_reversed": mean_cos < -0.5,
-                     "delay_s": -slope, "delay_se_s": se,
+                     "delay_s": -slope, "delay_se_s": se, "linearity_r2": r2,
                      "rms_phase_error_deg": float(np.degrees(np.sqrt(np.sum(w * unwrapped**2) / np.sum(w))))})
     return rows
 
@@ -184,3 +186,37 @@ def inject_fault(rec, channel: str, gain: float = 1.0, delay: float = 0.0):
         acc[:, j] = gain * col
         block.acceleration = acc.astype(np.asarray(block.acceleration).dtype)
     return out
+
+
+PHASE_MIN_DELAY = 5e-4  # s: smaller phase slopes are what a first-harmonic model leaves (≈ 5 µs nominal)
+PHASE_MIN_Z = 10.0
+PHASE_MIN_R2 = 0.9  # the phase error must be linear in ω (a resonance's phase is not)
+
+
+def phase_delay_fault(rows: list[dict]) -> dict | None:
+    """A wheel channel's delay, which |T| cannot see, from the phase checks (complex data only).
+
+    A delay τ on wheel_right gives T_wr a phase −ωτ and leaves bounce and roll alone; on wheel_left (the
+    denominator of every T) all three outputs get +ωτ alike.  An output counts when its phase slope is
+    ≥ `PHASE_MIN_DELAY`, ≥ `PHASE_MIN_Z` standard errors and linear in ω (weighted R² ≥ `PHASE_MIN_R2`).
+    Returns {channel, delay, delay_se} or None."""
+    sig = {r["output"]: r for r in rows
+           if abs(r["delay_s"]) >= PHASE_MIN_DELAY and abs(r["delay_s"]) >= PHASE_MIN_Z * r["delay_se_s"]
+           and r.get("linearity_r2", 0.0) >= PHASE_MIN_R2 and not r["polarity_reversed"]}
+    if set(sig) == {"wheel_right", "bounce", "roll"}:
+        d = np.array([sig[k]["delay_s"] for k in sig])
+        if np.all(np.abs(d / d.mean() - 1) < 0.2):
+            return {"channel": "wheel_left", "delay": float(-d.mean()),
+                    "delay_se": float(max(sig[k]["delay_se_s"] for k in sig))}
+    if set(sig) == {"wheel_right"}:
+        return {"channel": "wheel_right", "delay": float(sig["wheel_right"]["delay_s"]),
+                "delay_se": float(sig["wheel_right"]["delay_se_s"])}
+    return None
+
+
+def delay_candidate(channel: str) -> InstrumentCandidate:
+    """A delay on a wheel channel: found from the phase (`phase_delay_fault`), not fitted to |T|."""
+    return InstrumentCandidate(
+        "sensor_delay", channel, (CandidateParam("delay", 0.0, -MAX_DELAY, MAX_DELAY, 1e-3, 2e-3, "s"),),
+        f"the {channel} channel lags the others (DAQ skew, anti-alias filter phase)",
+        "a phase error linear in frequency; |T| unchanged")

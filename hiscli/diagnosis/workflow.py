@@ -21,7 +21,13 @@ from hiscli.diagnosis.diagnostics import (
     zeta_amplitude_trend,
 )
 from hiscli.diagnosis.effects import library
-from hiscli.diagnosis.instruments import instrument_library, measured_view, phase_checks
+from hiscli.diagnosis.instruments import (
+    delay_candidate,
+    instrument_library,
+    measured_view,
+    phase_checks,
+    phase_delay_fault,
+)
 from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
@@ -297,6 +303,7 @@ def run_diagnosis(
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     out = sel.run()
     out["library"] = sel.library
+    phase = phase_fault(sel, out, frf)
     warnings, recommendation = [], ""
     no_test = "test" not in split
     if no_test:
@@ -377,12 +384,44 @@ def run_diagnosis(
         homogeneity=amplitude_dependence(data),
         modal=modal_table,
         remainder=rem,
-        phase=phase_checks(
-            [np.column_stack([c.wheel_right, c.bounce, c.roll]) for c in after_curves],
-            [d.complex_values for d in frf], [d.omega for d in frf], [data.sigma(i) for i in range(len(frf))],
-            [d.magnitude for d in frf]),
+        phase=phase,
         polarity=polarity_check(sel, out["state"]),
     )
+
+
+def _phase_rows(sel: Selector, state, frf) -> list[dict]:
+    curves = sel.curves(state, "all")
+    return phase_checks([np.column_stack([c.wheel_right, c.bounce, c.roll]) for c in curves],
+                        [d.complex_values for d in frf], [d.omega for d in frf],
+                        [sel.data.sigma(i) for i in range(len(frf))], [d.magnitude for d in frf])
+
+
+def phase_fault(sel: Selector, out: dict, frf) -> list[dict]:
+    """Phase checks against the selected model; a wheel channel's delay (invisible in |T|) found there is
+    named as `sensor_delay` with its channel, and the checks are repeated with it in the model."""
+    from hiscli.diagnosis.selection import CandidateScore
+
+    rows = _phase_rows(sel, out["state"], frf)
+    found = phase_delay_fault(rows)
+    if found is None or out.get("ambiguous"):
+        return rows
+    cand = delay_candidate(found["channel"])
+    if cand.name in out["state"].effects:
+        return rows
+    sel.library[cand.name] = cand
+    state = out["state"]
+    state = type(state)(state.k_v, {**state.effects, cand.name: {"delay": found["delay"]}})
+    out["state"] = state
+    out["named"] = [*out["named"], cand.name]
+    out["steps"].append({"step": len(out["named"]), "added": cand.name, "from": "phase"})
+    nan = float("nan")
+    out["candidates"].append(CandidateScore(
+        name=cand.name, params={"delay": found["delay"]}, k_v=state.k_v, chi2_train=out["chi2_train_after"],
+        chi2_test=out["chi2_test_after"], epsilon_test=out["epsilon_after"], lm=nan, lrt=nan, p_value=nan,
+        delta_aicc=nan, at_bound=[], stderr={f"{cand.name}.delay": found["delay_se"]}, accepted=True,
+        reasons=[], step=len(out["named"]), effect=cand.effect))
+    out["outcome"] = {"none": "named", "unexplained": "partial"}.get(out["outcome"], out["outcome"])
+    return _phase_rows(sel, state, frf)
 
 
 def polarity_check(sel: Selector, state) -> list[dict]:
