@@ -93,7 +93,7 @@ class Diagnosis:
             rows.append(
                 {
                     "step": d["step"],
-                    "candidate": d["name"],
+                    "candidate": d["key"],
                     "params": ", ".join(f"{k}={v:.4g}" for k, v in d["params"].items()),
                     "lm_score": d["lm_score"],
                     "lrt": d["lrt"],
