@@ -68,14 +68,17 @@ def test_every_candidate_at_the_corners_of_its_bounds(cfg, name):
 def test_near_null_values_map_to_absent_not_to_refused_configs(cfg):
     lib = {c.name: c for c in library(cfg)}
     # a compliance fitted near zero: not a 1e12 N/m mount (beyond the schema), but no mount at all
-    assert lib["top_mount_compliance"].to_effect({"compliance": 1e-12, "loss_factor": 0.2}) is None
+    assert lib["top_mount_compliance"].to_effect({"compliance": 1e-12, "damping_time": 5e-3}) is None
+    # a damping time on a stiff mount: the damping stays inside the schema
+    stiff = lib["top_mount_compliance"].to_effect({"compliance": 2e-10, "damping_time": 1e-2})
+    assert stiff["damping"] <= 1e7
     # an added fluid compliance near zero: not a 1e12 Pa modulus, but the nominal lines
     assert lib["fluid_compliance"].to_effect({"compliance": 1e-13}) is None
     assert lib["gas_polytropic"].to_effect({"n": 1.4, "thermal_rate": 1e-7}) is None
     assert lib["coulomb_friction"].to_effect({"force": 0.0}) is None
     assert lib["valve_nonlinearity"].to_effect({"knee_flow": 1e-3, "slope_ratio": 1.0}) is None
     for name in ("top_mount_compliance", "fluid_compliance"):
-        vals = {p.name: (1e-13 if p.name == "compliance" else 0.2) for p in lib[name].params}
+        vals = {p.name: (1e-13 if p.name == "compliance" else p.upper) for p in lib[name].params}
         assert lib[name].is_null(vals)
 
 
@@ -157,12 +160,12 @@ def test_mount_condensation_is_the_series_combination(config_path, cfg):
 
 
 @pytest.mark.parametrize("name, truth, config_params", [
-    ("top_mount_compliance", {"compliance": 5e-7, "loss_factor": 0.2},
-     {"stiffness": 2e6, "loss_factor": 0.2}),
+    ("top_mount_compliance", {"compliance": 5e-7, "damping_time": 1.6e-3},
+     {"stiffness": 2e6, "damping": 3200.0}),
     ("gas_polytropic", {"n": 1.3, "thermal_rate": 5.0}, {"n": 1.3, "thermal_time_constant": 0.2}),
 ])
 def test_candidates_recover_the_new_parameters(cfg, name, truth, config_params):
-    """The mount's loss factor and the gas' thermal rate are fitted by the candidates: least squares over the
+    """The mount's damping and the gas' thermal rate are fitted by the candidates: least squares over the
     candidate's parameters, through its mapping to the config, recovers them from the model's own
     transmissibilities (three setups), starting from the candidate's start."""
     from scipy.optimize import least_squares

@@ -13,8 +13,10 @@ Virtual rig: the mount k, c between each rod node and the body; the loss factor 
 c_η = η k/ω_ref, ω_ref the drive frequency of each stepped-sine step (the hysteretic law exactly there),
 or a reference frequency in free decay.
 
-Candidate: the compliance 1/k (m/N, null 0, so that "absent" is the edge of the range) and the loss factor η,
-which exists only when the mount does (alt-only, held on a grid while screening).
+Candidate: the compliance 1/k (m/N, null 0, so that "absent" is the edge of the range) and the damping time
+τ_m = c/k (s; the mount's damping c = τ_m k, a loss η = ω τ_m at ω), which exists only when the mount does
+(alt-only, held on a grid while screening).  Viscous damping is fitted, not a loss factor: k + s c is exact at
+every s, in sweeps and in free decays alike (a constant η is exact only on the frequency axis).
 """
 
 from __future__ import annotations
@@ -29,9 +31,10 @@ from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, Ri
 
 NAME = "top_mount_compliance"
 STIFFNESS_MAX = 1e10  # N/m, the schema's top: a compliance below 1/STIFFNESS_MAX is no mount
+DAMPING_MAX = 1e7  # N s/m, the schema's top
 LOSS_MAX = 10.0
-LOSS_FIT_MAX = 1.0  # the candidate's bound on η (rubber: 0.05–0.3; filled compounds up to ~1)
-LOSS_GRID = (0.0, 0.1, 0.3)
+TAU_FIT_MAX = 1e-2  # s: the candidate's bound on c/k (a loss of 0.63 at 10 Hz)
+TAU_GRID = (0.0, 1e-3, 3e-3)  # s: damping times the screen holds fixed (alt-only)
 
 
 class Params(Strict):
@@ -65,9 +68,9 @@ def _to_effect(v: dict) -> dict | None:
     if c <= 1.0 / STIFFNESS_MAX:
         return None
     out = {"stiffness": 1.0 / c}
-    eta = float(np.clip(v.get("loss_factor", 0.0), 0.0, LOSS_MAX))
-    if eta > 0:
-        out["loss_factor"] = eta
+    damping = float(np.clip(v.get("damping_time", 0.0), 0.0, None)) / c
+    if damping > 0:
+        out["damping"] = min(damping, DAMPING_MAX)
     return out
 
 
@@ -75,12 +78,12 @@ def candidate(cfg) -> Candidate:
     return Candidate(
         NAME,
         (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N"),
-         CandidateParam("loss_factor", 0.0, 0.0, LOSS_FIT_MAX, 0.1, 0.1, "", alt_only=True)),
+         CandidateParam("damping_time", 0.0, 0.0, TAU_FIT_MAX, 1e-3, 1e-3, "s", alt_only=True)),
         _to_effect,
         "rubber mount in series between each rod and the sprung mass",
         "amplitude-independent; softens the gas spring's path (roll in AO, bounce in AS) and "
         "detunes the valves' damping of wheel hop; a lossy mount damps where it deflects",
-        screen_grid=tuple({"loss_factor": e} for e in LOSS_GRID),
+        screen_grid=tuple({"damping_time": t} for t in TAU_GRID),
     )
 
 
