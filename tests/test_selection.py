@@ -108,14 +108,19 @@ def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
 
 
 # ------------------------------------------------------------------------------------- whole diagnoses
-def test_gain_fault_is_named_as_the_instrument_with_its_channel(tmp_path, config_path):
-    files = _faulty_campaign(tmp_path / "rec", channel="wheel_right", gain=1.03)
+@pytest.mark.parametrize(("effect", "channel", "param", "value", "tol"), [
+    ("sensor_gain", "wheel_right", "gain", 1.03, 0.003),  # not top_mount_compliance
+    ("sensor_delay", "sprung_left", "delay", 3e-3, 3e-4),
+])
+def test_an_instrument_fault_is_named_as_the_instrument_with_its_channel(
+        tmp_path, config_path, effect, channel, param, value, tol):
+    files = _faulty_campaign(tmp_path / "rec", channel=channel, **{param: value})
     s = _diagnose(config_path, files, tmp_path / "out")
     assert s["outcome"] == "named", s["steps"]
-    assert s["named_effects"] == ["sensor_gain"]
-    p = s["effects"]["sensor_gain"]
-    assert p["channel"] == "wheel_right"
-    assert p["gain"] == pytest.approx(1.03, abs=0.003)
+    assert s["named_effects"] == [effect]
+    p = s["effects"][effect]
+    assert p["channel"] == channel
+    assert p[param] == pytest.approx(value, abs=tol)
     assert s["reduced_chi2_test_after"] < 2.0
 
 
@@ -224,3 +229,15 @@ def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_mo
     assert "changing with amplitude" in text
     # the model that has the amplitude dependence leaves none
     assert remainder(residual_map(data, [a.as_transmissibility(), b.as_transmissibility()]), 2.0) == []
+
+
+def test_a_sprung_lag_and_the_other_sprung_lead_look_alike_in_magnitudes():
+    """Why sprung delays are lags only: h_sl = e^{−iωτ} and h_sr = e^{+iωτ} give the same |T|."""
+    lib = {c.name: c for c in instrument_library(0.6)}
+    T = np.array([[0.5 + 0.1j, 1.2 - 0.3j, 0.4 + 0.2j], [0.2 - 0.4j, 0.9 + 0.6j, -0.3 + 0.5j]])
+    w = np.array([20.0, 60.0])
+    lag = measured_view(T, w, 0.6, {lib["sensor_delay:sprung_left"]: {"delay": 3e-3}})
+    lead = measured_view(T, w, 0.6, {lib["sensor_delay:sprung_right"]: {"delay": -3e-3}})
+    np.testing.assert_allclose(np.abs(lag), np.abs(lead), rtol=1e-12)
+    assert not np.allclose(np.abs(lag), np.abs(T))
+    assert lib["sensor_delay:sprung_right"].params[0].lower == 0.0

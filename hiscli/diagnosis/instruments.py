@@ -88,9 +88,12 @@ def instrument_library(offset_m: float | None, complex_data: bool = False) -> li
             f"the {ch} accelerometer's sensitivity (calibration, cable, amplifier)",
             "a frequency-independent scale of the transmissibilities the channel enters",
         ))
+    # a lag only (τ ≥ 0, null on its bound): in |T| a lag τ of one sprung channel is exactly a lead τ of
+    # the other (the two differ by a phase common to bounce and roll), so leads would make every sprung
+    # delay ambiguous; a lead of one channel is a lag of all the others
     for ch in SPRUNG:
         out.append(InstrumentCandidate(
-            "sensor_delay", ch, (CandidateParam("delay", 0.0, -MAX_DELAY, MAX_DELAY, 1e-3, 2e-3, "s"),),
+            "sensor_delay", ch, (CandidateParam("delay", 0.0, 0.0, MAX_DELAY, 1e-3, 2e-3, "s"),),
             f"the {ch} channel lags the others (DAQ skew, anti-alias filter phase)",
             "bounce and roll mix more as frequency rises",
         ))
