@@ -211,6 +211,23 @@ class Selector:
             out.append(type(c)(c.omega, T[:, 0], T[:, 1], T[:, 2], label=c.label, info=c.info))
         return out
 
+    def dense_curve(self, state: ModelState, i: int, f_hz: np.ndarray):
+        """The model of sweep i's setup on a dense grid `f_hz`, through the state's measurement chain."""
+        from hiscli.diagnosis.instruments import measured_view
+        from hiscli.fitting.forced import FRFModel
+
+        d = self.data.frf[i]
+        dd = type(d)(frequency_hz=f_hz, magnitude=np.zeros((f_hz.size, 3)), arrangement=d.arrangement,
+                     mass_config=d.mass_config, mean_pressure_Pa=d.mean_pressure_Pa,
+                     amplitude_m=d.amplitude_m)
+        c = FRFModel(state.config(self.cfg, self.library), dd, describing=True).transmissibility({})
+        faults = state.faults(self.library)
+        if not faults:
+            return c
+        T = measured_view(np.column_stack([c.wheel_right, c.bounce, c.roll]), c.omega, self.data.offset(i),
+                          faults)
+        return type(c)(c.omega, T[:, 0], T[:, 1], T[:, 2], label=c.label, info=c.info)
+
     # --- fitting ---------------------------------------------------------------------------------
     def _params(self, state: ModelState, names: Sequence[str]) -> list[Param]:
         out = [Param("k_v_cyl", state.k_v, 1e7, 1e12, scale=1e9)]

@@ -24,7 +24,6 @@ from hiscli.diagnosis.effects import library
 from hiscli.diagnosis.instruments import (
     delay_candidate,
     instrument_library,
-    measured_view,
     phase_checks,
     phase_delay_fault,
 )
@@ -34,6 +33,7 @@ from hiscli.errors import InputError
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
 
+DENSE_POINTS = 200  # model curves for the overlays and the peak table (0.1 Hz apart over 0.25–20 Hz)
 SEPARATING = {  # the experiment that tells two look-alike effects apart
     frozenset(
         {"coulomb_friction", "valve_nonlinearity"}
@@ -338,27 +338,10 @@ def run_diagnosis(
     modal_table = modal_comparison(data, sel.ev.modes(base_cfg), sel.ev.modes(after_cfg))
     before_curves = sel.curves(out["baseline_state"], "all")
     after_curves = sel.curves(out["state"], "all")
-    faults = out["state"].faults(sel.library)
-    dense_f = np.linspace(0.25, fmax_hz, 300)
-    nominal_dense, augmented_dense = [], []
-    from hiscli.fitting.forced import FRFModel
-
-    for d in frf:
-        dd = type(d)(
-            frequency_hz=dense_f,
-            magnitude=np.zeros((dense_f.size, 3)),
-            arrangement=d.arrangement,
-            mass_config=d.mass_config,
-            mean_pressure_Pa=d.mean_pressure_Pa,
-            amplitude_m=d.amplitude_m,
-        )
-        nominal_dense.append(FRFModel(base_cfg, dd, describing=True).transmissibility({}))
-        aug = FRFModel(after_cfg, dd, describing=True).transmissibility({})
-        if faults:  # the augmented curve as the faulty chain would record it
-            T = measured_view(np.column_stack([aug.wheel_right, aug.bounce, aug.roll]), aug.omega,
-                              data.offset(len(augmented_dense)), faults)
-            aug = type(aug)(aug.omega, T[:, 0], T[:, 1], T[:, 2], label=aug.label, info=aug.info)
-        augmented_dense.append(aug)
+    dense_f = np.linspace(0.25, fmax_hz, DENSE_POINTS)
+    jobs = [(st, i, dense_f) for st in (out["baseline_state"], out["state"]) for i in range(len(frf))]
+    dense = sel._map("dense_curve", jobs)  # in parallel: the describing functions at 200 points are slow
+    nominal_dense, augmented_dense = dense[: len(frf)], dense[len(frf):]
     res_after = residual_map(data, after_curves)
     homog_after = amplitude_dependence(data, after_curves)
     open_gap = out["outcome"] in ("partial", "unexplained")
