@@ -241,3 +241,29 @@ def test_a_sprung_lag_and_the_other_sprung_lead_look_alike_in_magnitudes():
     np.testing.assert_allclose(np.abs(lag), np.abs(lead), rtol=1e-12)
     assert not np.allclose(np.abs(lag), np.abs(T))
     assert lib["sensor_delay:sprung_right"].params[0].lower == 0.0
+
+
+def test_a_named_fault_with_an_outside_effect_left_over_is_partial(tmp_path, config_path):
+    """A 4 % gain on wheel_right (a candidate) plus the body's bending mode (none): `partial`, the gain
+    named, the remainder at bounce 15–20 Hz, in words in report.md and boxed on the residual map."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from outside_effects import body_bending
+
+    (tmp_path / "rec").mkdir()
+    files = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        rec = body_bending(inject_fault(read_recording(p), "wheel_right", gain=1.04))
+        write_recording(rec, tmp_path / "rec" / p.name)
+        files.append(tmp_path / "rec" / p.name)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "partial", s["steps"]
+    assert s["named_effects"] == ["sensor_gain"]
+    assert s["effects"]["sensor_gain"]["channel"] == "wheel_right"
+    assert s["effects"]["sensor_gain"]["gain"] == pytest.approx(1.04, abs=0.005)
+    assert s["reduced_chi2_test_after"] > 2.0
+    assert (s["remainder"][0]["channel"], s["remainder"][0]["band"]) == ("bounce", "15-20 Hz")
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "**Partial**" in report and "the gap sits in bounce 15–20 Hz" in report
+    assert s["remainder_text"].startswith("the gap sits in bounce 15–20 Hz")
