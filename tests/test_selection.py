@@ -111,6 +111,8 @@ def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
 @pytest.mark.parametrize(("effect", "channel", "param", "value", "tol"), [
     ("sensor_gain", "wheel_right", "gain", 1.03, 0.003),  # not top_mount_compliance
     ("sensor_delay", "sprung_left", "delay", 3e-3, 3e-4),
+    ("sensor_gain", "sprung_left", "gain", -1.0, 0.003),  # polarity: |T| sees bounce and roll swap
+    ("sensor_gain", "wheel_right", "gain", -1.0, 0.003),  # polarity: only the phase sees it
 ])
 def test_an_instrument_fault_is_named_as_the_instrument_with_its_channel(
         tmp_path, config_path, effect, channel, param, value, tol):

@@ -49,11 +49,13 @@ class InstrumentCandidate:
     where: str
     signature: str
     instrument: bool = True
+    tag: str = ""  # tells two candidates of one effect and channel apart (the polarity candidate)
 
     @property
     def name(self) -> str:
-        """The selector's key: one candidate per effect and channel."""
-        return f"{self.effect}:{self.channel}" if self.channel else self.effect
+        """The selector's key: one candidate per effect and channel (and tag)."""
+        key = f"{self.effect}:{self.channel}" if self.channel else self.effect
+        return f"{key}:{self.tag}" if self.tag else key
 
     @property
     def param_names(self) -> list[str]:
@@ -223,3 +225,37 @@ def delay_candidate(channel: str) -> InstrumentCandidate:
         "sensor_delay", channel, (CandidateParam("delay", 0.0, -MAX_DELAY, MAX_DELAY, 1e-3, 2e-3, "s"),),
         f"the {channel} channel lags the others (DAQ skew, anti-alias filter phase)",
         "a phase error linear in frequency; |T| unchanged")
+
+
+def polarity_candidate(channel: str) -> InstrumentCandidate:
+    """A channel recorded with its sign reversed: `sensor_gain` with a gain near −1 (its null, +1, lies
+    outside the bounds: it is only ever added when the polarity check finds the flip)."""
+    return InstrumentCandidate(
+        "sensor_gain", channel, (CandidateParam("gain", 1.0, -1.0 - MAX_GAIN_ERROR, -1.0 + MAX_GAIN_ERROR,
+                                                0.01, -1.0, ""),),
+        f"the {channel} accelerometer is mounted or wired with its sign reversed",
+        "a 180° phase error; on a sprung channel bounce and roll·d swap places in |T|", tag="polarity")
+
+
+def polarity_flips(magnitude_chi2: dict[str, tuple[float, float]], phase_rows: list[dict],
+                   flipped_phase_rows: dict[str, list[dict]] | None = None) -> list[str]:
+    """The channels recorded with reversed sign.
+
+    `magnitude_chi2`: per sprung channel, χ² of the model as recorded and with that channel flipped (|T|
+    sees a sprung flip: bounce and roll·d swap); a flip is taken when it cuts χ² tenfold.  Flipping the
+    left or the right sprung channel gives the same |T| (they differ by a sign common to bounce and roll),
+    so only the phase tells which: `flipped_phase_rows[ch]` are the phase checks with ch flipped, and the
+    flip whose phases agree is kept (none without complex data).  `phase_rows` (`phase_checks`, complex
+    data only) show the wheel channels' flips, which |T| cannot: T_wr alone reversed is wheel_right; all
+    three reversed is wheel_left (the common denominator)."""
+    sprung = [ch for ch, (chi, flipped) in magnitude_chi2.items() if flipped < 0.1 * chi]
+    if sprung:
+        rows = flipped_phase_rows or {}
+        return [ch for ch in sprung if rows.get(ch) and not any(r["polarity_reversed"] for r in rows[ch])]
+    out = []
+    rev = {r["output"] for r in phase_rows if r["polarity_reversed"]}
+    if rev == {"wheel_right"}:
+        out.append("wheel_right")
+    elif rev == {"wheel_right", "bounce", "roll"}:
+        out.append("wheel_left")
+    return out

@@ -432,7 +432,9 @@ class Selector:
         return state, named
 
     # --- the whole selection ---------------------------------------------------------------------
-    def run(self) -> dict:
+    def run(self, start: dict[str, dict[str, float]] | None = None) -> dict:
+        """The selection; `start` holds faults found before it (a reversed polarity), in the model from the
+        first step on and named (they face the drop-one check like the rest)."""
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
         out = {"baseline": {"k_v": base.k_v, "fit": rep0.as_dict()}, "baseline_state": base}
@@ -452,6 +454,12 @@ class Selector:
         out["gap"] = bool(gap)
         steps, named, candidates = [], [], []
         state, chi_tr, chi_te = base, chi_tr0, chi_te0
+        if start:
+            state, rep = self.fit(ModelState(base.k_v, {k: dict(v) for k, v in start.items()}), [])
+            chi_tr, chi_te = float(rep.chi2), self.chi2(state, self.test)
+            named = list(start)
+            steps = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
+            gap = chi_te / max(self.n_test, 1) > GAP_RED_CHI2
         while gap and len(named) < MAX_EFFECTS:
             remaining = [n for n in self.library if n not in named]
             step = len(named) + 1
@@ -505,10 +513,10 @@ class Selector:
             chi2_train_after=self.chi2(state, "train"),
         )
         red_after = out["chi2_test_after"] / max(self.n_test, 1)
-        if not out["gap"]:
-            out["outcome"] = "none"
-        elif named:
+        if named:
             out["outcome"] = "named" if red_after <= GAP_RED_CHI2 else "partial"
+        elif not out["gap"]:
+            out["outcome"] = "none"
         elif out.get("ambiguous"):
             out["outcome"] = "ambiguous"
         else:

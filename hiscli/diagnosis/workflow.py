@@ -26,6 +26,8 @@ from hiscli.diagnosis.instruments import (
     instrument_library,
     phase_checks,
     phase_delay_fault,
+    polarity_candidate,
+    polarity_flips,
 )
 from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
@@ -301,7 +303,7 @@ def run_diagnosis(
                          offsets=offsets)
     cands = [*library(cfg), *instrument_library(data.common_offset())]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
-    out = sel.run()
+    out = sel.run(start=reversed_channels(sel, frf))
     out["library"] = sel.library
     phase = phase_fault(sel, out, frf)
     warnings, recommendation = [], ""
@@ -405,6 +407,33 @@ def phase_fault(sel: Selector, out: dict, frf) -> list[dict]:
         reasons=[], step=len(out["named"]), effect=cand.effect))
     out["outcome"] = {"none": "named", "unexplained": "partial"}.get(out["outcome"], out["outcome"])
     return _phase_rows(sel, state, frf)
+
+
+def reversed_channels(sel: Selector, frf) -> dict:
+    """Channels recorded with their sign reversed, found before the selection (at the config's k_v), as
+    polarity candidates to start the selection with (`instruments.polarity_flips`)."""
+    from hiscli.diagnosis.instruments import SPRUNG
+    from hiscli.diagnosis.selection import ModelState
+
+    if sel.data.common_offset() is None:
+        return {}
+    base = ModelState(sel._config_kv())
+    chi = sel.chi2(base, "all")
+    mags, flipped_rows = {}, {}
+    for ch in SPRUNG:
+        c = polarity_candidate(ch)
+        sel.library[c.name] = c
+        flipped = ModelState(base.k_v, {c.name: {"gain": -1.0}})
+        mags[ch] = (chi, sel.chi2(flipped, "all"))
+        if mags[ch][1] < 0.1 * chi:  # |T| cannot tell left from right: the phase can
+            flipped_rows[ch] = _phase_rows(sel, flipped, frf)
+        del sel.library[c.name]
+    start = {}
+    for ch in polarity_flips(mags, _phase_rows(sel, base, frf), flipped_rows):
+        c = polarity_candidate(ch)
+        sel.library[c.name] = c
+        start[c.name] = {"gain": -1.0}
+    return start
 
 
 def polarity_check(sel: Selector, state) -> list[dict]:
