@@ -1,0 +1,271 @@
+"""The selector in the open world: the measurement chain, failed candidates, quasi-likelihood, `partial`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiscli.diagnosis.instruments import inject_fault, instrument_library, measured_view
+
+ROOT = Path(__file__).resolve().parents[1]
+NOMINAL = ROOT / "rig_data" / "nominal"
+
+
+def _faulty_campaign(folder: Path, **fault) -> list[Path]:
+    """The committed nominal campaign with one instrumentation fault in every recording (truth dropped)."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        write_recording(inject_fault(read_recording(p), **fault), folder / p.name)
+        out.append(folder / p.name)
+    return out
+
+
+def _diagnose(config_path, files, out: Path) -> dict:
+    from hiscli.cli.main import main
+
+    assert main(["diagnose", str(config_path), *map(str, files), "--out", str(out)]) == 0
+    return json.loads((out / "summary.json").read_text())
+
+
+# ------------------------------------------------------------------------------------- measurement model
+@pytest.mark.parametrize(("channel", "gain", "delay"), [
+    ("wheel_right", 1.03, 0.0), ("wheel_left", 0.96, 0.0), ("sprung_left", 1.04, 0.0),
+    ("sprung_right", 1.0, 3e-3), ("sprung_left", -1.0, 0.0), ("wheel_right", 1.0, 4e-3),
+])
+def test_measured_view_reproduces_the_analysis_of_a_faulty_channel(channel, gain, delay):
+    """A fault injected into the time series and run through `process_stepped_sine` gives the T that
+    `measured_view` predicts from the fault-free analysis (the second method: the analysis itself)."""
+    from hiscli.analysis.stepped_sine import process_stepped_sine
+    from hiscli.io.recording import read_recording
+
+    rec = read_recording(NOMINAL / "stepped-sine_mc4_ao_20bar.h5")
+    a = process_stepped_sine(rec)
+    b = process_stepped_sine(inject_fault(rec, channel, gain, delay))
+    Ta = np.column_stack([a.wheel_right, a.bounce, a.roll])
+    Tb = np.column_stack([b.wheel_right, b.bounce, b.roll])
+    lib = {c.name: c for c in instrument_library(rec.sprung_sensor_offset_m)}
+    faults = {}
+    if gain != 1.0:
+        faults[lib[f"sensor_gain:{channel}"]] = {"gain": gain}
+    if delay:
+        # a delay on a wheel channel has no candidate (invisible in |T|): build one to check the equations
+        cand = lib.get(f"sensor_delay:{channel}") or type(lib["sensor_delay:sprung_left"])(
+            "sensor_delay", channel, lib["sensor_delay:sprung_left"].params, "", "")
+        faults[cand] = {"delay": delay}
+    pred = measured_view(Ta, a.omega, rec.sprung_sensor_offset_m, faults)
+    # the spline delay (extrapolated over the first τ) is good to a few 1e-3; gains to float32
+    tol = 5e-3 if delay else 1e-6
+    np.testing.assert_allclose(np.abs(pred - Tb) / np.abs(Tb).max(axis=0), 0, atol=tol)
+    if delay and channel.startswith("wheel"):  # a pure phase: invisible in |T|
+        np.testing.assert_allclose((np.abs(Tb) - np.abs(Ta)) / np.abs(Ta).max(axis=0), 0, atol=tol)
+
+
+def test_offset_error_scales_roll_only():
+    T = np.array([[0.5 + 0.1j, 1.2 - 0.3j, 0.4 + 0.2j]])
+    (c,) = [c for c in instrument_library(0.6) if c.effect == "sensor_offset_error"]
+    out = measured_view(T, np.array([10.0]), 0.6, {c: {"offset": 0.66}})
+    np.testing.assert_allclose(out, [[T[0, 0], T[0, 1], T[0, 2] * 1.1]], rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------ criteria
+def test_quasi_likelihood_scales_lambda_by_the_overdispersion():
+    from hiscli.diagnosis.selection import ALPHA, boundary_p, c_hat
+
+    assert c_hat(50.0, 100, 1) == 1.0  # at the noise level: the plain likelihood
+    assert c_hat(99_000.0, 100, 1) == pytest.approx(1000.0)
+    # Λ = 5000 is overwhelming at the noise level but noise-sized when χ²/dof = 1000
+    assert boundary_p(5000.0, 1) < 1e-100
+    assert boundary_p(5000.0 / 1000.0, 1) > ALPHA / 14
+    # the boundary mixture: half the χ²₁ tail for one parameter
+    assert boundary_p(6.635, 1) == pytest.approx(0.005, rel=1e-3)
+
+
+def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
+    """A fit that maps to a config the validator refuses is recorded as failed, with the reason."""
+    from hiscli.cli.common import load_forced
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.effects import Candidate, CandidateParam
+    from hiscli.diagnosis.selection import ModelState, Selector
+
+    d = [load_forced(p) for p in sorted(NOMINAL.glob("stepped-sine_mc4_ao_*.h5"))[:2]]
+    data = DiagnosisData(d, ["train", "test"])
+    bad = Candidate("top_mount_compliance", (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8),),
+                    lambda v: None if v["compliance"] <= 0 else {"stiffness": -1.0 / v["compliance"]},
+                    "nowhere", "a mapping that leaves the validator's range")
+    sel = Selector(cfg, data, [bad], jobs=1)
+    state = ModelState(2.665e9)
+    lm, start, why = sel.safe_score(state, bad.name)
+    assert lm == 0.0 and why.startswith("failed in screening") and "ValidationError" in why
+    sc, new = sel.refit(state, bad.name, {"compliance": 1e-7}, 0.0, 1.0, 1.0, 1)
+    assert new is None and sc.failed and not sc.accepted and "ValidationError" in sc.reasons[0]
+
+
+# ------------------------------------------------------------------------------------- whole diagnoses
+@pytest.mark.parametrize(("effect", "channel", "param", "value", "tol"), [
+    ("sensor_gain", "wheel_right", "gain", 1.03, 0.003),  # not top_mount_compliance
+    ("sensor_delay", "sprung_left", "delay", 3e-3, 3e-4),
+    ("sensor_gain", "sprung_left", "gain", -1.0, 0.003),  # polarity: |T| sees bounce and roll swap
+    ("sensor_gain", "wheel_right", "gain", -1.0, 0.003),  # polarity: only the phase sees it
+])
+def test_an_instrument_fault_is_named_as_the_instrument_with_its_channel(
+        tmp_path, config_path, effect, channel, param, value, tol):
+    files = _faulty_campaign(tmp_path / "rec", channel=channel, **{param: value})
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert s["named_effects"] == [effect]
+    p = s["effects"][effect]
+    assert p["channel"] == channel
+    assert p[param] == pytest.approx(value, abs=tol)
+    assert s["reduced_chi2_test_after"] < 2.0
+
+
+def test_a_wheel_delay_invisible_in_magnitudes_is_named_from_the_phase(tmp_path, config_path):
+    """3 ms on wheel_right changes no |T|; the phase error −ωτ of T_wr names it, with its channel."""
+    files = _faulty_campaign(tmp_path / "rec", channel="wheel_right", delay=3e-3)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert s["named_effects"] == ["sensor_delay"]
+    p = s["effects"]["sensor_delay"]
+    assert p["channel"] == "wheel_right"
+    assert p["delay"] == pytest.approx(3e-3, rel=0.05)
+
+
+def _fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03):
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from outside_effects import fixture_resonance
+
+    return fixture_resonance(rec, channel, f_hz, zeta)
+
+
+def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_located(tmp_path, config_path):
+    """A 14 Hz fixture resonance (ζ 3 %) on the right-wheel accelerometer: no candidate holds it."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    (tmp_path / "rec").mkdir()
+    files = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        write_recording(_fixture_resonance(read_recording(p), "wheel_right"), tmp_path / "rec" / p.name)
+        files.append(tmp_path / "rec" / p.name)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] in ("partial", "unexplained"), s["steps"]
+    top = s["remainder"][0]
+    assert (top["channel"], top["band"]) == ("wheel_right", "8-15 Hz")
+    assert top["reduced_chi2"] > 2.0
+    assert [r["reduced_chi2"] for r in s["remainder"]] == sorted((r["reduced_chi2"] for r in s["remainder"]),
+                                                                 reverse=True)
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "the gap sits in wheel_right 8–15 Hz" in report
+
+
+def test_parallel_candidates_give_the_serial_result(cfg, tmp_path):
+    """Refits in forked processes start from the same warm starts as the serial loop: identical numbers."""
+    from hiscli.cli.common import load_forced
+    from hiscli.diagnosis.data import DiagnosisData, hold_out
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.selection import Selector
+
+    files = _faulty_campaign(tmp_path, channel="wheel_right", gain=1.03)
+    d = [load_forced(p) for p in files if p.name.startswith("stepped-sine_mc4_ao")]
+    split, _ = hold_out(d)
+    lib = [c for c in library(cfg) if c.name == "gas_polytropic"]
+    keep = ("sensor_gain:wheel_right", "sensor_gain:sprung_left")
+    lib += [c for c in instrument_library(0.6) if c.name in keep]
+    runs = [Selector(cfg, DiagnosisData(d, split, offsets=[0.6] * 3), lib, jobs=j).run() for j in (1, 2)]
+    assert runs[0]["named"] == runs[1]["named"] == ["sensor_gain:wheel_right"]
+    for a, b in zip(runs[0]["candidates"], runs[1]["candidates"], strict=True):
+        assert (a.name, a.chi2_train, a.chi2_test, a.params) == (b.name, b.chi2_train, b.chi2_test, b.params)
+
+
+@pytest.mark.slow
+def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg):
+    """Valve blow-off and Coulomb friction hidden together (virtual rig, 6 sweeps at 0.5 Hz steps)."""
+    from hiscli.io.recording import write_recording
+    from hiscli.rig.experiments import simulate_stepped_sine
+
+    effects = {"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
+               "coulomb_friction": {"force": 4.0}}
+    files = []
+    setups = [(a, b) for a in ("anti-oppositional", "anti-synchronous") for b in (15, 20, 25)]
+    for k, (arr, bar) in enumerate(setups):
+        rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=97_000 + k, fs=200.0, noise_std=0.02,
+                                       f_step=0.5, min_record_s=2.0, min_cycles=6.0, effects=effects)
+        files.append(tmp_path / f"ss_{arr[:6]}_{bar}.h5")
+        write_recording(rec, files[-1])  # no truth sidecar is written
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert sorted(s["named_effects"]) == ["coulomb_friction", "valve_nonlinearity"]
+    assert s["effects"]["coulomb_friction"]["force"] == pytest.approx(4.0, rel=0.25)
+
+
+def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_model_misses():
+    """Two amplitudes of one setup; the data's right wheel grows 5 % in 8–15 Hz, the model does not."""
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.diagnostics import amplitude_dependence, describe_remainder, remainder, residual_map
+    from hiscli.fitting.forced import FRFData
+
+    f = np.arange(0.5, 20.01, 0.25)
+    mag = np.column_stack([np.ones_like(f), 0.5 * np.ones_like(f), 2 * np.ones_like(f)])
+    big = mag.copy()
+    big[(f > 8) & (f <= 15), 0] *= 1.05
+    big[(f > 15), 1] *= 1.01
+    a = FRFData(f, mag, "anti-oppositional", 4, 2e6, sigma=1e-3 * mag, amplitude_m=1.3e-3)
+    b = FRFData(f, big, "anti-oppositional", 4, 2e6, sigma=1e-3 * big, amplitude_m=2.6e-3)
+    data = DiagnosisData([a, b], ["train", "test"])
+    model = [a.as_transmissibility(), a.as_transmissibility()]  # amplitude-independent
+    rem = remainder(residual_map(data, model), 2.0, amplitude_dependence(data, model))
+    assert [(r["channel"], r["band"], r["amplitude_mm"]) for r in rem] == [
+        ("wheel_right", "8-15 Hz", 2.6), ("bounce", "15-20 Hz", 2.6)]
+    # r = 0.05/√(σ² + floor²) with σ = 1e-3·1.05, floor 5e-4·1.05 (relative to the measured |T|)
+    assert rem[0]["reduced_chi2"] == pytest.approx((0.05 / (1.05 * np.hypot(1e-3, 5e-4))) ** 2, rel=1e-9)
+    amp = rem[0]["amplitude_dependence"]
+    assert amp["mean_change_pct"] == pytest.approx(100 * np.log(1.05), rel=1e-9)
+    text = describe_remainder(rem)
+    assert text.startswith("the gap sits in wheel_right 8–15 Hz at anti-oppositional, 20 bar (held out)")
+    assert "changing with amplitude" in text
+    # the model that has the amplitude dependence leaves none
+    assert remainder(residual_map(data, [a.as_transmissibility(), b.as_transmissibility()]), 2.0) == []
+
+
+def test_a_sprung_lag_and_the_other_sprung_lead_look_alike_in_magnitudes():
+    """Why sprung delays are lags only: h_sl = e^{−iωτ} and h_sr = e^{+iωτ} give the same |T|."""
+    lib = {c.name: c for c in instrument_library(0.6)}
+    T = np.array([[0.5 + 0.1j, 1.2 - 0.3j, 0.4 + 0.2j], [0.2 - 0.4j, 0.9 + 0.6j, -0.3 + 0.5j]])
+    w = np.array([20.0, 60.0])
+    lag = measured_view(T, w, 0.6, {lib["sensor_delay:sprung_left"]: {"delay": 3e-3}})
+    lead = measured_view(T, w, 0.6, {lib["sensor_delay:sprung_right"]: {"delay": -3e-3}})
+    np.testing.assert_allclose(np.abs(lag), np.abs(lead), rtol=1e-12)
+    assert not np.allclose(np.abs(lag), np.abs(T))
+    assert lib["sensor_delay:sprung_right"].params[0].lower == 0.0
+
+
+def test_a_named_fault_with_an_outside_effect_left_over_is_partial(tmp_path, config_path):
+    """A 4 % gain on wheel_right (a candidate) plus the body's bending mode (none): `partial`, the gain
+    named, the remainder at bounce 15–20 Hz, in words in report.md and boxed on the residual map."""
+    from hiscli.io.recording import read_recording, write_recording
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from outside_effects import body_bending
+
+    (tmp_path / "rec").mkdir()
+    files = []
+    for p in sorted(NOMINAL.glob("*.h5")):
+        rec = body_bending(inject_fault(read_recording(p), "wheel_right", gain=1.04))
+        write_recording(rec, tmp_path / "rec" / p.name)
+        files.append(tmp_path / "rec" / p.name)
+    s = _diagnose(config_path, files, tmp_path / "out")
+    assert s["outcome"] == "partial", s["steps"]
+    assert s["named_effects"] == ["sensor_gain"]
+    assert s["effects"]["sensor_gain"]["channel"] == "wheel_right"
+    assert s["effects"]["sensor_gain"]["gain"] == pytest.approx(1.04, abs=0.005)
+    assert s["reduced_chi2_test_after"] > 2.0
+    assert (s["remainder"][0]["channel"], s["remainder"][0]["band"]) == ("bounce", "15-20 Hz")
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "**Partial**" in report and "the gap sits in bounce 15–20 Hz" in report
+    assert s["remainder_text"].startswith("the gap sits in bounce 15–20 Hz")
