@@ -34,7 +34,7 @@ def command(study_file, scheduler, scheduler_file, serial, workers, out, force):
     \b
     Examples:
       his study configs/studies/roll-map.yaml --out results/study/roll-map
-      his study configs/studies/roll-map.yaml --scheduler tcp://scheduler-host:8786 --out results/study/roll-map
+      his study configs/studies/roll-map.yaml --scheduler tcp://scheduler-host:8786 --out runs/roll-map
     """
     from hiscli.report.figures import save
     from hiscli.study.engine import open_engine
