@@ -84,8 +84,14 @@ def run_block(commands: str, cwd: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=1200)
 
 
-def run_doc(doc: Path, cwd: Path, section: str | None = None) -> None:
-    for i, (commands, shown) in enumerate(blocks(doc, section)):
+def readme_blocks() -> list[tuple[str, str | None]]:
+    """Every ```sh block of the README but the opening `make all` / `make test` (this test runs inside
+    `make test`): the Quick start first, then the sections after it, in order."""
+    return [b for b in blocks(ROOT / "README.md") if not b[0].lstrip().startswith("make ")]
+
+
+def run_doc(doc: Path, cwd: Path, section: str | None = None, found=None) -> None:
+    for i, (commands, shown) in enumerate(found if found is not None else blocks(doc, section)):
         r = run_block(commands, cwd)
         where = f"{doc.name}, block {i + 1}:\n{commands}"
         assert r.returncode == 0, f"{where}\nexit {r.returncode}\n{r.stderr[-3000:]}"
@@ -117,7 +123,7 @@ def test_readme_then_walkthrough_run_in_sequence_beside_make_all_results(tmp_pat
         (cwd / "results" / rel).mkdir(parents=True)
         made[rel] = f'{{"command": "{rel.split("/")[0]}", "made_by": "make all"}}'
         (cwd / "results" / rel / "summary.json").write_text(made[rel])
-    run_doc(ROOT / "README.md", cwd, "Quick start")
+    run_doc(ROOT / "README.md", cwd, found=readme_blocks())
     run_doc(ROOT / "docs" / "walkthrough.md", cwd)
     found = {str(p.parent.relative_to(cwd / "results")): p.read_text()
              for p in (cwd / "results").rglob("summary.json")}
@@ -127,8 +133,8 @@ def test_readme_then_walkthrough_run_in_sequence_beside_make_all_results(tmp_pat
 
 
 def test_the_documented_blocks_are_found():
-    readme, walk = blocks(ROOT / "README.md", "Quick start"), blocks(ROOT / "docs" / "walkthrough.md")
-    assert len(readme) == 1
+    readme, walk = readme_blocks(), blocks(ROOT / "docs" / "walkthrough.md")
+    assert len(readme) >= 3 and readme[0] == blocks(ROOT / "README.md", "Quick start")[0]
     quick = readme[0][0]
     assert "make setup" not in quick and "his report runs" in quick
     assert len(walk) >= 9 and sum(s is not None for _, s in walk) >= 8
