@@ -1,0 +1,343 @@
+"""Key results of a results tree: what each output folder found, in plain words with units.
+
+`folder_view` turns one output folder (its typed summary, see `summaries.py`) into a verdict line, the key
+numbers and small tables; `headline` collects the findings of the whole tree for the top of the page.
+Numbers are formatted here, once: k_v in 10⁹ kg s⁻¹ m⁻⁴, ε (Eq. 8) always at one scale, 10⁻⁶.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hiscli.report import summaries as S
+from hiscli.report.gather import OutputFolder
+
+DASH = "–"
+EPS_SCALE, EPS_LABEL = 1e-6, "× 10⁻⁶"  # ε is shown at this one scale everywhere
+KV_UNIT = "kg s⁻¹ m⁻⁴"
+
+# units of parameters, by the last part of their name (SI; as the summaries hold them)
+UNITS = {"stiffness": "N/m", "damping": "N s/m", "loss_factor": "", "knee_flow": "m³/s", "slope_ratio": "",
+         "force": "N", "n": "", "thermal_time_constant": "s", "bulk_modulus": "Pa", "gain": "", "delay": "s",
+         "offset": "m", "bore": "m", "gas_volume": "m³", "volume": "m³", "loss_coefficient": KV_UNIT,
+         "k_v": KV_UNIT, "k_v_cyl": KV_UNIT, "k_v_acc": KV_UNIT, "area": "m²", "mass": "kg",
+         "precharge": "Pa", "pressure": "Pa", "polytropic_index": ""}
+FIT_UNITS = {("top_mount_compliance", "compliance"): "m/N", ("fluid_compliance", "compliance"): "Pa⁻¹"}
+PER_STRUT = {"stiffness", "damping", "force"}
+LEGEND = ("ε: Eq. 8 error of the transmissibility magnitudes ({eps}); ΔAICc: change of the corrected Akaike "
+          "criterion when the effect is added (below −10 is strong support); LM score: the screening "
+          "(Lagrange-multiplier) test of the baseline's gradient; LR: likelihood-ratio statistic of the refit, "
+          "p its p-value.")
+
+
+def sci(x: Any, digits: int = 3) -> str:
+    """6.1 × 10⁶ rather than 6.1e+06; plain for 0.001 ≤ |x| < 10⁴."""
+    v = S.num(x)
+    if v is None:
+        return DASH
+    text = f"{v:.{digits}g}"
+    m = re.fullmatch(r"(-?[\d.]+)e([+-])0*(\d+)", text)
+    if not m:
+        return text.replace("-", "−")
+    sup = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+    return f"{m[1].replace('-', '−')} × 10{(('-' if m[2] == '-' else '') + m[3]).translate(sup)}"
+
+
+def qty(x: Any, unit: str, digits: int = 3) -> str:
+    text = sci(x, digits)
+    return text if text == DASH or not unit else f"{text} {unit}"
+
+
+def kv(x: Any, digits: int = 4) -> str:
+    """A loss coefficient in 10⁹ kg s⁻¹ m⁻⁴, the paper's scale."""
+    v = S.num(x)
+    return DASH if v is None else f"{v / 1e9:.{digits}g} × 10⁹ {KV_UNIT}"
+
+
+def kv9(x: Any, digits: int = 4) -> str:
+    v = S.num(x)
+    return DASH if v is None else f"{v / 1e9:.{digits}g}"
+
+
+def eps(x: Any, digits: int = 3, unit: bool = True) -> str:
+    """ε at the page's one scale."""
+    v = S.num(x)
+    if v is None:
+        return DASH
+    v /= EPS_SCALE
+    text = f"{v:.0f}" if abs(v) >= 10 ** digits else f"{v:.{digits}g}"
+    return text + (f" {EPS_LABEL}" if unit else "")
+
+
+def bar(x: Any) -> str:
+    v = S.num(x)
+    return DASH if v is None else f"{v / 1e5:g} bar"
+
+
+def unit_of(name: str, effect: str | None = None) -> str:
+    key = name.rsplit(".", 1)[-1]
+    return FIT_UNITS.get((effect, key), UNITS.get(key, ""))
+
+
+def params_text(params: dict[str, float | None], effect: str | None = None) -> str:
+    out = []
+    for k, v in params.items():
+        per = " per strut" if k in PER_STRUT else ""
+        out.append(f"{k.replace('_', ' ')} {qty(v, unit_of(k, effect))}{per}")
+    return ", ".join(out) or DASH
+
+
+@dataclass
+class Table:
+    """A small table of strings, with its caption and a one-line legend."""
+
+    caption: str
+    columns: list[str]
+    rows: list[list[str]]
+    legend: str = ""
+
+    def numeric(self) -> list[bool]:
+        """Columns to right-align: those whose cells all read as numbers."""
+        num = re.compile(r"[-+−]?[\d.]+( × 10[⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+)?|–")
+        return [all(num.fullmatch(r[i]) for r in self.rows) for i in range(len(self.columns))]
+
+
+@dataclass
+class View:
+    """What the page says about one output folder, before its files (tables, figures) follow."""
+
+    verdict: str = ""
+    tone: str = "info"  # ok, warn, bad, info: the verdict box's colour
+    key: list[tuple[str, str]] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    findings: list[tuple[str, str]] = field(default_factory=list)  # (group, sentence) for the headline
+    lead_figures: tuple[str, ...] = ()  # name prefixes of the figures shown first, in order
+    hide_tables: tuple[str, ...] = ()  # *.md tables the view shows better itself
+
+
+# ---------------------------------------------------------------------------------------------------------
+# one function per command
+
+
+def _modes_text(modes: list[S.Mode], names=("bounce", "roll")) -> str:
+    by = {m.name: m for m in modes}
+    return "; ".join(f"{n} {sci(by[n].frequency_hz)} Hz (ζ {sci(by[n].zeta, 2)})" for n in names if n in by)
+
+
+def view_predict(s: S.PredictSummary, name: str) -> View:
+    setup = f"mass config {s.mass_config if s.mass_config is not None else DASH}, {s.arrangement or DASH}"
+    ps = ", ".join(bar(p) for p in s.pressures_pa)
+    setups = [st for st in s.setups if st[1]] or [(s.pressures_pa[0] if s.pressures_pa else None, s.modes)]
+    lines = [f"{bar(p)}: {_modes_text(m)}" for p, m in setups]
+    v = View(verdict=f"Model prediction for {setup}{', ' + ps if ps else ''}: " + " · ".join(lines))
+    v.key = [("mass config", str(s.mass_config or DASH)), ("arrangement", s.arrangement or DASH),
+             ("mean pressure (gauge)", ps or DASH)]
+    rows = [[bar(p), m.name, sci(m.frequency_hz, 4), sci(m.omega_n, 4), sci(m.zeta, 3)]
+            for p, ms in setups for m in ms]
+    if rows:
+        v.tables.append(Table("Modes of the model", ["mean pressure", "mode", "f (Hz)", "ω_n (rad/s)", "ζ (–)"],
+                              rows, "ζ: damping ratio of the mode"))
+    v.findings.append(("Predicted by the model", f"{setup}: " + " · ".join(lines) + "."))
+    return v
+
+
+def view_fit_free(s: S.FitFreeSummary, name: str) -> View:
+    cyl = f"{kv(s.k_v_cyl)}" + (f" ± {kv9(s.k_v_cyl_se, 2)} × 10⁹" if s.k_v_cyl_se is not None else "")
+    v = View(verdict=f"Theory 1 from free decays: cylinder valves k_v,cyl = {cyl} (± one standard error).")
+    v.key = [("arrangement", s.arrangement or DASH), ("mean pressure (gauge)", bar(s.pressure_pa)),
+             ("inputs", ", ".join(s.files) or DASH), ("k_v,cyl (joint over mass configs)", cyl),
+             ("k_v,acc (joint)", kv(s.k_v_acc) + (f" ± {kv9(s.k_v_acc_se, 2)} × 10⁹"
+                                                  if s.k_v_acc_se is not None else ""))]
+    if s.config_k_v:
+        v.key.append(("k_v,cyl / k_v,acc in the config", f"{kv(s.config_k_v.get('k_v_cyl'))} / "
+                                                         f"{kv(s.config_k_v.get('k_v_acc'))}"))
+    for k, val in s.calibration.params.items():
+        se = s.calibration.stderr.get(k)
+        v.key.append((f"calibrated {k}", qty(val, unit_of(k), 5) + (f" ± {sci(se, 2)}" if se is not None else "")))
+    if s.per_mass_config:
+        v.tables.append(Table("Theory 1 per mass config", ["mass config", "k_v,cyl (10⁹ kg s⁻¹ m⁻⁴)",
+                                                           "k_v,acc (10⁹ kg s⁻¹ m⁻⁴)"],
+                              [[mc, kv9(d.get("k_v_cyl")), kv9(d.get("k_v_acc"))]
+                               for mc, d in s.per_mass_config.items()]))
+    modes = [m for m in s.modes if m.n_events]
+    if modes:
+        v.tables.append(Table("Modes fitted to the decays (mean over events ± standard error)",
+                              ["mass config", "mode", "events", "ω_n (rad/s)", "ζ (–)"],
+                              [[m.mass_config, m.name, str(m.n_events),
+                                f"{sci(m.omega_n, 4)} ± {sci(m.omega_n_sem, 2)}",
+                                f"{sci(m.zeta, 3)} ± {sci(m.zeta_sem, 2)}"] for m in modes]))
+    v.notes = list(s.warnings) + [w for w in s.calibration.warnings if w not in s.warnings]
+    src = ", ".join(s.files) if len(s.files) <= 2 else f"{len(s.files)} recordings"
+    v.findings.append(("Fitted", f"cylinder-valve loss coefficient k_v,cyl = {cyl} by Theory 1 from free "
+                                 f"vibration ({src or DASH})."))
+    return v
+
+
+def view_fit_forced(s: S.FitForcedSummary, name: str) -> View:
+    ci = (f" (95 % interval {kv9(s.k_v_ci95[0])}–{kv9(s.k_v_ci95[1])} × 10⁹)" if s.k_v_ci95 else "")
+    fit = f"joint fit over {len(s.recordings)} sweeps" if s.joint else f"{len(s.recordings)} sweep(s)"
+    v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {kv(s.k_v)}{ci}; ε = {eps(s.epsilon)} against "
+                     f"{eps(s.epsilon_noise)} from noise alone.")
+    v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(s.k_v) + ci), ("Theory 2 ε (Eq. 8)", eps(s.epsilon)),
+             ("Theory 1 k_v (for comparison)", kv(s.k_v_theory1)), ("Theory 1 ε", eps(s.epsilon_theory1)),
+             ("ε from measurement noise alone", eps(s.epsilon_noise))]
+    for k, val in s.free_fit.params.items():
+        se = s.free_fit.stderr.get(k)
+        v.key.append((f"fitted {k}", qty(val, unit_of(k), 5) + (f" ± {sci(se, 2)}" if se is not None else "")))
+    if s.recordings:
+        v.tables.append(Table("Per sweep", ["recording", "setup", "Theory 2 k_v (10⁹ kg s⁻¹ m⁻⁴)",
+                                            f"Theory 2 ε ({EPS_LABEL})", f"Theory 1 ε ({EPS_LABEL})"],
+                              [[r.file or DASH, r.setup or DASH, kv9(r.k_v), eps(r.epsilon, unit=False),
+                                eps(r.epsilon_theory1, unit=False)] for r in s.recordings],
+                              "ε: Eq. 8 error of the transmissibility magnitudes; Theory 1 uses the "
+                              "config's k_v."))
+    v.notes = s.warnings + [w for w in s.free_fit.warnings if w not in s.warnings]
+    v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(s.k_v)}{ci} by Theory 2 ({s.model or 'model'}"
+                                 f", {fit}); ε = {eps(s.epsilon)}, noise alone {eps(s.epsilon_noise)}."))
+    return v
+
+
+OUTCOME_WORDS = {"named": "named", "partial": "partly explained", "ambiguous": "ambiguous",
+                 "unexplained": "unexplained", "none": "nothing missing"}
+TONE = {"named": "ok", "none": "ok", "partial": "warn", "ambiguous": "warn", "unexplained": "bad"}
+
+
+def _named_effect_text(s: S.DiagnoseSummary, name: str) -> str:
+    """An effect with its values in the verdict's terms (e.g. a stiffness), and how well the fit pinned it."""
+    text = f"{name.replace('_', ' ')}: {params_text(s.effects.get(name, {}), name)}"
+    c = next((c for c in s.candidates if c.name == name and c.accepted), None)
+    if c is not None:
+        rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
+               for k, val in c.fit_params.items()
+               if val and (se := c.stderr.get(k, c.stderr.get(f"{name}.{k}"))) is not None]
+        if rel and set(c.fit_params) != set(s.effects.get(name, {})):
+            text += f" (fitted as {', '.join(rel)}, ± one standard error)"
+    return text
+
+
+def _why_not_named(c: S.Candidate, s: S.DiagnoseSummary) -> str:
+    if c.name in s.named:
+        return "named"
+    if c.reasons:
+        return "; ".join(c.reasons)
+    if c.accepted and c.name in s.ambiguous:
+        return f"passed every test, but explains the data as well as {', '.join(set(s.ambiguous) - {c.name})}"
+    if c.accepted and s.named:
+        best = [n for n in s.named if any(o.name == n and o.step == c.step for o in s.candidates)]
+        return (f"passed every test, but {', '.join(best or s.named)} explains the data better at the same "
+                "step and was added instead; once it was in, this one no longer improved the fit")
+    if c.accepted:
+        return "passed every test, but the remaining gap was at the noise level"
+    return "not accepted (no reason recorded)"
+
+
+def view_diagnose(s: S.DiagnoseSummary, name: str) -> View:
+    where = "held-out sweeps" if s.held_out else "all sweeps (none held out: scored on the fitted data)"
+    gap = (f"ε on the {where}: {eps(s.epsilon_before)} → {eps(s.epsilon_after)}"
+           + (f" (noise alone: {eps(s.epsilon_noise)})" if s.epsilon_noise is not None else ""))
+    named = "; ".join(_named_effect_text(s, n) for n in s.named)
+    head = {"named": f"Named {named}.", "partial": f"Named {named}, but a gap remains.",
+            "ambiguous": f"Ambiguous between {' and '.join(s.ambiguous) or DASH}.",
+            "unexplained": "A gap remains that no candidate effect closes.",
+            "none": "Model and measurement agree to the noise: no effect is missing."}
+    v = View(verdict=head.get(s.outcome or "", f"Outcome: {s.outcome or DASH}.") + " " + gap + ".",
+             tone=TONE.get(s.outcome or "", "info"), lead_figures=("residual", "overlay"),
+             hide_tables=("candidates.md",))
+    v.key = [("outcome", OUTCOME_WORDS.get(s.outcome or "", s.outcome or DASH)),
+             ("named effects", "; ".join(_named_effect_text(s, n) for n in s.named) or "none"),
+             ("k_v (refitted with the effects)", kv(s.k_v)),
+             (f"ε before → after ({'held-out' if s.held_out else 'fitted'} data)",
+              f"{eps(s.epsilon_before)} → {eps(s.epsilon_after)}")]
+    if s.epsilon_noise is not None:
+        v.key.append(("ε from measurement noise alone", eps(s.epsilon_noise)))
+    if s.red_chi2_before is not None:
+        v.key.append((f"reduced χ² ({'held-out' if s.held_out else 'fitted'} data), before → after",
+                      f"{sci(s.red_chi2_before)} → {sci(s.red_chi2_after)} (1 = noise level)"))
+    if s.hold_out:
+        v.key.append(("data split", s.hold_out))
+    for r in s.remainder:
+        v.key.append(("remaining gap", f"{r.setup or DASH}, {r.channel or DASH}, {r.band or DASH}: reduced χ² "
+                                       f"{sci(r.reduced_chi2)}"))
+    if s.recommendation:
+        v.key.append(("next experiment", s.recommendation))
+    if s.config_out:
+        v.key.append(("updated config", s.config_out))
+    v.notes = list(s.warnings)
+    if s.candidates:
+        v.tables.append(_candidate_table(s))
+    data = "held-out" if s.held_out else "fitted (nothing held out)"
+    sure = f"ε on the {data} data {eps(s.epsilon_before)} → {eps(s.epsilon_after)}"
+    if s.epsilon_noise is not None:
+        sure += f", noise alone {eps(s.epsilon_noise)}"
+    if s.red_chi2_before is not None and s.red_chi2_after is not None:
+        sure += f"; residuals {sci(s.red_chi2_before)}× → {sci(s.red_chi2_after)}× the noise level"
+    best = [c for c in s.candidates if c.name in s.named and c.delta_aicc is not None]
+    if best:
+        sure += "; ΔAICc " + ", ".join(f"{sci(c.delta_aicc)}" for c in best)
+    nxt = s.recommendation or {"named": "use the updated config" + (f" {s.config_out}" if s.config_out else ""),
+                               "none": "nothing to add to the model"}.get(s.outcome or "", "")
+    v.findings.append(("Diagnosed", f"{head.get(s.outcome or '', s.outcome or DASH)} How sure: {sure}."
+                       + (f" Next: {nxt}." if nxt else "")))
+    return v
+
+
+def _candidate_table(s: S.DiagnoseSummary) -> Table:
+    cols = ["step", "candidate effect", "fitted values", f"ε ({EPS_LABEL})", "ΔAICc", "LM score", "LR", "p",
+            "named?", "why (not)"]
+    rows = []
+    for c in s.candidates:
+        rows.append([str(c.step if c.step is not None else DASH), c.name, params_text(c.params, c.name),
+                     eps(c.epsilon, unit=False), sci(c.delta_aicc), sci(c.lm_score), sci(c.lrt), sci(c.p_value, 2),
+                     "yes" if c.name in s.named else "no", _why_not_named(c, s)])
+    return Table("Candidate effects, in the order screened", cols, rows, LEGEND.format(eps=EPS_LABEL))
+
+
+def view_other(summary: dict) -> View:
+    items = [(k, str(val)) for k, val in S.scalars(summary)][:30]
+    return View(verdict=f"Output of `{summary.get('command', '?')}` (a command this report does not know).",
+                key=items)
+
+
+VIEWS = {"predict": view_predict, "fit-free": view_fit_free, "fit-forced": view_fit_forced,
+         "diagnose": view_diagnose}
+
+
+def folder_view(folder: OutputFolder) -> View:
+    """The view of one folder; a summary of an unexpected shape gives what it can."""
+    fn = VIEWS.get(folder.section)
+    if fn is None:
+        return view_other(folder.summary)
+    try:
+        return fn(S.READERS[folder.section](folder.summary), folder.rel)
+    except (TypeError, ValueError, AttributeError, KeyError, IndexError):  # a shape nobody foresaw
+        return view_other(folder.summary)
+
+
+def gist(folder: OutputFolder) -> str:
+    """One line for the table of contents and the command's stdout."""
+    v = folder_view(folder)
+    return v.verdict if len(v.verdict) < 160 else v.verdict[:157] + "…"
+
+
+GROUPS = ("Fitted", "Diagnosed", "Predicted by the model")
+
+
+def headline(views: list[tuple[OutputFolder, View]]) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
+    """The findings of the tree by group (fitted, diagnosed, predicted): (group, [(anchor, folder, tone,
+    text)])."""
+    out: dict[str, list[tuple[str, str, str, str]]] = {}
+    for f, v in views:
+        for group, text in v.findings:
+            out.setdefault(group, []).append((f.anchor, f.rel, v.tone, text))
+    return sorted(out.items(), key=lambda g: GROUPS.index(g[0]) if g[0] in GROUPS else len(GROUPS))
+
+
+def figure_order(figures: list[Path], lead: tuple[str, ...]) -> list[Path]:
+    """The lead figures first (by prefix, in the given order), then the rest as found."""
+    def rank(p: Path) -> int:
+        return next((i for i, pre in enumerate(lead) if p.name.startswith(pre)), len(lead))
+    return sorted(figures, key=rank)
