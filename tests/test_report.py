@@ -137,6 +137,15 @@ def test_report_is_one_self_contained_page(run_his, tree):
     assert "Diagnosis: named" in text and "top mounts added" in text  # the write-up, rendered
     assert "<script>x</script>" in text  # its raw HTML shown as text, not run
     assert "Provenance" in text and ff["provenance"]["config"]["sha256"] in text
+    # the page opens with the findings; the top mount is given as a stiffness with its unit
+    assert html_text.index('id="findings"') < html_text.index('id="sec-predict"')
+    assert "stiffness 6.1 × 10⁶ N/m per strut" in text and "HIS results: " not in text
+    assert f"{ff['theory2']['k_v'] / 1e9:.4g} × 10⁹ kg s⁻¹ m⁻⁴" in text
+    # a section opens with its verdict, then its figures; tables come after, folded
+    diag_at = html_text.index('id="f-diagnose-campaign-one"')
+    sec = html_text[diag_at:]
+    assert sec.index('class="verdict') < sec.index("<img") < sec.index("<details")
+    assert "lm_score" not in text and "delta_aicc" not in text
     summary = json.loads((rep / "summary.json").read_text())
     assert summary["command"] == "report" and len(summary["folders"]) == 5
 
@@ -209,5 +218,59 @@ def test_library_reads_summaries_defensively(tmp_path):
 
 def test_pipe_table_converter():
     out = pipe_table_to_html("| a | b |\n|:---|---:|\n| x \\| y | 2 |")
-    assert "<th" in out and "x | y" in out and 'text-align: right' in out
+    assert "<th" in out and "x | y" in out and 'text-align:right' in out
     assert pipe_table_to_html("no table here") is None
+
+
+def _diag_summary(**kw) -> dict:
+    s = {"command": "diagnose", "outcome": "named", "named_effects": ["top_mount_compliance"],
+         "effects": {"top_mount_compliance": {"stiffness": 5.9e6}}, "k_v": 2.66e9,
+         "candidates": [
+             {"name": "top_mount_compliance", "params": {"stiffness": 5.9e6}, "fit_params": {"compliance": 1.69e-7},
+              "stderr": {"top_mount_compliance.compliance": 4.4e-10}, "epsilon": 2.3e-6, "delta_aicc": -1.4e5,
+              "accepted": True, "reasons": [], "step": 1},
+             {"name": "fluid_compliance", "params": {"bulk_modulus": 2.3e9}, "epsilon": 1.8e-4,
+              "delta_aicc": -3.1e4, "accepted": True, "reasons": [], "step": 1},
+             {"name": "gas_polytropic", "params": {}, "epsilon": None, "delta_aicc": 0.0, "accepted": False,
+              "reasons": ["not shortlisted"], "step": 1}],
+         "epsilon_before": 2.76e-4, "epsilon_after": 2.27e-6, "epsilon_noise": 2.85e-6}
+    s.update(kw)
+    return s
+
+
+def test_diagnosis_view_words_units_and_reasons(tmp_path):
+    from hiscli.report.findings import folder_view
+    from hiscli.report.gather import OutputFolder
+
+    one_sweep = [{"file": "a.h5", "setup": "anti-oppositional, 20 bar", "split": "train"}]
+    v = folder_view(OutputFolder(tmp_path, "diagnose/x", _diag_summary(splits=one_sweep)))
+    words = " ".join([v.verdict] + [f"{k} {x}" for k, x in v.key] + [" ".join(r) for t in v.tables for r in t.rows])
+    assert "held-out" not in words and "held out" in words  # "none held out", said once
+    assert "stiffness 5.9 × 10⁶ N/m" in v.verdict and "compliance 1.69 × 10⁻⁷ m/N ± 0.26 %" in v.verdict
+    assert "276 × 10⁻⁶ → 2.27 × 10⁻⁶" in v.verdict  # ε at one scale
+    table = v.tables[0]
+    why = {r[1]: r[-1] for r in table.rows}
+    assert why["top_mount_compliance"] == "named" and why["gas_polytropic"] == "not shortlisted"
+    assert "top_mount_compliance explains the data better" in why["fluid_compliance"]  # accepted, not named
+    assert not {"lm_score", "lrt", "delta_aicc", "chi2_test_red"} & set(table.columns)
+    assert "ΔAICc" in table.legend and "LM score" in table.legend
+    held = [{"file": "a.h5", "setup": "s", "split": "train"}, {"file": "b.h5", "setup": "t", "split": "test"}]
+    v = folder_view(OutputFolder(tmp_path, "diagnose/x", _diag_summary(splits=held)))
+    assert "held-out" in v.verdict
+
+
+def test_figures_are_recompressed_not_redrawn(tmp_path):
+    from hiscli.report.images import compress_png
+
+    fig, ax = plt.subplots(figsize=(6, 7.5), dpi=200)
+    ax.plot([0, 1, 2], [1, 0, 1], color="C1", ls="--")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    small = compress_png(buf.getvalue())
+    assert small.startswith(PNG) and len(small) < len(buf.getvalue()) / 2
+    big, out = mpimg.imread(io.BytesIO(buf.getvalue())), mpimg.imread(io.BytesIO(small))
+    assert out.shape[1] == 720 and abs(out.shape[0] / out.shape[1] - big.shape[0] / big.shape[1]) < 0.01
+    # the orange dashed line survives the palette: some pixel is still clearly orange
+    rgb = out[..., :3]
+    assert ((rgb[..., 0] > 0.9) & (rgb[..., 2] < 0.3) & (rgb[..., 1] > 0.4)).any()
