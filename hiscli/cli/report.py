@@ -19,7 +19,7 @@ from hiscli.report.provenance import provenance, write_json
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder.  [default: RESULTS_DIR/report]")
 @click.option("--force", is_flag=True, help="Replace the output folder if it exists.")
-@click.option("--title", default=None, help="Title of the page (default: 'HIS results: <folder name>').")
+@click.option("--title", default=None, help="Title of the page (default: the rig config(s), what the tree holds, and its folder).")
 def command(results_dir, out, force, title):
     """Gather every output folder under RESULTS_DIR into one report.
 
@@ -28,7 +28,7 @@ def command(results_dir, out, force, title):
     fit-forced, diagnose, others.  Each shows its key results, its tables (*.md, rendered from the CSV
     beside them), its figures (*.png) and its provenance.
 
-    Writes report.html (self-contained: CSS inline, figures embedded as base64 PNG, no JavaScript, no
+    Writes report.html (self-contained: CSS inline, figures embedded as compressed PNG, no JavaScript, no
     links out), report.md (the same in Markdown; figures are linked by their path relative to the
     report folder, so keep it beside the results tree) and summary.json.
 
