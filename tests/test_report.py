@@ -226,7 +226,8 @@ def _diag_summary(**kw) -> dict:
     s = {"command": "diagnose", "outcome": "named", "named_effects": ["top_mount_compliance"],
          "effects": {"top_mount_compliance": {"stiffness": 5.9e6}}, "k_v": 2.66e9,
          "candidates": [
-             {"name": "top_mount_compliance", "params": {"stiffness": 5.9e6}, "fit_params": {"compliance": 1.69e-7},
+             {"name": "top_mount_compliance", "params": {"stiffness": 5.9e6},
+              "fit_params": {"compliance": 1.69e-7},
               "stderr": {"top_mount_compliance.compliance": 4.4e-10}, "epsilon": 2.3e-6, "delta_aicc": -1.4e5,
               "accepted": True, "reasons": [], "step": 1},
              {"name": "fluid_compliance", "params": {"bulk_modulus": 2.3e9}, "epsilon": 1.8e-4,
@@ -244,7 +245,8 @@ def test_diagnosis_view_words_units_and_reasons(tmp_path):
 
     one_sweep = [{"file": "a.h5", "setup": "anti-oppositional, 20 bar", "split": "train"}]
     v = folder_view(OutputFolder(tmp_path, "diagnose/x", _diag_summary(splits=one_sweep)))
-    words = " ".join([v.verdict] + [f"{k} {x}" for k, x in v.key] + [" ".join(r) for t in v.tables for r in t.rows])
+    words = " ".join([v.verdict] + [f"{k} {x}" for k, x in v.key]
+                     + [" ".join(r) for t in v.tables for r in t.rows])
     assert "held-out" not in words and "held out" in words  # "none held out", said once
     assert "stiffness 5.9 × 10⁶ N/m" in v.verdict and "compliance 1.69 × 10⁻⁷ m/N ± 0.26 %" in v.verdict
     assert "276 × 10⁻⁶ → 2.27 × 10⁻⁶" in v.verdict  # ε at one scale

@@ -19,7 +19,8 @@ from hiscli.report.provenance import provenance, write_json
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output folder.  [default: RESULTS_DIR/report]")
 @click.option("--force", is_flag=True, help="Replace the output folder if it exists.")
-@click.option("--title", default=None, help="Title of the page (default: the rig config(s), what the tree holds, and its folder).")
+@click.option("--title", default=None,
+              help="Title of the page (default: the rig config(s), what the tree holds, and its folder).")
 def command(results_dir, out, force, title):
     """Gather every output folder under RESULTS_DIR into one report.
 

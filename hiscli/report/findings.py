@@ -29,7 +29,8 @@ FIT_UNITS = {("top_mount_compliance", "compliance"): "m/N", ("fluid_compliance",
 PER_STRUT = {"stiffness", "damping", "force"}
 LEGEND = ("ε: Eq. 8 error of the transmissibility magnitudes ({eps}); ΔAICc: change of the corrected Akaike "
           "criterion when the effect is added (below −10 is strong support); LM score: the screening "
-          "(Lagrange-multiplier) test of the baseline's gradient; LR: likelihood-ratio statistic of the refit, "
+          "(Lagrange-multiplier) test of the baseline's gradient; LR: likelihood-ratio statistic of the "
+          "refit, "
           "p its p-value.")
 
 
@@ -80,6 +81,10 @@ def bar(x: Any) -> str:
 def unit_of(name: str, effect: str | None = None) -> str:
     key = name.rsplit(".", 1)[-1]
     return FIT_UNITS.get((effect, key), UNITS.get(key, ""))
+
+
+def _pm(se: float | None) -> str:
+    return f" ± {sci(se, 2)}" if se is not None else ""
 
 
 def params_text(params: dict[str, float | None], effect: str | None = None) -> str:
@@ -133,21 +138,22 @@ def view_predict(s: S.PredictSummary, name: str) -> View:
     ps = ", ".join(bar(p) for p in s.pressures_pa)
     setups = [st for st in s.setups if st[1]] or [(s.pressures_pa[0] if s.pressures_pa else None, s.modes)]
     lines = [f"{bar(p)}: {_modes_text(m)}" for p, m in setups]
-    v = View(verdict=f"Model prediction for {setup}{', ' + ps if ps else ''}: " + " · ".join(lines))
+    v = View(verdict=f"Model prediction for {setup}: " + " · ".join(lines))
     v.key = [("mass config", str(s.mass_config or DASH)), ("arrangement", s.arrangement or DASH),
              ("mean pressure (gauge)", ps or DASH)]
     rows = [[bar(p), m.name, sci(m.frequency_hz, 4), sci(m.omega_n, 4), sci(m.zeta, 3)]
             for p, ms in setups for m in ms]
     if rows:
-        v.tables.append(Table("Modes of the model", ["mean pressure", "mode", "f (Hz)", "ω_n (rad/s)", "ζ (–)"],
-                              rows, "ζ: damping ratio of the mode"))
+        v.tables.append(Table("Modes of the model",
+                              ["mean pressure", "mode", "f (Hz)", "ω_n (rad/s)", "ζ (–)"], rows,
+                              "ζ: damping ratio of the mode"))
     v.findings.append(("Predicted by the model", f"{setup}: " + " · ".join(lines) + "."))
     return v
 
 
 def view_fit_free(s: S.FitFreeSummary, name: str) -> View:
     cyl = f"{kv(s.k_v_cyl)}" + (f" ± {kv9(s.k_v_cyl_se, 2)} × 10⁹" if s.k_v_cyl_se is not None else "")
-    v = View(verdict=f"Theory 1 from free decays: cylinder valves k_v,cyl = {cyl} (± one standard error).")
+    v = View(verdict=f"Theory 1 from free vibration: cylinder valves k_v,cyl = {cyl} (± one standard error).")
     v.key = [("arrangement", s.arrangement or DASH), ("mean pressure (gauge)", bar(s.pressure_pa)),
              ("inputs", ", ".join(s.files) or DASH), ("k_v,cyl (joint over mass configs)", cyl),
              ("k_v,acc (joint)", kv(s.k_v_acc) + (f" ± {kv9(s.k_v_acc_se, 2)} × 10⁹"
@@ -157,7 +163,7 @@ def view_fit_free(s: S.FitFreeSummary, name: str) -> View:
                                                          f"{kv(s.config_k_v.get('k_v_acc'))}"))
     for k, val in s.calibration.params.items():
         se = s.calibration.stderr.get(k)
-        v.key.append((f"calibrated {k}", qty(val, unit_of(k), 5) + (f" ± {sci(se, 2)}" if se is not None else "")))
+        v.key.append((f"calibrated {k}", qty(val, unit_of(k), 5) + _pm(se)))
     if s.per_mass_config:
         v.tables.append(Table("Theory 1 per mass config", ["mass config", "k_v,cyl (10⁹ kg s⁻¹ m⁻⁴)",
                                                            "k_v,acc (10⁹ kg s⁻¹ m⁻⁴)"],
@@ -182,12 +188,13 @@ def view_fit_forced(s: S.FitForcedSummary, name: str) -> View:
     fit = f"joint fit over {len(s.recordings)} sweeps" if s.joint else f"{len(s.recordings)} sweep(s)"
     v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {kv(s.k_v)}{ci}; ε = {eps(s.epsilon)} against "
                      f"{eps(s.epsilon_noise)} from noise alone.")
-    v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(s.k_v) + ci), ("Theory 2 ε (Eq. 8)", eps(s.epsilon)),
+    v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(s.k_v) + ci),
+             ("Theory 2 ε (Eq. 8)", eps(s.epsilon)),
              ("Theory 1 k_v (for comparison)", kv(s.k_v_theory1)), ("Theory 1 ε", eps(s.epsilon_theory1)),
              ("ε from measurement noise alone", eps(s.epsilon_noise))]
     for k, val in s.free_fit.params.items():
         se = s.free_fit.stderr.get(k)
-        v.key.append((f"fitted {k}", qty(val, unit_of(k), 5) + (f" ± {sci(se, 2)}" if se is not None else "")))
+        v.key.append((f"fitted {k}", qty(val, unit_of(k), 5) + _pm(se)))
     if s.recordings:
         v.tables.append(Table("Per sweep", ["recording", "setup", "Theory 2 k_v (10⁹ kg s⁻¹ m⁻⁴)",
                                             f"Theory 2 ε ({EPS_LABEL})", f"Theory 1 ε ({EPS_LABEL})"],
@@ -196,7 +203,8 @@ def view_fit_forced(s: S.FitForcedSummary, name: str) -> View:
                               "ε: Eq. 8 error of the transmissibility magnitudes; Theory 1 uses the "
                               "config's k_v."))
     v.notes = s.warnings + [w for w in s.free_fit.warnings if w not in s.warnings]
-    v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(s.k_v)}{ci} by Theory 2 ({s.model or 'model'}"
+    v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(s.k_v)}{ci} by Theory 2 "
+                                 f"({s.model or 'model'}"
                                  f", {fit}); ε = {eps(s.epsilon)}, noise alone {eps(s.epsilon_noise)}."))
     return v
 
@@ -260,8 +268,8 @@ def view_diagnose(s: S.DiagnoseSummary, name: str) -> View:
     if s.hold_out:
         v.key.append(("data split", s.hold_out))
     for r in s.remainder:
-        v.key.append(("remaining gap", f"{r.setup or DASH}, {r.channel or DASH}, {r.band or DASH}: reduced χ² "
-                                       f"{sci(r.reduced_chi2)}"))
+        v.key.append(("remaining gap", f"{r.setup or DASH}, {r.channel or DASH}, {r.band or DASH}: "
+                                       f"reduced χ² {sci(r.reduced_chi2)}"))
     if s.recommendation:
         v.key.append(("next experiment", s.recommendation))
     if s.config_out:
@@ -278,7 +286,8 @@ def view_diagnose(s: S.DiagnoseSummary, name: str) -> View:
     best = [c for c in s.candidates if c.name in s.named and c.delta_aicc is not None]
     if best:
         sure += "; ΔAICc " + ", ".join(f"{sci(c.delta_aicc)}" for c in best)
-    nxt = s.recommendation or {"named": "use the updated config" + (f" {s.config_out}" if s.config_out else ""),
+    updated = "use the updated config" + (f" {s.config_out}" if s.config_out else "")
+    nxt = s.recommendation or {"named": updated,
                                "none": "nothing to add to the model"}.get(s.outcome or "", "")
     v.findings.append(("Diagnosed", f"{head.get(s.outcome or '', s.outcome or DASH)} How sure: {sure}."
                        + (f" Next: {nxt}." if nxt else "")))
@@ -291,7 +300,8 @@ def _candidate_table(s: S.DiagnoseSummary) -> Table:
     rows = []
     for c in s.candidates:
         rows.append([str(c.step if c.step is not None else DASH), c.name, params_text(c.params, c.name),
-                     eps(c.epsilon, unit=False), sci(c.delta_aicc), sci(c.lm_score), sci(c.lrt), sci(c.p_value, 2),
+                     eps(c.epsilon, unit=False), sci(c.delta_aicc), sci(c.lm_score), sci(c.lrt),
+                     sci(c.p_value, 2),
                      "yes" if c.name in s.named else "no", _why_not_named(c, s)])
     return Table("Candidate effects, in the order screened", cols, rows, LEGEND.format(eps=EPS_LABEL))
 

@@ -40,7 +40,8 @@ __all__ = ["build_report", "find_output_folders", "gist", "markdown_to_html", "p
 
 MAX_TABLE_ROWS = 200  # longer CSV tables are cut, with a note
 DASH = "–"
-SECTION_TITLES = {"predict": "Model predictions (his predict)", "fit-free": "Free vibration: Theory 1 (his fit-free)",
+SECTION_TITLES = {"predict": "Model predictions (his predict)",
+                  "fit-free": "Free vibration: Theory 1 (his fit-free)",
                   "fit-forced": "Forced vibration: Theory 2 (his fit-forced)",
                   "diagnose": "Model discrepancy (his diagnose)", "other": "Other outputs"}
 
@@ -270,7 +271,8 @@ def build_report(results_dir: str | Path, report_dir: str | Path | None = None, 
         "generated": generated or _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "version": __version__, "results_dir": str(results_dir), "n": len(folders),
         "headline": headline([(f, pages[f.anchor].view) for f in folders]),
-        "sections": [(sec, SECTION_TITLES[sec], [pages[f.anchor] for f in fs]) for sec, fs in _groups(folders)],
+        "sections": [(sec, SECTION_TITLES[sec], [pages[f.anchor] for f in fs])
+                     for sec, fs in _groups(folders)],
     }
     env = _env()
     return env.get_template("report.html").render(**ctx), env.get_template("report.md").render(**ctx)

@@ -67,8 +67,8 @@ def read_predict(s: dict) -> PredictSummary:
         mass_config=setup.get("mass_config") if isinstance(setup.get("mass_config"), int | str) else None,
         arrangement=_s(setup.get("arrangement")),
         pressures_pa=[p for p in map(num, _l(setup.get("mean_pressures_Pa"))) if p is not None],
-        setups=[(num(st.get("mean_pressure_Pa")), _modes(st.get("modes"))) for st in map(_d, _l(s.get("setups")))
-                if st],
+        setups=[(num(st.get("mean_pressure_Pa")), _modes(st.get("modes")))
+                for st in map(_d, _l(s.get("setups"))) if st],
         modes=_modes(s.get("modes")))
 
 
@@ -239,10 +239,11 @@ class DiagnoseSummary:
 
 def _candidate(c: dict) -> Candidate:
     acc = c.get("accepted")
-    return Candidate(str(c.get("name", "?")), c.get("step"), _nums(c.get("params")), _nums(c.get("fit_params")),
-                     _nums(c.get("stderr")), num(c.get("epsilon")), num(c.get("delta_aicc")),
-                     num(c.get("lm_score")), num(c.get("lrt")), num(c.get("p_value")), num(c.get("chi2_test")),
-                     c.get("at_bound") is True, acc if isinstance(acc, bool) else None, _strs(c.get("reasons")))
+    return Candidate(str(c.get("name", "?")), c.get("step"), _nums(c.get("params")),
+                     _nums(c.get("fit_params")), _nums(c.get("stderr")), num(c.get("epsilon")),
+                     num(c.get("delta_aicc")), num(c.get("lm_score")), num(c.get("lrt")),
+                     num(c.get("p_value")), num(c.get("chi2_test")), c.get("at_bound") is True,
+                     acc if isinstance(acc, bool) else None, _strs(c.get("reasons")))
 
 
 def read_diagnose(s: dict) -> DiagnoseSummary:
@@ -281,7 +282,8 @@ def read_provenance(s: dict) -> Provenance:
         version=None if p.get("version") is None else str(p["version"]),
         environment=[f"{k} {p[k]}" for k in ("python", "numpy", "scipy") if p.get(k) is not None],
         created=None if p.get("created") is None else str(p["created"]),
-        command_line=[str(a) for a in argv] if isinstance(argv, list) else (None if argv is None else str(argv)),
+        command_line=[str(a) for a in argv] if isinstance(argv, list)
+        else (None if argv is None else str(argv)),
         config_file=None if not cfg else str(cfg.get("file")), config_sha256=_s(cfg.get("sha256")),
         resolved_sha256=_s(cfg.get("resolved_sha256")),
         inputs=[(str(i.get("file")), str(i.get("sha256"))) for i in map(_d, _l(p.get("inputs"))) if i])
