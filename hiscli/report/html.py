@@ -33,7 +33,7 @@ from markdown_it import MarkdownIt
 from hiscli import __version__
 from hiscli.report.findings import View, figure_order, folder_view, gist, headline
 from hiscli.report.gather import SECTIONS, OutputFolder, find_output_folders
-from hiscli.report.images import png_data_uri
+from hiscli.report.images import LEAD_WIDTH, png_data_uri
 from hiscli.report.summaries import read_provenance
 
 __all__ = ["build_report", "find_output_folders", "gist", "markdown_to_html", "pipe_table_to_html"]
@@ -107,12 +107,27 @@ def _cell(x: Any) -> str:
     return DASH if x is None else str(x)
 
 
+# readable headers for the statistics and symbols commands write in their CSV tables
+HEADERS = {"omega_n": "ω_n", "zeta": "ζ", "epsilon": "ε", "epsilon_test": "ε (test)", "lm_score": "LM score",
+           "lrt": "LR", "p_value": "p", "delta_aicc": "ΔAICc", "chi2_test_red": "reduced χ² (test)",
+           "z_before": "z before", "z_after": "z after", "why_not": "why not named", "k_v": "k_v"}
+
+
+def header(name: str) -> str:
+    """`omega_n_rad_s` → `ω_n rad s`: known symbols, then underscores as spaces."""
+    for key, text in sorted(HEADERS.items(), key=lambda kv: -len(kv[0])):
+        if name == key or name.startswith(key + "_"):
+            return text + name[len(key):].replace("_", " ")
+    return name.replace("_", " ")
+
+
 @dataclass
 class FileTable:
     name: str
     caption: str
     columns: list[str] = field(default_factory=list)
     rows: list[list[str]] = field(default_factory=list)
+    numeric: list[bool] = field(default_factory=list)
     html: str = ""  # when not from a CSV: the pipe table (or the text) rendered
     markdown: str = ""
     note: str = ""
@@ -135,8 +150,10 @@ def file_table(md: Path) -> FileTable:
         if len(df) > MAX_TABLE_ROWS:
             out.note = f"First {MAX_TABLE_ROWS} of {len(df)} rows; all are in {md.with_suffix('.csv').name}."
             df = df.head(MAX_TABLE_ROWS)
-        out.columns = [str(c) for c in df.columns]
+        out.columns = [header(str(c)) for c in df.columns]
         out.rows = [[_cell(x) for x in rec] for rec in df.itertuples(index=False, name=None)]
+        out.numeric = [pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c])
+                       for c in df.columns]
     else:
         out.html = pipe_table_to_html(table) or f"<pre>{html.escape(text)}</pre>"
     return out
@@ -151,6 +168,7 @@ class Figure:
     name: str
     uri: str | None  # None: not a readable PNG
     link: str  # relative to the report folder, for the Markdown twin
+    lead: bool = False  # shown wide, first
 
 
 @dataclass
@@ -203,7 +221,9 @@ def _title(f: OutputFolder, results_dir: Path) -> str:
 
 def folder_page(f: OutputFolder, results_dir: Path, report_dir: Path) -> FolderPage:
     view = folder_view(f)
-    figs = [Figure(p.name, png_data_uri(p), _link(p, report_dir))
+    lead = view.lead_figures[:1]
+    figs = [Figure(p.name, png_data_uri(p, LEAD_WIDTH) if p.name.startswith(lead) else png_data_uri(p),
+                   _link(p, report_dir), p.name.startswith(lead))
             for p in figure_order(f.figures(), view.lead_figures)]
     tables = [file_table(md) for md in f.tables() if md.name not in view.hide_tables]
     docs = []

@@ -17,6 +17,7 @@ from PIL import Image, UnidentifiedImageError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MAX_WIDTH = 720  # px: the page shows a figure at most 560 CSS px wide
+LEAD_WIDTH = 1100  # px: a section's lead figure (e.g. a residual map), shown up to 860 CSS px wide
 COLOURS = 64
 
 
@@ -35,24 +36,24 @@ def compress_png(data: bytes, max_width: int = MAX_WIDTH, colours: int = COLOURS
 
 
 @lru_cache(maxsize=512)
-def _uri(path: str, mtime_ns: int, size: int) -> str | None:
+def _uri(path: str, mtime_ns: int, size: int, max_width: int) -> str | None:
     data = Path(path).read_bytes()
     if not data.startswith(PNG_SIGNATURE):
         return None
     try:
-        data = compress_png(data)
+        data = compress_png(data, max_width)
     except (UnidentifiedImageError, OSError, ValueError):
         return None  # a PNG Pillow cannot decode, a browser would not show either
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
-def png_data_uri(path: Path) -> str | None:
+def png_data_uri(path: Path, max_width: int = MAX_WIDTH) -> str | None:
     """`data:image/png;base64,...` of a compressed copy of a PNG file; None if unreadable or not a PNG."""
     try:
         st = path.stat()
     except OSError:
         return None
     try:
-        return _uri(str(path.resolve()), st.st_mtime_ns, st.st_size)
+        return _uri(str(path.resolve()), st.st_mtime_ns, st.st_size, max_width)
     except OSError:
         return None
