@@ -276,3 +276,16 @@ def test_figures_are_recompressed_not_redrawn(tmp_path):
     # the orange dashed line survives the palette: some pixel is still clearly orange
     rgb = out[..., :3]
     assert ((rgb[..., 0] > 0.9) & (rgb[..., 2] < 0.3) & (rgb[..., 1] > 0.4)).any()
+
+
+def test_rendering_holds_no_summary_keys():
+    """Only summaries.py reads summary.json's keys: the findings and the renderer go through its types."""
+    import re as _re
+
+    pkg = Path(__file__).resolve().parents[1] / "hiscli" / "report"
+    for name in ("html.py", "findings.py"):
+        src = (pkg / name).read_text(encoding="utf-8")
+        assert not _re.search(r"summary\s*\[|summary\.get\(|\bs\.get\(|\.get\([\"'][a-z_]+[\"']", src), name
+        for key in ("named_effects", "epsilon_before", "k_v_ci95", "theory2", "mean_pressures_Pa",
+                    "provenance"):
+            assert f'"{key}"' not in src and f"'{key}'" not in src, (name, key)

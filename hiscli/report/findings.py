@@ -159,16 +159,14 @@ def view_fit_free(s: S.FitFreeSummary, name: str) -> View:
              ("k_v,acc (joint)", kv(s.k_v_acc) + (f" ± {kv9(s.k_v_acc_se, 2)} × 10⁹"
                                                   if s.k_v_acc_se is not None else ""))]
     if s.config_k_v:
-        v.key.append(("k_v,cyl / k_v,acc in the config", f"{kv(s.config_k_v.get('k_v_cyl'))} / "
-                                                         f"{kv(s.config_k_v.get('k_v_acc'))}"))
+        v.key.append(("k_v,cyl / k_v,acc in the config", f"{kv(s.config_k_v[0])} / {kv(s.config_k_v[1])}"))
     for k, val in s.calibration.params.items():
         se = s.calibration.stderr.get(k)
         v.key.append((f"calibrated {k}", qty(val, unit_of(k), 5) + _pm(se)))
     if s.per_mass_config:
         v.tables.append(Table("Theory 1 per mass config", ["mass config", "k_v,cyl (10⁹ kg s⁻¹ m⁻⁴)",
                                                            "k_v,acc (10⁹ kg s⁻¹ m⁻⁴)"],
-                              [[mc, kv9(d.get("k_v_cyl")), kv9(d.get("k_v_acc"))]
-                               for mc, d in s.per_mass_config.items()]))
+                              [[mc, kv9(cyl), kv9(acc)] for mc, (cyl, acc) in s.per_mass_config.items()]))
     modes = [m for m in s.modes if m.n_events]
     if modes:
         v.tables.append(Table("Modes fitted to the decays (mean over events ± standard error)",
@@ -308,7 +306,7 @@ def _candidate_table(s: S.DiagnoseSummary) -> Table:
 
 def view_other(summary: dict) -> View:
     items = [(k, str(val)) for k, val in S.scalars(summary)][:30]
-    return View(verdict=f"Output of `{summary.get('command', '?')}` (a command this report does not know).",
+    return View(verdict=f"Output of `{S.command_of(summary)}` (a command this report does not know).",
                 key=items)
 
 

@@ -248,9 +248,16 @@ def default_title(folders: list[OutputFolder], results_dir: Path) -> str:
             configs.append(Path(cfg).stem)
     here = results_dir.resolve()
     where = f"{here.parent.name}/{here.name}" if here.parent.name else here.name
-    counts = [f"{len(fs)} {sec}" for sec, fs in _groups(folders)]
+    counts = [f"{len(fs)} {NOUNS.get(sec, ('output', 'outputs'))[len(fs) != 1]}"
+              for sec, fs in _groups(folders)]
     rig = ", ".join(configs[:3]) + (" …" if len(configs) > 3 else "") if configs else "HIS half-car"
     return f"{rig}: {', '.join(counts)} — {where}"
+
+
+NOUNS = {"predict": ("prediction", "predictions"),
+         "fit-free": ("free-vibration fit", "free-vibration fits"),
+         "fit-forced": ("forced-vibration fit", "forced-vibration fits"),
+         "diagnose": ("diagnosis", "diagnoses")}
 
 
 def _groups(folders: list[OutputFolder]) -> list[tuple[str, list[OutputFolder]]]:

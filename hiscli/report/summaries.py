@@ -108,8 +108,8 @@ class FitFreeSummary:
     k_v_acc: float | None = None
     k_v_cyl_se: float | None = None
     k_v_acc_se: float | None = None
-    config_k_v: dict[str, float | None] = field(default_factory=dict)
-    per_mass_config: dict[str, dict[str, float | None]] = field(default_factory=dict)
+    config_k_v: tuple[float | None, float | None] | None = None  # (k_v,cyl, k_v,acc) the config holds
+    per_mass_config: dict[str, tuple[float | None, float | None]] = field(default_factory=dict)  # cyl, acc
     warnings: list[str] = field(default_factory=list)
     calibration: Fit = field(default_factory=Fit)
     modes: list[MeasuredMode] = field(default_factory=list)
@@ -130,8 +130,9 @@ def _measured_modes(recordings: Any) -> list[MeasuredMode]:
 def read_fit_free(s: dict) -> FitFreeSummary:
     setup, t1 = _d(s.get("setup")), _d(s.get("theory1"))
     se = _d(t1.get("stderr"))
-    per = {str(mc): _nums({k: v for k, v in _d(v).items() if k != "warnings"})
+    per = {str(mc): (num(_d(v).get("k_v_cyl")), num(_d(v).get("k_v_acc")))
            for mc, v in _d(t1.get("per_mass_config")).items()}
+    ck = _d(t1.get("config_k_v"))
     warns = _strs(t1.get("warnings"))
     for mc, v in _d(t1.get("per_mass_config")).items():
         warns += [f"mass config {mc}: {w}" for w in _strs(_d(v).get("warnings")) if w not in warns]
@@ -140,7 +141,8 @@ def read_fit_free(s: dict) -> FitFreeSummary:
         files=list(dict.fromkeys(f for f in (_s(_d(r).get("file")) for r in _l(s.get("recordings"))) if f)),
         k_v_cyl=num(t1.get("k_v_cyl")), k_v_acc=num(t1.get("k_v_acc")),
         k_v_cyl_se=num(se.get("k_v_cyl")), k_v_acc_se=num(se.get("k_v_acc")),
-        config_k_v=_nums(t1.get("config_k_v")), per_mass_config=per, warnings=warns,
+        config_k_v=(num(ck.get("k_v_cyl")), num(ck.get("k_v_acc"))) if ck else None, per_mass_config=per,
+        warnings=warns,
         calibration=_fit(s.get("calibration")), modes=_measured_modes(s.get("recordings")))
 
 
@@ -287,6 +289,11 @@ def read_provenance(s: dict) -> Provenance:
         config_file=None if not cfg else str(cfg.get("file")), config_sha256=_s(cfg.get("sha256")),
         resolved_sha256=_s(cfg.get("resolved_sha256")),
         inputs=[(str(i.get("file")), str(i.get("sha256"))) for i in map(_d, _l(p.get("inputs"))) if i])
+
+
+def command_of(s: dict) -> str:
+    c = s.get("command")
+    return c if isinstance(c, str) and c else "?"
 
 
 def scalars(s: dict) -> list[tuple[str, Any]]:
