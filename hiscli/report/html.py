@@ -20,6 +20,7 @@ from __future__ import annotations
 import datetime as _dt
 import html
 import os
+import re
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,16 @@ import pandas as pd
 from markdown_it import MarkdownIt
 
 from hiscli import __version__
-from hiscli.report.findings import View, figure_order, folder_view, gist, headline
+from hiscli.report.findings import (
+    EPS_LABEL,
+    EPS_SCALE,
+    KV_UNIT,
+    View,
+    figure_order,
+    folder_view,
+    gist,
+    headline,
+)
 from hiscli.report.gather import SECTIONS, OutputFolder, find_output_folders
 from hiscli.report.images import LEAD_WIDTH, png_data_uri
 from hiscli.report.summaries import read_provenance
@@ -113,12 +123,39 @@ HEADERS = {"omega_n": "ω_n", "zeta": "ζ", "epsilon": "ε", "epsilon_test": "ε
            "z_before": "z before", "z_after": "z after", "why_not": "why not named", "k_v": "k_v"}
 
 
+UNIT_SUFFIXES = {"_rad_s": "rad/s", "_Hz": "Hz", "_Pa": "Pa", "_pct": "%", "_m": "m", "_s": "s", "_N": "N"}
+
+
+def _words(name: str) -> str:
+    return re.sub(r"theory(\d)", r"Theory \1", name).replace("_", " ").strip()
+
+
+def _scaled(name: str) -> tuple[str, float] | None:
+    """(header, factor) of a column holding a scaled ε or k_v (`theory2_epsilon_e2` is ε × 10²): ε is
+    brought to the page's one scale; k_v stays in 10⁹ kg s⁻¹ m⁻⁴."""
+    if m := re.fullmatch(r"(.*?)_?epsilon_e(\d+)", name):
+        return f"{_words(m[1])} ε ({EPS_LABEL})".strip(), 10.0 ** -int(m[2]) / EPS_SCALE
+    if m := re.fullmatch(r"(.*?)_?k_v(_ci95)?_e9", name):
+        what = "k_v 95 % interval" if m[2] else "k_v"
+        return f"{_words(m[1])} {what} (10⁹ {KV_UNIT})".strip(), 1.0
+    return None
+
+
 def header(name: str) -> str:
     """`omega_n_rad_s` → `ω_n rad s`: known symbols, then underscores as spaces."""
-    for key, text in sorted(HEADERS.items(), key=lambda kv: -len(kv[0])):
+    if scaled := _scaled(name):
+        return scaled[0]
+    unit = ""
+    for suffix, u in UNIT_SUFFIXES.items():
+        if name.endswith(suffix) and name != suffix[1:]:
+            name, unit = name[: -len(suffix)], u
+            break
+    text = _words(name)
+    for key, sym in sorted(HEADERS.items(), key=lambda kv: -len(kv[0])):
         if name == key or name.startswith(key + "_"):
-            return text + name[len(key):].replace("_", " ")
-    return name.replace("_", " ")
+            text = sym + (" " + _words(name[len(key):]) if name != key else "")
+            break
+    return f"{text} ({unit})" if unit else text
 
 
 @dataclass
@@ -150,6 +187,9 @@ def file_table(md: Path) -> FileTable:
         if len(df) > MAX_TABLE_ROWS:
             out.note = f"First {MAX_TABLE_ROWS} of {len(df)} rows; all are in {md.with_suffix('.csv').name}."
             df = df.head(MAX_TABLE_ROWS)
+        for c in df.columns:
+            if (scaled := _scaled(str(c))) and scaled[1] != 1.0 and pd.api.types.is_numeric_dtype(df[c]):
+                df[c] = df[c] * scaled[1]
         out.columns = [header(str(c)) for c in df.columns]
         out.rows = [[_cell(x) for x in rec] for rec in df.itertuples(index=False, name=None)]
         out.numeric = [pd.api.types.is_numeric_dtype(df[c]) and not pd.api.types.is_bool_dtype(df[c])
