@@ -17,7 +17,7 @@ from PIL import Image, UnidentifiedImageError
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 MAX_WIDTH = 720  # px: the page shows a figure at most 560 CSS px wide
-LEAD_WIDTH = 1100  # px: a section's lead figure (e.g. a residual map), shown up to 860 CSS px wide
+LEAD_WIDTH = 1000  # px: a section's lead figure (e.g. a residual map), shown up to 680 CSS px wide
 COLOURS = 64
 
 
