@@ -328,7 +328,7 @@ def folder_view(folder: OutputFolder) -> View:
 def gist(folder: OutputFolder) -> str:
     """One line for the table of contents and the command's stdout."""
     v = folder_view(folder)
-    return v.verdict if len(v.verdict) < 160 else v.verdict[:157] + "…"
+    return v.verdict if len(v.verdict) <= 100 else v.verdict[:99] + "…"
 
 
 GROUPS = ("Fitted", "Diagnosed", "Predicted by the model")
