@@ -259,6 +259,11 @@ def test_diagnosis_view_words_units_and_reasons(tmp_path):
     held = [{"file": "a.h5", "setup": "s", "split": "train"}, {"file": "b.h5", "setup": "t", "split": "test"}]
     v = folder_view(OutputFolder(tmp_path, "diagnose/x", _diag_summary(splits=held)))
     assert "held-out" in v.verdict
+    # partial: what was named, and where the remaining gap sits
+    rem = [{"setup": "anti-synchronous, 25 bar", "channel": "roll", "band": "8-15 Hz", "reduced_chi2": 42.0}]
+    v = folder_view(OutputFolder(tmp_path, "diagnose/x", _diag_summary(outcome="partial", remainder=rem)))
+    assert v.tone == "warn" and "a gap remains" in v.verdict
+    assert ("remaining gap", "anti-synchronous, 25 bar, roll, 8-15 Hz: reduced χ² 42") in v.key
 
 
 def test_figures_are_recompressed_not_redrawn(tmp_path):
