@@ -88,7 +88,7 @@ CHECK = """() => {
 }"""
 
 
-@pytest.mark.parametrize("width", [1280, 800])
+@pytest.mark.parametrize("width", [1280, 800, 390])
 def test_report_renders_in_chromium(browser, report, width):
     page = browser.new_page(viewport={"width": width, "height": 900})
     errors: list[str] = []
