@@ -253,7 +253,7 @@ def test_diagnosis_view_words_units_and_reasons(tmp_path):
     table = v.tables[0]
     why = {r[1]: r[-1] for r in table.rows}
     assert why["top_mount_compliance"] == "named" and why["gas_polytropic"] == "not shortlisted"
-    assert "top_mount_compliance explains the data better" in why["fluid_compliance"]  # accepted, not named
+    assert "top_mount_compliance explained the data better" in why["fluid_compliance"]  # accepted, not named
     assert not {"lm_score", "lrt", "delta_aicc", "chi2_test_red"} & set(table.columns)
     assert "ΔAICc" in table.legend and "LM score" in table.legend
     held = [{"file": "a.h5", "setup": "s", "split": "train"}, {"file": "b.h5", "setup": "t", "split": "test"}]

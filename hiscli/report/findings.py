@@ -234,8 +234,8 @@ def _why_not_named(c: S.Candidate, s: S.DiagnoseSummary) -> str:
         return f"passed every test, but explains the data as well as {', '.join(set(s.ambiguous) - {c.name})}"
     if c.accepted and s.named:
         best = [n for n in s.named if any(o.name == n and o.step == c.step for o in s.candidates)]
-        return (f"passed every test, but {', '.join(best or s.named)} explains the data better at the same "
-                "step and was added instead; once it was in, this one no longer improved the fit")
+        return (f"passed every test at step {c.step}, but {', '.join(best or s.named)} explained the data "
+                "better and was added instead")
     if c.accepted:
         return "passed every test, but the remaining gap was at the noise level"
     return "not accepted (no reason recorded)"
