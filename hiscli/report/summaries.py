@@ -248,6 +248,14 @@ def _candidate(c: dict) -> Candidate:
                      acc if isinstance(acc, bool) else None, _strs(c.get("reasons")))
 
 
+def _band(x: Any) -> str | None:
+    """A frequency band as written: "3-8 Hz", or [3, 8] (Hz)."""
+    lims = [num(v) for v in _l(x)]
+    if len(lims) == 2 and None not in lims:
+        return f"{lims[0]:g}–{lims[1]:g} Hz"
+    return _s(x) or (None if x is None else str(x))
+
+
 def read_diagnose(s: dict) -> DiagnoseSummary:
     return DiagnoseSummary(
         outcome=_s(s.get("outcome")), named=_strs(s.get("named_effects")),
@@ -256,7 +264,7 @@ def read_diagnose(s: dict) -> DiagnoseSummary:
         epsilon_before=num(s.get("epsilon_before")), epsilon_after=num(s.get("epsilon_after")),
         epsilon_noise=num(s.get("epsilon_noise")), red_chi2_before=num(s.get("reduced_chi2_test_before")),
         red_chi2_after=num(s.get("reduced_chi2_test_after")), ambiguous=_strs(s.get("ambiguous")),
-        remainder=[Remainder(_s(r.get("setup")), _s(r.get("channel")), _s(str(r.get("band", "")) or None),
+        remainder=[Remainder(_s(r.get("setup")), _s(r.get("channel")), _band(r.get("band")),
                              num(r.get("reduced_chi2"))) for r in map(_d, _l(s.get("remainder"))) if r],
         recommendation=_s(s.get("recommendation")), hold_out=_s(s.get("hold_out")),
         splits=[(_s(x.get("setup")), _s(x.get("split"))) for x in map(_d, _l(s.get("splits"))) if x],
