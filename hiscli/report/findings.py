@@ -53,14 +53,16 @@ def qty(x: Any, unit: str, digits: int = 3) -> str:
 
 
 def kv(x: Any, digits: int = 4) -> str:
-    """A loss coefficient in 10⁹ kg s⁻¹ m⁻⁴, the paper's scale."""
+    """A loss coefficient in 10⁹ kg s⁻¹ m⁻⁴, the paper's scale (a tiny one, e.g. at its bound 0, as it is)."""
     v = S.num(x)
-    return DASH if v is None else f"{v / 1e9:.{digits}g} × 10⁹ {KV_UNIT}"
+    if v is None:
+        return DASH
+    return f"{kv9(v, digits)} × 10⁹ {KV_UNIT}" if v == 0 or abs(v) >= 1e6 else qty(v, KV_UNIT)
 
 
 def kv9(x: Any, digits: int = 4) -> str:
     v = S.num(x)
-    return DASH if v is None else f"{v / 1e9:.{digits}g}"
+    return DASH if v is None else sci(v / 1e9, digits)
 
 
 def eps(x: Any, digits: int = 3, unit: bool = True) -> str:

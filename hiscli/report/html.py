@@ -117,17 +117,20 @@ def _cell(x: Any) -> str:
     return DASH if x is None else str(x)
 
 
-# readable headers for the statistics and symbols commands write in their CSV tables
-HEADERS = {"omega_n": "ω_n", "zeta": "ζ", "epsilon": "ε", "epsilon_test": "ε (test)", "lm_score": "LM score",
-           "lrt": "LR", "p_value": "p", "delta_aicc": "ΔAICc", "chi2_test_red": "reduced χ² (test)",
-           "z_before": "z before", "z_after": "z after", "why_not": "why not named", "k_v": "k_v"}
-
-
+# readable headers for the statistics and symbols commands write in their CSV tables (whole words of a name)
+HEADERS = {"omega_n": "ω\0n", "k_v": "k\0v", "zeta": "ζ", "epsilon": "ε", "lm_score": "LM score", "lrt": "LR",
+           "p_value": "p", "delta_aicc": "ΔAICc", "chi2_test_red": "reduced χ² (test)", "why_not": "why not named"}
 UNIT_SUFFIXES = {"_rad_s": "rad/s", "_Hz": "Hz", "_Pa": "Pa", "_pct": "%", "_m": "m", "_s": "s", "_N": "N"}
 
 
 def _words(name: str) -> str:
-    return re.sub(r"theory(\d)", r"Theory \1", name).replace("_", " ").strip()
+    """`bounce_omega_n_measured` → `bounce ω_n measured`; `theory1` → `Theory 1`."""
+    text = f"_{name}_"
+    for key, sym in HEADERS.items():
+        while f"_{key}_" in text:
+            text = text.replace(f"_{key}_", f"_{sym}_")
+    text = re.sub(r"theory(\d)", r"Theory \1", text)
+    return text.strip("_").replace("_", " ").replace("\0", "_").strip()
 
 
 def _scaled(name: str) -> tuple[str, float] | None:
@@ -135,27 +138,20 @@ def _scaled(name: str) -> tuple[str, float] | None:
     brought to the page's one scale; k_v stays in 10⁹ kg s⁻¹ m⁻⁴."""
     if m := re.fullmatch(r"(.*?)_?epsilon_e(\d+)", name):
         return f"{_words(m[1])} ε ({EPS_LABEL})".strip(), 10.0 ** -int(m[2]) / EPS_SCALE
-    if m := re.fullmatch(r"(.*?)_?k_v(_ci95)?_e9", name):
-        what = "k_v 95 % interval" if m[2] else "k_v"
+    if m := re.fullmatch(r"(.*?)_?k_v(_cyl|_acc)?(_ci95)?_e9", name):
+        what = "k_v" + (f",{m[2][1:]}" if m[2] else "") + (" 95 % interval" if m[3] else "")
         return f"{_words(m[1])} {what} (10⁹ {KV_UNIT})".strip(), 1.0
     return None
 
 
 def header(name: str) -> str:
-    """`omega_n_rad_s` → `ω_n rad s`: known symbols, then underscores as spaces."""
+    """`omega_n_rad_s` → `ω_n (rad/s)`: a scaled column, a unit suffix, symbols, underscores as spaces."""
     if scaled := _scaled(name):
         return scaled[0]
-    unit = ""
-    for suffix, u in UNIT_SUFFIXES.items():
+    for suffix, unit in UNIT_SUFFIXES.items():
         if name.endswith(suffix) and name != suffix[1:]:
-            name, unit = name[: -len(suffix)], u
-            break
-    text = _words(name)
-    for key, sym in sorted(HEADERS.items(), key=lambda kv: -len(kv[0])):
-        if name == key or name.startswith(key + "_"):
-            text = sym + (" " + _words(name[len(key):]) if name != key else "")
-            break
-    return f"{text} ({unit})" if unit else text
+            return f"{_words(name[: -len(suffix)])} ({unit})"
+    return _words(name)
 
 
 @dataclass
