@@ -119,7 +119,8 @@ def _cell(x: Any) -> str:
 
 # readable headers for the statistics and symbols commands write in their CSV tables (whole words of a name)
 HEADERS = {"omega_n": "ω\0n", "k_v": "k\0v", "zeta": "ζ", "epsilon": "ε", "lm_score": "LM score",
-           "lrt": "LR", "p_value": "p", "delta_aicc": "ΔAICc", "chi2_test_red": "reduced χ² (test)", "why_not": "why not named"}
+           "lrt": "LR", "p_value": "p", "delta_aicc": "ΔAICc", "chi2_test_red": "reduced χ² (test)",
+           "why_not": "why not named"}
 UNIT_SUFFIXES = {"_rad_s": "rad/s", "_Hz": "Hz", "_Pa": "Pa", "_pct": "%", "_m": "m", "_s": "s", "_N": "N"}
 
 
