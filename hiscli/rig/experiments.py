@@ -34,7 +34,7 @@ from hiscli.config.schema import RigConfig
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Event, Recording, Step
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
-from hiscli.rig.integrate import rk4
+from hiscli.rig.stepping import StepPlan, plan_steps
 from hiscli.units import P_ATM
 
 if TYPE_CHECKING:
@@ -88,16 +88,6 @@ def _settle_rate(setup: Setup, options: RigOptions, prescribe: bool, mount_omega
     return float(np.min(-ev.real))
 
 
-def _substeps(system: RigSystem, fs: float, omega_max: float, cb_max: float = 0.0) -> tuple[int, float]:
-    o = system.options
-    rate = system.max_stable_rate(cb_max)
-    if o.substeps is not None:
-        return int(o.substeps), rate
-    dt = 1.0 / fs
-    k = max(1, math.ceil(dt * rate / o.step_rate_limit), math.ceil(dt * omega_max / o.drive_phase_limit))
-    return k, rate
-
-
 def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, description: str) -> dict:
     return dict(kind=kind, arrangement=setup.arrangement, dampers_installed=setup.dampers_installed,
                 mass_config=setup.mass_config, mean_pressure_Pa=float(setup.mean_pressure),
@@ -108,15 +98,14 @@ def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, des
 
 
 def _truth(kind: str, seed: int, cfg: RigConfig, setup: Setup, system: RigSystem, std: dict, dt: float,
-           k: int, rate: float, gas: np.ndarray | None, **extra) -> dict:
+           plan: StepPlan, gas: np.ndarray | None, **extra) -> dict:
     out = {
         "kind": kind, "seed": int(seed), "rig": cfg.name, "synthetic": True,
         "software": f"hiscli {hiscli.__version__}",
         "effects": setup.effects.model_dump(mode="json", exclude_none=True),
         "valve_loss_coefficient": setup.valve_loss.tolist(),
         "setup": setup.as_dict(), "options": system.options.as_dict(),
-        "noise_std": std, "integrator": {"method": "rk4", "dt_s": dt, "substeps": k,
-                                         "max_linear_rate_per_s": rate},
+        "noise_std": std, "integrator": plan.record(dt),
         "mount_damping_Ns_per_m": system.mount_damping, **system.info, **extra,
     }
     if gas is not None:  # the model holds only while the diaphragm is off its seat (p > p_0)
@@ -176,7 +165,8 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     if duration_s is None:
         tail = math.log(1.0 / decay_tol) / sigma if sigma > 0 else 30.0
         duration_s = min(30.0, max(6.0, pre_trigger_s + durs.max() + tail))
-    k, rate = _substeps(system, fs, math.pi / durs.min())
+    plan = plan_steps(system, fs, math.pi / durs.min())
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     n_samples = int(round(duration_s * fs))
     t0 = pre_trigger_s
@@ -195,7 +185,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
         return acc if gas is None else np.concatenate([acc, gas], axis=1)
 
     x0 = np.zeros((n_events, system.n_states))
-    _, rec = rk4(f, x0, dt, (n_samples - 1) * k, record_every=k, observe=observe)
+    _, rec = plan.run(f, x0, dt, (n_samples - 1) * k, record_every=k, observe=observe)
     _check_finite(rec, "free-decay")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_samples, n_events, 4)
     events = []
@@ -206,7 +196,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     root = _root(cfg, setup, "free-decay", fs, sprung_sensor_offset_m,
                  f"virtual-rig free decay: {n_events} pushes, mass config {mass_config}, {setup.arrangement}")
     rec_out = Recording(**root, events=events)
-    truth = _truth("free-decay", seed, cfg, setup, system, std, dt, k, rate,
+    truth = _truth("free-decay", seed, cfg, setup, system, std, dt, plan,
                    rec[:, :, 4:] if rec.shape[2] > 4 else None,
                    mount_loss_reference_hz=ref_hz, event_duration_s=n_samples / fs, decay_rate_per_s=sigma,
                    events=[{"name": e.name, "side": s, "peak_force_N": float(p), "duration_s": float(d),
@@ -282,7 +272,8 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     t_rec = np.maximum(min_record_s, min_cycles / freqs)
     n_rec = np.ceil(t_rec * fs).astype(int)
     n_total = int(math.ceil(np.max(t_ramp + t_rec) * fs + settle * fs))
-    k, rate = _substeps(system, fs, float(omega.max()), float(cb.max()) if cb is not None else 0.0)
+    plan = plan_steps(system, fs, float(omega.max()), cb)
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     drive = ramped_sine_drive(amplitude, omega, t_ramp)
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
@@ -294,8 +285,8 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
         acc = system.accelerations(dx, u)
         return acc if gas is None else np.concatenate([acc, gas], axis=1)
 
-    _, rec = rk4(f, np.zeros((freqs.size, system.n_states)), dt, n_total * k, record_every=k,
-                     record_start=first * k, observe=observe)
+    _, rec = plan.run(f, np.zeros((freqs.size, system.n_states)), dt, n_total * k, record_every=k,
+                      record_start=first * k, observe=observe)
     _check_finite(rec, "stepped-sine")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_kept, steps, 4)
     steps = []
@@ -306,7 +297,7 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     root = _root(cfg, setup, "stepped-sine", fs, sprung_sensor_offset_m,
                  f"virtual-rig stepped sine: left wheel ±{amplitude * 1e3:g} mm, {freqs.size} steps "
                  f"{freqs.min():g}–{freqs.max():g} Hz, mass config {mass_config}, {setup.arrangement}")
-    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, k, rate,
+    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, plan,
                    rec[:, :, 4:] if rec.shape[2] > 4 else None,
                    amplitude_m=float(amplitude), frequencies_Hz=freqs.tolist(), ramp_cycles=ramp_cycles,
                    settle_s=settle, settle_tol=settle_tol, decay_rate_per_s=sigma,

@@ -1,4 +1,5 @@
-r"""A batched fixed-step integrator: classic Runge–Kutta 4 over an array of states (batch, n_states).
+r"""Batched fixed-step integrators over an array of states (batch, n_states): classic Runge–Kutta 4, and
+ETDRK4 (`etdrk4`, exponential integration of a linear part, for stiff runs; see hiscli.rig.stepping).
 
     k1 = f(t, x),  k2 = f(t + h/2, x + h k1/2),  k3 = f(t + h/2, x + h k2/2),  k4 = f(t + h, x + h k3)
     x ← x + h (k1 + 2 k2 + 2 k3 + k4)/6
@@ -53,3 +54,97 @@ def rk4(f: Rhs, x0: np.ndarray, dt: float, n_steps: int, *, t0: float = 0.0, rec
             out = np.empty((len(rec_idx),) + y.shape)
         out[i_rec] = y
     return x, out
+
+
+# --- exponential integration of the linear part (stiff runs) ------------------------------------------
+
+
+def phi_functions(Z: np.ndarray) -> tuple[np.ndarray, ...]:
+    r"""e^Z, φ1(Z), φ2(Z), φ3(Z) of a square matrix Z (or a stack (batch, n, n)), exactly, by one matrix
+    exponential of the augmented block matrix (no division by Z, so a singular Z is fine):
+
+        exp [[Z, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]] = [[e^Z, φ1, φ2, φ3], …],
+
+    φ_k(Z) = Σ_j Z^j/(j + k)!, i.e. φ1 = Z⁻¹(e^Z − I), φ2 = Z⁻¹(φ1 − I), φ3 = Z⁻¹(φ2 − I/2).
+    """
+    from scipy.linalg import expm
+
+    n = Z.shape[-1]
+    aug = np.zeros(Z.shape[:-2] + (4 * n, 4 * n))
+    aug[..., :n, :n] = Z
+    for k in range(3):
+        aug[..., k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
+    top = expm(aug)[..., :n, :]
+    return tuple(top[..., k * n:(k + 1) * n] for k in range(4))
+
+
+def etdrk4_coefficients(L: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
+    """The step matrices of `etdrk4` for x' = L x + N(t, x) at step h (L (n, n) or (batch, n, n)),
+    transposed for right-multiplication of row states: (Lᵀ, E, E2, Q, B1, B2, B3) (see `etdrk4`)."""
+    E, p1, p2, p3 = phi_functions(h * L)
+    E2, q1, _, _ = phi_functions(0.5 * h * L)
+    mats = (L, E, E2, 0.5 * h * q1, h * (p1 - 3.0 * p2 + 4.0 * p3), h * (2.0 * p2 - 4.0 * p3),
+            h * (4.0 * p3 - p2))
+    return tuple(np.ascontiguousarray(np.swapaxes(m, -1, -2)) for m in mats)
+
+
+def _mat(x: np.ndarray, MT: np.ndarray) -> np.ndarray:
+    return np.matmul(x[:, None, :], MT)[:, 0, :] if MT.ndim == 3 else x @ MT
+
+
+def etdrk4(f: Rhs, L: np.ndarray, x0: np.ndarray, dt: float, n_steps: int, *, t0: float = 0.0,
+           record_every: int = 1, record_start: int = 0, observe: Observer | None = None,
+           coefficients: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    r"""Integrate x' = f(t, x) = L x + N(t, x) by the exponential Runge–Kutta method ETDRK4 (Cox & Matthews
+    2002), the linear part L integrated exactly, N(t, x) = f(t, x) − L x explicitly:
+
+        a = E₂ x + Q N(t, x),       b = E₂ x + Q N(t + h/2, a),     c = E₂ a + Q (2 N(t + h/2, b) − N(t, x)),
+        x ← E x + B₁ N(t, x) + B₂ (N(t + h/2, a) + N(t + h/2, b)) + B₃ N(t + h, c),
+
+    E = e^{hL}, E₂ = e^{hL/2}, Q = (h/2) φ1(hL/2), B₁ = h(φ1 − 3φ2 + 4φ3), B₂ = h(2φ2 − 4φ3),
+    B₃ = h(4φ3 − φ2), φ_k at hL (`phi_functions`).  With N = 0 a step is e^{hL} exactly, whatever the
+    stiffness of L; the step only has to follow N (the forcing and what is nonlinear) — fourth order there.
+    L may be (n, n) or one matrix per run (batch, n, n).  Same recording contract as `rk4`: the observer
+    receives (t, x, f(t, x)).
+    """
+    x = np.array(x0, dtype=float, copy=True)
+    h, h2 = dt, dt / 2.0
+    LT, E, E2, Q, B1, B2, B3 = coefficients if coefficients is not None else etdrk4_coefficients(L, dt)
+    rec_idx = range(record_start, n_steps + 1, record_every) if observe is not None else range(0)
+    out = None
+    i_rec = 0
+    next_rec = rec_idx[0] if len(rec_idx) else -1
+    for j in range(n_steps):
+        t = t0 + j * h
+        dx = f(t, x)
+        if j == next_rec:
+            y = observe(t, x, dx)
+            if out is None:
+                out = np.empty((len(rec_idx),) + y.shape)
+            out[i_rec] = y
+            i_rec += 1
+            next_rec = rec_idx[i_rec] if i_rec < len(rec_idx) else -1
+        nx = dx - _mat(x, LT)
+        ex2 = _mat(x, E2)
+        a = ex2 + _mat(nx, Q)
+        na = f(t + h2, a) - _mat(a, LT)
+        b = ex2 + _mat(na, Q)
+        nb = f(t + h2, b) - _mat(b, LT)
+        c = _mat(a, E2) + _mat(2.0 * nb - nx, Q)
+        nc = f(t + h, c) - _mat(c, LT)
+        x = _mat(x, E) + _mat(nx, B1) + _mat(na + nb, B2) + _mat(nc, B3)
+    if next_rec == n_steps:
+        t = t0 + n_steps * h
+        y = observe(t, x, f(t, x))
+        if out is None:
+            out = np.empty((len(rec_idx),) + y.shape)
+        out[i_rec] = y
+    return x, out
+
+
+def amplification(J: np.ndarray, coefficients: tuple[np.ndarray, ...]) -> float:
+    """Spectral radius of one `etdrk4` step (its `coefficients`, one L (n, n)) applied to x' = J x, i.e.
+    N(x) = (J − L) x: the step is stable on that linear problem when it is ≤ 1 (up to round-off)."""
+    n = J.shape[0]
+    x, _ = etdrk4(lambda t, x: x @ J.T, None, np.eye(n), 1.0, 1, coefficients=coefficients)
+    return float(np.max(np.abs(np.linalg.eigvals(x))))
