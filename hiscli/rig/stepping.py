@@ -2,9 +2,10 @@ r"""How the virtual rig steps a run: batched RK4, or exponential integration whe
 
 RK4 (`hiscli.rig.integrate.rk4`) takes dt = 1/(fs·k), k the least integer with |λ|max·dt ≤ 1.5 (the
 linearisation's spectral radius, inside RK4's stability region ≈ 2.8) and ω·dt ≤ 0.3 for the drive or the
-shortest pulse.  A stiff top mount (the rod node between the mount spring and the cylinder, with only the line
-inertance as mass) or a stiff line compliance (node capacitances V/β) puts |λ|max at 1e4–1e5 /s, so RK4 needs
-tens to hundreds of steps per sample although nothing that fast is ever excited.
+shortest pulse (`RigOptions.step_rate_limit`, `drive_phase_limit`).  A stiff top mount (the rod node between
+the mount spring and the cylinder, with only the line inertance as mass) or a stiff line compliance (node
+capacitances V/β) puts |λ|max at 1e4–1e5 /s, so RK4 needs tens to hundreds of steps per sample although
+nothing that fast is driven.
 
 Above `STIFF_RATE_PER_S` the run is integrated by ETDRK4 (`hiscli.rig.integrate.etdrk4`) on the split
 
@@ -12,14 +13,26 @@ Above `STIFF_RATE_PER_S` the run is integrated by ETDRK4 (`hiscli.rig.integrate.
                           N = Ẋ − L x  (the drive, the pushes and what the nonlinear blocks add beyond L).
 
 The linear part, stiff modes included, is integrated exactly (e^{hL} and the φ-functions of hL); the step
-only has to follow N: k is the least integer with ω·dt ≤ 0.3 (as for RK4) for which one step is stable on
-the linearisations the nonlinear blocks can reach, from their slopes at the equilibrium (x' = L x, exact) to
-none at all (x' = A x: friction saturated, valves at their incremental slope, no gas stiffness) and half way,
-i.e. the spectral radius of the step's amplification matrix is ≤ 1 + `STABILITY_TOL` there.  If that needs
-as many steps as RK4, RK4 is used.
+only has to follow N.  k is the least integer with
+
+- ω·dt ≤ 0.3 (as for RK4);
+- no numerical resonance: each step's small quadrature error of N in a stiff mode λ (|λ|h > 1) accumulates
+  to that error/|1 − e^{λh}|, which is large for a lightly damped mode (the line compliance's Helmholtz
+  modes, ζ ≈ 2e-4) when ωₛh is near a multiple of 2π; so |1 − e^{λh}| ≥ `RESONANCE_MIN` for every such mode;
+- stability on the linearisations the nonlinear blocks can reach, from their slopes at the equilibrium
+  (x' = L x, exact) to none at all (x' = A x: friction saturated, valves at their incremental slope, no gas
+  stiffness) and half way: the spectral radius of the step's amplification matrix ≤ 1 + `STABILITY_TOL`.
+
+If that needs as many steps as RK4, RK4 is used.
 
 Below `STIFF_RATE_PER_S` nothing changes: every committed campaign (rig_data/, |λ|max ≤ 3962 /s) is RK4
 bit-for-bit.  `RigOptions.substeps` (a fixed k) also keeps RK4.
+
+Accuracy (measured): at the campaigns' fs = 200 Hz, ±2.6 mm, 12–20 Hz, the accelerations of a 3e7 N/m mount
+or β = 1e10 Pa differ from ETDRK4 at ten steps per sample by < 6e-4 m/s² at the chosen k = 3, against an
+accelerometer noise of 0.02 m/s²; at the resonant k = 1, 2, 4 of β = 1e10 Pa it would be 3–4e-3 m/s².  In
+free decay the pushes' ends (kinks of the force within a step) leave errors up to ≈ 3e-3 m/s² for a moment.
+tests/test_rig_stiff.py checks halving the step, RK4 and the linear limit.
 """
 
 from __future__ import annotations
@@ -37,6 +50,7 @@ if TYPE_CHECKING:
 
 STIFF_RATE_PER_S = 4000.0  # |λ|max above which a run is stiff (RK4 steps below 0.375 ms)
 STABILITY_TOL = 1e-6  # amplification ≤ 1 + this on the test linearisations
+RESONANCE_MIN = 0.5  # least |1 − e^{λh}| of every mode with |λ|h > 1 (error accumulation ≤ 2 steps' worth)
 
 
 @dataclass(frozen=True)
@@ -89,10 +103,13 @@ def plan_steps(system: RigSystem, fs: float, omega_max: float, cb: np.ndarray | 
         return rk
     J0 = system.jacobian()
     L_worst = J0 + cb_max * system.A1
+    lam = np.linalg.eigvals(L_worst)
     tests = (system.A + cb_max * system.A1, 0.5 * (system.A + J0) + cb_max * system.A1)
     dt = 1.0 / fs
     k_drive = max(1, math.ceil(dt * omega_max / system.options.drive_phase_limit))
     for k in range(k_drive, max(k4, k_drive) + 1):
+        if not _resonance_free(lam, dt / k):
+            continue
         coef = etdrk4_coefficients(L_worst, dt / k)
         if all(amplification(J, coef) <= 1.0 + STABILITY_TOL for J in tests):
             break
@@ -105,3 +122,9 @@ def plan_steps(system: RigSystem, fs: float, omega_max: float, cb: np.ndarray | 
     else:
         L = L_worst
     return StepPlan("etdrk4", k, rate, k4, L, coef)
+
+
+def _resonance_free(lam: np.ndarray, h: float) -> bool:
+    """No lightly damped stiff mode near a multiple of 2π per step (see the module docstring)."""
+    stiff = np.abs(lam) * h > 1.0
+    return not np.any(stiff) or float(np.min(np.abs(1.0 - np.exp(lam[stiff] * h)))) >= RESONANCE_MIN
