@@ -4,23 +4,83 @@ same steps one at a time with scipy.integrate.solve_ivp (RK45, rtol 1e-8), measu
 solve_ivp is timed on a few steps spread over the band and extrapolated to all 79 (said in the output);
 the same steps' right-wheel transmissibility from both integrators is compared as a sanity check.
 
-    .venv/bin/python benchmarks/rig.py [--steps-ivp 4]
+Stiff effects (hiscli.rig.stepping): a stiff top mount and a stiff line compliance (the power study's weak
+levels), one stepped sine (every fourth step of the campaign's 79, so that the old method stays within a
+minute) and one free decay of the campaign, timed with the stiff path (ETDRK4) against forcing RK4 (the old
+method) in the same run; the ratio is new/old.
+
+    .venv/bin/python benchmarks/rig.py [--steps-ivp 4] [--no-stiff]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hiscli.config import load_config
-from hiscli.rig import RigOptions, build_system, ramped_sine_drive, resolve_setup, simulate_stepped_sine
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import report  # noqa: E402
+
+import hiscli.rig.stepping as stepping  # noqa: E402
+from hiscli.config import load_config  # noqa: E402
+from hiscli.rig import (  # noqa: E402
+    RigOptions,
+    build_system,
+    ramped_sine_drive,
+    resolve_setup,
+    simulate_free_decay,
+    simulate_stepped_sine,
+)
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "uts-halfcar.yaml"
+# the power study's weak levels (benchmarks/diagnose_power.py calibration): the stiffest, slowest campaigns
+STIFF = {"top mount 7.3e7 N/m": {"top_mount_compliance": {"stiffness": 7.3e7}},
+         "line compliance 2.3e10 Pa": {"fluid_compliance": {"bulk_modulus": 2.3e10}}}
+STIFF_TARGET = 0.2  # new/old
+
+
+def stiff_recordings(cfg, effects: dict) -> tuple[list, str]:
+    """One stepped sine (every fourth campaign step) and one free decay as the campaigns make them."""
+    from hiscli.rig.campaign import FS, NOISE, STEPPED
+
+    freqs = np.arange(0.5, 20.0 + 1e-9, 1.0)
+    ss, t1 = simulate_stepped_sine(cfg, 4, "anti-oppositional", 20e5, seed=1, fs=FS, noise_std=NOISE,
+                                   frequencies_hz=freqs, effects=effects, **STEPPED)
+    fd, t2 = simulate_free_decay(cfg, 1, "anti-oppositional", 10e5, seed=2, fs=FS, noise_std=NOISE,
+                                 effects=effects)
+    its = [t["integrator"] for t in (t1, t2)]
+    return [ss, fd], ", ".join(f"{i['method']} k={i['substeps']}" for i in its)
+
+
+def run_stiff(cfg) -> list[dict]:
+    out = []
+    for name, fx in STIFF.items():
+        times = {}
+        for method, threshold in (("ETDRK4", stepping.STIFF_RATE_PER_S), ("RK4", np.inf)):
+            saved = stepping.STIFF_RATE_PER_S
+            stepping.STIFF_RATE_PER_S = threshold
+            try:
+                t0 = time.perf_counter()
+                recs, how = stiff_recordings(cfg, fx)
+                times[method] = time.perf_counter() - t0
+            finally:
+                stepping.STIFF_RATE_PER_S = saved
+            print(f"  {name}, {method}: {how}")
+            if method == "ETDRK4":
+                new = recs
+            else:  # the same recordings within a fraction of the noise (0.02 m/s²)
+                dev = max(np.abs(a.acceleration - b.acceleration).max()
+                          for r1, r2 in zip(new, recs, strict=True)
+                          for a, b in zip(r1.steps or r1.events, r2.steps or r2.events, strict=True))
+                print(f"  {name}: max |ETDRK4 − RK4| {dev:.1e} m/s²")
+        out.append(report(f"stiff campaign recordings, {name}, ETDRK4", times["ETDRK4"],
+                          "RK4 (old method)", times["RK4"], STIFF_TARGET))
+    return out
 
 
 def fundamental(x: np.ndarray, omega: float, fs: float) -> complex:
@@ -34,6 +94,7 @@ def run(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps-ivp", type=int, default=4, help="steps integrated by solve_ivp (extrapolated)")
     ap.add_argument("--pressure-bar", type=float, default=25.0)
+    ap.add_argument("--no-stiff", action="store_true", help="skip the stiff-effect comparison")
     args = ap.parse_args([] if argv is None else argv)
     cfg = load_config(CONFIG)
     p = args.pressure_bar * 1e5
@@ -82,12 +143,11 @@ def run(argv: list[str] | None = None) -> list[dict]:
     print(f"|T_wheel_right| batched vs solve_ivp on those steps (noise-free): max rel. diff "
           f"{max(dev):.1e}")
     print(f"  campaign {t_batch:.2f} s (target < 20 s){'  OK' if t_batch < 20 else '  ABOVE TARGET'}")
-    return [{"name": f"virtual-rig campaign ({n_steps} steps, batched RK4)", "seconds": t_batch,
-             "baseline": f"solve_ivp one step at a time (x{n_steps}, extrapolated)",
-             "baseline_seconds": t_ivp_all, "ratio": t_batch / t_ivp_all, "target": None}]
+    out = [{"name": f"virtual-rig campaign ({n_steps} steps, batched RK4)", "seconds": t_batch,
+            "baseline": f"solve_ivp one step at a time (x{n_steps}, extrapolated)",
+            "baseline_seconds": t_ivp_all, "ratio": t_batch / t_ivp_all, "target": None}]
+    return out if args.no_stiff else out + run_stiff(cfg)
 
 
 if __name__ == "__main__":
-    import sys
-
     run(sys.argv[1:])
