@@ -15,8 +15,9 @@ the same end time, each step's record being the last samples of its run.
 
 The step is dt = 1/(fs·k), samples falling on steps; k is the least integer with |λ|max·dt ≤ 1.5 (the
 linearisation's spectral radius, inside RK4's stability region ≈ 2.8) and ω·dt ≤ 0.3 for the drive or the
-shortest pulse.  Accelerometer noise: white Gaussian, std per channel, from `numpy.random.default_rng(seed)`
-(drawn after the impulse parameters).
+shortest pulse; a stiff run (a stiff top mount or line compliance) is integrated by ETDRK4 instead
+(`hiscli.rig.stepping`).  Accelerometer noise: white Gaussian, std per channel, from
+`numpy.random.default_rng(seed)` (drawn after the impulse parameters).
 """
 
 from __future__ import annotations
