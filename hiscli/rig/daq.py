@@ -39,10 +39,9 @@ from hiscli.rig.experiments import (
     _channels,
     _noise_std,
     _settle_rate,
-    _substeps,
     simulate_free_decay,
 )
-from hiscli.rig.integrate import rk4
+from hiscli.rig.stepping import plan_steps
 
 FORMAT_SUFFIX = {"csv": ".csv", "tdms": ".tdms", "uff": ".uff", "mdf": ".mf4"}
 G0 = 9.80665
@@ -174,7 +173,8 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
     n_rec = np.ceil(t_rec * fs).astype(int)
     n_end = np.ceil((t_ramp + settle + t_rec) * fs).astype(int)
     n_len = n_end + np.ceil(t_ramp * fs).astype(int) + int(round(gap_s * fs))
-    k, rate = _substeps(system, fs, float(omega.max()), float(cb.max()) if cb is not None else 0.0)
+    plan = plan_steps(system, fs, float(omega.max()), cb)  # as simulate_stepped_sine steps
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     drive = up_dwell_down(amplitude, omega, t_ramp, n_end / fs)
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
@@ -183,8 +183,8 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
         return system.accelerations(dx, drive(t))
 
     n_max = int(n_len.max())
-    _, rec = rk4(f, np.zeros((freqs.size, system.n_states)), dt, (n_max - 1) * k, record_every=k,
-                 observe=observe)
+    _, rec = plan.run(f, np.zeros((freqs.size, system.n_states)), dt, (n_max - 1) * k, record_every=k,
+                      observe=observe)
     if not np.all(np.isfinite(rec)):
         raise InputError("simulate", "the stepped-sine integration diverged (non-finite state)")
     acc = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_max, steps, 4)
@@ -211,7 +211,7 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
              "noise_std": std, "lvdt_noise_m": LVDT_NOISE_M, "amplitude_m": float(amplitude),
              "frequencies_Hz": freqs.tolist(), "ramp_cycles": ramp_cycles, "settle_s": settle,
              "settle_tol": settle_tol, "gap_s": gap_s, "decay_rate_per_s": sigma,
-             "integrator": {"method": "rk4", "dt_s": dt, "substeps": k, "max_linear_rate_per_s": rate},
+             "integrator": plan.record(dt),
              "valve_loss_coefficient": setup.valve_loss.tolist()}
     return np.arange(len(data)) / fs, chans, steps, truth
 

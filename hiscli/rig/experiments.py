@@ -15,8 +15,9 @@ the same end time, each step's record being the last samples of its run.
 
 The step is dt = 1/(fs·k), samples falling on steps; k is the least integer with |λ|max·dt ≤ 1.5 (the
 linearisation's spectral radius, inside RK4's stability region ≈ 2.8) and ω·dt ≤ 0.3 for the drive or the
-shortest pulse.  Accelerometer noise: white Gaussian, std per channel, from `numpy.random.default_rng(seed)`
-(drawn after the impulse parameters).
+shortest pulse; a stiff run (a stiff top mount or line compliance) is integrated by ETDRK4 instead
+(`hiscli.rig.stepping`).  Accelerometer noise: white Gaussian, std per channel, from
+`numpy.random.default_rng(seed)` (drawn after the impulse parameters).
 
 Broadband (format version 2): the left wheel follows one long prescribed displacement per run, tapered in
 and out by the quintic ramp (so y, ẏ, ÿ start and end at 0):
@@ -48,7 +49,7 @@ from hiscli.config.schema import RigConfig
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Event, Recording, Run, Step
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
-from hiscli.rig.integrate import rk4
+from hiscli.rig.stepping import StepPlan, plan_steps
 from hiscli.units import P_ATM
 
 if TYPE_CHECKING:
@@ -133,16 +134,6 @@ def _settle_rate(setup: Setup, options: RigOptions, prescribe: bool, mount_omega
     return float(np.min(-ev.real))
 
 
-def _substeps(system: RigSystem, fs: float, omega_max: float, cb_max: float = 0.0) -> tuple[int, float]:
-    o = system.options
-    rate = system.max_stable_rate(cb_max)
-    if o.substeps is not None:
-        return int(o.substeps), rate
-    dt = 1.0 / fs
-    k = max(1, math.ceil(dt * rate / o.step_rate_limit), math.ceil(dt * omega_max / o.drive_phase_limit))
-    return k, rate
-
-
 def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, description: str,
           extra: tuple[str, ...] = ()) -> dict:
     units = [*(["m/s^2"] * len(CHANNELS)), *(EXTRA_UNITS[c] for c in extra)] if extra else None
@@ -156,15 +147,14 @@ def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, des
 
 
 def _truth(kind: str, seed: int, cfg: RigConfig, setup: Setup, system: RigSystem, std: dict, dt: float,
-           k: int, rate: float, gas: np.ndarray | None, **extra) -> dict:
+           plan: StepPlan, gas: np.ndarray | None, **extra) -> dict:
     out = {
         "kind": kind, "seed": int(seed), "rig": cfg.name, "synthetic": True,
         "software": f"hiscli {hiscli.__version__}",
         "effects": setup.effects.model_dump(mode="json", exclude_none=True),
         "valve_loss_coefficient": setup.valve_loss.tolist(),
         "setup": setup.as_dict(), "options": system.options.as_dict(),
-        "noise_std": std, "integrator": {"method": "rk4", "dt_s": dt, "substeps": k,
-                                         "max_linear_rate_per_s": rate},
+        "noise_std": std, "integrator": plan.record(dt),
         "mount_damping_Ns_per_m": system.mount_damping, **system.info, **extra,
     }
     if gas is not None:  # the model holds only while the diaphragm is off its seat (p > p_0)
@@ -226,7 +216,8 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     if duration_s is None:
         tail = math.log(1.0 / decay_tol) / sigma if sigma > 0 else 30.0
         duration_s = min(30.0, max(6.0, pre_trigger_s + durs.max() + tail))
-    k, rate = _substeps(system, fs, math.pi / durs.min())
+    plan = plan_steps(system, fs, math.pi / durs.min())
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     n_samples = int(round(duration_s * fs))
     t0 = pre_trigger_s
@@ -245,7 +236,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
         return acc if gas is None else np.concatenate([acc, gas], axis=1)
 
     x0 = np.zeros((n_events, system.n_states))
-    _, rec = rk4(f, x0, dt, (n_samples - 1) * k, record_every=k, observe=observe)
+    _, rec = plan.run(f, x0, dt, (n_samples - 1) * k, record_every=k, observe=observe)
     _check_finite(rec, "free-decay")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_samples, n_events, 4)
     events = []
@@ -261,7 +252,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
                  f"virtual-rig free decay: {n_events} pushes, mass config {mass_config}, {setup.arrangement}",
                  extra)
     rec_out = Recording(**root, events=events)
-    truth = _truth("free-decay", seed, cfg, setup, system, std, dt, k, rate,
+    truth = _truth("free-decay", seed, cfg, setup, system, std, dt, plan,
                    rec[:, :, 4:] if rec.shape[2] > 4 else None,
                    mount_loss_reference_hz=ref_hz, event_duration_s=n_samples / fs, decay_rate_per_s=sigma,
                    extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
@@ -354,15 +345,16 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     t_rec = np.maximum(min_record_s, min_cycles / freqs)
     n_rec = np.ceil(t_rec * fs).astype(int)
     n_total = int(math.ceil(np.max(t_ramp + t_rec) * fs + settle * fs))
-    k, rate = _substeps(system, fs, float(omega.max()), float(cb.max()) if cb is not None else 0.0)
+    plan = plan_steps(system, fs, float(omega.max()), cb)
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     drive = ramped_sine_drive(amplitude, omega, t_ramp)
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
     first = n_total - int(n_rec.max()) + 1  # first sample index kept
 
     observe = _observer(system, drive)
-    _, rec = rk4(f, np.zeros((freqs.size, system.n_states)), dt, n_total * k, record_every=k,
-                     record_start=first * k, observe=observe)
+    _, rec = plan.run(f, np.zeros((freqs.size, system.n_states)), dt, n_total * k, record_every=k,
+                      record_start=first * k, observe=observe)
     _check_finite(rec, "stepped-sine")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_kept, steps, 4)
     gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
@@ -379,7 +371,7 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
                  f"virtual-rig stepped sine: left wheel ±{amplitude * 1e3:g} mm, {freqs.size} steps "
                  f"{freqs.min():g}–{freqs.max():g} Hz, mass config {mass_config}, {setup.arrangement}",
                  extra)
-    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, k, rate, gas_all,
+    truth = _truth("stepped-sine", seed, cfg, setup, system, std, dt, plan, gas_all,
                    extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    amplitude_m=float(amplitude), frequencies_Hz=freqs.tolist(), ramp_cycles=ramp_cycles,
                    settle_s=settle, settle_tol=settle_tol, decay_rate_per_s=sigma,
@@ -482,11 +474,12 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
     std = _noise_std(noise_std)
     rng = np.random.default_rng(seed)
     f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
-    k, rate = _substeps(system, fs, 2.0 * math.pi * f1)
+    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
+    k = plan.substeps
     dt = 1.0 / (fs * k)
     n_samples = int(round(duration_s * fs))
     n_steps = (n_samples - 1) * k
-    h = dt / 2.0  # RK4 evaluates the drive at t, t + dt/2, t + dt: all on this grid
+    h = dt / 2.0  # RK4 and ETDRK4 evaluate the drive at t, t + dt/2, t + dt: all on this grid
     t = np.arange(2 * n_steps + 1) * h
     w = _taper(t, t[-1], t_in, t_out)
     drive_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
@@ -500,8 +493,8 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
         return U[int(round(tt / h))]
 
     f = system.make_rhs(drive=drive)
-    _, rec = rk4(f, np.zeros((n_runs, system.n_states)), dt, n_steps, record_every=k,
-                 observe=_observer(system, drive))
+    _, rec = plan.run(f, np.zeros((n_runs, system.n_states)), dt, n_steps, record_every=k,
+                      observe=_observer(system, drive))
     _check_finite(rec, "broadband")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)
     gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
@@ -517,7 +510,7 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
     root = _root(cfg, setup, "broadband", fs, sprung_sensor_offset_m,
                  f"virtual-rig broadband: left wheel {excitation} {lo:g}–{hi:g} Hz, {what}, {n_runs} runs of "
                  f"{n_samples / fs:g} s, mass config {mass_config}, {setup.arrangement}", extra)
-    truth = _truth("broadband", seed, cfg, setup, system, std, dt, k, rate, gas_all,
+    truth = _truth("broadband", seed, cfg, setup, system, std, dt, plan, gas_all,
                    excitation=excitation, band_Hz=[lo, hi], amplitude_m=float(amplitude), n_runs=n_runs,
                    run_s=n_samples / fs, sweep=sweep if excitation == "chirp" else None,
                    sweep_Hz=[f0, f1] if excitation == "chirp" else None, taper_s=[t_in, t_out],
