@@ -1,6 +1,7 @@
 # hiscli batch.
 #   make all   set up the environment and reproduce the paper's tables and figures into results/
 #   make test  set up the environment and run the tests
+#   make check the tests without the slow ones (the developer's loop)
 # Every target is skipped when its inputs (config, data, package sources) have not changed.
 PYTHON  ?= $(shell command -v python3.11 || command -v python3)
 VENV    := .venv
@@ -20,7 +21,7 @@ CAMPAIGNS := nominal top_mount_compliance valve_nonlinearity coulomb_friction ga
 DIAGNOSES := $(foreach c,$(CAMPAIGNS),$(RESULTS)/diagnose/$(c)/summary.json)
 REPORT  := $(RESULTS)/report/report.html
 
-.PHONY: all setup test predict table3 table4 figures diagnose report rig-data lint bench clean
+.PHONY: all setup test check predict table3 table4 figures diagnose report rig-data lint bench clean
 
 all: predict table3 table4 diagnose report
 
@@ -34,6 +35,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the developer's loop: everything but the tests marked slow (make test runs those too)
+check: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check hiscli tests benchmarks

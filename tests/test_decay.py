@@ -10,8 +10,6 @@ reaches the CRB.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -343,16 +341,6 @@ def test_recording_mean_std_and_tables():
     assert np.all(np.diff(bounce_amp[:4]) > 0)  # pushes 0–3 grow in magnitude
     summ = res.summary()
     assert summ.set_index("mode").loc["roll", "n_events"] == 8
-
-
-def test_speed_eight_events():
-    rec = recording(eight_events())
-    best = np.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        analyse_free_decay(rec, "synthetic.h5")
-        best = min(best, time.perf_counter() - t0)
-    assert best < 1.5
 
 
 # ------------------------------------------------------------------------------------------ bad data

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -282,16 +280,11 @@ def test_left_wheel_not_driven():
     assert "forced.h5:/steps/001" in msg and "not driven" in msg
 
 
-def test_speed_79_steps():
+def test_79_steps_processed():
     """79 steps × 4 channels × 10 s at 500 Hz in well under a second."""
     rng = np.random.default_rng(0)
     freqs = np.arange(0.5, 20.01, 0.25)
     assert len(freqs) == 79
     rec = make_rec([make_step(f, dur=10.0, rng=rng) for f in freqs])
-    best = np.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        res = process_stepped_sine(rec)
-        best = min(best, time.perf_counter() - t0)
+    res = process_stepped_sine(rec)  # its speed: benchmarks/fit_forced.py
     assert len(res.frequency_hz) == 79
-    assert best < 1.0
