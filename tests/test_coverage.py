@@ -67,7 +67,7 @@ KV1, KACC1 = 3.1e9, 4e8
 def modal_surrogate(cfg):
     """ζ and ω_n of bounce and roll, mass configs 1–3, on a (k_v,cyl, k_v,acc) grid; bicubic splines."""
     kc = np.linspace(1.5e9, 5.0e9, 6)
-    ka = np.linspace(0.0, 1.5e9, 5)
+    ka = np.linspace(0.0, 1.0e9, 5)  # beyond, heavy accumulator damping overdamps roll: no smooth branch
     vals = {}
     for mc in (1, 2, 3):
         grid = {(m, q): np.empty((kc.size, ka.size)) for m in MODES for q in ("omega_n", "zeta")}
