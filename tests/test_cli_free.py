@@ -42,6 +42,7 @@ def decays(tmp_path_factory, config_path):
     return d
 
 
+@pytest.mark.slow
 def test_rig_decays_give_the_model_modes_and_theory1_recovers_kv(run_his, decays, tmp_path, config_path):
     code, out, err = run_his("fit-free", config_path, *sorted(decays.glob("*.h5")), "--out", tmp_path / "ff")
     assert code == 0, err
@@ -130,6 +131,7 @@ def test_bad_decays_exit_2_naming_file_and_event(
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_fit_free_ignores_truth_sidecars(run_his, decays, tmp_path, config_path):
     files = sorted(decays.glob("*.h5"))
     assert all(f.with_name(f.stem + ".truth.json").exists() for f in files)

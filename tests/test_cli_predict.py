@@ -79,6 +79,7 @@ def _run_in_pty(args: list[str]) -> tuple[int, bytes]:
     return os.waitstatus_to_exitcode(status), out
 
 
+@pytest.mark.slow
 def test_progress_bar_on_a_terminal_only(tmp_path, config_path):
     """fit-free draws a bar on a terminal (even one that reports no size) and nothing on a pipe."""
     exe = str(Path(sys.executable).with_name("his"))

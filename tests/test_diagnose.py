@@ -68,11 +68,13 @@ def test_gas_law_describing_function_brings_theory2_to_the_noise_at_25_bar(cfg):
         assert lin.epsilon > 30 * df.epsilon  # the linear model leaves ε far larger
 
 
+@pytest.mark.slow
 def test_nominal_campaign_gives_none(diagnosed):
     s, _ = diagnosed("nominal")
     assert s["outcome"] == "none" and s["named_effects"] == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("effect", EFFECTS)
 def test_hidden_effect_is_named_first_and_the_held_out_gap_halves(diagnosed, effect):
     s, d = diagnosed(effect)
@@ -92,6 +94,7 @@ def test_config_out_reproduces_the_augmented_model(diagnosed, config_path):
     assert k == pytest.approx(6e6, rel=0.1)  # the hidden mount, recovered
 
 
+@pytest.mark.slow
 def test_truth_files_are_never_read(diagnosed, tmp_path):
     files = recordings("valve_nonlinearity")
     for f in files:

@@ -34,6 +34,7 @@ def _refused(rec, where="x.h5") -> str:
 
 
 # ------------------------------------------------------------------------------------------ decays
+@pytest.mark.slow
 def test_gates_quiet_on_every_committed_decay():
     """All 6 campaigns × 3 mass configs × 8 pushes pass, and their modes are body modes."""
     files = sorted(RIG.glob("*/free-decay_*.h5"))

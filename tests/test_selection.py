@@ -114,6 +114,7 @@ def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
     ("sensor_gain", "sprung_left", "gain", -1.0, 0.003),  # polarity: |T| sees bounce and roll swap
     ("sensor_gain", "wheel_right", "gain", -1.0, 0.003),  # polarity: only the phase sees it
 ])
+@pytest.mark.slow
 def test_an_instrument_fault_is_named_as_the_instrument_with_its_channel(
         tmp_path, config_path, effect, channel, param, value, tol):
     files = _faulty_campaign(tmp_path / "rec", channel=channel, **{param: value})
@@ -126,6 +127,7 @@ def test_an_instrument_fault_is_named_as_the_instrument_with_its_channel(
     assert s["reduced_chi2_test_after"] < 2.0
 
 
+@pytest.mark.slow
 def test_a_wheel_delay_invisible_in_magnitudes_is_named_from_the_phase(tmp_path, config_path):
     """3 ms on wheel_right changes no |T|; the phase error −ωτ of T_wr names it, with its channel."""
     files = _faulty_campaign(tmp_path / "rec", channel="wheel_right", delay=3e-3)
@@ -144,6 +146,7 @@ def _fixture_resonance(rec, channel: str, f_hz: float = 14.0, zeta: float = 0.03
     return fixture_resonance(rec, channel, f_hz, zeta)
 
 
+@pytest.mark.slow
 def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_located(tmp_path, config_path):
     """A 14 Hz fixture resonance (ζ 3 %) on the right-wheel accelerometer: no candidate holds it."""
     from hiscli.io.recording import read_recording, write_recording
@@ -164,6 +167,7 @@ def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_locate
     assert "the gap sits in wheel_right 8–15 Hz" in report
 
 
+@pytest.mark.slow
 def test_parallel_candidates_give_the_serial_result(cfg, tmp_path):
     """Refits in forked processes start from the same warm starts as the serial loop: identical numbers."""
     from hiscli.cli.common import load_forced
@@ -245,6 +249,7 @@ def test_a_sprung_lag_and_the_other_sprung_lead_look_alike_in_magnitudes():
     assert lib["sensor_delay:sprung_right"].params[0].lower == 0.0
 
 
+@pytest.mark.slow
 def test_a_named_fault_with_an_outside_effect_left_over_is_partial(tmp_path, config_path):
     """A 4 % gain on wheel_right (a candidate) plus the body's bending mode (none): `partial`, the gain
     named, the remainder at bounce 15–20 Hz, in words in report.md and boxed on the residual map."""

@@ -76,6 +76,7 @@ def test_scheduler_serial_and_local_cluster_give_the_same_table(run_his, tmp_pat
         pd.testing.assert_frame_equal(tables["scheduler"], tables[name], check_exact=True)
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_exits_2(run_his, tmp_path):
     code, _, err = run_his("study", grid_study(tmp_path, 2, 2), "--scheduler", f"tcp://{HOST}:{free_port()}",
                            "--out", tmp_path / "o")
