@@ -55,7 +55,8 @@ def test_roll_interval_covers_the_truth_at_95_percent(cfg):
     for i in range(n_fits):
         fit = _synthetic_fit(cfg, rng, f_hz, truth, 0.03)
         summary = {"command": "fit-forced", "theory2": {"k_v": fit.k_v, "k_v_ci95": list(fit.ci)}}
-        unc = propagate(cfg, *SETUP, parameters_from_summary(summary, f"fit {i}"), draws=40, seed=i)
+        # 100 draws: the 2.5 and 97.5 % quantiles of 40 scatter enough to lose coverage (69 of 80)
+        unc = propagate(cfg, *SETUP, parameters_from_summary(summary, f"fit {i}"), draws=100, seed=i)
         med, lo, hi = unc.interval("roll", "omega_n_rad_s")
         covered += lo <= true_roll <= hi
         centres.append(med)
