@@ -19,6 +19,33 @@ Rhs = Callable[[float, np.ndarray], np.ndarray]
 Observer = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
+class _Records:
+    """The observer's records at steps j = record_start, record_start + record_every, … ≤ n_steps."""
+
+    def __init__(self, observe: Observer | None, n_steps: int, record_start: int, record_every: int):
+        self.observe = observe
+        self.idx = range(record_start, n_steps + 1, record_every) if observe is not None else range(0)
+        self.n_steps, self.i, self.out = n_steps, 0, None
+        self.next = self.idx[0] if len(self.idx) else -1
+
+    def _store(self, y: np.ndarray) -> None:
+        if self.out is None:
+            self.out = np.empty((len(self.idx),) + y.shape)
+        self.out[self.i] = y
+        self.i += 1
+        self.next = self.idx[self.i] if self.i < len(self.idx) else -1
+
+    def take(self, j: int, t: float, x: np.ndarray, dx: np.ndarray) -> None:
+        if j == self.next:
+            self._store(self.observe(t, x, dx))
+
+    def finish(self, t: float, x: np.ndarray, f: Rhs) -> np.ndarray | None:
+        """The record at the last step, when it falls on the grid; all records (or None)."""
+        if self.next == self.n_steps:
+            self._store(self.observe(t, x, f(t, x)))
+        return self.out
+
+
 def rk4(f: Rhs, x0: np.ndarray, dt: float, n_steps: int, *, t0: float = 0.0, record_every: int = 1,
         record_start: int = 0, observe: Observer | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """Integrate x' = f(t, x) for `n_steps` steps of `dt` from (t0, x0).
@@ -29,31 +56,16 @@ def rk4(f: Rhs, x0: np.ndarray, dt: float, n_steps: int, *, t0: float = 0.0, rec
     """
     x = np.array(x0, dtype=float, copy=True)
     h, h2, h6 = dt, dt / 2.0, dt / 6.0
-    rec_idx = range(record_start, n_steps + 1, record_every) if observe is not None else range(0)
-    out = None
-    i_rec = 0
-    next_rec = rec_idx[0] if len(rec_idx) else -1
+    rec = _Records(observe, n_steps, record_start, record_every)
     for j in range(n_steps):
         t = t0 + j * h
         k1 = f(t, x)
-        if j == next_rec:
-            y = observe(t, x, k1)
-            if out is None:
-                out = np.empty((len(rec_idx),) + y.shape)
-            out[i_rec] = y
-            i_rec += 1
-            next_rec = rec_idx[i_rec] if i_rec < len(rec_idx) else -1
+        rec.take(j, t, x, k1)
         k2 = f(t + h2, x + h2 * k1)
         k3 = f(t + h2, x + h2 * k2)
         k4 = f(t + h, x + h * k3)
         x += h6 * (k1 + 2.0 * (k2 + k3) + k4)
-    if next_rec == n_steps:
-        t = t0 + n_steps * h
-        y = observe(t, x, f(t, x))
-        if out is None:
-            out = np.empty((len(rec_idx),) + y.shape)
-        out[i_rec] = y
-    return x, out
+    return x, rec.finish(t0 + n_steps * h, x, f)
 
 
 # --- exponential integration of the linear part (stiff runs) ------------------------------------------
@@ -110,20 +122,11 @@ def etdrk4(f: Rhs, L: np.ndarray, x0: np.ndarray, dt: float, n_steps: int, *, t0
     x = np.array(x0, dtype=float, copy=True)
     h, h2 = dt, dt / 2.0
     LT, E, E2, Q, B1, B2, B3 = coefficients if coefficients is not None else etdrk4_coefficients(L, dt)
-    rec_idx = range(record_start, n_steps + 1, record_every) if observe is not None else range(0)
-    out = None
-    i_rec = 0
-    next_rec = rec_idx[0] if len(rec_idx) else -1
+    rec = _Records(observe, n_steps, record_start, record_every)
     for j in range(n_steps):
         t = t0 + j * h
         dx = f(t, x)
-        if j == next_rec:
-            y = observe(t, x, dx)
-            if out is None:
-                out = np.empty((len(rec_idx),) + y.shape)
-            out[i_rec] = y
-            i_rec += 1
-            next_rec = rec_idx[i_rec] if i_rec < len(rec_idx) else -1
+        rec.take(j, t, x, dx)
         nx = dx - _mat(x, LT)
         ex2 = _mat(x, E2)
         a = ex2 + _mat(nx, Q)
@@ -133,13 +136,7 @@ def etdrk4(f: Rhs, L: np.ndarray, x0: np.ndarray, dt: float, n_steps: int, *, t0
         c = _mat(a, E2) + _mat(2.0 * nb - nx, Q)
         nc = f(t + h, c) - _mat(c, LT)
         x = _mat(x, E) + _mat(nx, B1) + _mat(na + nb, B2) + _mat(nc, B3)
-    if next_rec == n_steps:
-        t = t0 + n_steps * h
-        y = observe(t, x, f(t, x))
-        if out is None:
-            out = np.empty((len(rec_idx),) + y.shape)
-        out[i_rec] = y
-    return x, out
+    return x, rec.finish(t0 + n_steps * h, x, f)
 
 
 def amplification(J: np.ndarray, coefficients: tuple[np.ndarray, ...]) -> float:
