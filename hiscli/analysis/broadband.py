@@ -54,11 +54,11 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from hiscli.analysis.stepped_sine import OUTPUTS, frf_columns
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Recording
 
 SERIES = ("wheel_left", "wheel_right", "bounce", "roll")  # response series, against the drive
-OUTPUTS = ("wheel_right", "bounce", "roll")
 FINEST_RESOLUTION_HZ = 1.0 / 32.0  # default bin spacing Δf (32-s segments) ...
 MIN_SEGMENT_FRACTION = 4.0  # ... or 4/T for the shortest run of T seconds (about 7 half-overlapping segments)
 DEFAULT_MIN_COHERENCE = 0.5  # an output below it: weight 0 in Eq. 8 (flagged)
@@ -204,12 +204,7 @@ class BroadbandResult:
         """One row per frequency: |T| (frequency_Hz, wheel_right, bounce, roll as in the CSV format), phases
         (deg), σ of |T|, H2 magnitudes, coherence per series, the drive gain and low-coherence flags."""
         cols: dict[str, object] = {"frequency_Hz": self.frequency_hz}
-        for nm in OUTPUTS:
-            cols[nm] = np.abs(getattr(self, nm))
-        for nm in OUTPUTS:
-            cols[f"{nm}_phase_deg"] = np.degrees(np.angle(getattr(self, nm)))
-        for nm in OUTPUTS:
-            cols[f"{nm}_std"] = getattr(self, f"sigma_{nm}")
+        cols.update(frf_columns(self))
         for nm in OUTPUTS:
             cols[f"{nm}_h2"] = np.abs(getattr(self, f"{nm}_h2"))
         for j, s in enumerate(self.series):

@@ -63,6 +63,14 @@ TONE_OF_FUNDAMENTAL = 0.05  # a second tone below 5 % of the fundamental is left
 
 
 # ---------------------------------------------------------------------------------------- harmonic fit
+
+def frf_columns(result) -> dict[str, np.ndarray]:
+    """|T| of each output (the CSV format's columns), then its phase (deg), then σ of |T| (`<name>_std`),
+    from a result holding complex `wheel_right`, `bounce`, `roll` and `sigma_<name>`."""
+    cols: dict[str, np.ndarray] = {nm: np.abs(getattr(result, nm)) for nm in OUTPUTS}
+    cols |= {f"{nm}_phase_deg": np.degrees(np.angle(getattr(result, nm))) for nm in OUTPUTS}
+    return cols | {f"{nm}_std": getattr(result, f"sigma_{nm}") for nm in OUTPUTS}
+
 @dataclass
 class HarmonicFit:
     """Least-squares harmonic fit at a known frequency (see the module docstring).
@@ -279,12 +287,7 @@ class SteppedSineResult:
         noise std of |T|, and quality columns (snr_dB_<series>, thd_<series>, thd_odd_<series>,
         thd_even_<series>, usable)."""
         cols: dict[str, object] = {"step": self.step_names, "frequency_Hz": self.frequency_hz}
-        for nm in OUTPUTS:
-            cols[nm] = np.abs(getattr(self, nm))
-        for nm in OUTPUTS:
-            cols[f"{nm}_phase_deg"] = np.degrees(np.angle(getattr(self, nm)))
-        for nm in OUTPUTS:
-            cols[f"{nm}_std"] = getattr(self, f"sigma_{nm}")
+        cols.update(frf_columns(self))
         cols["amplitude_m"] = self.amplitude_m
         cols["wheel_left_disp_m"] = self.wheel_left_disp_m
         for j, s in enumerate(self.series):
