@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hiscli.diagnosis.effects import CandidateParam
+from hiscli.effects.base import Fitted
 
 CHANNELS = ("wheel_left", "wheel_right", "sprung_left", "sprung_right")
 SPRUNG = ("sprung_left", "sprung_right")
@@ -40,7 +41,7 @@ MAX_DELAY = 0.02  # s
 
 
 @dataclass(frozen=True)
-class InstrumentCandidate:
+class InstrumentCandidate(Fitted):
     """A measurement-chain fault: `effect` (specs/effects.md) on `channel` (None: not per channel)."""
 
     effect: str
@@ -56,13 +57,6 @@ class InstrumentCandidate:
         """The selector's key: one candidate per effect and channel (and tag)."""
         key = f"{self.effect}:{self.channel}" if self.channel else self.effect
         return f"{key}:{self.tag}" if self.tag else key
-
-    @property
-    def param_names(self) -> list[str]:
-        return [p.name for p in self.params]
-
-    def null_values(self) -> dict[str, float]:
-        return {p.name: p.null for p in self.params}
 
     def is_null(self, values: dict[str, float], rtol: float = 1e-6) -> bool:
         return all(abs(values[p.name] - p.null) <= rtol * p.scale for p in self.params)

@@ -56,8 +56,21 @@ class CandidateParam:
     alt_only: bool = False  # exists only when the effect is present (unidentified at the null)
 
 
+class Fitted:
+    """What every candidate of the selector has: `params`, a tuple of `CandidateParam`."""
+
+    params: tuple[CandidateParam, ...]
+
+    @property
+    def param_names(self) -> list[str]:
+        return [p.name for p in self.params]
+
+    def null_values(self) -> dict[str, float]:
+        return {p.name: p.null for p in self.params}
+
+
 @dataclass(frozen=True)
-class Candidate:
+class Candidate(Fitted):
     """One named effect with its parameters and how they enter the config.
 
     `to_effect` maps fitted values to the effect's config parameters, or None when they are (near) the
@@ -70,13 +83,6 @@ class Candidate:
     where: str  # where it acts, in words
     signature: str  # what it does to the data, in words
     screen_grid: tuple[dict[str, float], ...] = ()
-
-    @property
-    def param_names(self) -> list[str]:
-        return [p.name for p in self.params]
-
-    def null_values(self) -> dict[str, float]:
-        return {p.name: p.null for p in self.params}
 
     def is_null(self, values: dict[str, float], rtol: float = 1e-6) -> bool:
         """At the null, or near enough that the effect maps to absent."""
