@@ -101,7 +101,7 @@ def test_a_candidate_the_validator_refuses_is_a_failed_candidate(cfg):
                     "nowhere", "a mapping that leaves the validator's range")
     sel = Selector(cfg, data, [bad], jobs=1)
     state = ModelState(2.665e9)
-    lm, start, why = sel.safe_score(state, bad.name)
+    lm, start, why, _ = sel.safe_score(state, bad.name)
     assert lm == 0.0 and why.startswith("failed in screening") and "ValidationError" in why
     sc, new = sel.refit(state, bad.name, {"compliance": 1e-7}, 0.0, 1.0, 1.0, 1)
     assert new is None and sc.failed and not sc.accepted and "ValidationError" in sc.reasons[0]
@@ -121,9 +121,9 @@ def test_a_parameter_stepping_off_its_bound_is_held_there_and_the_others_scored(
     data = DiagnosisData([load_forced(p) for p in files], ["train", "test"])
     full = candidate(cfg)
     state = ModelState(2.665e9)
-    lm, start = Selector(cfg, data, [full], jobs=1).score(state, full.name)
+    lm, start, _ = Selector(cfg, data, [full], jobs=1).score(state, full.name)
     only_n = replace(full, params=full.params[:1])
-    lm_n, start_n = Selector(cfg, data, [only_n], jobs=1).score(state, full.name)
+    lm_n, start_n, _ = Selector(cfg, data, [only_n], jobs=1).score(state, full.name)
     assert start["thermal_rate"] == 0.0 and lm > 0.0
     assert lm == pytest.approx(lm_n, rel=1e-12) and start["n"] == pytest.approx(start_n["n"], rel=1e-12)
     assert 1.3 < start["n"] < 1.4  # toward the hidden n = 1.35

@@ -54,6 +54,7 @@ MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over
 AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tell the two apart
 MAX_EFFECTS = 3
 SHORTLIST = 3
+PAIRS = 4  # pairs refit jointly when one effect does not close the gap
 
 
 def is_instrument(c) -> bool:
@@ -194,6 +195,32 @@ def _failed(name: str, effect: str, state: ModelState, chi_tr: float, chi_te: fl
                           failed=why.startswith("failed"))
 
 
+def one_sided_lm(Je: np.ndarray, free: Sequence, r0: np.ndarray, J0: np.ndarray) -> tuple[float, np.ndarray]:
+    """LM = ‖P J̃ δ‖² with J̃ = P⊥J_e and δ = argmin ‖J̃δ + r₀‖, one-sided: a parameter whose null sits on
+    its bound and whose step would leave the physical side is held at its null (active set), the others
+    scored again.  Returns LM and δ (0 for a held parameter)."""
+    keep = list(range(len(free)))
+    coef = np.zeros(len(free))
+    while keep:
+        P = Je[:, keep] - J0 @ np.linalg.lstsq(J0, Je[:, keep], rcond=None)[0]
+        d, *_ = np.linalg.lstsq(P, -r0, rcond=None)
+        out = [i for i, x in zip(keep, d, strict=True)
+               if (free[i].null <= free[i].lower and x < 0) or (free[i].null >= free[i].upper and x > 0)]
+        if not out:
+            coef[keep] = d
+            return float(np.sum((P @ d) ** 2)), coef
+        keep = [i for i in keep if i not in out]
+    return 0.0, coef
+
+
+def _start(params: Sequence, free: Sequence, coef: np.ndarray, fixed: dict) -> dict[str, float]:
+    """The Gauss–Newton start: null + δ for the free parameters (clipped to their bounds), `fixed` else."""
+    out = {q.name: fixed.get(q.name, q.null) for q in params}
+    for p, d in zip(free, coef, strict=True):
+        out[p.name] = float(np.clip(p.null + d, p.lower, p.upper))
+    return out
+
+
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
 _SNAP: tuple = ()  # its evaluator's warm starts and cache when the workers were forked
 
@@ -321,49 +348,52 @@ class Selector:
         return r0, J0
 
     def score(self, state: ModelState, name: str, base: tuple | None = None
-              ) -> tuple[float, dict[str, float]]:
-        """LM statistic of adding `name` at `state`, and the Gauss–Newton start it suggests."""
+              ) -> tuple[float, dict[str, float], tuple]:
+        """LM statistic of adding `name` at `state`, the Gauss–Newton start it suggests, and its screening
+        columns (free parameters, J_e, the fixed grid values) for screening it in a pair."""
         c = self.library[name]
         r0, J0 = base if base is not None else self.base_jacobian(state)
-        best, best_start = 0.0, {p.name: p.start for p in c.params}
+        best, best_start, cols = 0.0, {p.name: p.start for p in c.params}, ()
         for fixed in self._grid(c):
             free = [p for p in c.params if p.name not in fixed]
-            cols = []
-            for p in free:
-                step = p.start - p.null
-                vals = {q.name: fixed.get(q.name, q.null) for q in c.params}
-                vals[p.name] = p.null + step
-                trial = ModelState(state.k_v, {**state.effects, name: vals})
-                cols.append((self.residuals(trial, "train") - r0) / step)
-            Je = np.column_stack(cols)
-            # only steps into the physical side of a null on its bound: a parameter that would step out is
-            # held at its null (the bound) and the others scored again (a one-sided score, by active set)
-            keep = list(range(len(free)))
-            while keep:
-                P = Je[:, keep] - J0 @ np.linalg.lstsq(J0, Je[:, keep], rcond=None)[0]
-                coef, *_ = np.linalg.lstsq(P, -r0, rcond=None)
-                out = [i for i, d in zip(keep, coef, strict=True)
-                       if (free[i].null <= free[i].lower and d < 0)
-                       or (free[i].null >= free[i].upper and d > 0)]
-                if not out:
-                    break
-                keep = [i for i in keep if i not in out]
-            lm = float(np.sum((P @ coef) ** 2)) if keep else 0.0
+            Je = np.column_stack([self._column(state, name, p, fixed, r0) for p in free])
+            lm, coef = one_sided_lm(Je, free, r0, J0)
             if lm > best:
-                best = lm
-                best_start = {q.name: fixed.get(q.name, q.null) for q in c.params}
-                for i, d in zip(keep, coef, strict=True):
-                    best_start[free[i].name] = float(np.clip(free[i].null + d, free[i].lower, free[i].upper))
-        return best, best_start
+                best, cols = lm, (free, Je, fixed)
+                best_start = _start(c.params, free, coef, fixed)
+        return best, best_start, cols
+
+    def _column(self, state: ModelState, name: str, p, fixed: dict, r0: np.ndarray) -> np.ndarray:
+        """∂r/∂p of candidate `name` at its null (a secant to its start value), the others at `fixed`/null."""
+        c = self.library[name]
+        step = p.start - p.null
+        vals = {q.name: fixed.get(q.name, q.null) for q in c.params}
+        vals[p.name] = p.null + step
+        return (self.residuals(ModelState(state.k_v, {**state.effects, name: vals}), "train") - r0) / step
+
+    def pair_screen(self, names: Sequence[str], scores: dict, base: tuple) -> list[tuple]:
+        """The `PAIRS` pairs of candidates with the largest joint LM statistic (their screening columns
+        side by side, one-sided as for one): (a, b, LM_ab, {a: start, b: start})."""
+        r0, J0 = base
+        out = []
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                (fa, Ja, xa), (fb, Jb, xb) = scores[a][3], scores[b][3]
+                lm, coef = one_sided_lm(np.column_stack([Ja, Jb]), [*fa, *fb], r0, J0)
+                starts = {a: _start(self.library[a].params, fa, coef[:len(fa)], xa),
+                          b: _start(self.library[b].params, fb, coef[len(fa):], xb)}
+                out.append((a, b, lm, starts))
+        return sorted(out, key=lambda t: -t[2])[:PAIRS]
 
     def safe_score(self, state: ModelState, name: str, base: tuple | None = None
-                   ) -> tuple[float, dict[str, float], str]:
+                   ) -> tuple[float, dict[str, float], str, tuple]:
         """`score`, with a failure (a config the validator refuses, a model that fails) as its reason."""
         try:
-            lm, start = self.score(state, name, base)
-            return (lm if np.isfinite(lm) else 0.0), start, ""
+            lm, start, cols = self.score(state, name, base)
+            return (lm if np.isfinite(lm) else 0.0), start, "", cols
         except Exception as exc:  # noqa: BLE001 - any failure of one candidate is that candidate's
-            return 0.0, {}, f"failed in screening: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
+            why = f"failed in screening: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
+            return 0.0, {}, why, ()
 
     # --- parallel map over candidates --------------------------------------------------------------
     def _map(self, method: str, arglist: list[tuple]) -> list:
@@ -405,40 +435,43 @@ class Selector:
         return out
 
     # --- one candidate's refit and tests ----------------------------------------------------------
-    def refit(self, state: ModelState, name: str, start: dict, lm: float, chi_tr: float, chi_te: float,
-              step: int) -> tuple[CandidateScore, ModelState | None]:
-        """Refit `state` + `name` and judge it (quasi-likelihood tests); a failure is a failed candidate."""
-        c = self.library[name]
+    def refit(self, state: ModelState, name: str | tuple[str, ...], start: dict, lm: float, chi_tr: float,
+              chi_te: float, step: int) -> tuple[CandidateScore, ModelState | None]:
+        """Refit `state` + `name` (or a pair of names, `start` then per name) and judge it with the
+        quasi-likelihood tests; a failure is a failed candidate."""
+        names = (name,) if isinstance(name, str) else tuple(name)
+        starts = {name: start} if isinstance(name, str) else start
+        key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
         try:
-            new, rep = self.fit(ModelState(state.k_v, {**state.effects, name: start}), [name])
+            new, rep = self.fit(ModelState(state.k_v, {**state.effects, **starts}), names)
             ct, ce = float(rep.chi2), self.chi2(new, self.test)
             eps = self.epsilon(new, self.test)
         except Exception as exc:  # noqa: BLE001
             why = f"failed in the refit: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
-            return _failed(name, effect_name(c), state, chi_tr, chi_te, step, lm, why), None
+            return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
         if not (np.isfinite(ct) and np.isfinite(ce)):
-            return _failed(name, effect_name(c), state, chi_tr, chi_te, step, lm,
-                           "failed in the refit: non-finite χ²"), None
-        k, k_all = len(c.params), len(rep.names)
+            why = "failed in the refit: non-finite χ²"
+            return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
+        k, k_all = sum(len(self.library[n].params) for n in names), len(rep.names)
         ch = c_hat(chi_tr, self.n_train, k_all - k)
         lrt = max(chi_tr - ct, 0.0)
-        p = boundary_p(lrt / ch, k)
         daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
         dq = aicc(ct / ch, k_all, self.n_train) - aicc(chi_tr / ch, k_all - k, self.n_train)
-        vals = new.effects[name]
-        pinned = [f"{name}.{q.name}" for q in c.params
-                  if f"{name}.{q.name}" in rep.at_bound() and not np.isclose(vals[q.name], q.null)]
+        vals = (new.effects[name] if isinstance(name, str)
+                else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
+        pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
+                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)]
         sc = CandidateScore(
-            name=name, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
-            lrt=lrt, p_value=p, delta_aicc=float(daicc), at_bound=pinned,
+            name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
+            lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
             stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
-            delta_qaicc=float(dq), c_hat=ch, effect=effect_name(c),
+            delta_qaicc=float(dq), c_hat=ch, effect=eff,
         )
-        sc.reasons = self._why_not(p, dq, ce, chi_te, ch)
+        sc.reasons = self._why_not(sc.p_value, dq, ce, chi_te, ch)
         if pinned:
             sc.reasons.append(f"pinned at a bound: {', '.join(pinned)}")
-        if c.is_null(vals):
-            sc.reasons.append("fitted to its null value")
+        sc.reasons += [f"{n} fitted to its null value" if len(names) > 1 else "fitted to its null value"
+                       for n in names if self.library[n].is_null(new.effects[n])]
         sc.accepted = not sc.reasons
         return sc, new
 
@@ -489,6 +522,26 @@ class Selector:
             steps.append({"removed": n, "why": "; ".join(why)})
         return state, named
 
+    def pair_step(self, state: ModelState, names: Sequence[str], scores: dict, base: tuple, at: tuple,
+                  best: CandidateScore | None, steps: list) -> tuple[CandidateScore, ModelState] | None:
+        """Two effects at once, for when each alone is mimicked by a third (the best single is then a
+        look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
+        accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
+        (or no single is accepted).  Each member then faces the drop-one check like any named effect."""
+        chi_tr, chi_te, step = at
+        tries = self.pair_screen([n for n in names if scores[n][3]], scores, base)
+        if not tries:
+            return None
+        self.progress(f"refit in pairs: {', '.join(a + '+' + b for a, b, _, _ in tries)}")
+        res = self._map("refit", [(state, (a, b), st, lm, chi_tr, chi_te, step) for a, b, lm, st in tries])
+        steps.append({"step": step, "pairs": [
+            {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
+             "why": "; ".join(sc.reasons)} for sc, _ in res]})
+        ok = sorted([r for r in res if r[0].accepted], key=lambda r: r[0].chi2_test)
+        if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
+            return ok[0]
+        return None
+
     def above_noise(self, chi_te: float) -> bool:
         """After a name: is the held-out χ² still significantly above the noise (χ² with n_test dof)?"""
         return bool(chi2_dist.sf(chi_te, max(self.n_test, 1)) < ALPHA)
@@ -535,6 +588,17 @@ class Selector:
                                               scores[n][0], why))
             candidates += [sc for sc, _ in results]
             ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
+            pair = (self.pair_step(state, ok_names, scores, r0J0, (chi_tr, chi_te, step),
+                                   ok[0][0] if ok else None, steps)
+                    if len(named) + 2 <= MAX_EFFECTS else None)
+            if pair is not None:
+                (sc, new), pair_names = pair, pair[0].name.split("+")
+                named += pair_names
+                steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
+                          for n in pair_names]
+                state, chi_tr, chi_te = new, sc.chi2_train, sc.chi2_test
+                more = self.above_noise(chi_te)
+                continue
             if not ok:
                 break
             best, best_state = ok[0]
