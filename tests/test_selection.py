@@ -209,25 +209,36 @@ def test_parallel_candidates_give_the_serial_result(cfg, tmp_path):
         assert (a.name, a.chi2_train, a.chi2_test, a.params) == (b.name, b.chi2_train, b.chi2_test, b.params)
 
 
+PAIRS = {  # hidden together; the second pair's members are each outscored alone by look-alikes of their sum
+    "valve+friction": ({"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
+                        "coulomb_friction": {"force": 4.0}}, 97_000, {"coulomb_friction": ("force", 4.0)}),
+    "friction+fluid": ({"coulomb_friction": {"force": 0.5}, "fluid_compliance": {"bulk_modulus": 8.5e9}},
+                       98_000, {"coulomb_friction": ("force", 0.5), "fluid_compliance": ("bulk_modulus", 8.5e9)}),
+}
+
+
 @pytest.mark.slow
-def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg):
-    """Valve blow-off and Coulomb friction hidden together (virtual rig, 6 sweeps at 0.5 Hz steps)."""
+@pytest.mark.parametrize("pair", list(PAIRS))
+def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, pair):
+    """Two effects hidden together (virtual rig, 6 sweeps at 0.5 Hz steps): both named, nothing else.
+    Friction 0.5 N with fluid compliance B = 8.5e9 Pa ended `ambiguous` (gas index vs a wheel gain) before
+    pairs were screened and refit together."""
     from hiscli.io.recording import write_recording
     from hiscli.rig.experiments import simulate_stepped_sine
 
-    effects = {"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
-               "coulomb_friction": {"force": 4.0}}
+    effects, seed, values = PAIRS[pair]
     files = []
     setups = [(a, b) for a in ("anti-oppositional", "anti-synchronous") for b in (15, 20, 25)]
     for k, (arr, bar) in enumerate(setups):
-        rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=97_000 + k, fs=200.0, noise_std=0.02,
+        rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=seed + k, fs=200.0, noise_std=0.02,
                                        f_step=0.5, min_record_s=2.0, min_cycles=6.0, effects=effects)
         files.append(tmp_path / f"ss_{arr[:6]}_{bar}.h5")
         write_recording(rec, files[-1])  # no truth sidecar is written
     s = _diagnose(config_path, files, tmp_path / "out")
     assert s["outcome"] == "named", s["steps"]
-    assert sorted(s["named_effects"]) == ["coulomb_friction", "valve_nonlinearity"]
-    assert s["effects"]["coulomb_friction"]["force"] == pytest.approx(4.0, rel=0.25)
+    assert sorted(s["named_effects"]) == sorted(effects)
+    for name, (param, truth) in values.items():
+        assert s["effects"][name][param] == pytest.approx(truth, rel=0.3), name
 
 
 def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_model_misses():

@@ -25,6 +25,10 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    with the others in (drop-one, ĉ of the full model), else it is removed and the check repeats.  Two
    accepted candidates whose held-out χ² are within `AMBIGUITY` of each other, and that are not both
    needed, give `ambiguous`.
+   Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
+   step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
+   the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
+   pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `GAP_RED_CHI2`; `partial`
    when effects were named but it stays above; `unexplained` when no candidate closes a significant gap;
    `none` when there is no gap.
