@@ -225,6 +225,17 @@ def _start(params: Sequence, free: Sequence, coef: np.ndarray, fixed: dict) -> d
     return out
 
 
+def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict) -> tuple:
+    """A pair's refit start: from the better of its members' single refits (its k_v and values), the
+    other member at the pair's Gauss–Newton start; without one, the Gauss–Newton start of both."""
+    done = sorted((fitted[n][0].chi2_train, n) for n in (a, b) if n in fitted)
+    if not done:
+        return state, (a, b), starts
+    n = done[0][1]
+    single = fitted[n][1]
+    return ModelState(single.k_v, state.effects), (a, b), {**starts, n: single.effects[n]}
+
+
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
 _SNAP: tuple = ()  # its evaluator's warm starts and cache when the workers were forked
 
@@ -527,7 +538,8 @@ class Selector:
         return state, named
 
     def pair_step(self, state: ModelState, names: Sequence[str], scores: dict, base: tuple, at: tuple,
-                  best: CandidateScore | None, steps: list) -> tuple[CandidateScore, ModelState] | None:
+                  best: CandidateScore | None, steps: list, singles: Sequence = ()
+                  ) -> tuple[CandidateScore, ModelState] | None:
         """Two effects at once, for when each alone is mimicked by a third (the best single is then a
         look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
         accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
@@ -537,7 +549,9 @@ class Selector:
         if not tries:
             return None
         self.progress(f"refit in pairs: {', '.join(a + '+' + b for a, b, _, _ in tries)}")
-        res = self._map("refit", [(state, (a, b), st, lm, chi_tr, chi_te, step) for a, b, lm, st in tries])
+        fitted = {sc.name: (sc, new) for sc, new in singles if new is not None}
+        res = self._map("refit", [(*_warm(state, a, b, st, fitted), lm, chi_tr, chi_te, step)
+                                  for a, b, lm, st in tries])
         steps.append({"step": step, "pairs": [
             {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
              "why": "; ".join(sc.reasons)} for sc, _ in res]})
@@ -593,7 +607,7 @@ class Selector:
             candidates += [sc for sc, _ in results]
             ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
             pair = (self.pair_step(state, ok_names, scores, r0J0, (chi_tr, chi_te, step),
-                                   ok[0][0] if ok else None, steps)
+                                   ok[0][0] if ok else None, steps, results)
                     if len(named) + 2 <= MAX_EFFECTS else None)
             if pair is not None:
                 (sc, new), pair_names = pair, pair[0].name.split("+")
