@@ -26,9 +26,9 @@ beside `--out` (`.NAME.study/`), so a killed run resumes where it stopped.
 
 `--report` prints per class its definition, the counts, each issue-11 target's rate with its exact
 (Clopper-Pearson) 95 % interval, and the median and longest time per campaign (whole, simulation,
-diagnosis).  `--compare-serial N` runs the first N campaigns serially and on the LocalCluster, prints
-both wall times and the speed-up, and checks the scored tables are identical.
-At --seeds 4, all classes make 88 campaigns of 20-50 s CPU each (simulation 9-20 s, diagnosis 3-30 s).
+diagnosis).  `--compare-serial N` runs N campaigns spread over the selection serially and on the
+LocalCluster, prints both wall times and the speed-up, and checks the scored tables are identical.
+At --seeds 4, all classes make 88 campaigns of 5-15 s CPU each (simulation 3-7 s, diagnosis 2-9 s).
 """
 
 from __future__ import annotations
@@ -214,7 +214,8 @@ def _engine_args(args) -> dict:
 
 
 def compare_serial(task, cases: list[dict], workers: int) -> None:
-    """The cases serially, then on a LocalCluster: wall times, speed-up, and identical scored tables."""
+    """The cases serially, then on a LocalCluster: wall times (with and without the cluster's start-up),
+    speed-up, and identical scored tables."""
     from hiscli.study.engine import open_engine
 
     tables, walls = [], []
@@ -223,21 +224,27 @@ def compare_serial(task, cases: list[dict], workers: int) -> None:
         try:
             t0 = time.perf_counter()
             with open_engine(**kw) as engine:
+                t1 = time.perf_counter()
                 res = run(task, engine, tmp, [dict(c) for c in cases])
                 name = f"{engine.name} ({engine.workers} worker{'s' * (engine.workers > 1)})"
-            walls.append((name, time.perf_counter() - t0, sum(r.get("cpu_s", 0.0) for r in res),
+            walls.append((name, time.perf_counter() - t0, t1 - t0, sum(r.get("cpu_s", 0.0) for r in res),
                           os.getloadavg()[0]))
             tables.append(power.scored_table(res))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-    for name, wall, cpu, load in walls:
-        print(f"{len(cases)} campaigns on {name}: {wall:.1f} s wall (cluster start-up included), "
+    for name, wall, start, cpu, load in walls:
+        print(f"{len(cases)} campaigns on {name}: {wall:.1f} s wall ({start:.1f} s to start the engine), "
               f"{cpu:.1f} s CPU in the campaigns; load average {load:.1f} on {os.cpu_count()} cores")
-    (_, t1, c1, _), (_, t2, c2, _) = walls
-    print(f"speed-up {t1 / t2:.2f} (target >= 1.8 for the whole study; other processes on the machine take "
-          f"their share); CPU per campaign serial {c1 / len(cases):.1f} s, "
-          f"on the cluster {c2 / len(cases):.1f} s; "
+    (_, w1, s1, c1, _), (_, w2, s2, c2, _) = walls
+    print(f"speed-up {w1 / w2:.2f} with the cluster's start-up, {(w1 - s1) / (w2 - s2):.2f} without "
+          f"(target >= 1.8; other processes on the machine take their share); CPU per campaign serial "
+          f"{c1 / len(cases):.1f} s, on the cluster {c2 / len(cases):.1f} s; "
           f"scored tables identical: {tables[0].equals(tables[1])}")
+
+
+def spread(cases: list[dict], n: int) -> list[dict]:
+    """n cases spread evenly over the selection (every class and strength in its share)."""
+    return [cases[int(i * len(cases) / n)] for i in range(min(n, len(cases)))]
 
 
 def main() -> int:
@@ -261,7 +268,8 @@ def main() -> int:
     ap.add_argument("--report", type=Path, nargs="+", metavar="JSON",
                     help="print the tables of earlier runs (merged) instead of running")
     ap.add_argument("--compare-serial", type=int, default=None, metavar="N",
-                    help="time the first N campaigns serially and on the LocalCluster; print the speed-up")
+                    help="time N campaigns spread over the selection serially and on the LocalCluster; "
+                         "print the speed-up")
     args = ap.parse_args()
     from hiscli.errors import InputError
     from hiscli.study.engine import open_engine
@@ -291,7 +299,7 @@ def main() -> int:
             results = run(task, engine, store, cases)
             wall, name, workers = time.perf_counter() - t0, engine.name, engine.workers
     if args.compare_serial is not None:
-        compare_serial(task, cases[: args.compare_serial], args.workers or 2)
+        compare_serial(task, spread(cases, args.compare_serial), args.workers or 2)
         return 0
     defs = definitions(study)
     rates = report(results, defs)

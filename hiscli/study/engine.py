@@ -95,9 +95,13 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
         finally:
             client.close()
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR, env=BLAS_ENV) as cluster, Client(cluster) as client:
+    # no statistical profiler in our own workers: its 10 ms stack samples cost CPU in every task
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                         silence_logs=logging.ERROR, env=BLAS_ENV) as cluster, Client(cluster) as client:
         check_workers(client, "LocalCluster")
         yield Engine("local", n, client)
 

@@ -420,6 +420,12 @@ def run_chunk(task: dict, cases: list[dict]) -> list:
     return [(c["index"], c["key"], power_point(task, c)) for c in cases]
 
 
+def expected_cost(case: dict) -> float:
+    """A campaign's cost in rough units: each hidden effect adds to the simulation and to the diagnosis's
+    steps; a post-processed fault or outside effect adds less."""
+    return len(case["effects"]) + 0.5 * len(case["post"])
+
+
 def execute(task: dict, cases: list[dict], engine, store_folder: Path, progress=None) -> list[dict]:
     """Every case's result (cached ones from the store), one case per Dask task; in the cases' order."""
     from hiscli.study.engine import Shared
@@ -429,7 +435,9 @@ def execute(task: dict, cases: list[dict], engine, store_folder: Path, progress=
     for c in cases:
         c["key"] = digest([common, {k: v for k, v in c.items() if k not in ("key", "index")}])
     store = PointStore(store_folder)
-    todo = [c for c in cases if c["key"] not in store]
+    # the dearest first (two hidden effects, then one, then faults, then controls), so that no long
+    # campaign starts last while the other workers idle; the results come back in the cases' order
+    todo = sorted((c for c in cases if c["key"] not in store), key=expected_cost, reverse=True)
     engine.share("task", task)
     try:
         for tag, res in engine.run(run_chunk, [(i, (Shared("task"), [c])) for i, c in enumerate(todo)]):
