@@ -229,6 +229,10 @@ def compare_serial(task, cases: list[dict], workers: int) -> None:
                 name = f"{engine.name} ({engine.workers} worker{'s' * (engine.workers > 1)})"
             walls.append((name, time.perf_counter() - t0, t1 - t0, sum(r.get("cpu_s", 0.0) for r in res),
                           os.getloadavg()[0]))
+            slow = max(res, key=lambda r: r.get("seconds", 0.0))
+            sim = slow.get("simulate_s", float("nan"))
+            print(f"  longest campaign on {name}: {slow.get('seconds', float('nan')):.1f} s "
+                  f"({slow['class']} {slow['truth']}; simulation {sim:.1f} s)")
             tables.append(power.scored_table(res))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
