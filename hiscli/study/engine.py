@@ -9,8 +9,10 @@ Chunks are submitted as futures and yielded as they complete (`as_completed`); t
 
 from __future__ import annotations
 
+import json
 import logging
 import os
+import socket
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -81,6 +83,7 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
         if scheduler_file and not os.path.isfile(scheduler_file):
             raise InputError(str(scheduler_file), "no such scheduler file")
         try:
+            _refuses_at_once(scheduler or _file_address(scheduler_file))
             client = Client(scheduler, scheduler_file=scheduler_file, timeout="15s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(where, f"cannot connect to {scheduler or scheduler_file} "
@@ -100,6 +103,35 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
                       silence_logs=logging.ERROR, env=BLAS_ENV) as cluster, Client(cluster) as client:
         check_workers(client, "LocalCluster")
         yield Engine("local", n, client)
+
+
+def _file_address(path: str | None) -> str | None:
+    """The scheduler's address in a scheduler file (JSON, as dask writes it), or None."""
+    try:
+        return json.loads(open(path, encoding="utf-8").read())["address"] if path else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # dask's Client reads it itself and says what is wrong
+
+
+def _refuses_at_once(address: str | None) -> None:
+    """Raise ConnectionRefusedError if nothing listens at a tcp:// address: dask's Client would retry
+    that for its whole timeout (15 s) before giving up.  Any other outcome is left to the Client."""
+    from urllib.parse import urlsplit
+
+    if not address or not address.startswith("tcp://"):
+        return
+    try:
+        url = urlsplit(address)
+        host, port = url.hostname, url.port or 8786
+    except ValueError:
+        return
+    try:
+        with socket.create_connection((host, port), timeout=5):
+            pass
+    except ConnectionRefusedError:
+        raise
+    except OSError:
+        return
 
 
 def _quiet_dask() -> None:
