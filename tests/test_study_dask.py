@@ -45,15 +45,16 @@ def cluster(tmp_path):
         with Client(f"tcp://{HOST}:{port}", timeout="30s") as c:
             c.wait_for_workers(2, timeout=60)
         yield f"tcp://{HOST}:{port}", sched_file
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+    finally:  # the workers first, while their scheduler still answers (else each waits ~20 s to close)
+        for group in (procs[1:], procs[:1]):
+            for p in group:
+                p.terminate()
+            for p in group:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
 
 
 @pytest.mark.slow
