@@ -1,5 +1,5 @@
-"""The docs cannot go stale: the README Quick start and every command of docs/walkthrough.md run in order
-(exit 0) in a fresh folder holding the repository's inputs, and the printed lines the walkthrough shows
+"""The docs cannot go stale: every command of docs/walkthrough.md (here) and the README's blocks
+(tests/test_docs_readme.py) run in order (exit 0) in a fresh folder holding the repository's inputs, and the printed lines the walkthrough shows
 match what the tool prints (`...` skips lines, or any text within a line).  Nothing a user reads points
 outside the repository.
 
@@ -112,24 +112,40 @@ def test_matcher():
     assert matches("c 3\nd 4", printed) is None
 
 
-@pytest.mark.slow
-def test_readme_then_walkthrough_run_in_sequence_beside_make_all_results(tmp_path):
-    """As a new user would, after `make all`: the Quick start, then the walkthrough, in one folder that
-    already holds a results/ tree like make's; it stays byte for byte untouched."""
-    cwd = workspace(tmp_path)
+def make_all_results(cwd: Path) -> dict[str, str]:
+    """A results/ tree like `make all`'s in `cwd`: {folder: its summary.json text}."""
     made = {}
     for rel in ("predict/table3-mc1", "predict/mc4-anti-oppositional", "fit-free/paper", "diagnose/nominal",
                 "report"):
         (cwd / "results" / rel).mkdir(parents=True)
         made[rel] = f'{{"command": "{rel.split("/")[0]}", "made_by": "make all"}}'
         (cwd / "results" / rel / "summary.json").write_text(made[rel])
-    run_doc(ROOT / "README.md", cwd, found=readme_blocks())
-    run_doc(ROOT / "docs" / "walkthrough.md", cwd)
+    return made
+
+
+def assert_untouched(cwd: Path, made: dict[str, str]) -> None:
+    """results/ holds, byte for byte, what `make_all_results` wrote, and nothing more."""
     found = {str(p.parent.relative_to(cwd / "results")): p.read_text()
              for p in (cwd / "results").rglob("summary.json")}
     assert found == made
     assert sorted(p.name for p in (cwd / "results").iterdir()) == ["diagnose", "fit-free", "predict",
                                                                    "report"]
+
+
+@pytest.mark.slow
+def test_walkthrough_runs_beside_make_all_results_and_earlier_runs(tmp_path):
+    """As a new user would, after `make all` and the README (tests/test_docs_readme.py runs that, on
+    another worker): the walkthrough, in a folder that already holds a results/ tree like make's and an
+    earlier run under runs/; both stay byte for byte untouched."""
+    cwd = workspace(tmp_path)
+    made = make_all_results(cwd)
+    earlier = cwd / "runs" / "predict-mc1-ao-10bar-20261215-093012" / "summary.json"
+    earlier.parent.mkdir(parents=True)
+    earlier.write_text('{"command": "predict", "made_by": "the Quick start"}')
+    run_doc(ROOT / "docs" / "walkthrough.md", cwd)
+    assert_untouched(cwd, made)
+    assert earlier.read_text() == '{"command": "predict", "made_by": "the Quick start"}'
+    assert sorted(p.name for p in (cwd / "runs").iterdir()) == [earlier.parent.name, "walkthrough"]
 
 
 def test_the_documented_blocks_are_found():
