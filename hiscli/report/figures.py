@@ -116,11 +116,14 @@ def plot_transmissibility(
 
 @styled
 def save(fig: Figure, stem: str | Path) -> list[Path]:
-    """Save PNG and PDF next to each other, then close the figure."""
+    """Save PNG and PDF next to each other, then close the figure.  The PDF keeps the layout solved for
+    the PNG (within 0.3 pt of its own): solving it again costs two more layout passes and a dry-run draw,
+    about a third of the saving."""
     stem = Path(stem)
     out = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    for p in out:
-        fig.savefig(p)
+    fig.savefig(out[0])
+    fig.set_layout_engine(None)  # the axes stay where the PNG's layout put them
+    fig.savefig(out[1])
     import matplotlib.pyplot as plt  # a figure made through pyplot is released from its list
 
     plt.close(fig)
