@@ -1,8 +1,21 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# make test runs one xdist worker per core: BLAS on one thread in each (and in every `his` or dask process
+# a test starts, which inherit this), else its threads spin against the other workers' (test_rig_stiff
+# under load: 47 s on two BLAS threads, 8 s on one).  Set before numpy loads; an explicit setting wins.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+
+def pytest_configure(config):
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=int(os.environ["OPENBLAS_NUM_THREADS"]), user_api="blas")  # if loaded before
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
