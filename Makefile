@@ -33,13 +33,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@
 
-# tests run on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures)
+# tests run on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures; the
+# longest modules first, in the order of tests/conftest.py LONGEST_FIRST)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # the developer's loop: everything but the tests marked slow (make test runs those too)
 check: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile
+	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile --no-loadscope-reorder
 
 lint: $(STAMP)
 	$(BIN)/ruff check hiscli tests benchmarks

@@ -81,3 +81,19 @@ def broken_copy():
         return dst
 
     return copy
+
+
+# `make test` hands whole files to the workers (--dist loadfile --no-loadscope-reorder) in collection order:
+# the longest files first (about 70 s down to 12 s on one worker, measured Dec 2026), so that no long file
+# starts last while the other worker idles.  Only the order changes (a stable sort: the tests of a file keep
+# theirs, and a file not listed runs after these, in its usual place).
+LONGEST_FIRST = ("test_selection.py", "test_diagnose.py", "test_docs_readme.py", "test_docs.py",
+                 "test_import_roundtrip.py", "test_coverage.py", "test_robustness.py", "test_cli_free.py",
+                 "test_study_uncertainty.py", "test_study_dask.py", "test_broadband.py",
+                 "test_recording_v2.py", "test_study.py", "test_gates.py", "test_ride_cli.py",
+                 "test_diagnose_speed.py", "test_effect_plugin.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
