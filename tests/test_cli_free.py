@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,11 +43,20 @@ def decays(tmp_path_factory, config_path):
     return d
 
 
+@pytest.fixture(scope="module")
+def fitted(decays, tmp_path_factory, config_path) -> Path:
+    """`his fit-free` on the three decays, their truth sidecars beside them: run once, read by two tests."""
+    from hiscli.cli.main import main
+
+    out = tmp_path_factory.mktemp("fitted") / "ff"
+    files = map(str, sorted(decays.glob("*.h5")))
+    assert main(["fit-free", str(config_path), *files, "--out", str(out)]) == 0
+    return out
+
+
 @pytest.mark.slow
-def test_rig_decays_give_the_model_modes_and_theory1_recovers_kv(run_his, decays, tmp_path, config_path):
-    code, out, err = run_his("fit-free", config_path, *sorted(decays.glob("*.h5")), "--out", tmp_path / "ff")
-    assert code == 0, err
-    s = json.loads((tmp_path / "ff" / "summary.json").read_text())
+def test_rig_decays_give_the_model_modes_and_theory1_recovers_kv(fitted, config_path):
+    s = json.loads((fitted / "summary.json").read_text())
     truth = load_config(config_path, [f"hydraulics.components.cylinder_valve.loss_coefficient={KV}"])
     for rec in s["recordings"]:
         modes = halfcar_from_config(truth, rec["mass_config"]).modes()
@@ -64,7 +74,7 @@ def test_rig_decays_give_the_model_modes_and_theory1_recovers_kv(run_his, decays
         "zeta_vs_amplitude.png",
         "modes_model_vs_measured.png",
     ):
-        assert (tmp_path / "ff" / f).stat().st_size > 0
+        assert (fitted / f).stat().st_size > 0
 
 
 @pytest.mark.slow
@@ -143,17 +153,16 @@ def test_bad_decays_exit_2_naming_file_and_event(
 
 
 @pytest.mark.slow
-def test_fit_free_ignores_truth_sidecars(run_his, decays, tmp_path, config_path):
+def test_fit_free_ignores_truth_sidecars(run_his, decays, fitted, tmp_path, config_path):
     files = sorted(decays.glob("*.h5"))
-    assert all(f.with_name(f.stem + ".truth.json").exists() for f in files)
-    code, _, _ = run_his("fit-free", config_path, *files, "--out", tmp_path / "a")
+    assert all(f.with_name(f.stem + ".truth.json").exists() for f in files)  # read or not by `fitted`
     bare = tmp_path / "bare"
     bare.mkdir()
     for f in files:
         shutil.copy(f, bare / f.name)
     code2, _, _ = run_his("fit-free", config_path, *sorted(bare.glob("*.h5")), "--out", tmp_path / "b")
-    a = json.loads((tmp_path / "a" / "summary.json").read_text())
+    a = json.loads((fitted / "summary.json").read_text())
     b = json.loads((tmp_path / "b" / "summary.json").read_text())
-    assert code == code2 == 0
+    assert code2 == 0
     assert a["theory1"] == b["theory1"]
     assert [r["modes"] for r in a["recordings"]] == [r["modes"] for r in b["recordings"]]
