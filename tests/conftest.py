@@ -1,8 +1,21 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# make test runs one xdist worker per core: BLAS on one thread in each (and in every `his` or dask process
+# a test starts, which inherit this), else its threads spin against the other workers' (test_rig_stiff
+# under load: 47 s on two BLAS threads, 8 s on one).  Set before numpy loads; an explicit setting wins.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+
+def pytest_configure(config):
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=int(os.environ["OPENBLAS_NUM_THREADS"]), user_api="blas")  # if loaded before
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
@@ -68,3 +81,19 @@ def broken_copy():
         return dst
 
     return copy
+
+
+# `make test` hands whole files to the workers (--dist loadfile --no-loadscope-reorder) in collection order:
+# the longest files first (65 down to 11 CPU-s each, measured in a whole run, Dec 2026), so that no long file
+# starts last while the other worker idles.  Only the order changes (a stable sort: the tests of a file keep
+# theirs, and a file not listed runs after these, in its usual place).
+LONGEST_FIRST = ("test_selection.py", "test_diagnose.py", "test_docs.py", "test_docs_readme.py",
+                 "test_coverage.py", "test_import_roundtrip.py", "test_robustness.py",
+                 "test_study_uncertainty.py", "test_study.py", "test_broadband.py", "test_cli_free.py",
+                 "test_gates.py", "test_recording_v2.py", "test_effect_plugin.py", "test_diagnose_speed.py",
+                 "test_study_dask.py", "test_rig.py", "test_ride_cli.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
