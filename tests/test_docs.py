@@ -1,7 +1,7 @@
 """The docs cannot go stale: every command of docs/walkthrough.md (here) and the README's blocks
-(tests/test_docs_readme.py) run in order (exit 0) in a fresh folder holding the repository's inputs, and the printed lines the walkthrough shows
-match what the tool prints (`...` skips lines, or any text within a line).  Nothing a user reads points
-outside the repository.
+(tests/test_docs_readme.py) run in order (exit 0) in a fresh folder holding the repository's inputs, and
+the printed lines the walkthrough shows match what the tool prints (`...` skips lines, or any text
+within a line).  Nothing a user reads points outside the repository.
 
 `python tests/test_docs.py [README.md|docs/walkthrough.md]` runs the blocks and prints what each printed,
 to update the page by hand."""

@@ -213,7 +213,8 @@ PAIRS = {  # hidden together; the second pair's members are each outscored alone
     "valve+friction": ({"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
                         "coulomb_friction": {"force": 4.0}}, 97_000, {"coulomb_friction": ("force", 4.0)}),
     "friction+fluid": ({"coulomb_friction": {"force": 0.5}, "fluid_compliance": {"bulk_modulus": 8.5e9}},
-                       98_000, {"coulomb_friction": ("force", 0.5), "fluid_compliance": ("bulk_modulus", 8.5e9)}),
+                       98_000, {"coulomb_friction": ("force", 0.5),
+                                "fluid_compliance": ("bulk_modulus", 8.5e9)}),
 }
 
 
