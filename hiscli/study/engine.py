@@ -26,6 +26,16 @@ BLAS_ENV = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM
                              "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}
 
 
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.tick.limit": "30s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,  # tasks wait on the scheduler (queuing): nothing to steal
+}
+
+
 @dataclass
 class Engine:
     """Runs `fn(*args)` for each argument tuple; `run` yields (tag, result or exception) as they finish."""
@@ -101,8 +111,10 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
     import dask
 
     n = workers or os.cpu_count() or 1
-    # no statistical profiler in our own workers: its 10 ms stack samples cost CPU in every task
-    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+    # our own workers run one long task at a time: no statistical profiler (a stack sample every 10 ms)
+    # and slower housekeeping timers (the event-loop tick every 20 ms, the system and memory monitors),
+    # whose wake-ups take the GIL from the task (CPU per power-study campaign 8.98 s -> 8.29 s, serial 8.2 s)
+    with dask.config.set(QUIET_WORKERS), \
             LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                          silence_logs=logging.ERROR, env=BLAS_ENV) as cluster, Client(cluster) as client:
         check_workers(client, "LocalCluster")
