@@ -539,11 +539,12 @@ class Selector:
 
     def pair_step(self, state: ModelState, names: Sequence[str], scores: dict, base: tuple, at: tuple,
                   best: CandidateScore | None, steps: list, singles: Sequence = ()
-                  ) -> tuple[CandidateScore, ModelState] | None:
+                  ) -> tuple[list[str], CandidateScore, ModelState] | None:
         """Two effects at once, for when each alone is mimicked by a third (the best single is then a
         look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
         accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
-        (or no single is accepted).  Each member then faces the drop-one check like any named effect."""
+        (or no single is accepted): (its two names, its score, its state).  Each member then faces the
+        drop-one check like any named effect."""
         chi_tr, chi_te, step = at
         tries = self.pair_screen([n for n in names if scores[n][3]], scores, base)
         if not tries:
@@ -555,9 +556,11 @@ class Selector:
         steps.append({"step": step, "pairs": [
             {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
              "why": "; ".join(sc.reasons)} for sc, _ in res]})
-        ok = sorted([r for r in res if r[0].accepted], key=lambda r: r[0].chi2_test)
+        ok = sorted([(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)
+                     if sc.accepted], key=lambda r: r[0].chi2_test)
         if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
-            return ok[0]
+            sc, new, names = ok[0]
+            return names, sc, new
         return None
 
     def above_noise(self, chi_te: float) -> bool:
@@ -610,7 +613,7 @@ class Selector:
                                    ok[0][0] if ok else None, steps, results)
                     if len(named) + 2 <= MAX_EFFECTS else None)
             if pair is not None:
-                (sc, new), pair_names = pair, pair[0].name.split("+")
+                pair_names, sc, new = pair
                 named += pair_names
                 steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
                           for n in pair_names]
