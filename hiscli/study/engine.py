@@ -16,6 +16,7 @@ import socket
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from hiscli import __version__
 from hiscli.errors import InputError
@@ -124,7 +125,7 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
 def _file_address(path: str | None) -> str | None:
     """The scheduler's address in a scheduler file (JSON, as dask writes it), or None."""
     try:
-        return json.loads(open(path, encoding="utf-8").read())["address"] if path else None
+        return json.loads(Path(path).read_text(encoding="utf-8"))["address"] if path else None
     except (OSError, ValueError, KeyError, TypeError):
         return None  # dask's Client reads it itself and says what is wrong
 
