@@ -110,3 +110,21 @@ def test_predict_compares_two_configs_side_by_side(run_his, tmp_path, config_pat
     s = json.loads((tmp_path / "both" / "summary.json").read_text())
     assert [c["label"] for c in s["configs"]] == ["uts-halfcar", "big-gas"]
     assert {m["name"] for m in s["modes"]} >= {"bounce", "roll"}
+
+
+@pytest.mark.slow
+def test_no_figures_leaves_out_the_png_and_pdf_and_nothing_else(run_his, tmp_path, config_path):
+    """fit-forced on one committed sweep with and without figures: the same files but the PNG and PDF, and the
+    same summary.json but for the command line (and time) it records."""
+    sweep = config_path.parents[1] / "rig_data" / "nominal" / "stepped-sine_mc4_ao_20bar.h5"
+    runs = {}
+    for flag in ("--figures", "--no-figures"):
+        code, _, err = run_his("fit-forced", config_path, sweep, flag, "--out", tmp_path / flag)
+        assert code == 0, err
+        runs[flag] = {p.name for p in (tmp_path / flag).iterdir()}
+    figures = {n for n in runs["--figures"] if n.endswith((".png", ".pdf"))}
+    assert figures and runs["--no-figures"] == runs["--figures"] - figures
+    a, b = (json.loads((tmp_path / f / "summary.json").read_text()) for f in runs)
+    assert a["provenance"].pop("command_line") != b["provenance"].pop("command_line")
+    a["provenance"].pop("created"), b["provenance"].pop("created")
+    assert a == b

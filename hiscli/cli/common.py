@@ -34,6 +34,13 @@ def out_option(command: str):
     return deco
 
 
+def figures_option(f):
+    """--figures/--no-figures: the PNG and PDF figures are written unless a scripted batch turns them off."""
+    return click.option("--figures/--no-figures", "figures", default=True, show_default=True,
+                        help="Write the figures (PNG and PDF).  --no-figures: no PNG or PDF, everything "
+                             "else as usual (faster scripted batches).")(f)
+
+
 def output_folder(out: Path | None, command: str, label: str = "") -> Path:
     """The --out folder, or a fresh one under runs/ that no earlier run (nor `make all`) has written."""
     from hiscli.report.output import fresh_folder

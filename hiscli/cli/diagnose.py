@@ -10,6 +10,7 @@ import yaml
 from hiscli.cli.common import (
     config_argument,
     echo,
+    figures_option,
     load,
     out_option,
     output_folder,
@@ -44,13 +45,40 @@ def _updated_config(config: Path, overrides, diag) -> dict:
     return data
 
 
+def _figures(diag, tmp: Path, fmax: float) -> dict[str, str]:
+    """The residual map before and after, and one overlay per sweep (baseline, augmented, measured); returns
+    {caption: PNG file} for report.md."""
+    from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
+
+    figs = {}
+    save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),
+         tmp / "residual_map")
+    figs["residual map before and after"] = "residual_map.png"
+    for i, d in enumerate(diag.data.frf):
+        stem = f"overlay_{i:02d}_{Path(d.source).stem}"
+        fig = plot_transmissibility(
+            [diag.curves["nominal"][i], diag.curves["augmented"][i]],
+            ["baseline",
+             f"with {', '.join(diag.named_effects)}" if diag.named else "after (no effect named)"],
+            measured=[d.as_transmissibility()],
+            measured_labels=["measured"],
+            title=f"{d.label()} ({diag.data.split[i]})",
+            fmax_hz=fmax,
+            styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}],
+        )
+        save(fig, tmp / stem)
+        figs[f"{d.label()}"] = f"{stem}.png"
+    return figs
+
+
 @click.command("diagnose")
 @config_argument
 @click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--fmax", type=float, default=20.0, show_default=True, help="Highest frequency used (Hz).")
 @set_option
+@figures_option
 @out_option("diagnose")
-def command(config, recordings, fmax, overrides, out, force):
+def command(config, recordings, fmax, overrides, figures, out, force):
     """Diagnose what the model misses: outcome named, partial, ambiguous, unexplained or none.
 
     RECORDINGS are stepped-sine sweeps (HDF5 or transmissibility CSVs with an amplitude_m line), at
@@ -71,8 +99,6 @@ def command(config, recordings, fmax, overrides, out, force):
     from hiscli.diagnosis.diagnostics import describe_remainder
     from hiscli.diagnosis.results import DiagnosisResult
     from hiscli.diagnosis.workflow import run_diagnosis
-    from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
-
     cfg = load(config, overrides)
     out = output_folder(out, "diagnose", recordings_label(recordings))
     check_target(out, force)
@@ -89,24 +115,7 @@ def command(config, recordings, fmax, overrides, out, force):
         diag = run_diagnosis(cfg, recordings, progress=progress, fmax_hz=fmax)
     s = diag.selection
     with atomic_output(out, force) as tmp:
-        figs = {}
-        save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),
-             tmp / "residual_map")
-        figs["residual map before and after"] = "residual_map.png"
-        for i, d in enumerate(diag.data.frf):
-            stem = f"overlay_{i:02d}_{Path(d.source).stem}"
-            fig = plot_transmissibility(
-                [diag.curves["nominal"][i], diag.curves["augmented"][i]],
-                ["baseline",
-                 f"with {', '.join(diag.named_effects)}" if diag.named else "after (no effect named)"],
-                measured=[d.as_transmissibility()],
-                measured_labels=["measured"],
-                title=f"{d.label()} ({diag.data.split[i]})",
-                fmax_hz=fmax,
-                styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}],
-            )
-            save(fig, tmp / stem)
-            figs[f"{d.label()}"] = f"{stem}.png"
+        figs = _figures(diag, tmp, fmax) if figures else {}
         cand = diag.candidates_table()
         write_table(cand, tmp / "candidates", formats=("csv", "md"))
         write_table(diag.residual_before, tmp / "residual_map_before", formats=("csv",))

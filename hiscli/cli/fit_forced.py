@@ -11,6 +11,7 @@ import pandas as pd
 from hiscli.cli.common import (
     config_argument,
     echo,
+    figures_option,
     load,
     load_forced,
     out_option,
@@ -38,6 +39,33 @@ from hiscli.report.tables import write_table
 from hiscli.units import hz_to_rad
 
 
+def _fit_figures(cfg, d, name: str, fit, fmax: float, describing: bool, tmp: Path, stem: str) -> None:
+    """theory_<stem>: measured against Theory 1 and 2 on a dense axis; profile_<stem>: ε against k_v with the
+    profile's own interval."""
+    dense = hz_to_rad(np.linspace(0.05, fmax, 400))
+    c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
+    c2 = model_curve(cfg, d, fit.k_v, dense, describing)
+    fig = plot_transmissibility([c1, c2], [f"Theory 1 (k_v {fit.k_v_theory1 / 1e9:.4g}e9)",
+                                           f"Theory 2 (k_v {fit.k_v / 1e9:.4g}e9)"],
+                                measured=[d.as_transmissibility()], measured_labels=["measured"],
+                                title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
+                                styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
+    save(fig, tmp / f"theory_{stem}")
+    save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci_profile or fit.ci,
+                      fit.k_v_theory1, name), tmp / f"profile_{stem}")
+
+
+def _measured_figures(datasets: list, fmax: float, tmp: Path) -> None:
+    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure."""
+    for arr in sorted({d.arrangement for d in datasets}):
+        sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
+        fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
+                                    measured_labels=[f"{d.mean_pressure_Pa / 1e5:g} bar" for d in sel],
+                                    title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
+                                    measured_line="-")
+        save(fig, tmp / f"measured_{arr}")
+
+
 @click.command("fit-forced")
 @config_argument
 @click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
@@ -51,8 +79,9 @@ from hiscli.units import hz_to_rad
               help="Complex Eq. 8: fit phase as well as magnitude, ε over relative complex residuals "
                    "|T_model − T_measured|²/|T_measured|² (recordings only, not CSVs).")
 @set_option
+@figures_option
 @out_option("fit-forced")
-def command(config, recordings, kv, free, describing, fmax, use_phase, overrides, out, force):
+def command(config, recordings, kv, free, describing, fmax, use_phase, overrides, figures, out, force):
     """Fit k_v to stepped-sine or broadband transmissibilities by the paper's Eq. 8 (Theory 2).
 
     RECORDINGS are stepped-sine or broadband HDF5 files or transmissibility CSVs.  A broadband
@@ -117,17 +146,8 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
             bb = d.processed if hasattr(d.processed, "summary") else None  # a broadband H1 estimate
             if bb is not None:
                 bb.table().to_csv(tmp / f"broadband_{stem}.csv", index=False)
-            dense = hz_to_rad(np.linspace(0.05, fmax, 400))
-            c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
-            c2 = model_curve(cfg, d, fit.k_v, dense, describing)
-            fig = plot_transmissibility([c1, c2], [f"Theory 1 (k_v {fit.k_v_theory1 / 1e9:.4g}e9)",
-                                                   f"Theory 2 (k_v {fit.k_v / 1e9:.4g}e9)"],
-                                        measured=[d.as_transmissibility()], measured_labels=["measured"],
-                                        title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
-                                        styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
-            save(fig, tmp / f"theory_{stem}")
-            save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci_profile or fit.ci,
-                              fit.k_v_theory1, name), tmp / f"profile_{stem}")  # the ε profile's own interval
+            if figures:
+                _fit_figures(cfg, d, name, fit, fmax, describing, tmp, stem)
             per.append(ForcedRecording(
                 file=str(d.source), setup=name, arrangement=d.arrangement,
                 mean_pressure_Pa=d.mean_pressure_Pa, mass_config=d.mass_config,
@@ -135,13 +155,8 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                 steps_excluded=d.excluded,
                 **Theory2Summary.from_fit(fit).dump(),
                 **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})))
-        for arr in sorted({d.arrangement for d in datasets}):
-            sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
-            fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
-                                        measured_labels=[f"{d.mean_pressure_Pa / 1e5:g} bar" for d in sel],
-                                        title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
-                                        measured_line="-")
-            save(fig, tmp / f"measured_{arr}")
+        if figures:
+            _measured_figures(datasets, fmax, tmp)
         best = joint or fits[0][1]
         result = FitForcedResult(
             theory2=Theory2Summary.from_fit(best, headline=True),

@@ -11,6 +11,7 @@ import pandas as pd
 from hiscli.cli.common import (
     config_argument,
     echo,
+    figures_option,
     load,
     out_option,
     output_folder,
@@ -78,6 +79,16 @@ def _modal_rows(path: Path):
     return rows, (rec.arrangement, rec.mean_pressure_Pa), [summary], res
 
 
+def _figures(t3, decays: list, tmp: Path) -> None:
+    """Model against measured modes; each recording's decays against their modal fits; ζ against amplitude."""
+    save(plot_modal_comparison(t3), tmp / "modes_model_vs_measured")
+    for p, res in decays:
+        save(plot_decays(res, title=str(p)), tmp / f"decays_{Path(p).stem}")
+    if decays:
+        save(plot_zeta_vs_amplitude([r.zeta_vs_amplitude for _, r in decays],
+                                    [Path(p).stem for p, _ in decays]), tmp / "zeta_vs_amplitude")
+
+
 @click.command("fit-free")
 @config_argument
 @click.argument("recordings", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
@@ -85,8 +96,9 @@ def _modal_rows(path: Path):
               help="Calibrate these config parameters to ω_n and ζ "
                    "(e.g. cylinder.bore,accumulator.gas_volume).")
 @set_option
+@figures_option
 @out_option("fit-free")
-def command(config, recordings, free, overrides, out, force):
+def command(config, recordings, free, overrides, figures, out, force):
     """Free-decay analysis and Theory 1: ω_n and ζ of bounce and roll, then the valve loss coefficients.
 
     RECORDINGS are free-decay HDF5 files (one per mass config; each impulse is fitted by a multi-channel
@@ -134,13 +146,10 @@ def command(config, recordings, free, overrides, out, force):
                             f"{arrangement}, {pressure / 1e5:g} bar")
         write_table(t1.intervals(), tmp / "theory1_intervals", formats=("csv", "md"),
                     caption="Theory 1 k_v (×10⁹ kg s⁻¹ m⁻⁴) with 95 % intervals and how each was obtained")
-        save(plot_modal_comparison(t3), tmp / "modes_model_vs_measured")
-        if decays:
-            for p, res in decays:
-                save(plot_decays(res, title=str(p)), tmp / f"decays_{Path(p).stem}")
-                res.table().to_csv(tmp / f"events_{Path(p).stem}.csv", index=False)
-            save(plot_zeta_vs_amplitude([r.zeta_vs_amplitude for _, r in decays],
-                                        [Path(p).stem for p, _ in decays]), tmp / "zeta_vs_amplitude")
+        for p, res in decays:
+            res.table().to_csv(tmp / f"events_{Path(p).stem}.csv", index=False)
+        if figures:
+            _figures(t3, decays, tmp)
         if calib is not None:
             write_table(calib.report.table(), tmp / "calibration", formats=("csv", "md"))
             write_table(calib.comparison(t1.nominal), tmp / "calibration_modes", formats=("csv", "md"))

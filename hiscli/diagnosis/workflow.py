@@ -247,7 +247,8 @@ class Diagnosis:
             lines += ["", f"Recommended next experiment: {self.recommendation}"]
         for w in self.warnings:
             lines.append(f"\n> warning: {w}")
-        lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()]
+        if figures:
+            lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()]
         return "\n".join(lines) + "\n"
 
 
