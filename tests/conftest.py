@@ -10,6 +10,10 @@ import pytest
 # under load: 47 s on two BLAS threads, 8 s on one).  Set before numpy loads; an explicit setting wins.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# likewise the selector refits its candidates in this process alone (HIS_JOBS, hiscli.diagnosis.selection):
+# the workers already fill the cores, and a fork per diagnosis only adds its copy-on-write (about 4 % of a
+# diagnosis' CPU).  test_selection.py's parallel test passes jobs=2 itself.
+os.environ.setdefault("HIS_JOBS", "1")
 
 
 def pytest_configure(config):

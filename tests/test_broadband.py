@@ -206,7 +206,8 @@ def test_random_and_chirp_give_the_stepped_sine_k_v(run_his, config_path, tmp_pa
         h5 = tmp_path / f"{name}.h5"
         code, _, err = run_his("simulate", config_path, *args, *common, "--out", h5)
         assert code == 0, err
-        code, _, err = run_his("fit-forced", config_path, h5, "--out", tmp_path / f"ff-{name}")
+        code, _, err = run_his("fit-forced", config_path, h5, "--no-figures",
+                               "--out", tmp_path / f"ff-{name}")
         assert code == 0, err
         summary = json.loads((tmp_path / f"ff-{name}" / "summary.json").read_text())
         k_v[name] = summary["theory2"]["k_v"]
@@ -227,7 +228,7 @@ def test_use_phase_recovers_k_v_from_broadband(run_his, config_path, tmp_path):
     out = {}
     for flag in ([], ["--use-phase"]):
         d = tmp_path / f"ff{len(flag)}"
-        assert run_his("fit-forced", config_path, h5, *flag, "--out", d)[0] == 0
+        assert run_his("fit-forced", config_path, h5, *flag, "--no-figures", "--out", d)[0] == 0
         out[len(flag)] = json.loads((d / "summary.json").read_text())
     assert out[1]["objective"].startswith("complex")
     assert out[1]["theory2"]["k_v"] == pytest.approx(out[0]["theory2"]["k_v"], rel=0.02)
@@ -292,7 +293,7 @@ def test_diagnose_takes_a_broadband_run(run_his, config_path, tmp_path):
                    "20 bar", "--duration", "60 s", "--runs", "2", *common, "--out", bb)[0] == 0
     assert run_his("simulate", config_path, "--kind", "stepped-sine", "--pressure", "15 bar", *common,
                    "--out", ss)[0] == 0
-    code, _, err = run_his("diagnose", config_path, bb, ss, "--out", tmp_path / "diag")
+    code, _, err = run_his("diagnose", config_path, bb, ss, "--no-figures", "--out", tmp_path / "diag")
     assert code == 0, err
     summary = json.loads((tmp_path / "diag" / "summary.json").read_text())
     assert summary["outcome"] in ("none", "named", "ambiguous")

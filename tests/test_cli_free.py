@@ -160,7 +160,8 @@ def test_fit_free_ignores_truth_sidecars(run_his, decays, fitted, tmp_path, conf
     bare.mkdir()
     for f in files:
         shutil.copy(f, bare / f.name)
-    code2, _, _ = run_his("fit-free", config_path, *sorted(bare.glob("*.h5")), "--out", tmp_path / "b")
+    code2, _, _ = run_his("fit-free", config_path, *sorted(bare.glob("*.h5")), "--no-figures",
+                          "--out", tmp_path / "b")
     a = json.loads((fitted / "summary.json").read_text())
     b = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert code2 == 0

@@ -37,7 +37,8 @@ def diagnosed(tmp_path_factory, config_path):
         if key not in out:
             d = base / key
             code = main(
-                ["diagnose", str(config_path), *map(str, files or recordings(campaign)), "--out", str(d)]
+                ["diagnose", str(config_path), *map(str, files or recordings(campaign)), "--no-figures",
+                 "--out", str(d)]
             )
             assert code == 0
             out[key] = (json.loads((d / "summary.json").read_text()), d)

@@ -86,7 +86,7 @@ def test_simulate_hides_the_plugin_effect_and_diagnose_names_it(plugin_dir, tmp_
     for f in files:  # the analysis must not see the truth
         f.with_name(f.stem + ".truth.json").unlink()
     out = tmp_path / "diagnosis"
-    r = his("diagnose", config_path, *files, "--out", out, plugin=plugin_dir)
+    r = his("diagnose", config_path, *files, "--no-figures", "--out", out, plugin=plugin_dir)
     assert r.returncode == 0, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["outcome"] == "named" and s["named_effects"] == ["seal_leak"], s["named_effects"]

@@ -26,9 +26,9 @@ def _his(*args):
 def direct(tmp_path_factory, config_path):
     d = tmp_path_factory.mktemp("direct")
     _his("simulate", config_path, *FREE, "--out", d / "fd.h5")
-    _his("fit-free", config_path, d / "fd.h5", "--out", d / "ff")
+    _his("fit-free", config_path, d / "fd.h5", "--no-figures", "--out", d / "ff")
     _his("simulate", config_path, *FORCED, "--out", d / "ss.h5")
-    _his("fit-forced", config_path, d / "ss.h5", "--out", d / "fo")
+    _his("fit-forced", config_path, d / "ss.h5", "--no-figures", "--out", d / "fo")
     return (json.loads((d / "ff" / "summary.json").read_text()),
             json.loads((d / "fo" / "summary.json").read_text()))
 
@@ -41,7 +41,7 @@ def test_free_decay_round_trip(fmt, direct, tmp_path, config_path):
     _his("import", tmp_path / "fd.map.yaml", src, "--out", tmp_path / "fd.h5")
     doc = json.loads((tmp_path / "fd.h5.import.json").read_text())
     assert len(doc["events"]) == 8 and (tmp_path / "fd.h5.segmentation.png").stat().st_size > 1000
-    _his("fit-free", config_path, tmp_path / "fd.h5", "--out", tmp_path / "ff")
+    _his("fit-free", config_path, tmp_path / "fd.h5", "--no-figures", "--out", tmp_path / "ff")
     got = json.loads((tmp_path / "ff" / "summary.json").read_text())["recordings"][0]["modes"]
     ref = direct[0]["recordings"][0]["modes"]
     for mode in ("bounce", "roll"):
@@ -61,6 +61,6 @@ def test_stepped_sine_round_trip(fmt, direct, tmp_path, config_path):
     for st, f in zip(doc["steps"], truth["frequencies_Hz"], strict=True):
         assert st["frequency_Hz"] == pytest.approx(f, rel=1e-3)  # ≤ 0.1 % (the spec)
         assert st["amplitude_m"] == pytest.approx(truth["amplitude_m"], rel=0.01)  # from the LVDT
-    _his("fit-forced", config_path, tmp_path / "ss.h5", "--out", tmp_path / "fo")
+    _his("fit-forced", config_path, tmp_path / "ss.h5", "--no-figures", "--out", tmp_path / "fo")
     got = json.loads((tmp_path / "fo" / "summary.json").read_text())
     assert got["theory2"]["k_v"] == pytest.approx(direct[1]["theory2"]["k_v"], rel=0.005)

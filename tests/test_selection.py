@@ -30,7 +30,7 @@ def _faulty_campaign(folder: Path, **fault) -> list[Path]:
 def _diagnose(config_path, files, out: Path) -> dict:
     from hiscli.cli.main import main
 
-    assert main(["diagnose", str(config_path), *map(str, files), "--out", str(out)]) == 0
+    assert main(["diagnose", str(config_path), *map(str, files), "--no-figures", "--out", str(out)]) == 0
     return json.loads((out / "summary.json").read_text())
 
 
@@ -187,6 +187,8 @@ def test_an_outside_effect_is_never_a_confident_name_and_its_remainder_is_locate
                                                                  reverse=True)
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the gap sits in wheel_right 8–15 Hz" in report
+    # --no-figures: no PNG or PDF, and report.md links none
+    assert "## Figures" not in report and not list((tmp_path / "out").glob("*.p[dn][gf]"))
 
 
 @pytest.mark.slow
