@@ -90,11 +90,22 @@ def _guesses(base: dict, base_id: str, setup: dict, mc: int, arr: str) -> ModalR
     return _GUESSES[key]
 
 
-def _frozen(model, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+class _One:
+    """One model as a stack of one draw (the interface of `hiscli.study.stack.ModelStack`)."""
+
+    size = 1
+
+    def __init__(self, model):
+        self.model, self.M, self.label = model, model.mech.M, model.label
+
+    def dynamic_stiffness(self, s: np.ndarray, owner: np.ndarray) -> np.ndarray:
+        return self.model.dynamic_stiffness(s)
+
+
+def _frozen(M: np.ndarray, B0: np.ndarray, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eigenvalues (n, 8) and the displacement parts of the eigenvectors (n, 4, 8) of the lumped model
-    with the hydraulics frozen at each ω0: K_eq = Re B(jω0) + ω0² M, C_eq = Im B(jω0)/ω0."""
-    M = model.mech.M
-    B0 = model.dynamic_stiffness(1j * omega0)
+    with the hydraulics frozen at each ω0 (B0 = B(jω0), M one mass matrix or one per ω0):
+    K_eq = Re B(jω0) + ω0² M, C_eq = Im B(jω0)/ω0."""
     K_eq = B0.real + omega0[:, None, None] ** 2 * M
     C_eq = B0.imag / omega0[:, None, None]
     Minv = np.linalg.inv(M)
@@ -107,81 +118,113 @@ def _frozen(model, omega0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lam, vec[:, :4, :]
 
 
-def _shares(model, v: np.ndarray) -> np.ndarray:
-    """Kinetic-energy shares (…, 4) of bounce, roll, wheel hop in and out of phase in shapes v (…, 4)."""
-    M = np.diag(model.mech.M)
+def _shares(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares (…, 4) of bounce, roll, wheel hop in and out of phase in shapes v (…, 4),
+    with the masses m = diag M (…, 4), broadcast against v's leading axes."""
     wi, wo = (v[..., 0] + v[..., 1]) / 2.0, (v[..., 0] - v[..., 1]) / 2.0
-    e = np.stack([M[2] * abs(v[..., 2]) ** 2, M[3] * abs(v[..., 3]) ** 2,
-                  (M[0] + M[1]) * abs(wi) ** 2, (M[0] + M[1]) * abs(wo) ** 2], axis=-1)
+    e = np.stack([m[..., 2] * abs(v[..., 2]) ** 2, m[..., 3] * abs(v[..., 3]) ** 2,
+                  (m[..., 0] + m[..., 1]) * abs(wi) ** 2, (m[..., 0] + m[..., 1]) * abs(wo) ** 2], axis=-1)
     return e / e.sum(axis=-1, keepdims=True)
 
 
-def _newton_batch(model, s: np.ndarray, tol: float = 1e-9, maxit: int = 60) -> np.ndarray | None:
-    """Newton on ln det B for several roots at once: s ← s − 1/tr(B⁻¹ B'), B' by central differences,
-    steps limited to 0.3 |s| (as `hiscli.model.modes`).  None if any root fails to converge."""
+def _newton_batch(stack, s: np.ndarray, owner: np.ndarray, tol: float = 1e-9,
+                  maxit: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Newton on ln det B for many roots at once (root j of draw owner[j] of `stack`):
+    s ← s − 1/tr(B⁻¹ B'), B' by central differences, steps limited to 0.3 |s| (as `hiscli.model.modes`).
+    Returns the roots and whether each converged (a singular B fails every unfinished root)."""
     s = np.array(s, dtype=complex)
+    ok = np.zeros(s.size, bool)
     active = np.arange(s.size)
     for _ in range(maxit):
         k = active.size
-        sa = s[active]
+        sa, o = s[active], owner[active]
         h = 1e-6 * np.abs(sa)
-        B = model.dynamic_stiffness(np.concatenate([sa, sa + h, sa - h]))
+        B = stack.dynamic_stiffness(np.concatenate([sa, sa + h, sa - h]), np.concatenate([o, o, o]))
         dB = (B[k:2 * k] - B[2 * k:]) / (2 * h)[:, None, None]
         try:
             g = np.trace(np.linalg.solve(B[:k], dB), axis1=1, axis2=2)
         except np.linalg.LinAlgError:
-            return None
-        if np.any(g == 0):
-            return None
-        step = 1.0 / g
+            return s, ok
+        zero = g == 0  # that root fails
+        step = 1.0 / np.where(zero, 1.0, g)
         big = np.abs(step) > 0.3 * np.abs(sa)
         step[big] *= 0.3 * np.abs(sa[big]) / np.abs(step[big])
-        s[active] = sa - step
-        active = active[np.abs(step) >= tol * np.abs(s[active])]
+        s[active] = np.where(zero, sa, sa - step)
+        done = ~zero & ~(np.abs(step) >= tol * np.abs(s[active]))
+        ok[active[done]] = True
+        active = active[~zero & ~done]
         if active.size == 0:
-            return s
-    return None
+            break
+    return s, ok
 
 
 def fast_modes(model, ref: ModalResult, seed_iterations: int = 1) -> ModalResult | None:
     """The modes of `model` seeded from the reference modes `ref` (see the module docstring), or None."""
+    return fast_modes_many(_One(model), ref, seed_iterations)[0]
+
+
+def fast_modes_many(stack, ref: ModalResult, seed_iterations: int = 1) -> list[ModalResult | None]:
+    """`fast_modes` of every draw of `stack` (a `hiscli.study.stack.ModelStack`, or `_One` model) at once:
+    each step evaluates B(s) for all draws' roots in one call; each draw's roots follow the iterations
+    they would follow alone.  None for a draw whose roots fail (see the module docstring)."""
     names = [m.name for m in ref.modes]
-    cols = [MODE_NAMES.index(n) for n in names]
-    w = np.array([m.omega_n for m in ref.modes])
+    d, k = stack.size, len(names)
+    owner = np.repeat(np.arange(d), k)  # root j (mode j % k) belongs to draw owner[j]
+    col = np.tile([MODE_NAMES.index(n) for n in names], d)
+    M = stack.M if stack.M.ndim == 2 else stack.M[owner]
+    m = np.diagonal(M, axis1=-2, axis2=-1)
+    w = np.tile([mode.omega_n for mode in ref.modes], d)
+    seeds = np.empty(d * k, complex)
+    live = np.arange(d * k)  # the roots of the draws whose seeds still iterate
     for _ in range(seed_iterations):  # the fixed point ω0 ← |λ| of each mode's frozen model (one step
         # suffices: more steps do not cut the fallbacks on the README's map, k_v or mass designs)
-        lam, vec = _frozen(model, w)
-        sh = _shares(model, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
+        wl, ml = w[live], (m if m.ndim == 1 else m[live][:, None, :])
+        lam, vec = _frozen(M if M.ndim == 2 else M[live], stack.dynamic_stiffness(1j * wl, owner[live]), wl)
+        sh = _shares(ml, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
         sh = np.where((lam.imag > 1e-9)[..., None], sh, -1.0)
-        pick = np.argmax(sh[np.arange(w.size), :, cols], axis=1)
-        seeds = lam[np.arange(w.size), pick]
-        w_new = np.abs(seeds)
-        if np.all(np.abs(w_new - w) < 1e-6 * w):
+        pick = np.argmax(sh[np.arange(live.size), :, col[live]], axis=1)
+        seeds[live] = lam[np.arange(live.size), pick]
+        w_new = np.abs(seeds[live])
+        settled = np.ones(d, bool)  # a draw's seeds settle when all its modes do
+        np.logical_and.at(settled, owner[live], np.abs(w_new - wl) < 1e-6 * wl)
+        w[live] = w_new
+        live = live[~settled[owner[live]]]
+        if live.size == 0:
             break
-        w = w_new
-    roots = _newton_batch(model, seeds)
-    if roots is None or np.any(roots.imag <= 0):
-        return None
-    gaps = np.abs(roots[:, None] - roots[None, :]) + np.eye(roots.size) * 1e300
-    if gaps.min() <= 1e-6 * np.abs(roots).min():
-        return None  # two seeds found the same root
-    result = classify_batch(model, roots)
-    if sorted(m.name for m in result.modes) != sorted(names):
-        return None
-    return result
+    s, ok = _newton_batch(stack, seeds, owner)
+    roots = s.reshape(d, k)
+    good = ok.reshape(d, k).all(axis=1) & ~np.any(roots.imag <= 0, axis=1)
+    gaps = np.abs(roots[:, :, None] - roots[:, None, :]) + np.eye(k) * 1e300
+    good &= ~(gaps.min(axis=(1, 2)) <= 1e-6 * np.abs(roots).min(axis=1))  # two seeds found the same root
+    out: list[ModalResult | None] = [None] * d
+    idx = np.flatnonzero(good)
+    if idx.size == 0:
+        return out
+    rows = (idx[:, None] * k + np.arange(k)).ravel()
+    B = stack.dynamic_stiffness(s[rows], owner[rows]).reshape(idx.size, k, 4, 4)
+    m_rows = np.broadcast_to(m, (d * k, 4))[rows].reshape(idx.size, k, 4)
+    for j, i in enumerate(idx):
+        result = _classified(roots[i], B[j], m_rows[j], stack.label)
+        if sorted(mode.name for mode in result.modes) == sorted(names):
+            out[i] = result
+    return out
 
 
 def classify_batch(model, roots: np.ndarray) -> ModalResult:
-    """`hiscli.model.modes._classify` with B(s) at all roots in one evaluation: mode shapes (null vectors
-    of B), kinetic-energy shares, names assigned one-to-one (linear_sum_assignment on −ln share)."""
+    """`hiscli.model.modes._classify` with B(s) at all roots in one evaluation."""
+    return _classified(roots, model.dynamic_stiffness(roots), np.diag(model.mech.M), model.label)
+
+
+def _classified(roots: np.ndarray, B: np.ndarray, m: np.ndarray, label: dict) -> ModalResult:
+    """The modes at `roots` from B at them: mode shapes (null vectors of B), kinetic-energy shares (masses
+    m (…, 4)), names assigned one-to-one (linear_sum_assignment on −ln share)."""
     from scipy.optimize import linear_sum_assignment
 
     from hiscli.model.modes import Mode
 
-    B = model.dynamic_stiffness(roots)
     _, sv, vh = np.linalg.svd(B)
     v = vh[:, -1, :].conj()
-    shares = _shares(model, v)
+    shares = _shares(m, v)
     rows, cols = linear_sum_assignment(-np.log(shares + 1e-300))
     modes = []
     for r, c in zip(rows, cols, strict=True):
@@ -190,7 +233,7 @@ def classify_batch(model, roots: np.ndarray) -> ModalResult:
                           residual=float(sv[r, -1] / sv[r, 0]), iterations=0,
                           energy_shares=dict(zip(MODE_NAMES, map(float, shares[r]), strict=True))))
     modes.sort(key=lambda m: MODE_NAMES.index(m.name))
-    return ModalResult(modes=modes, label=dict(model.label))
+    return ModalResult(modes=modes, label=dict(label))
 
 
 def refine_peak(f: np.ndarray, mag: np.ndarray) -> tuple[float, float]:

@@ -187,21 +187,58 @@ class Uncertainty:
 
 def propagate(cfg, mass_config: int, arrangement: str, pressure: float, params: FitParameters,
               draws: int = 200, seed: int = 0, omega: np.ndarray | None = None) -> Uncertainty:
-    """Draw the fit's parameters, and evaluate each draw's modes (and |T| on `omega`, if given)."""
+    """Draw the fit's parameters, and evaluate each draw's modes (and |T| on `omega`, if given).
+
+    The draws' models are stacked (`hiscli.study.stack`) CHUNK at a time where they differ only in
+    quantities a stack varies (e.g. k_v, masses, the accumulator), and their modes found together
+    (`fast_modes_many`); any other draw, and any draw the stacked search fails, takes its own model's
+    `fast_modes`, then the full search."""
     from hiscli.fitting.params import with_params
     from hiscli.model import halfcar_from_config
-    from hiscli.model.modes import MODE_NAMES
-    from hiscli.study.tasks import fast_modes
 
     ref = halfcar_from_config(with_params(cfg, params.values), mass_config, arrangement, pressure).modes()
-    x = params.draw(draws, seed)
-    rows, mags, failed = [], [], 0
-    for xi in x:
+    built, failed = [], 0
+    for xi in params.draw(draws, seed):
         row = dict(zip(params.names, map(float, xi), strict=True))
         try:
             model = halfcar_from_config(with_params(cfg, row), mass_config, arrangement, pressure)
-            modes = fast_modes(model, ref) or model.modes()
         except (InputError, ValueError):  # a draw the validator refuses (e.g. k_v < 0): not a rig
+            failed += 1
+            continue
+        built.append((row, model))
+    rows, mags = [], []
+    for i in range(0, len(built), CHUNK):
+        r, m, f = _evaluate(built[i:i + CHUNK], ref, omega)
+        rows, mags, failed = rows + r, mags + m, failed + f
+    if not rows:
+        raise InputError(params.source, "no draw of the fitted parameters gives a valid rig")
+    band = np.percentile(np.array(mags), [2.5, 97.5], axis=0) if mags else None
+    return Uncertainty(params, draws, seed, pd.DataFrame(rows), failed, omega, band,
+                       {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": pressure})
+
+
+CHUNK = 128  # draws stacked into one model: B on 12 points per draw per Newton step (more: out of cache)
+
+
+def _evaluate(built: list, ref, omega: np.ndarray | None) -> tuple[list[dict], list[np.ndarray], int]:
+    """Rows (drawn values, then each mode's ω_n, f, ζ), |T| on ω and the failures of (row, model) draws."""
+    from hiscli.model.modes import MODE_NAMES
+    from hiscli.study.stack import ModelStack
+    from hiscli.study.tasks import fast_modes, fast_modes_many
+
+    models = [m for _, m in built]
+    stack = ModelStack.of(models)
+    fast = [None] * len(models)
+    if stack is not None:
+        try:
+            fast = fast_modes_many(stack, ref)
+        except Exception:  # noqa: BLE001 -- the stack only saves time: each draw then goes alone
+            stack = None
+    rows, kept, failed = [], [], 0
+    for j, ((row, model), modes) in enumerate(zip(built, fast, strict=True)):
+        try:
+            modes = modes or fast_modes(model, ref) or model.modes()
+        except (InputError, ValueError):
             failed += 1
             continue
         by = {m.name: m for m in modes.modes}
@@ -211,10 +248,9 @@ def propagate(cfg, mass_config: int, arrangement: str, pressure: float, params: 
             row[f"{name}_frequency_Hz"] = m.frequency_hz if m else np.nan
             row[f"{name}_zeta"] = m.zeta if m else np.nan
         rows.append(row)
-        if omega is not None:
-            mags.append(model.transmissibility(omega).magnitudes())
-    if not rows:
-        raise InputError(params.source, "no draw of the fitted parameters gives a valid rig")
-    band = np.percentile(np.array(mags), [2.5, 97.5], axis=0) if mags else None
-    return Uncertainty(params, draws, seed, pd.DataFrame(rows), failed, omega, band,
-                       {"mass_config": mass_config, "arrangement": arrangement, "mean_pressure_Pa": pressure})
+        kept.append(j)
+    if omega is None or not kept:
+        return rows, [], failed
+    if stack is not None:
+        return rows, list(stack.magnitudes(omega, np.array(kept))), failed
+    return rows, [models[j].transmissibility(omega).magnitudes() for j in kept], failed
