@@ -11,6 +11,9 @@ from hiscli.errors import InputError
 from hiscli.fitting.forced import FRFData, fit_theory2
 from hiscli.fitting.params import with_params
 from hiscli.model import halfcar_from_config
+from hiscli.model.modes import MODE_NAMES
+from hiscli.study.stack import ModelStack
+from hiscli.study.tasks import fast_modes, fast_modes_many
 from hiscli.study.uncertainty import parameters_from_summary, propagate
 from hiscli.units import hz_to_rad
 
@@ -96,3 +99,86 @@ def _cfg(path):
     from hiscli.config import load_config
 
     return load_config(path)
+
+
+# --- the stacked draws (hiscli.study.stack) against each draw's own model ----------------------------------
+KV_ONLY = {"command": "fit-forced", "theory2": {"k_v": KV, "k_v_ci95": [2.5e9, 2.8e9]}}
+# a calibration of valves, gas volume and sprung mass, correlated: every kind of quantity a stack varies
+CALIBRATION = {"command": "fit-free", "calibration": {
+    "params": {"k_v_cyl": KV, "k_v_acc": 3e8, "accumulator.gas_volume": 2.41e-4,
+               "mass_configs.4.sprung_mass": 599.6},
+    "stderr": {"k_v_cyl": 2e8, "k_v_acc": 5e7, "accumulator.gas_volume": 2e-5,
+               "mass_configs.4.sprung_mass": 20.0},
+    "correlation": [[1, 0.5, -0.3, 0], [0.5, 1, 0, 0.2], [-0.3, 0, 1, 0], [0, 0.2, 0, 1]]}}
+
+
+def _models(cfg, params, n, seed):
+    return [halfcar_from_config(with_params(cfg, dict(zip(params.names, map(float, x), strict=True))), *SETUP)
+            for x in params.draw(n, seed)]
+
+
+@pytest.mark.parametrize("summary", [KV_ONLY, CALIBRATION], ids=["k_v", "calibration"])
+def test_stacked_draws_have_each_draws_own_modes_and_transmissibilities(cfg, summary):
+    """One evaluation for all draws gives each draw what its own model gives: the modes of `fast_modes`
+    (same iterations: to rounding) and of the full search `model.modes()` (another algorithm, 1e-9)."""
+    params = parameters_from_summary(summary, "s.json")
+    ref = halfcar_from_config(with_params(cfg, params.values), *SETUP).modes()
+    models = _models(cfg, params, 6, seed=2)
+    stack = ModelStack.of(models)
+    assert stack is not None
+    if "calibration" in summary:  # the masses and the accumulator vary along the stacked axis
+        assert stack.M.ndim == 3 and set(stack.accumulator) == {"gas_volume", "valve_loss"}
+    for many, model in zip(fast_modes_many(stack, ref), models, strict=True):
+        alone, full = fast_modes(model, ref), model.modes()
+        assert many is not None and [m.name for m in many.modes] == list(MODE_NAMES)
+        for m in many.modes:
+            for other, rel in ((alone, 1e-12), (full, 1e-9)):
+                assert m.omega_n == pytest.approx(other[m.name].omega_n, rel=rel)
+                assert m.zeta == pytest.approx(other[m.name].zeta, rel=rel)
+    omega = hz_to_rad(np.linspace(0.1, 20.0, 300))
+    alone = np.array([m.transmissibility(omega).magnitudes() for m in models])
+    assert stack.magnitudes(omega, np.arange(6)) == pytest.approx(alone, rel=1e-12)
+
+
+def _per_draw(cfg, params, draws, seed, omega):
+    """What `propagate` stacks, draw by draw: each draw's own model, `fast_modes`, else the full search."""
+    ref = halfcar_from_config(with_params(cfg, params.values), *SETUP).modes()
+    rows, mags, failed = [], [], 0
+    for x in params.draw(draws, seed):
+        try:
+            values = dict(zip(params.names, map(float, x), strict=True))
+            model = halfcar_from_config(with_params(cfg, values), *SETUP)
+            modes = fast_modes(model, ref) or model.modes()
+        except (InputError, ValueError):
+            failed += 1
+            continue
+        rows.append([*x, *[v for m in modes.modes for v in (m.omega_n, m.frequency_hz, m.zeta)]])
+        mags.append(model.transmissibility(omega).magnitudes())
+    return np.array(rows), np.percentile(np.array(mags), [2.5, 97.5], axis=0), failed
+
+
+@pytest.mark.parametrize("summary", [
+    CALIBRATION,
+    # k_v,cyl ± 60 %: some draws are negative, which the validator refuses (failed draws)
+    {"command": "fit-free", "theory1": {"k_v_cyl": 1e9, "stderr": {"k_v_cyl": 6e8}}},
+    # the bore changes the chamber areas: no stack, every draw alone
+    {"command": "fit-free", "calibration": {"params": {"k_v_cyl": KV, "cylinder.bore": 0.0301},
+                                            "stderr": {"k_v_cyl": 1e8, "cylinder.bore": 3e-4}}},
+], ids=["calibration", "failed-draws", "unstacked"])
+def test_propagate_gives_the_per_draw_answers(cfg, summary):
+    """`propagate` (stacked draws where they stack) against its draws taken one by one: the same draws,
+    failures, modes and |T| band."""
+    params = parameters_from_summary(summary, "s.json")
+    stacks = ModelStack.of(_models(cfg, params, 3, seed=0)) is not None
+    assert stacks == ("cylinder.bore" not in params.names)
+    omega, n = hz_to_rad(np.linspace(0.1, 20.0, 100)), 60 if stacks else 30
+    unc = propagate(cfg, *SETUP, params, draws=n, seed=5, omega=omega)
+    rows, band, failed = _per_draw(cfg, params, n, 5, omega)
+    assert unc.failed == failed and len(unc.samples) == len(rows) == n - failed
+    if "theory1" in summary:
+        assert failed > 0
+    qs = ("omega_n_rad_s", "frequency_Hz", "zeta")
+    cols = [*params.names, *[f"{m}_{q}" for m in MODE_NAMES for q in qs]]
+    assert list(unc.samples.columns) == cols
+    assert unc.samples.to_numpy(float) == pytest.approx(rows, rel=1e-9)
+    assert unc.band == pytest.approx(band, rel=1e-9)

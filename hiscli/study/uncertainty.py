@@ -48,7 +48,7 @@ class FitParameters:
 
     @property
     def values(self) -> dict[str, float]:
-        c = np.where(self.log, np.exp(self.centre), self.centre)
+        c = np.where(self.log, np.exp(np.where(self.log, self.centre, 0.0)), self.centre)
         return dict(zip(self.names, map(float, c), strict=True))
 
     def draw(self, n: int, seed: int = 0) -> np.ndarray:
@@ -60,7 +60,7 @@ class FitParameters:
             x = self.centre + np.where(z < 0, z * self.split[:, 0], z * self.split[:, 1])
         else:
             x = self.centre + z @ np.linalg.cholesky(self.cov + 1e-300 * np.eye(d)).T
-        return np.where(self.log, np.exp(x), x)
+        return np.where(self.log, np.exp(np.where(self.log, x, 0.0)), x)  # exp only where log: no overflow
 
     def as_dict(self) -> dict:
         sd = np.sqrt(np.diag(self.cov))
