@@ -101,6 +101,8 @@ class ModelStack:
     @classmethod
     def of(cls, models: list[HalfCar]) -> ModelStack | None:
         """The stack of `models`, or None if they differ in more than the quantities it varies."""
+        if not models:
+            return None
         first = models[0]
         if first.hyd is not None and (first.hyd.valve_scale or first.hyd.gas_scale):
             return None  # describing functions already set: not ours to replace

@@ -5,7 +5,9 @@ r"""What a study computes at each point.  Tasks take plain dicts and return plai
   the base config (the same reference for every point, so a point's result depends on it alone) seeds
   the point's lumped model frozen at that mode's frequency; the eigenvalue of the same character (kinetic
   energy shares) starts a Newton iteration on ln det B batched over the four modes.  Where that fails,
-  or the modes come out of another character, the full search of `hiscli.model.modes` runs;
+  or the modes come out of another character, the full search of `hiscli.model.modes` runs.
+  `fast_modes_many` does the same for many draws of one model (`hiscli.study.stack.ModelStack`, for
+  `his predict --uncertainty`), each step one evaluation of B for every draw's roots;
 - the peak of each transmissibility |T_c(f)| (right wheel, bounce, roll) on the study's frequency axis,
   refined by a parabola through the largest sample and its neighbours;
 - the quasi-static bounce and roll stiffness of the body with the wheels held:
