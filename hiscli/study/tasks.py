@@ -203,10 +203,12 @@ def fast_modes_many(stack, ref: ModalResult, seed_iterations: int = 1) -> list[M
     if idx.size == 0:
         return out
     rows = (idx[:, None] * k + np.arange(k)).ravel()
-    B = stack.dynamic_stiffness(s[rows], owner[rows]).reshape(idx.size, k, 4, 4)
-    m_rows = np.broadcast_to(m, (d * k, 4))[rows].reshape(idx.size, k, 4)
+    B = stack.dynamic_stiffness(s[rows], owner[rows])
+    res, shapes, shares = _null_vectors(B, np.broadcast_to(m, (d * k, 4))[rows])
+    res, shares_list = res.tolist(), shares.tolist()
     for j, i in enumerate(idx):
-        result = _classified(roots[i], B[j], m_rows[j], stack.label)
+        at = slice(j * k, (j + 1) * k)
+        result = _named(roots[i], res[at], shapes[at], shares[at], shares_list[at], stack.label)
         if sorted(mode.name for mode in result.modes) == sorted(names):
             out[i] = result
     return out
@@ -214,26 +216,31 @@ def fast_modes_many(stack, ref: ModalResult, seed_iterations: int = 1) -> list[M
 
 def classify_batch(model, roots: np.ndarray) -> ModalResult:
     """`hiscli.model.modes._classify` with B(s) at all roots in one evaluation."""
-    return _classified(roots, model.dynamic_stiffness(roots), np.diag(model.mech.M), model.label)
+    res, shapes, shares = _null_vectors(model.dynamic_stiffness(roots), np.diag(model.mech.M))
+    return _named(roots, res.tolist(), shapes, shares, shares.tolist(), model.label)
 
 
-def _classified(roots: np.ndarray, B: np.ndarray, m: np.ndarray, label: dict) -> ModalResult:
-    """The modes at `roots` from B at them: mode shapes (null vectors of B), kinetic-energy shares (masses
-    m (…, 4)), names assigned one-to-one (linear_sum_assignment on −ln share)."""
+def _null_vectors(B: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residuals (smallest singular value of B at each root relative to its largest), mode shapes (null
+    vectors of B, largest component 1) and their kinetic-energy shares (masses m, (…, 4))."""
+    _, sv, vh = np.linalg.svd(B)
+    v = vh[:, -1, :].conj()
+    shapes = v / v[np.arange(v.shape[0]), np.argmax(np.abs(v), axis=1)][:, None]
+    return sv[:, -1] / sv[:, 0], shapes, _shares(m, v)
+
+
+def _named(roots: np.ndarray, res: list, shapes: np.ndarray, shares: np.ndarray, shares_list: list,
+           label: dict) -> ModalResult:
+    """The modes at `roots` with names assigned one-to-one (linear_sum_assignment on −ln share)."""
     from scipy.optimize import linear_sum_assignment
 
     from hiscli.model.modes import Mode
 
-    _, sv, vh = np.linalg.svd(B)
-    v = vh[:, -1, :].conj()
-    shares = _shares(m, v)
     rows, cols = linear_sum_assignment(-np.log(shares + 1e-300))
     modes = []
     for r, c in zip(rows, cols, strict=True):
-        shape = v[r] / v[r][np.argmax(np.abs(v[r]))]
-        modes.append(Mode(name=MODE_NAMES[c], s=complex(roots[r]), shape=shape,
-                          residual=float(sv[r, -1] / sv[r, 0]), iterations=0,
-                          energy_shares=dict(zip(MODE_NAMES, map(float, shares[r]), strict=True))))
+        modes.append(Mode(name=MODE_NAMES[c], s=complex(roots[r]), shape=shapes[r], residual=res[r],
+                          iterations=0, energy_shares=dict(zip(MODE_NAMES, shares_list[r], strict=True))))
     modes.sort(key=lambda m: MODE_NAMES.index(m.name))
     return ModalResult(modes=modes, label=dict(label))
 
