@@ -232,7 +232,8 @@ def _evaluate(built: list, ref, omega: np.ndarray | None) -> tuple[list[dict], l
     if stack is not None:
         try:
             fast = fast_modes_many(stack, ref)
-        except Exception:  # noqa: BLE001 -- the stack only saves time: each draw then goes alone
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):  # the stack only saves time:
+            # each draw then goes alone
             stack = None
     rows, kept, failed = [], [], 0
     for j, ((row, model), modes) in enumerate(zip(built, fast, strict=True)):
