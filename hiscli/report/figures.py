@@ -156,34 +156,30 @@ def plot_profile(
 
 @styled
 def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8) -> Figure:
-    """Each impulse's measured bounce and roll decay against the fitted modal sum."""
+    """Each impulse's measured bounce and roll decay against the fitted modal sum, one trace per impulse
+    (scaled to its measured peak, stacked downwards), its ω_n and ζ written above it."""
     events = fit.events[:max_events]
-    fig, axes = subplots(
-        len(events),
-        2,
-        figsize=(7.5, 1.35 * len(events) + 0.8),
-        sharex="col",
-        squeeze=False,
-        constrained_layout=True,
-    )
-    for i, ev in enumerate(events):
-        for j, ch in enumerate(("bounce", "roll")):
-            ax = axes[i, j]
+    fig, axes = subplots(1, 2, figsize=(7.5, 0.6 * len(events) + 1.3), sharey=True, constrained_layout=True)
+    for ax, ch, unit in zip(axes, ("bounce", "roll"), ("m/s²", "rad/s²"), strict=True):
+        for i, ev in enumerate(events):
             if ch not in ev.channels:
-                ax.set_visible(False)
                 continue
             k = ev.channels.index(ch)
-            ax.plot(ev.t, ev.data_signals[:, k], color="0.55", lw=0.7, label="measured")
-            ax.plot(ev.t, ev.model_signals[:, k], color="C0", lw=1.0, label="modal fit")
+            t0, peak = ev.t[0], np.max(np.abs(ev.data_signals[:, k])) or 1.0
+            ax.plot(ev.t - t0, ev.data_signals[:, k] / peak * 0.45 - i, color="0.6", lw=1.4,
+                    label="measured" if i == 0 else None)
+            ax.plot(ev.t - t0, ev.model_signals[:, k] / peak * 0.45 - i, color="C0", lw=0.8,
+                    label="modal fit" if i == 0 else None)
             m = ev.modes.get(ch)
             txt = f"ω_n {m['omega_n']:.3g} rad/s, ζ {100 * m['zeta']:.3g} %" if m else "not identified"
-            ax.set_title(f"{ev.event} ({ev.impulse_side}) {ch}: {txt}", fontsize=7, loc="left")
-            ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=6, loc="upper right")
-    axes[-1, 0].set_xlabel("time (s)")
-    axes[-1, 1].set_xlabel("time (s)")
-    axes[0, 0].set_ylabel("m/s²", fontsize=7)
-    axes[0, 1].set_ylabel("rad/s²", fontsize=7)
+            ax.text(0.99, 0.38 - i, f"{ev.event} ({ev.impulse_side}): {txt}", fontsize=6.5, ha="right",
+                    va="bottom", transform=ax.get_yaxis_transform())
+        ax.set_title(f"{ch} (each trace scaled to its peak, {unit})", loc="left", fontsize=8)
+        ax.set_xlabel("time from the impulse (s)")
+        ax.set_yticks([])
+        ax.grid(axis="y", visible=False)
+    axes[0].set_ylim(0.4 - len(events), 0.75)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=2, fontsize=7)
     if title:
         fig.suptitle(title, fontsize=9)
     return fig
