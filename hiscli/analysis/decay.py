@@ -90,6 +90,10 @@ MAX_MODES = 6  # poles per pencil order estimate
 NUISANCE_ZETA = 0.9  # poles damped more than this are transients (kept if significant, never named)
 N_LIN = 2  # offset and linear drift per channel, linear parameters besides the residues
 KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
+# a window whose white-noise variance exceeds NOISE_EXCESS × the pre-trigger's (noise that grows with the
+# signal) has its pole gains judged in its own noise units (`_noise_unit`); white noise of one level gives
+# 1 ± 0.1 on a 1 s window, so the pre-trigger σ stays the unit there
+NOISE_EXCESS = 2.0
 # quality gates (`decay_quality_problem`).  On the committed campaigns (6 effects × 3 mass configs × 8
 # pushes, 2 % noise) residual_ratio ≤ 1.23, residual_block_ratio ≤ 1.4, rebound ≤ 2.0 (its definition's
 # floor); an event holding all eight pushes of a recording gives 8.2, 46 and 46.
@@ -560,7 +564,20 @@ def _far(z: complex, poles) -> bool:
     return all(abs(abs(z) - abs(p)) > 0.15 * abs(p) for p in poles)
 
 
-def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bool = True) -> _Fit | None:
+def _noise_unit(y: np.ndarray, excess: float = NOISE_EXCESS) -> float:
+    """The noise variance that the pole gains of window y (n, C) (pre-trigger noise units) are judged in.
+
+    v = mean over the window and channels of (Δ²y)²/6, the white-noise variance (E[(Δ²e)²] = 6σ² for white
+    e; a body mode of ω_n, f_s passes with gain (ω_n/f_s)⁴/6 ~ 1e-6, so the decay itself barely adds).  v
+    when v > `excess` (noise that grows with the signal: the pre-trigger σ understates the window's noise,
+    and noise lines would pass as poles), else 1.
+    """
+    v = float(np.mean(np.diff(y, n=2, axis=0) ** 2) / 6.0) if len(y) > 2 else 1.0
+    return v if v > excess else 1.0
+
+
+def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bool = True,
+                excess: float = NOISE_EXCESS) -> _Fit | None:
     """NLS fit of the poles `base`, pruned until all are sound; then greedy forward selection of `cands`.
 
     Pruning (`_prune`) drops a pole when
@@ -573,7 +590,8 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
       30 + 3 ln(n·C); the best noise line a fit can pick out of white noise gains ~2 ln(n·C).
     While the window start is still moving (`strict` False) there is no limit on the standard error and
     the gain limit is 10 + 2 ln(n·C): a mode weak in the late, conservative window becomes strong once
-    the window reaches the push.
+    the window reaches the push.  Gains are in noise units: the pre-trigger σ, or the window's own white-noise
+    level when that is more than `excess` times larger (`_noise_unit`).
 
     Candidates (pencil poles; those within 15 % in ω_n of a pole already in the model are skipped) are
     tried one at a time, strongest first (gain in a linear fit with the model's poles, at least
@@ -583,8 +601,9 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
     """
     n, C = y.shape
     t_span = n / fs
-    e_add = 30.0 + 3.0 * np.log(n * C)
-    fit = _prune(y, fs, np.asarray(base, complex), strict) if len(base) else None
+    unit = _noise_unit(y, excess)
+    e_add = (30.0 + 3.0 * np.log(n * C)) * unit
+    fit = _prune(y, fs, np.asarray(base, complex), strict, unit) if len(base) else None
     have = list(fit.poles) if fit is not None else []
     cands = [z for z in cands if z.imag >= np.pi / (2.0 * t_span) and -z.real / abs(z) < 0.95]
     tried: list[complex] = []
@@ -602,16 +621,16 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
         tried.append(z)
         if energy[k] < e_add:
             return fit
-        trial = _prune(y, fs, np.array(have + [z]), strict)
+        trial = _prune(y, fs, np.array(have + [z]), strict, unit)
         if trial is not None and len(trial.poles) > len(have):
             fit, have = trial, list(trial.poles)
 
 
-def _prune(y: np.ndarray, fs: float, poles: np.ndarray, strict: bool) -> _Fit | None:
-    """The pruning loop of `_fit_pruned`."""
+def _prune(y: np.ndarray, fs: float, poles: np.ndarray, strict: bool, unit: float = 1.0) -> _Fit | None:
+    """The pruning loop of `_fit_pruned`; `unit`: the noise variance the gains are judged in."""
     n, C = y.shape
     t_span = n / fs
-    e_min = 30.0 + 3.0 * np.log(n * C) if strict else 10.0 + 2.0 * np.log(n * C)
+    e_min = (30.0 + 3.0 * np.log(n * C) if strict else 10.0 + 2.0 * np.log(n * C)) * unit
     e_max = 100.0 * float(np.sum(y * y))
     se_max = 0.25 if strict else np.inf
     while True:
@@ -737,6 +756,7 @@ class DecayFitParams:
     missed_candidates: int = 4  # missed-pole candidates tried (strongest first) once the start stops
     min_noise_ms: float = 1e-6  # floor of a fit's residual mean square (noise units) in the start tests
     nuisance_zeta: float = NUISANCE_ZETA  # poles damped more than this are never named
+    noise_excess: float = NOISE_EXCESS  # window noise variance (pre-trigger units) above which it is the unit
     max_residual_ratio: float = MAX_RESIDUAL_RATIO
     max_block_ratio: float = MAX_BLOCK_RATIO
     max_rebound: float = MAX_REBOUND
@@ -963,7 +983,8 @@ def _fit_window(ev: _Event) -> tuple[_Fit, int]:
     # signal; poles the push adds there fail the significance tests of the fit)
     i_s = ev.i_c
     half_in = list(seed_poles(yw[(ev.onset + i_s) // 2:i_e], fs))
-    fit = _fit_pruned(yw[i_s:i_e], fs, [], ev.seeds(i_s) + half_in, strict=False)
+    excess = ev.params.noise_excess
+    fit = _fit_pruned(yw[i_s:i_e], fs, [], ev.seeds(i_s) + half_in, strict=False, excess=excess)
     if fit is None:
         ev.fail()
     i_seeded = i_s
@@ -974,7 +995,7 @@ def _fit_window(ev: _Event) -> tuple[_Fit, int]:
             # new candidates once it moved far enough
             cand = ev.seeds(i_s) if i_seeded - i_s > ev.params.reseed_after_s * fs else []
             i_seeded = i_s if cand else i_seeded
-            fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, cand, strict=False)
+            fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, cand, strict=False, excess=excess)
             if fit is None:
                 ev.fail()
             continue
@@ -982,7 +1003,7 @@ def _fit_window(ev: _Event) -> tuple[_Fit, int]:
         if trial is None:
             break
         fit = trial
-    fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles)
+    fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, excess=excess)
     if fit is None:
         ev.fail()
     # the final poles must explain the start of their window too (a pole dropped by the strict pruning
@@ -990,7 +1011,7 @@ def _fit_window(ev: _Event) -> tuple[_Fit, int]:
     i_chk = _check_start(yw, fs, fit.poles, ev.s2(fit), i_s, i_e)
     if i_chk > i_s:
         i_s = i_chk
-        fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles)
+        fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, excess=excess)
         if fit is None:
             ev.fail()
     return fit, i_s
@@ -1011,7 +1032,7 @@ def _missed_pole(ev: _Event, fit: _Fit, i_s: int) -> _Fit | None:
         # cheap test first: with the candidate as seeded (no refit), can the start move at all?
         if i_s - ev.scan(np.append(fit.poles, z), s2, i_s) <= 0:
             continue
-        trial = _prune(y_w, fs, np.append(fit.poles, z), strict=False)
+        trial = _prune(y_w, fs, np.append(fit.poles, z), False, _noise_unit(y_w, ev.params.noise_excess))
         if trial is None or len(trial.poles) <= len(fit.poles):
             continue
         if i_s - ev.scan(trial.poles, ev.s2(trial), i_s) > ev.min_move():
