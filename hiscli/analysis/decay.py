@@ -90,9 +90,9 @@ MAX_MODES = 6  # poles per pencil order estimate
 NUISANCE_ZETA = 0.9  # poles damped more than this are transients (kept if significant, never named)
 N_LIN = 2  # offset and linear drift per channel, linear parameters besides the residues
 KAPPA = 4.0  # Hankel eigenvalues above KAPPA·median are signal
-# a window whose white-noise variance exceeds NOISE_EXCESS × the pre-trigger's (noise that grows with the
-# signal) has its pole gains judged in its own noise units (`_noise_unit`); white noise of one level gives
-# 1 ± 0.1 on a 1 s window, so the pre-trigger σ stays the unit there
+# a window whose noise variance exceeds NOISE_EXCESS × the pre-trigger's (noise that grows with the signal)
+# has its pole gains judged in its own noise units (`_noise_unit`); white noise of one level gives 1 ± 0.1
+# on a 1 s window, so the pre-trigger σ stays the unit there
 NOISE_EXCESS = 2.0
 # quality gates (`decay_quality_problem`).  On the committed campaigns (6 effects × 3 mass configs × 8
 # pushes, 2 % noise) residual_ratio ≤ 1.23, residual_block_ratio ≤ 1.4, rebound ≤ 2.0 (its definition's
@@ -536,20 +536,37 @@ def _pole_energy(fit: _Fit, n: int, fs: float) -> np.ndarray:
     return out
 
 
-def _ssr(y: np.ndarray, fs: float, poles) -> float:
-    """Residual sum of squares of the linear fit (offset, drift, residues) with the poles fixed."""
+def _pole_columns(t: np.ndarray, poles) -> tuple[np.ndarray, np.ndarray]:
+    """e^{-α t} cos β t and e^{-α t} sin β t (n, p) of poles s = −α + jβ: the columns of `_VarPro.basis`."""
     ps = np.asarray(poles, complex)
-    x = np.column_stack([-ps.real, ps.imag]).ravel()
-    Phi, _, _ = _VarPro(np.arange(len(y)) / fs, y).basis(x)
+    env = np.exp(-np.outer(t, -ps.real))
+    wt = np.outer(t, ps.imag)
+    return env * np.cos(wt), env * np.sin(wt)
+
+
+def _ssr_of(Phi: np.ndarray, y: np.ndarray) -> float:
+    """Residual sum of squares of the linear fit of y on the columns of Phi."""
     r = y - Phi @ _lsq_qr(Phi, y)
     return float(np.sum(r * r))
 
 
-def _pole_gain(y: np.ndarray, fs: float, poles: np.ndarray) -> np.ndarray:
-    """For each pole, the rise of the residual sum of squares (noise = 1) when it is left out and the
-    linear parameters refitted: its unique contribution, the likelihood-ratio statistic of the pole."""
-    full = _ssr(y, fs, poles)
-    return np.array([_ssr(y, fs, np.delete(poles, k)) - full for k in range(len(poles))])
+def _ssr_gains(y: np.ndarray, fs: float, poles, cands=None) -> np.ndarray:
+    """Rises and falls of the residual sum of squares of the linear fit (offset, drift, residues; poles
+    fixed), the pole columns computed once for all the fits.
+
+    Without `cands`: for each pole, the rise when it is left out (its unique contribution, the
+    likelihood-ratio statistic of the pole, noise = 1).  With `cands`: for each candidate, the fall when
+    it is added to `poles`."""
+    t = np.arange(len(y)) / fs
+    lin = np.column_stack([np.ones_like(t), t])
+    hc, hs = _pole_columns(t, poles)
+    full = _ssr_of(np.column_stack([lin, hc, hs]), y)
+    if cands is None:
+        return np.array([_ssr_of(np.column_stack([lin, np.delete(hc, k, 1), np.delete(hs, k, 1)]), y) - full
+                         for k in range(hc.shape[1])])
+    zc, zs = _pole_columns(t, cands)
+    return np.array([full - _ssr_of(np.column_stack([lin, hc, zc[:, j], hs, zs[:, j]]), y)
+                     for j in range(zc.shape[1])])
 
 
 def _model(fit: _Fit, n: int, fs: float) -> np.ndarray:
@@ -564,16 +581,22 @@ def _far(z: complex, poles) -> bool:
     return all(abs(abs(z) - abs(p)) > 0.15 * abs(p) for p in poles)
 
 
-def _noise_unit(y: np.ndarray, excess: float = NOISE_EXCESS) -> float:
-    """The noise variance that the pole gains of window y (n, C) (pre-trigger noise units) are judged in.
+def _window_noise(y: np.ndarray) -> float:
+    """v = mean over the window y (n, C) and its channels of (Δ²y)²/6: the white-noise variance (E[(Δ²e)²]
+    = 6σ² for white e) plus what the decay adds (a mode of ω_n passes with gain (ω_n/f_s)⁴/6)."""
+    return float(np.mean(np.diff(y, n=2, axis=0) ** 2) / 6.0) if len(y) > 2 else 1.0
 
-    v = mean over the window and channels of (Δ²y)²/6, the white-noise variance (E[(Δ²e)²] = 6σ² for white
-    e; a body mode of ω_n, f_s passes with gain (ω_n/f_s)⁴/6 ~ 1e-6, so the decay itself barely adds).  v
-    when v > `excess` (noise that grows with the signal: the pre-trigger σ understates the window's noise,
-    and noise lines would pass as poles), else 1.
+
+def _noise_unit(v: float, fit: _Fit | None, excess: float) -> float:
+    """The noise variance (pre-trigger noise units) that the pole gains of a window are judged in.
+
+    u = min(v, s²): v from `_window_noise`, s² the mean square residual of the window's current fit; both
+    hold the noise variance plus something (the decay's second differences, or the misfit), so the smaller
+    is the tighter.  u when u > `excess` (noise that grows with the signal: the pre-trigger σ understates
+    the window's noise, and noise lines would pass as poles), else 1; 1 without a fit.
     """
-    v = float(np.mean(np.diff(y, n=2, axis=0) ** 2) / 6.0) if len(y) > 2 else 1.0
-    return v if v > excess else 1.0
+    u = min(v, float(np.mean(fit.resid_ms))) if fit is not None else 1.0
+    return u if u > excess else 1.0
 
 
 def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bool = True,
@@ -586,7 +609,7 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
       that of |s| exceeds 50 %;
     - it does not complete a quarter cycle in the window, or duplicates another pole;
     - its contribution dwarfs the data (cancelling pairs);
-    - its gain (rise of the residual sum of squares, noise = 1, without it: `_pole_gain`) is below
+    - its gain (rise of the residual sum of squares, noise = 1, without it: `_ssr_gains`) is below
       30 + 3 ln(n·C); the best noise line a fit can pick out of white noise gains ~2 ln(n·C).
     While the window start is still moving (`strict` False) there is no limit on the standard error and
     the gain limit is 10 + 2 ln(n·C): a mode weak in the late, conservative window becomes strong once
@@ -601,9 +624,9 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
     """
     n, C = y.shape
     t_span = n / fs
-    unit = _noise_unit(y, excess)
-    e_add = (30.0 + 3.0 * np.log(n * C)) * unit
-    fit = _prune(y, fs, np.asarray(base, complex), strict, unit) if len(base) else None
+    v = _window_noise(y)
+    e_add = 30.0 + 3.0 * np.log(n * C)
+    fit = _prune(y, fs, np.asarray(base, complex), strict, v, excess) if len(base) else None
     have = list(fit.poles) if fit is not None else []
     cands = [z for z in cands if z.imag >= np.pi / (2.0 * t_span) and -z.real / abs(z) < 0.95]
     tried: list[complex] = []
@@ -611,39 +634,37 @@ def _fit_pruned(y: np.ndarray, fs: float, base: np.ndarray, cands=(), strict: bo
         todo = [z for z in cands if _far(z, have) and _far(z, tried)]
         if not todo:
             return fit
-        base_ssr = _ssr(y, fs, have)
-        energy = []
-        for z in todo:  # gain of a linear fit with the current poles and the candidate
-            e = base_ssr - _ssr(y, fs, have + [z])
-            energy.append(e if np.isfinite(e) else 0.0)
+        energy = _ssr_gains(y, fs, have, todo)  # gain of a linear fit with the poles and the candidate
+        energy[~np.isfinite(energy)] = 0.0
         k = int(np.argmax(energy))
         z = todo[k]
         tried.append(z)
-        if energy[k] < e_add:
+        if energy[k] < e_add * _noise_unit(v, fit, excess):
             return fit
-        trial = _prune(y, fs, np.array(have + [z]), strict, unit)
+        trial = _prune(y, fs, np.array(have + [z]), strict, v, excess)
         if trial is not None and len(trial.poles) > len(have):
             fit, have = trial, list(trial.poles)
 
 
-def _prune(y: np.ndarray, fs: float, poles: np.ndarray, strict: bool, unit: float = 1.0) -> _Fit | None:
-    """The pruning loop of `_fit_pruned`; `unit`: the noise variance the gains are judged in."""
+def _prune(y: np.ndarray, fs: float, poles: np.ndarray, strict: bool, v: float = 1.0,
+           excess: float = NOISE_EXCESS) -> _Fit | None:
+    """The pruning loop of `_fit_pruned`; `v`, `excess`: the window's noise unit (`_noise_unit`)."""
     n, C = y.shape
     t_span = n / fs
-    e_min = (30.0 + 3.0 * np.log(n * C) if strict else 10.0 + 2.0 * np.log(n * C)) * unit
+    e_min = 30.0 + 3.0 * np.log(n * C) if strict else 10.0 + 2.0 * np.log(n * C)
     e_max = 100.0 * float(np.sum(y * y))
     se_max = 0.25 if strict else np.inf
     while True:
         fit = _nls(y, fs, poles)
         wn, zeta, wn_se, z_se = _modal_params(fit)
         energy = np.maximum(_pole_energy(fit, n, fs), 1e-300)
-        gain = _pole_gain(y, fs, fit.poles) if len(fit.poles) > 1 else energy
+        gain = _ssr_gains(y, fs, fit.poles) if len(fit.poles) > 1 else energy
         # badness: relative SE; the worst category goes first, the weakest pole within a category
         bad = np.maximum(wn_se / wn, z_se / np.maximum(zeta, 0.01))
         tr = zeta >= NUISANCE_ZETA  # a transient: only its rate |s| must be determined (to 50 %)
         bad[tr] = wn_se[tr] / wn[tr] / 2.0
         bad = np.where(np.isfinite(bad), bad, 1e9 + 1.0 / energy)  # undetermined
-        weak = gain < e_min
+        weak = gain < e_min * _noise_unit(v, fit, excess)
         bad[weak] = np.maximum(bad[weak], 1e6 / np.maximum(gain[weak], 1e-300))
         dup = [j for i in range(len(wn)) for j in range(i + 1, len(wn)) if _near(fit.poles[i], fit.poles[j])]
         degenerate = (fit.poles.imag < np.pi / (2.0 * t_span)) | ~np.isfinite(energy)
@@ -1025,14 +1046,14 @@ def _missed_pole(ev: _Event, fit: _Fit, i_s: int) -> _Fit | None:
     y_w = ev.yw[i_s:i_e]
     cand = list(seed_poles(y_w - _model(fit, i_e - i_s, fs), fs)) + ev.seeds(i_s)
     cand = [z for z in cand if _far(z, fit.poles) and z.imag >= np.pi / (2.0 * (i_e - i_s) / fs)]
-    base_ssr = _ssr(y_w, fs, fit.poles)
-    cand.sort(key=lambda z: -(base_ssr - _ssr(y_w, fs, list(fit.poles) + [z])))
+    gains = _ssr_gains(y_w, fs, fit.poles, cand)
+    cand = [cand[j] for j in sorted(range(len(cand)), key=lambda j: -gains[j])]
     s2 = ev.s2(fit)
     for z in cand[:ev.params.missed_candidates]:
         # cheap test first: with the candidate as seeded (no refit), can the start move at all?
         if i_s - ev.scan(np.append(fit.poles, z), s2, i_s) <= 0:
             continue
-        trial = _prune(y_w, fs, np.append(fit.poles, z), False, _noise_unit(y_w, ev.params.noise_excess))
+        trial = _prune(y_w, fs, np.append(fit.poles, z), False, _window_noise(y_w), ev.params.noise_excess)
         if trial is None or len(trial.poles) <= len(fit.poles):
             continue
         if i_s - ev.scan(trial.poles, ev.s2(trial), i_s) > ev.min_move():
