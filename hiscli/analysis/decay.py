@@ -31,7 +31,9 @@ Method, per event:
    `scipy.optimize.least_squares` (Levenberg-Marquardt on ln α_k, β_k), the offsets and residues of
    every channel by linear least squares.  Above 130 Hz it runs on block means of q samples (an FIR
    filter: poles unchanged, out-of-band noise averaged); the residues are then re-solved at full rate.
-   Poorly determined or insignificant poles are pruned and the fit repeated (`_fit_pruned`).
+   Poorly determined or insignificant poles are pruned and the fit repeated (`_fit_pruned`); gains are
+   judged in the window's own noise units where its noise is well above the pre-trigger's (noise that
+   grows with the signal, `_noise_unit`), else noise lines pass as poles only to be pruned again.
 6. Start of the free decay: from the conservative end, the window start is moved back one sample at a
    time while the poles of the current fit, with residues re-solved on the longer window, still explain
    the first samples of the window at the noise level (χ² tests on the sprung channels over the first
