@@ -68,6 +68,7 @@ modes holds only at about 1–2 σ; for ζ ≤ 0.25 it holds at > 3.5 σ.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import NoReturn
 
 import numpy as np
@@ -76,6 +77,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
 from scipy.stats import chi2
+from scipy.stats import f as f_dist
 from threadpoolctl import threadpool_limits
 
 from hiscli.errors import InputError
@@ -493,17 +495,22 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
     return _Fit(-x[0::2] + 1j * x[1::2], cov, np.mean(res ** 2, axis=0), coef)
 
 
+@lru_cache(maxsize=4096)
+def _f_bounds(d1: int, d2: int, alpha: float) -> tuple[float, float]:
+    """The two-sided acceptance interval of F(d1, d2) at `alpha` (cached: the same windows recur)."""
+    return float(f_dist.isf(1 - alpha / 2, d1, d2)), float(f_dist.isf(alpha / 2, d1, d2))
+
+
 def _noise_is_steady(resid: np.ndarray, alpha: float = 0.01) -> bool:
     """F test of one noise level along the window: mean r² over its first quarter against the rest
     (two-sided at `alpha`)."""
-    from scipy.stats import f as f_dist
-
     n1 = len(resid) // 4
     if n1 < 4:
         return True
     d1, d2 = n1 * resid.shape[1], (len(resid) - n1) * resid.shape[1]
     ratio = float(np.mean(resid[:n1] ** 2) / max(float(np.mean(resid[n1:] ** 2)), 1e-300))
-    return bool(f_dist.isf(1 - alpha / 2, d1, d2) <= ratio <= f_dist.isf(alpha / 2, d1, d2))
+    lo, hi = _f_bounds(d1, d2, alpha)
+    return bool(lo <= ratio <= hi)
 
 
 def _modal_params(fit: _Fit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -726,6 +733,7 @@ def _scan_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, lo
     return lo + min(k0, best + max(2, int(round(0.006 * fs))))
 
 
+@lru_cache(maxsize=64)
 def _start_tests(fs: float, n_test: int) -> tuple[int, int, float, float]:
     """The window tests of a decay's start: block lengths (40 ms and 3 samples) and their χ² thresholds
     per degree of freedom at tail probability 1e-5, over `n_test` channels."""
