@@ -4,7 +4,7 @@ The data are those of tests/test_coverage.py::test_decay_coverage (bounce + roll
 2 % noise, additive or following the decay's envelope with a floor of 0.2 % of the peak).  The baseline is
 the additive case, timed in the same run.  Before the gains were judged in the window's own noise units
 (hiscli.analysis.decay._noise_unit) the ratio was 5.7 (noise lines entered the fit as poles, to be
-pruned again); after, 2.5 (both measured at 1d88488 under load).  Target: ≤ 3.5.
+pruned again; measured at 35c3477); after, 2.5 (at 1d88488; both under load).  Target: ≤ 3.5.
 """
 
 from __future__ import annotations
