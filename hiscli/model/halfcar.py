@@ -195,7 +195,8 @@ class HalfCar:
         (`_describing_functions`: the gas law's, `hiscli.model.describing`, and the effects' `valve_df`
         and `strut_df` hooks), which are updated with relaxation until the largest relative change is
         below `tol` at every frequency.  `start` (the `info` of a response of a nearby model on the same
-        axis) warm-starts the iteration.
+        axis) warm-starts the iteration.  Once converged, the response returned is the one the last
+        targets came from (its describing functions within `tol` of them), not solved again.
         """
         from hiscli.model.describing import EPS_MAX
 
@@ -218,15 +219,16 @@ class HalfCar:
             change = np.zeros(omega.size)
             for df, new in zip(dfs, targets, strict=True):
                 change = np.maximum(change, df.change(new))
+            info.update(iterations=it, converged=change < tol)
+            if np.all(change < tol):
+                break  # y is the response at these describing functions, each within tol of its target
             w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
             prev = change
             for df, new in zip(dfs, targets, strict=True):
                 df.relax(new, w)
             model = self._with_scales(valve, gas)
-            info.update(iterations=it, converged=change < tol)
-            if np.all(change < tol):
-                break
-        y, P = model._solve_driven(s, strut.damping)
+        else:  # not converged: the response at the last relaxed describing functions
+            y, P = model._solve_driven(s, strut.damping)
         info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                     max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
         return Response(omega, y, model, info)
