@@ -92,10 +92,11 @@ def test_progress_bar_on_a_terminal_only(tmp_path, config_path):
     """fit-free draws a bar on a terminal (even one that reports no size) and nothing on a pipe."""
     exe = str(Path(sys.executable).with_name("his"))
     paper = config_path.parents[1] / "data" / "paper-table3.csv"
-    code, out = _run_in_pty([exe, "fit-free", str(config_path), str(paper), "--out", str(tmp_path / "a")])
+    code, out = _run_in_pty([exe, "fit-free", str(config_path), str(paper), "--no-figures",
+                             "--out", str(tmp_path / "a")])
     assert code == 0, out
     assert b"\rfit-free:   0%|" in out and b"| 0/1 " in out  # later refreshes depend on timing
-    r = subprocess.run([exe, "fit-free", str(config_path), str(paper), "--out", str(tmp_path / "b")],
+    r = subprocess.run([exe, "fit-free", str(config_path), str(paper), "--no-figures", "--out", str(tmp_path / "b")],
                        capture_output=True)
     assert r.returncode == 0 and r.stderr == b"", r.stderr
 
