@@ -96,8 +96,8 @@ def test_progress_bar_on_a_terminal_only(tmp_path, config_path):
                              "--out", str(tmp_path / "a")])
     assert code == 0, out
     assert b"\rfit-free:   0%|" in out and b"| 0/1 " in out  # later refreshes depend on timing
-    r = subprocess.run([exe, "fit-free", str(config_path), str(paper), "--no-figures", "--out", str(tmp_path / "b")],
-                       capture_output=True)
+    r = subprocess.run([exe, "fit-free", str(config_path), str(paper), "--no-figures",
+                        "--out", str(tmp_path / "b")], capture_output=True)
     assert r.returncode == 0 and r.stderr == b"", r.stderr
 
 
