@@ -18,7 +18,8 @@ from scipy import special
 
 def _mul2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a @ b for stacks of 2×2 matrices, written out (much faster than a batched matmul)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    shape = a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape)
+    out = np.empty(shape, dtype=a.dtype if a.dtype == b.dtype else np.result_type(a, b))
     a00, a01, a10, a11 = a[..., 0, 0], a[..., 0, 1], a[..., 1, 0], a[..., 1, 1]
     b00, b01, b10, b11 = b[..., 0, 0], b[..., 0, 1], b[..., 1, 0], b[..., 1, 1]
     out[..., 0, 0] = a00 * b00 + a01 * b10

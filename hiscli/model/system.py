@@ -188,7 +188,7 @@ class HydraulicSystem:
         pressures come from Z; each branch is then walked element by element from its chamber.
         """
         s = np.ascontiguousarray(s, dtype=complex)
-        Zc = circuit_impedance(self.circuit_transfer(s, circuit))
+        Zc = self.circuit_impedance(s, circuit)
         branches = self._transfers[("branches", circuit, s.shape, s.tobytes())]
         p_a = Zc[:, 0, 0] * q_a + Zc[:, 0, 1] * q_b
         p_b = Zc[:, 1, 0] * q_a + Zc[:, 1, 1] * q_b
@@ -205,6 +205,15 @@ class HydraulicSystem:
         out["accumulator"] = q_junction[0] + q_junction[1]
         return out
 
+    def circuit_impedance(self, s: np.ndarray, circuit: str) -> np.ndarray:
+        """Z (n, 2, 2) of one circuit: `hiscli.model.hydraulics.circuit_impedance` of its transfer (cached
+        with it)."""
+        s = np.ascontiguousarray(s, dtype=complex)
+        key = ("Z", circuit, s.shape, s.tobytes())
+        if key not in self._transfers:
+            self._transfers[key] = circuit_impedance(self.circuit_transfer(s, circuit))
+        return self._transfers[key]
+
     def impedance(self, s: np.ndarray) -> np.ndarray:
         """Z(s) (n, 4, 4): chamber pressures from chamber outflows, p = Z q."""
         s = np.asarray(s, dtype=complex)
@@ -217,6 +226,6 @@ class HydraulicSystem:
                    id(self.valve_scale.get(f"{name}.left")), id(self.valve_scale.get(f"{name}.right")),
                    id(self.gas_scale.get(name)))
             if key not in done:
-                done[key] = circuit_impedance(self.circuit_transfer(s, name))
+                done[key] = self.circuit_impedance(s, name)
             Z[:, [a, a, b, b], [a, b, a, b]] = done[key].reshape(-1, 4)
         return Z
