@@ -73,7 +73,7 @@ def test_simulate_refuses_bad_effects_and_existing_outputs(run_his, tmp_path, co
 
 @pytest.mark.slow
 def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep, tmp_path, config_path):
-    code, out1, err = run_his("fit-forced", config_path, sweep, "--out", tmp_path / "a")
+    code, out1, err = run_his("fit-forced", config_path, sweep, "--no-figures", "--out", tmp_path / "a")
     assert code == 0, err
     s1 = json.loads((tmp_path / "a" / "summary.json").read_text())
     from _results_helpers import load_checked
@@ -91,7 +91,8 @@ def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep,
     moved.mkdir()
     shutil.copy(sweep, moved / sweep.name)
     assert not (moved / "as20.truth.json").exists()
-    code, _, _ = run_his("fit-forced", config_path, moved / sweep.name, "--out", tmp_path / "b")
+    code, _, _ = run_his("fit-forced", config_path, moved / sweep.name, "--no-figures",
+                         "--out", tmp_path / "b")
     s2 = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert s2["theory2"] == s1["theory2"] and s2["theory1"] == s1["theory1"]
 
@@ -100,13 +101,13 @@ def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep,
 def test_fit_forced_output_csv_reads_back_to_the_same_fit(run_his, sweep, tmp_path, config_path):
     """The measured transmissibility CSV fit-forced writes (measured_*.csv: setup meta, σ) is an input:
     fitting it again gives the same k_v, ε and noise ε as the recording did."""
-    code, _, err = run_his("fit-forced", config_path, sweep, "--out", tmp_path / "a")
+    code, _, err = run_his("fit-forced", config_path, sweep, "--no-figures", "--out", tmp_path / "a")
     assert code == 0, err
     s1 = json.loads((tmp_path / "a" / "summary.json").read_text())
     csv = tmp_path / "a" / s1["recordings"][0]["measured_csv"]
     text = csv.read_text()
     assert "# synthetic: True\n" in text and "# amplitude_m: " in text
-    code, _, err = run_his("fit-forced", config_path, csv, "--out", tmp_path / "b")
+    code, _, err = run_his("fit-forced", config_path, csv, "--no-figures", "--out", tmp_path / "b")
     assert code == 0, err
     s2 = json.loads((tmp_path / "b" / "summary.json").read_text())
     for key in ("k_v", "epsilon"):

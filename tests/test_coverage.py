@@ -210,7 +210,8 @@ def test_fit_forced_says_how_it_got_the_interval(run_his, cfg, config_path, tmp_
     true = FRFModel(cfg, d).magnitudes({"k_v_cyl": KV2})
     d.magnitude = true * (1 + 0.02 * np.random.default_rng(7).standard_normal(true.shape))
     d.to_csv(tmp_path / "prop.csv")
-    code, out, err = run_his("fit-forced", config_path, tmp_path / "prop.csv", "--out", tmp_path / "o")
+    code, out, err = run_his("fit-forced", config_path, tmp_path / "prop.csv", "--no-figures",
+                             "--out", tmp_path / "o")
     assert code == 0, err
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["theory2"]["interval_method"].startswith("sigma from residuals")
