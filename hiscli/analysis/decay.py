@@ -381,10 +381,7 @@ class _VarPro:
         self._x = None
 
     def basis(self, x: np.ndarray):
-        a, b = x[0::2], x[1::2]
-        env = np.exp(-np.outer(self.t, a))
-        wt = np.outer(self.t, b)
-        Ec, Es = env * np.cos(wt), env * np.sin(wt)
+        Ec, Es = _pole_columns(self.t, x[0::2], x[1::2])
         return np.column_stack([np.ones_like(self.t), self.t, Ec, Es]), Ec, Es
 
     def _eval(self, x: np.ndarray) -> None:
@@ -545,11 +542,10 @@ def _pole_energy(fit: _Fit, n: int, fs: float) -> np.ndarray:
     return out
 
 
-def _pole_columns(t: np.ndarray, poles) -> tuple[np.ndarray, np.ndarray]:
-    """e^{-α t} cos β t and e^{-α t} sin β t (n, p) of poles s = −α + jβ: the columns of `_VarPro.basis`."""
-    ps = np.asarray(poles, complex)
-    env = np.exp(-np.outer(t, -ps.real))
-    wt = np.outer(t, ps.imag)
+def _pole_columns(t: np.ndarray, alpha: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """e^{-α t} cos β t and e^{-α t} sin β t (n, p) of poles s = −α + jβ: the damped-sine columns of Φ."""
+    env = np.exp(-np.outer(t, alpha))
+    wt = np.outer(t, beta)
     return env * np.cos(wt), env * np.sin(wt)
 
 
@@ -568,12 +564,14 @@ def _ssr_gains(y: np.ndarray, fs: float, poles, cands=None) -> np.ndarray:
     it is added to `poles`."""
     t = np.arange(len(y)) / fs
     lin = np.column_stack([np.ones_like(t), t])
-    hc, hs = _pole_columns(t, poles)
+    ps = np.asarray(poles, complex)
+    hc, hs = _pole_columns(t, -ps.real, ps.imag)
     full = _ssr_of(np.column_stack([lin, hc, hs]), y)
     if cands is None:
         return np.array([_ssr_of(np.column_stack([lin, np.delete(hc, k, 1), np.delete(hs, k, 1)]), y) - full
                          for k in range(hc.shape[1])])
-    zc, zs = _pole_columns(t, cands)
+    zp = np.asarray(cands, complex)
+    zc, zs = _pole_columns(t, -zp.real, zp.imag)
     return np.array([full - _ssr_of(np.column_stack([lin, hc, zc[:, j], hs, zs[:, j]]), y)
                      for j in range(zc.shape[1])])
 
@@ -1056,8 +1054,7 @@ def _missed_pole(ev: _Event, fit: _Fit, i_s: int) -> _Fit | None:
     y_w = ev.yw[i_s:i_e]
     cand = list(seed_poles(y_w - _model(fit, i_e - i_s, fs), fs)) + ev.seeds(i_s)
     cand = [z for z in cand if _far(z, fit.poles) and z.imag >= np.pi / (2.0 * (i_e - i_s) / fs)]
-    gains = _ssr_gains(y_w, fs, fit.poles, cand)
-    cand = [cand[j] for j in sorted(range(len(cand)), key=lambda j: -gains[j])]
+    cand = [cand[j] for j in np.argsort(-_ssr_gains(y_w, fs, fit.poles, cand), kind="stable")]
     s2 = ev.s2(fit)
     for z in cand[:ev.params.missed_candidates]:
         # cheap test first: with the candidate as seeded (no refit), can the start move at all?
