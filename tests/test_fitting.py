@@ -92,3 +92,39 @@ def test_theory2_recovers_kv_from_noisy_model_transmissibilities(cfg):
     joint = fit_theory2(cfg, sets)
     assert joint.k_v == pytest.approx(2.93e9, rel=0.01)
     assert get_param(cfg, "k_v_cyl") == 2.665e9  # the config itself is untouched
+
+
+@pytest.mark.slow
+def test_theory1_steps_back_from_overdamped_trials_and_refuses_an_overdamped_start(cfg, monkeypatch):
+    """A truth near critical damping (k_v,cyl = 5e9: bounce ζ ≈ 0.87): the optimiser's trial steps past it
+    leave the model without an underdamped bounce (its poles turn real); those trials are rejected, not a
+    crash, and the fit lands on the truth.  A start with no underdamped bounce is refused, naming it."""
+    import hiscli.fitting.modal as modal
+    from hiscli.errors import InputError
+
+    truth = with_params(cfg, {"k_v_cyl": 5e9, "k_v_acc": 0.0})
+    rows = []
+    for mc in (1, 2, 3):
+        m = halfcar_from_config(truth, mc).modes()
+        rows += [{"mass_config": mc, "mode": name, "omega_n_rad_s": m[name].omega_n, "zeta": m[name].zeta,
+                  "omega_n_std": 0.01, "zeta_std": 0.002} for name in ("bounce", "roll")]
+    data = ModalData(pd.DataFrame(rows), "anti-oppositional", 1e6, "truth near critical damping")
+    trials = []
+    real = modal.modal_residuals
+    monkeypatch.setattr(modal, "modal_residuals", lambda *a: trials.append(real(*a)) or trials[-1])
+    params = [Param("k_v_cyl", 2.665e9, 0.0, 1e13, scale=1e9), Param("k_v_acc", 0.0, 0.0, 1e13, scale=1e9)]
+    fit = fit_modal(cfg, data, params, targets=("zeta",))
+    assert any(np.isnan(r).any() for r in trials)  # the path went past critical damping
+    assert fit.report.params["k_v_cyl"] == pytest.approx(5e9, rel=1e-3)
+    # a start whose model has no underdamped bounce (here: the solver's bounce taken away) is refused
+    solve = modal.ModalModel.modes
+
+    def without_bounce(self, values):
+        out = solve(self, values)
+        for res in out.values():
+            res.modes = [x for x in res.modes if x.name != "bounce"]
+        return out
+
+    monkeypatch.setattr(modal.ModalModel, "modes", without_bounce)
+    with pytest.raises(InputError, match="no underdamped bounce mode for mass config 1"):
+        fit_modal(cfg, data, params, targets=("zeta",))

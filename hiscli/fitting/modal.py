@@ -96,11 +96,30 @@ class ModalModel:
         return out
 
 
+def _has(modes, name: str) -> bool:
+    try:
+        modes[name]
+    except KeyError:
+        return False
+    return True
+
+
+def _lost(modes) -> list[str]:
+    """The fitted modes (bounce, roll) that a model's modes lack."""
+    return [m for m in MODES if not _has(modes, m)]
+
+
 def modal_residuals(data: ModalData, modes: dict[int, object], targets: Sequence[str]) -> np.ndarray:
+    """(model − measured)/σ per mass config, mode and target.  NaN where the model has no such
+    underdamped mode (past critical damping its poles are real): the trust-region least squares then
+    rejects the trial step and shrinks its radius."""
     r = []
     for mc in data.mass_configs():
         for mode in MODES:
             row = data.get(mc, mode)
+            if not _has(modes[mc], mode):
+                r.extend([np.nan] * len({"omega_n", "zeta"} & set(targets)))
+                continue
             m = modes[mc][mode]
             if "omega_n" in targets:
                 r.append((m.omega_n - row.omega_n_rad_s) / data.sigma(row, "omega_n"))
@@ -140,14 +159,24 @@ def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
     """Fit `params` so the model's bounce and roll modes match `data` (bounded least squares)."""
     mm = ModalModel(cfg, data)
     targets = tuple(targets)
+    last: dict[int, object] = {}  # the modes of the latest evaluation
 
     def residual(values):
-        return modal_residuals(data, mm.modes(values), targets)
+        last.update(mm.modes(values))
+        return modal_residuals(data, last, targets)
 
     sigma_known = data.has_spread()
     n_res = len(data.mass_configs()) * len(MODES) * len(targets)
     assumed = not sigma_known and n_res <= len(params)  # no spare dof: the assumed σ is all there is
-    report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known)
+    try:
+        report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known)
+    except ValueError as e:  # scipy: "Residuals are not finite in the initial point."
+        if "initial point" not in str(e):
+            raise
+        mc, lost = next((mc, _lost(res)) for mc, res in last.items() if _lost(res))
+        msg = (f"the model at the fit's start has no underdamped {' or '.join(lost)} mode for mass config "
+               f"{mc}: start from a smaller damping")
+        raise InputError(data.source or "modal data", msg) from None
     if assumed:
         report.interval_method = ("assumed sigma (0.5 % on ω_n, 2 % on ζ; no σ columns and no spare "
                                   "degrees of freedom to estimate it)")
