@@ -95,36 +95,66 @@ def test_theory2_recovers_kv_from_noisy_model_transmissibilities(cfg):
 
 
 @pytest.mark.slow
-def test_theory1_steps_back_from_overdamped_trials_and_refuses_an_overdamped_start(cfg, monkeypatch):
-    """A truth near critical damping (k_v,cyl = 5e9: bounce ζ ≈ 0.87): the optimiser's trial steps past it
-    leave the model without an underdamped bounce (its poles turn real); those trials are rejected, not a
-    crash, and the fit lands on the truth.  A start with no underdamped bounce is refused, naming it."""
+def test_theory1_steps_back_from_a_trial_without_bounce_and_refuses_such_a_start(cfg, monkeypatch):
+    """Past critical damping a mode's poles turn real and the solver finds no underdamped bounce.  A trial
+    step there (here: the first trial, its bounce taken away) is stepped back from, not a crash, and the
+    fit still lands on the truth (k_v,cyl = 3.1e9); a start without bounce is refused, naming it."""
     import hiscli.fitting.modal as modal
     from hiscli.errors import InputError
 
-    truth = with_params(cfg, {"k_v_cyl": 5e9, "k_v_acc": 0.0})
+    truth = with_params(cfg, {"k_v_cyl": 3.1e9, "k_v_acc": 0.0})
     rows = []
     for mc in (1, 2, 3):
         m = halfcar_from_config(truth, mc).modes()
         rows += [{"mass_config": mc, "mode": name, "omega_n_rad_s": m[name].omega_n, "zeta": m[name].zeta,
                   "omega_n_std": 0.01, "zeta_std": 0.002} for name in ("bounce", "roll")]
-    data = ModalData(pd.DataFrame(rows), "anti-oppositional", 1e6, "truth near critical damping")
-    trials = []
+    data = ModalData(pd.DataFrame(rows), "anti-oppositional", 1e6, "truth.csv")
+    solve, calls, trials = modal.ModalModel.modes, [], []
+
+    def losing_bounce(at):
+        def modes(self, values):
+            out = solve(self, values)
+            calls.append(values)
+            if len(calls) in at:
+                for res in out.values():
+                    res.modes = [x for x in res.modes if x.name != "bounce"]
+            return out
+        return modes
+
     real = modal.modal_residuals
     monkeypatch.setattr(modal, "modal_residuals", lambda *a: trials.append(real(*a)) or trials[-1])
+    monkeypatch.setattr(modal.ModalModel, "modes", losing_bounce(at={4}))  # start, 2 Jacobian probes, trial
     params = [Param("k_v_cyl", 2.665e9, 0.0, 1e13, scale=1e9), Param("k_v_acc", 0.0, 0.0, 1e13, scale=1e9)]
     fit = fit_modal(cfg, data, params, targets=("zeta",))
-    assert any(np.isnan(r).any() for r in trials)  # the path went past critical damping
-    assert fit.report.params["k_v_cyl"] == pytest.approx(5e9, rel=1e-3)
-    # a start whose model has no underdamped bounce (here: the solver's bounce taken away) is refused
-    solve = modal.ModalModel.modes
-
-    def without_bounce(self, values):
-        out = solve(self, values)
-        for res in out.values():
-            res.modes = [x for x in res.modes if x.name != "bounce"]
-        return out
-
-    monkeypatch.setattr(modal.ModalModel, "modes", without_bounce)
-    with pytest.raises(InputError, match="no underdamped bounce mode for mass config 1"):
+    assert np.isnan(trials[3]).sum() == 3 and np.isfinite(trials[3]).sum() == 3  # bounce ζ of 3 configs
+    assert fit.report.params["k_v_cyl"] == pytest.approx(3.1e9, rel=1e-3)
+    calls.clear()
+    monkeypatch.setattr(modal.ModalModel, "modes", losing_bounce(at={1}))
+    with pytest.raises(InputError, match="truth.csv.*no underdamped bounce mode for mass config 1"):
         fit_modal(cfg, data, params, targets=("zeta",))
+
+
+@pytest.mark.slow
+def test_theory1_with_k_v_acc_on_its_bound_finds_the_one_dimensional_minimum(cfg):
+    """Mass config 3 alone, the modes fit-free found in a simulated decay (the walkthrough's, seed 3): no
+    k_v,acc ≥ 0 helps, so it sits at 0 and k_v,cyl must be the minimum of χ²(k_v,cyl, 0), found here a
+    second way, by a bounded scalar search.  (Started on its bound, k_v,acc needs a Jacobian step floored
+    in the scaled variables: scipy's relative step is ~1e-16 there, and the fit stalled at 2.675e9.)"""
+    from scipy.optimize import minimize_scalar
+
+    from hiscli.fitting.modal import ModalModel, modal_residuals
+
+    rows = [{"mass_config": 3, "mode": "bounce", "omega_n_rad_s": 7.828983, "zeta": 0.4112493,
+             "omega_n_std": 0.02479291, "zeta_std": 0.003099189},
+            {"mass_config": 3, "mode": "roll", "omega_n_rad_s": 18.92998, "zeta": 0.2523202,
+             "omega_n_std": 0.01420696, "zeta_std": 0.0006938599}]
+    data = ModalData(pd.DataFrame(rows), "anti-oppositional", 1e6)
+    fit = fit_modal(cfg, data, [Param("k_v_cyl", 2.665e9, 0.0, 1e13, scale=1e9),
+                                Param("k_v_acc", 0.0, 0.0, 1e13, scale=1e9)], targets=("zeta",))
+    mm = ModalModel(cfg, data)
+    scan = minimize_scalar(lambda kv: float(np.sum(modal_residuals(
+        data, mm.modes({"k_v_cyl": kv * 1e9, "k_v_acc": 0.0}), ("zeta",)) ** 2)),
+        bounds=(2.6, 2.8), method="bounded", options={"xatol": 1e-7})
+    assert "k_v_acc" in fit.report.at_bound()
+    assert fit.report.params["k_v_cyl"] == pytest.approx(scan.x * 1e9, rel=1e-5)
+    assert fit.report.chi2 <= scan.fun * (1 + 1e-6)

@@ -159,21 +159,23 @@ def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
     """Fit `params` so the model's bounce and roll modes match `data` (bounded least squares)."""
     mm = ModalModel(cfg, data)
     targets = tuple(targets)
-    last: dict[int, object] = {}  # the modes of the latest evaluation
+    at_start: dict[int, object] = {}  # the modes of the first evaluation
 
     def residual(values):
-        last.update(mm.modes(values))
-        return modal_residuals(data, last, targets)
+        modes = mm.modes(values)
+        at_start.update({} if at_start else modes)
+        return modal_residuals(data, modes, targets)
 
     sigma_known = data.has_spread()
     n_res = len(data.mass_configs()) * len(MODES) * len(targets)
     assumed = not sigma_known and n_res <= len(params)  # no spare dof: the assumed σ is all there is
     try:
-        report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known)
+        report = least_squares_fit(residual, params, sigma_known=sigma_known or assumed, widen=sigma_known,
+                                   floor_step=True)
     except ValueError as e:  # scipy: "Residuals are not finite in the initial point."
         if "initial point" not in str(e):
             raise
-        mc, lost = next((mc, _lost(res)) for mc, res in last.items() if _lost(res))
+        mc, lost = next((mc, _lost(res)) for mc, res in at_start.items() if _lost(res))
         msg = (f"the model at the fit's start has no underdamped {' or '.join(lost)} mode for mass config "
                f"{mc}: start from a smaller damping")
         raise InputError(data.source or "modal data", msg) from None

@@ -206,15 +206,42 @@ class FitReport:
         return "\n".join(lines)
 
 
+class _Differenced:
+    """r(x) and its forward-difference Jacobian with h_i = step·max(|x_i|, 1) in the scaled variables
+    (x ~ 1): a parameter on a bound at 0 gets a step that moves the model (scipy's relative step,
+    step·|x_i|, is then ~1e-16 and leaves its column zero).  Backward where x + h would leave the bounds;
+    r at the last point is reused (least squares asks for J where it has just evaluated r)."""
+
+    def __init__(self, fun, step: float, upper: np.ndarray):
+        self.fun, self.step, self.upper = fun, step, upper
+        self._x, self._r = None, None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        self._x, self._r = np.array(x, dtype=float), self.fun(x)
+        return self._r
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        r0 = self._r if self._x is not None and np.array_equal(x, self._x) else self.fun(x)
+        J = np.empty((r0.size, x.size))
+        for i in range(x.size):
+            h = self.step * max(abs(x[i]), 1.0)
+            h = -h if x[i] + h > self.upper[i] else h
+            xi = x.copy()
+            xi[i] += h
+            J[:, i] = (self.fun(xi) - r0) / (xi[i] - x[i])
+        return J
+
+
 def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params: Sequence[Param],
                       sigma_known: bool = True, max_nfev: int = 200, diff_step: float = 1e-6,
-                      widen: bool = False) -> FitReport:
+                      widen: bool = False, floor_step: bool = False) -> FitReport:
     """Minimise ‖r(θ)‖² within bounds; standard errors from the Jacobian at the optimum.
 
     With `sigma_known` the residuals are already divided by their standard deviations, so
     cov = (JᵀJ)⁻¹ (× max(1, χ²/(m − n)) with `widen`: σ that do not explain the misfit widen the
     interval), and ci95 uses the normal quantile; otherwise cov is scaled by the reduced chi-square
-    χ²/(m − n) and ci95 uses Student's t on m − n degrees of freedom.
+    χ²/(m − n) and ci95 uses Student's t on m − n degrees of freedom.  With `floor_step` the Jacobian's
+    steps are floored at `diff_step` in the scaled variables (`_Differenced`).
     """
     names = [p.name for p in params]
     scale = np.array([p.scale for p in params], dtype=float)
@@ -225,8 +252,13 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
     def fun(x):
         return np.asarray(residual(dict(zip(names, x * scale, strict=True))), dtype=float)
 
-    res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
-                        diff_step=diff_step, max_nfev=max_nfev)
+    if floor_step:
+        f = _Differenced(fun, diff_step, hi / scale)
+        res = least_squares(f, x0, jac=f.jac, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
+                            max_nfev=max_nfev)
+    else:
+        res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
+                            diff_step=diff_step, max_nfev=max_nfev)
     values = res.x * scale
     Js = res.jac  # d r / d x in the scaled variables x = θ / scale (columns comparable)
     m, n = Js.shape
