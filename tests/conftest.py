@@ -92,11 +92,11 @@ def broken_copy():
 # file starts last while the other worker idles.  Only the order changes (a stable sort: the tests of a file
 # keep theirs, and a file not listed runs after these, in its usual place).
 LONGEST_FIRST = ("test_selection.py", "test_docs_readme.py", "test_docs.py", "test_diagnose.py",
-                 "test_coverage.py", "test_import_roundtrip.py", "test_diagnose_speed.py",
-                 "test_robustness.py", "test_study.py", "test_gates.py", "test_broadband.py", "test_rig.py",
-                 "test_recording_v2.py", "test_study_uncertainty.py", "test_effect_plugin.py",
-                 "test_ride_cli.py", "test_rig_stiff.py", "test_study_dask.py", "test_effects.py",
-                 "test_cli_free.py")
+                 "test_coverage.py", "test_import_roundtrip.py", "test_robustness.py", "test_study.py",
+                 "test_gates.py", "test_broadband.py", "test_rig.py", "test_recording_v2.py",
+                 "test_study_uncertainty.py", "test_effect_plugin.py", "test_ride_cli.py",
+                 "test_rig_stiff.py", "test_study_dask.py", "test_effects.py", "test_cli_free.py",
+                 "test_diagnose_speed.py")
 
 
 def pytest_collection_modifyitems(config, items):

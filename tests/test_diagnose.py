@@ -120,6 +120,27 @@ def test_truth_files_are_never_read(diagnosed, tmp_path):
 
 
 @pytest.mark.slow
+def test_the_diagnosis_is_the_damped_iterations_diagnosis(diagnosed, cfg, monkeypatch):
+    """The whole diagnosis of a committed campaign with the describing functions solved as before (damped,
+    relaxation 0.5) and as now (undamped first: the summary `diagnosed` keeps): the same outcome and
+    names, fitted values within 1e-4 (tests/test_diagnose_speed.py checks the fast paths one by one)."""
+    from hiscli.diagnosis import data as ddata
+    from hiscli.diagnosis.workflow import run_diagnosis
+
+    now, _ = diagnosed("valve_nonlinearity")
+    monkeypatch.setattr(ddata, "DF_FAST_RELAX", 0.5)
+    before = run_diagnosis(cfg, recordings("valve_nonlinearity"), jobs=1)
+    assert (now["outcome"], now["named_effects"]) == (before.outcome, list(before.named))
+    assert now["named_effects"] == ["valve_nonlinearity"]
+    sel = before.selection
+    assert now["k_v"] == pytest.approx(sel.state.k_v, rel=1e-4)
+    for n in before.named:
+        for k, v in sel.state.effects[n].items():
+            assert now["effects"][n][k] == pytest.approx(v, rel=1e-4)
+    assert now["reduced_chi2_test_after"] == pytest.approx(sel.chi2_test_after / before.n_test, rel=1e-4)
+
+
+@pytest.mark.slow
 def test_one_sweep_is_never_a_confident_name(diagnosed):
     one = [p for p in recordings("top_mount_compliance") if p.name == "stepped-sine_mc4_ao_20bar.h5"]
     s, _ = diagnosed("top_mount_compliance", one, name="one-sweep")

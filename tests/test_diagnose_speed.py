@@ -3,13 +3,11 @@
 Each fast path is checked against an independent, plain evaluation of the same quantity: the cached branch
 parts against an element-by-element walk of the circuit, the symmetric-period sums against the full-period
 means, the batched Newton against one root at a time, and the undamped-first describing functions against
-the damped iteration (on one committed campaign, the whole diagnosis both ways).  No timing is asserted
-here: `benchmarks/diagnose_speed.py` measures it.
+the damped iteration (and, in tests/test_diagnose.py, the whole diagnosis of a committed campaign both
+ways).  No timing is asserted here: `benchmarks/diagnose_speed.py` measures it.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +18,6 @@ from hiscli.model import halfcar_from_config
 from hiscli.model.hydraulics import Medium, circuit_impedance
 from hiscli.model.system import ValveSpec, _groups
 
-ROOT = Path(__file__).resolve().parents[1]
 OMEGA = 2 * np.pi * np.linspace(0.5, 20.0, 60)
 CASES = {
     "nominal": {},
@@ -139,23 +136,3 @@ def test_a_fast_solve_that_does_not_converge_falls_back_to_the_damped_one(cfg, m
     ref = model.response(OMEGA, 2.6e-3, tol=1e-9)
     assert res.info["iterations"] == ref.info["iterations"] > 2
     np.testing.assert_array_equal(res.y, ref.y)
-
-
-@pytest.mark.slow
-def test_the_diagnosis_is_the_damped_iterations_diagnosis(cfg, monkeypatch):
-    """The whole diagnosis of a committed campaign with the describing functions solved as before (damped,
-    relaxation 0.5) and as now (undamped first): the same outcome and names, fitted values within 1e-4."""
-    from hiscli.diagnosis.workflow import run_diagnosis
-
-    paths = sorted((ROOT / "rig_data" / "valve_nonlinearity").glob("*.h5"))
-    now = run_diagnosis(cfg, paths, jobs=1)
-    monkeypatch.setattr(ddata, "DF_FAST_RELAX", 0.5)
-    before = run_diagnosis(cfg, paths, jobs=1)
-    assert (now.outcome, now.named) == (before.outcome, before.named)
-    assert now.named == ["valve_nonlinearity"]
-    a, b = now.selection.state, before.selection.state
-    assert a.k_v == pytest.approx(b.k_v, rel=1e-4)
-    for n in now.named:
-        for k, v in b.effects[n].items():
-            assert a.effects[n][k] == pytest.approx(v, rel=1e-4)
-    assert now.selection.chi2_test_after == pytest.approx(before.selection.chi2_test_after, rel=1e-4)
