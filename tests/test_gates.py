@@ -101,6 +101,7 @@ def test_implausible_modes_are_refused():
     assert decay_quality_problem({**ok, "rebound": 6.0, "peak": 100.0}, good) is None
 
 
+@pytest.mark.slow
 def test_the_diagnosis_leaves_out_a_refused_event_and_keeps_the_rest():
     """`his diagnose` must not stop on one bad push among good ones (an instrument fault can push a
     decay past the residual gate): with skip_unusable the event is left out, named, and the modes come

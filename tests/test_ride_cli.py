@@ -50,6 +50,7 @@ def test_ride_prints_and_writes_with_and_without_his(run_his, tmp_path, car):
         assert (out / f).stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_track_coherence_scales_roll_and_bounce_by_hand(run_his, tmp_path):
     """On a left-right symmetric car roll answers only the left−right difference of the tracks and bounce
     and pitch only their sum: with coherence ρ(n) their PSDs are (1 − ρ) and (1 + ρ) times those on
@@ -68,6 +69,7 @@ def test_track_coherence_scales_roll_and_bounce_by_hand(run_his, tmp_path):
     assert np.allclose(psds["identical"].bounce_acc_psd, 2 * base.bounce_acc_psd, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_ride_scales_with_road_roughness(run_his, tmp_path):
     """Linear model: RMS ∝ √G_d(n₀); class D is 4× class C's G_d, so twice the RMS; --gd gives the same."""
     c, _ = _ride(run_his, tmp_path / "c", "--road", "C")

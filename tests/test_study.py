@@ -276,8 +276,8 @@ def _store_points(folder: Path) -> int:
     return n
 
 
-@pytest.mark.parametrize("engine", [["--serial"], pytest.param(["--workers", "2"], marks=pytest.mark.slow)],
-                         ids=["serial", "local"])
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", [["--serial"], ["--workers", "2"]], ids=["serial", "local"])
 def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path, engine):
     n = 20 if engine == ["--serial"] else 40
     study = grid_study(tmp_path, n, 20, chunk=10)
