@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import builtins
+import io
 import json
-import shutil
+from contextlib import contextmanager
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -24,6 +27,20 @@ def recordings(campaign: str) -> list[Path]:
     return sorted((RIG / campaign).glob("*.h5"))
 
 
+@contextmanager
+def truth_reads():
+    """The truth sidecars (*.truth.json) opened while inside, through open, io.open or pathlib."""
+    seen, real = [], builtins.open
+
+    def guarded(file, *args, **kwargs):
+        if str(file).endswith(".truth.json"):
+            seen.append(str(file))
+        return real(file, *args, **kwargs)
+
+    with mock.patch("builtins.open", guarded), mock.patch("io.open", guarded):
+        yield seen
+
+
 @pytest.fixture(scope="module")
 def diagnosed(tmp_path_factory, config_path):
     """Run `his diagnose` once per campaign (in-process) and keep the summaries."""
@@ -36,14 +53,15 @@ def diagnosed(tmp_path_factory, config_path):
         key = name or campaign
         if key not in out:
             d = base / key
-            code = main(
-                ["diagnose", str(config_path), *map(str, files or recordings(campaign)), "--no-figures",
-                 "--out", str(d)]
-            )
+            with truth_reads() as seen:
+                code = main(["diagnose", str(config_path), *map(str, files or recordings(campaign)),
+                             "--no-figures", "--out", str(d)])
             assert code == 0
+            run.truth_reads[key] = seen
             out[key] = (json.loads((d / "summary.json").read_text()), d)
         return out[key]
 
+    run.truth_reads = {}
     return run
 
 
@@ -108,15 +126,18 @@ def test_config_out_reproduces_the_augmented_model(diagnosed, config_path):
 
 
 @pytest.mark.slow
-def test_truth_files_are_never_read(diagnosed, tmp_path):
-    files = recordings("valve_nonlinearity")
-    for f in files:
-        shutil.copy(f, tmp_path / f.name)
-    assert not list(tmp_path.glob("*.truth.json"))
-    a, _ = diagnosed("valve_nonlinearity")
-    b, _ = diagnosed("valve_nonlinearity", sorted(tmp_path.glob("*.h5")), name="valve-no-truth")
-    for key in ("outcome", "named_effects", "effects", "epsilon_before", "epsilon_after", "k_v"):
-        assert a[key] == b[key], key
+def test_truth_files_are_never_read(diagnosed):
+    """The valve campaign's recordings sit beside their truth sidecars; its diagnosis opens none of them
+    (and the guard does see a sidecar opened by each route)."""
+    sidecars = sorted((RIG / "valve_nonlinearity").glob("*.truth.json"))
+    assert len(sidecars) == len(recordings("valve_nonlinearity"))
+    with truth_reads() as seen:
+        sidecars[0].read_text()
+        with open(sidecars[0]) as f, io.open(sidecars[0]) as g:  # noqa: UP020 - the io route
+            f.read(), g.read()
+    assert seen == [str(sidecars[0])] * 3
+    diagnosed("valve_nonlinearity")
+    assert diagnosed.truth_reads["valve_nonlinearity"] == []
 
 
 @pytest.mark.slow
