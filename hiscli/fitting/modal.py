@@ -88,25 +88,16 @@ class ModalModel:
             model = halfcar_from_config(cfg, mc, self.data.arrangement, self.data.mean_pressure_Pa,
                                         self.data.source or "modal data")
             res = model.modes(guesses=self._last.get(mc))
-            missing = [m for m in MODES if m not in {x.name for x in res.modes}]
-            if missing:
+            if _lost(res):
                 res = model.modes()
             self._last[mc] = res
             out[mc] = res
         return out
 
 
-def _has(modes, name: str) -> bool:
-    try:
-        modes[name]
-    except KeyError:
-        return False
-    return True
-
-
 def _lost(modes) -> list[str]:
     """The fitted modes (bounce, roll) that a model's modes lack."""
-    return [m for m in MODES if not _has(modes, m)]
+    return [m for m in MODES if m not in modes]
 
 
 def modal_residuals(data: ModalData, modes: dict[int, object], targets: Sequence[str]) -> np.ndarray:
@@ -117,7 +108,7 @@ def modal_residuals(data: ModalData, modes: dict[int, object], targets: Sequence
     for mc in data.mass_configs():
         for mode in MODES:
             row = data.get(mc, mode)
-            if not _has(modes[mc], mode):
+            if mode not in modes[mc]:
                 r.extend([np.nan] * len({"omega_n", "zeta"} & set(targets)))
                 continue
             m = modes[mc][mode]
@@ -163,7 +154,8 @@ def fit_modal(cfg: RigConfig, data: ModalData, params: Sequence[Param],
 
     def residual(values):
         modes = mm.modes(values)
-        at_start.update({} if at_start else modes)
+        if not at_start:
+            at_start.update(modes)
         return modal_residuals(data, modes, targets)
 
     sigma_known = data.has_spread()

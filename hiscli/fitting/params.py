@@ -253,12 +253,10 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
         return np.asarray(residual(dict(zip(names, x * scale, strict=True))), dtype=float)
 
     if floor_step:
-        f = _Differenced(fun, diff_step, hi / scale)
-        res = least_squares(f, x0, jac=f.jac, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
-                            max_nfev=max_nfev)
-    else:
-        res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
-                            diff_step=diff_step, max_nfev=max_nfev)
+        fun = _Differenced(fun, diff_step, hi / scale)
+    jacobian = {"jac": fun.jac} if floor_step else {"diff_step": diff_step}
+    res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
+                        max_nfev=max_nfev, **jacobian)
     values = res.x * scale
     Js = res.jac  # d r / d x in the scaled variables x = θ / scale (columns comparable)
     m, n = Js.shape

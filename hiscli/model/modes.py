@@ -69,6 +69,9 @@ class ModalResult:
                 return m
         raise KeyError(name)
 
+    def __contains__(self, name: str) -> bool:
+        return any(m.name == name for m in self.modes)
+
     def table(self) -> pd.DataFrame:
         import pandas as pd
 
