@@ -18,7 +18,7 @@ OMEGA = hz_to_rad(np.arange(0.5, 20.01, 0.25))
 
 @pytest.mark.parametrize("n", [1.0, 1.4])
 def test_gas_law_df_is_the_first_fourier_coefficient(n):
-    for eps in (0.01, 0.1, 0.3):
+    for eps in (0.01, 0.1, 0.3, 0.6, 0.9):  # the closed form ₂F₁ up to EPS_MAX
         p1 = quad(lambda phi, e=eps: (1 - e * np.sin(phi)) ** (-n) * np.sin(phi), 0, 2 * np.pi)[0] / np.pi
         assert gas_law_df(np.array([eps]), n)[0] == pytest.approx(p1 / (n * eps), rel=1e-10)
     # small-swing expansion 1 + (n+1)(n+2)ε²/8

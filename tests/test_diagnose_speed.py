@@ -96,7 +96,7 @@ def test_symmetric_period_sums_equal_the_full_period_means():
     u = (om * X / FRICTION_VELOCITY)[..., None] * np.sin(phi)
     full = 2 * 3.0 * np.mean(np.tanh(u) * np.sin(phi), axis=-1) / (om * X)
     np.testing.assert_allclose(coulomb_df(3.0, om, X), full, rtol=1e-13)
-    phi = np.linspace(0.0, 2 * np.pi, 128, endpoint=False)
+    phi = np.linspace(0.0, 2 * np.pi, 128, endpoint=False)  # the gas law's closed form, ₂F₁, against it
     eps = np.logspace(-4, np.log10(0.9), 50)
     for n in (1.0, 1.4, 1.67):
         full = 2 * np.mean((1 - eps[:, None] * np.sin(phi)) ** (-n) * np.sin(phi), axis=-1) / (n * eps)
