@@ -24,8 +24,13 @@ MAX_PRESSURE = 1e8  # Pa gauge (1000 bar): the highest pressure a config or a re
 
 @lru_cache(maxsize=1)
 def ureg() -> pint.UnitRegistry:
-    reg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
-    return reg
+    """pint's registry, its parsed definitions cached in the user's cache folder (pint's `:auto:`, e.g.
+    ~/.cache/pint): about 0.05 s instead of 0.4 s at every start of `his`.  Where that folder cannot be
+    used (read-only, or a file another process is still writing), the definitions are parsed afresh."""
+    try:
+        return pint.UnitRegistry(autoconvert_offset_to_baseunit=True, cache_folder=":auto:")
+    except Exception:  # noqa: BLE001 - any failure of the cache: the same registry, uncached
+        return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
 
 
 # dimension name -> SI unit string used to check and convert

@@ -48,6 +48,40 @@ def test_plain_numerals_still_read(text, dimension, si):
     assert parse_quantity(text, dimension) == pytest.approx(si, rel=1e-12)
 
 
+def test_the_cached_unit_registry_is_a_fresh_one_and_an_unusable_cache_falls_back(tmp_path, monkeypatch):
+    """pint's registry from its disk cache converts as one parsed afresh (g is the gram, not g₀); with the
+    cache folder a file (cannot be made a folder) the registry is still built, uncached."""
+    import pint
+
+    from hiscli import units
+
+    fresh = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    cases = ["1 g", "1 bar", "1 degC", "1 mile/hour", "2.665e9 Pa*s/m^3", "1 lbf", "3 psi", "1 mm^3"]
+    for cache in (tmp_path / "cache", tmp_path / "cache"):  # parsed and saved, then loaded
+        reg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True, cache_folder=cache)
+        for q in cases:
+            assert reg(q).to_base_units().magnitude == fresh(q).to_base_units().magnitude, q
+        assert str(reg("1 g").to_base_units().units) == "kilogram"
+    assert any(cache.glob("*.pickle"))
+    (tmp_path / "file").write_text("not a folder")
+    refusing = _refusing(pint.UnitRegistry.__init__, tmp_path / "file")
+    monkeypatch.setattr(pint.UnitRegistry, "__init__", refusing)
+    units.ureg.cache_clear()
+    try:
+        assert units.ureg()("1 g").to("kg").magnitude == 1e-3
+    finally:
+        units.ureg.cache_clear()
+
+
+def _refusing(init, folder):
+    """UnitRegistry.__init__ with pint's ':auto:' cache folder replaced by `folder`."""
+    def patched(self, *args, cache_folder=None, **kw):
+        if cache_folder == ":auto:":
+            cache_folder = folder / "pint"  # below a file: mkdir fails
+        return init(self, *args, cache_folder=cache_folder, **kw)
+    return patched
+
+
 @pytest.mark.parametrize("value", ['"30,1 mm"', '"1,000 bar"', "2.665e9,"])
 def test_decimal_comma_in_set_exits_2_saying_so(run_his, tmp_path, config_path, value):
     key = {"m": "hydraulics.cylinder.bore", "r": "hydraulics.mean_pressure", ",": "hydraulics.components."
