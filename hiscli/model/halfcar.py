@@ -253,7 +253,9 @@ class HalfCar:
     def _with_scales(self, valve: _ValveScales, gas: _GasScales) -> HalfCar:
         if self.hyd is None:
             return self
-        hyd = replace(self.hyd, valve_scale=dict(valve.values), gas_scale=dict(gas.values))
+        # linear valves carry no scale: their branches are the cached linear ones (`_unit_branch`)
+        hyd = replace(self.hyd, valve_scale=dict(valve.values) if valve.active else {},
+                      gas_scale=dict(gas.values))
         return replace(self, hyd=hyd)
 
     def modes(self, **kw: Any) -> ModalResult:

@@ -107,6 +107,27 @@ def _branch_parts(fluid: FluidProps, s_key: bytes, specs: tuple, volume: float, 
     return tuple(parts), tuple(valves)
 
 
+@lru_cache(maxsize=512)
+def _unit_branch(fluid: FluidProps, s_key: bytes, specs: tuple, volume: float, model: str, segments: int,
+                 friction: str | None) -> np.ndarray:
+    """The whole branch with its valves linear (scale 1): T = P_m V(k_m) ··· P_1 V(k_1) P_0, read-only and
+    cached (a model without valve describing functions recomputes nothing while it iterates)."""
+    parts, valves = _branch_parts(fluid, s_key, specs, volume, model, segments, friction)
+    X = _with_valves(parts, valves, 1.0, len(s_key) // np.dtype(complex).itemsize)
+    X.setflags(write=False)
+    return X
+
+
+def _with_valves(parts: tuple, valves: tuple, scale, n: int) -> np.ndarray:
+    """P_m V(k_m·scale) ··· P_1 V(k_1·scale) P_0 (a copy of P_0 when there is no valve)."""
+    X = parts[0]
+    for k, P in zip(valves, parts[1:], strict=True):
+        X = _after_valve(X, np.broadcast_to(np.asarray(k * scale, dtype=complex), (n,)))
+        if P is not None:
+            X = _mul2(P, X)
+    return X if valves else X.copy()
+
+
 def _after_valve(X: np.ndarray, k: np.ndarray) -> np.ndarray:
     """V(k) X for a series valve V(k) = [[1, −k], [0, 1]], written out."""
     out = X.copy()
@@ -145,16 +166,15 @@ class HydraulicSystem:
                      self.segments, self.line_friction)
 
     def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
-        """The branch's transfer from its cached constant parts and the valves at their scales."""
+        """The branch's transfer from its cached constant parts and the valves at their scales (without a
+        scale, the cached linear branch on an axis worth caching)."""
         s = np.ascontiguousarray(medium.s, dtype=complex)
+        name, scale = f"branch {circuit}.{side}", self.valve_scale.get(f"{circuit}.{side}")
+        if scale is None and s.size >= 16:
+            return TwoPort(_unit_branch(self.fluid, s.tobytes(), specs, float(self.chamber_volumes[chamber]),
+                                        self.line_model, self.segments, self.line_friction), name)
         parts, valves = self._parts(s, specs, chamber)
-        scale = self.valve_scale.get(f"{circuit}.{side}", 1.0)
-        X = parts[0]
-        for k, P in zip(valves, parts[1:], strict=True):
-            X = _after_valve(X, np.broadcast_to(np.asarray(k * scale, dtype=complex), (medium.n,)))
-            if P is not None:
-                X = _mul2(P, X)
-        return TwoPort(X if valves else X.copy(), f"branch {circuit}.{side}")
+        return TwoPort(_with_valves(parts, valves, 1.0 if scale is None else scale, medium.n), name)
 
     def circuit_transfer(self, s: np.ndarray, circuit: str) -> TwoPort:
         """End-to-end transfer matrix of one circuit, chamber a (left) → chamber b (right)."""
