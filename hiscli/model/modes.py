@@ -94,22 +94,27 @@ def _energy_shares(model, v: np.ndarray) -> np.ndarray:
     return e / e.sum()
 
 
-def frozen_eigs(M: np.ndarray, dynamic_stiffness, omega0: float) -> np.ndarray:
-    """Eigenvalues (Im > 0) of the quadratic problem s²M + sC_eq + K_eq with the hydraulics of
-    `dynamic_stiffness` (B(s), any size) frozen at ω0: K_eq = Re B(jω0) + ω0²M, C_eq = Im B(jω0)/ω0."""
+def frozen_eigs(M: np.ndarray, dynamic_stiffness, omegas: np.ndarray) -> list[np.ndarray]:
+    """At each trial ω0 of `omegas` (one evaluation of B(s) for all), the eigenvalues (Im > 0, by |λ|) of the
+    quadratic problem s²M + sC_eq + K_eq with the hydraulics of `dynamic_stiffness` (B(s), any size) frozen
+    at ω0: K_eq = Re B(jω0) + ω0²M, C_eq = Im B(jω0)/ω0."""
+    w = np.asarray(omegas, dtype=float).reshape(-1, 1, 1)
     n = M.shape[0]
-    B0 = dynamic_stiffness(np.array([1j * omega0]))[0]
-    K_eq = B0.real + omega0**2 * M
-    C_eq = B0.imag / omega0
+    B0 = dynamic_stiffness(1j * w.reshape(-1))
     Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K_eq, -Minv @ C_eq]])
-    lam = np.linalg.eigvals(A)
-    lam = lam[lam.imag > 1e-9]
-    return lam[np.argsort(np.abs(lam))]
+    A = np.zeros((w.shape[0], 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -Minv @ (B0.real + w**2 * M)
+    A[:, n:, n:] = -Minv @ (B0.imag / w)
+    out = []
+    for lam in np.linalg.eigvals(A):
+        lam = lam[lam.imag > 1e-9]
+        out.append(lam[np.argsort(np.abs(lam))])
+    return out
 
 
-def _seed_eigs(model, omega0: float) -> np.ndarray:
-    return frozen_eigs(model.mech.M, model.dynamic_stiffness, omega0)
+def _seed_eigs(model, omegas: np.ndarray) -> list[np.ndarray]:
+    return frozen_eigs(model.mech.M, model.dynamic_stiffness, omegas)
 
 
 def newton_root(dynamic_stiffness, s0: complex, tol: float = 1e-12, maxit: int = 60,
@@ -180,26 +185,30 @@ def _newton_many(model, starts, tol: float = 1e-12, maxit: int = 60) -> list[tup
 def root_seeds(M: np.ndarray, K: np.ndarray, frozen_eigs, seed_iterations: int = 8
                ) -> tuple[list[complex], float]:
     """Starting points for Newton on det B(s) = 0, and the cap 10× the highest mechanical frequency
-    (structural modes only, not line resonances).  `frozen_eigs(ω)` gives the eigenvalues of the model
-    with its hydraulics frozen at ω.  Each seed: a trial frequency ω0 (the mechanical ones and those of the
-    model frozen at 1 rad/s), then the fixed point ω0 ← |s| on the nearest eigenvalue; and, as a fallback,
-    every frozen eigenvalue at each mechanical frequency."""
+    (structural modes only, not line resonances).  `frozen_eigs(ω)` gives, for an array of trial
+    frequencies, the eigenvalues of the model with its hydraulics frozen at each.  Each seed: a trial
+    frequency ω0 (the mechanical ones and those of the model frozen at 1 rad/s), then the fixed point
+    ω0 ← |s| on the nearest eigenvalue (all seeds' iterations in one evaluation each); and, as a
+    fallback, every frozen eigenvalue at each mechanical frequency."""
     w_mech = np.sqrt(np.abs(np.linalg.eigvals(np.linalg.solve(M, K))))
-    seeds: list[complex] = []
-    for w0 in np.concatenate([w_mech, np.abs(frozen_eigs(1.0))]):
-        w, lam = float(w0), None
-        for _ in range(seed_iterations):
-            eig = frozen_eigs(w)
+    w = np.concatenate([w_mech, np.abs(frozen_eigs(np.array([1.0]))[0])])
+    lam: list = [None] * w.size
+    active = list(range(w.size))
+    for _ in range(seed_iterations):
+        if not active:
+            break
+        still = []
+        for k, eig in zip(active, frozen_eigs(w[active]), strict=True):
             if eig.size == 0:
-                break
-            lam = eig[np.argmin(np.abs(np.abs(eig) - w))]
-            if abs(abs(lam) - w) < 1e-8 * w:
-                break
-            w = abs(lam)
-        if lam is not None:
-            seeds.append(lam)
-    for w0 in w_mech:
-        seeds.extend(frozen_eigs(float(w0)))
+                continue
+            lam[k] = eig[np.argmin(np.abs(np.abs(eig) - w[k]))]
+            if abs(abs(lam[k]) - w[k]) >= 1e-8 * w[k]:
+                w[k] = abs(lam[k])
+                still.append(k)
+        active = still
+    seeds = [x for x in lam if x is not None]
+    for eig in frozen_eigs(w_mech):
+        seeds.extend(eig)
     return seeds, 10.0 * float(w_mech.max())
 
 
@@ -215,8 +224,7 @@ def solve_modes(model: HalfCar, seed_iterations: int = 8, guesses: ModalResult |
             return warm
     seeds, w_cap = root_seeds(model.mech.M, model.mech.K, lambda w: _seed_eigs(model, w), seed_iterations)
     roots: list[tuple[complex, int]] = []
-    for lam in seeds:
-        s, its, ok = _newton(model, lam)
+    for s, its, ok in _newton_many(model, seeds):
         if (ok and s.imag > 0 and abs(s) < w_cap
                 and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots)):
             roots.append((s, its))

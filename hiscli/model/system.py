@@ -107,6 +107,12 @@ def _branch_parts(fluid: FluidProps, s_key: bytes, specs: tuple, volume: float, 
     return tuple(parts), tuple(valves)
 
 
+def _recurs(s: np.ndarray) -> bool:
+    """Worth caching: a frequency axis jω of some length, which a model's iterations and fits revisit (a
+    modal search's trial s, complex and few, never recur)."""
+    return s.size >= 16 and not s.real.any()
+
+
 @lru_cache(maxsize=512)
 def _unit_branch(fluid: FluidProps, s_key: bytes, specs: tuple, volume: float, model: str, segments: int,
                  friction: str | None) -> np.ndarray:
@@ -160,8 +166,7 @@ class HydraulicSystem:
         return ARRANGEMENTS[self.arrangement][circuit]
 
     def _parts(self, s: np.ndarray, specs: tuple, chamber: int) -> tuple[tuple, tuple]:
-        # a few points (a modal search's trial s) are not worth caching: they do not recur
-        build = _branch_parts if s.size >= 16 else _branch_parts.__wrapped__
+        build = _branch_parts if _recurs(s) else _branch_parts.__wrapped__
         return build(self.fluid, s.tobytes(), specs, float(self.chamber_volumes[chamber]), self.line_model,
                      self.segments, self.line_friction)
 
@@ -170,7 +175,7 @@ class HydraulicSystem:
         scale, the cached linear branch on an axis worth caching)."""
         s = np.ascontiguousarray(medium.s, dtype=complex)
         name, scale = f"branch {circuit}.{side}", self.valve_scale.get(f"{circuit}.{side}")
-        if scale is None and s.size >= 16:
+        if scale is None and _recurs(s):
             return TwoPort(_unit_branch(self.fluid, s.tobytes(), specs, float(self.chamber_volumes[chamber]),
                                         self.line_model, self.segments, self.line_friction), name)
         parts, valves = self._parts(s, specs, chamber)

@@ -116,8 +116,8 @@ def energy_shares(v: Vehicle, shape: np.ndarray) -> tuple[tuple[str, ...], np.nd
 
 
 # --- roots -----------------------------------------------------------------------------------------
-def _seed_eigs(v: Vehicle, omega0: float) -> np.ndarray:
-    return frozen_eigs(v.M, v.dynamic_stiffness, omega0)
+def _seed_eigs(v: Vehicle, omegas: np.ndarray) -> list[np.ndarray]:
+    return frozen_eigs(v.M, v.dynamic_stiffness, omegas)
 
 
 def _newton(v: Vehicle, s0: complex, known: tuple[complex, ...] = ()) -> tuple[complex, int, bool]:
