@@ -76,10 +76,9 @@ import pandas as pd
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
-from scipy.stats import chi2
-from scipy.stats import f as f_dist
 from threadpoolctl import threadpool_limits
 
+from hiscli.distributions import chi2_isf, f_isf
 from hiscli.errors import InputError
 from hiscli.io.types import MIN_DECAY_S, Recording
 from hiscli.units import rad_to_hz
@@ -495,7 +494,7 @@ def _nls(y: np.ndarray, fs: float, poles0: np.ndarray) -> _Fit:
 @lru_cache(maxsize=4096)
 def _f_bounds(d1: int, d2: int, alpha: float) -> tuple[float, float]:
     """The two-sided acceptance interval of F(d1, d2) at `alpha` (cached: the same windows recur)."""
-    return float(f_dist.isf(1 - alpha / 2, d1, d2)), float(f_dist.isf(alpha / 2, d1, d2))
+    return float(f_isf(1 - alpha / 2, d1, d2)), float(f_isf(alpha / 2, d1, d2))
 
 
 def _noise_is_steady(resid: np.ndarray, alpha: float = 0.01) -> bool:
@@ -737,7 +736,7 @@ def _start_tests(fs: float, n_test: int) -> tuple[int, int, float, float]:
     per degree of freedom at tail probability 1e-5, over `n_test` channels."""
     nb = max(8, int(round(0.04 * fs)))
     ns = 3
-    return nb, ns, chi2.isf(1e-5, nb * n_test) / (nb * n_test), chi2.isf(1e-5, ns * n_test) / (ns * n_test)
+    return nb, ns, chi2_isf(1e-5, nb * n_test) / (nb * n_test), chi2_isf(1e-5, ns * n_test) / (ns * n_test)
 
 
 def _check_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, i0: int, i_e: int,

@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+
+from hiscli.distributions import t_sf
 
 BANDS_HZ = ((0.0, 3.0), (3.0, 8.0), (8.0, 15.0), (15.0, 20.0))
 CHANNELS = ("wheel_right", "bounce", "roll")
@@ -124,6 +125,19 @@ def distortion(processed: Sequence, labels: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def linear_trend(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope b of y = a + b x and the two-sided p of b = 0 (as `scipy.stats.linregress`):
+    t = b / se(b), se(b)² = Σ(y − a − b x)² / ((n − 2) Σ(x − x̄)²), p = 2 P(t_{n−2} > |t|)."""
+    dx, dy = x - x.mean(), y - y.mean()
+    sxx = float(dx @ dx)
+    if sxx == 0.0:
+        return float("nan"), float("nan")
+    b = float(dx @ dy) / sxx
+    dof = len(x) - 2
+    se = np.sqrt(float(np.sum((dy - b * dx) ** 2)) / dof / sxx)
+    return b, (float(2.0 * t_sf(abs(b) / se, dof)) if se > 0 else 0.0)
+
+
 def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFrame:
     """Per recording and mode: the slope of ζ against ln(amplitude) over the pushes, with its p-value."""
     rows = []
@@ -133,15 +147,15 @@ def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFram
             sel = z[z["mode"] == mode]
             if len(sel) < 4:
                 continue
-            fit = stats.linregress(np.log(sel.amplitude.to_numpy()), sel.zeta.to_numpy())
+            slope, p = linear_trend(np.log(sel.amplitude.to_numpy()), sel.zeta.to_numpy())
             rows.append(
                 {
                     "recording": lab,
                     "mode": mode,
                     "n": len(sel),
                     "zeta_mean": float(sel.zeta.mean()),
-                    "dzeta_dlnA": float(fit.slope),
-                    "p_value": float(fit.pvalue),
+                    "dzeta_dlnA": slope,
+                    "p_value": p,
                 }
             )
     return pd.DataFrame(rows)

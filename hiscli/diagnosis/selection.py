@@ -42,10 +42,10 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.stats import chi2 as chi2_dist
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import with_effects
+from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
@@ -188,7 +188,7 @@ def c_hat(chi2: float, n: int, k: int) -> float:
 
 def boundary_p(lrt: float, k: int) -> float:
     """p of Λ under ½χ²_{k−1} + ½χ²_k (one parameter on its boundary)."""
-    return float(0.5 * chi2_dist.sf(lrt, k) + 0.5 * (chi2_dist.sf(lrt, k - 1) if k > 1 else float(lrt <= 0)))
+    return float(0.5 * chi2_sf(lrt, k) + 0.5 * (chi2_sf(lrt, k - 1) if k > 1 else float(lrt <= 0)))
 
 
 def _failed(name: str, effect: str, state: ModelState, chi_tr: float, chi_te: float, step: int,
@@ -565,7 +565,7 @@ class Selector:
 
     def above_noise(self, chi_te: float) -> bool:
         """After a name: is the held-out χ² still significantly above the noise (χ² with n_test dof)?"""
-        return bool(chi2_dist.sf(chi_te, max(self.n_test, 1)) < ALPHA)
+        return bool(chi2_sf(chi_te, max(self.n_test, 1)) < ALPHA)
 
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:

@@ -37,10 +37,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq, minimize_scalar, nnls
-from scipy.stats import norm
-from scipy.stats import t as student_t
 
 from hiscli.analysis.frf import CHANNELS, FRFData, load_frf
+from hiscli.distributions import norm_ppf, t_ppf
 from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, get_param, kv_verdict, least_squares_fit, with_params
 from hiscli.model import Transmissibility, halfcar_from_config
@@ -286,7 +285,7 @@ def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: 
     red = chi2 / dof
     widen = max(1.0, red) if given else 1.0  # σ from the residuals makes χ²_ν ≈ 1 by construction
     se = np.sqrt(num / den**2 * widen) if den > 0 else np.inf
-    q = norm.ppf(0.5 + level / 2) if given else student_t.ppf(0.5 + level / 2, dof)
+    q = norm_ppf(0.5 + level / 2) if given else t_ppf(0.5 + level / 2, dof)
     if given:
         method = f"sigma from data (reduced chi2 = {red:.3g})"
     else:

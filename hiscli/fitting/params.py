@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from hiscli.config.schema import RigConfig
+from hiscli.distributions import t_ppf
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -277,15 +278,13 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
         stderr = np.full(n, np.nan)
         corr = np.full((n, n), np.nan)
         warnings.append("uncertainties could not be estimated (singular Jacobian)")
-    from scipy.stats import t as student_t
-
     red = float(np.sum(res.fun**2)) / (m - n) if m > n else float("nan")
     if sigma_known:
         method = f"sigma from data (reduced chi2 = {red:.3g}" + (", widened)" if widen and red > 1 else ")")
         q = 1.959963984540054
     elif m > n:
         method = f"residual scale (reduced chi2 = {red:.3g}, Student t on {m - n} dof)"
-        q = float(student_t.ppf(0.975, m - n))
+        q = float(t_ppf(0.975, m - n))
     else:
         method = "not determined: no σ and no spare degrees of freedom"
         stderr = np.full(n, np.nan)
