@@ -43,6 +43,7 @@ from hiscli.rig.experiments import (
     ramped_sine,
     simulate_free_decay,
 )
+from hiscli.rig.integrate import GridDrive
 from hiscli.rig.stepping import plan_steps
 
 FORMAT_SUFFIX = {"csv": ".csv", "tdms": ".tdms", "uff": ".uff", "mdf": ".mf4"}
@@ -111,23 +112,19 @@ def daq_free_decay(cfg: RigConfig, mass_config: int, *, seed: int = 0, fs: float
 
 # ---------------------------------------------------------------------------------------- stepped sine
 def up_dwell_down(amplitude: float, omega: np.ndarray, t_ramp: np.ndarray, t_end: np.ndarray):
-    """u(t) = [y, ẏ, ÿ] (steps, 3) of y = X R(t) sin ωt (module docstring); last value cached."""
+    """table(t (m,)) -> u (m, steps, 3): [y, ẏ, ÿ] of y = X R(t) sin ωt (module docstring), for `GridDrive`."""
     X = float(amplitude)
-    cache: dict = {}
 
-    def u(t: float) -> np.ndarray:
-        if cache.get("t") == t:
-            return cache["u"]
+    def table(t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float)[:, None]
         r1, d1, dd1 = _ramp(t / t_ramp)
         r2, d2, dd2 = _ramp((t - t_end) / t_ramp)
         R = r1 * (1.0 - r2)
         Rd = (d1 * (1.0 - r2) - r1 * d2) / t_ramp
         Rdd = (dd1 * (1.0 - r2) - 2.0 * d1 * d2 - r1 * dd2) / t_ramp**2
-        out = ramped_sine(X, omega, t, R, Rd, Rdd)
-        cache["t"], cache["u"] = t, out
-        return out
+        return ramped_sine(X, omega, t, R, Rd, Rdd)
 
-    return u
+    return table
 
 
 def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
@@ -168,7 +165,7 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
     plan = plan_steps(system, fs, float(omega.max()), cb)  # as simulate_stepped_sine steps
     k = plan.substeps
     dt = 1.0 / (fs * k)
-    drive = up_dwell_down(amplitude, omega, t_ramp, n_end / fs)
+    drive = GridDrive(up_dwell_down(amplitude, omega, t_ramp, n_end / fs), 0.0, dt / 2.0)
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
 
     def observe(t, x, dx):
