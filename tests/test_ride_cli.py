@@ -17,16 +17,22 @@ METRICS = ["bounce_acc_weighted", "roll_acc_weighted", "pitch_acc_weighted", "bo
            "travel_fl", "travel_fr", "travel_rl", "travel_rr"]
 
 
-def _ride(run_his, out, *args, car=CAR, points="801"):
-    code, stdout, err = run_his("ride", car, "--speed", "20 m/s", "--points", points, "--out", out, *args)
+def _ride(run_his, out, *args, car=CAR, points="801", figures=False):
+    """`his ride` at 20 m/s; the figures only where a test looks at them (they cost most of a run)."""
+    flag = () if figures else ("--no-figures",)
+    code, stdout, err = run_his("ride", car, "--speed", "20 m/s", "--points", points, "--out", out, *flag,
+                                *args)
     assert code == 0, err
+    written = {p.name for p in out.iterdir()}
+    assert ({"psd.png", "psd.pdf"} <= written) == figures
+    assert {"ride.csv", "ride.md", "psd_his.csv", "psd_conventional.csv", "summary.json"} <= written
     return pd.read_csv(out / "ride.csv").set_index("metric"), stdout
 
 
 @pytest.mark.parametrize("car", CARS)
 def test_ride_prints_and_writes_with_and_without_his(run_his, tmp_path, car):
     out = tmp_path / "r"
-    table, stdout = _ride(run_his, out, "--road", "C", car=car)
+    table, stdout = _ride(run_his, out, "--road", "C", car=car, figures=True)
     assert list(table.index) == METRICS
     assert list(table.columns) == ["unit", "weighting", "rms_his", "rms_conventional", "change_pct"]
     assert table.loc["bounce_acc_weighted", "weighting"] == "W_k"

@@ -44,7 +44,7 @@ def _time_domain(cfg, with_his: bool, coherent: bool = False) -> dict[str, float
 def test_ride_against_time_domain(car, tmp_path):
     out = tmp_path / "ride"
     assert main([ "ride", car, "--road", "C", "--speed", f"{SPEED} m/s", "--set", "line_model=rl",
-                 "--out", str(out)]) == 0
+                 "--no-figures", "--out", str(out)]) == 0
     table = pd.read_csv(out / "ride.csv").set_index("metric")
     cfg = load_vehicle_config(car, ["line_model=rl"])
     for with_his, column in ((True, "rms_his"), (False, "rms_conventional")):
@@ -64,7 +64,7 @@ def test_ride_against_time_domain_isotropic_tracks(tmp_path):
     car = CARS[1]
     out = tmp_path / "ride"
     assert main(["ride", car, "--road", "C", "--speed", f"{SPEED} m/s", "--set", "line_model=rl",
-                 "--coherence", "isotropic", "--out", str(out)]) == 0
+                 "--coherence", "isotropic", "--no-figures", "--out", str(out)]) == 0
     table = pd.read_csv(out / "ride.csv").set_index("metric")
     td = _time_domain(load_vehicle_config(car, ["line_model=rl"]), True, coherent=True)
     for metric, fd in table.rms_his.items():

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from hiscli.cli.common import echo, out_option, output_folder, set_option
+from hiscli.cli.common import echo, figures_option, out_option, output_folder, set_option
 from hiscli.errors import InputError
 from hiscli.model.results import RideResult
 from hiscli.model.road import CLASSES, COHERENCE, Road
@@ -31,14 +31,16 @@ MAX_SPEED = 150.0  # m/s: beyond any road vehicle
 @click.option("--points", type=click.IntRange(101, 200_001), default=2001, show_default=True,
               help="Frequency points over the road's band (log-spaced).")
 @set_option
+@figures_option
 @out_option("ride")
-def command(config, road_class, gd, waviness, speed, coherence, points, overrides, out, force):
+def command(config, road_class, gd, waviness, speed, coherence, points, overrides, figures, out, force):
     """RMS body accelerations (ISO 2631-1 weighted and not), dynamic tyre load over static load and
     suspension travel of a vehicle on an ISO 8608 road, with its HIS and without (the conventional car).
 
     CONFIG is a vehicle topology config (configs/vehicles/*.yaml).  The rear wheels see the front wheels'
     profile after the wheelbase delay.  Writes ride.csv/.md (RMS side by side), psd_his.csv and
-    psd_conventional.csv (response PSDs, one-sided per Hz), psd.png/.pdf and summary.json.
+    psd_conventional.csv (response PSDs, one-sided per Hz), psd.png/.pdf (unless --no-figures) and
+    summary.json.
 
     \b
     Examples:
@@ -74,7 +76,8 @@ def command(config, road_class, gd, waviness, speed, coherence, points, override
         write_table(table, tmp / "ride", formats=("csv", "md"), caption=caption)
         result.his.psd_table().to_csv(tmp / "psd_his.csv", index=False)
         result.conventional.psd_table().to_csv(tmp / "psd_conventional.csv", index=False)
-        _save_figure(result, tmp / "psd", f"{Path(config).stem}: {road.label or 'road'}, {v:g} m/s")
+        if figures:
+            _save_figure(result, tmp / "psd", f"{Path(config).stem}: {road.label or 'road'}, {v:g} m/s")
         RideResult(road=road.as_dict(), speed_m_s=v, band_Hz=list(road.temporal_band(v)),
                    weightings={"bounce": "W_k", "roll": "W_e", "pitch": "W_e"},
                    stations=list(vehicle.stations), static_tyre_load_N=vehicle.static_tyre_load.tolist(),

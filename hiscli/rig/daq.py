@@ -112,7 +112,8 @@ def daq_free_decay(cfg: RigConfig, mass_config: int, *, seed: int = 0, fs: float
 
 # ---------------------------------------------------------------------------------------- stepped sine
 def up_dwell_down(amplitude: float, omega: np.ndarray, t_ramp: np.ndarray, t_end: np.ndarray):
-    """table(t (m,)) -> u (m, steps, 3): [y, ẏ, ÿ] of y = X R(t) sin ωt (module docstring), for `GridDrive`."""
+    """table(t (m,)) -> u (m, steps, 3): [y, ẏ, ÿ] of y = X R(t) sin ωt (module docstring), for
+    `GridDrive`."""
     X = float(amplitude)
 
     def table(t: np.ndarray) -> np.ndarray:
