@@ -283,7 +283,7 @@ def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path
     study = grid_study(tmp_path, n, 20, chunk=10)
     total = 20 * n
     out = tmp_path / "o"
-    proc = subprocess.Popen([str(HIS), "study", str(study), *engine, "--out", str(out)],
+    proc = subprocess.Popen([str(HIS), "study", str(study), *engine, "--no-figures", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.time() + 120
@@ -300,12 +300,13 @@ def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path
     assert not out.exists()  # the output folder appears whole at the end, or not at all
     had = _store_points(work_folder(out))
     assert 60 <= had < total
-    code, _, err = run_his("study", study, *engine, "--out", out)
+    code, _, err = run_his("study", study, *engine, "--no-figures", "--out", out)
     assert code == 0, err
     s = json.loads((out / "summary.json").read_text())
+    assert s["figures"] == {} and not list(out.glob("*.png"))  # --no-figures: the table, no figures
     assert s["cached"] == had and s["computed"] == total - had and s["failed"] == 0
     assert not work_folder(out).exists()
-    code, _, err = run_his("study", study, "--serial", "--out", tmp_path / "whole")
+    code, _, err = run_his("study", study, "--serial", "--no-figures", "--out", tmp_path / "whole")
     assert code == 0, err
     pd.testing.assert_frame_equal(pd.read_parquet(out / "table.parquet"),
                                   pd.read_parquet(tmp_path / "whole" / "table.parquet"), check_exact=True)

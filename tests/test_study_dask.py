@@ -65,7 +65,7 @@ def test_scheduler_serial_and_local_cluster_give_the_same_table(run_his, tmp_pat
             "serial": ["--serial"], "local": ["--workers", "2"]}
     tables = {}
     for name, args in runs.items():
-        code, out, err = run_his("study", study, *args, "--out", tmp_path / name)
+        code, out, err = run_his("study", study, *args, "--no-figures", "--out", tmp_path / name)
         assert code == 0, (name, err)
         s = json.loads((tmp_path / name / "summary.json").read_text())
         assert s["points"] == 200 and s["failed"] == 0 and s["computed"] == 200

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from hiscli.cli.common import echo, out_option, progress_bar
+from hiscli.cli.common import echo, figures_option, out_option, progress_bar
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance
 
@@ -20,16 +20,17 @@ from hiscli.report.provenance import provenance
 @click.option("--serial", is_flag=True, help="Run in this process (tests, debugging).")
 @click.option("--workers", type=click.IntRange(1, 1024), default=None,
               help="Worker processes of the local cluster (default: one per core).")
+@figures_option
 @out_option("results/study")
-def command(study_file, scheduler, scheduler_file, serial, workers, out, force):
+def command(study_file, scheduler, scheduler_file, serial, workers, figures, out, force):
     """Run a study: every point of a design through `predict` (modes, peaks, quasi-static stiffness) or
     `campaign` (virtual rig, fit-free, fit-forced, diagnose).
 
     Writes table.parquet and table.csv (one row per point: its values in SI, status, error, results),
-    summary.json (points, failed, table, engine) and figures (a design map of roll f_n and ζ over two
-    grid keys, or histograms for a random design).  Points are cached in .OUT.study/ beside the output
-    folder until the study completes, so a killed study resumes where it stopped.  Runs on a dask
-    LocalCluster unless --serial, --scheduler or --scheduler-file says otherwise.
+    summary.json (points, failed, table, engine) and figures unless --no-figures (a design map of roll
+    f_n and ζ over two grid keys, or histograms for a random design).  Points are cached in .OUT.study/
+    beside the output folder until the study completes, so a killed study resumes where it stopped.  Runs
+    on a dask LocalCluster unless --serial, --scheduler or --scheduler-file says otherwise.
 
     \b
     Examples:
@@ -53,10 +54,10 @@ def command(study_file, scheduler, scheduler_file, serial, workers, out, force):
     with atomic_output(out, force) as tmp:
         table.to_parquet(tmp / "table.parquet", index=False)
         table.to_csv(tmp / "table.csv", index=False)
-        figures = {}
-        for stem, fig in study_figures(table, prep.design, name).items():
+        written = {}
+        for stem, fig in (study_figures(table, prep.design, name) if figures else {}).items():
             save(fig, tmp / stem)
-            figures[stem] = f"{stem}.png"
+            written[stem] = f"{stem}.png"
         failures = table[table.status != "ok"]
         StudyResult(
             study=name, points=int(len(table)), failed=res.failed, table="table.parquet",
@@ -66,7 +67,7 @@ def command(study_file, scheduler, scheduler_file, serial, workers, out, force):
                           chunk=prep.study.chunk),
             setup=prep.setup, statistics=statistics(table) if prep.design.kind != "grid" else None,
             failures=[{"point": int(r.point), "error": r.error} for r in failures.head(100).itertuples()],
-            figures=figures, provenance=provenance(study_file, [prep.config], prep.base),
+            figures=written, provenance=provenance(study_file, [prep.config], prep.base),
         ).write(tmp / "summary.json")
     PointStore(work_folder(out)).remove()  # the study is whole: its point cache has done its job
     echo(f"his study: {name}: {len(table)} points ({res.failed} failed; {res.computed} computed, "
