@@ -59,6 +59,7 @@ AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tel
 MAX_EFFECTS = 3
 SHORTLIST = 3
 PAIRS = 4  # pairs refit jointly when one effect does not close the gap
+FIT_TOL = 1e-6  # a candidate's fit stops when χ² falls by < 1e-6 of itself (≈ 0.0004 on χ² ~ 400: 1 is 1 σ)
 
 
 def is_instrument(c) -> bool:
@@ -347,7 +348,8 @@ class Selector:
         def residual(values):
             return self.residuals(self._state(values, names, base), "train")
 
-        rep = least_squares_fit(residual, params, sigma_known=True, max_nfev=max_nfev, diff_step=1e-3)
+        rep = least_squares_fit(residual, params, sigma_known=True, max_nfev=max_nfev, diff_step=1e-3,
+                                tol=FIT_TOL)
         return self._state(rep.params, names, base), rep
 
     # --- screening -------------------------------------------------------------------------------

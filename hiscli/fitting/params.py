@@ -235,14 +235,15 @@ class _Differenced:
 
 def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params: Sequence[Param],
                       sigma_known: bool = True, max_nfev: int = 200, diff_step: float = 1e-6,
-                      widen: bool = False, floor_step: bool = False) -> FitReport:
+                      widen: bool = False, floor_step: bool = False, tol: float = 1e-8) -> FitReport:
     """Minimise ‖r(θ)‖² within bounds; standard errors from the Jacobian at the optimum.
 
     With `sigma_known` the residuals are already divided by their standard deviations, so
     cov = (JᵀJ)⁻¹ (× max(1, χ²/(m − n)) with `widen`: σ that do not explain the misfit widen the
     interval), and ci95 uses the normal quantile; otherwise cov is scaled by the reduced chi-square
     χ²/(m − n) and ci95 uses Student's t on m − n degrees of freedom.  With `floor_step` the Jacobian's
-    steps are floored at `diff_step` in the scaled variables (`_Differenced`).
+    steps are floored at `diff_step` in the scaled variables (`_Differenced`).  `tol` is scipy's ftol and
+    xtol: the fit stops when an iteration lowers ‖r‖² or moves θ by less than that fraction.
     """
     names = [p.name for p in params]
     scale = np.array([p.scale for p in params], dtype=float)
@@ -257,7 +258,7 @@ def least_squares_fit(residual: Callable[[dict[str, float]], np.ndarray], params
         fun = _Differenced(fun, diff_step, hi / scale)
     jacobian = {"jac": fun.jac} if floor_step else {"diff_step": diff_step}
     res = least_squares(fun, x0, bounds=(lo / scale, hi / scale), method="trf", x_scale="jac",
-                        max_nfev=max_nfev, **jacobian)
+                        max_nfev=max_nfev, ftol=tol, xtol=tol, **jacobian)
     values = res.x * scale
     Js = res.jac  # d r / d x in the scaled variables x = θ / scale (columns comparable)
     m, n = Js.shape
