@@ -186,7 +186,8 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
         a[lo:hi] += rng.standard_normal((n_rec[i], 4)) * sig  # the direct recording's noise of step i
         a[:lo] += irng.standard_normal((lo, 4)) * sig
         a[hi:] += irng.standard_normal((n_len[i] - hi, 4)) * sig
-        y = _drive_y(amplitude, omega[i], t_ramp[i], n_end[i] / fs, tt[: n_len[i]])
+        one = slice(i, i + 1)  # step i's drive alone: y, the first column of its table
+        y = up_dwell_down(amplitude, omega[one], t_ramp[one], n_end[one] / fs)(tt[: n_len[i]])[:, 0, 0]
         drives.append(y + LVDT_NOISE_M * irng.standard_normal(n_len[i]))
         pieces.append(a)
         steps.append({"name": f"{i:03d}", "frequency_Hz": float(fr), "start_s": t0 / fs,
@@ -204,12 +205,6 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
              "integrator": plan.record(dt),
              "valve_loss_coefficient": setup.valve_loss.tolist()}
     return np.arange(len(data)) / fs, chans, steps, truth
-
-
-def _drive_y(X: float, w: float, tr: float, te: float, t: np.ndarray) -> np.ndarray:
-    r1 = _ramp(t / tr)[0]
-    r2 = _ramp((t - te) / tr)[0]
-    return X * r1 * (1.0 - r2) * np.sin(w * t)
 
 
 # ------------------------------------------------------------------------------------------ DAQ units
