@@ -8,7 +8,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-MODULES = ["frf", "fullcar_frf", "rig", "fit_free", "fit_forced", "import_speed", "study_speed",
+MODULES = ["cli_start", "frf", "fullcar_frf", "rig", "fit_free", "fit_forced", "import_speed", "study_speed",
            "uncertainty_speed", "decay_noise"]
 
 

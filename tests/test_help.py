@@ -49,3 +49,17 @@ def test_help_renders_cleanly(run_his, name):
     doc = command.callback.__doc__ if name else cli.help
     for token in {t.strip('",') for t in doc.split() if "/" in t and not t.startswith("-")}:
         assert token in out, f"{name}: {token!r} broken in the help\n{out}"
+
+
+def test_his_help_lists_every_command_without_importing_one():
+    """`his --help` reads WORKFLOW's summaries: no command module (nor pandas, matplotlib) is imported."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from hiscli.cli.main import main; main(['--help']); "
+            "print(sorted(m for m in sys.modules "
+            "if m.startswith('hiscli.cli.') or m in ('pandas', 'matplotlib')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "['hiscli.cli.main']", out
+    for name in WORKFLOW:
+        assert f"  {name}  " in out or f"  {name} " in out, f"{name} not listed\n{out}"

@@ -11,10 +11,20 @@ import click
 from hiscli import __version__
 from hiscli.errors import InputError
 
-# subcommand -> module, in workflow order; each module is imported only when its command runs
-WORKFLOW = {"check-config": "check_config", "predict": "predict", "simulate": "simulate",
-            "import": "import_", "fit-free": "fit_free", "fit-forced": "fit_forced", "diagnose": "diagnose",
-            "report": "report", "study": "study", "ride": "ride"}
+# subcommand -> (module, what it does), in workflow order; a module is imported only when its command runs
+# (or its own --help is asked for), so `his --help` lists the commands without importing any of them
+WORKFLOW = {
+    "check-config": ("check_config", "Validate a rig or vehicle config and print it resolved in SI."),
+    "predict": ("predict", "Modes (ω_n, ζ) and transmissibilities of a setup, or of a vehicle."),
+    "simulate": ("simulate", "A free-decay, stepped-sine or broadband recording from the virtual rig."),
+    "import": ("import_", "Acquisition files (CSV, TDMS, UFF-58, MDF4) into a recording."),
+    "fit-free": ("fit_free", "Free decays: ω_n and ζ of bounce and roll, Theory 1 (k_v), Table 3."),
+    "fit-forced": ("fit_forced", "Transmissibilities and Theory 2 (Eq. 8 best fit of k_v), Table 4."),
+    "diagnose": ("diagnose", "What the model misses: the effect named, the held-out gap before and after."),
+    "report": ("report", "Every output folder under RESULTS_DIR in one HTML page and a Markdown twin."),
+    "study": ("study", "Design maps, Monte Carlo and campaigns over config keys, on Dask."),
+    "ride": ("ride", "Ride on an ISO 8608 road: ISO 2631-1 weighted RMS, with the HIS and without."),
+}
 
 
 def _available(module: str) -> bool:
@@ -24,18 +34,25 @@ def _available(module: str) -> bool:
 
 
 class WorkflowGroup(click.Group):
-    """Lists the subcommands in workflow order and imports each one lazily."""
+    """Lists the subcommands in workflow order and imports each one lazily (click's LazyGroup pattern)."""
 
     def list_commands(self, ctx):
-        return [name for name, mod in WORKFLOW.items() if _available(mod)]
+        return [name for name, (mod, _) in WORKFLOW.items() if _available(mod)]
 
     def get_command(self, ctx, name):
-        mod = WORKFLOW.get(name)
+        mod = WORKFLOW.get(name, (None,))[0]
         if mod is None or not _available(mod):
             return None
         import importlib
 
         return importlib.import_module(f"hiscli.cli.{mod}").command
+
+    def format_commands(self, ctx, formatter):
+        """The command list from WORKFLOW's summaries, importing no command module."""
+        rows = [(name, WORKFLOW[name][1]) for name in self.list_commands(ctx)]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
 
 
 @click.group(cls=WorkflowGroup, context_settings={"help_option_names": ["-h", "--help"]})
