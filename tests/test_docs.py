@@ -181,7 +181,7 @@ def test_nothing_a_user_reads_points_outside_the_repository(run_his):
 
 
 def test_the_contracts_are_copied_verbatim(shared):
-    for name in ("recording-format", "effects", "rig-of-record", "cli-contract"):
+    for name in ("recording-format", "effects", "rig-of-record", "cli-contract", "daq-import"):
         copy = (ROOT / "docs" / "specs" / f"{name}.md").read_text(encoding="utf-8")
         header, body = copy.split("\n\n", 1)
         assert header.startswith("> The project's contract") and "\n" not in header
