@@ -1,0 +1,9 @@
+"""The discrepancy workflow (`his diagnose`): where model and data disagree, which effect is missing.
+
+- `data.py`: the campaign's recordings, the fit and held-out split, the noise weights;
+- `diagnostics.py`: model-free diagnostics (residual map, peaks, homogeneity);
+- `effects.py`, `instruments.py`: the candidate library (effects' candidates, the measurement chain);
+- `selection.py`: the quasi-likelihood selector (`Selector` → a frozen `SelectionResult`);
+- `workflow.py`: `run_diagnosis`, the outcome and the remainder;
+- `results.py`: `DiagnosisResult`, `his diagnose`'s typed result.
+"""
