@@ -196,6 +196,7 @@ class FreeDecayResult:
     n_events: dict[str, int]
     zeta_vs_amplitude: pd.DataFrame
     skipped: list[str] = field(default_factory=list)  # unusable events left out ("<where>: <why>")
+    import_warnings: list[str] = field(default_factory=list)  # the recording's (`his import`'s warnings)
 
     def table(self) -> pd.DataFrame:
         """One row per event and mode."""
@@ -1224,4 +1225,4 @@ def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = Fa
                          "amplitude": f.amplitude[mode], "zeta": m["zeta"], "omega_n": m["omega_n"]})
     zva = pd.DataFrame(rows, columns=["event", "impulse_side", "mode", "amplitude", "zeta", "omega_n"])
     return FreeDecayResult(source=where, events=fits, mean=mean, std=std, n_events=count,
-                           zeta_vs_amplitude=zva, skipped=skipped)
+                           zeta_vs_amplitude=zva, skipped=skipped, import_warnings=rec.import_warnings)

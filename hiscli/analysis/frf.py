@@ -46,6 +46,7 @@ class FRFData:
     processed: object | None = None  # the processing result it came from (None for a CSV)
     sprung_sensor_offset_m: float | None = None  # of the recording (None for a CSV)
     excluded: list[dict] = field(default_factory=list)  # steps left out: step, frequency_Hz, problem
+    import_warnings: list[str] = field(default_factory=list)  # the recording's (`his import`'s warnings)
 
     @property
     def omega(self) -> np.ndarray:
@@ -150,12 +151,15 @@ def frf_from_recording(rec: Recording, where: str, fmax_hz: float = 20.0) -> FRF
     if rec.kind == "broadband":
         from hiscli.analysis.broadband import process_broadband
 
-        return FRFData.from_broadband(rec, process_broadband(rec, where), fmax_hz)
-    if rec.kind == "stepped-sine":
+        data = FRFData.from_broadband(rec, process_broadband(rec, where), fmax_hz)
+    elif rec.kind == "stepped-sine":
         from hiscli.analysis.stepped_sine import process_stepped_sine
 
-        return FRFData.from_stepped_sine(rec, process_stepped_sine(rec, where), fmax_hz)
-    raise InputError(where, f"is a {rec.kind} recording; this command needs stepped-sine or broadband")
+        data = FRFData.from_stepped_sine(rec, process_stepped_sine(rec, where), fmax_hz)
+    else:
+        raise InputError(where, f"is a {rec.kind} recording; this command needs stepped-sine or broadband")
+    data.import_warnings = rec.import_warnings
+    return data
 
 
 def load_frf(path: str | Path, fmax_hz: float = 20.0, min_frequencies: int = 3) -> FRFData:

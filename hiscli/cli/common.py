@@ -118,6 +118,12 @@ def echo(msg: str = "") -> None:
     click.echo(msg)
 
 
+def echo_import_warnings(file, warnings) -> None:
+    """A recording's import warnings (specs/daq-import.md, "Warnings travel"), one a line on stderr."""
+    for w in warnings:
+        click.echo(f"his: warning: {file} (from its import): {w}", err=True)
+
+
 def parse_kv(text: str) -> float:
     try:
         value = parse_quantity(text, "loss_coefficient")

@@ -10,6 +10,7 @@ import yaml
 from hiscli.cli.common import (
     config_argument,
     echo,
+    echo_import_warnings,
     figures_option,
     load,
     out_option,
@@ -113,6 +114,8 @@ def command(config, recordings, fmax, overrides, figures, out, force):
 
     with bar:
         diag = run_diagnosis(cfg, recordings, progress=progress, fmax_hz=fmax)
+    for file, warnings in diag.data.import_warnings().items():
+        echo_import_warnings(file, warnings)
     s = diag.selection
     with atomic_output(out, force) as tmp:
         figs = _figures(diag, tmp, fmax) if figures else {}

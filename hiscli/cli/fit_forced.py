@@ -11,6 +11,7 @@ import pandas as pd
 from hiscli.cli.common import (
     config_argument,
     echo,
+    echo_import_warnings,
     figures_option,
     load,
     load_forced,
@@ -108,6 +109,7 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
             bar.set_postfix_str(f"reading {Path(p).name}", refresh=False)
             datasets.append(load_forced(p, fmax))
             bar.update(1)
+            echo_import_warnings(p, datasets[-1].import_warnings)
         fits = []
         for d in datasets:
             bar.set_postfix_str(f"Theory 2: {d.label()}", refresh=False)
@@ -152,7 +154,7 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                 file=str(d.source), setup=name, arrangement=d.arrangement,
                 mean_pressure_Pa=d.mean_pressure_Pa, mass_config=d.mass_config,
                 transmissibility_csv=f"transmissibility_{stem}.csv", measured_csv=f"measured_{stem}.csv",
-                steps_excluded=d.excluded,
+                steps_excluded=d.excluded, import_warnings=d.import_warnings,
                 **Theory2Summary.from_fit(fit).dump(),
                 **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})))
         if figures:

@@ -11,6 +11,7 @@ import pandas as pd
 from hiscli.cli.common import (
     config_argument,
     echo,
+    echo_import_warnings,
     figures_option,
     load,
     out_option,
@@ -75,7 +76,7 @@ def _modal_rows(path: Path):
         rows.append({"mass_config": rec.mass_config, "mode": mode, "omega_n_rad_s": mean["omega_n"],
                      "zeta": mean["zeta"], "omega_n_std": sem["omega_n"], "zeta_std": sem["zeta"]})
     summary = FreeRecording(file=str(path), mass_config=rec.mass_config, modes=modes,
-                            events=res.table().to_dict("records"))
+                            events=res.table().to_dict("records"), import_warnings=res.import_warnings)
     return rows, (rec.arrangement, rec.mean_pressure_Pa), [summary], res
 
 
@@ -122,6 +123,7 @@ def command(config, recordings, free, overrides, figures, out, force):
             bar.set_postfix_str(Path(p).name, refresh=False)
             r, setup, summ, res = _modal_rows(p)
             bar.update(1)
+            echo_import_warnings(p, res.import_warnings if res is not None else [])
             rows += r
             setups.add(setup)
             rec_summaries += summ

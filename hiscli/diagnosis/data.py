@@ -91,6 +91,10 @@ class DiagnosisData:
     def offset(self, i: int) -> float | None:
         return self.offsets[i] if i < len(self.offsets) else None
 
+    def import_warnings(self) -> dict[str, list[str]]:
+        """Input file -> the warnings of the `his import` that made it (files with none left out)."""
+        return {d.source: list(d.import_warnings) for d in [*self.frf, *self.decays] if d.import_warnings}
+
     def common_offset(self) -> float | None:
         """The sprung-sensor offset all sweeps state (None: a CSV among them, or they differ)."""
         vals = {self.offset(i) for i in range(len(self.frf))}

@@ -101,6 +101,7 @@ class DiagnosisResult(Result):
     splits: list[Split] = []
     config_out: str | None = None
     warnings: list[str] = []
+    import_warnings: dict[str, list[str]] = {}  # input file -> the warnings of the `his import` that made it
 
     @classmethod
     def from_diagnosis(cls, diag, config_out: str, provenance: dict | None = None) -> DiagnosisResult:
@@ -123,7 +124,8 @@ class DiagnosisResult(Result):
             hold_out=diag.hold_out_note,
             splits=[Split(file=d.source, setup=d.label(), split=sp)
                     for d, sp in zip(diag.data.frf, diag.data.split, strict=True)],
-            config_out=config_out, warnings=diag.warnings, provenance=provenance)
+            config_out=config_out, warnings=diag.warnings, import_warnings=diag.data.import_warnings(),
+            provenance=provenance)
 
     @property
     def held_out(self) -> bool:

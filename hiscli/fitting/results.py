@@ -54,6 +54,7 @@ class FreeRecording(Record):
     mass_config: int | str | None = None
     modes: dict[str, MeasuredMode] = {}
     events: list[dict] | None = None  # per impulse (free decays)
+    import_warnings: list[str] = []  # the recording's: the warnings of the `his import` that made it
 
 
 class MassConfigKv(Record):
@@ -202,6 +203,7 @@ class ForcedRecording(Theory2Summary):
     measured_csv: str | None = None
     steps_excluded: list[dict] = []
     broadband: dict | None = None
+    import_warnings: list[str] = []  # the recording's: the warnings of the `his import` that made it
 
 
 class FitForcedResult(Result):

@@ -176,6 +176,7 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
                          f"no {'push (free-decay event)' if kind == 'free-decay' else 'step'} found")
     findings += _offset_summary(members, rigs, kind)
     rec_out = _recording(m, arrays, members, rigs, records, fs, sources)
+    rec_out.attrs["import_warnings"] = [f.line() for f in findings if f.severity == "warning"]  # they travel
     return ImportResult(rec_out, members, findings, records, all_spans)
 
 

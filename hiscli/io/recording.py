@@ -16,6 +16,8 @@ Version 2 adds channels beyond the four accelerometers, with units in the root a
 m/s², `drive` to m, `pressure_*` to Pa, `force_*` to N) and sets `channel_units` to those SI strings;
 channels of other names keep their values and unit strings.  `write_recording` writes version 1 when the
 recording is one (four-or-fewer accelerometer channels, no `channel_units`, not broadband), else 2.
+The optional root attribute `import_warnings` (array of str, either version; specs/daq-import.md) holds the
+warnings of the `his import` that made the file; `rec.attrs["import_warnings"]` is a list of str.
 """
 
 from __future__ import annotations
@@ -97,6 +99,7 @@ REQUIRED_ATTRS = (
 )
 OPTIONAL_STR_ATTRS = ("rig", "description", "created", "software")
 OPTIONAL_BOOL_ATTRS = ("synthetic",)
+OPTIONAL_STR_LIST_ATTRS = ("import_warnings",)  # daq-import.md: the import's warnings, one str each
 V2_ATTRS = ("channel_units",)  # root attributes version 2 defines (an unknown attribute in version 1)
 
 
@@ -278,7 +281,7 @@ def _extra_attrs(f: h5py.File, src: str, v2: bool = False) -> dict:
     for name in f.attrs:
         if name in REQUIRED_ATTRS or (v2 and name in V2_ATTRS):
             continue
-        if name in OPTIONAL_STR_ATTRS or name in OPTIONAL_BOOL_ATTRS:
+        if name in OPTIONAL_STR_ATTRS or name in OPTIONAL_BOOL_ATTRS or name in OPTIONAL_STR_LIST_ATTRS:
             out[name] = _get_attr(f, name, src, "root attribute")
             continue
         try:
@@ -541,6 +544,9 @@ def _check_optional(attrs: dict, where: str) -> None:
     for name in OPTIONAL_BOOL_ATTRS:
         if name in attrs:
             attrs[name] = _as_bool(attrs[name], where, f"root attribute {name}")
+    for name in OPTIONAL_STR_LIST_ATTRS:
+        if name in attrs:
+            attrs[name] = _as_str_list(attrs[name], where, f"root attribute {name}")
     if "created" in attrs:
         try:
             datetime.fromisoformat(attrs["created"])
@@ -605,7 +611,10 @@ def _member_attrs(m: Event | Step | Run) -> dict:
 def _write_open_file(f: h5py.File, rec: Recording) -> None:
     version = version_of(rec)
     for name, value in rec.attrs.items():
-        if name not in REQUIRED_ATTRS and value is not None and not (version == 2 and name in V2_ATTRS):
+        if name in OPTIONAL_STR_LIST_ATTRS:
+            if value:  # an empty list is no attribute
+                f.attrs.create(name, data=[str(v) for v in value], dtype=h5py.string_dtype())
+        elif name not in REQUIRED_ATTRS and value is not None and not (version == 2 and name in V2_ATTRS):
             f.attrs[name] = value
     f.attrs["format"] = FORMAT
     f.attrs["format_version"] = np.int64(version)
@@ -676,6 +685,15 @@ def _as_str(value: Any, where: str, label: str) -> str:
     if isinstance(v, str):
         return str(v)
     raise InputError(where, f"{label} must be a string, got {_describe(value)}")
+
+
+def _as_str_list(value: Any, where: str, label: str) -> list[str]:
+    """An array of strings (or one string) as a list of str."""
+    if isinstance(value, (str, bytes)) or (isinstance(value, np.ndarray) and value.ndim == 0):
+        return [_as_str(value, where, label)]
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_as_str(v, where, label) for v in value]
+    raise InputError(where, f"{label} must be an array of strings, got {_describe(value)}")
 
 
 def _as_int(value: Any, where: str, label: str) -> int:

@@ -119,6 +119,11 @@ class Recording:
         return self.channel_units[self.channels.index(name)]
 
     @property
+    def import_warnings(self) -> list[str]:
+        """The warnings of the `his import` that made it (root attribute `import_warnings`; [] if none)."""
+        return list(self.attrs.get("import_warnings") or [])
+
+    @property
     def extra_channels(self) -> list[str]:
         """Channels beyond the four accelerometers, in file order."""
         return [c for c in self.channels if c not in CHANNELS]

@@ -138,6 +138,19 @@ class View:
     findings: list[tuple[str, str]] = field(default_factory=list)  # (group, sentence) for the headline
     lead_figures: tuple[str, ...] = ()  # name prefixes of the figures shown first, in order
     hide_tables: tuple[str, ...] = ()  # *.md tables the view shows better itself
+    import_warnings: list[str] = field(default_factory=list)  # "<input>: <warning>", shown by the verdict
+
+    def warn_imports(self, by_file: dict[str, list[str]]) -> None:
+        """Show the inputs' import warnings beside the verdict, make it a warning and say so in the finding
+        (specs/daq-import.md, "Warnings travel")."""
+        self.import_warnings = [f"{file}: {w}" for file, ws in by_file.items() for w in ws]
+        if not self.import_warnings:
+            return
+        if self.tone in ("ok", "info"):
+            self.tone = "warn"
+        said = (f" The import of {len([f for f in by_file if by_file[f]])} input(s) warned "
+                f"({len(self.import_warnings)} warning(s), shown with the result).")
+        self.findings = [(g, t + said) for g, t in self.findings]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -238,6 +251,7 @@ def view_fit_free(s: FitFreeResult, name: str) -> View:
     src = ", ".join(s.files) if len(s.files) <= 2 else f"{len(s.files)} recordings"
     v.findings.append(("Fitted", f"cylinder-valve loss coefficient k_v,cyl = {cyl} by Theory 1 from free "
                                  f"vibration ({src or DASH})."))
+    v.warn_imports({r.file or DASH: r.import_warnings for r in s.recordings})
     return v
 
 
@@ -267,6 +281,7 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(t2.k_v)}{ci} by Theory 2 "
                                  f"({s.model or 'model'}"
                                  f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."))
+    v.warn_imports({r.file or DASH: r.import_warnings for r in s.recordings})
     return v
 
 
@@ -356,6 +371,7 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
                                "none": "nothing to add to the model"}.get(s.outcome or "", "")
     v.findings.append(("Diagnosed", f"{head.get(s.outcome or '', s.outcome or DASH)} How sure: {sure}."
                        + (f" Next: {nxt}." if nxt else "")))
+    v.warn_imports(s.import_warnings)
     return v
 
 
