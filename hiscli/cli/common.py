@@ -24,13 +24,13 @@ def set_option(f):
                         help='Override a config key, e.g. --set hydraulics.mean_pressure="20 bar".')(f)
 
 
-def out_option(command: str):
-    """--out (default: a fresh `runs/<command>-<setup>-<time>`, see `output_folder`) and --force."""
+def out_option(command: str, label: str = "<setup>", note: str = ""):
+    """--out (default: a fresh `runs/<command>-<label>-<time>`, see `output_folder`) and --force."""
     def deco(f):
         f = click.option("--force", is_flag=True,
                          help="Replace the output folder if it exists (that folder only).")(f)
         return click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
-                            help=f"Output folder.  [default: a new runs/{command}-<setup>-<time>]")(f)
+                            help=f"Output folder{note}.  [default: a new runs/{command}-{label}-<time>]")(f)
     return deco
 
 

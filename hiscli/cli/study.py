@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from hiscli.cli.common import echo, figures_option, out_option, progress_bar
+from hiscli.cli.common import echo, figures_option, out_option, output_folder, progress_bar
 from hiscli.report.output import atomic_output, check_target
 from hiscli.report.provenance import provenance
 
@@ -21,7 +21,8 @@ from hiscli.report.provenance import provenance
 @click.option("--workers", type=click.IntRange(1, 1024), default=None,
               help="Worker processes of the local cluster (default: one per core).")
 @figures_option
-@out_option("results/study")
+@out_option("study", "<study file name>", note=" (give it to resume a killed study: the point cache is "
+                                               "kept beside it)")
 def command(study_file, scheduler, scheduler_file, serial, workers, figures, out, force):
     """Run a study: every point of a design through `predict` (modes, peaks, quasi-static stiffness) or
     `campaign` (virtual rig, fit-free, fit-forced, diagnose).
@@ -30,7 +31,8 @@ def command(study_file, scheduler, scheduler_file, serial, workers, figures, out
     summary.json (points, failed, table, engine) and figures unless --no-figures (a design map of roll
     f_n and ζ over two grid keys, or histograms for a random design).  Points are cached in .OUT.study/
     beside the output folder until the study completes, so a killed study resumes where it stopped.  Runs
-    on a dask LocalCluster unless --serial, --scheduler or --scheduler-file says otherwise.
+    on a dask LocalCluster unless --serial, --scheduler or --scheduler-file says otherwise.  Without
+    --out the results go to a new runs/study-<study file name>-<time>.
 
     \b
     Examples:
@@ -45,6 +47,7 @@ def command(study_file, scheduler, scheduler_file, serial, workers, figures, out
     from hiscli.study.store import PointStore, work_folder
 
     prep = prepare(study_file)
+    out = output_folder(out, "study", study_file.stem)
     check_target(out, force)
     with open_engine(serial, scheduler, str(scheduler_file) if scheduler_file else None, workers) as engine, \
             progress_bar("study", len(prep.design.points), unit="point") as bar:
