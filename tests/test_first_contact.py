@@ -7,7 +7,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ROOT / "rig_data" / "nominal" / "stepped-sine_mc4_ao_20bar.h5"
 GRID = """setup: {mass_config: 4, arrangement: anti-oppositional}
 design:
   grid:
@@ -31,3 +34,32 @@ def test_study_without_out_writes_a_fresh_runs_folder_and_says_so(run_his, tmp_p
     assert code == 0 and len(list((tmp_path / "runs").glob("study-tiny-map-*"))) == 2
     code, text, _ = run_his("study", "--help")
     assert code == 0 and "runs/study-<study file name>-<time>" in " ".join(text.split())
+
+
+def test_misfit_threshold_is_the_practical_two_or_the_chi2_quantile():
+    from hiscli.fitting.params import misfit_threshold
+
+    assert misfit_threshold(300) == 2.0 and misfit_threshold(23) == 2.0
+    assert misfit_threshold(5) == pytest.approx(15.086 / 5, rel=1e-4)  # χ²₅(0.99) = 15.086 (tables)
+    assert misfit_threshold(1) == pytest.approx(6.635, rel=1e-4)  # χ²₁(0.99) = 6.635
+
+
+def test_fit_forced_verdict_follows_the_reduced_chi2(run_his, cfg, config_path, tmp_path):
+    """The nominal 20 bar sweep (virtual rig, nonlinear gas spring): the paper's linear model leaves
+    residuals ~5 σ (reduced χ² ≈ 24 ≫ 2), so its k_v is no valve measurement; with describing functions
+    the model reaches the noise (reduced χ² ≈ 1) and the verdict is ok (k_v within 0.2 % of the rig's)."""
+    from hiscli.analysis.frf import load_frf
+    from hiscli.fitting.forced import fit_theory2
+
+    d = load_frf(SWEEP)
+    linear = fit_theory2(cfg, [d])
+    assert linear.reduced_chi2 > 10 and linear.verdict.startswith("misfit: reduced chi2 = ")
+    df = fit_theory2(cfg, [d], describing=True)
+    assert df.reduced_chi2 < 2 and df.verdict == "ok"
+    assert df.k_v == pytest.approx(2.665e9, rel=2e-3)  # the rig's k_v (rig_data's truth)
+    code, out, _ = run_his("fit-forced", config_path, SWEEP, "--no-figures", "--out", tmp_path / "fo")
+    assert code == 0
+    row = next(ln for ln in out.splitlines() if ln.strip().startswith("anti-oppositional, 20 bar"))
+    assert row.split()[-1] == "misfit" and "MODEL MISFIT: reduced chi2" in out
+    summary = json.loads((tmp_path / "fo" / "summary.json").read_text())
+    assert summary["theory2"]["verdict"].startswith("misfit")

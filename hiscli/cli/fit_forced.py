@@ -183,12 +183,14 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                  + f"; {len(b['dropped_Hz'])} bins dropped (drive coherence < "
                  f"{b['min_drive_coherence']:.3f}), {low} output values with coherence < "
                  f"{b['min_coherence']:g} weighted 0")
-    echo(t4.drop(columns=["interval_method", "noise_source"]).to_string(
-        index=False, float_format=lambda x: f"{x:.4g}"))
+    short = t4.drop(columns=["interval_method", "noise_source"])
+    short["verdict"] = short.verdict.str.split(":").str[0]  # ok, unusable or misfit; the reasons follow
+    echo(short.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     for name, f in rows:
         echo(f"  {name}: k_v interval from {f.interval_method}; noise ε {f.noise_source}")
         if f.verdict != "ok":
-            echo(f"  {name}: UNUSABLE: {f.verdict.removeprefix('unusable: ')}")
+            word, _, why = f.verdict.partition(": ")
+            echo(f"  {name}: {'MODEL MISFIT' if word == 'misfit' else 'UNUSABLE'}: {why}")
     echo(f"  note: {PROFILE_NOTE}")
     if extra:
         echo(str(extra))

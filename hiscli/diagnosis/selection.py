@@ -46,12 +46,12 @@ import numpy as np
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import with_effects
 from hiscli.distributions import chi2_sf
-from hiscli.fitting.params import FitReport, Param, least_squares_fit
+from hiscli.fitting.params import PRACTICAL_RED_CHI2, FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
 
-GAP_RED_CHI2 = 2.0  # held-out reduced χ² above this is a practical gap
+GAP_RED_CHI2 = PRACTICAL_RED_CHI2  # held-out reduced χ² above this is a practical gap (2)
 ALPHA = 0.01
 MIN_DAICC = -10.0  # on the quasi-likelihood scale: ΔQAICc
 MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over the noise

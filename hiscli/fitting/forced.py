@@ -41,7 +41,7 @@ from scipy.optimize import brentq, minimize_scalar, nnls
 from hiscli.analysis.frf import CHANNELS, FRFData, load_frf
 from hiscli.distributions import norm_ppf, t_ppf
 from hiscli.errors import InputError
-from hiscli.fitting.params import FitReport, Param, get_param, kv_verdict, least_squares_fit, with_params
+from hiscli.fitting.params import FitReport, Param, fit_verdict, get_param, least_squares_fit, with_params
 from hiscli.model import Transmissibility, halfcar_from_config
 
 if TYPE_CHECKING:
@@ -142,7 +142,7 @@ class Theory2Fit:
     interval_method: str = ""
     reduced_chi2: float = float("nan")
     noise_source: str = "sigma columns"  # or "estimated from residuals" (then noise_epsilon is estimated)
-    verdict: str = "ok"  # or "unusable: ..." (`kv_verdict`)
+    verdict: str = "ok"  # or "unusable: ..." or "misfit: ..." (`fit_verdict`)
 
     def as_dict(self) -> dict:
         """The fit as summary.json holds it (`fitting.results.Theory2Summary`, where its keys are)."""
@@ -210,7 +210,8 @@ def fit_theory2(cfg: RigConfig, datasets: Sequence[FRFData], k_v_theory1: float 
                       profile_k=grid, profile_eps=prof, per_data=per_data, noise_epsilon=noise_eps,
                       label=label, warnings=warnings, ci_profile=ci, interval_method=honest["method"],
                       reduced_chi2=honest["reduced_chi2"], noise_source=honest["noise_source"],
-                      verdict=kv_verdict(kv, at_bound),
+                      verdict=fit_verdict(kv, at_bound, honest["reduced_chi2"], honest["dof"],
+                                          honest["noise_source"] == "sigma columns"),
                       curves={"theory1": [m.transmissibility({"k_v_cyl": kv1}) for m in models],
                               "theory2": [m.transmissibility({"k_v_cyl": kv}) for m in models]},
                       describing=describing)
@@ -251,7 +252,8 @@ def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: 
     model's parameters) degrees of freedom, r those of the σ-weighted fit (see the code): σ from the
     data's σ columns ("sigma from data"), else from `noise_model` fitted to the residuals of each data
     set.  The interval is ln k̂ ± q·SE, q the normal quantile (σ given) or Student's t on ν (σ estimated).
-    Returns ci, method, reduced_chi2, noise_source and noise_epsilon (per data set, (1/n) Σ σ²).
+    Returns ci, method, reduced_chi2 (on dof degrees of freedom), dof, noise_source and noise_epsilon
+    (per data set, (1/n) Σ σ²).
     """
     num = den = chi2 = 0.0
     m = n_par = 0
@@ -293,7 +295,7 @@ def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: 
     if widen > 1:
         method += f", widened ×{np.sqrt(widen):.3g}"
     ci = (float(k_v * np.exp(-q * se)), float(k_v * np.exp(q * se)))
-    return {"ci": ci, "method": method, "reduced_chi2": red,
+    return {"ci": ci, "method": method, "reduced_chi2": red, "dof": dof,
             "noise_source": "sigma columns" if given else "estimated from residuals",
             "noise_epsilon": noise_eps}
 

@@ -35,6 +35,36 @@ ACC_VALVE = "accumulator_valve"
 K_V_PLAUSIBLE = (1e7, 1e12)
 
 
+# a reduced χ² above this is a practical misfit, not noise (residuals > 1.4 σ on average); diagnose's gap
+PRACTICAL_RED_CHI2 = 2.0
+MISFIT_ALPHA = 0.01  # and above the χ²_ν quantile at this tail, so few points need the statistics to say so
+
+
+def misfit_threshold(dof: int) -> float:
+    """The reduced χ² above which a fit misses more than noise: max(2, χ²_ν(0.99)/ν) (2 for ν ≥ 23)."""
+    from hiscli.distributions import chi2_isf
+
+    nu = max(int(dof), 1)
+    return max(PRACTICAL_RED_CHI2, float(chi2_isf(MISFIT_ALPHA, nu)) / nu)
+
+
+def fit_verdict(k_v: float, at_bound: bool, reduced_chi2: float, dof: int, sigma_given: bool,
+                what: str = "k_v") -> str:
+    """`kv_verdict`, then, for σ from the data (with σ from the residuals χ²_ν ≈ 1 by construction),
+    "misfit: ..." where the reduced χ² exceeds `misfit_threshold`: k_v is then the best value of a model
+    that misses something, not a measurement of the valve."""
+    v = kv_verdict(k_v, at_bound, what)
+    if v != "ok" or not sigma_given or not np.isfinite(reduced_chi2):
+        return v
+    limit = misfit_threshold(dof)
+    if reduced_chi2 <= limit:
+        return "ok"
+    return (f"misfit: reduced chi2 = {reduced_chi2:.3g} on {int(dof)} degrees of freedom, above {limit:.3g} "
+            f"(residuals {np.sqrt(reduced_chi2):.3g} times the measurement noise): the model misses an "
+            f"effect, so {what} is its best fit, not the valve's value (try --describing-functions, or "
+            "his diagnose)")
+
+
 def kv_verdict(k_v: float, at_bound: bool = False, what: str = "k_v") -> str:
     """"ok", or "unusable: <why>" for a fitted valve loss coefficient that is no result."""
     lo, hi = K_V_PLAUSIBLE

@@ -260,8 +260,11 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     ci = (f" (95 % interval {kv9(t2.ci[0])}–{kv9(t2.ci[1])} × 10⁹)" if t2.ci else "")
     fit = (f"joint fit over {len(s.recordings)} sweeps" if s.joint is not None
            else f"{len(s.recordings)} sweep(s)")
+    word, _, why = (t2.verdict or "ok").partition(": ")
+    said = {"misfit": f" Model misfit: {why}.", "unusable": f" Unusable: {why}."}.get(word, "")
     v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {kv(t2.k_v)}{ci}; ε = {eps(t2.epsilon)} against "
-                     f"{eps(t2.epsilon_noise)} from noise alone.")
+                     f"{eps(t2.epsilon_noise)} from noise alone.{said}",
+             tone={"ok": "ok", "misfit": "warn", "unusable": "bad"}.get(word, "info"))
     v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(t2.k_v) + ci),
              ("Theory 2 ε (Eq. 8)", eps(t2.epsilon)),
              ("Theory 1 k_v (for comparison)", kv(t1.k_v)), ("Theory 1 ε", eps(t1.epsilon)),
@@ -280,7 +283,8 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     v.notes = warnings + [w for w in free.warnings if w not in warnings]
     v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(t2.k_v)}{ci} by Theory 2 "
                                  f"({s.model or 'model'}"
-                                 f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."))
+                                 f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."
+                                 + said))
     v.warn_imports({r.file or DASH: r.import_warnings for r in s.recordings})
     return v
 
