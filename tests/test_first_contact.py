@@ -63,3 +63,28 @@ def test_fit_forced_verdict_follows_the_reduced_chi2(run_his, cfg, config_path, 
     assert row.split()[-1] == "misfit" and "MODEL MISFIT: reduced chi2" in out
     summary = json.loads((tmp_path / "fo" / "summary.json").read_text())
     assert summary["theory2"]["verdict"].startswith("misfit")
+
+
+def test_two_files_of_one_setup_get_rows_that_tell_them_apart(run_his, config_path, tmp_path):
+    import shutil
+
+    import pandas as pd
+
+    from hiscli.analysis.frf import load_frf, unique_labels
+
+    a, b = tmp_path / "run-a.h5", tmp_path / "run-b.h5"
+    for p in (a, b):
+        shutil.copy(SWEEP, p)
+    other = ROOT / "rig_data" / "nominal" / "stepped-sine_mc4_as_20bar.h5"
+    code, out, _ = run_his("fit-forced", config_path, a, b, other, "--no-figures", "--out", tmp_path / "fo")
+    assert code == 0
+    setups = list(pd.read_csv(tmp_path / "fo" / "table4.csv").setup)
+    assert setups == ["anti-oppositional, 20 bar (run-a.h5)", "anti-oppositional, 20 bar (run-b.h5)",
+                      "anti-synchronous, 20 bar", "joint"]  # a setup of its own keeps its plain label
+    recs = json.loads((tmp_path / "fo" / "summary.json").read_text())["recordings"]
+    assert [r["setup"] for r in recs] == setups[:3] and all(s in out for s in setups)
+    (tmp_path / "x").mkdir()
+    shutil.copy(SWEEP, tmp_path / "x" / "run-a.h5")  # the same file name in another folder: the path
+    twin = tmp_path / "x" / "run-a.h5"
+    labels = unique_labels([load_frf(a), load_frf(twin)])
+    assert labels == [f"anti-oppositional, 20 bar ({a})", f"anti-oppositional, 20 bar ({twin})"]

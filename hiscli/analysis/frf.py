@@ -146,6 +146,20 @@ class FRFData:
         write_transmissibility_csv(path, self.frequency_hz, *self.magnitude.T, meta=meta, extra_columns=std)
 
 
+def unique_labels(data, base=None) -> list[str]:
+    """Each data set's label (`base(d)`, default `d.label()`), with its file name added where two share
+    it (the path where the names repeat too), so that rows and curves tell files apart."""
+    base = base or FRFData.label
+    labels = [base(d) for d in data]
+    names = [Path(d.source).name for d in data]
+    out = []
+    for lab, d, name in zip(labels, data, names, strict=True):
+        if labels.count(lab) > 1:
+            lab = f"{lab} ({name if names.count(name) == 1 else d.source})"
+        out.append(lab)
+    return out
+
+
 def frf_from_recording(rec: Recording, where: str, fmax_hz: float = 20.0) -> FRFData:
     """A stepped-sine or broadband recording, processed (`process_stepped_sine`, `process_broadband`)."""
     if rec.kind == "broadband":

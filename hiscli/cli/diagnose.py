@@ -49,13 +49,14 @@ def _updated_config(config: Path, overrides, diag) -> dict:
 def _figures(diag, tmp: Path, fmax: float) -> dict[str, str]:
     """The residual map before and after, and one overlay per sweep (baseline, augmented, measured); returns
     {caption: PNG file} for report.md."""
+    from hiscli.analysis.frf import unique_labels
     from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
 
     figs = {}
     save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),
          tmp / "residual_map")
     figs["residual map before and after"] = "residual_map.png"
-    for i, d in enumerate(diag.data.frf):
+    for i, (d, label) in enumerate(zip(diag.data.frf, unique_labels(diag.data.frf), strict=True)):
         stem = f"overlay_{i:02d}_{Path(d.source).stem}"
         fig = plot_transmissibility(
             [diag.curves["nominal"][i], diag.curves["augmented"][i]],
@@ -63,12 +64,12 @@ def _figures(diag, tmp: Path, fmax: float) -> dict[str, str]:
              f"with {', '.join(diag.named_effects)}" if diag.named else "after (no effect named)"],
             measured=[d.as_transmissibility()],
             measured_labels=["measured"],
-            title=f"{d.label()} ({diag.data.split[i]})",
+            title=f"{label} ({diag.data.split[i]})",
             fmax_hz=fmax,
             styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}],
         )
         save(fig, tmp / stem)
-        figs[f"{d.label()}"] = f"{stem}.png"
+        figs[label] = f"{stem}.png"  # a caption per file: two sweeps of one setup keep both
     return figs
 
 

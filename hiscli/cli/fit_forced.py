@@ -8,6 +8,7 @@ import click
 import numpy as np
 import pandas as pd
 
+from hiscli.analysis.frf import unique_labels
 from hiscli.cli.common import (
     config_argument,
     echo,
@@ -57,11 +58,13 @@ def _fit_figures(cfg, d, name: str, fit, fmax: float, describing: bool, tmp: Pat
 
 
 def _measured_figures(datasets: list, fmax: float, tmp: Path) -> None:
-    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure."""
+    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure
+    (and file, where two share one)."""
     for arr in sorted({d.arrangement for d in datasets}):
         sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
         fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
-                                    measured_labels=[f"{d.mean_pressure_Pa / 1e5:g} bar" for d in sel],
+                                    measured_labels=unique_labels(
+                                        sel, lambda d: f"{d.mean_pressure_Pa / 1e5:g} bar"),
                                     title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
                                     measured_line="-")
         save(fig, tmp / f"measured_{arr}")
@@ -111,10 +114,10 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
             bar.update(1)
             echo_import_warnings(p, datasets[-1].import_warnings)
         fits = []
-        for d in datasets:
-            bar.set_postfix_str(f"Theory 2: {d.label()}", refresh=False)
-            fits.append((d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label(),
-                                                use_phase=use_phase)))
+        for d, label in zip(datasets, unique_labels(datasets), strict=True):
+            bar.set_postfix_str(f"Theory 2: {label}", refresh=False)
+            fits.append((label, fit_theory2(cfg, [d], kv1, describing=describing, label=label,
+                                            use_phase=use_phase)))
             bar.update(1)
         bar.set_postfix_str("joint fit", refresh=False)
         joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
