@@ -43,6 +43,7 @@ class ConfigRef(Record):
 class InputRef(Record):
     file: str | None = None
     sha256: str | None = None
+    synthetic: bool | None = None  # what the file says (a recording's `synthetic`); None: it says nothing
 
 
 class Provenance(Record):

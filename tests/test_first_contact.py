@@ -88,3 +88,42 @@ def test_two_files_of_one_setup_get_rows_that_tell_them_apart(run_his, config_pa
     twin = tmp_path / "x" / "run-a.h5"
     labels = unique_labels([load_frf(a), load_frf(twin)])
     assert labels == [f"anti-oppositional, 20 bar ({a})", f"anti-oppositional, 20 bar ({twin})"]
+
+
+def test_report_title_states_the_conclusions_and_marks_synthetic_data(run_his, config_path, paper_csv,
+                                                                      tmp_path):
+    """Theory 1 on the paper's Table 3 (measured) and on a virtual-rig decay (its recording says synthetic),
+    Theory 2 on a virtual-rig sweep, and a diagnosis: the title gives each k_v with its data's origin and the
+    diagnosis's outcome; the synthetic folders say so beside their verdicts and in their findings."""
+    from hiscli.report.html import build_report
+
+    res = tmp_path / "res"
+    rig = ROOT / "rig_data" / "nominal" / "free-decay_mc1_ao_10bar.h5"
+    for args in (("fit-free", config_path, paper_csv, "--out", res / "paper"),
+                 ("fit-free", config_path, rig, "--out", res / "rig"),
+                 ("fit-forced", config_path, SWEEP, "--describing-functions", "--out", res / "sweep")):
+        code, _, err = run_his(*args, "--no-figures")
+        assert code == 0, err
+    prov = [json.loads((res / n / "summary.json").read_text())["provenance"]["inputs"][0]
+            for n in ("paper", "rig", "sweep")]
+    assert [p.get("synthetic") for p in prov] == [None, True, True]
+    kv = {n: json.loads((res / n / "summary.json").read_text()) for n in ("paper", "rig", "sweep")}
+    diag = res / "diag"
+    diag.mkdir()
+    (diag / "summary.json").write_text(json.dumps({"command": "diagnose", "outcome": "named",
+                                                   "named_effects": ["top_mount_compliance"]}))
+    html, md = build_report(res, tmp_path / "report")
+    title = md.splitlines()[0]
+    t1p, t1r = (f"{kv[n]['theory1']['k_v_cyl'] / 1e9:.4g}" for n in ("paper", "rig"))
+    t2 = f"{kv['sweep']['theory2']['k_v'] / 1e9:.4g}"
+    assert title == (f"# uts-halfcar: Theory 1 k_v,cyl {t1p} × 10⁹ kg s⁻¹ m⁻⁴ on measured data, {t1r} × 10⁹ "
+                     f"on synthetic data; Theory 2 k_v {t2} × 10⁹ on synthetic data; diagnosis named: top "
+                     "mount compliance; synthetic (virtual rig) and measured data")
+    assert f"<h1>{title[2:]}</h1>" in html
+    paper, rigpart = md[md.index("### paper"):md.index("### rig")], md[md.index("### rig"):]
+    assert "Synthetic data" not in paper
+    beside = rigpart[:rigpart.index("Key numbers")]  # between the verdict and the key numbers
+    assert "*Synthetic data: 1 of 1 input(s) are from the virtual rig" in beside
+    findings = md[md.index("## Findings"):md.index("## Free vibration")].splitlines()
+    assert [ln.endswith("[synthetic data]") for ln in findings if ln.startswith("- ")] == [
+        False, True, True, False]  # paper, rig, sweep, the diagnosis (no inputs recorded)

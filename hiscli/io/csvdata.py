@@ -256,6 +256,32 @@ def _read_csv(path: str | os.PathLike) -> tuple[list[str], list[tuple[int, list[
     return header, rows, meta
 
 
+def stated_synthetic(path: str | os.PathLike) -> bool | None:
+    """What a file says of its origin: the root attribute `synthetic` of an HDF5 recording, or a CSV's
+    `# synthetic: true|false` line (read up to the header row only); None where it says nothing or cannot
+    be read (this never raises: provenance is written after the inputs were checked)."""
+    p = Path(path)
+    try:
+        if p.suffix.lower() in (".h5", ".hdf5"):
+            import h5py
+
+            with h5py.File(p, "r") as f:
+                v = f.attrs.get("synthetic")
+            return None if v is None else bool(v)
+        if p.suffix.lower() != ".csv":
+            return None
+        with open(p, encoding="utf-8-sig") as fh:
+            for line in fh:
+                if line.strip() and not line.lstrip().startswith("#"):
+                    return None
+                m = _META_RE.match(line.strip())
+                if m and m[1] == "synthetic":
+                    return {"true": True, "false": False}.get(m[2].lower())
+    except (OSError, UnicodeDecodeError, ValueError, TypeError):
+        return None
+    return None
+
+
 def _parse_value(text: str) -> Any:
     """A meta value: int if it reads as one, else float if it reads as one, else the text."""
     for conv in (int, float):

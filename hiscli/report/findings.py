@@ -139,6 +139,7 @@ class View:
     lead_figures: tuple[str, ...] = ()  # name prefixes of the figures shown first, in order
     hide_tables: tuple[str, ...] = ()  # *.md tables the view shows better itself
     import_warnings: list[str] = field(default_factory=list)  # "<input>: <warning>", shown by the verdict
+    synthetic: str = ""  # a line saying the inputs are synthetic (virtual rig), "" for measured or none
 
     def warn_imports(self, by_file: dict[str, list[str]]) -> None:
         """Show the inputs' import warnings beside the verdict, make it a warning and say so in the finding
@@ -402,14 +403,33 @@ VIEWS = {"predict": (PredictResult, view_predict), "fit-free": (FitFreeResult, v
 
 
 def folder_view(folder: OutputFolder) -> View:
-    """The view of one folder; a summary of an unexpected shape gives what it can."""
+    """The view of one folder; a summary of an unexpected shape gives what it can.  Synthetic inputs are
+    said beside the verdict and in each finding."""
     cls, fn = VIEWS.get(folder.section, (None, None))
     if fn is None or not isinstance(folder.summary, cls):
         return view_other(folder.summary)
     try:
-        return fn(folder.summary, folder.rel)
+        v = fn(folder.summary, folder.rel)
     except (TypeError, ValueError, AttributeError, KeyError, IndexError):  # a shape nobody foresaw
         return view_other(folder.summary)
+    origin = data_origin(folder.summary)
+    if origin in ("synthetic", "partly synthetic"):
+        files = [i.file for i in folder.summary.provenance.inputs if i.synthetic]
+        v.synthetic = (f"{origin.capitalize()} data: {len(files)} of {len(folder.summary.provenance.inputs)} "
+                       "input(s) are from the virtual rig (their recordings say synthetic), not measured.")
+        v.findings = [(g, f"{t} [{origin} data]") for g, t in v.findings]
+    return v
+
+
+def data_origin(summary: Result) -> str | None:
+    """"synthetic", "partly synthetic" or "measured" by what the inputs say (provenance: a recording's
+    `synthetic` root attribute, a CSV's `# synthetic:` line); None for a result without inputs (a model
+    prediction)."""
+    inputs = summary.provenance.inputs if summary.provenance else []
+    if not inputs:
+        return None
+    n = sum(bool(i.synthetic) for i in inputs)
+    return "measured" if n == 0 else "synthetic" if n == len(inputs) else "partly synthetic"
 
 
 def provenance_view(p: Provenance | None) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
@@ -448,6 +468,68 @@ def gist(folder: OutputFolder) -> str:
 
 
 GROUPS = ("Fitted", "Diagnosed", "Predicted by the model")
+
+
+def _span(values: list[float], notes: list[str], unit: bool) -> str:
+    """One k_v, or the range of several, in 10⁹ kg s⁻¹ m⁻⁴ (the unit said if `unit`); the count and `notes`
+    in brackets."""
+    lo, hi = kv9(min(values)), kv9(max(values))
+    notes = ([f"{len(values)} fits"] if len(values) > 1 else []) + notes
+    return (f"{lo}" + (f"–{hi}" if lo != hi else "") + " × 10⁹" + (f" {KV_UNIT}" if unit else "")
+            + (f" ({', '.join(notes)})" if notes else ""))
+
+
+def _kv_fits(folders: list[OutputFolder]) -> list[tuple[str, Result, float, bool, str]]:
+    """(Theory, result, k_v, misfit, data origin) of each fit-free and fit-forced result with a usable k_v."""
+    out = []
+    for f in folders:
+        s = f.summary
+        if isinstance(s, FitFreeResult):
+            what, k, verdict = "Theory 1 k_v,cyl", s.theory1.k_v_cyl, s.theory1.verdict or ""
+        elif isinstance(s, FitForcedResult):
+            what, k, verdict = "Theory 2 k_v", s.theory2.k_v, s.theory2.verdict or ""
+        else:
+            continue
+        if num(k) is not None and not verdict.startswith("unusable"):
+            out.append((what, s, k, verdict.startswith("misfit"), data_origin(s) or "measured"))
+    return out
+
+
+def conclusions(folders: list[OutputFolder]) -> list[str]:
+    """What the tree shows, for the page's title: Theory 1 and Theory 2 k_v (one value or their range, per
+    data origin when measured and synthetic data mix; an unusable fit left out; model misfits and import
+    warnings counted), the diagnoses' outcomes, and whether the data are synthetic."""
+    origins = {data_origin(f.summary) for f in folders} - {None}
+    fits = _kv_fits(folders)
+    out: list[str] = []
+    for what in dict.fromkeys(fit[0] for fit in fits):
+        parts = []
+        for origin in sorted({fit[4] for fit in fits if fit[0] == what}):
+            group = [fit for fit in fits if fit[0] == what and fit[4] == origin]
+            misfit = sum(fit[3] for fit in group)
+            warned = sum(any(r.import_warnings for r in fit[1].recordings) for fit in group)
+            one = len(group) == 1
+            notes = ([("a model misfit" if one else f"{misfit} model misfits")] if misfit else []) + (
+                [("import warnings" if one else f"{warned} with import warnings")] if warned else [])
+            parts.append(_span([fit[2] for fit in group], notes, unit=not out and not parts)
+                         + (f" on {origin} data" if len(origins) > 1 else ""))
+        out.append(f"{what} " + ", ".join(parts))
+    diags = _of(folders, DiagnosisResult)
+    if diags:
+        said = [OUTCOME_WORDS.get(s.outcome or "", s.outcome or DASH)
+                + (": " + ", ".join(n.replace("_", " ") for n in s.named_effects) if s.named_effects else "")
+                for s in diags]
+        counts = {w: said.count(w) for w in dict.fromkeys(said)}
+        out.append(("diagnosis " if len(diags) == 1 else f"{len(diags)} diagnoses: ")
+                   + "; ".join(w if c == 1 else f"{w} ×{c}" for w, c in counts.items()))
+    if origins & {"synthetic", "partly synthetic"}:
+        out.append("synthetic data (virtual rig)" if origins <= {"synthetic"}
+                   else "synthetic (virtual rig) and measured data")
+    return out
+
+
+def _of(folders: list[OutputFolder], cls: type) -> list:
+    return [f.summary for f in folders if isinstance(f.summary, cls)]
 
 
 def headline(views: list[tuple[OutputFolder, View]]) -> list[tuple[str, list[tuple[str, str, str, str]]]]:

@@ -36,6 +36,7 @@ from hiscli.report.findings import (
     EPS_SCALE,
     KV_UNIT,
     View,
+    conclusions,
     config_file,
     figure_order,
     folder_view,
@@ -259,7 +260,9 @@ def folder_page(f: OutputFolder, results_dir: Path, report_dir: Path) -> FolderP
 
 
 def default_title(folders: list[OutputFolder], results_dir: Path) -> str:
-    """The rig config(s) the results come from, and the results folder with its parent."""
+    """The rig config(s) the results come from and what the results show (`findings.conclusions`: k_v by
+    Theory 1 and 2, the diagnoses, synthetic data said); without fits or diagnoses, what the tree holds
+    and its folder with its parent."""
     configs = []
     for f in folders:
         cfg = config_file(f.summary)
@@ -270,7 +273,8 @@ def default_title(folders: list[OutputFolder], results_dir: Path) -> str:
     counts = [f"{len(fs)} {NOUNS.get(sec, ('output', 'outputs'))[len(fs) != 1]}"
               for sec, fs in _groups(folders)]
     rig = ", ".join(configs[:3]) + (" …" if len(configs) > 3 else "") if configs else "HIS half-car"
-    return f"{rig}: {', '.join(counts)} — {where}"
+    shown = conclusions(folders)
+    return f"{rig}: {'; '.join(shown)}" if shown else f"{rig}: {', '.join(counts)} — {where}"
 
 
 NOUNS = {"predict": ("prediction", "predictions"),

@@ -44,7 +44,10 @@ def provenance(config: str | Path | None = None, inputs: list[str | Path] = (),
         if config_resolved is not None:
             blob = json.dumps(config_resolved, sort_keys=True).encode()
             out["config"]["resolved_sha256"] = hashlib.sha256(blob).hexdigest()
-    out["inputs"] = [{"file": str(p), "sha256": sha256_file(p)} for p in inputs]
+    from hiscli.io.csvdata import stated_synthetic
+
+    out["inputs"] = [{"file": str(p), "sha256": sha256_file(p),
+                      **({} if (syn := stated_synthetic(p)) is None else {"synthetic": syn})} for p in inputs]
     return out
 
 
