@@ -123,3 +123,15 @@ def test_diagnose_keeps_the_import_warnings_per_input_and_the_report_shows_them(
     v = view_diagnose(back, "diag")
     assert v.import_warnings == [f"{warned}: {w}" for w in WARNINGS] and v.tone == "warn"
     assert "The import of 1 input(s) warned (2 warning(s)" in v.findings[0][1]
+
+
+def test_his_diagnose_prints_and_keeps_the_import_warnings(run_his, tmp_path, config_path):
+    warned = _with_warnings(SWEEP, tmp_path / "warned.h5", WARNINGS)
+    clean = ROOT / "rig_data" / "nominal" / "stepped-sine_mc4_ao_25bar.h5"
+    code, _, err = run_his("diagnose", config_path, warned, clean, "--no-figures", "--out", tmp_path / "d")
+    assert code == 0, err
+    assert [ln for ln in err.splitlines() if "(from its import)" in ln] == [
+        f"his: warning: {warned} (from its import): {w}" for w in WARNINGS]
+    summary = json.loads((tmp_path / "d" / "summary.json").read_text())
+    assert summary["import_warnings"] == {str(warned): WARNINGS}
+    assert f"> import warning ({warned}): {WARNINGS[0]}" in (tmp_path / "d" / "report.md").read_text()

@@ -117,14 +117,18 @@ class Diagnosis:
     def to_markdown(self, figures: dict[str, str]) -> str:
         s = self.selection
         lines = [f"# Diagnosis: **{self.outcome}**", ""]
+        from hiscli.analysis.frf import unique_labels
+
         setups = ", ".join(
-            f"{d.label()} ({sp})" for d, sp in zip(self.data.frf, self.data.split, strict=True)
+            f"{lab} ({sp})" for lab, sp in zip(unique_labels(self.data.frf), self.data.split, strict=True)
         )
         lines += [
             f"Data: {len(self.data.frf)} stepped-sine sweep(s): {setups}; "
             f"{len(self.data.decays)} free-decay recording(s). {self.hold_out_note}.",
             "",
         ]
+        lines += [f"> import warning ({file}): {w}\n" for file, ws in self.data.import_warnings().items()
+                  for w in ws]
         red = s.reduced_chi2_test_before
         lines += [
             "## What disagreed",
