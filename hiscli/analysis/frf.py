@@ -46,6 +46,7 @@ class FRFData:
     processed: object | None = None  # the processing result it came from (None for a CSV)
     sprung_sensor_offset_m: float | None = None  # of the recording (None for a CSV)
     excluded: list[dict] = field(default_factory=list)  # steps left out: step, frequency_Hz, problem
+    import_warnings: list[str] = field(default_factory=list)  # the recording's (`his import`'s warnings)
 
     @property
     def omega(self) -> np.ndarray:
@@ -145,17 +146,34 @@ class FRFData:
         write_transmissibility_csv(path, self.frequency_hz, *self.magnitude.T, meta=meta, extra_columns=std)
 
 
+def unique_labels(data, base=None) -> list[str]:
+    """Each data set's label (`base(d)`, default `d.label()`), with its file name added where two share
+    it (the path where the names repeat too), so that rows and curves tell files apart."""
+    base = base or FRFData.label
+    labels = [base(d) for d in data]
+    names = [Path(d.source).name for d in data]
+    out = []
+    for lab, d, name in zip(labels, data, names, strict=True):
+        if labels.count(lab) > 1:
+            lab = f"{lab} ({name if names.count(name) == 1 else d.source})"
+        out.append(lab)
+    return out
+
+
 def frf_from_recording(rec: Recording, where: str, fmax_hz: float = 20.0) -> FRFData:
     """A stepped-sine or broadband recording, processed (`process_stepped_sine`, `process_broadband`)."""
     if rec.kind == "broadband":
         from hiscli.analysis.broadband import process_broadband
 
-        return FRFData.from_broadband(rec, process_broadband(rec, where), fmax_hz)
-    if rec.kind == "stepped-sine":
+        data = FRFData.from_broadband(rec, process_broadband(rec, where), fmax_hz)
+    elif rec.kind == "stepped-sine":
         from hiscli.analysis.stepped_sine import process_stepped_sine
 
-        return FRFData.from_stepped_sine(rec, process_stepped_sine(rec, where), fmax_hz)
-    raise InputError(where, f"is a {rec.kind} recording; this command needs stepped-sine or broadband")
+        data = FRFData.from_stepped_sine(rec, process_stepped_sine(rec, where), fmax_hz)
+    else:
+        raise InputError(where, f"is a {rec.kind} recording; this command needs stepped-sine or broadband")
+    data.import_warnings = rec.import_warnings
+    return data
 
 
 def load_frf(path: str | Path, fmax_hz: float = 20.0, min_frequencies: int = 3) -> FRFData:

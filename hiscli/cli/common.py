@@ -24,13 +24,13 @@ def set_option(f):
                         help='Override a config key, e.g. --set hydraulics.mean_pressure="20 bar".')(f)
 
 
-def out_option(command: str):
-    """--out (default: a fresh `runs/<command>-<setup>-<time>`, see `output_folder`) and --force."""
+def out_option(command: str, label: str = "<setup>", note: str = ""):
+    """--out (default: a fresh `runs/<command>-<label>-<time>`, see `output_folder`) and --force."""
     def deco(f):
         f = click.option("--force", is_flag=True,
                          help="Replace the output folder if it exists (that folder only).")(f)
         return click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=None,
-                            help=f"Output folder.  [default: a new runs/{command}-<setup>-<time>]")(f)
+                            help=f"Output folder{note}.  [default: a new runs/{command}-{label}-<time>]")(f)
     return deco
 
 
@@ -116,6 +116,12 @@ def setup_from_options(cfg, mass_config, arrangement, pressures) -> tuple[int, s
 def echo(msg: str = "") -> None:
     """Human summary on stdout."""
     click.echo(msg)
+
+
+def echo_import_warnings(file, warnings) -> None:
+    """A recording's import warnings (specs/daq-import.md, "Warnings travel"), one a line on stderr."""
+    for w in warnings:
+        click.echo(f"his: warning: {file} (from its import): {w}", err=True)
 
 
 def parse_kv(text: str) -> float:

@@ -8,9 +8,11 @@ import click
 import numpy as np
 import pandas as pd
 
+from hiscli.analysis.frf import unique_labels
 from hiscli.cli.common import (
     config_argument,
     echo,
+    echo_import_warnings,
     figures_option,
     load,
     load_forced,
@@ -56,11 +58,13 @@ def _fit_figures(cfg, d, name: str, fit, fmax: float, describing: bool, tmp: Pat
 
 
 def _measured_figures(datasets: list, fmax: float, tmp: Path) -> None:
-    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure."""
+    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure
+    (and file, where two share one)."""
     for arr in sorted({d.arrangement for d in datasets}):
         sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
         fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
-                                    measured_labels=[f"{d.mean_pressure_Pa / 1e5:g} bar" for d in sel],
+                                    measured_labels=unique_labels(
+                                        sel, lambda d: f"{d.mean_pressure_Pa / 1e5:g} bar"),
                                     title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
                                     measured_line="-")
         save(fig, tmp / f"measured_{arr}")
@@ -108,11 +112,12 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
             bar.set_postfix_str(f"reading {Path(p).name}", refresh=False)
             datasets.append(load_forced(p, fmax))
             bar.update(1)
+            echo_import_warnings(p, datasets[-1].import_warnings)
         fits = []
-        for d in datasets:
-            bar.set_postfix_str(f"Theory 2: {d.label()}", refresh=False)
-            fits.append((d.label(), fit_theory2(cfg, [d], kv1, describing=describing, label=d.label(),
-                                                use_phase=use_phase)))
+        for d, label in zip(datasets, unique_labels(datasets), strict=True):
+            bar.set_postfix_str(f"Theory 2: {label}", refresh=False)
+            fits.append((label, fit_theory2(cfg, [d], kv1, describing=describing, label=label,
+                                            use_phase=use_phase)))
             bar.update(1)
         bar.set_postfix_str("joint fit", refresh=False)
         joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
@@ -152,7 +157,7 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                 file=str(d.source), setup=name, arrangement=d.arrangement,
                 mean_pressure_Pa=d.mean_pressure_Pa, mass_config=d.mass_config,
                 transmissibility_csv=f"transmissibility_{stem}.csv", measured_csv=f"measured_{stem}.csv",
-                steps_excluded=d.excluded,
+                steps_excluded=d.excluded, import_warnings=d.import_warnings,
                 **Theory2Summary.from_fit(fit).dump(),
                 **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})))
         if figures:
@@ -181,12 +186,14 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
                  + f"; {len(b['dropped_Hz'])} bins dropped (drive coherence < "
                  f"{b['min_drive_coherence']:.3f}), {low} output values with coherence < "
                  f"{b['min_coherence']:g} weighted 0")
-    echo(t4.drop(columns=["interval_method", "noise_source"]).to_string(
-        index=False, float_format=lambda x: f"{x:.4g}"))
+    short = t4.drop(columns=["interval_method", "noise_source"])
+    short["verdict"] = short.verdict.str.split(":").str[0]  # ok, unusable or misfit; the reasons follow
+    echo(short.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     for name, f in rows:
         echo(f"  {name}: k_v interval from {f.interval_method}; noise ε {f.noise_source}")
         if f.verdict != "ok":
-            echo(f"  {name}: UNUSABLE: {f.verdict.removeprefix('unusable: ')}")
+            word, _, why = f.verdict.partition(": ")
+            echo(f"  {name}: {'MODEL MISFIT' if word == 'misfit' else 'UNUSABLE'}: {why}")
     echo(f"  note: {PROFILE_NOTE}")
     if extra:
         echo(str(extra))

@@ -138,6 +138,20 @@ class View:
     findings: list[tuple[str, str]] = field(default_factory=list)  # (group, sentence) for the headline
     lead_figures: tuple[str, ...] = ()  # name prefixes of the figures shown first, in order
     hide_tables: tuple[str, ...] = ()  # *.md tables the view shows better itself
+    import_warnings: list[str] = field(default_factory=list)  # "<input>: <warning>", shown by the verdict
+    synthetic: str = ""  # a line saying the inputs are synthetic (virtual rig), "" for measured or none
+
+    def warn_imports(self, by_file: dict[str, list[str]]) -> None:
+        """Show the inputs' import warnings beside the verdict, make it a warning and say so in the finding
+        (specs/daq-import.md, "Warnings travel")."""
+        self.import_warnings = [f"{file}: {w}" for file, ws in by_file.items() for w in ws]
+        if not self.import_warnings:
+            return
+        if self.tone in ("ok", "info"):
+            self.tone = "warn"
+        said = (f" The import of {len([f for f in by_file if by_file[f]])} input(s) warned "
+                f"({len(self.import_warnings)} warning(s), shown with the result).")
+        self.findings = [(g, t + said) for g, t in self.findings]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -238,6 +252,7 @@ def view_fit_free(s: FitFreeResult, name: str) -> View:
     src = ", ".join(s.files) if len(s.files) <= 2 else f"{len(s.files)} recordings"
     v.findings.append(("Fitted", f"cylinder-valve loss coefficient k_v,cyl = {cyl} by Theory 1 from free "
                                  f"vibration ({src or DASH})."))
+    v.warn_imports({r.file or DASH: r.import_warnings for r in s.recordings})
     return v
 
 
@@ -246,8 +261,11 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     ci = (f" (95 % interval {kv9(t2.ci[0])}–{kv9(t2.ci[1])} × 10⁹)" if t2.ci else "")
     fit = (f"joint fit over {len(s.recordings)} sweeps" if s.joint is not None
            else f"{len(s.recordings)} sweep(s)")
+    word, _, why = (t2.verdict or "ok").partition(": ")
+    said = {"misfit": f" Model misfit: {why}.", "unusable": f" Unusable: {why}."}.get(word, "")
     v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {kv(t2.k_v)}{ci}; ε = {eps(t2.epsilon)} against "
-                     f"{eps(t2.epsilon_noise)} from noise alone.")
+                     f"{eps(t2.epsilon_noise)} from noise alone.{said}",
+             tone={"ok": "ok", "misfit": "warn", "unusable": "bad"}.get(word, "info"))
     v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(t2.k_v) + ci),
              ("Theory 2 ε (Eq. 8)", eps(t2.epsilon)),
              ("Theory 1 k_v (for comparison)", kv(t1.k_v)), ("Theory 1 ε", eps(t1.epsilon)),
@@ -266,7 +284,9 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     v.notes = warnings + [w for w in free.warnings if w not in warnings]
     v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(t2.k_v)}{ci} by Theory 2 "
                                  f"({s.model or 'model'}"
-                                 f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."))
+                                 f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."
+                                 + said))
+    v.warn_imports({r.file or DASH: r.import_warnings for r in s.recordings})
     return v
 
 
@@ -356,6 +376,7 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
                                "none": "nothing to add to the model"}.get(s.outcome or "", "")
     v.findings.append(("Diagnosed", f"{head.get(s.outcome or '', s.outcome or DASH)} How sure: {sure}."
                        + (f" Next: {nxt}." if nxt else "")))
+    v.warn_imports(s.import_warnings)
     return v
 
 
@@ -382,14 +403,33 @@ VIEWS = {"predict": (PredictResult, view_predict), "fit-free": (FitFreeResult, v
 
 
 def folder_view(folder: OutputFolder) -> View:
-    """The view of one folder; a summary of an unexpected shape gives what it can."""
+    """The view of one folder; a summary of an unexpected shape gives what it can.  Synthetic inputs are
+    said beside the verdict and in each finding."""
     cls, fn = VIEWS.get(folder.section, (None, None))
     if fn is None or not isinstance(folder.summary, cls):
         return view_other(folder.summary)
     try:
-        return fn(folder.summary, folder.rel)
+        v = fn(folder.summary, folder.rel)
     except (TypeError, ValueError, AttributeError, KeyError, IndexError):  # a shape nobody foresaw
         return view_other(folder.summary)
+    origin = data_origin(folder.summary)
+    if origin in ("synthetic", "partly synthetic"):
+        files = [i.file for i in folder.summary.provenance.inputs if i.synthetic]
+        v.synthetic = (f"{origin.capitalize()} data: {len(files)} of {len(folder.summary.provenance.inputs)} "
+                       "input(s) are from the virtual rig (their recordings say synthetic), not measured.")
+        v.findings = [(g, f"{t} [{origin} data]") for g, t in v.findings]
+    return v
+
+
+def data_origin(summary: Result) -> str | None:
+    """"synthetic", "partly synthetic" or "measured" by what the inputs say (provenance: a recording's
+    `synthetic` root attribute, a CSV's `# synthetic:` line); None for a result without inputs (a model
+    prediction)."""
+    inputs = summary.provenance.inputs if summary.provenance else []
+    if not inputs:
+        return None
+    n = sum(bool(i.synthetic) for i in inputs)
+    return "measured" if n == 0 else "synthetic" if n == len(inputs) else "partly synthetic"
 
 
 def provenance_view(p: Provenance | None) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
@@ -428,6 +468,68 @@ def gist(folder: OutputFolder) -> str:
 
 
 GROUPS = ("Fitted", "Diagnosed", "Predicted by the model")
+
+
+def _span(values: list[float], notes: list[str], unit: bool) -> str:
+    """One k_v, or the range of several, in 10⁹ kg s⁻¹ m⁻⁴ (the unit said if `unit`); the count and `notes`
+    in brackets."""
+    lo, hi = kv9(min(values)), kv9(max(values))
+    notes = ([f"{len(values)} fits"] if len(values) > 1 else []) + notes
+    return (f"{lo}" + (f"–{hi}" if lo != hi else "") + " × 10⁹" + (f" {KV_UNIT}" if unit else "")
+            + (f" ({', '.join(notes)})" if notes else ""))
+
+
+def _kv_fits(folders: list[OutputFolder]) -> list[tuple[str, Result, float, bool, str]]:
+    """(Theory, result, k_v, misfit, data origin) of each fit-free and fit-forced result with a usable k_v."""
+    out = []
+    for f in folders:
+        s = f.summary
+        if isinstance(s, FitFreeResult):
+            what, k, verdict = "Theory 1 k_v,cyl", s.theory1.k_v_cyl, s.theory1.verdict or ""
+        elif isinstance(s, FitForcedResult):
+            what, k, verdict = "Theory 2 k_v", s.theory2.k_v, s.theory2.verdict or ""
+        else:
+            continue
+        if num(k) is not None and not verdict.startswith("unusable"):
+            out.append((what, s, k, verdict.startswith("misfit"), data_origin(s) or "measured"))
+    return out
+
+
+def conclusions(folders: list[OutputFolder]) -> list[str]:
+    """What the tree shows, for the page's title: Theory 1 and Theory 2 k_v (one value or their range, per
+    data origin when measured and synthetic data mix; an unusable fit left out; model misfits and import
+    warnings counted), the diagnoses' outcomes, and whether the data are synthetic."""
+    origins = {data_origin(f.summary) for f in folders} - {None}
+    fits = _kv_fits(folders)
+    out: list[str] = []
+    for what in dict.fromkeys(fit[0] for fit in fits):
+        parts = []
+        for origin in sorted({fit[4] for fit in fits if fit[0] == what}):
+            group = [fit for fit in fits if fit[0] == what and fit[4] == origin]
+            misfit = sum(fit[3] for fit in group)
+            warned = sum(any(r.import_warnings for r in fit[1].recordings) for fit in group)
+            one = len(group) == 1
+            notes = ([("a model misfit" if one else f"{misfit} model misfits")] if misfit else []) + (
+                [("import warnings" if one else f"{warned} with import warnings")] if warned else [])
+            parts.append(_span([fit[2] for fit in group], notes, unit=not out and not parts)
+                         + (f" on {origin} data" if len(origins) > 1 else ""))
+        out.append(f"{what} " + ", ".join(parts))
+    diags = _of(folders, DiagnosisResult)
+    if diags:
+        said = [OUTCOME_WORDS.get(s.outcome or "", s.outcome or DASH)
+                + (": " + ", ".join(n.replace("_", " ") for n in s.named_effects) if s.named_effects else "")
+                for s in diags]
+        counts = {w: said.count(w) for w in dict.fromkeys(said)}
+        out.append(("diagnosis " if len(diags) == 1 else f"{len(diags)} diagnoses: ")
+                   + "; ".join(w if c == 1 else f"{w} ×{c}" for w, c in counts.items()))
+    if origins & {"synthetic", "partly synthetic"}:
+        out.append("synthetic data (virtual rig)" if origins <= {"synthetic"}
+                   else "synthetic (virtual rig) and measured data")
+    return out
+
+
+def _of(folders: list[OutputFolder], cls: type) -> list:
+    return [f.summary for f in folders if isinstance(f.summary, cls)]
 
 
 def headline(views: list[tuple[OutputFolder, View]]) -> list[tuple[str, list[tuple[str, str, str, str]]]]:
