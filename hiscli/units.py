@@ -52,7 +52,28 @@ DIMENSIONS: dict[str, str] = {
     "time": "s",
     "frequency": "Hz",
     "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "voltage": "V",
 }
+
+
+def article(word: str) -> str:
+    """'a' or 'an' before `word` ("an acceleration", "a length")."""
+    return "an" if word[:1].lower() in "aeiou" else "a"
+
+
+_SPELLING = str.maketrans({"²": "^2", "³": "^3", "µ": "u", "μ": "u", "·": "*", "−": "-"})
+_GAUGE = re.compile(r"^(bar|mbar|hPa|kPa|MPa|Pa|psi)\s*(\(g\)|\(gauge\)|g|gauge)$")
+
+
+def normalize_unit(text: str) -> str:
+    """A unit as acquisition files spell it, in pint's spelling: `m/s2`, `m/s²`, `m s-2` -> `m/s^2`,
+    `m s^-2`; `µ` -> `u`; the gauge marks `bar(g)`, `barg`, `psig` -> `bar`, `psi` (pressures are gauge
+    inside)."""
+    s = str(text).strip().translate(_SPELLING)
+    s = re.sub(r"(?<=[A-Za-z])([23])(?![\d.])", r"^\1", s)  # s2 -> s^2, cm3 -> cm^3
+    s = re.sub(r"(?<=[A-Za-z])\s*-([1-3])(?![\d.])", r"^-\1", s)  # s-2 -> s^-2
+    return _GAUGE.sub(r"\1", s)
 
 
 def parse_quantity(value: object, dimension: str) -> float:
@@ -105,7 +126,8 @@ def parse_quantity(value: object, dimension: str) -> float:
                 raise ValueError(f"{value!r} is beyond the range of a float") from None
             except pint.DimensionalityError:
                 raise ValueError(
-                    f"{value!r} is not a {dimension} (expected units compatible with {target})"
+                    f"{value!r} is not {article(dimension)} {dimension} (expected units compatible with "
+                    f"{target})"
                 ) from None
     else:
         raise ValueError(f"expected a number or a unit string for a {dimension}, got {type(value).__name__}")

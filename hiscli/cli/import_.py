@@ -21,30 +21,42 @@ def sidecars(out: Path) -> tuple[Path, Path]:
 @click.command("import")
 @click.argument("args", nargs=-1, required=True, metavar="MAP SOURCE...")
 @click.option("--list", "list_only", is_flag=True, help="Show each SOURCE's channels, units and rates.")
+@click.option("--init", "init", is_flag=True,
+              help="Print a commented map skeleton for SOURCE (his import --init SOURCE > MAP.yaml).")
 @click.option("--set", "overrides", multiple=True, metavar="PATH=VALUE",
               help='Override a map key, e.g. --set setup.mean_pressure="25 bar".')
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Recording to write (.h5); <out>.import.json and <out>.segmentation.png go beside it.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
-def command(args, list_only, overrides, out, force):
+def command(args, list_only, init, overrides, out, force):
     """Import acquisition files into a recording: find the events or steps, check the data.
 
     MAP is the import map (YAML: source channels -> rig channels with units, the setup);
     SOURCE... are CSV, TDMS, UFF-58 or MDF files, joined in the order given.  `--list SOURCE...`
-    prints the channels (unit, rate, samples) of each file, one a line.
+    prints the channels (unit, rate, samples) of each file, one a line; `--init SOURCE` prints a map
+    skeleton to fill in.
 
     \b
     Examples:
       his import --list rig/test07.tdms
+      his import --init rig/test07.tdms > rig/test07.map.yaml
       his import rig/map.yaml rig/test07.tdms --out rec/test07.h5
       his import map.yaml step01.csv step02.csv step03.csv --out rec/sweep.h5
     """
-    from hiscli.io.daq import read_source
+    from hiscli.io.daq import listing_options, read_source
 
     if list_only:
         for p in args:
-            for line in read_source(Path(p)).listing():
+            for line in read_source(Path(p), listing_options(p)).listing():
                 echo(line)
+        return
+    if init:
+        from hiscli.io.importinit import skeleton
+
+        if len(args) != 1:
+            raise InputError("--init", "takes one SOURCE")
+        opts = listing_options(args[0])
+        click.echo(skeleton(read_source(Path(args[0]), opts), opts), nl=False)
         return
     if len(args) < 2:
         raise InputError("his import", "needs MAP and at least one SOURCE (or --list SOURCE...)")

@@ -24,7 +24,7 @@ class Finding:
     check: str  # clipping | nan | repeated | gap | offset | polarity | cycles | decay
     source: str
     channel: str
-    t_s: float  # time of the start, s from the source's first sample
+    t_s: float  # time of the start, s in the source's own time (its start time added)
     duration_s: float
     message: str
     severity: str = "warning"  # warning | error | info
@@ -42,29 +42,31 @@ def _spans(mask: np.ndarray, min_len: int) -> list[tuple[int, int]]:
     return [(a, b) for a, b in _runs(mask) if b - a >= min_len]
 
 
-def data_problems(name: str, x: np.ndarray, fs: float, source: str) -> list[tuple[int, int, Finding]]:
-    """(start, end, finding) of NaN runs, flat tops at the extremes and held values in channel x."""
+def data_problems(name: str, x: np.ndarray, fs: float, source: str,
+                  t0: float = 0.0) -> list[tuple[int, int, Finding]]:
+    """(start, end, finding) of NaN runs, flat tops at the extremes and held values in channel x, whose
+    first sample is at t0 (times in the file's time)."""
     out = []
     nan = np.isnan(x)
     for a, b in _spans(nan, 1):
-        out.append((a, b, Finding("nan", source, name, a / fs, (b - a) / fs,
-                                  f"{b - a} NaN sample(s) at t = {a / fs:.3f} s (a dropout)")))
+        out.append((a, b, Finding("nan", source, name, t0 + a / fs, (b - a) / fs,
+                                  f"{b - a} NaN sample(s) at t = {t0 + a / fs:.3f} s (a dropout)")))
     good = x[~nan]
     if good.size == 0:
         return out
     hi, lo = float(good.max()), float(good.min())
     for val in (hi, lo) if hi != lo else (hi,):
         for a, b in _spans(x == val, CLIP_RUN):
-            out.append((a, b, Finding("clipping", source, name, a / fs, (b - a) / fs,
+            out.append((a, b, Finding("clipping", source, name, t0 + a / fs, (b - a) / fs,
                                       f"clipped: {b - a} samples flat at its extreme {val:+.6g} from "
-                                      f"t = {a / fs:.3f} s")))
+                                      f"t = {t0 + a / fs:.3f} s")))
     same = np.zeros(len(x), bool)
     same[1:] = x[1:] == x[:-1]
     same &= (x != hi) & (x != lo)
     for a, b in _spans(same, max(5, int(REPEAT_S * fs))):
-        out.append((a - 1, b, Finding("repeated", source, name, (a - 1) / fs, (b - a + 1) / fs,
+        out.append((a - 1, b, Finding("repeated", source, name, t0 + (a - 1) / fs, (b - a + 1) / fs,
                                       f"{b - a + 1} repeated samples ({x[a]:.6g}) from "
-                                      f"t = {(a - 1) / fs:.3f} s (a held value: dropout)")))
+                                      f"t = {t0 + (a - 1) / fs:.3f} s (a held value: dropout)")))
     return out
 
 
@@ -73,8 +75,8 @@ def gap_problems(gaps: list[tuple[float, float]], t0: float, fs: float, source: 
     out = []
     for t, dur in gaps:
         i = int(round((t - t0) * fs))
-        out.append((i, i + 2, Finding("gap", source, channel, t - t0, dur,
-                                      f"the time base jumps by {dur:.6g} s at t = {t - t0:.3f} s "
+        out.append((i, i + 2, Finding("gap", source, channel, t, dur,
+                                      f"the time base jumps by {dur:.6g} s at t = {t:.3f} s "
                                       "(missing samples)")))
     return out
 

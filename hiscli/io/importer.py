@@ -30,7 +30,7 @@ from hiscli.io.checks import (
 )
 from hiscli.io.daq import SourceOptions, read_source
 from hiscli.io.daq.base import RATE_TOL
-from hiscli.io.importmap import ImportMap, channel_factor
+from hiscli.io.importmap import ImportMap, resolve_unit
 from hiscli.io.segment import Span, find_events, find_steps
 from hiscli.io.types import CHANNELS, MIN_DECAY_S, Event, Recording, Step
 
@@ -48,6 +48,7 @@ class SourceRecord:
     data: dict[str, np.ndarray]
     units: dict[str, str]
     problems: list = field(default_factory=list)  # (start, end, Finding)
+    notes: list = field(default_factory=list)  # Findings of the reader and the units (warnings)
 
 
 @dataclass
@@ -70,7 +71,8 @@ class ImportResult:
 def _options(m: ImportMap) -> SourceOptions:
     s = m.source
     return SourceOptions(format=s.format, time_column=s.time_column, sample_rate_hz=s.sample_rate,
-                         group=s.group)
+                         group=s.group, delimiter=s.delimiter, decimal=s.decimal, encoding=s.encoding,
+                         skip_rows=s.skip_rows, time_unit=s.time_unit)
 
 
 def map_source(path: Path, m: ImportMap, map_where: str) -> SourceRecord:
@@ -104,14 +106,43 @@ def map_source(path: Path, m: ImportMap, map_where: str) -> SourceRecord:
         gaps = next(iter(chans.values())).gaps
     if min(len(v) for v in raw.values()) < 2:
         raise InputError(str(path), "is empty (fewer than 2 samples)")
+    _check_rate(fs, path, m)
     data, units, problems = {}, {}, []
+    notes = source_notes(src, {ch.name: rig for rig, ch in chans.items()})
     for rig, v in raw.items():
-        fac, unit = channel_factor(rig, m.channels[rig])
-        problems += data_problems(rig, v, fs, str(path))  # on the stored values (flat tops are exact there)
+        fac, unit, note = _unit(rig, m.channels[rig], chans[rig], path, map_where)
+        problems += data_problems(rig, v, fs, str(path), t0)  # on the stored values (flat tops are exact)
         data[rig] = v * fac
         units[rig] = unit
+        if note:
+            notes.append(Finding("unit", str(path), rig, t0, 0.0, note))
     problems += gap_problems(gaps, t0, fs, str(path), "time")
-    return SourceRecord(str(path), fs, t0, data, units, problems)
+    return SourceRecord(str(path), fs, t0, data, units, problems, notes)
+
+
+MIN_RATE_HZ = 20.0  # the rig's modes and steps reach 20 Hz; a lower rate is a misread time base
+
+
+def _check_rate(fs: float, path: Path, m: ImportMap) -> None:
+    if fs < MIN_RATE_HZ:
+        hint = (" (a time column in ms read as s? set source.time_unit: ms)" if m.source.time_column else
+                " (check source.sample_rate)")
+        raise InputError(str(path), f"sample rate {fs:.6g} Hz is below {MIN_RATE_HZ:g} Hz{hint}")
+
+
+def _unit(rig: str, cm, ch, path: Path, map_where: str) -> tuple[float, str, str | None]:
+    """(factor to SI, SI unit, warning) of rig channel `rig` read from source channel `ch`."""
+    try:
+        return resolve_unit(rig, cm, ch.unit, f"{path}: {ch.name}")
+    except ValueError as exc:
+        raise InputError(f"{map_where}: channels.{rig}.unit", str(exc)) from None
+
+
+def source_notes(src, mapped: dict[str, str]) -> list[Finding]:
+    """The reader's warnings about the file, its time base and the mapped channels (not the channels
+    the map leaves out), as Findings; times in the file's time."""
+    return [Finding("source", src.path, mapped.get(n, n), 0.0 if t is None else t, 0.0, msg)
+            for n, t, msg in src.warnings if n in mapped or n not in src.channels]
 
 
 def _filled(x: np.ndarray) -> np.ndarray:
@@ -161,7 +192,8 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
                     f.member = name
                     raise InputError(f"{rec.path}: {f.channel}", f"{f.message}, inside "
                                      f"{'event' if kind == 'free-decay' else 'step'} {name} "
-                                     f"({span.start / fs:.3f}–{span.end / fs:.3f} s): unusable")
+                                     f"({span.start / fs + rec.t0:.3f}–{span.end / fs + rec.t0:.3f} s): "
+                                     "unusable")
             block, info = _member(m, rec, filled, span, rigs)
             members.append({"name": name, "source": rec.path, "start_s": span.start / fs + rec.t0,
                             "end_s": span.end / fs + rec.t0, **info})
@@ -169,6 +201,7 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
         for _, _, f in rec.problems:
             if f.member is None:
                 findings.append(f)
+        findings += rec.notes
         findings += _polarity(kind, rec, members[names_start:])
         all_spans.append(spans)
     if not members:
@@ -218,21 +251,24 @@ def _screen(spans: list[Span], rec: SourceRecord, kind: str, findings: list, n0:
         if kind == "free-decay":
             after = (s.end - s.info.get("onset", s.start)) / rec.fs
             if after < MIN_DECAY_S:
-                findings.append(Finding("decay", rec.path, "", s.start / rec.fs, after,
-                                        f"push at t = {s.start / rec.fs:.3f} s dropped: its decay lasts only "
+                findings.append(Finding("decay", rec.path, "", s.start / rec.fs + rec.t0, after,
+                                        f"push at t = {s.start / rec.fs + rec.t0:.3f} s dropped: its decay "
+                                        "lasts only "
                                         f"{after:.3g} s before the next push or the end"))
                 continue
         else:
             cyc = (s.end - s.start) / rec.fs * s.frequency_hz
             if cyc < MIN_STEP_CYCLES:
-                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,
-                                        f"step at {s.frequency_hz:.6g} Hz (t = {s.start / rec.fs:.3f} s) "
-                                        f"dropped: {cyc:.3g} cycles of steady state"))
+                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs + rec.t0,
+                                        (s.end - s.start) / rec.fs, f"step at {s.frequency_hz:.6g} Hz (t = "
+                                        f"{s.start / rec.fs + rec.t0:.3f} s) dropped: {cyc:.3g} cycles of "
+                                        "steady state"))
                 continue
             if cyc < FEW_CYCLES:
-                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,
-                                        f"step at {s.frequency_hz:.6g} Hz (t = {s.start / rec.fs:.3f} s) "
-                                        f"holds only {cyc:.3g} cycles of steady state"))
+                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs + rec.t0,
+                                        (s.end - s.start) / rec.fs, f"step at {s.frequency_hz:.6g} Hz (t = "
+                                        f"{s.start / rec.fs + rec.t0:.3f} s) holds only {cyc:.3g} cycles of "
+                                        "steady state"))
         out.append(s)
     return out
 

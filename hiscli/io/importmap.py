@@ -25,7 +25,7 @@ from hiscli.config.load import apply_overrides, format_validation_error, read_ya
 from hiscli.config.schema import Arrangement
 from hiscli.errors import InputError
 from hiscli.io.types import SI_UNIT, known_dimension
-from hiscli.units import DIMENSIONS, parse_quantity, ureg
+from hiscli.units import DIMENSIONS, article, normalize_unit, parse_quantity, ureg
 
 G0 = 9.80665  # standard gravity, m/s² (exact by definition)
 KINDS = ("free-decay", "stepped-sine")
@@ -40,38 +40,95 @@ def _quantity(value, dimension: str) -> float:
         raise ValueError(str(exc)) from None
 
 
+def _registry():
+    reg = ureg()
+    if "g0" not in reg:
+        reg.define("g0 = 9.80665 m/s^2")
+    return reg
+
+
 def unit_factor(unit: str, dimension: str) -> float:
     """Factor from `unit` to the SI unit of `dimension` ("acceleration", "voltage" or a DIMENSIONS key).
 
-    For an acceleration a `g` token means g₀ ("g" -> 9.80665; "mg" is milli-g₀); on any other channel a
-    `g` token is an error (pint would read it as the gram)."""
-    text = str(unit).strip()
-    if not text:
+    Files' spellings are read (`m/s2`, `m/s²`, `bar(g)`: hiscli.units.normalize_unit).  For an
+    acceleration a `g` token means g₀ ("g" -> 9.80665; "mg" is milli-g₀); on any other channel a `g`
+    token is an error (pint would read it as the gram)."""
+    if not str(unit).strip():
         raise ValueError("empty unit")
+    try:
+        return _factor(unit, dimension)
+    except _GOnly:
+        raise ValueError(f"unit {unit!r}: `g` (standard gravity) is only for acceleration channels, and "
+                         f"this channel is {article(dimension)} {dimension}") from None
+    except Exception as exc:  # pint: undefined unit, dimensionality
+        if type(exc).__name__ == "DimensionalityError":
+            raise ValueError(_wrong_dimension(unit, dimension)) from None
+        raise ValueError(_unknown_unit(unit, exc, dimension)) from None
+
+
+class _GOnly(Exception):
+    pass
+
+
+def _factor(unit: str, dimension: str) -> float:
+    """unit_factor without the messages: pint's exceptions, or _GOnly."""
+    text = normalize_unit(str(unit))
     if dimension == "acceleration":
         if text in ("g", "g0", "g_0", "gn", "g_n"):
             return G0
         text = _G_PREFIXED.sub(r"\1g0", text)
-        target = "m/s^2"
-    elif dimension == "voltage":
-        target = "V"
-    else:
-        if _G_UNIT.search(text):
-            raise ValueError(f"unit {unit!r}: `g` (standard gravity) is only for acceleration channels, and "
-                             f"this channel is a {dimension}")
-        target = DIMENSIONS[dimension]
-    reg = ureg()
-    if "g0" not in reg:
-        reg.define("g0 = 9.80665 m/s^2")
-    try:
-        q = reg.parse_expression(text)
-        q = q if hasattr(q, "to") else reg.Quantity(float(q))
-        return float(q.to(target).magnitude)
-    except Exception as exc:  # pint: undefined unit, dimensionality
-        kind = type(exc).__name__
-        if kind == "DimensionalityError":
-            raise ValueError(f"unit {unit!r} is not a {dimension} (expected units of {target})") from None
-        raise ValueError(f"cannot read unit {unit!r} ({kind})") from None
+    elif dimension != "voltage" and _G_UNIT.search(text):
+        raise _GOnly
+    reg = _registry()
+    q = reg.parse_expression(text)
+    q = q if hasattr(q, "to") else reg.Quantity(float(q))
+    return float(q.to(DIMENSIONS[dimension]).magnitude)
+
+
+def unit_dimension(unit: str) -> str | None:
+    """The dimension (a DIMENSIONS key or "acceleration") of a unit as a file states it; None if it is
+    not a unit (an empty label, "EU", "-")."""
+    if not str(unit).strip():
+        return None
+    for dim in ("acceleration", "voltage", *DIMENSIONS):
+        try:
+            _factor(unit, dim)
+            return dim
+        except Exception:  # noqa: BLE001 - pint's many types: not this dimension
+            continue
+    return None
+
+
+def _wrong_dimension(unit: str, dimension: str) -> str:
+    """`unit 'G' is not an acceleration (...; did you mean 'g'?)`, and what a voltage needs."""
+    target = DIMENSIONS[dimension]
+    known = ("g", "mg", "m/s^2", "mm/s^2") if dimension == "acceleration" else \
+        ("mm", "m", "cm", "um") if dimension == "length" else ("bar", "Pa", "kPa", "MPa", "psi", "mbar")
+    near = [k for k in known if k.lower() == str(unit).strip().lower() and k != str(unit).strip()]
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    if dimension != "voltage" and unit_dimension(unit) == "voltage":
+        hint += (f"; a voltage channel needs a sensitivity in volts per {target} (e.g. sensitivity: "
+                 f"{SENSITIVITY_EXAMPLES.get(dimension, '0.5 V/' + target)})")
+    return f"unit {unit!r} is not {article(dimension)} {dimension} (expected units of {target}){hint}"
+
+
+SENSITIVITY_EXAMPLES = {"acceleration": "10.2 mV/(m/s^2)", "length": "0.5 V/mm", "pressure": "0.1 V/bar",
+                        "force": "2 mV/N"}
+
+
+def _unknown_unit(unit: str, exc: Exception, dimension: str) -> str:
+    """`unknown unit 'barr' in 'barr' (did you mean 'bar'?)`: the nearest unit (hiscli.units), and for
+    an acceleration `g`, `mg`, `m/s^2` first."""
+    import difflib
+
+    from hiscli.units import _unknown_unit as nearest
+
+    text = str(unit).strip()
+    near = difflib.get_close_matches(text, ["g", "mg", "m/s^2", "mm/s^2"], n=1, cutoff=0.5) \
+        if dimension == "acceleration" else []
+    if near:
+        return f"unknown unit {text!r} (did you mean {near[0]!r}?)"
+    return nearest(text, exc, dimension)
 
 
 class _Strict(BaseModel):
@@ -84,6 +141,34 @@ class SourceSection(_Strict):
     sample_rate: float | None = None  # Hz
     group: str | None = None
     resample: bool | float = False  # True: to the highest rate; a number: to that rate (Hz)
+    delimiter: str | None = None  # csv: None sniffed among ",", ";", tab
+    decimal: Literal[".", ","] = "."  # csv
+    encoding: str = "utf-8"  # csv
+    skip_rows: int | None = Field(None, ge=0)  # csv: preamble lines before the header row
+    time_unit: str | None = None  # csv: the time column's unit (None: its header's [unit], else s)
+
+    @field_validator("delimiter")
+    @classmethod
+    def _delimiter(cls, v):
+        if v is None:
+            return v
+        v = {"tab": "\t", "\\t": "\t"}.get(v, v)
+        if len(v) != 1 or v in "\"\r\n" or v.isalnum() or v == ".":
+            raise ValueError(f"delimiter {v!r} must be one character such as ',', ';' or tab")
+        return v
+
+    @field_validator("time_unit")
+    @classmethod
+    def _time_unit(cls, v):
+        if v is not None:
+            _quantity(f"1 {v}", "time")
+        return v
+
+    @model_validator(mode="after")
+    def _dialect(self):
+        if self.delimiter is not None and self.delimiter == self.decimal:
+            raise ValueError(f"delimiter and decimal are both {self.decimal!r}")
+        return self
 
     @field_validator("sample_rate", mode="before")
     @classmethod
@@ -108,7 +193,7 @@ class SourceSection(_Strict):
 
 class ChannelMap(_Strict):
     source: str = Field(alias="from")
-    unit: str = "SI"  # "SI": the values are in the rig channel's SI unit already
+    unit: str | None = None  # None: the unit the file states, else SI; "SI": in the SI unit already
     scale: float = 1.0
     sensitivity: str | float | None = None  # voltage per physical unit, e.g. "10.2 mV/(m/s^2)"
 
@@ -206,19 +291,56 @@ class ImportMap(_Strict):
 
 
 def channel_factor(rig_name: str, ch: ChannelMap) -> tuple[float, str]:
-    """(factor to SI, SI unit) of mapped channel `rig_name`: x_SI = factor · v (see the module docstring)."""
+    """(factor to SI, SI unit) of mapped channel `rig_name`: x_SI = factor · v (see the module docstring).
+    Without a map unit the values are taken as SI (resolve_unit uses the file's unit then)."""
     dim = known_dimension(rig_name)
     si = SI_UNIT.get(dim, "") if dim else ""
-    if ch.unit == "SI" or (dim is None and ch.sensitivity is None):
-        if dim is None and ch.unit != "SI":
-            return ch.scale, ch.unit  # an unknown channel keeps its unit
+    unit = ch.unit or "SI"
+    if unit == "SI" or (dim is None and ch.sensitivity is None):
+        if dim is None and unit != "SI":
+            return ch.scale, unit  # an unknown channel keeps its unit
         return ch.scale, si
-    dim_key = dim
     if ch.sensitivity is not None:
-        volts = unit_factor(ch.unit, "voltage")
-        sens = _sensitivity(ch.sensitivity, dim_key)
+        volts = unit_factor(unit, "voltage")
+        sens = _sensitivity(ch.sensitivity, dim)
         return ch.scale * volts / sens, si
-    return ch.scale * unit_factor(ch.unit, dim_key), si
+    return ch.scale * unit_factor(unit, dim), si
+
+
+def resolve_unit(rig: str, ch: ChannelMap, file_unit: str, what: str) -> tuple[float, str, str | None]:
+    """(factor to SI, SI unit, warning or None) of rig channel `rig` read from a source channel whose
+    file states `file_unit` (`what` names that channel and file in the messages).
+
+    The file's unit, where it states a readable one, is the unit of the values: a map unit of another
+    dimension is an error, one of the same dimension is converted from the file's unit (a warning where
+    the two differ); without a map unit the file's unit is used.  A voltage needs a `sensitivity`."""
+    dim = known_dimension(rig)
+    fdim = unit_dimension(file_unit) if file_unit else None
+    if dim is None or not file_unit.strip():
+        return (*channel_factor(rig, ch), None)
+    if fdim is None:
+        if ch.unit is None:
+            raise ValueError(f"{what} states unit {file_unit!r}, which is not a unit: give the map's unit")
+        return (*channel_factor(rig, ch), f"{what} states unit {file_unit!r}, not a unit: the map's "
+                                          f"{ch.unit!r} is used")
+    want = "voltage" if ch.sensitivity is not None else dim
+    if fdim != want:
+        said = f"the map says {ch.unit!r}" if ch.unit else f"channel {rig} is {article(dim)} {dim}"
+        example = SENSITIVITY_EXAMPLES.get(dim, "0.5 V/" + SI_UNIT.get(dim, ""))
+        need = (f"; a voltage channel needs a sensitivity (channels.{rig}.sensitivity, e.g. {example})"
+                if fdim == "voltage" else "")
+        raise ValueError(f"{said}, but {what} is in {file_unit!r} ({article(fdim)} {fdim}){need}")
+    if ch.unit not in (None, "SI"):
+        channel_factor(rig, ch)  # the map's own unit must read too
+    as_file = ch.model_copy(update={"unit": file_unit})
+    fac, si = channel_factor(rig, as_file)
+    note = None
+    if ch.unit is not None:
+        mine = channel_factor(rig, ch)[0]
+        if abs(mine - fac) > 1e-9 * abs(fac):
+            note = (f"the map says unit {ch.unit!r} but {what} is in {file_unit!r}: read in "
+                    f"{file_unit!r}")
+    return fac, si, note
 
 
 def _sensitivity(value, dim: str) -> float:

@@ -10,9 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from hiscli.errors import InputError
-from hiscli.io.daq.base import Source, SourceChannel, SourceOptions, time_base
+from hiscli.io.daq.base import Source, SourceChannel, SourceOptions, quiet, time_base
 
-__all__ = ["FORMATS", "Source", "SourceChannel", "SourceOptions", "format_of", "read_source", "time_base"]
+__all__ = ["FORMATS", "Source", "SourceChannel", "SourceOptions", "format_of", "listing_options",
+           "read_source", "time_base"]
 
 # format -> (extensions, module)
 FORMATS = {
@@ -50,9 +51,22 @@ def read_source(path: str | Path, options: SourceOptions | None = None) -> Sourc
     if path.stat().st_size == 0:
         raise InputError(str(path), "is empty")
     mod = importlib.import_module(f"hiscli.io.daq.{FORMATS[fmt][1]}_reader")
-    src = mod.read(path, opts)
+    notes: list[str] = []
+    with quiet(notes):
+        src = mod.read(path, opts)
+    src.warnings += [("", None, f"the {fmt} reader says: {n[:200]}") for n in notes]
     if not src.channels:
         raise InputError(str(path), "holds no channels")
     if all(len(ch.values) == 0 for ch in src.channels.values()):
         raise InputError(str(path), "is empty (no samples)")
     return src
+
+
+def listing_options(path: str | Path) -> SourceOptions:
+    """Options to read `path` for `--list` and `--init`: a CSV's dialect guessed, the defaults else."""
+    path = Path(path)
+    if format_of(path) == "csv" and path.is_file() and path.stat().st_size:
+        from hiscli.io.daq.csv_reader import guess_options
+
+        return guess_options(path)
+    return SourceOptions()

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -11,6 +15,7 @@ from hiscli.errors import InputError
 
 GAP_FACTOR = 1.5  # a time step above this multiple of the median step is a gap (dropout)
 RATE_TOL = 1e-6  # relative: rates that differ by less are the same rate
+UNIFORM_TOL = 1e-3  # relative: time steps further from the median step make a non-uniform time base
 
 
 @dataclass
@@ -21,6 +26,11 @@ class SourceOptions:
     time_column: str | None = None
     sample_rate_hz: float | None = None
     group: str | None = None
+    delimiter: str | None = None  # csv: None sniffed among ",", ";", tab
+    decimal: str = "."  # csv
+    encoding: str = "utf-8"  # csv
+    skip_rows: int | None = None  # csv: preamble lines before the header row (None: none, checked)
+    time_unit: str | None = None  # csv: the time column's unit (None: its header's [unit], else s)
 
 
 @dataclass
@@ -44,30 +54,49 @@ class SourceChannel:
 
 @dataclass
 class Source:
-    """A whole acquisition file as read: its channels by name."""
+    """A whole acquisition file as read: its channels by their unique (long) names.
+
+    `aliases` are the other names a channel goes by (a bare TDMS channel name, a UFF `node:direction`,
+    an MDF signal name): alias -> every channel it names.  `warnings` are (channel, t_s, message) of what
+    the reader noticed (a non-uniform time base, a truncated record, the reader library's own warnings);
+    t_s in the file's time, or None."""
 
     path: str
     format: str
     channels: dict[str, SourceChannel]
-    aliases: dict[str, str] = field(default_factory=dict)  # other names of channels (uff node:dir)
+    aliases: dict[str, list[str]] = field(default_factory=dict)
+    warnings: list[tuple[str, float | None, str]] = field(default_factory=list)
+
+    def add_alias(self, alias: str, name: str) -> None:
+        if alias != name and name not in self.aliases.setdefault(alias, []):
+            self.aliases[alias].append(name)
 
     def get(self, name: str, where: str) -> SourceChannel:
-        name = self.aliases.get(name, name)
-        if name not in self.channels:
+        if name in self.channels:  # a unique long name always works
+            return self.channels[name]
+        hits = self.aliases.get(name, [])
+        if len(hits) > 1:
+            raise InputError(where, f"{name!r} names {len(hits)} channels of {self.path} "
+                                    f"({', '.join(map(repr, hits))}): give one of these names")
+        if not hits:
             near = ", ".join(list(self.channels)[:12])
             raise InputError(where, f"channel {name!r} is not in {self.path} (it has: {near}"
                                     f"{', ...' if len(self.channels) > 12 else ''})")
-        return self.channels[name]
+        return self.channels[hits[0]]
 
     def listing(self) -> list[str]:
         return [f"{self.path}\t{ch.listing()}" for ch in self.channels.values()]
 
 
-def time_base(t: np.ndarray, where: str) -> tuple[float, float, list[tuple[float, float]]]:
-    """(rate Hz, t0 s, gaps) of stored time stamps `t`.
+def time_base(t: np.ndarray, where: str) -> tuple[float, float, list[tuple[float, float]], str | None]:
+    """(rate Hz, t0 s, gaps, non-uniformity) of stored time stamps `t`.
 
-    The rate is 1/median(Δt).  Time going backwards or standing still is an error naming the sample;
-    a step longer than GAP_FACTOR·median is a gap (a dropout, reported by the checks)."""
+    The rate is 1/median(Δt): a cut file's short first step or a gap does not bias it.  Where every
+    step is within UNIFORM_TOL of the median, the mean step (t_last − t_0)/(n − 1) refines it (the same
+    rate, free of the rounding of single stamps).  Time going backwards or standing still is an error
+    naming the sample; a step longer than GAP_FACTOR·median is a gap (a dropout, reported by the
+    checks); other steps off the median by more than UNIFORM_TOL give the non-uniformity warning, which
+    names where (in the file's time)."""
     t = np.asarray(t, dtype=float)
     if t.size < 2:
         raise InputError(where, f"only {t.size} time stamp(s): no time base")
@@ -84,9 +113,19 @@ def time_base(t: np.ndarray, where: str) -> tuple[float, float, list[tuple[float
     step = float(np.median(dt))
     big = np.nonzero(dt > GAP_FACTOR * step)[0]
     gaps = [(float(t[i]), float(dt[i] - step)) for i in big]
-    # the rate from the ends when there are no gaps (more precise than one median step)
-    rate = (t.size - 1) / (t[-1] - t[0]) if not gaps else 1.0 / step
-    return float(rate), float(t[0]), gaps
+    off = np.abs(dt / step - 1.0) > UNIFORM_TOL
+    off[big] = False
+    note = None
+    if off.any():
+        i = int(np.argmax(off))
+        worst = float(np.max(np.abs(dt[off] / step - 1.0)))
+        note = (f"time base not uniform within {UNIFORM_TOL:.1%}: {int(off.sum())} of {dt.size} steps "
+                f"differ from the median step {step:.6g} s (by up to {worst:.2%}), the first at "
+                f"t = {t[i]:.6g} s; the rate is taken as {1.0 / step:.6g} Hz")
+        rate = 1.0 / step
+    else:
+        rate = (t.size - 1) / (t[-1] - t[0]) if not gaps else 1.0 / step
+    return float(rate), float(t[0]), gaps, note
 
 
 def header_unit(label: str) -> tuple[str, str]:
@@ -108,5 +147,42 @@ def as_float(values, where: str) -> np.ndarray:
     bad = np.isnan(arr) & raw.notna().to_numpy() & (text != "nan").to_numpy()
     if bad.any():
         i = int(np.argmax(bad))
-        raise InputError(where, f"sample {i} is not a number ({str(raw.iloc[i])[:30]!r})")
+        cell = str(raw.iloc[i]).strip()
+        hint = ""
+        if pd.Series([cell]).str.fullmatch(r"[-+]?\d+,\d+([eE][-+]?\d+)?").iloc[0]:
+            hint = ": a decimal comma? set source.decimal: \",\" in the map"
+        raise InputError(where, f"sample {i} is not a number ({cell[:30]!r}){hint}")
     return arr
+
+
+@contextlib.contextmanager
+def quiet(notes: list[str]):
+    """Run a reader library with its stdout and stderr discarded (pyuff prints debug dumps) and its
+    warnings (`warnings` and `logging`, WARNING and above) appended to `notes`, once each."""
+
+    class _Keep(logging.Handler):
+        def emit(self, record):
+            notes.append(record.getMessage())
+
+    root = logging.getLogger()
+    handler = _Keep(logging.WARNING)
+    saved = [(lg, lg.propagate, lg.handlers) for lg in _library_loggers()]
+    root.addHandler(handler)
+    for lg, _, _ in saved:  # their own handlers hold the stderr of their day: off, through the root's
+        lg.propagate, lg.handlers = True, []
+    sink = io.StringIO()
+    try:
+        with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(sink), \
+                contextlib.redirect_stderr(sink):
+            warnings.simplefilter("always")
+            yield
+        notes.extend(str(w.message) for w in caught)
+    finally:
+        root.removeHandler(handler)
+        for lg, prop, handlers in saved:
+            lg.propagate, lg.handlers = prop, handlers
+    notes[:] = list(dict.fromkeys(n.strip() for n in notes if n.strip()))
+
+
+def _library_loggers() -> list[logging.Logger]:
+    return [logging.getLogger(n) for n in ("nptdms", "asammdf", "pyuff")]

@@ -1,12 +1,17 @@
 """CSV (and .txt) exports, read with pandas.
 
-The first row holds the channel names (their header cells; a trailing `[unit]` or `(unit)` is shown as
-the unit).  The separator (comma, semicolon or tab) is taken from the header row.  The time base is the
-map's `source.time_column` (seconds) or else its `source.sample_rate`.
+The header row holds the channel names (their header cells; a trailing `[unit]` or `(unit)` is the
+unit the file states, and the name without it also names the channel).  The dialect comes from the
+map's `source` section: `delimiter` (else sniffed among tab, ";" and ",": the one that splits the header
+row and the data rows into the same number of fields), `decimal`, `encoding`, `skip_rows` (a preamble
+before the header row).  The time base is `source.time_column`, in `source.time_unit` or else the unit
+in its header's brackets or else seconds; or else `source.sample_rate`.
 """
 
 from __future__ import annotations
 
+import codecs
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,39 +20,165 @@ import pandas as pd
 from hiscli.errors import InputError
 from hiscli.io.daq.base import Source, SourceChannel, SourceOptions, as_float, header_unit, time_base
 
+HEAD_BYTES = 1 << 16  # the dialect is sniffed from the file's first 64 kB
+DELIMITERS = ("\t", ";", ",")  # in this order where two split the rows alike
 
-def _separator(path: Path) -> str:
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        head = fh.readline()
-    counts = {sep: head.count(sep) for sep in (",", ";", "\t")}
-    sep = max(counts, key=counts.get)
-    return sep if counts[sep] else ","
+
+@dataclass
+class Dialect:
+    delimiter: str
+    header_row: int  # lines before the header row (a preamble)
+    encoding: str
+
+
+def _encoding(path: Path, name: str) -> str:
+    try:
+        codecs.lookup(name)
+    except LookupError:
+        raise InputError(f"{path}: source.encoding", f"unknown encoding {name!r} (e.g. utf-8, latin-1, "
+                                                     "cp1252)") from None
+    if codecs.lookup(name).name == "utf-8":
+        with open(path, "rb") as fh:
+            if fh.read(3) == codecs.BOM_UTF8:
+                return "utf-8-sig"
+    return name
+
+
+def head_lines(path: Path, encoding: str) -> list[str]:
+    """The file's first lines (whole lines of its first HEAD_BYTES), undecodable bytes replaced."""
+    with open(path, "rb") as fh:
+        raw = fh.read(HEAD_BYTES)
+        more = bool(fh.read(1))
+    lines = raw.decode(encoding, errors="replace").splitlines()
+    return lines[:-1] if more and len(lines) > 1 else lines
+
+
+def sniff(lines: list[str], delimiter: str | None, decimal: str, skip_rows: int | None) -> tuple[str, int]:
+    """(delimiter, index of the header row): the header row is the first (from `skip_rows`) holding as
+    many delimiters as every one of the last data rows of the head."""
+    first = skip_rows or 0
+    rows = [i for i, ln in enumerate(lines) if ln.strip() and i >= first]
+    data = [lines[i] for i in rows[1:][-20:]]
+    cands = [delimiter] if delimiter else [d for d in DELIMITERS if d != decimal]
+    best = None
+    for d in cands:
+        counts = {ln.count(d) for ln in data}
+        if len(counts) != 1 or not (n := counts.pop()):
+            continue
+        h = next((i for i in rows if lines[i].count(d) == n), first)
+        if best is None or h < best[1]:
+            best = (d, h)
+    if best is not None:
+        return best
+    head = lines[rows[0]] if rows else ""
+    d = delimiter or max(cands, key=head.count)
+    return (d if head.count(d) or delimiter else ","), first
+
+
+def dialect(path: Path, opts: SourceOptions) -> Dialect:
+    """The dialect the map gives, the rest sniffed; a preamble the map does not skip is an error."""
+    enc = _encoding(path, opts.encoding)
+    lines = head_lines(path, enc)
+    d, h = sniff(lines, opts.delimiter, opts.decimal, opts.skip_rows)
+    if opts.skip_rows is None and any(ln.strip() for ln in lines[:h]):
+        n = lines[h].count(d) + 1
+        raise InputError(str(path), f"the first {h} line(s) are a preamble (line {h + 1} is the first "
+                                    f"with the {n} fields of the data rows): set source.skip_rows: {h} "
+                                    "in the map")
+    return Dialect(d, h, enc)
+
+
+def _decode_error(path: Path, enc: str) -> InputError:
+    raw = path.read_bytes()
+    try:
+        raw.decode(enc)
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        return InputError(str(path), f"byte 0x{raw[exc.start]:02x} at offset {exc.start} (line {line}) "
+                                     f"is not {enc} text: set source.encoding in the map (e.g. latin-1 "
+                                     "or cp1252)")
+    return InputError(str(path), f"cannot read as {enc} text: set source.encoding in the map")
+
+
+def read_frame(path: Path, opts: SourceOptions) -> pd.DataFrame:
+    dia = dialect(path, opts)
+    try:
+        df = pd.read_csv(path, sep=dia.delimiter, decimal=opts.decimal, encoding=dia.encoding,
+                         skiprows=dia.header_row, engine="c", skipinitialspace=True)
+    except pd.errors.EmptyDataError:
+        raise InputError(str(path), "is empty") from None
+    except UnicodeDecodeError:
+        raise _decode_error(path, dia.encoding) from None
+    except (pd.errors.ParserError, ValueError) as exc:
+        raise InputError(str(path), f"cannot read as CSV ({str(exc).splitlines()[0][:120]}); a preamble "
+                                    "before the header row? set source.skip_rows (its lines)") from None
+    df.columns = [str(c).strip() for c in df.columns]
+    empty = [c for c in df.columns if c.startswith("Unnamed:") and df[c].isna().all()]
+    return df.drop(columns=empty)  # a trailing delimiter on every row
+
+
+def time_factor(column: str, time_unit: str | None, where: str) -> float:
+    """Seconds per unit of the time column: `time_unit`, or its header's [unit], or s."""
+    from hiscli.units import parse_quantity
+
+    unit = time_unit or header_unit(column)[1] or "s"
+    try:
+        return parse_quantity(f"1 {unit}", "time")
+    except ValueError as exc:
+        raise InputError(where, f"time unit {unit!r}: {exc} (set source.time_unit: s or ms)") from None
 
 
 def read(path: Path, opts: SourceOptions) -> Source:
-    try:
-        df = pd.read_csv(path, sep=_separator(path), engine="c", skipinitialspace=True)
-    except pd.errors.EmptyDataError:
-        raise InputError(str(path), "is empty") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
-        raise InputError(str(path), f"cannot read as CSV ({str(exc).splitlines()[0][:120]})") from None
+    df = read_frame(path, opts)
     if len(df) == 0:
         raise InputError(str(path), "is empty (a header but no data rows)")
-    df.columns = [str(c).strip() for c in df.columns]
     if len(set(df.columns)) != len(df.columns):
         raise InputError(str(path), "two columns have the same header")
-    rate, t0, gaps = opts.sample_rate_hz, 0.0, []
+    rate, t0, gaps, note = opts.sample_rate_hz, 0.0, [], None
     if opts.time_column is not None:
         if opts.time_column not in df.columns:
             raise InputError(f"{path}: source.time_column", f"{opts.time_column!r} is not a column "
                                                             f"(columns: {', '.join(df.columns[:12])})")
-        t = as_float(df[opts.time_column], f"{path}: {opts.time_column}")
-        rate, t0, gaps = time_base(t, f"{path}: {opts.time_column}")
-    chans = {}
+        where = f"{path}: {opts.time_column}"
+        t = as_float(df[opts.time_column], where) * time_factor(opts.time_column, opts.time_unit,
+                                                                 f"{path}: source.time_unit")
+        rate, t0, gaps, note = time_base(t, where)
+    src = Source(str(path), "csv", {})
+    if note:
+        src.warnings.append((opts.time_column, None, note))
     for col in df.columns:
         if col == opts.time_column:
             continue
-        _, unit = header_unit(col)
+        label, unit = header_unit(col)
         vals = as_float(df[col], f"{path}: {col}")
-        chans[col] = SourceChannel(col, np.ascontiguousarray(vals), unit, rate, t0, gaps)
-    return Source(str(path), "csv", chans)
+        src.channels[col] = SourceChannel(col, np.ascontiguousarray(vals), unit, rate, t0, gaps)
+        if unit:
+            src.add_alias(label.strip()[: label.strip().rindex(unit) - 1].strip(), col)
+    return src
+
+
+TIME_WORDS = ("time", "zeit", "temps", "tiempo", "tempo", "t")
+
+
+def guess_options(path: Path) -> SourceOptions:
+    """The dialect and time column of a CSV as far as its text tells (for `--list` and `--init`):
+    encoding utf-8 or else latin-1, the delimiter and preamble sniffed, a decimal comma where the data
+    cells have one, the first column named like a time."""
+    import re
+
+    try:
+        path.read_bytes().decode("utf-8")
+        enc = "utf-8"
+    except UnicodeDecodeError:
+        enc = "latin-1"
+    lines = head_lines(path, _encoding(path, enc))
+    d, h = sniff(lines, None, ".", 0)
+    cells = [c.strip().strip('"') for ln in lines[h + 1:h + 21] for c in ln.split(d)]
+    comma = d != "," and any(re.fullmatch(r"[-+]?\d*,\d+([eE][-+]?\d+)?", c) for c in cells)
+    if comma:
+        d, h = sniff(lines, None, ",", 0)
+    header = [c.strip().strip('"') for c in lines[h].split(d)] if h < len(lines) else []
+    words = [re.split(r"[\s\[(_/]", c.lower(), maxsplit=1)[0] for c in header]
+    tcol = next((c for c, w in zip(header, words, strict=True) if w in TIME_WORDS), None)
+    return SourceOptions(format="csv", time_column=tcol, delimiter=d, decimal="," if comma else ".",
+                         encoding=enc, skip_rows=h)

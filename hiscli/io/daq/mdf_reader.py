@@ -1,7 +1,9 @@
 """ASAM MDF 3/4 files (vehicle loggers), read with asammdf.
 
-A channel is named by its signal name; its time base is its group's master channel (time stamps), so
-groups may differ in rate.  The importer refuses mixed rates unless the map asks for resampling.
+A channel is named by its signal name, and by `group/name` (its channel group's index): a signal name
+that several groups hold is refused when the map uses it, and its `group/name` names each.  Its time
+base is its group's master channel (time stamps; the rate is the median step), so groups may differ in
+rate.  The importer refuses mixed rates unless the map asks for resampling.
 """
 
 from __future__ import annotations
@@ -16,6 +18,18 @@ from hiscli.io.daq.base import Source, SourceChannel, SourceOptions, time_base
 MASTER_NAMES = {"t", "time", "timestamps"}
 
 
+def _places(mdf) -> list[tuple[str, int, int]]:
+    """(signal name, group, index) of every channel but the groups' time channels."""
+    out = []
+    for name, places in mdf.channels_db.items():
+        if name.lower() in MASTER_NAMES:
+            continue
+        for group, index in places:
+            if mdf.masters_db.get(group) != index:
+                out.append((name, group, index))
+    return sorted(out, key=lambda p: (p[1], p[2]))
+
+
 def read(path: Path, opts: SourceOptions) -> Source:
     from asammdf import MDF
 
@@ -23,24 +37,27 @@ def read(path: Path, opts: SourceOptions) -> Source:
         mdf = MDF(str(path))
     except Exception as exc:  # asammdf raises many types on a broken file
         raise InputError(str(path), f"cannot read as MDF ({type(exc).__name__}: {str(exc)[:100]})") from None
-    chans = {}
+    src = Source(str(path), "mdf", {})
     try:
-        for name, places in mdf.channels_db.items():
-            if name.lower() in MASTER_NAMES or name in chans:
-                continue
-            group, index = places[0]
-            if mdf.masters_db.get(group) == index:  # the group's time channel
-                continue
+        places = _places(mdf)
+        many = {n for n in {p[0] for p in places} if sum(p[0] == n for p in places) > 1}
+        for name, group, index in places:
             sig = mdf.get(name, group=group, index=index)
             vals = np.asarray(sig.samples)
             if vals.dtype.kind not in "fiub" or vals.ndim != 1:
                 continue  # text, arrays and structures are not channels to import
-            where = f"{path}: {name} (time)"
-            if len(sig.timestamps) == 0:
-                rate, t0, gaps = None, 0.0, []
-            else:
-                rate, t0, gaps = time_base(sig.timestamps, where)
-            chans[name] = SourceChannel(name, vals.astype(float), str(sig.unit or ""), rate, t0, gaps)
+            long = f"{group}/{name}"
+            if long in src.channels:
+                long = f"{group}/{index}/{name}"
+            key = long if name in many else name
+            rate, t0, gaps, note = None, 0.0, [], None
+            if len(sig.timestamps) > 1:
+                rate, t0, gaps, note = time_base(sig.timestamps, f"{path}: {key} (time)")
+            src.channels[key] = SourceChannel(key, vals.astype(float), str(sig.unit or ""), rate, t0, gaps)
+            src.add_alias(name, key)
+            src.add_alias(long, key)
+            if note:
+                src.warnings.append((key, None, note))
     finally:
         mdf.close()
-    return Source(str(path), "mdf", chans)
+    return src

@@ -1,8 +1,8 @@
 """NI TDMS files (LabVIEW), read with npTDMS.
 
 A channel is named `group/channel`, or `channel` when the file has one group (or the map's
-`source.group` picks one).  The rate is 1/`wf_increment`, the start `wf_start_offset`, the unit
-`unit_string`.
+`source.group` picks one); the bare `channel` also names it where no other group has one so named.
+The rate is 1/`wf_increment`, the start `wf_start_offset`, the unit `unit_string`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def read(path: Path, opts: SourceOptions) -> Source:
             raise InputError(f"{path}: source.group", f"no group {opts.group!r} (groups: "
                                                       f"{', '.join(g.name for g in f.groups())})")
     single = len(groups) == 1
-    chans = {}
+    src = Source(str(path), "tdms", {})
     for g in groups:
         for ch in g.channels():
             name = ch.name if single else f"{g.name}/{ch.name}"
@@ -38,5 +38,7 @@ def read(path: Path, opts: SourceOptions) -> Source:
             rate = 1.0 / float(inc) if inc else opts.sample_rate_hz
             t0 = float(props.get("wf_start_offset", 0.0) or 0.0)
             vals = np.asarray(ch[:], dtype=float)
-            chans[name] = SourceChannel(name, vals, str(props.get("unit_string", "") or ""), rate, t0)
-    return Source(str(path), "tdms", chans)
+            src.channels[name] = SourceChannel(name, vals, str(props.get("unit_string", "") or ""), rate, t0)
+            src.add_alias(ch.name, name)
+            src.add_alias(f"{g.name}/{ch.name}", name)
+    return src
