@@ -66,6 +66,7 @@ class Source:
     channels: dict[str, SourceChannel]
     aliases: dict[str, list[str]] = field(default_factory=dict)
     warnings: list[tuple[str, float | None, str]] = field(default_factory=list)
+    time_column: tuple[str, str, int] | None = None  # csv: (name, unit, samples) of the time base
 
     def add_alias(self, alias: str, name: str) -> None:
         if alias != name and name not in self.aliases.setdefault(alias, []):
@@ -85,7 +86,11 @@ class Source:
         return self.channels[hits[0]]
 
     def listing(self) -> list[str]:
-        return [f"{self.path}\t{ch.listing()}" for ch in self.channels.values()]
+        out = [f"{self.path}\t{ch.listing()}" for ch in self.channels.values()]
+        if self.time_column:
+            name, unit, n = self.time_column
+            out.insert(0, f"{self.path}\t{name}\t{unit}\ttime column\t{n} samples")
+        return out
 
 
 def time_base(t: np.ndarray, where: str) -> tuple[float, float, list[tuple[float, float]], str | None]:

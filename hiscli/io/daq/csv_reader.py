@@ -29,6 +29,7 @@ class Dialect:
     delimiter: str
     header_row: int  # lines before the header row (a preamble)
     encoding: str
+    found_row: int  # where the header row seems to be (for messages)
 
 
 def _encoding(path: Path, name: str) -> str:
@@ -54,8 +55,8 @@ def head_lines(path: Path, encoding: str) -> list[str]:
 
 
 def sniff(lines: list[str], delimiter: str | None, decimal: str, skip_rows: int | None) -> tuple[str, int]:
-    """(delimiter, index of the header row): the header row is the first (from `skip_rows`) holding as
-    many delimiters as every one of the last data rows of the head."""
+    """(delimiter, index of the header row): the header row is `skip_rows`, or else the first row
+    holding as many delimiters as every one of the last data rows of the head."""
     first = skip_rows or 0
     rows = [i for i, ln in enumerate(lines) if ln.strip() and i >= first]
     data = [lines[i] for i in rows[1:][-20:]]
@@ -69,7 +70,7 @@ def sniff(lines: list[str], delimiter: str | None, decimal: str, skip_rows: int 
         if best is None or h < best[1]:
             best = (d, h)
     if best is not None:
-        return best
+        return best[0], (best[1] if skip_rows is None else skip_rows)
     head = lines[rows[0]] if rows else ""
     d = delimiter or max(cands, key=head.count)
     return (d if head.count(d) or delimiter else ","), first
@@ -80,12 +81,13 @@ def dialect(path: Path, opts: SourceOptions) -> Dialect:
     enc = _encoding(path, opts.encoding)
     lines = head_lines(path, enc)
     d, h = sniff(lines, opts.delimiter, opts.decimal, opts.skip_rows)
+    found = sniff(lines, d, opts.decimal, None)[1]
     if opts.skip_rows is None and any(ln.strip() for ln in lines[:h]):
         n = lines[h].count(d) + 1
         raise InputError(str(path), f"the first {h} line(s) are a preamble (line {h + 1} is the first "
                                     f"with the {n} fields of the data rows): set source.skip_rows: {h} "
                                     "in the map")
-    return Dialect(d, h, enc)
+    return Dialect(d, h, enc, found)
 
 
 def _decode_error(path: Path, enc: str) -> InputError:
@@ -110,22 +112,31 @@ def read_frame(path: Path, opts: SourceOptions) -> pd.DataFrame:
     except UnicodeDecodeError:
         raise _decode_error(path, dia.encoding) from None
     except (pd.errors.ParserError, ValueError) as exc:
+        n = dia.found_row if dia.found_row != dia.header_row else "(its lines)"
         raise InputError(str(path), f"cannot read as CSV ({str(exc).splitlines()[0][:120]}); a preamble "
-                                    "before the header row? set source.skip_rows (its lines)") from None
+                                    f"before the header row? set source.skip_rows: {n}") from None
     df.columns = [str(c).strip() for c in df.columns]
     empty = [c for c in df.columns if c.startswith("Unnamed:") and df[c].isna().all()]
     return df.drop(columns=empty)  # a trailing delimiter on every row
 
 
-def time_factor(column: str, time_unit: str | None, where: str) -> float:
-    """Seconds per unit of the time column: `time_unit`, or its header's [unit], or s."""
+def time_factor(unit: str, where: str) -> float:
+    """Seconds per `unit` of the time column (`time_unit`, or its header's [unit], or s)."""
     from hiscli.units import parse_quantity
 
-    unit = time_unit or header_unit(column)[1] or "s"
     try:
         return parse_quantity(f"1 {unit}", "time")
     except ValueError as exc:
         raise InputError(where, f"time unit {unit!r}: {exc} (set source.time_unit: s or ms)") from None
+
+
+def _not_a_column(path: Path, opts: SourceOptions, columns) -> InputError:
+    where = f"{path}: source.time_column"
+    lines = head_lines(path, _encoding(path, opts.encoding))
+    at = next((i for i, ln in enumerate(lines) if opts.time_column in ln), None)
+    hint = f"; it is on line {at + 1}: set source.skip_rows: {at}" if at is not None else ""
+    cols = ", ".join(columns[:12])
+    return InputError(where, f"{opts.time_column!r} is not a column (columns: {cols}){hint}")
 
 
 def read(path: Path, opts: SourceOptions) -> Source:
@@ -137,13 +148,14 @@ def read(path: Path, opts: SourceOptions) -> Source:
     rate, t0, gaps, note = opts.sample_rate_hz, 0.0, [], None
     if opts.time_column is not None:
         if opts.time_column not in df.columns:
-            raise InputError(f"{path}: source.time_column", f"{opts.time_column!r} is not a column "
-                                                            f"(columns: {', '.join(df.columns[:12])})")
+            raise _not_a_column(path, opts, list(df.columns))
         where = f"{path}: {opts.time_column}"
-        t = as_float(df[opts.time_column], where) * time_factor(opts.time_column, opts.time_unit,
-                                                                 f"{path}: source.time_unit")
+        unit = opts.time_unit or header_unit(opts.time_column)[1] or "s"
+        t = as_float(df[opts.time_column], where) * time_factor(unit, f"{path}: source.time_unit")
         rate, t0, gaps, note = time_base(t, where)
     src = Source(str(path), "csv", {})
+    if opts.time_column is not None:
+        src.time_column = (opts.time_column, unit, len(df))
     if note:
         src.warnings.append((opts.time_column, None, note))
     for col in df.columns:
