@@ -184,11 +184,11 @@ def guess_options(path: Path) -> SourceOptions:
     except UnicodeDecodeError:
         enc = "latin-1"
     lines = head_lines(path, _encoding(path, enc))
-    d, h = sniff(lines, None, ".", 0)
+    d, h = sniff(lines, None, ".", None)
     cells = [c.strip().strip('"') for ln in lines[h + 1:h + 21] for c in ln.split(d)]
     comma = d != "," and any(re.fullmatch(r"[-+]?\d*,\d+([eE][-+]?\d+)?", c) for c in cells)
     if comma:
-        d, h = sniff(lines, None, ",", 0)
+        d, h = sniff(lines, None, ",", None)
     header = [c.strip().strip('"') for c in lines[h].split(d)] if h < len(lines) else []
     words = [re.split(r"[\s\[(_/]", c.lower(), maxsplit=1)[0] for c in header]
     tcol = next((c for c, w in zip(header, words, strict=True) if w in TIME_WORDS), None)
