@@ -188,7 +188,7 @@ def _uff58(**kw):
     return pyuff.prepare_58(**{**base, **kw})
 
 
-def test_a_truncated_uff_record_is_a_warning(tmp_path):
+def test_a_truncated_uff_record_is_a_warning(run_his, tmp_path):
     import pyuff
 
     p = tmp_path / "t.uff"
@@ -200,6 +200,8 @@ def test_a_truncated_uff_record_is_a_warning(tmp_path):
     assert len(src.channels["acc"].values) == 42
     ((name, t, msg),) = src.warnings
     assert name == "acc" and "declares 2500000 points but it holds 42" in msg and t == pytest.approx(0.42)
+    code, out, err = run_his("import", "--list", p)  # --list says so too
+    assert code == 0 and out.count("\n") == 1 and err == f"his: warning: {p}: acc: {msg}\n"
 
 
 def test_names_that_match_two_channels_are_refused_and_long_names_work(tmp_path):

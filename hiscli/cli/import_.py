@@ -47,8 +47,11 @@ def command(args, list_only, init, overrides, out, force):
 
     if list_only:
         for p in args:
-            for line in read_source(Path(p), listing_options(p)).listing():
+            src = read_source(Path(p), listing_options(p))
+            for line in src.listing():
                 echo(line)
+            for name, _, msg in src.warnings:  # a truncated record, an uneven time base, the reader's own
+                click.echo(f"his: warning: {p}: {name + ': ' if name else ''}{msg}", err=True)
         return
     if init:
         from hiscli.io.importinit import skeleton

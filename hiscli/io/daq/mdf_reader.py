@@ -1,7 +1,8 @@
 """ASAM MDF 3/4 files (vehicle loggers), read with asammdf.
 
-A channel is named by its signal name, and by `group/name` (its channel group's index): a signal name
-that several groups hold is refused when the map uses it, and its `group/name` names each.  Its time
+A channel is named by its signal name, and by `group/name` (its channel group's index; `group/index/name`
+where one group holds the name twice): a signal name held twice is refused when the map uses it, and its
+long name names each.  Its time
 base is its group's master channel (time stamps; the rate is the median step), so groups may differ in
 rate.  The importer refuses mixed rates unless the map asks for resampling.
 """
@@ -40,16 +41,17 @@ def read(path: Path, opts: SourceOptions) -> Source:
     src = Source(str(path), "mdf", {})
     try:
         places = _places(mdf)
-        many = {n for n in {p[0] for p in places} if sum(p[0] == n for p in places) > 1}
+        from collections import Counter
+
+        per_name = Counter(p[0] for p in places)
+        per_group = Counter(p[:2] for p in places)
         for name, group, index in places:
             sig = mdf.get(name, group=group, index=index)
             vals = np.asarray(sig.samples)
             if vals.dtype.kind not in "fiub" or vals.ndim != 1:
                 continue  # text, arrays and structures are not channels to import
-            long = f"{group}/{name}"
-            if long in src.channels:
-                long = f"{group}/{index}/{name}"
-            key = long if name in many else name
+            long = f"{group}/{name}" if per_group[name, group] == 1 else f"{group}/{index}/{name}"
+            key = long if per_name[name] > 1 else name
             rate, t0, gaps, note = None, 0.0, [], None
             if len(sig.timestamps) > 1:
                 rate, t0, gaps, note = time_base(sig.timestamps, f"{path}: {key} (time)")
