@@ -95,8 +95,9 @@ def test_a_preamble_without_skip_rows_asks_for_skip_rows(run_his, record):
     # skip_rows too small: pandas' tokenizer fails (a data row has more fields than the row taken as the
     # header); its raw error never comes alone
     m2 = german_map(d / "m2.yaml", source={**GERMAN, "skip_rows": 1})
-    _one_error(run_his, ["import", m2, src, "--out", d / "o.h5"], "de.csv", "cannot read as CSV",
-               "a preamble before the header row? set source.skip_rows: 3")
+    line = _one_error(run_his, ["import", m2, src, "--out", d / "o.h5"], "de.csv", "cannot read as CSV",
+                      "a preamble before the header row? set source.skip_rows: 3")
+    assert "(line 4 has 5 fields, the header row (line 2) 2)" in line and "tokenizing" not in line
     # a preamble line with the data's number of fields passes for the header: the time column is found
     write_german(d / "odd.csv", t, chans, preamble=["Kanal;1;2;3;4"])
     m3 = german_map(d / "m3.yaml", source={k: v for k, v in GERMAN.items() if k != "skip_rows"})
@@ -260,3 +261,19 @@ def test_nothing_pyuff_prints_reaches_stdout(run_his, tmp_path):
     with contextlib.redirect_stdout(buf):
         pyuff.UFF(str(p)).read_sets()
     assert len(buf.getvalue()) > 100  # the dump that `his` keeps out of its output
+
+
+def test_a_truncated_tdms_warns_through_his_only(run_his, tmp_path):
+    """npTDMS logs a cut-off last segment through its own handlers; `his` turns it into its warnings."""
+    from nptdms import ChannelObject, TdmsWriter
+
+    p = tmp_path / "full.tdms"
+    with TdmsWriter(str(p)) as w:
+        w.write_segment([ChannelObject("Rig", "acc", np.arange(1000.0), properties={"wf_increment": 0.002})])
+    cut = tmp_path / "cut.tdms"
+    cut.write_bytes(p.read_bytes()[:-1203])  # 150 samples and a few bytes short
+    code, out, err = run_his("import", "--list", cut)
+    assert code == 0 and out == f"{cut}\tacc\t-\t500 Hz\t849 samples\n", (out, err)
+    lines = err.strip().splitlines()
+    assert lines and all(ln.startswith(f"his: warning: {cut}: the tdms reader says: ") for ln in lines), err
+    assert any("less data than expected" in ln for ln in lines)

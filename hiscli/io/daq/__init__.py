@@ -24,6 +24,9 @@ FORMATS = {
 }
 
 
+LIBRARY = {"csv": "pandas", "tdms": "nptdms", "uff": "pyuff", "mdf": "asammdf"}
+
+
 def format_of(path: Path, fmt: str | None = None) -> str:
     """The format named by `fmt` (the map's source.format), or else by the file's extension."""
     if fmt is not None:
@@ -51,6 +54,7 @@ def read_source(path: str | Path, options: SourceOptions | None = None) -> Sourc
     if path.stat().st_size == 0:
         raise InputError(str(path), "is empty")
     mod = importlib.import_module(f"hiscli.io.daq.{FORMATS[fmt][1]}_reader")
+    importlib.import_module(LIBRARY[fmt])  # its loggers made before `quiet` sets them aside
     notes: list[str] = []
     with quiet(notes):
         src = mod.read(path, opts)

@@ -163,17 +163,18 @@ def as_float(values, where: str) -> np.ndarray:
 @contextlib.contextmanager
 def quiet(notes: list[str]):
     """Run a reader library with its stdout and stderr discarded (pyuff prints debug dumps) and its
-    warnings (`warnings` and `logging`, WARNING and above) appended to `notes`, once each."""
+    warnings (`warnings`, and `logging` at WARNING and above) appended to `notes`, once each.  While it
+    runs, the log records reach only `notes`: the libraries' own handlers and the root's are set aside."""
 
     class _Keep(logging.Handler):
         def emit(self, record):
             notes.append(record.getMessage())
 
     root = logging.getLogger()
-    handler = _Keep(logging.WARNING)
+    saved_root = root.handlers
     saved = [(lg, lg.propagate, lg.handlers) for lg in _library_loggers()]
-    root.addHandler(handler)
-    for lg, _, _ in saved:  # their own handlers hold the stderr of their day: off, through the root's
+    root.handlers = [_Keep(logging.WARNING)]
+    for lg, _, _ in saved:
         lg.propagate, lg.handlers = True, []
     sink = io.StringIO()
     try:
@@ -183,11 +184,16 @@ def quiet(notes: list[str]):
             yield
         notes.extend(str(w.message) for w in caught)
     finally:
-        root.removeHandler(handler)
+        root.handlers = saved_root
         for lg, prop, handlers in saved:
             lg.propagate, lg.handlers = prop, handlers
     notes[:] = list(dict.fromkeys(n.strip() for n in notes if n.strip()))
 
 
+LIBRARIES = ("nptdms", "asammdf", "pyuff")
+
+
 def _library_loggers() -> list[logging.Logger]:
-    return [logging.getLogger(n) for n in ("nptdms", "asammdf", "pyuff")]
+    """The reader libraries' loggers and their modules' (npTDMS gives each module a handler of its own)."""
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in LIBRARIES]
+    return [logging.getLogger(n) for n in sorted(set(names) | set(LIBRARIES))]

@@ -112,9 +112,15 @@ def read_frame(path: Path, opts: SourceOptions) -> pd.DataFrame:
     except UnicodeDecodeError:
         raise _decode_error(path, dia.encoding) from None
     except (pd.errors.ParserError, ValueError) as exc:
+        import re
+
         n = dia.found_row if dia.found_row != dia.header_row else "(its lines)"
-        raise InputError(str(path), f"cannot read as CSV ({str(exc).splitlines()[0][:120]}); a preamble "
-                                    f"before the header row? set source.skip_rows: {n}") from None
+        why = str(exc).splitlines()[0][:120]
+        if m := re.search(r"Expected (\d+) fields in line (\d+), saw (\d+)", why):
+            why = (f"line {m[2]} has {m[3]} fields, the header row (line "
+                   f"{dia.header_row + 1}) {m[1]}")
+        raise InputError(str(path), f"cannot read as CSV ({why}); a preamble before the header row? set "
+                                    f"source.skip_rows: {n}") from None
     df.columns = [str(c).strip() for c in df.columns]
     empty = [c for c in df.columns if c.startswith("Unnamed:") and df[c].isna().all()]
     return df.drop(columns=empty)  # a trailing delimiter on every row
