@@ -261,6 +261,18 @@ def test_nothing_pyuff_prints_reaches_stdout(run_his, tmp_path):
     with contextlib.redirect_stdout(buf):
         pyuff.UFF(str(p)).read_sets()
     assert len(buf.getvalue()) > 100  # the dump that `his` keeps out of its output
+    # and a whole import of such a file prints its one summary line
+    t, chans, times = pushes()
+    rec = tmp_path / "rec.uff"
+    sets = [{"type": 2467, "groups": [groups]}] + [
+        _uff58(id1=NAMES[c], rsp_node=k + 1, rsp_dir=3, data=x, x=t, abscissa_inc=1 / FS, n=t.size)
+        for k, (c, x) in enumerate(chans.items())]
+    pyuff.UFF(str(rec)).write_sets(sets, mode="overwrite")
+    m = free_map(tmp_path / "m.yaml", source={"format": "uff", "time_column": None})
+    code, out, err = run_his("import", m, rec, "--out", tmp_path / "o.h5")
+    assert code == 0, err
+    assert out == f"his import: 1 source(s), {len(times)} events, 0 warning(s) -> {tmp_path / 'o.h5'}\n"
+    assert "his: warning" not in err and all(ln.startswith("his: info: ") for ln in err.splitlines())
 
 
 def test_a_truncated_tdms_warns_through_his_only(run_his, tmp_path):
