@@ -63,3 +63,9 @@ def test_his_help_lists_every_command_without_importing_one():
     assert out.strip().splitlines()[-1] == "['hiscli.cli.main']", out
     for name in WORKFLOW:
         assert f"  {name}  " in out or f"  {name} " in out, f"{name} not listed\n{out}"
+
+
+def test_each_command_summary_fits_its_line():
+    """The listing keeps one line per command at 80 columns (2 + 14 + 2 for the name column)."""
+    for name, (_, summary) in WORKFLOW.items():
+        assert len(name) <= 14 and len(summary) <= 80 - 18, (name, len(summary))

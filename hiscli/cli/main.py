@@ -15,15 +15,15 @@ from hiscli.errors import InputError
 # (or its own --help is asked for), so `his --help` lists the commands without importing any of them
 WORKFLOW = {
     "check-config": ("check_config", "Validate a rig or vehicle config and print it resolved in SI."),
-    "predict": ("predict", "Modes (ω_n, ζ) and transmissibilities of a setup, or of a vehicle."),
-    "simulate": ("simulate", "A free-decay, stepped-sine or broadband recording from the virtual rig."),
+    "predict": ("predict", "Modes (ω_n, ζ) and transmissibilities of a setup or vehicle."),
+    "simulate": ("simulate", "A free-decay, stepped-sine or broadband virtual-rig recording."),
     "import": ("import_", "Acquisition files (CSV, TDMS, UFF-58, MDF4) into a recording."),
-    "fit-free": ("fit_free", "Free decays: ω_n and ζ of bounce and roll, Theory 1 (k_v), Table 3."),
-    "fit-forced": ("fit_forced", "Transmissibilities and Theory 2 (Eq. 8 best fit of k_v), Table 4."),
-    "diagnose": ("diagnose", "What the model misses: the effect named, the held-out gap before and after."),
-    "report": ("report", "Every output folder under RESULTS_DIR in one HTML page and a Markdown twin."),
-    "study": ("study", "Design maps, Monte Carlo and campaigns over config keys, on Dask."),
-    "ride": ("ride", "Ride on an ISO 8608 road: ISO 2631-1 weighted RMS, with the HIS and without."),
+    "fit-free": ("fit_free", "Free decays: bounce and roll ω_n, ζ; Theory 1 (k_v); Table 3."),
+    "fit-forced": ("fit_forced", "Transmissibilities; Theory 2 (Eq. 8 fit of k_v); Table 4."),
+    "diagnose": ("diagnose", "What the model misses: the effect named, the held-out gap."),
+    "report": ("report", "Every output folder in one HTML page and a Markdown twin."),
+    "study": ("study", "Design maps, Monte Carlo and campaigns over config keys."),
+    "ride": ("ride", "Ride on an ISO 8608 road, with the HIS and without."),
 }
 
 
@@ -52,7 +52,7 @@ class WorkflowGroup(click.Group):
         rows = [(name, WORKFLOW[name][1]) for name in self.list_commands(ctx)]
         if rows:
             with formatter.section("Commands"):
-                formatter.write_dl(rows)
+                formatter.write_dl(rows, col_max=14)
 
 
 @click.group(cls=WorkflowGroup, context_settings={"help_option_names": ["-h", "--help"]})
