@@ -46,17 +46,62 @@ class FRFData:
     processed: object | None = None  # the processing result it came from (None for a CSV)
     sprung_sensor_offset_m: float | None = None  # of the recording (None for a CSV)
     excluded: list[dict] = field(default_factory=list)  # steps left out: step, frequency_Hz, problem
+    pressure_names: tuple[str, ...] = ()  # pressure channels measured (`pressure_A`, `pressure_B`)
+    pressure: np.ndarray | None = None  # (n, k) complex pressure transmissibilities, Pa/m
+    pressure_sigma: np.ndarray | None = None  # (n, k) standard deviation of each |T_p|
 
     @property
     def omega(self) -> np.ndarray:
         return hz_to_rad(self.frequency_hz)
 
+    def pressure_weights(self, use_phase: bool = False) -> np.ndarray:
+        """Eq. 8 weights (n, k) of the pressure terms, so that each pressure term's noise variance is the mean
+        noise variance of the |T| terms (Pa/m and m/m have no other common scale): w_p = v̄/v_p, v the
+        noise variance of a term, σ² (magnitudes) or 2σ²/|T|² (relative complex residuals, `use_phase`).
+        Without σ of the |T|, v̄ = 1."""
+        if not self.pressure_names:
+            return np.zeros((self.frequency_hz.size, 0))
+        if use_phase:
+            v = 2.0 * self.pressure_sigma**2 / np.abs(self.pressure) ** 2
+            ref = 2.0 * self.sigma**2 / self.magnitude**2 if self.sigma is not None else None
+        else:
+            v, ref = self.pressure_sigma**2, self.sigma**2 if self.sigma is not None else None
+        return (float(np.mean(self.weights() * ref)) if ref is not None else 1.0) / v
+
+    def output_weights(self, use_phase: bool = False) -> np.ndarray | None:
+        """Eq. 8 weights of `outputs`' columns (n, 3 + k): `weight` (None: all 1), then the pressures'."""
+        if not self.pressure_names:
+            return self.weight
+        return np.column_stack([self.weights(), self.pressure_weights(use_phase)])
+
+    def outputs(self, tr: Transmissibility | None = None, complex_values: bool = False) -> np.ndarray:
+        """(n, 3 + k): T of right wheel, bounce, roll, then each measured pressure's T_p (Pa/m); of the
+        measurement, or of the model's `tr` on the same axis.  Magnitudes, or complex."""
+        if tr is None:
+            T = self.complex_values if complex_values else self.magnitude
+            p = self.pressure
+        else:
+            T = np.column_stack([tr.wheel_right, tr.bounce, tr.roll])
+            p = np.column_stack([getattr(tr, nm) for nm in self.pressure_names]) if self.pressure_names \
+                else None
+        out = T if p is None else np.column_stack([T, p])
+        return out if complex_values else np.abs(out)
+
+    def output_sigma(self) -> np.ndarray | None:
+        """σ of each of `outputs`' magnitudes (n, 3 + k), or None."""
+        if self.sigma is None or not self.pressure_names:
+            return self.sigma
+        return np.column_stack([self.sigma, self.pressure_sigma])
+
     def noise_epsilon(self, use_phase: bool = False) -> float | None:
-        """E[ε] due to measurement noise alone: (1/n) Σ_i Σ_c w σ² (complex form: w·2σ²/|T|²)."""
+        """E[ε] due to measurement noise alone: (1/n) Σ_i Σ_c w σ² (complex form: w·2σ²/|T|²), over every
+        output (`outputs`, the pressures with their weights)."""
         if self.sigma is None:
             return None
-        w = self.weights()
-        terms = 2.0 * self.sigma**2 / self.magnitude**2 if use_phase else self.sigma**2
+        sig, mag = self.output_sigma(), self.outputs()
+        w = self.output_weights(use_phase)
+        w = np.ones_like(mag) if w is None else w
+        terms = 2.0 * sig**2 / mag**2 if use_phase else sig**2
         return float(np.sum(w * terms) / self.frequency_hz.size)
 
     def weights(self) -> np.ndarray:
@@ -82,6 +127,10 @@ class FRFData:
         sig = np.column_stack([result.sigma_wheel_right, result.sigma_bounce, result.sigma_roll])[keep]
         amp = result.amplitude_m[keep]
         why = result.step_problems()
+        pres = {}
+        if result.pressure_names:
+            pres = {"pressure_names": result.pressure_names, "pressure": result.pressure[keep],
+                    "pressure_sigma": result.sigma_pressure[keep]}
         excluded = [{"step": result.step_names[i], "frequency_Hz": float(result.frequency_hz[i]),
                      "problem": why[i]} for i in range(len(why))
                     if why[i] and result.frequency_hz[i] <= fmax_hz + 1e-9]
@@ -90,7 +139,7 @@ class FRFData:
                    complex_values=T, amplitude_m=float(np.median(amp)) if amp.size else None,
                    source=rec.source, synthetic=bool(rec.attrs.get("synthetic", False)),
                    excluded=excluded if usable_only else [], processed=result,
-                   sprung_sensor_offset_m=float(rec.sprung_sensor_offset_m))
+                   sprung_sensor_offset_m=float(rec.sprung_sensor_offset_m), **pres)
 
     @classmethod
     def from_broadband(cls, rec: Recording, result: BroadbandResult, fmax_hz: float = 20.0) -> FRFData:

@@ -25,6 +25,13 @@ the ratio of displacements, the −ω² cancels):
 bounce = (sl + sr)/2, roll = (sl − sr)/(2·offset) (`Recording.bounce_roll`).  Their noise,
 σ_|T| ≈ |T|·sqrt((σ_out/|X_out|)² + (σ_in/|X_in|)²) = sqrt(σ_out² + |T|² σ_in²) / |X_in|.
 
+Pressure channels (`pressure_A`, `pressure_B`, gauge Pa, when recorded) are fitted alike; their
+transmissibilities per unit left-wheel displacement (Pa/m) are, with the drive displacement X_wl/(−ω²),
+
+    T_p = −ω² X_p / X_wl,   σ_|T_p| = sqrt((ω² σ_X,p)² + |T_p|² σ_X,wl²) / |X_wl|,
+
+and each channel's offset c0 is its mean pressure (`pressure_mean`).
+
 A step is `usable` when the SNR of the drive (wheel_left) is ≥ 20 dB (`USABLE_SERIES`, `min_snr_db`) and
 it holds a single tone: no strong non-harmonic peak in the residual's spectrum (`tone_problem`).  Why a
 step is unusable is in `step_problems()` and the table's `problem` column.
@@ -45,6 +52,7 @@ from hiscli.units import hz_to_rad
 
 SERIES = CHANNELS + ("bounce", "roll")  # columns of the per-step quality arrays
 OUTPUTS = ("wheel_right", "bounce", "roll")
+PRESSURES = ("pressure_A", "pressure_B")  # the circuits' pressures the model predicts
 # the series whose SNR decides `usable`: the drive.  A noisy drive corrupts every transmissibility (it
 # is their denominator); a small output is a small, well-measured transmissibility (its noise is in
 # sigma_*): a sprung sensor passes through an antiresonance where bounce and roll cancel at its
@@ -274,6 +282,10 @@ class SteppedSineResult:
     thd_even: np.ndarray
     usable: np.ndarray
     problems: list[str] | None = None  # per step: "" or why it is unusable besides a low SNR (gates)
+    pressure_names: tuple[str, ...] = ()  # the pressure channels recorded, of PRESSURES
+    pressure: np.ndarray | None = None  # (n_steps, k) complex T_p (Pa/m), columns `pressure_names`
+    sigma_pressure: np.ndarray | None = None  # (n_steps, k) noise std of |T_p|
+    pressure_mean: np.ndarray | None = None  # (n_steps, k) each step's mean pressure (gauge Pa)
     min_snr_db: float = DEFAULT_MIN_SNR_DB
     usable_series: tuple[str, ...] = USABLE_SERIES
     series: tuple[str, ...] = SERIES
@@ -288,6 +300,11 @@ class SteppedSineResult:
         thd_even_<series>, usable)."""
         cols: dict[str, object] = {"step": self.step_names, "frequency_Hz": self.frequency_hz}
         cols.update(frf_columns(self))
+        for j, nm in enumerate(self.pressure_names):
+            cols[nm] = np.abs(self.pressure[:, j])
+            cols[f"{nm}_phase_deg"] = np.degrees(np.angle(self.pressure[:, j]))
+            cols[f"{nm}_std"] = self.sigma_pressure[:, j]
+            cols[f"{nm}_mean_Pa"] = self.pressure_mean[:, j]
         cols["amplitude_m"] = self.amplitude_m
         cols["wheel_left_disp_m"] = self.wheel_left_disp_m
         for j, s in enumerate(self.series):
@@ -359,6 +376,7 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
     cols = [SERIES.index(nm) for nm in usable_series]
     usable = np.all(snr_db[:, cols] >= min_snr_db, axis=1) & ~np.array([bool(p) for p in problems])
     o = order
+    pnames, pres = _pressures(rec, wheres, freqs, n_harmonics, x_in, se[:, 2], o)
     return SteppedSineResult(
         source=where, step_names=[names[k] for k in o], frequency_hz=freqs[o], omega=omega[o],
         amplitude_m=np.array([float(rec.steps[k].amplitude_m) for k in o]),
@@ -367,7 +385,33 @@ def process_stepped_sine(rec: Recording, where: str = "", *, n_harmonics: int = 
         wheel_left_disp_m=np.abs(x_in[o]) / omega[o] ** 2, fundamental=fund[o], noise_std=noise[o],
         n_samples=n_samp[o], snr_db=snr_db[o], thd=thd[o], thd_odd=thd_odd[o], thd_even=thd_even[o],
         usable=usable[o], problems=[problems[k] for k in o], min_snr_db=float(min_snr_db),
-        usable_series=tuple(usable_series))
+        usable_series=tuple(usable_series), pressure_names=pnames, **pres)
+
+
+def _pressures(rec: Recording, wheres: list[str], freqs: np.ndarray, n_harmonics: int, x_in: np.ndarray,
+               se_in: np.ndarray, order: np.ndarray) -> tuple[tuple[str, ...], dict]:
+    """The pressure channels' transmissibilities T_p = −ω² X_p/X_wl, their σ and mean pressures, in the
+    steps' sorted `order` (none recorded: no names, no arrays).  InputError for NaN pressure samples."""
+    names = tuple(nm for nm in PRESSURES if rec.has(nm))
+    if not names:
+        return (), {}
+    idx = [rec.channels.index(nm) for nm in names]
+    fs = float(rec.sample_rate_Hz)
+    n_st = len(rec.steps)
+    k = len(names)
+    X, se, mean = np.empty((n_st, k), complex), np.empty((n_st, k)), np.empty((n_st, k))
+    for i, st in enumerate(rec.steps):
+        p = np.asarray(st.acceleration, dtype=float)[:, idx]
+        if not np.all(np.isfinite(p)):
+            c = names[int(np.nonzero((~np.isfinite(p)).any(axis=0))[0][0])]
+            raise InputError(wheres[i], f"NaN/inf samples in channel {c}")
+        hf = harmonic_fit(p, fs, freqs[i], n_harmonics)
+        X[i], se[i] = hf.X[0], hf.amplitude_se
+        mean[i] = hf.offset + hf.drift * (len(p) - 1) / (2.0 * fs)  # the fitted line at mid-record
+    w2 = hz_to_rad(freqs)[:, None] ** 2
+    T = -w2 * X / x_in[:, None]
+    sig = np.sqrt((w2 * se) ** 2 + np.abs(T) ** 2 * se_in[:, None] ** 2) / np.abs(x_in)[:, None]
+    return names, {"pressure": T[order], "sigma_pressure": sig[order], "pressure_mean": mean[order]}
 
 
 def _check_steps(rec: Recording, where: str) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:

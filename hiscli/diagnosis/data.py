@@ -5,6 +5,10 @@ measured |T| from its harmonic fit (the noise, estimated from the data itself), 
 relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FLOOR`).  The model sees
 each setup at its own drive amplitude, through describing functions.
 
+Circuit pressures, where a sweep has them (`pressure_A`, `pressure_B`), are further outputs alike:
+r = (|T_p,model| − |T_p,meas|)/σ_p with the same relative floor; a gain on the wheel_left accelerometer
+scales them as it scales every transmissibility (they are taken against the same drive).
+
 Free decays enter as modal targets: each recording's bounce and roll ω_n and ζ (the inverse-variance
 weighted means over its pushes) against the model's linear modes at that setup,
 r = (x_model − x_meas)/σ with σ² = (std/√n)² + (ρ_x x)², ρ_ω = 0.3 % and ρ_ζ = 2 % (`MODAL_FLOOR`: how far
@@ -107,6 +111,15 @@ class DiagnosisData:
         if d.sigma is None:  # a CSV without noise estimates: take the spread of the data itself
             s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
         return s
+
+    def output_sigma(self, i: int) -> np.ndarray:
+        """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (same floor), (n, 3 + k)."""
+        d = self.frf[i]
+        s = self.sigma(i)
+        if not d.pressure_names:
+            return s
+        mag = np.abs(d.pressure)
+        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (MODEL_FLOOR * mag) ** 2)])
 
     def setups(self, which: str = "all") -> list[str]:
         return [self.frf[i].label() for i in self.indices(which)]
@@ -217,12 +230,26 @@ class Evaluator:
         T = np.column_stack([curve.wheel_right, curve.bounce, curve.roll])
         return np.abs(measured_view(T, curve.omega, self.data.offset(i), faults))
 
+    def outputs(self, i: int, curve: Transmissibility, faults: dict | None = None) -> np.ndarray:
+        """`magnitudes` and, where sweep i has pressures, its |T_p| through the same chain (n, 3 + k): a
+        pressure is taken against the wheel_left channel as the accelerations are, |T_p'| = |T_p/h_wl|."""
+        mag = self.magnitudes(i, curve, faults)
+        d = self.data.frf[i]
+        if not d.pressure_names:
+            return mag
+        p = np.abs(np.column_stack([getattr(curve, nm) for nm in d.pressure_names]))
+        if faults:
+            from hiscli.diagnosis.instruments import channel_factors
+
+            p = p / np.abs(channel_factors(faults, curve.omega)["h"]["wheel_left"])[:, None]
+        return np.column_stack([mag, p])
+
     def residuals(self, cfg: RigConfig, which: str = "train", faults: dict | None = None,
                   key=None) -> np.ndarray:
         idx = self.data.indices(which)
         curves = self.curves(cfg, which, key)
         r = [
-            ((self.magnitudes(i, c, faults) - self.data.frf[i].magnitude) / self.data.sigma(i)).ravel()
+            ((self.outputs(i, c, faults) - self.data.frf[i].outputs()) / self.data.output_sigma(i)).ravel()
             for i, c in zip(idx, curves, strict=True)
         ]
         if which in ("train", "all") and self.data.modal:
@@ -238,19 +265,21 @@ class Evaluator:
         return float(np.sum(self.residuals(cfg, which, faults, key) ** 2))
 
     def n_points(self, which: str) -> int:
-        n = sum(self.data.frf[i].magnitude.size for i in self.data.indices(which))
+        n = sum(self.data.frf[i].outputs().size for i in self.data.indices(which))
         return n + (sum(t.size for t in self.data.modal) if which in ("train", "all") else 0)
 
     def epsilon(self, cfg: RigConfig, which: str = "test", faults: dict | None = None, key=None) -> float:
-        """Eq. 8 pooled over the sweeps of `which`."""
+        """Eq. 8 pooled over the sweeps of `which` (with a sweep's pressures, their terms weighted as in
+        fit-forced: `FRFData.pressure_weights`)."""
         idx = self.data.indices(which)
         curves = self.curves(cfg, which, key)
         n = sum(self.data.frf[i].frequency_hz.size for i in idx)
-        return sum(
-            epsilon(self.magnitudes(i, c, faults), self.data.frf[i].magnitude)
-            * self.data.frf[i].frequency_hz.size
-            for i, c in zip(idx, curves, strict=True)
-        ) / max(n, 1)
+        total = 0.0
+        for i, c in zip(idx, curves, strict=True):
+            d = self.data.frf[i]
+            w = d.output_weights() if d.pressure_names else None
+            total += epsilon(self.outputs(i, c, faults), d.outputs(), w) * d.frequency_hz.size
+        return total / max(n, 1)
 
     def noise_epsilon(self, which: str = "test") -> float | None:
         idx = self.data.indices(which)

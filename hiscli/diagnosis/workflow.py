@@ -112,7 +112,7 @@ class Diagnosis:
 
     @property
     def n_test(self) -> int:
-        return max(sum(self.data.frf[i].magnitude.size for i in self.data.indices("test")), 1)
+        return max(sum(self.data.frf[i].outputs().size for i in self.data.indices("test")), 1)
 
     def to_markdown(self, figures: dict[str, str]) -> str:
         s = self.selection

@@ -26,6 +26,11 @@ The complex form (`use_phase`, measured complex T needed) compares phase as well
 
 relative complex residuals (each channel dimensionless, so roll's rad/m no longer sets its share); its
 noise part is E[ε_c] ≈ (1/n) Σ w·2σ²/|T^e|² (σ of |T| is also the σ of each quadrature component).
+
+A recording with circuit pressures (`pressure_A`, `pressure_B`) adds each pressure transmissibility |T_p|
+(Pa/m) as a further output of ε, its terms weighted by `FRFData.pressure_weights` (w_p = v̄/v_p: a
+pressure term's noise variance counts as the mean |T| term's), in Eq. 8, its complex form, `kv_interval`
+(Var(ln k̂) = Σ w²J²σ²/(Σ wJ²)²) and `fit_forced_params`.  Without pressures every figure is as before.
 """
 
 from __future__ import annotations
@@ -75,16 +80,13 @@ def epsilon_complex(model: np.ndarray, measured: np.ndarray, weight: np.ndarray 
     return float(np.sum(r2 if weight is None else weight * r2) / r2.shape[0])
 
 
-def _complex(tr: Transmissibility) -> np.ndarray:
-    return np.column_stack([tr.wheel_right, tr.bounce, tr.roll])
-
-
 def data_epsilon(model: FRFModel, values: dict[str, float], use_phase: bool = False) -> float:
     """Eq. 8 (or its complex form) of one data set at parameter `values`, with the data's weights."""
     d = model.data
+    tr = model.transmissibility(values)
     if use_phase:
-        return epsilon_complex(_complex(model.transmissibility(values)), d.complex_values, d.weight)
-    return epsilon(model.magnitudes(values), d.magnitude, d.weight)
+        return epsilon_complex(d.outputs(tr, True), d.outputs(complex_values=True), d.output_weights(True))
+    return epsilon(d.outputs(tr), d.outputs(), d.output_weights())
 
 
 def _check_phase(datasets: Sequence[FRFData]) -> None:
@@ -119,6 +121,10 @@ class FRFModel:
 
     def magnitudes(self, values: dict[str, float]) -> np.ndarray:
         return self.transmissibility(values).magnitudes()
+
+    def outputs(self, values: dict[str, float]) -> np.ndarray:
+        """|T| and the measured pressures' |T_p| (`FRFData.outputs`) at `values`."""
+        return self.data.outputs(self.transmissibility(values))
 
 
 @dataclass
@@ -260,27 +266,28 @@ def kv_interval(models: Sequence[FRFModel], k_v: float, level: float = 0.95, h: 
                 for md in models)
     noise_eps = []
     for md in models:
-        at = md.magnitudes({"k_v_cyl": k_v})
-        up = md.magnitudes({"k_v_cyl": k_v * np.exp(h)})
-        dn = md.magnitudes({"k_v_cyl": k_v * np.exp(-h)})
+        at = md.outputs({"k_v_cyl": k_v})
+        up = md.outputs({"k_v_cyl": k_v * np.exp(h)})
+        dn = md.outputs({"k_v_cyl": k_v * np.exp(-h)})
         J = (up - dn) / (2 * h)
-        r = at - md.data.magnitude
+        r = at - md.data.outputs()
+        w = md.data.output_weights() if md.data.pressure_names else np.ones_like(r)
         # σ given, or from the residuals; then the residuals of the σ-weighted fit (a Gauss-Newton step from
         # k̂), for χ² and, without σ columns, for σ again (twice).  Where one frequency dominates Eq. 8 the
         # residuals at k̂ elsewhere carry k̂'s own error: a χ² or σ from them grows with it (σ from them
         # gave intervals covering 98–99 % instead of 95 % under proportional noise)
-        sig = md.data.sigma if given else noise_model(r, at)
+        sig = md.data.output_sigma() if given else noise_model(r, at)
         for _ in range(1 if given else 2):
             step = -np.sum(J * r / sig**2) / max(float(np.sum(J**2 / sig**2)), 1e-300)
             r = r + J * step
             if not given:
                 sig = noise_model(r, at + J * step)
         n_par += 0 if given else r.shape[1] + 1
-        num += float(np.sum(J**2 * sig**2))
-        den += float(np.sum(J**2))
+        num += float(np.sum(w**2 * J**2 * sig**2))
+        den += float(np.sum(w * J**2))
         chi2 += float(np.sum(r**2 / sig**2))
         m += r.size
-        noise_eps.append(float(np.sum(sig**2) / r.shape[0]))
+        noise_eps.append(float(np.sum(w * sig**2) / r.shape[0]))
     dof = max(m - 1 - n_par, 1)
     red = chi2 / dof
     widen = max(1.0, red) if given else 1.0  # σ from the residuals makes χ²_ν ≈ 1 by construction
@@ -308,11 +315,13 @@ def fit_forced_params(cfg: RigConfig, datasets: Sequence[FRFData], params: Seque
 
     def one(m: FRFModel, values) -> np.ndarray:
         d = m.data
-        sw = np.sqrt(d.weights())
+        w = d.output_weights(use_phase)
+        sw = np.sqrt(w) if w is not None else 1.0
+        tr = m.transmissibility(values)
         if use_phase:
-            r = sw * (_complex(m.transmissibility(values)) - d.complex_values) / d.magnitude
+            r = sw * (d.outputs(tr, True) - d.outputs(complex_values=True)) / d.outputs()
             return np.concatenate([r.real.ravel(), r.imag.ravel()])
-        return (sw * (m.magnitudes(values) - d.magnitude)).ravel()
+        return (sw * (d.outputs(tr) - d.outputs())).ravel()
 
     def residual(values):
         return np.concatenate([one(m, values) for m in models])

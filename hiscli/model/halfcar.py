@@ -15,7 +15,9 @@ Effects (hiscli.effects) enter through the elements' hook points (hiscli.effects
   dampers) are iterated to a fixed point with the gas law's (`response`).
 
 The rig drives the left wheel by displacement, so its transmissibilities solve the remaining three
-rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.
+rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.  Each circuit's pressure follows from the same
+response through the hydraulic impedances (`Response.pressures`): the junction (accumulator port)
+pressure p_J = [T_a]₀ [p_a; q_a] (gauge, dynamic part, Pa per m of left-wheel displacement).
 """
 
 from __future__ import annotations
@@ -173,7 +175,8 @@ class HalfCar:
         return np.linalg.solve(self.dynamic_stiffness(s), self.mech.road_forcing(s))
 
     def transmissibility(self, omega: np.ndarray, amplitude: float | None = None) -> Transmissibility:
-        """Right wheel, bounce (m/m) and roll (rad/m) per unit left-wheel displacement, complex.
+        """Right wheel, bounce (m/m) and roll (rad/m) per unit left-wheel displacement, complex, and each
+        circuit's junction pressure (Pa/m; `Response.pressures`).
 
         With `amplitude` (the left wheel's displacement amplitude, m) the amplitude-dependent elements
         enter as describing functions solved to a fixed point (`response`); without it the model is
@@ -205,7 +208,7 @@ class HalfCar:
         y, P = self._solve_driven(s)
         info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
         if amplitude is None or self.hyd is None and not self.has_strut_df:
-            return Response(omega, y, self, info)
+            return Response(omega, y, self, info, P)
         gas, valve, strut = self._describing_functions(omega.size, start)
         dfs = [df for df in (valve, gas, strut) if df.active]
         model = self._with_scales(valve, gas)
@@ -231,7 +234,7 @@ class HalfCar:
             y, P = model._solve_driven(s, strut.damping)
         info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                     max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
-        return Response(omega, y, model, info)
+        return Response(omega, y, model, info, P)
 
     def _describing_functions(self, n: int, start: dict | None):
         """The gas law's (per circuit), the valves' (per branch) and the struts' describing functions, at
@@ -387,17 +390,40 @@ class _StrutDamping:
 
 @dataclass
 class Response:
-    """The driven response y (n, 4) per unit left-wheel displacement, with the model it was solved on."""
+    """The driven response y (n, 4) per unit left-wheel displacement, with the model it was solved on and
+    the map P (n, 2, 4) from y to the cylinder compressions."""
 
     omega: np.ndarray
     y: np.ndarray
     model: HalfCar
     info: dict
+    P: np.ndarray | None = None
+
+    def pressures(self) -> dict[str, np.ndarray]:
+        r"""Each circuit's junction pressure per unit left-wheel displacement (Pa/m, complex, over ω).
+
+        The pressure at the circuit's three-way junction, the accumulator's port: gauge, its dynamic part
+        (the perturbation about the mean p_m).  From the response y: the cylinder compressions c = P y,
+        the chamber outflows q = A S s c less what the chamber admittances take (q − Y p, p = Z′ q), the
+        circuit's chamber pressures [p_a; p_b] = Z_c [q_a; q_b], and the left branch's transfer T_a
+        (chamber a → junction, valves at their describing functions) walked to the junction,
+
+            p_J = T_a,11 p_a + T_a,12 q_a        ( = Z_acc q_acc, q_acc the junction's net inflow).
+
+        Empty without hydraulics."""
+        if self.model.hyd is None:
+            return {}
+        s = 1j * self.omega
+        step = _Step(self.model, self.model, s, self.omega, self.y, self.P, 1.0,
+                     self.model.chamber_admittance(s))
+        return {c: step.flows(c)["junction_pressure"] for c in CIRCUIT_NAMES}
 
     @property
     def transmissibility(self) -> Transmissibility:
+        p = self.pressures() if self.P is not None else {}
         return Transmissibility(omega=self.omega, wheel_right=self.y[:, 1], bounce=self.y[:, 2],
-                                roll=self.y[:, 3], label=dict(self.model.label), info=self.info)
+                                roll=self.y[:, 3], label=dict(self.model.label), info=self.info,
+                                pressure_A=p.get("A"), pressure_B=p.get("B"))
 
 
 @dataclass
@@ -410,8 +436,11 @@ class Transmissibility:
     roll: np.ndarray
     label: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
+    pressure_A: np.ndarray | None = None  # circuit A's junction pressure, Pa/m (`Response.pressures`)
+    pressure_B: np.ndarray | None = None
 
     CHANNELS = ("wheel_right", "bounce", "roll")
+    PRESSURES = ("pressure_A", "pressure_B")
 
     @property
     def frequency_hz(self) -> np.ndarray:

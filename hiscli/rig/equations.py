@@ -312,6 +312,7 @@ class RigSystem:
     out_x: np.ndarray  # (n, 4) maps Ẋ to ÿ = [ÿ_wl, ÿ_wr, ÿ_v, θ̈]
     out_u: np.ndarray  # (3 n_p, 4) maps u to the prescribed accelerations
     gas_args: slice | None  # where w = V/V_m sits in a (for the observed gas pressure)
+    inflow: tuple[np.ndarray, np.ndarray] | None = None  # (2, n), (2, 3 n_p): each accumulator's net inflow
     mount_damping: float = 0.0  # N s/m per strut in A (k η/ω_ref included when ω_ref is fixed)
     info: dict = field(default_factory=dict)
 
@@ -377,6 +378,17 @@ class RigSystem:
         if setup.thermal_time_constant is None:
             return setup.mean_pressure_abs * (w ** (-setup.polytropic_index) - 1.0)
         return setup.mean_pressure_abs * ((1.0 + a[:, 2:4]) / w - 1.0)
+
+    def circuit_pressure(self, x: np.ndarray, u: np.ndarray | None) -> np.ndarray | None:
+        """Each circuit's junction (accumulator port) pressure perturbation (batch, 2), or None without
+        hydraulics: Δp_J,c = p_gas,c − p_m + k_v,acc ṅ_c, ṅ_c the net inflow into circuit c's accumulator."""
+        gas = self.gas_pressure(x, u)
+        if gas is None or not self.setup.accumulator_valve_loss:
+            return gas
+        n_dot = x @ self.inflow[0].T
+        if u is not None:
+            n_dot += u @ self.inflow[1].T
+        return gas + self.setup.accumulator_valve_loss * n_dot
 
     def jacobian(self, mount_damping_extra: float = 0.0) -> np.ndarray:
         """∂Ẋ/∂x at equilibrium (u = 0), by central differences over a batch of perturbed states."""
@@ -511,9 +523,9 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     K, C, Mc, mount_c = _mechanics(setup, opts, kin, mount, mount_loss_omega)
     d = _Descriptor(MX=np.eye(lay.n), AX=np.zeros((lay.n, lay.n)))
     d.AX[:lay.nc, lay.vel] = np.eye(lay.nc)
-    gas_args = None
+    gas_args = inflow = None
     if setup.hydraulic:
-        Mc, C, gas_args = _hydraulics(setup, lay, kin, d, Mc, C, bypass)
+        Mc, C, gas_args, inflow = _hydraulics(setup, lay, kin, d, Mc, C, bypass)
     _friction_block(law.strut_friction, opts, lay, kin, d)
     info: dict = {}
     if mount:
@@ -530,8 +542,11 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     J, j0, GX, blocks = d.nonlinear()
     names = lay.names()
     red = _reduce(d.MX, d.AX, A1X, J, GX, lay.nc, ["y_wl"] if prescribe_left_wheel else [], lay.coord_names)
+    p_idx = red.pop("prescribed_idx")
+    if inflow is not None:
+        inflow = _reduce_rows(inflow, red["free"], *p_idx)
     return RigSystem(setup=setup, options=opts, state_names=[names[i] for i in red.pop("free")], j0=j0,
-                     blocks=blocks, gas_args=gas_args, mount_damping=mount_c, info=info, **red)
+                     blocks=blocks, gas_args=gas_args, inflow=inflow, mount_damping=mount_c, info=info, **red)
 
 
 def _layout(setup: Setup, mount: bool) -> tuple[_Layout, tuple | None]:
@@ -599,7 +614,8 @@ def _mechanics(setup: Setup, opts: RigOptions, kin: _Kinematics, mount, mount_lo
 
 def _hydraulics(setup: Setup, lay: _Layout, kin: _Kinematics, d: _Descriptor, Mc, C, bypass):
     """Line inertance (added mass Gᵀ L G) and resistance, the accumulator valve, the line compliance's
-    nodes, the bypasses, and the gas and valve blocks.  Returns M, C and where the gas arguments sit."""
+    nodes, the bypasses, and the gas and valve blocks.  Returns M, C, where the gas arguments sit and the
+    rows (2, n) of each accumulator's net inflow."""
     law, vel, iP, iQ = setup.law, lay.vel, lay.iP, lay.iQ
     compl, nb = lay.compl, lay.nb
     G = np.diag(setup.areas) @ S_CHAMBERS @ kin.W  # (4, nc): piston outflows q = G ċ
@@ -627,15 +643,16 @@ def _hydraulics(setup: Setup, lay: _Layout, kin: _Kinematics, d: _Descriptor, Mc
         D, g_b, Bu = bypass
         _bypass(D, g_b, Bu, Pc, AX, MX, G, L_p, R_p + r * setup.valve_loss, k_acc * Pc @ Pc.T, vel, lay.qb,
                 lay.ub)
-    gas = _gas_block(setup, lay, d, N, Pc, bypass)
+    gas, inflow = _gas_block(setup, lay, d, N, Pc, bypass)
     if law.valve_excess is not None and r < 1.0:
         _valve_block(setup, lay, d, G, r, bypass)
-    return Mc, C, gas
+    return Mc, C, gas, inflow
 
 
-def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> slice:
+def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> tuple[slice, np.ndarray]:
     """The accumulators' gas law on w = V/V_m = 1 − (N c − Σ C P)/V_m, with the temperature ϑ and the net
-    inflow ṅ when the gas is thermal.  Returns where w (and ϑ) sit among the nonlinear arguments."""
+    inflow ṅ when the gas is thermal.  Returns where w (and ϑ) sit among the nonlinear arguments, and the
+    rows (2, n) of ṅ."""
     law, n, vel = setup.law, lay.n, lay.vel
     iP, iQ, iT, qb, ub = lay.iP, lay.iQ, lay.iT, lay.qb, lay.ub
     Vm, pm = setup.mean_gas_volume, setup.mean_pressure_abs
@@ -656,7 +673,7 @@ def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> sli
         nd_rows[:, qb] = -Pc.T @ D
         g_p[qb, :] = D.T @ Pc
     if not lay.thermal:
-        return d.add_block(w_rows, [1.0, 1.0], g_p, _gas_law(pm, setup.polytropic_index))
+        return d.add_block(w_rows, [1.0, 1.0], g_p, _gas_law(pm, setup.polytropic_index)), nd_rows
     t_rows = np.zeros((2, n))
     t_rows[:, iT:iT + 2] = np.eye(2)
     g_t = np.zeros((n, 2))
@@ -664,7 +681,7 @@ def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> sli
     d.AX[iT:iT + 2, iT:iT + 2] = -(setup.polytropic_index / setup.thermal_time_constant) * np.eye(2)
     args = d.add_block(np.vstack([w_rows, t_rows, nd_rows]), [1.0, 1.0] + [0.0] * 4, np.hstack([g_p, g_t]),
                        law.gas_thermal_law(pm, Vm, setup.polytropic_index))
-    return slice(args.start, args.start + 4)
+    return slice(args.start, args.start + 4), nd_rows
 
 
 def _valve_block(setup: Setup, lay: _Layout, d: _Descriptor, G, r: float, bypass) -> None:
@@ -709,8 +726,7 @@ def _reduce(MX, AX, A1X, J, GX, nc: int, presc: list[str], coord_names: list[str
         return np.hstack([X[np.ix_(free, p_pos)], X[np.ix_(free, p_vel)], -mass[np.ix_(free, p_vel)]]) \
             if presc else np.zeros((len(free), 0))
 
-    Ju = np.hstack([J[:, p_pos], J[:, p_vel], np.zeros((J.shape[0], len(p_pos)))]) if presc \
-        else np.zeros((J.shape[0], 0))
+    Ju = _reduce_rows(J, free, p_pos, p_vel)[1]
     Gy = np.zeros((n, 4))
     Gy[nc:2 * nc, :] = np.eye(nc)[:, :4]
     out_x = np.zeros((len(free), 4))
@@ -720,10 +736,19 @@ def _reduce(MX, AX, A1X, J, GX, nc: int, presc: list[str], coord_names: list[str
             out_u[2 * len(presc) + p_pos.index(k), k] = 1.0
         else:
             out_x[free.index(nc + k), k] = 1.0
-    return dict(free=free, prescribed=list(presc), A=Minv @ AX[np.ix_(free, free)],
+    return dict(free=free, prescribed=list(presc), prescribed_idx=(p_pos, p_vel),
+                A=Minv @ AX[np.ix_(free, free)],
                 Bu=Minv @ inputs(AX, MX), A1=Minv @ A1X[np.ix_(free, free)],
                 B1=Minv @ inputs(A1X, np.zeros_like(MX)), F=Minv @ GX[free], J=J[:, free], Ju=Ju,
                 force_map=Minv @ Gy[free], out_x=out_x, out_u=out_u)
+
+
+def _reduce_rows(rows: np.ndarray, free: list[int], p_pos: list[int], p_vel: list[int]):
+    """Rows over X split into the free states' columns and the prescribed u = [y, ẏ, ÿ] columns (the
+    accelerations enter no row)."""
+    ru = (np.hstack([rows[:, p_pos], rows[:, p_vel], np.zeros((rows.shape[0], len(p_pos)))]) if p_pos
+          else np.zeros((rows.shape[0], 0)))
+    return rows[:, free], ru
 
 
 def _circuit_membership(setup: Setup) -> np.ndarray:

@@ -37,9 +37,11 @@ The drive is tabulated on the half-step grid of RK4 (all stage times fall on it)
 batch; each has its own drive (random) and noise.
 
 Extra channels (any kind, format version 2): `drive` (the left wheel's prescribed displacement, 0 in free
-decay: the actuator holds still), `pressure_A`, `pressure_B` (gauge circuit pressures p_m + the gas
-pressure perturbation of circuit A, B; 0 without hydraulics).  Their noise comes from a second stream,
-SeedSequence(seed, spawn_key=(1,)), so the accelerometer data do not change when extras are added.
+decay: the actuator holds still), `pressure_A`, `pressure_B` (gauge circuit pressures at each circuit's
+junction, the accumulator's port: p_m + Δp_J, Δp_J = p_gas − p_m + k_v,acc ṅ, `RigSystem.circuit_pressure`;
+0 without hydraulics), with transducer noise of std 100 Pa (a 0–40 bar transducer on a 16-bit channel is
+61 Pa a bit).  Their noise comes from a second stream, SeedSequence(seed, spawn_key=(1,)), so the
+accelerometer data do not change when extras are added.
 
 Every experiment resolves its setup through `resolve_setup` (`hiscli.config.setup.resolve_setup_si`, shared
 with the model); `pressure_source` names the option or file that gave the mean pressure, should it be at or
@@ -118,16 +120,17 @@ def check_extra_channels(extra) -> tuple[str, ...]:
     return out
 
 
-def _with_extras(acc4: np.ndarray, drive: np.ndarray, gas: np.ndarray | None, extra: tuple[str, ...],
+def _with_extras(acc4: np.ndarray, drive: np.ndarray, circuit: np.ndarray | None, extra: tuple[str, ...],
                  mean_pressure: float, rng: np.random.Generator) -> np.ndarray:
-    """Accelerometer columns (n, 4) followed by the extra channels (n, len(extra)), noise added."""
+    """Accelerometer columns (n, 4) followed by the extra channels (n, len(extra)), noise added; `circuit`
+    (n, 2) the circuits' junction pressure perturbations."""
     cols = []
     for name in extra:
         if name == "drive":
             v = drive
         else:
             j = 0 if name == "pressure_A" else 1
-            v = mean_pressure + gas[:, j] if gas is not None else np.zeros_like(drive)
+            v = mean_pressure + circuit[:, j] if circuit is not None else np.zeros_like(drive)
         cols.append(v + EXTRA_NOISE[name] * rng.standard_normal(v.shape))
     return np.column_stack([acc4, *cols]) if cols else acc4
 
@@ -246,7 +249,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     def observe(t, x, dx):
         gas = system.gas_pressure(x, None)
         acc = system.accelerations(dx, None)
-        return acc if gas is None else np.concatenate([acc, gas], axis=1)
+        return acc if gas is None else np.concatenate([acc, gas, system.circuit_pressure(x, None)], axis=1)
 
     # two segments: the pushes, then from the first sample after the last push ends without them (exactly 0)
     n_push = min(n_samples - 1, int(math.ceil((t0 + durs.max()) * fs)))
@@ -259,10 +262,10 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_samples, n_events, 4)
     events = []
     xrng = _extra_rng(seed)
-    gas_all = rec[:, :, 4:] if rec.shape[2] > 4 else None
+    circ = rec[:, :, 6:8] if rec.shape[2] > 4 else None
     for i in range(n_events):
         acc = _add_noise(data[:, i, :], std, rng)
-        acc = _with_extras(acc, np.zeros(n_samples), None if gas_all is None else gas_all[:, i],
+        acc = _with_extras(acc, np.zeros(n_samples), None if circ is None else circ[:, i],
                            extra, setup.mean_pressure, xrng)
         events.append(Event(acceleration=acc, impulse_side=sides[i], impulse_time_s=float(t0 + durs[i] / 2),
                             name=f"{i:03d}"))
@@ -271,7 +274,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
                  extra)
     rec_out = Recording(**root, events=events)
     truth = _truth("free-decay", seed, cfg, setup, system, std, dt, plan,
-                   rec[:, :, 4:] if rec.shape[2] > 4 else None,
+                   rec[:, :, 4:6] if rec.shape[2] > 4 else None,
                    mount_loss_reference_hz=ref_hz, event_duration_s=n_samples / fs, decay_rate_per_s=sigma,
                    extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    events=[{"name": e.name, "side": s, "peak_force_N": float(p), "duration_s": float(d),
@@ -284,12 +287,12 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
 
 
 def _observer(system: RigSystem, drive: Callable[[float], np.ndarray]):
-    """Records [ÿ_wl, ÿ_wr, ÿ_v, θ̈, y_drive (, p_gas,A − p_m, p_gas,B − p_m)] per run."""
+    """Records [ÿ_wl, ÿ_wr, ÿ_v, θ̈, y_drive (, p_gas − p_m for A, B, Δp_J for A, B)] per run."""
     def observe(t, x, dx):
         u = drive(t)
         gas = system.gas_pressure(x, u)
         acc = system.accelerations(dx, u)
-        parts = [acc, u[:, :1]] + ([] if gas is None else [gas])
+        parts = [acc, u[:, :1]] + ([] if gas is None else [gas, system.circuit_pressure(x, u)])
         return np.concatenate(parts, axis=1)
 
     return observe
@@ -454,13 +457,13 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     plan, dt = plans[-1]  # the last segment holds every step
     _check_finite(rec, "stepped-sine")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_kept, steps, 4)
-    gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
+    gas_all, circ = (rec[:, :, 5:7], rec[:, :, 7:9]) if rec.shape[2] > 5 else (None, None)
     steps = []
     xrng = _extra_rng(seed)
     for i, fr in enumerate(freqs):
         keep = slice(data.shape[0] - n_rec[i], None)
         acc = _add_noise(data[keep, i, :], std, rng)
-        acc = _with_extras(acc, rec[keep, i, 4], None if gas_all is None else gas_all[keep, i], extra,
+        acc = _with_extras(acc, rec[keep, i, 4], None if circ is None else circ[keep, i], extra,
                            setup.mean_pressure, xrng)
         steps.append(Step(acceleration=acc, frequency_hz=float(fr), amplitude_m=float(amplitude),
                           name=f"{i:03d}"))
@@ -597,12 +600,12 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
                       observe=_observer(system, drive))
     _check_finite(rec, "broadband")
     data = _channels(rec[:, :, :4], sprung_sensor_offset_m)
-    gas_all = rec[:, :, 5:] if rec.shape[2] > 5 else None
+    gas_all, circ = (rec[:, :, 5:7], rec[:, :, 7:9]) if rec.shape[2] > 5 else (None, None)
     xrng = _extra_rng(seed)
     runs = []
     for i in range(n_runs):
         acc = _add_noise(data[:, i, :], std, rng)
-        acc = _with_extras(acc, rec[:, i, 4], None if gas_all is None else gas_all[:, i], extra,
+        acc = _with_extras(acc, rec[:, i, 4], None if circ is None else circ[:, i], extra,
                            setup.mean_pressure, xrng)
         runs.append(Run(acceleration=acc, excitation=excitation, band_hz=(lo, hi),
                         amplitude_m=float(amplitude), name=f"{i:03d}"))
