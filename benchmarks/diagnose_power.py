@@ -11,7 +11,10 @@ The study file (`benchmarks/diagnose_power.yaml`, `--study`) defines the test pr
   resonance on the right-wheel accelerometer; the body's 17 Hz bending mode on the sprung sensors):
   never a confident `named`, otherwise `partial`/`unexplained` with the right channel and band first;
 - `gain`: a gain fault of 2-5 % (either sign) on one channel; `delay`: 1-5 ms on one channel; the
-  instrument must be named with its channel.
+  instrument must be named with its channel;
+- `pressures`: a top mount or a fluid compliance at a marginal strength (2.5 σ of |T|), the sweeps also
+  recording the circuit pressures (`pressure_A`, `pressure_B`, further outputs of the diagnosis); the right
+  one is named first; `pressures_blind`: the same without them.
 Each campaign is a point of the study: simulated, diagnosed (truth never shown) and scored on a worker.
 It runs on a dask LocalCluster (one worker per core; `--workers`), on an existing cluster (`--scheduler`,
 `--scheduler-file`) or in-process (`--serial`), with the same table on any of them.  Points are cached
@@ -49,7 +52,7 @@ sys.path.insert(0, str(ROOT))
 from hiscli.study import power  # noqa: E402
 
 STUDY = ROOT / "benchmarks" / "diagnose_power.yaml"
-OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay")
+OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay", "pressures", "pressures_blind")
 CLASSES = ("single", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study
 
 
@@ -58,7 +61,7 @@ def select(study, args) -> None:
     """Keep the chosen classes (in place), with --seeds/--levels/--controls applied."""
     keep = {}
     for name, c in study.classes.items():
-        group = "single" if c.kind in ("single", "control") else name
+        group = name if name in OPEN_CLASSES or c.kind not in ("single", "control") else "single"
         if group not in args.classes:
             continue
         if args.seeds is not None:
@@ -169,6 +172,9 @@ def report(results: list[dict], definitions: dict | None = None) -> dict:
                 s = [r for r in sel if r["level"] == lv]
                 print(f"     {lv:8s}: correct {rate(sum(r['correct'] for r in s), len(s))}")
             print(f"   confidently wrong:             {rate(rates[cls]['wrong'], len(sel))} (target <= 5 %)")
+            if any("told_apart" in r for r in sel):
+                rates[cls]["told_apart"] = sum(bool(r.get("told_apart")) for r in sel)
+                print(f"   told apart from its look-alike: {rate(rates[cls]['told_apart'], len(sel))}")
             _confusion(sel)
         elif kind == "control":
             print(f"   any name:                      {rate(rates[cls]['wrong'], len(sel))} (target <= 5 %)")

@@ -18,7 +18,7 @@ programme:                                # every campaign: the layout of rig_da
   f_step: 0.25 Hz
 strengths:
   # the RMS over the six sweeps of the effect's change of |T|, in units of σ
-  levels: {weak: 1.5, moderate: 4, strong: 10}
+  levels: {weak: 1.5, marginal: 2.5, moderate: 4, strong: 10}
   effects:                                # each effect along one parameter, from its null to a strong end
     top_mount_compliance: {param: stiffness, absent: 1.0e+10, strong: 3.0e+5, log: true}
     valve_nonlinearity: {param: slope_ratio, absent: 1.0, strong: 0.2, fixed: {knee_flow: 9.0e-5}}
@@ -65,3 +65,18 @@ classes:
     magnitude: [1 ms, 5 ms]
     seeds: 4
     target: the instrument and its channel named >= 90 %
+  pressures:                              # issue 25: circuit pressures as further outputs
+    kind: single
+    effects: [top_mount_compliance, fluid_compliance]
+    lookalikes: [top_mount_compliance, fluid_compliance]
+    levels: [marginal]                    # accelerations alone: mostly `none` for the fluid compliance
+    pressures: true                       # the sweeps also record pressure_A, pressure_B
+    seeds: 10
+    target: the right one first, or told apart from its look-alike (mechanical vs hydraulic) >= 90 %
+  pressures_blind:                        # the same campaigns' kind without the pressure channels
+    kind: single
+    effects: [top_mount_compliance, fluid_compliance]
+    lookalikes: [top_mount_compliance, fluid_compliance]
+    levels: [marginal]
+    seeds: 6
+    target: the comparison for `pressures`

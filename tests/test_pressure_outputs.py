@@ -103,3 +103,48 @@ def test_frf_outputs_and_weights_hold_the_pressures_and_leave_other_data_alone(c
     np.testing.assert_array_equal(bare.outputs(), bare.magnitude)
     assert bare.output_weights() is None and bare.output_sigma() is bare.sigma
     assert EXTRA_NOISE["pressure_A"] == 100.0
+
+
+def _without_pressures(rec: Recording) -> Recording:
+    """The same recording with its pressure channels left out (a version-1 file's four accelerometers)."""
+    import copy
+
+    keep = [i for i, c in enumerate(rec.channels) if c not in PRESSURES]
+    out = copy.copy(rec)
+    out.channels, out.channel_units = [rec.channels[i] for i in keep], None
+    out.steps = [copy.copy(st) for st in rec.steps]
+    for st in out.steps:
+        st.acceleration = st.acceleration[:, keep]
+    return out
+
+
+@pytest.mark.slow  # ~15 s: one power-study campaign, simulated and diagnosed twice
+def test_a_weak_top_mount_the_accelerations_miss_is_named_with_the_pressures(tmp_path):
+    """Acceptance (issue 25, 6), one campaign of the power study's programme (3 free decays, 6 sweeps):
+    a top mount of 7.3e7 N/m (1.5 σ of |T|).  From the accelerations alone the held-out gap stays below the
+    practical threshold (outcome `none`); with the circuit pressures as further outputs the mount is named,
+    and not the fluid compliance that softens the same hydraulic path."""
+    from pathlib import Path
+
+    from hiscli.config.schema import RigConfig
+    from hiscli.diagnosis.workflow import run_diagnosis
+    from hiscli.io.recording import write_recording
+    from hiscli.study import power
+
+    root = Path(__file__).resolve().parents[1]
+    _, task = power.load_power_study(root / "benchmarks" / "diagnose_power.yaml")
+    case = {"effects": {"top_mount_compliance": {"stiffness": 7.32e7}}, "post": [], "pressures": True,
+            "seed": power.case_seed(777, "top_mount_complianceweak", 0)}
+    recs = power.simulate(task, case)
+    cfg = RigConfig.model_validate(task["base"])
+    out = {}
+    for label, rs in (("accelerations", [_without_pressures(r) for r in recs]), ("pressures", recs)):
+        paths = []
+        for i, rec in enumerate(rs):
+            paths.append(tmp_path / f"{label}_{i:02d}_{rec.kind}.h5")
+            write_recording(rec, paths[-1])
+        out[label] = run_diagnosis(cfg, paths, jobs=1)
+    assert out["accelerations"].outcome == "none"
+    d = out["pressures"]
+    assert d.outcome == "named" and d.named_effects[:1] == ["top_mount_compliance"], (d.outcome, d.named)
+    assert d.data.frf[0].pressure_names == PRESSURES

@@ -43,7 +43,9 @@ def tiny(tmp_path):
 
 def test_the_benchmark_study_file_loads_with_every_class():
     study, task = power.load_power_study(ROOT / "benchmarks" / "diagnose_power.yaml")
-    assert [c.kind for c in study.classes.values()] == list(power.KINDS)
+    kinds = [c.kind for c in study.classes.values()]
+    assert kinds[:len(power.KINDS)] == list(power.KINDS) and kinds[len(power.KINDS):] == ["single"] * 2
+    assert study.classes["pressures"].pressures and not study.classes["pressures_blind"].pressures
     assert len(task["sweeps"]) == 6 and task["free_decay_mass_configs"] == [1, 2, 3]
     assert "outside_effects" in task["plugins"]
 
@@ -103,6 +105,14 @@ def test_scores_follow_issue_11s_definitions():
     assert not s({**out, "outcome": "unexplained", "remainder": wrong})["correct"]
     assert s({**out, "outcome": "named", "remainder": right})["wrong"]
     assert s({"kind": "single", "exit_code": 1}) == {"correct": False, "wrong": False, "third": False}
+    # told apart from a look-alike: the truth first, or in an ambiguity that holds no look-alike
+    one = {"kind": "single", "expect": ["fluid_compliance"], "lookalikes": ["top_mount_compliance"]}
+    assert s({**one, "outcome": "named", "named": ["fluid_compliance"]})["told_apart"]
+    assert s({**one, "outcome": "ambiguous", "named": [], "ambiguous": ["fluid_compliance", "gas_polytropic"]}
+             )["told_apart"]
+    assert not s({**one, "outcome": "ambiguous", "named": [],
+                  "ambiguous": ["fluid_compliance", "top_mount_compliance"]})["told_apart"]
+    assert not s({**one, "outcome": "none", "named": []})["told_apart"]
 
 
 @pytest.mark.slow  # 16-34 s on the shared machine

@@ -97,6 +97,8 @@ class ClassSpec(_Strict):
     plugin: str | None = None  # outside: the module (a file named in `plugins`)
     channels: list[str] = list(CHANNELS)  # gain, delay
     magnitude: tuple[float | str, float | str] = (0.02, 0.05)  # gain: |g − 1|; delay: seconds
+    pressures: bool = False  # the sweeps also record pressure_A, pressure_B (further outputs of diagnose)
+    lookalikes: list[str] = []  # single: effects the truth must be told apart from (scored as `told_apart`)
 
 
 class PowerStudy(_Strict):
@@ -285,7 +287,9 @@ def make_cases(study: PowerStudy, task: dict, levels: dict,
                              "post": [{"kind": "outside", "plugin": c.plugin, "name": name}]})
         elif c.kind in ("gain", "delay"):  # the fault is drawn from each case's seed, below
             rows = [{}] * c.seeds
-        rows = [dict(r) for r in rows]
+        rows = [dict(r) | ({"pressures": True} if c.pressures else {})
+                | ({"lookalikes": [e for e in c.lookalikes if e != r.get("truth")]} if c.lookalikes else {})
+                for r in rows]
         for k, r in enumerate(rows):
             r["seed"] = case_seed(seed, cls, k)
             if c.kind in ("gain", "delay"):
@@ -304,7 +308,8 @@ def make_cases(study: PowerStudy, task: dict, levels: dict,
 
 # --- the task ------------------------------------------------------------------------------------------
 def simulate(task: dict, case: dict) -> list:
-    """The case's recordings: free decays, then stepped sines, each with a child of the case's seed."""
+    """The case's recordings: free decays, then stepped sines (with the circuit pressures when the case says
+    `pressures`), each with a child of the case's seed."""
     from hiscli.config.schema import RigConfig
     from hiscli.rig.campaign import STEPPED
     from hiscli.rig.experiments import simulate_free_decay, simulate_stepped_sine
@@ -319,9 +324,10 @@ def simulate(task: dict, case: dict) -> list:
         recs.append(simulate_free_decay(cfg, mc, "anti-oppositional", task["free_decay_pressure_Pa"], seed=s,
                                         **common)[0])
     f0, f1, df = task["f_Hz"]
+    extra = ("pressure_A", "pressure_B") if case.get("pressures") else ()
     for (arr, p), s in zip(sweeps, seeds[len(mcs):], strict=True):
         recs.append(simulate_stepped_sine(cfg, task["sweep_mass_config"], arr, p, seed=s, f_start=f0,
-                                          f_stop=f1, f_step=df, **common, **STEPPED)[0])
+                                          f_stop=f1, f_step=df, extra_channels=extra, **common, **STEPPED)[0])
     for rec in recs:  # as the committed campaigns: float32 samples
         for b in (*rec.events, *rec.steps):
             b.acceleration = b.acceleration.astype("float32")
@@ -386,7 +392,8 @@ def score(r: dict) -> dict:
     """correct / confidently wrong / a name beyond those expected, by the case's kind (issue 11's targets).
 
     - single, pairs, damped_mount: the expected effects are the first names; wrong: `named` with none of
-      them; third: more names than expected;
+      them; third: more names than expected; with `lookalikes` (single) also `told_apart`: the truth
+      named first or among the two of an `ambiguous` outcome, and no look-alike named or among them;
     - control: correct when nothing is named (`none`); wrong: any `named`;
     - outside: `partial` or `unexplained` with the right channel and band first in the remainder; wrong:
       a confident `named`;
@@ -411,8 +418,13 @@ def score(r: dict) -> dict:
         ok = named[:1] == list(c.expect or []) and chans == [c.channel]
         return {"correct": ok, "wrong": outcome == "named" and not ok, "third": len(named) > 1}
     exp = list(c.expect or (c.truth or "").split("+"))  # runs before the study carry no `expect`
-    return {"correct": set(named[:len(exp)]) == set(exp),
-            "wrong": outcome == "named" and not set(named) & set(exp), "third": len(named) > len(exp)}
+    out = {"correct": set(named[:len(exp)]) == set(exp),
+           "wrong": outcome == "named" and not set(named) & set(exp), "third": len(named) > len(exp)}
+    if r.get("lookalikes"):  # told apart: the truth is named first, or in an ambiguity; no look-alike is
+        seen = set(named) | set(c.ambiguous or ())
+        out["told_apart"] = (out["correct"] or set(exp) <= set(c.ambiguous or ())) \
+            and not seen & set(r["lookalikes"])
+    return out
 
 
 # --- running -----------------------------------------------------------------------------------------------
