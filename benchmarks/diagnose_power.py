@@ -14,7 +14,8 @@ The study file (`benchmarks/diagnose_power.yaml`, `--study`) defines the test pr
   instrument must be named with its channel;
 - `pressures`: a top mount or a fluid compliance at a marginal strength (2.5 σ of |T|), the sweeps also
   recording the circuit pressures (`pressure_A`, `pressure_B`, further outputs of the diagnosis); the right
-  one is named first; `pressures_blind`: the same without them.
+  one is named first; `pressures_blind`: the same without them; `pressures_control`: nominal campaigns with
+  the pressure channels (nothing named).
 Each campaign is a point of the study: simulated, diagnosed (truth never shown) and scored on a worker.
 It runs on a dask LocalCluster (one worker per core; `--workers`), on an existing cluster (`--scheduler`,
 `--scheduler-file`) or in-process (`--serial`), with the same table on any of them.  Points are cached
@@ -52,7 +53,8 @@ sys.path.insert(0, str(ROOT))
 from hiscli.study import power  # noqa: E402
 
 STUDY = ROOT / "benchmarks" / "diagnose_power.yaml"
-OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay", "pressures", "pressures_blind")
+OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay", "pressures", "pressures_blind",
+                "pressures_control")
 CLASSES = ("single", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study
 
 

@@ -80,3 +80,8 @@ classes:
     levels: [marginal]
     seeds: 6
     target: the comparison for `pressures`
+  pressures_control:                      # nominal campaigns with the pressure channels: nothing named
+    kind: control
+    pressures: true
+    seeds: 4
+    target: nothing named (a name <= 5 %)

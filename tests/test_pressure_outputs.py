@@ -148,3 +148,23 @@ def test_a_weak_top_mount_the_accelerations_miss_is_named_with_the_pressures(tmp
     d = out["pressures"]
     assert d.outcome == "named" and d.named_effects[:1] == ["top_mount_compliance"], (d.outcome, d.named)
     assert d.data.frf[0].pressure_names == PRESSURES
+
+
+def test_fit_forced_with_pressures_recovers_the_rigs_valve_and_narrows_its_interval(cfg):
+    """Theory 2 (describing functions in) on a virtual-rig sweep with pressure channels: k_v within 0.3 % of
+    the rig's (the config's 2.665e9 kg/s/m⁴) and an interval no wider than from the accelerations alone;
+    the same recording without its pressures gives the fit of the accelerations alone."""
+    from hiscli.fitting.forced import fit_theory2
+
+    rec, _ = simulate_stepped_sine(cfg, 4, "anti-oppositional", 20e5, seed=4, fs=200.0,
+                                   frequencies_hz=np.arange(1.0, 15.1, 1.0), extra_channels=PRESSURES)
+    both = FRFData.from_stepped_sine(rec, process_stepped_sine(rec))
+    bare = FRFData.from_stepped_sine(rec, process_stepped_sine(_without_pressures(rec)))
+    assert both.pressure_names == PRESSURES and not bare.pressure_names
+    kv = 2.665e9
+    f_p, f_a = (fit_theory2(cfg, [d], describing=True) for d in (both, bare))
+    assert abs(f_p.k_v / kv - 1) < 3e-3
+    assert f_p.ci[0] < kv < f_p.ci[1] or abs(f_p.k_v / kv - 1) < 1e-3
+    assert f_p.ci[1] - f_p.ci[0] <= f_a.ci[1] - f_a.ci[0]
+    # the pressures' weights make their noise part of ε the |T| terms' mean, per pressure column
+    assert f_p.noise_epsilon == pytest.approx(bare.noise_epsilon() * 5 / 3, rel=1e-9)

@@ -44,7 +44,8 @@ def tiny(tmp_path):
 def test_the_benchmark_study_file_loads_with_every_class():
     study, task = power.load_power_study(ROOT / "benchmarks" / "diagnose_power.yaml")
     kinds = [c.kind for c in study.classes.values()]
-    assert kinds[:len(power.KINDS)] == list(power.KINDS) and kinds[len(power.KINDS):] == ["single"] * 2
+    n = len(power.KINDS)
+    assert kinds[:n] == list(power.KINDS) and kinds[n:] == ["single", "single", "control"]
     assert study.classes["pressures"].pressures and not study.classes["pressures_blind"].pressures
     assert len(task["sweeps"]) == 6 and task["free_decay_mass_configs"] == [1, 2, 3]
     assert "outside_effects" in task["plugins"]
