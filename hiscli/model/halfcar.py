@@ -31,7 +31,7 @@ from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
 
     import pandas as pd
     from matplotlib.axes import Axes
@@ -420,10 +420,10 @@ class Response:
 
     @property
     def transmissibility(self) -> Transmissibility:
-        p = self.pressures() if self.P is not None else {}
+        """The transmissibilities; the circuit pressures computed when first asked for."""
         return Transmissibility(omega=self.omega, wheel_right=self.y[:, 1], bounce=self.y[:, 2],
                                 roll=self.y[:, 3], label=dict(self.model.label), info=self.info,
-                                pressure_A=p.get("A"), pressure_B=p.get("B"))
+                                pressures=self.pressures if self.P is not None else None)
 
 
 @dataclass
@@ -436,11 +436,29 @@ class Transmissibility:
     roll: np.ndarray
     label: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
-    pressure_A: np.ndarray | None = None  # circuit A's junction pressure, Pa/m (`Response.pressures`)
-    pressure_B: np.ndarray | None = None
+    # each circuit's junction pressure, Pa/m (`Response.pressures`): {"A": …, "B": …}, or what gives it
+    pressures: dict | Callable[[], dict] | None = field(default=None, repr=False, compare=False)
 
     CHANNELS = ("wheel_right", "bounce", "roll")
     PRESSURES = ("pressure_A", "pressure_B")
+
+    def _pressure(self, circuit: str) -> np.ndarray | None:
+        if callable(self.pressures):
+            self.pressures = self.pressures()
+        return (self.pressures or {}).get(circuit)
+
+    @property
+    def pressure_A(self) -> np.ndarray | None:
+        """Circuit A's junction pressure per unit left-wheel displacement (Pa/m, complex), or None."""
+        return self._pressure("A")
+
+    @property
+    def pressure_B(self) -> np.ndarray | None:
+        return self._pressure("B")
+
+    def __getstate__(self) -> dict:
+        self._pressure("A")  # a pickle holds the values, not the response they come from
+        return self.__dict__.copy()
 
     @property
     def frequency_hz(self) -> np.ndarray:
