@@ -63,6 +63,22 @@ def test_model_pressure_transmissibility_matches_the_virtual_rig_in_the_linear_l
     assert np.all(err < 5 * res.sigma_pressure + 2e-3 * np.abs(res.pressure))
 
 
+def test_an_accumulator_valve_enters_the_junction_pressure_alike_in_model_and_rig(cfg):
+    """With a damper valve at the accumulator (k_v,acc = 2.665e9) the junction pressure is p_gas + k_v,acc ṅ:
+    it moves 15–110 % from the valveless rig's, and model and rig still agree within 1 %."""
+    valved = cfg.model_copy(deep=True)
+    valved.hydraulics.accumulator.valve = "cylinder_valve"
+    f = np.array([1.5, 3.0, 7.0, 11.0])
+    rec, _ = simulate_stepped_sine(valved, 4, "anti-oppositional", 20e5, frequencies_hz=f, amplitude=3e-4,
+                                   noise_std=0.0, extra_channels=PRESSURES, fs=500.0)
+    res = process_stepped_sine(rec)
+    model = halfcar_from_config(valved, 4, "anti-oppositional", 20e5).transmissibility(2 * np.pi * f)
+    plain = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5).transmissibility(2 * np.pi * f)
+    for j, nm in enumerate(PRESSURES):
+        assert np.abs(res.pressure[:, j] / getattr(model, nm) - 1).max() < 0.01
+        assert np.abs(getattr(model, nm) / getattr(plain, nm) - 1).min() > 0.1
+
+
 def test_pressure_sigma_matches_the_scatter_of_repeated_noisy_steps():
     """σ_|T_p| from one harmonic fit against the spread of T_p over 300 noise draws (a second method)."""
     fs, f, n = 200.0, 3.0, 1200
