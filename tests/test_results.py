@@ -193,14 +193,20 @@ def test_selection_result_is_derived_not_edited():
     found = SelectionResult(
         outcome="named", named=("top_mount_compliance",), state=after, baseline_state=base, baseline_fit=None,
         candidates=(score("top_mount_compliance", True), score("gas_polytropic", True)), steps=(), gap=True,
-        chi2_train_before=900.0, chi2_test_before=800.0, epsilon_before=3e-4, reduced_chi2_test_before=8.0,
+        chi2_train_before=9000.0, chi2_test_before=4000.0, epsilon_before=3e-4, reduced_chi2_test_before=40.0,
         epsilon_noise=3e-6, chi2_train_after=100.0, chi2_test_after=90.0, epsilon_after=2e-6, n_train=100,
         n_test=100)
     lib = {n: SimpleNamespace(name=n, effect=n) for n in ("top_mount_compliance", "gas_polytropic")}
     amb = unconfirmed(found, lib)
     assert amb.outcome == "ambiguous" and amb.named == () and amb.state is base
     assert amb.ambiguous == ("top_mount_compliance", "gas_polytropic")
-    assert (amb.epsilon_after, amb.chi2_test_after) == (3e-4, 800.0)
+    assert (amb.epsilon_after, amb.chi2_test_after) == (3e-4, 4000.0)
+    # nothing held out and the fitted data within NO_HOLD_OUT_RED_CHI2 (10) of the noise: `none`
+    assert unconfirmed(replace(found, reduced_chi2_test_before=8.0), lib).outcome == "none"
+    # a rival that leaves the gap open (reduced χ² 3 > 2) is no look-alike: the first name alone
+    open_rival = replace(score("gas_polytropic", True), chi2_test=300.0)
+    one = unconfirmed(replace(found, candidates=(score("top_mount_compliance", True), open_rival)), lib)
+    assert one.outcome == "ambiguous" and one.ambiguous == ("top_mount_compliance",)
     assert found.outcome == "named" and found.state is after  # the selector's own result is untouched
     with pytest.raises(FrozenInstanceError):
         found.outcome = "none"

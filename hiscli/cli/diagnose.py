@@ -144,7 +144,8 @@ def command(config, recordings, fmax, overrides, figures, out, force):
     echo(
         f"his diagnose: {diag.outcome}"
         + (f": {', '.join(diag.named_effects)}" if diag.named else "")
-        + (f" ({' vs '.join(s.ambiguous)})" if diag.outcome == "ambiguous" and s.ambiguous else "")
+        + (f" ({' vs '.join(s.ambiguous_keys or s.ambiguous)})" if diag.outcome == "ambiguous" and s.ambiguous
+           else "")
         + f" -> {out}"
     )
     echo(

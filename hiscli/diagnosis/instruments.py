@@ -38,6 +38,7 @@ CHANNELS = ("wheel_left", "wheel_right", "sprung_left", "sprung_right")
 SPRUNG = ("sprung_left", "sprung_right")
 MAX_GAIN_ERROR = 0.5  # gains fitted within 1 ± 0.5
 MAX_DELAY = 0.02  # s
+PLAUSIBLE_GAIN = (0.5, 2.0)  # a sensitivity off by more than a factor 2 is a wrong sensor, not a fault
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,8 @@ def instrument_library(offset_m: float | None, complex_data: bool = False) -> li
     for ch in CHANNELS:
         out.append(InstrumentCandidate(
             "sensor_gain", ch,
-            (CandidateParam("gain", 1.0, 1.0 - MAX_GAIN_ERROR, 1.0 + MAX_GAIN_ERROR, 0.01, 1.02, ""),),
+            (CandidateParam("gain", 1.0, 1.0 - MAX_GAIN_ERROR, 1.0 + MAX_GAIN_ERROR, 0.01, 1.02, "",
+                            plausible=PLAUSIBLE_GAIN),),
             f"the {ch} accelerometer's sensitivity (calibration, cable, amplifier)",
             "a frequency-independent scale of the transmissibilities the channel enters",
         ))
@@ -226,7 +228,8 @@ def polarity_candidate(channel: str) -> InstrumentCandidate:
     outside the bounds: it is only ever added when the polarity check finds the flip)."""
     return InstrumentCandidate(
         "sensor_gain", channel, (CandidateParam("gain", 1.0, -1.0 - MAX_GAIN_ERROR, -1.0 + MAX_GAIN_ERROR,
-                                                0.01, -1.0, ""),),
+                                                0.01, -1.0, "",
+                                                plausible=(-PLAUSIBLE_GAIN[1], -PLAUSIBLE_GAIN[0])),),
         f"the {channel} accelerometer is mounted or wired with its sign reversed",
         "a 180° phase error; on a sprung channel bounce and roll·d swap places in |T|", tag="polarity")
 

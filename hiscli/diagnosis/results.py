@@ -37,6 +37,7 @@ class CandidateSummary(Record):
     failed: bool | None = None
     reasons: list[str] = []
     step: int | None = None
+    reduced: list[str] = []  # parameters held at a physical limit (the simpler law)
 
     @classmethod
     def from_score(cls, score, library: dict) -> CandidateSummary:
@@ -47,7 +48,7 @@ class CandidateSummary(Record):
                    delta_qaicc=score.delta_qaicc, c_hat=score.c_hat, chi2_train=score.chi2_train,
                    chi2_test=score.chi2_test, lm_score=score.lm, lrt=score.lrt, p_value=score.p_value,
                    at_bound=score.at_bound, stderr=score.stderr, accepted=score.accepted,
-                   failed=score.failed, reasons=score.reasons, step=score.step)
+                   failed=score.failed, reasons=score.reasons, step=score.step, reduced=score.reduced)
 
 
 class RemainderBlock(Record):
@@ -82,6 +83,8 @@ class DiagnosisResult(Result):
     command: Literal["diagnose"] = "diagnose"
     outcome: str | None = None  # named, partial, ambiguous, unexplained or none
     named_effects: list[str] = []
+    named_keys: list[str] = []  # the same names with their channel or key (sensor_gain:wheel_left)
+    drop_test: dict[str, float] = {}  # named key -> held-out reduced χ² refitted without it
     effects: dict[str, dict[str, Any]] = {}  # named effect -> its parameters (specs/effects.md)
     remainder: list[RemainderBlock] = []
     remainder_text: str | None = None
@@ -95,7 +98,7 @@ class DiagnosisResult(Result):
     reduced_chi2_test_after: float | None = None
     gap_threshold_reduced_chi2: float | None = None
     steps: list[dict] = []
-    ambiguous: list[str] | None = None
+    ambiguous: list[str] | None = None  # with their channels or keys
     recommendation: str | None = None
     hold_out: str | None = None
     splits: list[Split] = []
@@ -117,9 +120,10 @@ class DiagnosisResult(Result):
             k_v=s.state.k_v, candidates=[CandidateSummary.from_score(c, lib) for c in s.candidates],
             epsilon_before=s.epsilon_before, epsilon_after=s.epsilon_after, epsilon_noise=s.epsilon_noise,
             reduced_chi2_test_before=s.reduced_chi2_test_before,
-            reduced_chi2_test_after=s.chi2_test_after / diag.n_test,
+            reduced_chi2_test_after=s.reduced_chi2_test_after, named_keys=list(diag.named),
+            drop_test=dict(s.drop_test),
             gap_threshold_reduced_chi2=GAP_RED_CHI2, steps=list(s.steps),
-            ambiguous=list(s.ambiguous) or None, recommendation=diag.recommendation,
+            ambiguous=list(s.ambiguous_keys or s.ambiguous) or None, recommendation=diag.recommendation,
             hold_out=diag.hold_out_note,
             splits=[Split(file=d.source, setup=d.label(), split=sp)
                     for d, sp in zip(diag.data.frf, diag.data.split, strict=True)],

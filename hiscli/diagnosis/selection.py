@@ -18,13 +18,18 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    QAICc = χ²/ĉ + 2k + 2k(k+1)/(n − k − 1) is compared; a parameter must buy more than ĉ-sized gains.
 6. Naming: an effect is accepted when Λ/ĉ is significant after Bonferroni over the candidates, ΔQAICc ≤
    −10, the held-out χ² falls by at least `MIN_HELDOUT_GAIN` of its excess over the noise, and no parameter
-   is pinned at a bound other than its null.  Effects are added forward (≤ 3), each step re-screening the
+   is pinned at a bound other than its null (a bound that is a physical limit, `limit_lower`/`limit_upper`,
+   is the candidate's simpler law: the parameter is held there and the candidate judged without it), no
+   value lies outside its plausible range and not all lie within a standard error of their null
+   (`outcomes`).  Effects are added forward (≤ 3), each step re-screening the
    rest while the held-out χ² is still significantly above the noise (P(χ²_{n_test} ≥ χ²_test) < α: a
    second effect can be asked for below the practical threshold, where the model is near the noise and
    the tests are no longer inflated); then each named effect must pass the same three tests on its own
-   with the others in (drop-one, ĉ of the full model), else it is removed and the check repeats.  Two
-   accepted candidates whose held-out χ² are within `AMBIGUITY` of each other, and that are not both
-   needed, give `ambiguous`.
+   with the others in (drop-one, ĉ of the full model), and every named effect the drop test (removing it
+   lifts the held-out reduced χ² above the practical threshold, `outcomes.drop_reasons`), else it is
+   removed and the check repeats.  Two accepted candidates whose held-out χ² are within `AMBIGUITY` of
+   each other, that are not both needed and that each close the held-out gap, give `ambiguous`; if
+   the best of such look-alikes leaves the gap open, neither is named (`partial`/`unexplained`).
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
@@ -45,13 +50,13 @@ import numpy as np
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import with_effects
+from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, limits, value_reasons
 from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
 
-GAP_RED_CHI2 = 2.0  # held-out reduced χ² above this is a practical gap
 ALPHA = 0.01
 MIN_DAICC = -10.0  # on the quasi-likelihood scale: ΔQAICc
 MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over the noise
@@ -77,6 +82,7 @@ class ModelState:
 
     k_v: float
     effects: dict[str, dict[str, float]] = field(default_factory=dict)  # candidate key -> param values
+    held: frozenset[str] = frozenset()  # "key.param" held at a limit bound (the simpler law), not fitted
 
     def config(self, cfg: RigConfig, library: dict) -> RigConfig:
         fx = {n: library[n].to_effect(v) for n, v in self.effects.items() if not is_instrument(library[n])}
@@ -112,6 +118,7 @@ class CandidateScore:
     c_hat: float = 1.0
     effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
     failed: bool = False
+    reduced: list[str] = field(default_factory=list)  # parameters held at a limit: the simpler law
 
     def as_dict(self) -> dict:
         return {
@@ -134,6 +141,7 @@ class CandidateScore:
             "failed": self.failed,
             "reasons": self.reasons,
             "step": self.step,
+            "reduced": self.reduced,
         }
 
 
@@ -163,6 +171,7 @@ class SelectionResult:
     n_test: int
     ambiguous: tuple[str, ...] = ()  # effect names of the two look-alikes
     ambiguous_keys: tuple[str, ...] = ()
+    drop_test: tuple[tuple[str, float], ...] = ()  # named key -> held-out reduced χ² refitted without it
 
     @property
     def reduced_chi2_test_after(self) -> float:
@@ -234,7 +243,7 @@ def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict) -> tupl
         return state, (a, b), starts
     n = done[0][1]
     single = fitted[n][1]
-    return ModelState(single.k_v, state.effects), (a, b), {**starts, n: single.effects[n]}
+    return ModelState(single.k_v, state.effects, state.held), (a, b), {**starts, n: single.effects[n]}
 
 
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
@@ -270,6 +279,7 @@ class Selector:
         # with nothing held out the gap is judged on the fitted data (and the workflow names nothing)
         self.test = "test" if self.ev.n_points("test") else "train"
         self.n_test = self.ev.n_points(self.test)
+        self._base: tuple | None = None  # the baseline fit, as `drop_one` returns it (set by `run`)
 
     # --- evaluating a state ----------------------------------------------------------------------
     def residuals(self, state: ModelState, which: str) -> np.ndarray:
@@ -323,6 +333,8 @@ class Selector:
             c = self.library[n]
             vals = state.effects.get(n, {p.name: p.start for p in c.params})
             for p in c.params:
+                if f"{n}.{p.name}" in state.held:
+                    continue
                 out.append(
                     Param(
                         f"{n}.{p.name}",
@@ -337,8 +349,9 @@ class Selector:
     def _state(self, values: dict[str, float], names: Sequence[str], base: ModelState) -> ModelState:
         eff = {k: dict(v) for k, v in base.effects.items()}
         for n in names:
-            eff[n] = {p.name: float(values[f"{n}.{p.name}"]) for p in self.library[n].params}
-        return ModelState(k_v=float(values["k_v_cyl"]), effects=eff)
+            eff[n] = {p.name: float(values[f"{n}.{p.name}"]) if f"{n}.{p.name}" in values else eff[n][p.name]
+                      for p in self.library[n].params}
+        return ModelState(k_v=float(values["k_v_cyl"]), effects=eff, held=base.held)
 
     def fit(self, base: ModelState, names: Sequence[str], max_nfev: int = 40) -> tuple[ModelState, FitReport]:
         """Refit k_v and the parameters of `names` (the effects in `base` refit too)."""
@@ -460,7 +473,8 @@ class Selector:
         starts = {name: start} if isinstance(name, str) else start
         key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
         try:
-            new, rep = self.fit(ModelState(state.k_v, {**state.effects, **starts}), names)
+            new, rep = self.fit(ModelState(state.k_v, {**state.effects, **starts}, state.held), names)
+            new, rep, reduced = self._at_limits(new, rep, names)
             ct, ce = float(rep.chi2), self.chi2(new, self.test)
             eps = self.epsilon(new, self.test)
         except Exception as exc:  # noqa: BLE001
@@ -469,7 +483,8 @@ class Selector:
         if not (np.isfinite(ct) and np.isfinite(ce)):
             why = "failed in the refit: non-finite χ²"
             return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
-        k, k_all = sum(len(self.library[n].params) for n in names), len(rep.names)
+        k_all = len(rep.names)
+        k = sum(f"{n}.{q.name}" in rep.names for n in names for q in self.library[n].params)
         ch = c_hat(chi_tr, self.n_train, k_all - k)
         lrt = max(chi_tr - ct, 0.0)
         daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
@@ -482,15 +497,41 @@ class Selector:
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
             stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
-            delta_qaicc=float(dq), c_hat=ch, effect=eff,
+            delta_qaicc=float(dq), c_hat=ch, effect=eff, reduced=reduced,
         )
         sc.reasons = self._why_not(sc.p_value, dq, ce, chi_te, ch)
         if pinned:
             sc.reasons.append(f"pinned at a bound: {', '.join(pinned)}")
         sc.reasons += [f"{n} fitted to its null value" if len(names) > 1 else "fitted to its null value"
                        for n in names if self.library[n].is_null(new.effects[n])]
+        sc.reasons += [f"{n}: {why}" if len(names) > 1 else why for n in names
+                       for why in value_reasons(n, self.library[n], new.effects[n], sc.stderr,
+                                                self._held(new, n))]
         sc.accepted = not sc.reasons
         return sc, new
+
+    @staticmethod
+    def _held(state: ModelState, name: str) -> list[str]:
+        return [h.split(".", 1)[1] for h in state.held if h.split(".", 1)[0] == name]
+
+    def _at_limits(self, new: ModelState, rep: FitReport, names: Sequence[str]
+                   ) -> tuple[ModelState, FitReport, list[str]]:
+        """A fit that stops on a bound that is a physical limit (off its null: else nothing changes) is
+        the candidate's simpler law: that parameter is held exactly there and the rest refitted.
+        Returns the state, its fit and what was held, in words."""
+        hold = {f"{n}.{q}": b for n in names for q, b in limits(self.library[n], new.effects[n]).items()
+                if f"{n}.{q}" in rep.at_bound()
+                and not np.isclose(new.effects[n][q], self.library[n].params[
+                    self.library[n].param_names.index(q)].null)}
+        if not hold:
+            return new, rep, []
+        eff = {k: dict(v) for k, v in new.effects.items()}
+        for key, b in hold.items():
+            n, q = key.split(".", 1)
+            eff[n][q] = b
+        new, rep = self.fit(ModelState(new.k_v, eff, new.held | frozenset(hold)), names)
+        return new, rep, [f"{key} held at {b:g} (a physical limit: the simpler law)"
+                          for key, b in hold.items()]
 
     def _why_not(self, p: float, dq: float, ce: float, chi_te: float, ch: float) -> list[str]:
         """The three tests an effect must pass (forward and in the drop-one check)."""
@@ -503,41 +544,59 @@ class Selector:
             out.append("held-out error did not fall enough")
         return out
 
-    def drop_one(self, state: ModelState, name: str) -> tuple[ModelState | None, float, float, str]:
-        """Refit without `name`: (reduced state, χ²_train, χ²_test, failure reason)."""
+    def drop_one(self, state: ModelState, name: str) -> tuple[ModelState | None, float, float, str, dict]:
+        """Refit without `name`: (reduced state, χ²_train, χ²_test, failure reason, standard errors)."""
         try:
+            held = frozenset(h for h in state.held if h.split(".", 1)[0] != name)
             reduced, rep = self.fit(ModelState(state.k_v, {k: v for k, v in state.effects.items()
-                                                            if k != name}), [])
-            return reduced, float(rep.chi2), self.chi2(reduced, self.test), ""
+                                                            if k != name}, held), [])
+            se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+            return reduced, float(rep.chi2), self.chi2(reduced, self.test), "", se
         except Exception as exc:  # noqa: BLE001
-            return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}"
+            return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}", {}
 
-    def backward(self, state: ModelState, named: list[str], steps: list) -> tuple[ModelState, list[str]]:
-        """Drop-one check: each named effect must pass the forward tests with the others in (ĉ of the
-        full model); the weakest that fails is removed, and the check repeats."""
-        while len(named) > 1:
+    def _free(self, state: ModelState, name: str) -> int:
+        return len(self.library[name].params) - len(self._held(state, name))
+
+    def _drops(self, state: ModelState, judged: list[str]) -> list:
+        """`drop_one` of each judged name; a lone effect's drop is the baseline fit (already made)."""
+        if len(judged) == 1 and set(state.effects) == set(judged) and self._base is not None:
+            return [self._base]
+        return self._map("drop_one", [(state, n) for n in judged])
+
+    def backward(self, state: ModelState, named: list[str], steps: list, se: dict,
+                 fixed: Sequence[str] = ()) -> tuple[ModelState, list[str], dict, dict]:
+        """Drop-one check: each named effect (but those in `fixed`, found before the selection) must pass
+        the forward tests with the others in (ĉ of the full model), and the rules of `outcomes` (the drop
+        test on held-out data, a plausible value more than a standard error from its null); the weakest
+        that fails is removed, and the check repeats.  Returns the state, the names, the standard errors
+        and each judged name's held-out reduced χ² without it (the drop test)."""
+        drops: dict[str, float] = {}
+        while judged := [n for n in named if n not in fixed]:
             self.progress(f"backward check of {len(named)} effects")
             chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
-            k_all = 1 + sum(len(self.library[n].params) for n in named)
+            k_all = 1 + sum(self._free(state, n) for n in named)
             ch = c_hat(chi_tr, self.n_train, k_all)
-            res = self._map("drop_one", [(state, n) for n in named])
-            worst, worst_gain = None, np.inf
-            for n, (reduced, ct_w, ce_w, _err) in zip(named, res, strict=True):
+            res = self._drops(state, judged)
+            worst, worst_gain, drops = None, np.inf, {}
+            for n, (reduced, ct_w, ce_w, _err, se_w) in zip(judged, res, strict=True):
                 if reduced is None:
                     continue
-                k = len(self.library[n].params)
+                k = self._free(state, n)
                 lrt = max(ct_w - chi_tr, 0.0)
                 dq = aicc(chi_tr / ch, k_all, self.n_train) - aicc(ct_w / ch, k_all - k, self.n_train)
-                why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch)
+                why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch) if len(named) > 1 else []
+                why += value_reasons(n, self.library[n], state.effects[n], se, self._held(state, n))
+                why += drop_reasons(chi_te / max(self.n_test, 1), ce_w / max(self.n_test, 1))
+                drops[n] = ce_w / max(self.n_test, 1)
                 if why and lrt / ch < worst_gain:
-                    worst, worst_gain = (n, reduced, why), lrt / ch
+                    worst, worst_gain = (n, reduced, why, se_w), lrt / ch
             if worst is None:
                 break
-            n, reduced, why = worst
+            n, state, why, se = worst
             named.remove(n)
-            state = reduced
             steps.append({"removed": n, "why": "; ".join(why)})
-        return state, named
+        return state, named, se, {n: v for n, v in drops.items() if n in named}
 
     def pair_step(self, state: ModelState, names: Sequence[str], scores: dict, base: tuple, at: tuple,
                   best: CandidateScore | None, steps: list, singles: Sequence = ()
@@ -576,6 +635,7 @@ class Selector:
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
         chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, self.test)
+        self._base = (base, float(chi_tr0), chi_te0, "", {"k_v_cyl": float(rep0.stderr[0])})
         eps0 = self.epsilon(base, self.test)
         red_test0 = chi_te0 / max(self.n_test, 1)
         eps_noise = self.ev.noise_epsilon(self.test)
@@ -584,10 +644,11 @@ class Selector:
         ambiguous: list[str] = []
         ambiguous_keys: list[str] = []
         steps, named, candidates = [], [], []
-        state, chi_tr, chi_te = base, chi_tr0, chi_te0
+        state, chi_tr, chi_te, se = base, chi_tr0, chi_te0, {}
         if start:
             state, rep = self.fit(ModelState(base.k_v, {k: dict(v) for k, v in start.items()}), [])
             chi_tr, chi_te = float(rep.chi2), self.chi2(state, self.test)
+            se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
             named = list(start)
             steps = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
             gap = chi_te / max(self.n_test, 1) > GAP_RED_CHI2
@@ -619,7 +680,7 @@ class Selector:
                 named += pair_names
                 steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
                           for n in pair_names]
-                state, chi_tr, chi_te = new, sc.chi2_train, sc.chi2_test
+                state, chi_tr, chi_te, se = new, sc.chi2_train, sc.chi2_test, sc.stderr
                 more = self.above_noise(chi_te)
                 continue
             if not ok:
@@ -629,23 +690,29 @@ class Selector:
                 rival = ok[1][0]
                 try:
                     both, _ = self.fit(
-                        ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}),
+                        ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params},
+                                   best_state.held),
                         [rival.name],
                     )
                     both_te = self.chi2(both, self.test)
                 except Exception:  # noqa: BLE001 - the pair cannot be fitted: not both needed
                     both_te = np.inf
                 if both_te > best.chi2_test * (1 - AMBIGUITY):
-                    ambiguous = [effect_name(self.library[best.name]),
-                                 effect_name(self.library[rival.name])]
-                    ambiguous_keys = [best.name, rival.name]
-                    steps.append({"step": step, "ambiguous": ambiguous})
-                    break
+                    if all(closes(c.chi2_test, self.n_test) for c in (best, rival)):
+                        ambiguous = [effect_name(self.library[best.name]),
+                                     effect_name(self.library[rival.name])]
+                        ambiguous_keys = [best.name, rival.name]
+                        steps.append({"step": step, "ambiguous": ambiguous_keys})
+                        break
+                    if not closes(best.chi2_test, self.n_test):  # never "equally good": name neither
+                        steps.append({"step": step, "tie": [best.name, rival.name], "why": (
+                            "look-alikes that leave the held-out gap above the practical threshold")})
+                        break
             named.append(best.name)
             steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
-            state, chi_tr, chi_te = best_state, best.chi2_train, best.chi2_test
+            state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
             more = self.above_noise(chi_te)
-        state, named = self.backward(state, named, steps)
+        state, named, se, drops = self.backward(state, named, steps, se, fixed=list(start or ()))
         eps_after, chi_te = self.epsilon(state, self.test), self.chi2(state, self.test)
         chi_tr = self.chi2(state, "train")
         return SelectionResult(
@@ -656,7 +723,8 @@ class Selector:
             reduced_chi2_test_before=float(red_test0), epsilon_noise=eps_noise,
             chi2_train_after=chi_tr, chi2_test_after=chi_te, epsilon_after=eps_after, n_train=self.n_train,
             n_test=self.n_test,
-            ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys))
+            ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
+            drop_test=tuple(drops.items()))
 
     def _config_kv(self) -> float:
         from hiscli.fitting.params import get_param

@@ -29,12 +29,14 @@ from hiscli.diagnosis.instruments import (
     polarity_candidate,
     polarity_flips,
 )
+from hiscli.diagnosis.outcomes import closes
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
 
+NO_HOLD_OUT_RED_CHI2 = 10.0  # nothing held out: a fitted-data gap below this is the noise (an unchecked σ)
 DENSE_POINTS = 200  # model curves for the overlays and the peak table (0.1 Hz apart over 0.25–20 Hz)
 SEPARATING = {  # the experiment that tells two look-alike effects apart
     frozenset(
@@ -218,7 +220,7 @@ class Diagnosis:
                           "effects do not explain all of the gap; " + describe_remainder(self.remainder)
                           + " (boxed on the residual map)."]
         elif self.outcome == "ambiguous":
-            amb = list(s.ambiguous)
+            amb = list(s.ambiguous_keys or s.ambiguous)  # with their channels or keys
             if len(amb) >= 2:
                 lines.append(f"Two effects explain the data equally well: **{amb[0]}** and **{amb[1]}**.")
             elif amb:
@@ -310,7 +312,7 @@ def run_diagnosis(
     if no_test:
         # nothing held out: a fit cannot be checked on data it has not seen, so nothing is named
         warnings.append("no sweep could be held out, so no effect can be named with confidence")
-        if found.outcome in ("named", "partial"):
+        if found.outcome != "none":
             found = unconfirmed(found, sel.library)
         recommendation = (
             "sweeps at two more mean pressures (or the other arrangement) so that whole sweeps "
@@ -367,12 +369,24 @@ def run_diagnosis(
 
 
 def unconfirmed(found: SelectionResult, library: dict) -> SelectionResult:
-    """Nothing held out: the first named effect and the best other accepted one become `ambiguous`, and the
-    model stays the baseline (ε and χ² after = before)."""
-    rival = [c.name for c in found.candidates if c.accepted and c.name not in found.named][:1]
-    return replace(found, outcome="ambiguous", named=(), state=found.baseline_state,
-                   ambiguous=tuple(effect_name(library[n]) for n in (*found.named[:1], *rival)),
-                   epsilon_after=found.epsilon_before, chi2_test_after=found.chi2_test_before)
+    """Nothing held out: the model stays the baseline (ε and χ² after = before) and nothing is named.
+
+    The gap is then judged on the fitted data, whose σ comes from the same run (a broadband run's coherence)
+    and is checked by nothing: below `NO_HOLD_OUT_RED_CHI2` it is the noise level, `none`.  Above, the
+    first named effect and the best other accepted one that also closes the gap (on the fitted data)
+    become `ambiguous` (a candidate that leaves the gap open is no look-alike); if none closes it,
+    `unexplained`."""
+    base = replace(found, named=(), state=found.baseline_state, epsilon_after=found.epsilon_before,
+                   chi2_test_after=found.chi2_test_before, ambiguous=(), ambiguous_keys=(), drop_test=())
+    if found.reduced_chi2_test_before <= NO_HOLD_OUT_RED_CHI2:
+        return replace(base, outcome="none")
+    chi = {c.name: c.chi2_test for c in found.candidates if c.accepted}
+    order = dict.fromkeys([*found.named[:1], *chi])
+    keys = tuple(n for n in order if closes(chi.get(n, found.chi2_test_after), found.n_test))[:2]
+    if not keys:
+        return replace(base, outcome="unexplained")
+    return replace(base, outcome="ambiguous", ambiguous_keys=keys,
+                   ambiguous=tuple(effect_name(library[n]) for n in keys))
 
 
 def _phase_rows(sel: Selector, state, frf) -> list[dict]:

@@ -54,6 +54,10 @@ class CandidateParam:
     start: float  # where a fit starts (a modest strength, so the gradient is informative)
     unit: str = ""
     alt_only: bool = False  # exists only when the effect is present (unidentified at the null)
+    # a bound that is a physical limit: there the effect takes its simpler law (held, never "pinned")
+    limit_lower: bool = False
+    limit_upper: bool = False
+    plausible: tuple[float, float] | None = None  # values a real rig can have (None: the bounds)
 
 
 class Fitted:

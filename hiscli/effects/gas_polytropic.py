@@ -96,7 +96,7 @@ def candidate(cfg) -> Candidate:
     return Candidate(
         NAME,
         (CandidateParam("n", n0, N_RANGE[0], N_RANGE[1], 0.1, n0 - 0.05, ""),
-         CandidateParam("thermal_rate", 0.0, 0.0, RATE_MAX, 1.0, 1.0, "1/s")),
+         CandidateParam("thermal_rate", 0.0, 0.0, RATE_MAX, 1.0, 1.0, "1/s", limit_lower=True)),
         to_effect,
         "accumulator gas process (heat transfer)",
         "amplitude-independent shift of the gas-spring modes (AO roll, AS bounce); with heat exchange the "

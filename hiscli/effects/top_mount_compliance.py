@@ -77,7 +77,7 @@ def _to_effect(v: dict) -> dict | None:
 def candidate(cfg) -> Candidate:
     return Candidate(
         NAME,
-        (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N"),
+        (CandidateParam("compliance", 0.0, 0.0, 1e-5, 1e-7, 5e-8, "m/N", plausible=(1e-9, 1e-5)),
          CandidateParam("damping_time", 0.0, 0.0, TAU_FIT_MAX, 1e-3, 1e-3, "s", alt_only=True)),
         _to_effect,
         "rubber mount in series between each rod and the sprung mass",

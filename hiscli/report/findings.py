@@ -293,8 +293,8 @@ def _why_not_named(c: CandidateSummary, s: DiagnosisResult) -> str:
         return "named"
     if c.reasons:
         return "; ".join(c.reasons)
-    if c.accepted and c.name in (s.ambiguous or []):
-        rivals = ", ".join(set(s.ambiguous or []) - {c.name})
+    if c.accepted and (c.key or c.name) in (s.ambiguous or []):
+        rivals = ", ".join(set(s.ambiguous or []) - {c.key or c.name})
         return f"passed every test, but explains the data as well as {rivals}"
     if c.accepted and s.named_effects:
         best = [n for n in s.named_effects if any(o.name == n and o.step == c.step for o in s.candidates)]

@@ -79,7 +79,7 @@ class PowerCase(Record):
         s = d.selection
         return cls(outcome=d.outcome, named=d.named_effects, named_params=[d.effects[n] for n in d.named],
                    first=d.named_effects[0] if d.named else d.outcome, remainder=list(d.remainder)[:3],
-                   ambiguous=list(s.ambiguous) or None,
+                   ambiguous=list(s.ambiguous_keys or s.ambiguous) or None,
                    reduced_chi2_test_before=s.reduced_chi2_test_before,
                    reduced_chi2_test_after=s.chi2_test_after / d.n_test,
                    epsilon_before=s.epsilon_before, epsilon_after=s.epsilon_after)
