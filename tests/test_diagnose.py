@@ -11,6 +11,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
+from _outcome_checks import assert_honest
 
 from hiscli.cli.common import load_forced
 from hiscli.diagnosis.effects import library, with_effects
@@ -162,12 +163,23 @@ def test_the_diagnosis_is_the_damped_iterations_diagnosis(diagnosed, cfg, monkey
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("campaign", ["nominal", *EFFECTS])
+def test_outcomes_are_honest(diagnosed, campaign):
+    """specs/effects.md: no `ambiguous` whose candidates leave the held-out gap open, no name whose drop
+    leaves the held-out reduced χ² within the threshold (`_outcome_checks.assert_honest`)."""
+    s, _ = diagnosed(campaign)
+    assert_honest(s)
+    assert all(not c["reasons"] or not c["accepted"] for c in s["candidates"])
+
+
+@pytest.mark.slow
 def test_one_sweep_is_never_a_confident_name(diagnosed):
     one = [p for p in recordings("top_mount_compliance") if p.name == "stepped-sine_mc4_ao_20bar.h5"]
     s, _ = diagnosed("top_mount_compliance", one, name="one-sweep")
     assert s["outcome"] in ("ambiguous", "none")
     assert s["named_effects"] == []
     assert s["recommendation"]
+    assert_honest(s)
 
 
 def test_amplitude_dependence_measures_a_known_change():

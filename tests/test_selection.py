@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _outcome_checks import assert_honest
 
 from hiscli.diagnosis.instruments import inject_fault, instrument_library, measured_view
 
@@ -217,6 +218,9 @@ PAIRS = {  # hidden together; the second pair's members are each outscored alone
     "friction+fluid": ({"coulomb_friction": {"force": 0.5}, "fluid_compliance": {"bulk_modulus": 8.5e9}},
                        98_000, {"coulomb_friction": ("force", 0.5),
                                 "fluid_compliance": ("bulk_modulus", 8.5e9)}),
+    # issue 24: a gas index with a strong friction (the pair was once rejected, its thermal rate "pinned")
+    "gas+friction": ({"gas_polytropic": {"n": 1.3}, "coulomb_friction": {"force": 10.0}}, 71_000,
+                     {"gas_polytropic": ("n", 1.3), "coulomb_friction": ("force", 10.0)}),
 }
 
 
@@ -226,22 +230,59 @@ def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, 
     """Two effects hidden together (virtual rig, 6 sweeps at 0.5 Hz steps): both named, nothing else.
     Friction 0.5 N with fluid compliance B = 8.5e9 Pa ended `ambiguous` (gas index vs a wheel gain) before
     pairs were screened and refit together."""
+
+    effects, seed, values = PAIRS[pair]
+    s = _diagnose(config_path, _six_sweeps(cfg, tmp_path, seed, effects), tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert sorted(s["named_effects"]) == sorted(effects)
+    for name, (param, truth) in values.items():
+        assert s["effects"][name][param] == pytest.approx(truth, rel=0.3), name
+    assert_honest(s)
+
+
+def _six_sweeps(cfg, folder: Path, seed: int, effects: dict) -> list[Path]:
+    """Virtual-rig sweeps (6, at 0.5 Hz steps) of both arrangements at 15, 20 and 25 bar (no truth file)."""
     from hiscli.io.recording import write_recording
     from hiscli.rig.experiments import simulate_stepped_sine
 
-    effects, seed, values = PAIRS[pair]
     files = []
     setups = [(a, b) for a in ("anti-oppositional", "anti-synchronous") for b in (15, 20, 25)]
     for k, (arr, bar) in enumerate(setups):
         rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=seed + k, fs=200.0, noise_std=0.02,
                                        f_step=0.5, min_record_s=2.0, min_cycles=6.0, effects=effects)
-        files.append(tmp_path / f"ss_{arr[:6]}_{bar}.h5")
+        files.append(folder / f"ss_{arr[:6]}_{bar}.h5")
         write_recording(rec, files[-1])  # no truth sidecar is written
-    s = _diagnose(config_path, files, tmp_path / "out")
-    assert s["outcome"] == "named", s["steps"]
-    assert sorted(s["named_effects"]) == sorted(effects)
-    for name, (param, truth) in values.items():
-        assert s["effects"][name][param] == pytest.approx(truth, rel=0.3), name
+    return files
+
+
+@pytest.mark.slow
+def test_a_config_value_off_is_never_an_ambiguity_with_the_gap_open(tmp_path, config_path):
+    """Issue 24: a tyre damping the config takes as zero (400 N s/m per side on the rig) has no candidate
+    here; it once gave `ambiguous (sensor_gain vs sensor_gain)` with the held-out gap unchanged.  Whatever
+    is named must matter on the held-out data, and the gap stays open: `partial` or `unexplained`."""
+    from hiscli.config.load import load_config
+
+    rig = load_config(config_path, ["mechanics.tyre_damping.left=400 N*s/m",
+                                    "mechanics.tyre_damping.right=400 N*s/m"])
+    s = _diagnose(config_path, _six_sweeps(rig, tmp_path, 71_000, {}), tmp_path / "out")
+    assert s["outcome"] in ("partial", "unexplained"), s["steps"]
+    assert s["reduced_chi2_test_after"] > s["gap_threshold_reduced_chi2"]
+    assert_honest(s)
+
+
+@pytest.mark.slow
+def test_one_broadband_run_of_a_nominal_rig_is_none(tmp_path, config_path, cfg):
+    """Issue 24: one random broadband run (nothing to hold out) of the nominal rig gave `ambiguous
+    (gas_polytropic)`, n 1.408 (truth 1.4): its fitted-data gap (reduced χ² 2.6) is the noise level."""
+    from hiscli.io.recording import write_recording
+    from hiscli.rig.experiments import simulate_broadband
+
+    rec, _ = simulate_broadband(cfg, 4, "anti-oppositional", 20e5, seed=1, duration_s=60.0, n_runs=1)
+    write_recording(rec, tmp_path / "bb.h5")
+    s = _diagnose(config_path, [tmp_path / "bb.h5"], tmp_path / "out")
+    assert s["outcome"] == "none", s["steps"]
+    assert s["named_effects"] == [] and s["ambiguous"] is None
+    assert s["reduced_chi2_test_after"] == pytest.approx(s["reduced_chi2_test_before"])
 
 
 def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_model_misses():
@@ -324,3 +365,62 @@ def test_forward_selection_goes_on_while_the_held_out_chi2_is_above_the_noise():
     assert not Selector.above_noise(sel, 200.0)  # at the noise
     assert not Selector.above_noise(sel, 249.0)  # just inside the 99 % point
     assert Selector.above_noise(sel, 250.0)  # just beyond it, though the reduced χ² is only 1.25
+
+
+# ------------------------------------------------------------------------------------- honest outcomes
+def test_outcome_rules_on_hand_values(cfg):
+    """specs/effects.md's rules on values worked by hand: a physical-limit bound, one standard error of
+    the null, the plausible range, the drop test (threshold G = 2: above it, and by more than G − 1)."""
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.outcomes import at_null, drop_reasons, implausible, limits, value_reasons
+
+    lib = {c.name: c for c in [*library(cfg), *instrument_library(0.6)]}
+    gas, gain, mount = lib["gas_polytropic"], lib["sensor_gain:wheel_left"], lib["top_mount_compliance"]
+    assert limits(gas, {"n": 1.33, "thermal_rate": 5e-5}) == {"thermal_rate": 0.0}  # the adiabatic gas
+    assert limits(gas, {"n": 1.33, "thermal_rate": 100.0}) == {}  # the rate's top is no physical limit
+    assert limits(gain, {"gain": 0.5}) == {}  # a gain on its bound is pinned, not a simpler law
+    # the issue's names at their null: n 1.392 ± 0.02 against 1.4; a gain 1.003 ± 0.005
+    assert at_null("gas_polytropic", gas, {"n": 1.392, "thermal_rate": 0.0},
+                   {"gas_polytropic.n": 0.02}, held=["thermal_rate"])
+    assert not at_null("gas_polytropic", gas, {"n": 1.392, "thermal_rate": 0.0},
+                       {"gas_polytropic.n": 0.002}, held=["thermal_rate"])
+    assert value_reasons("sensor_gain:wheel_left", gain, {"gain": 1.003},
+                         {"sensor_gain:wheel_left.gain": 0.005}) == ["within its standard error of the null"]
+    assert value_reasons("sensor_gain:wheel_left", gain, {"gain": 1.03},
+                         {"sensor_gain:wheel_left.gain": 0.005}) == []
+    # a mount stiffer than steel (2e9 N/m: compliance 5e-10 m/N) is implausible; 2.7e7 N/m is not
+    assert implausible(mount, {"compliance": 5e-10, "damping_time": 0.0}) == [
+        "compliance = 5e-10 outside 1e-09..1e-05"]
+    assert implausible(mount, {"compliance": 1 / 2.7e7, "damping_time": 0.0}) == []
+    assert drop_reasons(1.0, 2.5) == [] and drop_reasons(1.5, 2.4)  # 2.4 − 1.5 = 0.9 < 1
+    assert drop_reasons(0.9, 1.9) and drop_reasons(50.0, 50.5)  # within G; a partial's 1 % rise
+
+
+def test_a_fit_on_a_physical_limit_is_held_there_and_refitted(cfg):
+    """`Selector._at_limits`: the thermal rate stopped 5e-5 1/s off its limit 0 is held at exactly 0 and the
+    rest refitted once; a rate fitted to exactly its null, or n on its bound, is left alone."""
+    from types import SimpleNamespace
+
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.selection import ModelState, Selector
+
+    gas = next(c for c in library(cfg) if c.name == "gas_polytropic")
+    calls = []
+
+    def fit(state, names):
+        calls.append((state, tuple(names)))
+        return state, SimpleNamespace(at_bound=lambda: [])
+
+    sel = SimpleNamespace(library={"gas_polytropic": gas}, fit=fit)
+    rep = SimpleNamespace(at_bound=lambda: ["gas_polytropic.thermal_rate", "gas_polytropic.n"])
+    near = ModelState(3e9, {"gas_polytropic": {"n": 1.0, "thermal_rate": 5e-5}})
+    new, _, why = Selector._at_limits(sel, near, rep, ["gas_polytropic"])
+    assert new.effects["gas_polytropic"] == {"n": 1.0, "thermal_rate": 0.0}
+    assert new.held == {"gas_polytropic.thermal_rate"} and len(calls) == 1
+    assert why == ["gas_polytropic.thermal_rate held at 0 (a physical limit: the simpler law)"]
+    at_null = ModelState(3e9, {"gas_polytropic": {"n": 1.0, "thermal_rate": 0.0}})
+    assert Selector._at_limits(sel, at_null, rep, ["gas_polytropic"])[0] is at_null and len(calls) == 1
+    # the held parameter is not a free parameter of the next fit
+    real = Selector.__new__(Selector)
+    real.library = {"gas_polytropic": gas}
+    assert [p.name for p in real._params(new, ["gas_polytropic"])] == ["k_v_cyl", "gas_polytropic.n"]

@@ -54,7 +54,7 @@ def implausible(cand, values: dict[str, float], held: Sequence[str] = ()) -> lis
     for p in cand.params:
         lo, hi = plausible(p)
         v = values[p.name]
-        if p.name not in held and not np.isclose(v, p.null) and not lo <= v <= hi:
+        if p.name not in held and abs(v - p.null) > 1e-6 * p.scale and not lo <= v <= hi:
             out.append(f"{p.name} = {v:.4g} outside {lo:.4g}..{hi:.4g}")
     return out
 

@@ -97,6 +97,7 @@ class DiagnosisResult(Result):
     reduced_chi2_test_before: float | None = None
     reduced_chi2_test_after: float | None = None
     gap_threshold_reduced_chi2: float | None = None
+    n_test: int | None = None  # points the reduced χ² are per (held out; the fitted ones if none were)
     steps: list[dict] = []
     ambiguous: list[str] | None = None  # with their channels or keys
     recommendation: str | None = None
@@ -122,7 +123,7 @@ class DiagnosisResult(Result):
             reduced_chi2_test_before=s.reduced_chi2_test_before,
             reduced_chi2_test_after=s.reduced_chi2_test_after, named_keys=list(diag.named),
             drop_test=dict(s.drop_test),
-            gap_threshold_reduced_chi2=GAP_RED_CHI2, steps=list(s.steps),
+            gap_threshold_reduced_chi2=GAP_RED_CHI2, n_test=s.n_test, steps=list(s.steps),
             ambiguous=list(s.ambiguous_keys or s.ambiguous) or None, recommendation=diag.recommendation,
             hold_out=diag.hold_out_note,
             splits=[Split(file=d.source, setup=d.label(), split=sp)
