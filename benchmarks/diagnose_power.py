@@ -50,7 +50,8 @@ from hiscli.study import power  # noqa: E402
 
 STUDY = ROOT / "benchmarks" / "diagnose_power.yaml"
 OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay")
-CLASSES = ("single", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study
+CLASSES = ("single", "weak", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study;
+# weak: the `weak` class and the controls
 
 
 # --- the selection of cases -----------------------------------------------------------------------------
@@ -58,15 +59,15 @@ def select(study, args) -> None:
     """Keep the chosen classes (in place), with --seeds/--levels/--controls applied."""
     keep = {}
     for name, c in study.classes.items():
-        group = "single" if c.kind in ("single", "control") else name
-        if group not in args.classes:
+        group = name if name in CLASSES else "single" if c.kind in ("single", "control") else name
+        if group not in args.classes and not (c.kind == "control" and "weak" in args.classes):
             continue
         if args.seeds is not None:
             c.seeds = (args.controls if args.controls is not None else 2 * args.seeds) \
                 if c.kind == "control" else args.seeds
         elif c.kind == "control" and args.controls is not None:
             c.seeds = args.controls
-        if c.kind == "single" and args.levels:
+        if name == "single" and args.levels:
             c.levels = [lv for lv in c.levels if lv in args.levels]
         keep[name] = c
     study.classes = keep
@@ -163,8 +164,9 @@ def report(results: list[dict], definitions: dict | None = None) -> dict:
                       "exit_1": k1}
         if kind == "single":
             mod = [r for r in sel if r["level"] == "moderate"]
-            print(f"   correct at moderate strength:  {rate(sum(r['correct'] for r in mod), len(mod))}"
-                  " (target >= 90 %)")
+            if mod:
+                print(f"   correct at moderate strength:  {rate(sum(r['correct'] for r in mod), len(mod))}"
+                      " (target >= 90 %)")
             for lv in dict.fromkeys(r["level"] for r in sel):
                 s = [r for r in sel if r["level"] == lv]
                 print(f"     {lv:8s}: correct {rate(sum(r['correct'] for r in s), len(s))}")
@@ -180,10 +182,32 @@ def report(results: list[dict], definitions: dict | None = None) -> dict:
         print(f"   exit 1 (internal error):       {k1}")
         print(f"   time per campaign: whole {_times(sel, 'seconds')}; simulation {_times(sel, 'simulate_s')};"
               f" diagnosis {_times(sel, 'diagnose_s')}; CPU {_times(sel, 'cpu_s')}")
+    weak_level(results)
     print(f"\nall classes, {len(results)} campaigns: whole {_times(results, 'seconds')}; diagnosis "
           f"{_times(results, 'diagnose_s')} (issue 11: median 20 s, longest 60 s); simulation "
           f"{_times(results, 'simulate_s')}")
     return rates
+
+
+def false_name(r: dict) -> bool:
+    """Any name but the truth (in any outcome: a `partial` one too); on a control, any name at all."""
+    truth = set((r.get("truth") or "none").split("+")) - {"none"}
+    return bool(set(r.get("named") or []) - truth)
+
+
+def weak_level(results: list[dict]) -> None:
+    """Issue 24's weak target: right first name >= 50 % at 1.5 σ, false names <= 5 % with the controls."""
+    weak = [r for r in results if _kind(r) == "single" and r.get("level") == "weak"]
+    if not weak:
+        return
+    ctrl = [r for r in results if _kind(r) == "control"]
+    both = weak + ctrl
+    print(f"\n== weak level (1.5 σ): {len(weak)} campaigns and {len(ctrl)} nominal controls")
+    right = sum(r["correct"] for r in weak)
+    print(f"   right first name:              {rate(right, len(weak))} (target >= 50 %)")
+    print(f"   false names (controls in):     {rate(sum(map(false_name, both)), len(both))} (target <= 5 %)")
+    print("   outcomes: " + ", ".join(f"{k} {v}" for k, v in Counter(r.get("outcome", "error")
+                                                                      for r in weak).items()))
 
 
 def _confusion(sel: list[dict]) -> None:

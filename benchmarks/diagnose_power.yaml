@@ -31,6 +31,11 @@ classes:
     levels: [weak, moderate, strong]
     seeds: 4                              # per effect and level
     target: the effect is the first name, >= 90 % at moderate strength; confidently wrong <= 5 %
+  weak:
+    kind: single                          # every effect at the weak level alone (issue 24)
+    levels: [weak]
+    seeds: 3                              # per effect
+    target: the effect is the first name >= 50 %; a false name <= 5 % (the nominal controls included)
   control:
     kind: control
     seeds: 8

@@ -43,7 +43,8 @@ def tiny(tmp_path):
 
 def test_the_benchmark_study_file_loads_with_every_class():
     study, task = power.load_power_study(ROOT / "benchmarks" / "diagnose_power.yaml")
-    assert [c.kind for c in study.classes.values()] == list(power.KINDS)
+    assert list(dict.fromkeys(c.kind for c in study.classes.values())) == list(power.KINDS)
+    assert study.classes["weak"].levels == ["weak"] and study.strengths.levels["weak"] == 1.5
     assert len(task["sweeps"]) == 6 and task["free_decay_mass_configs"] == [1, 2, 3]
     assert "outside_effects" in task["plugins"]
 

@@ -206,9 +206,11 @@ class Diagnosis:
             for n in self.named:
                 p = self.effects.get(n) or s.state.effects[n]
                 kind = " (measurement chain, not rig physics)" if is_instrument(self.library[n]) else ""
-                lines.append(f"- **{effect_name(self.library[n])}**{kind} added: "
+                held = sorted(h.split(".", 1)[1] for h in s.state.held if h.split(".", 1)[0] == n)
+                lines.append(f"- **{n}**{kind} added: "
                              + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                         for k, v in p.items()))
+                                         for k, v in p.items())
+                             + (f" (the simpler law: {', '.join(held)} at its physical limit)" * bool(held)))
             lines.append("")
             lines.append(
                 f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
