@@ -214,7 +214,8 @@ def test_parallel_candidates_give_the_serial_result(cfg, tmp_path):
 
 PAIRS = {  # hidden together; the second pair's members are each outscored alone by look-alikes of their sum
     "valve+friction": ({"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
-                        "coulomb_friction": {"force": 4.0}}, 97_000, {"coulomb_friction": ("force", 4.0)}),
+                        "coulomb_friction": {"force": 4.0}}, 97_000,
+                       {"coulomb_friction": ("force", 4.0), "valve_nonlinearity": ("slope_ratio", 0.5)}),
     # friction 0.5 N is the weaker member: refitted without it the held-out reduced χ² is 1.34 (0.71 with
     # it), within the practical threshold 2, so by the drop test (specs/effects.md) it is not named
     "friction+fluid": ({"coulomb_friction": {"force": 0.5}, "fluid_compliance": {"bulk_modulus": 8.5e9}},
