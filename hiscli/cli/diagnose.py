@@ -143,7 +143,7 @@ def command(config, recordings, fmax, overrides, figures, out, force):
         result.write(tmp / "summary.json")
     echo(
         f"his diagnose: {diag.outcome}"
-        + (f": {', '.join(diag.named_effects)}" if diag.named else "")
+        + (f": {', '.join(diag.named)}" if diag.named else "")  # with their channels or keys
         + (f" ({' vs '.join(s.ambiguous_keys or s.ambiguous)})" if diag.outcome == "ambiguous" and s.ambiguous
            else "")
         + f" -> {out}"
