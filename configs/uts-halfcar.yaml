@@ -52,3 +52,15 @@ hydraulics:
     B: {left: [cylinder_valve, hose_1], right: [cylinder_valve, hose_2, steel_pipe]}
 
 effects: {}
+
+# What a lab typically gets wrong (docs/specs/rig-of-record.md): the values `his diagnose` may recalibrate
+# (candidates recalibrate:<key>), each range a lab's honest uncertainty, not a search box.
+uncertain:
+  mass_configs.*.sprung_mass: ±3 %                      # weighed with the hydraulics partly fitted
+  mass_configs.*.roll_inertia: ±10 %                    # from a pendulum test or a CAD estimate
+  mechanics.suspension_stiffness.*: ±10 %               # static load-deflection, not at the test frequencies
+  mechanics.tyre_stiffness.*: ±10 %
+  mechanics.suspension_damping.*: 0 .. 2 kN*s/m         # taken as zero in the paper; rubber and pads dissipate
+  mechanics.tyre_damping.*: 0 .. 2 kN*s/m
+  hydraulics.circuits.*.accumulator.gas_volume: ±50 %   # a precharge leaks; the circuits lose gas apart
+  sprung_sensor_offset: ±5 cm                           # measured by tape (bounds sensor_offset_error)

@@ -25,8 +25,11 @@ from hiscli.report.tables import write_table
 
 
 def _updated_config(config: Path, overrides, diag) -> dict:
-    """The input config (as written, with the --set overrides) plus the fitted k_v and named effects."""
+    """The input config (as written, with the --set overrides) plus the fitted k_v, the named effects and
+    the recalibrated values."""
     from hiscli.config import apply_overrides
+    from hiscli.config.uncertain import set_value
+    from hiscli.diagnosis.recalibration import is_recalibration
     from hiscli.fitting.params import cylinder_valves
 
     data = apply_overrides(read_yaml(config), overrides)
@@ -39,6 +42,9 @@ def _updated_config(config: Path, overrides, diag) -> dict:
     for name in diag.named:
         if name in rig:  # the measurement chain's faults are not rig config
             effects[name] = rig[name]
+        cand = diag.library[name]
+        if is_recalibration(name) and diag.effects.get(name):  # a recalibrated value, in its unit
+            set_value(data, cand.uncertain.key, cand.uncertain.shown(diag.effects[name]["value"]))
     data["effects"] = effects
     named = ", ".join(diag.named_effects) or "no effect named"
     data["name"] = f"{data.get('name', 'rig')} (diagnosed: {named})"
@@ -152,6 +158,9 @@ def command(config, recordings, fmax, overrides, figures, out, force):
         + (f" (noise {s.epsilon_noise:.3g})" if s.epsilon_noise else "")
     )
     for n, params in result.effects.items():
+        if "statement" in params:  # a recalibration, in words
+            echo(f"  {n}: {params['statement']}")
+            continue
         echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
                                    for k, v in params.items()))
     if diag.remainder:

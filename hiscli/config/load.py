@@ -213,7 +213,10 @@ def load_config(path: str | Path, overrides: Iterable[str] = ()) -> RigConfig:
     data = apply_overrides(data, overrides)
     sets = [o.split("=", 1)[0] for o in overrides if "=" in o]
     cfg = validate(data, str(path), sets)
+    from hiscli.config.uncertain import problems
+
     refused, warned = plausibility(cfg)
+    refused += problems(cfg)
     if refused:
         raise problems_error(str(path), refused)
     for key, what in warned:

@@ -6,6 +6,7 @@ can build their own parameter schemas from the same types.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Annotated
 
 from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict
@@ -14,7 +15,17 @@ from hiscli.units import MAX_PRESSURE, P_ATM, parse_quantity
 
 
 def _q(dimension: str):
-    return BeforeValidator(lambda v: parse_quantity(v, dimension))
+    """Parse a number or unit string to SI of `dimension` (read back by `dimension_of`)."""
+    return BeforeValidator(partial(parse_quantity, dimension=dimension))
+
+
+def dimension_of(annotation) -> str | None:
+    """The dimension a quantity type (`Length`, `Volume`, ...) parses, or None for other types."""
+    for meta in getattr(annotation, "__metadata__", ()):
+        func = getattr(meta, "func", None)
+        if isinstance(func, partial) and func.func is parse_quantity:
+            return func.keywords["dimension"]
+    return None
 
 
 def _positive(v: float) -> float:

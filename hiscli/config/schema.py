@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
 from hiscli.config.quantities import (  # noqa: F401  (re-exported: the schema's quantity types)
     Bore,
@@ -153,11 +153,26 @@ class Accumulator(Strict):
         return self
 
 
+class CircuitAccumulator(Strict):
+    """A circuit's own accumulator: what it has apart from the shared `hydraulics.accumulator`."""
+
+    shell_volume: Volume | None = None
+    gas_volume: Volume | None = Field(None, description="this circuit's effective gas volume at precharge")
+
+
 class Branch(Strict):
-    """A circuit's two branches, each an ordered list of component names from chamber to junction."""
+    """A circuit's two branches, each an ordered list of component names from chamber to junction, and
+    optionally the circuit's own accumulator (overriding the shared one's values it gives)."""
 
     left: list[str]
     right: list[str]
+    accumulator: CircuitAccumulator | None = None
+
+    def gas_volumes(self, shared: Accumulator) -> tuple[float, float]:
+        """(shell, gas) volumes of this circuit's accumulator: its own where given, else the shared."""
+        own = self.accumulator or CircuitAccumulator()
+        return (own.shell_volume if own.shell_volume is not None else shared.shell_volume,
+                own.gas_volume if own.gas_volume is not None else shared.gas_volume)
 
 
 class Hydraulics(Strict):
@@ -180,6 +195,11 @@ class Hydraulics(Strict):
                 for name in getattr(br, side):
                     if name not in self.components:
                         raise ValueError(f"circuits.{cname}.{side}: unknown component {name!r}")
+            if br.accumulator is not None:
+                shell, gas = br.gas_volumes(self.accumulator)
+                if gas > shell:
+                    raise ValueError(f"circuits.{cname}.accumulator: gas_volume ({gas:g} m^3) exceeds "
+                                     f"shell_volume ({shell:g} m^3)")
         if self.accumulator.valve is not None:
             comp = self.components.get(self.accumulator.valve)
             if comp is None or comp.type != "valve":
@@ -194,8 +214,20 @@ class Hydraulics(Strict):
 Effects = effects_model()
 
 
+def _flat(v, prefix: str = ""):
+    """`uncertain:` with nested mappings (as `--set uncertain.a.b=...` makes them) as dotted keys."""
+    if not isinstance(v, dict):
+        return v
+    out = {}
+    for k, x in v.items():
+        key = f"{prefix}{k}"
+        out.update(_flat(x, key + ".") if isinstance(x, dict) else {key: x})
+    return out
+
+
 class RigConfig(Strict):
-    """A whole rig: mechanics, mass configurations, hydraulics and optional effects."""
+    """A whole rig: mechanics, mass configurations, hydraulics, optional effects, and the values a lab
+    may have got wrong (`uncertain`: dotted key -> range, checked by `hiscli.config.uncertain`)."""
 
     name: str
     synthetic: bool = False
@@ -203,6 +235,7 @@ class RigConfig(Strict):
     mass_configs: dict[int, MassConfig]
     hydraulics: Hydraulics
     effects: Effects = Effects()
+    uncertain: Annotated[dict[str, str], BeforeValidator(_flat)] = {}
 
     @model_validator(mode="after")
     def _check(self):

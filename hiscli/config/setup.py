@@ -9,7 +9,8 @@ model, so it can check it).  What is here is translation only:
 - the chambers (rig of record: 1 left annulus, 2 left bore, 3 right annulus, 4 right bore, indices 0–3):
   areas A_a = π(d² − d_r²)/4, A_p = π d²/4, mean volumes V_i = V_dead + A_i l_stroke/2;
 - each circuit's chambers in the arrangement (`ARRANGEMENTS`) and its branches' lines and valves;
-- the accumulator: absolute pressures p_0, p_m and the isothermal charge V_m = V_0 p_0/p_m.
+- the accumulator: absolute pressures p_0, p_m and the isothermal charge V_m = V_0 p_0/p_m; a circuit may
+  have its own gas volume V_0 (`circuits.B.accumulator.gas_volume`), else the shared one's.
 
 The arrangement table and the precharge check live here only.  Nothing here imports the schema at run time,
 so the schema can use them too.
@@ -17,7 +18,7 @@ so the schema can use them too.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -111,11 +112,16 @@ class HydraulicsSI:
     accumulator_valve_loss: float  # k_v of the accumulator's damper valve (0: none)
     line_model: str
     segments: int
+    circuit_gas_volume: dict[str, float] = field(default_factory=dict)  # circuits with their own V_0
 
     @property
     def mean_gas_volume(self) -> float:
-        """Isothermal charging V_m = V_0 p_0/p_m (absolute)."""
+        """Isothermal charging V_m = V_0 p_0/p_m (absolute), of the shared accumulator."""
         return self.gas_volume * self.precharge_abs / self.mean_pressure_abs
+
+    def gas_volumes(self) -> tuple[float, float]:
+        """V_0 of circuits A and B: a circuit's own accumulator where the config gives one."""
+        return tuple(self.circuit_gas_volume.get(c, self.gas_volume) for c in CIRCUITS)
 
     def chamber_branches(self) -> list[Branch]:
         """The branch of each chamber 0..3."""
@@ -187,6 +193,8 @@ def hydraulics_si(cfg: RigConfig, arrangement: str, mean_pressure: float,
         mean_pressure_abs=mean_pressure + P_ATM, polytropic_index=acc.polytropic_index,
         accumulator_valve_loss=h.components[acc.valve].loss_coefficient if acc.valve else 0.0,
         line_model=h.line_model, segments=h.lumped_segments,
+        circuit_gas_volume={k: b.accumulator.gas_volume for k, b in h.circuits.items()
+                            if b.accumulator is not None and b.accumulator.gas_volume is not None},
     )
 
 

@@ -24,11 +24,17 @@ def library(cfg: RigConfig) -> list[Candidate]:
 
 
 def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | None = None) -> RigConfig:
-    """A copy of `cfg` with these effects set (None removes one) and, optionally, k_v,cyl."""
+    """A copy of `cfg` with these effects set (None removes one) and, optionally, k_v,cyl.  A
+    `recalibrate:<key>` entry (`diagnosis.recalibration`) sets its config value instead (None: as is)."""
+    from hiscli.config.uncertain import set_value
+    from hiscli.diagnosis.recalibration import is_recalibration
     from hiscli.fitting.params import with_params
 
     data = cfg.model_dump()
     for name, params in effects.items():
-        data["effects"][name] = params
+        if not is_recalibration(name):
+            data["effects"][name] = params
+        elif params is not None:
+            set_value(data, params["key"], float(params["value"]))
     out = RigConfig.model_validate(data)
     return with_params(out, {"k_v_cyl": k_v}) if k_v is not None else out

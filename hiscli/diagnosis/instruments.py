@@ -69,11 +69,14 @@ class InstrumentCandidate(Fitted):
         return {**out, **{k: float(v) for k, v in values.items()}}
 
 
-def instrument_library(offset_m: float | None, complex_data: bool = False) -> list[InstrumentCandidate]:
+def instrument_library(offset_m: float | None, complex_data: bool = False,
+                       offset_bounds: tuple[float, float] | None = None) -> list[InstrumentCandidate]:
     """Gain per channel, delay per channel where magnitudes can see it, the sprung sensors' offset.
 
     `offset_m` is the recordings' stated offset (None for transmissibility CSVs: no channels, so no
-    candidates).  Delays on the wheel channels change no |T| and are left to `phase_checks`."""
+    candidates); `offset_bounds` the range the config declares for it (`uncertain: sprung_sensor_offset`),
+    else 0.5–1.5 times the stated offset.  Delays on the wheel channels change no |T| and are left to
+    `phase_checks`."""
     if offset_m is None:
         return []
     out = []
@@ -93,10 +96,10 @@ def instrument_library(offset_m: float | None, complex_data: bool = False) -> li
             f"the {ch} channel lags the others (DAQ skew, anti-alias filter phase)",
             "bounce and roll mix more as frequency rises",
         ))
+    lo, hi = offset_bounds or (0.5 * offset_m, 1.5 * offset_m)
     out.append(InstrumentCandidate(
         "sensor_offset_error", None,
-        (CandidateParam("offset", offset_m, 0.5 * offset_m, 1.5 * offset_m, 0.01 * offset_m,
-                        1.02 * offset_m, "m"),),
+        (CandidateParam("offset", offset_m, lo, hi, 0.01 * offset_m, min(1.02 * offset_m, hi), "m"),),
         "the sprung accelerometers' lateral offset differs from the recording's",
         "roll scaled by true/stated offset at every frequency; bounce unchanged",
     ))

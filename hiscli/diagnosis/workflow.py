@@ -23,12 +23,12 @@ from hiscli.diagnosis.diagnostics import (
 from hiscli.diagnosis.effects import library
 from hiscli.diagnosis.instruments import (
     delay_candidate,
-    instrument_library,
     phase_checks,
     phase_delay_fault,
     polarity_candidate,
     polarity_flips,
 )
+from hiscli.diagnosis.recalibration import recalibration_candidates
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
@@ -204,6 +204,9 @@ class Diagnosis:
             for n in self.named:
                 p = self.effects.get(n) or s.state.effects[n]
                 kind = " (measurement chain, not rig physics)" if is_instrument(self.library[n]) else ""
+                if "statement" in p:  # a recalibration: in words
+                    lines.append(f"- **{n}**: {p['statement']}")
+                    continue
                 lines.append(f"- **{effect_name(self.library[n])}**{kind} added: "
                              + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
                                          for k, v in p.items()))
@@ -301,7 +304,7 @@ def run_diagnosis(
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
                          offsets=offsets)
-    cands = [*library(cfg), *instrument_library(data.common_offset())]
+    cands = [*library(cfg), *recalibration_candidates(cfg, data)]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     found = sel.run(start=reversed_channels(sel, frf))
     phase, found = phase_fault(sel, found, frf)

@@ -44,7 +44,7 @@ def hydraulics_from_setup(h: HydraulicsSI, elements: tuple[FDElement, ...] = ())
     system = HydraulicSystem(fluid=FluidProps(h.density, h.viscosity, h.bulk_modulus), areas=h.areas,
                              chamber_volumes=h.chamber_volumes, arrangement=h.arrangement,
                              circuits=h.branches, accumulator=accumulator, line_model=h.line_model,
-                             segments=h.segments)
+                             segments=h.segments, circuit_gas_volume=dict(h.circuit_gas_volume))
     for el in elements:
         if el.hydraulics is not None:
             system = el.hydraulics(system)

@@ -333,9 +333,9 @@ class _GasScales(_Scales):
     def target(self, step: _Step) -> dict:
         from hiscli.model.describing import gas_law_df
 
-        acc = step.car.hyd.accumulator
         out, self.eps_max = {}, 0.0
         for name in CIRCUIT_NAMES:
+            acc = step.car.hyd.accumulator_of(name)
             e = np.abs(step.flows(name)["accumulator"] / step.s) / acc.mean_volume
             self.eps_max = max(self.eps_max, float(e.max()))
             out[name] = gas_law_df(e, acc.polytropic_index)

@@ -15,7 +15,7 @@ anti-oppositional A = {1, 4}, B = {2, 3}; anti-synchronous A = {1, 3}, B = {2, 4
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -159,11 +159,18 @@ class HydraulicSystem:
     # valves, and gas-stiffness multipliers per circuit ('A', 'B') for the nonlinear gas law
     valve_scale: dict[str, np.ndarray] = field(default_factory=dict)
     gas_scale: dict[str, np.ndarray] = field(default_factory=dict)
+    # a circuit's own accumulator gas volume V_0 (circuits absent here: the shared accumulator's)
+    circuit_gas_volume: dict[str, float] = field(default_factory=dict)
     # circuit transfers on an axis, per instance (an instance's describing functions are fixed)
     _transfers: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def chambers(self, circuit: str) -> tuple[int, int]:
         return ARRANGEMENTS[self.arrangement][circuit]
+
+    def accumulator_of(self, circuit: str) -> AccumulatorSpec:
+        """The circuit's accumulator: the shared one, with the circuit's own gas volume where it has one."""
+        v0 = self.circuit_gas_volume.get(circuit)
+        return self.accumulator if v0 is None else replace(self.accumulator, gas_volume=v0)
 
     def _parts(self, s: np.ndarray, specs: tuple, chamber: int) -> tuple[tuple, tuple]:
         build = _branch_parts if _recurs(s) else _branch_parts.__wrapped__
@@ -199,7 +206,7 @@ class HydraulicSystem:
         right = self._branch(medium, right_specs, b, circuit, "right")
         self._transfers[("branches", circuit, s.shape, s.tobytes())] = (left.T, right.T)
         # the junction, a shunt 1/Z_acc, written out: J L = [[l00, l01], [l10 − y l00, l11 − y l01]]
-        y = 1.0 / self.accumulator.impedance(medium.s, self.gas_scale.get(circuit, 1.0))
+        y = 1.0 / self.accumulator_of(circuit).impedance(medium.s, self.gas_scale.get(circuit, 1.0))
         JL = left.T.copy()
         JL[:, 1, 0] = left.T[:, 1, 0] - y * left.T[:, 0, 0]
         JL[:, 1, 1] = left.T[:, 1, 1] - y * left.T[:, 0, 1]
@@ -249,7 +256,7 @@ class HydraulicSystem:
             # circuits built alike (same branches, chamber volumes and valve laws) are computed once
             key = (self.circuits[name], self.chamber_volumes[a], self.chamber_volumes[b],
                    id(self.valve_scale.get(f"{name}.left")), id(self.valve_scale.get(f"{name}.right")),
-                   id(self.gas_scale.get(name)))
+                   id(self.gas_scale.get(name)), self.circuit_gas_volume.get(name))
             if key not in done:
                 done[key] = self.circuit_impedance(s, name)
             Z[:, [a, a, b, b], [a, b, a, b]] = done[key].reshape(-1, 4)

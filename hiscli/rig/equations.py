@@ -32,7 +32,8 @@ piston flow q_i, so
 
 and the line inertance is an added mass through the kinematics: (M + Gᵀ L G) c̈ = … (solved exactly, the
 mass matrix is constant).  The accumulator gas volume is V_c = V_m − Σ_{i∈c} (G c)_i, charged isothermally
-from the precharge, V_m = V_0 p_0/p_m (absolute), then p_gas = p_m (V_m/V)^n.
+from the precharge, V_m = V_0 p_0/p_m (absolute), then p_gas = p_m (V_m/V)^n; each circuit has its own V_0
+where the config gives one (`circuits.B.accumulator.gas_volume`).
 
 Effects (hiscli.effects; absent = nominal exactly)
 --------------------------------------------------
@@ -131,6 +132,7 @@ class Setup(MechanicsSI):
     valve_loss: np.ndarray = field(default_factory=lambda: np.zeros(4))
     accumulator_valve_loss: float = 0.0
     gas_volume_precharge: float = 0.0
+    circuit_gas_volume: tuple[float, float] = (0.0, 0.0)  # V_0 of circuits A, B (own or shared)
     precharge_abs: float = 0.0
     mean_pressure_abs: float = 0.0
     polytropic_index: float = 1.4
@@ -143,8 +145,13 @@ class Setup(MechanicsSI):
 
     @property
     def mean_gas_volume(self) -> float:
-        """Isothermal charging V_m = V_0 p_0/p_m (absolute)."""
+        """Isothermal charging V_m = V_0 p_0/p_m (absolute), of the shared accumulator."""
         return self.gas_volume_precharge * self.precharge_abs / self.mean_pressure_abs
+
+    @property
+    def circuit_mean_gas_volume(self) -> np.ndarray:
+        """V_m of circuits A and B (each circuit's own V_0 where the config gives one)."""
+        return np.asarray(self.circuit_gas_volume, dtype=float) * self.precharge_abs / self.mean_pressure_abs
 
     def circuit_chambers(self) -> dict[str, tuple[int, int]]:
         return ARRANGEMENTS[self.arrangement]
@@ -268,7 +275,8 @@ def _lumped_hydraulics(h: HydraulicsSI, law: RigLaw, dampers_installed: bool, op
         R[:] = 0.0
     out = dict(areas=h.areas.copy(), branch_resistance=R, branch_inertance=L, valve_loss=kv,
                branch_volume=V + h.chamber_volumes, accumulator_valve_loss=h.accumulator_valve_loss,
-               gas_volume_precharge=h.gas_volume, precharge_abs=h.precharge_abs,
+               gas_volume_precharge=h.gas_volume, circuit_gas_volume=h.gas_volumes(),
+               precharge_abs=h.precharge_abs,
                mean_pressure_abs=h.mean_pressure_abs, polytropic_index=h.polytropic_index)
     if law.bulk_modulus is not None:
         if np.any(L <= 0):
@@ -638,13 +646,13 @@ def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> sli
     inflow ṅ when the gas is thermal.  Returns where w (and ϑ) sit among the nonlinear arguments."""
     law, n, vel = setup.law, lay.n, lay.vel
     iP, iQ, iT, qb, ub = lay.iP, lay.iQ, lay.iT, lay.qb, lay.ub
-    Vm, pm = setup.mean_gas_volume, setup.mean_pressure_abs
+    Vm, pm = setup.circuit_mean_gas_volume, setup.mean_pressure_abs  # (2,): per circuit
     w_rows = np.zeros((2, n))
-    w_rows[:, :lay.nc] = -N / Vm
+    w_rows[:, :lay.nc] = -N / Vm[:, None]
     nd_rows = np.zeros((2, n))  # net inflow ṅ into each circuit's gas
     g_p = np.zeros((n, 2))  # where the gas pressure acts
     if lay.compl:
-        w_rows[:, iP:iP + 4] = (Pc * setup.branch_compliance[:, None]).T / Vm
+        w_rows[:, iP:iP + 4] = (Pc * setup.branch_compliance[:, None]).T / Vm[:, None]
         nd_rows[:, iQ:iQ + 4] = Pc.T
         g_p[iQ:iQ + 4, :] = -Pc
     else:
@@ -652,7 +660,7 @@ def _gas_block(setup: Setup, lay: _Layout, d: _Descriptor, N, Pc, bypass) -> sli
         g_p[vel, :] = -N.T
     if lay.nb:
         D, _, Bu = bypass
-        w_rows[:, ub] = Bu / Vm
+        w_rows[:, ub] = Bu / Vm[:, None]
         nd_rows[:, qb] = -Pc.T @ D
         g_p[qb, :] = D.T @ Pc
     if not lay.thermal:
