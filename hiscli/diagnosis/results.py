@@ -125,6 +125,11 @@ class DiagnosisResult(Result):
                     for d, sp in zip(diag.data.frf, diag.data.split, strict=True)],
             config_out=config_out, warnings=diag.warnings, provenance=provenance)
 
+    def statement(self, name: str) -> str | None:
+        """A named recalibration in words ("the config's roll inertia … looks 6 % low …"), else None."""
+        words = self.effects.get(name, {}).get("statement")
+        return words if isinstance(words, str) else None
+
     @property
     def held_out(self) -> bool:
         """Whether any data were held out from the fit (else the scores are on the fitted data)."""

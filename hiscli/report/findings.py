@@ -277,7 +277,8 @@ TONE = {"named": "ok", "none": "ok", "partial": "warn", "ambiguous": "warn", "un
 
 def _named_effect_text(s: DiagnosisResult, name: str) -> str:
     """An effect with its values in the verdict's terms (e.g. a stiffness), and how well the fit pinned it."""
-    text = f"{name.replace('_', ' ')}: {params_text(s.effects.get(name, {}), name)}"
+    label = name if name.startswith("recalibrate:") else name.replace("_", " ")  # a key stays a key
+    text = f"{label}: {s.statement(name) or params_text(s.effects.get(name, {}), name)}"
     c = next((c for c in s.candidates if c.name == name and c.accepted), None)
     if c is not None:
         rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
