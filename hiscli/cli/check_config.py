@@ -30,4 +30,4 @@ def command(config, overrides):
     else:
         si = config_to_si_dict(load(config, overrides))
     echo(f"# {config}: valid (all quantities SI: m, kg, N, Pa, m^3, s)")
-    echo(yaml.safe_dump(clean_floats(si), sort_keys=False).rstrip())
+    echo(yaml.safe_dump(clean_floats(si), sort_keys=False, allow_unicode=True).rstrip())  # ± as written

@@ -139,7 +139,7 @@ def command(config, recordings, fmax, overrides, figures, out, force):
         updated = _updated_config(config, overrides, diag)
         (tmp / "config_out.yaml").write_text(
             "# written by `his diagnose`: the input rig config with the fitted k_v and the named effects\n"
-            + yaml.safe_dump(updated, sort_keys=False),
+            + yaml.safe_dump(updated, sort_keys=False, allow_unicode=True),
             encoding="utf-8",
         )
         (tmp / "report.md").write_text(diag.to_markdown(figs), encoding="utf-8")
