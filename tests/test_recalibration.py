@@ -184,16 +184,16 @@ def test_a_recalibrated_value_enters_the_config_and_says_so_plainly(cfg):
 def test_the_declared_offset_bounds_sensor_offset_error_and_adds_no_candidate(cfg):
     from types import SimpleNamespace
 
-    from hiscli.diagnosis.recalibration import recalibration_candidates
+    from hiscli.diagnosis.recalibration import non_effect_candidates
 
     data = SimpleNamespace(frf=[SimpleNamespace(mass_config=4)], modal=[SimpleNamespace(mass_config=1)],
                            common_offset=lambda: 0.6)
-    lib = {c.name: c for c in recalibration_candidates(cfg, data)}
+    lib = {c.name: c for c in non_effect_candidates(cfg, data)}
     (p,) = lib["sensor_offset_error"].params
     assert (p.null, p.lower, p.upper) == pytest.approx((0.6, 0.55, 0.65), rel=1e-12)  # ±5 cm
     assert [n for n in lib if "offset" in n] == ["sensor_offset_error"]
     held = {n.split(".")[1] for n in lib if n.startswith("recalibrate:mass_configs.")}
     assert held == {"1", "4"}  # the mass configs the data hold
     bare = load_config(CONFIG, [NO_UNCERTAIN])
-    (p,) = {c.name: c for c in recalibration_candidates(bare, data)}["sensor_offset_error"].params
+    (p,) = {c.name: c for c in non_effect_candidates(bare, data)}["sensor_offset_error"].params
     assert (p.lower, p.upper) == pytest.approx((0.3, 0.9))  # undeclared: 0.5-1.5 times the stated

@@ -95,7 +95,7 @@ def recalibration_library(cfg: RigConfig, mass_configs: Iterable[int] | None = N
     return out
 
 
-def recalibration_candidates(cfg: RigConfig, data) -> list:
+def non_effect_candidates(cfg: RigConfig, data) -> list:
     """The candidates besides the effects for `data` (a `DiagnosisData`): the declared values of the
     mass configs and setups the data hold, then the measurement chain (`instruments`), its offset bounded
     by the declared `sprung_sensor_offset` where the config declares one."""

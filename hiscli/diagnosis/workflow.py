@@ -28,7 +28,7 @@ from hiscli.diagnosis.instruments import (
     polarity_candidate,
     polarity_flips,
 )
-from hiscli.diagnosis.recalibration import recalibration_candidates
+from hiscli.diagnosis.recalibration import non_effect_candidates
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
@@ -304,7 +304,7 @@ def run_diagnosis(
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
                          offsets=offsets)
-    cands = [*library(cfg), *recalibration_candidates(cfg, data)]
+    cands = [*library(cfg), *non_effect_candidates(cfg, data)]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     found = sel.run(start=reversed_channels(sel, frf))
     phase, found = phase_fault(sel, found, frf)
