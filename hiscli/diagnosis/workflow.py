@@ -23,13 +23,13 @@ from hiscli.diagnosis.diagnostics import (
 from hiscli.diagnosis.effects import library
 from hiscli.diagnosis.instruments import (
     delay_candidate,
-    instrument_library,
     phase_checks,
     phase_delay_fault,
     polarity_candidate,
     polarity_flips,
 )
 from hiscli.diagnosis.outcomes import closes
+from hiscli.diagnosis.recalibration import non_effect_candidates
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
 from hiscli.errors import InputError
 
@@ -210,6 +210,9 @@ class Diagnosis:
             for n in self.named:
                 p = self.effects.get(n) or s.state.effects[n]
                 kind = " (measurement chain, not rig physics)" if is_instrument(self.library[n]) else ""
+                if "statement" in p:  # a recalibration: in words
+                    lines.append(f"- **{n}**: {p['statement']}")
+                    continue
                 held = sorted(h.split(".", 1)[1] for h in s.state.held if h.split(".", 1)[0] == n)
                 lines.append(f"- **{n}**{kind} added: "
                              + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
@@ -309,7 +312,7 @@ def run_diagnosis(
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
                          offsets=offsets)
-    cands = [*library(cfg), *instrument_library(data.common_offset())]
+    cands = [*library(cfg), *non_effect_candidates(cfg, data)]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     found = sel.run(start=reversed_channels(sel, frf))
     phase, found = phase_fault(sel, found, frf)
