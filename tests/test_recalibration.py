@@ -62,7 +62,7 @@ def test_rig_of_record_declares_the_table_of_rig_of_record_md(cfg):
      "the config's value 0 N*s/m"),
     ("uncertain.mechanics.tyre_damping.left=0 .. 2 kN",
      "uncertain.mechanics.tyre_damping.left: '0 .. 2 kN': '0 kN' is not a damping"),
-    ("uncertain.mass_configs.4.roll_inertia=±10 kg", "'10 kg' is not a inertia"),
+    ("uncertain.mass_configs.4.roll_inertia=±10 kg", "'10 kg' is not an inertia"),
     ("uncertain.mass_configs.4.roll_inertia=10 %", "cannot read '10 %' as a range"),
     ("uncertain.mechanics.tyre_damping.left=±10 %", "a relative range of a value that is 0 is empty"),
     ("uncertain.mechanics.tyre_damping.left=-1 .. 2 kN*s/m", "must not be negative"),
