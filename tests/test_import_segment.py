@@ -35,7 +35,10 @@ def test_steps_found_with_their_frequencies_and_without_the_ramps(ref):
     offsets = np.cumsum([0.0] + [len(p[0]) / FS for p in pieces[:-1]])
     for s, f, (a, b), off in zip(found, FREQS, plateaus, offsets, strict=True):
         assert s.frequency_hz == pytest.approx(f, rel=1e-3)  # the spec's 0.1 %
-        assert s.start / FS >= off + a - 1e-9 and s.end / FS <= off + b + 1e-9  # inside the plateau
+        # inside the plateau, or where the quintic ramp is within 0.1 % of it: 1 − r(τ) ≈ 10 (1 − τ)³
+        tr = 3.0 / f
+        edge = 0.1 ** (1 / 3) * 0.1 * tr + 1e-9
+        assert s.start / FS >= off + a - edge and s.end / FS <= off + b + edge
         cycles = (s.end - s.start) / FS * s.frequency_hz
         assert abs(cycles - round(cycles)) < 0.5 * s.frequency_hz / FS + 1e-9  # whole cycles
         assert cycles >= 0.5 * (b - a) * f  # most of the plateau kept

@@ -12,15 +12,17 @@ Free decay (`find_events`), on the sprung channels (m/s², offsets not yet remov
   4. impulse_side: the sprung channel with the larger first peak (the 0.3 s after onset);
      impulse_time_s: the time of that peak.
 
-Stepped sine (`find_steps`), on the drive displacement (or the left wheel's acceleration turned into a
-displacement by dividing its spectrum by −ω², below `F_LO` set to zero):
+Stepped sine (`find_steps`), on the drive displacement, or on the left wheel's acceleration in three
+bands (`_reference_bands`: never integrated over the record, whose back-to-back jumps would swamp it):
   1. analytic signal z = y + j·H[y] (Hilbert); envelope |z|, phase φ = unwrap(arg z);
-  2. local frequency over 1 s: f(t) = [φ(t + ½ s) − φ(t − ½ s)] / 2π; a sample is steady where the drive
-     is on (envelope above the idle level) and f(t ± ½ s) agree within max(0.8 % f, 0.05 Hz), gaps
-     under 0.5 s bridged;
-  3. steps: runs of steady samples at least `min_step` long; the drive's plateau is the part of a run
-     whose lock-in envelope (|mean over 2 cycles of y e^{−jωt}|, ω from the run's median f) is within
-     0.3 % (or 4 median absolute deviations, if larger) of its median (the ramps are dropped);
+  2. local frequency f_h(t) = [φ(t + h) − φ(t − h)] / (2π·2h); a sample is steady where the drive is on
+     and f_h(t − h), f_h(t), f_h(t + h) agree within max(0.8 % f, 0.05 Hz), on any scale h of 1, 0.5,
+     0.25, 0.125 s whose 2h holds 2 cycles (so short dwells at high frequency are seen);
+  3. steps: runs of steady samples (a cycle at least); the drive's plateau is the part of a run whose
+     lock-in envelope (|mean over 2 cycles of y e^{−jωt}|, ω from the run's median f) is within 0.3 %
+     (or 4 median absolute deviations, if larger) of its median (the ramps are dropped), grown
+     (`_extend`) to the dwell's own ends when the run's ±h cut it (dwells back to back); a plateau
+     shorter than `min_step`, or none, is dropped with its reason (too short, transient);
   4. frequency: least-squares phase slope — the complex amplitude at the coarse f of whole-cycle blocks,
      then f ← f + (d arg X / dt)/2π, three times (`refine_frequency`); on a clean drive the error is far below
      0.1 %;
@@ -42,6 +44,9 @@ from scipy.signal import hilbert
 
 F_LO = 0.2  # Hz: below this a wheel acceleration is not turned into displacement
 PLATEAU_TOL = 0.003  # relative envelope spread of a drive plateau (at least; 4 MADs of a noisy one)
+STEADY_SCALES_S = (1.0, 0.5, 0.25, 0.125)  # half-windows of the local frequency (longest first)
+ACC_BANDS = ((None, 6.4, None), (10.0, 1.6, 6.4), (2.5, 0.0, 1.6))  # (low-pass Hz, f from, f to)
+MIN_SEEN_S = 0.2  # steady runs shorter than this are blips, not plateaus
 
 
 @dataclass
@@ -190,53 +195,165 @@ def _settle_index(resp: np.ndarray, fs: float, f: float, a: int, b: int) -> int:
     return int(starts[k0]) if k0 < k else b
 
 
-def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acceleration: bool,
-               min_step_s: float = 1.0, settle_s: float | None = None) -> list[Span]:
-    """Steps in a stepped-sine record: `ref` the drive displacement or the left wheel acceleration,
-    `responses` (n, c) the channels whose transients must have died out.  See the module docstring."""
-    ref = np.asarray(ref, dtype=float)
-    y = as_displacement(ref, fs) if ref_is_acceleration else _highpass(ref, fs, 0.05)
+def _local_frequency(phi: np.ndarray, fs: float, h: int) -> np.ndarray:
+    """f(t) = [φ(t + h) − φ(t − h)] / (2π · 2h/fs); NaN within h of the ends."""
+    f = np.full(len(phi), np.nan)
+    if len(phi) > 2 * h:
+        f[h:-h] = (phi[2 * h:] - phi[:-2 * h]) / (2 * np.pi * (2 * h / fs))
+    return f
+
+
+def _steady(phi: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """(steady mask, local frequency): f(t − h), f(t) and f(t + h) agree within max(0.8 % f, 0.05 Hz), on the
+    longest scale h ∈ {1, 0.5, 0.25, 0.125} s whose window 2h holds ≥ 2 cycles (1 s: any frequency)."""
+    steady = np.zeros(len(phi), bool)
+    floc = np.full(len(phi), np.nan)
+    for hs in STEADY_SCALES_S:
+        h = max(1, int(round(hs * fs)))
+        f = _local_frequency(phi, fs, h)
+        fa, fb = np.roll(f, h), np.roll(f, -h)
+        tol = np.maximum(0.008 * np.abs(f), 0.05)
+        ok = (np.abs(fa - fb) < tol) & (np.abs(fa - f) < tol) & (np.abs(fb - f) < tol) & (f > 0)
+        if hs != STEADY_SCALES_S[0]:
+            ok &= f * 2 * hs >= 2.0
+        ok = binary_closing(ok, np.ones(max(1, h // 2), bool))  # bridge noisy instants (a junction: a 4h gap)
+        ok[:2 * h] = ok[-2 * h:] = False
+        new = ok & ~steady
+        floc[new] = f[new]
+        steady |= ok
+    return steady, floc
+
+
+def _extend(y: np.ndarray, fs: float, f: float, pa: int, pb: int, lo: int, hi: int, tol: float):
+    """The plateau [pa, pb) grown within [lo, hi) while the lock-in value q of y at f (mean of y e^{−jωt}
+    over one cycle) stays near its value q₀ on the plateau (| |q/q₀| − 1 | ≤ tol, |arg q/q₀| ≤ 1.5 tol):
+    out to a neighbouring dwell at another frequency or phase (back to back, no transient), or into a
+    ramp until its amplitude is off by tol."""
+    ph = np.exp(-2j * np.pi * f * np.arange(lo, hi) / fs)
+    w = max(1, int(round(fs / f)))
+    q = uniform_filter1d((y[lo:hi] * ph).real, w, mode="nearest") + 1j * uniform_filter1d(
+        (y[lo:hi] * ph).imag, w, mode="nearest")
+    q0 = q[pa - lo:pb - lo].mean()
+    r = q / q0  # amplitude within tol (a ramp), phase within 1.5 tol (one cycle: √2 the noise of two)
+    ok = (np.abs(np.abs(r) - 1.0) <= tol) & (np.abs(np.angle(r)) <= 1.5 * tol)
+    a, b = pa - lo, pb - lo
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    while b < len(ok) and ok[b]:
+        b += 1
+    return lo + a, lo + b
+
+
+def _candidates(y: np.ndarray, fs: float, on: np.ndarray | None = None):
+    """(runs of steady reference, local frequency, reference on): see the module docstring (1–3).  `on`:
+    given, or the Hilbert envelope above the idle level."""
     z = hilbert(y)
-    env = uniform_filter1d(np.abs(z), size=max(1, int(0.2 * fs)), mode="nearest")
-    p5, p99 = np.percentile(env, [5, 99])
-    on = env > (5 * p5 if 5 * p5 < 0.5 * p99 else 0.5 * p5)
-    phi = np.unwrap(np.angle(z))
-    h = max(1, int(round(0.5 * fs)))
-    floc = np.full(len(y), np.nan)
-    floc[h:-h] = (phi[2 * h:] - phi[:-2 * h]) / (2 * np.pi * (2 * h / fs))
-    fa, fb = np.roll(floc, h), np.roll(floc, -h)
-    tol = np.maximum(0.008 * np.abs(floc), 0.05)
-    steady = (np.abs(fa - fb) < tol) & (floc > 0)
-    steady = on & binary_closing(steady, np.ones(max(1, int(0.5 * fs)), bool))  # bridge noisy instants
-    steady[:2 * h] = steady[-2 * h:] = False
-    spans = []
-    for a, b in _runs(steady):
-        if b - a < min_step_s * fs:
-            continue
-        a, b = max(0, a - h), min(len(y), b + h)  # the test looked ±h around each sample
-        fc = float(np.nanmedian(floc[a:b]))
-        # lock-in envelope at fc over 2 cycles: narrow-band, so a noisy reference still shows its plateau
-        ph = np.exp(-2j * np.pi * fc * np.arange(a, b) / fs)
-        w2 = max(1, int(round(2 * fs / fc)))
-        e = 2 * np.abs(uniform_filter1d((y[a:b] * ph).real, w2, mode="nearest")
-                       + 1j * uniform_filter1d((y[a:b] * ph).imag, w2, mode="nearest"))
-        mid = e[len(e) // 3: 2 * len(e) // 3]
-        med = float(np.median(mid))
-        tol_e = max(PLATEAU_TOL, 4.0 * float(np.median(np.abs(mid - med))) / med)
-        flat = binary_closing(np.abs(e - med) <= tol_e * med, np.ones(max(1, int(fs)), bool))
-        runs = [r for r in _runs(flat) if r[1] - r[0] >= 2 * fs / fc]
-        if not runs:
-            continue
-        pa, pb = max(runs, key=lambda r: r[1] - r[0])
-        pa, pb = a + pa, a + pb
-        f = refine_frequency(ref if not ref_is_acceleration else ref, fs, fc, pa, pb)
-        if settle_s is not None:
-            s0 = pa + int(round(settle_s * fs))
-        else:
-            s1 = _settle_index(np.column_stack([ref, responses]), fs, f, pa, pb)
-            s0 = min(pa + 2 * (s1 - pa), pa + (pb - pa) // 2)
-        n_cyc = math.floor((pb - s0) * f / fs)
-        end = s0 + int(round(n_cyc * fs / f))
-        spans.append(Span(s0, end, frequency_hz=f,
-                          info={"plateau": (pa, pb), "run": (a, b), "coarse_hz": fc, "cycles": n_cyc}))
+    if on is None:
+        env = uniform_filter1d(np.abs(z), size=max(1, int(0.2 * fs)), mode="nearest")
+        p5, p99 = np.percentile(env, [5, 99])
+        on = env > (5 * p5 if 5 * p5 < 0.5 * p99 else 0.5 * p5)
+    steady, floc = _steady(np.unwrap(np.angle(z)), fs)
+    return _runs(on & steady), floc, on
+
+
+def _reference_bands(ref: np.ndarray, fs: float, ref_is_acceleration: bool):
+    """[(y, y for the phase, on, f_lo, f_hi)]: where steps of local frequency in [f_lo, f_hi) are sought.
+
+    A drive displacement: itself (on: its Hilbert envelope above the idle level).  A wheel acceleration
+    a (never integrated over the whole record: a back-to-back file's jumps between dwells, ∝ ω², would
+    swamp the low frequencies): a high-passed gently (order 2 at 0.1 Hz, no brick wall, no ringing); above
+    6.4 Hz a itself, below it zero-phase low-passed (order 4 at 10 and 2.5 Hz) for the noise.  Each band y
+    is on where its 2 s RMS r exceeds 5 × its white noise (σ_w, from the quietest second's first
+    differences: σ_w = min std(Δa)/√2); its phase is taken of y / r (unit amplitude everywhere, so the
+    Hilbert transform's 1/t tails of large dwells do not reach small ones)."""
+    if not ref_is_acceleration:
+        y = _highpass(ref, fs, 0.05)
+        return [(y, y, None, 0.0, math.inf)]
+    from scipy.signal import butter, sosfiltfilt
+
+    i = np.arange(len(ref))
+    a = np.nan_to_num(ref - np.polyval(np.polyfit(i, ref, 1), i))
+    a = sosfiltfilt(butter(2, F_LO / 2, "highpass", fs=fs, output="sos"), a)
+    nb = max(3, int(fs))
+    blocks = np.diff(a[: len(a) // nb * nb].reshape(-1, nb), axis=1)
+    sig_w = float(blocks.std(axis=1).min()) / math.sqrt(2.0) if len(blocks) else float(np.std(np.diff(a)))
+    out = []
+    for cut, lo, hi in ACC_BANDS:
+        y, sig = a, sig_w
+        if cut is not None:
+            y = sosfiltfilt(butter(4, min(cut, 0.45 * fs), fs=fs, output="sos"), a)
+            sig = sig_w * math.sqrt(2.0 * min(cut, 0.45 * fs) / fs)
+        r = np.sqrt(np.maximum(uniform_filter1d(y * y, max(1, int(2 * fs)), mode="nearest"), 0.0))
+        on = r > 5.0 * sig
+        out.append((y, y / np.maximum(r, 1e-300), on, lo, math.inf if hi is None else hi))
+    return out
+
+
+def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acceleration: bool,
+               min_step_s: float = 1.0, settle_s: float | None = None,
+               dropped: list | None = None) -> list[Span]:
+    """Steps in a stepped-sine record: `ref` the drive displacement or the left wheel acceleration,
+    `responses` (n, c) the channels whose transients must have died out.  See the module docstring.
+    Plateaus seen but not kept are appended to `dropped` as Spans with info["why"]."""
+    ref = np.asarray(ref, dtype=float)
+    kept, lost = [], []
+    for y, yp, on, f_lo, f_hi in _reference_bands(ref, fs, ref_is_acceleration):
+        runs, floc, on = _candidates(yp, fs, on)
+        on_runs = _runs(on)
+        prev = 0
+        for a0, b0 in runs:
+            fc = float(np.nanmedian(floc[a0:b0])) if np.isfinite(floc[a0:b0]).any() else 0.0
+            if not (f_lo <= fc < f_hi and fc > 0 and b0 - a0 >= max(MIN_SEEN_S, 1.0 / fc) * fs):
+                continue  # a blip (under a cycle), not a plateau; or another band's
+            h = max(1, int(round(min(STEADY_SCALES_S[0], max(0.5 / fc, STEADY_SCALES_S[-1])) * fs)))
+            lo, hi = next(((c, d) for c, d in on_runs if c <= a0 < d), (0, len(y)))
+            lo = max(lo, prev)
+            a, b = max(lo, a0 - h), min(hi, b0 + h)  # the test looked ±h around each sample
+            span = _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s)
+            (lost if span.info.get("why") else kept).append(span)
+            prev = span.info.get("plateau", (0, prev))[1]
+    spans = sorted(kept, key=lambda s: s.start)
+    if dropped is not None:
+        dropped += sorted(lost, key=lambda s: s.start)
     return spans
+
+
+def _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s) -> Span:
+    """The step in the steady run [a, b) (docstring, 3–5), or a Span with info["why"] it is not one."""
+    why = {"run": (a, b), "coarse_hz": fc}
+    # lock-in envelope at fc over 2 cycles: narrow-band, so a noisy reference still shows its plateau
+    ph = np.exp(-2j * np.pi * fc * np.arange(a, b) / fs)
+    w2 = max(1, int(round(2 * fs / fc)))
+    e = 2 * np.abs(uniform_filter1d((y[a:b] * ph).real, w2, mode="nearest")
+                   + 1j * uniform_filter1d((y[a:b] * ph).imag, w2, mode="nearest"))
+    mid = e[len(e) // 3: max(len(e) // 3 + 1, 2 * len(e) // 3)]
+    med = float(np.median(mid))
+    tol_e = max(PLATEAU_TOL, 4.0 * float(np.median(np.abs(mid - med))) / med)
+    flat = binary_closing(np.abs(e - med) <= tol_e * med, np.ones(max(1, int(min(fs, (b - a) / 4))), bool))
+    runs = [r for r in _runs(flat) if r[1] - r[0] >= 2 * fs / fc]
+    if not runs:
+        return Span(a, b, frequency_hz=fc, info={**why, "why": "transient (no plateau of the drive "
+                                                                 "amplitude of 2 cycles)"})
+    pa, pb = max(runs, key=lambda r: r[1] - r[0])
+    f = refine_frequency(ref, fs, fc, a + pa, a + pb)
+    # an edge within 1.5 cycles of the run's end was set by the frequency test's ±h (or the envelope's
+    # window over a junction), not by a ramp: grow it to the dwell's own end
+    near = 1.5 * fs / fc
+    clean = tol_e <= 2 * PLATEAU_TOL  # a noisy reference cannot tell a ramp's last percent from a dwell
+    pa, pb, grow_a, grow_b = a + pa, a + pb, clean and pa <= near, clean and b - a - pb <= near
+    for _ in range(3):  # each longer plateau gives a better f, and f a longer plateau
+        ea, eb = _extend(y, fs, f, pa, pb, lo, hi, tol_e)
+        pa, pb = (ea if grow_a else pa), (eb if grow_b else pb)
+        f = refine_frequency(ref, fs, f, pa, pb)
+    if pb - pa < min_step_s * fs:
+        return Span(pa, pb, frequency_hz=f, info={**why, "plateau": (pa, pb), "why": (
+            f"too short ({(pb - pa) / fs:.3g} s at the drive amplitude; segment.min_step is "
+            f"{min_step_s:g} s)")})
+    if settle_s is not None:
+        s0 = pa + int(round(settle_s * fs))
+    else:
+        s1 = _settle_index(np.column_stack([ref, responses]), fs, f, pa, pb)
+        s0 = min(pa + 2 * (s1 - pa), pa + (pb - pa) // 2)
+    n_cyc = max(0, math.floor((pb - s0) * f / fs))
+    end = s0 + int(round(n_cyc * fs / f))
+    return Span(s0, end, frequency_hz=f, info={**why, "plateau": (pa, pb), "cycles": n_cyc})
