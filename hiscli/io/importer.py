@@ -57,13 +57,14 @@ class ImportResult:
     findings: list[Finding]
     records: list[SourceRecord]
     spans: list[list[Span]]
+    dropped: list[dict] = field(default_factory=list)  # plateaus or pushes seen and not kept, with why
 
     def table(self) -> pd.DataFrame:
         return pd.DataFrame([{k: v for k, v in m.items() if not isinstance(v, dict)} for m in self.members])
 
     def as_dict(self) -> dict:
         key = "events" if self.recording.kind == "free-decay" else "steps"
-        return {"kind": self.recording.kind, key: self.members,
+        return {"kind": self.recording.kind, key: self.members, "dropped": self.dropped,
                 "checks": [f.as_dict() for f in self.findings]}
 
 
@@ -149,11 +150,14 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
     members: list[dict] = []
     arrays: list = []
     all_spans: list[list[Span]] = []
+    dropped: list[dict] = []
     for i_src, rec in enumerate(records):
         filled = {k: _filled(v) for k, v in rec.data.items()}
-        spans = _segment(m, rec, filled, i_src)
+        lost: list[Span] = []
+        spans = _segment(m, rec, filled, i_src, lost)
         names_start = len(members)
-        spans = _screen(spans, rec, kind, findings, names_start)
+        spans = _screen(spans, rec, kind, findings, names_start, lost)
+        dropped += _dropped(lost, rec, findings)
         for span in spans:
             name = f"{len(members):03d}"
             for a, b, f in rec.problems:
@@ -176,10 +180,26 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
                          f"no {'push (free-decay event)' if kind == 'free-decay' else 'step'} found")
     findings += _offset_summary(members, rigs, kind)
     rec_out = _recording(m, arrays, members, rigs, records, fs, sources)
-    return ImportResult(rec_out, members, findings, records, all_spans)
+    return ImportResult(rec_out, members, findings, records, all_spans, dropped)
 
 
-def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int) -> list[Span]:
+def _dropped(lost: list[Span], rec: SourceRecord, findings: list[Finding]) -> list[dict]:
+    """Each plateau or push seen and not kept: a warning (stderr, checks) and an entry of `dropped`, with
+    its source time, frequency and why."""
+    out = []
+    for s in sorted(lost, key=lambda x: x.start):
+        a, b = s.info.get("plateau", (s.start, s.end))
+        t0, t1 = a / rec.fs + rec.t0, b / rec.fs + rec.t0
+        f = s.frequency_hz
+        what = f"plateau at {f:.6g} Hz" if f is not None else "push"
+        findings.append(Finding("dropped", rec.path, "", t0, t1 - t0,
+                                f"{what} at t = {t0:.3f}–{t1:.3f} s dropped: {s.info['why']}"))
+        out.append({"source": rec.path, "start_s": t0, "end_s": t1, "frequency_Hz": f,
+                    "why": s.info["why"]})
+    return out
+
+
+def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int, lost: list) -> list[Span]:
     fs, seg = rec.fs, m.segment
     if m.setup.kind == "free-decay":
         return find_events(np.column_stack([filled["sprung_left"], filled["sprung_right"]]), fs,
@@ -208,26 +228,26 @@ def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int) -> list[
     ref_name = "drive" if "drive" in filled else "wheel_left"
     resp = np.column_stack([filled[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
     return find_steps(filled[ref_name], fs, resp, ref_is_acceleration=ref_name == "wheel_left",
-                      min_step_s=seg.min_step, settle_s=seg.settle)
+                      min_step_s=seg.min_step, settle_s=seg.settle, dropped=lost)
 
 
-def _screen(spans: list[Span], rec: SourceRecord, kind: str, findings: list, n0: int) -> list[Span]:
-    """Drop members too short to analyse; warn about few cycles."""
+def _screen(spans: list[Span], rec: SourceRecord, kind: str, findings: list, n0: int,
+            lost: list) -> list[Span]:
+    """Drop members too short to analyse (into `lost`, with why); warn about few cycles."""
     out = []
     for s in spans:
         if kind == "free-decay":
             after = (s.end - s.info.get("onset", s.start)) / rec.fs
             if after < MIN_DECAY_S:
-                findings.append(Finding("decay", rec.path, "", s.start / rec.fs, after,
-                                        f"push at t = {s.start / rec.fs:.3f} s dropped: its decay lasts only "
-                                        f"{after:.3g} s before the next push or the end"))
+                s.info["why"] = f"too short (its decay lasts {after:.3g} s before the next push or the end)"
+                lost.append(s)
                 continue
         else:
             cyc = (s.end - s.start) / rec.fs * s.frequency_hz
             if cyc < MIN_STEP_CYCLES:
-                findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,
-                                        f"step at {s.frequency_hz:.6g} Hz (t = {s.start / rec.fs:.3f} s) "
-                                        f"dropped: {cyc:.3g} cycles of steady state"))
+                s.info["why"] = f"too short ({cyc:.3g} cycles of steady state, {MIN_STEP_CYCLES:g} needed)"
+                s.info.setdefault("plateau", (s.start, s.end))
+                lost.append(s)
                 continue
             if cyc < FEW_CYCLES:
                 findings.append(Finding("cycles", rec.path, "", s.start / rec.fs, (s.end - s.start) / rec.fs,

@@ -28,6 +28,7 @@ class ImportResult(Result):
     kind: str | None = None
     events: list[dict] | None = None  # free decays
     steps: list[dict] | None = None  # stepped sines
+    dropped: list[dict] = []  # seen and not kept: source, start_s, end_s, frequency_Hz, why
     checks: list[dict] = []
 
     @classmethod
@@ -37,6 +38,7 @@ class ImportResult(Result):
         kind = res.recording.kind
         members = {"events" if kind == "free-decay" else "steps": res.members}
         return cls(map=map_ref, sources=sources, recording=recording, kind=kind, **members,
+                   dropped=res.dropped,
                    checks=[f.as_dict() for f in res.findings], provenance=provenance)
 
     @property
