@@ -57,7 +57,7 @@ def few(cfg):
 
 
 @pytest.mark.parametrize("fmt", ["csv", "tdms"])
-@pytest.mark.parametrize("drive", [True])  # without the drive: the whole sweep, below (slow)
+@pytest.mark.parametrize("drive", [True, False])
 def test_every_back_to_back_dwell_is_found(run_his, tmp_path, few, fmt, drive):
     freqs, ch, steps, truth = few
     t, cut = _cut(ch, steps)
@@ -69,6 +69,29 @@ def test_every_back_to_back_dwell_is_found(run_his, tmp_path, few, fmt, drive):
     for st, a, b in zip(doc["steps"], bounds[:-1], bounds[1:], strict=True):
         assert a - 1e-9 <= st["start_s"] < st["end_s"] <= b + 1e-9  # inside its own dwell
         assert st["end_s"] - st["start_s"] >= 0.4 * (b - a)  # most of it kept
+
+
+@pytest.mark.parametrize("drive", [True, False])
+@pytest.mark.parametrize("short_s", [0.7, 1.5])
+def test_a_dwell_too_short_is_listed_as_dropped_with_time_frequency_and_why(run_his, tmp_path, few, drive,
+                                                                             short_s):
+    """5.25 Hz kept for 0.7 s (too short to measure a frequency in) or 1.5 s (a plateau, shorter than
+    segment.min_step set to 2 s): not in the recording, and listed with its source time and why."""
+    freqs, ch, steps, truth = few
+    keep = [s["steady_record_s"][1] - s["steady_record_s"][0] for s in steps]
+    keep[3] = short_s
+    t, cut = _cut(ch, steps, keep)
+    mp, src = _write(tmp_path, t, cut, truth, "csv", drive, "b2b")
+    sets = ("--set", "segment.min_step=2 s") if short_s > 1 else ()
+    code, _, err = run_his("import", mp, src, "--out", tmp_path / "rec.h5", *sets)
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    assert [s["frequency_Hz"] for s in doc["steps"]] == pytest.approx(freqs[:3] + freqs[4:], rel=1e-3)
+    (d,) = doc["dropped"]
+    t0 = float(np.sum(keep[:3]))
+    assert d["frequency_Hz"] == pytest.approx(5.25, rel=0.02) and "too short" in d["why"]
+    assert t0 - 0.5 <= d["start_s"] < d["end_s"] <= t0 + short_s + 0.5  # around the short dwell
+    assert f"plateau at {d['frequency_Hz']:.6g} Hz at t = {d['start_s']:.3f}" in err and "dropped" in err
 
 
 @pytest.mark.slow

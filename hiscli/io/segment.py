@@ -46,7 +46,8 @@ F_LO = 0.2  # Hz: below this a wheel acceleration is not turned into displacemen
 PLATEAU_TOL = 0.003  # relative envelope spread of a drive plateau (at least; 4 MADs of a noisy one)
 STEADY_SCALES_S = (1.0, 0.5, 0.25, 0.125)  # half-windows of the local frequency (longest first)
 ACC_BANDS = ((None, 6.4, None), (10.0, 1.6, 6.4), (2.5, 0.0, 1.6))  # (low-pass Hz, f from, f to)
-MIN_SEEN_S = 0.2  # steady runs shorter than this are blips, not plateaus
+MIN_SEEN_S = 0.2  # steady runs shorter than this (or a cycle) are blips, not plateaus
+UNSEEN_S = 0.5  # a flat stretch of running drive in no step is reported as dropped from this long
 
 
 @dataclass
@@ -224,18 +225,29 @@ def _steady(phi: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     return steady, floc
 
 
+def _lockin(y: np.ndarray, fs: float, f: float, a: int, b: int, cycles: float,
+            passes: int = 2) -> np.ndarray:
+    """y e^{−jωt} on [a, b) averaged by a box of `cycles` whole cycles, `passes` times (twice: a triangle of
+    twice that): the box nulls y's DC and 2ω terms, and a second pass squares away the residue that a
+    non-integer number of samples per box leaves."""
+    ph = np.exp(-2j * np.pi * f * np.arange(a, b) / fs)
+    w = max(1, int(round(cycles * fs / f)))
+    z = y[a:b] * ph
+    for _ in range(passes):
+        z = uniform_filter1d(z.real, w, mode="nearest") + 1j * uniform_filter1d(z.imag, w, mode="nearest")
+    return z
+
+
 def _extend(y: np.ndarray, fs: float, f: float, pa: int, pb: int, lo: int, hi: int, tol: float):
-    """The plateau [pa, pb) grown within [lo, hi) while the lock-in value q of y at f (mean of y e^{−jωt}
-    over one cycle) stays near its value q₀ on the plateau (| |q/q₀| − 1 | ≤ tol, |arg q/q₀| ≤ 1.5 tol):
+    """The plateau [pa, pb) grown within [lo, hi) while the lock-in value q of y at f (y e^{−jωt} over
+    two cycles, `_lockin`) stays near its value q₀ on the plateau (| |q/q₀| − 1 | ≤ 0.3 %,
+    |arg q/q₀| ≤ 1.5 tol):
     out to a neighbouring dwell at another frequency or phase (back to back, no transient), or into a
-    ramp until its amplitude is off by tol."""
-    ph = np.exp(-2j * np.pi * f * np.arange(lo, hi) / fs)
-    w = max(1, int(round(fs / f)))
-    q = uniform_filter1d((y[lo:hi] * ph).real, w, mode="nearest") + 1j * uniform_filter1d(
-        (y[lo:hi] * ph).imag, w, mode="nearest")
+    ramp while it is within 0.3 % of the plateau (noise only stops it sooner)."""
+    q = _lockin(y, fs, f, lo, hi, 1.0)
     q0 = q[pa - lo:pb - lo].mean()
     r = q / q0  # amplitude within tol (a ramp), phase within 1.5 tol (one cycle: √2 the noise of two)
-    ok = (np.abs(np.abs(r) - 1.0) <= tol) & (np.abs(np.angle(r)) <= 1.5 * tol)
+    ok = (np.abs(np.abs(r) - 1.0) <= PLATEAU_TOL) & (np.abs(np.angle(r)) <= 1.5 * tol)
     a, b = pa - lo, pb - lo
     while a > 0 and ok[a - 1]:
         a -= 1
@@ -273,7 +285,8 @@ def _reference_bands(ref: np.ndarray, fs: float, ref_is_acceleration: bool):
 
     i = np.arange(len(ref))
     a = np.nan_to_num(ref - np.polyval(np.polyfit(i, ref, 1), i))
-    a = sosfiltfilt(butter(2, F_LO / 2, "highpass", fs=fs, output="sos"), a)
+    pad = min(len(a) - 1, int(10 * fs))  # even (mirrored) ends: no step for the high-pass to settle from
+    a = sosfiltfilt(butter(2, F_LO / 2, "highpass", fs=fs, output="sos"), a, padtype="even", padlen=pad)
     nb = max(3, int(fs))
     blocks = np.diff(a[: len(a) // nb * nb].reshape(-1, nb), axis=1)
     sig_w = float(blocks.std(axis=1).min()) / math.sqrt(2.0) if len(blocks) else float(np.std(np.diff(a)))
@@ -297,8 +310,12 @@ def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acce
     Plateaus seen but not kept are appended to `dropped` as Spans with info["why"]."""
     ref = np.asarray(ref, dtype=float)
     kept, lost = [], []
+    covered = np.zeros(len(ref), bool)
+    seen_on = y_seen = None
     for y, yp, on, f_lo, f_hi in _reference_bands(ref, fs, ref_is_acceleration):
         runs, floc, on = _candidates(yp, fs, on)
+        if seen_on is None:
+            seen_on, y_seen = on, y  # the broadest band: where the drive is on at all
         on_runs = _runs(on)
         prev = 0
         for a0, b0 in runs:
@@ -311,21 +328,40 @@ def find_steps(ref: np.ndarray, fs: float, responses: np.ndarray, *, ref_is_acce
             a, b = max(lo, a0 - h), min(hi, b0 + h)  # the test looked ±h around each sample
             span = _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s)
             (lost if span.info.get("why") else kept).append(span)
+            covered[a:b] = True
+            covered[slice(*span.info.get("plateau", (a, a)))] = True
             prev = span.info.get("plateau", (0, prev))[1]
     spans = sorted(kept, key=lambda s: s.start)
     if dropped is not None:
-        dropped += sorted(lost, key=lambda s: s.start)
+        dropped += sorted(lost + _unseen(seen_on & ~covered, y_seen, fs), key=lambda s: s.start)
     return spans
+
+
+def _unseen(mask: np.ndarray, y: np.ndarray, fs: float) -> list[Span]:
+    """Plateaus in no step and no candidate: stretches of running drive (0.5 s at least) whose lock-in
+    envelope at their frequency (the peak of the Hann-windowed spectrum of y there) holds within 10 % for
+    3 cycles (ramps and junctions do not); dropped as dwells too short to measure a frequency in."""
+    out = []
+    for a, b in _runs(mask):
+        if b - a < UNSEEN_S * fs:
+            continue
+        n = 8 * (b - a)
+        spec = np.abs(np.fft.rfft((y[a:b] - y[a:b].mean()) * np.hanning(b - a), n))
+        fm = float(np.fft.rfftfreq(n, 1 / fs)[np.argmax(spec[1:]) + 1])
+        e = np.abs(_lockin(y, fs, fm, a, b, 1.0))
+        flat = [r for r in _runs(np.abs(e / np.median(e) - 1.0) <= 0.1) if r[1] - r[0] >= 3.0 * fs / fm]
+        if not flat:
+            continue  # a ramp or a junction, not a plateau
+        out.append(Span(a, b, frequency_hz=fm, info={"plateau": (a, b), "why": (
+            f"too short ({(b - a) / fs:.3g} s, too little to measure a steady frequency in)")}))
+    return out
 
 
 def _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s) -> Span:
     """The step in the steady run [a, b) (docstring, 3–5), or a Span with info["why"] it is not one."""
     why = {"run": (a, b), "coarse_hz": fc}
     # lock-in envelope at fc over 2 cycles: narrow-band, so a noisy reference still shows its plateau
-    ph = np.exp(-2j * np.pi * fc * np.arange(a, b) / fs)
-    w2 = max(1, int(round(2 * fs / fc)))
-    e = 2 * np.abs(uniform_filter1d((y[a:b] * ph).real, w2, mode="nearest")
-                   + 1j * uniform_filter1d((y[a:b] * ph).imag, w2, mode="nearest"))
+    e = 2 * np.abs(_lockin(y, fs, fc, a, b, 2.0, passes=1))
     mid = e[len(e) // 3: max(len(e) // 3 + 1, 2 * len(e) // 3)]
     med = float(np.median(mid))
     tol_e = max(PLATEAU_TOL, 4.0 * float(np.median(np.abs(mid - med))) / med)
@@ -336,14 +372,9 @@ def _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s) -> Span
                                                                  "amplitude of 2 cycles)"})
     pa, pb = max(runs, key=lambda r: r[1] - r[0])
     f = refine_frequency(ref, fs, fc, a + pa, a + pb)
-    # an edge within 1.5 cycles of the run's end was set by the frequency test's ±h (or the envelope's
-    # window over a junction), not by a ramp: grow it to the dwell's own end
-    near = 1.5 * fs / fc
-    clean = tol_e <= 2 * PLATEAU_TOL  # a noisy reference cannot tell a ramp's last percent from a dwell
-    pa, pb, grow_a, grow_b = a + pa, a + pb, clean and pa <= near, clean and b - a - pb <= near
+    pa, pb = a + pa, a + pb
     for _ in range(3):  # each longer plateau gives a better f, and f a longer plateau
-        ea, eb = _extend(y, fs, f, pa, pb, lo, hi, tol_e)
-        pa, pb = (ea if grow_a else pa), (eb if grow_b else pb)
+        pa, pb = _extend(y, fs, f, pa, pb, lo, hi, tol_e)
         f = refine_frequency(ref, fs, f, pa, pb)
     if pb - pa < min_step_s * fs:
         return Span(pa, pb, frequency_hz=f, info={**why, "plateau": (pa, pb), "why": (
