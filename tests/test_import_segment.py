@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from _import_helpers import FS, forced_map, steps, write_forced_csv
 
-from hiscli.io.segment import find_steps
+from hiscli.io.segment import RAMP_TOL, find_steps
 
 FREQS = [0.75, 1.5, 3.1, 7.3, 14.6]
 
@@ -35,9 +35,9 @@ def test_steps_found_with_their_frequencies_and_without_the_ramps(ref):
     offsets = np.cumsum([0.0] + [len(p[0]) / FS for p in pieces[:-1]])
     for s, f, (a, b), off in zip(found, FREQS, plateaus, offsets, strict=True):
         assert s.frequency_hz == pytest.approx(f, rel=1e-3)  # the spec's 0.1 %
-        # inside the plateau, or where the quintic ramp is within 0.3 % of it: 1 − r(τ) ≈ 10 (1 − τ)³
+        # inside the plateau, or where the quintic ramp is within 0.6 % (RAMP_TOL) of it: 1 − r ≈ 10 (1 − τ)³
         tr = 3.0 / f
-        edge = (0.003 / 10) ** (1 / 3) * tr + 1e-9
+        edge = (RAMP_TOL / 10) ** (1 / 3) * tr + 1e-9
         assert s.start / FS >= off + a - edge and s.end / FS <= off + b + edge
         cycles = (s.end - s.start) / FS * s.frequency_hz
         assert abs(cycles - round(cycles)) < 0.5 * s.frequency_hz / FS + 1e-9  # whole cycles

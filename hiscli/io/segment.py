@@ -44,6 +44,7 @@ from scipy.signal import hilbert
 
 F_LO = 0.2  # Hz: below this a wheel acceleration is not turned into displacement
 PLATEAU_TOL = 0.003  # relative envelope spread of a drive plateau (at least; 4 MADs of a noisy one)
+RAMP_TOL = 0.006  # a plateau grows into a ramp while the drive is within this of its amplitude
 STEADY_SCALES_S = (1.0, 0.5, 0.25, 0.125)  # half-windows of the local frequency (longest first)
 ACC_BANDS = ((None, 6.4, None), (10.0, 1.6, 6.4), (2.5, 0.0, 1.6))  # (low-pass Hz, f from, f to)
 MIN_SEEN_S = 0.2  # steady runs shorter than this (or a cycle) are blips, not plateaus
@@ -240,14 +241,17 @@ def _lockin(y: np.ndarray, fs: float, f: float, a: int, b: int, cycles: float,
 
 def _extend(y: np.ndarray, fs: float, f: float, pa: int, pb: int, lo: int, hi: int, tol: float):
     """The plateau [pa, pb) grown within [lo, hi) while the lock-in value q of y at f (y e^{−jωt} over
-    two cycles, `_lockin`) stays near its value q₀ on the plateau (| |q/q₀| − 1 | ≤ 0.3 %,
-    |arg q/q₀| ≤ 1.5 tol):
+    two cycles, `_lockin`) stays near its course on the plateau (| |q|/mean |q| − 1 | ≤ min(tol, 0.6 %), arg q
+    within 1.5 tol of the line fitted to it there, whose slope is the error of f):
     out to a neighbouring dwell at another frequency or phase (back to back, no transient), or into a
-    ramp while it is within 0.3 % of the plateau (noise only stops it sooner)."""
+    ramp while it is within 0.6 % of the plateau (noise only stops it sooner)."""
     q = _lockin(y, fs, f, lo, hi, 1.0)
-    q0 = q[pa - lo:pb - lo].mean()
-    r = q / q0  # amplitude within tol (a ramp), phase within 1.5 tol (one cycle: √2 the noise of two)
-    ok = (np.abs(np.abs(r) - 1.0) <= PLATEAU_TOL) & (np.abs(np.angle(r)) <= 1.5 * tol)
+    i = np.arange(len(q))
+    k = slice(pa - lo, pb - lo)
+    line = np.polyfit(i[k], np.unwrap(np.angle(q[k])), 1)  # the phase's slope: what f misses (noise)
+    r = q * np.exp(-1j * np.polyval(line, i))
+    r = r / np.abs(q[k]).mean()
+    ok = (np.abs(np.abs(r) - 1.0) <= min(tol, RAMP_TOL)) & (np.abs(np.angle(r)) <= 1.5 * tol)
     a, b = pa - lo, pb - lo
     while a > 0 and ok[a - 1]:
         a -= 1
