@@ -72,9 +72,10 @@ def steps(freqs, seed: int = 0, fs: float = FS, X: float = 2.6e-3, dwell: float 
         acc = -w**2 * X * R * np.sin(w * t)  # the ramps' own terms are small; a synthetic stand-in
         ch = {"drive": y + 1e-6 * rng.standard_normal(t.size),
               "wheel_left": acc + 0.02 * rng.standard_normal(t.size),
-              "wheel_right": 0.5 * w**2 * X * R * np.sin(w * t - 0.3) + 0.02 * rng.standard_normal(t.size),
-              "sprung_left": 0.8 * w**2 * X * R * np.sin(w * t - 1.0) + 0.02 * rng.standard_normal(t.size),
-              "sprung_right": 0.4 * w**2 * X * R * np.sin(w * t - 2.0) + 0.02 * rng.standard_normal(t.size)}
+              # responses with the signs physics gives at low frequency (hiscli.io.checks.polarity_stepped)
+              "wheel_right": -0.3 * w**2 * X * R * np.sin(w * t - 0.25) + 0.02 * rng.standard_normal(t.size),
+              "sprung_left": -0.9 * w**2 * X * R * np.sin(w * t - 0.1) + 0.02 * rng.standard_normal(t.size),
+              "sprung_right": -0.5 * w**2 * X * R * np.sin(w * t - 0.2) + 0.02 * rng.standard_normal(t.size)}
         out.append((t, ch))
         plateaus.append((tr, tr + dwell))
     return out, plateaus

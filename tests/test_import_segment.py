@@ -98,14 +98,18 @@ def test_a_step_list_in_the_map_overrides_the_search(run_his, tmp_path):
     assert "only 3 cycles" in err
 
 
-def test_an_inverted_wheel_left_is_a_polarity_warning(run_his, tmp_path):
+def test_an_inverted_wheel_left_is_a_polarity_error_or_with_warn_a_warning(run_his, tmp_path):
     pieces, _ = steps(FREQS[:2])
     t, ch = _joined(pieces)
     write_forced_csv(tmp_path / "rec.csv", t, ch)
-    m = forced_map(tmp_path / "map.yaml", channels={"wheel_left": {"from": "AI2 wheel L", "unit": "m/s^2",
-                                                                   "scale": -1}})
+    inverted = {"wheel_left": {"from": "AI2 wheel L", "unit": "m/s^2", "scale": -1}}
+    m = forced_map(tmp_path / "map.yaml", channels=inverted)
+    code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
+    assert code == 2 and not (tmp_path / "rec.h5").exists()
+    assert "wheel_left: polarity disagrees with drive" in err and "channels.wheel_left.scale: 1" in err
+    m = forced_map(tmp_path / "map.yaml", channels=inverted, checks={"polarity": "warn"})
     code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
     assert code == 0, err
-    assert "wheel_left: polarity disagrees with drive" in err
+    assert "warning" in err and "wheel_left: polarity disagrees with drive" in err
     doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
     assert [c["channel"] for c in doc["checks"] if c["check"] == "polarity"] == ["wheel_left"]

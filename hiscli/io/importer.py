@@ -27,6 +27,8 @@ from hiscli.io.checks import (
     overlap,
     polarity_free,
     polarity_stepped,
+    step_amplitudes,
+    wheel_sprung_correlation,
 )
 from hiscli.io.daq import SourceOptions, read_source
 from hiscli.io.daq.base import RATE_TOL
@@ -173,7 +175,7 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
         for _, _, f in rec.problems:
             if f.member is None:
                 findings.append(f)
-        findings += _polarity(kind, rec, members[names_start:])
+        findings += _polarity(m, rec, members[names_start:], arrays[names_start:], rigs)
         all_spans.append(spans)
     if not members:
         raise InputError(", ".join(map(str, sources)),
@@ -299,15 +301,32 @@ def _member(m: ImportMap, rec: SourceRecord, filled: dict, span: Span, rigs: lis
     return np.column_stack(cols), info
 
 
-def _polarity(kind: str, rec: SourceRecord, members: list[dict]) -> list[Finding]:
-    if kind == "stepped-sine":
-        ph = [mm["phase_wheel_left_drive_rad"] for mm in members if "phase_wheel_left_drive_rad" in mm]
-        return polarity_stepped(np.array(ph), rec.path) if ph else []
-    peaks: dict[str, list[float]] = {"sprung_left": [], "sprung_right": []}
-    for mm in members:
-        ch = "sprung_left" if mm["impulse_side"] == "left" else "sprung_right"
-        peaks[ch].append(mm["first_peak"])
-    return polarity_free(peaks, rec.path)
+def _polarity(m: ImportMap, rec: SourceRecord, members: list[dict], arrays: list, rigs: list[str]):
+    """The polarity checks (hiscli.io.checks) on one source's members: an error naming the channel and the
+    scale that fixes it, or with `checks: {polarity: warn}` in the map a warning."""
+    if not members:
+        return []
+    if m.setup.kind == "stepped-sine":
+        amps = [step_amplitudes(block, rec.fs, mm["frequency_Hz"]) for (block, _), mm in zip(arrays, members,
+                                                                                          strict=True)]
+        X = {c: np.array([a[0][i] for a in amps]) for i, c in enumerate(rigs)}
+        sig = {c: np.array([a[1][i] for a in amps]) for i, c in enumerate(rigs)}
+        found = polarity_stepped(X, sig, np.array([mm["frequency_Hz"] for mm in members]), rec.path)
+    else:
+        events = []
+        for (block, _), mm in zip(arrays, members, strict=True):
+            cols = {c: block[:, i] for i, c in enumerate(rigs)}
+            events.append({"side": mm["impulse_side"], "first_peak": mm["first_peak"],
+                           "corr": wheel_sprung_correlation(cols, rec.fs)})
+        found = polarity_free(events, rec.path)
+    for f in found:
+        fix = f"channels.{f.channel}.scale: {-m.channels[f.channel].scale:g}"
+        f.message += f"; if it is mounted upside down, set {fix} in the map"
+        if m.checks.polarity == "warn":
+            f.severity = "warning"
+        else:
+            raise InputError(f"{rec.path}: {f.channel}", f"{f.message} (or checks: {{polarity: warn}})")
+    return found
 
 
 def _offset_summary(members: list[dict], rigs: list[str], kind: str) -> list[Finding]:

@@ -189,11 +189,18 @@ class SegmentSection(_Strict):
         return None if v is None else _quantity(v, "time")
 
 
+class ChecksSection(_Strict):
+    """What a failed check does: `error` (exit 2) or `warn` (a warning; the data are used)."""
+
+    polarity: Literal["error", "warn"] = "error"
+
+
 class ImportMap(_Strict):
     source: SourceSection = SourceSection()
     channels: dict[str, ChannelMap]
     setup: SetupSection
     segment: SegmentSection = SegmentSection()
+    checks: ChecksSection = ChecksSection()
 
     @model_validator(mode="after")
     def _channels(self):
