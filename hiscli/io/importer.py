@@ -60,6 +60,7 @@ class ImportResult:
     records: list[SourceRecord]
     spans: list[list[Span]]
     dropped: list[dict] = field(default_factory=list)  # plateaus or pushes seen and not kept, with why
+    excluded: list[dict] = field(default_factory=list)  # members the map's `exclude:` left out, with reason
 
     def table(self) -> pd.DataFrame:
         return pd.DataFrame([{k: v for k, v in m.items() if not isinstance(v, dict)} for m in self.members])
@@ -67,6 +68,7 @@ class ImportResult:
     def as_dict(self) -> dict:
         key = "events" if self.recording.kind == "free-decay" else "steps"
         return {"kind": self.recording.kind, key: self.members, "dropped": self.dropped,
+                "excluded": self.excluded,
                 "checks": [f.as_dict() for f in self.findings]}
 
 
@@ -153,6 +155,8 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
     arrays: list = []
     all_spans: list[list[Span]] = []
     dropped: list[dict] = []
+    excluded: list[dict] = []
+    n_seen = 0  # members are named by their place among all found, excluded ones included
     for i_src, rec in enumerate(records):
         filled = {k: _filled(v) for k, v in rec.data.items()}
         lost: list[Span] = []
@@ -160,14 +164,28 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
         names_start = len(members)
         spans = _screen(spans, rec, kind, findings, names_start, lost)
         dropped += _dropped(lost, rec, findings)
+        ranges = _exclude_ranges(m, i_src, rec)
+        rec.problems = [p for p in rec.problems if not any(overlap(p[0], p[1], a, b) for a, b, _ in ranges)]
+        kept = []
+        what = "event" if kind == "free-decay" else "step"
         for span in spans:
-            name = f"{len(members):03d}"
+            name, n_seen = f"{n_seen:03d}", n_seen + 1
+            why = _exclusion(m, i_src, name, span, ranges)
+            if why is not None:
+                t0, t1 = span.start / fs + rec.t0, span.end / fs + rec.t0
+                excluded.append({"name": name, "source": rec.path, "start_s": t0, "end_s": t1, "reason": why})
+                findings.append(Finding("excluded", rec.path, "", span.start / fs, t1 - t0,
+                                        f"{what} {name} ({t0:.3f}–{t1:.3f} s) excluded by the map: {why}",
+                                        severity="info"))
+                rec.problems = [p for p in rec.problems if not overlap(p[0], p[1], span.start, span.end)]
+                continue
+            kept.append(span)
             for a, b, f in rec.problems:
                 if overlap(a, b, span.start, span.end):
                     f.member = name
-                    raise InputError(f"{rec.path}: {f.channel}", f"{f.message}, inside "
-                                     f"{'event' if kind == 'free-decay' else 'step'} {name} "
-                                     f"({span.start / fs:.3f}–{span.end / fs:.3f} s): unusable")
+                    raise InputError(f"{rec.path}: {f.channel}", f"{f.message}, inside {what} {name} "
+                                     f"({span.start / fs:.3f}–{span.end / fs:.3f} s): unusable; to leave it "
+                                     f"out, add to the map exclude: [{{{what}: \"{name}\", reason: ...}}]")
             block, info = _member(m, rec, filled, span, rigs)
             members.append({"name": name, "source": rec.path, "start_s": span.start / fs + rec.t0,
                             "end_s": span.end / fs + rec.t0, **info})
@@ -176,13 +194,34 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
             if f.member is None:
                 findings.append(f)
         findings += _polarity(m, rec, members[names_start:], arrays[names_start:], rigs)
-        all_spans.append(spans)
+        all_spans.append(kept)
     if not members:
         raise InputError(", ".join(map(str, sources)),
                          f"no {'push (free-decay event)' if kind == 'free-decay' else 'step'} found")
     findings += _offset_summary(members, rigs, kind)
     rec_out = _recording(m, arrays, members, rigs, records, fs, sources)
-    return ImportResult(rec_out, members, findings, records, all_spans, dropped)
+    return ImportResult(rec_out, members, findings, records, all_spans, dropped, excluded)
+
+
+def _exclude_ranges(m: ImportMap, i_src: int, rec: SourceRecord) -> list[tuple[int, int, str]]:
+    """The map's excluded time ranges in this source: (first sample, end sample, reason)."""
+    out = []
+    for e in m.exclude:
+        if e.start is not None and e.file in (None, i_src):
+            a, b = (e.start - rec.t0) * rec.fs, (e.end - rec.t0) * rec.fs
+            out.append((int(math.floor(a)), int(math.ceil(b)), e.reason))
+    return out
+
+
+def _exclusion(m: ImportMap, i_src: int, name: str, span: Span, ranges) -> str | None:
+    """Why the map leaves this member out (its name, or a time range it overlaps), or None."""
+    for e in m.exclude:
+        if e.name == name and e.file in (None, i_src):
+            return e.reason
+    for a, b, reason in ranges:
+        if overlap(a, b, span.start, span.end):
+            return reason
+    return None
 
 
 def _dropped(lost: list[Span], rec: SourceRecord, findings: list[Finding]) -> list[dict]:

@@ -145,6 +145,43 @@ class StepSpec(_Strict):
         return self
 
 
+class ExcludeSpec(_Strict):
+    """A stretch left out: a time range (source time, s) or an event/step by its name in .import.json."""
+
+    start: float | None = None
+    end: float | None = None
+    event: str | None = None
+    step: str | None = None
+    file: int | None = None  # which SOURCE (None: every one)
+    reason: str
+
+    @field_validator("start", "end", mode="before")
+    @classmethod
+    def _t(cls, v):
+        return None if v is None else _quantity(v, "time")
+
+    @field_validator("event", "step", mode="before")
+    @classmethod
+    def _name(cls, v):
+        return f"{v:03d}" if isinstance(v, int) and not isinstance(v, bool) else v
+
+    @model_validator(mode="after")
+    def _what(self):
+        by_time = self.start is not None or self.end is not None
+        by_name = self.event is not None or self.step is not None
+        if by_time == by_name or (self.event is not None and self.step is not None):
+            raise ValueError("give either start and end (a time range) or event (or step): a name")
+        if by_time and not (self.start is not None and self.end is not None and self.end > self.start):
+            raise ValueError("a time range needs start and end, end after start")
+        if not self.reason.strip():
+            raise ValueError("reason must say why it is left out")
+        return self
+
+    @property
+    def name(self) -> str | None:
+        return self.event if self.event is not None else self.step
+
+
 class SetupSection(_Strict):
     kind: Literal["free-decay", "stepped-sine"]
     arrangement: Arrangement
@@ -201,6 +238,7 @@ class ImportMap(_Strict):
     setup: SetupSection
     segment: SegmentSection = SegmentSection()
     checks: ChecksSection = ChecksSection()
+    exclude: list[ExcludeSpec] = []
 
     @model_validator(mode="after")
     def _channels(self):

@@ -29,6 +29,7 @@ class ImportResult(Result):
     events: list[dict] | None = None  # free decays
     steps: list[dict] | None = None  # stepped sines
     dropped: list[dict] = []  # seen and not kept: source, start_s, end_s, frequency_Hz, why
+    excluded: list[dict] = []  # left out by the map's `exclude:`: name, source, start_s, end_s, reason
     checks: list[dict] = []
 
     @classmethod
@@ -38,7 +39,7 @@ class ImportResult(Result):
         kind = res.recording.kind
         members = {"events" if kind == "free-decay" else "steps": res.members}
         return cls(map=map_ref, sources=sources, recording=recording, kind=kind, **members,
-                   dropped=res.dropped,
+                   dropped=res.dropped, excluded=res.excluded,
                    checks=[f.as_dict() for f in res.findings], provenance=provenance)
 
     @property

@@ -1,0 +1,71 @@
+"""`exclude:` in the import map (specs/daq-import.md): one push with a dropout rejects the file; leaving it
+out by its name or by a time range (source time) imports the others, and .import.json lists what was left
+out and why.  Synthetic pushes (tests/_import_helpers.py), written by pandas."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from _import_helpers import FS, free_map, pushes, write_csv
+
+
+@pytest.fixture
+def dropout(tmp_path):
+    t, chans, times = pushes(n_push=3)
+    x = chans["sprung_left"].copy()
+    i = int((times[1] + 0.3) * FS)
+    x[i:i + 8] = np.nan  # a dropout inside the second push
+    write_csv(tmp_path / "rec.csv", t, {**chans, "sprung_left": x})
+    return tmp_path / "rec.csv", times
+
+
+def _map(tmp_path, exclude=None):
+    m = free_map(tmp_path / "map.yaml")
+    if exclude is not None:
+        d = yaml.safe_load(m.read_text())
+        d["exclude"] = exclude
+        m.write_text(yaml.safe_dump(d))
+    return m
+
+
+def test_one_push_with_a_dropout_rejects_the_file_and_says_how_to_exclude_it(run_his, tmp_path, dropout):
+    src, _ = dropout
+    code, _, err = run_his("import", _map(tmp_path), src, "--out", tmp_path / "rec.h5")
+    assert code == 2 and not (tmp_path / "rec.h5").exists()
+    assert "sprung_left: 8 NaN sample(s)" in err and "inside event 001" in err
+    assert 'exclude: [{event: "001"' in err
+
+
+@pytest.mark.parametrize("how", ["event", "range"])
+def test_excluding_the_bad_push_imports_the_others(run_his, tmp_path, dropout, how):
+    src, times = dropout
+    spec = ({"event": "001", "reason": "cable knocked"} if how == "event" else
+            {"start": f"{times[1] - 0.2} s", "end": f"{times[1] + 2.0} s", "reason": "cable knocked"})
+    code, _, err = run_his("import", _map(tmp_path, [spec]), src, "--out", tmp_path / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    assert [e["name"] for e in doc["events"]] == ["000", "002"]  # names as found: 001 stays 001's
+    assert all(e["start_s"] < t < e["end_s"] for e, t in zip(doc["events"], times[::2], strict=True))
+    (x,) = doc["excluded"]
+    assert x["name"] == "001" and x["reason"] == "cable knocked" and x["start_s"] < times[1] < x["end_s"]
+    assert not [c for c in doc["checks"] if c["check"] == "nan"]  # what is excluded is not checked
+    assert "event 001" in err and "excluded by the map: cable knocked" in err
+    from hiscli.io.recording import read_recording
+
+    assert len(read_recording(tmp_path / "rec.h5").events) == 2
+
+
+@pytest.mark.parametrize("spec, words", [
+    ({"event": "001"}, "reason"),
+    ({"start": "3 s", "reason": "x"}, "start and end"),
+    ({"start": "3 s", "end": "2 s", "reason": "x"}, "end after start"),
+    ({"event": "001", "start": "1 s", "end": "2 s", "reason": "x"}, "either"),
+])
+def test_a_bad_exclude_entry_is_refused_naming_its_key(run_his, tmp_path, dropout, spec, words):
+    src, _ = dropout
+    code, _, err = run_his("import", _map(tmp_path, [spec]), src, "--out", tmp_path / "rec.h5")
+    assert code == 2 and "exclude" in err and words in err, err
+    assert len(err.strip().splitlines()) == 1
