@@ -6,6 +6,7 @@
 Each SOURCE is read, checked and segmented alone; their events or steps are joined in the order given.
 Offset and drift, per member and channel: free decay, the line through the quiet samples (pre-trigger and
 the last second); stepped sine, c0 + c1·t of the least-squares fit c0 + c1 t + a cos ωt + b sin ωt.
+Pressure channels are kept as they are (gauge Pa), their mean checked against setup.mean_pressure.
 """
 
 from __future__ import annotations
@@ -32,12 +33,13 @@ from hiscli.io.checks import (
 )
 from hiscli.io.daq import SourceOptions, read_source
 from hiscli.io.daq.base import RATE_TOL
-from hiscli.io.importmap import ImportMap, channel_factor
+from hiscli.io.importmap import P_ATM, ImportMap, channel_factor
 from hiscli.io.segment import Span, find_events, find_steps
-from hiscli.io.types import CHANNELS, MIN_DECAY_S, Event, Recording, Step
+from hiscli.io.types import CHANNELS, MIN_DECAY_S, Event, Recording, Step, known_dimension
 
 MIN_STEP_CYCLES = 2.0  # fewer: the step is dropped (the format needs 2)
 FEW_CYCLES = 10.0  # fewer: a warning
+PRESSURE_WARN, PRESSURE_ERROR = 0.10, 0.30  # a pressure mean this far off setup.mean_pressure (relative)
 
 
 @dataclass
@@ -113,7 +115,7 @@ def map_source(path: Path, m: ImportMap, map_where: str) -> SourceRecord:
     for rig, v in raw.items():
         fac, unit = channel_factor(rig, m.channels[rig])
         problems += data_problems(rig, v, fs, str(path))  # on the stored values (flat tops are exact there)
-        data[rig] = v * fac
+        data[rig] = v * fac - (P_ATM if m.channels[rig].absolute else 0.0)
         units[rig] = unit
     problems += gap_problems(gaps, t0, fs, str(path), "time")
     return SourceRecord(str(path), fs, t0, data, units, problems)
@@ -199,6 +201,7 @@ def run_import(m: ImportMap, sources: list[Path], map_where: str) -> ImportResul
         raise InputError(", ".join(map(str, sources)),
                          f"no {'push (free-decay event)' if kind == 'free-decay' else 'step'} found")
     findings += _offset_summary(members, rigs, kind)
+    findings += _pressure_means(m, members, rigs, ", ".join(map(str, sources)))
     rec_out = _recording(m, arrays, members, rigs, records, fs, sources)
     return ImportResult(rec_out, members, findings, records, all_spans, dropped, excluded)
 
@@ -311,6 +314,10 @@ def _member(m: ImportMap, rec: SourceRecord, filled: dict, span: Span, rigs: lis
         quiet[max(0, b - a - int(fs)):] = True
         for rig in rigs:
             x = filled[rig][a:b]
+            if _kept_as_is(rig):
+                cols.append(x)
+                trend[rig] = {"mean": float(x.mean())}
+                continue
             if quiet.sum() >= 2:
                 c0, c1 = _line(t[quiet], x[quiet])
             else:
@@ -324,6 +331,10 @@ def _member(m: ImportMap, rec: SourceRecord, filled: dict, span: Span, rigs: lis
         for rig in rigs:
             x = filled[rig][a:b]
             c0, c1, X[rig] = _sine_trend(x, fs, span.frequency_hz)
+            if _kept_as_is(rig):
+                cols.append(x)
+                trend[rig] = {"mean": float(x.mean())}
+                continue
             cols.append(x - (c0 + c1 * t))
             trend[rig] = {"offset": c0, "drift_per_s": c1}
         amp = abs(X["drive"]) if "drive" in X else m.setup.amplitude
@@ -368,9 +379,36 @@ def _polarity(m: ImportMap, rec: SourceRecord, members: list[dict], arrays: list
     return found
 
 
+def _kept_as_is(rig: str) -> bool:
+    """Pressures keep their mean (gauge Pa): the circuit's mean pressure is data, not an offset."""
+    return known_dimension(rig) == "pressure"
+
+
+def _pressure_means(m: ImportMap, members: list[dict], rigs: list[str], source: str) -> list[Finding]:
+    """Each pressure channel's mean over the members against setup.mean_pressure: a warning beyond
+    PRESSURE_WARN, an error beyond PRESSURE_ERROR (relative); not checked when the setup gives none."""
+    out, p0 = [], m.setup.mean_pressure
+    for rig in (r for r in rigs if _kept_as_is(r)):
+        mean = float(np.mean([mm["trend"][rig]["mean"] for mm in members]))
+        if p0 <= 0:
+            out.append(Finding("pressure", source, rig, 0.0, 0.0, f"mean {mean / 1e5:.4g} bar (gauge) kept; "
+                               "not checked: the setup gives no mean_pressure", severity="info"))
+            continue
+        dev = mean / p0 - 1.0
+        msg = (f"mean {mean / 1e5:.4g} bar (gauge) is {100 * dev:+.3g} % off setup.mean_pressure "
+               f"{p0 / 1e5:.4g} bar")
+        hint = " (an absolute sensor needs absolute: true on its channel; check its unit and scale)"
+        if abs(dev) > PRESSURE_ERROR:
+            raise InputError(f"{source}: {rig}", msg + f", beyond {100 * PRESSURE_ERROR:g} %" + hint)
+        sev = "warning" if abs(dev) > PRESSURE_WARN else "info"
+        out.append(Finding("pressure", source, rig, 0.0, 0.0, msg + (hint if sev == "warning" else ""),
+                           severity=sev))
+    return out
+
+
 def _offset_summary(members: list[dict], rigs: list[str], kind: str) -> list[Finding]:
     out = []
-    for rig in rigs:
+    for rig in (r for r in rigs if not _kept_as_is(r)):
         off = np.array([mm["trend"][rig]["offset"] for mm in members])
         dr = np.array([mm["trend"][rig]["drift_per_s"] for mm in members])
         out.append(Finding("offset", members[0]["source"], rig, 0.0, 0.0,

@@ -28,6 +28,7 @@ from hiscli.io.types import SI_UNIT, known_dimension
 from hiscli.units import DIMENSIONS, parse_quantity, ureg
 
 G0 = 9.80665  # standard gravity, m/s² (exact by definition)
+P_ATM = 101325.0  # standard atmosphere, Pa: an absolute pressure less this is the gauge pressure
 KINDS = ("free-decay", "stepped-sine")
 _G_UNIT = re.compile(r"(?<![A-Za-z_])g(?![A-Za-z_0-9])")  # a bare `g` token: standard gravity, not gram
 _G_PREFIXED = re.compile(r"(?<![A-Za-z_])([mµu]?)g(?![A-Za-z_0-9])")  # g, mg, µg on an acceleration
@@ -111,6 +112,7 @@ class ChannelMap(_Strict):
     unit: str = "SI"  # "SI": the values are in the rig channel's SI unit already
     scale: float = 1.0
     sensitivity: str | float | None = None  # voltage per physical unit, e.g. "10.2 mV/(m/s^2)"
+    absolute: bool = False  # a pressure channel that reads absolute pressure: stored as gauge (− P_ATM)
 
     @field_validator("scale")
     @classmethod
@@ -301,4 +303,6 @@ def load_map(path: str | Path, overrides=()) -> ImportMap:
             channel_factor(name, ch)
         except ValueError as exc:
             raise InputError(f"{path}: channels.{name}.unit", str(exc)) from None
+        if ch.absolute and known_dimension(name) != "pressure":
+            raise InputError(f"{path}: channels.{name}.absolute", "is for pressure channels (pressure_A, …)")
     return m
