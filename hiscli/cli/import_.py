@@ -26,7 +26,10 @@ def sidecars(out: Path) -> tuple[Path, Path]:
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Recording to write (.h5); <out>.import.json and <out>.segmentation.png go beside it.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
-def command(args, list_only, overrides, out, force):
+@click.option("--config", "config", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Rig config to check the map's setup against (mass config, pressure); else the map's "
+                   "`config:` key, if any.")
+def command(args, list_only, overrides, out, force, config):
     """Import acquisition files into a recording: find the events or steps, check the data.
 
     MAP is the import map (YAML: source channels -> rig channels with units, the setup);
@@ -56,17 +59,19 @@ def command(args, list_only, overrides, out, force):
     if any(p.exists() for p in (out, js, png)) and not force:
         raise InputError(str(out), "exists (use --force to replace it)")
     map_path, sources = Path(args[0]), [Path(a) for a in args[1:]]
-    _import(map_path, sources, overrides, out, js, png)
+    _import(map_path, sources, overrides, out, js, png, config)
 
 
-def _import(map_path, sources, overrides, out, js, png):
+def _import(map_path, sources, overrides, out, js, png, config=None):
     from hiscli.io.importer import run_import
-    from hiscli.io.importmap import load_map
+    from hiscli.io.importmap import check_setup, load_map
     from hiscli.io.recording import write_recording
     from hiscli.io.results import ImportResult, MapRef
     from hiscli.report.import_figure import plot_segmentation
 
     m = load_map(map_path, overrides)
+    if config is not None or m.config is not None:
+        check_setup(m, config if config is not None else Path(map_path).parent / m.config, str(map_path))
     for p in sources:
         if Path(p).resolve() in (out.resolve(), js.resolve(), png.resolve()):
             raise InputError(str(p), "is also the output")

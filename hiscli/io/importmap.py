@@ -241,6 +241,7 @@ class ImportMap(_Strict):
     segment: SegmentSection = SegmentSection()
     checks: ChecksSection = ChecksSection()
     exclude: list[ExcludeSpec] = []
+    config: str | None = None  # the rig config the setup is checked against (path, from the map's folder)
 
     @model_validator(mode="after")
     def _channels(self):
@@ -288,6 +289,18 @@ def _sensitivity(value, dim: str) -> float:
     if not (math.isfinite(s) and s > 0):
         raise ValueError(f"sensitivity {value!r} must be positive")
     return s
+
+
+def check_setup(m: ImportMap, config: str | Path, where: str) -> None:
+    """The map's setup against a rig config: the mass config must be one of the config's, and the mean
+    pressure above its accumulator precharge (the checks his simulate and the fits make)."""
+    from hiscli.config.load import load_config
+    from hiscli.config.setup import check_mass_config, check_precharge
+
+    cfg = load_config(config)
+    check_mass_config(cfg, m.setup.mass_config, f"{where}: setup.mass_config")
+    if m.setup.arrangement != "none" and m.setup.mean_pressure > 0:
+        check_precharge(cfg, m.setup.mean_pressure, f"{where}: setup.mean_pressure")
 
 
 def load_map(path: str | Path, overrides=()) -> ImportMap:
