@@ -98,6 +98,23 @@ def test_a_step_list_in_the_map_overrides_the_search(run_his, tmp_path):
     assert "only 3 cycles" in err
 
 
+def test_steps_given_on_pure_noise_are_refused(run_his, tmp_path):
+    """Noise has a spectral peak somewhere: picked as the frequency, its sine is only a few σ_X (the largest
+    of n/2 Rayleigh draws, √(2 ln n/2) ≈ 4), not ≥ 10 as a real step's."""
+    rng = np.random.default_rng(4)
+    t = np.arange(int(30 * FS)) / FS
+    ch = {c: 0.02 * rng.standard_normal(t.size) for c in
+          ("wheel_left", "wheel_right", "sprung_left", "sprung_right")}
+    ch["drive"] = 1e-6 * rng.standard_normal(t.size)
+    write_forced_csv(tmp_path / "noise.csv", t, ch)
+    for given in ([{"start": "4.5 s", "end": "8.5 s"}], [{"frequency": "1.5 Hz", "start": 5, "end": 20}]):
+        m = forced_map(tmp_path / "map.yaml", setup={"steps": given, "amplitude": "2.6 mm"})
+        code, _, err = run_his("import", m, tmp_path / "noise.csv", "--out", tmp_path / "rec.h5")
+        assert code == 2 and not (tmp_path / "rec.h5").exists()
+        (line,) = err.strip().splitlines()
+        assert "setup.steps.0" in line and "no steady sine" in line and "noise, not a step" in line
+
+
 def test_an_inverted_wheel_left_is_a_polarity_error_or_with_warn_a_warning(run_his, tmp_path):
     pieces, _ = steps(FREQS[:2])
     t, ch = _joined(pieces)

@@ -39,6 +39,7 @@ from hiscli.io.types import CHANNELS, MIN_DECAY_S, Event, Recording, Step, known
 
 MIN_STEP_CYCLES = 2.0  # fewer: the step is dropped (the format needs 2)
 FEW_CYCLES = 10.0  # fewer: a warning
+GIVEN_SNR = 10.0  # a step given in the map: its sine's amplitude at least this × its noise (σ_X)
 PRESSURE_WARN, PRESSURE_ERROR = 0.10, 0.30  # a pressure mean this far off setup.mean_pressure (relative)
 
 
@@ -249,30 +250,40 @@ def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int, lost: li
         return find_events(np.column_stack([filled["sprung_left"], filled["sprung_right"]]), fs,
                            pre_trigger_s=seg.pre_trigger, threshold=seg.threshold)
     if m.setup.steps is not None:
-        from hiscli.io.segment import refine_frequency
-
-        ref = filled.get("drive", filled["wheel_left"])
-        out = []
-        for j, st in enumerate(m.setup.steps):
-            if st.file != i_src:
-                continue
-            a, b = int(round((st.start - rec.t0) * fs)), int(round((st.end - rec.t0) * fs))
-            if not (0 <= a < b <= len(ref)):
-                raise InputError(f"setup.steps.{j}", f"{st.start:g}–{st.end:g} s is outside {rec.path}")
-            f = st.frequency
-            if f is None:
-                from hiscli.io.segment import as_displacement
-
-                y = ref if "drive" in filled else as_displacement(ref, fs)
-                spec = np.abs(np.fft.rfft((y[a:b] - y[a:b].mean()) * np.hanning(b - a), 8 * (b - a)))
-                f0 = float(np.fft.rfftfreq(8 * (b - a), 1 / fs)[np.argmax(spec[1:]) + 1])
-                f = refine_frequency(ref, fs, f0, a, b)
-            out.append(Span(a, b, frequency_hz=f, info={"given": True}))
-        return out
+        return _given_steps(m, rec, filled, i_src)
     ref_name = "drive" if "drive" in filled else "wheel_left"
     resp = np.column_stack([filled[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
     return find_steps(filled[ref_name], fs, resp, ref_is_acceleration=ref_name == "wheel_left",
                       min_step_s=seg.min_step, settle_s=seg.settle, dropped=lost)
+
+
+def _given_steps(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int) -> list[Span]:
+    """The map's step list for this source, each checked to hold a sine (not noise) at its frequency."""
+    from hiscli.io.segment import as_displacement, refine_frequency
+
+    fs = rec.fs
+    name = "drive" if "drive" in filled else "wheel_left"
+    ref = filled[name]
+    out = []
+    for j, st in enumerate(m.setup.steps):
+        if st.file != i_src:
+            continue
+        a, b = int(round((st.start - rec.t0) * fs)), int(round((st.end - rec.t0) * fs))
+        if not (0 <= a < b <= len(ref)):
+            raise InputError(f"setup.steps.{j}", f"{st.start:g}–{st.end:g} s is outside {rec.path}")
+        f = st.frequency
+        if f is None:
+            y = ref if name == "drive" else as_displacement(ref, fs)
+            spec = np.abs(np.fft.rfft((y[a:b] - y[a:b].mean()) * np.hanning(b - a), 8 * (b - a)))
+            f0 = float(np.fft.rfftfreq(8 * (b - a), 1 / fs)[np.argmax(spec[1:]) + 1])
+            f = refine_frequency(ref, fs, f0, a, b)
+        X, sig = step_amplitudes(ref[a:b, None], fs, f)
+        if not abs(X[0]) >= GIVEN_SNR * sig[0]:
+            raise InputError(f"setup.steps.{j}", f"{st.start:g}–{st.end:g} s holds no steady sine at {f:.4g} "
+                             f"Hz in {name} (its amplitude is {abs(X[0]) / sig[0]:.2g} × its noise, "
+                             f"{GIVEN_SNR:g} needed): noise, not a step")
+        out.append(Span(a, b, frequency_hz=f, info={"given": True}))
+    return out
 
 
 def _screen(spans: list[Span], rec: SourceRecord, kind: str, findings: list, n0: int,
