@@ -116,3 +116,4 @@ def test_back_to_back_sweep_gives_the_pre_cut_k_v(run_his, tmp_path, cfg, config
             assert code == 0, err
             kv = json.loads((tmp_path / f"fo_{tag}" / "summary.json").read_text())["theory2"]["k_v"]
             assert kv == pytest.approx(ref, rel=0.005), tag
+

@@ -68,6 +68,11 @@ class ImportResult:
     def table(self) -> pd.DataFrame:
         return pd.DataFrame([{k: v for k, v in m.items() if not isinstance(v, dict)} for m in self.members])
 
+    @property
+    def warnings(self) -> list[str]:
+        """The import's warnings, one line each (what the recording carries as `import_warnings`)."""
+        return [f.line() for f in self.findings if f.severity == "warning"]
+
     def as_dict(self) -> dict:
         key = "events" if self.recording.kind == "free-decay" else "steps"
         return {"kind": self.recording.kind, key: self.members, "dropped": self.dropped,
