@@ -86,7 +86,15 @@ def test_a_flipped_channel_in_a_stepped_sine_is_an_error(run_his, tmp_path, rig_
     assert code == 2, err
     # without the drive, an inverted wheel_left shows as sprung_left against it (the message says so)
     named = "sprung_left" if channel == "wheel_left" and not drive else channel
-    assert f"{named}: polarity disagrees" in err and f"channels.{named}.scale:" in err
+    assert f"{named}: polarity disagrees" in err and f"channels.{channel}.scale:" in err  # the fix named
+
+
+def test_a_flipped_sprung_right_in_a_stepped_sine_names_both_fixes(run_his, tmp_path, rig_steps):
+    mp, _, src = rig_steps
+    bad = _flipped(mp, "sprung_right", tmp_path / "bad.yaml")  # the rig's is upside down: scale 1 flips it
+    code, err, _ = _import(run_his, bad, src, tmp_path / "rec.h5")
+    assert code == 2 and "wheel_right: polarity disagrees with sprung_right" in err
+    assert "(or channels.sprung_right.scale: -1)" in err
 
 
 def test_with_polarity_warn_the_flip_is_a_warning_in_the_import_json(run_his, tmp_path, rig_free):

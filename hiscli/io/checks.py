@@ -30,6 +30,7 @@ class Finding:
     message: str
     severity: str = "warning"  # warning | error | info
     member: str | None = None  # the event or step it falls in
+    other: str | None = None  # polarity: the other channel that may be the one inverted
 
     def line(self) -> str:
         where = f"{self.source}: {self.channel}" if self.channel else self.source
@@ -84,8 +85,8 @@ def overlap(a: int, b: int, start: int, end: int) -> bool:
     return a < end and b > start
 
 
-def _flip(channel: str, source: str, message: str) -> Finding:
-    return Finding("polarity", source, channel, 0.0, 0.0, message, severity="error")
+def _flip(channel: str, source: str, message: str, other: str | None = None) -> Finding:
+    return Finding("polarity", source, channel, 0.0, 0.0, message, severity="error", other=other)
 
 
 def step_amplitudes(block: np.ndarray, fs: float, f: float) -> tuple[np.ndarray, np.ndarray]:
@@ -125,14 +126,15 @@ def polarity_stepped(X: dict[str, np.ndarray], sig: dict[str, np.ndarray], freqs
         out.append(_flip("sprung_left", source, f"polarity disagrees with wheel_left: in opposite phase at "
                          f"{', '.join(f'{f:.3g}' for f in freqs[k])} Hz, quasi-static steps where the body "
                          "corner follows the driven wheel" + ("" if "drive" in X else " (without a drive "
-                                                            "channel, wheel_left may be the one inverted)")))
+                                                            "channel, wheel_left may be the one inverted)"),
+                         None if "drive" in X else "wheel_left"))
     low = (freqs <= POLARITY_LOW * freqs.min()) & (np.abs(X["wheel_right"]) > 5 * sig["wheel_right"]) & (
         np.abs(X["sprung_right"]) > 5 * sig["sprung_right"])  # below the first resonance, so the wheel hop
     r = X["wheel_right"][low] / X["sprung_right"][low]
     if low.any() and (np.cos(np.angle(r)) < 0).sum() > low.sum() / 2:
         out.append(_flip("wheel_right", source, f"polarity disagrees with sprung_right: in opposite phase at "
                          f"{', '.join(f'{f:.3g}' for f in freqs[low])} Hz, where a wheel moves with the "
-                         "body corner above it (or sprung_right is the one inverted)"))
+                         "body corner above it (or sprung_right is the one inverted)", "sprung_right"))
     return out
 
 

@@ -387,6 +387,8 @@ def _polarity(m: ImportMap, rec: SourceRecord, members: list[dict], arrays: list
         found = polarity_free(events, rec.path)
     for f in found:
         fix = f"channels.{f.channel}.scale: {-m.channels[f.channel].scale:g}"
+        if f.other is not None:
+            fix += f" (or channels.{f.other}.scale: {-m.channels[f.other].scale:g})"
         f.message += f"; if it is mounted upside down, set {fix} in the map"
         if m.checks.polarity == "warn":
             f.severity = "warning"
