@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from _import_helpers import FS, forced_map, steps, write_forced_csv
 
-from hiscli.io.segment import find_steps
+from hiscli.io.segment import RAMP_TOL, find_steps
 
 FREQS = [0.75, 1.5, 3.1, 7.3, 14.6]
 
@@ -35,7 +35,10 @@ def test_steps_found_with_their_frequencies_and_without_the_ramps(ref):
     offsets = np.cumsum([0.0] + [len(p[0]) / FS for p in pieces[:-1]])
     for s, f, (a, b), off in zip(found, FREQS, plateaus, offsets, strict=True):
         assert s.frequency_hz == pytest.approx(f, rel=1e-3)  # the spec's 0.1 %
-        assert s.start / FS >= off + a - 1e-9 and s.end / FS <= off + b + 1e-9  # inside the plateau
+        # inside the plateau, or where the quintic ramp is within 0.6 % (RAMP_TOL) of it: 1 − r ≈ 10 (1 − τ)³
+        tr = 3.0 / f
+        edge = (RAMP_TOL / 10) ** (1 / 3) * tr + 1e-9
+        assert s.start / FS >= off + a - edge and s.end / FS <= off + b + edge
         cycles = (s.end - s.start) / FS * s.frequency_hz
         assert abs(cycles - round(cycles)) < 0.5 * s.frequency_hz / FS + 1e-9  # whole cycles
         assert cycles >= 0.5 * (b - a) * f  # most of the plateau kept
@@ -95,14 +98,35 @@ def test_a_step_list_in_the_map_overrides_the_search(run_his, tmp_path):
     assert "only 3 cycles" in err
 
 
-def test_an_inverted_wheel_left_is_a_polarity_warning(run_his, tmp_path):
+def test_steps_given_on_pure_noise_are_refused(run_his, tmp_path):
+    """Noise has a spectral peak somewhere: picked as the frequency, its sine is only a few σ_X (the largest
+    of n/2 Rayleigh draws, √(2 ln n/2) ≈ 4), not ≥ 10 as a real step's."""
+    rng = np.random.default_rng(4)
+    t = np.arange(int(30 * FS)) / FS
+    ch = {c: 0.02 * rng.standard_normal(t.size) for c in
+          ("wheel_left", "wheel_right", "sprung_left", "sprung_right")}
+    ch["drive"] = 1e-6 * rng.standard_normal(t.size)
+    write_forced_csv(tmp_path / "noise.csv", t, ch)
+    for given in ([{"start": "4.5 s", "end": "8.5 s"}], [{"frequency": "1.5 Hz", "start": 5, "end": 20}]):
+        m = forced_map(tmp_path / "map.yaml", setup={"steps": given, "amplitude": "2.6 mm"})
+        code, _, err = run_his("import", m, tmp_path / "noise.csv", "--out", tmp_path / "rec.h5")
+        assert code == 2 and not (tmp_path / "rec.h5").exists()
+        (line,) = err.strip().splitlines()
+        assert "setup.steps.0" in line and "no steady sine" in line and "noise, not a step" in line
+
+
+def test_an_inverted_wheel_left_is_a_polarity_error_or_with_warn_a_warning(run_his, tmp_path):
     pieces, _ = steps(FREQS[:2])
     t, ch = _joined(pieces)
     write_forced_csv(tmp_path / "rec.csv", t, ch)
-    m = forced_map(tmp_path / "map.yaml", channels={"wheel_left": {"from": "AI2 wheel L", "unit": "m/s^2",
-                                                                   "scale": -1}})
+    inverted = {"wheel_left": {"from": "AI2 wheel L", "unit": "m/s^2", "scale": -1}}
+    m = forced_map(tmp_path / "map.yaml", channels=inverted)
+    code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
+    assert code == 2 and not (tmp_path / "rec.h5").exists()
+    assert "wheel_left: polarity disagrees with drive" in err and "channels.wheel_left.scale: 1" in err
+    m = forced_map(tmp_path / "map.yaml", channels=inverted, checks={"polarity": "warn"})
     code, _, err = run_his("import", m, tmp_path / "rec.csv", "--out", tmp_path / "rec.h5")
     assert code == 0, err
-    assert "wheel_left: polarity disagrees with drive" in err
+    assert "warning" in err and "wheel_left: polarity disagrees with drive" in err
     doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
     assert [c["channel"] for c in doc["checks"] if c["check"] == "polarity"] == ["wheel_left"]

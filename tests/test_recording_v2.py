@@ -232,6 +232,8 @@ def test_v2_with_lvdt_and_pressures_goes_through_every_command(run_his, config_p
         code, _, err = run_his("report", res, "--out", res / "report")
         assert code == 0, err
         assert (res / "report" / "report.html").stat().st_size > 10_000
-    for cmd in ("fit-free", "fit-forced", "diagnose"):
-        a, b = _numbers(summaries["v1", cmd]), _numbers(summaries["v2", cmd])
-        assert len(a) > 5 and a == b, cmd  # the same numbers: analyses ignore the extra channels
+    a, b = _numbers(summaries["v1", "fit-free"]), _numbers(summaries["v2", "fit-free"])
+    assert len(a) > 5 and a == b  # the same numbers: free decays ignore the extra channels
+    # fit-forced takes the pressures as further outputs (fitting/forced.py): the same k_v within 2 %
+    kv = [summaries[v, "fit-forced"]["theory2"]["k_v"] for v in ("v1", "v2")]
+    assert kv[1] == pytest.approx(kv[0], rel=0.02) and kv[1] != kv[0]

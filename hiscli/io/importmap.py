@@ -28,6 +28,7 @@ from hiscli.io.types import SI_UNIT, known_dimension
 from hiscli.units import DIMENSIONS, article, normalize_unit, parse_quantity, ureg
 
 G0 = 9.80665  # standard gravity, m/s² (exact by definition)
+P_ATM = 101325.0  # standard atmosphere, Pa: an absolute pressure less this is the gauge pressure
 KINDS = ("free-decay", "stepped-sine")
 _G_UNIT = re.compile(r"(?<![A-Za-z_])g(?![A-Za-z_0-9])")  # a bare `g` token: standard gravity, not gram
 _G_PREFIXED = re.compile(r"(?<![A-Za-z_])([mµu]?)g(?![A-Za-z_0-9])")  # g, mg, µg on an acceleration
@@ -196,6 +197,7 @@ class ChannelMap(_Strict):
     unit: str | None = None  # None: the unit the file states, else SI; "SI": in the SI unit already
     scale: float = 1.0
     sensitivity: str | float | None = None  # voltage per physical unit, e.g. "10.2 mV/(m/s^2)"
+    absolute: bool = False  # a pressure channel that reads absolute pressure: stored as gauge (− P_ATM)
 
     @field_validator("scale")
     @classmethod
@@ -228,6 +230,43 @@ class StepSpec(_Strict):
         if self.frequency is not None and not self.frequency > 0:
             raise ValueError("frequency must be positive")
         return self
+
+
+class ExcludeSpec(_Strict):
+    """A stretch left out: a time range (source time, s) or an event/step by its name in .import.json."""
+
+    start: float | None = None
+    end: float | None = None
+    event: str | None = None
+    step: str | None = None
+    file: int | None = None  # which SOURCE (None: every one)
+    reason: str
+
+    @field_validator("start", "end", mode="before")
+    @classmethod
+    def _t(cls, v):
+        return None if v is None else _quantity(v, "time")
+
+    @field_validator("event", "step", mode="before")
+    @classmethod
+    def _name(cls, v):
+        return f"{v:03d}" if isinstance(v, int) and not isinstance(v, bool) else v
+
+    @model_validator(mode="after")
+    def _what(self):
+        by_time = self.start is not None or self.end is not None
+        by_name = self.event is not None or self.step is not None
+        if by_time == by_name or (self.event is not None and self.step is not None):
+            raise ValueError("give either start and end (a time range) or event (or step): a name")
+        if by_time and not (self.start is not None and self.end is not None and self.end > self.start):
+            raise ValueError("a time range needs start and end, end after start")
+        if not self.reason.strip():
+            raise ValueError("reason must say why it is left out")
+        return self
+
+    @property
+    def name(self) -> str | None:
+        return self.event if self.event is not None else self.step
 
 
 class SetupSection(_Strict):
@@ -274,11 +313,20 @@ class SegmentSection(_Strict):
         return None if v is None else _quantity(v, "time")
 
 
+class ChecksSection(_Strict):
+    """What a failed check does: `error` (exit 2) or `warn` (a warning; the data are used)."""
+
+    polarity: Literal["error", "warn"] = "error"
+
+
 class ImportMap(_Strict):
     source: SourceSection = SourceSection()
     channels: dict[str, ChannelMap]
     setup: SetupSection
     segment: SegmentSection = SegmentSection()
+    checks: ChecksSection = ChecksSection()
+    exclude: list[ExcludeSpec] = []
+    config: str | None = None  # the rig config the setup is checked against (path, from the map's folder)
 
     @model_validator(mode="after")
     def _channels(self):
@@ -365,6 +413,18 @@ def _sensitivity(value, dim: str) -> float:
     return s
 
 
+def check_setup(m: ImportMap, config: str | Path, where: str) -> None:
+    """The map's setup against a rig config: the mass config must be one of the config's, and the mean
+    pressure above its accumulator precharge (the checks his simulate and the fits make)."""
+    from hiscli.config.load import load_config
+    from hiscli.config.setup import check_mass_config, check_precharge
+
+    cfg = load_config(config)
+    check_mass_config(cfg, m.setup.mass_config, f"{where}: setup.mass_config")
+    if m.setup.arrangement != "none" and m.setup.mean_pressure > 0:
+        check_precharge(cfg, m.setup.mean_pressure, f"{where}: setup.mean_pressure")
+
+
 def load_map(path: str | Path, overrides=()) -> ImportMap:
     """Read, override and validate an import map.  Errors name the map file and the key path."""
     data = read_yaml(Path(path))
@@ -378,4 +438,6 @@ def load_map(path: str | Path, overrides=()) -> ImportMap:
             channel_factor(name, ch)
         except ValueError as exc:
             raise InputError(f"{path}: channels.{name}.unit", str(exc)) from None
+        if ch.absolute and known_dimension(name) != "pressure":
+            raise InputError(f"{path}: channels.{name}.absolute", "is for pressure channels (pressure_A, …)")
     return m
