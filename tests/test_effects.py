@@ -39,10 +39,10 @@ def _exercise(cfg, cand, values, k_v=None, setup=SETUPS[0]):
     return out
 
 
-def test_registry_holds_the_five_effects_of_the_spec(cfg):
-    assert list(effects())[:5] == list(BUILTINS)
+def test_registry_holds_the_effects_of_the_spec(cfg):
+    assert list(effects())[:len(BUILTINS)] == list(BUILTINS)
     names = [c.name for c in library(cfg)]
-    assert names[:5] == list(BUILTINS)
+    assert names[:len(BUILTINS)] == list(BUILTINS)
     for c in library(cfg):  # every null is inside its bounds and maps to "absent"
         for p in c.params:
             assert p.lower <= p.null <= p.upper and p.lower <= p.start <= p.upper, (c.name, p)

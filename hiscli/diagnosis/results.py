@@ -37,6 +37,7 @@ class CandidateSummary(Record):
     failed: bool | None = None
     reasons: list[str] = []
     step: int | None = None
+    shape: dict[str, Any] = {}  # the law-shape refit, if one was tried (freed parameters, kept or why not)
 
     @classmethod
     def from_score(cls, score, library: dict) -> CandidateSummary:
@@ -47,7 +48,8 @@ class CandidateSummary(Record):
                    delta_qaicc=score.delta_qaicc, c_hat=score.c_hat, chi2_train=score.chi2_train,
                    chi2_test=score.chi2_test, lm_score=score.lm, lrt=score.lrt, p_value=score.p_value,
                    at_bound=score.at_bound, stderr=score.stderr, accepted=score.accepted,
-                   failed=score.failed, reasons=score.reasons, step=score.step)
+                   failed=score.failed, reasons=score.reasons, step=score.step,
+                   shape=getattr(score, "shape", {}))
 
 
 class RemainderBlock(Record):

@@ -62,6 +62,15 @@ PAIRS = 4  # pairs refit jointly when one effect does not close the gap
 FIT_TOL = 1e-6  # a candidate's fit stops when χ² falls by < 1e-6 of itself (≈ 0.0004 on χ² ~ 400: 1 is 1 σ)
 
 
+def shape_freed(p, value: float) -> bool:
+    """A law-shape parameter is fitted once it is off its default (today's law); at it, it is held."""
+    return abs(value - p.null) > 1e-12 * p.scale
+
+
+def shape_params(c) -> list:
+    return [p for p in c.params if getattr(p, "shape", False)]
+
+
 def is_instrument(c) -> bool:
     return bool(getattr(c, "instrument", False))
 
@@ -112,6 +121,7 @@ class CandidateScore:
     c_hat: float = 1.0
     effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
     failed: bool = False
+    shape: dict = field(default_factory=dict)  # the law-shape refit, if one was tried (`shape_refit`)
 
     def as_dict(self) -> dict:
         return {
@@ -134,6 +144,7 @@ class CandidateScore:
             "failed": self.failed,
             "reasons": self.reasons,
             "step": self.step,
+            "shape": self.shape,
         }
 
 
@@ -318,11 +329,14 @@ class Selector:
 
     # --- fitting ---------------------------------------------------------------------------------
     def _params(self, state: ModelState, names: Sequence[str]) -> list[Param]:
+        """k_v and the candidates' parameters; a shape parameter only when freed (off its default)."""
         out = [Param("k_v_cyl", state.k_v, 1e7, 1e12, scale=1e9)]
         for n in names:
             c = self.library[n]
-            vals = state.effects.get(n, {p.name: p.start for p in c.params})
+            vals = state.effects.get(n, {p.name: p.null if p.shape else p.start for p in c.params})
             for p in c.params:
+                if p.shape and not shape_freed(p, vals[p.name]):
+                    continue
                 out.append(
                     Param(
                         f"{n}.{p.name}",
@@ -334,10 +348,16 @@ class Selector:
                 )
         return out
 
+    def n_fitted(self, state: ModelState, name: str) -> int:
+        """How many of candidate `name`'s parameters are fitted at `state` (held shapes are not)."""
+        return len(self._params(state, [name])) - 1
+
     def _state(self, values: dict[str, float], names: Sequence[str], base: ModelState) -> ModelState:
         eff = {k: dict(v) for k, v in base.effects.items()}
         for n in names:
-            eff[n] = {p.name: float(values[f"{n}.{p.name}"]) for p in self.library[n].params}
+            held = base.effects.get(n, {})
+            eff[n] = {p.name: float(values.get(f"{n}.{p.name}", held.get(p.name, p.null)))
+                      for p in self.library[n].params}
         return ModelState(k_v=float(values["k_v_cyl"]), effects=eff)
 
     def fit(self, base: ModelState, names: Sequence[str], max_nfev: int = 40) -> tuple[ModelState, FitReport]:
@@ -372,7 +392,7 @@ class Selector:
         r0, J0 = base if base is not None else self.base_jacobian(state)
         best, best_start, cols = 0.0, {p.name: p.start for p in c.params}, ()
         for fixed in self._grid(c):
-            free = [p for p in c.params if p.name not in fixed]
+            free = [p for p in c.params if p.name not in fixed and not p.shape]
             Je = np.column_stack([self._column(state, name, p, fixed, r0) for p in free])
             lm, coef = one_sided_lm(Je, free, r0, J0)
             if lm > best:
@@ -469,7 +489,55 @@ class Selector:
         if not (np.isfinite(ct) and np.isfinite(ce)):
             why = "failed in the refit: non-finite χ²"
             return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
-        k, k_all = sum(len(self.library[n].params) for n in names), len(rep.names)
+        sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step)
+        if sc.accepted and ce / max(self.n_test, 1) > GAP_RED_CHI2:
+            shaped = self.shape_refit(name, names, new, rep, ce, lm, chi_tr, chi_te, step)
+            if shaped is not None:
+                sc.shape = shaped[0].shape
+                if shaped[0].accepted and shaped[0].shape.get("kept"):
+                    return shaped
+        return sc, new
+
+    def shape_refit(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, lm: float,
+                    chi_tr: float, chi_te: float, step: int) -> tuple[CandidateScore, ModelState] | None:
+        """The fit with the held law-shape parameters of `names` freed (from their `start`), kept when the
+        extra parameters pass the three tests against the fit at today's laws (χ² with k_s more
+        parameters, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess); None: nothing to free or
+        the fit failed.  A freed parameter that returns to a physical limit reduces the law to it."""
+        held = [(n, p) for n in names for p in shape_params(self.library[n])
+                if not shape_freed(p, new.effects[n][p.name])]
+        if not held:
+            return None
+        start = ModelState(new.k_v, {k: dict(v) for k, v in new.effects.items()})
+        for n, p in held:
+            start.effects[n][p.name] = p.start
+        try:
+            new2, rep2 = self.fit(start, [])
+            ct2, ce2 = float(rep2.chi2), self.chi2(new2, self.test)
+            eps2 = self.epsilon(new2, self.test)
+        except Exception:  # noqa: BLE001 - a shape that cannot be fitted is not kept
+            return None
+        ct, k_all, k_s = float(rep.chi2), len(rep.names), len(held)
+        ch = c_hat(ct, self.n_train, k_all)
+        lrt = max(ct - ct2, 0.0)
+        dq = aicc(ct2 / ch, k_all + k_s, self.n_train) - aicc(ct / ch, k_all, self.n_train)
+        why = (self._why_not(boundary_p(lrt / ch, k_s), dq, ce2, ce, ch) if np.isfinite(ce2)
+               else ["non-finite held-out χ²"])
+        sc2 = self._judge(name, names, new2, rep2, ce2, eps2, lm, chi_tr, chi_te, step)
+        limits = {f"{n}.{p.name}": p.limit_at(new2.effects[n][p.name]) for n, p in held
+                  if p.limit_at(new2.effects[n][p.name])}
+        sc2.shape = {"freed": [f"{n}.{p.name}" for n, p in held], "kept": not why,
+                     "values": {f"{n}.{p.name}": new2.effects[n][p.name] for n, p in held},
+                     "chi2_test_default_shape": ce, "chi2_test_shaped": ce2, "why": "; ".join(why),
+                     "at_limit": limits}
+        return sc2, new2
+
+    def _judge(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, eps: float,
+               lm: float, chi_tr: float, chi_te: float, step: int) -> CandidateScore:
+        """The quasi-likelihood tests of the fit `new` (its `rep`) of `names` added to the model."""
+        key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
+        ct = float(rep.chi2)
+        k, k_all = sum(self.n_fitted(new, n) for n in names), len(rep.names)
         ch = c_hat(chi_tr, self.n_train, k_all - k)
         lrt = max(chi_tr - ct, 0.0)
         daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
@@ -477,7 +545,8 @@ class Selector:
         vals = (new.effects[name] if isinstance(name, str)
                 else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
         pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
-                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)]
+                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)
+                  and not q.limit_at(new.effects[n][q.name])]
         sc = CandidateScore(
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
@@ -490,7 +559,7 @@ class Selector:
         sc.reasons += [f"{n} fitted to its null value" if len(names) > 1 else "fitted to its null value"
                        for n in names if self.library[n].is_null(new.effects[n])]
         sc.accepted = not sc.reasons
-        return sc, new
+        return sc
 
     def _why_not(self, p: float, dq: float, ce: float, chi_te: float, ch: float) -> list[str]:
         """The three tests an effect must pass (forward and in the drop-one check)."""
@@ -518,14 +587,14 @@ class Selector:
         while len(named) > 1:
             self.progress(f"backward check of {len(named)} effects")
             chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
-            k_all = 1 + sum(len(self.library[n].params) for n in named)
+            k_all = 1 + sum(self.n_fitted(state, n) for n in named)
             ch = c_hat(chi_tr, self.n_train, k_all)
             res = self._map("drop_one", [(state, n) for n in named])
             worst, worst_gain = None, np.inf
             for n, (reduced, ct_w, ce_w, _err) in zip(named, res, strict=True):
                 if reduced is None:
                     continue
-                k = len(self.library[n].params)
+                k = self.n_fitted(state, n)
                 lrt = max(ct_w - chi_tr, 0.0)
                 dq = aicc(chi_tr / ch, k_all, self.n_train) - aicc(ct_w / ch, k_all - k, self.n_train)
                 why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch)

@@ -19,13 +19,16 @@ Hook points of the frequency-domain model (all optional; an element uses the one
   f = Y p, so the circuits see q − Y p (a leak, a bypass);
 - `valve_df(|q|) -> k_eq/k_v` (n,): a describing function of each cylinder damper valve at flow amplitude;
 - `strut_df(ω, |δ|) -> c_eq` (n, 2): an equivalent viscous damping across each strut at compression
-  amplitude |δ| (m) and ω (rad/s).
+  amplitude |δ| (m) and ω (rad/s);
+- `mechanics(mech) -> mech`: a static change of the half-car's `Mechanics` (damping in its springs);
+- `mount_mass`: kg at each node between a series mount and its rod (the mount hardware).
 
 The describing functions are iterated to a fixed point by the model (`HalfCar.response`).
 
-Hook points of the virtual rig (`RigLaw`): a series strut mount, the cylinder valves' law above their
-incremental slope, a dry-friction force per strut, the gas process (index, thermal law), an effective bulk
-modulus of lines and chambers, and laminar bypasses between chambers.
+Hook points of the virtual rig (`RigLaw`): a series strut mount (and its hardware mass), the cylinder valves'
+law above their incremental slope, a dry-friction force per strut (and its law), viscous damping across the
+struts and in the springs, the gas process (index, thermal law), an effective bulk modulus of lines and
+chambers, and laminar bypasses between chambers.
 
 Nothing here imports `hiscli.model` or `hiscli.rig`: both import the effects, each for its own half.
 """
@@ -54,6 +57,19 @@ class CandidateParam:
     start: float  # where a fit starts (a modest strength, so the gradient is informative)
     unit: str = ""
     alt_only: bool = False  # exists only when the effect is present (unidentified at the null)
+    # a law-shape parameter (specs/effects.md, "Shapes of laws"): held at `null` (its default, today's
+    # law) while screening and fitting, and freed only when that improves the held-out fit
+    shape: bool = False
+    # values at which the parameter is a physical limit of the law, and what the law is there (e.g.
+    # ((0.0, "a sharp knee"),)): a fit there reduces the effect to that simpler law, it is no failure
+    limits: tuple[tuple[float, str], ...] = ()
+
+    def limit_at(self, value: float, rtol: float = 1e-6) -> str:
+        """The physical limit `value` sits at ("" : none)."""
+        for v, words in self.limits:
+            if abs(value - v) <= rtol * self.scale:
+                return words
+        return ""
 
 
 class Fitted:
@@ -103,6 +119,8 @@ class FDElement:
     chamber_admittance: Callable[[np.ndarray, Any], np.ndarray] | None = None
     valve_df: Callable[[np.ndarray], np.ndarray] | None = None
     strut_df: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    mechanics: Callable[[Any], Any] | None = None
+    mount_mass: float | None = None
 
 
 # --- the virtual rig's view ---------------------------------------------------------------------------
@@ -112,10 +130,14 @@ class FDElement:
 class RigLaw:
     """An effect's time-domain law on the virtual rig's hook points (defaults: not used).
 
-    - `mount`: (k N/m, c N s/m, η) of a mount in series between each rod and the body;
+    - `mount`: (k N/m, c N s/m, η) of a mount in series between each rod and the body; `mount_mass` kg
+      of hardware at each node between the mount and its rod;
     - `valve_slope`, `valve_excess`: the cylinder valves' incremental loss coefficient above their knee as
       a fraction r of k_v, and a factory k_excess (4,) -> law q (…, 4) -> Δp beyond r k_v q;
     - `strut_friction`: dry-friction force per strut, N (the rig's smoothed law F tanh(δ̇/v_ε));
+      `strut_friction_law`: a factory F (N) -> law δ̇ (…, 2) -> force (…, 2) in its place (None: the rig's);
+    - `strut_damping`: viscous N s/m across each strut (on δ̇); `suspension_damping`, `tyre_damping`:
+      viscous N s/m per side added to the config's springs' (on the suspension and tyre deflections);
     - `gas_index`, `gas_thermal_time_constant`, `gas_thermal_law`: the accumulator gas process; the law is a
       factory (p_m, V_m, n) -> fn([w, ϑ, ṅ]) -> [Δp_gas, ϑ̇ source] (see `hiscli.rig.equations`);
     - `bulk_modulus`: effective bulk modulus of lines and chambers, Pa;
@@ -127,6 +149,11 @@ class RigLaw:
     valve_slope: float = 1.0
     valve_excess: Callable[[np.ndarray], Callable[[np.ndarray], np.ndarray]] | None = None
     strut_friction: float = 0.0
+    strut_friction_law: Callable[[float], Callable[[np.ndarray], np.ndarray]] | None = None
+    strut_damping: float = 0.0
+    suspension_damping: float = 0.0
+    tyre_damping: float = 0.0
+    mount_mass: float = 0.0
     gas_index: float | None = None
     gas_thermal_time_constant: float | None = None
     gas_thermal_law: Callable[[float, float, float], Callable[[np.ndarray], np.ndarray]] | None = None

@@ -22,7 +22,7 @@ from hiscli.effects.base import Effect
 
 GROUP = "hiscli.effects"
 BUILTINS = ("top_mount_compliance", "valve_nonlinearity", "coulomb_friction", "gas_polytropic",
-            "fluid_compliance")
+            "fluid_compliance", "structural_damping")
 
 
 def _builtin(name: str) -> Effect:

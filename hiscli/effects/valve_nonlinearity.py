@@ -2,16 +2,31 @@ r"""`valve_nonlinearity`: the cylinder damper valves open past a knee (bleed →
 
 Config: `effects: {valve_nonlinearity: {knee_flow: 9e-5 m^3/s, slope_ratio: 0.5}}`; the incremental loss
 coefficient falls from k_v to r·k_v (r = slope_ratio ∈ (0, 1]) above the knee flow q_k.  Null: r = 1.
+Shape (specs/effects.md, "Shapes of laws"), defaults today's law:
+- `sharpness` w ≥ 0: the knee's width as a fraction of q_k (0: a sharp knee; the paper's Figure 11 is
+  smooth): the excess law is q_k s_w(q/q_k) with the hyperbolic clip s_w below;
+- `asymmetry` a ∈ [−1, 1]: a one-way valve's knee differs with the flow's direction: outflow from the
+  chamber (q > 0) has its knee at q_k/(1 + min(a, 0)), inflow at q_k/(1 − max(a, 0)); a = 1 is a valve
+  that blows off only on outflow (linear k_v on inflow), a = −1 only on inflow.
 
-Frequency domain (first-harmonic describing function).  Under q = Q̂ sin φ,
+Frequency domain (first-harmonic describing function).  Under q = Q̂ sin φ, the law
+Δp_v = k_v [r q + (1 − r) q_± s_w(q/q_±)] has the first harmonic (in phase; a static law has none in
+quadrature)
 
-    k_eq/k_v = r + (1 − r)·N_sat(q_k/Q̂),   N_sat(a) = (2/π)(asin a + a√(1 − a²)) for a < 1, 1 for a ≥ 1.
+    k_eq/k_v = r + (1 − r)·½ [N(q_+/Q̂) + N(q_−/Q̂)],
 
-Virtual rig: Δp_v(q) = k_v [r q + (1 − r) q_k sat_ε(q/q_k)] with the hyperbolic smooth clip
+each half-period seeing its own branch (b₁ = (1/π)∫₀^{2π} f sin φ dφ splits into the two halves, each half
+of a symmetric law's).  N = N_sat(a) = (2/π)(asin a + a√(1 − a²)) for a < 1, 1 for a ≥ 1, for the sharp
+knee; for w > 0 the numerical quadrature (4/π)∫₀^{π/2} s_w(sin φ/a) a sin φ dφ.  An asymmetric law also
+has a mean (DC) pressure; the first-harmonic model leaves it out.
+
+Virtual rig: Δp_v(q) = k_v [r q + (1 − r) q_± sat_ε(q/q_±)] with the hyperbolic smooth clip
 sat_ε(x) = [√((x+1)² + ε²) − √((x−1)² + ε²)]/(2/√(1+ε²)), odd, sat_ε'(0) = 1 exactly (incremental k_v
-below the knee, r k_v above), ε = the rig's `valve_knee_smoothing`.
+below the knee, r k_v above), ε = √(ε_rig² + w²), ε_rig the rig's `valve_knee_smoothing`.
 
-Candidate: the knee exists only when r < 1 (alt-only); the screen holds it on a grid.
+Candidate: the knee exists only when r < 1 (alt-only); the screen holds it on a grid.  The shape
+parameters are held at their defaults unless freeing them improves the held-out fit (`shape`); w = 0 is
+the sharp knee, a = ±1 a valve that blows off one way only (physical limits).
 """
 
 from __future__ import annotations
@@ -22,7 +37,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import model_validator
 
-from hiscli.config.quantities import Pos, Strict, _q, _within
+from hiscli.config.quantities import NonNeg, Pos, Strict, _q, _within
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
 
 NAME = "valve_nonlinearity"
@@ -32,9 +47,17 @@ KNEE_MIN = 1e-5
 KNEE_GRID = (3e-5, 1e-4, 3e-4)  # m³/s: knees the screen holds fixed (the knee is alt-only)
 
 
+SHARPNESS_MAX = 3.0  # knee widths of up to 3 q_k
+N_PHI = 256  # quadrature points over a quarter period (smooth knee)
+_PHI = (np.arange(N_PHI) + 0.5) * (0.5 * np.pi / N_PHI)  # midpoints on (0, π/2)
+_SIN = np.sin(_PHI)
+
+
 class Params(Strict):
     knee_flow: Annotated[float, _q("flow"), Pos, _within(1e-9, 1.0, "m^3/s")]
     slope_ratio: Annotated[float, _q("dimensionless"), Pos]
+    sharpness: Annotated[float, _q("dimensionless"), NonNeg, _within(0.0, SHARPNESS_MAX, "")] = 0.0
+    asymmetry: Annotated[float, _q("dimensionless"), _within(-1.0, 1.0, "")] = 0.0
 
     @model_validator(mode="after")
     def _check(self):
@@ -54,16 +77,40 @@ def saturation_df(a: np.ndarray) -> np.ndarray:
     return np.where(a >= 1.0, 1.0, n)
 
 
-def valve_df(flow_amplitude: np.ndarray, knee_flow: float, slope_ratio: float) -> np.ndarray:
+def smooth_saturation_df(a: np.ndarray, width: float) -> np.ndarray:
+    """N(a) of the unit-slope smooth clip a·s_w(x/a) at amplitude 1: (4/π)∫₀^{π/2} a s_w(sin φ/a) sin φ dφ
+    (midpoint rule over `N_PHI` points); width 0 is `saturation_df`."""
+    a = np.asarray(a, dtype=float)
+    if width <= 0:
+        return saturation_df(a)
+    ac = np.maximum(a, 1e-300)[..., None]
+    f = ac * smooth_clip(_SIN / ac, width)
+    return (4.0 / np.pi) * (f @ _SIN) * (0.5 * np.pi / N_PHI)
+
+
+def knees(knee_flow: float, asymmetry: float) -> tuple[float, float]:
+    """(outflow, inflow) knee flows of a valve with knee q_k and asymmetry a (inf: no knee that way)."""
+    out = knee_flow / (1.0 + min(asymmetry, 0.0)) if asymmetry > -1.0 else np.inf
+    inflow = knee_flow / (1.0 - max(asymmetry, 0.0)) if asymmetry < 1.0 else np.inf
+    return out, inflow
+
+
+def valve_df(flow_amplitude: np.ndarray, knee_flow: float, slope_ratio: float, sharpness: float = 0.0,
+             asymmetry: float = 0.0) -> np.ndarray:
     """k_eq/k_v of a valve whose incremental loss coefficient drops to slope_ratio·k_v past the knee."""
     q = np.maximum(np.asarray(flow_amplitude, dtype=float), 1e-300)
-    return slope_ratio + (1.0 - slope_ratio) * saturation_df(knee_flow / q)
+    if asymmetry == 0.0:
+        return slope_ratio + (1.0 - slope_ratio) * smooth_saturation_df(knee_flow / q, sharpness)
+    n = sum(0.5 * (smooth_saturation_df(k / q, sharpness) if np.isfinite(k) else 1.0)
+            for k in knees(knee_flow, asymmetry))
+    return slope_ratio + (1.0 - slope_ratio) * n
 
 
 def fd_element(p: Params, cfg) -> FDElement | None:
     if p.slope_ratio >= 1:
         return None
-    return FDElement(valve_df=partial(valve_df, knee_flow=p.knee_flow, slope_ratio=p.slope_ratio))
+    return FDElement(valve_df=partial(valve_df, knee_flow=p.knee_flow, slope_ratio=p.slope_ratio,
+                                      sharpness=p.sharpness, asymmetry=p.asymmetry))
 
 
 # --- virtual rig ------------------------------------------------------------------------------------
@@ -82,11 +129,27 @@ def _valve_excess(k_excess: np.ndarray, knee: float, eps: float):
     return fn
 
 
+def _one_way_excess(k_excess: np.ndarray, knee_out: float, knee_in: float, eps: float):
+    def fn(q):  # each direction its own knee; no knee (inf) that way: the linear k_v (1 − r) q
+        k = np.where(q >= 0.0, knee_out, knee_in)
+        finite = np.isfinite(k)
+        kk = np.where(finite, k, 1.0)
+        return k_excess * np.where(finite, kk * smooth_clip(q / kk, eps), q)
+
+    return fn
+
+
 def rig_law(p: Params, cfg, options) -> RigLaw | None:
     if p.slope_ratio >= 1:
         return None
-    return RigLaw(valve_slope=p.slope_ratio,
-                  valve_excess=partial(_valve_excess, knee=p.knee_flow, eps=options.valve_knee_smoothing))
+    eps = options.valve_knee_smoothing if p.sharpness <= 0 else float(np.hypot(options.valve_knee_smoothing,
+                                                                              p.sharpness))
+    if p.asymmetry == 0.0:
+        excess = partial(_valve_excess, knee=p.knee_flow, eps=eps)
+    else:
+        k_out, k_in = knees(p.knee_flow, p.asymmetry)
+        excess = partial(_one_way_excess, knee_out=k_out, knee_in=k_in, eps=eps)
+    return RigLaw(valve_slope=p.slope_ratio, valve_excess=excess)
 
 
 # --- candidate --------------------------------------------------------------------------------------
@@ -97,7 +160,13 @@ def _to_effect(v: dict) -> dict | None:
     if r >= 1.0:
         return None
     knee = float(np.clip(v["knee_flow"], 1e-9, 1.0))
-    return {"knee_flow": knee, "slope_ratio": max(r, 1e-6)}
+    out = {"knee_flow": knee, "slope_ratio": max(r, 1e-6)}
+    w, a = float(v.get("sharpness", 0.0)), float(v.get("asymmetry", 0.0))
+    if w > 0:
+        out["sharpness"] = min(w, SHARPNESS_MAX)
+    if a != 0:
+        out["asymmetry"] = float(np.clip(a, -1.0, 1.0))
+    return out
 
 
 def candidate(cfg) -> Candidate:
@@ -106,6 +175,10 @@ def candidate(cfg) -> Candidate:
         (
             CandidateParam("knee_flow", 1e-4, KNEE_MIN, 1e-3, 1e-4, 1e-4, "m^3/s", alt_only=True),
             CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, ""),
+            CandidateParam("sharpness", 0.0, 0.0, SHARPNESS_MAX, 0.3, 0.5, "", alt_only=True, shape=True,
+                           limits=((0.0, "a sharp knee"),)),
+            CandidateParam("asymmetry", 0.0, -1.0, 1.0, 0.3, 0.3, "", alt_only=True, shape=True,
+                           limits=((1.0, "blow-off on outflow only"), (-1.0, "blow-off on inflow only"))),
         ),
         _to_effect,
         "cylinder damper valves (bleed → blow-off past a knee flow)",

@@ -59,4 +59,8 @@ def halfcar_from_config(cfg: RigConfig, mass_config: int, arrangement: str | Non
     elements = fd_elements(cfg)
     hyd = hydraulics_from_setup(si.hydraulics, elements) if si.hydraulic else None
     label = {"mass_config": mass_config, "arrangement": si.arrangement, "mean_pressure_Pa": si.mean_pressure}
-    return HalfCar(mech=mechanics_from_setup(si), hyd=hyd, elements=elements, label=label)
+    mech = mechanics_from_setup(si)
+    for el in elements:
+        if el.mechanics is not None:
+            mech = el.mechanics(mech)
+    return HalfCar(mech=mech, hyd=hyd, elements=elements, label=label)

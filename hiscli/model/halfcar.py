@@ -7,8 +7,9 @@ flows are q = A S ċ with S mapping compressions to chambers 1–4 (annulus −,
 dynamic stiffness on c is K_c(s) = s Sᵀ A Z(s) A S, so D2 = S E and C'(s) = Eᵀ Sᵀ A Z A S E.
 
 Effects (hiscli.effects) enter through the elements' hook points (hiscli.effects.base.FDElement):
-- a series strut mount puts a massless node between each rod and the body; the node is condensed out
-  at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy;
+- a series strut mount puts a node between each rod and the body (massless, or the mount hardware's mass
+  m: Λ_zz gains s² m); the node is condensed out at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy;
+- a mechanics hook changes M, C, K (damping in the springs);
 - a chamber admittance Y(s) (flows f = Y p leaving the chambers besides the circuits, p = Z (q − f))
   replaces the chamber impedance by Z' = (I + Z Y)⁻¹ Z;
 - describing functions of the cylinder valves (k_v multipliers) and of the struts (equivalent viscous
@@ -81,6 +82,11 @@ class HalfCar:
         if not ks:
             return None
         return ks[0] if len(ks) == 1 else 1.0 / sum(1.0 / k for k in ks)
+
+    @property
+    def mount_mass(self) -> float:
+        """kg at each node between a mount and its rod (the mount hardware; 0: massless)."""
+        return float(sum(e.mount_mass for e in self.elements if e.mount_mass is not None))
 
     def chamber_admittance(self, s: np.ndarray) -> np.ndarray | None:
         """Y(s) (n, 4, 4) of the effects' flows between/out of chambers (None: none)."""
@@ -162,6 +168,8 @@ class HalfCar:
         eye = np.eye(2)
         L_yz = -congruence(Kc, W, eye) - congruence(km, Bdy, eye)
         L_zz = Kc + km
+        if self.mount_mass:  # the mount hardware between rubber and rod: s² m at each node
+            L_zz = L_zz + (self.mount_mass * s[:, None, None] ** 2) * eye
         z_of_y = -np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))  # z = z_of_y · y
         red = L_yy + L_yz @ z_of_y
         return B + red, W[None] - z_of_y

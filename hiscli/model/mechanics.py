@@ -17,7 +17,7 @@ balance reads (D1 A p)ᵀ ẏ = −pᵀ q.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -45,18 +45,15 @@ class Mechanics:
               k_t: tuple[float, float], c_t: tuple[float, float]) -> Mechanics:
         """Assemble M, C, K from springs as Σ k e eᵀ over the spring elongation vectors e."""
         b = half_track
-        e_sl = np.array([1.0, 0.0, -1.0, -b])  # δ_l
-        e_sr = np.array([0.0, 1.0, -1.0, b])  # δ_r
-        e_tl = np.array([1.0, 0.0, 0.0, 0.0])  # tyre deflections (road at rest)
-        e_tr = np.array([0.0, 1.0, 0.0, 0.0])
-
-        def assemble(ks, kt):
-            return (ks[0] * np.outer(e_sl, e_sl) + ks[1] * np.outer(e_sr, e_sr)
-                    + kt[0] * np.outer(e_tl, e_tl) + kt[1] * np.outer(e_tr, e_tr))
-
         M = np.diag([unsprung[0], unsprung[1], sprung_mass, roll_inertia]).astype(float)
-        return cls(M=M, C=assemble(c_s, c_t), K=assemble(k_s, k_t), half_track=b,
+        return cls(M=M, C=_assemble(b, c_s, c_t), K=_assemble(b, k_s, k_t), half_track=b,
                    tyre_stiffness=tuple(k_t), tyre_damping=tuple(c_t))
+
+    def with_damping(self, suspension: tuple[float, float], tyre: tuple[float, float]) -> Mechanics:
+        """These mechanics with viscous damping added in the springs (per side, N s/m): C += Σ c e eᵀ, and
+        the tyres' in the road forcing."""
+        return replace(self, C=self.C + _assemble(self.half_track, suspension, tyre),
+                       tyre_damping=(self.tyre_damping[0] + tyre[0], self.tyre_damping[1] + tyre[1]))
 
     def road_forcing(self, s: np.ndarray) -> np.ndarray:
         """F̄(s) (n, 4, 2): generalised force per unit road displacement [ξ_l, ξ_r] (Eq. 4)."""
@@ -65,3 +62,13 @@ class Mechanics:
         F[:, 1, 1] = self.tyre_stiffness[1] + s * self.tyre_damping[1]
         return F
 
+
+
+def _assemble(b: float, ks, kt) -> np.ndarray:
+    """Σ k e eᵀ over the spring elongation vectors: suspensions δ_l, δ_r and tyres (road at rest)."""
+    e_sl = np.array([1.0, 0.0, -1.0, -b])  # δ_l
+    e_sr = np.array([0.0, 1.0, -1.0, b])  # δ_r
+    e_tl = np.array([1.0, 0.0, 0.0, 0.0])  # tyre deflections (road at rest)
+    e_tr = np.array([0.0, 1.0, 0.0, 0.0])
+    return (ks[0] * np.outer(e_sl, e_sl) + ks[1] * np.outer(e_sr, e_sr)
+            + kt[0] * np.outer(e_tl, e_tl) + kt[1] * np.outer(e_tr, e_tr))

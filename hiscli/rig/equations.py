@@ -42,8 +42,10 @@ Each effect's `rig_law` (hiscli.effects.base.RigLaw) acts on these hook points o
   only if it would be singular is `RigOptions.mount_node_mass_fallback` added.
 - cylinder valve law: Δp_v(q) = r k_v q + (the effect's excess law), r its incremental slope ratio above
   the knee; the linear part r k_v enters C, the excess is a nonlinear block on the piston flows.
-- dry friction: F tanh(δ̇/v_ε) opposing each strut's (cylinder's) relative velocity, and optionally
-  F_g tanh(ẏ_w/v_ε) on each unsprung mass's guide bearings; v_ε = `friction_velocity`.
+- dry friction: F tanh(δ̇/v_ε) opposing each strut's (cylinder's) relative velocity (or the effect's own
+  law of δ̇), and optionally F_g tanh(ẏ_w/v_ε) on each unsprung mass's guide bearings; v_ε =
+  `friction_velocity`.  Viscous damping across the struts (c W ᵀW) and in the springs (added to the
+  config's suspension and tyre damping); the mount hardware's mass at the rod nodes.
 - gas process: an index n replaces the config's; with a thermal time constant τ the gas temperature
   ϑ = T/T_w − 1 (wall at the mean temperature T_w) is a state, ϑ̇ = (the effect's law) − (n/τ) ϑ, and
   p_gas = p_m (V_m/V)(1 + ϑ).
@@ -136,6 +138,7 @@ class Setup(MechanicsSI):
     polytropic_index: float = 1.4
     thermal_time_constant: float | None = None
     law: RigLaw = field(default_factory=RigLaw)  # the effects' laws, combined (not in the sidecar)
+    outside_laws: tuple[str, ...] = ()  # names of the laws outside the library in `law` (truth: top level)
 
     @property
     def hydraulic(self) -> bool:
@@ -152,7 +155,7 @@ class Setup(MechanicsSI):
     def as_dict(self) -> dict:
         out = {}
         for k, v in asdict(self).items():
-            if k == "law":
+            if k in ("law", "outside_laws"):
                 continue
             if k == "effects":
                 v = self.effects.model_dump(mode="json", exclude_none=True)
@@ -204,12 +207,16 @@ def merge_effects(base: Effects, overrides: dict | None) -> Effects:
 def combine_laws(laws: dict[str, RigLaw]) -> RigLaw:
     """The effects' rig laws on one set of hook points.  Friction forces add and bypasses accumulate; a
     hook that holds one law (mount, valve law, gas process, bulk modulus) refuses a second."""
-    out: dict = {"strut_friction": 0.0, "chamber_bypass": ()}
+    added = ("strut_friction", "strut_damping", "suspension_damping", "tyre_damping")
+    out: dict = {**dict.fromkeys(added, 0.0), "chamber_bypass": ()}
     owner: dict[str, str] = {}
-    single = {"mount": None, "valve_excess": None, "gas_index": None, "bulk_modulus": None}
-    tied = {"valve_excess": ("valve_slope",), "gas_index": ("gas_thermal_time_constant", "gas_thermal_law")}
+    single = {"mount": None, "valve_excess": None, "gas_index": None, "bulk_modulus": None,
+              "strut_friction_law": None}
+    tied = {"valve_excess": ("valve_slope",), "gas_index": ("gas_thermal_time_constant", "gas_thermal_law"),
+            "mount": ("mount_mass",)}
     for name, law in laws.items():
-        out["strut_friction"] += law.strut_friction
+        for hook in added:
+            out[hook] += getattr(law, hook)
         out["chamber_bypass"] += tuple(law.chamber_bypass)
         for hook, empty in single.items():
             if getattr(law, hook) is empty:
@@ -224,9 +231,11 @@ def combine_laws(laws: dict[str, RigLaw]) -> RigLaw:
     return RigLaw(**out)
 
 
-def effect_laws(cfg: RigConfig, fx: Effects, options: RigOptions) -> RigLaw:
-    """The rig laws of the effects in `fx`, combined."""
-    laws = {}
+def effect_laws(cfg: RigConfig, fx: Effects, options: RigOptions, extra: dict[str, RigLaw] | None = None
+                ) -> RigLaw:
+    """The rig laws of the effects in `fx` and the `extra` laws (name -> RigLaw: laws that no effect of
+    the library holds, e.g. a reviewer's in benchmarks/outside_laws.py), combined."""
+    laws = dict(extra or {})
     for name, eff in registered_effects().items():
         params = getattr(fx, name, None)
         if params is not None:
@@ -239,17 +248,18 @@ def effect_laws(cfg: RigConfig, fx: Effects, options: RigOptions) -> RigLaw:
 def resolve_setup(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
                   mean_pressure: float | None = None, effects: dict | None = None,
                   dampers_installed: bool = True, options: RigOptions | None = None,
-                  pressure_source: str = "--pressure") -> Setup:
+                  pressure_source: str = "--pressure", laws: dict[str, RigLaw] | None = None) -> Setup:
     """All SI parameters of one setup from the config (+ overrides), in the rig's lumped terms.
 
     The config is translated by `resolve_setup_si` (shared with the model); the branches' lumped
-    resistance, inertance and volume are the rig's own."""
+    resistance, inertance and volume are the rig's own.  `laws` adds rig laws outside the library."""
     opts = options or RigOptions()
     si = resolve_setup_si(cfg, mass_config, arrangement, mean_pressure, pressure_source)
     fx = merge_effects(cfg.effects, effects)
-    law = effect_laws(cfg, fx, opts)
+    law = effect_laws(cfg, fx, opts, laws)
     hyd = _lumped_hydraulics(si.hydraulics, law, dampers_installed, opts) if si.hydraulic else {}
-    return Setup(**si.mechanics(), effects=fx, dampers_installed=dampers_installed, law=law, **hyd)
+    return Setup(**si.mechanics(), effects=fx, dampers_installed=dampers_installed, law=law,
+                 outside_laws=tuple(laws or ()), **hyd)
 
 
 def _lumped_hydraulics(h: HydraulicsSI, law: RigLaw, dampers_installed: bool, opts: RigOptions) -> dict:
@@ -514,7 +524,7 @@ def build_system(setup: Setup, options: RigOptions | None = None, prescribe_left
     gas_args = None
     if setup.hydraulic:
         Mc, C, gas_args = _hydraulics(setup, lay, kin, d, Mc, C, bypass)
-    _friction_block(law.strut_friction, opts, lay, kin, d)
+    _friction_block(law, opts, lay, kin, d)
     info: dict = {}
     if mount:
         zi = [lay.coord_names.index("z_l"), lay.coord_names.index("z_r")]
@@ -582,10 +592,14 @@ def _mechanics(setup: Setup, opts: RigOptions, kin: _Kinematics, mount, mount_lo
         return (side[0] * np.outer(e_sl, e_sl) + side[1] * np.outer(e_sr, e_sr)
                 + tyre[0] * np.outer(e_w[0], e_w[0]) + tyre[1] * np.outer(e_w[1], e_w[1]))
 
+    law = setup.law
     K = assemble(setup.suspension_stiffness, setup.tyre_stiffness)
-    C = assemble(setup.suspension_damping, setup.tyre_damping)
+    C = assemble(np.add(setup.suspension_damping, law.suspension_damping),
+                 np.add(setup.tyre_damping, law.tyre_damping))
+    if law.strut_damping:
+        C += law.strut_damping * kin.W.T @ kin.W
     Mc = np.diag([*setup.unsprung_mass, setup.sprung_mass, setup.roll_inertia]
-                 + [opts.mount_node_mass] * (nc - 4))
+                 + [opts.mount_node_mass + (law.mount_mass if mount else 0.0)] * (nc - 4))
     mount_c = 0.0
     if mount:
         k_m, c_m, eta = mount
@@ -681,8 +695,11 @@ def _valve_block(setup: Setup, lay: _Layout, d: _Descriptor, G, r: float, bypass
     d.add_block(q_rows, [0.0] * 4, g_v, setup.law.valve_excess(setup.valve_loss * (1.0 - r)))
 
 
-def _friction_block(f_strut: float, opts: RigOptions, lay: _Layout, kin: _Kinematics, d: _Descriptor) -> None:
-    """Smoothed Coulomb friction on the struts' relative velocities δ̇ and the wheels' guide bearings."""
+def _friction_block(law: RigLaw, opts: RigOptions, lay: _Layout, kin: _Kinematics, d: _Descriptor) -> None:
+    """Smoothed Coulomb friction on the struts' relative velocities δ̇ and the wheels' guide bearings; an
+    effect's own strut friction law (`RigLaw.strut_friction_law`) is a block of its own."""
+    f_strut = law.strut_friction
+    own = law.strut_friction_law is not None and f_strut > 0
     if not (f_strut > 0 or opts.guide_friction_force > 0):
         return
     n, vel = lay.n, lay.vel
@@ -692,6 +709,12 @@ def _friction_block(f_strut: float, opts: RigOptions, lay: _Layout, kin: _Kinema
     g_f = np.zeros((n, 4))
     g_f[vel, :2] = -kin.W.T
     g_f[vel, 2:] = -kin.e_w.T
+    if own:
+        d.add_block(rows[:2], [0.0] * 2, g_f[:, :2], law.strut_friction_law(f_strut))
+        if opts.guide_friction_force > 0:
+            forces = np.full(2, opts.guide_friction_force)
+            d.add_block(rows[2:], [0.0] * 2, g_f[:, 2:], _friction(forces, opts.friction_velocity))
+        return
     forces = np.array([f_strut, f_strut, opts.guide_friction_force, opts.guide_friction_force])
     d.add_block(rows, [0.0] * 4, g_f, _friction(forces, opts.friction_velocity))
 

@@ -58,6 +58,7 @@ import numpy as np
 
 import hiscli
 from hiscli.config.schema import RigConfig
+from hiscli.effects.base import RigLaw
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Event, Recording, Run, Step
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
@@ -171,6 +172,8 @@ def _truth(kind: str, seed: int, cfg: RigConfig, setup: Setup, system: RigSystem
         "noise_std": std, "integrator": plan.record(dt),
         "mount_damping_Ns_per_m": system.mount_damping, **system.info, **extra,
     }
+    if setup.outside_laws:
+        out["outside_laws"] = list(setup.outside_laws)
     if gas is not None:  # the model holds only while the diaphragm is off its seat (p > p_0)
         lo, hi = float(np.min(gas)) + setup.mean_pressure, float(np.max(gas)) + setup.mean_pressure
         out["gas_pressure_range_Pa"] = {"gauge_min": lo, "gauge_max": hi}
@@ -197,19 +200,21 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
                         peak_range_N: tuple[float, float] = (300.0, 900.0),
                         duration_range_s: tuple[float, float] = (0.05, 0.25), decay_tol: float = 1e-4,
                         options: RigOptions | None = None, extra_channels: tuple[str, ...] = (),
-                        pressure_source: str = "--pressure") -> tuple[Recording, dict]:
+                        pressure_source: str = "--pressure",
+                        laws: dict[str, RigLaw] | None = None) -> tuple[Recording, dict]:
     """Free-decay recording: `n_events` pushes (first half left, then right), integrated as one batch.
 
     Each event lasts `duration_s` (default: pre-trigger + longest pulse + ln(1/decay_tol)/σ_min, within
     6–30 s).  `impulse_peaks_N` / `impulse_durations_s` override the drawn pulses.  `extra_channels`
-    (from `EXTRA_CHANNELS`) are recorded too (format version 2).  Returns (recording, truth).
+    (from `EXTRA_CHANNELS`) are recorded too (format version 2).  `laws` (name -> `RigLaw`) adds rig laws
+    outside the effects library (named in the truth).  Returns (recording, truth).
     """
     opts = options or RigOptions()
     extra = check_extra_channels(extra_channels)
     if n_events < 1:
         raise InputError("--events", f"need at least one event, got {n_events}")
     setup = resolve_setup(cfg, mass_config, arrangement, mean_pressure, effects, dampers_installed, opts,
-                          pressure_source)
+                          pressure_source, laws)
     ref_hz = opts.mount_loss_reference_hz or FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ
     omega_ref = 2.0 * math.pi * ref_hz
     system = build_system(setup, opts, mount_loss_omega=omega_ref)
@@ -410,12 +415,12 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
                           sprung_sensor_offset_m: float = 0.6, ramp_cycles: float = 3.0,
                           settle_tol: float = 1e-4, min_record_s: float = 3.0, min_cycles: float = 10.0,
                           options: RigOptions | None = None, extra_channels: tuple[str, ...] = (),
-                          pressure_source: str = "--pressure",
-                          stagger_groups: int = STAGGER_GROUPS) -> tuple[Recording, dict]:
+                          pressure_source: str = "--pressure", stagger_groups: int = STAGGER_GROUPS,
+                          laws: dict[str, RigLaw] | None = None) -> tuple[Recording, dict]:
     """Stepped-sine recording: left wheel driven at X = `amplitude` over f_start…f_stop in f_step
     (or `frequencies_hz`), the steps integrated as one staggered batch in ≤ `stagger_groups` start times
-    (1: every step as long as the longest); `extra_channels` recorded too (version 2).
-    Returns (recording, truth)."""
+    (1: every step as long as the longest); `extra_channels` recorded too (version 2); `laws` as in
+    `simulate_free_decay`.  Returns (recording, truth)."""
     opts = options or RigOptions()
     extra = check_extra_channels(extra_channels)
     if frequencies_hz is None:
@@ -431,7 +436,7 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     if stagger_groups < 1:
         raise InputError("stagger_groups", f"need at least one start time, got {stagger_groups}")
     setup = resolve_setup(cfg, mass_config, arrangement, mean_pressure, effects, dampers_installed, opts,
-                          pressure_source)
+                          pressure_source, laws)
     omega = 2.0 * np.pi * freqs
     tm = setup.law.mount if setup.hydraulic else None  # (k, c, η)
     per_step_loss = tm is not None and tm[2] > 0 and opts.mount_loss_reference_hz is None
