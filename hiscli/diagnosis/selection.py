@@ -492,45 +492,59 @@ class Selector:
         sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step)
         if sc.accepted and ce / max(self.n_test, 1) > GAP_RED_CHI2:
             shaped = self.shape_refit(name, names, new, rep, ce, lm, chi_tr, chi_te, step)
-            if shaped is not None:
-                sc.shape = shaped[0].shape
-                if shaped[0].accepted and shaped[0].shape.get("kept"):
-                    return shaped
+            if shaped is not None and shaped[0].accepted:
+                return shaped
         return sc, new
 
     def shape_refit(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, lm: float,
                     chi_tr: float, chi_te: float, step: int) -> tuple[CandidateScore, ModelState] | None:
-        """The fit with the held law-shape parameters of `names` freed (from their `start`), kept when the
-        extra parameters pass the three tests against the fit at today's laws (χ² with k_s more
-        parameters, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess); None: nothing to free or
-        the fit failed.  A freed parameter that returns to a physical limit reduces the law to it."""
+        """Forward over the held law-shape parameters of `names`: each round frees each remaining one (from
+        its `start`) and keeps the best that passes the three tests against the fit so far (χ² with one
+        parameter more, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess), until none passes or the
+        held-out gap is closed.  None: nothing to free.  A freed parameter that returns to a physical limit
+        reduces the law to it (`at_limit`)."""
         held = [(n, p) for n in names for p in shape_params(self.library[n])
                 if not shape_freed(p, new.effects[n][p.name])]
         if not held:
             return None
-        start = ModelState(new.k_v, {k: dict(v) for k, v in new.effects.items()})
-        for n, p in held:
-            start.effects[n][p.name] = p.start
-        try:
-            new2, rep2 = self.fit(start, [])
-            ct2, ce2 = float(rep2.chi2), self.chi2(new2, self.test)
-            eps2 = self.epsilon(new2, self.test)
-        except Exception:  # noqa: BLE001 - a shape that cannot be fitted is not kept
+        cur, cur_rep, cur_ce, freed, tried, why = new, rep, ce, [], [], ""
+        while held and cur_ce / max(self.n_test, 1) > GAP_RED_CHI2:
+            res = [self._shape_try(cur, cur_rep, cur_ce, n, p) for n, p in held]  # inside a refit: serial
+            tried += [{"param": f"{n}.{p.name}", "chi2_test": r[2], "why": r[3]}
+                      for (n, p), r in zip(held, res, strict=True)]
+            ok = sorted([(r[2], i) for i, r in enumerate(res) if r[0] is not None and not r[3]])
+            if not ok:
+                why = "no shape parameter passes the tests"
+                break
+            i = ok[0][1]
+            cur, cur_rep, cur_ce = res[i][0], res[i][1], res[i][2]
+            freed.append(held.pop(i))
+        if not freed:
             return None
-        ct, k_all, k_s = float(rep.chi2), len(rep.names), len(held)
+        sc = self._judge(name, names, cur, cur_rep, cur_ce, self.epsilon(cur, self.test), lm, chi_tr, chi_te,
+                         step)
+        sc.shape = {"freed": [f"{n}.{p.name}" for n, p in freed], "kept": True,
+                    "values": {f"{n}.{p.name}": cur.effects[n][p.name] for n, p in freed},
+                    "chi2_test_default_shape": ce, "chi2_test_shaped": cur_ce, "tried": tried, "why": why,
+                    "at_limit": {f"{n}.{p.name}": p.limit_at(cur.effects[n][p.name]) for n, p in freed
+                                 if p.limit_at(cur.effects[n][p.name])}}
+        return sc, cur
+
+    def _shape_try(self, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
+        """`cur` refit with shape parameter `p` of `n` freed: (state, report, held-out χ², why not: [])."""
+        start = ModelState(cur.k_v, {k: dict(v) for k, v in cur.effects.items()})
+        start.effects[n][p.name] = p.start
+        try:
+            new, rep2 = self.fit(start, [])
+            ct2, ce2 = float(rep2.chi2), self.chi2(new, self.test)
+        except Exception as exc:  # noqa: BLE001 - a shape that cannot be fitted is not kept
+            return None, None, np.inf, [f"failed: {type(exc).__name__}"]
+        if not np.isfinite(ce2):
+            return None, None, np.inf, ["non-finite held-out χ²"]
+        ct, k_all = float(rep.chi2), len(rep.names)
         ch = c_hat(ct, self.n_train, k_all)
-        lrt = max(ct - ct2, 0.0)
-        dq = aicc(ct2 / ch, k_all + k_s, self.n_train) - aicc(ct / ch, k_all, self.n_train)
-        why = (self._why_not(boundary_p(lrt / ch, k_s), dq, ce2, ce, ch) if np.isfinite(ce2)
-               else ["non-finite held-out χ²"])
-        sc2 = self._judge(name, names, new2, rep2, ce2, eps2, lm, chi_tr, chi_te, step)
-        limits = {f"{n}.{p.name}": p.limit_at(new2.effects[n][p.name]) for n, p in held
-                  if p.limit_at(new2.effects[n][p.name])}
-        sc2.shape = {"freed": [f"{n}.{p.name}" for n, p in held], "kept": not why,
-                     "values": {f"{n}.{p.name}": new2.effects[n][p.name] for n, p in held},
-                     "chi2_test_default_shape": ce, "chi2_test_shaped": ce2, "why": "; ".join(why),
-                     "at_limit": limits}
-        return sc2, new2
+        dq = aicc(ct2 / ch, k_all + 1, self.n_train) - aicc(ct / ch, k_all, self.n_train)
+        return new, rep2, ce2, self._why_not(boundary_p(max(ct - ct2, 0.0) / ch, 1), dq, ce2, ce, ch)
 
     def _judge(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, eps: float,
                lm: float, chi_tr: float, chi_te: float, step: int) -> CandidateScore:
