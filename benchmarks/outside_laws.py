@@ -98,8 +98,8 @@ def simulate_campaign(cfg, law: RigLaw, name: str, out_dir: Path, seed: int = 0,
     laws, paths = {name: law}, []
     step = CAMPAIGN["f_step"] if f_step is None else f_step
     for i, mc in enumerate(CAMPAIGN["decays"] if decays is None else decays):
-        rec, _ = simulate_free_decay(cfg, mc, "anti-oppositional", 10e5, seed=seed + i, fs=FS, noise_std=NOISE,
-                                     laws=laws)
+        rec, _ = simulate_free_decay(cfg, mc, "anti-oppositional", 10e5, seed=seed + i, fs=FS,
+                                     noise_std=NOISE, laws=laws)
         paths.append(out_dir / f"free-decay_mc{mc}_ao_10bar.h5")
         write_recording(rec, paths[-1])
     for j, (arr, bar) in enumerate(CAMPAIGN["sweeps"]):

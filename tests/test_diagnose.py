@@ -156,8 +156,8 @@ def test_the_diagnosis_is_the_damped_iterations_diagnosis(diagnosed, cfg, monkey
     sel = before.selection
     assert now["k_v"] == pytest.approx(sel.state.k_v, rel=1e-4)
     for n in before.named:
-        for k, v in sel.state.effects[n].items():
-            assert now["effects"][n][k] == pytest.approx(v, rel=1e-4)
+        for k, v in now["effects"][n].items():  # the effect's parameters (its held law shapes left out)
+            assert v == pytest.approx(sel.state.effects[n][k], rel=1e-4)
     assert now["reduced_chi2_test_after"] == pytest.approx(sel.chi2_test_after / before.n_test, rel=1e-4)
 
 

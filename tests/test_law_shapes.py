@@ -1,0 +1,224 @@
+"""Law shapes (specs/effects.md, "Shapes of laws") and `structural_damping`, each against an independent
+reference: today's laws written out here, the first harmonic of the law on a sine by FFT, analytic limits,
+a config holding the same physics, and the virtual rig against the frequency-domain model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hiscli.diagnosis.effects import library, with_effects
+from hiscli.effects import coulomb_friction as cf
+from hiscli.effects import valve_nonlinearity as vn
+from hiscli.effects.registry import get
+from hiscli.model import halfcar_from_config
+from hiscli.rig.equations import RigOptions, build_system, resolve_setup
+from hiscli.units import hz_to_rad
+
+OMEGA = hz_to_rad(np.arange(0.5, 20.01, 0.5))
+
+
+def first_harmonic(law, amplitude: np.ndarray, n: int = 4096) -> np.ndarray:
+    """b₁/Â of law(Â sin φ) by FFT over one period (the in-phase first harmonic per unit amplitude)."""
+    phi = 2 * np.pi * np.arange(n) / n
+    y = law(np.asarray(amplitude)[:, None] * np.sin(phi))
+    return -2.0 * np.fft.rfft(y, axis=1)[:, 1].imag / n / amplitude
+
+
+def _sat(x):
+    return np.clip(x, -1.0, 1.0)
+
+
+# --- defaults are today's laws -----------------------------------------------------------------------
+
+
+def test_valve_defaults_are_the_sharp_symmetric_knee():
+    """w = 0, a = 0: the describing function is today's r + (1 − r)(2/π)(asin a + a√(1 − a²)), written out
+    here, bit for bit up to rounding (1e-12), and the candidate holds both shape parameters at it."""
+    q = np.geomspace(1e-6, 1e-2, 200)
+    knee, r = 9e-5, 0.5
+    a = np.minimum(knee / q, 1.0)
+    today = r + (1 - r) * np.where(a >= 1, 1.0, (2 / np.pi) * (np.arcsin(a) + a * np.sqrt(1 - a**2)))
+    np.testing.assert_allclose(vn.valve_df(q, knee, r), today, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(vn.valve_df(q, knee, r, 0.0, 0.0), vn.valve_df(q, knee, r))
+    shapes = {p.name: p for p in vn.candidate(None).params if p.shape}
+    assert {n: p.null for n, p in shapes.items()} == {"sharpness": 0.0, "asymmetry": 0.0}
+    assert shapes["sharpness"].limit_at(0.0) == "a sharp knee"
+
+
+def test_friction_defaults_are_the_coulomb_law_and_dry():
+    """Without build-up velocity and viscous part the element is today's (v_ε = 0.5 mm/s); its large-
+    amplitude limit is Coulomb's 4F/(πV̂)."""
+    el = get("coulomb_friction").fd_element(cf.Params(force=3.0), None)
+    w, x = np.full(5, 2 * np.pi * 3.0), np.geomspace(1e-3, 1e-1, 5)
+    np.testing.assert_array_equal(el.strut_df(w, x), cf.coulomb_df(3.0, w, x, 5e-4))
+    np.testing.assert_allclose(el.strut_df(w, x), 4 * 3.0 / (np.pi * w * x), rtol=0.02)
+    law = get("coulomb_friction").rig_law(cf.Params(force=3.0), None, RigOptions())
+    assert law.strut_friction_law is None and law.strut_damping == 0.0  # the rig's own F tanh(v/v_ε)
+
+
+@pytest.mark.parametrize("fx", [{"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5}},
+                                {"coulomb_friction": {"force": 2.0}},
+                                {"top_mount_compliance": {"stiffness": 6e6}}])
+def test_explicit_default_shapes_give_the_same_model_and_rig(cfg, fx):
+    """The default shape parameters written out give today's model and rig system exactly."""
+    name = next(iter(fx))
+    explicit = {"valve_nonlinearity": {"sharpness": 0.0, "asymmetry": 0.0},
+                "coulomb_friction": {"viscous": 0.0}, "top_mount_compliance": {"mass": 0.0}}[name]
+    a, b = with_effects(cfg, fx), with_effects(cfg, {name: {**fx[name], **explicit}})
+    ta, tb = (halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(OMEGA, 2.6e-3)
+              .magnitudes() for c in (a, b))
+    np.testing.assert_array_equal(ta, tb)
+    sa, sb = (build_system(resolve_setup(c, 4, "anti-oppositional", 20e5), prescribe_left_wheel=True,
+                           mount_loss_omega=1.0) for c in (a, b))
+    np.testing.assert_array_equal(sa.A, sb.A)
+    a = sa.j0 + np.random.default_rng(0).normal(size=(3, sa.J.shape[0])) * 1e-3  # the laws' arguments
+    assert np.all(np.isfinite(sa.phi(a)))
+    np.testing.assert_array_equal(sa.phi(a), sb.phi(a))
+
+
+# --- describing functions against the first harmonic of the law ---------------------------------------
+
+
+@pytest.mark.parametrize(("w", "a"), [(0.0, 0.5), (0.8, 0.0), (0.8, -0.6), (0.3, 1.0)])
+def test_valve_describing_function_is_the_first_harmonic_of_its_law(w, a):
+    """The law Δp/k_v = r q + (1 − r) q± s_w(q/q±) on a sine, its first harmonic by FFT (second method),
+    equals the describing function within 2e-5 from below the knee to 30 knees."""
+    knee, r = 9e-5, 0.4
+    k_out, k_in = vn.knees(knee, a)
+
+    def law(q):
+        k = np.where(q >= 0, k_out, k_in)
+        kk = np.where(np.isfinite(k), k, 1.0)
+        return r * q + (1 - r) * np.where(np.isfinite(k), kk * vn.smooth_clip(q / kk, w) if w > 0
+                                          else kk * _sat(q / kk), q)
+
+    q = np.geomspace(0.3 * knee, 30 * knee, 25)
+    np.testing.assert_allclose(vn.valve_df(q, knee, r, w, a), first_harmonic(law, q), rtol=0, atol=2e-5)
+
+
+def test_smooth_knee_tends_to_the_sharp_one_and_softens_the_blow_off():
+    q = np.geomspace(0.3e-4, 3e-3, 30)
+    sharp = vn.valve_df(q, 9e-5, 0.5)
+    np.testing.assert_allclose(vn.valve_df(q, 9e-5, 0.5, 1e-3), sharp, atol=1e-4)
+    soft = vn.valve_df(q, 9e-5, 0.5, 1.0)
+    assert np.all(soft[q < 9e-5] < 1.0) and np.all(sharp[q < 9e-5] == 1.0)  # a smooth knee acts earlier
+
+
+def test_friction_describing_function_is_the_first_harmonic_of_its_law():
+    """F tanh(v/v_s) + c_v v on v = V̂ sin φ: the FFT's first harmonic equals c_eq (within 1e-4 relative)
+    from V̂ ≪ v_s (the pre-sliding F/v_s + c_v) to V̂ ≫ v_s."""
+    F, v_s, c_v = 8.0, 0.01, 60.0
+    el = get("coulomb_friction").fd_element(cf.Params(force=F, build_up_velocity=v_s, viscous=c_v), None)
+    omega = np.full(30, 2 * np.pi * 2.0)
+    x = np.geomspace(1e-5, 0.05, 30)
+    v = omega * x
+    ref = first_harmonic(lambda u: F * np.tanh(u / v_s) + c_v * u, v)
+    np.testing.assert_allclose(el.strut_df(omega, x), ref, rtol=1e-4)
+    assert el.strut_df(omega[:1], x[:1])[0] == pytest.approx(F / v_s + c_v, rel=1e-3)
+
+
+# --- structural damping --------------------------------------------------------------------------------
+
+
+def test_structural_damping_is_the_config_with_that_damping(cfg):
+    """The effect's element and a config whose mechanics hold the same damping (second method) give the
+    same transmissibility and modes within 1e-12; the road forcing carries the tyres' s c_t."""
+    fx = with_effects(cfg, {"structural_damping": {"suspension": 150.0, "tyre": 300.0}})
+    data = cfg.model_dump()
+    for key, c in (("suspension_damping", 150.0), ("tyre_damping", 300.0)):
+        data["mechanics"][key] = {"left": c, "right": c}
+    keyed = type(cfg).model_validate(data)
+    a, b = (halfcar_from_config(c, 4, "anti-synchronous", 15e5) for c in (fx, keyed))
+    np.testing.assert_allclose(a.transmissibility(OMEGA, 2.6e-3).magnitudes(),
+                               b.transmissibility(OMEGA, 2.6e-3).magnitudes(), rtol=1e-12)
+    np.testing.assert_allclose(a.road_frf(OMEGA), b.road_frf(OMEGA), rtol=1e-12)
+    ma, mb = a.modes(), b.modes()
+    np.testing.assert_allclose([m.zeta for m in ma.modes], [m.zeta for m in mb.modes], rtol=1e-9)
+    nominal = halfcar_from_config(cfg, 4, "anti-synchronous", 15e5).transmissibility(OMEGA).magnitudes()
+    assert np.abs(a.transmissibility(OMEGA).magnitudes() / nominal - 1).max() > 0.02  # it matters
+
+
+def test_structural_damping_candidate(cfg):
+    c = next(c for c in library(cfg) if c.name == "structural_damping")
+    assert c.to_effect(c.null_values()) is None
+    assert c.to_effect({"suspension": 100.0, "tyre": 0.0}) == {"suspension": 100.0, "tyre": 0.0}
+    assert all(p.null == 0.0 and p.upper == 2000.0 for p in c.params)
+
+
+@pytest.mark.slow
+def test_structural_damping_rig_matches_the_model_and_the_keyed_rig(cfg):
+    """The rig with the effect's law, at small amplitude, against the model (1 %), and against the rig of
+    a config with the damping in its mechanics (the same steady state within 1e-9)."""
+    from test_effects import _rig_vs_model
+
+    from hiscli.rig import simulate_stepped_sine
+
+    freqs = np.array([1.5, 3.0, 9.0, 13.0])
+    fx = {"structural_damping": {"suspension": 400.0, "tyre": 800.0}}
+    ratio, moved = _rig_vs_model(cfg, fx, freqs)
+    assert np.abs(ratio - 1).max() < 0.01, ratio
+    assert np.abs(moved - 1).max() > 0.03
+    data = cfg.model_dump()
+    data["mechanics"]["suspension_damping"] = {"left": 400.0, "right": 400.0}
+    data["mechanics"]["tyre_damping"] = {"left": 800.0, "right": 800.0}
+    keyed = type(cfg).model_validate(data)
+    kw = dict(amplitude=1e-4, noise_std=0.0, fs=400.0, frequencies_hz=freqs)
+    a, _ = simulate_stepped_sine(cfg, 4, "anti-oppositional", 20e5, effects=fx, **kw)
+    b, _ = simulate_stepped_sine(keyed, 4, "anti-oppositional", 20e5, **kw)
+    for sa, sb in zip(a.steps, b.steps, strict=True):
+        np.testing.assert_allclose(sa.acceleration, sb.acceleration, rtol=0, atol=1e-9)
+
+
+# --- mount hardware mass -------------------------------------------------------------------------------
+
+
+def test_a_stiff_mount_carries_its_mass_with_the_body(cfg):
+    """Analytic limit: with k_m → ∞ the rod nodes move with the body at ±b, so a hardware mass m per
+    strut is 2m of sprung mass and 2 m b² of roll inertia (the model with that config within 1e-5)."""
+    m, b = 4.0, cfg.mechanics.half_track
+    mounted = with_effects(cfg, {"top_mount_compliance": {"stiffness": 1e10, "mass": m}})
+    data = cfg.model_dump()
+    mc = data["mass_configs"][4]
+    mc["sprung_mass"] += 2 * m
+    mc["roll_inertia"] += 2 * m * b**2
+    heavier = with_effects(type(cfg).model_validate(data), {"top_mount_compliance": {"stiffness": 1e10}})
+    ta, tb = (halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(OMEGA).magnitudes()
+              for c in (mounted, heavier))
+    np.testing.assert_allclose(ta, tb, rtol=1e-5)
+    light = halfcar_from_config(with_effects(cfg, {"top_mount_compliance": {"stiffness": 1e10}}), 4,
+                                "anti-oppositional", 20e5).transmissibility(OMEGA).magnitudes()
+    assert np.abs(ta / light - 1).max() > 0.005  # the mass is seen
+
+
+@pytest.mark.slow
+def test_mount_mass_rig_matches_the_model(cfg):
+    """A soft mount with 5 kg of hardware: the rig's small-amplitude steady state against the model (1 %),
+    where the mass moves |T| by > 2 % against the massless mount."""
+    from test_effects import _rig_vs_model
+
+    freqs = np.array([2.0, 6.0, 11.0, 15.0])
+    fx = {"top_mount_compliance": {"stiffness": 1e6, "damping": 200.0, "mass": 5.0}}
+    ratio, _ = _rig_vs_model(cfg, fx, freqs)
+    assert np.abs(ratio - 1).max() < 0.01, ratio
+    massless = with_effects(cfg, {"top_mount_compliance": {"stiffness": 1e6, "damping": 200.0}})
+    t0, t1 = (halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(hz_to_rad(freqs))
+              .magnitudes() for c in (massless, with_effects(cfg, fx)))
+    assert np.abs(t1 / t0 - 1).max() > 0.02
+
+
+@pytest.mark.slow
+def test_friction_build_up_rig_matches_the_model_in_the_linear_limit(cfg):
+    """At amplitudes far below v_s/ω the law F tanh(v/v_s) + c_v v is the damper F/v_s + c_v: the rig's
+    own friction law (RigLaw.strut_friction_law, strut_damping) against the model's element (1 %)."""
+    from test_effects import _rig_vs_model
+
+    freqs = np.array([1.0, 2.0, 5.0, 10.0])
+    fx = {"coulomb_friction": {"force": 4.0, "build_up_velocity": 0.05, "viscous": 100.0}}
+    ratio, _ = _rig_vs_model(cfg, fx, freqs)  # rig over the linear model (which has no friction)
+    model = halfcar_from_config(with_effects(cfg, fx), 4, "anti-oppositional", 20e5)
+    rig = ratio * model.transmissibility(hz_to_rad(freqs)).magnitudes()
+    fd = model.transmissibility(hz_to_rad(freqs), 1e-4).magnitudes()  # the element at the rig's amplitude
+    assert np.abs(rig / fd - 1).max() < 0.01, rig / fd
+    nominal = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5).transmissibility(hz_to_rad(freqs))
+    assert np.abs(fd / nominal.magnitudes() - 1).max() > 0.03

@@ -1,0 +1,55 @@
+"""Campaigns simulated with a reviewer's laws (benchmarks/outside_laws.py, written apart from the
+candidates): after naming, the held-out reduced χ² is at most 20 (issue 24, acceptance 3), and the effect
+named first is the law's own.  Synthetic data: the virtual rig with the outside law on its RigLaw hooks,
+the committed campaigns' programme (3 free decays, 6 sweeps) with steps 0.5 Hz apart."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import outside_laws  # noqa: E402
+
+MAX_RED_CHI2 = 20.0
+
+
+def test_the_library_never_imports_the_outside_laws():
+    import ast
+
+    bad = []
+    for p in (ROOT / "hiscli").rglob("*.py"):
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            bad += [(p.name, n) for n in names if "outside_laws" in n or n.startswith("benchmarks")]
+    assert not bad
+
+
+def test_outside_laws_are_not_the_candidates_laws():
+    """The reviewer's smooth knee is an algebraic sigmoid, not the candidate's hyperbolic clip: at the knee
+    they differ by more than 5 % of the knee flow at the same width of transition."""
+    import numpy as np
+
+    from hiscli.effects.valve_nonlinearity import smooth_clip
+
+    x = np.linspace(0.0, 3.0, 301)
+    assert np.abs(outside_laws._sigmoid(x, 2.0) - smooth_clip(x, 1.0) / np.sqrt(2.0)).max() > 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["smooth_valve", "one_way_valve", "stribeck_friction", "mount_with_mass"])
+def test_a_campaign_with_an_outside_law_is_explained(cfg, tmp_path, law):
+    from hiscli.diagnosis.workflow import run_diagnosis
+
+    make, expect = outside_laws.LAWS[law]
+    paths = outside_laws.simulate_campaign(cfg, make(), law, tmp_path)
+    d = run_diagnosis(cfg, paths, jobs=1)
+    s = d.selection
+    assert s.reduced_chi2_test_before > 100  # the law is far outside the nominal model
+    assert d.named and d.named[0] == expect, (d.outcome, d.named)
+    assert s.reduced_chi2_test_after <= MAX_RED_CHI2, (d.outcome, d.named, s.reduced_chi2_test_after)
