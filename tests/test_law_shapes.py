@@ -148,7 +148,7 @@ def test_structural_damping_candidate(cfg):
 
 @pytest.mark.slow
 def test_structural_damping_rig_matches_the_model_and_the_keyed_rig(cfg):
-    """The rig with the effect's law, at small amplitude, against the model (1 %), and against the rig of
+    """The rig with the effect's law, at small amplitude, against the model (0.1 %), and against the rig of
     a config with the damping in its mechanics (the same steady state within 1e-9)."""
     from test_effects import _rig_vs_model
 
@@ -157,7 +157,7 @@ def test_structural_damping_rig_matches_the_model_and_the_keyed_rig(cfg):
     freqs = np.array([1.5, 3.0, 9.0, 13.0])
     fx = {"structural_damping": {"suspension": 400.0, "tyre": 800.0}}
     ratio, moved = _rig_vs_model(cfg, fx, freqs)
-    assert np.abs(ratio - 1).max() < 0.01, ratio
+    assert np.abs(ratio - 1).max() < 1e-3, ratio
     assert np.abs(moved - 1).max() > 0.03
     data = cfg.model_dump()
     data["mechanics"]["suspension_damping"] = {"left": 400.0, "right": 400.0}
@@ -193,14 +193,14 @@ def test_a_stiff_mount_carries_its_mass_with_the_body(cfg):
 
 @pytest.mark.slow
 def test_mount_mass_rig_matches_the_model(cfg):
-    """A soft mount with 5 kg of hardware: the rig's small-amplitude steady state against the model (1 %),
+    """A soft mount with 5 kg of hardware: the rig's small-amplitude steady state against the model (0.3 %),
     where the mass moves |T| by > 2 % against the massless mount."""
     from test_effects import _rig_vs_model
 
     freqs = np.array([2.0, 6.0, 11.0, 15.0])
     fx = {"top_mount_compliance": {"stiffness": 1e6, "damping": 200.0, "mass": 5.0}}
     ratio, _ = _rig_vs_model(cfg, fx, freqs)
-    assert np.abs(ratio - 1).max() < 0.01, ratio
+    assert np.abs(ratio - 1).max() < 3e-3, ratio
     massless = with_effects(cfg, {"top_mount_compliance": {"stiffness": 1e6, "damping": 200.0}})
     t0, t1 = (halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(hz_to_rad(freqs))
               .magnitudes() for c in (massless, with_effects(cfg, fx)))
@@ -210,7 +210,7 @@ def test_mount_mass_rig_matches_the_model(cfg):
 @pytest.mark.slow
 def test_friction_build_up_rig_matches_the_model_in_the_linear_limit(cfg):
     """At amplitudes far below v_s/ω the law F tanh(v/v_s) + c_v v is the damper F/v_s + c_v: the rig's
-    own friction law (RigLaw.strut_friction_law, strut_damping) against the model's element (1 %)."""
+    own friction law (RigLaw.strut_friction_law, strut_damping) against the model's element (0.1 %)."""
     from test_effects import _rig_vs_model
 
     freqs = np.array([1.0, 2.0, 5.0, 10.0])
@@ -219,6 +219,26 @@ def test_friction_build_up_rig_matches_the_model_in_the_linear_limit(cfg):
     model = halfcar_from_config(with_effects(cfg, fx), 4, "anti-oppositional", 20e5)
     rig = ratio * model.transmissibility(hz_to_rad(freqs)).magnitudes()
     fd = model.transmissibility(hz_to_rad(freqs), 1e-4).magnitudes()  # the element at the rig's amplitude
-    assert np.abs(rig / fd - 1).max() < 0.01, rig / fd
+    assert np.abs(rig / fd - 1).max() < 1e-3, rig / fd
     nominal = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5).transmissibility(hz_to_rad(freqs))
     assert np.abs(fd / nominal.magnitudes() - 1).max() > 0.03
+
+
+def test_the_selector_holds_shape_parameters_until_freed(cfg):
+    """Screening and fitting see today's law: a candidate's shape parameters at their defaults are not fitted
+    (the valve fits 2 parameters as before); once off its default a shape parameter is fitted."""
+    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.selection import ModelState, Selector
+
+    sel = Selector(cfg, DiagnosisData([], []), library(cfg), jobs=1)
+    at_default = ModelState(2.665e9, {"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5,
+                                                             "sharpness": 0.0, "asymmetry": 0.0}})
+    names = [p.name for p in sel._params(at_default, ["valve_nonlinearity"])]
+    assert names == ["k_v_cyl", "valve_nonlinearity.knee_flow", "valve_nonlinearity.slope_ratio"]
+    freed = ModelState(2.665e9, {"valve_nonlinearity": {**at_default.effects["valve_nonlinearity"],
+                                                        "sharpness": 0.4}})
+    assert sel.n_fitted(freed, "valve_nonlinearity") == 3
+    new = sel._state({"k_v_cyl": 2.6e9, "valve_nonlinearity.knee_flow": 1e-4,
+                      "valve_nonlinearity.slope_ratio": 0.6}, ["valve_nonlinearity"], at_default)
+    assert new.effects["valve_nonlinearity"] == {"knee_flow": 1e-4, "slope_ratio": 0.6, "sharpness": 0.0,
+                                                 "asymmetry": 0.0}

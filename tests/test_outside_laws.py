@@ -41,9 +41,16 @@ def test_outside_laws_are_not_the_candidates_laws():
     assert np.abs(outside_laws._sigmoid(x, 2.0) - smooth_clip(x, 1.0) / np.sqrt(2.0)).max() > 0.05
 
 
+SHAPE = {"smooth_valve": "sharpness", "one_way_valve": "asymmetry", "stribeck_friction": "build_up_velocity",
+         "mount_with_mass": "mass"}  # the shape parameter that each law's campaign asks for
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("law", ["smooth_valve", "one_way_valve", "stribeck_friction", "mount_with_mass"])
+@pytest.mark.parametrize("law", list(SHAPE))
 def test_a_campaign_with_an_outside_law_is_explained(cfg, tmp_path, law):
+    """The effect named first is the law's, its shape parameter freed by the data, and the held-out reduced
+    χ² after naming at most 20 (before: > 100)."""
+    from hiscli.diagnosis.shapes import shape_freed
     from hiscli.diagnosis.workflow import run_diagnosis
 
     make, expect = outside_laws.LAWS[law]
@@ -53,3 +60,5 @@ def test_a_campaign_with_an_outside_law_is_explained(cfg, tmp_path, law):
     assert s.reduced_chi2_test_before > 100  # the law is far outside the nominal model
     assert d.named and d.named[0] == expect, (d.outcome, d.named)
     assert s.reduced_chi2_test_after <= MAX_RED_CHI2, (d.outcome, d.named, s.reduced_chi2_test_after)
+    p = next(p for p in d.library[expect].params if p.name == SHAPE[law])
+    assert shape_freed(p, s.state.effects[expect][p.name]), s.state.effects[expect]

@@ -45,6 +45,7 @@ import numpy as np
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import with_effects
+from hiscli.diagnosis.shapes import shape_freed, shape_refit
 from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
@@ -60,15 +61,6 @@ MAX_EFFECTS = 3
 SHORTLIST = 3
 PAIRS = 4  # pairs refit jointly when one effect does not close the gap
 FIT_TOL = 1e-6  # a candidate's fit stops when χ² falls by < 1e-6 of itself (≈ 0.0004 on χ² ~ 400: 1 is 1 σ)
-
-
-def shape_freed(p, value: float) -> bool:
-    """A law-shape parameter is fitted once it is off its default (today's law); at it, it is held."""
-    return abs(value - p.null) > 1e-12 * p.scale
-
-
-def shape_params(c) -> list:
-    return [p for p in c.params if getattr(p, "shape", False)]
 
 
 def is_instrument(c) -> bool:
@@ -121,7 +113,7 @@ class CandidateScore:
     c_hat: float = 1.0
     effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
     failed: bool = False
-    shape: dict = field(default_factory=dict)  # the law-shape refit, if one was tried (`shape_refit`)
+    shape: dict = field(default_factory=dict)  # the law-shape refit, if one was tried (diagnosis.shapes)
 
     def as_dict(self) -> dict:
         return {
@@ -333,9 +325,10 @@ class Selector:
         out = [Param("k_v_cyl", state.k_v, 1e7, 1e12, scale=1e9)]
         for n in names:
             c = self.library[n]
-            vals = state.effects.get(n, {p.name: p.null if p.shape else p.start for p in c.params})
+            vals = state.effects.get(n, {p.name: p.null if getattr(p, "shape", False) else p.start
+                                         for p in c.params})
             for p in c.params:
-                if p.shape and not shape_freed(p, vals[p.name]):
+                if getattr(p, "shape", False) and not shape_freed(p, vals[p.name]):
                     continue
                 out.append(
                     Param(
@@ -392,7 +385,7 @@ class Selector:
         r0, J0 = base if base is not None else self.base_jacobian(state)
         best, best_start, cols = 0.0, {p.name: p.start for p in c.params}, ()
         for fixed in self._grid(c):
-            free = [p for p in c.params if p.name not in fixed and not p.shape]
+            free = [p for p in c.params if p.name not in fixed and not getattr(p, "shape", False)]
             Je = np.column_stack([self._column(state, name, p, fixed, r0) for p in free])
             lm, coef = one_sided_lm(Je, free, r0, J0)
             if lm > best:
@@ -491,60 +484,10 @@ class Selector:
             return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
         sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step)
         if sc.accepted and ce / max(self.n_test, 1) > GAP_RED_CHI2:
-            shaped = self.shape_refit(name, names, new, rep, ce, lm, chi_tr, chi_te, step)
+            shaped = shape_refit(self, name, names, new, rep, ce, lm, chi_tr, chi_te, step)
             if shaped is not None and shaped[0].accepted:
                 return shaped
         return sc, new
-
-    def shape_refit(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, lm: float,
-                    chi_tr: float, chi_te: float, step: int) -> tuple[CandidateScore, ModelState] | None:
-        """Forward over the held law-shape parameters of `names`: each round frees each remaining one (from
-        its `start`) and keeps the best that passes the three tests against the fit so far (χ² with one
-        parameter more, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess), until none passes or the
-        held-out gap is closed.  None: nothing to free.  A freed parameter that returns to a physical limit
-        reduces the law to it (`at_limit`)."""
-        held = [(n, p) for n in names for p in shape_params(self.library[n])
-                if not shape_freed(p, new.effects[n][p.name])]
-        if not held:
-            return None
-        cur, cur_rep, cur_ce, freed, tried, why = new, rep, ce, [], [], ""
-        while held and cur_ce / max(self.n_test, 1) > GAP_RED_CHI2:
-            res = [self._shape_try(cur, cur_rep, cur_ce, n, p) for n, p in held]  # inside a refit: serial
-            tried += [{"param": f"{n}.{p.name}", "chi2_test": r[2], "why": r[3]}
-                      for (n, p), r in zip(held, res, strict=True)]
-            ok = sorted([(r[2], i) for i, r in enumerate(res) if r[0] is not None and not r[3]])
-            if not ok:
-                why = "no shape parameter passes the tests"
-                break
-            i = ok[0][1]
-            cur, cur_rep, cur_ce = res[i][0], res[i][1], res[i][2]
-            freed.append(held.pop(i))
-        if not freed:
-            return None
-        sc = self._judge(name, names, cur, cur_rep, cur_ce, self.epsilon(cur, self.test), lm, chi_tr, chi_te,
-                         step)
-        sc.shape = {"freed": [f"{n}.{p.name}" for n, p in freed], "kept": True,
-                    "values": {f"{n}.{p.name}": cur.effects[n][p.name] for n, p in freed},
-                    "chi2_test_default_shape": ce, "chi2_test_shaped": cur_ce, "tried": tried, "why": why,
-                    "at_limit": {f"{n}.{p.name}": p.limit_at(cur.effects[n][p.name]) for n, p in freed
-                                 if p.limit_at(cur.effects[n][p.name])}}
-        return sc, cur
-
-    def _shape_try(self, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
-        """`cur` refit with shape parameter `p` of `n` freed: (state, report, held-out χ², why not: [])."""
-        start = ModelState(cur.k_v, {k: dict(v) for k, v in cur.effects.items()})
-        start.effects[n][p.name] = p.start
-        try:
-            new, rep2 = self.fit(start, [])
-            ct2, ce2 = float(rep2.chi2), self.chi2(new, self.test)
-        except Exception as exc:  # noqa: BLE001 - a shape that cannot be fitted is not kept
-            return None, None, np.inf, [f"failed: {type(exc).__name__}"]
-        if not np.isfinite(ce2):
-            return None, None, np.inf, ["non-finite held-out χ²"]
-        ct, k_all = float(rep.chi2), len(rep.names)
-        ch = c_hat(ct, self.n_train, k_all)
-        dq = aicc(ct2 / ch, k_all + 1, self.n_train) - aicc(ct / ch, k_all, self.n_train)
-        return new, rep2, ce2, self._why_not(boundary_p(max(ct - ct2, 0.0) / ch, 1), dq, ce2, ce, ch)
 
     def _judge(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, eps: float,
                lm: float, chi_tr: float, chi_te: float, step: int) -> CandidateScore:

@@ -1,0 +1,86 @@
+r"""Law shapes in the diagnosis (specs/effects.md, "Shapes of laws"): a candidate's `shape` parameters are
+held at their defaults (today's laws) while screening and fitting, and freed only where the data ask.
+
+When a candidate's fit at today's law is accepted but leaves the held-out reduced χ² above
+`GAP_RED_CHI2`, its held shape parameters are tried forward, one at a time: each is freed from its `start`
+and the whole model refit; the best that passes the selector's three tests against the fit so far (Λ/ĉ
+with one parameter more, ΔQAICc, the held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess) is kept, and
+the next round tries the rest.  A freed parameter is fitted from then on; one that lands on a physical
+limit of its law (`CandidateParam.limits`, e.g. a sharp knee) reduces the law to it, reported as
+`at_limit`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from hiscli.diagnosis.selection import CandidateScore, ModelState, Selector
+    from hiscli.fitting.params import FitReport
+
+
+def shape_freed(p, value: float) -> bool:
+    """A law-shape parameter is fitted once it is off its default (today's law); at it, it is held."""
+    return abs(value - p.null) > 1e-12 * p.scale
+
+
+def shape_params(c) -> list:
+    return [p for p in c.params if getattr(p, "shape", False)]
+
+
+def shape_refit(sel: Selector, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float,
+                lm: float, chi_tr: float, chi_te: float, step: int
+                ) -> tuple[CandidateScore, ModelState] | None:
+    """Forward over the held law-shape parameters of `names`: each round frees each remaining one (from
+    its `start`) and keeps the best that passes the three tests against the fit so far (χ² with one
+    parameter more, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess), until none passes or the
+    held-out gap is closed.  None: nothing to free.  A freed parameter that returns to a physical limit
+    reduces the law to it (`at_limit`)."""
+    from hiscli.diagnosis.selection import GAP_RED_CHI2
+
+    held = [(n, p) for n in names for p in shape_params(sel.library[n])
+            if not shape_freed(p, new.effects[n][p.name])]
+    if not held:
+        return None
+    cur, cur_rep, cur_ce, freed, tried, why = new, rep, ce, [], [], ""
+    while held and cur_ce / max(sel.n_test, 1) > GAP_RED_CHI2:
+        res = [_shape_try(sel, cur, cur_rep, cur_ce, n, p) for n, p in held]  # inside a refit: serial
+        tried += [{"param": f"{n}.{p.name}", "chi2_test": r[2], "why": r[3]}
+                  for (n, p), r in zip(held, res, strict=True)]
+        ok = sorted([(r[2], i) for i, r in enumerate(res) if r[0] is not None and not r[3]])
+        if not ok:
+            why = "no shape parameter passes the tests"
+            break
+        i = ok[0][1]
+        cur, cur_rep, cur_ce = res[i][0], res[i][1], res[i][2]
+        freed.append(held.pop(i))
+    if not freed:
+        return None
+    sc = sel._judge(name, names, cur, cur_rep, cur_ce, sel.epsilon(cur, sel.test), lm, chi_tr, chi_te, step)
+    sc.shape = {"freed": [f"{n}.{p.name}" for n, p in freed], "kept": True,
+                "values": {f"{n}.{p.name}": cur.effects[n][p.name] for n, p in freed},
+                "chi2_test_default_shape": ce, "chi2_test_shaped": cur_ce, "tried": tried, "why": why,
+                "at_limit": {f"{n}.{p.name}": p.limit_at(cur.effects[n][p.name]) for n, p in freed
+                             if p.limit_at(cur.effects[n][p.name])}}
+    return sc, cur
+
+
+def _shape_try(sel: Selector, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
+    """`cur` refit with shape parameter `p` of `n` freed: (state, report, held-out χ², why not: [])."""
+    from hiscli.diagnosis.selection import ModelState, aicc, boundary_p, c_hat
+
+    start = ModelState(cur.k_v, {k: dict(v) for k, v in cur.effects.items()})
+    start.effects[n][p.name] = p.start
+    try:
+        new, rep2 = sel.fit(start, [])
+        ct2, ce2 = float(rep2.chi2), sel.chi2(new, sel.test)
+    except Exception as exc:  # noqa: BLE001 - a shape that cannot be fitted is not kept
+        return None, None, np.inf, [f"failed: {type(exc).__name__}"]
+    if not np.isfinite(ce2):
+        return None, None, np.inf, ["non-finite held-out χ²"]
+    ct, k_all = float(rep.chi2), len(rep.names)
+    ch = c_hat(ct, sel.n_train, k_all)
+    dq = aicc(ct2 / ch, k_all + 1, sel.n_train) - aicc(ct / ch, k_all, sel.n_train)
+    return new, rep2, ce2, sel._why_not(boundary_p(max(ct - ct2, 0.0) / ch, 1), dq, ce2, ce, ch)
