@@ -242,3 +242,16 @@ def test_the_selector_holds_shape_parameters_until_freed(cfg):
                       "valve_nonlinearity.slope_ratio": 0.6}, ["valve_nonlinearity"], at_default)
     assert new.effects["valve_nonlinearity"] == {"knee_flow": 1e-4, "slope_ratio": 0.6, "sharpness": 0.0,
                                                  "asymmetry": 0.0}
+
+
+def test_shape_words_say_freed_held_and_limits(cfg):
+    from hiscli.diagnosis.shapes import shape_words
+
+    c = next(c for c in library(cfg) if c.name == "coulomb_friction")
+    assert shape_words(c, {"force": 2.0, "build_up_velocity": 5e-4, "viscous": 0.0}) == (
+        "law shape: build_up_velocity at the Coulomb law (held: today's law); viscous at a dry seal (held: "
+        "today's law)")
+    assert "build_up_velocity = 0.008 m/s (from the data)" in shape_words(
+        c, {"force": 2.0, "build_up_velocity": 8e-3, "viscous": 0.0})
+    gas = next(c for c in library(cfg) if c.name == "gas_polytropic")
+    assert shape_words(gas, {"n": 1.3}) == ""

@@ -84,3 +84,19 @@ def _shape_try(sel: Selector, cur: ModelState, rep: FitReport, ce: float, n: str
     ch = c_hat(ct, sel.n_train, k_all)
     dq = aicc(ct2 / ch, k_all + 1, sel.n_train) - aicc(ct / ch, k_all, sel.n_train)
     return new, rep2, ce2, sel._why_not(boundary_p(max(ct - ct2, 0.0) / ch, 1), dq, ce2, ce, ch)
+
+
+def shape_words(c, values: dict[str, float]) -> str:
+    """How a named candidate's law shape came out, in words ("" : it has none): each shape parameter freed
+    by the data with its value, or at a physical limit of its law, or held at today's default."""
+    parts = []
+    for p in shape_params(c):
+        v = values.get(p.name, p.null)
+        limit = p.limit_at(v)
+        if limit:
+            parts.append(f"{p.name} at {limit}" + ("" if shape_freed(p, v) else " (held: today's law)"))
+        elif shape_freed(p, v):
+            parts.append(f"{p.name} = {v:.4g}{' ' + p.unit if p.unit else ''} (from the data)")
+        else:
+            parts.append(f"{p.name} held at {v:g} (today's law)")
+    return "law shape: " + "; ".join(parts) if parts else ""

@@ -30,6 +30,7 @@ from hiscli.diagnosis.instruments import (
     polarity_flips,
 )
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
+from hiscli.diagnosis.shapes import shape_words
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -204,9 +205,10 @@ class Diagnosis:
             for n in self.named:
                 p = self.effects.get(n) or s.state.effects[n]
                 kind = " (measurement chain, not rig physics)" if is_instrument(self.library[n]) else ""
+                shape = shape_words(self.library[n], s.state.effects[n])
                 lines.append(f"- **{effect_name(self.library[n])}**{kind} added: "
                              + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                         for k, v in p.items()))
+                                         for k, v in p.items()) + (f"; {shape}" if shape else ""))
             lines.append("")
             lines.append(
                 f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
