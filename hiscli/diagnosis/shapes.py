@@ -1,13 +1,13 @@
 r"""Law shapes in the diagnosis (specs/effects.md, "Shapes of laws"): a candidate's `shape` parameters are
 held at their defaults (today's laws) while screening and fitting, and freed only where the data ask.
 
-When a candidate's fit at today's law is accepted but leaves the held-out reduced χ² above
-`GAP_RED_CHI2`, its held shape parameters are tried forward, one at a time: each is freed from its `start`
-and the whole model refit; the best that passes the selector's three tests against the fit so far (Λ/ĉ
-with one parameter more, ΔQAICc, the held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess) is kept, and
-the next round tries the rest.  A freed parameter is fitted from then on; one that lands on a physical
-limit of its law (`CandidateParam.limits`, e.g. a sharp knee) reduces the law to it, reported as
-`at_limit`.
+When a candidate's fit at today's law is accepted but leaves the held-out χ² significantly above the
+noise (`Selector.above_noise`, the condition for asking for a second effect), its held shape parameters
+are tried forward, one at a time: each is freed from its `start` and the whole model refit; the best that
+passes the selector's three tests against the fit so far (Λ/ĉ with one parameter more, ΔQAICc, the
+held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess) is kept, and the next round tries the rest.  A
+freed parameter is fitted from then on; one that lands on a physical limit of its law
+(`CandidateParam.limits`, e.g. a sharp knee) reduces the law to it, reported as `at_limit`.
 """
 
 from __future__ import annotations
@@ -36,16 +36,14 @@ def shape_refit(sel: Selector, name, names: tuple[str, ...], new: ModelState, re
     """Forward over the held law-shape parameters of `names`: each round frees each remaining one (from
     its `start`) and keeps the best that passes the three tests against the fit so far (χ² with one
     parameter more, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess), until none passes or the
-    held-out gap is closed.  None: nothing to free.  A freed parameter that returns to a physical limit
+    held-out χ² is at the noise.  None: nothing to free.  A freed parameter that returns to a physical limit
     reduces the law to it (`at_limit`)."""
-    from hiscli.diagnosis.selection import GAP_RED_CHI2
-
     held = [(n, p) for n in names for p in shape_params(sel.library[n])
             if not shape_freed(p, new.effects[n][p.name])]
     if not held:
         return None
     cur, cur_rep, cur_ce, freed, tried, why = new, rep, ce, [], [], ""
-    while held and cur_ce / max(sel.n_test, 1) > GAP_RED_CHI2:
+    while held and sel.above_noise(cur_ce):
         res = [_shape_try(sel, cur, cur_rep, cur_ce, n, p) for n, p in held]  # inside a refit: serial
         tried += [{"param": f"{n}.{p.name}", "chi2_test": r[2], "why": r[3]}
                   for (n, p), r in zip(held, res, strict=True)]
