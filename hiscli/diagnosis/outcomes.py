@@ -1,10 +1,10 @@
 r"""Honest outcomes (specs/effects.md, "Outcomes of a diagnosis"): what a name must show beyond the tests of
 the selector, and when two candidates are equally good.  Generic over candidates: each rule reads only the
-candidate's `CandidateParam`s (null, bounds, `plausible`, `limit_lower`/`limit_upper`).
+candidate's `CandidateParam`s (null, bounds, `plausible`, `limits`).
 
-- A bound that is a physical limit (`limit_lower`/`limit_upper`: a thermal rate of 0, the adiabatic gas; a
-  sharp knee) is the candidate's simpler law: a fit that stops there is held at the bound and judged with
-  one parameter fewer (`limits`), never rejected as pinned.
+- A value that is a physical limit (`limits`: a thermal rate of 0, the adiabatic gas; a sharp knee) is the
+  candidate's simpler law: a fit that stops there is held at it and judged with one parameter fewer
+  (`limits`), never rejected as pinned.
 - A candidate is named only when some free parameter of it lies more than one standard error from its null
   (|θ − θ₀| > se; alt-only parameters have no null and do not count): `at_null`.
 - A fitted value outside the parameter's plausible range (default: its bounds) is implausible, not named.
@@ -32,14 +32,13 @@ def closes(chi2_test: float, n_test: int) -> bool:
 
 
 def limits(cand, values: dict[str, float]) -> dict[str, float]:
-    """The parameters of `cand` at a bound that is a physical limit: name -> that bound."""
+    """The parameters of `cand` at a value that is a physical limit of its law (`CandidateParam.limits`):
+    name -> that value."""
     out = {}
     for p in cand.params:
-        tol = BOUND_RTOL * p.scale
-        if getattr(p, "limit_lower", False) and abs(values[p.name] - p.lower) <= tol:
-            out[p.name] = p.lower
-        elif getattr(p, "limit_upper", False) and abs(values[p.name] - p.upper) <= tol:
-            out[p.name] = p.upper
+        for v, _ in getattr(p, "limits", ()):
+            if abs(values[p.name] - v) <= BOUND_RTOL * p.scale:
+                out[p.name] = v
     return out
 
 

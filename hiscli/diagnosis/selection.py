@@ -51,6 +51,7 @@ import numpy as np
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
 from hiscli.diagnosis.effects import with_effects
 from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, limits, value_reasons
+from hiscli.diagnosis.shapes import shape_freed, shape_refit
 from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
@@ -119,6 +120,7 @@ class CandidateScore:
     effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
     failed: bool = False
     reduced: list[str] = field(default_factory=list)  # parameters held at a limit: the simpler law
+    shape: dict = field(default_factory=dict)  # the law-shape refit, if one was tried (diagnosis.shapes)
 
     def as_dict(self) -> dict:
         return {
@@ -142,6 +144,7 @@ class CandidateScore:
             "reasons": self.reasons,
             "step": self.step,
             "reduced": self.reduced,
+            "shape": self.shape,
         }
 
 
@@ -328,12 +331,15 @@ class Selector:
 
     # --- fitting ---------------------------------------------------------------------------------
     def _params(self, state: ModelState, names: Sequence[str]) -> list[Param]:
+        """k_v and the candidates' parameters; a shape parameter only when freed (off its default)."""
         out = [Param("k_v_cyl", state.k_v, 1e7, 1e12, scale=1e9)]
         for n in names:
             c = self.library[n]
-            vals = state.effects.get(n, {p.name: p.start for p in c.params})
+            vals = state.effects.get(n, {p.name: p.null if getattr(p, "shape", False) else p.start
+                                         for p in c.params})
             for p in c.params:
-                if f"{n}.{p.name}" in state.held:
+                if f"{n}.{p.name}" in state.held or (getattr(p, "shape", False)
+                                                     and not shape_freed(p, vals[p.name])):
                     continue
                 out.append(
                     Param(
@@ -346,10 +352,15 @@ class Selector:
                 )
         return out
 
+    def n_fitted(self, state: ModelState, name: str) -> int:
+        """How many of candidate `name`'s parameters are fitted at `state` (held shapes are not)."""
+        return len(self._params(state, [name])) - 1
+
     def _state(self, values: dict[str, float], names: Sequence[str], base: ModelState) -> ModelState:
         eff = {k: dict(v) for k, v in base.effects.items()}
         for n in names:
-            eff[n] = {p.name: float(values[f"{n}.{p.name}"]) if f"{n}.{p.name}" in values else eff[n][p.name]
+            cur = base.effects.get(n, {})
+            eff[n] = {p.name: float(values.get(f"{n}.{p.name}", cur.get(p.name, p.null)))
                       for p in self.library[n].params}
         return ModelState(k_v=float(values["k_v_cyl"]), effects=eff, held=base.held)
 
@@ -385,7 +396,7 @@ class Selector:
         r0, J0 = base if base is not None else self.base_jacobian(state)
         best, best_start, cols = 0.0, {p.name: p.start for p in c.params}, ()
         for fixed in self._grid(c):
-            free = [p for p in c.params if p.name not in fixed]
+            free = [p for p in c.params if p.name not in fixed and not getattr(p, "shape", False)]
             Je = np.column_stack([self._column(state, name, p, fixed, r0) for p in free])
             lm, coef = one_sided_lm(Je, free, r0, J0)
             if lm > best:
@@ -483,8 +494,22 @@ class Selector:
         if not (np.isfinite(ct) and np.isfinite(ce)):
             why = "failed in the refit: non-finite χ²"
             return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
-        k_all = len(rep.names)
-        k = sum(f"{n}.{q.name}" in rep.names for n in names for q in self.library[n].params)
+        sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step, reduced)
+        # while a second effect could be asked for, so may the law's shape (singles; a pair starts from its
+        # better member's single fit, shape included: `_warm`)
+        if isinstance(name, str) and sc.accepted and self.above_noise(ce):
+            shaped = shape_refit(self, name, names, new, rep, ce, lm, chi_tr, chi_te, step)
+            if shaped is not None and shaped[0].accepted:
+                return shaped
+        return sc, new
+
+    def _judge(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, eps: float,
+               lm: float, chi_tr: float, chi_te: float, step: int, reduced: Sequence[str] = ()
+               ) -> CandidateScore:
+        """The quasi-likelihood tests of the fit `new` (its `rep`) of `names` added to the model."""
+        key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
+        ct = float(rep.chi2)
+        k, k_all = sum(self.n_fitted(new, n) for n in names), len(rep.names)
         ch = c_hat(chi_tr, self.n_train, k_all - k)
         lrt = max(chi_tr - ct, 0.0)
         daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
@@ -492,12 +517,13 @@ class Selector:
         vals = (new.effects[name] if isinstance(name, str)
                 else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
         pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
-                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)]
+                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)
+                  and not q.limit_at(new.effects[n][q.name])]
         sc = CandidateScore(
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
             stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
-            delta_qaicc=float(dq), c_hat=ch, effect=eff, reduced=reduced,
+            delta_qaicc=float(dq), c_hat=ch, effect=eff, reduced=list(reduced),
         )
         sc.reasons = self._why_not(sc.p_value, dq, ce, chi_te, ch)
         if pinned:
@@ -508,7 +534,7 @@ class Selector:
                        for why in value_reasons(n, self.library[n], new.effects[n], sc.stderr,
                                                 self._held(new, n))]
         sc.accepted = not sc.reasons
-        return sc, new
+        return sc
 
     @staticmethod
     def _held(state: ModelState, name: str) -> list[str]:
@@ -555,9 +581,6 @@ class Selector:
         except Exception as exc:  # noqa: BLE001
             return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}", {}
 
-    def _free(self, state: ModelState, name: str) -> int:
-        return len(self.library[name].params) - len(self._held(state, name))
-
     def _drops(self, state: ModelState, judged: list[str]) -> list:
         """`drop_one` of each judged name; a lone effect's drop is the baseline fit (already made)."""
         if len(judged) == 1 and set(state.effects) == set(judged) and self._base is not None:
@@ -575,14 +598,14 @@ class Selector:
         while judged := [n for n in named if n not in fixed]:
             self.progress(f"backward check of {len(named)} effects")
             chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
-            k_all = 1 + sum(self._free(state, n) for n in named)
+            k_all = 1 + sum(self.n_fitted(state, n) for n in named)
             ch = c_hat(chi_tr, self.n_train, k_all)
             res = self._drops(state, judged)
             worst, worst_gain, drops = None, np.inf, {}
             for n, (reduced, ct_w, ce_w, _err, se_w) in zip(judged, res, strict=True):
                 if reduced is None:
                     continue
-                k = self._free(state, n)
+                k = self.n_fitted(state, n)
                 lrt = max(ct_w - chi_tr, 0.0)
                 dq = aicc(chi_tr / ch, k_all, self.n_train) - aicc(ct_w / ch, k_all - k, self.n_train)
                 why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch) if len(named) > 1 else []

@@ -31,6 +31,7 @@ from hiscli.diagnosis.instruments import (
 from hiscli.diagnosis.outcomes import closes
 from hiscli.diagnosis.recalibration import non_effect_candidates
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
+from hiscli.diagnosis.shapes import shape_words
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -214,10 +215,12 @@ class Diagnosis:
                     lines.append(f"- **{n}**: {p['statement']}")
                     continue
                 held = sorted(h.split(".", 1)[1] for h in s.state.held if h.split(".", 1)[0] == n)
+                shape = shape_words(self.library[n], s.state.effects[n])
                 lines.append(f"- **{n}**{kind} added: "
                              + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
                                          for k, v in p.items())
-                             + (f" (the simpler law: {', '.join(held)} at its physical limit)" * bool(held)))
+                             + (f" (the simpler law: {', '.join(held)} at its physical limit)" * bool(held))
+                             + (f"; {shape}" if shape else ""))
             lines.append("")
             lines.append(
                 f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
