@@ -260,16 +260,18 @@ def _six_sweeps(cfg, folder: Path, seed: int, effects: dict) -> list[Path]:
 
 @pytest.mark.slow
 def test_a_config_value_off_is_never_an_ambiguity_with_the_gap_open(tmp_path, config_path):
-    """Issue 24: a tyre damping the config takes as zero (400 N s/m per side on the rig) has no candidate
-    here; it once gave `ambiguous (sensor_gain vs sensor_gain)` with the held-out gap unchanged.  Whatever
-    is named must matter on the held-out data, and the gap stays open: `partial` or `unexplained`."""
+    """Issue 24: a tyre damping the config takes as zero (400 N s/m per side on the rig) once gave
+    `ambiguous (sensor_gain vs sensor_gain)` with the held-out gap unchanged.  It now has candidates of its
+    own (`structural_damping`, `recalibrate:mechanics.tyre_damping.right`; the driven left tyre is not seen
+    by the sweeps): what is named, or each side of an ambiguity, is a tyre damping that closes the gap."""
     from hiscli.config.load import load_config
 
     rig = load_config(config_path, ["mechanics.tyre_damping.left=400 N*s/m",
                                     "mechanics.tyre_damping.right=400 N*s/m"])
     s = _diagnose(config_path, _six_sweeps(rig, tmp_path, 71_000, {}), tmp_path / "out")
-    assert s["outcome"] in ("partial", "unexplained"), s["steps"]
-    assert s["reduced_chi2_test_after"] > s["gap_threshold_reduced_chi2"]
+    tyre = {"structural_damping", "recalibrate:mechanics.tyre_damping.right"}
+    assert s["outcome"] in ("named", "ambiguous"), s["steps"]
+    assert set(s["ambiguous"] or s["named_keys"]) <= tyre, s["steps"]
     assert_honest(s)
 
 
@@ -392,9 +394,9 @@ def test_outcome_rules_on_hand_values(cfg):
     assert value_reasons("sensor_gain:wheel_left", gain, {"gain": 1.03},
                          {"sensor_gain:wheel_left.gain": 0.005}) == []
     # a mount stiffer than steel (2e9 N/m: compliance 5e-10 m/N) is implausible; 2.7e7 N/m is not
-    assert implausible(mount, {"compliance": 5e-10, "damping_time": 0.0}) == [
+    assert implausible(mount, {"compliance": 5e-10, "damping_time": 0.0, "mass": 0.0}) == [
         "compliance = 5e-10 outside 1e-09..1e-05"]
-    assert implausible(mount, {"compliance": 1 / 2.7e7, "damping_time": 0.0}) == []
+    assert implausible(mount, {"compliance": 1 / 2.7e7, "damping_time": 0.0, "mass": 0.0}) == []
     assert drop_reasons(1.0, 2.5) == [] and drop_reasons(1.5, 2.4)  # 2.4 − 1.5 = 0.9 < 1
     assert drop_reasons(0.9, 1.9) and drop_reasons(50.0, 50.5)  # within G; a partial's 1 % rise
 
