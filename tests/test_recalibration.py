@@ -197,3 +197,28 @@ def test_the_declared_offset_bounds_sensor_offset_error_and_adds_no_candidate(cf
     bare = load_config(CONFIG, [NO_UNCERTAIN])
     (p,) = {c.name: c for c in non_effect_candidates(bare, data)}["sensor_offset_error"].params
     assert (p.lower, p.upper) == pytest.approx((0.3, 0.9))  # undeclared: 0.5-1.5 times the stated
+
+
+def test_structural_damping_gives_way_to_the_declared_dampings(tmp_path, config_path):
+    """The rig of record declares every suspension and tyre damping uncertain: `structural_damping` would
+    be the same physics under a second name (an ambiguity by construction), so it is left out; a config
+    that declares none keeps it, and one that declares only the tyres keeps it too."""
+    import re
+
+    from hiscli.config.load import load_config
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.recalibration import superseded
+
+    def names(cfg):
+        return {c.name for c in superseded(library(cfg), cfg)}
+
+    assert "structural_damping" in {c.name for c in library(load_config(config_path))}
+    assert "structural_damping" not in names(load_config(config_path))
+    text = config_path.read_text(encoding="utf-8")
+    bare = tmp_path / "bare.yaml"
+    bare.write_text(re.sub(r"\nuncertain:\n(  .*\n)+", "\n", text), encoding="utf-8")
+    assert not load_config(bare).uncertain  # the block is gone
+    assert "structural_damping" in names(load_config(bare))
+    tyres = tmp_path / "tyres.yaml"
+    tyres.write_text(re.sub(r"\n  mechanics\.suspension_damping\.\*:.*\n", "\n", text), encoding="utf-8")
+    assert len(load_config(tyres).uncertain) == 7 and "structural_damping" in names(load_config(tyres))

@@ -95,6 +95,14 @@ def recalibration_library(cfg: RigConfig, mass_configs: Iterable[int] | None = N
     return out
 
 
+def superseded(cands: Iterable, cfg: RigConfig) -> list:
+    """`cands` less the effects whose every config value (`Candidate.config_keys`) the config declares
+    uncertain: `structural_damping` beside `recalibrate:mechanics.tyre_damping.right` is one physics under
+    two names, an ambiguity by construction; the declared values, per side, say more."""
+    declared = {u.key for u in values(cfg)}
+    return [c for c in cands if not (getattr(c, "config_keys", ()) and set(c.config_keys) <= declared)]
+
+
 def non_effect_candidates(cfg: RigConfig, data) -> list:
     """The candidates besides the effects for `data` (a `DiagnosisData`): the declared values of the
     mass configs and setups the data hold, then the measurement chain (`instruments`), its offset bounded

@@ -29,7 +29,7 @@ from hiscli.diagnosis.instruments import (
     polarity_flips,
 )
 from hiscli.diagnosis.outcomes import closes
-from hiscli.diagnosis.recalibration import non_effect_candidates
+from hiscli.diagnosis.recalibration import non_effect_candidates, superseded
 from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
 from hiscli.diagnosis.shapes import shape_words
 from hiscli.errors import InputError
@@ -315,7 +315,7 @@ def run_diagnosis(
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
                          offsets=offsets)
-    cands = [*library(cfg), *non_effect_candidates(cfg, data)]
+    cands = [*superseded(library(cfg), cfg), *non_effect_candidates(cfg, data)]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     found = sel.run(start=reversed_channels(sel, frf))
     phase, found = phase_fault(sel, found, frf)

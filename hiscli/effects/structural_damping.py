@@ -64,6 +64,8 @@ def candidate(cfg) -> Candidate:
         "viscous damping in the suspension and tyre springs (the structure)",
         "amplitude-independent damping: lowers the body and wheel-hop peaks alike, in every arrangement "
         "and at every pressure",
+        config_keys=tuple(f"mechanics.{k}_damping.{side}" for k in ("suspension", "tyre")
+                          for side in ("left", "right")),
     )
 
 
