@@ -35,6 +35,7 @@ from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS
 from hiscli.rig.equations import RigOptions, build_system, resolve_setup
 from hiscli.rig.experiments import (
+    EXTRA_NOISE,
     MAX_SETTLE_S,
     _channels,
     _noise_std,
@@ -82,7 +83,10 @@ DAQ_CHANNELS = {
     "wheel_right": DaqChannel("AI3 wheel R", "V", 1.0 / 0.0102, 1.0, 0.012, -2e-6,
                               sensitivity="10.2 mV/(m/s^2)", node=4),
     "drive": DaqChannel("LVDT", "mm", 1e-3, 1.0, 0.3, 1e-4, node=5),
+    "pressure_A": DaqChannel("P circuit A", "bar", 1e5, 1.0, 0.0, 0.0, node=6),  # gauge, its mean kept
+    "pressure_B": DaqChannel("P circuit B", "bar", 1e5, 1.0, 0.0, 0.0, node=7),
 }
+PRESSURES = ("pressure_A", "pressure_B")
 
 
 def daq_name(rig: str, fmt: str) -> str:
@@ -92,22 +96,34 @@ def daq_name(rig: str, fmt: str) -> str:
 
 
 # ------------------------------------------------------------------------------------------ free decay
-def daq_free_decay(cfg: RigConfig, mass_config: int, *, seed: int = 0, fs: float = 500.0, **kw):
-    """(time s, {rig channel: SI values}, per-event truth, direct truth) of a continuous free-decay test."""
-    rec, truth = simulate_free_decay(cfg, mass_config, seed=seed, fs=fs, **kw)
+def daq_free_decay(cfg: RigConfig, mass_config: int, *, seed: int = 0, fs: float = 500.0,
+                   pressures: tuple[str, ...] = (), **kw):
+    """(time s, {rig channel: SI values}, per-event truth, direct truth) of a continuous free-decay test;
+    `pressures` (of PRESSURES): the circuits' gauge pressures too, the mean pressure plus the transducer
+    noise in the idle time (the rig at rest), the rig's own in the events."""
+    rec, truth = simulate_free_decay(cfg, mass_config, seed=seed, fs=fs, extra_channels=pressures, **kw)
     irng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
+    prng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))  # the accelerations unchanged
     std = np.array([truth["noise_std"][c] for c in CHANNELS])
+    p_std = np.array([truth["extra_channels_noise_std"][c] for c in pressures])
+
+    def idle(n: int) -> np.ndarray:
+        acc = irng.standard_normal((n, 4)) * std
+        p = rec.mean_pressure_Pa + prng.standard_normal((n, len(pressures))) * p_std
+        return np.column_stack([acc, p])
+
     pieces, events, t = [], [], 0
     for ev in rec.events:
         n_idle = int(round(irng.uniform(2.0, 4.0) * fs))
-        pieces += [irng.standard_normal((n_idle, 4)) * std, ev.acceleration[:, :4]]
+        pieces += [idle(n_idle), ev.acceleration]
         t += n_idle
         events.append({"name": ev.name, "start_s": t / fs, "end_s": (t + len(ev.acceleration)) / fs,
                        "impulse_s": t / fs + float(ev.impulse_time_s), "impulse_side": ev.impulse_side})
         t += len(ev.acceleration)
-    pieces.append(irng.standard_normal((int(2 * fs), 4)) * std)
+    pieces.append(idle(int(2 * fs)))
     data = np.concatenate(pieces)
-    return np.arange(len(data)) / fs, dict(zip(CHANNELS, data.T, strict=True)), events, truth, rec
+    chans = dict(zip([*CHANNELS, *pressures], data.T, strict=True))
+    return np.arange(len(data)) / fs, chans, events, truth, rec
 
 
 # ---------------------------------------------------------------------------------------- stepped sine
@@ -135,8 +151,10 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
                      noise_std: float | Mapping[str, float] = 0.02, effects: dict | None = None,
                      sprung_sensor_offset_m: float = 0.6, ramp_cycles: float = 3.0, settle_tol: float = 1e-4,
                      min_record_s: float = 3.0, min_cycles: float = 10.0, gap_s: float = 1.0,
-                     options: RigOptions | None = None):
-    """(time, {rig channel: SI values} with `drive`, per-step truth, truth) of a continuous stepped sine."""
+                     options: RigOptions | None = None, pressures: tuple[str, ...] = ()):
+    """(time, {rig channel: SI values} with `drive`, per-step truth, truth) of a continuous stepped sine;
+    `pressures` (of PRESSURES): the circuits' gauge pressures too (mean + the junction's perturbation +
+    transducer noise, through ramps and gaps)."""
     opts = options or RigOptions()
     if frequencies_hz is None:
         frequencies_hz = np.arange(f_start, f_stop + f_step / 2.0, f_step)
@@ -170,7 +188,10 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
     f = system.make_rhs(drive=drive, mount_damping_extra=cb)
 
     def observe(t, x, dx):
-        return system.accelerations(dx, drive(t))
+        u = drive(t)
+        circ = system.circuit_pressure(x, u) if pressures else None
+        acc = system.accelerations(dx, u)
+        return acc if circ is None else np.concatenate([acc, circ], axis=1)
 
     n_max = int(n_len.max())
     _, rec = plan.run(f, np.zeros((freqs.size, system.n_states)), dt, (n_max - 1) * k, record_every=k,
@@ -197,9 +218,19 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
     data = np.concatenate(pieces)
     chans = dict(zip(CHANNELS, data.T, strict=True))
     chans["drive"] = np.concatenate(drives)
+    if pressures:
+        if rec.shape[2] < 6:
+            raise InputError("--extra-channels", "a rig without hydraulics has no circuit pressures")
+        prng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+        for j, name in enumerate(PRESSURES):
+            if name in pressures:
+                p = np.concatenate([rec[: n_len[i], i, 4 + j] for i in range(freqs.size)])
+                chans[name] = setup.mean_pressure + p + EXTRA_NOISE[name] * prng.standard_normal(p.size)
     truth = {"kind": "stepped-sine", "seed": int(seed), "synthetic": True, "rig": cfg.name,
              "setup": setup.as_dict(), "effects": setup.effects.model_dump(mode="json", exclude_none=True),
-             "noise_std": std, "lvdt_noise_m": LVDT_NOISE_M, "amplitude_m": float(amplitude),
+             "noise_std": std, "lvdt_noise_m": LVDT_NOISE_M,
+             "extra_channels_noise_std": {c: EXTRA_NOISE[c] for c in pressures},
+             "amplitude_m": float(amplitude),
              "frequencies_Hz": freqs.tolist(), "ramp_cycles": ramp_cycles, "settle_s": settle,
              "settle_tol": settle_tol, "gap_s": gap_s, "decay_rate_per_s": sigma,
              "integrator": plan.record(dt),
@@ -295,14 +326,18 @@ def map_path(out: Path) -> Path:
 
 
 def simulate_daq_cli(fmt: str, *, config, kind, mass_config, pressure, effects, seed, sample_rate, noise,
-                     amplitude, overrides, out, force, arrangement=None, **_ignored) -> None:
-    """`his simulate --daq FMT`: write the DAQ file, its import map and its truth (all or none)."""
+                     amplitude, overrides, out, force, arrangement=None, extra_channels=(),
+                     **_ignored) -> None:
+    """`his simulate --daq FMT`: write the DAQ file, its import map and its truth (all or none);
+    `extra_channels`: the circuit pressures (in bar, as a transducer's DAQ channel), and for stepped sines
+    `drive`, which they always have."""
     import json
     import os
 
     from hiscli.cli.common import echo, load, parse_pressure
     from hiscli.cli.simulate import parse_effects, truth_path
     from hiscli.report.provenance import jsonable, sha256_file
+    from hiscli.rig.experiments import check_extra_channels
     from hiscli.units import parse_quantity
 
     if kind not in ("free-decay", "stepped-sine"):
@@ -324,23 +359,30 @@ def simulate_daq_cli(fmt: str, *, config, kind, mass_config, pressure, effects, 
         raise InputError(str(out), "exists (use --force to replace it)")
     fx = parse_effects(effects)
     fs = float(sample_rate)
+    if isinstance(extra_channels, str):
+        extra_channels = extra_channels.split(",")
+    extra = check_extra_channels(extra_channels)
+    if kind == "free-decay" and "drive" in extra:
+        raise InputError("--extra-channels", "a free decay has no drive (the pushes are by hand)")
+    pressures = tuple(c for c in extra if c in PRESSURES)
     if kind == "free-decay":
         t, chans, members, truth, rec = daq_free_decay(
             cfg, mass_config, seed=seed, fs=fs, arrangement=arrangement, mean_pressure=p, noise_std=noise_std,
-            effects=fx or None)
+            effects=fx or None, pressures=pressures)
         setup = {"arrangement": rec.arrangement, "mass_config": rec.mass_config,
                  "mean_pressure_Pa": rec.mean_pressure_Pa,
                  "sprung_sensor_offset_m": rec.sprung_sensor_offset_m,
                  "dampers_installed": rec.dampers_installed}
-        m = import_map(fmt, kind, setup, list(CHANNELS), fs, None)
+        m = import_map(fmt, kind, setup, [*CHANNELS, *pressures], fs, None)
     else:
         t, chans, members, truth = daq_stepped_sine(cfg, mass_config, arrangement, p, seed=seed, fs=fs,
-                                                    amplitude=amp, noise_std=noise_std, effects=fx or None)
+                                                    amplitude=amp, noise_std=noise_std, effects=fx or None,
+                                                    pressures=pressures)
         resolved = truth["setup"]
         setup = {"arrangement": resolved["arrangement"], "mass_config": mass_config,
                  "mean_pressure_Pa": resolved["mean_pressure"], "sprung_sensor_offset_m": 0.6,
                  "dampers_installed": resolved.get("dampers_installed", True)}
-        m = import_map(fmt, kind, setup, [*CHANNELS, "drive"], fs, amp)
+        m = import_map(fmt, kind, setup, [*CHANNELS, "drive", *pressures], fs, amp)
     values = to_daq(chans, t)
     truth = {**truth, "daq": {"format": fmt, "file": out.name, "sample_rate_Hz": fs,
                               "duration_s": len(t) / fs,
