@@ -56,17 +56,20 @@ def test_import_warnings_of_the_wrong_type_are_refused(tmp_path):
 
 
 def _flipped_import(run_his, tmp_path, config_path) -> Path:
-    """A virtual-rig free decay through `his import` with its inverted sensor's `scale: -1` left out."""
-    from hiscli.io.importmap import ImportMap
-
+    """A virtual-rig free decay through `his import` with its inverted sensor's `scale: -1` left out: exit 2
+    naming the channel and the fix; with `checks: {polarity: warn}` a warning (acceptance 4 of issue 25)."""
     src = tmp_path / "fd.csv"
     code, _, _ = run_his("simulate", config_path, "--kind", "free-decay", "--mass-config", "1", "--pressure",
                          "10 bar", "--seed", "3", "--daq", "csv", "--out", src)
     assert code == 0
     m = yaml.safe_load((tmp_path / "fd.map.yaml").read_text())
     assert m["channels"]["sprung_right"].pop("scale") == -1.0  # the sensor the rig mounted upside down
-    if "checks" in ImportMap.model_fields:  # polarity is an error unless the map says warn
-        m["checks"] = {"polarity": "warn"}
+    (tmp_path / "flip.yaml").write_text(yaml.safe_dump(m))
+    code, _, err = run_his("import", tmp_path / "flip.yaml", src, "--out", tmp_path / "flip.h5")
+    assert code == 2 and not (tmp_path / "flip.h5").exists()  # polarity is an error ...
+    (line,) = err.strip().splitlines()
+    assert "sprung_right: polarity disagrees" in line and "channels.sprung_right.scale: -1" in line
+    m["checks"] = {"polarity": "warn"}  # ... unless the map says warn
     (tmp_path / "flip.yaml").write_text(yaml.safe_dump(m))
     code, _, err = run_his("import", tmp_path / "flip.yaml", src, "--out", tmp_path / "flip.h5")
     assert code == 0 and "sprung_right: polarity" in err
