@@ -36,3 +36,27 @@ def test_a_known_mass_config_imports_and_a_pressure_below_the_precharge_does_not
     m, src = _setup(tmp_path, config_path, mass_config=2, mean_pressure="1 bar")
     code, _, err = run_his("import", m, src, "--out", tmp_path / "rec2.h5", "--config", config_path)
     assert code == 2 and "setup.mean_pressure" in err and "precharge" in err
+
+
+def test_without_a_config_the_import_says_what_it_did_not_check_and_the_fits_name_the_file(run_his, tmp_path,
+                                                                                           config_path):
+    """`mass_config: 7` with no config to check it against: the import says the setup went unchecked, and
+    fit-free's refusal names the recording's mass_config (not an option fit-free does not have)."""
+    m, src = _setup(tmp_path, config_path, mass_config=7)
+    code, _, err = run_his("import", m, src, "--out", tmp_path / "rec.h5")
+    assert code == 0, err
+    assert f"his: info: {m}: setup not checked against a rig config (--config CONFIG" in err
+    rec = tmp_path / "rec.h5"
+    code, _, err = run_his("fit-free", config_path, rec, "--no-figures", "--out", tmp_path / "ff")
+    assert code == 2 and not (tmp_path / "ff").exists()
+    (line,) = err.strip().splitlines()
+    assert line == (f"his: error: {rec}: mass_config: mass config 7 is not in the config "
+                    "(has [1, 2, 3, 4])") and "--mass-config" not in err
+
+
+def test_the_models_setup_names_where_its_mass_config_came_from():
+    from hiscli.config.setup import mass_config_source
+
+    assert mass_config_source("--pressure") == "--mass-config"
+    assert mass_config_source("setup.pressure") == "setup.mass_config"
+    assert mass_config_source("runs/a.h5") == "runs/a.h5: mass_config"

@@ -23,6 +23,7 @@ from hiscli.cli.common import (
     set_option,
 )
 from hiscli.config import config_to_si_dict
+from hiscli.config.setup import check_mass_config
 from hiscli.errors import InputError
 from hiscli.fitting.modal import ModalData, fit_modal, theory1
 from hiscli.fitting.results import (
@@ -123,6 +124,8 @@ def command(config, recordings, free, overrides, figures, out, force):
             bar.set_postfix_str(Path(p).name, refresh=False)
             r, setup, summ, res = _modal_rows(p)
             bar.update(1)
+            for mc in sorted({int(row["mass_config"]) for row in r}):  # the file that holds it, named
+                check_mass_config(cfg, mc, f"{p}: mass_config")
             echo_import_warnings(p, res.import_warnings if res is not None else [])
             rows += r
             setups.add(setup)

@@ -93,6 +93,9 @@ def _import(map_path, sources, overrides, out, js, png, config=None):
     res = run_import(m, sources, str(map_path))
     for f in res.findings:  # every check on stderr (offsets and drifts removed are `info`)
         click.echo(f"his: {f.severity}: {f.line()}", err=True)
+    if config is None and m.config is None:  # a mass config the rig lacks would show only at the fits
+        click.echo(f"his: info: {map_path}: setup not checked against a rig config (--config CONFIG, or the "
+                   "map's config: key, checks setup.mass_config and setup.mean_pressure)", err=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     tag = f".tmp-{os.getpid()}"
     tmp = [p.with_name(f".{p.name}{tag}") for p in (out, js, png)]

@@ -60,6 +60,16 @@ def check_mass_config(cfg: RigConfig, mass_config: int, source: str = "--mass-co
                                  f"(has {sorted(cfg.mass_configs)})")
 
 
+def mass_config_source(pressure_source: str) -> str:
+    """Where the mass config came from, beside the pressure: the option (`--mass-config`), the sibling key
+    (`setup.pressure` -> `setup.mass_config`), or the file's `mass_config` (a recording or a modal table)."""
+    if pressure_source.startswith("--"):
+        return "--mass-config"
+    if pressure_source.endswith(".pressure"):
+        return pressure_source[: -len("pressure")] + "mass_config"
+    return f"{pressure_source}: mass_config"
+
+
 def check_arrangement(arrangement: str, source: str = "--arrangement") -> None:
     if arrangement not in ARRANGEMENT_NAMES:
         raise InputError(source, f"unknown arrangement {arrangement!r} "
@@ -205,7 +215,7 @@ def resolve_setup_si(cfg: RigConfig, mass_config: int, arrangement: str | None =
     Without hydraulics the masses and inertias are the `*_without_hydraulics` ones where given."""
     arrangement = arrangement or cfg.hydraulics.arrangement
     check_arrangement(arrangement)
-    check_mass_config(cfg, mass_config)
+    check_mass_config(cfg, mass_config, mass_config_source(pressure_source))
     me, mc = cfg.mechanics, cfg.mass_configs[mass_config]
     hyd = arrangement != "none"
     unsprung, sprung, inertia = me.unsprung_mass, mc.sprung_mass, mc.roll_inertia
