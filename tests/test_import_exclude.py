@@ -69,3 +69,22 @@ def test_a_bad_exclude_entry_is_refused_naming_its_key(run_his, tmp_path, dropou
     code, _, err = run_his("import", _map(tmp_path, [spec]), src, "--out", tmp_path / "rec.h5")
     assert code == 2 and "exclude" in err and words in err, err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_push_cut_off_by_the_end_of_the_file_is_listed_as_dropped(run_his, tmp_path):
+    """Nothing is lost silently, for pushes too: the record ends 0.4 s after the third push (its decay too
+    short to fit): the recording keeps two events, and the third is in `dropped` and on stderr with its
+    time and why (specs/daq-import.md)."""
+    t, chans, times = pushes(n_push=3)
+    keep = t < times[2] + 0.4
+    write_csv(tmp_path / "rec.csv", t[keep] + 100.0, {c: x[keep] for c, x in chans.items()})
+    code, _, err = run_his("import", free_map(tmp_path / "m.yaml"), tmp_path / "rec.csv", "--out",
+                           tmp_path / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    assert [e["start_s"] + e["impulse_time_s"] - 100.0 for e in doc["events"]] == pytest.approx(
+        [times[0] + 0.12, times[1] + 0.12], abs=0.02)  # the pushes' first peaks
+    (d,) = doc["dropped"]
+    assert d["frequency_Hz"] is None and "too short" in d["why"]
+    assert 100 + times[2] - 1.0 <= d["start_s"] < 100 + times[2] < d["end_s"]  # in the file's own time
+    assert f"push at t = {d['start_s']:.3f}–{d['end_s']:.3f} s dropped: too short" in err

@@ -77,3 +77,18 @@ def test_init_on_a_tdms_file(run_his, tmp_path):
     code, _, err = run_his("import", tmp_path / "map.yaml", tmp_path / "r.tdms", "--out", tmp_path / "o.h5")
     assert code == 0, err
     assert len(json.loads((tmp_path / "o.h5.import.json").read_text())["events"]) == len(times)
+
+
+def test_init_says_what_list_says_of_a_cut_file(run_his, tmp_path):
+    """A cut MDF (asammdf's own cut: uneven end steps): --init writes its skeleton and, as --list does,
+    warns of the time base on stderr (nothing of it reaches stdout, which is the map)."""
+    from asammdf import MDF, Signal
+
+    t = np.arange(100) / 10.0
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.sin(t), t, name="acc", unit="m/s2")])
+    mdf.cut(start=0.05, stop=5.03).save(tmp_path / "cut.mf4", overwrite=True)
+    _, _, list_err = run_his("import", "--list", tmp_path / "cut.mf4")
+    code, out, err = run_his("import", "--init", tmp_path / "cut.mf4")
+    assert code == 0 and yaml.safe_load(out)["source"] == {"format": "mdf"}
+    assert err == list_err and "not uniform within 0.1%" in err and err.startswith("his: warning: ")

@@ -53,8 +53,7 @@ def command(args, list_only, init, overrides, out, force, config):
             src = read_source(Path(p), listing_options(p))
             for line in src.listing():
                 echo(line)
-            for name, _, msg in src.warnings:  # a truncated record, an uneven time base, the reader's own
-                click.echo(f"his: warning: {p}: {name + ': ' if name else ''}{msg}", err=True)
+            _source_warnings(p, src)
         return
     if init:
         from hiscli.io.importinit import skeleton
@@ -62,7 +61,9 @@ def command(args, list_only, init, overrides, out, force, config):
         if len(args) != 1:
             raise InputError("--init", "takes one SOURCE")
         opts = listing_options(args[0])
-        click.echo(skeleton(read_source(Path(args[0]), opts), opts), nl=False)
+        src = read_source(Path(args[0]), opts)
+        click.echo(skeleton(src, opts), nl=False)
+        _source_warnings(args[0], src)
         return
     if len(args) < 2:
         raise InputError("his import", "needs MAP and at least one SOURCE (or --list SOURCE...)")
@@ -75,6 +76,12 @@ def command(args, list_only, init, overrides, out, force, config):
         raise InputError(str(out), "exists (use --force to replace it)")
     map_path, sources = Path(args[0]), [Path(a) for a in args[1:]]
     _import(map_path, sources, overrides, out, js, png, config)
+
+
+def _source_warnings(path, src) -> None:
+    """A source's own warnings on stderr: a truncated record, an uneven time base, the reader's own."""
+    for name, _, msg in src.warnings:
+        click.echo(f"his: warning: {path}: {name + ': ' if name else ''}{msg}", err=True)
 
 
 def _import(map_path, sources, overrides, out, js, png, config=None):

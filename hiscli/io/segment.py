@@ -74,14 +74,34 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(d == 1)[0].tolist(), np.nonzero(d == -1)[0].tolist(), strict=True))
 
 
+def _slow_mean(x: np.ndarray, w: int, quiet: np.ndarray | None = None) -> np.ndarray:
+    """The running mean of x (n, k) over w samples, of the samples there are (at the ends the window is cut,
+    not padded) and, given `quiet` (n,) bool, of the quiet ones only (interpolated across the rest): a
+    push does not pull the offset and drift estimated around it, nor does a record that ends in one."""
+    wt = np.ones(len(x)) if quiet is None else quiet.astype(float)
+    num = uniform_filter1d(x * wt[:, None], size=w, axis=0, mode="constant")
+    den = uniform_filter1d(wt, size=w, mode="constant")
+    ok = den > 1e-3
+    if not ok.any():
+        return np.broadcast_to(np.median(x, axis=0), x.shape)
+    mean = num[ok] / den[ok, None]
+    i = np.arange(len(x))
+    return np.column_stack([np.interp(i, i[ok], mean[:, j]) for j in range(x.shape[1])])
+
+
 def find_events(sprung: np.ndarray, fs: float, *, pre_trigger_s: float = 0.5,
                 threshold: float = 8.0) -> list[Span]:
     """Pushes in the sprung accelerations (n, 2) [sprung_left, sprung_right]; see the module docstring."""
     x = np.nan_to_num(np.asarray(sprung, dtype=float))
     n = len(x)
-    x = x - uniform_filter1d(x, size=max(1, int(4 * fs)), axis=0, mode="nearest")
+    w = max(1, int(4 * fs))
+    x0 = x
+    x = x0 - _slow_mean(x0, w)
     env = _rms(x, int(fs))
     noise = max(float(np.percentile(env, 20)), 1e-12)
+    loud = uniform_filter1d((env > threshold * noise).astype(float), size=int(2 * fs) + 1) > 0
+    x = x0 - _slow_mean(x0, w, ~loud)  # the offset and drift from the idle time around the bursts
+    env = _rms(x, int(fs))
     bursts = [(a, b) for a, b in _runs(env > threshold * noise) if b - a > 0.05 * fs]
     short = _rms(x, int(round(0.01 * fs)))
     n10 = max(float(np.percentile(short, 20)), 1e-12)
