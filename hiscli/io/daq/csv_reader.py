@@ -140,7 +140,8 @@ def _not_a_column(path: Path, opts: SourceOptions, columns) -> InputError:
     where = f"{path}: source.time_column"
     lines = head_lines(path, _encoding(path, opts.encoding))
     at = next((i for i, ln in enumerate(lines) if opts.time_column in ln), None)
-    hint = f"; it is on line {at + 1}: set source.skip_rows: {at}" if at is not None else ""
+    read_at = opts.skip_rows or 0  # the header row read (a preamble is found before this is called)
+    hint = f"; it is on line {at + 1}: set source.skip_rows: {at}" if at not in (None, read_at) else ""
     cols = ", ".join(columns[:12])
     return InputError(where, f"{opts.time_column!r} is not a column (columns: {cols}){hint}")
 
@@ -152,27 +153,37 @@ def read(path: Path, opts: SourceOptions) -> Source:
     if len(set(df.columns)) != len(df.columns):
         raise InputError(str(path), "two columns have the same header")
     rate, t0, gaps, note = opts.sample_rate_hz, 0.0, [], None
-    if opts.time_column is not None:
-        if opts.time_column not in df.columns:
-            raise _not_a_column(path, opts, list(df.columns))
-        where = f"{path}: {opts.time_column}"
-        unit = opts.time_unit or header_unit(opts.time_column)[1] or "s"
-        t = as_float(df[opts.time_column], where) * time_factor(unit, f"{path}: source.time_unit")
+    tcol = opts.time_column
+    if tcol is not None:
+        if tcol not in df.columns:  # named without its [unit], as channels may be
+            bare = [c for c in df.columns if header_unit(c)[1] and _bare(c) == tcol]
+            if len(bare) != 1:
+                raise _not_a_column(path, opts, list(df.columns))
+            tcol = bare[0]
+        where = f"{path}: {tcol}"
+        unit = opts.time_unit or header_unit(tcol)[1] or "s"
+        t = as_float(df[tcol], where) * time_factor(unit, f"{path}: source.time_unit")
         rate, t0, gaps, note = time_base(t, where)
     src = Source(str(path), "csv", {})
-    if opts.time_column is not None:
-        src.time_column = (opts.time_column, unit, len(df))
+    if tcol is not None:
+        src.time_column = (tcol, unit, len(df))
     if note:
-        src.warnings.append((opts.time_column, None, note))
+        src.warnings.append((tcol, None, note))
     for col in df.columns:
-        if col == opts.time_column:
+        if col == tcol:
             continue
         label, unit = header_unit(col)
         vals = as_float(df[col], f"{path}: {col}")
         src.channels[col] = SourceChannel(col, np.ascontiguousarray(vals), unit, rate, t0, gaps)
         if unit:
-            src.add_alias(label.strip()[: label.strip().rindex(unit) - 1].strip(), col)
+            src.add_alias(_bare(col), col)
     return src
+
+
+def _bare(label: str) -> str:
+    """'AI0 body L [g]' -> 'AI0 body L' (the label without its trailing [unit] or (unit))."""
+    s, unit = label.strip(), header_unit(label)[1]
+    return s[: s.rindex(unit) - 1].strip() if unit else s
 
 
 TIME_WORDS = ("time", "zeit", "temps", "tiempo", "tempo", "t")
