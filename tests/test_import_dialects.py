@@ -178,6 +178,23 @@ def test_error_times_are_in_the_files_own_time(run_his, record):
                "25 NaN", f"t = {1000 + times[1] + 0.4:.3f} s", "inside event 001 (1010.")
 
 
+def test_warning_lines_and_the_import_json_keep_one_clock(run_his, record):
+    """A dropout in idle time of a file whose clock starts at 1000 s: the stderr line, the check in
+    .import.json and the events all in the file's own time."""
+    d, t, chans, times = record
+    x = chans["wheel_right"].copy()
+    x[int(1.0 * FS):int(1.0 * FS) + 5] = np.nan  # before the first push's pre-trigger
+    write_csv(d / "idle.csv", t + 1000.0, {**chans, "wheel_right": x})
+    code, _, err = run_his("import", free_map(d / "m.yaml"), d / "idle.csv", "--out", d / "o.h5")
+    assert code == 0, err
+    assert "wheel_right: 5 NaN sample(s) at t = 1001.000 s" in err
+    doc = json.loads((d / "o.h5.import.json").read_text())
+    (nan,) = [c for c in doc["checks"] if c["check"] == "nan"]
+    assert nan["t_s"] == pytest.approx(1001.0)
+    starts = [e["start_s"] + e["impulse_time_s"] for e in doc["events"]]
+    assert starts == pytest.approx([1000.0 + tp + 0.12 for tp in times], abs=0.02)  # the first peaks
+
+
 def _uff58(**kw):
     import pyuff
 
