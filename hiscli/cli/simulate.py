@@ -94,7 +94,8 @@ def truth_path(h5: Path) -> Path:
               help="Broadband: number of runs (each with its own random drive and noise).")
 @click.option("--extra-channels", "extra_channels", default="", metavar="NAME[,NAME...]",
               help="Also record drive (the actuator LVDT, m), pressure_A, pressure_B (circuit pressures, "
-                   "Pa gauge); writes format version 2.  A broadband recording always has drive.")
+                   "Pa gauge); writes format version 2.  A broadband recording always has drive.  With "
+                   "--daq: the pressures as DAQ channels in bar.")
 @set_option
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
