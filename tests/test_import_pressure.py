@@ -81,3 +81,35 @@ def test_a_stepped_sine_pressure_keeps_its_mean(run_his, tmp_path):
     x = rec.steps[0].acceleration[:, rec.channels.index("pressure_B")]
     assert x.mean() == pytest.approx(20e5, rel=1e-3)  # the mean kept
     assert x.std() == pytest.approx(0.3e5 / np.sqrt(2), rel=0.01)  # and the oscillation
+
+
+def test_the_rigs_own_pressure_channels_through_a_daq_file(run_his, tmp_path, cfg):
+    """The virtual rig's circuit pressures as a DAQ writes them (`daq_stepped_sine(pressures=...)`, bar, in
+    a CSV with ramps and gaps), imported: each step's pressure transmissibility T_p = −ω² X_p / X_wl within
+    1 % of the same steps recorded straight by `simulate_stepped_sine` (a second run of the rig's physics,
+    its own noise), and each step's mean that of the direct recording (20 bar, plus 0.28 bar at 3.5 Hz where
+the swing is large: the rig's own nonlinearity, in both)."""
+    from hiscli.analysis.stepped_sine import process_stepped_sine
+    from hiscli.rig.daq import daq_stepped_sine, dump_map, import_map, to_daq, write_daq
+    from hiscli.rig.experiments import simulate_stepped_sine
+
+    freqs, both = [1.0, 2.0, 3.5], ("pressure_A", "pressure_B")
+    t, ch, _, truth = daq_stepped_sine(cfg, 4, None, 20e5, seed=5, fs=500.0, frequencies_hz=freqs,
+                                       pressures=both)
+    write_daq("csv", tmp_path / "ss.csv", t, to_daq(ch, t), 500.0)
+    setup = {"arrangement": truth["setup"]["arrangement"], "mass_config": 4, "mean_pressure_Pa": 20e5,
+             "sprung_sensor_offset_m": 0.6, "dampers_installed": True}
+    (tmp_path / "ss.yaml").write_text(dump_map(import_map("csv", "stepped-sine", setup, list(ch), 500.0,
+                                                          2.6e-3)))
+    assert "P circuit A [bar]" in (tmp_path / "ss.csv").read_text()[:200]
+    code, _, err = run_his("import", tmp_path / "ss.yaml", tmp_path / "ss.csv", "--out", tmp_path / "ss.h5")
+    assert code == 0, err
+    got = process_stepped_sine(read_recording(tmp_path / "ss.h5"))
+    direct, _ = simulate_stepped_sine(cfg, 4, None, 20e5, seed=5, fs=500.0, frequencies_hz=freqs,
+                                      extra_channels=both)
+    ref = process_stepped_sine(direct)
+    assert got.pressure_names == ref.pressure_names == both
+    np.testing.assert_allclose(got.frequency_hz, freqs, rtol=1e-3)
+    assert np.abs(got.pressure / ref.pressure - 1).max() < 0.01
+    np.testing.assert_allclose(got.pressure_mean, ref.pressure_mean, rtol=0, atol=100.0)  # within σ_p: kept
+    np.testing.assert_allclose(got.pressure_mean[:2], 20e5, rtol=5e-4)  # ... 20 bar where the swing is small
