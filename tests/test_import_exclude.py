@@ -88,3 +88,45 @@ def test_a_push_cut_off_by_the_end_of_the_file_is_listed_as_dropped(run_his, tmp
     assert d["frequency_Hz"] is None and "too short" in d["why"]
     assert 100 + times[2] - 1.0 <= d["start_s"] < 100 + times[2] < d["end_s"]  # in the file's own time
     assert f"push at t = {d['start_s']:.3f}–{d['end_s']:.3f} s dropped: too short" in err
+
+
+def _two_pushes(gap_s: float, n: int = int(16 * FS)):
+    """Pushes at 3 s (left) and 3 s + gap (right), the helpers' two damped modes (bounce and roll)."""
+    rng = np.random.default_rng(4)
+    t = np.arange(n) / FS
+    chans = {c: 0.02 * rng.standard_normal(n) for c in ("sprung_left", "sprung_right", "wheel_left",
+                                                        "wheel_right")}
+    for t0, side in ((3.0, 1.0), (3.0 + gap_s, -1.0)):
+        tau, on = np.clip(t - t0, 0, None), t >= t0
+        b = -3.0 * np.exp(-3.0 * tau) * np.sin(7.8 * tau) * on
+        r = -2.0 * np.exp(-2.2 * tau) * np.sin(12.4 * tau) * on
+        chans["sprung_left"] += b + side * r
+        chans["sprung_right"] += b - side * r
+        chans["wheel_left"] += 0.3 * b
+        chans["wheel_right"] += 0.3 * b
+    return t, chans
+
+
+@pytest.mark.parametrize("gap_s", [0.8, 1.5, 2.0])
+def test_a_push_given_while_the_last_one_decays_is_its_own_event_or_listed(run_his, tmp_path, gap_s):
+    """Nothing is lost silently: a second push 0.8-2 s into the first's decay (one burst of energy) is found
+    (a jump of the bounce or roll signal over its own last half-cycle).  From 1.5 s on both are events,
+    each starting at its push; at 0.8 s the first decays too briefly and is listed as dropped (too short,
+    with its time), the second is an event.  Synthetic pushes (before: the second was swallowed by the
+    first's event, or at 0.8 s the first was lost without a word)."""
+    t, chans = _two_pushes(gap_s)
+    write_csv(tmp_path / "rec.csv", t, chans)
+    code, _, err = run_his("import", free_map(tmp_path / "m.yaml"), tmp_path / "rec.csv", "--out",
+                           tmp_path / "rec.h5")
+    assert code == 0, err
+    doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
+    peaks = [e["start_s"] + e["impulse_time_s"] for e in doc["events"]]
+    if gap_s < 1.0:
+        assert peaks == pytest.approx([3.0 + gap_s + 0.12], abs=0.05)
+        (d,) = doc["dropped"]
+        assert 2.0 < d["start_s"] < 3.0 < d["end_s"] <= 3.0 + gap_s and "too short" in d["why"]
+        assert f"push at t = {d['start_s']:.3f}" in err
+    else:
+        assert peaks == pytest.approx([3.12, 3.0 + gap_s + 0.12], abs=0.05) and doc["dropped"] == []
+        assert [e["impulse_side"] for e in doc["events"]] == ["left", "right"]
+        assert doc["events"][0]["end_s"] <= 3.0 + gap_s  # the first ends before the second push

@@ -2,10 +2,13 @@ r"""Finding free-decay events and stepped-sine steps in a continuous record (spe
 
 Free decay (`find_events`), on the sprung channels (m/s², offsets not yet removed):
   1. bursts: the RMS envelope over 1 s (longer than a body period, so a decay does not dip at its zero
-     crossings) of the channels less their 4 s moving mean, above `threshold` × the idle noise (the 20th
-     percentile of that envelope);
+     crossings) of the channels less their 4 s moving mean (of the idle samples only, 1 s away from a
+     burst, and of those there are at the record's ends: `_slow_mean`), above `threshold` × the idle
+     noise (the 20th percentile of that envelope);
   2. onset: the last sample before the burst's peak where a 10 ms envelope is below
-     max(4 N₁₀, 0.05 peak) (N₁₀ its idle level), as `hiscli.analysis.decay.find_impulse` does;
+     max(4 N₁₀, 0.05 peak) (N₁₀ its idle level), as `hiscli.analysis.decay.find_impulse` does; a burst
+     holds further pushes where the bounce or roll signal jumps above 3 × its last half-cycle (`_jumps`:
+     a push given while another decays);
   3. an event runs from `pre_trigger` before the onset (not before the previous event's end) to the
      next push's pre-trigger, or to the time the decay is back at the noise plus twice as long again
      (at least 3 s), whichever comes first;
@@ -39,7 +42,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import binary_closing, uniform_filter1d
+from scipy.ndimage import binary_closing, maximum_filter1d, uniform_filter1d
 from scipy.signal import hilbert
 
 F_LO = 0.2  # Hz: below this a wheel acceleration is not turned into displacement
@@ -107,14 +110,17 @@ def find_events(sprung: np.ndarray, fs: float, *, pre_trigger_s: float = 0.5,
     n10 = max(float(np.percentile(short, 20)), 1e-12)
     quiet = env < 2.0 * noise
     onsets, quiet_at = [], []
+    jump = _jumps(x, fs, 8.0 * n10)
     for a, b in bursts:
         pk = a + int(np.argmax(short[a:b]))
         thr = max(4.0 * n10, 0.05 * short[pk])
         lo = max(0, a - int(fs))
         below = np.nonzero(short[lo:pk] < thr)[0]
-        onsets.append(lo + int(below[-1]) + 1 if len(below) else lo)
         q = np.nonzero(quiet[b:])[0]
-        quiet_at.append(b + int(q[0]) if len(q) else n)
+        first = lo + int(below[-1]) + 1 if len(below) else lo
+        for on in sorted([first, *_other_pushes(jump, fs, lo, b, first)]):
+            onsets.append(on)
+            quiet_at.append(b + int(q[0]) if len(q) else n)
     spans: list[Span] = []
     pre = int(round(pre_trigger_s * fs))
     for i, on in enumerate(onsets):
@@ -132,6 +138,30 @@ def find_events(sprung: np.ndarray, fs: float, *, pre_trigger_s: float = 0.5,
         spans.append(Span(start, end, side, ipk, info={"onset": on, "first_peak": float(seg[first, col]),
                                                        "noise_rms": noise}))
     return spans
+
+
+def _other_pushes(jump: np.ndarray, fs: float, lo: int, b: int, first: int) -> list[int]:
+    """Onsets of the pushes in one burst [lo, b) besides the one at `first` (a push given while another's
+    decay still runs, before or after the burst's peak): where `jump` (`_jumps`) holds, at least 0.5 s from
+    `first` and a second from each other."""
+    out: list[int] = []
+    for j in np.nonzero(jump[lo:b])[0] + lo:
+        if abs(j - first) >= 0.5 * fs and (not out or j >= out[-1] + fs):
+            out.append(int(j))
+    return out
+
+
+def _jumps(x: np.ndarray, fs: float, floor: float) -> np.ndarray:
+    """(n,) bool: the bounce or the roll signal (|sum|, |difference| of the sprung channels x (n, 2): each
+    one mode's decay, whose envelope only falls) exceeds 3 × its own maximum over 0.75 s (half a period
+    of 0.67 Hz: the last half-cycle's peak, larger than the next in a decay) ending 0.15 s before (a push's
+    response rises within that), and `floor`: a new push."""
+    modes = np.abs(np.column_stack([x[:, 0] + x[:, 1], x[:, 0] - x[:, 1]]))
+    w = int(0.75 * fs)
+    k = w // 2 + 1 + int(0.15 * fs)  # the centred running maximum, shifted
+    c = maximum_filter1d(modes, size=w, axis=0, mode="nearest")
+    back = np.vstack([np.full((k, 2), np.inf), c[:-k]])
+    return np.any((modes > 3.0 * back) & (modes > floor), axis=1)
 
 
 # --------------------------------------------------------------------------------------- stepped sine
