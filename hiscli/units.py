@@ -69,8 +69,15 @@ _GAUGE = re.compile(r"^(bar|mbar|hPa|kPa|MPa|Pa|psi)\s*(\(g\)|\(gauge\)|g|gauge)
 def normalize_unit(text: str) -> str:
     """A unit as acquisition files spell it, in pint's spelling: `m/s2`, `m/s²`, `m s-2` -> `m/s^2`,
     `m s^-2`; `µ` -> `u`; the gauge marks `bar(g)`, `barg`, `psig` -> `bar`, `psi` (pressures are gauge
-    inside)."""
-    s = str(text).strip().translate(_SPELLING)
+    inside); a unit word written capitalised (`Volts`, `Meter`) in lower case; UTF-8 read as Latin-1
+    (`Â°`, `Âµm`, as some DAQ files store them) mended."""
+    s = str(text).strip()
+    if "Â" in s or "Ã" in s:
+        try:
+            s = s.encode("latin-1").decode("utf-8")
+        except UnicodeError:
+            pass
+    s = re.sub(r"\b([A-Z][a-z]{2,})\b", lambda m: m[1].lower(), s.translate(_SPELLING))
     s = re.sub(r"(?<=[A-Za-z])([23])(?![\d.])", r"^\1", s)  # s2 -> s^2, cm3 -> cm^3
     s = re.sub(r"(?<=[A-Za-z])\s*-([1-3])(?![\d.])", r"^-\1", s)  # s-2 -> s^-2
     return _GAUGE.sub(r"\1", s)

@@ -92,3 +92,19 @@ def test_init_says_what_list_says_of_a_cut_file(run_his, tmp_path):
     code, out, err = run_his("import", "--init", tmp_path / "cut.mf4")
     assert code == 0 and yaml.safe_load(out)["source"] == {"format": "mdf"}
     assert err == list_err and "not uniform within 0.1%" in err and err.startswith("his: warning: ")
+
+
+def test_init_takes_a_drive_by_its_name_only_where_its_unit_can_be_one(run_his, tmp_path):
+    """OWI-Lab's real TDMS (sdypy_io_tdms, good_tdms_2) has an `ambient/displacement min` in '°' (stored as
+    'Â°'): not the drive.  An LVDT in V or without a unit is; a channel in mm always is."""
+    from nptdms import ChannelObject, TdmsWriter
+
+    x = np.zeros(100)
+    chans = [("displacement min", "Â°"), ("LVDT stroke", "V")]
+    with TdmsWriter(str(tmp_path / "a.tdms")) as w:
+        w.write_segment([ChannelObject("Rig", n, x, properties={"wf_increment": 0.002, "unit_string": u})
+                         for n, u in chans])
+    code, out, err = run_his("import", "--init", tmp_path / "a.tdms")
+    assert code == 0, err
+    drive = yaml.safe_load(out)["channels"]["drive"]
+    assert drive["from"] == "LVDT stroke" and drive["unit"] == "V" and "sensitivity" in drive

@@ -19,7 +19,8 @@ from hiscli.units import parse_quantity
     ("m/s2", "acceleration", 1.0), ("m/s²", "acceleration", 1.0), ("m/s^2", "acceleration", 1.0),
     ("mm/s2", "acceleration", 1e-3), ("m s-2", "acceleration", 1.0), ("g", "acceleration", G0),
     ("bar(g)", "pressure", 1e5), ("barg", "pressure", 1e5), ("bar", "pressure", 1e5),
-    ("psig", "pressure", 6894.757293168361), ("µm", "length", 1e-6), ("mV", "voltage", 1e-3)])
+    ("psig", "pressure", 6894.757293168361), ("µm", "length", 1e-6), ("mV", "voltage", 1e-3),
+    ("Volts", "voltage", 1.0), ("Âµm", "length", 1e-6), ("Meter", "length", 1.0)])  # npTDMS's raw1.tdms
 def test_the_spellings_files_use(unit, dim, factor):
     assert unit_factor(unit, dim) == pytest.approx(factor, rel=1e-12)
 

@@ -39,7 +39,7 @@ def _rig_for(name: str, dim: str | None, taken: set[str]) -> str | None:
             if c not in taken:
                 return c
         return None
-    if dim == "length" or tok & WORDS["drive"]:
+    if dim == "length" or (dim in (None, "voltage") and tok & WORDS["drive"]):  # not an angle's "Weg"
         return "drive" if "drive" not in taken else None
     side = "left" if tok & WORDS["left"] else "right" if tok & WORDS["right"] else None
     part = "sprung" if tok & WORDS["sprung"] else "wheel" if tok & WORDS["wheel"] else None
