@@ -53,8 +53,7 @@ def command(args, list_only, init, overrides, out, force, config):
             src = read_source(Path(p), listing_options(p))
             for line in src.listing():
                 echo(line)
-            for name, _, msg in src.warnings:  # a truncated record, an uneven time base, the reader's own
-                click.echo(f"his: warning: {p}: {name + ': ' if name else ''}{msg}", err=True)
+            _source_warnings(p, src)
         return
     if init:
         from hiscli.io.importinit import skeleton
@@ -62,7 +61,9 @@ def command(args, list_only, init, overrides, out, force, config):
         if len(args) != 1:
             raise InputError("--init", "takes one SOURCE")
         opts = listing_options(args[0])
-        click.echo(skeleton(read_source(Path(args[0]), opts), opts), nl=False)
+        src = read_source(Path(args[0]), opts)
+        click.echo(skeleton(src, opts), nl=False)
+        _source_warnings(args[0], src)
         return
     if len(args) < 2:
         raise InputError("his import", "needs MAP and at least one SOURCE (or --list SOURCE...)")
@@ -75,6 +76,12 @@ def command(args, list_only, init, overrides, out, force, config):
         raise InputError(str(out), "exists (use --force to replace it)")
     map_path, sources = Path(args[0]), [Path(a) for a in args[1:]]
     _import(map_path, sources, overrides, out, js, png, config)
+
+
+def _source_warnings(path, src) -> None:
+    """A source's own warnings on stderr: a truncated record, an uneven time base, the reader's own."""
+    for name, _, msg in src.warnings:
+        click.echo(f"his: warning: {path}: {name + ': ' if name else ''}{msg}", err=True)
 
 
 def _import(map_path, sources, overrides, out, js, png, config=None):
@@ -93,6 +100,9 @@ def _import(map_path, sources, overrides, out, js, png, config=None):
     res = run_import(m, sources, str(map_path))
     for f in res.findings:  # every check on stderr (offsets and drifts removed are `info`)
         click.echo(f"his: {f.severity}: {f.line()}", err=True)
+    if config is None and m.config is None:  # a mass config the rig lacks would show only at the fits
+        click.echo(f"his: info: {map_path}: setup not checked against a rig config (--config CONFIG, or the "
+                   "map's config: key, checks setup.mass_config and setup.mean_pressure)", err=True)
     out.parent.mkdir(parents=True, exist_ok=True)
     tag = f".tmp-{os.getpid()}"
     tmp = [p.with_name(f".{p.name}{tag}") for p in (out, js, png)]
