@@ -7,11 +7,12 @@ the report and the tests read it back with `.load(path)`.  Its fields are the ke
 that is not a Python name has a field alias), so the stable keys of specs/cli-contract.md are written in
 one place, the model.  Every model allows extra keys and every field is optional where older summaries
 lack it, so a summary of an older or newer hiscli still loads.  `.table()` gives the key numbers as a
-DataFrame, `.plot()` a matplotlib Figure (drawn by `hiscli.report.figures`).
+DataFrame, `.plot()` a matplotlib Figure (drawn by the plotting layer `hiscli.plots`, see `plot`).
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 from pathlib import Path
 from typing import Any
@@ -47,7 +48,7 @@ class InputRef(Record):
 
 
 class Provenance(Record):
-    """As `hiscli.report.provenance.provenance` writes it (that function stays the one that builds it)."""
+    """As `hiscli.output.provenance.provenance` writes it (that function stays the one that builds it)."""
 
     model_config = ConfigDict(extra="allow", populate_by_name=True, coerce_numbers_to_str=True)
 
@@ -75,7 +76,7 @@ class Result(Record):
         return {"command": self.command, **body, **prov}
 
     def write(self, path: str | Path) -> None:
-        from hiscli.report.provenance import write_json
+        from hiscli.output.provenance import write_json
 
         write_json(path, self.summary())
 
@@ -98,8 +99,16 @@ class Result(Record):
         """The key numbers: here the top-level scalars, one row each (the typed results say more)."""
         return pd.DataFrame(self.scalars(), columns=["key", "value"])
 
-    def plot(self):
-        raise NotImplementedError(f"no figure for a summary of {self.command!r}")
+    def plot(self, **kw):
+        """The result's figure (matplotlib), drawn by `hiscli.plots`; NotImplementedError if it has none."""
+        return plot(self, **kw)
+
+
+def plot(obj, **kw):
+    """The figure of a result or model, from the plotting layer `hiscli.plots`.  That layer sits above the
+    numerics (it imports their results), so it is loaded by name, and only when a figure is asked for, as
+    pandas loads its plotting backend: importing a result never imports matplotlib or the layers above."""
+    return importlib.import_module("hiscli.plots").plot(obj, **kw)
 
 
 def read_summary(path: str | Path) -> dict[str, Any]:

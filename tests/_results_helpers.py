@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from hiscli.report.provenance import jsonable
+from hiscli.output.provenance import jsonable
 
 
 def load_checked(path: Path, cls, contract: dict):

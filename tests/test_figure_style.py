@@ -10,7 +10,7 @@ import numpy as np
 
 def test_import_leaves_matplotlib_globals_alone():
     code = ("import matplotlib as mpl; before = dict(mpl.rcParams); "
-            "import hiscli.report.figures, hiscli.study.figures, hiscli.cli.main; "
+            "import hiscli.plots.figures, hiscli.study.figures, hiscli.cli.main; "
             "changed = [k for k, v in mpl.rcParams.items() if before[k] != v]; "
             "print(changed, mpl.rcParams['font.size'])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
@@ -21,7 +21,8 @@ def test_figures_are_made_and_saved_in_the_house_style(tmp_path):
     import matplotlib as mpl
 
     from hiscli.model.halfcar import Transmissibility
-    from hiscli.report.figures import STYLE, plot_transmissibility, save
+    from hiscli.output.style import STYLE, save
+    from hiscli.plots.figures import plot_transmissibility
 
     w = 2 * np.pi * np.linspace(0.5, 20.0, 50)
     t = Transmissibility(w, 1 / (1 + 1j * w), 0.5 / (1 + 1j * w), 0.1 / (1 + 1j * w))

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from hiscli.errors import InputError
-from hiscli.report.output import atomic_output, fresh_folder
+from hiscli.output.folders import atomic_output, fresh_folder
 
 
 def test_fresh_folder_never_reuses_a_name(tmp_path):

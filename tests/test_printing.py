@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from hiscli.report.tables import clean_float, fmt_pm
+from hiscli.output.tables import clean_float, fmt_pm
 
 
 @pytest.mark.parametrize("value,err,text", [

@@ -11,7 +11,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from hiscli.errors import InputError
-from hiscli.report.provenance import jsonable, provenance
+from hiscli.output.provenance import jsonable, provenance
 from hiscli.results import Result
 
 KV = 2.665e9

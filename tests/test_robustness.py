@@ -559,7 +559,7 @@ def test_two_forced_runs_racing_onto_an_existing_folder(tmp_path):
 def test_forced_commit_when_another_run_moves_the_old_folder_first(tmp_path, monkeypatch):
     """The window between `exists` and moving the old folder aside: another --force run moved it first.
     This run then takes the vacant slot (it used to fail with FileNotFoundError, exit 1)."""
-    import hiscli.report.output as output
+    import hiscli.output.folders as output
 
     out = tmp_path / "res"
     out.mkdir()

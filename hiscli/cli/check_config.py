@@ -7,7 +7,7 @@ import yaml
 
 from hiscli.cli.common import config_argument, echo, load, set_option
 from hiscli.config import config_to_si_dict
-from hiscli.report.tables import clean_floats
+from hiscli.output.tables import clean_floats
 
 
 @click.command("check-config")

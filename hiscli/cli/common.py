@@ -43,7 +43,7 @@ def figures_option(f):
 
 def output_folder(out: Path | None, command: str, label: str = "") -> Path:
     """The --out folder, or a fresh one under runs/ that no earlier run (nor `make all`) has written."""
-    from hiscli.report.output import fresh_folder
+    from hiscli.output.folders import fresh_folder
 
     return out if out is not None else fresh_folder(command, label)
 

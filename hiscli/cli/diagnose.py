@@ -20,9 +20,9 @@ from hiscli.cli.common import (
     set_option,
 )
 from hiscli.config import config_to_si_dict, read_yaml
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.tables import write_table
 
 
 def _updated_config(config: Path, overrides, diag) -> dict:
@@ -56,7 +56,8 @@ def _figures(diag, tmp: Path, fmax: float) -> dict[str, str]:
     """The residual map before and after, and one overlay per sweep (baseline, augmented, measured); returns
     {caption: PNG file} for report.md."""
     from hiscli.analysis.frf import unique_labels
-    from hiscli.report.figures import plot_residual_maps, plot_transmissibility, save
+    from hiscli.output.style import save
+    from hiscli.plots.figures import plot_residual_maps, plot_transmissibility
 
     figs = {}
     save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),

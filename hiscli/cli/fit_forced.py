@@ -34,10 +34,11 @@ from hiscli.fitting.results import (
     KvEpsilon,
     Theory2Summary,
 )
-from hiscli.report.figures import plot_profile, plot_transmissibility, save
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.style import save
+from hiscli.output.tables import write_table
+from hiscli.plots.figures import plot_profile, plot_transmissibility
 from hiscli.units import hz_to_rad
 
 

@@ -33,10 +33,11 @@ from hiscli.fitting.results import (
     MeasuredMode,
     Theory1Summary,
 )
-from hiscli.report.figures import plot_decays, plot_modal_comparison, plot_zeta_vs_amplitude, save
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import fmt_pm, write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.style import save
+from hiscli.output.tables import fmt_pm, write_table
+from hiscli.plots.figures import plot_decays, plot_modal_comparison, plot_zeta_vs_amplitude
 
 
 def _modal_rows(path: Path):

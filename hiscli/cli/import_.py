@@ -9,7 +9,7 @@ import click
 
 from hiscli.cli.common import echo
 from hiscli.errors import InputError
-from hiscli.report.provenance import provenance, sha256_file
+from hiscli.output.provenance import provenance, sha256_file
 from hiscli.results import InputRef
 
 
@@ -82,7 +82,7 @@ def _import(map_path, sources, overrides, out, js, png, config=None):
     from hiscli.io.importmap import check_setup, load_map
     from hiscli.io.recording import write_recording
     from hiscli.io.results import ImportResult, MapRef
-    from hiscli.report.import_figure import plot_segmentation
+    from hiscli.plots.segmentation import plot_segmentation
 
     m = load_map(map_path, overrides)
     if config is not None or m.config is not None:

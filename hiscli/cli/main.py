@@ -81,7 +81,7 @@ def _one_line(text: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run `his`; bad input exits 2 with one line on stderr, internal errors exit 1."""
-    from hiscli.report import provenance
+    from hiscli.output import provenance
 
     provenance.COMMAND_LINE = ["his", *(sys.argv[1:] if argv is None else argv)]
     with warnings.catch_warnings():

@@ -24,10 +24,11 @@ from hiscli.errors import InputError
 from hiscli.io.csvdata import read_modal_csv
 from hiscli.model import halfcar_from_config
 from hiscli.model.results import ComparedConfig, ModeSummary, PredictResult, PredictSetup, PressureModes
-from hiscli.report.figures import plot_transmissibility, save
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import format_frame, write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.style import save
+from hiscli.output.tables import format_frame, write_table
+from hiscli.plots.figures import plot_transmissibility
 from hiscli.units import hz_to_rad
 
 

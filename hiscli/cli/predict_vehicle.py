@@ -15,9 +15,9 @@ from hiscli.errors import InputError
 from hiscli.model.results import ComparedConfig, ModeSummary, PredictResult, VehicleSummary
 from hiscli.model.vehicle import Vehicle, vehicle_from_config
 from hiscli.model.vehicle_modes import ModalStiffness, VehicleModes, modal_stiffness
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import format_frame, write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.tables import format_frame, write_table
 from hiscli.units import hz_to_rad
 
 HALF_CAR_ONLY = ("--mass-config", "--arrangement", "--pressure", "--measured-modes", "--uncertainty")
@@ -109,7 +109,7 @@ def frf_table(preds: list[VehiclePrediction], f_hz: np.ndarray) -> pd.DataFrame:
 def plot_body_frf(preds: list[VehiclePrediction], f_hz: np.ndarray):
     import matplotlib
 
-    from hiscli.report.figures import STYLE, subplots
+    from hiscli.output.style import STYLE, subplots
 
     with matplotlib.rc_context(STYLE):
         return _plot_body_frf(preds, f_hz, subplots)
@@ -140,7 +140,7 @@ def run(configs, overrides, fmax: float, points: int, out: Path | None, force: b
         if given.get(opt):
             raise InputError(opt, "applies to half-car rig configs, not to vehicle topology configs")
     from hiscli.cli.predict import config_labels
-    from hiscli.report.figures import save
+    from hiscli.output.style import save
 
     labels = config_labels(configs)
     cfgs = [load_vehicle_config(c, overrides) for c in configs]

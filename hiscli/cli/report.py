@@ -8,9 +8,9 @@ import click
 
 from hiscli.cli.common import echo, output_folder
 from hiscli.errors import InputError
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
 from hiscli.report.html import build_report, find_output_folders, gist
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
 from hiscli.report.results import GatheredFolder, ReportResult
 from hiscli.results import Result
 

@@ -10,9 +10,9 @@ from hiscli.cli.common import echo, figures_option, out_option, output_folder, s
 from hiscli.errors import InputError
 from hiscli.model.results import RideResult
 from hiscli.model.road import CLASSES, COHERENCE, Road
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
-from hiscli.report.tables import format_frame, write_table
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
+from hiscli.output.tables import format_frame, write_table
 from hiscli.units import parse_quantity
 
 MAX_SPEED = 150.0  # m/s: beyond any road vehicle
@@ -122,7 +122,7 @@ def _save_figure(result, stem: Path, title: str) -> None:
     """Weighted accelerations, tyre loads and travels: HIS solid, conventional dashed, on the same axes."""
     import matplotlib
 
-    from hiscli.report.figures import STYLE, save, subplots
+    from hiscli.output.style import STYLE, save, subplots
 
     with matplotlib.rc_context(STYLE):
         _draw(result, stem, title, save, subplots)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import json
 import os
 from pathlib import Path
@@ -15,7 +14,7 @@ from hiscli.effects.registry import effects as registered_effects
 from hiscli.effects.registry import nearest
 from hiscli.errors import InputError
 from hiscli.io.recording import write_recording
-from hiscli.report.provenance import jsonable, sha256_file
+from hiscli.output.provenance import jsonable, sha256_file
 from hiscli.units import parse_quantity
 
 
@@ -63,10 +62,6 @@ def effects_help() -> str:
     return "; ".join(f"{n}: {', '.join(e.schema.model_fields)}" for n, e in registered_effects().items())
 
 
-def truth_path(h5: Path) -> Path:
-    return h5.with_name(h5.name[: -len(h5.suffix)] + ".truth.json" if h5.suffix else h5.name + ".truth.json")
-
-
 @click.command("simulate")
 @config_argument
 @click.option("--kind", type=click.Choice(["free-decay", "stepped-sine", "broadband"]), required=True,
@@ -95,12 +90,16 @@ def truth_path(h5: Path) -> Path:
 @click.option("--extra-channels", "extra_channels", default="", metavar="NAME[,NAME...]",
               help="Also record drive (the actuator LVDT, m), pressure_A, pressure_B (circuit pressures, "
                    "Pa gauge); writes format version 2.  A broadband recording always has drive.")
+@click.option("--daq", type=click.Choice(["csv", "tdms", "uff", "mdf"]), default=None,
+              help="Write the test as one continuous DAQ file (idle time, pushes or steps with transitions, "
+                   "DAQ units, offsets, drift) in this format, with <out>.map.yaml and .truth.json beside "
+                   "it; --out names the file (.csv, .tdms, .uff, .mf4).  Import it with `his import`.")
 @set_option
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
 def command(config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise, amplitude,
-            excitation, sweep, band, duration, n_runs, extra_channels, overrides, out, force):
+            excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out, force):
     """Simulate a free-decay, stepped-sine or broadband experiment on the virtual rig.
 
     The rig integrates the nonlinear equations of motion in time (gas law, valve law, friction, top
@@ -120,8 +119,12 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
       his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 --pressure "20 bar" \\
           --extra-channels drive,pressure_A,pressure_B --out runs/ao20-v2.h5
     """
+    from hiscli.rig.daq import truth_path
     from hiscli.rig.experiments import simulate_broadband, simulate_free_decay, simulate_stepped_sine
 
+    if daq is not None:
+        return simulate_daq(daq, config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate,
+                            noise, amplitude, overrides, out, force)
     cfg = load(config, overrides)
     if mass_config not in cfg.mass_configs:
         raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig "
@@ -173,25 +176,35 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
 
 
-# --- DAQ-like output: `his simulate --daq FORMAT` (the import helper's block; logic in hiscli/rig/daq.py) ---
-def _with_daq(cmd: click.Command) -> click.Command:
-    """Add --daq: one continuous acquisition file per test, its import map and truth beside it."""
-    cmd.params.insert(-3, click.Option(
-        ["--daq"], type=click.Choice(["csv", "tdms", "uff", "mdf"]), default=None,
-        help="Write the test as one continuous DAQ file (idle time, pushes or steps with transitions, "
-             "DAQ units, offsets, drift) in this format, with <out>.map.yaml and .truth.json beside it; "
-             "--out names the file (.csv, .tdms, .uff, .mf4).  Import it with `his import`."))
-    plain = cmd.callback
+def simulate_daq(fmt, config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise,
+                 amplitude, overrides, out, force) -> None:
+    """`his simulate --daq FMT`: the DAQ file, its import map and its truth (`rig.daq.write_daq_test`)."""
+    from hiscli.rig.daq import FORMAT_SUFFIX, map_path, truth_path, write_daq_test
 
-    def callback(daq=None, **kw):
-        if daq is None:
-            return plain(**kw)
-        from hiscli.rig.daq import simulate_daq_cli
-
-        return simulate_daq_cli(daq, **kw)
-
-    cmd.callback = functools.update_wrapper(callback, plain)
-    return cmd
-
-
-command = _with_daq(command)
+    if kind not in ("free-decay", "stepped-sine"):
+        raise InputError("--daq", f"writes free-decay and stepped-sine tests, not {kind}")
+    out = Path(out)
+    if out.suffix.lower() != FORMAT_SUFFIX[fmt]:
+        raise InputError(str(out), f"a {fmt} file must end in {FORMAT_SUFFIX[fmt]}")
+    cfg = load(config, overrides)
+    if mass_config not in cfg.mass_configs:
+        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig")
+    p = parse_pressure(pressure) if pressure is not None else None
+    try:
+        noise_std = parse_quantity(noise, "dimensionless")
+        amp = parse_quantity(amplitude, "length")
+    except ValueError as exc:
+        raise InputError("--noise/--amplitude", str(exc)) from None
+    if any(t.exists() for t in (out, map_path(out), truth_path(out))) and not force:
+        raise InputError(str(out), "exists (use --force to replace it)")
+    fx = parse_effects(effects)
+    fs = float(sample_rate)
+    truth = write_daq_test(
+        fmt, out, cfg, kind, mass_config, arrangement=arrangement, mean_pressure=p, effects=fx, seed=seed,
+        fs=fs, noise_std=noise_std, amplitude=amp, truth_extra={
+            "config": {"file": str(config), "sha256": sha256_file(config), "overrides": list(overrides)},
+            "effects_requested": fx})
+    members = truth["daq"]["events" if kind == "free-decay" else "steps"]
+    echo(f"his simulate --daq {fmt}: {kind}, mass config {mass_config}, {len(members)} "
+         f"{'pushes' if kind == 'free-decay' else 'steps'}, {truth['daq']['duration_s']:.1f} s at {fs:g} Hz "
+         f"-> {out} (import map {map_path(out).name})")

@@ -7,8 +7,8 @@ from pathlib import Path
 import click
 
 from hiscli.cli.common import echo, figures_option, out_option, output_folder, progress_bar
-from hiscli.report.output import atomic_output, check_target
-from hiscli.report.provenance import provenance
+from hiscli.output.folders import atomic_output, check_target
+from hiscli.output.provenance import provenance
 
 
 @click.command("study")
@@ -39,7 +39,7 @@ def command(study_file, scheduler, scheduler_file, serial, workers, figures, out
       his study configs/studies/roll-map.yaml --out results/study/roll-map
       his study configs/studies/roll-map.yaml --scheduler tcp://scheduler-host:8786 --out runs/roll-map
     """
-    from hiscli.report.figures import save
+    from hiscli.output.style import save
     from hiscli.study.engine import open_engine
     from hiscli.study.figures import study_figures
     from hiscli.study.results import Design, StudyResult

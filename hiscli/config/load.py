@@ -14,7 +14,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from hiscli.config.schema import RigConfig, plausibility
+from hiscli.config.schema import EffectsBlock, RigConfig, plausibility
 from hiscli.errors import InputError, read_text
 
 log = logging.getLogger("hiscli")
@@ -168,9 +168,12 @@ def _known_keys(model: type[BaseModel], loc: list, data: Any) -> list[str]:
 
 
 def _unwrap(t: Any, node: Any) -> Any:
-    """Annotated[X, ...] -> X; X | None -> X; a tagged union -> the member the data's `type` names."""
+    """Annotated[X, ...] -> X; X | None -> X; a tagged union -> the member the data's `type` names;
+    the `effects:` block -> its model."""
     while True:
         origin = typing.get_origin(t)
+        if t is EffectsBlock:
+            return t.model()
         if origin is typing.Annotated:
             t = typing.get_args(t)[0]
         elif origin in (typing.Union, types.UnionType):

@@ -10,11 +10,12 @@ absolute pressure where the gas law needs it.
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BeforeValidator, Field, model_validator
+from pydantic import BeforeValidator, ConfigDict, Field, GetCoreSchemaHandler, model_validator
 
-from hiscli.config.quantities import (  # noqa: F401  (re-exported: the schema's quantity types)
+from hiscli.config.setup import ARRANGEMENT_NAMES, ARRANGEMENTS, precharge_problem
+from hiscli.quantities import (  # noqa: F401  (re-exported: the schema's quantity types)
     Bore,
     BulkModulus,
     Damping,
@@ -35,8 +36,6 @@ from hiscli.config.quantities import (  # noqa: F401  (re-exported: the schema's
     _q,
     _within,
 )
-from hiscli.config.setup import ARRANGEMENT_NAMES, ARRANGEMENTS, precharge_problem
-from hiscli.effects.registry import effects_model
 from hiscli.units import P_ATM
 
 Arrangement = Literal[ARRANGEMENT_NAMES]  # type: ignore[valid-type]  (the one table: config/setup.py)
@@ -210,8 +209,28 @@ class Hydraulics(Strict):
         return self
 
 
-# one optional field per registered effect (built-ins and plug-ins): hiscli.effects.registry
-Effects = effects_model()
+class EffectsBlock:
+    """The type of the `effects:` block: one optional field per registered effect (built-ins and plug-ins,
+    `hiscli.effects.registry.effects_model`).  The registry is consulted when a config is first validated
+    (`RigConfig` defers its schema to then), not when the schema is imported: importing the config loads
+    no effect module nor plug-in."""
+
+    @staticmethod
+    def model():
+        from hiscli.effects.registry import effects_model
+
+        return effects_model()
+
+    @classmethod
+    def __get_pydantic_core_schema__(cls, source: Any, handler: GetCoreSchemaHandler):
+        return handler(cls.model())
+
+
+def __getattr__(name: str):
+    """`Effects`: the model of the `effects:` block, made on first use (pickle finds it here)."""
+    if name == "Effects":
+        return EffectsBlock.model()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _flat(v, prefix: str = ""):
@@ -229,12 +248,14 @@ class RigConfig(Strict):
     """A whole rig: mechanics, mass configurations, hydraulics, optional effects, and the values a lab
     may have got wrong (`uncertain`: dotted key -> range, checked by `hiscli.config.uncertain`)."""
 
+    model_config = ConfigDict(**Strict.model_config, defer_build=True)  # built when first used: EffectsBlock
+
     name: str
     synthetic: bool = False
     mechanics: Mechanics
     mass_configs: dict[int, MassConfig]
     hydraulics: Hydraulics
-    effects: Effects = Effects()
+    effects: EffectsBlock = Field(default_factory=lambda: EffectsBlock.model()())
     uncertain: Annotated[dict[str, str], BeforeValidator(_flat)] = {}
 
     @model_validator(mode="after")

@@ -28,9 +28,9 @@ from typing import Annotated
 from pydantic import Field, ValidationError
 
 from hiscli.config.load import apply_overrides, problems_error, read_yaml, validation_problems
-from hiscli.config.quantities import Damping, Inertia, Mass, Stiffness, Strict, _q
 from hiscli.config.schema import Accumulator, Component, Cylinder, Fluid, LineModel, Pressure
 from hiscli.errors import InputError
+from hiscli.quantities import Damping, Inertia, Mass, Stiffness, Strict, _q
 
 CHAMBER_ROLES = ("bore", "annulus")
 

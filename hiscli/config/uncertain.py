@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
-from hiscli.config.quantities import dimension_of
+from hiscli.quantities import dimension_of
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
@@ -246,7 +246,7 @@ def _half_width(annotation: Any, number: str, unit: str) -> float:
 
 
 def _offset_type():
-    from hiscli.config.quantities import Length
+    from hiscli.quantities import Length
 
     return Length
 

@@ -153,12 +153,6 @@ class DiagnosisResult(Result):
                             columns=["step", "candidate", "epsilon", "delta_aicc", "lm_score", "lrt",
                                      "p_value", "accepted", "named"])
 
-    def plot(self):
-        from hiscli.report.figures import plot_candidates
-
-        return plot_candidates(self.table(), self.epsilon_before, self.epsilon_after, self.epsilon_noise,
-                               title=f"Diagnosis: {self.outcome}")
-
 
 def named_effects(diag) -> dict[str, dict]:
     """Named effects -> their parameters (specs/effects.md); an instrument's params carry its channel.
@@ -168,4 +162,3 @@ def named_effects(diag) -> dict[str, dict]:
         name = getattr(lib[n], "effect", n)
         out[name if name not in out else n] = lib[n].to_effect(state.effects[n])
     return out
-

@@ -29,8 +29,8 @@ from typing import Annotated
 
 import numpy as np
 
-from hiscli.config.quantities import Damping, NonNeg, Pos, Strict, _q, _within
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import Damping, NonNeg, Pos, Strict, _q, _within
 
 NAME = "coulomb_friction"
 FRICTION_VELOCITY = 5e-4  # m/s, v_ε of the describing function

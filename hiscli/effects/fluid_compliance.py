@@ -18,8 +18,8 @@ from __future__ import annotations
 from dataclasses import fields, replace
 from functools import partial
 
-from hiscli.config.quantities import BulkModulus, Strict
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import BulkModulus, Strict
 
 NAME = "fluid_compliance"
 BETA_MAX = 1e11  # Pa, the schema's top

@@ -29,8 +29,8 @@ from typing import Annotated
 
 import numpy as np
 
-from hiscli.config.quantities import Pos, Strict, _q, _within
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import Pos, Strict, _q, _within
 
 NAME = "gas_polytropic"
 N_RANGE = (1.0, 1.67)  # isothermal to monatomic

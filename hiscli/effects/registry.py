@@ -77,12 +77,13 @@ def get(name: str) -> Effect:
         raise KeyError(f"unknown effect {name!r}{nearest(name)}") from None
 
 
+@cache
 def effects_model():
     """The pydantic model of the config's `effects:` block: one optional field per registered effect;
     an unknown name is refused with the nearest known name."""
     from pydantic import create_model, model_validator
 
-    from hiscli.config.quantities import Strict
+    from hiscli.quantities import Strict
 
     class _Base(Strict):
         """Optional physics beyond the nominal model (specs/effects.md).  Absent means null."""

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 from functools import partial
 
-from hiscli.config.quantities import Damping, Strict
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import Damping, Strict
 
 NAME = "structural_damping"
 PLAUSIBLE_MAX = 2000.0  # N s/m per side: the candidate's bound (the schema takes any damping)

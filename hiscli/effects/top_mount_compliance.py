@@ -30,8 +30,8 @@ from typing import Annotated
 
 import numpy as np
 
-from hiscli.config.quantities import Damping, NonNeg, Stiffness, Strict, _q, _within
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import Damping, NonNeg, Stiffness, Strict, _q, _within
 
 NAME = "top_mount_compliance"
 STIFFNESS_MAX = 1e10  # N/m, the schema's top: a compliance below 1/STIFFNESS_MAX is no mount

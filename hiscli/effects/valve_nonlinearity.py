@@ -37,8 +37,8 @@ from typing import Annotated
 import numpy as np
 from pydantic import model_validator
 
-from hiscli.config.quantities import NonNeg, Pos, Strict, _q, _within
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
+from hiscli.quantities import NonNeg, Pos, Strict, _q, _within
 
 NAME = "valve_nonlinearity"
 # A valve whose knee sits below ~14 mm/s of piston speed (1e-5 m³/s on the rig's 30 mm bore) is not a

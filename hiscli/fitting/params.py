@@ -226,7 +226,7 @@ class FitReport:
                 "at_bound": self.at_bound(), "warnings": list(self.warnings), "condition": self.condition}
 
     def __str__(self) -> str:
-        from hiscli.report.tables import fmt_pm
+        from hiscli.output.tables import fmt_pm
 
         lines = [f"fit: {'converged' if self.success else 'NOT converged'} ({self.message}); "
                  f"{self.nfev} evaluations; chi2 {self.chi2:.4g} over {self.residuals.size} residuals"]

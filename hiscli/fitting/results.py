@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numpy as np
 import pandas as pd
 from pydantic import Field
 
@@ -137,13 +136,6 @@ class FitFreeResult(Result):
         return pd.DataFrame(rows, columns=["mass_config", "mode", "omega_n_rad_s", "omega_n_sem", "zeta",
                                            "zeta_sem", "n_events", "k_v_cyl", "k_v_acc"])
 
-    def plot(self):
-        from hiscli.report.figures import plot_measured_modes
-
-        p = self.setup.mean_pressure_Pa
-        return plot_measured_modes(self.table(), title=f"Free vibration: {self.setup.arrangement}, "
-                                                       f"{(p if p is not None else np.nan) / 1e5:g} bar")
-
 
 # ------------------------------------------------------------------------------------------- fit-forced
 class KvEpsilon(Record):
@@ -238,8 +230,3 @@ class FitForcedResult(Result):
                          "epsilon_noise": f.epsilon_noise})
         return pd.DataFrame(rows, columns=["recording", "setup", "k_v", "k_v_lo95", "k_v_hi95", "epsilon",
                                            "epsilon_theory1", "epsilon_noise"])
-
-    def plot(self):
-        from hiscli.report.figures import plot_kv_fits
-
-        return plot_kv_fits(self.table(), self.theory1.k_v, title=f"Theory 2 ({self.model or 'model'})")

@@ -32,6 +32,7 @@ import pandas as pd
 
 from hiscli.config.setup import ARRANGEMENT_NAMES
 from hiscli.errors import InputError
+from hiscli.output.provenance import META_RE as _META_RE
 from hiscli.units import MAX_PRESSURE
 
 MODAL_COLUMNS = ("mass_config", "mode", "omega_n_rad_s", "zeta")
@@ -46,7 +47,6 @@ TRANSMISSIBILITY_COLUMNS = ("frequency_Hz", "wheel_right", "bounce", "roll")
 TRANSMISSIBILITY_STD = ("wheel_right_std", "bounce_std", "roll_std")  # optional, all or none: σ of each |T|
 TRANSMISSIBILITY_META = ("arrangement", "mass_config", "mean_pressure_Pa")  # all required
 
-_META_RE = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*:\s*(.*?)\s*$")
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -254,32 +254,6 @@ def _read_csv(path: str | os.PathLike) -> tuple[list[str], list[tuple[int, list[
     if not rows:
         raise InputError(src, "has a header row but no data rows")
     return header, rows, meta
-
-
-def stated_synthetic(path: str | os.PathLike) -> bool | None:
-    """What a file says of its origin: the root attribute `synthetic` of an HDF5 recording, or a CSV's
-    `# synthetic: true|false` line (read up to the header row only); None where it says nothing or cannot
-    be read (this never raises: provenance is written after the inputs were checked)."""
-    p = Path(path)
-    try:
-        if p.suffix.lower() in (".h5", ".hdf5"):
-            import h5py
-
-            with h5py.File(p, "r") as f:
-                v = f.attrs.get("synthetic")
-            return None if v is None else bool(v)
-        if p.suffix.lower() != ".csv":
-            return None
-        with open(p, encoding="utf-8-sig") as fh:
-            for line in fh:
-                if line.strip() and not line.lstrip().startswith("#"):
-                    return None
-                m = _META_RE.match(line.strip())
-                if m and m[1] == "synthetic":
-                    return {"true": True, "false": False}.get(m[2].lower())
-    except (OSError, UnicodeDecodeError, ValueError, TypeError):
-        return None
-    return None
 
 
 def _parse_value(text: str) -> Any:

@@ -50,9 +50,3 @@ class ImportResult(Result):
         """One row per event or step: its source, start and end (s), and its scalar attributes."""
         return pd.DataFrame([{k: v for k, v in m.items() if not isinstance(v, dict | list)}
                              for m in self.members])
-
-    def plot(self):
-        from hiscli.report.figures import plot_spans
-
-        return plot_spans(self.table(), title=f"{self.recording}: {len(self.members)} "
-                                              f"{'events' if self.events is not None else 'steps'}")

@@ -490,6 +490,6 @@ class Transmissibility:
         return df
 
     def plot(self, axes: Sequence[Axes] | np.ndarray | None = None, **kw: Any) -> Figure:
-        from hiscli.report.figures import plot_transmissibility
+        from hiscli.results import plot
 
-        return plot_transmissibility([self], axes=axes, **kw)
+        return plot(self, axes=axes, **kw)

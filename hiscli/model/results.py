@@ -100,12 +100,6 @@ class PredictResult(Result):
                               "zeta": m.zeta} for p, ms in self.by_pressure() for m in ms],
                             columns=["mean_pressure_bar", "mode", "omega_n_rad_s", "frequency_Hz", "zeta"])
 
-    def plot(self):
-        from hiscli.report.figures import plot_modes_vs_pressure
-
-        return plot_modes_vs_pressure(self.table(), title=f"Mass config {self.setup.mass_config}, "
-                                                          f"{self.setup.arrangement}")
-
 
 class RideRow(Record):
     """One RMS metric of `his ride`, with the HIS and on the conventional car."""

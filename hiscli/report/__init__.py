@@ -1,1 +1,1 @@
-"""Report layer: output folders, provenance, tables and figures.  Numerics never import from here."""
+"""The report: gathering the typed results (it only reads them) → findings → HTML and Markdown."""

@@ -24,9 +24,3 @@ class ReportResult(Result):
         """One row per output folder gathered: its path and command."""
         return pd.DataFrame([{"path": f.path, "command": f.command} for f in self.folders],
                             columns=["path", "command"])
-
-    def plot(self):
-        from hiscli.report.figures import plot_counts
-
-        counts = self.table().command.value_counts(sort=False)
-        return plot_counts({str(k): int(v) for k, v in counts.items()}, title=f"Report of {self.results_dir}")

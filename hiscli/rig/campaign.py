@@ -25,7 +25,7 @@ from pathlib import Path
 from hiscli.config import load_config
 from hiscli.config.setup import ABBREVIATIONS
 from hiscli.io.recording import write_recording
-from hiscli.report.provenance import jsonable, sha256_file
+from hiscli.output.provenance import jsonable, sha256_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "uts-halfcar.yaml"
 FS = 200.0  # Hz: 10 samples per cycle at 20 Hz keeps the committed data small

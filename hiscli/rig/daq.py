@@ -289,58 +289,49 @@ def dump_map(m: dict) -> str:
         m, sort_keys=False, allow_unicode=True)
 
 
-# ------------------------------------------------------------------------------------------------ CLI
+# ------------------------------------------------------------------------------- the test, written whole
 def map_path(out: Path) -> Path:
     return out.with_name(out.stem + ".map.yaml")
 
 
-def simulate_daq_cli(fmt: str, *, config, kind, mass_config, pressure, effects, seed, sample_rate, noise,
-                     amplitude, overrides, out, force, arrangement=None, **_ignored) -> None:
-    """`his simulate --daq FMT`: write the DAQ file, its import map and its truth (all or none)."""
+def truth_path(out: Path) -> Path:
+    """The `.truth.json` beside a recording or DAQ file (how it was made; no analysis reads it)."""
+    stem = out.name[: -len(out.suffix)] if out.suffix else out.name
+    return out.with_name(stem + ".truth.json")
+
+
+def write_daq_test(fmt: str, out: Path, cfg: RigConfig, kind: str, mass_config: int, *, arrangement=None,
+                   mean_pressure: float | None = None, effects: dict | None = None, seed: int = 0,
+                   fs: float = 500.0, noise_std: float = 0.02, amplitude: float = 2.6e-3,
+                   truth_extra: Mapping | None = None) -> dict:
+    """One test as a DAQ file `out` in format `fmt`, its import map and its truth (`truth_extra` added),
+    all three or none (`his simulate --daq FMT`); returns the truth."""
     import json
     import os
 
-    from hiscli.cli.common import echo, load, parse_pressure
-    from hiscli.cli.simulate import parse_effects, truth_path
-    from hiscli.report.provenance import jsonable, sha256_file
-    from hiscli.units import parse_quantity
+    from hiscli.output.provenance import jsonable
 
-    if kind not in ("free-decay", "stepped-sine"):
-        raise InputError("--daq", f"writes free-decay and stepped-sine tests, not {kind}")
-    out = Path(out)
-    if out.suffix.lower() != FORMAT_SUFFIX[fmt]:
-        raise InputError(str(out), f"a {fmt} file must end in {FORMAT_SUFFIX[fmt]}")
-    cfg = load(config, overrides)
-    if mass_config not in cfg.mass_configs:
-        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig")
-    p = parse_pressure(pressure) if pressure is not None else None
-    try:
-        noise_std = parse_quantity(noise, "dimensionless")
-        amp = parse_quantity(amplitude, "length")
-    except ValueError as exc:
-        raise InputError("--noise/--amplitude", str(exc)) from None
-    targets = (out, map_path(out), truth_path(out))
-    if any(t.exists() for t in targets) and not force:
-        raise InputError(str(out), "exists (use --force to replace it)")
-    fx = parse_effects(effects)
-    fs = float(sample_rate)
+    fx = effects or {}
     if kind == "free-decay":
         t, chans, members, truth, rec = daq_free_decay(
-            cfg, mass_config, seed=seed, fs=fs, arrangement=arrangement, mean_pressure=p, noise_std=noise_std,
-            effects=fx or None)
+            cfg, mass_config, seed=seed, fs=fs, arrangement=arrangement, mean_pressure=mean_pressure,
+            noise_std=noise_std, effects=fx or None)
         setup = {"arrangement": rec.arrangement, "mass_config": rec.mass_config,
                  "mean_pressure_Pa": rec.mean_pressure_Pa,
                  "sprung_sensor_offset_m": rec.sprung_sensor_offset_m,
                  "dampers_installed": rec.dampers_installed}
         m = import_map(fmt, kind, setup, list(CHANNELS), fs, None)
-    else:
-        t, chans, members, truth = daq_stepped_sine(cfg, mass_config, arrangement, p, seed=seed, fs=fs,
-                                                    amplitude=amp, noise_std=noise_std, effects=fx or None)
+    elif kind == "stepped-sine":
+        t, chans, members, truth = daq_stepped_sine(cfg, mass_config, arrangement, mean_pressure, seed=seed,
+                                                    fs=fs, amplitude=amplitude, noise_std=noise_std,
+                                                    effects=fx or None)
         resolved = truth["setup"]
         setup = {"arrangement": resolved["arrangement"], "mass_config": mass_config,
                  "mean_pressure_Pa": resolved["mean_pressure"], "sprung_sensor_offset_m": 0.6,
                  "dampers_installed": resolved.get("dampers_installed", True)}
-        m = import_map(fmt, kind, setup, [*CHANNELS, "drive"], fs, amp)
+        m = import_map(fmt, kind, setup, [*CHANNELS, "drive"], fs, amplitude)
+    else:
+        raise InputError("--daq", f"writes free-decay and stepped-sine tests, not {kind}")
     values = to_daq(chans, t)
     truth = {**truth, "daq": {"format": fmt, "file": out.name, "sample_rate_Hz": fs,
                               "duration_s": len(t) / fs,
@@ -349,8 +340,8 @@ def simulate_daq_cli(fmt: str, *, config, kind, mass_config, pressure, effects, 
                                                  "drift_per_s": d.drift_per_s, "sensitivity": d.sensitivity}
                                            for rig, d in DAQ_CHANNELS.items() if rig in values},
                               "events" if kind == "free-decay" else "steps": members},
-             "config": {"file": str(config), "sha256": sha256_file(config), "overrides": list(overrides)},
-             "effects_requested": fx}
+             **(truth_extra or {})}
+    targets = (out, map_path(out), truth_path(out))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = [x.with_name(f".{x.name}.tmp-{os.getpid()}{x.suffix}") for x in targets]
     try:
@@ -362,6 +353,4 @@ def simulate_daq_cli(fmt: str, *, config, kind, mass_config, pressure, effects, 
     finally:
         for a in tmp:
             a.unlink(missing_ok=True)
-    echo(f"his simulate --daq {fmt}: {kind}, mass config {mass_config}, {len(members)} "
-         f"{'pushes' if kind == 'free-decay' else 'steps'}, {len(t) / fs:.1f} s at {fs:g} Hz -> {out} "
-         f"(import map {map_path(out).name})")
+    return truth

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hiscli.report.figures import styled, subplots
+from hiscli.output.style import styled, subplots
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -175,7 +175,7 @@ def load_power_study(path: str | Path) -> tuple[PowerStudy, dict]:
 
 def noise_reference(study: PowerStudy, folder: Path) -> list[dict]:
     """The reference sweeps for strengths: arrangement, pressure, ω, amplitude and σ of |T| (plain)."""
-    from hiscli.cli.common import load_forced
+    from hiscli.analysis.frf import load_frf as load_forced
 
     paths = sorted(Path(folder).glob("stepped-sine_*.h5"))
     if not paths:
@@ -351,7 +351,7 @@ def power_point(task: dict, case: dict) -> dict:
     """Simulate, diagnose and score one case; errors are results (exit 2: input, exit 1: internal)."""
     from threadpoolctl import threadpool_limits
 
-    from hiscli.report.provenance import jsonable
+    from hiscli.output.provenance import jsonable
 
     w0, c0 = time.perf_counter(), time.process_time()
     out = {"exit_code": 0, "error": ""}

@@ -43,14 +43,6 @@ class StudyResult(Result):
         return pd.DataFrame([{"study": self.study, "engine": self.engine,
                               **{k: getattr(self, k) for k in keys}}])
 
-    def plot(self):
-        from hiscli.report.figures import plot_counts
-
-        row = self.table().iloc[0]
-        ok = (row.points or 0) - (row.failed or 0)
-        return plot_counts({"ok": ok, "failed": row.failed or 0, "computed": row.computed or 0,
-                            "cached": row.cached or 0}, title=f"Study {self.study}")
-
 
 class PowerCase(Record):
     """One power-study case as the store keeps it: the case (kind, truth, what is expected) and its

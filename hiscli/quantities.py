@@ -1,7 +1,7 @@
 """Quantity types of the config schema: unit-aware, range-checked floats (pydantic Annotated types).
 
-Kept apart from `hiscli.config.schema` so that effect modules (`hiscli.effects`), which the schema loads,
-can build their own parameter schemas from the same types.
+Below both `hiscli.config` and `hiscli.effects`: the effect modules build their parameter schemas from the
+same types as the config, and the config's `effects:` block is made of those schemas.
 """
 
 from __future__ import annotations
