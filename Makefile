@@ -2,6 +2,7 @@
 #   make all   set up the environment and reproduce the paper's tables and figures into results/
 #   make test  set up the environment and run the tests
 #   make check the tests without the slow ones (the developer's loop)
+#   (both first check the layers of docs/architecture.md: lint-imports, the contract in pyproject.toml)
 # Every target is skipped when its inputs (config, data, package sources) have not changed.
 PYTHON  ?= $(shell command -v python3.11 || command -v python3)
 VENV    := .venv
@@ -36,10 +37,12 @@ $(STAMP): pyproject.toml
 # tests run on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures; the
 # longest modules first, in the order of tests/conftest.py LONGEST_FIRST)
 test: $(STAMP)
+	$(BIN)/lint-imports --no-cache --no-logo
 	$(BIN)/python -m pytest -q -n auto --dist loadfile --no-loadscope-reorder
 
 # the developer's loop: everything but the tests marked slow (make test runs those too)
 check: $(STAMP)
+	$(BIN)/lint-imports --no-cache --no-logo
 	$(BIN)/python -m pytest -q -m "not slow" -n auto --dist loadfile --no-loadscope-reorder
 
 lint: $(STAMP)
