@@ -10,7 +10,7 @@ import numpy as np
 
 def test_import_leaves_matplotlib_globals_alone():
     code = ("import matplotlib as mpl; before = dict(mpl.rcParams); "
-            "import hiscli.plots.figures, hiscli.study.figures, hiscli.cli.main; "
+            "import hiscli.plots.figures, hiscli.plots.study, hiscli.cli.main; "
             "changed = [k for k, v in mpl.rcParams.items() if before[k] != v]; "
             "print(changed, mpl.rcParams['font.size'])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -154,3 +154,15 @@ def test_config_loads_no_effect_until_a_config_is_validated():
     assert [m for m in _imported_after("import hiscli.config") if m.startswith("hiscli.effects")] == []
     mods = _imported_after("from hiscli.config import load_config; load_config('configs/uts-halfcar.yaml')")
     assert {"hiscli.effects.registry", "hiscli.effects.top_mount_compliance"} <= set(mods)
+
+
+def test_architecture_doc_draws_the_contracts_layers():
+    """docs/architecture.md's drawing of the layers is the contract's list, in its order."""
+    import re
+    import tomllib
+
+    contract = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"][0]
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    drawing = doc.split("```\n", 2)[1]
+    drawn = [re.split(r"\s{2,}", line.strip())[0] for line in drawing.splitlines() if line.strip()]
+    assert drawn == contract["layers"]

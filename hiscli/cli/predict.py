@@ -126,7 +126,7 @@ def command(configs, mass_config, arrangement, pressures, overrides, fmax, point
         title = (f"{' vs '.join(labels)}" if several else f"Mass config {mc0}, {first.arrangement}")
         fig = plot_transmissibility(curves, names, title=title, fmax_hz=fmax, styles=_styles(preds))
         if uncertain:
-            from hiscli.study.figures import add_bands
+            from hiscli.plots.study import add_bands
 
             add_bands(fig, uncertain)
             pd.concat([u.table().assign(mean_pressure_bar=u.label["mean_pressure_Pa"] / 1e5)

@@ -40,8 +40,8 @@ def command(study_file, scheduler, scheduler_file, serial, workers, figures, out
       his study configs/studies/roll-map.yaml --scheduler tcp://scheduler-host:8786 --out runs/roll-map
     """
     from hiscli.output.style import save
+    from hiscli.plots.study import study_figures
     from hiscli.study.engine import open_engine
-    from hiscli.study.figures import study_figures
     from hiscli.study.results import Design, StudyResult
     from hiscli.study.run import describe_axes, execute, prepare, statistics
     from hiscli.study.store import PointStore, work_folder
