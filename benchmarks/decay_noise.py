@@ -3,7 +3,7 @@
 The data are those of tests/test_coverage.py::test_decay_coverage (bounce + roll after a half-sine bump,
 2 % noise, additive or following the decay's envelope with a floor of 0.2 % of the peak).  The baseline is
 the additive case, timed in the same run.  Before the gains were judged in the window's own noise units
-(hiscli.analysis.decay._noise_unit) the ratio was 5.7 (noise lines entered the fit as poles, to be
+(hiscli.analysis.decay.varpro._noise_unit) the ratio was 5.7 (noise lines entered the fit as poles, to be
 pruned again; measured at 35c3477); after, 2.5 (at 1d88488; both under load).  Target: ≤ 3.5.
 """
 
