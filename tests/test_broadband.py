@@ -11,7 +11,7 @@ from scipy import signal
 
 from hiscli.analysis.broadband import eq8_weights, process_broadband, spectral_estimate
 from hiscli.io.types import CHANNELS, Recording, Run
-from hiscli.rig.experiments import _apply_taper, _taper, chirp_drive, random_drive
+from hiscli.rig.broadband import _apply_taper, _taper, chirp_drive, random_drive
 
 FS = 100.0
 
@@ -172,7 +172,7 @@ def test_drive_derivatives_are_consistent_and_tapered():
 def test_rig_broadband_channels(cfg):
     """drive is the prescribed wheel_left displacement; pressure_A/B sit at the mean pressure; extras do
     not change the accelerometer data."""
-    from hiscli.rig.experiments import simulate_broadband
+    from hiscli.rig.broadband import simulate_broadband
 
     kw = dict(seed=4, fs=200.0, duration_s=20.0, n_runs=2, band_hz=(0.5, 20.0))
     rec, truth = simulate_broadband(cfg, 4, "anti-oppositional", 20e5,

@@ -26,6 +26,7 @@ from hiscli.config import load_config
 from hiscli.config.setup import ABBREVIATIONS
 from hiscli.io.recording import write_recording
 from hiscli.report.provenance import jsonable, sha256_file
+from hiscli.rig.settings import RigRun, SineSteps
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "uts-halfcar.yaml"
 FS = 200.0  # Hz: 10 samples per cycle at 20 Hz keeps the committed data small
@@ -65,12 +66,12 @@ def make_one(run: dict, out_dir: Path) -> Path:
     from hiscli.rig.experiments import simulate_free_decay, simulate_stepped_sine
 
     cfg = load_config(CONFIG)
-    common = dict(arrangement=run["arrangement"], mean_pressure=run["pressure"], seed=run["seed"], fs=FS,
-                  noise_std=NOISE, effects=run["effects"] or None)
+    setup = (cfg, run["mass_config"], run["arrangement"], run["pressure"])
+    rig = RigRun(seed=run["seed"], fs=FS, noise_std=NOISE, effects=run["effects"] or None)
     if run["kind"] == "free-decay":
-        rec, truth = simulate_free_decay(cfg, run["mass_config"], **common)
+        rec, truth = simulate_free_decay(*setup, run=rig)
     else:
-        rec, truth = simulate_stepped_sine(cfg, run["mass_config"], **common, **STEPPED)
+        rec, truth = simulate_stepped_sine(*setup, run=rig, steps=SineSteps(**STEPPED))
     rec.attrs.pop("created", None)  # keep the files byte-for-byte reproducible
     rec.attrs["description"] = (f"{rec.attrs.get('description', '')}; campaign {run['campaign']}").strip("; ")
     for ev in rec.events:  # float32 is ample for accelerometer data and halves the size
