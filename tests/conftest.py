@@ -91,8 +91,10 @@ def broken_copy():
 # the longest files first (61 down to 9 CPU-s each, measured in a whole run, 15 Dec 2026), so that no long
 # file starts last while the other worker idles.  Only the order changes (a stable sort: the tests of a file
 # keep theirs, and a file not listed runs after these, in its usual place).
-LONGEST_FIRST = ("test_selection.py", "test_docs_readme.py", "test_docs.py", "test_diagnose.py",
-                 "test_coverage.py", "test_import_roundtrip.py", "test_robustness.py", "test_study.py",
+LONGEST_FIRST = ("test_outside_laws.py", "test_recalibration_acceptance.py", "test_coverage.py",
+                 "test_selection.py", "test_docs_readme.py", "test_docs.py", "test_diagnose.py",
+                 "test_import_backtoback.py", "test_pressure_outputs.py",
+                 "test_import_roundtrip.py", "test_robustness.py", "test_study.py",
                  "test_gates.py", "test_broadband.py", "test_rig.py", "test_recording_v2.py",
                  "test_study_uncertainty.py", "test_effect_plugin.py", "test_ride_cli.py",
                  "test_rig_stiff.py", "test_study_dask.py", "test_effects.py", "test_cli_free.py",
