@@ -54,7 +54,8 @@ from hiscli.study import power  # noqa: E402
 
 STUDY = ROOT / "benchmarks" / "diagnose_power.yaml"
 OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay", "pressures", "pressures_blind",
-                "pressures_control")
+                "pressures_control", "recalibration", "outside_laws", "structural", "gas_loss",
+                "error_plus_effect")
 CLASSES = ("single", "weak", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study;
 # weak: the `weak` class and the controls
 
@@ -86,15 +87,35 @@ def families(study) -> list[str]:
         need |= {e for p in c.pairs[: c.seeds] for e in p} if c.kind == "pairs" else set()
         if c.kind == "damped_mount" and c.seeds:
             need.add("top_mount_compliance")
+        if c.seeds:
+            need |= power.law_families(c) | {e for _, e in c.errors}
     return [f for f in study.strengths.effects if f in need]
+
+
+def wrong_values(study) -> dict:
+    """Each wrong config value to calibrate: key -> (direction, levels, relative changes)."""
+    out = {}
+    for c in study.classes.values():
+        if not c.seeds:
+            continue
+        for key, toward in c.keys.items() if c.kind == "recalibration" else ():
+            d, lv, ch = out.get(key, (toward, set(), set()))
+            out[key] = (toward, lv | set(c.levels), ch)
+        for key, _ in c.errors:
+            d, lv, ch = out.get(key, ("up", set(), set()))
+            out[key] = (d, lv | {"moderate"}, ch)
+        for x in c.circuits if c.kind == "gas_loss" else ():
+            d, lv, ch = out.get(power.gas_key(x), ("down", set(), set()))
+            out[power.gas_key(x)] = (d, lv, ch | set(c.changes))
+    return out
 
 
 def calibrate(study, task, engine, study_path: Path) -> dict:
     """Each needed effect's parameter per level (one task per effect), cached with the points."""
     from hiscli.study.engine import Shared
 
-    fams = families(study)
-    if not fams:
+    fams, wrong = families(study), wrong_values(study)
+    if not fams and not wrong:
         return {}
     sweeps = power.noise_reference(study, study_path.parent / study.noise_reference)
     levels = study.strengths.levels
@@ -107,7 +128,15 @@ def calibrate(study, task, engine, study_path: Path) -> dict:
         out[f] = res
         print(f"  {f}: " + ", ".join(f"{lv} {c['params']} ({c['strength']:.3g} σ)" for lv, c in res.items()),
               file=sys.stderr)
-    return {f: out[f] for f in fams}
+    jobs = [(f"value:{k}", (Shared("base"), k, d, {v: levels[v] for v in sorted(lv)}, sweeps, sorted(ch)))
+            for k, (d, lv, ch) in wrong.items()]
+    for f, res in engine.run(power.calibrate_value, jobs):
+        if isinstance(res, Exception):
+            raise SystemExit(f"diagnose_power: calibrating {f} failed: {res}")
+        out[f] = res
+        print(f"  {f}: " + ", ".join(f"{lv} {c['value']:.6g} ({c['strength']:.3g} σ)"
+                                     for lv, c in res.items()), file=sys.stderr)
+    return {f: out[f] for f in [*fams, *(f"value:{k}" for k in wrong)]}
 
 
 def run(task, engine, store: Path, cases: list[dict]) -> list[dict]:
@@ -233,7 +262,9 @@ def definitions(study) -> dict:
         d = {k: v for k, v in c.model_dump().items() if v not in ([], None, "")}
         keep = {"single": ("levels", "effects"), "pairs": ("pairs",), "damped_mount": ("loss", "at"),
                 "outside": ("plugin", "effects"), "gain": ("channels", "magnitude"),
-                "delay": ("channels", "magnitude")}.get(c.kind, ())
+                "delay": ("channels", "magnitude"), "recalibration": ("keys", "levels"),
+                "outside_laws": ("plugin", "laws"), "gas_loss": ("circuits", "changes"),
+                "error_plus_effect": ("errors",)}.get(c.kind, ())
         out[name] = {"kind": c.kind, "seeds": c.seeds, **{k: d[k] for k in keep if k in d},
                      "target": c.target}
     return out

@@ -3,7 +3,7 @@
 name: power of his diagnose on fresh virtual-rig campaigns
 config: ../configs/uts-halfcar.yaml
 noise_reference: ../rig_data/nominal      # σ of |T| from the committed nominal sweeps' harmonic fits
-plugins: [outside_effects.py]             # channel post-processing that only this study holds
+plugins: [outside_effects.py, outside_laws.py]  # what only this study holds: channel post-processing, laws
 seed: 900000                              # case k of class c: SeedSequence(seed, spawn_key=(crc32(c), k))
 fs: 200 Hz
 noise: 0.02                               # m/s², accelerometer noise per channel
@@ -18,21 +18,25 @@ programme:                                # every campaign: the layout of rig_da
   f_step: 0.25 Hz
 strengths:
   # the RMS over the six sweeps of the effect's change of |T|, in units of σ
-  levels: {weak: 1.5, marginal: 2.5, moderate: 4, strong: 10}
+  levels: {weak: 1.5, marginal: 2.5, moderate: 4, double: 8, strong: 10}
   effects:                                # each effect along one parameter, from its null to a strong end
     top_mount_compliance: {param: stiffness, absent: 1.0e+10, strong: 3.0e+5, log: true}
     valve_nonlinearity: {param: slope_ratio, absent: 1.0, strong: 0.2, fixed: {knee_flow: 9.0e-5}}
     coulomb_friction: {param: force, absent: 0.0, strong: 20.0}
     gas_polytropic: {param: n, absent: 1.4, strong: 1.1}
     fluid_compliance: {param: bulk_modulus, absent: 1.0e+11, strong: 5.0e+7, log: true}
+    structural_damping: {param: suspension, absent: 0.0, strong: 2000.0, tied: {tyre: 2.0}}  # N s/m
 classes:
   single:
     kind: single
+    effects: &five [top_mount_compliance, valve_nonlinearity, coulomb_friction, gas_polytropic,
+                    fluid_compliance]
     levels: [weak, moderate, strong]
     seeds: 4                              # per effect and level
     target: the effect is the first name, >= 90 % at moderate strength; confidently wrong <= 5 %
   weak:
     kind: single                          # every effect at the weak level alone (issue 24)
+    effects: *five
     levels: [weak]
     seeds: 3                              # per effect
     target: the effect is the first name >= 50 %; a false name <= 5 % (the nominal controls included)
@@ -70,6 +74,49 @@ classes:
     magnitude: [1 ms, 5 ms]
     seeds: 4
     target: the instrument and its channel named >= 90 %
+  recalibration:                          # issue 24: a wrong config value (the truth: --set on the config)
+    kind: recalibration                   # one value per key family of `uncertain:` that the sweeps (mass
+    keys:                                 # config 4) see; mass configs 1-3 enter only the free decays
+      mass_configs.4.sprung_mass: up
+      mass_configs.4.roll_inertia: up
+      mechanics.suspension_stiffness.left: down
+      mechanics.tyre_stiffness.right: down
+      mechanics.suspension_damping.right: up
+      mechanics.tyre_damping.right: up      # the left wheel is driven: its tyre moves no |T|
+      sprung_sensor_offset: up            # the true offset against the stated 0.6 m: sensor_offset_error
+    levels: [moderate, double]            # 4 σ and 8 σ, stopping at the declared bound
+    seeds: 1                              # per key and level
+    target: recalibrate:<key> (the offset's sensor_offset_error) first >= 90 %; confidently wrong <= 5 %
+  outside_laws:                           # benchmarks/outside_laws.py: laws written apart from the candidates
+    kind: outside_laws
+    plugin: outside_laws
+    laws:                                 # law: {its parameter: a value, or [family, level, factor]}
+      smooth_valve: {slope_ratio: [valve_nonlinearity, moderate, 1.0]}
+      one_way_valve: {r_out: [valve_nonlinearity, double, 1.0], r_in: 1.0}  # outflow only: half the cycle
+      stribeck_friction: {coulomb: [coulomb_friction, moderate, 1.0], static: [coulomb_friction, moderate,
+                          1.4], viscous: [structural_damping, moderate, 1.0]}  # static 1.4 F_c; the viscous
+      mount_with_mass: {stiffness: [top_mount_compliance, moderate, 1.0]}     # part a moderate damping
+    seeds: 2                              # per law
+    target: the effect first >= 90 %; confidently wrong <= 5 %
+  structural:
+    kind: single                          # structural damping hidden: suspension c, tyre 2 c, both sides
+    effects: [structural_damping]
+    levels: [moderate, double]
+    seeds: 4                              # per level
+    target: structural_damping first >= 90 %; confidently wrong <= 5 %
+  gas_loss:
+    kind: gas_loss                        # one circuit's accumulator short of gas
+    circuits: [A, B]
+    changes: [-0.3, -0.5]
+    seeds: 2                              # per circuit and change
+    target: recalibrate:hydraulics.circuits.<X>.accumulator.gas_volume named >= 90 %
+  error_plus_effect:
+    kind: error_plus_effect               # a wrong value and an effect, each at moderate strength
+    errors: [[mass_configs.4.roll_inertia, top_mount_compliance], [mechanics.tyre_stiffness.right,
+             coulomb_friction], [mass_configs.4.sprung_mass, valve_nonlinearity],
+             [mechanics.suspension_damping.right, gas_polytropic]]
+    seeds: 2                              # per pair
+    target: both named >= 90 %; confidently wrong <= 5 %
   pressures:                              # issue 25: circuit pressures as further outputs
     kind: single
     effects: [top_mount_compliance, fluid_compliance]

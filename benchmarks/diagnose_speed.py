@@ -1,9 +1,12 @@
-"""Time `his diagnose` per campaign (3 free decays and 6 stepped sines, the layout of `rig_data/`) and check
-that a faster tree gives the answers of a baseline tree.
+"""Time `his diagnose` per campaign (3 free decays and 6 stepped sines, the layout of `rig_data/`; with
+`--seventh`, a seventh sweep beside them) and check that a faster tree gives the answers of a baseline tree.
 
 Campaigns: the committed ones (`rig_data/nominal` and one per effect of specs/effects.md) and three made
 here once on the virtual rig, into `--campaigns` (default /tmp/his-diagnose-speed): two pairs of effects
-and a 4 % gain fault on the sprung_left channel.  Each diagnosis runs in its own process, one at a time,
+and a 4 % gain fault on the sprung_left channel.  `--seventh` diagnoses each campaign with a seventh stepped
+sine (mass config 4, anti-oppositional, 10 bar, the campaign's effects and fault, a seed of its own), made
+here into `--campaigns`/NAME+7 beside links to the campaign's nine recordings (issue 24's acceptance 6
+counts 3 decays and 7 sweeps).  Each diagnosis runs in its own process, one at a time,
 with `--jobs` candidates in parallel (forked).  Per campaign it prints the wall time and the CPU time
 (the process's own plus its forked children's): on a machine shared with other work the wall time is
 inflated, the CPU time much less so.
@@ -61,6 +64,33 @@ def make_campaign(name: str, out: Path) -> Path:
         for p in sorted(folder.glob("*.h5")):
             write_recording(inject_fault(read_recording(p), fault[0], gain=fault[1]), p)
     return folder
+
+
+def with_seventh(name: str, folder: Path, out: Path) -> Path:
+    """`folder`'s recordings (linked) and a seventh stepped sine (mc 4, anti-oppositional, 10 bar)."""
+    import zlib
+
+    from hiscli.diagnosis.instruments import inject_fault
+    from hiscli.io.recording import read_recording, write_recording
+    from hiscli.rig import campaign
+
+    dest = out / f"{name}+7"
+    if dest.is_dir() and len(list(dest.glob("*.h5"))) == 10:
+        return dest
+    effects, seed, fault = MADE.get(name, (campaign.EFFECTS.get(name, {}), 0, None))
+    run = {"campaign": f"{name}+7", "name": "stepped-sine_mc4_ao_10bar", "kind": "stepped-sine",
+           "mass_config": 4, "arrangement": "anti-oppositional", "pressure": 10e5,
+           "seed": (seed or zlib.crc32(name.encode()) % 100_000) + 16, "effects": effects}
+    path = campaign.make_one(run, out)
+    for t in dest.glob("*.truth.json"):
+        t.unlink()
+    if fault:
+        write_recording(inject_fault(read_recording(path), fault[0], gain=fault[1]), path)
+    for p in sorted(folder.glob("*.h5")):
+        link = dest / p.name
+        if not link.exists():
+            link.symlink_to(p.resolve())
+    return dest
 
 
 def diagnose_one(folder: Path, jobs: int) -> dict:
@@ -127,11 +157,14 @@ def main() -> int:
                     help="the baseline's answers and times: read if it exists (its campaigns are not rerun), "
                          "else written")
     ap.add_argument("--json", type=Path, help="write every answer and time here")
+    ap.add_argument("--seventh", action="store_true", help="each campaign with a seventh sweep (10 bar)")
     args = ap.parse_args()
     names = args.only or [*COMMITTED, *MADE]
     folders = {}
     for n in names:
         folders[n] = ROOT / "rig_data" / n if n in COMMITTED else make_campaign(n, args.campaigns)
+        if args.seventh:
+            folders[n] = with_seventh(n, folders[n], args.campaigns)
     saved = {}
     if args.baseline_json and args.baseline_json.exists():
         saved = json.loads(args.baseline_json.read_text())
@@ -160,7 +193,9 @@ def main() -> int:
         cpu = [r[key]["cpu_s"] for r in rows]
         print(f"{'this tree' if key == 'new' else 'baseline'}: wall median {statistics.median(wall):.1f} s, "
               f"max {max(wall):.1f} s; cpu median {statistics.median(cpu):.1f} s, max {max(cpu):.1f} s "
-              f"({len(rows)} campaigns, --jobs {args.jobs}; target: median 20 s, max 60 s)")
+              f"({len(rows)} campaigns of 3 decays and {7 if args.seventh else 6} sweeps, --jobs {args.jobs};"
+              " "
+              "targets: issue 11 median 20 s, max 60 s; issue 24 median 10 s, max 40 s)")
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
     return 0

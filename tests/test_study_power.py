@@ -143,3 +143,93 @@ def test_serial_and_two_workers_give_the_same_scored_table_and_resume(tiny, tmp_
         again = power.execute(task, [dict(c) for c in [*cases, bad]], e, tmp_path / "serial")
     assert (tmp_path / "serial" / "points.jsonl").read_text().splitlines() == lines
     assert json.dumps(again, sort_keys=True) == json.dumps(serial, sort_keys=True)
+
+
+NEW = {"recalibration": "recalibration", "outside_laws": "outside_laws", "structural": "single",
+       "gas_loss": "gas_loss", "error_plus_effect": "error_plus_effect"}
+
+
+def _made_up_levels(study) -> dict:
+    """A calibration for every family and wrong value (numbers distinct per level; no bisection)."""
+    out = {f: {lv: {"params": {fam.param: 10.0 + i}, "strength": s} for i, (lv, s)
+               in enumerate(study.strengths.levels.items())} for f, fam in study.strengths.effects.items()}
+    for key in ("mass_configs.4.sprung_mass", "mass_configs.4.roll_inertia",
+                "mechanics.tyre_stiffness.right", "mechanics.suspension_stiffness.left",
+                "mechanics.suspension_damping.right", "mechanics.tyre_damping.right", "sprung_sensor_offset",
+                power.gas_key("A"), power.gas_key("B")):
+        out[f"value:{key}"] = {lv: {"value": 100.0 + i, "strength": 4.0 * (i + 1)} for i, lv in
+                               enumerate(("moderate", "double", "-30 %", "-50 %"))}
+    return out
+
+
+def test_the_real_world_classes_load_with_their_kinds_levels_and_truths():
+    """Issue 24's classes: kinds, levels (double = 2 × moderate), and each case's truth and expected names."""
+    study, task = power.load_power_study(ROOT / "benchmarks" / "diagnose_power.yaml")
+    assert {n: study.classes[n].kind for n in NEW} == NEW
+    lv = study.strengths.levels
+    assert lv["double"] == 2 * lv["moderate"] == 8.0
+    assert study.classes["recalibration"].levels == study.classes["structural"].levels == [
+        "moderate", "double"]
+    assert study.classes["gas_loss"].changes == [-0.3, -0.5] and "outside_laws" in task["plugins"]
+    study.classes = {n: study.classes[n] for n in NEW}
+    cases = power.make_cases(study, task, _made_up_levels(study))
+    by = {}
+    for c in cases:
+        by.setdefault(c["class"], []).append(c)
+    rec = by["recalibration"]
+    assert len(rec) == 7 * 2 and {c["level"] for c in rec} == {"moderate", "double"}
+    roll = next(c for c in rec
+                if c["truth"] == "recalibrate:mass_configs.4.roll_inertia" and c["level"] == "double")
+    assert roll["sets"] == {"mass_configs.4.roll_inertia": 101.0} and roll["expect"] == [roll["truth"]]
+    off = [c for c in rec if "offset" in c]
+    assert [c["expect"] for c in off] == [["sensor_offset_error"]] * 2 and "sets" not in off[0]
+    laws = by["outside_laws"]
+    assert [c["expect"][0] for c in laws[::2]] == [
+        "valve_nonlinearity", "valve_nonlinearity", "coulomb_friction", "top_mount_compliance"]
+    one_way = laws[2]["laws"][0]
+    assert one_way["name"] == "one_way_valve" and one_way["kwargs"] == {"r_out": 13.0, "r_in": 1.0}  # double
+    assert laws[4]["laws"][0]["kwargs"]["static"] == pytest.approx(1.4 * 12.0)  # moderate × 1.4
+    gas = by["gas_loss"]
+    assert [(c["truth"].split(".")[2], c["level"]) for c in gas[::2]] == [
+        ("A", "-30 %"), ("A", "-50 %"), ("B", "-30 %"), ("B", "-50 %")]
+    pair = by["error_plus_effect"][0]
+    assert pair["expect"] == ["recalibrate:mass_configs.4.roll_inertia", "top_mount_compliance"]
+    assert pair["sets"] == {"mass_configs.4.roll_inertia": 100.0} and pair["effects"] == {
+        "top_mount_compliance": {"stiffness": 12.0}}
+    st = by["structural"]
+    assert {c["truth"] for c in st} == {"structural_damping"} and len(st) == 8
+
+
+def test_a_wrong_value_must_be_declared_uncertain(tmp_path):
+    from hiscli.errors import InputError
+
+    p = tmp_path / "s.yaml"
+    p.write_text(TINY.format(root=ROOT).replace(
+        "classes:\n", "classes:\n  rc: {kind: recalibration, keys: {mechanics.tyre_stiffnes.left: up}}\n"))
+    with pytest.raises(InputError, match="tyre_stiffnes.left' is not an uncertain value"):
+        power.load_power_study(p)
+
+
+def test_a_wrong_offset_moves_the_roll_alone_by_true_over_stated(tiny):
+    """Reference: the analysis' roll is (true/stated offset) × the model's (diagnosis.instruments), so the
+    strength is |r − 1| × RMS over all outputs of |T_θ|/σ, bounce and wheel unchanged."""
+    from hiscli.config.schema import RigConfig
+    from hiscli.model import halfcar_from_config
+
+    study, task = tiny
+    sweeps = power.noise_reference(study, ROOT / "rig_data" / "nominal")[:2]
+    got = power.truth_strength(task["base"], {"offset": 0.63}, sweeps)
+    cfg, want = RigConfig.model_validate(task["base"]), []
+    for s in sweeps:
+        T = halfcar_from_config(cfg, 4, s["arrangement"], s["pressure"]).transmissibility(
+            np.asarray(s["omega"]), s["amplitude"]).magnitudes()
+        want.append(np.column_stack([0 * T[:, :2], 0.05 * T[:, 2:]]) / np.asarray(s["sigma"]))
+    assert got == pytest.approx(float(np.sqrt(np.mean(np.concatenate(want) ** 2))), rel=1e-9)
+    assert power.truth_strength(task["base"], {"offset": 0.6}, sweeps) == 0.0
+
+
+def test_a_circuits_gas_loss_is_right_when_its_key_is_named_beside_others():
+    key = "recalibrate:" + power.gas_key("B")
+    case = {"kind": "gas_loss", "expect": [key]}
+    assert power.score({**case, "outcome": "partial", "named": ["gas_polytropic", key]})["correct"]
+    assert power.score({**case, "outcome": "named", "named": ["recalibrate:" + power.gas_key("A")]})["wrong"]

@@ -12,11 +12,17 @@ library) and the classes:
 - `outside`: a plug-in's effect (its module's `OUTSIDE[name] = (function, kwargs, (channel, band))`) applied
   to every recording's channels;
 - `gain`, `delay`: an instrument fault on one channel drawn from `channels`, of a size drawn uniformly from
-  `magnitude` (a gain error of either sign, or a delay), applied as `diagnosis.instruments.inject_fault`.
+  `magnitude` (a gain error of either sign, or a delay), applied as `diagnosis.instruments.inject_fault`;
+- `recalibration`: each of `keys` (declared `uncertain:`; `up` or `down`) wrong at each of `levels` in the
+  truth (as `--set` makes it), not in the diagnosis' config; `sprung_sensor_offset`: the true offset;
+- `outside_laws`: a plug-in's law (`LAWS[name] = (factory, effect)`, on the rig's `RigLaw` hooks), each
+  parameter a value or (family, level, factor): factor × the family's parameter at that level;
+- `gas_loss`: one of `circuits`' gas volume changed by each of `changes`; `error_plus_effect`: each of
+  `errors` (key, effect), both at moderate strength.
 
-Strength (as in issue 11): an effect's parameter is set, by bisection on the frequency-domain model at the
-sweeps' drive amplitude, so that RMS_sweeps(Δ|T|/σ) equals the level (σ: the measurement noise of |T| from
-the harmonic fits of `noise_reference`'s sweeps).
+Strength (as in issue 11): an effect's parameter (a wrong value: towards its declared bound, where it stops)
+is set, by bisection on the frequency-domain model at the sweeps' drive amplitude, so that RMS_sweeps(Δ|T|/σ)
+equals the level (σ: the measurement noise of |T| from the harmonic fits of `noise_reference`'s sweeps).
 
 Seeds: case k of class c takes SeedSequence(seed, spawn_key=(crc32(c), k)), the k-th child of the class's
 child of the study's SeedSequence; each recording's noise and pushes take a child of that.  A case's drawn
@@ -43,13 +49,17 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from hiscli.config.uncertain import OFFSET_KEY
+from hiscli.config.uncertain import values as uncertain_values
 from hiscli.errors import InputError
 from hiscli.study.results import PowerCase
 
 log = logging.getLogger("hiscli")
 
 CHANNELS = ("wheel_left", "wheel_right", "sprung_left", "sprung_right")
-KINDS = ("single", "control", "pairs", "damped_mount", "outside", "gain", "delay")
+KINDS = ("single", "control", "pairs", "damped_mount", "outside", "gain", "delay", "recalibration",
+         "outside_laws", "gas_loss", "error_plus_effect")
+STATED_OFFSET = 0.6  # m: the sprung accelerometers' offset the recordings state (the virtual rig's default)
 
 
 class _Strict(BaseModel):
@@ -78,6 +88,7 @@ class Family(_Strict):
     strong: float
     log: bool = False
     fixed: dict[str, float] = {}
+    tied: dict[str, float] = {}  # further parameters at factor × param
 
 
 class Strengths(_Strict):
@@ -86,8 +97,10 @@ class Strengths(_Strict):
 
 
 class ClassSpec(_Strict):
-    kind: Literal["single", "control", "pairs", "damped_mount", "outside", "gain", "delay"]
-    seeds: Annotated[int, Field(ge=0)] = 4  # single: per effect and level; the others: per class
+    kind: Literal["single", "control", "pairs", "damped_mount", "outside", "gain", "delay", "recalibration",
+                  "outside_laws", "gas_loss", "error_plus_effect"]
+    seeds: Annotated[int, Field(ge=0)] = 4  # single, recalibration, gas_loss: per truth and level;
+    # outside_laws, error_plus_effect: per law, per pair; the others: per class
     target: str = ""  # what counts as right, as issue 11 states it (printed with the report)
     levels: list[str] = ["moderate"]  # single
     effects: list[str] = []  # single (default: all of strengths.effects), outside (the plug-in's names)
@@ -99,6 +112,11 @@ class ClassSpec(_Strict):
     magnitude: tuple[float | str, float | str] = (0.02, 0.05)  # gain: |g − 1|; delay: seconds
     pressures: bool = False  # the sweeps also record pressure_A, pressure_B (further outputs of diagnose)
     lookalikes: list[str] = []  # single: effects the truth must be told apart from (scored as `told_apart`)
+    keys: dict[str, Literal["up", "down"]] = {}  # recalibration: the wrong values and their direction
+    laws: dict[str, dict[str, tuple[str, str, float] | float]] = {}  # outside_laws (the docstring's)
+    circuits: list[str] = ["A", "B"]  # gas_loss
+    changes: list[float] = [-0.3, -0.5]  # gas_loss: relative change of the circuit's gas volume
+    errors: list[tuple[str, str]] = []  # error_plus_effect: (key, effect), each at moderate strength
 
 
 class PowerStudy(_Strict):
@@ -157,20 +175,31 @@ def load_power_study(path: str | Path) -> tuple[PowerStudy, dict]:
                  _si(pr.f_step, "frequency", w)],
         "plugins": plugins,
     }
+    known, declared = set(study.strengths.effects), {u.key for u in uncertain_values(cfg)}
     for name, c in study.classes.items():
         where = f"{path}: classes.{name}"
-        known = set(study.strengths.effects)
-        bad = [e for e in (*(c.effects if c.kind == "single" else []), *(x for p in c.pairs for x in p))
-               if e not in known]
+        bad = [e for e in (*(c.effects if c.kind == "single" else []), *(x for p in c.pairs for x in p),
+                           *(e for _, e in c.errors), *law_families(c)) if e not in known]
         if bad:
             raise InputError(where, f"{bad[0]!r} is not in strengths.effects ({', '.join(sorted(known))})")
-        if c.kind in ("single",) and set(c.levels) - set(study.strengths.levels):
+        if c.kind in ("single", "recalibration") and set(c.levels) - set(study.strengths.levels):
             raise InputError(f"{where}.levels", f"unknown level (have {', '.join(study.strengths.levels)})")
-        if c.kind == "outside" and (c.plugin not in plugins or not c.effects):
-            raise InputError(where, "outside needs a plugin named in plugins and its effects")
+        if c.kind in ("outside", "outside_laws") and (c.plugin not in plugins or not (c.effects or c.laws)):
+            raise InputError(where, f"{c.kind} needs a plugin named in plugins and its effects or laws")
         if c.kind in ("gain", "delay") and set(c.channels) - set(CHANNELS):
             raise InputError(f"{where}.channels", f"channels are {', '.join(CHANNELS)}")
+        bad = {*c.keys, *(k for k, _ in c.errors), *(gas_key(x) for x in c.circuits if c.kind == "gas_loss")}
+        if bad - declared:
+            raise InputError(where, f"{sorted(bad - declared)[0]!r} is not an uncertain value of the config")
     return study, task
+
+
+def law_families(c: ClassSpec) -> set[str]:  # the families an outside_laws class takes its values from
+    return {p[0] for law in c.laws.values() for p in law.values() if isinstance(p, tuple)}
+
+
+def gas_key(circuit: str) -> str:  # a circuit's own accumulator gas volume
+    return f"hydraulics.circuits.{circuit}.accumulator.gas_volume"
 
 
 def noise_reference(study: PowerStudy, folder: Path) -> list[dict]:
@@ -190,23 +219,38 @@ def noise_reference(study: PowerStudy, folder: Path) -> list[dict]:
 
 
 # --- strengths ---------------------------------------------------------------------------------------
-def strength(base: dict, effect: str, params: dict, sweeps: list[dict], mass_config: int = 4) -> float:
-    """RMS over the reference sweeps of (|T_effect| − |T_nominal|)/σ (frequency-domain model, DFs in)."""
+def truth_strength(base: dict, truth: dict, sweeps: list[dict], mass_config: int = 4) -> float:
+    """RMS over the reference sweeps of (|T_truth| − |T_nominal|)/σ (frequency-domain model, DFs in); `truth`:
+    `effects`, `sets` (config values, SI), `offset` (the sensors' true one: roll × true/stated offset)."""
     from hiscli.config.schema import RigConfig
+    from hiscli.config.uncertain import with_values
     from hiscli.diagnosis.effects import with_effects
     from hiscli.model import halfcar_from_config
 
     cfg = RigConfig.model_validate(base)
-    eff = with_effects(cfg, {effect: params})
+    eff = with_effects(with_values(cfg, truth.get("sets") or {}), truth.get("effects") or {})
+    scale = np.array([1.0, 1.0, truth.get("offset", STATED_OFFSET) / STATED_OFFSET])
     r = []
     for s in sweeps:
         w = np.asarray(s["omega"])
         a = halfcar_from_config(cfg, mass_config, s["arrangement"], s["pressure"]).transmissibility(
             w, s["amplitude"]).magnitudes()
         b = halfcar_from_config(eff, mass_config, s["arrangement"], s["pressure"]).transmissibility(
-            w, s["amplitude"]).magnitudes()
+            w, s["amplitude"]).magnitudes() * scale
         r.append(((b - a) / np.asarray(s["sigma"])).ravel())
     return float(np.sqrt(np.mean(np.concatenate(r) ** 2)))
+
+
+def _bisect(f, null: float, strong: float, target: float, log_scale: bool = False) -> float:
+    """The value between the null and the strong end where f (growing from the null end) reaches target."""
+    lo, hi = (np.log(null), np.log(strong)) if log_scale else (null, strong)
+    for _ in range(16):
+        mid = 0.5 * (lo + hi)
+        if f(float(np.exp(mid)) if log_scale else float(mid)) < target:
+            lo = mid
+        else:
+            hi = mid
+    return float(np.exp(0.5 * (lo + hi))) if log_scale else float(0.5 * (lo + hi))
 
 
 def calibrate(base: dict, effect: str, family: dict, levels: dict, sweeps: list[dict]) -> dict:
@@ -214,21 +258,46 @@ def calibrate(base: dict, effect: str, family: dict, levels: dict, sweeps: list[
     from threadpoolctl import threadpool_limits
 
     param, null, strong, log_scale, fixed = (family[k] for k in ("param", "absent", "strong", "log", "fixed"))
-    out = {}
+
+    def params(v):
+        return {**fixed, param: v, **{k: f * v for k, f in family.get("tied", {}).items()}}
+
+    def strength(v):
+        return truth_strength(base, {"effects": {effect: params(v)}}, sweeps)
+
     with threadpool_limits(1):
-        for level, target in levels.items():
-            lo, hi = (np.log(null), np.log(strong)) if log_scale else (null, strong)
-            for _ in range(16):  # strength grows from the null end to the strong end
-                mid = 0.5 * (lo + hi)
-                v = float(np.exp(mid)) if log_scale else float(mid)
-                if strength(base, effect, {**fixed, param: v}, sweeps) < target:
-                    lo = mid
-                else:
-                    hi = mid
-            v = float(np.exp(0.5 * (lo + hi))) if log_scale else float(0.5 * (lo + hi))
-            params = {**fixed, param: v}
-            out[level] = {"params": params, "strength": strength(base, effect, params, sweeps)}
-    return out
+        vs = {lv: _bisect(strength, null, strong, t, log_scale) for lv, t in levels.items()}
+        return {lv: {"params": params(v), "strength": strength(v)} for lv, v in vs.items()}
+
+
+def value_truth(key: str, v: float) -> dict:
+    return {"offset": v} if key == OFFSET_KEY else {"sets": {key: v}}
+
+
+def calibrate_value(base: dict, key: str, toward: str, levels: dict, sweeps: list[dict],
+                    changes: tuple[float, ...] = ()) -> dict:
+    """A wrong config value per level: bisected from the config's value towards its declared bound (`up`
+    or `down`), stopping at the bound; and each relative change of `changes` (level `+30 %`) as it is."""
+    from threadpoolctl import threadpool_limits
+
+    from hiscli.config.schema import RigConfig
+    from hiscli.config.uncertain import accepted_bounds, offset_bounds
+
+    cfg = RigConfig.model_validate(base)
+    if key == OFFSET_KEY:  # the bounds of the diagnosis' sensor_offset_error, and of its recalibrations
+        null, (lo, hi) = STATED_OFFSET, offset_bounds(cfg, STATED_OFFSET)
+    else:
+        u = {u.key: u for u in uncertain_values(cfg)}[key]
+        null, (lo, hi) = u.value, accepted_bounds(cfg, u)
+    end = hi if toward == "up" else lo
+
+    def strength(v):
+        return truth_strength(base, value_truth(key, v), sweeps)
+
+    with threadpool_limits(1):
+        vs = {lv: _bisect(strength, null, end, t) for lv, t in levels.items()} | {
+            change_label(c): null * (1.0 + c) for c in changes}
+        return {lv: {"value": v, "strength": strength(v)} for lv, v in vs.items()}
 
 
 # --- the cases -----------------------------------------------------------------------------------------
@@ -287,6 +356,8 @@ def make_cases(study: PowerStudy, task: dict, levels: dict,
                              "post": [{"kind": "outside", "plugin": c.plugin, "name": name}]})
         elif c.kind in ("gain", "delay"):  # the fault is drawn from each case's seed, below
             rows = [{}] * c.seeds
+        else:
+            rows = _value_rows(study, task, c, levels)
         rows = [dict(r) | ({"pressures": True} if c.pressures else {})
                 | ({"lookalikes": [e for e in c.lookalikes if e != r.get("truth")]} if c.lookalikes else {})
                 for r in rows]
@@ -306,19 +377,58 @@ def make_cases(study: PowerStudy, task: dict, levels: dict,
     return out
 
 
+def _value_row(key: str, cal: dict, level: str) -> dict:
+    """A wrong config value (or the sensors' true offset) as a case's truth."""
+    name = "sensor_offset_error" if key == OFFSET_KEY else f"recalibrate:{key}"
+    return {"truth": name, "expect": [name], "level": level, "strength": cal["strength"],
+            **value_truth(key, cal["value"])}
+
+
+def _value_rows(study: PowerStudy, task: dict, c: ClassSpec, levels: dict) -> list[dict]:
+    """The rows of the recalibration, gas_loss, outside_laws and error_plus_effect classes (`levels` holds
+    each wrong value's calibration under `value:<key>`)."""
+    rows = []
+    if c.kind in ("recalibration", "gas_loss"):
+        pairs = [(k, lv) for k in c.keys for lv in c.levels] if c.kind == "recalibration" else [
+            (gas_key(x), change_label(ch)) for x in c.circuits for ch in c.changes]
+        rows = [_value_row(k, levels[f"value:{k}"][lv], lv) for k, lv in pairs for _ in range(c.seeds)]
+    elif c.kind == "outside_laws":
+        table = _plugin(task, c.plugin).LAWS
+        for name, pars in c.laws.items():
+            kw = {p: v if not isinstance(v, list | tuple) else
+                  v[2] * levels[v[0]][v[1]]["params"][study.strengths.effects[v[0]].param]
+                  for p, v in pars.items()}
+            rows += [{"truth": name, "expect": [table[name][1]],
+                      "laws": [{"plugin": c.plugin, "name": name, "kwargs": kw}]}] * c.seeds
+    elif c.kind == "error_plus_effect":
+        for key, e in c.errors:
+            v = _value_row(key, levels[f"value:{key}"]["moderate"], "moderate")
+            rows += [v | {"truth": f"{v['truth']}+{e}", "expect": [*v["expect"], e],
+                          "effects": {e: levels[e]["moderate"]["params"]}}] * c.seeds
+    return rows
+
+
+def change_label(change: float) -> str:  # a relative change as a level's name: -0.3 -> '-30 %'
+    return f"{100 * change:+.0f} %"
+
+
 # --- the task ------------------------------------------------------------------------------------------
 def simulate(task: dict, case: dict) -> list:
     """The case's recordings: free decays, then stepped sines (with the circuit pressures when the case says
     `pressures`), each with a child of the case's seed."""
     from hiscli.config.schema import RigConfig
+    from hiscli.config.uncertain import with_values
     from hiscli.rig.campaign import STEPPED
     from hiscli.rig.experiments import simulate_free_decay, simulate_stepped_sine
 
-    cfg = RigConfig.model_validate(task["base"])
+    cfg = with_values(RigConfig.model_validate(task["base"]), case.get("sets") or {})  # the truth's config
     mcs, sweeps = task["free_decay_mass_configs"], task["sweeps"]
     seeds = [int(c.generate_state(1)[0]) for c in np.random.SeedSequence(case["seed"]).spawn(
         1 + len(mcs) + len(sweeps))[1:]]  # child 0 drew the case's fault
-    common = dict(fs=task["fs_Hz"], noise_std=task["noise_m_s2"], effects=case["effects"] or None)
+    laws = {w["name"]: _plugin(task, w["plugin"]).LAWS[w["name"]][0](**w["kwargs"])
+            for w in case.get("laws", [])}
+    common = dict(fs=task["fs_Hz"], noise_std=task["noise_m_s2"], effects=case["effects"] or None,
+                  laws=laws or None, sprung_sensor_offset_m=case.get("offset", STATED_OFFSET))
     recs = []
     for mc, s in zip(mcs, seeds, strict=False):
         recs.append(simulate_free_decay(cfg, mc, "anti-oppositional", task["free_decay_pressure_Pa"], seed=s,
@@ -328,7 +438,8 @@ def simulate(task: dict, case: dict) -> list:
     for (arr, p), s in zip(sweeps, seeds[len(mcs):], strict=True):
         recs.append(simulate_stepped_sine(cfg, task["sweep_mass_config"], arr, p, seed=s, f_start=f0,
                                           f_stop=f1, f_step=df, extra_channels=extra, **common, **STEPPED)[0])
-    for rec in recs:  # as the committed campaigns: float32 samples
+    for rec in recs:  # as the committed campaigns: float32 samples; the offset as the lab stated it
+        rec.sprung_sensor_offset_m = STATED_OFFSET
         for b in (*rec.events, *rec.steps):
             b.acceleration = b.acceleration.astype("float32")
     return [post_process(task, rec, case["post"]) for rec in recs]
@@ -397,7 +508,9 @@ def score(r: dict) -> dict:
     - control: correct when nothing is named (`none`); wrong: any `named`;
     - outside: `partial` or `unexplained` with the right channel and band first in the remainder; wrong:
       a confident `named`;
-    - gain, delay: the instrument is the first name, on the faulty channel."""
+    - gain, delay: the instrument is the first name, on the faulty channel;
+    - recalibration, outside_laws, error_plus_effect: as single and pairs (a recalibration's name holds its
+      key); gas_loss: the circuit's `recalibrate:` key among the names (gas_polytropic may come beside it)."""
     c = PowerCase.model_validate(r)
     if c.exit_code != 0 or c.outcome is None:
         return {"correct": False, "wrong": False, "third": False}
@@ -418,6 +531,9 @@ def score(r: dict) -> dict:
         ok = named[:1] == list(c.expect or []) and chans == [c.channel]
         return {"correct": ok, "wrong": outcome == "named" and not ok, "third": len(named) > 1}
     exp = list(c.expect or (c.truth or "").split("+"))  # runs before the study carry no `expect`
+    if kind == "gas_loss":
+        ok = set(exp) <= set(named)
+        return {"correct": ok, "wrong": outcome == "named" and not ok, "third": len(named) > len(exp)}
     out = {"correct": set(named[:len(exp)]) == set(exp),
            "wrong": outcome == "named" and not set(named) & set(exp), "third": len(named) > len(exp)}
     if r.get("lookalikes"):  # told apart: the truth is named first, or in an ambiguity; no look-alike is
