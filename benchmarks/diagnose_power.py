@@ -15,7 +15,12 @@ The study file (`benchmarks/diagnose_power.yaml`, `--study`) defines the test pr
 - `pressures`: a top mount or a fluid compliance at a marginal strength (2.5 σ of |T|), the sweeps also
   recording the circuit pressures (`pressure_A`, `pressure_B`, further outputs of the diagnosis); the right
   one is named first; `pressures_blind`: the same without them; `pressures_control`: nominal campaigns with
-  the pressure channels (nothing named).
+  the pressure channels (nothing named);
+- issue 24's real world: `recalibration` (a wrong config value of `uncertain:` at 4 σ and 8 σ, in the truth's
+  config only: `recalibrate:<key>` first, or `sensor_offset_error` for the sensors' offset); `outside_laws`
+  (benchmarks/outside_laws.py's laws on the virtual rig: the effect first); `structural` (structural damping:
+  named first); `gas_loss` (one circuit's gas -30 %, -50 %: its `recalibrate:` key among the names);
+  `error_plus_effect` (a wrong value with an effect: both named).  Their report lists every case.
 Each campaign is a point of the study: simulated, diagnosed (truth never shown) and scored on a worker.
 It runs on a dask LocalCluster (one worker per core; `--workers`), on an existing cluster (`--scheduler`,
 `--scheduler-file`) or in-process (`--serial`), with the same table on any of them.  Points are cached
@@ -216,6 +221,8 @@ def report(results: list[dict], definitions: dict | None = None) -> dict:
             print(f"   confidently wrong:             {rate(rates[cls]['wrong'], len(sel))}")
             if kind != "outside":
                 print(f"   no extra name:                 {rate(len(sel) - rates[cls]['third'], len(sel))}")
+            if kind in VALUE_KINDS:
+                _cases(sel)
         print(f"   exit 1 (internal error):       {k1}")
         print(f"   time per campaign: whole {_times(sel, 'seconds')}; simulation {_times(sel, 'simulate_s')};"
               f" diagnosis {_times(sel, 'diagnose_s')}; CPU {_times(sel, 'cpu_s')}")
@@ -245,6 +252,20 @@ def weak_level(results: list[dict]) -> None:
     print(f"   false names (controls in):     {rate(sum(map(false_name, both)), len(both))} (target <= 5 %)")
     print("   outcomes: " + ", ".join(f"{k} {v}" for k, v in Counter(r.get("outcome", "error")
                                                                       for r in weak).items()))
+
+
+VALUE_KINDS = ("recalibration", "outside_laws", "gas_loss", "error_plus_effect")
+
+
+def _cases(sel: list[dict]) -> None:
+    """Each case: truth, level and strength; outcome, names (or the ambiguity), held-out reduced χ²."""
+    for r in sel:
+        s = f" ({r['strength']:.3g} σ)" if r.get("strength") is not None else ""
+        amb = f" between {r['ambiguous']}" if r.get("ambiguous") else ""
+        chi = r.get("reduced_chi2_test_after")
+        mark = "right" if r["correct"] else "WRONG" if r["wrong"] else "miss"
+        print(f"     {mark:5s} {r['truth']} {r.get('level', '')}{s}: {r.get('outcome', r.get('error'))}{amb} "
+              f"{r.get('named', [])}; held-out χ²/n {chi if chi is None else f'{chi:.3g}'}")
 
 
 def _confusion(sel: list[dict]) -> None:
