@@ -15,7 +15,12 @@ The study file (`benchmarks/diagnose_power.yaml`, `--study`) defines the test pr
 - `pressures`: a top mount or a fluid compliance at a marginal strength (2.5 σ of |T|), the sweeps also
   recording the circuit pressures (`pressure_A`, `pressure_B`, further outputs of the diagnosis); the right
   one is named first; `pressures_blind`: the same without them; `pressures_control`: nominal campaigns with
-  the pressure channels (nothing named).
+  the pressure channels (nothing named);
+- issue 24's real world: `recalibration` (a wrong config value of `uncertain:` at 4 σ and 8 σ, in the truth's
+  config only: `recalibrate:<key>` first, or `sensor_offset_error` for the sensors' offset); `outside_laws`
+  (benchmarks/outside_laws.py's laws on the virtual rig: the effect first); `structural` (structural damping:
+  named first); `gas_loss` (one circuit's gas -30 %, -50 %: its `recalibrate:` key among the names);
+  `error_plus_effect` (a wrong value with an effect: both named).  Their report lists every case.
 Each campaign is a point of the study: simulated, diagnosed (truth never shown) and scored on a worker.
 It runs on a dask LocalCluster (one worker per core; `--workers`), on an existing cluster (`--scheduler`,
 `--scheduler-file`) or in-process (`--serial`), with the same table on any of them.  Points are cached
@@ -54,7 +59,8 @@ from hiscli.study import power  # noqa: E402
 
 STUDY = ROOT / "benchmarks" / "diagnose_power.yaml"
 OPEN_CLASSES = ("pairs", "damped_mount", "outside", "gain", "delay", "pressures", "pressures_blind",
-                "pressures_control")
+                "pressures_control", "recalibration", "outside_laws", "structural", "gas_loss",
+                "error_plus_effect")
 CLASSES = ("single", "weak", *OPEN_CLASSES)  # single: the `single` and `control` classes of the study;
 # weak: the `weak` class and the controls
 
@@ -86,15 +92,35 @@ def families(study) -> list[str]:
         need |= {e for p in c.pairs[: c.seeds] for e in p} if c.kind == "pairs" else set()
         if c.kind == "damped_mount" and c.seeds:
             need.add("top_mount_compliance")
+        if c.seeds:
+            need |= power.law_families(c) | {e for _, e in c.errors}
     return [f for f in study.strengths.effects if f in need]
+
+
+def wrong_values(study) -> dict:
+    """Each wrong config value to calibrate: key -> (direction, levels, relative changes)."""
+    out = {}
+    for c in study.classes.values():
+        if not c.seeds:
+            continue
+        for key, toward in c.keys.items() if c.kind == "recalibration" else ():
+            d, lv, ch = out.get(key, (toward, set(), set()))
+            out[key] = (toward, lv | set(c.levels), ch)
+        for key, _ in c.errors:
+            d, lv, ch = out.get(key, ("up", set(), set()))
+            out[key] = (d, lv | {"moderate"}, ch)
+        for x in c.circuits if c.kind == "gas_loss" else ():
+            d, lv, ch = out.get(power.gas_key(x), ("down", set(), set()))
+            out[power.gas_key(x)] = (d, lv, ch | set(c.changes))
+    return out
 
 
 def calibrate(study, task, engine, study_path: Path) -> dict:
     """Each needed effect's parameter per level (one task per effect), cached with the points."""
     from hiscli.study.engine import Shared
 
-    fams = families(study)
-    if not fams:
+    fams, wrong = families(study), wrong_values(study)
+    if not fams and not wrong:
         return {}
     sweeps = power.noise_reference(study, study_path.parent / study.noise_reference)
     levels = study.strengths.levels
@@ -107,7 +133,15 @@ def calibrate(study, task, engine, study_path: Path) -> dict:
         out[f] = res
         print(f"  {f}: " + ", ".join(f"{lv} {c['params']} ({c['strength']:.3g} σ)" for lv, c in res.items()),
               file=sys.stderr)
-    return {f: out[f] for f in fams}
+    jobs = [(f"value:{k}", (Shared("base"), k, d, {v: levels[v] for v in sorted(lv)}, sweeps, sorted(ch)))
+            for k, (d, lv, ch) in wrong.items()]
+    for f, res in engine.run(power.calibrate_value, jobs):
+        if isinstance(res, Exception):
+            raise SystemExit(f"diagnose_power: calibrating {f} failed: {res}")
+        out[f] = res
+        print(f"  {f}: " + ", ".join(f"{lv} {c['value']:.6g} ({c['strength']:.3g} σ)"
+                                     for lv, c in res.items()), file=sys.stderr)
+    return {f: out[f] for f in [*fams, *(f"value:{k}" for k in wrong)]}
 
 
 def run(task, engine, store: Path, cases: list[dict]) -> list[dict]:
@@ -187,6 +221,8 @@ def report(results: list[dict], definitions: dict | None = None) -> dict:
             print(f"   confidently wrong:             {rate(rates[cls]['wrong'], len(sel))}")
             if kind != "outside":
                 print(f"   no extra name:                 {rate(len(sel) - rates[cls]['third'], len(sel))}")
+            if kind in VALUE_KINDS:
+                _cases(sel)
         print(f"   exit 1 (internal error):       {k1}")
         print(f"   time per campaign: whole {_times(sel, 'seconds')}; simulation {_times(sel, 'simulate_s')};"
               f" diagnosis {_times(sel, 'diagnose_s')}; CPU {_times(sel, 'cpu_s')}")
@@ -218,6 +254,20 @@ def weak_level(results: list[dict]) -> None:
                                                                       for r in weak).items()))
 
 
+VALUE_KINDS = ("recalibration", "outside_laws", "gas_loss", "error_plus_effect")
+
+
+def _cases(sel: list[dict]) -> None:
+    """Each case: truth, level and strength; outcome, names (or the ambiguity), held-out reduced χ²."""
+    for r in sel:
+        s = f" ({r['strength']:.3g} σ)" if r.get("strength") is not None else ""
+        amb = f" between {r['ambiguous']}" if r.get("ambiguous") else ""
+        chi = r.get("reduced_chi2_test_after")
+        mark = "right" if r["correct"] else "WRONG" if r["wrong"] else "miss"
+        print(f"     {mark:5s} {r['truth']} {r.get('level', '')}{s}: {r.get('outcome', r.get('error'))}{amb} "
+              f"{r.get('named', [])}; held-out χ²/n {chi if chi is None else f'{chi:.3g}'}")
+
+
 def _confusion(sel: list[dict]) -> None:
     cols = sorted({r.get("first", r.get("outcome", "error")) for r in sel})
     print("   confusion (rows: truth and strength; columns: first name or outcome)")
@@ -233,7 +283,9 @@ def definitions(study) -> dict:
         d = {k: v for k, v in c.model_dump().items() if v not in ([], None, "")}
         keep = {"single": ("levels", "effects"), "pairs": ("pairs",), "damped_mount": ("loss", "at"),
                 "outside": ("plugin", "effects"), "gain": ("channels", "magnitude"),
-                "delay": ("channels", "magnitude")}.get(c.kind, ())
+                "delay": ("channels", "magnitude"), "recalibration": ("keys", "levels"),
+                "outside_laws": ("plugin", "laws"), "gas_loss": ("circuits", "changes"),
+                "error_plus_effect": ("errors",)}.get(c.kind, ())
         out[name] = {"kind": c.kind, "seeds": c.seeds, **{k: d[k] for k in keep if k in d},
                      "target": c.target}
     return out
