@@ -222,3 +222,17 @@ def test_structural_damping_gives_way_to_the_declared_dampings(tmp_path, config_
     tyres = tmp_path / "tyres.yaml"
     tyres.write_text(re.sub(r"\n  mechanics\.suspension_damping\.\*:.*\n", "\n", text), encoding="utf-8")
     assert len(load_config(tyres).uncertain) == 7 and "structural_damping" in names(load_config(tyres))
+
+
+def test_a_recalibration_of_a_value_an_effect_adds_to_stands_for_it():
+    """`effect_of`: the power study scores a named tyre-damping recalibration as structural damping."""
+    from hiscli.diagnosis.recalibration import effect_of
+    from hiscli.study.power import score
+
+    assert effect_of("recalibrate:mechanics.tyre_damping.right") == "structural_damping"
+    assert effect_of("recalibrate:mass_configs.4.roll_inertia") == "recalibrate:mass_configs.4.roll_inertia"
+    assert effect_of("coulomb_friction") == "coulomb_friction"
+    case = {"kind": "single", "truth": "structural_damping", "expect": ["structural_damping"], "exit_code": 0,
+            "outcome": "named", "named": ["recalibrate:mechanics.tyre_damping.right"]}
+    assert score(case)["correct"] and not score(case)["wrong"]
+    assert not score({**case, "named": ["gas_polytropic"]})["correct"]

@@ -96,11 +96,23 @@ def recalibration_library(cfg: RigConfig, mass_configs: Iterable[int] | None = N
 
 
 def superseded(cands: Iterable, cfg: RigConfig) -> list:
-    """`cands` less the effects whose every config value (`Candidate.config_keys`) the config declares
+    """`cands` less the effects whose every config value (`Effect.config_keys`) the config declares
     uncertain: `structural_damping` beside `recalibrate:mechanics.tyre_damping.right` is one physics under
     two names, an ambiguity by construction; the declared values, per side, say more."""
-    declared = {u.key for u in values(cfg)}
-    return [c for c in cands if not (getattr(c, "config_keys", ()) and set(c.config_keys) <= declared)]
+    from hiscli.effects.registry import effects
+
+    declared, known = {u.key for u in values(cfg)}, effects()
+    keys = {c.name: known[c.name].config_keys if c.name in known else () for c in cands}
+    return [c for c in cands if not (keys[c.name] and set(keys[c.name]) <= declared)]
+
+
+def effect_of(name: str) -> str:
+    """The effect a recalibration stands for (`recalibrate:mechanics.tyre_damping.right` ->
+    `structural_damping`, by `Effect.config_keys`), else `name` itself."""
+    from hiscli.effects.registry import effects
+
+    key = name[len(PREFIX):] if is_recalibration(name) else None
+    return next((e.name for e in effects().values() if key in e.config_keys), name)
 
 
 def non_effect_candidates(cfg: RigConfig, data) -> list:

@@ -100,9 +100,6 @@ class Candidate(Fitted):
     where: str  # where it acts, in words
     signature: str  # what it does to the data, in words
     screen_grid: tuple[dict[str, float], ...] = ()
-    # config values the effect adds to (dotted keys): where the config declares every one of them uncertain,
-    # their recalibrations are the same physics, and the effect is left out (hiscli.diagnosis.recalibration)
-    config_keys: tuple[str, ...] = ()
 
     def is_null(self, values: dict[str, float], rtol: float = 1e-6) -> bool:
         """At the null, or near enough that the effect maps to absent."""
@@ -179,3 +176,6 @@ class Effect:
     candidate: Callable[[Any], Candidate]
     summary: str = ""
     extra: dict = field(default_factory=dict)
+    # config values the effect adds to (dotted keys): where the config declares every one of them uncertain,
+    # their recalibrations are the same physics, and the effect is left out (hiscli.diagnosis.recalibration)
+    config_keys: tuple[str, ...] = ()

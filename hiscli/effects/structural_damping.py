@@ -64,10 +64,10 @@ def candidate(cfg) -> Candidate:
         "viscous damping in the suspension and tyre springs (the structure)",
         "amplitude-independent damping: lowers the body and wheel-hop peaks alike, in every arrangement "
         "and at every pressure",
-        config_keys=tuple(f"mechanics.{k}_damping.{side}" for k in ("suspension", "tyre")
-                          for side in ("left", "right")),
     )
 
 
 EFFECT = Effect(NAME, Params, fd_element, rig_law, candidate,
-                summary="damping in the suspension and tyre springs and the rig's structure")
+                summary="damping in the suspension and tyre springs and the rig's structure",
+                config_keys=tuple(f"mechanics.{k}_damping.{side}" for k in ("suspension", "tyre")
+                                  for side in ("left", "right")))

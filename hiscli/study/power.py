@@ -24,15 +24,13 @@ Strength (as in issue 11): an effect's parameter (a wrong value: towards its dec
 is set, by bisection on the frequency-domain model at the sweeps' drive amplitude, so that RMS_sweeps(Δ|T|/σ)
 equals the level (σ: the measurement noise of |T| from the harmonic fits of `noise_reference`'s sweeps).
 
-Seeds: case k of class c takes SeedSequence(seed, spawn_key=(crc32(c), k)), the k-th child of the class's
-child of the study's SeedSequence; each recording's noise and pushes take a child of that.  A case's drawn
-fault (channel, size) comes from its own seed too.  So every case's numbers depend only on the study file,
+Seeds: case k of class c takes SeedSequence(seed, spawn_key=(crc32(c), k)); each recording's noise and
+pushes take a child of that, and a case's drawn fault (channel, size) comes from its own seed too.  So every case's numbers depend only on the study file,
 its class and its index, on any number of workers.  A point's result is stored under the hash of the code,
 the task and the case (`study.store.PointStore`), so a killed study resumes.
 
-The task returns plain numbers and strings: the outcome, the named effects and their fitted values, the
-remainder, the held-out reduced χ², the exit code `his diagnose` would give (0; 2 for an input error; 1 for
-an internal error, which must never happen on valid data), wall and CPU seconds, and the score.
+The task returns the outcome, the names and fitted values, the remainder, the held-out reduced χ², the exit
+code `his diagnose` would give (1, an internal error, must never happen on valid data), seconds, the score.
 """
 
 from __future__ import annotations
@@ -51,6 +49,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from hiscli.config.uncertain import OFFSET_KEY
 from hiscli.config.uncertain import values as uncertain_values
+from hiscli.diagnosis.recalibration import effect_of
 from hiscli.errors import InputError
 from hiscli.study.results import PowerCase
 
@@ -510,7 +509,8 @@ def score(r: dict) -> dict:
       a confident `named`;
     - gain, delay: the instrument is the first name, on the faulty channel;
     - recalibration, outside_laws, error_plus_effect: as single and pairs (a recalibration's name holds its
-      key); gas_loss: the circuit's `recalibrate:` key among the names (gas_polytropic may come beside it)."""
+      key; for a single, one of a value the effect adds to is the effect); gas_loss: the circuit's key among
+      the names (gas_polytropic may come beside it)."""
     c = PowerCase.model_validate(r)
     if c.exit_code != 0 or c.outcome is None:
         return {"correct": False, "wrong": False, "third": False}
@@ -531,6 +531,7 @@ def score(r: dict) -> dict:
         ok = named[:1] == list(c.expect or []) and chans == [c.channel]
         return {"correct": ok, "wrong": outcome == "named" and not ok, "third": len(named) > 1}
     exp = list(c.expect or (c.truth or "").split("+"))  # runs before the study carry no `expect`
+    named = [n if n in exp or kind != "single" else effect_of(n) for n in named]  # e.g. structural damping
     if kind == "gas_loss":
         ok = set(exp) <= set(named)
         return {"correct": ok, "wrong": outcome == "named" and not ok, "third": len(named) > len(exp)}
