@@ -22,85 +22,46 @@ warnings of the `his import` that made the file; `rec.attrs["import_warnings"]` 
 
 from __future__ import annotations
 
-import math
 import os
 import uuid
-from collections.abc import Mapping
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
-from hiscli.config.setup import ARRANGEMENT_NAMES
 from hiscli.errors import InputError
-from hiscli.io.types import (
-    CHANNELS,
-    EXCITATIONS,
-    SI_UNIT,
-    Event,
-    Recording,
-    Run,
-    Step,
-    default_unit,
-    known_dimension,
+from hiscli.io.recording_format import (
+    COMPRESSION_LEVEL,
+    FORMAT,
+    FORMAT_VERSION_2,
+    GROUP,
+    MEMBER_ATTRS,
+    OPTIONAL_BOOL_ATTRS,
+    OPTIONAL_STR_ATTRS,
+    OPTIONAL_STR_LIST_ATTRS,
+    REQUIRED_ATTRS,
+    V2_ATTRS,
+    check_array_meta,
+    check_finite,
+    check_member,
+    check_optional,
+    check_recording,
+    check_root,
+    check_units,
+    first_line,
+    plain,
+    version_of,
 )
-from hiscli.units import MAX_PRESSURE, ureg
+from hiscli.io.types import Event, Recording, Run, Step, default_unit
 
-FORMAT = "his-recording"
-FORMAT_VERSION = 1  # the version written for a recording version 1 can hold
-FORMAT_VERSION_2 = 2  # written for extra channels, channel_units or kind broadband
-SUPPORTED_VERSIONS = (1, 2)  # the versions read
-KINDS = ("free-decay", "stepped-sine", "broadband")
-V2_KINDS = ("broadband",)
-IMPULSE_SIDES = ("left", "right")
+__all__ = ["MAX_BYTES", "REQUIRED_ATTRS", "read_recording", "version_of", "write_recording"]
 
-# Channels each kind needs; other known channels are allowed.
-NEEDED_CHANNELS = {
-    "free-decay": ("sprung_left", "sprung_right"),
-    "stepped-sine": CHANNELS,
-    "broadband": (*CHANNELS, "drive"),
-}
-GROUP = {"free-decay": "events", "stepped-sine": "steps", "broadband": "runs"}
-MEMBER_ATTRS = {
-    "free-decay": ("impulse_side", "impulse_time_s"),
-    "stepped-sine": ("frequency_Hz", "amplitude_m"),
-    "broadband": ("excitation", "band_Hz", "amplitude_m"),
-}
-
-# Enough data to analyse.
-MIN_DECAY_SAMPLES = 64  # per free-decay event
-MIN_STEP_SAMPLES = 16  # per stepped-sine step
-MIN_STEP_CYCLES = 2.0  # full cycles of the step frequency, duration = n_samples / sample_rate_Hz
-MIN_RUN_CYCLES = 4.0  # broadband: cycles of the lowest band frequency in a run
-
-STANDARD_GRAVITY = 9.80665  # m/s²: `g` on an acceleration channel (pint's `g` is the gram)
-GRAVITY_NAMES = ("g", "g0", "g_0", "gn", "g_n")
 
 # Refuse a file whose datasets would need more memory than this (bytes, all datasets together).
 # Looked up at each call, so tests and callers may change it.
 MAX_BYTES = 2 * 1024**3
 
-COMPRESSION_LEVEL = 4  # gzip level of written datasets (with shuffle)
-
-# Root attributes, in the order they are checked and written.
-REQUIRED_ATTRS = (
-    "format",
-    "format_version",
-    "kind",
-    "arrangement",
-    "dampers_installed",
-    "mass_config",
-    "mean_pressure_Pa",
-    "sample_rate_Hz",
-    "channels",
-    "sprung_sensor_offset_m",
-)
-OPTIONAL_STR_ATTRS = ("rig", "description", "created", "software")
-OPTIONAL_BOOL_ATTRS = ("synthetic",)
-OPTIONAL_STR_LIST_ATTRS = ("import_warnings",)  # daq-import.md: the import's warnings, one str each
-V2_ATTRS = ("channel_units",)  # root attributes version 2 defines (an unknown attribute in version 1)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -128,13 +89,13 @@ def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> 
     try:
         is_hdf5 = h5py.is_hdf5(p)
     except OSError as exc:
-        raise InputError(src, f"cannot read ({_first_line(exc)})") from None
+        raise InputError(src, f"cannot read ({first_line(exc)})") from None
     if not is_hdf5:
         raise InputError(src, "not an HDF5 file")
     try:
         f = h5py.File(p, "r")
     except OSError as exc:
-        raise InputError(src, f"cannot open as HDF5 ({_first_line(exc)})") from None
+        raise InputError(src, f"cannot open as HDF5 ({first_line(exc)})") from None
     with f:
         rec = _read_open_file(f, src, MAX_BYTES if max_bytes is None else max_bytes)
     rec.source = src
@@ -152,7 +113,7 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
     `rec.attrs` (optional and unknown ones) are written too; the required ones come from the fields.
     """
     dest = Path(path)
-    _check_recording(rec, str(path))
+    check_recording(rec, str(path))
     tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
     try:
         with h5py.File(tmp, "x") as f:  # "x": never clobber anything
@@ -160,7 +121,7 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
         _fsync(tmp)
         os.replace(tmp, dest)
     except OSError as exc:
-        raise InputError(str(path), f"cannot write ({_first_line(exc)})") from None
+        raise InputError(str(path), f"cannot write ({first_line(exc)})") from None
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -171,70 +132,12 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
 
 
 def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
-    raw = {}
-    for name in REQUIRED_ATTRS:
-        if name not in f.attrs:
-            hint = " (not a his-recording file?)" if name == "format" else ""
-            raise InputError(src, f"root attribute {name} is missing{hint}")
-        raw[name] = _get_attr(f, name, src, "root attribute")
-    root = _check_root(raw, src)
-    v2 = root["format_version"] == FORMAT_VERSION_2
-    extras = _extra_attrs(f, src, v2)
-    units, factors = None, None
-    if v2:
-        stored = _get_attr(f, "channel_units", src, "root attribute") if "channel_units" in f.attrs else None
-        units, factors = _check_units(stored, root["channels"], src)
-
+    root, extras, units, factors = _read_root(f, src)
     kind, fs = root["kind"], root["sample_rate_Hz"]
-    gname = GROUP[kind]
-    gwhere = f"{src}:/{gname}"
-    if gname not in f:
-        raise InputError(gwhere, f"group is missing (a {kind} file keeps its data there)")
-    group = _get_object(f, gname, gwhere)
-    if not isinstance(group, h5py.Group):
-        raise InputError(gwhere, "is not a group")
-    names = _member_names(list(group.keys()), gwhere)
-
-    # Pass 1: structure, attributes and sizes from metadata only; no samples are read.
-    members = []
-    total = 0
-    for name in names:
-        where = f"{gwhere}/{name}"
-        obj = _get_object(group, name, where)
-        if not isinstance(obj, h5py.Group):
-            raise InputError(where, "is not a group")
-        if "acceleration" not in obj:
-            raise InputError(where, "dataset acceleration is missing")
-        ds = _get_object(obj, "acceleration", where)
-        if not isinstance(ds, h5py.Dataset):
-            raise InputError(where, "acceleration is not a dataset")
-        _check_array_meta(ds.shape, ds.dtype, len(root["channels"]), where)
-        n = ds.shape[0]
-        total += n * ds.shape[1] * ds.dtype.itemsize
-        if total > max_bytes:
-            raise InputError(
-                where,
-                f"dataset acceleration {ds.shape} of {ds.dtype} brings the file to {total} bytes, "
-                f"more than the limit of {max_bytes} bytes",
-            )
-        member_attrs = {
-            k: _get_attr(obj, k, where, "attribute") for k in MEMBER_ATTRS[kind] if k in obj.attrs
-        }
-        members.append((name, where, ds, _check_member(kind, member_attrs, n, fs, where)))
-
-    # Pass 2: load the samples, convert known channels to SI (version 2) and check they are finite.
+    members = _member_metadata(f, src, root, max_bytes)
     events, steps, runs = [], [], []
     for name, where, ds, attrs in members:
-        try:
-            data = ds[()]
-        except (OSError, ValueError, TypeError) as exc:
-            raise InputError(where, f"cannot read dataset acceleration ({_first_line(exc)})") from None
-        data = data.astype(data.dtype.newbyteorder("="), copy=False)  # native byte order
-        if factors is not None:
-            for j, k in enumerate(factors):
-                if k != 1.0:
-                    data[:, j] *= k
-        _check_finite(data, root["channels"], fs, where)
+        data = _load_samples(ds, factors, root["channels"], fs, where)
         if kind == "free-decay":
             events.append(Event(data, attrs["impulse_side"], attrs["impulse_time_s"], name=name))
         elif kind == "stepped-sine":
@@ -260,19 +163,94 @@ def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
     )
 
 
+def _read_root(f: h5py.File, src: str) -> tuple[dict, dict, list[str] | None, list[float] | None]:
+    """The checked root attributes, the optional and unknown ones, and (version 2) the channel units with
+    each channel's factor to SI."""
+    raw = {}
+    for name in REQUIRED_ATTRS:
+        if name not in f.attrs:
+            hint = " (not a his-recording file?)" if name == "format" else ""
+            raise InputError(src, f"root attribute {name} is missing{hint}")
+        raw[name] = _get_attr(f, name, src, "root attribute")
+    root = check_root(raw, src)
+    v2 = root["format_version"] == FORMAT_VERSION_2
+    extras = _extra_attrs(f, src, v2)
+    units, factors = None, None
+    if v2:
+        stored = _get_attr(f, "channel_units", src, "root attribute") if "channel_units" in f.attrs else None
+        units, factors = check_units(stored, root["channels"], src)
+    return root, extras, units, factors
+
+
+def _member_metadata(f: h5py.File, src: str, root: dict, max_bytes: int) -> list[tuple]:
+    """Pass 1: structure, attributes and sizes from metadata only; no samples are read.  Each member as
+    (name, where, dataset, checked attributes)."""
+    kind, fs = root["kind"], root["sample_rate_Hz"]
+    gname = GROUP[kind]
+    gwhere = f"{src}:/{gname}"
+    if gname not in f:
+        raise InputError(gwhere, f"group is missing (a {kind} file keeps its data there)")
+    group = _get_object(f, gname, gwhere)
+    if not isinstance(group, h5py.Group):
+        raise InputError(gwhere, "is not a group")
+    members = []
+    total = 0
+    for name in _member_names(list(group.keys()), gwhere):
+        where = f"{gwhere}/{name}"
+        obj = _get_object(group, name, where)
+        if not isinstance(obj, h5py.Group):
+            raise InputError(where, "is not a group")
+        if "acceleration" not in obj:
+            raise InputError(where, "dataset acceleration is missing")
+        ds = _get_object(obj, "acceleration", where)
+        if not isinstance(ds, h5py.Dataset):
+            raise InputError(where, "acceleration is not a dataset")
+        check_array_meta(ds.shape, ds.dtype, len(root["channels"]), where)
+        n = ds.shape[0]
+        total += n * ds.shape[1] * ds.dtype.itemsize
+        if total > max_bytes:
+            raise InputError(
+                where,
+                f"dataset acceleration {ds.shape} of {ds.dtype} brings the file to {total} bytes, "
+                f"more than the limit of {max_bytes} bytes",
+            )
+        member_attrs = {
+            k: _get_attr(obj, k, where, "attribute") for k in MEMBER_ATTRS[kind] if k in obj.attrs
+        }
+        members.append((name, where, ds, check_member(kind, member_attrs, n, fs, where)))
+    return members
+
+
+def _load_samples(ds: h5py.Dataset, factors: list[float] | None, channels: list[str], fs: float,
+                  where: str) -> np.ndarray:
+    """Pass 2: a member's samples in native byte order, known channels converted to SI (version 2),
+    checked finite."""
+    try:
+        data = ds[()]
+    except (OSError, ValueError, TypeError) as exc:
+        raise InputError(where, f"cannot read dataset acceleration ({first_line(exc)})") from None
+    data = data.astype(data.dtype.newbyteorder("="), copy=False)  # native byte order
+    if factors is not None:
+        for j, k in enumerate(factors):
+            if k != 1.0:
+                data[:, j] *= k
+    check_finite(data, channels, fs, where)
+    return data
+
+
 def _get_object(group: h5py.Group, name: str, where: str) -> Any:
     """`group[name]`, refusing a link that leads nowhere (a soft or external link can dangle)."""
     try:
         return group[name]
     except (KeyError, OSError) as exc:
-        raise InputError(where, f"{name} cannot be opened, a broken link? ({_first_line(exc)})") from None
+        raise InputError(where, f"{name} cannot be opened, a broken link? ({first_line(exc)})") from None
 
 
 def _get_attr(obj: h5py.HLObject, name: str, where: str, label: str) -> Any:
     try:
         return obj.attrs[name]
     except (OSError, TypeError, ValueError, KeyError) as exc:
-        raise InputError(where, f"{label} {name} cannot be read ({_first_line(exc)})") from None
+        raise InputError(where, f"{label} {name} cannot be read ({first_line(exc)})") from None
 
 
 def _extra_attrs(f: h5py.File, src: str, v2: bool = False) -> dict:
@@ -285,10 +263,10 @@ def _extra_attrs(f: h5py.File, src: str, v2: bool = False) -> dict:
             out[name] = _get_attr(f, name, src, "root attribute")
             continue
         try:
-            out[name] = _plain(f.attrs[name])
+            out[name] = plain(f.attrs[name])
         except (OSError, TypeError, ValueError):
             continue  # an unknown attribute of a type h5py cannot read: ignored, as the spec allows
-    _check_optional(out, src)
+    check_optional(out, src)
     return out
 
 
@@ -304,304 +282,6 @@ def _member_names(names: list[str], gwhere: str) -> list[str]:
             raise InputError(gwhere, f"members {seen[int(name)]!r} and {name!r} have the same number")
         seen[int(name)] = name
     return [seen[k] for k in sorted(seen)]
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Checks shared by the reader (values from a file) and the writer (values from a Recording)
-
-
-def _check_root(raw: Mapping[str, Any], where: str) -> dict:
-    """Coerce and check the required root attributes; returns them as plain Python values."""
-    a = "root attribute"
-    fmt = _as_str(raw["format"], where, f"{a} format")
-    if fmt != FORMAT:
-        raise InputError(where, f"{a} format is {fmt!r}, expected {FORMAT!r}")
-    version = _as_int(raw["format_version"], where, f"{a} format_version")
-    if version not in SUPPORTED_VERSIONS:
-        supported = ", ".join(str(v) for v in SUPPORTED_VERSIONS)
-        raise InputError(
-            where, f"{a} format_version is {version}, not supported (this version reads {supported})"
-        )
-    kind = _as_str(raw["kind"], where, f"{a} kind")
-    _one_of(kind, KINDS, where, f"{a} kind")
-    if kind in V2_KINDS and version < FORMAT_VERSION_2:
-        raise InputError(where, f"{a} kind is {kind!r}, which needs format_version 2 (file says {version})")
-    arrangement = _as_str(raw["arrangement"], where, f"{a} arrangement")
-    _one_of(arrangement, ARRANGEMENT_NAMES, where, f"{a} arrangement")
-    dampers = _as_bool(raw["dampers_installed"], where, f"{a} dampers_installed")
-    mass_config = _as_int(raw["mass_config"], where, f"{a} mass_config")
-    if mass_config < 1:
-        raise InputError(where, f"{a} mass_config is {mass_config}, must be 1 or more")
-    pressure = _as_real(raw["mean_pressure_Pa"], where, f"{a} mean_pressure_Pa")
-    if not (math.isfinite(pressure) and 0 <= pressure <= MAX_PRESSURE):
-        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be in [0, {MAX_PRESSURE:g}] Pa")
-    if arrangement == "none" and pressure != 0:
-        raise InputError(where, f"{a} mean_pressure_Pa is {pressure}, must be 0 when arrangement is 'none'")
-    fs = _as_real(raw["sample_rate_Hz"], where, f"{a} sample_rate_Hz")
-    if not (math.isfinite(fs) and fs > 0):
-        raise InputError(where, f"{a} sample_rate_Hz is {fs}, must be finite and > 0")
-    channels = _as_channels(raw["channels"], where, version)
-    missing = [c for c in NEEDED_CHANNELS[kind] if c not in channels]
-    if missing:
-        raise InputError(where, f"{a} channels lacks {', '.join(missing)}, which a {kind} file needs")
-    offset = _as_real(raw["sprung_sensor_offset_m"], where, f"{a} sprung_sensor_offset_m")
-    if not (math.isfinite(offset) and offset > 0):
-        raise InputError(where, f"{a} sprung_sensor_offset_m is {offset}, must be finite and > 0")
-    return {
-        "format_version": version,
-        "kind": kind,
-        "arrangement": arrangement,
-        "dampers_installed": dampers,
-        "mass_config": mass_config,
-        "mean_pressure_Pa": pressure,
-        "sample_rate_Hz": fs,
-        "channels": channels,
-        "sprung_sensor_offset_m": offset,
-    }
-
-
-def _as_channels(value: Any, where: str, version: int = FORMAT_VERSION) -> list[str]:
-    """A 1-D array (or list) of channel names, bytes or unicode, each once; in version 1 known names only."""
-    label = "root attribute channels"
-    if isinstance(value, (list, tuple)):
-        value = np.array(value, dtype=object)
-    if not isinstance(value, np.ndarray) or value.ndim != 1:
-        raise InputError(where, f"{label} must be a 1-D array of strings, got {_describe(value)}")
-    names = []
-    for item in value.tolist():
-        if isinstance(item, bytes):
-            try:
-                item = item.decode("utf-8")
-            except UnicodeDecodeError:
-                raise InputError(where, f"{label} holds {item!r}, which is not UTF-8") from None
-        if not isinstance(item, str):
-            raise InputError(where, f"{label} must be an array of strings, got {_describe(value)}")
-        names.append(item.rstrip(" \0"))  # fixed-length strings may be space- or NUL-padded
-    for name in names:
-        if version < FORMAT_VERSION_2 and name not in CHANNELS:
-            extra = " (extra channels need format_version 2)" if known_dimension(name) else ""
-            raise InputError(
-                where, f"{label} holds unknown channel {name!r} (known: {', '.join(CHANNELS)}){extra}"
-            )
-        if not name:
-            raise InputError(where, f"{label} holds an empty channel name")
-        if names.count(name) > 1:
-            raise InputError(where, f"{label} names channel {name!r} more than once")
-    return names
-
-
-def _check_array_meta(shape: tuple | None, dtype: np.dtype, n_channels: int, where: str) -> None:
-    """Dtype and shape of an `acceleration` array, from metadata only."""
-    ds = "dataset acceleration"
-    if dtype.kind != "f" or dtype.itemsize not in (4, 8):
-        raise InputError(where, f"{ds} has dtype {dtype}; the format requires float32 or float64")
-    if shape is None or (len(shape) == 2 and 0 in shape) or (len(shape) == 1 and shape[0] == 0):
-        raise InputError(where, f"{ds} is empty")
-    if len(shape) == 1:
-        raise InputError(where, f"{ds} is one-dimensional {shape}; expected (n_samples, n_channels)")
-    if len(shape) != 2:
-        raise InputError(where, f"{ds} has shape {shape}; expected (n_samples, n_channels)")
-    if shape[1] != n_channels:
-        raise InputError(where, f"{ds} has {shape[1]} columns but root attribute channels names {n_channels}")
-
-
-def _check_units(value: Any, channels: list[str], where: str) -> tuple[list[str], list[float]]:
-    """Version 2 `channel_units`: one pint string per channel.  Returns (units as held in memory, factors
-    to SI per column).  Known channels must have their dimension (accelerometers m/s², where `g` is the
-    standard gravity; drive length; pressure_* pressure; force_* force) and become SI; others are kept.
-    Absent (None), every channel is taken in the SI unit of its name."""
-    label = "root attribute channel_units"
-    if value is None:
-        return [default_unit(c) for c in channels], [1.0] * len(channels)
-    if isinstance(value, (list, tuple)):
-        value = np.array(value, dtype=object)
-    if not isinstance(value, np.ndarray) or value.ndim != 1:
-        raise InputError(where, f"{label} must be a 1-D array of strings, got {_describe(value)}")
-    if value.size != len(channels):
-        raise InputError(where, f"{label} holds {value.size} units but root attribute channels names "
-                                f"{len(channels)} channels")
-    units, factors = [], []
-    for name, item in zip(channels, value.tolist(), strict=True):
-        unit = _as_str(item, where, f"{label} of channel {name}").strip(" \0")
-        dim = known_dimension(name)
-        if dim is None:
-            units.append(unit)
-            factors.append(1.0)
-            continue
-        factors.append(_si_factor(unit, dim, where, f"{label} of channel {name}"))
-        units.append(SI_UNIT[dim])
-    return units, factors
-
-
-def _si_factor(unit: str, dim: str, where: str, label: str) -> float:
-    """The factor taking a value in `unit` to the SI unit of `dim` (pint; `g` for an acceleration is the
-    standard gravity).  Offset units (°C) cannot occur: no known dimension has one."""
-    target = SI_UNIT[dim]
-    if dim == "acceleration" and unit in GRAVITY_NAMES:
-        return STANDARD_GRAVITY
-    if not unit:
-        raise InputError(where, f"{label} is empty (a {dim} needs a unit compatible with {target})")
-    try:
-        factor = float(ureg().Quantity(1.0, unit).to(target).magnitude)
-    except Exception as exc:  # pint raises several types for unparsable or incompatible units
-        art = "an" if dim[0] in "aeiou" else "a"
-        kind = f"is not {art}" if "Dimensionality" in type(exc).__name__ else f"cannot be read as {art}"
-        raise InputError(where, f"{label} is {unit!r}, which {kind} {dim} unit (expected units "
-                                f"compatible with {target})") from None
-    if not (math.isfinite(factor) and factor > 0):
-        raise InputError(where, f"{label} is {unit!r}, not a usable {dim} unit")
-    return factor
-
-
-def _check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
-    """The attributes of one event or step, and whether it holds enough samples to analyse."""
-    duration = n / fs
-    if kind == "free-decay":
-        if "impulse_side" not in attrs:
-            raise InputError(where, "attribute impulse_side is missing")
-        side = _as_str(attrs["impulse_side"], where, "attribute impulse_side")
-        _one_of(side, IMPULSE_SIDES, where, "attribute impulse_side")
-        t_imp = None
-        if attrs.get("impulse_time_s") is not None:
-            t_imp = _as_real(attrs["impulse_time_s"], where, "attribute impulse_time_s")
-            if not (math.isfinite(t_imp) and 0 <= t_imp < duration):
-                raise InputError(
-                    where, f"attribute impulse_time_s is {t_imp}, outside the recording (0 to {duration:g} s)"
-                )
-        if n < MIN_DECAY_SAMPLES:
-            raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_DECAY_SAMPLES})")
-        return {"impulse_side": side, "impulse_time_s": t_imp}
-    if kind == "broadband":
-        return _check_run(attrs, n, fs, where)
-
-    for name in ("frequency_Hz", "amplitude_m"):
-        if name not in attrs:
-            raise InputError(where, f"attribute {name} is missing")
-    freq = _as_real(attrs["frequency_Hz"], where, "attribute frequency_Hz")
-    if not (math.isfinite(freq) and freq > 0):
-        raise InputError(where, f"attribute frequency_Hz is {freq}, must be finite and > 0")
-    if freq >= fs / 2:
-        raise InputError(
-            where, f"attribute frequency_Hz is {freq}, not below the Nyquist frequency {fs / 2:g} Hz"
-        )
-    amp = _as_real(attrs["amplitude_m"], where, "attribute amplitude_m")
-    if not (math.isfinite(amp) and amp > 0):
-        raise InputError(where, f"attribute amplitude_m is {amp}, must be finite and > 0")
-    if n < MIN_STEP_SAMPLES:
-        raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_STEP_SAMPLES})")
-    cycles = duration * freq
-    if cycles < MIN_STEP_CYCLES * (1 - 1e-9):
-        raise InputError(
-            where,
-            f"holds {cycles:.3g} cycles of {freq:g} Hz ({n} samples), "
-            f"too few to analyse (at least {MIN_STEP_CYCLES:g} full cycles)",
-        )
-    return {"frequency_Hz": freq, "amplitude_m": amp}
-
-
-def _check_run(attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
-    """The attributes of one broadband run: excitation, band_Hz [low, high] and amplitude_m."""
-    for name in MEMBER_ATTRS["broadband"]:
-        if name not in attrs:
-            raise InputError(where, f"attribute {name} is missing")
-    exc = _as_str(attrs["excitation"], where, "attribute excitation")
-    _one_of(exc, EXCITATIONS, where, "attribute excitation")
-    band = attrs["band_Hz"]
-    band = np.asarray(band) if isinstance(band, (list, tuple, np.ndarray)) else band
-    if not (isinstance(band, np.ndarray) and band.shape == (2,) and band.dtype.kind in "fiu"):
-        raise InputError(where, f"attribute band_Hz must be two numbers [low, high], got {_describe(band)}")
-    lo, hi = float(band[0]), float(band[1])
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-        raise InputError(where, f"attribute band_Hz is [{lo:g}, {hi:g}], need 0 < low < high")
-    if hi >= fs / 2:
-        raise InputError(where, f"attribute band_Hz is [{lo:g}, {hi:g}], its high end not below the "
-                                f"Nyquist frequency {fs / 2:g} Hz")
-    amp = _as_real(attrs["amplitude_m"], where, "attribute amplitude_m")
-    if not (math.isfinite(amp) and amp > 0):
-        raise InputError(where, f"attribute amplitude_m is {amp}, must be finite and > 0")
-    cycles = n / fs * lo
-    if cycles < MIN_RUN_CYCLES * (1 - 1e-9):
-        raise InputError(where, f"holds {n / fs:g} s ({n} samples), too short for the band's low end "
-                                f"{lo:g} Hz (at least {MIN_RUN_CYCLES:g} cycles, {MIN_RUN_CYCLES / lo:g} s)")
-    return {"excitation": exc, "band_Hz": (lo, hi), "amplitude_m": amp}
-
-
-def _check_finite(data: np.ndarray, channels: list[str], fs: float, where: str) -> None:
-    bad = ~np.isfinite(data)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        what = "NaN" if np.isnan(data[i, j]) else "an infinite value"
-        raise InputError(
-            where, f"dataset acceleration, channel {channels[j]}, has {what} at sample {i} (t = {i / fs:g} s)"
-        )
-
-
-def _check_optional(attrs: dict, where: str) -> None:
-    """Check (and convert in place) the optional root attributes the spec names; unknown ones are kept."""
-    for name in OPTIONAL_STR_ATTRS:
-        if name in attrs:
-            attrs[name] = _as_str(attrs[name], where, f"root attribute {name}")
-    for name in OPTIONAL_BOOL_ATTRS:
-        if name in attrs:
-            attrs[name] = _as_bool(attrs[name], where, f"root attribute {name}")
-    for name in OPTIONAL_STR_LIST_ATTRS:
-        if name in attrs:
-            attrs[name] = _as_str_list(attrs[name], where, f"root attribute {name}")
-    if "created" in attrs:
-        try:
-            datetime.fromisoformat(attrs["created"])
-        except ValueError:
-            raise InputError(
-                where, f"root attribute created is {attrs['created']!r}, not an ISO 8601 date and time"
-            ) from None
-
-
-def version_of(rec: Recording) -> int:
-    """The format version `write_recording` writes: 2 for extra channels, channel_units or broadband."""
-    extra = any(c not in CHANNELS for c in rec.channels)
-    v2 = extra or rec.channel_units is not None or rec.kind in V2_KINDS
-    return FORMAT_VERSION_2 if v2 else FORMAT_VERSION
-
-
-def _check_recording(rec: Recording, where: str) -> None:
-    """Check an in-memory recording as the reader checks a file (used before writing)."""
-    version = version_of(rec)
-    raw = {
-        "format": FORMAT,
-        "format_version": version,
-        "kind": rec.kind,
-        "arrangement": rec.arrangement,
-        "dampers_installed": rec.dampers_installed,
-        "mass_config": rec.mass_config,
-        "mean_pressure_Pa": rec.mean_pressure_Pa,
-        "sample_rate_Hz": rec.sample_rate_Hz,
-        "channels": rec.channels,
-        "sprung_sensor_offset_m": rec.sprung_sensor_offset_m,
-    }
-    root = _check_root(raw, where)
-    _check_optional(dict(rec.attrs), where)
-    if version == FORMAT_VERSION_2:
-        _check_units(rec.channel_units, root["channels"], where)
-    kind, fs, gname = root["kind"], root["sample_rate_Hz"], GROUP[root["kind"]]
-    members = rec.members
-    if not members:
-        raise InputError(f"{where}:/{gname}", f"group has no members (a {kind} recording needs {gname})")
-    for i, m in enumerate(members):
-        mwhere = f"{where}:/{gname}/{i:03d}"
-        data = np.asarray(m.acceleration)
-        _check_array_meta(data.shape, data.dtype, len(root["channels"]), mwhere)
-        _check_member(kind, _member_attrs(m), data.shape[0], fs, mwhere)
-        _check_finite(data, root["channels"], fs, mwhere)
-
-
-def _member_attrs(m: Event | Step | Run) -> dict:
-    """A member's attributes as the file names them."""
-    if isinstance(m, Event):
-        return {"impulse_side": m.impulse_side, "impulse_time_s": m.impulse_time_s}
-    if isinstance(m, Run):
-        return {"excitation": m.excitation, "band_Hz": np.asarray(m.band_hz, dtype=float),
-                "amplitude_m": m.amplitude_m}
-    return {"frequency_Hz": m.frequency_hz, "amplitude_m": m.amplitude_m}
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -663,92 +343,3 @@ def _fsync(path: Path) -> None:
     finally:
         os.close(fd)
 
-
-# ---------------------------------------------------------------------------------------------------------
-# Value coercion: HDF5 attributes come back as numpy scalars, bytes or 1-element arrays
-
-
-def _scalar(value: Any) -> Any:
-    """Unwrap a 1-element array (as some writers, e.g. MATLAB, store scalars); other values unchanged."""
-    if isinstance(value, np.ndarray) and value.size == 1:
-        return value.reshape(-1)[0]
-    return value
-
-
-def _as_str(value: Any, where: str, label: str) -> str:
-    v = _scalar(value)
-    if isinstance(v, bytes):
-        try:
-            return v.decode("utf-8").rstrip("\0")
-        except UnicodeDecodeError:
-            raise InputError(where, f"{label} is not UTF-8 text") from None
-    if isinstance(v, str):
-        return str(v)
-    raise InputError(where, f"{label} must be a string, got {_describe(value)}")
-
-
-def _as_str_list(value: Any, where: str, label: str) -> list[str]:
-    """An array of strings (or one string) as a list of str."""
-    if isinstance(value, (str, bytes)) or (isinstance(value, np.ndarray) and value.ndim == 0):
-        return [_as_str(value, where, label)]
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_as_str(v, where, label) for v in value]
-    raise InputError(where, f"{label} must be an array of strings, got {_describe(value)}")
-
-
-def _as_int(value: Any, where: str, label: str) -> int:
-    v = _scalar(value)
-    if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)):
-        return int(v)
-    raise InputError(where, f"{label} must be an integer, got {_describe(value)}")
-
-
-def _as_bool(value: Any, where: str, label: str) -> bool:
-    v = _scalar(value)
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)) and v in (0, 1):
-        return bool(v)
-    raise InputError(where, f"{label} must be a boolean (or 0/1), got {_describe(value)}")
-
-
-def _as_real(value: Any, where: str, label: str) -> float:
-    v = _scalar(value)
-    if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_)):
-        return float(v)
-    raise InputError(where, f"{label} must be a number, got {_describe(value)}")
-
-
-def _one_of(value: str, allowed: tuple[str, ...], where: str, label: str) -> None:
-    if value not in allowed:
-        raise InputError(where, f"{label} is {value!r}, expected one of {', '.join(allowed)}")
-
-
-def _plain(value: Any) -> Any:
-    """Numpy scalars to Python ones and bytes to str, so `rec.attrs` is easy to use and to write back."""
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, bytes):
-        try:
-            return value.decode("utf-8")
-        except UnicodeDecodeError:
-            return value
-    return value
-
-
-def _describe(value: Any) -> str:
-    """A short description of a value for messages, e.g. "str 'four'" or "array of shape (2, 3)"."""
-    if isinstance(value, h5py.Empty):
-        return "an empty attribute"
-    if isinstance(value, np.ndarray) and value.size != 1:
-        return f"an array of shape {value.shape}"
-    v = _scalar(value)
-    text = repr(v.item() if isinstance(v, np.generic) else v)
-    if len(text) > 40:
-        text = text[:37] + "..."
-    return f"{type(v).__name__} {text}"
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else exc.__class__.__name__
