@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
+from hiscli.config.setup import SPRUNG_SENSOR_OFFSET_M
 from hiscli.quantities import dimension_of
 
 if TYPE_CHECKING:
@@ -273,7 +274,7 @@ def _resolve(cfg: RigConfig) -> tuple[list[UncertainValue], list[tuple[str, str]
         where = f"uncertain.{declared}"
         if declared == OFFSET_KEY:
             try:
-                lo, hi = parse_range(text, 0.6, _offset_type())  # checked on a typical offset
+                lo, hi = parse_range(text, SPRUNG_SENSOR_OFFSET_M, _offset_type())  # on a typical offset
             except ValueError as exc:
                 bad.append((where, str(exc)))
                 continue

@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 
 from hiscli.config.schema import RigConfig
+from hiscli.config.setup import SPRUNG_SENSOR_OFFSET_M
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS
 from hiscli.rig.equations import RigOptions, build_system, resolve_setup
@@ -149,7 +150,8 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
                      amplitude: float = 2.6e-3, frequencies_hz=None, f_start: float = 0.5,
                      f_stop: float = 20.0, f_step: float = 0.25,
                      noise_std: float | Mapping[str, float] = 0.02, effects: dict | None = None,
-                     sprung_sensor_offset_m: float = 0.6, ramp_cycles: float = 3.0, settle_tol: float = 1e-4,
+                     sprung_sensor_offset_m: float = SPRUNG_SENSOR_OFFSET_M, ramp_cycles: float = 3.0,
+                     settle_tol: float = 1e-4,
                      min_record_s: float = 3.0, min_cycles: float = 10.0, gap_s: float = 1.0,
                      options: RigOptions | None = None, pressures: tuple[str, ...] = ()):
     """(time, {rig channel: SI values} with `drive`, per-step truth, truth) of a continuous stepped sine;
@@ -359,7 +361,8 @@ def write_daq_test(fmt: str, out: Path, cfg: RigConfig, kind: str, mass_config: 
                                                     effects=fx or None, pressures=pressures)
         resolved = truth["setup"]
         setup = {"arrangement": resolved["arrangement"], "mass_config": mass_config,
-                 "mean_pressure_Pa": resolved["mean_pressure"], "sprung_sensor_offset_m": 0.6,
+                 "mean_pressure_Pa": resolved["mean_pressure"],
+                 "sprung_sensor_offset_m": SPRUNG_SENSOR_OFFSET_M,
                  "dampers_installed": resolved.get("dampers_installed", True)}
         m = import_map(fmt, kind, setup, [*CHANNELS, "drive", *pressures], fs, amplitude)
     else:

@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from hiscli.config.setup import SPRUNG_SENSOR_OFFSET_M
+
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
@@ -35,7 +37,7 @@ class RigRun:
     effects: dict | None = None
     laws: dict[str, RigLaw] | None = None
     dampers_installed: bool = True
-    sprung_sensor_offset_m: float = 0.6
+    sprung_sensor_offset_m: float = SPRUNG_SENSOR_OFFSET_M
     options: RigOptions | None = None
     extra_channels: tuple[str, ...] = ()
     pressure_source: str = "--pressure"
