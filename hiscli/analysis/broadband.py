@@ -55,10 +55,11 @@ import pandas as pd
 from scipy import signal
 
 from hiscli.analysis.stepped_sine import OUTPUTS, frf_columns
+from hiscli.config.setup import RESPONSES
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Recording
 
-SERIES = ("wheel_left", "wheel_right", "bounce", "roll")  # response series, against the drive
+SERIES = RESPONSES  # response series, against the drive
 FINEST_RESOLUTION_HZ = 1.0 / 32.0  # default bin spacing Δf (32-s segments) ...
 MIN_SEGMENT_FRACTION = 4.0  # ... or 4/T for the shortest run of T seconds (about 7 half-overlapping segments)
 DEFAULT_MIN_COHERENCE = 0.5  # an output below it: weight 0 in Eq. 8 (flagged)

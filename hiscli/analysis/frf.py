@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hiscli.config.setup import OUTPUTS
 from hiscli.errors import InputError
 from hiscli.units import hz_to_rad
 
@@ -22,7 +23,7 @@ if TYPE_CHECKING:
     from hiscli.io.types import Recording
     from hiscli.model import Transmissibility
 
-CHANNELS = ("wheel_right", "bounce", "roll")
+CHANNELS = OUTPUTS  # the FRF's series
 FRF_KINDS = ("stepped-sine", "broadband")
 
 

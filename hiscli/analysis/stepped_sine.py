@@ -46,12 +46,12 @@ import numpy as np
 import pandas as pd
 
 from hiscli.analysis.decay import blas_single_thread
+from hiscli.config.setup import OUTPUTS
 from hiscli.errors import InputError
 from hiscli.io.types import CHANNELS, Recording
 from hiscli.units import hz_to_rad
 
 SERIES = CHANNELS + ("bounce", "roll")  # columns of the per-step quality arrays
-OUTPUTS = ("wheel_right", "bounce", "roll")
 PRESSURES = ("pressure_A", "pressure_B")  # the circuits' pressures the model predicts
 # the series whose SNR decides `usable`: the drive.  A noisy drive corrupts every transmissibility (it
 # is their denominator); a small output is a small, well-measured transmissibility (its noise is in

@@ -37,6 +37,8 @@ ARRANGEMENTS: dict[str, dict[str, tuple[int, int]]] = {
 ARRANGEMENT_NAMES: tuple[str, ...] = (*ARRANGEMENTS, "none")
 ABBREVIATIONS = {"anti-oppositional": "ao", "anti-synchronous": "as"}  # in folder and file names
 CIRCUITS = ("A", "B")
+RESPONSES = ("wheel_left", "wheel_right", "bounce", "roll")  # the half-car's coordinates, model and measured
+OUTPUTS = RESPONSES[1:]  # the transmissibilities' outputs, against the driven left wheel
 SPRUNG_SENSOR_OFFSET_M = 0.6  # m, the rig of record's sprung sensors from the centre line: the virtual rig's
 # default, and the typical offset a declared `uncertain: sprung_sensor_offset` range is checked on
 

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hiscli.config.setup import ARRANGEMENT_NAMES
+from hiscli.config.setup import ARRANGEMENT_NAMES, OUTPUTS
 from hiscli.errors import InputError
 from hiscli.output.provenance import META_RE as _META_RE
 from hiscli.units import MAX_PRESSURE
@@ -43,8 +43,8 @@ MAX_FREQUENCY_HZ = 1e4
 ZETA_RANGE = (1e-4, 2.0)  # plausible damping ratios of a suspension mode
 OMEGA_RANGE = (1e-2, 1e4)  # rad/s: plausible natural frequencies
 
-TRANSMISSIBILITY_COLUMNS = ("frequency_Hz", "wheel_right", "bounce", "roll")
-TRANSMISSIBILITY_STD = ("wheel_right_std", "bounce_std", "roll_std")  # optional, all or none: σ of each |T|
+TRANSMISSIBILITY_COLUMNS = ("frequency_Hz", *OUTPUTS)
+TRANSMISSIBILITY_STD = tuple(f"{c}_std" for c in OUTPUTS)  # optional, all or none: σ of each |T|
 TRANSMISSIBILITY_META = ("arrangement", "mass_config", "mean_pressure_Pa")  # all required
 
 _KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")

@@ -35,7 +35,7 @@ from hiscli.io.daq import SourceOptions, read_source
 from hiscli.io.daq.base import RATE_TOL
 from hiscli.io.importmap import P_ATM, ImportMap, resolve_unit
 from hiscli.io.segment import Span, find_events, find_steps
-from hiscli.io.types import CHANNELS, MIN_DECAY_S, Event, Recording, Step, known_dimension
+from hiscli.io.types import CHANNELS, MIN_DECAY_S, SPRUNG, WHEELS, Event, Recording, Step, known_dimension
 
 MIN_STEP_CYCLES = 2.0  # fewer: the step is dropped (the format needs 2)
 FEW_CYCLES = 10.0  # fewer: a warning
@@ -286,12 +286,12 @@ def _dropped(lost: list[Span], rec: SourceRecord, findings: list[Finding]) -> li
 def _segment(m: ImportMap, rec: SourceRecord, filled: dict, i_src: int, lost: list) -> list[Span]:
     fs, seg = rec.fs, m.segment
     if m.setup.kind == "free-decay":
-        return find_events(np.column_stack([filled["sprung_left"], filled["sprung_right"]]), fs,
+        return find_events(np.column_stack([filled[c] for c in SPRUNG]), fs,
                            pre_trigger_s=seg.pre_trigger, threshold=seg.threshold)
     if m.setup.steps is not None:
         return _given_steps(m, rec, filled, i_src)
     ref_name = "drive" if "drive" in filled else "wheel_left"
-    resp = np.column_stack([filled[c] for c in ("wheel_left", "wheel_right", "sprung_left", "sprung_right")])
+    resp = np.column_stack([filled[c] for c in (*WHEELS, *SPRUNG)])
     return find_steps(filled[ref_name], fs, resp, ref_is_acceleration=ref_name == "wheel_left",
                       min_step_s=seg.min_step, settle_s=seg.settle, dropped=lost)
 

@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from hiscli.config.load import apply_overrides, format_validation_error, read_yaml
 from hiscli.config.schema import Arrangement
 from hiscli.errors import InputError
-from hiscli.io.types import SI_UNIT, known_dimension
+from hiscli.io.types import CHANNELS, SI_UNIT, SPRUNG, known_dimension
 from hiscli.units import DIMENSIONS, article, normalize_unit, parse_quantity, ureg
 
 G0 = 9.80665  # standard gravity, m/s² (exact by definition)
@@ -330,8 +330,7 @@ class ImportMap(_Strict):
 
     @model_validator(mode="after")
     def _channels(self):
-        need = ("sprung_left", "sprung_right") if self.setup.kind == "free-decay" else (
-            "sprung_left", "sprung_right", "wheel_left", "wheel_right")
+        need = SPRUNG if self.setup.kind == "free-decay" else CHANNELS
         missing = [c for c in need if c not in self.channels]
         if missing:
             raise ValueError(f"a {self.setup.kind} recording needs channels {', '.join(missing)}")

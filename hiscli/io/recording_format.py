@@ -18,6 +18,7 @@ from hiscli.io.types import (
     CHANNELS,
     EXCITATIONS,
     SI_UNIT,
+    SPRUNG,
     Event,
     Recording,
     Run,
@@ -37,7 +38,7 @@ IMPULSE_SIDES = ("left", "right")
 
 # Channels each kind needs; other known channels are allowed.
 NEEDED_CHANNELS = {
-    "free-decay": ("sprung_left", "sprung_right"),
+    "free-decay": SPRUNG,
     "stepped-sine": CHANNELS,
     "broadband": (*CHANNELS, "drive"),
 }

@@ -12,7 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-CHANNELS = ("sprung_left", "sprung_right", "wheel_left", "wheel_right")  # the four accelerometers
+SPRUNG = ("sprung_left", "sprung_right")  # the body's accelerometers, at ±offset
+WHEELS = ("wheel_left", "wheel_right")  # the unsprung masses' accelerometers
+CHANNELS = (*SPRUNG, *WHEELS)  # the four accelerometers, in the recordings' order
 MIN_DECAY_S = 0.5  # a free decay shorter than this (after its impulse) is too short to analyse
 ACCEL_UNIT = "m/s^2"
 EXCITATIONS = ("random", "chirp")

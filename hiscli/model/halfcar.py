@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hiscli.config.setup import OUTPUTS
 from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
 
@@ -447,7 +448,7 @@ class Transmissibility:
     # each circuit's junction pressure, Pa/m (`Response.pressures`): {"A": …, "B": …}, or what gives it
     pressures: dict | Callable[[], dict] | None = field(default=None, repr=False, compare=False)
 
-    CHANNELS = ("wheel_right", "bounce", "roll")
+    CHANNELS = OUTPUTS
     PRESSURES = ("pressure_A", "pressure_B")
 
     def _pressure(self, circuit: str) -> np.ndarray | None:

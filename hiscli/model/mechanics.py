@@ -21,11 +21,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hiscli.config.setup import chamber_areas
+from hiscli.config.setup import RESPONSES, chamber_areas
 
 __all__ = ["DOF", "Mechanics", "chamber_areas"]
 
-DOF = ("wheel_left", "wheel_right", "bounce", "roll")
+DOF = RESPONSES
 
 
 @dataclass(frozen=True)

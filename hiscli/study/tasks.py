@@ -27,6 +27,7 @@ from pydantic import ValidationError
 
 from hiscli.config.load import format_validation_error
 from hiscli.config.schema import RigConfig
+from hiscli.config.setup import OUTPUTS
 from hiscli.errors import InputError
 from hiscli.model import halfcar_from_config
 from hiscli.model.modes import MODE_NAMES, ModalResult
@@ -285,7 +286,7 @@ def predict_point(base: dict, base_id: str, setup: dict, task: dict, point: dict
         out[f"{name}_zeta"] = m.zeta if m else float("nan")
     f = np.linspace(0.0, task["fmax_Hz"], task["frequencies"] + 1)[1:]
     mags = model.transmissibility(hz_to_rad(f)).magnitudes()
-    for j, ch in enumerate(("wheel_right", "bounce", "roll")):
+    for j, ch in enumerate(OUTPUTS):
         fp, mp = refine_peak(f, mags[:, j])
         out[f"{ch}_peak"], out[f"{ch}_peak_Hz"] = mp, fp
     out["k_bounce_qs_N_m"], out["k_roll_qs_N_m_rad"] = quasi_static_stiffness(model)

@@ -13,7 +13,7 @@ from hiscli.analysis.decay.results import DecayFit, FreeDecayResult, UnusableEve
 from hiscli.analysis.decay.varpro import _modal_params
 from hiscli.analysis.decay.window import _fit_window, _prepare
 from hiscli.errors import InputError
-from hiscli.io.types import Recording
+from hiscli.io.types import SPRUNG, Recording
 
 
 def fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float, *,
@@ -129,7 +129,7 @@ def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = Fa
     where = where or rec.source
     if rec.kind != "free-decay":
         raise InputError(where, f"not a free-decay recording (kind = {rec.kind!r})")
-    for ch in ("sprung_left", "sprung_right"):
+    for ch in SPRUNG:
         if not rec.has(ch):
             raise InputError(where, f"missing channel {ch} (a free-decay recording needs sprung_left and "
                                     "sprung_right)")

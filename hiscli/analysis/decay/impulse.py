@@ -8,6 +8,7 @@ from scipy.ndimage import uniform_filter1d
 
 from hiscli.analysis.decay.params import MAX_FORCE_S, MIN_FORCE_S
 from hiscli.errors import InputError
+from hiscli.io.types import SPRUNG, WHEELS
 
 
 def _longest_run(mask: np.ndarray) -> int:
@@ -114,13 +115,13 @@ def _event_channels(data: np.ndarray, channels: list[str], use_wheels: bool,
     checked: the right shape, finite, not clipped."""
     if data.ndim != 2 or data.shape[1] != len(channels):
         raise InputError(where, f"acceleration has shape {data.shape}, expected (n, {len(channels)})")
-    for ch in ("sprung_left", "sprung_right"):
+    for ch in SPRUNG:
         if ch not in channels:
             raise InputError(where, f"missing channel {ch} (a free-decay recording needs sprung_left and "
                                     "sprung_right)")
-    used = ["sprung_left", "sprung_right"]
+    used = list(SPRUNG)
     if use_wheels:
-        used += [c for c in ("wheel_left", "wheel_right") if c in channels]
+        used += [c for c in WHEELS if c in channels]
     y = np.column_stack([data[:, channels.index(c)] for c in used])
     for c, x in zip(used, y.T, strict=True):
         bad = ~np.isfinite(x)

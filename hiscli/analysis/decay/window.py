@@ -27,6 +27,7 @@ from hiscli.analysis.decay.varpro import (
 )
 from hiscli.distributions import chi2_isf
 from hiscli.errors import InputError
+from hiscli.io.types import WHEELS
 
 
 def _scan_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, lo: int, i0: int,
@@ -189,7 +190,7 @@ def _prepare(data: np.ndarray, channels: list[str], used: list[str], y: np.ndarr
     # wheel channels left out of the fit still show the wheel-hop poles clearly; they are offered as
     # candidates (the poles are shared), kept only if significant in the fitted channels
     ya = None
-    aux = [c for c in ("wheel_left", "wheel_right") if c in channels and c not in used]
+    aux = [c for c in WHEELS if c in channels and c not in used]
     if aux:
         ya = np.column_stack([data[:, channels.index(c)] for c in aux])
         if np.all(np.isfinite(ya)):
