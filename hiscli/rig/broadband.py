@@ -21,16 +21,14 @@ from hiscli.errors import InputError
 from hiscli.io.types import Recording, Run
 from hiscli.rig.channels import (
     EXTRA_NOISE,
-    _add_noise,
     _channels,
     _check_finite,
-    _extra_rng,
     _noise_std,
     _observer,
     _ramp,
+    _recorded,
     _root,
     _truth,
-    _with_extras,
     check_extra_channels,
 )
 from hiscli.rig.equations import RigOptions, build_system, resolve_setup
@@ -130,14 +128,9 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
     _check_finite(rec, "broadband")
     data = _channels(rec[:, :, :4], run.sprung_sensor_offset_m)
     gas_all, circ = (rec[:, :, 5:7], rec[:, :, 7:9]) if rec.shape[2] > 5 else (None, None)
-    xrng = _extra_rng(run.seed)
-    runs = []
-    for i in range(n_runs):
-        acc = _add_noise(data[:, i, :], std, rng)
-        acc = _with_extras(acc, rec[:, i, 4], None if circ is None else circ[:, i], extra,
-                           setup.mean_pressure, xrng)
-        runs.append(Run(acceleration=acc, excitation=excitation, band_hz=(lo, hi),
-                        amplitude_m=float(amplitude), name=f"{i:03d}"))
+    accs = _recorded(data, rec[:, :, 4], circ, std, rng, extra, setup.mean_pressure, run.seed)
+    runs = [Run(acceleration=acc, excitation=excitation, band_hz=(lo, hi), amplitude_m=float(amplitude),
+                name=f"{i:03d}") for i, acc in enumerate(accs)]
     what = f"RMS {amplitude * 1e3:g} mm" if excitation == "random" else f"peak {amplitude * 1e3:g} mm"
     root = _root(cfg, setup, "broadband", fs, run.sprung_sensor_offset_m,
                  f"virtual-rig broadband: left wheel {excitation} {lo:g}–{hi:g} Hz, {what}, {n_runs} runs of "

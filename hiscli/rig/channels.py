@@ -91,6 +91,24 @@ def _extra_rng(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1,)))
 
 
+def _recorded(data: np.ndarray, drive: np.ndarray | None, circuit: np.ndarray | None, std: dict[str, float],
+              rng: np.random.Generator, extra: tuple[str, ...], mean_pressure: float, seed: int,
+              keeps: list[slice] | None = None) -> list[np.ndarray]:
+    """Each run's recorded columns, run by run: the accelerometers `data` (n, runs, 4) with noise from
+    `rng`, then the extra channels of the `drive` (n, runs; None: 0, the actuator holds still) and the
+    `circuit` pressures (n, runs, 2), their noise from the seed's second stream; `keeps`: each run's
+    samples (all by default)."""
+    xrng = _extra_rng(seed)
+    out = []
+    for i in range(data.shape[1]):
+        k = keeps[i] if keeps is not None else slice(None)
+        acc = _add_noise(data[k, i, :], std, rng)
+        d = drive[k, i] if drive is not None else np.zeros(acc.shape[0])
+        c = None if circuit is None else circuit[k, i]
+        out.append(_with_extras(acc, d, c, extra, mean_pressure, xrng))
+    return out
+
+
 def _root(cfg: RigConfig, setup: Setup, kind: str, fs: float, offset: float, description: str,
           extra: tuple[str, ...] = ()) -> dict:
     units = [*(["m/s^2"] * len(CHANNELS)), *(EXTRA_UNITS[c] for c in extra)] if extra else None

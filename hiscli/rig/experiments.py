@@ -50,16 +50,14 @@ from hiscli.io.types import Event, Recording, Step
 from hiscli.rig.broadband import simulate_broadband as simulate_broadband  # the broadband experiment
 from hiscli.rig.channels import (
     EXTRA_NOISE,
-    _add_noise,
     _channels,
     _check_finite,
-    _extra_rng,
     _noise_std,
     _observer,
     _ramp,
+    _recorded,
     _root,
     _truth,
-    _with_extras,
     check_extra_channels,
 )
 from hiscli.rig.equations import RigOptions, RigSystem, Setup, build_system, resolve_setup
@@ -126,15 +124,10 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     amp = -peaks[:, None] * np.array([[0.0, 0.0, 1.0, b if s == "left" else -b] for s in sides])  # downward
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
     data = _channels(rec[:, :, :4], run.sprung_sensor_offset_m)  # (n_samples, n_events, 4)
-    events = []
-    xrng = _extra_rng(run.seed)
     circ = rec[:, :, 6:8] if rec.shape[2] > 4 else None
-    for i in range(n_events):
-        acc = _add_noise(data[:, i, :], std, rng)
-        acc = _with_extras(acc, np.zeros(n_samples), None if circ is None else circ[:, i],
-                           extra, setup.mean_pressure, xrng)
-        events.append(Event(acceleration=acc, impulse_side=sides[i], impulse_time_s=float(t0 + durs[i] / 2),
-                            name=f"{i:03d}"))
+    accs = _recorded(data, None, circ, std, rng, extra, setup.mean_pressure, run.seed)
+    events = [Event(acceleration=acc, impulse_side=sides[i], impulse_time_s=float(t0 + durs[i] / 2),
+                    name=f"{i:03d}") for i, acc in enumerate(accs)]
     root = _root(cfg, setup, "free-decay", fs, run.sprung_sensor_offset_m,
                  f"virtual-rig free decay: {n_events} pushes, mass config {mass_config}, {setup.arrangement}",
                  extra)
@@ -336,15 +329,10 @@ def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | N
     _check_finite(rec, "stepped-sine")
     data = _channels(rec[:, :, :4], run.sprung_sensor_offset_m)  # (n_kept, steps, 4)
     gas_all, circ = (rec[:, :, 5:7], rec[:, :, 7:9]) if rec.shape[2] > 5 else (None, None)
-    out = []
-    xrng = _extra_rng(run.seed)
-    for i, fr in enumerate(freqs):
-        keep = slice(data.shape[0] - n_rec[i], None)
-        acc = _add_noise(data[keep, i, :], std, rng)
-        acc = _with_extras(acc, rec[keep, i, 4], None if circ is None else circ[keep, i], extra,
-                           setup.mean_pressure, xrng)
-        out.append(Step(acceleration=acc, frequency_hz=float(fr), amplitude_m=float(amplitude),
-                        name=f"{i:03d}"))
+    keeps = [slice(data.shape[0] - n, None) for n in n_rec]  # each step's record: its run's last samples
+    accs = _recorded(data, rec[:, :, 4], circ, std, rng, extra, setup.mean_pressure, run.seed, keeps)
+    out = [Step(acceleration=acc, frequency_hz=float(fr), amplitude_m=float(amplitude), name=f"{i:03d}")
+           for i, (acc, fr) in enumerate(zip(accs, freqs, strict=True))]
     root = _root(cfg, setup, "stepped-sine", fs, run.sprung_sensor_offset_m,
                  f"virtual-rig stepped sine: left wheel ±{amplitude * 1e3:g} mm, {freqs.size} steps "
                  f"{freqs.min():g}–{freqs.max():g} Hz, mass config {mass_config}, {setup.arrangement}",
