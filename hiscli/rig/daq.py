@@ -201,7 +201,33 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
     if not np.all(np.isfinite(rec)):
         raise InputError("simulate", "the stepped-sine integration diverged (non-finite state)")
     acc = _channels(rec[:, :, :4], sprung_sensor_offset_m)  # (n_max, steps, 4)
-    tt = np.arange(n_max) / fs
+    data, drives, steps = _daq_steps(acc, freqs, (n_len, n_end, n_rec), t_ramp, sig, (rng, irng), amplitude,
+                                     fs)
+    chans = dict(zip(CHANNELS, data.T, strict=True))
+    chans["drive"] = drives
+    if pressures:
+        chans.update(_daq_pressures(rec, n_len, pressures, seed, setup.mean_pressure))
+    truth = {"kind": "stepped-sine", "seed": int(seed), "synthetic": True, "rig": cfg.name,
+             "setup": setup.as_dict(), "effects": setup.effects.model_dump(mode="json", exclude_none=True),
+             "noise_std": std, "lvdt_noise_m": LVDT_NOISE_M,
+             "extra_channels_noise_std": {c: EXTRA_NOISE[c] for c in pressures},
+             "amplitude_m": float(amplitude),
+             "frequencies_Hz": freqs.tolist(), "ramp_cycles": ramp_cycles, "settle_s": settle,
+             "settle_tol": settle_tol, "gap_s": gap_s, "decay_rate_per_s": sigma,
+             "integrator": plan.record(dt),
+             "valve_loss_coefficient": setup.valve_loss.tolist()}
+    return np.arange(len(data)) / fs, chans, steps, truth
+
+
+def _daq_steps(acc: np.ndarray, freqs: np.ndarray, lengths: tuple, t_ramp: np.ndarray, sig: np.ndarray,
+               rngs: tuple, amplitude: float, fs: float) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+    """The steps laid end to end: the accelerometers (n, 4) with noise (`rngs`: the direct recording's
+    stream on each steady record, the import's own elsewhere and on the LVDT), the drive (n,) and each
+    step's times.  `lengths`: each step's samples in all, to the end of its plateau, and in its record."""
+    n_len, n_end, n_rec = lengths
+    rng, irng = rngs
+    omega = 2.0 * np.pi * freqs
+    tt = np.arange(int(n_len.max())) / fs
     pieces, drives, steps, t0 = [], [], [], 0
     for i, fr in enumerate(freqs):
         a = acc[: n_len[i], i, :].copy()
@@ -217,27 +243,22 @@ def daq_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None =
                       "plateau_s": [(t0 + t_ramp[i] * fs) / fs, (t0 + n_end[i]) / fs],
                       "steady_record_s": [(t0 + lo) / fs, (t0 + hi) / fs], "end_s": (t0 + n_len[i]) / fs})
         t0 += int(n_len[i])
-    data = np.concatenate(pieces)
-    chans = dict(zip(CHANNELS, data.T, strict=True))
-    chans["drive"] = np.concatenate(drives)
-    if pressures:
-        if rec.shape[2] < 6:
-            raise InputError("--extra-channels", "a rig without hydraulics has no circuit pressures")
-        prng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
-        for j, name in enumerate(PRESSURES):
-            if name in pressures:
-                p = np.concatenate([rec[: n_len[i], i, 4 + j] for i in range(freqs.size)])
-                chans[name] = setup.mean_pressure + p + EXTRA_NOISE[name] * prng.standard_normal(p.size)
-    truth = {"kind": "stepped-sine", "seed": int(seed), "synthetic": True, "rig": cfg.name,
-             "setup": setup.as_dict(), "effects": setup.effects.model_dump(mode="json", exclude_none=True),
-             "noise_std": std, "lvdt_noise_m": LVDT_NOISE_M,
-             "extra_channels_noise_std": {c: EXTRA_NOISE[c] for c in pressures},
-             "amplitude_m": float(amplitude),
-             "frequencies_Hz": freqs.tolist(), "ramp_cycles": ramp_cycles, "settle_s": settle,
-             "settle_tol": settle_tol, "gap_s": gap_s, "decay_rate_per_s": sigma,
-             "integrator": plan.record(dt),
-             "valve_loss_coefficient": setup.valve_loss.tolist()}
-    return np.arange(len(data)) / fs, chans, steps, truth
+    return np.concatenate(pieces), np.concatenate(drives), steps
+
+
+def _daq_pressures(rec: np.ndarray, n_len: np.ndarray, pressures: tuple[str, ...], seed: int,
+                   mean_pressure: float) -> dict[str, np.ndarray]:
+    """The circuits' gauge pressures laid end to end: mean + the junction's perturbation + transducer noise
+    (from the seed's third stream)."""
+    if rec.shape[2] < 6:
+        raise InputError("--extra-channels", "a rig without hydraulics has no circuit pressures")
+    prng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(3,)))
+    out = {}
+    for j, name in enumerate(PRESSURES):
+        if name in pressures:
+            p = np.concatenate([rec[: n_len[i], i, 4 + j] for i in range(len(n_len))])
+            out[name] = mean_pressure + p + EXTRA_NOISE[name] * prng.standard_normal(p.size)
+    return out
 
 
 # ------------------------------------------------------------------------------------------ DAQ units
