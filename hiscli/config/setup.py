@@ -37,6 +37,9 @@ ARRANGEMENTS: dict[str, dict[str, tuple[int, int]]] = {
 ARRANGEMENT_NAMES: tuple[str, ...] = (*ARRANGEMENTS, "none")
 ABBREVIATIONS = {"anti-oppositional": "ao", "anti-synchronous": "as"}  # in folder and file names
 CIRCUITS = ("A", "B")
+# strut compressions (left, right) -> chamber outflows per unit area, chambers 1..4: annulus fills (−), bore
+# empties (+); the model's and the rig's S
+S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 RESPONSES = ("wheel_left", "wheel_right", "bounce", "roll")  # the half-car's coordinates, model and measured
 OUTPUTS = RESPONSES[1:]  # the transmissibilities' outputs, against the driven left wheel
 SPRUNG_SENSOR_OFFSET_M = 0.6  # m, the rig of record's sprung sensors from the centre line: the virtual rig's

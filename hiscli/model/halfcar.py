@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hiscli.config.setup import OUTPUTS
+from hiscli.config.setup import OUTPUTS, S_CHAMBERS
 from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
 
@@ -53,8 +53,6 @@ def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.
 
 C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
 
-# compressions (left, right) -> chambers 1..4: annulus fills (−), bore empties (+)
-S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 
 
 @dataclass(frozen=True)

@@ -9,10 +9,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hiscli.config.setup import CIRCUITS
+from hiscli.config.setup import CIRCUITS, S_CHAMBERS
 from hiscli.effects.base import RigLaw
 from hiscli.errors import InputError
-from hiscli.rig.physical import COORDS, S_CHAMBERS, RigOptions, Setup
+from hiscli.rig.physical import COORDS, RigOptions, Setup
 from hiscli.rig.system import RigSystem
 
 

@@ -82,11 +82,11 @@ with the lumped line terms) and the effects' laws (`hiscli.rig.laws`); `build_sy
 from __future__ import annotations
 
 from hiscli.config.schema import RigConfig
-from hiscli.config.setup import resolve_setup_si
+from hiscli.config.setup import S_CHAMBERS, resolve_setup_si
 from hiscli.effects.base import RigLaw
 from hiscli.rig.assembly import build_system
 from hiscli.rig.laws import combine_laws, effect_laws, merge_effects
-from hiscli.rig.physical import COORDS, S_CHAMBERS, RigOptions, Setup, _lumped_hydraulics
+from hiscli.rig.physical import COORDS, RigOptions, Setup, _lumped_hydraulics
 from hiscli.rig.system import RigSystem
 
 __all__ = ["COORDS", "S_CHAMBERS", "RigOptions", "RigSystem", "Setup", "build_system", "combine_laws",

@@ -13,8 +13,6 @@ from hiscli.config.setup import ARRANGEMENTS, HydraulicsSI, MechanicsSI, ValveSp
 from hiscli.effects.base import RigLaw
 from hiscli.errors import InputError
 
-# strut compressions (left, right) -> chamber outflows per unit area: annulus fills (−), bore empties (+)
-S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 COORDS = ("y_wl", "y_wr", "y_v", "theta")
 
 
