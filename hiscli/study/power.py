@@ -25,9 +25,9 @@ is set, by bisection on the frequency-domain model at the sweeps' drive amplitud
 equals the level (σ: the measurement noise of |T| from the harmonic fits of `noise_reference`'s sweeps).
 
 Seeds: case k of class c takes SeedSequence(seed, spawn_key=(crc32(c), k)); each recording's noise and
-pushes take a child of that, and a case's drawn fault (channel, size) comes from its own seed too.  So every case's numbers depend only on the study file,
-its class and its index, on any number of workers.  A point's result is stored under the hash of the code,
-the task and the case (`study.store.PointStore`), so a killed study resumes.
+pushes take a child of that, and a case's drawn fault (channel, size) comes from its own seed too: a case's
+numbers depend only on the study file, its class and its index, on any number of workers.  A point's result
+is stored under the hash of the code, the task and the case (`study.store.PointStore`): a study resumes.
 
 The task returns the outcome, the names and fitted values, the remainder, the held-out reduced χ², the exit
 code `his diagnose` would give (1, an internal error, must never happen on valid data), seconds, the score.
