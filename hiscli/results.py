@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, PrivateAttr, ValidationError
 
 from hiscli.errors import InputError, read_text
 
@@ -68,6 +68,15 @@ class Result(Record):
 
     command: str = "?"
     provenance: Provenance | None = None
+    # set by `hiscli.api`: writes the command's tables and figures into a folder, (tmp, out, figures) -> None
+    _files: Any = PrivateAttr(default=None)
+    # set by `hiscli.api`: the objects the command computed (its fits, tables, data), for printing and Python
+    _work: Any = PrivateAttr(default=None)
+
+    @property
+    def work(self) -> Any:
+        """What the command computed besides the summary (None for a result read back from summary.json)."""
+        return self._work
 
     def summary(self) -> dict[str, Any]:
         """The summary.json document: `command` first, the keys as set, the provenance last."""
@@ -75,10 +84,22 @@ class Result(Record):
         prov = {"provenance": body.pop("provenance")} if "provenance" in body else {}
         return {"command": self.command, **body, **prov}
 
-    def write(self, path: str | Path) -> None:
+    def write(self, path: str | Path, force: bool = False, figures: bool = True) -> None:
+        """A `.json` path: the summary alone.  A folder: the command's whole output, as the CLI writes it
+        (tables, figures unless `figures=False`, summary.json), atomically (`output.folders`); an
+        existing folder is replaced only with `force`."""
         from hiscli.output.provenance import write_json
 
-        write_json(path, self.summary())
+        path = Path(path)
+        if path.suffix == ".json":
+            write_json(path, self.summary())
+            return
+        from hiscli.output.folders import atomic_output
+
+        with atomic_output(path, force) as tmp:
+            if self._files is not None:
+                self._files(tmp, path, figures)
+            write_json(tmp / "summary.json", self.summary())
 
     @classmethod
     def load(cls, path: str | Path):

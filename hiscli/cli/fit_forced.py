@@ -5,17 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import numpy as np
-import pandas as pd
 
-from hiscli.analysis.frf import unique_labels
 from hiscli.cli.common import (
     config_argument,
     echo,
     echo_import_warnings,
     figures_option,
     load,
-    load_forced,
     out_option,
     output_folder,
     parse_free,
@@ -24,51 +20,8 @@ from hiscli.cli.common import (
     recordings_label,
     set_option,
 )
-from hiscli.config import config_to_si_dict
-from hiscli.fitting.forced import PROFILE_NOTE, fit_forced_params, fit_theory2, model_curve, table4
-from hiscli.fitting.params import Param, get_param
-from hiscli.fitting.results import (
-    FitForcedResult,
-    FitReportSummary,
-    ForcedRecording,
-    KvEpsilon,
-    Theory2Summary,
-)
-from hiscli.output.folders import atomic_output, check_target
-from hiscli.output.provenance import provenance
-from hiscli.output.style import save
-from hiscli.output.tables import write_table
-from hiscli.plots.figures import plot_profile, plot_transmissibility
-from hiscli.units import hz_to_rad
-
-
-def _fit_figures(cfg, d, name: str, fit, fmax: float, describing: bool, tmp: Path, stem: str) -> None:
-    """theory_<stem>: measured against Theory 1 and 2 on a dense axis; profile_<stem>: ε against k_v with the
-    profile's own interval."""
-    dense = hz_to_rad(np.linspace(0.05, fmax, 400))
-    c1 = model_curve(cfg, d, fit.k_v_theory1, dense, describing)
-    c2 = model_curve(cfg, d, fit.k_v, dense, describing)
-    fig = plot_transmissibility([c1, c2], [f"Theory 1 (k_v {fit.k_v_theory1 / 1e9:.4g}e9)",
-                                           f"Theory 2 (k_v {fit.k_v / 1e9:.4g}e9)"],
-                                measured=[d.as_transmissibility()], measured_labels=["measured"],
-                                title=f"{name}: measured against Theory 1 and 2", fmax_hz=fmax,
-                                styles=[{"color": "C1", "ls": "--"}, {"color": "C0"}])
-    save(fig, tmp / f"theory_{stem}")
-    save(plot_profile(fit.profile_k, fit.profile_eps, fit.k_v, fit.ci_profile or fit.ci,
-                      fit.k_v_theory1, name), tmp / f"profile_{stem}")
-
-
-def _measured_figures(datasets: list, fmax: float, tmp: Path) -> None:
-    """measured_<arrangement>: the measured transmissibilities of each arrangement, one curve per pressure
-    (and file, where two share one)."""
-    for arr in sorted({d.arrangement for d in datasets}):
-        sel = sorted((d for d in datasets if d.arrangement == arr), key=lambda d: d.mean_pressure_Pa)
-        fig = plot_transmissibility([], measured=[d.as_transmissibility() for d in sel],
-                                    measured_labels=unique_labels(
-                                        sel, lambda d: f"{d.mean_pressure_Pa / 1e5:g} bar"),
-                                    title=f"Measured transmissibilities: {arr}", fmax_hz=fmax,
-                                    measured_line="-")
-        save(fig, tmp / f"measured_{arr}")
+from hiscli.fitting.forced import PROFILE_NOTE
+from hiscli.output.folders import check_target
 
 
 @click.command("fit-forced")
@@ -102,80 +55,25 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 \\
           --free accumulator.gas_volume
     """
+    from hiscli.api import fit_forced
+
     cfg = load(config, overrides)
-    kv1 = parse_kv(kv) if kv is not None else get_param(cfg, "k_v_cyl")
-    free_params = parse_free(cfg, free, kv_always_free=True)
+    kv = parse_kv(kv) if kv is not None else None
+    parse_free(cfg, free, kv_always_free=True)  # a bad --free before the output folder is looked at
     out = output_folder(out, "fit-forced", recordings_label(recordings))
     check_target(out, force)
     with progress_bar("fit-forced", 2 * len(recordings) + (len(recordings) > 1)) as bar:
-        datasets = []
-        for p in recordings:
-            bar.set_postfix_str(f"reading {Path(p).name}", refresh=False)
-            datasets.append(load_forced(p, fmax))
+        def progress(msg: str) -> None:
+            bar.set_postfix_str(msg, refresh=False)
             bar.update(1)
-            echo_import_warnings(p, datasets[-1].import_warnings)
-        fits = []
-        for d, label in zip(datasets, unique_labels(datasets), strict=True):
-            bar.set_postfix_str(f"Theory 2: {label}", refresh=False)
-            fits.append((label, fit_theory2(cfg, [d], kv1, describing=describing, label=label,
-                                            use_phase=use_phase)))
-            bar.update(1)
-        bar.set_postfix_str("joint fit", refresh=False)
-        joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
-                 if len(datasets) > 1 else None)
-    rows = fits + ([("joint", joint)] if joint else [])
-    t4 = table4(rows)
-    extra = None
-    if free_params:
-        start = [Param("k_v_cyl", kv1, 0.0, 1e13, scale=1e9), *free_params]
-        extra = fit_forced_params(cfg, datasets, start, describing=describing, use_phase=use_phase)
-    with atomic_output(out, force) as tmp:
-        write_table(t4, tmp / "table4", formats=("csv", "md", "tex"),
-                    caption="Valve loss coefficients and sum-of-squares error (Eq. 8), forced vibration. "
-                            "theory2_k_v_ci95_e9: 95 % interval, obtained as interval_method says; "
-                            "noise_epsilon_e2: the ε that noise alone explains, from the σ columns or "
-                            "estimated from the residuals (noise_source)")
-        per = []
-        for i, ((name, fit), d) in enumerate(zip(fits, datasets, strict=True)):
-            stem = f"{i:02d}_{Path(d.source).stem}"
-            t1, t2 = fit.curves["theory1"][0], fit.curves["theory2"][0]
-            cols = {"frequency_Hz": d.frequency_hz}
-            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
-                cols[ch] = d.magnitude[:, j]
-            for j, ch in enumerate(("wheel_right", "bounce", "roll")):
-                cols[f"{ch}_theory1"] = np.abs(getattr(t1, ch))
-                cols[f"{ch}_theory2"] = np.abs(getattr(t2, ch))
-                if d.sigma is not None:
-                    cols[f"{ch}_std"] = d.sigma[:, j]
-            pd.DataFrame(cols).to_csv(tmp / f"transmissibility_{stem}.csv", index=False)
-            d.to_csv(tmp / f"measured_{stem}.csv")  # the measured |T| in the input format: it reads back
-            bb = d.processed if hasattr(d.processed, "summary") else None  # a broadband H1 estimate
-            if bb is not None:
-                bb.table().to_csv(tmp / f"broadband_{stem}.csv", index=False)
-            if figures:
-                _fit_figures(cfg, d, name, fit, fmax, describing, tmp, stem)
-            per.append(ForcedRecording(
-                file=str(d.source), setup=name, arrangement=d.arrangement,
-                mean_pressure_Pa=d.mean_pressure_Pa, mass_config=d.mass_config,
-                transmissibility_csv=f"transmissibility_{stem}.csv", measured_csv=f"measured_{stem}.csv",
-                steps_excluded=d.excluded, import_warnings=d.import_warnings,
-                **Theory2Summary.from_fit(fit).dump(),
-                **({"broadband": {**bb.summary(), "csv": f"broadband_{stem}.csv"}} if bb else {})))
-        if figures:
-            _measured_figures(datasets, fmax, tmp)
-        best = joint or fits[0][1]
-        result = FitForcedResult(
-            theory2=Theory2Summary.from_fit(best, headline=True),
-            theory1=KvEpsilon(k_v=best.k_v_theory1, epsilon=best.epsilon_theory1),
-            model="describing functions at the drive amplitude" if describing else "linear (paper)",
-            objective=("complex Eq. 8 (relative residuals, phase used)" if use_phase
-                       else "Eq. 8 (magnitudes)"),
-            recordings=per,
-            joint=Theory2Summary.from_fit(joint) if joint else None,
-            free_fit=FitReportSummary.from_report(extra) if extra else None,
-            provenance=provenance(config, list(recordings), config_to_si_dict(cfg)),
-        )
-        result.write(tmp / "summary.json")
+
+        result = fit_forced(config, recordings, kv=kv, free=free, describing=describing, fmax=fmax,
+                            use_phase=use_phase, overrides=overrides, progress=progress)
+    w = result.work
+    datasets, rows, t4, extra = w.datasets, w.rows, w.table4, w.free_fit
+    for p, d in zip(recordings, datasets, strict=True):
+        echo_import_warnings(p, d.import_warnings)
+    result.write(out, force=force, figures=figures)
     echo(f"his fit-forced: {len(datasets)} recording(s) -> {out}")
     for d in datasets:
         if hasattr(d.processed, "summary"):  # broadband: how the H1 estimate went
