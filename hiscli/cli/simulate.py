@@ -2,59 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 
 import click
 
-from hiscli.cli.common import config_argument, echo, load, parse_pressure, set_option
+from hiscli.cli.common import config_argument, echo, load, set_option
 from hiscli.config.setup import ARRANGEMENT_NAMES
 from hiscli.effects.registry import effects as registered_effects
-from hiscli.effects.registry import nearest
-from hiscli.errors import InputError
-from hiscli.io.recording import write_recording
-from hiscli.output.provenance import jsonable, sha256_file
-from hiscli.units import parse_quantity
-
-
-def parse_effects(items) -> dict:
-    """`name:param=value[,param=value]` (repeatable) -> {name: {param: value}}; values keep their units.
-    Names are those of the effect registry (built-ins and plug-ins); the values are validated later."""
-    out: dict = {}
-    known = registered_effects()
-    for item in items:
-        name, sep, rest = item.partition(":")
-        name = name.strip()
-        if not name:
-            raise InputError("--effect", f"{item!r}: expected name:param=value")
-        if name not in known:
-            raise InputError("--effect", f"unknown effect {name!r}{nearest(name)}")
-        params = out.setdefault(name, {})
-        for part in filter(None, (p.strip() for p in rest.split(","))) if sep else ():
-            key, eq, value = part.partition("=")
-            if not eq or not key.strip():
-                raise InputError("--effect", f"{item!r}: expected name:param=value")
-            params[key.strip()] = value.strip()
-    return out
-
-
-def _broadband_options(band: str, duration: str) -> tuple[tuple[float, float], float]:
-    """--band "LOW,HIGH" (Hz, numbers or unit strings) and --duration (s)."""
-    parts = [b.strip() for b in band.split(",")]
-    try:
-        if len(parts) != 2:
-            raise ValueError(f"{band!r}: expected LOW,HIGH")
-        lo, hi = (parse_quantity(b, "frequency") for b in parts)
-    except ValueError as exc:
-        raise InputError("--band", str(exc)) from None
-    try:
-        dur = parse_quantity(duration, "time")
-    except ValueError as exc:
-        raise InputError("--duration", str(exc)) from None
-    if not dur > 0:
-        raise InputError("--duration", "must be positive")
-    return (lo, hi), dur
 
 
 def effects_help() -> str:
@@ -120,97 +74,29 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
       his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 --pressure "20 bar" \\
           --extra-channels drive,pressure_A,pressure_B --out runs/ao20-v2.h5
     """
-    from hiscli.rig.daq import truth_path
-    from hiscli.rig.experiments import simulate_broadband, simulate_free_decay, simulate_stepped_sine
+    from hiscli.api import simulate
+    from hiscli.api.simulation import WHAT, check_daq_target, check_recording_target
+    from hiscli.rig.daq import map_path
 
+    load(config, overrides)  # a bad config or --set first, then the output, before any work
     if daq is not None:
-        return simulate_daq(daq, config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate,
-                            noise, amplitude, overrides, out, force, extra_channels)
-    cfg = load(config, overrides)
-    if mass_config not in cfg.mass_configs:
-        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig "
-                         f"(has {sorted(cfg.mass_configs)})")
-    p = parse_pressure(pressure) if pressure is not None else None
-    try:
-        noise_std = parse_quantity(noise, "dimensionless") if isinstance(noise, str) else float(noise)
-        amp = parse_quantity(amplitude, "length")
-    except ValueError as exc:
-        raise InputError("--noise/--amplitude", str(exc)) from None
-    if noise_std < 0:
-        raise InputError("--noise", "must not be negative")
-    if amp <= 0:
-        raise InputError("--amplitude", "must be positive")
-    if not 0 < sample_rate <= 100_000:
-        raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
-    if out.suffix not in (".h5", ".hdf5"):
-        raise InputError(str(out), "the recording must be an .h5 file")
-    truth_file = truth_path(out)
-    if (out.exists() or truth_file.exists()) and not force:
-        raise InputError(str(out), "exists (use --force to replace it)")
-    fx = parse_effects(effects)
-    common = dict(arrangement=arrangement, mean_pressure=p, seed=seed, fs=sample_rate, noise_std=noise_std,
-                  effects=fx or None)
-    common["extra_channels"] = tuple(c.strip() for c in extra_channels.split(",") if c.strip())
-    if kind == "free-decay":
-        rec, truth = simulate_free_decay(cfg, mass_config, **common)
-    elif kind == "stepped-sine":
-        rec, truth = simulate_stepped_sine(cfg, mass_config, amplitude=amp, **common)
+        check_daq_target(daq, out, force)
     else:
-        lo_hi, dur = _broadband_options(band, duration)
-        rec, truth = simulate_broadband(cfg, mass_config, excitation=excitation, band_hz=lo_hi, amplitude=amp,
-                                        duration_s=dur, n_runs=n_runs, sweep=sweep, **common)
-    truth = {**truth, "config": {"file": str(config), "sha256": sha256_file(config),
-                                 "overrides": list(overrides)}, "effects_requested": fx}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp_truth = truth_file.with_name(f".{truth_file.name}.tmp-{os.getpid()}")
-    tmp_truth.write_text(json.dumps(jsonable(truth), indent=2) + "\n", encoding="utf-8")
-    try:
-        write_recording(rec, out)
-    except BaseException:
-        tmp_truth.unlink(missing_ok=True)
-        raise
-    os.replace(tmp_truth, truth_file)
-    n = len(rec.members)
-    what = {"free-decay": "events", "stepped-sine": "steps", "broadband": f"{excitation} runs"}[kind]
+        check_recording_target(out, force)
+    sim = simulate(config, kind=kind, mass_config=mass_config, arrangement=arrangement, pressure=pressure,
+                   effects=effects, seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
+                   excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs,
+                   extra_channels=extra_channels, daq=daq, overrides=overrides)
+    sim.write(out, force)
+    fx = sim.truth["effects_requested"]
+    if daq is not None:
+        members = sim.truth["daq"]["events" if kind == "free-decay" else "steps"]
+        echo(f"his simulate --daq {daq}: {kind}, mass config {mass_config}, {len(members)} "
+             f"{'pushes' if kind == 'free-decay' else 'steps'}, {sim.truth['daq']['duration_s']:.1f} s at "
+             f"{float(sample_rate):g} Hz -> {out} (import map {map_path(out).name})")
+        return
+    rec = sim.recording
+    what = WHAT[kind] if kind != "broadband" else f"{excitation} runs"
     echo(f"his simulate: {kind}, mass config {rec.mass_config}, {rec.arrangement}, "
-         f"{rec.mean_pressure_Pa / 1e5:g} bar, {n} {what}"
+         f"{rec.mean_pressure_Pa / 1e5:g} bar, {len(rec.members)} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
-
-
-def simulate_daq(fmt, config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise,
-                 amplitude, overrides, out, force, extra_channels="") -> None:
-    """`his simulate --daq FMT`: the DAQ file, its import map and its truth (`rig.daq.write_daq_test`);
-    of the extra channels, the circuit pressures (a stepped sine's drive is always written)."""
-    from hiscli.rig.daq import FORMAT_SUFFIX, PRESSURES, map_path, truth_path, write_daq_test
-    from hiscli.rig.experiments import check_extra_channels
-
-    if kind not in ("free-decay", "stepped-sine"):
-        raise InputError("--daq", f"writes free-decay and stepped-sine tests, not {kind}")
-    out = Path(out)
-    if out.suffix.lower() != FORMAT_SUFFIX[fmt]:
-        raise InputError(str(out), f"a {fmt} file must end in {FORMAT_SUFFIX[fmt]}")
-    cfg = load(config, overrides)
-    if mass_config not in cfg.mass_configs:
-        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig")
-    p = parse_pressure(pressure) if pressure is not None else None
-    try:
-        noise_std = parse_quantity(noise, "dimensionless")
-        amp = parse_quantity(amplitude, "length")
-    except ValueError as exc:
-        raise InputError("--noise/--amplitude", str(exc)) from None
-    if any(t.exists() for t in (out, map_path(out), truth_path(out))) and not force:
-        raise InputError(str(out), "exists (use --force to replace it)")
-    extra = check_extra_channels([c.strip() for c in extra_channels.split(",") if c.strip()])
-    if kind == "free-decay" and "drive" in extra:
-        raise InputError("--extra-channels", "a free decay has no drive (the pushes are by hand)")
-    fx = parse_effects(effects)
-    fs = float(sample_rate)
-    truth = write_daq_test(
-        fmt, out, cfg, kind, mass_config, arrangement=arrangement, mean_pressure=p, effects=fx, seed=seed,
-        fs=fs, noise_std=noise_std, amplitude=amp, truth_extra={
-            "config": {"file": str(config), "sha256": sha256_file(config), "overrides": list(overrides)},
-            "effects_requested": fx}, pressures=tuple(c for c in extra if c in PRESSURES))
-    members = truth["daq"]["events" if kind == "free-decay" else "steps"]
-    echo(f"his simulate --daq {fmt}: {kind}, mass config {mass_config}, {len(members)} "
-         f"{'pushes' if kind == 'free-decay' else 'steps'}, {truth['daq']['duration_s']:.1f} s at {fs:g} Hz "
-         f"-> {out} (import map {map_path(out).name})")

@@ -1,0 +1,207 @@
+"""`simulate`: recordings from the virtual rig (nonlinear time-domain simulation), or a whole DAQ test."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hiscli.api._common import rig_config
+from hiscli.api.options import parse_pressure
+from hiscli.effects.registry import effects as registered_effects
+from hiscli.effects.registry import nearest
+from hiscli.errors import InputError
+from hiscli.output.provenance import jsonable, sha256_file
+from hiscli.units import parse_quantity
+
+WHAT = {"free-decay": "events", "stepped-sine": "steps", "broadband": "runs"}
+
+
+@dataclass
+class Simulation:
+    """What `his simulate` makes: the recording and its truth (how it was made, which no analysis reads);
+    for a DAQ test (`daq=`) the file, its import map and its truth are made by `write`."""
+
+    kind: str
+    recording: object | None  # hiscli.io.recording.Recording; None for a DAQ test
+    truth: dict = field(default_factory=dict)
+    _write: Callable[[Path, bool], dict] | None = None
+
+    def write(self, path: str | Path, force: bool = False) -> None:
+        """The recording (.h5) and `.truth.json` beside it, both or neither; a DAQ test as its format's
+        file, `.map.yaml` and `.truth.json`.  An existing file is replaced only with `force`."""
+        self.truth = self._write(Path(path), force)
+
+
+def simulate(config, *, kind: str, mass_config: int, arrangement: str | None = None,
+             pressure: str | None = None, effects=(), seed: int = 0, sample_rate: float = 500.0,
+             noise: str | float = "0.02", amplitude: str = "2.6 mm", excitation: str = "random",
+             sweep: str = "log", band: str = "0.5,20", duration: str = "60 s", n_runs: int = 4,
+             extra_channels: str = "", daq: str | None = None, overrides=()) -> Simulation:
+    """A free-decay, stepped-sine or broadband experiment on the virtual rig (`his simulate`), options as
+    the CLI's (`effects` as `--effect` strings, `name:param=value,...`); `daq` (csv, tdms, uff, mdf) makes a
+    whole DAQ test instead.  `.write(path)` writes it."""
+    if daq is not None:
+        return _simulate_daq(daq, config, kind, mass_config, arrangement, pressure, effects, seed,
+                             sample_rate, noise, amplitude, overrides, extra_channels)
+    from hiscli.rig.experiments import simulate_broadband, simulate_free_decay, simulate_stepped_sine
+
+    cfg, path = rig_config(config, overrides)
+    p, noise_std, amp = _common_options(cfg, mass_config, pressure, noise, amplitude)
+    if not 0 < sample_rate <= 100_000:
+        raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
+    fx = parse_effects(effects)
+    common = dict(arrangement=arrangement, mean_pressure=p, seed=seed, fs=sample_rate, noise_std=noise_std,
+                  effects=fx or None)
+    common["extra_channels"] = tuple(c.strip() for c in extra_channels.split(",") if c.strip())
+    if kind == "free-decay":
+        rec, truth = simulate_free_decay(cfg, mass_config, **common)
+    elif kind == "stepped-sine":
+        rec, truth = simulate_stepped_sine(cfg, mass_config, amplitude=amp, **common)
+    else:
+        lo_hi, dur = _broadband_options(band, duration)
+        rec, truth = simulate_broadband(cfg, mass_config, excitation=excitation, band_hz=lo_hi, amplitude=amp,
+                                        duration_s=dur, n_runs=n_runs, sweep=sweep, **common)
+    truth = {**truth, "config": _config_ref(path, overrides), "effects_requested": fx}
+    sim = Simulation(kind, rec, truth)
+    sim._write = lambda out, force: _write_recording(rec, truth, out, force)
+    return sim
+
+
+def _config_ref(path: Path | None, overrides) -> dict:
+    return {"file": str(path) if path else None, "sha256": sha256_file(path) if path else None,
+            "overrides": list(overrides)}
+
+
+def _common_options(cfg, mass_config: int, pressure, noise, amplitude) -> tuple:
+    """(mean pressure or None, noise std, amplitude) from the options, checked."""
+    if mass_config not in cfg.mass_configs:
+        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig "
+                         f"(has {sorted(cfg.mass_configs)})")
+    p = parse_pressure(pressure) if pressure is not None else None
+    try:
+        noise_std = parse_quantity(noise, "dimensionless") if isinstance(noise, str) else float(noise)
+        amp = parse_quantity(amplitude, "length")
+    except ValueError as exc:
+        raise InputError("--noise/--amplitude", str(exc)) from None
+    if noise_std < 0:
+        raise InputError("--noise", "must not be negative")
+    if amp <= 0:
+        raise InputError("--amplitude", "must be positive")
+    return p, noise_std, amp
+
+
+def check_recording_target(out: Path, force: bool) -> None:
+    """An .h5 recording, not replaced (nor its truth) without `force`."""
+    from hiscli.rig.daq import truth_path
+
+    if out.suffix not in (".h5", ".hdf5"):
+        raise InputError(str(out), "the recording must be an .h5 file")
+    if (out.exists() or truth_path(out).exists()) and not force:
+        raise InputError(str(out), "exists (use --force to replace it)")
+
+
+def _write_recording(rec, truth: dict, out: Path, force: bool) -> dict:
+    """The recording and its truth, both or neither."""
+    from hiscli.io.recording import write_recording
+    from hiscli.rig.daq import truth_path
+
+    check_recording_target(out, force)
+    truth_file = truth_path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp_truth = truth_file.with_name(f".{truth_file.name}.tmp-{os.getpid()}")
+    tmp_truth.write_text(json.dumps(jsonable(truth), indent=2) + "\n", encoding="utf-8")
+    try:
+        write_recording(rec, out)
+    except BaseException:
+        tmp_truth.unlink(missing_ok=True)
+        raise
+    os.replace(tmp_truth, truth_file)
+    return truth
+
+
+def _simulate_daq(fmt, config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise,
+                  amplitude, overrides, extra_channels="") -> Simulation:
+    """A DAQ test: the DAQ file, its import map and its truth (`rig.daq.write_daq_test`, at `write`); of
+    the extra channels, the circuit pressures (a stepped sine's drive is always written)."""
+    from hiscli.rig.daq import PRESSURES, write_daq_test
+    from hiscli.rig.experiments import check_extra_channels
+
+    if kind not in ("free-decay", "stepped-sine"):
+        raise InputError("--daq", f"writes free-decay and stepped-sine tests, not {kind}")
+    cfg, path = rig_config(config, overrides)
+    if mass_config not in cfg.mass_configs:
+        raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig")
+    p = parse_pressure(pressure) if pressure is not None else None
+    try:
+        noise_std = parse_quantity(noise, "dimensionless")
+        amp = parse_quantity(amplitude, "length")
+    except ValueError as exc:
+        raise InputError("--noise/--amplitude", str(exc)) from None
+    extra = check_extra_channels([c.strip() for c in extra_channels.split(",") if c.strip()])
+    if kind == "free-decay" and "drive" in extra:
+        raise InputError("--extra-channels", "a free decay has no drive (the pushes are by hand)")
+    fx = parse_effects(effects)
+
+    def write(out: Path, force: bool) -> dict:
+        check_daq_target(fmt, out, force)
+        return write_daq_test(
+            fmt, out, cfg, kind, mass_config, arrangement=arrangement, mean_pressure=p, effects=fx,
+            seed=seed, fs=float(sample_rate), noise_std=noise_std, amplitude=amp,
+            truth_extra={"config": _config_ref(path, overrides), "effects_requested": fx},
+            pressures=tuple(c for c in extra if c in PRESSURES))
+
+    sim = Simulation(kind, None)
+    sim._write = write
+    return sim
+
+
+def check_daq_target(fmt: str, out: Path, force: bool) -> None:
+    """The DAQ file's suffix is its format's; it, its map and its truth are not replaced without `force`."""
+    from hiscli.rig.daq import FORMAT_SUFFIX, map_path, truth_path
+
+    if out.suffix.lower() != FORMAT_SUFFIX[fmt]:
+        raise InputError(str(out), f"a {fmt} file must end in {FORMAT_SUFFIX[fmt]}")
+    if any(t.exists() for t in (out, map_path(out), truth_path(out))) and not force:
+        raise InputError(str(out), "exists (use --force to replace it)")
+
+
+def parse_effects(items) -> dict:
+    """`name:param=value[,param=value]` (repeatable) -> {name: {param: value}}; values keep their units.
+    Names are those of the effect registry (built-ins and plug-ins); the values are validated later."""
+    out: dict = {}
+    known = registered_effects()
+    for item in items:
+        name, sep, rest = item.partition(":")
+        name = name.strip()
+        if not name:
+            raise InputError("--effect", f"{item!r}: expected name:param=value")
+        if name not in known:
+            raise InputError("--effect", f"unknown effect {name!r}{nearest(name)}")
+        params = out.setdefault(name, {})
+        for part in filter(None, (p.strip() for p in rest.split(","))) if sep else ():
+            key, eq, value = part.partition("=")
+            if not eq or not key.strip():
+                raise InputError("--effect", f"{item!r}: expected name:param=value")
+            params[key.strip()] = value.strip()
+    return out
+
+
+def _broadband_options(band: str, duration: str) -> tuple[tuple[float, float], float]:
+    """--band "LOW,HIGH" (Hz, numbers or unit strings) and --duration (s)."""
+    parts = [b.strip() for b in band.split(",")]
+    try:
+        if len(parts) != 2:
+            raise ValueError(f"{band!r}: expected LOW,HIGH")
+        lo, hi = (parse_quantity(b, "frequency") for b in parts)
+    except ValueError as exc:
+        raise InputError("--band", str(exc)) from None
+    try:
+        dur = parse_quantity(duration, "time")
+    except ValueError as exc:
+        raise InputError("--duration", str(exc)) from None
+    if not dur > 0:
+        raise InputError("--duration", "must be positive")
+    return (lo, hi), dur
