@@ -85,9 +85,9 @@ class Result(Record):
         return {"command": self.command, **body, **prov}
 
     def write(self, path: str | Path, force: bool = False, figures: bool = True) -> None:
-        """A `.json` file (a name holding `.json`: also a temporary `x.json.tmp-1`): the summary alone.  A folder: the command's whole output, as the CLI writes it
-        (tables, figures unless `figures=False`, summary.json), atomically (`output.folders`); an
-        existing folder is replaced only with `force`."""
+        """A `.json` file (or a name holding `.json`, as a temporary `x.json.tmp-1`): the summary alone.
+        A folder: the command's whole output as the CLI writes it (tables, figures unless `figures=False`,
+        summary.json), atomically (`output.folders`); an existing one is replaced only with `force`."""
         from hiscli.output.provenance import write_json
 
         path = Path(path)

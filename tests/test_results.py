@@ -55,7 +55,7 @@ def test_predict_result_round_trip_table_and_plot(cfg, config_path, tmp_path):
 def test_fit_free_result_round_trip_table_and_plot(cfg, paper_csv, tmp_path):
     import pandas as pd
 
-    from hiscli.cli.fit_free import _modal_rows
+    from hiscli.api.free import _modal_rows
     from hiscli.fitting.modal import ModalData, theory1
     from hiscli.fitting.results import FitFreeResult, FreeSetup, Theory1Summary
 
