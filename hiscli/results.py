@@ -70,6 +70,8 @@ class Result(Record):
     provenance: Provenance | None = None
     # set by `hiscli.api`: writes the command's tables and figures into a folder, (tmp, out, figures) -> None
     _files: Any = PrivateAttr(default=None)
+    # set by `hiscli.api` where the output is not a folder (an import's recording): (path, force) -> None
+    _save: Any = PrivateAttr(default=None)
     # set by `hiscli.api`: the objects the command computed (its fits, tables, data), for printing and Python
     _work: Any = PrivateAttr(default=None)
 
@@ -87,12 +89,16 @@ class Result(Record):
     def write(self, path: str | Path, force: bool = False, figures: bool = True) -> None:
         """A `.json` file (or a name holding `.json`, as a temporary `x.json.tmp-1`): the summary alone.
         A folder: the command's whole output as the CLI writes it (tables, figures unless `figures=False`,
-        summary.json), atomically (`output.folders`); an existing one is replaced only with `force`."""
+        summary.json), atomically (`output.folders`); an existing one is replaced only with `force`.  An
+        import writes its recording at `path` instead, with its sidecars."""
         from hiscli.output.provenance import write_json
 
         path = Path(path)
         if ".json" in path.name:
             write_json(path, self.summary())
+            return
+        if self._save is not None:
+            self._save(path, force)
             return
         from hiscli.output.folders import atomic_output
 

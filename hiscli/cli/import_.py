@@ -2,20 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import click
 
 from hiscli.cli.common import echo
 from hiscli.errors import InputError
-from hiscli.output.provenance import provenance, sha256_file
-from hiscli.results import InputRef
-
-
-def sidecars(out: Path) -> tuple[Path, Path]:
-    """(<out>.import.json, <out>.segmentation.png) beside the recording."""
-    return out.with_name(out.name + ".import.json"), out.with_name(out.name + ".segmentation.png")
 
 
 @click.command("import")
@@ -46,7 +38,10 @@ def command(args, list_only, init, overrides, out, force, config):
       his import rig/map.yaml rig/test07.tdms --out rec/test07.h5
       his import map.yaml step01.csv step02.csv step03.csv --out rec/sweep.h5
     """
+    from hiscli.api import import_recordings
+    from hiscli.api.importing import check_target, sidecars
     from hiscli.io.daq import listing_options, read_source
+    from hiscli.io.importmap import load_map
 
     if list_only:
         for p in args:
@@ -69,60 +64,26 @@ def command(args, list_only, init, overrides, out, force, config):
         raise InputError("his import", "needs MAP and at least one SOURCE (or --list SOURCE...)")
     if out is None:
         raise InputError("--out", "give the recording to write (--out REC.h5)")
-    if out.suffix not in (".h5", ".hdf5"):
-        raise InputError(str(out), "the recording must be an .h5 file")
-    js, png = sidecars(out)
-    if any(p.exists() for p in (out, js, png)) and not force:
-        raise InputError(str(out), "exists (use --force to replace it)")
+    check_target(out, force)
     map_path, sources = Path(args[0]), [Path(a) for a in args[1:]]
-    _import(map_path, sources, overrides, out, js, png, config)
+    for p in sources:  # before any work
+        if p.resolve() in (out.resolve(), *(s.resolve() for s in sidecars(out))):
+            raise InputError(str(p), "is also the output")
+    result = import_recordings(map_path, sources, config=config, overrides=overrides)
+    res = result.work
+    for f in res.findings:  # every check on stderr (offsets and drifts removed are `info`)
+        click.echo(f"his: {f.severity}: {f.line()}", err=True)
+    if config is None and load_map(map_path, overrides).config is None:  # else bad setups show at the fits
+        click.echo(f"his: info: {map_path}: setup not checked against a rig config (--config CONFIG, or the "
+                   "map's config: key, checks setup.mass_config and setup.mean_pressure)", err=True)
+    result.write(out, force)
+    n = len(res.members)
+    warn = sum(f.severity == "warning" for f in res.findings)
+    what = "events" if result.kind == "free-decay" else "steps"
+    echo(f"his import: {len(sources)} source(s), {n} {what}, {warn} warning(s) -> {out}")
 
 
 def _source_warnings(path, src) -> None:
     """A source's own warnings on stderr: a truncated record, an uneven time base, the reader's own."""
     for name, _, msg in src.warnings:
         click.echo(f"his: warning: {path}: {name + ': ' if name else ''}{msg}", err=True)
-
-
-def _import(map_path, sources, overrides, out, js, png, config=None):
-    from hiscli.io.importer import run_import
-    from hiscli.io.importmap import check_setup, load_map
-    from hiscli.io.recording import write_recording
-    from hiscli.io.results import ImportResult, MapRef
-    from hiscli.plots.segmentation import plot_segmentation
-
-    m = load_map(map_path, overrides)
-    if config is not None or m.config is not None:
-        check_setup(m, config if config is not None else Path(map_path).parent / m.config, str(map_path))
-    for p in sources:
-        if Path(p).resolve() in (out.resolve(), js.resolve(), png.resolve()):
-            raise InputError(str(p), "is also the output")
-    res = run_import(m, sources, str(map_path))
-    for f in res.findings:  # every check on stderr (offsets and drifts removed are `info`)
-        click.echo(f"his: {f.severity}: {f.line()}", err=True)
-    if config is None and m.config is None:  # a mass config the rig lacks would show only at the fits
-        click.echo(f"his: info: {map_path}: setup not checked against a rig config (--config CONFIG, or the "
-                   "map's config: key, checks setup.mass_config and setup.mean_pressure)", err=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tag = f".tmp-{os.getpid()}"
-    tmp = [p.with_name(f".{p.name}{tag}") for p in (out, js, png)]
-    try:
-        write_recording(res.recording, tmp[0])
-        ImportResult.from_import(
-            res, MapRef(file=str(map_path), sha256=sha256_file(map_path), overrides=list(overrides)),
-            [InputRef(file=str(p), sha256=sha256_file(p)) for p in sources], str(out),
-            provenance(None, list(sources))).write(tmp[1])
-        fig = plot_segmentation(res)
-        fig.savefig(tmp[2], dpi=110, format="png")
-        import matplotlib.pyplot as plt
-
-        plt.close(fig)
-        for t, p in zip(tmp, (out, js, png), strict=True):
-            os.replace(t, p)
-    finally:
-        for t in tmp:
-            t.unlink(missing_ok=True)
-    n = len(res.members)
-    warn = sum(f.severity == "warning" for f in res.findings)
-    what = "events" if m.setup.kind == "free-decay" else "steps"
-    echo(f"his import: {len(sources)} source(s), {n} {what}, {warn} warning(s) -> {out}")
