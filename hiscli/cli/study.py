@@ -7,8 +7,7 @@ from pathlib import Path
 import click
 
 from hiscli.cli.common import echo, figures_option, out_option, output_folder, progress_bar
-from hiscli.output.folders import atomic_output, check_target
-from hiscli.output.provenance import provenance
+from hiscli.output.folders import check_target
 
 
 @click.command("study")
@@ -39,41 +38,18 @@ def command(study_file, scheduler, scheduler_file, serial, workers, figures, out
       his study configs/studies/roll-map.yaml --out results/study/roll-map
       his study configs/studies/roll-map.yaml --scheduler tcp://scheduler-host:8786 --out runs/roll-map
     """
-    from hiscli.output.style import save
-    from hiscli.plots.study import study_figures
-    from hiscli.study.engine import open_engine
-    from hiscli.study.results import Design, StudyResult
-    from hiscli.study.run import describe_axes, execute, prepare, statistics
-    from hiscli.study.store import PointStore, work_folder
+    from hiscli.api import study
+    from hiscli.study.run import prepare
 
-    prep = prepare(study_file)
+    prepare(study_file)  # a bad study file before the output folder is looked at
     out = output_folder(out, "study", study_file.stem)
     check_target(out, force)
-    with open_engine(serial, scheduler, str(scheduler_file) if scheduler_file else None, workers) as engine, \
-            progress_bar("study", len(prep.design.points), unit="point") as bar:
-        res = execute(prep, engine, out, bar)
-    table = res.table
-    name = prep.study.name or study_file.stem
-    with atomic_output(out, force) as tmp:
-        table.to_parquet(tmp / "table.parquet", index=False)
-        table.to_csv(tmp / "table.csv", index=False)
-        written = {}
-        for stem, fig in (study_figures(table, prep.design, name) if figures else {}).items():
-            save(fig, tmp / stem)
-            written[stem] = f"{stem}.png"
-        failures = table[table.status != "ok"]
-        StudyResult(
-            study=name, points=int(len(table)), failed=res.failed, table="table.parquet",
-            table_csv="table.csv", engine=res.engine, workers=res.workers, computed=res.computed,
-            cached=res.cached, seconds=res.seconds, task=prep.task,
-            design=Design(kind=prep.design.kind, axes=describe_axes(prep.design), seed=prep.study.seed,
-                          chunk=prep.study.chunk),
-            setup=prep.setup, statistics=statistics(table) if prep.design.kind != "grid" else None,
-            failures=[{"point": int(r.point), "error": r.error} for r in failures.head(100).itertuples()],
-            figures=written, provenance=provenance(study_file, [prep.config], prep.base),
-        ).write(tmp / "summary.json")
-    PointStore(work_folder(out)).remove()  # the study is whole: its point cache has done its job
-    echo(f"his study: {name}: {len(table)} points ({res.failed} failed; {res.computed} computed, "
-         f"{res.cached} cached) on {res.engine} in {res.seconds:.1f} s -> {out}")
-    for r in failures.head(5).itertuples():
-        echo(f"  point {r.point} failed: {r.error}")
+    with progress_bar("study", 1, unit="point") as bar:
+        result = study(study_file, out=out, serial=serial, scheduler=scheduler, scheduler_file=scheduler_file,
+                       workers=workers, progress=bar)
+    result.write(out, force=force, figures=figures)
+    r = result
+    echo(f"his study: {r.study}: {r.points} points ({r.failed} failed; {r.computed} computed, "
+         f"{r.cached} cached) on {r.engine} in {r.seconds:.1f} s -> {out}")
+    for f in result.work.failures.head(5).itertuples():
+        echo(f"  point {f.point} failed: {f.error}")

@@ -3,10 +3,11 @@ results table is (`table`: the Parquet file, one row per point)."""
 
 from __future__ import annotations
 
-from typing import Literal
+from pathlib import Path
+from typing import Any, Literal
 
 import pandas as pd
-from pydantic import Field
+from pydantic import Field, PrivateAttr
 
 from hiscli.results import Record, Result
 
@@ -36,6 +37,15 @@ class StudyResult(Result):
     statistics: dict | list | None = None
     failures: list[dict] = []
     figures: dict[str, str] = {}
+    _cache: Any = PrivateAttr(default=None)  # the folder whose point cache (`.<name>.study/`) the run used
+
+    def write(self, path, force: bool = False, figures: bool = True) -> None:
+        """As `Result.write`; once the study is written whole, its point cache goes (its job is done)."""
+        super().write(path, force, figures)
+        if self._cache is not None and ".json" not in Path(path).name:
+            from hiscli.study.store import PointStore, work_folder
+
+            PointStore(work_folder(self._cache)).remove()
 
     def table(self) -> pd.DataFrame:
         """The counts: points, failed, computed, cached, and the time taken (s)."""
