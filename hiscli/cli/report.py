@@ -7,12 +7,8 @@ from pathlib import Path
 import click
 
 from hiscli.cli.common import echo, output_folder
-from hiscli.errors import InputError
-from hiscli.output.folders import atomic_output, check_target
-from hiscli.output.provenance import provenance
-from hiscli.report.html import build_report, find_output_folders, gist
-from hiscli.report.results import GatheredFolder, ReportResult
-from hiscli.results import Result
+from hiscli.output.folders import check_target
+from hiscli.report.html import find_output_folders, gist
 
 
 @click.command("report")
@@ -40,37 +36,20 @@ def command(results_dir, out, force, title):
       his report results --out runs/report --force
       his report results/fit-forced --title "Forced vibration, nominal campaign"
     """
+    from hiscli.api import report
+    from hiscli.api.reporting import refuse_to_replace_results
+
     out = output_folder(out, "report", results_dir.resolve().name)
-    folders = find_output_folders(results_dir, exclude=[out])  # bad input before any work
+    find_output_folders(results_dir, exclude=[out])  # bad input before any work
     check_target(out, force)
-    _refuse_to_replace_results(out, results_dir)
-    html_text, md_text = build_report(results_dir, out, folders=folders, title=title)
+    refuse_to_replace_results(out, results_dir)
+    result = report(results_dir, out=out, title=title)
+    result.write(out, force=force)
+    folders = result.work.folders
     n_figs = sum(len(f.figures()) for f in folders)
-    with atomic_output(out, force) as tmp:
-        (tmp / "report.html").write_text(html_text, encoding="utf-8")
-        (tmp / "report.md").write_text(md_text, encoding="utf-8")
-        ReportResult(results_dir=str(results_dir),
-                     folders=[GatheredFolder(path=f.rel, command=f.command) for f in folders],
-                     files=["report.html", "report.md"],
-                     provenance=provenance(None, [f.path / "summary.json" for f in folders]),
-                     ).write(tmp / "summary.json")
     echo(f"his report: {len(folders)} output folder(s) from {results_dir} -> {out}")
     width = max(len(f.rel) for f in folders)
     for f in folders:
         echo(f"  {f.section:<10} {f.rel:<{width}}  {gist(f)}")
-    echo(f"report.html ({len(html_text.encode()) / 1e6:.2f} MB, {n_figs} figure(s) embedded), report.md")
-
-
-def _refuse_to_replace_results(out: Path, results_dir: Path) -> None:
-    """--force replaces the report folder only: never the results, nor a folder holding results."""
-    o, r = out.resolve(), results_dir.resolve()
-    if o == r or o in r.parents:
-        raise InputError("--out", f"{out} would replace the results folder {results_dir} itself")
-    if out.is_dir():
-        for summary in out.rglob("summary.json"):
-            try:
-                command = Result.load(summary).command
-            except (InputError, ValueError):  # a corrupt file, or one of another shape (ValidationError)
-                command = None
-            if command != "report":
-                raise InputError(str(out), f"holds results ({summary}), not a report: choose another --out")
+    size = len(result.work.html.encode()) / 1e6
+    echo(f"report.html ({size:.2f} MB, {n_figs} figure(s) embedded), report.md")
