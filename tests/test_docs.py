@@ -158,6 +158,32 @@ def test_the_documented_blocks_are_found():
         assert "results" not in commands.replace("--measured-modes", ""), commands  # never make all's folder
 
 
+def python_block(doc: Path, name: str) -> tuple[str, str]:
+    """The ```python block after `<!-- name -->` (as tests/test_effect_plugin.py finds the plug-in of
+    docs/effects-plugins.md) and the printed output shown in the next plain ``` block."""
+    text = doc.read_text(encoding="utf-8")
+    block = rf"<!-- {name} -->\s*```python\n(.*?)^```\n"
+    m = re.search(block + r"(?:(?!```).)*?^```\n(.*?)^```", text, re.S | re.M)
+    assert m, f"{doc.name} lost its {name} block"
+    return m.group(1), m.group(2)
+
+
+def test_the_api_page_runs_a_diagnosis_prints_its_table_and_saves_its_figure(tmp_path):
+    """docs/api.md's block, run as it stands in a fresh folder: exit 0, the lines it shows, its figure and
+    the output folder written."""
+    code, shown = python_block(ROOT / "docs" / "api.md", "api-diagnose")
+    assert "hiscli.api.diagnose(" in code and ".table()" in code and ".plot()" in code
+    cwd = workspace(tmp_path)
+    r = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=1200,
+                       env={**os.environ, "COLUMNS": "200", "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr[-3000:]
+    problem = matches(shown, r.stdout)
+    assert problem is None, f"{problem}\n--- printed:\n{r.stdout}"
+    assert (cwd / "diagnosis.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (cwd / "runs" / "diagnose-valve" / "summary.json").is_file()
+    assert (cwd / "runs" / "diagnose-valve" / "report.md").is_file()
+
+
 USER_FACING = ["README.md", "docs/**/*.md", "configs/*.yaml", "rig_data/README.md"]
 
 
