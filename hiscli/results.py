@@ -3,11 +3,12 @@
 Each command's result (`PredictResult` in `model/results.py`, `FitFreeResult` and `FitForcedResult` in
 `fitting/results.py`, `DiagnosisResult` in `diagnosis/results.py`, `ImportResult` in `io/results.py`,
 `StudyResult` in `study/results.py`) is a `Result`: `hiscli.api` builds it and writes it with
-`.write(folder)`; the report and the tests read it back with `.load(path)`.  Its fields are the keys of summary.json (a key
-that is not a Python name has a field alias), so the stable keys of specs/cli-contract.md are written in
-one place, the model.  Every model allows extra keys and every field is optional where older summaries
-lack it, so a summary of an older or newer hiscli still loads.  `.table()` gives the key numbers as a
-DataFrame, `.plot()` a matplotlib Figure (drawn by the plotting layer `hiscli.plots`, see `plot`).
+`.write(folder)`; the report and the tests read it back with `.load(path)`.  Its fields are the keys of
+summary.json (a key that is not a Python name has a field alias), so the stable keys of
+specs/cli-contract.md are written in one place, the model.  Every model allows extra keys and every
+field is optional where older summaries lack it, so a summary of an older or newer hiscli still loads.
+`.table()` gives the key numbers as a DataFrame, `.plot()` a matplotlib Figure (drawn by the plotting
+layer `hiscli.plots`, see `plot`).
 """
 
 from __future__ import annotations

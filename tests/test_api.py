@@ -61,6 +61,15 @@ def test_predict(run_his, tmp_path):
         sorted(p.name for p in (tmp_path / "cli").iterdir())
 
 
+def test_predict_vehicles(run_his, tmp_path):
+    other = ROOT / "configs" / "vehicles" / "fullcar-roll-pitch-his.yaml"
+    code, _, err = run_his("predict", VEHICLE, other, "--points", "60", "--out", tmp_path / "cli")
+    assert code == 0, err
+    res = api.predict([VEHICLE, other], points=60)
+    assert isinstance(res, PredictResult) and res.kind == "vehicle" and len(res.vehicles) == 2
+    same(res, tmp_path / "cli", tmp_path)
+
+
 def test_fit_free(run_his, tmp_path):
     code, _, err = run_his("fit-free", CONFIG, TABLE3, "--no-figures", "--out", tmp_path / "cli")
     assert code == 0, err

@@ -17,7 +17,6 @@ from hiscli.cli.common import (
     setup_label,
     setup_options,
 )
-from hiscli.errors import InputError
 from hiscli.output.folders import check_target
 from hiscli.output.tables import format_frame
 
@@ -62,20 +61,18 @@ def command(configs, mass_config, arrangement, pressures, overrides, fmax, point
     """
     if not 0 < fmax <= 1000:
         raise click.BadParameter("must be in (0, 1000] Hz", param_hint="--fmax")
+    from hiscli.api import predict
     from hiscli.config.topology import is_vehicle_config
 
-    vehicle = [is_vehicle_config(c) for c in configs]
-    if any(vehicle):  # vehicle topology configs (top-level `stations:`): hiscli.cli.predict_vehicle
-        if not all(vehicle):
-            raise InputError(str(configs[vehicle.index(False)]), "is a half-car rig config; vehicle and rig "
-                             "configs cannot be predicted together")
-        from hiscli.cli import predict_vehicle
-
-        given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
-                 "--pressure": bool(pressures), "--measured-modes": measured_modes is not None,
-                 "--uncertainty": fit_summary is not None}
-        return predict_vehicle.run(configs, overrides, fmax, points, out, force, given)
-    from hiscli.api import predict
+    options = dict(mass_config=mass_config, arrangement=arrangement, pressures=pressures, overrides=overrides,
+                   fmax=fmax, points=points, measured_modes=measured_modes, fit_summary=fit_summary,
+                   draws=draws)
+    if any(is_vehicle_config(c) for c in configs):  # vehicle topology configs (`stations:`): api.vehicle
+        result = predict(list(configs), **options)  # quick: its bad input before the folder is looked at
+        out = output_folder(out, "predict", "-vs-".join(config_labels(configs)))
+        check_target(out, force)
+        result.write(out, force=force)
+        return _echo_vehicles(result, out)
 
     cfgs = [load(c, overrides) for c in configs]
     setups = [setup_from_options(cfg, mass_config, arrangement, pressures) for cfg in cfgs]
@@ -84,9 +81,7 @@ def command(configs, mass_config, arrangement, pressures, overrides, fmax, point
     else:
         out = output_folder(out, "predict", "-vs-".join(config_labels(configs)))
     check_target(out, force)
-    result = predict(list(configs), mass_config=mass_config, arrangement=arrangement, pressures=pressures,
-                     overrides=overrides, fmax=fmax, points=points, measured_modes=measured_modes,
-                     fit_summary=fit_summary, draws=draws)
+    result = predict(list(configs), **options)
     result.write(out, force=force)
     w = result.work
     preds, labels, modes_df, comparison, mc0 = w.predictions, w.labels, w.modes, w.comparison, setups[0][0]
@@ -105,3 +100,13 @@ def command(configs, mass_config, arrangement, pressures, overrides, fmax, point
     if comparison is not None:
         echo(f"against {measured_modes}:")
         echo(format_frame(comparison))
+
+
+def _echo_vehicles(result, out) -> None:
+    w = result.work
+    echo(f"his predict: {len(w.labels)} vehicle config{'s' if len(w.labels) > 1 else ''} "
+         f"({', '.join(w.labels)}) -> {out}")
+    echo("modes: frequency in Hz (damping ratio), with the HIS and conventional (conv.):")
+    echo(w.compact.to_string(index=False))
+    echo("quasi-static modal stiffness:")
+    echo(format_frame(w.stiffness))

@@ -1,5 +1,5 @@
-"""`his predict` on vehicle topology configs: modes and quasi-static modal stiffness, with and without
-the HIS, and the body's responses to road bounce, roll and pitch (called by `hiscli.cli.predict`)."""
+"""`predict` on vehicle topology configs: modes and quasi-static modal stiffness, with and without the HIS,
+and the body's responses to road bounce, roll and pitch (called by `hiscli.api.predict`)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from hiscli.cli.common import echo, output_folder
 from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
 from hiscli.errors import InputError
 from hiscli.model.results import ComparedConfig, ModeSummary, PredictResult, VehicleSummary
 from hiscli.model.vehicle import Vehicle, vehicle_from_config
 from hiscli.model.vehicle_modes import ModalStiffness, VehicleModes, modal_stiffness
-from hiscli.output.folders import atomic_output, check_target
 from hiscli.output.provenance import provenance
-from hiscli.output.tables import format_frame, write_table
+from hiscli.output.tables import write_table
 from hiscli.units import hz_to_rad
 
 HALF_CAR_ONLY = ("--mass-config", "--arrangement", "--pressure", "--measured-modes", "--uncertainty")
@@ -134,45 +132,52 @@ def _plot_body_frf(preds: list[VehiclePrediction], f_hz: np.ndarray, subplots):
     return fig
 
 
-def run(configs, overrides, fmax: float, points: int, out: Path | None, force: bool, given: dict) -> None:
-    """`his predict CONFIG...` where every CONFIG is a vehicle config."""
+def check_vehicle_options(given: dict) -> None:
+    """The half-car rig's options (`given`: option -> whether it was given) have no meaning for a vehicle."""
     for opt in HALF_CAR_ONLY:
         if given.get(opt):
             raise InputError(opt, "applies to half-car rig configs, not to vehicle topology configs")
-    from hiscli.cli.predict import config_labels
-    from hiscli.output.style import save
+
+
+def predict_vehicles(configs, overrides=(), fmax: float = 20.0, points: int = 801) -> PredictResult:
+    """The modes and modal stiffness of vehicle configs (files), side by side; the result's `.work` holds
+    the predictions and tables, its `.write(folder)` the folder `his predict` writes for them."""
+    from types import SimpleNamespace
+
+    from hiscli.api.prediction import config_labels
 
     labels = config_labels(configs)
     cfgs = [load_vehicle_config(c, overrides) for c in configs]
-    out = output_folder(out, "predict", "-vs-".join(labels))
-    check_target(out, force)
     preds = [predict_vehicle(cfg, lab, str(c)) for cfg, lab, c in zip(cfgs, labels, configs, strict=True)]
     f_hz = np.linspace(0.0, fmax, points)[1:]
     modes_long = pd.concat([p.modes_table() for p in preds], ignore_index=True)
     wide = side_by_side(preds)
     stiff = stiffness_side_by_side(preds)
-    with atomic_output(out, force) as tmp:
+    result = PredictResult(
+        kind="vehicle", modes=[ModeSummary(**m.as_dict()) for m in preds[0].modes.modes],
+        configs=[ComparedConfig(file=p.source, label=p.label) for p in preds] if len(preds) > 1 else None,
+        vehicles=[VehicleSummary(
+            file=p.source, label=p.label, name=p.vehicle.name, dof=list(p.vehicle.dof),
+            modes=[ModeSummary(**m.as_dict()) for m in p.modes.modes],
+            modes_conventional=[ModeSummary(**m.as_dict()) for m in p.modes_conventional.modes],
+            modal_stiffness=p.stiffness.table().to_dict(orient="records"),
+            static_tyre_load_N=dict(zip(p.vehicle.stations, p.vehicle.static_tyre_load.tolist(),
+                                        strict=True)),
+            config_si=vehicle_config_to_si_dict(cfg)) for p, cfg in zip(preds, cfgs, strict=True)],
+        provenance=provenance(configs[0], list(configs[1:]), vehicle_config_to_si_dict(cfgs[0])),
+    )
+    result._work = SimpleNamespace(predictions=preds, labels=labels, modes=modes_long, side_by_side=wide,
+                                   compact=compact(wide), stiffness=stiff)
+
+    def files(tmp: Path, out: Path, figures: bool) -> None:
+        from hiscli.output.style import save
+
         write_table(modes_long, tmp / "modes", caption="Modes with the HIS and conventional")
         write_table(wide, tmp / "modes_side_by_side", caption="Mode frequencies (Hz) and damping ratios")
         write_table(stiff, tmp / "modal_stiffness", caption="Quasi-static modal stiffness")
         frf_table(preds, f_hz).to_csv(tmp / "body_frf.csv", index=False)
-        save(plot_body_frf(preds, f_hz), tmp / "body_frf")
-        PredictResult(
-            kind="vehicle", modes=[ModeSummary(**m.as_dict()) for m in preds[0].modes.modes],
-            configs=[ComparedConfig(file=p.source, label=p.label) for p in preds] if len(preds) > 1 else None,
-            vehicles=[VehicleSummary(
-                file=p.source, label=p.label, name=p.vehicle.name, dof=list(p.vehicle.dof),
-                modes=[ModeSummary(**m.as_dict()) for m in p.modes.modes],
-                modes_conventional=[ModeSummary(**m.as_dict()) for m in p.modes_conventional.modes],
-                modal_stiffness=p.stiffness.table().to_dict(orient="records"),
-                static_tyre_load_N=dict(zip(p.vehicle.stations, p.vehicle.static_tyre_load.tolist(),
-                                            strict=True)),
-                config_si=vehicle_config_to_si_dict(cfg)) for p, cfg in zip(preds, cfgs, strict=True)],
-            provenance=provenance(configs[0], list(configs[1:]), vehicle_config_to_si_dict(cfgs[0])),
-        ).write(tmp / "summary.json")
-    echo(f"his predict: {len(preds)} vehicle config{'s' if len(preds) > 1 else ''} "
-         f"({', '.join(labels)}) -> {out}")
-    echo("modes: frequency in Hz (damping ratio), with the HIS and conventional (conv.):")
-    echo(compact(wide).to_string(index=False))
-    echo("quasi-static modal stiffness:")
-    echo(format_frame(stiff))
+        if figures:
+            save(plot_body_frf(preds, f_hz), tmp / "body_frf")
+
+    result._files = files
+    return result
