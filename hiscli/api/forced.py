@@ -52,9 +52,10 @@ def fit_forced(config, recordings, *, kv: str | float | None = None, free: str |
         progress(f"Theory 2: {label}")
         fits.append((label, fit_theory2(cfg, [d], kv1, describing=describing, label=label,
                                         use_phase=use_phase)))
-    progress("joint fit")
-    joint = (fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
-             if len(datasets) > 1 else None)
+    joint = None
+    if len(datasets) > 1:
+        progress("joint fit")
+        joint = fit_theory2(cfg, datasets, kv1, describing=describing, label="joint", use_phase=use_phase)
     rows = fits + ([("joint", joint)] if joint else [])
     extra = None
     if free_params:
