@@ -24,31 +24,23 @@ def predict(configs, *, mass_config: int | None = None, arrangement: str | None 
             overrides=(), fmax: float = 20.0, points: int = 801, measured_modes=None, fit_summary=None,
             draws: int = 200) -> PredictResult:
     """Modes (ω_n, ζ) and transmissibilities of one rig setup (`his predict`), of each config side by side
-    where several are given (a config file or a RigConfig, or a list of them; vehicle topology configs give
-    their modes and modal stiffness with and without the HIS, `hiscli.api.vehicle`).  `pressures` are unit
-    strings ("20 bar"; default the config's), `measured_modes` a modal CSV to compare with, `fit_summary` a
-    fit's summary.json whose parameters give the modes 95 % intervals (`draws` Monte Carlo draws).  The
-    result's `.work` holds the predictions, the modes table and the comparison; `.write(folder)` writes
-    what the CLI writes."""
+    where several are given (config files or RigConfigs; vehicle configs: `hiscli.api.vehicle`).  `pressures`
+    are unit strings ("20 bar"), `measured_modes` a modal CSV to compare with, `fit_summary` a fit's
+    summary.json whose parameters give the modes 95 % intervals (`draws` draws).  `.work` holds the
+    predictions, the modes and the comparison; `.write(folder)` writes what the CLI writes."""
     from types import SimpleNamespace
 
-    from hiscli.config.topology import is_vehicle_config
     from hiscli.io.csvdata import read_modal_csv
 
     configs = list(configs) if isinstance(configs, list | tuple) else [configs]
     if not 0 < fmax <= 1000:
         raise InputError("--fmax", "must be in (0, 1000] Hz")
-    vehicle = [isinstance(c, str | Path) and is_vehicle_config(c) for c in configs]
-    if any(vehicle):  # vehicle topology configs (top-level `stations:`): hiscli.api.vehicle
-        from hiscli.api.vehicle import check_vehicle_options, predict_vehicles
+    given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
+             "--pressure": bool(pressures), "--measured-modes": measured_modes is not None,
+             "--uncertainty": fit_summary is not None}
+    if _vehicles(configs, given):  # vehicle topology configs (top-level `stations:`): hiscli.api.vehicle
+        from hiscli.api.vehicle import predict_vehicles
 
-        if not all(vehicle):
-            raise InputError(str(configs[vehicle.index(False)]), "is a half-car rig config; vehicle and rig "
-                             "configs cannot be predicted together")
-        check_vehicle_options({"--mass-config": mass_config is not None,
-                               "--arrangement": arrangement is not None, "--pressure": bool(pressures),
-                               "--measured-modes": measured_modes is not None,
-                               "--uncertainty": fit_summary is not None})
         return predict_vehicles(configs, overrides, fmax, points)
     loaded = [rig_config(c, overrides) for c in configs]
     cfgs = [cfg for cfg, _ in loaded]
@@ -107,6 +99,22 @@ def predict(configs, *, mass_config: int | None = None, arrangement: str | None 
 
     result._files = files
     return result
+
+
+def _vehicles(configs: list, given: dict) -> bool:
+    """Whether the configs are vehicle topology configs (all or none: InputError if mixed, or if a half-car
+    rig's option is `given` for them)."""
+    from hiscli.api.vehicle import check_vehicle_options
+    from hiscli.config.topology import is_vehicle_config
+
+    vehicle = [isinstance(c, str | Path) and is_vehicle_config(c) for c in configs]
+    if not any(vehicle):
+        return False
+    if not all(vehicle):
+        raise InputError(str(configs[vehicle.index(False)]), "is a half-car rig config; vehicle and rig "
+                         "configs cannot be predicted together")
+    check_vehicle_options(given)
+    return True
 
 
 def _figure(preds, labels, uncertain, fmax: float, tmp: Path, mc0: int) -> None:
