@@ -2,12 +2,13 @@
 
 Each command's result (`PredictResult` in `model/results.py`, `FitFreeResult` and `FitForcedResult` in
 `fitting/results.py`, `DiagnosisResult` in `diagnosis/results.py`, `ImportResult` in `io/results.py`,
-`StudyResult` in `study/results.py`) is a `Result`: the CLI builds it and writes it with `.write(path)`;
-the report and the tests read it back with `.load(path)`.  Its fields are the keys of summary.json (a key
-that is not a Python name has a field alias), so the stable keys of specs/cli-contract.md are written in
-one place, the model.  Every model allows extra keys and every field is optional where older summaries
-lack it, so a summary of an older or newer hiscli still loads.  `.table()` gives the key numbers as a
-DataFrame, `.plot()` a matplotlib Figure (drawn by the plotting layer `hiscli.plots`, see `plot`).
+`StudyResult` in `study/results.py`) is a `Result`: `hiscli.api` builds it and writes it with
+`.write(folder)`; the report and the tests read it back with `.load(path)`.  Its fields are the keys of
+summary.json (a key that is not a Python name has a field alias), so the stable keys of
+specs/cli-contract.md are written in one place, the model.  Every model allows extra keys and every
+field is optional where older summaries lack it, so a summary of an older or newer hiscli still loads.
+`.table()` gives the key numbers as a DataFrame, `.plot()` a matplotlib Figure (drawn by the plotting
+layer `hiscli.plots`, see `plot`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, PrivateAttr, ValidationError
 
 from hiscli.errors import InputError, read_text
 
@@ -68,6 +69,17 @@ class Result(Record):
 
     command: str = "?"
     provenance: Provenance | None = None
+    # set by `hiscli.api`: writes the command's tables and figures into a folder, (tmp, out, figures) -> None
+    _files: Any = PrivateAttr(default=None)
+    # set by `hiscli.api` where the output is not a folder (an import's recording): (path, force) -> None
+    _save: Any = PrivateAttr(default=None)
+    # set by `hiscli.api`: the objects the command computed (its fits, tables, data), for printing and Python
+    _work: Any = PrivateAttr(default=None)
+
+    @property
+    def work(self) -> Any:
+        """What the command computed besides the summary (None for a result read back from summary.json)."""
+        return self._work
 
     def summary(self) -> dict[str, Any]:
         """The summary.json document: `command` first, the keys as set, the provenance last."""
@@ -75,10 +87,26 @@ class Result(Record):
         prov = {"provenance": body.pop("provenance")} if "provenance" in body else {}
         return {"command": self.command, **body, **prov}
 
-    def write(self, path: str | Path) -> None:
+    def write(self, path: str | Path, force: bool = False, figures: bool = True) -> None:
+        """A `.json` file (or a name holding `.json`, as a temporary `x.json.tmp-1`): the summary alone.
+        A folder: the command's whole output as the CLI writes it (tables, figures unless `figures=False`,
+        summary.json), atomically (`output.folders`); an existing one is replaced only with `force`.  An
+        import writes its recording at `path` instead, with its sidecars."""
         from hiscli.output.provenance import write_json
 
-        write_json(path, self.summary())
+        path = Path(path)
+        if ".json" in path.name:
+            write_json(path, self.summary())
+            return
+        if self._save is not None:
+            self._save(path, force)
+            return
+        from hiscli.output.folders import atomic_output
+
+        with atomic_output(path, force) as tmp:
+            if self._files is not None:
+                self._files(tmp, path, figures)
+            write_json(tmp / "summary.json", self.summary())
 
     @classmethod
     def load(cls, path: str | Path):
