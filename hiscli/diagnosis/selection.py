@@ -43,199 +43,39 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator
-from hiscli.diagnosis.effects import with_effects
-from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, limits, value_reasons
-from hiscli.diagnosis.shapes import shape_freed, shape_refit
-from hiscli.distributions import chi2_sf
+from hiscli.diagnosis.judge import Judge
+from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, value_reasons
+from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, imported from here
+    ALPHA,
+    AMBIGUITY,
+    FIT_TOL,
+    MAX_EFFECTS,
+    MIN_DAICC,
+    MIN_HELDOUT_GAIN,
+    PAIRS,
+    SHORTLIST,
+    CandidateScore,
+    ModelState,
+    SelectionResult,
+    aicc,
+    boundary_p,
+    c_hat,
+    effect_name,
+    failed_score,
+    is_instrument,
+    outcome_of,
+)
+from hiscli.diagnosis.screening import Screening, one_sided_lm  # noqa: F401
+from hiscli.diagnosis.shapes import shape_freed
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
-
-ALPHA = 0.01
-MIN_DAICC = -10.0  # on the quasi-likelihood scale: ΔQAICc
-MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over the noise
-AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tell the two apart
-MAX_EFFECTS = 3
-SHORTLIST = 3
-PAIRS = 4  # pairs refit jointly when one effect does not close the gap
-FIT_TOL = 1e-6  # a candidate's fit stops when χ² falls by < 1e-6 of itself (≈ 0.0004 on χ² ~ 400: 1 is 1 σ)
-
-
-def is_instrument(c) -> bool:
-    return bool(getattr(c, "instrument", False))
-
-
-def effect_name(c) -> str:
-    """The name of specs/effects.md (an instrument candidate's key also carries its channel)."""
-    return getattr(c, "effect", c.name)
-
-
-@dataclass
-class ModelState:
-    """A model on the path: k_v and the values of the candidates it holds (rig effects and instruments)."""
-
-    k_v: float
-    effects: dict[str, dict[str, float]] = field(default_factory=dict)  # candidate key -> param values
-    held: frozenset[str] = frozenset()  # "key.param" held at a limit bound (the simpler law), not fitted
-
-    def config(self, cfg: RigConfig, library: dict) -> RigConfig:
-        fx = {n: library[n].to_effect(v) for n, v in self.effects.items() if not is_instrument(library[n])}
-        return with_effects(cfg, fx, self.k_v)
-
-    def faults(self, library: dict) -> dict:
-        return {library[n]: v for n, v in self.effects.items() if is_instrument(library[n])}
-
-    def rig_key(self, library: dict) -> tuple:
-        """What the model curves depend on (not the measurement chain): the cache key."""
-        return (self.k_v, tuple(sorted((n, tuple(sorted(v.items()))) for n, v in self.effects.items()
-                                       if not is_instrument(library[n]))))
-
-
-@dataclass
-class CandidateScore:
-    name: str
-    params: dict[str, float]
-    k_v: float
-    chi2_train: float
-    chi2_test: float
-    epsilon_test: float
-    lm: float
-    lrt: float
-    p_value: float
-    delta_aicc: float
-    at_bound: list[str]
-    stderr: dict[str, float]
-    accepted: bool = False
-    reasons: list[str] = field(default_factory=list)
-    step: int = 1
-    delta_qaicc: float = float("nan")
-    c_hat: float = 1.0
-    effect: str = ""  # the specs/effects.md name ("" : the same as `name`)
-    failed: bool = False
-    reduced: list[str] = field(default_factory=list)  # parameters held at a limit: the simpler law
-    shape: dict = field(default_factory=dict)  # the law-shape refit, if one was tried (diagnosis.shapes)
-
-    def as_dict(self) -> dict:
-        return {
-            "name": self.effect or self.name,
-            "key": self.name,
-            "params": self.params,
-            "k_v": self.k_v,
-            "epsilon": self.epsilon_test,
-            "delta_aicc": self.delta_aicc,
-            "delta_qaicc": self.delta_qaicc,
-            "c_hat": self.c_hat,
-            "chi2_train": self.chi2_train,
-            "chi2_test": self.chi2_test,
-            "lm_score": self.lm,
-            "lrt": self.lrt,
-            "p_value": self.p_value,
-            "at_bound": self.at_bound,
-            "stderr": self.stderr,
-            "accepted": self.accepted,
-            "failed": self.failed,
-            "reasons": self.reasons,
-            "step": self.step,
-            "reduced": self.reduced,
-            "shape": self.shape,
-        }
-
-
-@dataclass(frozen=True)
-class SelectionResult:
-    """What the selector found: the outcome, the named candidates (keys, in the order added), the final and
-    baseline states, every candidate scored, the steps taken, and χ²/ε before and after (on the held-out
-    data, or the fitted data when nothing is held out).  Derive a changed one with `dataclasses.replace`."""
-
-    outcome: str  # named, partial, ambiguous, unexplained or none
-    named: tuple[str, ...]
-    state: ModelState
-    baseline_state: ModelState
-    baseline_fit: FitReport
-    candidates: tuple[CandidateScore, ...]
-    steps: tuple[dict, ...]
-    gap: bool  # the baseline's reduced χ² was above GAP_RED_CHI2
-    chi2_train_before: float
-    chi2_test_before: float
-    epsilon_before: float
-    reduced_chi2_test_before: float
-    epsilon_noise: float | None
-    chi2_train_after: float
-    chi2_test_after: float
-    epsilon_after: float
-    n_train: int
-    n_test: int
-    ambiguous: tuple[str, ...] = ()  # effect names of the two look-alikes
-    ambiguous_keys: tuple[str, ...] = ()
-    drop_test: tuple[tuple[str, float], ...] = ()  # named key -> held-out reduced χ² refitted without it
-
-    @property
-    def reduced_chi2_test_after(self) -> float:
-        return self.chi2_test_after / max(self.n_test, 1)
-
-
-def outcome_of(named: Sequence[str], gap: bool, ambiguous: Sequence[str], red_after: float) -> str:
-    """`named` (the gap closed), `partial` (named, gap stays), `none` (no gap), `ambiguous`, `unexplained`."""
-    if named:
-        return "named" if red_after <= GAP_RED_CHI2 else "partial"
-    if not gap:
-        return "none"
-    return "ambiguous" if ambiguous else "unexplained"
-
-
-def aicc(chi2: float, k: int, n: int) -> float:
-    return chi2 + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
-
-
-def c_hat(chi2: float, n: int, k: int) -> float:
-    """Overdispersion of a model: χ²_min/(n − k), floored at 1 (at the noise level it is 1)."""
-    return max(1.0, chi2 / max(n - k, 1))
-
-
-def boundary_p(lrt: float, k: int) -> float:
-    """p of Λ under ½χ²_{k−1} + ½χ²_k (one parameter on its boundary)."""
-    return float(0.5 * chi2_sf(lrt, k) + 0.5 * (chi2_sf(lrt, k - 1) if k > 1 else float(lrt <= 0)))
-
-
-def _failed(name: str, effect: str, state: ModelState, chi_tr: float, chi_te: float, step: int,
-            lm: float, why: str) -> CandidateScore:
-    return CandidateScore(name=name, params={}, k_v=state.k_v, chi2_train=chi_tr, chi2_test=chi_te,
-                          epsilon_test=float("nan"), lm=lm, lrt=0.0, p_value=1.0, delta_aicc=0.0,
-                          at_bound=[], stderr={}, reasons=[why], step=step, effect=effect,
-                          failed=why.startswith("failed"))
-
-
-def one_sided_lm(Je: np.ndarray, free: Sequence, r0: np.ndarray, J0: np.ndarray) -> tuple[float, np.ndarray]:
-    """LM = ‖P J̃ δ‖² with J̃ = P⊥J_e and δ = argmin ‖J̃δ + r₀‖, one-sided: a parameter whose null sits on
-    its bound and whose step would leave the physical side is held at its null (active set), the others
-    scored again.  Returns LM and δ (0 for a held parameter)."""
-    keep = list(range(len(free)))
-    coef = np.zeros(len(free))
-    while keep:
-        P = Je[:, keep] - J0 @ np.linalg.lstsq(J0, Je[:, keep], rcond=None)[0]
-        d, *_ = np.linalg.lstsq(P, -r0, rcond=None)
-        out = [i for i, x in zip(keep, d, strict=True)
-               if (free[i].null <= free[i].lower and x < 0) or (free[i].null >= free[i].upper and x > 0)]
-        if not out:
-            coef[keep] = d
-            return float(np.sum((P @ d) ** 2)), coef
-        keep = [i for i in keep if i not in out]
-    return 0.0, coef
-
-
-def _start(params: Sequence, free: Sequence, coef: np.ndarray, fixed: dict) -> dict[str, float]:
-    """The Gauss–Newton start: null + δ for the free parameters (clipped to their bounds), `fixed` else."""
-    out = {q.name: fixed.get(q.name, q.null) for q in params}
-    for p, d in zip(free, coef, strict=True):
-        out[p.name] = float(np.clip(p.null + d, p.lower, p.upper))
-    return out
 
 
 def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict) -> tuple:
@@ -262,7 +102,7 @@ def _worker(task: tuple) -> object:
         return getattr(_ACTIVE, method)(*args)
 
 
-class Selector:
+class Selector(Screening, Judge):
     """Runs the baseline, screening, refits and forward/backward selection on `DiagnosisData`."""
 
     def __init__(
@@ -376,66 +216,6 @@ class Selector:
                                 tol=FIT_TOL)
         return self._state(rep.params, names, base), rep
 
-    # --- screening -------------------------------------------------------------------------------
-    def _grid(self, c) -> tuple[dict, ...]:
-        """Values of alt-only parameters held fixed while screening (the candidate's own grid)."""
-        return tuple(getattr(c, "screen_grid", ())) or ({},)
-
-    def base_jacobian(self, state: ModelState) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals r₀ at `state` and J₀ = ∂r/∂k_v (forward difference, 1 %): shared by every screen."""
-        r0 = self.residuals(state, "train")
-        h = 0.01 * state.k_v
-        J0 = ((self.residuals(ModelState(state.k_v + h, state.effects), "train") - r0) / h)[:, None]
-        return r0, J0
-
-    def score(self, state: ModelState, name: str, base: tuple | None = None
-              ) -> tuple[float, dict[str, float], tuple]:
-        """LM statistic of adding `name` at `state`, the Gauss–Newton start it suggests, and its screening
-        columns (free parameters, J_e, the fixed grid values) for screening it in a pair."""
-        c = self.library[name]
-        r0, J0 = base if base is not None else self.base_jacobian(state)
-        best, best_start, cols = 0.0, {p.name: p.start for p in c.params}, ()
-        for fixed in self._grid(c):
-            free = [p for p in c.params if p.name not in fixed and not getattr(p, "shape", False)]
-            Je = np.column_stack([self._column(state, name, p, fixed, r0) for p in free])
-            lm, coef = one_sided_lm(Je, free, r0, J0)
-            if lm > best:
-                best, cols = lm, (free, Je, fixed)
-                best_start = _start(c.params, free, coef, fixed)
-        return best, best_start, cols
-
-    def _column(self, state: ModelState, name: str, p, fixed: dict, r0: np.ndarray) -> np.ndarray:
-        """∂r/∂p of candidate `name` at its null (a secant to its start value), the others at `fixed`/null."""
-        c = self.library[name]
-        step = p.start - p.null
-        vals = {q.name: fixed.get(q.name, q.null) for q in c.params}
-        vals[p.name] = p.null + step
-        return (self.residuals(ModelState(state.k_v, {**state.effects, name: vals}), "train") - r0) / step
-
-    def pair_screen(self, names: Sequence[str], scores: dict, base: tuple) -> list[tuple]:
-        """The `PAIRS` pairs of candidates with the largest joint LM statistic (their screening columns
-        side by side, one-sided as for one): (a, b, LM_ab, {a: start, b: start})."""
-        r0, J0 = base
-        out = []
-        for i, a in enumerate(names):
-            for b in names[i + 1:]:
-                (fa, Ja, xa), (fb, Jb, xb) = scores[a][3], scores[b][3]
-                lm, coef = one_sided_lm(np.column_stack([Ja, Jb]), [*fa, *fb], r0, J0)
-                starts = {a: _start(self.library[a].params, fa, coef[:len(fa)], xa),
-                          b: _start(self.library[b].params, fb, coef[len(fa):], xb)}
-                out.append((a, b, lm, starts))
-        return sorted(out, key=lambda t: -t[2])[:PAIRS]
-
-    def safe_score(self, state: ModelState, name: str, base: tuple | None = None
-                   ) -> tuple[float, dict[str, float], str, tuple]:
-        """`score`, with a failure (a config the validator refuses, a model that fails) as its reason."""
-        try:
-            lm, start, cols = self.score(state, name, base)
-            return (lm if np.isfinite(lm) else 0.0), start, "", cols
-        except Exception as exc:  # noqa: BLE001 - any failure of one candidate is that candidate's
-            why = f"failed in screening: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
-            return 0.0, {}, why, ()
-
     # --- parallel map over candidates --------------------------------------------------------------
     def _map(self, method: str, arglist: list[tuple]) -> list:
         """`getattr(self, method)(*args)` for each args; with jobs > 1 in `jobs` processes: this one and
@@ -474,112 +254,6 @@ class Selector:
                 out.append(getattr(self, method)(*a))
         self.ev.restore(snap)
         return out
-
-    # --- one candidate's refit and tests ----------------------------------------------------------
-    def refit(self, state: ModelState, name: str | tuple[str, ...], start: dict, lm: float, chi_tr: float,
-              chi_te: float, step: int) -> tuple[CandidateScore, ModelState | None]:
-        """Refit `state` + `name` (or a pair of names, `start` then per name) and judge it with the
-        quasi-likelihood tests; a failure is a failed candidate."""
-        names = (name,) if isinstance(name, str) else tuple(name)
-        starts = {name: start} if isinstance(name, str) else start
-        key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
-        try:
-            new, rep = self.fit(ModelState(state.k_v, {**state.effects, **starts}, state.held), names)
-            new, rep, reduced = self._at_limits(new, rep, names)
-            ct, ce = float(rep.chi2), self.chi2(new, self.test)
-            eps = self.epsilon(new, self.test)
-        except Exception as exc:  # noqa: BLE001
-            why = f"failed in the refit: {type(exc).__name__}: {str(exc).splitlines()[0][:160]}"
-            return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
-        if not (np.isfinite(ct) and np.isfinite(ce)):
-            why = "failed in the refit: non-finite χ²"
-            return _failed(key, eff, state, chi_tr, chi_te, step, lm, why), None
-        sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step, reduced)
-        # while a second effect could be asked for, so may the law's shape (singles; a pair starts from its
-        # better member's single fit, shape included: `_warm`)
-        if isinstance(name, str) and sc.accepted and self.above_noise(ce):
-            shaped = shape_refit(self, name, names, new, rep, ce, lm, chi_tr, chi_te, step)
-            if shaped is not None and shaped[0].accepted:
-                return shaped
-        return sc, new
-
-    def _judge(self, name, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float, eps: float,
-               lm: float, chi_tr: float, chi_te: float, step: int, reduced: Sequence[str] = ()
-               ) -> CandidateScore:
-        """The quasi-likelihood tests of the fit `new` (its `rep`) of `names` added to the model."""
-        key, eff = "+".join(names), "+".join(effect_name(self.library[n]) for n in names)
-        ct = float(rep.chi2)
-        k, k_all = sum(self.n_fitted(new, n) for n in names), len(rep.names)
-        ch = c_hat(chi_tr, self.n_train, k_all - k)
-        lrt = max(chi_tr - ct, 0.0)
-        daicc = aicc(ct, k_all, self.n_train) - aicc(chi_tr, k_all - k, self.n_train)
-        dq = aicc(ct / ch, k_all, self.n_train) - aicc(chi_tr / ch, k_all - k, self.n_train)
-        vals = (new.effects[name] if isinstance(name, str)
-                else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
-        pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
-                  if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)
-                  and not q.limit_at(new.effects[n][q.name])]
-        sc = CandidateScore(
-            name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
-            lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
-            stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
-            delta_qaicc=float(dq), c_hat=ch, effect=eff, reduced=list(reduced),
-        )
-        sc.reasons = self._why_not(sc.p_value, dq, ce, chi_te, ch)
-        if pinned:
-            sc.reasons.append(f"pinned at a bound: {', '.join(pinned)}")
-        sc.reasons += [f"{n} fitted to its null value" if len(names) > 1 else "fitted to its null value"
-                       for n in names if self.library[n].is_null(new.effects[n])]
-        sc.reasons += [f"{n}: {why}" if len(names) > 1 else why for n in names
-                       for why in value_reasons(n, self.library[n], new.effects[n], sc.stderr,
-                                                self._held(new, n))]
-        sc.accepted = not sc.reasons
-        return sc
-
-    @staticmethod
-    def _held(state: ModelState, name: str) -> list[str]:
-        return [h.split(".", 1)[1] for h in state.held if h.split(".", 1)[0] == name]
-
-    def _at_limits(self, new: ModelState, rep: FitReport, names: Sequence[str]
-                   ) -> tuple[ModelState, FitReport, list[str]]:
-        """A fit that stops on a bound that is a physical limit (off its null: else nothing changes) is
-        the candidate's simpler law: that parameter is held exactly there and the rest refitted.
-        Returns the state, its fit and what was held, in words."""
-        hold = {f"{n}.{q}": b for n in names for q, b in limits(self.library[n], new.effects[n]).items()
-                if f"{n}.{q}" in rep.at_bound()
-                and not np.isclose(new.effects[n][q], self.library[n].params[
-                    self.library[n].param_names.index(q)].null)}
-        if not hold:
-            return new, rep, []
-        eff = {k: dict(v) for k, v in new.effects.items()}
-        for key, b in hold.items():
-            n, q = key.split(".", 1)
-            eff[n][q] = b
-        new, rep = self.fit(ModelState(new.k_v, eff, new.held | frozenset(hold)), names)
-        return new, rep, [f"{key} held at {b:g} (a physical limit: the simpler law)"
-                          for key, b in hold.items()]
-
-    def _why_not(self, p: float, dq: float, ce: float, chi_te: float, ch: float) -> list[str]:
-        """The three tests an effect must pass (forward and in the drop-one check)."""
-        out = []
-        if p >= ALPHA / len(self.library):
-            out.append(f"not significant (p = {p:.2g}, Λ scaled by ĉ = {ch:.3g})")
-        if dq > MIN_DAICC:
-            out.append(f"ΔQAICc {dq:.1f} > {MIN_DAICC:g} (ĉ = {ch:.3g})")
-        if not (ce < chi_te - MIN_HELDOUT_GAIN * max(chi_te - self.n_test, 0.0)):
-            out.append("held-out error did not fall enough")
-        return out
-
-    def drop_one(self, state: ModelState, name: str) -> tuple[ModelState | None, float, float, str, dict]:
-        """Refit without `name`: (reduced state, χ²_train, χ²_test, failure reason, standard errors)."""
-        try:
-            held = frozenset(h for h in state.held if h.split(".", 1)[0] != name)
-            reduced, rep = self.fit(ModelState(state.k_v, {k: v for k, v in state.effects.items()
-                                                            if k != name}, held), [])
-            se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
-            return reduced, float(rep.chi2), self.chi2(reduced, self.test), "", se
-        except Exception as exc:  # noqa: BLE001
-            return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}", {}
 
     def _drops(self, state: ModelState, judged: list[str]) -> list:
         """`drop_one` of each judged name; a lone effect's drop is the baseline fit (already made)."""
@@ -647,10 +321,6 @@ class Selector:
             return names, sc, new
         return None
 
-    def above_noise(self, chi_te: float) -> bool:
-        """After a name: is the held-out χ² still significantly above the noise (χ² with n_test dof)?"""
-        return bool(chi2_sf(chi_te, max(self.n_test, 1)) < ALPHA)
-
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
         """The selection; `start` holds faults found before it (a reversed polarity), in the model from the
@@ -669,9 +339,7 @@ class Selector:
         steps, named, candidates = [], [], []
         state, chi_tr, chi_te, se = base, chi_tr0, chi_te0, {}
         if start:
-            state, rep = self.fit(ModelState(base.k_v, {k: dict(v) for k, v in start.items()}), [])
-            chi_tr, chi_te = float(rep.chi2), self.chi2(state, self.test)
-            se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+            state, chi_tr, chi_te, se = self._from_start(base, start)
             named = list(start)
             steps = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
             gap = chi_te / max(self.n_test, 1) > GAP_RED_CHI2
@@ -688,11 +356,9 @@ class Selector:
             self.progress(f"refit with {', '.join(short)}")
             results = self._map("refit", [(state, n, scores[n][1], scores[n][0], chi_tr, chi_te, step)
                                           for n in short])
-            for n in remaining:
-                if n not in short:
-                    why = scores[n][2] or "not shortlisted"
-                    candidates.append(_failed(n, effect_name(self.library[n]), state, chi_tr, chi_te, step,
-                                              scores[n][0], why))
+            candidates += [failed_score(n, effect_name(self.library[n]), state, chi_tr, chi_te, step,
+                                        scores[n][0], scores[n][2] or "not shortlisted")
+                           for n in remaining if n not in short]
             candidates += [sc for sc, _ in results]
             ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
             pair = (self.pair_step(state, ok_names, scores, r0J0, (chi_tr, chi_te, step),
@@ -709,28 +375,13 @@ class Selector:
             if not ok:
                 break
             best, best_state = ok[0]
-            if len(ok) > 1 and ok[1][0].chi2_test <= best.chi2_test * (1 + AMBIGUITY):
-                rival = ok[1][0]
-                try:
-                    both, _ = self.fit(
-                        ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params},
-                                   best_state.held),
-                        [rival.name],
-                    )
-                    both_te = self.chi2(both, self.test)
-                except Exception:  # noqa: BLE001 - the pair cannot be fitted: not both needed
-                    both_te = np.inf
-                if both_te > best.chi2_test * (1 - AMBIGUITY):
-                    if all(closes(c.chi2_test, self.n_test) for c in (best, rival)):
-                        ambiguous = [effect_name(self.library[best.name]),
-                                     effect_name(self.library[rival.name])]
-                        ambiguous_keys = [best.name, rival.name]
-                        steps.append({"step": step, "ambiguous": ambiguous_keys})
-                        break
-                    if not closes(best.chi2_test, self.n_test):  # never "equally good": name neither
-                        steps.append({"step": step, "tie": [best.name, rival.name], "why": (
-                            "look-alikes that leave the held-out gap above the practical threshold")})
-                        break
+            tie = self._look_alikes(ok, step)
+            if tie is not None:
+                steps.append(tie)
+                if "ambiguous" in tie:
+                    ambiguous_keys = tie["ambiguous"]
+                    ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
+                break
             named.append(best.name)
             steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
             state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
@@ -748,6 +399,38 @@ class Selector:
             n_test=self.n_test,
             ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
             drop_test=tuple(drops.items()))
+
+    def _from_start(self, base: ModelState, start: dict) -> tuple[ModelState, float, float, dict]:
+        """The baseline with the faults found before the selection, refitted: (state, χ²_train, χ²_test,
+        standard errors)."""
+        state, rep = self.fit(ModelState(base.k_v, {k: dict(v) for k, v in start.items()}), [])
+        se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+        return state, float(rep.chi2), self.chi2(state, self.test), se
+
+    def _look_alikes(self, ok: list, step: int) -> dict | None:
+        """The best two accepted candidates (`ok`, best first) within `AMBIGUITY` of each other and not both
+        needed: the step that ends the forward search (`ambiguous` when both close the held-out gap, a
+        `tie` naming neither when the best leaves it open); None when the best may be named."""
+        best, best_state = ok[0]
+        if len(ok) < 2 or ok[1][0].chi2_test > best.chi2_test * (1 + AMBIGUITY):
+            return None
+        rival = ok[1][0]
+        try:
+            both, _ = self.fit(
+                ModelState(best_state.k_v, {**best_state.effects, rival.name: rival.params}, best_state.held),
+                [rival.name],
+            )
+            both_te = self.chi2(both, self.test)
+        except Exception:  # noqa: BLE001 - the pair cannot be fitted: not both needed
+            both_te = np.inf
+        if both_te <= best.chi2_test * (1 - AMBIGUITY):
+            return None
+        if all(closes(c.chi2_test, self.n_test) for c in (best, rival)):
+            return {"step": step, "ambiguous": [best.name, rival.name]}
+        if not closes(best.chi2_test, self.n_test):  # never "equally good": name neither
+            return {"step": step, "tie": [best.name, rival.name], "why": (
+                "look-alikes that leave the held-out gap above the practical threshold")}
+        return None
 
     def _config_kv(self) -> float:
         from hiscli.fitting.params import get_param
