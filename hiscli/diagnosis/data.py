@@ -21,9 +21,10 @@ pressure (e.g. 20 bar of 15/20/25) is held out from the fits and used only to sc
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from functools import cache
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
@@ -162,8 +163,18 @@ def solve_describing(model, omega: np.ndarray, amplitude: float, tol: float, sta
     return res
 
 
+ConfigLike = Union["RigConfig", Callable[[], "RigConfig"]]  # a config, or the function that makes it
+
+
+def resolver(cfg: ConfigLike) -> Callable[[], RigConfig]:
+    """`cfg` as a function called at most once: a config made from a model state (`selection.ModelState`)
+    is made only where the cache misses, and once for the curves and the modes of one evaluation."""
+    return cache(cfg) if callable(cfg) else (lambda: cfg)
+
+
 class Evaluator:
-    """Residuals and Eq. 8 errors of configs on the data, warm-starting each setup's describing functions."""
+    """Residuals and Eq. 8 errors of configs on the data, warm-starting each setup's describing functions.
+    `cfg` may be the function that makes it (`resolver`): with a cache `key`, it runs only on a miss."""
 
     CACHE = 16  # model curves kept per rig state: a fit of the measurement chain reuses them
 
@@ -201,11 +212,11 @@ class Evaluator:
                     r.append((model[mode][q] - v) / t.sigma[mode][q] if mode in model else MISSING_MODE)
         return np.asarray(r, dtype=float)
 
-    def curves(self, cfg: RigConfig, which: str = "all", key=None) -> list[Transmissibility]:
+    def curves(self, cfg: ConfigLike, which: str = "all", key=None) -> list[Transmissibility]:
         """The model at each sweep of `which`; with a `key` (hashable, naming `cfg`) cached."""
         if key is not None and (key, which) in self._cache:
             return self._cache[(key, which)]
-        out = self._curves(cfg, which)
+        out = self._curves(resolver(cfg)(), which)
         if key is not None:
             if len(self._cache) >= self.CACHE:
                 self._cache.pop(next(iter(self._cache)))
@@ -248,9 +259,10 @@ class Evaluator:
             p = p / np.abs(channel_factors(faults, curve.omega)["h"]["wheel_left"])[:, None]
         return np.column_stack([mag, p])
 
-    def residuals(self, cfg: RigConfig, which: str = "train", faults: dict | None = None,
+    def residuals(self, cfg: ConfigLike, which: str = "train", faults: dict | None = None,
                   key=None) -> np.ndarray:
         idx = self.data.indices(which)
+        cfg = resolver(cfg)
         curves = self.curves(cfg, which, key)
         r = [
             ((self.outputs(i, c, faults) - self.data.frf[i].outputs()) / self.data.output_sigma(i)).ravel()
@@ -258,21 +270,21 @@ class Evaluator:
         ]
         if which in ("train", "all") and self.data.modal:
             if key is None:
-                r.append(self.modal_residuals(cfg))
+                r.append(self.modal_residuals(cfg()))
             else:  # the modes depend on the rig state only, like the curves
                 if (key, "modal") not in self._cache:
-                    self._cache[(key, "modal")] = self.modal_residuals(cfg)
+                    self._cache[(key, "modal")] = self.modal_residuals(cfg())
                 r.append(self._cache[(key, "modal")])
         return np.concatenate(r) if r else np.zeros(0)
 
-    def chi2(self, cfg: RigConfig, which: str, faults: dict | None = None, key=None) -> float:
+    def chi2(self, cfg: ConfigLike, which: str, faults: dict | None = None, key=None) -> float:
         return float(np.sum(self.residuals(cfg, which, faults, key) ** 2))
 
     def n_points(self, which: str) -> int:
         n = sum(self.data.frf[i].outputs().size for i in self.data.indices(which))
         return n + (sum(t.size for t in self.data.modal) if which in ("train", "all") else 0)
 
-    def epsilon(self, cfg: RigConfig, which: str = "test", faults: dict | None = None, key=None) -> float:
+    def epsilon(self, cfg: ConfigLike, which: str = "test", faults: dict | None = None, key=None) -> float:
         """Eq. 8 pooled over the sweeps of `which` (with a sweep's pressures, their terms weighted as in
         fit-forced: `FRFData.pressure_weights`)."""
         idx = self.data.indices(which)

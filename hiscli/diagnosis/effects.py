@@ -25,10 +25,11 @@ def library(cfg: RigConfig) -> list[Candidate]:
 
 def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | None = None) -> RigConfig:
     """A copy of `cfg` with these effects set (None removes one) and, optionally, k_v,cyl.  A
-    `recalibrate:<key>` entry (`diagnosis.recalibration`) sets its config value instead (None: as is)."""
+    `recalibrate:<key>` entry (`diagnosis.recalibration`) sets its config value instead (None: as is).
+    One dump and one validation: it runs at every model evaluation of a diagnosis."""
     from hiscli.config.uncertain import set_value
     from hiscli.diagnosis.recalibration import is_recalibration
-    from hiscli.fitting.params import with_params
+    from hiscli.fitting.params import set_params
 
     data = cfg.model_dump()
     for name, params in effects.items():
@@ -36,5 +37,6 @@ def with_effects(cfg: RigConfig, effects: dict[str, dict | None], k_v: float | N
             data["effects"][name] = params
         elif params is not None:
             set_value(data, params["key"], float(params["value"]))
-    out = RigConfig.model_validate(data)
-    return with_params(out, {"k_v_cyl": k_v}) if k_v is not None else out
+    if k_v is not None:
+        set_params(data, cfg, {"k_v_cyl": k_v})
+    return RigConfig.model_validate(data)

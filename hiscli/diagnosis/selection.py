@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -125,22 +126,26 @@ class Selector(Screening, Judge):
         self._base: tuple | None = None  # the baseline fit, as `drop_one` returns it (set by `run`)
 
     # --- evaluating a state ----------------------------------------------------------------------
+    def _config(self, state: ModelState) -> Callable[[], RigConfig]:
+        """The state's config, made only when the evaluator's cache misses (`data.resolver`)."""
+        return partial(state.config, self.cfg, self.library)
+
     def residuals(self, state: ModelState, which: str) -> np.ndarray:
-        cfg = state.config(self.cfg, self.library)
-        return self.ev.residuals(cfg, which, state.faults(self.library), state.rig_key(self.library))
+        return self.ev.residuals(self._config(state), which, state.faults(self.library),
+                                 state.rig_key(self.library))
 
     def chi2(self, state: ModelState, which: str) -> float:
         return float(np.sum(self.residuals(state, which) ** 2))
 
     def epsilon(self, state: ModelState, which: str = "test") -> float:
-        cfg = state.config(self.cfg, self.library)
-        return self.ev.epsilon(cfg, which, state.faults(self.library), state.rig_key(self.library))
+        return self.ev.epsilon(self._config(state), which, state.faults(self.library),
+                               state.rig_key(self.library))
 
     def curves(self, state: ModelState, which: str = "all") -> list:
         """Model curves as the analysis would see them through the state's measurement chain."""
         from hiscli.diagnosis.instruments import measured_view
 
-        curves = self.ev.curves(state.config(self.cfg, self.library), which, state.rig_key(self.library))
+        curves = self.ev.curves(self._config(state), which, state.rig_key(self.library))
         faults = state.faults(self.library)
         if not faults:
             return curves

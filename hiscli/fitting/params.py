@@ -145,6 +145,13 @@ def get_param(cfg: RigConfig, name: str) -> float:
 def with_params(cfg: RigConfig, values: dict[str, float]) -> RigConfig:
     """A copy of `cfg` with each named parameter set (validated again, so bounds of the schema hold)."""
     data = cfg.model_dump()
+    set_params(data, cfg, values)
+    return RigConfig.model_validate(data)
+
+
+def set_params(data: dict, cfg: RigConfig, values: dict[str, float]) -> None:
+    """`with_params` on `cfg`'s dumped mapping `data`, in place (a caller that sets more in it validates
+    once)."""
     h = data["hydraulics"]
     for name, v in values.items():
         name = ALIASES.get(name, name)
@@ -161,7 +168,6 @@ def with_params(cfg: RigConfig, values: dict[str, float]) -> RigConfig:
             for k in keys[:-1]:
                 node = node[int(k) if k.isdigit() and int(k) in node else k]
             node[keys[-1]] = float(v)
-    return RigConfig.model_validate(data)
 
 
 @dataclass
