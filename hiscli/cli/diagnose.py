@@ -105,7 +105,7 @@ def command(config, recordings, fmax, overrides, figures, out, force):
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out runs/diag-nominal
     """
-    from hiscli.diagnosis.diagnostics import describe_remainder
+    from hiscli.diagnosis import words
     from hiscli.diagnosis.results import DiagnosisResult
     from hiscli.diagnosis.workflow import run_diagnosis
     cfg = load(config, overrides)
@@ -124,7 +124,6 @@ def command(config, recordings, fmax, overrides, figures, out, force):
         diag = run_diagnosis(cfg, recordings, progress=progress, fmax_hz=fmax)
     for file, warnings in diag.data.import_warnings().items():
         echo_import_warnings(file, warnings)
-    s = diag.selection
     with atomic_output(out, force) as tmp:
         figs = _figures(diag, tmp, fmax) if figures else {}
         cand = diag.candidates_table()
@@ -152,24 +151,5 @@ def command(config, recordings, fmax, overrides, figures, out, force):
             diag, str(out / "config_out.yaml"),
             provenance(config, list(recordings), config_to_si_dict(cfg)))
         result.write(tmp / "summary.json")
-    echo(
-        f"his diagnose: {diag.outcome}"
-        + (f": {', '.join(diag.named)}" if diag.named else "")  # with their channels or keys
-        + (f" ({' vs '.join(s.ambiguous_keys or s.ambiguous)})" if diag.outcome == "ambiguous" and s.ambiguous
-           else "")
-        + f" -> {out}"
-    )
-    echo(
-        f"held-out Eq. 8 error: {s.epsilon_before:.3g} -> {s.epsilon_after:.3g}"
-        + (f" (noise {s.epsilon_noise:.3g})" if s.epsilon_noise else "")
-    )
-    for n, params in result.effects.items():
-        if "statement" in params:  # a recalibration, in words
-            echo(f"  {n}: {params['statement']}")
-            continue
-        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                   for k, v in params.items()))
-    if diag.remainder:
-        echo(describe_remainder(diag.remainder))
-    if diag.recommendation:
-        echo(f"next experiment: {diag.recommendation}")
+    for line in words.printout(result, str(out)):
+        echo(line)

@@ -88,6 +88,7 @@ class DiagnosisResult(Result):
     named_keys: list[str] = []  # the same names with their channel or key (sensor_gain:wheel_left)
     drop_test: dict[str, float] = {}  # named key -> held-out reduced χ² refitted without it
     effects: dict[str, dict[str, Any]] = {}  # named effect -> its parameters (specs/effects.md)
+    effect_notes: dict[str, str] = {}  # named effect -> what its values do not say (`words.effect_note`)
     remainder: list[RemainderBlock] = []
     remainder_text: str | None = None
     measurement_chain: MeasurementChain | None = None
@@ -118,6 +119,7 @@ class DiagnosisResult(Result):
         s, lib = diag.selection, diag.library
         return cls(
             outcome=diag.outcome, named_effects=diag.named_effects, effects=named_effects(diag),
+            effect_notes=effect_notes(diag),
             remainder=diag.remainder,
             remainder_text=describe_remainder(diag.remainder) if diag.remainder else "",
             measurement_chain=MeasurementChain(phase=diag.phase, polarity=diag.polarity),
@@ -154,11 +156,29 @@ class DiagnosisResult(Result):
                                      "p_value", "accepted", "named"])
 
 
-def named_effects(diag) -> dict[str, dict]:
-    """Named effects -> their parameters (specs/effects.md); an instrument's params carry its channel.
-    A second fault of the same kind (another channel) is keyed `name:channel`."""
-    lib, state, out = diag.library, diag.selection.state, {}
+def _named_keys(diag) -> dict[str, str]:
+    """Named effect (as the result keys it) -> its candidate key: the effect's name; a second fault of the
+    same kind (another channel) keyed `name:channel`."""
+    out: dict[str, str] = {}
     for n in diag.named:
-        name = getattr(lib[n], "effect", n)
-        out[name if name not in out else n] = lib[n].to_effect(state.effects[n])
+        name = getattr(diag.library[n], "effect", n)
+        out[name if name not in out else n] = n
+    return out
+
+
+def named_effects(diag) -> dict[str, dict]:
+    """Named effects -> their parameters (specs/effects.md); an instrument's params carry its channel."""
+    lib, state = diag.library, diag.selection.state
+    return {k: lib[n].to_effect(state.effects[n]) for k, n in _named_keys(diag).items()}
+
+
+def effect_notes(diag) -> dict[str, str]:
+    """Named effects -> what their values do not say (`words.effect_note`); those with nothing left out."""
+    from hiscli.diagnosis.words import effect_note
+
+    lib, state, out = diag.library, diag.selection.state, {}
+    for k, n in _named_keys(diag).items():
+        held = [h.split(".", 1)[1] for h in state.held if h.split(".", 1)[0] == n]
+        if note := effect_note(lib[n], state.effects[n], held):
+            out[k] = note
     return out

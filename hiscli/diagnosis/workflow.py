@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from hiscli.diagnosis import words
 from hiscli.diagnosis.data import DiagnosisData, ModalTarget, hold_out
 from hiscli.diagnosis.diagnostics import (
     amplitude_dependence,
-    describe_remainder,
     distortion,
     peak_table,
     remainder,
@@ -30,8 +30,7 @@ from hiscli.diagnosis.instruments import (
 )
 from hiscli.diagnosis.outcomes import closes
 from hiscli.diagnosis.recalibration import non_effect_candidates, superseded
-from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name, is_instrument
-from hiscli.diagnosis.shapes import shape_words
+from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -118,6 +117,40 @@ class Diagnosis:
         return max(sum(self.data.frf[i].outputs().size for i in self.data.indices("test")), 1)
 
     def to_markdown(self, figures: dict[str, str]) -> str:
+        """report.md: the data, what disagreed, the model-free hints, the candidates and the decision (in
+        the words of `words`, from the typed result), the measurement chain, warnings and figures."""
+        from hiscli.diagnosis.results import DiagnosisResult
+
+        result = DiagnosisResult.from_diagnosis(self, "")
+        lines = self._md_disagreed() + self._md_hints()
+        lines += ["## Candidates", "", self.candidates_table().to_markdown(index=False, floatfmt=".4g"), ""]
+        lines += ["## Decision", ""] + self._md_decision(result) + self._md_chain()
+        if result.recommendation:
+            lines += ["", words.recommendation_sentence(result)]
+        for w in self.warnings:
+            lines.append(f"\n> warning: {w}")
+        if figures:
+            lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()]
+        return "\n".join(lines) + "\n"
+
+    def _md_decision(self, result) -> list[str]:
+        """The decision: the outcome, each named effect, how far the held-out error fell, why."""
+        s, lines = self.selection, [words.outcome_sentence(result)]
+        if self.outcome in ("named", "partial"):
+            lines += [""] + [f"- **{n}**: {words.effect_text(result, n)}" for n in result.effects] + [""]
+            lines.append(
+                f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
+                f"({100 * (1 - s.epsilon_after / s.epsilon_before):.0f} % smaller); "
+                f"held-out reduced χ² from {s.reduced_chi2_test_before:.3g} to "
+                f"{s.chi2_test_after / self.n_test:.3g}."
+            )
+        why = words.reason_sentence(result)
+        if why:
+            lines += ["", f"**Partial**: {why}" if self.outcome == "partial" else why]
+        return lines
+
+    def _md_disagreed(self) -> list[str]:
+        """The data, and where the calibrated baseline disagrees with them."""
         s = self.selection
         lines = [f"# Diagnosis: **{self.outcome}**", ""]
         from hiscli.analysis.frf import unique_labels
@@ -177,7 +210,11 @@ class Diagnosis:
                 f"model {worst.baseline:.4g}, measured {worst.measured:.4g} ({worst.z_before:+.2g} σ)."
             )
             lines.append("")
-        lines += ["## Model-free hints", ""]
+        return lines
+
+    def _md_hints(self) -> list[str]:
+        """Model-free hints: distortion, ζ against amplitude, amplitude dependence."""
+        lines = ["## Model-free hints", ""]
         if not self.distortion.empty:
             odd = self.distortion.groupby("series").thd_odd_pct.max()
             even = self.distortion.groupby("series").thd_even_pct.max()
@@ -203,50 +240,11 @@ class Diagnosis:
         else:
             lines.append("Amplitude dependence: no setup was swept at two drive amplitudes.")
         lines.append("")
-        lines += ["## Candidates", "", self.candidates_table().to_markdown(index=False, floatfmt=".4g"), ""]
-        lines += ["## Decision", ""]
-        if self.outcome == "none":
-            lines.append("The gap is at the noise level: no missing physics is named.")
-        elif self.outcome in ("named", "partial"):
-            for n in self.named:
-                p = self.effects.get(n) or s.state.effects[n]
-                kind = " (measurement chain, not rig physics)" if is_instrument(self.library[n]) else ""
-                if "statement" in p:  # a recalibration: in words
-                    lines.append(f"- **{n}**: {p['statement']}")
-                    continue
-                held = sorted(h.split(".", 1)[1] for h in s.state.held if h.split(".", 1)[0] == n)
-                shape = shape_words(self.library[n], s.state.effects[n])
-                lines.append(f"- **{n}**{kind} added: "
-                             + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                         for k, v in p.items())
-                             + (f" (the simpler law: {', '.join(held)} at its physical limit)" * bool(held))
-                             + (f"; {shape}" if shape else ""))
-            lines.append("")
-            lines.append(
-                f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
-                f"({100 * (1 - s.epsilon_after / s.epsilon_before):.0f} % smaller); "
-                f"held-out reduced χ² from {red:.3g} to {s.chi2_test_after / self.n_test:.3g}."
-            )
-            if self.outcome == "partial":
-                lines += ["", f"**Partial**: the held-out reduced χ² stays above {GAP_RED_CHI2:g}, so these "
-                          "effects do not explain all of the gap; " + describe_remainder(self.remainder)
-                          + " (boxed on the residual map)."]
-        elif self.outcome == "ambiguous":
-            amb = list(s.ambiguous_keys or s.ambiguous)  # with their channels or keys
-            if len(amb) >= 2:
-                lines.append(f"Two effects explain the data equally well: **{amb[0]}** and **{amb[1]}**.")
-            elif amb:
-                lines.append(
-                    f"**{amb[0]}** would explain the gap, but nothing could be held out to check it "
-                    "on data the fit has not seen, so it is not named."
-                )
-            else:
-                lines.append("The data cannot decide between the candidates.")
-        else:
-            lines.append(
-                "A significant gap remains that no candidate closes; "
-                + describe_remainder(self.remainder) + " (boxed on the residual map)."
-            )
+        return lines
+
+    def _md_chain(self) -> list[str]:
+        """The measurement chain from the complex data, and channels that look reversed."""
+        lines: list[str] = []
         if self.phase:
             lines += ["", "Measurement chain from the complex data (phase error against the final model):"]
             for ph in self.phase:
@@ -257,13 +255,7 @@ class Diagnosis:
             if pol["reversed"]:
                 lines.append(f"\n> warning: {pol['channel']} looks reversed in polarity: χ² "
                              f"{pol['chi2']:.3g} as recorded, {pol['chi2_flipped']:.3g} with it flipped")
-        if self.recommendation:
-            lines += ["", f"Recommended next experiment: {self.recommendation}"]
-        for w in self.warnings:
-            lines.append(f"\n> warning: {w}")
-        if figures:
-            lines += ["", "## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()]
-        return "\n".join(lines) + "\n"
+        return lines
 
 
 def load_inputs(

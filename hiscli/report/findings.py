@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hiscli.diagnosis import words
 from hiscli.diagnosis.results import CandidateSummary, DiagnosisResult
+from hiscli.diagnosis.words import OUTCOME_WORDS
 from hiscli.fitting.results import FitForcedResult, FitFreeResult, FitReportSummary
 from hiscli.model.results import ModeSummary, PredictResult, RideResult
 from hiscli.report.gather import OutputFolder
@@ -290,15 +292,13 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
     return v
 
 
-OUTCOME_WORDS = {"named": "named", "partial": "partly explained", "ambiguous": "ambiguous",
-                 "unexplained": "unexplained", "none": "nothing missing"}
 TONE = {"named": "ok", "none": "ok", "partial": "warn", "ambiguous": "warn", "unexplained": "bad"}
 
 
 def _named_effect_text(s: DiagnosisResult, name: str) -> str:
     """An effect with its values in the verdict's terms (e.g. a stiffness), and how well the fit pinned it."""
     label = name if name.startswith("recalibrate:") else name.replace("_", " ")  # a key stays a key
-    text = f"{label}: {s.statement(name) or params_text(s.effects.get(name, {}), name)}"
+    text = f"{label}: {words.effect_text(s, name, lambda p: params_text(p, name))}"
     c = next((c for c in s.candidates if c.name == name and c.accepted), None)
     if c is not None:
         rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
@@ -330,12 +330,8 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
     where = "held-out sweeps" if s.held_out else "all sweeps (none held out: scored on the fitted data)"
     gap = (f"ε on the {where}: {eps(s.epsilon_before)} → {eps(s.epsilon_after)}"
            + (f" (noise alone: {eps(s.epsilon_noise)})" if s.epsilon_noise is not None else ""))
-    named = "; ".join(_named_effect_text(s, n) for n in s.named_effects)
-    head = {"named": f"Named {named}.", "partial": f"Named {named}, but a gap remains.",
-            "ambiguous": f"Ambiguous between {' and '.join(s.ambiguous or []) or DASH}.",
-            "unexplained": "A gap remains that no candidate effect closes.",
-            "none": "Model and measurement agree to the noise: no effect is missing."}
-    v = View(verdict=head.get(s.outcome or "", f"Outcome: {s.outcome or DASH}.") + " " + gap + ".",
+    head = words.outcome_sentence(s, "; ".join(_named_effect_text(s, n) for n in s.named_effects))
+    v = View(verdict=head + " " + gap + ".",
              tone=TONE.get(s.outcome or "", "info"), lead_figures=("residual", "overlay"),
              hide_tables=("candidates.md",))
     v.key = [("outcome", OUTCOME_WORDS.get(s.outcome or "", s.outcome or DASH)),
@@ -375,7 +371,7 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
     updated = "use the updated config" + (f" {s.config_out}" if s.config_out else "")
     nxt = s.recommendation or {"named": updated,
                                "none": "nothing to add to the model"}.get(s.outcome or "", "")
-    v.findings.append(("Diagnosed", f"{head.get(s.outcome or '', s.outcome or DASH)} How sure: {sure}."
+    v.findings.append(("Diagnosed", f"{head} How sure: {sure}."
                        + (f" Next: {nxt}." if nxt else "")))
     v.warn_imports(s.import_warnings)
     return v
