@@ -3,7 +3,10 @@
 - `data.py`: the campaign's recordings, the fit and held-out split, the noise weights;
 - `diagnostics.py`: model-free diagnostics (residual map, peaks, homogeneity);
 - `effects.py`, `instruments.py`: the candidate library (effects' candidates, the measurement chain);
-- `selection.py`: the quasi-likelihood selector (`Selector` → a frozen `SelectionResult`);
+- `selection.py`: the quasi-likelihood selector (`Selector` → a frozen `SelectionResult`), with
+  `scores.py` (the state on the path, a candidate's score, the result, the criteria), `screening.py` (the
+  score tests) and `judge.py` (a candidate's refit and tests, the drop-one refit);
 - `workflow.py`: `run_diagnosis`, the outcome and the remainder;
-- `results.py`: `DiagnosisResult`, `his diagnose`'s typed result.
+- `results.py`: `DiagnosisResult`, `his diagnose`'s typed result;
+- `words.py`: the diagnosis in words, from the typed result, for the CLI, report.md and the HTML.
 """
