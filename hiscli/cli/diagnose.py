@@ -105,8 +105,7 @@ def command(config, recordings, fmax, overrides, figures, out, force):
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out runs/diag-nominal
     """
-    from hiscli.diagnosis import words
-    from hiscli.diagnosis.results import DiagnosisResult
+    from hiscli.diagnosis.results import DiagnosisResult, printout
     from hiscli.diagnosis.workflow import run_diagnosis
     cfg = load(config, overrides)
     out = output_folder(out, "diagnose", recordings_label(recordings))
@@ -151,5 +150,5 @@ def command(config, recordings, fmax, overrides, figures, out, force):
             diag, str(out / "config_out.yaml"),
             provenance(config, list(recordings), config_to_si_dict(cfg)))
         result.write(tmp / "summary.json")
-    for line in words.printout(result, str(out)):
+    for line in printout(result, str(out)):
         echo(line)

@@ -7,6 +7,6 @@
   `scores.py` (the state on the path, a candidate's score, the result, the criteria), `screening.py` (the
   score tests) and `judge.py` (a candidate's refit and tests, the drop-one refit);
 - `workflow.py`: `run_diagnosis`, the outcome and the remainder;
-- `results.py`: `DiagnosisResult`, `his diagnose`'s typed result;
-- `words.py`: the diagnosis in words, from the typed result, for the CLI, report.md and the HTML.
+- `results.py`: `DiagnosisResult`, `his diagnose`'s typed result, and the diagnosis in words from it (for
+  the CLI, report.md and the HTML: `report/` reads results alone).
 """

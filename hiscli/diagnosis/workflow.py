@@ -10,7 +10,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from hiscli.diagnosis import words
 from hiscli.diagnosis.data import DiagnosisData, ModalTarget, hold_out
 from hiscli.diagnosis.diagnostics import (
     amplitude_dependence,
@@ -118,15 +117,15 @@ class Diagnosis:
 
     def to_markdown(self, figures: dict[str, str]) -> str:
         """report.md: the data, what disagreed, the model-free hints, the candidates and the decision (in
-        the words of `words`, from the typed result), the measurement chain, warnings and figures."""
-        from hiscli.diagnosis.results import DiagnosisResult
+        the words of `results`, from the typed result), the measurement chain, warnings and figures."""
+        from hiscli.diagnosis.results import DiagnosisResult, recommendation_sentence
 
         result = DiagnosisResult.from_diagnosis(self, "")
         lines = self._md_disagreed() + self._md_hints()
         lines += ["## Candidates", "", self.candidates_table().to_markdown(index=False, floatfmt=".4g"), ""]
         lines += ["## Decision", ""] + self._md_decision(result) + self._md_chain()
         if result.recommendation:
-            lines += ["", words.recommendation_sentence(result)]
+            lines += ["", recommendation_sentence(result)]
         for w in self.warnings:
             lines.append(f"\n> warning: {w}")
         if figures:
@@ -135,16 +134,18 @@ class Diagnosis:
 
     def _md_decision(self, result) -> list[str]:
         """The decision: the outcome, each named effect, how far the held-out error fell, why."""
-        s, lines = self.selection, [words.outcome_sentence(result)]
+        from hiscli.diagnosis.results import effect_text, outcome_sentence, reason_sentence
+
+        s, lines = self.selection, [outcome_sentence(result)]
         if self.outcome in ("named", "partial"):
-            lines += [""] + [f"- **{n}**: {words.effect_text(result, n)}" for n in result.effects] + [""]
+            lines += [""] + [f"- **{n}**: {effect_text(result, n)}" for n in result.effects] + [""]
             lines.append(
                 f"Held-out ε fell from {s.epsilon_before:.3g} to {s.epsilon_after:.3g} "
                 f"({100 * (1 - s.epsilon_after / s.epsilon_before):.0f} % smaller); "
                 f"held-out reduced χ² from {s.reduced_chi2_test_before:.3g} to "
                 f"{s.chi2_test_after / self.n_test:.3g}."
             )
-        why = words.reason_sentence(result)
+        why = reason_sentence(result)
         if why:
             lines += ["", f"**Partial**: {why}" if self.outcome == "partial" else why]
         return lines

@@ -14,9 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hiscli.diagnosis import words
-from hiscli.diagnosis.results import CandidateSummary, DiagnosisResult
-from hiscli.diagnosis.words import OUTCOME_WORDS
+from hiscli.diagnosis.results import (
+    OUTCOME_WORDS,
+    CandidateSummary,
+    DiagnosisResult,
+    effect_text,
+    outcome_sentence,
+)
 from hiscli.fitting.results import FitForcedResult, FitFreeResult, FitReportSummary
 from hiscli.model.results import ModeSummary, PredictResult, RideResult
 from hiscli.report.gather import OutputFolder
@@ -298,7 +302,7 @@ TONE = {"named": "ok", "none": "ok", "partial": "warn", "ambiguous": "warn", "un
 def _named_effect_text(s: DiagnosisResult, name: str) -> str:
     """An effect with its values in the verdict's terms (e.g. a stiffness), and how well the fit pinned it."""
     label = name if name.startswith("recalibrate:") else name.replace("_", " ")  # a key stays a key
-    text = f"{label}: {words.effect_text(s, name, lambda p: params_text(p, name))}"
+    text = f"{label}: {effect_text(s, name, lambda p: params_text(p, name))}"
     c = next((c for c in s.candidates if c.name == name and c.accepted), None)
     if c is not None:
         rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
@@ -330,7 +334,7 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
     where = "held-out sweeps" if s.held_out else "all sweeps (none held out: scored on the fitted data)"
     gap = (f"ε on the {where}: {eps(s.epsilon_before)} → {eps(s.epsilon_after)}"
            + (f" (noise alone: {eps(s.epsilon_noise)})" if s.epsilon_noise is not None else ""))
-    head = words.outcome_sentence(s, "; ".join(_named_effect_text(s, n) for n in s.named_effects))
+    head = outcome_sentence(s, "; ".join(_named_effect_text(s, n) for n in s.named_effects))
     v = View(verdict=head + " " + gap + ".",
              tone=TONE.get(s.outcome or "", "info"), lead_figures=("residual", "overlay"),
              hide_tables=("candidates.md",))
