@@ -47,7 +47,7 @@ def command(config, recordings, fmax, overrides, figures, out, force):
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out runs/diag-nominal
     """
     from hiscli.api import diagnose
-    from hiscli.diagnosis.diagnostics import describe_remainder
+    from hiscli.diagnosis.results import printout
 
     load(config, overrides)  # a bad config or --set before the output folder is looked at
     out = output_folder(out, "diagnose", recordings_label(recordings))
@@ -66,26 +66,6 @@ def command(config, recordings, fmax, overrides, figures, out, force):
     diag = result.work
     for file, warnings in diag.data.import_warnings().items():
         echo_import_warnings(file, warnings)
-    s = diag.selection
     result.write(out, force=force, figures=figures)
-    echo(
-        f"his diagnose: {diag.outcome}"
-        + (f": {', '.join(diag.named)}" if diag.named else "")  # with their channels or keys
-        + (f" ({' vs '.join(s.ambiguous_keys or s.ambiguous)})" if diag.outcome == "ambiguous" and s.ambiguous
-           else "")
-        + f" -> {out}"
-    )
-    echo(
-        f"held-out Eq. 8 error: {s.epsilon_before:.3g} -> {s.epsilon_after:.3g}"
-        + (f" (noise {s.epsilon_noise:.3g})" if s.epsilon_noise else "")
-    )
-    for n, params in result.effects.items():
-        if "statement" in params:  # a recalibration, in words
-            echo(f"  {n}: {params['statement']}")
-            continue
-        echo(f"  {n}: " + ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
-                                   for k, v in params.items()))
-    if diag.remainder:
-        echo(describe_remainder(diag.remainder))
-    if diag.recommendation:
-        echo(f"next experiment: {diag.recommendation}")
+    for line in printout(result, str(out)):
+        echo(line)
