@@ -290,6 +290,23 @@ def test_diagnosis_view_words_units_and_reasons(tmp_path):
     assert ("remaining gap", "anti-synchronous, 25 bar, roll, 8-15 Hz: reduced χ² 42") in v.key
 
 
+def test_two_faults_of_one_kind_each_show_their_own_values(tmp_path):
+    """Two gains named (the second keyed `sensor_gain:wheel_right`): the verdict gives each its channel and
+    gain, not the first one's twice."""
+    from hiscli.diagnosis.results import DiagnosisResult
+    from hiscli.report.findings import folder_view
+    from hiscli.report.gather import OutputFolder
+
+    s = DiagnosisResult.model_validate(_diag_summary(
+        named_effects=["sensor_gain", "sensor_gain"], named_keys=["sensor_gain:wheel_left",
+                                                                  "sensor_gain:wheel_right"],
+        effects={"sensor_gain": {"channel": "wheel_left", "gain": 1.03},
+                 "sensor_gain:wheel_right": {"channel": "wheel_right", "gain": 0.96}}, candidates=[]))
+    v = folder_view(OutputFolder(tmp_path, "diagnose/x", s))
+    assert "wheel_left" in v.verdict and "wheel_right" in v.verdict
+    assert "0.96" in v.verdict and "1.03" in v.verdict
+
+
 def test_figures_are_recompressed_not_redrawn(tmp_path):
     from hiscli.report.images import compress_png
 

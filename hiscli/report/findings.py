@@ -334,12 +334,13 @@ def view_diagnose(s: DiagnosisResult, name: str) -> View:
     where = "held-out sweeps" if s.held_out else "all sweeps (none held out: scored on the fitted data)"
     gap = (f"ε on the {where}: {eps(s.epsilon_before)} → {eps(s.epsilon_after)}"
            + (f" (noise alone: {eps(s.epsilon_noise)})" if s.epsilon_noise is not None else ""))
-    head = outcome_sentence(s, "; ".join(_named_effect_text(s, n) for n in s.named_effects))
+    named = list(s.effects) or s.named_effects  # as the result keys them: a second fault `name:channel`
+    head = outcome_sentence(s, "; ".join(_named_effect_text(s, n) for n in named))
     v = View(verdict=head + " " + gap + ".",
              tone=TONE.get(s.outcome or "", "info"), lead_figures=("residual", "overlay"),
              hide_tables=("candidates.md",))
     v.key = [("outcome", OUTCOME_WORDS.get(s.outcome or "", s.outcome or DASH)),
-             ("named effects", "; ".join(_named_effect_text(s, n) for n in s.named_effects) or "none"),
+             ("named effects", "; ".join(_named_effect_text(s, n) for n in named) or "none"),
              ("k_v (refitted with the effects)", kv(s.k_v)),
              (f"ε before → after ({'held-out' if s.held_out else 'fitted'} data)",
               f"{eps(s.epsilon_before)} → {eps(s.epsilon_after)}")]
