@@ -35,8 +35,9 @@ def _vehicle(path: Path, overrides=()):
 
 
 # --- the half-car rig in the new form ----------------------------------------------------------------
-SETUPS = [(1, "anti-oppositional", 10e5), (2, "anti-oppositional", 10e5), (3, "anti-oppositional", 10e5),
-          (4, "anti-oppositional", 15e5), (4, "anti-oppositional", 25e5), (4, "anti-synchronous", 20e5)]
+# every setup of the rig of record: mass configs 1–4, both arrangements, 10/15/20/25 bar
+SETUPS = [(mc, arr, p) for mc in (1, 2, 3, 4) for arr in ("anti-oppositional", "anti-synchronous")
+          for p in (10e5, 15e5, 20e5, 25e5)]
 
 
 def _halfcar_topology(rig, mc: int, arrangement: str, p: float):
@@ -61,8 +62,11 @@ def test_halfcar_in_the_new_form_reproduces_halfcar(cfg, mc, arrangement, p):
     assert v.dof == ("bounce", "roll", "wheel_left", "wheel_right")
     ref, new = hc.modes(), v.modes()
     assert len(new.modes) == 4
+    assert sorted(new.names) == sorted(m.name for m in ref.modes)
     for m in ref.modes:
         assert abs(new[m.name].s / m.s - 1) < 1e-9, m.name
+        for k, share in m.energy_shares.items():  # the shapes, named by the same kinetic-energy shares
+            assert abs(new[m.name].energy_shares[k] - share) < 1e-9, (m.name, k)
     # transmissibilities: the left wheel driven by displacement, the other DOFs solved
     omega = np.linspace(0.5, 2 * np.pi * 20, 400)
     tr = hc.transmissibility(omega)

@@ -84,14 +84,33 @@ class ModalResult:
         return pd.DataFrame(rows)
 
 
-def _energy_shares(model, v: np.ndarray) -> np.ndarray:
-    """Kinetic-energy shares of [bounce, roll, wheel in phase, wheel out of phase] in a shape."""
-    M = np.diag(model.mech.M)
-    wi = (v[0] + v[1]) / 2.0
-    wo = (v[0] - v[1]) / 2.0
-    e = np.array([M[2] * abs(v[2]) ** 2, M[3] * abs(v[3]) ** 2,
-                  (M[0] + M[1]) * abs(wi) ** 2, (M[0] + M[1]) * abs(wo) ** 2])
+HALF_CAR_WHEEL_PATTERNS = np.array([[1.0, 1.0], [1.0, -1.0]])  # in phase, out of phase (left, right)
+
+
+def mass_orthonormal(patterns: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """Gram–Schmidt in the inner product ⟨a, b⟩ = aᵀ diag(m) b."""
+    out = []
+    for p in patterns.astype(float):
+        for q in out:
+            p = p - (q @ (m * p)) * q
+        out.append(p / np.sqrt(p @ (m * p)))
+    return np.array(out)
+
+
+def kinetic_shares(m_body: np.ndarray, v_body: np.ndarray, m_wheel: np.ndarray, patterns: np.ndarray,
+                   v_wheel: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares (summing to 1) of a mode shape: the body's m_i|v_i|² per coordinate, then the
+    wheels' displacement w on `patterns` made orthonormal in the unsprung masses, |p̂_jᵀ M_u w|²."""
+    basis = mass_orthonormal(patterns, m_wheel)
+    e = np.concatenate([m_body * np.abs(v_body) ** 2, np.abs(basis @ (m_wheel * v_wheel)) ** 2])
     return e / e.sum()
+
+
+def _energy_shares(model, v: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares of [bounce, roll, wheel in phase, wheel out of phase] in a shape
+    y = [y_wl, y_wr, y_v, θ] (with equal wheel masses, in phase (M₀+M₁)|(v₀+v₁)/2|²)."""
+    M = np.diag(model.mech.M)
+    return kinetic_shares(M[2:], v[2:], M[:2], HALF_CAR_WHEEL_PATTERNS, v[:2])
 
 
 def frozen_eigs(M: np.ndarray, dynamic_stiffness, omegas: np.ndarray) -> list[np.ndarray]:
@@ -119,26 +138,8 @@ def _seed_eigs(model, omegas: np.ndarray) -> list[np.ndarray]:
 
 def newton_root(dynamic_stiffness, s0: complex, tol: float = 1e-12, maxit: int = 60,
                 known: tuple[complex, ...] = ()) -> tuple[complex, int, bool]:
-    """Newton on ln det B(s) − Σ ln(s − r) over the `known` roots r (deflation: they repel):
-    d/ds ln det B = tr(B⁻¹ B′), B′ by central differences; huge steps damped to 0.3 |s|."""
-    s = complex(s0)
-    for it in range(1, maxit + 1):
-        h = 1e-6 * abs(s)
-        Bs = dynamic_stiffness(np.array([s, s + h, s - h]))
-        dB = (Bs[1] - Bs[2]) / (2 * h)
-        try:
-            g = np.trace(np.linalg.solve(Bs[0], dB)) - sum(1.0 / (s - r) for r in known)
-        except np.linalg.LinAlgError:
-            return s, it, True  # exactly singular: s is a root
-        if g == 0:
-            return s, it, False
-        step = 1.0 / g
-        if abs(step) > 0.3 * abs(s):  # damp huge steps (stay near the seed's basin)
-            step *= 0.3 * abs(s) / abs(step)
-        s -= step
-        if abs(step) < tol * abs(s):
-            return s, it, True
-    return s, maxit, False
+    """`newton_many` from one start."""
+    return newton_many(dynamic_stiffness, [s0], tol, maxit, known)[0]
 
 
 def _newton(model, s0: complex, tol: float = 1e-12, maxit: int = 60) -> tuple[complex, int, bool]:
@@ -146,8 +147,15 @@ def _newton(model, s0: complex, tol: float = 1e-12, maxit: int = 60) -> tuple[co
 
 
 def _newton_many(model, starts, tol: float = 1e-12, maxit: int = 60) -> list[tuple[complex, int, bool]]:
-    """`_newton` from several starts at once: each iteration evaluates B(s) for every unfinished root in one
-    call (3 points per root), the roots' iterations otherwise exactly as `_newton`'s."""
+    return newton_many(model.dynamic_stiffness, starts, tol, maxit)
+
+
+def newton_many(dynamic_stiffness, starts, tol: float = 1e-12, maxit: int = 60,
+                known: tuple[complex, ...] = ()) -> list[tuple[complex, int, bool]]:
+    """(root, iterations, converged) from each start: Newton on ln det B(s) − Σ ln(s − r) over the `known`
+    roots r (deflation: they repel), d/ds ln det B = tr(B⁻¹ B′), B′ by central differences; huge steps
+    damped to 0.3 |s|.  Each iteration evaluates B(s) for every unfinished root in one call (3 points per
+    root); each root's iterations are those it would follow alone."""
     s = [complex(x) for x in starts]
     out: list = [None] * len(s)
     active = list(range(len(s)))
@@ -156,12 +164,13 @@ def _newton_many(model, starts, tol: float = 1e-12, maxit: int = 60) -> list[tup
             break
         h = [1e-6 * abs(s[k]) for k in active]
         pts = np.array([p for k, hk in zip(active, h, strict=True) for p in (s[k], s[k] + hk, s[k] - hk)])
-        Bs = model.dynamic_stiffness(pts).reshape(len(active), 3, 4, 4)
+        Bs = dynamic_stiffness(pts)
+        Bs = Bs.reshape(len(active), 3, *Bs.shape[1:])
         still = []
         for j, (k, hk) in enumerate(zip(active, h, strict=True)):
             dB = (Bs[j, 1] - Bs[j, 2]) / (2 * hk)
             try:
-                g = np.trace(np.linalg.solve(Bs[j, 0], dB))
+                g = np.trace(np.linalg.solve(Bs[j, 0], dB)) - sum(1.0 / (s[k] - r) for r in known)
             except np.linalg.LinAlgError:
                 out[k] = (s[k], it, True)  # exactly singular: s is a root
                 continue
@@ -212,6 +221,55 @@ def root_seeds(M: np.ndarray, K: np.ndarray, frozen_eigs, seed_iterations: int =
     return seeds, 10.0 * float(w_mech.max())
 
 
+def find_roots(M: np.ndarray, K: np.ndarray, dynamic_stiffness, seed_iterations: int = 8, wanted: int = 0
+               ) -> list[tuple[complex, int]]:
+    """(root, iterations) of the oscillatory roots (Im s > 0) of det B(s) below 10× the highest mechanical
+    frequency, sorted by |s|: Newton from every seed of `root_seeds` (batched); then, while fewer than
+    `wanted` are found, from the seeds again with the found roots (and conjugates) deflated, each result
+    polished on det B itself (a spurious root of the deflated function goes to a known one)."""
+    seeds, w_cap = root_seeds(M, K, lambda w: frozen_eigs(M, dynamic_stiffness, w), seed_iterations)
+    roots: list[tuple[complex, int]] = []
+
+    def add(s: complex, its: int, ok: bool) -> None:
+        if ok and s.imag > 0 and abs(s) < w_cap and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots):
+            roots.append((s, its))
+
+    for s, its, ok in newton_many(dynamic_stiffness, seeds):
+        add(s, its, ok)
+    for lam in seeds:
+        if len(roots) >= wanted:
+            break
+        known = tuple(r for r, _ in roots) + tuple(r.conjugate() for r, _ in roots)
+        s, its, ok = newton_root(dynamic_stiffness, lam, known=known)
+        if ok:
+            s, its2, ok = newton_root(dynamic_stiffness, s)
+            add(s, its + its2, ok)
+    return sorted(roots, key=lambda r: abs(r[0]))
+
+
+def classify(dynamic_stiffness, roots: list[tuple[complex, int]], shares_of
+             ) -> list[tuple[complex, int, np.ndarray, float, np.ndarray, int | None]]:
+    """Per root: (s, iterations, shape (null vector of B(s), largest entry 1), residual (smallest singular
+    value of B(s) relative to its largest), kinetic-energy shares `shares_of(null vector)`, the class
+    assigned one-to-one by `linear_sum_assignment` on −ln share, or None for a root left over)."""
+    if not roots:
+        return []
+    _, sv, vh = np.linalg.svd(dynamic_stiffness(np.array([s for s, _ in roots])))
+    vs = vh[:, -1, :].conj()
+    shares = np.array([shares_of(v) for v in vs])
+    rows, cols = linear_sum_assignment(-np.log(shares + 1e-300))
+    assigned = dict(zip(rows.tolist(), cols.tolist(), strict=True))
+    return [(s, its, _unit_largest(vs[r]), float(sv[r, -1] / sv[r, 0]), shares[r], assigned.get(r))
+            for r, (s, its) in enumerate(roots)]
+
+
+def _unit_largest(v: np.ndarray) -> np.ndarray:
+    """v scaled so that its largest entry is 1; of entries equal in size to 1e-9 (a symmetric shape,
+    e.g. warp's ±1), the first, so that rounding does not flip the sign."""
+    a = np.abs(v)
+    return v / v[np.flatnonzero(a >= (1 - 1e-9) * a.max())[0]]
+
+
 def solve_modes(model: HalfCar, seed_iterations: int = 8, guesses: ModalResult | None = None) -> ModalResult:
     """The four structural modes (bounce, roll, in/out-of-phase wheel hop) of a `HalfCar`.
 
@@ -222,13 +280,7 @@ def solve_modes(model: HalfCar, seed_iterations: int = 8, guesses: ModalResult |
         warm = _from_guesses(model, guesses)
         if warm is not None:
             return warm
-    seeds, w_cap = root_seeds(model.mech.M, model.mech.K, lambda w: _seed_eigs(model, w), seed_iterations)
-    roots: list[tuple[complex, int]] = []
-    for s, its, ok in _newton_many(model, seeds):
-        if (ok and s.imag > 0 and abs(s) < w_cap
-                and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots)):
-            roots.append((s, its))
-    return _classify(model, roots)
+    return _classify(model, find_roots(model.mech.M, model.mech.K, model.dynamic_stiffness, seed_iterations))
 
 
 def _from_guesses(model, guesses: ModalResult) -> ModalResult | None:
@@ -244,22 +296,10 @@ def _from_guesses(model, guesses: ModalResult) -> ModalResult | None:
 
 
 def _classify(model, roots: list[tuple[complex, int]]) -> ModalResult:
-    shapes, shares = [], []
-    Bs = model.dynamic_stiffness(np.array([s for s, _ in roots])) if roots else []
-    for B in Bs:
-        _, sv, vh = np.linalg.svd(B)
-        v = vh[-1].conj()
-        shapes.append((v, sv[-1] / sv[0]))
-        shares.append(_energy_shares(model, v))
-    modes: list[Mode] = []
-    if roots:
-        cost = -np.log(np.array(shares) + 1e-300)
-        rows, cols = linear_sum_assignment(cost)
-        for r, c in zip(rows, cols, strict=True):
-            s, its = roots[r]
-            v, res = shapes[r]
-            v = v / v[np.argmax(np.abs(v))]
-            modes.append(Mode(name=MODE_NAMES[c], s=s, shape=v, residual=float(res), iterations=its,
-                              energy_shares=dict(zip(MODE_NAMES, map(float, shares[r]), strict=True))))
+    """The roots named one-to-one by their shapes' energy shares (a root left over is dropped)."""
+    modes = [Mode(name=MODE_NAMES[c], s=s, shape=v, residual=res, iterations=its,
+                  energy_shares=dict(zip(MODE_NAMES, map(float, e), strict=True)))
+             for s, its, v, res, e, c in classify(model.dynamic_stiffness, roots,
+                                                  lambda v: _energy_shares(model, v)) if c is not None]
     modes.sort(key=lambda m: MODE_NAMES.index(m.name))
     return ModalResult(modes=modes, label=dict(model.label))

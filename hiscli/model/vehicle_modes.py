@@ -1,8 +1,9 @@
 r"""Modes of any `Vehicle` (roots of det B(s) = 0), their classification, and quasi-static modal stiffness.
 
-Roots.  As `hiscli.model.modes` does for the half-car: seeds from the quadratic eigenproblem with the
-hydraulics frozen at a trial frequency ω0 (K_eq = Re B(jω0) + ω0² M, C_eq = Im B(jω0)/ω0, ω0 ← |s|
-iterated), then Newton on ln det B with d/ds ln det B = tr(B⁻¹ B'(s)).  ω_n = |s|, ζ = −Re s/|s|.
+Roots.  `hiscli.model.modes.find_roots`, shared with the half-car: seeds from the quadratic
+eigenproblem with the hydraulics frozen at a trial frequency ω0 (K_eq = Re B(jω0) + ω0² M,
+C_eq = Im B(jω0)/ω0, ω0 ← |s| iterated), then Newton on ln det B with
+d/ds ln det B = tr(B⁻¹ B'(s)).  ω_n = |s|, ζ = −Re s/|s|.
 
 Classification.  Each root's mode shape v (the null vector of B(s)) is split into kinetic-energy shares:
 the body's bounce m|v_z|², roll I_xx|v_φ|², pitch I_yy|v_θ|², and the wheels' displacement w projected on
@@ -14,8 +15,8 @@ wheel patterns made orthonormal in the unsprung masses (share_j = |p̂_jᵀ M_u 
 - two stations on either side (the roll rig): wheel_hop_in_phase, wheel_hop_out_of_phase;
 - otherwise one per station: wheel_hop_<station>.
 
-Roots and classes are matched one-to-one (`linear_sum_assignment` on −ln share); a root left over
-(e.g. a line resonance below the cap) is named `other`.
+Roots and classes are matched one-to-one (`hiscli.model.modes.classify`: `linear_sum_assignment` on
+−ln share); a root left over (e.g. a line resonance below the cap) is named `other`.
 
 Quasi-static modal stiffness (`modal_stiffness`), from K_qs = lim_{ω→0} Re B(jω) (`Vehicle.static_stiffness`):
 
@@ -32,9 +33,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from hiscli.model.modes import Mode, frozen_eigs, newton_root, root_seeds
+from hiscli.model.modes import Mode, classify, find_roots, kinetic_shares
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -94,83 +94,25 @@ def wheel_patterns(v: Vehicle) -> tuple[tuple[str, ...], np.ndarray]:
     return tuple(f"wheel_hop_{s}" for s in v.stations), np.eye(n)
 
 
-def _mass_orthonormal(patterns: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Gram–Schmidt in the inner product ⟨a, b⟩ = aᵀ diag(m) b."""
-    out = []
-    for p in patterns.astype(float):
-        for q in out:
-            p = p - (q @ (m * p)) * q
-        out.append(p / np.sqrt(p @ (m * p)))
-    return np.array(out)
-
-
 def energy_shares(v: Vehicle, shape: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
     """(class names, kinetic-energy shares summing to 1) of a mode shape over `v.dof`."""
     nb = v.n_body
     names, patterns = wheel_patterns(v)
-    basis = _mass_orthonormal(patterns, v.unsprung_mass)
-    body = np.diag(v.M)[:nb] * np.abs(shape[:nb]) ** 2
-    wheels = np.abs(basis @ (v.unsprung_mass * shape[nb:])) ** 2
-    e = np.concatenate([body, wheels])
-    return BODY[:nb] + names, e / e.sum()
+    return BODY[:nb] + names, kinetic_shares(np.diag(v.M)[:nb], shape[:nb], v.unsprung_mass, patterns,
+                                             shape[nb:])
 
 
 # --- roots -----------------------------------------------------------------------------------------
-def _seed_eigs(v: Vehicle, omegas: np.ndarray) -> list[np.ndarray]:
-    return frozen_eigs(v.M, v.dynamic_stiffness, omegas)
-
-
-def _newton(v: Vehicle, s0: complex, known: tuple[complex, ...] = ()) -> tuple[complex, int, bool]:
-    return newton_root(v.dynamic_stiffness, s0, known=known)
-
-
-def find_roots(v: Vehicle, seed_iterations: int = 8) -> list[tuple[complex, int]]:
-    """The oscillatory roots (Im s > 0) of det B(s) below 10× the highest mechanical frequency."""
-    seeds, w_cap = root_seeds(v.M, v.K, lambda w: _seed_eigs(v, w), seed_iterations)
-    roots: list[tuple[complex, int]] = []
-
-    def add(s: complex, its: int, ok: bool) -> None:
-        if ok and s.imag > 0 and abs(s) < w_cap and all(abs(s - r) > 1e-6 * abs(s) for r, _ in roots):
-            roots.append((s, its))
-
-    for lam in seeds:
-        add(*_newton(v, lam))
-    # seeds that fell into a root already found: again, with the found roots deflated (conjugates too)
-    for lam in seeds:
-        if len(roots) >= len(v.dof):
-            break
-        known = tuple(r for r, _ in roots) + tuple(r.conjugate() for r, _ in roots)
-        s, its, ok = _newton(v, lam, known=known)
-        if ok:  # polish on det B itself (a spurious root of the deflated function goes to a known one)
-            s, its2, ok = _newton(v, s)
-            add(s, its + its2, ok)
-    return sorted(roots, key=lambda r: abs(r[0]))
-
-
 def solve_modes(v: Vehicle, seed_iterations: int = 8) -> VehicleModes:
     """The classified modes of a Vehicle, sorted body first (bounce, roll, pitch) then wheel modes."""
-    roots = find_roots(v, seed_iterations)
-    shapes, shares, residuals = [], [], []
-    names: tuple[str, ...] = ()
-    for s, _ in roots:
-        _, sv, vh = np.linalg.svd(v.dynamic_stiffness(np.array([s]))[0])
-        shape = vh[-1].conj()
-        shapes.append(shape / shape[np.argmax(np.abs(shape))])
-        residuals.append(float(sv[-1] / sv[0]))
-        names, e = energy_shares(v, shape)
-        shares.append(e)
+    roots = find_roots(v.M, v.K, v.dynamic_stiffness, seed_iterations, wanted=len(v.dof))
+    names = BODY[:v.n_body] + wheel_patterns(v)[0]
     modes: list[VehicleMode] = []
-    assigned: dict[int, int] = {}
-    if roots:
-        rows, cols = linear_sum_assignment(-np.log(np.array(shares) + 1e-300))
-        assigned = dict(zip(rows.tolist(), cols.tolist(), strict=True))
-    for r, (s, its) in enumerate(roots):
-        c = assigned.get(r)
+    for s, its, shape, res, e, c in classify(v.dynamic_stiffness, roots, lambda x: energy_shares(v, x)[1]):
         name = names[c] if c is not None else "other"
         kind = "body" if name in BODY else ("other" if c is None else "wheel hop")
-        modes.append(VehicleMode(name=name, kind=kind, s=s, shape=shapes[r], residual=residuals[r],
-                                 iterations=its, energy_shares=dict(zip(names, map(float, shares[r]),
-                                                                        strict=True))))
+        modes.append(VehicleMode(name=name, kind=kind, s=s, shape=shape, residual=res, iterations=its,
+                                 energy_shares=dict(zip(names, map(float, e), strict=True))))
     order = {n: i for i, n in enumerate(names)}
     modes.sort(key=lambda m: (order.get(m.name, len(order)), m.omega_n))
     return VehicleModes(modes=modes, dof=v.dof, label={"vehicle": v.name, "his": v.with_his})
