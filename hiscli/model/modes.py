@@ -88,29 +88,39 @@ HALF_CAR_WHEEL_PATTERNS = np.array([[1.0, 1.0], [1.0, -1.0]])  # in phase, out o
 
 
 def mass_orthonormal(patterns: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Gram–Schmidt in the inner product ⟨a, b⟩ = aᵀ diag(m) b."""
-    out = []
+    """Gram–Schmidt in the inner product ⟨a, b⟩ = aᵀ diag(m) b: (…, n_pattern, n) for masses m (…, n)."""
+    out: list[np.ndarray] = []
     for p in patterns.astype(float):
+        p = np.broadcast_to(p, np.shape(m))
         for q in out:
-            p = p - (q @ (m * p)) * q
-        out.append(p / np.sqrt(p @ (m * p)))
-    return np.array(out)
+            p = p - np.sum(q * m * p, axis=-1, keepdims=True) * q
+        out.append(p / np.sqrt(np.sum(p * m * p, axis=-1, keepdims=True)))
+    return np.stack(out, axis=-2)
 
 
 def kinetic_shares(m_body: np.ndarray, v_body: np.ndarray, m_wheel: np.ndarray, patterns: np.ndarray,
                    v_wheel: np.ndarray) -> np.ndarray:
-    """Kinetic-energy shares (summing to 1) of a mode shape: the body's m_i|v_i|² per coordinate, then the
-    wheels' displacement w on `patterns` made orthonormal in the unsprung masses, |p̂_jᵀ M_u w|²."""
+    """Kinetic-energy shares (summing to 1 on the last axis) of mode shapes (…, n): the body's m_i|v_i|² per
+    coordinate, then the wheels' displacement w on `patterns` made orthonormal in the unsprung masses,
+    |p̂_jᵀ M_u w|²; masses broadcast against the shapes' leading axes."""
     basis = mass_orthonormal(patterns, m_wheel)
-    e = np.concatenate([m_body * np.abs(v_body) ** 2, np.abs(basis @ (m_wheel * v_wheel)) ** 2])
-    return e / e.sum()
+    wheels = np.abs(np.sum(basis * (m_wheel * v_wheel)[..., None, :], axis=-1)) ** 2
+    body = m_body * np.abs(v_body) ** 2
+    lead = np.broadcast_shapes(body.shape[:-1], wheels.shape[:-1])
+    e = np.concatenate([np.broadcast_to(body, lead + body.shape[-1:]),
+                        np.broadcast_to(wheels, lead + wheels.shape[-1:])], axis=-1)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def halfcar_shares(m: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares (…, 4) of [bounce, roll, wheel in phase, wheel out of phase] in shapes
+    y = [y_wl, y_wr, y_v, θ] (…, 4), masses m = diag M (…, 4) (equal wheel masses: in phase
+    (M₀+M₁)|(v₀+v₁)/2|²)."""
+    return kinetic_shares(m[..., 2:], v[..., 2:], m[..., :2], HALF_CAR_WHEEL_PATTERNS, v[..., :2])
 
 
 def _energy_shares(model, v: np.ndarray) -> np.ndarray:
-    """Kinetic-energy shares of [bounce, roll, wheel in phase, wheel out of phase] in a shape
-    y = [y_wl, y_wr, y_v, θ] (with equal wheel masses, in phase (M₀+M₁)|(v₀+v₁)/2|²)."""
-    M = np.diag(model.mech.M)
-    return kinetic_shares(M[2:], v[2:], M[:2], HALF_CAR_WHEEL_PATTERNS, v[:2])
+    return halfcar_shares(np.diag(model.mech.M), v)
 
 
 def frozen_eigs(M: np.ndarray, dynamic_stiffness, omegas: np.ndarray) -> list[np.ndarray]:

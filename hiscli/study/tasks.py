@@ -30,7 +30,7 @@ from hiscli.config.schema import RigConfig
 from hiscli.config.setup import OUTPUTS
 from hiscli.errors import InputError
 from hiscli.model import halfcar_from_config
-from hiscli.model.modes import MODE_NAMES, ModalResult
+from hiscli.model.modes import MODE_NAMES, ModalResult, halfcar_shares
 from hiscli.units import hz_to_rad, parse_quantity
 
 EPS_QS = 1e-6  # rad/s: the quasi-static limit of B(jε)
@@ -121,15 +121,6 @@ def _frozen(M: np.ndarray, B0: np.ndarray, omega0: np.ndarray) -> tuple[np.ndarr
     return lam, vec[:, :4, :]
 
 
-def _shares(m: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Kinetic-energy shares (…, 4) of bounce, roll, wheel hop in and out of phase in shapes v (…, 4),
-    with the masses m = diag M (…, 4), broadcast against v's leading axes."""
-    wi, wo = (v[..., 0] + v[..., 1]) / 2.0, (v[..., 0] - v[..., 1]) / 2.0
-    e = np.stack([m[..., 2] * abs(v[..., 2]) ** 2, m[..., 3] * abs(v[..., 3]) ** 2,
-                  (m[..., 0] + m[..., 1]) * abs(wi) ** 2, (m[..., 0] + m[..., 1]) * abs(wo) ** 2], axis=-1)
-    return e / e.sum(axis=-1, keepdims=True)
-
-
 def _newton_batch(stack, s: np.ndarray, owner: np.ndarray, tol: float = 1e-9,
                   maxit: int = 60) -> tuple[np.ndarray, np.ndarray]:
     """Newton on ln det B for many roots at once (root j of draw owner[j] of `stack`):
@@ -183,7 +174,7 @@ def fast_modes_many(stack, ref: ModalResult, seed_iterations: int = 1) -> list[M
         # suffices: more steps do not cut the fallbacks on the README's map, k_v or mass designs)
         wl, ml = w[live], (m if m.ndim == 1 else m[live][:, None, :])
         lam, vec = _frozen(M if M.ndim == 2 else M[live], stack.dynamic_stiffness(1j * wl, owner[live]), wl)
-        sh = _shares(ml, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
+        sh = halfcar_shares(ml, np.swapaxes(vec, 1, 2))  # (n, 8, 4)
         sh = np.where((lam.imag > 1e-9)[..., None], sh, -1.0)
         pick = np.argmax(sh[np.arange(live.size), :, col[live]], axis=1)
         seeds[live] = lam[np.arange(live.size), pick]
@@ -215,19 +206,13 @@ def fast_modes_many(stack, ref: ModalResult, seed_iterations: int = 1) -> list[M
     return out
 
 
-def classify_batch(model, roots: np.ndarray) -> ModalResult:
-    """`hiscli.model.modes._classify` with B(s) at all roots in one evaluation."""
-    res, shapes, shares = _null_vectors(model.dynamic_stiffness(roots), np.diag(model.mech.M))
-    return _named(roots, res.tolist(), shapes, shares, shares.tolist(), model.label)
-
-
 def _null_vectors(B: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residuals (smallest singular value of B at each root relative to its largest), mode shapes (null
     vectors of B, largest component 1) and their kinetic-energy shares (masses m, (…, 4))."""
     _, sv, vh = np.linalg.svd(B)
     v = vh[:, -1, :].conj()
     shapes = v / v[np.arange(v.shape[0]), np.argmax(np.abs(v), axis=1)][:, None]
-    return sv[:, -1] / sv[:, 0], shapes, _shares(m, v)
+    return sv[:, -1] / sv[:, 0], shapes, halfcar_shares(m, v)
 
 
 def _named(roots: np.ndarray, res: list, shapes: np.ndarray, shares: np.ndarray, shares_list: list,
