@@ -72,15 +72,18 @@ class ModalResult:
     def __contains__(self, name: str) -> bool:
         return any(m.name == name for m in self.modes)
 
+    @property
+    def names(self) -> list[str]:
+        return [m.name for m in self.modes]
+
     def table(self) -> pd.DataFrame:
+        """One row per mode: its `as_dict` but s, and its kinetic-energy shares."""
         import pandas as pd
 
         rows = []
         for m in self.modes:
-            d = m.as_dict()
-            rows.append({"mode": d["name"], "omega_n_rad_s": d["omega_n_rad_s"],
-                         "frequency_Hz": d["frequency_Hz"], "zeta": d["zeta"],
-                         **{f"share_{k}": v for k, v in m.energy_shares.items()}})
+            d = {k: v for k, v in m.as_dict().items() if k not in ("s_real", "s_imag")}
+            rows.append({"mode": d.pop("name"), **d, **{f"share_{k}": v for k, v in m.energy_shares.items()}})
         return pd.DataFrame(rows)
 
 

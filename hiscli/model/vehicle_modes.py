@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hiscli.model.modes import Mode, classify, find_roots, kinetic_shares
+from hiscli.model.modes import ModalResult, Mode, classify, find_roots, kinetic_shares
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -56,27 +56,11 @@ class VehicleMode(Mode):
 
 
 @dataclass
-class VehicleModes:
-    modes: list[VehicleMode]
-    dof: tuple[str, ...]
-    label: dict = field(default_factory=dict)
+class VehicleModes(ModalResult):
+    """The modes of a vehicle (`ModalResult`'s look-up and table), over `dof`."""
 
-    def __getitem__(self, name: str) -> VehicleMode:
-        for m in self.modes:
-            if m.name == name:
-                return m
-        raise KeyError(name)
-
-    @property
-    def names(self) -> list[str]:
-        return [m.name for m in self.modes]
-
-    def table(self) -> pd.DataFrame:
-        import pandas as pd
-
-        return pd.DataFrame([{"mode": m.name, "kind": m.kind, "omega_n_rad_s": m.omega_n,
-                              "frequency_Hz": m.frequency_hz, "zeta": m.zeta,
-                              **{f"share_{k}": v for k, v in m.energy_shares.items()}} for m in self.modes])
+    modes: list[VehicleMode] = field(default_factory=list)
+    dof: tuple[str, ...] = ()
 
 
 # --- classification --------------------------------------------------------------------------------
