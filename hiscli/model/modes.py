@@ -90,24 +90,15 @@ class ModalResult:
 HALF_CAR_WHEEL_PATTERNS = np.array([[1.0, 1.0], [1.0, -1.0]])  # in phase, out of phase (left, right)
 
 
-def mass_orthonormal(patterns: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """Gram–Schmidt in the inner product ⟨a, b⟩ = aᵀ diag(m) b: (…, n_pattern, n) for masses m (…, n)."""
-    out: list[np.ndarray] = []
-    for p in patterns.astype(float):
-        p = np.broadcast_to(p, np.shape(m))
-        for q in out:
-            p = p - np.sum(q * m * p, axis=-1, keepdims=True) * q
-        out.append(p / np.sqrt(np.sum(p * m * p, axis=-1, keepdims=True)))
-    return np.stack(out, axis=-2)
-
-
 def kinetic_shares(m_body: np.ndarray, v_body: np.ndarray, m_wheel: np.ndarray, patterns: np.ndarray,
                    v_wheel: np.ndarray) -> np.ndarray:
     """Kinetic-energy shares (summing to 1 on the last axis) of mode shapes (…, n): the body's m_i|v_i|² per
-    coordinate, then the wheels' displacement w on `patterns` made orthonormal in the unsprung masses,
-    |p̂_jᵀ M_u w|²; masses broadcast against the shapes' leading axes."""
-    basis = mass_orthonormal(patterns, m_wheel)
-    wheels = np.abs(np.sum(basis * (m_wheel * v_wheel)[..., None, :], axis=-1)) ** 2
+    coordinate, then the wheels' displacement w on the patterns P made orthonormal in the unsprung masses
+    (Gram–Schmidt, i.e. p̂ = L⁻¹ P with L Lᵀ = P M_u Pᵀ), |p̂_jᵀ M_u w|²; masses broadcast against the
+    shapes' leading axes."""
+    P = np.asarray(patterns, dtype=float)
+    L = np.linalg.cholesky((P * m_wheel[..., None, :]) @ P.T)
+    wheels = np.abs(np.linalg.solve(L, P @ (m_wheel * v_wheel)[..., None])[..., 0]) ** 2
     body = m_body * np.abs(v_body) ** 2
     lead = np.broadcast_shapes(body.shape[:-1], wheels.shape[:-1])
     e = np.concatenate([np.broadcast_to(body, lead + body.shape[-1:]),
@@ -183,7 +174,9 @@ def newton_many(dynamic_stiffness, starts, tol: float = 1e-12, maxit: int = 60,
         for j, (k, hk) in enumerate(zip(active, h, strict=True)):
             dB = (Bs[j, 1] - Bs[j, 2]) / (2 * hk)
             try:
-                g = np.trace(np.linalg.solve(Bs[j, 0], dB)) - sum(1.0 / (s[k] - r) for r in known)
+                g = np.trace(np.linalg.solve(Bs[j, 0], dB))
+                if known:
+                    g -= sum(1.0 / (s[k] - r) for r in known)
             except np.linalg.LinAlgError:
                 out[k] = (s[k], it, True)  # exactly singular: s is a root
                 continue
@@ -263,13 +256,14 @@ def find_roots(M: np.ndarray, K: np.ndarray, dynamic_stiffness, seed_iterations:
 def classify(dynamic_stiffness, roots: list[tuple[complex, int]], shares_of
              ) -> list[tuple[complex, int, np.ndarray, float, np.ndarray, int | None]]:
     """Per root: (s, iterations, shape (null vector of B(s), largest entry 1), residual (smallest singular
-    value of B(s) relative to its largest), kinetic-energy shares `shares_of(null vector)`, the class
+    value of B(s) relative to its largest), kinetic-energy shares (`shares_of` the null vectors, (n, ·)
+    at once), the class
     assigned one-to-one by `linear_sum_assignment` on −ln share, or None for a root left over)."""
     if not roots:
         return []
     _, sv, vh = np.linalg.svd(dynamic_stiffness(np.array([s for s, _ in roots])))
     vs = vh[:, -1, :].conj()
-    shares = np.array([shares_of(v) for v in vs])
+    shares = shares_of(vs)
     rows, cols = linear_sum_assignment(-np.log(shares + 1e-300))
     assigned = dict(zip(rows.tolist(), cols.tolist(), strict=True))
     return [(s, its, _unit_largest(vs[r]), float(sv[r, -1] / sv[r, 0]), shares[r], assigned.get(r))

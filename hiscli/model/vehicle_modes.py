@@ -79,11 +79,11 @@ def wheel_patterns(v: Vehicle) -> tuple[tuple[str, ...], np.ndarray]:
 
 
 def energy_shares(v: Vehicle, shape: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
-    """(class names, kinetic-energy shares summing to 1) of a mode shape over `v.dof`."""
+    """(class names, kinetic-energy shares summing to 1) of mode shapes (…, len(v.dof)) over `v.dof`."""
     nb = v.n_body
     names, patterns = wheel_patterns(v)
-    return BODY[:nb] + names, kinetic_shares(np.diag(v.M)[:nb], shape[:nb], v.unsprung_mass, patterns,
-                                             shape[nb:])
+    return BODY[:nb] + names, kinetic_shares(np.diag(v.M)[:nb], shape[..., :nb], v.unsprung_mass, patterns,
+                                             shape[..., nb:])
 
 
 # --- roots -----------------------------------------------------------------------------------------
