@@ -32,14 +32,10 @@ def closes(chi2_test: float, n_test: int) -> bool:
 
 
 def limits(cand, values: dict[str, float]) -> dict[str, float]:
-    """The parameters of `cand` at a value that is a physical limit of its law (`CandidateParam.limits`):
-    name -> that value."""
-    out = {}
-    for p in cand.params:
-        for v, _ in getattr(p, "limits", ()):
-            if abs(values[p.name] - v) <= BOUND_RTOL * p.scale:
-                out[p.name] = v
-    return out
+    """The parameters of `cand` at a value that is a physical limit of its law (`CandidateParam.limit_of`,
+    within BOUND_RTOL of its scale): name -> that value."""
+    hits = {p.name: p.limit_of(values[p.name], BOUND_RTOL) for p in cand.params}
+    return {n: hit[0] for n, hit in hits.items() if hit}
 
 
 def plausible(p) -> tuple[float, float]:

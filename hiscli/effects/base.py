@@ -65,12 +65,14 @@ class CandidateParam:
     # ((0.0, "a sharp knee"),)): a fit there reduces the effect to that simpler law, it is no failure
     limits: tuple[tuple[float, str], ...] = ()
 
+    def limit_of(self, value: float, rtol: float = 1e-6) -> tuple[float, str] | None:
+        """The physical limit that `value` sits at (its value, the simpler law), within rtol · scale."""
+        return next(((v, w) for v, w in self.limits if abs(value - v) <= rtol * self.scale), None)
+
     def limit_at(self, value: float, rtol: float = 1e-6) -> str:
-        """The physical limit `value` sits at ("" : none)."""
-        for v, words in self.limits:
-            if abs(value - v) <= rtol * self.scale:
-                return words
-        return ""
+        """The words of the physical limit `value` sits at ("" : none)."""
+        hit = self.limit_of(value, rtol)
+        return hit[1] if hit else ""
 
 
 class Fitted:
