@@ -23,3 +23,14 @@ def load_checked(path: Path, cls, contract: dict):
         for item in items if inner else ():
             assert set(inner) <= set(item), (key, set(inner) - set(item))
     return result
+
+
+# a 2 × 2 predict study of mass config 4 over mean pressure and gas volume (prefix it with `config: PATH`)
+GRID_STUDY = """setup: {mass_config: 4, arrangement: anti-oppositional}
+design:
+  grid:
+    hydraulics.mean_pressure: {from: 10 bar, to: 30 bar, num: 2}
+    hydraulics.accumulator.gas_volume: {from: 160 cm^3, to: 320 cm^3, num: 2}
+task: {kind: predict, fmax: 20 Hz, frequencies: 100}
+chunk: 2
+"""

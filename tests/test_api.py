@@ -11,6 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from _results_helpers import GRID_STUDY
 
 from hiscli import api
 from hiscli.diagnosis.results import DiagnosisResult
@@ -136,14 +137,7 @@ def test_import_recordings(run_his, tmp_path):
 
 def test_study(run_his, tmp_path):
     study = tmp_path / "grid.yaml"
-    study.write_text(f"config: {CONFIG}\n" + """setup: {mass_config: 4, arrangement: anti-oppositional}
-design:
-  grid:
-    hydraulics.mean_pressure: {from: 10 bar, to: 30 bar, num: 2}
-    hydraulics.accumulator.gas_volume: {from: 160 cm^3, to: 320 cm^3, num: 2}
-task: {kind: predict, fmax: 20 Hz, frequencies: 100}
-chunk: 2
-""", encoding="utf-8")
+    study.write_text(f"config: {CONFIG}\n" + GRID_STUDY, encoding="utf-8")
     code, _, err = run_his("study", study, "--serial", "--no-figures", "--out", tmp_path / "cli")
     assert code == 0, err
     res = api.study(study, serial=True, out=tmp_path / "api")

@@ -8,17 +8,10 @@ import json
 from pathlib import Path
 
 import pytest
+from _results_helpers import GRID_STUDY as GRID
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "rig_data" / "nominal" / "stepped-sine_mc4_ao_20bar.h5"
-GRID = """setup: {mass_config: 4, arrangement: anti-oppositional}
-design:
-  grid:
-    hydraulics.mean_pressure: {from: 10 bar, to: 30 bar, num: 2}
-    hydraulics.accumulator.gas_volume: {from: 160 cm^3, to: 320 cm^3, num: 2}
-task: {kind: predict, fmax: 20 Hz, frequencies: 100}
-chunk: 2
-"""
 
 
 def test_study_without_out_writes_a_fresh_runs_folder_and_says_so(run_his, tmp_path, monkeypatch):
