@@ -114,9 +114,11 @@ def open_engine(serial: bool = False, scheduler: str | None = None, scheduler_fi
     n = workers or os.cpu_count() or 1
     # our own workers run one long task at a time: no statistical profiler (a stack sample every 10 ms)
     # and slower housekeeping timers (the event-loop tick every 20 ms, the system and memory monitors),
-    # whose wake-ups take the GIL from the task (CPU per power-study campaign 8.98 s -> 8.29 s, serial 8.2 s)
+    # whose wake-ups take the GIL from the task (CPU per power-study campaign 8.98 s -> 8.29 s, serial 8.2 s);
+    # the scheduler and its HTTP routes on 127.0.0.1 only, on a free port (never 8787 taken or 0.0.0.0)
     with dask.config.set(QUIET_WORKERS), \
-            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                         dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
                          silence_logs=logging.ERROR, env=BLAS_ENV) as cluster, Client(cluster) as client:
         check_workers(client, "LocalCluster")
         yield Engine("local", n, client)
