@@ -1,4 +1,5 @@
-"""Read and write rig recordings: HDF5 files in the format of specs/recording-format.md (versions 1, 2).
+"""Read and write rig recordings: HDF5 files in the format of specs/recording-format.md (versions 1 to 3;
+version 3, vehicles on a post rig, in io/vehicle_format.py and io/vehicle_recording.py).
 
 `read_recording` accepts any file that follows the format, whoever wrote it, and refuses one that breaks
 it with an `InputError` naming the file, the object (root, group or member) and the one thing wrong.
@@ -44,6 +45,7 @@ from hiscli.io.recording_format import (
     V2_ATTRS,
     check_array_meta,
     check_finite,
+    check_format_version,
     check_member,
     check_optional,
     check_recording,
@@ -54,6 +56,7 @@ from hiscli.io.recording_format import (
     version_of,
 )
 from hiscli.io.types import Event, Recording, Run, Step, default_unit
+from hiscli.io.vehicle_format import FORMAT_VERSION_3, VehicleRecording
 
 __all__ = ["MAX_BYTES", "REQUIRED_ATTRS", "read_recording", "version_of", "write_recording"]
 
@@ -68,10 +71,12 @@ MAX_BYTES = 2 * 1024**3
 # Public API
 
 
-def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> Recording:
+def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> Recording | VehicleRecording:
     """Read and validate a recording file.  Opens it read-only and never changes it.
 
-    Returns a `Recording` whose `events` (free decay), `steps` (stepped sine) or `runs` (broadband,
+    A version-3 file (a vehicle on a post rig) gives a `VehicleRecording` (`io/vehicle_format.py`; read by
+    `io/vehicle_recording.py` with the same checks and messages); versions 1 and 2 give a `Recording`
+    whose `events` (free decay), `steps` (stepped sine) or `runs` (broadband,
     version 2) are in numeric member order, each `acceleration` of the stored dtype (float32 or float64)
     with columns in the order of `channels`.  Version 2: columns of known channels converted to SI and
     `channel_units` set to the SI strings (others as stored); version 1: `channel_units` is None.
@@ -102,8 +107,9 @@ def read_recording(path: str | os.PathLike, *, max_bytes: int | None = None) -> 
     return rec
 
 
-def write_recording(rec: Recording, path: str | os.PathLike) -> None:
-    """Write `rec` to `path` in the recording format, replacing any file there.
+def write_recording(rec: Recording | VehicleRecording, path: str | os.PathLike) -> None:
+    """Write `rec` to `path` in the recording format, replacing any file there (a `VehicleRecording` as
+    version 3).
 
     The recording is first checked exactly as `read_recording` checks a file (an `InputError` naming
     `path` and the object if it is not valid; nothing is written then).  The file is written to a
@@ -113,11 +119,18 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
     `rec.attrs` (optional and unknown ones) are written too; the required ones come from the fields.
     """
     dest = Path(path)
-    check_recording(rec, str(path))
+    if isinstance(rec, VehicleRecording):
+        from hiscli.io.vehicle_recording import check_vehicle_recording, write_open_vehicle_file
+
+        check_vehicle_recording(rec, str(path))
+        write = write_open_vehicle_file
+    else:
+        check_recording(rec, str(path))
+        write = _write_open_file
     tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:12]}.tmp")
     try:
         with h5py.File(tmp, "x") as f:  # "x": never clobber anything
-            _write_open_file(f, rec)
+            write(f, rec)
         _fsync(tmp)
         os.replace(tmp, dest)
     except OSError as exc:
@@ -131,7 +144,11 @@ def write_recording(rec: Recording, path: str | os.PathLike) -> None:
 # Reading
 
 
-def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
+def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording | VehicleRecording:
+    if _stored_version(f) == FORMAT_VERSION_3:
+        from hiscli.io.vehicle_recording import read_open_vehicle_file
+
+        return read_open_vehicle_file(f, src, max_bytes)
     root, extras, units, factors = _read_root(f, src)
     kind, fs = root["kind"], root["sample_rate_Hz"]
     members = _member_metadata(f, src, root, max_bytes)
@@ -163,6 +180,16 @@ def _read_open_file(f: h5py.File, src: str, max_bytes: int) -> Recording:
     )
 
 
+def _stored_version(f: h5py.File) -> object:
+    """The root attribute format_version as stored (None if absent or unreadable); checked later."""
+    try:
+        v = f.attrs.get("format_version")
+    except (OSError, TypeError, ValueError):
+        return None
+    v = v.reshape(-1)[0] if isinstance(v, np.ndarray) and v.size == 1 else v
+    return int(v) if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) else None
+
+
 def _read_root(f: h5py.File, src: str) -> tuple[dict, dict, list[str] | None, list[float] | None]:
     """The checked root attributes, the optional and unknown ones, and (version 2) the channel units with
     each channel's factor to SI."""
@@ -172,6 +199,8 @@ def _read_root(f: h5py.File, src: str) -> tuple[dict, dict, list[str] | None, li
             hint = " (not a his-recording file?)" if name == "format" else ""
             raise InputError(src, f"root attribute {name} is missing{hint}")
         raw[name] = _get_attr(f, name, src, "root attribute")
+        if name == "format_version":  # a file of another version lacks this one's attributes: say so first
+            check_format_version(raw, src)
     root = check_root(raw, src)
     v2 = root["format_version"] == FORMAT_VERSION_2
     extras = _extra_attrs(f, src, v2)
@@ -182,9 +211,12 @@ def _read_root(f: h5py.File, src: str) -> tuple[dict, dict, list[str] | None, li
     return root, extras, units, factors
 
 
-def _member_metadata(f: h5py.File, src: str, root: dict, max_bytes: int) -> list[tuple]:
+def _member_metadata(f: h5py.File, src: str, root: dict, max_bytes: int, member_attrs: dict = MEMBER_ATTRS,
+                     check=None) -> list[tuple]:
     """Pass 1: structure, attributes and sizes from metadata only; no samples are read.  Each member as
-    (name, where, dataset, checked attributes)."""
+    (name, where, dataset, checked attributes).  `member_attrs` (per kind) and `check(kind, attrs, n, fs,
+    where)` are version 3's for a vehicle recording; by default versions 1 and 2's."""
+    check = check or check_member
     kind, fs = root["kind"], root["sample_rate_Hz"]
     gname = GROUP[kind]
     gwhere = f"{src}:/{gname}"
@@ -214,10 +246,8 @@ def _member_metadata(f: h5py.File, src: str, root: dict, max_bytes: int) -> list
                 f"dataset acceleration {ds.shape} of {ds.dtype} brings the file to {total} bytes, "
                 f"more than the limit of {max_bytes} bytes",
             )
-        member_attrs = {
-            k: _get_attr(obj, k, where, "attribute") for k in MEMBER_ATTRS[kind] if k in obj.attrs
-        }
-        members.append((name, where, ds, check_member(kind, member_attrs, n, fs, where)))
+        attrs = {k: _get_attr(obj, k, where, "attribute") for k in member_attrs[kind] if k in obj.attrs}
+        members.append((name, where, ds, check(kind, attrs, n, fs, where)))
     return members
 
 
@@ -253,11 +283,12 @@ def _get_attr(obj: h5py.HLObject, name: str, where: str, label: str) -> Any:
         raise InputError(where, f"{label} {name} cannot be read ({first_line(exc)})") from None
 
 
-def _extra_attrs(f: h5py.File, src: str, v2: bool = False) -> dict:
-    """Optional root attributes (type-checked) and unknown ones (kept as read, unreadable ones skipped)."""
+def _extra_attrs(f: h5py.File, src: str, v2: bool = False, skip: tuple = REQUIRED_ATTRS) -> dict:
+    """Optional root attributes (type-checked) and unknown ones (kept as read, unreadable ones skipped);
+    the attributes in `skip` (the required ones) and, with `v2`, `V2_ATTRS` are left out."""
     out: dict = {}
     for name in f.attrs:
-        if name in REQUIRED_ATTRS or (v2 and name in V2_ATTRS):
+        if name in skip or (v2 and name in V2_ATTRS):
             continue
         if name in OPTIONAL_STR_ATTRS or name in OPTIONAL_BOOL_ATTRS or name in OPTIONAL_STR_LIST_ATTRS:
             out[name] = _get_attr(f, name, src, "root attribute")

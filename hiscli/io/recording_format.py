@@ -5,7 +5,7 @@ the reader (values from a file) and the writer (values from a `Recording`) share
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from datetime import datetime
 from typing import Any
 
@@ -23,7 +23,6 @@ from hiscli.io.types import (
     Recording,
     Run,
     Step,
-    default_unit,
     known_dimension,
 )
 from hiscli.units import MAX_PRESSURE, ureg
@@ -31,7 +30,8 @@ from hiscli.units import MAX_PRESSURE, ureg
 FORMAT = "his-recording"
 FORMAT_VERSION = 1  # the version written for a recording version 1 can hold
 FORMAT_VERSION_2 = 2  # written for extra channels, channel_units or kind broadband
-SUPPORTED_VERSIONS = (1, 2)  # the versions read
+SUPPORTED_VERSIONS = (1, 2)  # the versions `check_root` reads; version 3 (vehicles) is io/vehicle_format.py's
+READ_VERSIONS = (1, 2, 3)  # the versions `read_recording` reads
 KINDS = ("free-decay", "stepped-sine", "broadband")
 V2_KINDS = ("broadband",)
 IMPULSE_SIDES = ("left", "right")
@@ -85,15 +85,7 @@ V2_ATTRS = ("channel_units",)  # root attributes version 2 defines (an unknown a
 def check_root(raw: Mapping[str, Any], where: str) -> dict:
     """Coerce and check the required root attributes; returns them as plain Python values."""
     a = "root attribute"
-    fmt = _as_str(raw["format"], where, f"{a} format")
-    if fmt != FORMAT:
-        raise InputError(where, f"{a} format is {fmt!r}, expected {FORMAT!r}")
-    version = _as_int(raw["format_version"], where, f"{a} format_version")
-    if version not in SUPPORTED_VERSIONS:
-        supported = ", ".join(str(v) for v in SUPPORTED_VERSIONS)
-        raise InputError(
-            where, f"{a} format_version is {version}, not supported (this version reads {supported})"
-        )
+    version = check_format_version(raw, where)
     kind = _as_str(raw["kind"], where, f"{a} kind")
     _one_of(kind, KINDS, where, f"{a} kind")
     if kind in V2_KINDS and version < FORMAT_VERSION_2:
@@ -130,6 +122,21 @@ def check_root(raw: Mapping[str, Any], where: str) -> dict:
         "channels": channels,
         "sprung_sensor_offset_m": offset,
     }
+
+
+def check_format_version(raw: Mapping[str, Any], where: str) -> int:
+    """The root attributes format and format_version (of `SUPPORTED_VERSIONS`), checked first."""
+    a = "root attribute"
+    fmt = _as_str(raw["format"], where, f"{a} format")
+    if fmt != FORMAT:
+        raise InputError(where, f"{a} format is {fmt!r}, expected {FORMAT!r}")
+    version = _as_int(raw["format_version"], where, f"{a} format_version")
+    if version not in SUPPORTED_VERSIONS:
+        supported = ", ".join(str(v) for v in READ_VERSIONS)
+        raise InputError(
+            where, f"{a} format_version is {version}, not supported (this version reads {supported})"
+        )
+    return version
 
 
 def _as_channels(value: Any, where: str, version: int = FORMAT_VERSION) -> list[str]:
@@ -177,14 +184,16 @@ def check_array_meta(shape: tuple | None, dtype: np.dtype, n_channels: int, wher
         raise InputError(where, f"{ds} has {shape[1]} columns but root attribute channels names {n_channels}")
 
 
-def check_units(value: Any, channels: list[str], where: str) -> tuple[list[str], list[float]]:
+def check_units(value: Any, channels: list[str], where: str,
+                dimension: Callable[[str], str | None] = known_dimension) -> tuple[list[str], list[float]]:
     """Version 2 `channel_units`: one pint string per channel.  Returns (units as held in memory, factors
     to SI per column).  Known channels must have their dimension (accelerometers m/s², where `g` is the
     standard gravity; drive length; pressure_* pressure; force_* force) and become SI; others are kept.
-    Absent (None), every channel is taken in the SI unit of its name."""
+    Absent (None), every channel is taken in the SI unit of its name.  `dimension` maps a name to its
+    dimension (version 3: `vehicle_format.channel_dimension`)."""
     label = "root attribute channel_units"
     if value is None:
-        return [default_unit(c) for c in channels], [1.0] * len(channels)
+        return [SI_UNIT[d] if (d := dimension(c)) else "" for c in channels], [1.0] * len(channels)
     if isinstance(value, (list, tuple)):
         value = np.array(value, dtype=object)
     if not isinstance(value, np.ndarray) or value.ndim != 1:
@@ -195,7 +204,7 @@ def check_units(value: Any, channels: list[str], where: str) -> tuple[list[str],
     units, factors = [], []
     for name, item in zip(channels, value.tolist(), strict=True):
         unit = _as_str(item, where, f"{label} of channel {name}").strip(" \0")
-        dim = known_dimension(name)
+        dim = dimension(name)
         if dim is None:
             units.append(unit)
             factors.append(1.0)
@@ -233,16 +242,7 @@ def check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where: 
             raise InputError(where, "attribute impulse_side is missing")
         side = _as_str(attrs["impulse_side"], where, "attribute impulse_side")
         _one_of(side, IMPULSE_SIDES, where, "attribute impulse_side")
-        t_imp = None
-        if attrs.get("impulse_time_s") is not None:
-            t_imp = _as_real(attrs["impulse_time_s"], where, "attribute impulse_time_s")
-            if not (math.isfinite(t_imp) and 0 <= t_imp < duration):
-                raise InputError(
-                    where, f"attribute impulse_time_s is {t_imp}, outside the recording (0 to {duration:g} s)"
-                )
-        if n < MIN_DECAY_SAMPLES:
-            raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_DECAY_SAMPLES})")
-        return {"impulse_side": side, "impulse_time_s": t_imp}
+        return {"impulse_side": side, "impulse_time_s": check_event_time(attrs, n, fs, where)}
     if kind == "broadband":
         return _check_run(attrs, n, fs, where)
 
@@ -269,6 +269,21 @@ def check_member(kind: str, attrs: Mapping[str, Any], n: int, fs: float, where: 
             f"too few to analyse (at least {MIN_STEP_CYCLES:g} full cycles)",
         )
     return {"frequency_Hz": freq, "amplitude_m": amp}
+
+
+def check_event_time(attrs: Mapping[str, Any], n: int, fs: float, where: str) -> float | None:
+    """A free-decay event's optional impulse_time_s (within the recording), and enough samples."""
+    duration = n / fs
+    t_imp = None
+    if attrs.get("impulse_time_s") is not None:
+        t_imp = _as_real(attrs["impulse_time_s"], where, "attribute impulse_time_s")
+        if not (math.isfinite(t_imp) and 0 <= t_imp < duration):
+            raise InputError(
+                where, f"attribute impulse_time_s is {t_imp}, outside the recording (0 to {duration:g} s)"
+            )
+    if n < MIN_DECAY_SAMPLES:
+        raise InputError(where, f"holds {n} samples, too few to analyse (at least {MIN_DECAY_SAMPLES})")
+    return t_imp
 
 
 def _check_run(attrs: Mapping[str, Any], n: int, fs: float, where: str) -> dict:
