@@ -334,8 +334,8 @@ DEFECTS = [
     # root attributes: wrong values
     ("format-wrong", "decay", set_attr("format", "his-recordings"), "", "expected 'his-recording'"),
     ("format-version-4", "decay", set_attr("format_version", 4), "", "format_version is 4, not supported"),
-    ("format-version-3", "decay", set_attr("format_version", 3), "", "root attribute vehicle is missing "
-                                                                      "(format_version 3: a vehicle recording)"),
+    ("format-version-3", "decay", set_attr("format_version", 3), "",
+     "root attribute vehicle is missing (format_version 3: a vehicle recording)"),
     ("kind-unknown", "decay", set_attr("kind", "impulse"), "", "kind is 'impulse'"),
     ("arrangement-unknown", "decay", set_attr("arrangement", "oppositional"), "", "arrangement is"),
     ("mass-config-zero", "decay", set_attr("mass_config", 0), "", "mass_config is 0"),

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from hiscli.analysis.stepped_sine import SteppedSineResult
     from hiscli.io.csvdata import CSVTable
     from hiscli.io.types import Recording
+    from hiscli.io.vehicle_format import VehicleRecording
     from hiscli.model import Transmissibility
 
 CHANNELS = OUTPUTS  # the FRF's series
@@ -51,6 +52,13 @@ class FRFData:
     pressure_names: tuple[str, ...] = ()  # pressure channels measured (`pressure_A`, `pressure_B`)
     pressure: np.ndarray | None = None  # (n, k) complex pressure transmissibilities, Pa/m
     pressure_sigma: np.ndarray | None = None  # (n, k) standard deviation of each |T_p|
+    # the columns of magnitude, sigma and complex_values: the half-car's three, or a vehicle's outputs
+    # (bounce, roll[, pitch], wheel_<station>: `analysis.vehicle_sine.vehicle_frf`, against the reference
+    # displacement of each frequency's `drive_patterns`; `vehicle_setup` the recording's root, no samples)
+    names: tuple[str, ...] = CHANNELS
+    covariance: np.ndarray | None = None  # (n, k, k): of one frequency's |T| (a vehicle sweep's), if known
+    drive_patterns: list[dict[str, float]] | None = None
+    vehicle_setup: VehicleRecording | None = None
 
     @property
     def omega(self) -> np.ndarray:
@@ -118,6 +126,8 @@ class FRFData:
         return Transmissibility(self.omega, v[:, 0], v[:, 1], v[:, 2], label={"source": self.source})
 
     def label(self) -> str:
+        if self.vehicle_setup is not None:
+            return f"{self.arrangement}, {self.vehicle_setup.label()}"
         return f"{self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar"
 
     @classmethod

@@ -31,8 +31,18 @@ def fit_forced(config, recordings, *, kv: str | float | None = None, free: str |
     """Fit k_v by the paper's Eq. 8 (Theory 2, `his fit-forced`), each recording alone and all together.
     `kv` is the Theory 1 k_v to compare with (a number in SI or a unit string; default the config's),
     `free` a comma list of config parameters fitted jointly with k_v.  The result's `.work` holds the
-    datasets, the fits, table4 and the free fit; `.write(folder)` writes what the CLI writes."""
+    datasets, the fits, table4 and the free fit; `.write(folder)` writes what the CLI writes.
+    A vehicle topology config (`stations:`) fits its valve groups to post-rig sweeps instead
+    (`hiscli.api.vehicle_forced`)."""
     from types import SimpleNamespace
+
+    if _vehicle(config):
+        from hiscli.api.options import parse_kv
+        from hiscli.api.vehicle_forced import fit_forced_vehicle
+
+        kv = parse_kv(kv) if isinstance(kv, str) else kv
+        return fit_forced_vehicle(config, recordings, kv=kv, fmax=fmax, overrides=overrides,
+                                  progress=progress, free=free, describing=describing, use_phase=use_phase)
 
     from hiscli.analysis.frf import load_frf, unique_labels
     from hiscli.api.options import parse_free, parse_kv
@@ -91,6 +101,15 @@ def fit_forced(config, recordings, *, kv: str | float | None = None, free: str |
 
     result._files = files
     return result
+
+
+def _vehicle(config) -> bool:
+    """A vehicle topology config: a VehicleConfig, or a file with a top-level `stations:`."""
+    from hiscli.config.topology import VehicleConfig, is_vehicle_config
+
+    if isinstance(config, VehicleConfig):
+        return True
+    return isinstance(config, str | Path) and Path(config).is_file() and is_vehicle_config(config)
 
 
 def _stem(i: int, d) -> str:

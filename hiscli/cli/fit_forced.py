@@ -56,7 +56,12 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
           --free accumulator.gas_volume
     """
     from hiscli.api import fit_forced
+    from hiscli.config.topology import is_vehicle_config
 
+    if is_vehicle_config(config):
+        return _vehicle(config, recordings, dict(kv=parse_kv(kv) if kv is not None else None, free=free,
+                                                 describing=describing, fmax=fmax, use_phase=use_phase,
+                                                 overrides=overrides), figures, out, force)
     cfg = load(config, overrides)
     kv = parse_kv(kv) if kv is not None else None
     parse_free(cfg, free, kv_always_free=True)  # a bad --free before the output folder is looked at
@@ -105,3 +110,30 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
     for _, f in rows:
         for w in f.warnings:
             echo(f"warning ({f.label or 'fit'}): {w}")
+
+
+def _vehicle(config, recordings, options: dict, figures: bool, out, force: bool) -> None:
+    """A vehicle topology config: the valve groups' k_v from post-rig sweeps (`hiscli.api.vehicle_forced`)."""
+    from hiscli.api import fit_forced
+
+    result = fit_forced(config, recordings, **options)  # quick: its bad input before the folder is looked at
+    out = output_folder(out, "fit-forced", recordings_label(recordings))
+    check_target(out, force)
+    for p, d in zip(recordings, result.work.datasets, strict=True):
+        echo_import_warnings(p, d.import_warnings)
+    result.write(out, force=force, figures=figures)
+    echo(f"his fit-forced: {len(recordings)} sweep(s) of {result.vehicle} -> {out}")
+    t = result.table().drop(columns=["recording", "k_v_config"])
+    t["verdict"] = t.verdict.str.split(":").str[0]
+    echo(t.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    echo(f"  k_v intervals: {result.theory2.interval_method}")
+    for r in result.recordings:
+        for e in r.steps_excluded:
+            what = f"output {e['output']}" if "output" in e else f"step {e.get('step')}"
+            echo(f"  {r.setup}: {what}: {e['problem']}")
+        if r.verdict != "ok":
+            echo(f"  {r.setup}: {r.verdict}")
+    if result.joint is not None and result.joint.verdict != "ok":
+        echo(f"  joint: {result.joint.verdict}")
+    for w in result.all_warnings():
+        echo(f"warning: {w}")

@@ -352,3 +352,18 @@ def station_positions(cfg) -> dict[str, tuple[float, float]]:
     """{station: (x, y)} relative to the c.g. of a `hiscli.config.topology.VehicleConfig` (m)."""
     cg = cfg.body.cg
     return {name: (st.x - cg.x, st.y - cg.y) for name, st in cfg.stations.items()}
+
+
+def pattern_name(gains: Mapping[str, float], positions: Mapping[str, tuple[float, float]]) -> str:
+    """The name of the pattern `gains` is (`NAMED_PATTERNS`, or a station driven alone, with gains as
+    `drive_pattern` gives them), else its JSON text."""
+    gains = {s: float(g) for s, g in gains.items() if float(g) != 0.0}
+    if len(gains) == 1 and next(iter(gains.values())) == 1.0:
+        return next(iter(gains))
+    for name in NAMED_PATTERNS:
+        try:
+            if drive_pattern(name, positions) == gains:
+                return name
+        except InputError:
+            continue
+    return pattern_json(gains)
