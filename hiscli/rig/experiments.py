@@ -251,13 +251,17 @@ def stagger(n_need: np.ndarray, n_groups: int = STAGGER_GROUPS) -> np.ndarray:
 
 
 def _run_staggered(system: RigSystem, fs: float, omega: np.ndarray, cb: np.ndarray | None, amplitude: float,
-                   t_ramp: np.ndarray, n_run: np.ndarray, n_keep: int) -> tuple[np.ndarray, list, list]:
+                   t_ramp: np.ndarray, n_run: np.ndarray, n_keep: int,
+                   inputs: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+                   ) -> tuple[np.ndarray, list, list]:
     """Integrate every step from rest for its own `n_run` samples, all ending at sample N = max n_run.
 
     Steps start at samples N − n_run (a few distinct starts); between starts only the started steps are in
     the batch (one not started is at rest: zero state, zero drive), each segment with its own plan for its
     steps' highest drive frequency.  Returns the observer's records of the last `n_keep` samples (n_keep,
-    steps, …) (zero for a step before its start), the plans and the segments' summaries."""
+    steps, …) (zero for a step before its start), the plans and the segments' summaries.  `inputs(u, idx)`
+    maps the steps' ramped sines u = [y, ẏ, ÿ] (m, len(idx), 3) to the system's inputs (None: u itself;
+    the four-post rig's drive patterns, `hiscli.rig.post`)."""
     N = int(n_run.max())
     start = N - n_run
     bounds = [*np.unique(start).tolist(), N]
@@ -276,7 +280,10 @@ def _run_staggered(system: RigSystem, fs: float, omega: np.ndarray, cb: np.ndarr
             plan = known[key] = plan_steps(system, fs, w, cbi)
         k = plan.substeps
         dt = 1.0 / (fs * k)
-        drive = GridDrive(_sine_table(amplitude, omega[idx], t_ramp[idx], start[idx] / fs), s / fs, dt / 2.0)
+        table = _sine_table(amplitude, omega[idx], t_ramp[idx], start[idx] / fs)
+        if inputs is not None:
+            table = _mapped(table, inputs, idx)
+        drive = GridDrive(table, s / fs, dt / 2.0)
         f = system.make_rhs(drive=drive, mount_damping_extra=cbi)
         r0 = max(first, s) - s  # the segment's first kept sample; its last (e) is the next segment's first
         last = e if e == N else e - 1
@@ -291,6 +298,10 @@ def _run_staggered(system: RigSystem, fs: float, omega: np.ndarray, cb: np.ndarr
         plans.append((plan, dt))
         segs.append({"start_s": s / fs, "steps": int(idx.size), "method": plan.method, "substeps": k})
     return out, plans, segs
+
+
+def _mapped(table, inputs, idx):
+    return lambda t: inputs(table(t), idx)
 
 
 def simulate_stepped_sine(cfg: RigConfig, mass_config: int, arrangement: str | None = None,

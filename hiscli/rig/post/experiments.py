@@ -1,0 +1,343 @@
+r"""Experiments on the virtual four-post rig: free decays (a push at each station in turn) and stepped sines
+(the posts moving as a drive pattern), returning the channels as arrays (`PostRecording`) and the truth.
+
+Free decay: event i pushes the body down at station i's strut top (stations in the config's order, then
+again from the first), a half-sine force F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force
+−P P_i), P ~ U(300, 900) N and T ~ U(0.05, 0.25) s from the seed (`hiscli.rig.settings.Pushes`, as the
+half-car rig's pushes); the posts stand still.  All events run as one batch (`hiscli.rig.experiments.
+_integrate_pushes`), each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min,
+within 6–30 s).
+
+Stepped sine: ξ_i = g_i r(t), r = X ramp(t) sin ωt (the half-car rig's quintic ramp, settle and staggered
+batch, `hiscli.rig.experiments._run_staggered`, reused as is: the drive enters through u = [r, ṙ, r̈]).
+
+Channels: `body_<station>` = P_i c̈ (the body's vertical acceleration at the strut top), `wheel_<station>`,
+`drive_<station>` = g_i r for every driven post (m), optionally `pressure_<circuit>` (gauge junction
+pressure, Pa).  Noise: accelerometers white Gaussian of std `noise_std` from default_rng(seed) (after the
+pushes), drive and pressure channels (1e-6 m, 100 Pa) from the seed's second stream, as the half-car rig.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+import hiscli
+from hiscli.config.topology import VehicleConfig
+from hiscli.errors import InputError
+from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
+from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
+from hiscli.rig.physical import RigOptions
+from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
+from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
+from hiscli.rig.settings import Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.stepping import plan_steps
+
+MAX_SETTLE_S = 60.0
+
+
+@dataclass
+class Member:
+    """One event (free decay) or step (stepped sine): its data (n_samples, n_channels) and attributes."""
+
+    name: str
+    data: np.ndarray
+    attrs: dict
+
+
+@dataclass
+class PostRecording:
+    """What the post rig recorded: root attributes, channel names and units, and the members."""
+
+    kind: str
+    vehicle: str
+    stations: tuple[str, ...]
+    circuits: tuple[str, ...]
+    circuit_pressures_Pa: tuple[float, ...]
+    sample_rate_Hz: float
+    channels: list[str]
+    channel_units: list[str]
+    members: list[Member] = field(default_factory=list)
+    attrs: dict = field(default_factory=dict)
+
+
+def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
+    opts = run.options or RigOptions()
+    setup = resolve_post_setup(cfg, pressures, run.effects, opts, run.pressure_source)
+    return setup, build_post_system(setup, opts), opts
+
+
+def settle_rate(setup: PostSetup, opts: RigOptions) -> float:
+    """σ_min (1/s): the slowest decay rate of the linearised rig without friction, valves at r k_v."""
+    ev = np.linalg.eigvals(build_post_system(linear_setup(setup), opts).jacobian())
+    return float(np.min(-ev.real))
+
+
+def _noise(run: RigRun, channels: list[str]) -> np.ndarray:
+    ns = run.noise_std
+    if isinstance(ns, dict):
+        unknown = sorted(set(ns) - set(channels))
+        if unknown:
+            raise InputError("--noise", f"unknown channel(s) {unknown}")
+        sig = np.array([float(ns.get(c, 0.02)) for c in channels])
+    else:
+        sig = np.full(len(channels), float(ns))
+    if np.any(sig < 0) or not np.all(np.isfinite(sig)):
+        raise InputError("--noise", "noise std must be finite and not negative")
+    return sig
+
+
+def _columns(
+    setup: PostSetup,
+    system: PostSystem,
+    rec: np.ndarray,
+    ref: np.ndarray | None,
+    pattern: np.ndarray | None,
+    pressures: bool,
+    run: RigRun,
+) -> tuple[np.ndarray, list[str], list[str]]:
+    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J]."""
+    nd, st = len(setup.dof), setup.stations
+    acc = rec[:, :, :nd]
+    body = acc @ system.kin.P.T
+    wheel = acc[:, :, setup.n_body :]
+    names = [f"body_{s}" for s in st] + [f"wheel_{s}" for s in st]
+    rng = np.random.default_rng(run.seed)
+    cols = [body, wheel]
+    sig = _noise(run, names)
+    noisy = np.concatenate(cols, axis=2) + rng.standard_normal(body.shape[:2] + (len(names),)) * sig
+    extras, xnames, xunits = [], [], []
+    xrng = _extra_rng(run.seed)
+    if pattern is not None:
+        driven = np.flatnonzero(pattern != 0)
+        d = ref[:, :, None] * pattern[driven]
+        extras.append(d + EXTRA_NOISE["drive"] * xrng.standard_normal(d.shape))
+        xnames += [f"drive_{st[i]}" for i in driven]
+        xunits += ["m"] * driven.size
+    if pressures and setup.circuits:
+        nc = len(setup.circuits)
+        pj = rec[:, :, -nc:] + np.array([c.mean_pressure for c in setup.circuits])
+        extras.append(pj + EXTRA_NOISE["pressure_A"] * xrng.standard_normal(pj.shape))
+        xnames += [f"pressure_{c.name}" for c in setup.circuits]
+        xunits += ["Pa"] * nc
+    data = np.concatenate([noisy, *extras], axis=2)
+    return data, names + xnames, ["m/s^2"] * len(names) + xunits
+
+
+def _recording(kind: str, setup: PostSetup, fs: float, names, units, description: str) -> PostRecording:
+    from datetime import UTC, datetime
+
+    return PostRecording(
+        kind=kind,
+        vehicle=setup.name,
+        stations=setup.stations,
+        circuits=tuple(c.name for c in setup.circuits),
+        circuit_pressures_Pa=tuple(float(c.mean_pressure) for c in setup.circuits),
+        sample_rate_Hz=float(fs),
+        channels=names,
+        channel_units=units,
+        attrs={
+            "synthetic": True,
+            "rig": "virtual four-post rig",
+            "description": description,
+            "software": f"hiscli {hiscli.__version__}",
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        },
+    )
+
+
+def _truth(
+    kind: str, run: RigRun, setup: PostSetup, system: PostSystem, plan, dt: float, gas, **extra
+) -> dict:
+    out = {
+        "kind": kind,
+        "seed": int(run.seed),
+        "vehicle": setup.name,
+        "synthetic": True,
+        "software": f"hiscli {hiscli.__version__}",
+        "effects": setup.as_dict()["effects"],
+        "setup": setup.as_dict(),
+        "options": system.options.as_dict(),
+        "noise_std": run.noise_std if isinstance(run.noise_std, dict) else float(run.noise_std),
+        "integrator": plan.record(dt),
+        **extra,
+    }
+    if gas is not None and setup.circuits:
+        lo = np.min(gas, axis=(0, 1)) + [c.mean_pressure for c in setup.circuits]
+        out["gas_pressure_min_Pa"] = {c.name: float(v) for c, v in zip(setup.circuits, lo, strict=True)}
+        out["diaphragm_bottomed"] = bool(
+            any(v <= c.precharge for c, v in zip(setup.circuits, lo, strict=True))
+        )
+    return out
+
+
+def post_free_decay(
+    cfg: VehicleConfig,
+    pressures: dict[str, float] | None = None,
+    *,
+    run: RigRun | None = None,
+    pushes: Pushes | None = None,
+    pressure_channels: bool = False,
+    **kw,
+) -> tuple[PostRecording, dict]:
+    """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
+    n_st = len(cfg.stations)
+    run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
+    if pushes.n_events < 1:
+        raise InputError("--events", f"need at least one event, got {pushes.n_events}")
+    setup, system, opts = _prepare(cfg, pressures, run)
+    fs = run.fs
+    rng = np.random.default_rng(run.seed)
+    peaks, durs = _draw_pushes(pushes, rng)
+    where = [setup.stations[i % n_st] for i in range(pushes.n_events)]
+    sigma = settle_rate(setup, opts)
+    duration = pushes.duration_s
+    if duration is None:
+        tail = math.log(1.0 / pushes.decay_tol) / sigma if sigma > 0 else 30.0
+        duration = min(30.0, max(6.0, pushes.pre_trigger_s + durs.max() + tail))
+    plan = plan_steps(system, fs, math.pi / durs.min())
+    dt = 1.0 / (fs * plan.substeps)
+    n_samples = int(round(duration * fs))
+    t0 = pushes.pre_trigger_s
+    amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where]]
+    rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
+    nc = len(setup.circuits)
+    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run)
+    out = _recording(
+        "free-decay",
+        setup,
+        fs,
+        names,
+        units,
+        f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})",
+    )
+    out.members = [
+        Member(f"{i:03d}", data[:, i], {"impulse_station": s, "impulse_time_s": float(t0 + durs[i] / 2)})
+        for i, s in enumerate(where)
+    ]
+    truth = _truth(
+        "free-decay",
+        run,
+        setup,
+        system,
+        plan,
+        dt,
+        rec[:, :, -2 * nc : -nc] if nc else None,
+        event_duration_s=n_samples / fs,
+        decay_rate_per_s=sigma,
+        events=[
+            {
+                "name": m.name,
+                "station": s,
+                "peak_force_N": float(p),
+                "duration_s": float(d),
+                "start_s": t0,
+                "impulse_Ns": float(2.0 * p * d / math.pi),
+                "direction": "down",
+            }
+            for m, s, p, d in zip(out.members, where, peaks, durs, strict=True)
+        ],
+    )
+    return out, truth
+
+
+def post_stepped_sine(
+    cfg: VehicleConfig, pattern: dict[str, float], pressures: dict[str, float] | None = None, **kw
+) -> tuple[PostRecording, dict]:
+    """Stepped sine: the posts at g_i × X sin ωt (`pattern` station → gain), steps in one batch."""
+    ((rec, truth),) = post_stepped_sines(cfg, [pattern], pressures, **kw)
+    return rec, truth
+
+
+def post_stepped_sines(
+    cfg: VehicleConfig,
+    patterns: list[dict[str, float]],
+    pressures: dict[str, float] | None = None,
+    *,
+    run: RigRun | None = None,
+    steps: SineSteps | None = None,
+    pressure_channels: bool = False,
+    **kw,
+) -> list[tuple[PostRecording, dict]]:
+    """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
+    from seed + p.  Returns [(recording, truth)] in the patterns' order."""
+    run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
+    setup, system, opts = _prepare(cfg, pressures, run)
+    g = np.array([[float(pt.get(s, 0.0)) for s in setup.stations] for pt in patterns])
+    if not np.all(np.any(g != 0, axis=1)):
+        raise InputError("--drive", "a drive pattern moves no post")
+    system = with_drive(system, g)
+    fs, X = run.fs, steps.amplitude
+    freqs1 = _step_frequencies(steps, fs)
+    nf, P = freqs1.size, len(patterns)
+    freqs = np.tile(freqs1, P)
+    omega = 2.0 * np.pi * freqs
+    sigma = settle_rate(setup, opts)
+    settle = min(MAX_SETTLE_S, math.log(1.0 / steps.settle_tol) / sigma) if sigma > 0 else MAX_SETTLE_S
+    t_ramp = steps.ramp_cycles / freqs
+    n_rec = np.ceil(np.maximum(steps.min_record_s, steps.min_cycles / freqs) * fs).astype(int)
+    n_need = np.ceil((t_ramp + n_rec / fs + settle) * fs).astype(int)
+    n_run = stagger(n_need, int(steps.stagger_groups))
+    rec, plans, segments = _run_staggered(
+        system,
+        fs,
+        omega,
+        None,
+        X,
+        t_ramp,
+        n_run,
+        int(n_rec.max()),
+        inputs=drive_inputs(np.repeat(np.arange(P), nf), P),
+    )
+    _check_finite(rec, "stepped-sine")
+    plan, dt = plans[-1]
+    nd, nc = len(setup.dof), len(setup.circuits)
+    out = []
+    for p in range(P):
+        sl = slice(p * nf, (p + 1) * nf)
+        rp = replace(run, seed=run.seed + p)
+        data, names, units = _columns(
+            setup, system, np.delete(rec[:, sl], nd, axis=2), rec[:, sl, nd], g[p], pressure_channels, rp
+        )
+        drive = {s: float(v) for s, v in zip(setup.stations, g[p], strict=True) if v != 0}
+        r = _recording(
+            "stepped-sine",
+            setup,
+            fs,
+            names,
+            units,
+            f"virtual four-post rig stepped sine: posts {drive} × ±{X * 1e3:g} mm, {nf} steps "
+            f"{freqs1.min():g}–{freqs1.max():g} Hz",
+        )
+        n_kept = data.shape[0]
+        r.members = [
+            Member(
+                f"{i:03d}",
+                data[n_kept - n :, i],
+                {"frequency_Hz": float(f), "amplitude_m": float(X), "drive_pattern": drive},
+            )
+            for i, (n, f) in enumerate(zip(n_rec[sl], freqs1, strict=True))
+        ]
+        truth = _truth(
+            "stepped-sine",
+            rp,
+            setup,
+            system,
+            plan,
+            dt,
+            rec[:, sl, nd + 1 : nd + 1 + nc] if nc else None,
+            drive_pattern=drive,
+            amplitude_m=float(X),
+            frequencies_Hz=freqs1.tolist(),
+            settle_s=settle,
+            decay_rate_per_s=sigma,
+            record_s=(n_rec[sl] / fs).tolist(),
+            run_length_s=int(n_run.max()) / fs,
+            step_run_s=(n_run[sl] / fs).tolist(),
+            segments=segments,
+            sweeps_in_batch=P,
+        )
+        out.append((r, truth))
+    return out
