@@ -281,7 +281,7 @@ def _valve_block(
         else:
             rows[j, nd : 2 * nd] = kin.G[b.chamber]
             gamma[nd : 2 * nd, j] = -kin.G[b.chamber]
-    k_ex = np.array([b.valve_loss for _, b in branches]) * (1.0 - law.valve_slope)
+    k_ex = np.array([b.valve_loss for b, _ in branches]) * (1.0 - law.valve_slope)
     d.add_block(rows, np.zeros(len(branches)), gamma, law.valve_excess(k_ex))
 
 
