@@ -1,7 +1,7 @@
 """Energy balance of the virtual four-post rig (hiscli.rig.post): over a driven run from rest, the work the
 posts do equals the energy dissipated (dampers, friction, valves with their nonlinear excess, lines,
-accumulator valve) plus the change of stored energy (kinetic, line oil, springs, tyres, chamber compressibility,
-polytropic gas).  The budget (`hiscli.rig.post.energy`) is written from the physical setup, not from the
+accumulator valve) plus the change of stored energy (kinetic, line oil, springs, tyres, chamber
+compressibility, polytropic gas).  The budget (`hiscli.rig.post.energy`) is written from the physical setup, not from the
 assembled equations, so a wrong sign or a missing term in the assembly breaks the balance."""
 
 from __future__ import annotations
@@ -25,12 +25,10 @@ EFFECTS = {"coulomb_friction": {"force": "40 N"},
            "gas_polytropic": {"n": 1.3}}
 
 
-@pytest.mark.parametrize("name, extra", [
-    ("fullcar-roll-his", {}),  # compressible chambers: states p, Q per branch
-    ("uts-halfcar-topology", {"components.cylinder_valve.loss_coefficient": "2e9 kg/s/m^4"}),  # incompressible
-])
-def test_energy_balance(name, extra):
-    cfg = load_vehicle_config(VEHICLES / f"{name}.yaml", [f"{k}={v}" for k, v in extra.items()])
+# compressible chambers (states p, Q per branch), and incompressible ones (no dead volume: added mass)
+@pytest.mark.parametrize("name", ["fullcar-roll-his", "uts-halfcar-topology"])
+def test_energy_balance(name):
+    cfg = load_vehicle_config(VEHICLES / f"{name}.yaml")
     setup = resolve_post_setup(cfg, effects=EFFECTS)
     g = np.array([1.0, 0.3, -0.5, 0.0][: len(setup.stations)])  # an uneven pattern: every DOF moves
     system = with_drive(build_post_system(setup), g)
@@ -49,4 +47,5 @@ def test_energy_balance(name, extra):
     P_in, D = power(system, x, xi, xi_dot)
     W, lost = simpson(P_in, dx=dt), simpson(D, dx=dt)
     assert W > 1.0 and E.max() > 0.05 * W  # a run that stores and spends energy
+    print(name, f"W = {W:.4g} J, residual {(W - lost - (E[-1] - E[0])) / W:.1e}")
     assert abs(W - lost - (E[-1] - E[0])) < 1e-6 * W
