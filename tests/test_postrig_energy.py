@@ -1,8 +1,8 @@
 """Energy balance of the virtual four-post rig (hiscli.rig.post): over a driven run from rest, the work the
 posts do equals the energy dissipated (dampers, friction, valves with their nonlinear excess, lines,
 accumulator valve) plus the change of stored energy (kinetic, line oil, springs, tyres, chamber
-compressibility, polytropic gas).  The budget (`hiscli.rig.post.energy`) is written from the physical setup, not from the
-assembled equations, so a wrong sign or a missing term in the assembly breaks the balance."""
+compressibility, polytropic gas).  The budget (`hiscli.rig.post.energy`) is written from the physical
+setup, not from the assembled equations, so a wrong sign or a missing term in the assembly breaks the balance."""
 
 from __future__ import annotations
 
