@@ -2,7 +2,7 @@
 posts do equals the energy dissipated (dampers, friction, valves with their nonlinear excess, lines,
 accumulator valve) plus the change of stored energy (kinetic, line oil, springs, tyres, chamber
 compressibility, polytropic gas).  The budget (`hiscli.rig.post.energy`) is written from the physical
-setup, not from the assembled equations, so a wrong sign or a missing term in the assembly breaks the balance."""
+setup, not from the assembled equations, so a wrong sign or missing term breaks the balance."""
 
 from __future__ import annotations
 
