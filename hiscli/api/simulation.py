@@ -10,6 +10,7 @@ from pathlib import Path
 
 from hiscli.api._common import rig_config
 from hiscli.api.options import parse_pressure
+from hiscli.config.topology import is_vehicle_config
 from hiscli.effects.registry import effects as registered_effects
 from hiscli.effects.registry import nearest
 from hiscli.errors import InputError
@@ -35,14 +36,27 @@ class Simulation:
         self.truth = self._write(Path(path), force)
 
 
-def simulate(config, *, kind: str, mass_config: int, arrangement: str | None = None,
+def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: str | None = None,
              pressure: str | None = None, effects=(), seed: int = 0, sample_rate: float = 500.0,
              noise: str | float = "0.02", amplitude: str = "2.6 mm", excitation: str = "random",
              sweep: str = "log", band: str = "0.5,20", duration: str = "60 s", n_runs: int = 4,
-             extra_channels: str = "", daq: str | None = None, overrides=()) -> Simulation:
+             extra_channels: str = "", daq: str | None = None, overrides=(), drive: str | None = None
+             ) -> Simulation:
     """A free-decay, stepped-sine or broadband experiment on the virtual rig (`his simulate`), options as
     the CLI's (`effects` as `--effect` strings, `name:param=value,...`); `daq` (csv, tdms, uff, mdf) makes a
-    whole DAQ test instead.  `.write(path)` writes it."""
+    whole DAQ test instead.  A vehicle topology config (top-level `stations:`) goes to the four-post rig
+    (`simulate_vehicle`; `drive` its pattern).  `.write(path)` writes it."""
+    if isinstance(config, str | Path) and is_vehicle_config(config):
+        given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
+                 "--daq": daq is not None, "--extra-channels": bool(extra_channels)}
+        return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
+                                seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
+                                overrides=overrides, given=given)
+    if mass_config is None:
+        raise InputError("--mass-config", "is required for a half-car rig config")
+    if drive is not None:
+        raise InputError("--drive", "applies to vehicle topology configs (the four-post rig); the half-car "
+                         "rig drives its left wheel")
     if daq is not None:
         return _simulate_daq(daq, config, kind, mass_config, arrangement, pressure, effects, seed,
                              sample_rate, noise, amplitude, overrides, extra_channels)
@@ -70,6 +84,49 @@ def simulate(config, *, kind: str, mass_config: int, arrangement: str | None = N
     return sim
 
 
+def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | None = None, effects=(),
+                     seed: int = 0, sample_rate: float = 500.0, noise: str | float = "0.02",
+                     amplitude: str = "2.6 mm", overrides=(), given: dict | None = None) -> Simulation:
+    """A free decay (a push at each station in turn) or a stepped sine (the posts as the `drive` pattern:
+    bounce, roll, pitch, warp or one station) of a vehicle config on the virtual four-post rig.  `pressure`
+    sets every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
+    from hiscli.config.topology import load_vehicle_config
+    from hiscli.rig.post.experiments import post_free_decay, post_stepped_sine
+    from hiscli.rig.post.recording import drive_pattern, write_post_recording
+    from hiscli.rig.post.setup import circuit_pressures
+
+    for opt, was in (given or {}).items():
+        if was and opt not in ("--pressure",):
+            raise InputError(opt, "applies to half-car rig configs, not to vehicle topology configs")
+    path = Path(config)
+    cfg = load_vehicle_config(path, overrides)
+    keys = [o.split("=", 1)[0].strip().split(".") for o in overrides]
+    kept = tuple(k[1] for k in keys if len(k) == 3 and k[0] == "circuits" and k[2] == "mean_pressure")
+    pressures = circuit_pressures(cfg, parse_pressure(pressure) if pressure is not None else None, kept)
+    if not 0 < sample_rate <= 100_000:
+        raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
+    noise_std, amp = _noise_and_amplitude(noise, amplitude)
+    fx = parse_effects(effects)
+    common = dict(seed=seed, fs=float(sample_rate), noise_std=noise_std, effects=fx or None)
+    if kind == "free-decay":
+        if drive is not None:
+            raise InputError("--drive", "a free decay pushes at each station in turn; --drive is for a "
+                             "stepped sine")
+        rec, truth = post_free_decay(cfg, pressures, **common)
+    elif kind == "stepped-sine":
+        if drive is None:
+            raise InputError("--drive", f"a stepped sine on the post rig needs a drive pattern (bounce, "
+                             f"roll, pitch, warp or a station: {', '.join(cfg.stations)})")
+        rec, truth = post_stepped_sine(cfg, drive_pattern(drive, cfg.stations), pressures, amplitude=amp,
+                                       **common)
+    else:
+        raise InputError("--kind", f"{kind} is not on the four-post rig yet (free-decay, stepped-sine)")
+    truth = {**truth, "config": _config_ref(path, overrides), "effects_requested": fx, "drive": drive}
+    sim = Simulation(kind, rec, truth)
+    sim._write = lambda out, force: _write_recording(rec, truth, out, force, write_post_recording)
+    return sim
+
+
 def _config_ref(path: Path | None, overrides) -> dict:
     return {"file": str(path) if path else None, "sha256": sha256_file(path) if path else None,
             "overrides": list(overrides)}
@@ -81,6 +138,11 @@ def _common_options(cfg, mass_config: int, pressure, noise, amplitude) -> tuple:
         raise InputError("--mass-config", f"{mass_config} is not a mass config of this rig "
                          f"(has {sorted(cfg.mass_configs)})")
     p = parse_pressure(pressure) if pressure is not None else None
+    return (p, *_noise_and_amplitude(noise, amplitude))
+
+
+def _noise_and_amplitude(noise, amplitude) -> tuple[float, float]:
+    """(noise std, amplitude) from the options, checked."""
     try:
         noise_std = parse_quantity(noise, "dimensionless") if isinstance(noise, str) else float(noise)
         amp = parse_quantity(amplitude, "length")
@@ -90,7 +152,7 @@ def _common_options(cfg, mass_config: int, pressure, noise, amplitude) -> tuple:
         raise InputError("--noise", "must not be negative")
     if amp <= 0:
         raise InputError("--amplitude", "must be positive")
-    return p, noise_std, amp
+    return noise_std, amp
 
 
 def check_recording_target(out: Path, force: bool) -> None:
@@ -103,10 +165,12 @@ def check_recording_target(out: Path, force: bool) -> None:
         raise InputError(str(out), "exists (use --force to replace it)")
 
 
-def _write_recording(rec, truth: dict, out: Path, force: bool) -> dict:
-    """The recording and its truth, both or neither."""
+def _write_recording(rec, truth: dict, out: Path, force: bool, writer=None) -> dict:
+    """The recording (by `writer`, default the io layer's) and its truth, both or neither."""
     from hiscli.io.recording import write_recording
     from hiscli.rig.daq import truth_path
+
+    write_recording = writer or write_recording
 
     check_recording_target(out, force)
     truth_file = truth_path(out)

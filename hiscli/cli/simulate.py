@@ -20,10 +20,14 @@ def effects_help() -> str:
 @config_argument
 @click.option("--kind", type=click.Choice(["free-decay", "stepped-sine", "broadband"]), required=True,
               help="Experiment to run on the virtual rig.")
-@click.option("--mass-config", "mass_config", type=int, required=True, help="Mass configuration number.")
+@click.option("--mass-config", "mass_config", type=int, default=None,
+              help="Mass configuration number (half-car rig configs: required).")
+@click.option("--drive", default=None, metavar="bounce|roll|pitch|warp|STATION",
+              help="Vehicle configs, stepped sine: the posts' drive pattern (or one station's post).")
 @click.option("--arrangement", type=click.Choice(ARRANGEMENT_NAMES),
               default=None, help="HIS arrangement (default: the config's).")
-@click.option("--pressure", default=None, metavar="P", help='Mean pressure, gauge ("20 bar").')
+@click.option("--pressure", default=None, metavar="P",
+              help='Mean pressure, gauge ("20 bar"); vehicle configs: of every circuit.')
 @click.option("--effect", "effects", multiple=True, metavar="NAME:PARAM=VALUE[,...]",
               help=f"Hide an effect in the data (repeatable). Effects (parameters): {effects_help()}.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise and the pushes.")
@@ -53,8 +57,8 @@ def effects_help() -> str:
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
-def command(config, kind, mass_config, arrangement, pressure, effects, seed, sample_rate, noise, amplitude,
-            excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out, force):
+def command(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate, noise,
+            amplitude, excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out, force):
     """Simulate a free-decay, stepped-sine or broadband experiment on the virtual rig.
 
     The rig integrates the nonlinear equations of motion in time (gas law, valve law, friction, top
@@ -76,8 +80,14 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
     """
     from hiscli.api import simulate
     from hiscli.api.simulation import WHAT, check_daq_target, check_recording_target
+    from hiscli.config.topology import is_vehicle_config
     from hiscli.rig.daq import map_path
 
+    if is_vehicle_config(config):
+        return _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate,
+                        noise, amplitude, extra_channels, daq, overrides, out, force)
+    if mass_config is None:
+        raise click.UsageError("Missing option '--mass-config' (a half-car rig config needs one).")
     load(config, overrides)  # a bad config or --set first, then the output, before any work
     if daq is not None:
         check_daq_target(daq, out, force)
@@ -99,4 +109,25 @@ def command(config, kind, mass_config, arrangement, pressure, effects, seed, sam
     what = WHAT[kind] if kind != "broadband" else f"{excitation} runs"
     echo(f"his simulate: {kind}, mass config {rec.mass_config}, {rec.arrangement}, "
          f"{rec.mean_pressure_Pa / 1e5:g} bar, {len(rec.members)} {what}"
+         f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
+
+
+def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate, noise,
+             amplitude, extra_channels, daq, overrides, out, force) -> None:
+    """A vehicle topology config on the virtual four-post rig."""
+    from hiscli.api import simulate
+    from hiscli.api.simulation import check_recording_target
+    from hiscli.config.topology import load_vehicle_config
+
+    load_vehicle_config(config, overrides)  # a bad config or --set first, then the output, before any work
+    check_recording_target(out, force)
+    sim = simulate(config, kind=kind, mass_config=mass_config, arrangement=arrangement, pressure=pressure,
+                   effects=effects, seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
+                   extra_channels=extra_channels, daq=daq, overrides=overrides, drive=drive)
+    sim.write(out, force)
+    rec, fx = sim.recording, sim.truth["effects_requested"]
+    what = "pushes" if kind == "free-decay" else f"steps, drive {drive}"
+    bars = ", ".join(f"{c} {p / 1e5:g} bar"
+                     for c, p in zip(rec.circuits, rec.circuit_pressures_Pa, strict=True))
+    echo(f"his simulate: {kind}, {rec.vehicle}, {bars}, {len(rec.members)} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")
