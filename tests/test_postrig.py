@@ -40,12 +40,12 @@ def rig_transmissibility(rec, veh) -> np.ndarray:
     st = list(veh.stations)
     fs = rec.sample_rate_Hz
     out = []
-    for m in rec.members:
-        f = m.attrs["frequency_Hz"]
-        g0 = next(iter(m.attrs["drive_pattern"].items()))
-        ref = phasor(m.data[:, rec.channels.index(f"drive_{g0[0]}")], fs, f) / g0[1]
-        body = phasor(m.data[:, [rec.channels.index(f"body_{s}") for s in st]], fs, f)
-        wheel = phasor(m.data[:, [rec.channels.index(f"wheel_{s}") for s in st]], fs, f)
+    for m in rec.steps:
+        f = m.frequency_hz
+        post, gain = next(iter(m.drive_pattern.items()))
+        ref = phasor(rec.channel(m.acceleration, f"drive_{post}"), fs, f) / gain
+        body = phasor(rec.columns(m.acceleration, "body", st), fs, f)
+        wheel = phasor(rec.columns(m.acceleration, "wheel", st), fs, f)
         P = veh.P[:, : veh.n_body]
         q = np.linalg.lstsq(P, body, rcond=None)[0]
         acc = np.concatenate([q, wheel])

@@ -91,8 +91,8 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
     bounce, roll, pitch, warp or one station) of a vehicle config on the virtual four-post rig.  `pressure`
     sets every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
     from hiscli.config.topology import load_vehicle_config
+    from hiscli.io.vehicle_format import drive_pattern, station_positions
     from hiscli.rig.post.experiments import post_free_decay, post_stepped_sine
-    from hiscli.rig.post.recording import drive_pattern, write_post_recording
     from hiscli.rig.post.setup import circuit_pressures
 
     for opt, was in (given or {}).items():
@@ -117,13 +117,13 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
         if drive is None:
             raise InputError("--drive", f"a stepped sine on the post rig needs a drive pattern (bounce, "
                              f"roll, pitch, warp or a station: {', '.join(cfg.stations)})")
-        rec, truth = post_stepped_sine(cfg, drive_pattern(drive, cfg.stations), pressures, amplitude=amp,
-                                       **common)
+        pattern = drive_pattern(drive, station_positions(cfg))
+        rec, truth = post_stepped_sine(cfg, pattern, pressures, amplitude=amp, **common)
     else:
         raise InputError("--kind", f"{kind} is not on the four-post rig yet (free-decay, stepped-sine)")
     truth = {**truth, "config": _config_ref(path, overrides), "effects_requested": fx, "drive": drive}
     sim = Simulation(kind, rec, truth)
-    sim._write = lambda out, force: _write_recording(rec, truth, out, force, write_post_recording)
+    sim._write = lambda out, force: _write_recording(rec, truth, out, force)
     return sim
 
 
@@ -165,12 +165,10 @@ def check_recording_target(out: Path, force: bool) -> None:
         raise InputError(str(out), "exists (use --force to replace it)")
 
 
-def _write_recording(rec, truth: dict, out: Path, force: bool, writer=None) -> dict:
-    """The recording (by `writer`, default the io layer's) and its truth, both or neither."""
+def _write_recording(rec, truth: dict, out: Path, force: bool) -> dict:
+    """The recording and its truth, both or neither."""
     from hiscli.io.recording import write_recording
     from hiscli.rig.daq import truth_path
-
-    write_recording = writer or write_recording
 
     check_recording_target(out, force)
     truth_file = truth_path(out)

@@ -127,7 +127,5 @@ def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, s
     sim.write(out, force)
     rec, fx = sim.recording, sim.truth["effects_requested"]
     what = "pushes" if kind == "free-decay" else f"steps, drive {drive}"
-    bars = ", ".join(f"{c} {p / 1e5:g} bar"
-                     for c, p in zip(rec.circuits, rec.circuit_pressures_Pa, strict=True))
-    echo(f"his simulate: {kind}, {rec.vehicle}, {bars}, {len(rec.members)} {what}"
+    echo(f"his simulate: {kind}, {rec.vehicle}, {rec.label()}, {len(rec.members)} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")

@@ -1,5 +1,6 @@
 r"""Experiments on the virtual four-post rig: free decays (a push at each station in turn) and stepped sines
-(the posts moving as a drive pattern), returning the channels as arrays (`PostRecording`) and the truth.
+(the posts moving as a drive pattern), each returning its recording (`hiscli.io.VehicleRecording`, format
+version 3) and its truth.
 
 Free decay: event i pushes the body down at station i's strut top (stations in the config's order, then
 again from the first), a half-sine force F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force
@@ -20,13 +21,14 @@ pushes), drive and pressure channels (1e-6 m, 100 Pa) from the seed's second str
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 import hiscli
 from hiscli.config.topology import VehicleConfig
 from hiscli.errors import InputError
+from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleStep
 from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
 from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
 from hiscli.rig.physical import RigOptions
@@ -36,31 +38,6 @@ from hiscli.rig.settings import Pushes, RigRun, SineSteps, settings_from
 from hiscli.rig.stepping import plan_steps
 
 MAX_SETTLE_S = 60.0
-
-
-@dataclass
-class Member:
-    """One event (free decay) or step (stepped sine): its data (n_samples, n_channels) and attributes."""
-
-    name: str
-    data: np.ndarray
-    attrs: dict
-
-
-@dataclass
-class PostRecording:
-    """What the post rig recorded: root attributes, channel names and units, and the members."""
-
-    kind: str
-    vehicle: str
-    stations: tuple[str, ...]
-    circuits: tuple[str, ...]
-    circuit_pressures_Pa: tuple[float, ...]
-    sample_rate_Hz: float
-    channels: list[str]
-    channel_units: list[str]
-    members: list[Member] = field(default_factory=list)
-    attrs: dict = field(default_factory=dict)
 
 
 def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
@@ -126,18 +103,22 @@ def _columns(
     return data, names + xnames, ["m/s^2"] * len(names) + xunits
 
 
-def _recording(kind: str, setup: PostSetup, fs: float, names, units, description: str) -> PostRecording:
+def _recording(kind: str, setup: PostSetup, fs: float, names, units, description: str) -> VehicleRecording:
+    """The recording's root (members added by the caller): one mean pressure if every circuit has it."""
     from datetime import UTC, datetime
 
-    return PostRecording(
+    p = [float(c.mean_pressure) for c in setup.circuits]
+    same = bool(p) and all(v == p[0] for v in p)
+    return VehicleRecording(
         kind=kind,
         vehicle=setup.name,
-        stations=setup.stations,
-        circuits=tuple(c.name for c in setup.circuits),
-        circuit_pressures_Pa=tuple(float(c.mean_pressure) for c in setup.circuits),
+        stations=list(setup.stations),
+        dampers_installed=True,
         sample_rate_Hz=float(fs),
         channels=names,
         channel_units=units,
+        mean_pressure_Pa=p[0] if same else (None if p else 0.0),
+        circuit_pressures_Pa=None if same or not p else p,
         attrs={
             "synthetic": True,
             "rig": "virtual four-post rig",
@@ -181,7 +162,7 @@ def post_free_decay(
     pushes: Pushes | None = None,
     pressure_channels: bool = False,
     **kw,
-) -> tuple[PostRecording, dict]:
+) -> tuple[VehicleRecording, dict]:
     """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
     n_st = len(cfg.stations)
     run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
@@ -213,9 +194,8 @@ def post_free_decay(
         units,
         f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})",
     )
-    out.members = [
-        Member(f"{i:03d}", data[:, i], {"impulse_station": s, "impulse_time_s": float(t0 + durs[i] / 2)})
-        for i, s in enumerate(where)
+    out.events = [
+        VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}") for i, s in enumerate(where)
     ]
     truth = _truth(
         "free-decay",
@@ -237,7 +217,7 @@ def post_free_decay(
                 "impulse_Ns": float(2.0 * p * d / math.pi),
                 "direction": "down",
             }
-            for m, s, p, d in zip(out.members, where, peaks, durs, strict=True)
+            for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)
         ],
     )
     return out, truth
@@ -245,7 +225,7 @@ def post_free_decay(
 
 def post_stepped_sine(
     cfg: VehicleConfig, pattern: dict[str, float], pressures: dict[str, float] | None = None, **kw
-) -> tuple[PostRecording, dict]:
+) -> tuple[VehicleRecording, dict]:
     """Stepped sine: the posts at g_i × X sin ωt (`pattern` station → gain), steps in one batch."""
     ((rec, truth),) = post_stepped_sines(cfg, [pattern], pressures, **kw)
     return rec, truth
@@ -260,7 +240,7 @@ def post_stepped_sines(
     steps: SineSteps | None = None,
     pressure_channels: bool = False,
     **kw,
-) -> list[tuple[PostRecording, dict]]:
+) -> list[tuple[VehicleRecording, dict]]:
     """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
@@ -312,12 +292,8 @@ def post_stepped_sines(
             f"{freqs1.min():g}–{freqs1.max():g} Hz",
         )
         n_kept = data.shape[0]
-        r.members = [
-            Member(
-                f"{i:03d}",
-                data[n_kept - n :, i],
-                {"frequency_Hz": float(f), "amplitude_m": float(X), "drive_pattern": drive},
-            )
+        r.steps = [
+            VehicleStep(data[n_kept - n :, i], float(f), float(X), dict(drive), name=f"{i:03d}")
             for i, (n, f) in enumerate(zip(n_rec[sl], freqs1, strict=True))
         ]
         truth = _truth(
