@@ -108,6 +108,43 @@ def test_kv_off_the_config_is_found_and_not_covered(cfg, tmp_path):
     assert fit.epsilon_config > 10 * fit.epsilon
 
 
+def test_circuit_pressures_of_the_recording_are_used(cfg):
+    """A sweep with circuits at 15 and 25 bar (`circuit_pressures_Pa`): the model takes each circuit's
+    pressure from the recording, and the fit finds k_v (at 20 bar in both, it would not)."""
+    pos = station_positions(cfg)
+    rec = synthetic_sweep(cfg, "roll", 0.0, FREQS, seed=70, circuit_pressures=[15e5, 25e5])
+    d = vehicle_frf(rec, process_vehicle_sweep(rec, pos), pos)
+    assert d.label() == "roll, 15/25 bar"
+    fit = fit_vehicle_forced(cfg, [d], k_v_start={"damper_valve": 1.5e9})
+    lo, hi = fit.ci["damper_valve"]
+    assert abs(fit.k_v["damper_valve"] / KV - 1) < 0.01 and lo < KV < hi
+    d.vehicle_setup.circuit_pressures_Pa = None
+    d.vehicle_setup.mean_pressure_Pa = 20e5
+    wrong = fit_vehicle_forced(cfg, [d])
+    assert wrong.epsilon > 5 * fit.epsilon and wrong.reduced_chi2 > 5
+
+
+def test_step_covariance_against_monte_carlo(cfg):
+    """The covariance of one step's |T| (the reference's error shared by every output, the body's through
+    L) against 400 seeded noise draws of the same step: variances and correlations agree, for the outputs
+    the drive excites (roll under a pitch input is Rayleigh noise, whose linearised variance is no measure:
+    it is left out of the fit, `excited_outputs`)."""
+    pos = station_positions(cfg)
+    draws, cov = [], None
+    for seed in range(400):
+        rec = synthetic_sweep(cfg, "pitch", 20e5, [3.0], seed=1000 + seed, noise=0.02)
+        res = process_vehicle_sweep(rec, pos)
+        draws.append(np.abs(res.T[0]))
+        cov = res.covariance[0] if cov is None else cov + res.covariance[0]
+    keep = [j for j, nm in enumerate(res.names) if nm != "roll"]
+    cov = cov[np.ix_(keep, keep)] / 400
+    emp = np.cov(np.array(draws)[:, keep].T)
+    np.testing.assert_allclose(np.diag(emp), np.diag(cov), rtol=0.2)  # 400 draws: ±7 % (1σ) on a variance
+    sd = np.sqrt(np.diag(cov))
+    corr, corr_emp = cov / np.outer(sd, sd), emp / np.outer(sd, sd)
+    assert np.max(np.abs(corr - corr_emp)) < 0.2 and np.max(np.abs(corr - np.eye(len(sd)))) > 0.2
+
+
 def test_two_valve_groups(cfg):
     """Front and rear damper valves as two groups (a copy of the config with the rear branches' valve
     renamed): each fitted, from the sweeps that separate them."""

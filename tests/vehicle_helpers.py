@@ -17,15 +17,17 @@ FS = 200.0
 
 def synthetic_sweep(cfg, pattern: str, pressure_pa: float, freqs, *, amplitude_m: float = 5e-3,
                     noise: float = 0.01, cycles: float = 6.0, min_s: float = 1.0, seed: int = 0,
-                    kv: dict | None = None) -> VehicleRecording:
-    """Steps at `freqs` (Hz) of `pattern` at `pressure_pa` in every circuit.  Each channel gets white noise of
+                    kv: dict | None = None, circuit_pressures: list[float] | None = None) -> VehicleRecording:
+    """Steps at `freqs` (Hz) of `pattern` at `pressure_pa` in every circuit (or `circuit_pressures`, one per
+    circuit in the config's order), with the valves' `kv` where given.  Each channel gets white noise of
     `noise` × its own amplitude at that step (for the posts, of the drive amplitude), seeded."""
     rng = np.random.default_rng(seed)
     pos = station_positions(cfg)
     gains = drive_pattern(pattern, pos)
     stations = list(cfg.stations)
     g = np.array([gains.get(s, 0.0) for s in stations])
-    veh = vehicle_from_config(with_valves(cfg, kv or {}, dict.fromkeys(cfg.circuits, pressure_pa)))
+    per = circuit_pressures or [pressure_pa] * len(cfg.circuits)
+    veh = vehicle_from_config(with_valves(cfg, kv or {}, dict(zip(cfg.circuits, per, strict=True))))
     H = np.einsum("nds,s->nd", veh.frf(hz_to_rad(np.asarray(freqs, float))), g)  # (n, ndof) per unit ref
     channels = ([f"body_{s}" for s in stations] + [f"wheel_{s}" for s in stations]
                 + [f"drive_{s}" for s in stations])
@@ -41,5 +43,6 @@ def synthetic_sweep(cfg, pattern: str, pressure_pa: float, freqs, *, amplitude_m
         x += rng.normal(size=x.shape) * scale[None, :]
         steps.append(VehicleStep(x, float(f), amplitude_m, gains))
     return VehicleRecording(kind="stepped-sine", vehicle=cfg.name, stations=stations, dampers_installed=True,
-                            sample_rate_Hz=FS, channels=channels, mean_pressure_Pa=float(pressure_pa),
-                            steps=steps, attrs={"synthetic": True})
+                            sample_rate_Hz=FS, channels=channels,
+                            mean_pressure_Pa=None if circuit_pressures else float(pressure_pa),
+                            circuit_pressures_Pa=circuit_pressures, steps=steps, attrs={"synthetic": True})

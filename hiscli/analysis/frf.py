@@ -21,7 +21,6 @@ if TYPE_CHECKING:
     from hiscli.analysis.stepped_sine import SteppedSineResult
     from hiscli.io.csvdata import CSVTable
     from hiscli.io.types import Recording
-    from hiscli.io.vehicle_format import VehicleRecording
     from hiscli.model import Transmissibility
 
 CHANNELS = OUTPUTS  # the FRF's series
@@ -58,7 +57,7 @@ class FRFData:
     names: tuple[str, ...] = CHANNELS
     covariance: np.ndarray | None = None  # (n, k, k): of one frequency's |T| (a vehicle sweep's), if known
     drive_patterns: list[dict[str, float]] | None = None
-    vehicle_setup: VehicleRecording | None = None
+    vehicle_setup: object | None = None  # an io.vehicle_format.VehicleRecording
 
     @property
     def omega(self) -> np.ndarray:
@@ -222,6 +221,9 @@ def unique_labels(data, base=None) -> list[str]:
 
 def frf_from_recording(rec: Recording, where: str, fmax_hz: float = 20.0) -> FRFData:
     """A stepped-sine or broadband recording, processed (`process_stepped_sine`, `process_broadband`)."""
+    from hiscli.io.vehicle_format import refuse_vehicle
+
+    refuse_vehicle(rec, where)
     if rec.kind == "broadband":
         from hiscli.analysis.broadband import process_broadband
 

@@ -171,6 +171,14 @@ class VehicleRecording:
         return "/".join(f"{p / 1e5:g}" for p in self.circuit_pressures_Pa) + " bar"
 
 
+def refuse_vehicle(rec, where: str) -> None:
+    """InputError for a `VehicleRecording` given to a half-car analysis (a rig config, not a vehicle's)."""
+    if isinstance(rec, VehicleRecording):
+        raise InputError(where, f"is a vehicle recording (format version 3, vehicle {rec.vehicle!r}); "
+                                "analyse it with the vehicle's topology config (one with stations:), not a "
+                                "half-car rig config")
+
+
 def channel_dimension(name: str) -> str | None:
     """The dimension a version-3 channel name implies (`PREFIX_DIMENSION`), or None (kept, ignored)."""
     prefix, _, rest = name.partition("_")
