@@ -39,7 +39,8 @@ def fit_forced_vehicle(config, recordings, *, kv: float | None = None, fmax: flo
     from hiscli.fitting.vehicle_forced import config_kv, fit_vehicle_forced, valve_groups
     from hiscli.io.vehicle_format import station_positions
 
-    given = [f"--{k.replace('_', '-')}" for k, v in unsupported.items() if v]
+    flags = {"describing": "--describing-functions", "use_phase": "--use-phase", "free": "--free"}
+    given = [flags.get(k, f"--{k.replace('_', '-')}") for k, v in unsupported.items() if v]
     if given:
         raise InputError(", ".join(given), "not available for a vehicle config (fit-forced on a vehicle fits "
                                            "its valve groups' k_v; --kv and --fmax apply)")
