@@ -54,6 +54,14 @@ def command(config, recordings, kv, free, describing, fmax, use_phase, overrides
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_ao_20bar.h5
       his fit-forced configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 \\
           --free accumulator.gas_volume
+
+    A vehicle topology config (stations:) takes post-rig sweeps (format version 3, `his simulate VEHICLE
+    --kind stepped-sine --drive roll`): each valve group's k_v by Eq. 8 over body bounce, roll, pitch and
+    every wheel against the drive pattern's reference; writes valve_fits.csv/.md, a transmissibility CSV
+    and a figure per sweep (--kv and --fmax apply).
+
+    \b
+      his fit-forced configs/vehicles/fullcar-roll-his.yaml runs/roll_20bar.h5 runs/pitch_20bar.h5
     """
     from hiscli.api import fit_forced
     from hiscli.config.topology import is_vehicle_config
