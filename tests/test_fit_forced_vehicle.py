@@ -195,7 +195,11 @@ def test_bad_input_is_one_line(run_his, sweeps, tmp_path):
 
     half = tmp_path / "half.h5"
     write_recording(sine_v2(), half)
+    low = tmp_path / "low.h5"  # a sweep at 8 bar: below the accumulators' 10 bar precharge
+    write_recording(synthetic_sweep(load_vehicle_config(FULLCAR), "roll", 8e5, FREQS[:6], seed=2), low)
     cases = [([str(half)], "half-car recording; a vehicle config needs vehicle recordings"),
+             ([str(low)], "low.h5: circuit left_bore at 8 bar (the recording's mean pressure) is at or below "
+                          "its accumulator precharge (10 bar)"),
              ([str(sweeps[0]), "--use-phase"], "--use-phase: not available for a vehicle config"),
              ([str(sweeps[0]), "--free", "cylinders.strut.bore"], "--free: not available")]
     for args, words in cases:

@@ -71,7 +71,18 @@ class VehicleFRFModel:
             raise InputError(data.source, "is not a vehicle sweep (format version 3)")
         self.data = data
         self.pressures = data.vehicle_setup.circuit_pressures(list(cfg.circuits))
+        for name, p in self.pressures.items():
+            acc = cfg.circuits[name].accumulator
+            if acc is not None and p <= acc.precharge:
+                raise InputError(data.source, f"circuit {name} at {p / 1e5:g} bar (the recording's mean "
+                                              f"pressure) is at or below its accumulator precharge "
+                                              f"({acc.precharge / 1e5:g} bar): the diaphragm is bottomed")
         self.cfg = with_valves(cfg, {}, self.pressures)
+        dof = vehicle_from_config(self.cfg).dof
+        missing = [nm for nm in data.names if nm not in dof]
+        if missing:
+            raise InputError(data.source, f"output {missing[0]} is not a coordinate of the vehicle model "
+                                          f"({', '.join(dof)})")
         stations = list(cfg.stations)
         self.gains = np.array([[p.get(s, 0.0) for s in stations] for p in data.drive_patterns])
         self.stations = stations

@@ -6,6 +6,7 @@ import numpy as np
 
 from hiscli.diagnosis.results import DiagnosisResult
 from hiscli.fitting.results import FitForcedResult, FitFreeResult
+from hiscli.fitting.vehicle_results import FitForcedVehicleResult
 from hiscli.io.results import ImportResult
 from hiscli.model.halfcar import Transmissibility
 from hiscli.model.results import PredictResult
@@ -27,6 +28,15 @@ def fit_free(r: FitFreeResult):
 
 def fit_forced(r: FitForcedResult):
     return figures.plot_kv_fits(r.table(), r.theory1.k_v, title=f"Theory 2 ({r.model or 'model'})")
+
+
+def fit_forced_vehicle(r: FitForcedVehicleResult):
+    """Each sweep's and the joint k_v of each valve group with its interval, against the config's."""
+    t = r.table()
+    if t.group.nunique() > 1:
+        t["setup"] = t.setup + ": " + t.group
+    one = next(iter(r.theory1.k_v.values())) if len(r.theory1.k_v) == 1 else None
+    return figures.plot_kv_fits(t, one, title=f"Eq. 8 over every output: {r.vehicle or 'vehicle'}")
 
 
 def diagnosis(r: DiagnosisResult):
@@ -57,5 +67,6 @@ def transmissibility(t: Transmissibility, axes=None, **kw):
 
 
 PLOTTERS = {PredictResult: predict, FitFreeResult: fit_free, FitForcedResult: fit_forced,
+            FitForcedVehicleResult: fit_forced_vehicle,
             DiagnosisResult: diagnosis, ImportResult: import_, StudyResult: study, ReportResult: report,
             Transmissibility: transmissibility}
