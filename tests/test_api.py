@@ -5,7 +5,9 @@ the outputs themselves, which differ by design: two folders)."""
 
 from __future__ import annotations
 
+import functools
 import json
+import re
 from pathlib import Path
 
 import h5py
@@ -166,7 +168,10 @@ def test_report(run_his, tmp_path):
     res = api.report(tree, out=tmp_path / "cli")  # the same place: its links are relative to it
     assert isinstance(res, ReportResult) and [f.command for f in res.folders] == ["fit-free"]
     same(res, tmp_path / "cli", tmp_path)
-    assert res.work.markdown == (tmp_path / "cli" / "report.md").read_text(encoding="utf-8")
+    # the two reports were made apart in time: their stamps ("Generated 2026-...T07:36:00+00:00") may differ
+    unstamped = functools.partial(re.sub, r"Generated \S+ by", "Generated - by")
+    written = (tmp_path / "cli" / "report.md").read_text(encoding="utf-8")
+    assert unstamped(res.work.markdown) == unstamped(written) and written.count("Generated ") == 1
 
 
 def test_a_loaded_config_and_bad_input():
