@@ -51,7 +51,9 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
                  "--daq": daq is not None, "--extra-channels": bool(extra_channels)}
         return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
                                 seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
-                                overrides=overrides, given=given)
+                                overrides=overrides, given=given,
+                                broadband=dict(excitation=excitation, sweep=sweep, band=band,
+                                               duration=duration, n_runs=n_runs))
     if mass_config is None:
         raise InputError("--mass-config", "is required for a half-car rig config")
     if drive is not None:
@@ -86,13 +88,15 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
 
 def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | None = None, effects=(),
                      seed: int = 0, sample_rate: float = 500.0, noise: str | float = "0.02",
-                     amplitude: str = "2.6 mm", overrides=(), given: dict | None = None) -> Simulation:
-    """A free decay (a push at each station in turn) or a stepped sine (the posts as the `drive` pattern:
-    bounce, roll, pitch, warp or one station) of a vehicle config on the virtual four-post rig.  `pressure`
-    sets every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
+                     amplitude: str = "2.6 mm", overrides=(), given: dict | None = None,
+                     broadband: dict | None = None) -> Simulation:
+    """A free decay (a push at each station in turn), a stepped sine or broadband runs (the posts as the
+    `drive` pattern: bounce, roll, pitch, warp or one station; `broadband`: excitation, sweep, band,
+    duration, n_runs as `simulate`'s) of a vehicle config on the virtual four-post rig.  `pressure` sets
+    every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
     from hiscli.config.topology import load_vehicle_config
     from hiscli.io.vehicle_format import drive_pattern, station_positions
-    from hiscli.rig.post.experiments import post_free_decay, post_stepped_sine
+    from hiscli.rig.post.experiments import post_broadband, post_free_decay, post_stepped_sine
     from hiscli.rig.post.setup import circuit_pressures
 
     for opt, was in (given or {}).items():
@@ -111,16 +115,22 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
     if kind == "free-decay":
         if drive is not None:
             raise InputError("--drive", "a free decay pushes at each station in turn; --drive is for a "
-                             "stepped sine")
+                             "stepped sine or broadband runs")
         rec, truth = post_free_decay(cfg, pressures, **common)
-    elif kind == "stepped-sine":
+    else:
         if drive is None:
-            raise InputError("--drive", f"a stepped sine on the post rig needs a drive pattern (bounce, "
+            raise InputError("--drive", f"a {kind} run on the post rig needs a drive pattern (bounce, "
                              f"roll, pitch, warp or a station: {', '.join(cfg.stations)})")
         pattern = drive_pattern(drive, station_positions(cfg))
-        rec, truth = post_stepped_sine(cfg, pattern, pressures, amplitude=amp, **common)
-    else:
-        raise InputError("--kind", f"{kind} is not on the four-post rig yet (free-decay, stepped-sine)")
+        if kind == "stepped-sine":
+            rec, truth = post_stepped_sine(cfg, pattern, pressures, amplitude=amp, **common)
+        else:
+            bb = {**dict(excitation="random", sweep="log", band="0.5,20", duration="60 s", n_runs=4),
+                  **(broadband or {})}
+            lo_hi, dur = _broadband_options(bb["band"], bb["duration"])
+            rec, truth = post_broadband(cfg, pattern, pressures, excitation=bb["excitation"], band_hz=lo_hi,
+                                        amplitude=amp, duration_s=dur, n_runs=bb["n_runs"], sweep=bb["sweep"],
+                                        **common)
     truth = {**truth, "config": _config_ref(path, overrides), "effects_requested": fx, "drive": drive}
     sim = Simulation(kind, rec, truth)
     sim._write = lambda out, force: _write_recording(rec, truth, out, force)

@@ -85,7 +85,8 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
 
     if is_vehicle_config(config):
         return _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate,
-                        noise, amplitude, extra_channels, daq, overrides, out, force)
+                        noise, amplitude, extra_channels, daq, overrides, out, force,
+                        dict(excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs))
     if mass_config is None:
         raise click.UsageError("Missing option '--mass-config' (a half-car rig config needs one).")
     load(config, overrides)  # a bad config or --set first, then the output, before any work
@@ -113,7 +114,7 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
 
 
 def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate, noise,
-             amplitude, extra_channels, daq, overrides, out, force) -> None:
+             amplitude, extra_channels, daq, overrides, out, force, broadband: dict) -> None:
     """A vehicle topology config on the virtual four-post rig."""
     from hiscli.api import simulate
     from hiscli.api.simulation import check_recording_target
@@ -123,9 +124,9 @@ def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, s
     check_recording_target(out, force)
     sim = simulate(config, kind=kind, mass_config=mass_config, arrangement=arrangement, pressure=pressure,
                    effects=effects, seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
-                   extra_channels=extra_channels, daq=daq, overrides=overrides, drive=drive)
+                   extra_channels=extra_channels, daq=daq, overrides=overrides, drive=drive, **broadband)
     sim.write(out, force)
     rec, fx = sim.recording, sim.truth["effects_requested"]
-    what = "pushes" if kind == "free-decay" else f"steps, drive {drive}"
+    what = {"free-decay": "pushes", "stepped-sine": f"steps, drive {drive}"}.get(kind, f"runs, drive {drive}")
     echo(f"his simulate: {kind}, {rec.vehicle}, {rec.label()}, {len(rec.members)} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")

@@ -113,12 +113,7 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
     h = dt / 2.0  # RK4 and ETDRK4 evaluate the drive at t, t + dt/2, t + dt: all on this grid
     t = np.arange(2 * n_steps + 1) * h
     w = _taper(t, t[-1], t_in, t_out)
-    drive_rng = np.random.default_rng(np.random.SeedSequence(run.seed, spawn_key=(2,)))
-    if excitation == "random":
-        tables = [random_drive(t, (lo, hi), amplitude, drive_rng) for _ in range(n_runs)]
-    else:
-        tables = [chirp_drive(t, f0, f1, float(t[-1]), amplitude, drive.sweep)] * n_runs
-    U = np.stack([_apply_taper(y, w).T for y in tables], axis=1)  # (n_grid, runs, 3)
+    U = drive_table(drive, run.seed, t, w, (lo, hi, f0, f1))  # (n_grid, runs, 3)
 
     def u(tt: float) -> np.ndarray:
         return U[int(round(tt / h))]
@@ -144,6 +139,19 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
                    extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    mount_loss_reference_hz=omega_ref / (2 * math.pi))
     return Recording(**root, runs=runs), truth
+
+
+def drive_table(drive: BroadbandDrive, seed: int, t: np.ndarray, w: np.ndarray,
+                band: tuple[float, float, float, float]) -> np.ndarray:
+    """[y, ẏ, ÿ] (n_grid, runs, 3) of every run's tapered drive on the grid `t` (taper `w`), the random
+    drives from the seed's third stream; `band` = (f_lo, f_hi, chirp start, chirp end)."""
+    lo, hi, f0, f1 = band
+    drive_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(2,)))
+    if drive.excitation == "random":
+        tables = [random_drive(t, (lo, hi), drive.amplitude, drive_rng) for _ in range(drive.n_runs)]
+    else:
+        tables = [chirp_drive(t, f0, f1, float(t[-1]), drive.amplitude, drive.sweep)] * drive.n_runs
+    return np.stack([_apply_taper(y, w).T for y in tables], axis=1)
 
 
 def _broadband_band(drive: BroadbandDrive, fs: float) -> tuple[float, float, float, float]:

@@ -28,13 +28,14 @@ import numpy as np
 import hiscli
 from hiscli.config.topology import VehicleConfig
 from hiscli.errors import InputError
-from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleStep
-from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
+from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleRun, VehicleStep
+from hiscli.rig.broadband import BROADBAND_FS, CHIRP_EXTEND, _broadband_band, _taper, drive_table
+from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng, _observer
 from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
-from hiscli.rig.settings import Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
 from hiscli.rig.stepping import plan_steps
 
 MAX_SETTLE_S = 60.0
@@ -44,6 +45,19 @@ def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, Pos
     opts = run.options or RigOptions()
     setup = resolve_post_setup(cfg, pressures, run.effects, opts, run.pressure_source)
     return setup, build_post_system(setup, opts), opts
+
+
+def _pattern_gains(setup: PostSetup, pattern: dict[str, float]) -> np.ndarray:
+    """The posts' gains (nstation,) of a pattern {station: gain}, checked."""
+    unknown = sorted(set(pattern) - set(setup.stations))
+    if unknown:
+        raise InputError(
+            "--drive", f"unknown station(s) {', '.join(unknown)} (stations: {', '.join(setup.stations)})"
+        )
+    g = np.array([float(pattern.get(s, 0.0)) for s in setup.stations])
+    if not np.any(g != 0):
+        raise InputError("--drive", "the drive pattern moves no post")
+    return g
 
 
 def settle_rate(setup: PostSetup, opts: RigOptions) -> float:
@@ -245,9 +259,7 @@ def post_stepped_sines(
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
     setup, system, opts = _prepare(cfg, pressures, run)
-    g = np.array([[float(pt.get(s, 0.0)) for s in setup.stations] for pt in patterns])
-    if not np.all(np.any(g != 0, axis=1)):
-        raise InputError("--drive", "a drive pattern moves no post")
+    g = np.array([_pattern_gains(setup, pt) for pt in patterns])
     system = with_drive(system, g)
     fs, X = run.fs, steps.amplitude
     freqs1 = _step_frequencies(steps, fs)
@@ -317,3 +329,84 @@ def post_stepped_sines(
         )
         out.append((r, truth))
     return out
+
+
+def post_broadband(
+    cfg: VehicleConfig,
+    pattern: dict[str, float],
+    pressures: dict[str, float] | None = None,
+    *,
+    run: RigRun | None = None,
+    drive: BroadbandDrive | None = None,
+    pressure_channels: bool = False,
+    **kw,
+) -> tuple[VehicleRecording, dict]:
+    """Broadband runs: the posts at g_i × r(t), r the half-car rig's tapered random (RMS `amplitude`) or
+    chirp (peak) reference displacement over `band_hz` (`hiscli.rig.broadband.drive_table`), every run one
+    batch from rest, sampled at `BROADBAND_FS` unless `fs` is given."""
+    run, drive = settings_from(run or RigRun(fs=BROADBAND_FS), drive or BroadbandDrive(), kw)
+    setup, system, _ = _prepare(cfg, pressures, run)
+    g = _pattern_gains(setup, pattern)
+    system = with_drive(system, g[None])
+    fs = run.fs
+    lo, hi, t_in, t_out = _broadband_band(drive, fs)
+    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
+    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
+    k = plan.substeps
+    dt = 1.0 / (fs * k)
+    n_samples = int(round(drive.duration_s * fs))
+    n_steps = (n_samples - 1) * k
+    h = dt / 2.0  # every stage time of RK4 and ETDRK4 is on this grid
+    t = np.arange(2 * n_steps + 1) * h
+    U3 = drive_table(drive, run.seed, t, _taper(t, t[-1], t_in, t_out), (lo, hi, f0, f1))
+    U = drive_inputs(np.zeros(drive.n_runs, dtype=int), 1)(U3, np.arange(drive.n_runs))
+
+    def u(tt: float) -> np.ndarray:
+        return U[int(round(tt / h))]
+
+    x0 = np.zeros((drive.n_runs, system.n_states))
+    _, rec = plan.run(system.make_rhs(drive=u), x0, dt, n_steps, record_every=k, observe=_observer(system, u))
+    _check_finite(rec, "broadband")
+    nd, nc = len(setup.dof), len(setup.circuits)
+    data, names, units = _columns(
+        setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g, pressure_channels, run
+    )
+    pat = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
+    what = (
+        f"RMS {drive.amplitude * 1e3:g} mm"
+        if drive.excitation == "random"
+        else f"peak {drive.amplitude * 1e3:g} mm"
+    )
+    out = _recording(
+        "broadband",
+        setup,
+        fs,
+        names,
+        units,
+        f"virtual four-post rig broadband: posts {pat}, {drive.excitation} {lo:g}–{hi:g} Hz, {what}, "
+        f"{drive.n_runs} runs of {n_samples / fs:g} s",
+    )
+    out.runs = [
+        VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat), name=f"{i:03d}")
+        for i in range(drive.n_runs)
+    ]
+    chirp = drive.excitation == "chirp"
+    truth = _truth(
+        "broadband",
+        run,
+        setup,
+        system,
+        plan,
+        dt,
+        rec[:, :, nd + 1 : nd + 1 + nc] if nc else None,
+        drive_pattern=pat,
+        excitation=drive.excitation,
+        band_Hz=[lo, hi],
+        amplitude_m=float(drive.amplitude),
+        n_runs=drive.n_runs,
+        run_s=n_samples / fs,
+        sweep=drive.sweep if chirp else None,
+        sweep_Hz=[f0, f1] if chirp else None,
+        taper_s=[t_in, t_out],
+    )
+    return out, truth
