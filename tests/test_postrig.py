@@ -73,3 +73,30 @@ def test_linear_limit_every_pattern(name):
             worst[pname] = max(worst.get(pname, 0.0), float(err.max()))
     print(name, {k: f'{v:.2e}' for k, v in worst.items()})
     assert max(worst.values()) < 5e-3, worst
+
+
+def test_thermal_gas_linearises_to_the_effects_index_law():
+    """gas_polytropic with τ on the post rig (a temperature state per circuit): the rig's linearisation
+    (`RigSystem.jacobian`, central differences) gives the frequency-domain model with the complex index
+    n(s) = (1 + sτ)/(1 + sτ/n) of the effect, frequency by frequency, to 1e-6."""
+    from dataclasses import replace
+
+    from hiscli.effects.gas_polytropic import thermal_index
+    from hiscli.rig.post.equations import build_post_system, with_drive
+    from hiscli.rig.post.setup import resolve_post_setup
+
+    cfg = load_vehicle_config(VEHICLES / "fullcar-roll-pitch-his.yaml")
+    n, tau = 1.4, 0.3
+    setup = resolve_post_setup(cfg, effects={"gas_polytropic": {"n": n, "thermal_time_constant": f"{tau} s"}})
+    g = np.array([1.0, -1.0, 1.0, -1.0])
+    system = with_drive(build_post_system(setup), g[None])
+    J, nd = system.jacobian(), len(setup.dof)
+    veh = vehicle_from_config(cfg)
+    for f in (0.3, 1.0, 4.0):
+        s = 2j * np.pi * f
+        x = np.linalg.solve(s * np.eye(J.shape[0]) - J, system.Bu[:, 3] + s * system.Bu[:, 4])
+        ns = thermal_index(s, n, tau)
+        v = replace(veh, circuits=tuple(replace(c, accumulator=replace(c.accumulator, polytropic_index=ns))
+                                        for c in veh.circuits))
+        H = v.frf(np.array([2 * np.pi * f]))[0] @ g
+        assert np.max(np.abs(x[:nd] - H)) < 1e-6 * np.max(np.abs(H)), f

@@ -65,10 +65,12 @@ def fd_element(p: Params, cfg) -> FDElement:
 
 
 def gas_thermal_law(pm: float, vm: float, n: float):
-    """a = [w (2), ϑ (2), ṅ (2)] -> [Δp_gas (2), −(n−1)(1+ϑ) V̇/V (2)], w = V/V_m, ṅ the net inflow."""
+    """a = [w (m), ϑ (m), ṅ (m)] -> [Δp_gas (m), −(n−1)(1+ϑ) V̇/V (m)] for m accumulators (two on the
+    half-car rig, one per circuit on the post rig), w = V/V_m, ṅ the net inflow."""
 
     def fn(a):
-        w, th, nd = a[..., :2], 1.0 + a[..., 2:4], a[..., 4:6]
+        m = a.shape[-1] // 3
+        w, th, nd = a[..., :m], 1.0 + a[..., m:2 * m], a[..., 2 * m:]
         return np.concatenate([pm * (th / w - 1.0), ((n - 1.0) / vm) * th * nd / w], axis=-1)
 
     return fn

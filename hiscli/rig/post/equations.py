@@ -104,10 +104,13 @@ class PostSystem(RigSystem):
         """Δp_gas,c = p_gas,c − p_m,c per circuit (batch, ncircuit)."""
         if self.gas_args is None:
             return None
-        w = x @ self.J[self.gas_args].T + self.j0[self.gas_args]
+        a = x @ self.J[self.gas_args].T + self.j0[self.gas_args]
         pm = np.array([c.mean_pressure_abs for c in self.setup.circuits])
+        if self.setup.law.gas_thermal_time_constant is not None:  # a = [w, ϑ]
+            nc = pm.size
+            return pm * ((1.0 + a[:, nc:]) / a[:, :nc] - 1.0)
         n = np.array([c.polytropic_index for c in self.setup.circuits])
-        return pm * (w ** (-n) - 1.0)
+        return pm * (a ** (-n) - 1.0)
 
     def circuit_pressure(self, x: np.ndarray, u: np.ndarray | None) -> np.ndarray | None:
         """Each junction's pressure perturbation p_J,c (batch, ncircuit)."""
@@ -133,7 +136,8 @@ def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> Po
                 "stroke) needs a line (inertance) in its branch on the post rig",
             )
     nq = len(comp)
-    n = 2 * nd + 2 * nq
+    thermal = bool(setup.circuits) and setup.law.gas_thermal_time_constant is not None
+    n = 2 * nd + 2 * nq + (len(setup.circuits) if thermal else 0)
     v, iP, iQ = slice(nd, 2 * nd), 2 * nd, 2 * nd + nq
     d = _Descriptor(MX=np.eye(n), AX=np.zeros((n, n)))
     d.AX[:nd, v] = np.eye(nd)
@@ -183,6 +187,7 @@ def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> Po
         + [f"vel:{q}" for q in setup.dof]
         + [f"P:{setup.chambers[b.chamber]}" for _, b in comp]
         + [f"Q:{setup.chambers[b.chamber]}" for _, b in comp]
+        + ([f"gas_temp:{c.name}" for c in setup.circuits] if thermal else [])
     )
     return PostSystem(
         setup=setup,
@@ -253,15 +258,28 @@ def drive_inputs(run_pattern: np.ndarray, n_patterns: int):
 def _gas_block(
     setup: PostSetup, d: _Descriptor, N_all: np.ndarray, inflow: np.ndarray, nd: int, n: int
 ) -> slice:
-    """Δp_gas,c = p_m((V_m/V)^n − 1) on w_c = V_c/V_m,c = 1 − N_c X/V_m,c, acting at every junction."""
+    """Δp_gas,c = p_m((V_m/V)^n − 1) on w_c = V_c/V_m,c = 1 − N_c X/V_m,c, acting at every junction where
+    the flows enter (Σ g_k on ċ for incompressible branches, the Q rows).  With a thermal time constant τ
+    (gas_polytropic) the gas temperatures ϑ_c (the last states) follow the effect's law,
+    ϑ̇ = −(n − 1)(1 + ϑ) V̇/V − (n/τ) ϑ and p_gas = p_m (V_m/V)(1 + ϑ); the block's arguments are then
+    [w, ϑ, ṅ] and the returned slice covers w and ϑ."""
+    nc = len(setup.circuits)
     Vm = np.array([c.mean_gas_volume for c in setup.circuits])
-    rows = -N_all / Vm[:, None]
-    gamma = np.zeros((n, len(setup.circuits)))
-    for ci in range(len(setup.circuits)):
-        gamma[:, ci] = -inflow[ci]  # where the flows enter: Σ g_k on ċ (incompressible), Q rows
     pm = np.array([c.mean_pressure_abs for c in setup.circuits])
-    idx = np.array([c.polytropic_index for c in setup.circuits])
-    return d.add_block(rows, np.ones(len(setup.circuits)), gamma, _gas_law(pm, idx))
+    rows, gamma = -N_all / Vm[:, None], -inflow.T.copy()
+    law = setup.law
+    if law.gas_thermal_time_constant is None:
+        idx = np.array([c.polytropic_index for c in setup.circuits])
+        return d.add_block(rows, np.ones(nc), gamma, _gas_law(pm, idx))
+    iT = n - nc
+    t_rows = np.zeros((nc, n))
+    t_rows[:, iT:] = np.eye(nc)
+    g_t = np.zeros((n, nc))
+    g_t[iT:] = np.eye(nc)
+    d.AX[iT:, iT:] = -(law.gas_index / law.gas_thermal_time_constant) * np.eye(nc)
+    args = d.add_block(np.vstack([rows, t_rows, inflow]), [1.0] * nc + [0.0] * (2 * nc),
+                       np.hstack([gamma, g_t]), law.gas_thermal_law(pm, Vm, law.gas_index))
+    return slice(args.start, args.start + 2 * nc)
 
 
 def _valve_block(

@@ -32,6 +32,8 @@ VEHICLE_HOOKS = (
     "valve_slope",
     "valve_excess",
     "gas_index",
+    "gas_thermal_time_constant",
+    "gas_thermal_law",
 )
 
 
@@ -159,7 +161,7 @@ def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions)
                 "--effect",
                 f"{', '.join(named)}: the post rig has no vehicle form of the "
                 f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, "
-                "structural_damping, valve_nonlinearity, gas_polytropic without thermal_time_constant)",
+                "structural_damping, valve_nonlinearity, gas_polytropic)",
             )
     return fx, law
 
