@@ -19,7 +19,8 @@ PITCH = VEHICLES / "fullcar-roll-pitch-his.yaml"
 def test_free_decay_pushes_each_station(run_his, tmp_path):
     out = tmp_path / "decay.h5"
     code, stdout, err = run_his("simulate", ROLL, "--kind", "free-decay", "--pressure", "18 bar",
-                                "--seed", "3", "--sample-rate", "200", "--out", out)
+                                "--seed", "3", "--sample-rate", "200", "--extra-channels", "pressure",
+                                "--out", out)
     assert code == 0, err
     rec = read_recording(out)
     assert isinstance(rec, VehicleRecording) and rec.format_version == 3 and rec.kind == "free-decay"
@@ -28,6 +29,9 @@ def test_free_decay_pushes_each_station(run_his, tmp_path):
     for e in rec.events:  # the body moves most where it was pushed (at its strut top)
         body = rec.columns(e.acceleration, "body")
         assert rec.stations[int(np.argmax(np.abs(body).max(axis=0)))] == e.impulse_station
+    for c in ("left_bore", "right_bore"):  # the junctions at the mean pressure before the first push
+        pre = rec.channel(rec.events[0].acceleration, f"pressure_{c}")[:50]
+        assert rec.unit(f"pressure_{c}") == "Pa" and abs(pre.mean() - 18e5) < 100.0
     truth = json.loads(out.with_suffix(".truth.json").read_text())
     assert truth["seed"] == 3 and [ev["station"] for ev in truth["events"]] == rec.stations
     assert "18 bar" in stdout and "4 pushes" in stdout
@@ -54,6 +58,7 @@ def test_stepped_sine_one_post_and_circuit_pressures(run_his, tmp_path):
     (["--kind", "free-decay", "--arrangement", "anti-synchronous"], "--arrangement"),
     (["--kind", "free-decay", "--pressure", "5 bar"], "--pressure"),  # below the 10 bar precharge
     (["--kind", "stepped-sine"], "--drive"),  # a sweep needs a pattern
+    (["--kind", "free-decay", "--extra-channels", "drive"], "--extra-channels"),  # drive_<station> always
 ])
 def test_bad_input_is_one_line_exit_2(run_his, tmp_path, args, option):
     out = tmp_path / "x.h5"

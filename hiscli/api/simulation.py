@@ -48,10 +48,10 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
     (`simulate_vehicle`; `drive` its pattern).  `.write(path)` writes it."""
     if isinstance(config, str | Path) and is_vehicle_config(config):
         given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
-                 "--daq": daq is not None, "--extra-channels": bool(extra_channels)}
+                 "--daq": daq is not None}
         return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
                                 seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
-                                overrides=overrides, given=given,
+                                overrides=overrides, given=given, extra_channels=extra_channels,
                                 broadband=dict(excitation=excitation, sweep=sweep, band=band,
                                                duration=duration, n_runs=n_runs))
     if mass_config is None:
@@ -89,11 +89,12 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
 def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | None = None, effects=(),
                      seed: int = 0, sample_rate: float = 500.0, noise: str | float = "0.02",
                      amplitude: str = "2.6 mm", overrides=(), given: dict | None = None,
-                     broadband: dict | None = None) -> Simulation:
+                     broadband: dict | None = None, extra_channels: str = "") -> Simulation:
     """A free decay (a push at each station in turn), a stepped sine or broadband runs (the posts as the
     `drive` pattern: bounce, roll, pitch, warp or one station; `broadband`: excitation, sweep, band,
     duration, n_runs as `simulate`'s) of a vehicle config on the virtual four-post rig.  `pressure` sets
-    every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
+    every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`;
+    `extra_channels` "pressure" adds each circuit's junction pressure (`pressure_<circuit>`, Pa gauge)."""
     from hiscli.config.topology import load_vehicle_config
     from hiscli.io.vehicle_format import drive_pattern, station_positions
     from hiscli.rig.post.experiments import post_broadband, post_free_decay, post_stepped_sine
@@ -111,7 +112,13 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
         raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
     noise_std, amp = _noise_and_amplitude(noise, amplitude)
     fx = parse_effects(effects)
-    common = dict(seed=seed, fs=float(sample_rate), noise_std=noise_std, effects=fx or None)
+    extra = [c.strip() for c in extra_channels.split(",") if c.strip()]
+    bad = sorted(set(extra) - {"pressure"})
+    if bad:
+        raise InputError("--extra-channels", f"unknown channel(s) {', '.join(bad)} (the four-post rig "
+                         "records: pressure, each circuit's; the drive_<station> channels always)")
+    common = dict(seed=seed, fs=float(sample_rate), noise_std=noise_std, effects=fx or None,
+                  pressure_channels=bool(extra))
     if kind == "free-decay":
         if drive is not None:
             raise InputError("--drive", "a free decay pushes at each station in turn; --drive is for a "

@@ -48,7 +48,8 @@ def effects_help() -> str:
 @click.option("--extra-channels", "extra_channels", default="", metavar="NAME[,NAME...]",
               help="Also record drive (the actuator LVDT, m), pressure_A, pressure_B (circuit pressures, "
                    "Pa gauge); writes format version 2.  A broadband recording always has drive.  With "
-                   "--daq: the pressures as DAQ channels in bar.")
+                   "--daq: the pressures as DAQ channels in bar.  Vehicle configs: pressure (each "
+                   "circuit's, pressure_<circuit>); drive_<station> is always recorded.")
 @click.option("--daq", type=click.Choice(["csv", "tdms", "uff", "mdf"]), default=None,
               help="Write the test as one continuous DAQ file (idle time, pushes or steps with transitions, "
                    "DAQ units, offsets, drift) in this format, with <out>.map.yaml and .truth.json beside "
@@ -77,6 +78,15 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
           --pressure "20 bar" --sample-rate 200 --duration "60 s" --out runs/ao20-chirp.h5
       his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 --pressure "20 bar" \\
           --extra-channels drive,pressure_A,pressure_B --out runs/ao20-v2.h5
+
+    A vehicle topology config (configs/vehicles/) runs on the virtual four-post rig: free decays push at
+    each station in turn; stepped sines and broadband runs move the posts as --drive (format version 3).
+
+    \b
+      his simulate configs/vehicles/fullcar-roll-his.yaml --kind free-decay --pressure "20 bar" \\
+          --sample-rate 200 --out runs/car-decay.h5
+      his simulate configs/vehicles/fullcar-roll-his.yaml --kind stepped-sine --drive roll \\
+          --effect "coulomb_friction:force=40 N" --sample-rate 200 --out runs/car-roll.h5
     """
     from hiscli.api import simulate
     from hiscli.api.simulation import WHAT, check_daq_target, check_recording_target
