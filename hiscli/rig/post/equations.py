@@ -277,8 +277,12 @@ def _gas_block(
     g_t = np.zeros((n, nc))
     g_t[iT:] = np.eye(nc)
     d.AX[iT:, iT:] = -(law.gas_index / law.gas_thermal_time_constant) * np.eye(nc)
-    args = d.add_block(np.vstack([rows, t_rows, inflow]), [1.0] * nc + [0.0] * (2 * nc),
-                       np.hstack([gamma, g_t]), law.gas_thermal_law(pm, Vm, law.gas_index))
+    args = d.add_block(
+        np.vstack([rows, t_rows, inflow]),
+        [1.0] * nc + [0.0] * (2 * nc),
+        np.hstack([gamma, g_t]),
+        law.gas_thermal_law(pm, Vm, law.gas_index),
+    )
     return slice(args.start, args.start + 2 * nc)
 
 

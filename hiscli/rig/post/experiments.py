@@ -43,7 +43,9 @@ MAX_SETTLE_S = 60.0
 
 def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
     opts = run.options or RigOptions()
-    setup = resolve_post_setup(cfg, pressures, run.effects, opts, run.pressure_source)
+    setup = resolve_post_setup(
+        cfg, pressures, run.effects, opts, run.pressure_source, run.dampers_installed, run.laws
+    )
     return setup, build_post_system(setup, opts), opts
 
 
@@ -88,14 +90,16 @@ def _columns(
     pattern: np.ndarray | None,
     pressures: bool,
     run: RigRun,
+    rng: np.random.Generator | None = None,
 ) -> tuple[np.ndarray, list[str], list[str]]:
-    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J]."""
+    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J];
+    the accelerometers' noise from `rng` (default: default_rng(seed))."""
     nd, st = len(setup.dof), setup.stations
     acc = rec[:, :, :nd]
     body = acc @ system.kin.P.T
     wheel = acc[:, :, setup.n_body :]
     names = [f"body_{s}" for s in st] + [f"wheel_{s}" for s in st]
-    rng = np.random.default_rng(run.seed)
+    rng = np.random.default_rng(run.seed) if rng is None else rng
     cols = [body, wheel]
     sig = _noise(run, names)
     noisy = np.concatenate(cols, axis=2) + rng.standard_normal(body.shape[:2] + (len(names),)) * sig
@@ -127,7 +131,7 @@ def _recording(kind: str, setup: PostSetup, fs: float, names, units, description
         kind=kind,
         vehicle=setup.name,
         stations=list(setup.stations),
-        dampers_installed=True,
+        dampers_installed=setup.dampers_installed,
         sample_rate_Hz=float(fs),
         channels=names,
         channel_units=units,
@@ -199,7 +203,7 @@ def post_free_decay(
     amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where]]
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
     nc = len(setup.circuits)
-    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run)
+    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run, rng)
     out = _recording(
         "free-decay",
         setup,

@@ -91,6 +91,7 @@ class PostSetup:
     chamber_area: np.ndarray  # m²
     circuits: tuple[CircuitSI, ...]
     strut_station: np.ndarray  # stations with a strut (friction acts across them)
+    dampers_installed: bool = True  # False: the branches' valves taken out
     effects: object = None  # the merged effects (the schema's model)
     law: RigLaw = field(default_factory=RigLaw)
 
@@ -148,15 +149,17 @@ def circuit_pressures(
     }
 
 
-def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions):
+def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions, laws: dict | None = None):
+    """The merged effects and their combined rig law (with `laws` outside the library), refusing a hook the
+    post rig has no vehicle form of."""
     from hiscli.config.schema import Effects
 
     fx = merge_effects(Effects(), effects)
-    law = effect_laws(cfg, fx, options)
+    law = effect_laws(cfg, fx, options, laws)
     empty = RigLaw()
     for hook in RigLaw.__dataclass_fields__:
         if hook not in VEHICLE_HOOKS and getattr(law, hook) != getattr(empty, hook):
-            named = [n for n in fx.model_dump(exclude_none=True)]
+            named = [*fx.model_dump(exclude_none=True), *(laws or {})]
             raise InputError(
                 "--effect",
                 f"{', '.join(named)}: the post rig has no vehicle form of the "
@@ -174,12 +177,13 @@ def _branch(
     mu: float,
     rho: float,
     options: RigOptions,
+    dampers_installed: bool = True,
 ) -> Branch:
     kv = R = L = 0.0
     for name in elements:
         comp = cfg.components[name]
         if isinstance(comp, Valve):
-            kv += comp.loss_coefficient
+            kv += comp.loss_coefficient if dampers_installed else 0.0
         elif isinstance(comp, Pipe | Hose):  # "rl": incompressible lines (no wall compliance)
             R += 128.0 * mu * comp.length / (np.pi * comp.bore**4)
             L += rho * comp.length / (np.pi * comp.bore**2 / 4.0)
@@ -194,16 +198,19 @@ def resolve_post_setup(
     effects: dict | None = None,
     options: RigOptions | None = None,
     pressure_source: str = "--pressure",
+    dampers_installed: bool = True,
+    laws: dict[str, RigLaw] | None = None,
 ) -> PostSetup:
     """The `PostSetup` of a validated vehicle config, its circuits at `pressures` (gauge Pa, per circuit;
-    None: the config's) and with `effects` ({name: {param: value}}) merged in."""
+    None: the config's), with `effects` ({name: {param: value}}) merged in and rig `laws` outside the
+    library; without `dampers_installed` the branches' valves are taken out (k_v = 0)."""
     opts = options or RigOptions()
     if cfg.line_model != "rl":
         raise InputError(
             "line_model",
             f"the post rig integrates line_model 'rl' (incompressible lines), not {cfg.line_model!r}",
         )
-    fx, law = _vehicle_laws(cfg, effects, opts)
+    fx, law = _vehicle_laws(cfg, effects, opts, laws)
     names = tuple(cfg.stations)
     st = [cfg.stations[n] for n in names]
     chambers, ch_st, sign, area, volume = [], [], [], [], []
@@ -240,6 +247,7 @@ def resolve_post_setup(
                 cfg.fluid.viscosity,
                 cfg.fluid.density,
                 opts,
+                dampers_installed,
             )
             for b in c.branches
         )
@@ -266,6 +274,7 @@ def resolve_post_setup(
         chamber_area=np.array(area),
         circuits=tuple(circuits),
         strut_station=np.arange(len(names)),
+        dampers_installed=dampers_installed,
         effects=fx,
         law=law,
     )
