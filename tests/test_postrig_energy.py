@@ -25,10 +25,14 @@ EFFECTS = {"coulomb_friction": {"force": "40 N"},
            "gas_polytropic": {"n": 1.3}}
 
 
-# compressible chambers (states p, Q per branch), and incompressible ones (no dead volume: added mass)
-@pytest.mark.parametrize("name", ["fullcar-roll-his", "uts-halfcar-topology"])
-def test_energy_balance(name):
-    cfg = load_vehicle_config(VEHICLES / f"{name}.yaml")
+# compressible chambers (states p, Q per branch), and incompressible ones (no dead volume: added mass);
+# the full car's accumulators behind a damper valve (k_v,acc)
+@pytest.mark.parametrize("name, sets", [
+    ("fullcar-roll-his", ["circuits.left_bore.accumulator.valve=damper_valve"]),
+    ("uts-halfcar-topology", []),
+])
+def test_energy_balance(name, sets):
+    cfg = load_vehicle_config(VEHICLES / f"{name}.yaml", sets)
     setup = resolve_post_setup(cfg, effects=EFFECTS)
     g = np.array([1.0, 0.3, -0.5, 0.0][: len(setup.stations)])  # an uneven pattern: every DOF moves
     system = with_drive(build_post_system(setup), g)

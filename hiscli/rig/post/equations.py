@@ -95,7 +95,7 @@ def mechanical_matrices(setup: PostSetup, kin: Kinematics) -> tuple[np.ndarray, 
 @dataclass
 class PostSystem(RigSystem):
     """The post rig's Lur'e system: `RigSystem`'s right-hand side, linearisation and step planning, with the
-    vehicle's observers.  `layout` names where states sit; `gas_args` the gas block's arguments."""
+    vehicle's observers (states [c, ċ, p, Q, (ϑ)]; `gas_args` where the gas block's arguments sit)."""
 
     kin: Kinematics | None = None
     branch_index: dict | None = None  # circuit c -> [(chamber, state index of Q or None)]
