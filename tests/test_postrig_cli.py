@@ -67,3 +67,16 @@ def test_bad_input_is_one_line_exit_2(run_his, tmp_path, args, option):
     code, _, err = run_his("simulate", ROLL, *args, "--out", out)
     assert code == 2 and option in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() and not out.with_suffix(".truth.json").exists()
+
+
+def test_a_recalibration_sets_one_circuits_key_under_a_shared_anchor(run_his, tmp_path):
+    """The example cars' circuits share one accumulator by a YAML anchor (`&acc`/`*acc`); `--set` on one
+    circuit's gas volume changes that circuit only (the simulated truth's mean gas volumes, V_0 p_0/p_m)."""
+    out = tmp_path / "d.h5"
+    code, _, err = run_his("simulate", ROLL, "--kind", "free-decay", "--sample-rate", "200",
+                           "--set", "circuits.left_bore.accumulator.gas_volume=0.3 L", "--out", out)
+    assert code == 0, err
+    circ = json.loads(out.with_suffix(".truth.json").read_text())["setup"]["circuits"]
+    ratio = (10e5 + 101325) / (20e5 + 101325)  # isothermal charging from the 10 bar precharge to 20 bar
+    assert circ["left_bore"]["mean_gas_volume_m3"] == pytest.approx(0.3e-3 * ratio)
+    assert circ["right_bore"]["mean_gas_volume_m3"] == pytest.approx(0.4e-3 * ratio)

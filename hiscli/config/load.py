@@ -54,9 +54,20 @@ def problems_error(source: str, problems, limit: int = MAX_PROBLEMS) -> InputErr
     return InputError(source, f"{len(problems)} problems", details)
 
 
+def _unshared(x: Any) -> Any:
+    """A deep copy of nested dicts and lists in which no two places share an object."""
+    if isinstance(x, dict):
+        return {k: _unshared(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_unshared(v) for v in x]
+    return copy.deepcopy(x)
+
+
 def apply_overrides(data: dict, overrides: Iterable[str], source: str = "--set") -> dict:
-    """Return a copy of `data` with each "a.b.c=value" applied; the value is read as YAML."""
-    out = copy.deepcopy(data)
+    """Return a copy of `data` with each "a.b.c=value" applied; the value is read as YAML.  The copy shares
+    no mapping or list (YAML anchors and aliases are copied apart), so a key set under one alias (one
+    circuit's `accumulator: *acc`) changes that place only."""
+    out = _unshared(data)
     problems = []
     for item in overrides:
         if "=" not in item:
