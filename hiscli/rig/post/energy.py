@@ -3,13 +3,14 @@ the equations' assembly can be checked by the balance
 
     ∫ P_posts dt = ΔE_stored + ∫ P_dissipated dt.
 
-Stored (about the static equilibrium): kinetic ½ m ż² (body bounce, roll, pitch, wheels) and ½ L Q² (oil in
-the lines); springs ½ k_s δ², tyres ½ k_t (z_w − ξ)²; chambers ½ C p²; gas, the work done on it by the oil
-that entered, E_gas = ∫ (p_gas − p_m) dU = p_m V_m/(n − 1) ((V_m/V)^{n−1} − 1) + p_m (V − V_m)
+Stored (about the static equilibrium): kinetic ½ m ż² (body bounce, roll, pitch, wheels, mount nodes) and
+½ L Q² (oil in the lines); springs ½ k_s δ², tyres ½ k_t (z_w − ξ)², mounts ½ k_m d_m²; chambers ½ C p²;
+gas, the work done on it by the oil that entered,
+E_gas = ∫ (p_gas − p_m) dU = p_m V_m/(n − 1) ((V_m/V)^{n−1} − 1) + p_m (V − V_m)
 (−p_m V_m ln(V/V_m) + p_m (V − V_m) for n = 1).
-Dissipated: c_s δ̇², c_t (ż_w − ξ̇)², the struts' viscous c δ̇² and friction δ̇ f(δ̇); per branch
-(r k_v + R) Q² + Q Δv(Q); per junction k_v,acc (Σ Q)².  The posts' power: the tyre force on the road end,
-(k_t (ξ − z_w) + c_t (ξ̇ − ż_w)) ξ̇.
+Dissipated: c_s δ̇², c_t (ż_w − ξ̇)², c_m ḋ_m² in the mounts, the struts' viscous c δ̇² and friction δ̇ f(δ̇)
+(δ the cylinder's compression, wheel − rod node with mounts); per branch (r k_v + R) Q² + Q Δv(Q); per
+junction k_v,acc (Σ Q)².  The posts' power: the tyre force on the road end, (k_t (ξ − z_w) + c_t (ξ̇ − ż_w)) ξ̇.
 """
 
 from __future__ import annotations
@@ -19,33 +20,38 @@ import numpy as np
 from hiscli.rig.post.equations import PostSystem
 
 
-def _motion(system: PostSystem, x: np.ndarray):
+def _motion(system: PostSystem, x: np.ndarray) -> dict:
+    """Displacements and velocities (batch, nstation) of the wheels `zw`, the suspension deflections `d`
+    (wheel − body point), the struts `st` (wheel − rod node, or `d` without mounts), the mounts `m` (node −
+    body point), and the coordinates' velocities `v`."""
     s = system.setup
-    nd = len(s.dof)
-    c, v = x[:, :nd], x[:, nd : 2 * nd]
-    pitch_c = c[:, 2:3] if s.has_pitch else 0.0
-    pitch_v = v[:, 2:3] if s.has_pitch else 0.0
-    zb = c[:, :1] + s.y * c[:, 1:2] - s.x * pitch_c  # body points above the stations
-    vb = v[:, :1] + s.y * v[:, 1:2] - s.x * pitch_v
-    zw, vw = c[:, s.n_body :], v[:, s.n_body :]
-    return c, v, zw - zb, vw - vb, zw, vw
+    nc, nb, n = len(s.coords), s.n_body, len(s.stations)
+    c, v = x[:, :nc], x[:, nc : 2 * nc]
+    out = {"v": v}
+    for key, q in (("", c), ("d", v)):
+        pitch = q[:, 2:3] if s.has_pitch else 0.0
+        zb = q[:, :1] + s.y * q[:, 1:2] - s.x * pitch  # the body points above the stations
+        zw = q[:, nb : nb + n]
+        zn = q[:, nb + n :] if s.mounted else zb
+        out |= {key + "zw": zw, key + "d": zw - zb, key + "st": zw - zn, key + "m": zn - zb}
+    return out
 
 
 def _branches(system: PostSystem, x: np.ndarray):
     """Per circuit: [(branch, its flow Q (batch,), its chamber pressure p or None, piston volume g c)]."""
     s = system.setup
-    _, _, delta, ddelta, _, _ = _motion(system, x)
-    nq = (system.n_states - 2 * len(s.dof)) // 2
+    mo = _motion(system, x)
+    nq = sum(q is not None for rows in system.branch_index.values() for _, q in rows)
     out = []
     for c in s.circuits:
         rows = []
         for b, (ch, q) in zip(c.branches, system.branch_index[c.name], strict=True):
             ga = s.chamber_sign[ch] * s.chamber_area[ch]
             i = s.chamber_station[ch]
-            vol = ga * delta[:, i]
+            vol = ga * mo["st"][:, i]
             if q is None:
-                rows.append((b, ga * ddelta[:, i], None, vol))
-            else:  # states [c, ċ, p (nq), Q (nq)]: a branch's p sits nq before its Q
+                rows.append((b, ga * mo["dst"][:, i], None, vol))
+            else:  # states [c, ċ, p (nq), Q (nq), …]: a branch's p sits nq before its Q
                 rows.append((b, x[:, q], x[:, q - nq], vol))
         out.append(rows)
     return out
@@ -54,10 +60,20 @@ def _branches(system: PostSystem, x: np.ndarray):
 def stored_energy(system: PostSystem, x: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """E_stored (batch,) at states x (batch, n) and road displacements ξ (batch, nstation)."""
     s = system.setup
-    c, v, delta, _, zw, _ = _motion(system, x)
+    mo = _motion(system, x)
+    v, n = mo["v"], len(s.stations)
     inert = [s.body_mass, s.roll_inertia] + ([s.pitch_inertia] if s.has_pitch else [])
-    E = 0.5 * (v[:, : s.n_body] ** 2 @ np.array(inert)) + 0.5 * (v[:, s.n_body :] ** 2 @ s.unsprung_mass)
-    E += 0.5 * (delta**2 @ s.spring_stiffness) + 0.5 * ((zw - xi) ** 2 @ s.tyre_stiffness)
+    E = 0.5 * (v[:, : s.n_body] ** 2 @ np.array(inert)) + 0.5 * (
+        v[:, s.n_body : s.n_body + n] ** 2 @ s.unsprung_mass
+    )
+    E += 0.5 * (mo["d"] ** 2 @ s.spring_stiffness) + 0.5 * ((mo["zw"] - xi) ** 2 @ s.tyre_stiffness)
+    if s.mounted:  # the mount springs and the nodes' mass (the hardware's, and the rig's fallback)
+        m_node = (
+            system.options.mount_node_mass + s.law.mount_mass + system.info.get("mount_node_mass_added", 0.0)
+        )
+        E += 0.5 * s.law.mount[0] * (mo["m"] ** 2).sum(axis=1) + 0.5 * m_node * (
+            v[:, s.n_body + n :] ** 2
+        ).sum(axis=1)
     for circ, rows in zip(s.circuits, _branches(system, x), strict=True):
         U = 0.0
         for b, Q, p, vol in rows:
@@ -82,10 +98,12 @@ def power(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(P_posts, P_dissipated), each (batch,), at states x and road ξ, ξ̇ (batch, nstation)."""
     s, law = system.setup, system.setup.law
-    _, _, _, dd, zw, vw = _motion(system, x)
+    mo = _motion(system, x)
+    zw, vw = mo["zw"], mo["dzw"]
     P_in = ((s.tyre_stiffness * (xi - zw) + s.tyre_damping * (xi_dot - vw)) * xi_dot).sum(axis=1)
-    D = dd**2 @ s.spring_damping + (vw - xi_dot) ** 2 @ s.tyre_damping
-    ds = dd[:, s.strut_station]
+    D = mo["dd"] ** 2 @ s.spring_damping + (vw - xi_dot) ** 2 @ s.tyre_damping
+    D += system.mount_damping * (mo["dm"] ** 2).sum(axis=1)  # 0 without mounts
+    ds = mo["dst"][:, s.strut_station]
     D += law.strut_damping * (ds**2).sum(axis=1)
     if law.strut_friction > 0:
         fn = law.strut_friction_law(law.strut_friction) if law.strut_friction_law is not None else None

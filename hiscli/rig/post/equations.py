@@ -60,35 +60,59 @@ from hiscli.rig.system import RigSystem
 
 @dataclass
 class Kinematics:
-    """P (nst, nd) body points, Wm (nst, nd) wheels, E = Wm − P compressions, G (nchamber, nd) outflows."""
+    """Over the coordinates (`PostSetup.coords`): P (nst, nc) body points, Wm wheels, E = Wm − P suspension
+    deflections (springs, dampers), S strut (cylinder) compressions (E, or wheel − rod node with mounts),
+    H mount deflections (node − body point; None without mounts), G (nchamber, nc) piston outflows."""
 
     P: np.ndarray
     Wm: np.ndarray
     E: np.ndarray
+    S: np.ndarray
+    H: np.ndarray | None
     G: np.ndarray
 
 
 def kinematics(setup: PostSetup) -> Kinematics:
-    n, nb = len(setup.stations), setup.n_body
-    P = np.zeros((n, nb + n))
+    n, nb, nc = len(setup.stations), setup.n_body, len(setup.coords)
+    P = np.zeros((n, nc))
     P[:, 0], P[:, 1] = 1.0, setup.y
     if setup.has_pitch:
         P[:, 2] = -setup.x
     Wm = np.zeros_like(P)
     Wm[np.arange(n), nb + np.arange(n)] = 1.0
     E = Wm - P
-    G = (setup.chamber_sign * setup.chamber_area)[:, None] * E[setup.chamber_station]
-    return Kinematics(P, Wm, E, G)
+    S, H = E, None
+    if setup.mounted:
+        Zn = np.zeros_like(P)
+        Zn[np.arange(n), nb + n + np.arange(n)] = 1.0
+        S, H = Wm - Zn, Zn - P
+    G = (setup.chamber_sign * setup.chamber_area)[:, None] * S[setup.chamber_station]
+    return Kinematics(P, Wm, E, S, H, G)
 
 
-def mechanical_matrices(setup: PostSetup, kin: Kinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """M, K, C of the body, wheels, springs, dampers and tyres (+ the effects' viscous strut damping)."""
-    E, Wm = kin.E, kin.Wm
+def mount_damping(setup: PostSetup, mount_loss_omega: float | None) -> float:
+    """The mounts' viscous damping in A, N s/m: c_m (+ η k_m/ω_ref when ω_ref is given); 0 without mounts."""
+    if not setup.mounted:
+        return 0.0
+    k_m, c_m, eta = setup.law.mount
+    return c_m + (eta * k_m / mount_loss_omega if eta > 0 and mount_loss_omega else 0.0)
+
+
+def mechanical_matrices(
+    setup: PostSetup, kin: Kinematics, opts: RigOptions, mount_loss_omega: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """M, K, C of the body, wheels, springs, dampers and tyres, the effects' viscous strut damping and the
+    mounts (k_m, c_m (+ η k_m/ω_ref when `mount_loss_omega` is given) across H; node mass m_mount)."""
+    E, Wm, Sx = kin.E, kin.Wm, kin.S[setup.strut_station]
     body = [setup.body_mass, setup.roll_inertia] + ([setup.pitch_inertia] if setup.has_pitch else [])
-    M = np.diag(np.concatenate([body, setup.unsprung_mass]))
+    nodes = [opts.mount_node_mass + setup.law.mount_mass] * len(setup.stations) if setup.mounted else []
+    M = np.diag(np.concatenate([body, setup.unsprung_mass, nodes]))
     K = E.T @ (setup.spring_stiffness[:, None] * E) + Wm.T @ (setup.tyre_stiffness[:, None] * Wm)
     C = E.T @ (setup.spring_damping[:, None] * E) + Wm.T @ (setup.tyre_damping[:, None] * Wm)
-    C = C + setup.law.strut_damping * E[setup.strut_station].T @ E[setup.strut_station]
+    C = C + setup.law.strut_damping * Sx.T @ Sx
+    if setup.mounted:
+        K = K + setup.law.mount[0] * kin.H.T @ kin.H
+        C = C + mount_damping(setup, mount_loss_omega) * kin.H.T @ kin.H
     return M, K, C
 
 
@@ -121,12 +145,17 @@ class PostSystem(RigSystem):
         return gas + (x @ self.inflow[0].T) * k_acc
 
 
-def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> PostSystem:
-    """Assemble the descriptor equations of `setup` (module docstring) and solve them for Ẋ."""
+def build_post_system(
+    setup: PostSetup, options: RigOptions | None = None, mount_loss_omega: float | None = None
+) -> PostSystem:
+    """Assemble the descriptor equations of `setup` (module docstring) and solve them for Ẋ.
+
+    `mount_loss_omega` (rad/s) turns a mount loss factor η into the viscous η k/ω_ref; with None it is
+    supplied per run through `make_rhs(mount_damping_extra=...)` (A1: the mount deflections' damping)."""
     opts = options or RigOptions()
     kin = kinematics(setup)
-    nd = len(setup.dof)
-    M, K, C = mechanical_matrices(setup, kin)
+    nd = len(setup.coords)
+    M, K, C = mechanical_matrices(setup, kin, opts, mount_loss_omega)
     comp = [(ci, b) for ci, c in enumerate(setup.circuits) for b in c.branches if b.compliance > 0]
     for _, b in comp:
         if b.inertance <= 0:
@@ -169,6 +198,12 @@ def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> Po
                 branch_index[c.name].append((b.chamber, None))
         # the junction pressure acts where the flows enter (−g_kᵀ on ċ, −1 on Q rows): p_J,c ∋ k_acc ṅ_c
         d.AX -= c.accumulator_valve_loss * np.outer(inflow[ci], inflow[ci])
+    info: dict = {}
+    if setup.mounted:  # a node with no mass at all (compressible chambers): the half-car rig's fallback
+        zi = np.arange(nd - len(setup.stations), nd)
+        if np.linalg.eigvalsh(Mv[np.ix_(zi, zi)]).min() < 1e-6:
+            Mv[zi, zi] += opts.mount_node_mass_fallback
+            info["mount_node_mass_added"] = opts.mount_node_mass_fallback
     d.MX[v, v] = Mv
     d.AX[v, :nd] = -K
     d.AX[v, v] += -Cv
@@ -178,13 +213,16 @@ def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> Po
     _friction_block(setup, opts, d, kin, nd, n)
     J, j0, GX, blocks = d.nonlinear()
     Minv = np.linalg.inv(d.MX)
-    Gy = np.zeros((n, nd))
-    Gy[v] = np.eye(nd)
-    out_x = np.zeros((n, nd))
-    out_x[v] = np.eye(nd)
+    n_out = len(setup.dof)  # forces on and accelerations of the body and wheels (not the nodes)
+    Gy = np.zeros((n, n_out))
+    Gy[nd : nd + n_out] = np.eye(n_out)
+    out_x = Gy.copy()
+    A1X = np.zeros((n, n))
+    if setup.mounted:
+        A1X[v, v] = -kin.H.T @ kin.H
     names = (
-        [f"pos:{q}" for q in setup.dof]
-        + [f"vel:{q}" for q in setup.dof]
+        [f"pos:{q}" for q in setup.coords]
+        + [f"vel:{q}" for q in setup.coords]
         + [f"P:{setup.chambers[b.chamber]}" for _, b in comp]
         + [f"Q:{setup.chambers[b.chamber]}" for _, b in comp]
         + ([f"gas_temp:{c.name}" for c in setup.circuits] if thermal else [])
@@ -201,16 +239,17 @@ def build_post_system(setup: PostSetup, options: RigOptions | None = None) -> Po
         Ju=np.zeros((J.shape[0], 3)),
         j0=j0,
         blocks=blocks,
-        A1=np.zeros((n, n)),
+        A1=Minv @ A1X,
         B1=np.zeros((n, 3)),
         force_map=Minv @ Gy,
         out_x=out_x,
-        out_u=np.zeros((3, nd)),
+        out_u=np.zeros((3, n_out)),
         gas_args=gas_args,
         inflow=(inflow, np.zeros((len(setup.circuits), 3))),
         kin=kin,
         branch_index=branch_index,
-        info={"descriptor": (d.MX, d.AX, GX)},
+        mount_damping=mount_damping(setup, mount_loss_omega),
+        info={**info, "descriptor": (d.MX, d.AX, GX)},
     )
 
 
@@ -222,7 +261,7 @@ def with_drive(system: PostSystem, patterns: np.ndarray) -> PostSystem:
 
     s, kin = system.setup, system.kin
     g = np.atleast_2d(np.asarray(patterns, dtype=float))
-    nd, n = len(s.dof), system.n_states
+    nd, n = len(s.coords), system.n_states
     BX = np.zeros((n, 3 + 2 * g.shape[0]))
     for p, gp in enumerate(g):
         BX[nd : 2 * nd, 3 + 2 * p] = kin.Wm.T @ (s.tyre_stiffness * gp)
@@ -234,7 +273,7 @@ def with_drive(system: PostSystem, patterns: np.ndarray) -> PostSystem:
         Bu=Minv @ BX,
         Ju=np.zeros((system.J.shape[0], m)),
         B1=np.zeros((n, m)),
-        out_u=np.zeros((m, nd)),
+        out_u=np.zeros((m, len(s.dof))),
         inflow=(system.inflow[0], np.zeros((system.inflow[0].shape[0], m))),
         info={**system.info, "patterns": g},
     )
@@ -314,7 +353,7 @@ def _friction_block(
     F = setup.law.strut_friction
     if F <= 0:
         return
-    E = kin.E[setup.strut_station]
+    E = kin.S[setup.strut_station]
     rows, gamma = np.zeros((E.shape[0], n)), np.zeros((n, E.shape[0]))
     rows[:, nd : 2 * nd] = E
     gamma[nd : 2 * nd] = -E.T

@@ -31,22 +31,34 @@ from hiscli.errors import InputError
 from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleRun, VehicleStep
 from hiscli.rig.broadband import BROADBAND_FS, CHIRP_EXTEND, _broadband_band, _taper, drive_table
 from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng, _observer
-from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
+from hiscli.rig.experiments import (
+    FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ,
+    MAX_SETTLE_S,
+    _draw_pushes,
+    _integrate_pushes,
+    _run_staggered,
+    _step_frequencies,
+    stagger,
+)
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
 from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
 from hiscli.rig.stepping import plan_steps
 
-MAX_SETTLE_S = 60.0
 
-
-def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
+def _prepare(
+    cfg: VehicleConfig, pressures, run: RigRun, ref_hz: float | None = None
+) -> tuple[PostSetup, PostSystem, RigOptions, float | None]:
+    """The setup, its system and options, and ω_ref of a mount loss factor η (rad/s: `ref_hz`, else the
+    options', else 3 Hz; None when a stepped sine takes η k/ω per step, `ref_hz` = 0)."""
     opts = run.options or RigOptions()
     setup = resolve_post_setup(
         cfg, pressures, run.effects, opts, run.pressure_source, run.dampers_installed, run.laws
     )
-    return setup, build_post_system(setup, opts), opts
+    hz = opts.mount_loss_reference_hz or ref_hz
+    omega_ref = None if hz == 0 else 2.0 * math.pi * (hz or FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ)
+    return setup, build_post_system(setup, opts, omega_ref), opts, omega_ref
 
 
 def _pattern_gains(setup: PostSetup, pattern: dict[str, float]) -> np.ndarray:
@@ -62,9 +74,10 @@ def _pattern_gains(setup: PostSetup, pattern: dict[str, float]) -> np.ndarray:
     return g
 
 
-def settle_rate(setup: PostSetup, opts: RigOptions) -> float:
-    """σ_min (1/s): the slowest decay rate of the linearised rig without friction, valves at r k_v."""
-    ev = np.linalg.eigvals(build_post_system(linear_setup(setup), opts).jacobian())
+def settle_rate(setup: PostSetup, opts: RigOptions, mount_loss_omega: float | None = None) -> float:
+    """σ_min (1/s): the slowest decay rate of the linearised rig without friction, valves at r k_v (a mount
+    loss factor at `mount_loss_omega`)."""
+    ev = np.linalg.eigvals(build_post_system(linear_setup(setup), opts, mount_loss_omega).jacobian())
     return float(np.min(-ev.real))
 
 
@@ -96,7 +109,7 @@ def _columns(
     the accelerometers' noise from `rng` (default: default_rng(seed))."""
     nd, st = len(setup.dof), setup.stations
     acc = rec[:, :, :nd]
-    body = acc @ system.kin.P.T
+    body = acc @ system.kin.P[:, :nd].T
     wheel = acc[:, :, setup.n_body :]
     names = [f"body_{s}" for s in st] + [f"wheel_{s}" for s in st]
     rng = np.random.default_rng(run.seed) if rng is None else rng
@@ -161,6 +174,8 @@ def _truth(
         "options": system.options.as_dict(),
         "noise_std": run.noise_std if isinstance(run.noise_std, dict) else float(run.noise_std),
         "integrator": plan.record(dt),
+        "mount_damping_Ns_per_m": system.mount_damping,
+        **{k: v for k, v in system.info.items() if k == "mount_node_mass_added"},
         **extra,
     }
     if gas is not None and setup.circuits:
@@ -186,12 +201,12 @@ def post_free_decay(
     run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
     if pushes.n_events < 1:
         raise InputError("--events", f"need at least one event, got {pushes.n_events}")
-    setup, system, opts = _prepare(cfg, pressures, run)
+    setup, system, opts, omega_ref = _prepare(cfg, pressures, run)
     fs = run.fs
     rng = np.random.default_rng(run.seed)
     peaks, durs = _draw_pushes(pushes, rng)
     where = [setup.stations[i % n_st] for i in range(pushes.n_events)]
-    sigma = settle_rate(setup, opts)
+    sigma = settle_rate(setup, opts, omega_ref)
     duration = pushes.duration_s
     if duration is None:
         tail = math.log(1.0 / pushes.decay_tol) / sigma if sigma > 0 else 30.0
@@ -200,7 +215,7 @@ def post_free_decay(
     dt = 1.0 / (fs * plan.substeps)
     n_samples = int(round(duration * fs))
     t0 = pushes.pre_trigger_s
-    amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where]]
+    amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where], : len(setup.dof)]
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
     nc = len(setup.circuits)
     data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run, rng)
@@ -262,7 +277,7 @@ def post_stepped_sines(
     """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
-    setup, system, opts = _prepare(cfg, pressures, run)
+    setup, system, opts, omega_ref = _prepare(cfg, pressures, run, ref_hz=0.0)  # a mount's η: per step
     g = np.array([_pattern_gains(setup, pt) for pt in patterns])
     system = with_drive(system, g)
     fs, X = run.fs, steps.amplitude
@@ -270,7 +285,10 @@ def post_stepped_sines(
     nf, P = freqs1.size, len(patterns)
     freqs = np.tile(freqs1, P)
     omega = 2.0 * np.pi * freqs
-    sigma = settle_rate(setup, opts)
+    eta_k = setup.law.mount[2] * setup.law.mount[0] if setup.mounted and omega_ref is None else 0.0
+    cb = eta_k / omega if eta_k > 0 else None  # c_b = η k/ω of each step (the half-car rig's)
+    # the least-damped step: the highest frequency has the smallest c_b
+    sigma = settle_rate(setup, opts, float(omega.max()) if omega_ref is None else omega_ref)
     settle = min(MAX_SETTLE_S, math.log(1.0 / steps.settle_tol) / sigma) if sigma > 0 else MAX_SETTLE_S
     t_ramp = steps.ramp_cycles / freqs
     n_rec = np.ceil(np.maximum(steps.min_record_s, steps.min_cycles / freqs) * fs).astype(int)
@@ -280,7 +298,7 @@ def post_stepped_sines(
         system,
         fs,
         omega,
-        None,
+        cb,
         X,
         t_ramp,
         n_run,
@@ -349,7 +367,7 @@ def post_broadband(
     chirp (peak) reference displacement over `band_hz` (`hiscli.rig.broadband.drive_table`), every run one
     batch from rest, sampled at `BROADBAND_FS` unless `fs` is given."""
     run, drive = settings_from(run or RigRun(fs=BROADBAND_FS), drive or BroadbandDrive(), kw)
-    setup, system, _ = _prepare(cfg, pressures, run)
+    setup, system, _, _ = _prepare(cfg, pressures, run)
     g = _pattern_gains(setup, pattern)
     system = with_drive(system, g[None])
     fs = run.fs

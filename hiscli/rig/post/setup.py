@@ -34,6 +34,8 @@ VEHICLE_HOOKS = (
     "gas_index",
     "gas_thermal_time_constant",
     "gas_thermal_law",
+    "mount",
+    "mount_mass",
 )
 
 
@@ -108,6 +110,16 @@ class PostSetup:
     def n_body(self) -> int:
         return 3 if self.has_pitch else 2
 
+    @property
+    def mounted(self) -> bool:
+        """A top mount (top_mount_compliance) between every strut's rod and the body."""
+        return self.law.mount is not None
+
+    @property
+    def coords(self) -> tuple[str, ...]:
+        """The coordinates: `dof` and, with mounts, one rod-end node per station."""
+        return self.dof + (tuple(f"node_{s}" for s in self.stations) if self.mounted else ())
+
     def as_dict(self) -> dict:
         """The truth sidecar's `setup`."""
         out = {
@@ -164,7 +176,7 @@ def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions,
                 "--effect",
                 f"{', '.join(named)}: the post rig has no vehicle form of the "
                 f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, "
-                "structural_damping, valve_nonlinearity, gas_polytropic)",
+                "structural_damping, valve_nonlinearity, gas_polytropic, top_mount_compliance)",
             )
     return fx, law
 
