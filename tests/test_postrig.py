@@ -100,3 +100,62 @@ def test_thermal_gas_linearises_to_the_effects_index_law():
                                         for c in veh.circuits))
         H = v.frf(np.array([2 * np.pi * f]))[0] @ g
         assert np.max(np.abs(x[:nd] - H)) < 1e-6 * np.max(np.abs(H)), f
+
+
+MOUNT = {"stiffness": "8e5 N/m", "damping": "300 N*s/m", "mass": "1.5 kg"}
+
+
+def mounted_reference(veh, g: np.ndarray, omega: np.ndarray, k_m: float, c_m: float, m_n: float):
+    """(f, ndof) transmissibilities of `veh` with a mount (k_m, c_m) and a node mass m_n between every strut's
+    rod and the body, from the model's mechanical matrices and circuit impedances Z_c(s): in [y, z] the
+    cylinders act on the compressions S = W − Z (wheel − node) through s Dᵀ Z(s) D (D the chambers' ±A
+    incidence on the stations), the mounts on H = Z − P, the node condensed by solving the whole system."""
+    n, nd = len(veh.stations), len(veh.dof)
+    Zn = np.hstack([np.zeros((n, nd)), np.eye(n)])
+    P, W = np.hstack([veh.P, np.zeros((n, n))]), np.hstack([veh.W, np.zeros((n, n))])
+    E, S, H = W - P, W - Zn, Zn - P
+    M = np.diag(np.concatenate([np.diag(veh.M), np.full(n, m_n)]))
+    K = E.T @ (veh.spring_stiffness[:, None] * E) + W.T @ (veh.tyre_stiffness[:, None] * W) + k_m * H.T @ H
+    C = E.T @ (veh.spring_damping[:, None] * E) + W.T @ (veh.tyre_damping[:, None] * W) + c_m * H.T @ H
+    D = np.zeros((len(veh.chambers), n))
+    D[np.arange(len(veh.chambers)), veh.chamber_station] = veh.chamber_sign * veh.chamber_area
+    out = []
+    for w in omega:
+        s = np.array([1j * w])
+        Zc = np.zeros((len(veh.chambers),) * 2, dtype=complex)
+        for c in veh.circuits:
+            idx = np.array(c.chambers)
+            Zc[np.ix_(idx, idx)] = veh.circuit_impedance(s, c)[0]
+        B = s[0] ** 2 * M + s[0] * C + K + s[0] * S.T @ D.T @ Zc @ D @ S
+        f = W.T @ ((veh.tyre_stiffness + s[0] * veh.tyre_damping) * g)
+        out.append(np.linalg.solve(B, f)[:nd])
+    return np.array(out)
+
+
+def test_top_mount_against_the_model_with_mount_nodes():
+    """top_mount_compliance on the post rig: its linearisation equals the frequency-domain reference with a
+    node per strut (`mounted_reference`) to 1e-6, and a stepped sine (stiff: ETDRK4) within 0.5 %."""
+    from hiscli.rig.post.equations import build_post_system, with_drive
+    from hiscli.rig.post.setup import resolve_post_setup
+
+    cfg = load_vehicle_config(VEHICLES / "fullcar-roll-pitch-his.yaml")
+    veh = vehicle_from_config(cfg)
+    g = np.array([PATTERNS["roll"][s] for s in veh.stations], dtype=float)
+    freqs = np.array([1.0, 4.0, 12.0])
+    ref = mounted_reference(veh, g, 2 * np.pi * freqs, 8e5, 300.0, 1.5)
+    system = with_drive(build_post_system(resolve_post_setup(cfg, effects={"top_mount_compliance": MOUNT})),
+                        g[None])
+    J, nd = system.jacobian(), len(veh.dof)
+    for k, w in enumerate(2 * np.pi * freqs):
+        x = np.linalg.solve(1j * w * np.eye(J.shape[0]) - J, system.Bu[:, 3] + 1j * w * system.Bu[:, 4])
+        assert np.max(np.abs(x[:nd] - ref[k])) < 1e-6 * np.max(np.abs(ref[k]))
+    assert np.max(np.abs(ref - veh.frf(2 * np.pi * freqs) @ g)) > 0.01 * np.max(np.abs(ref))  # it matters
+    ((rec, truth),) = post_stepped_sines(cfg, [PATTERNS["roll"]], frequencies_hz=freqs, amplitude=X,
+                                         noise_std=0.0, fs=200.0, ramp_cycles=2.0, min_cycles=4.0,
+                                         min_record_s=1.0, effects={"top_mount_compliance": MOUNT})
+    assert truth["integrator"]["method"] == "etdrk4"
+    Hr = rig_transmissibility(rec, veh)
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    err = np.max(np.abs(Hr - ref) / np.maximum(np.abs(ref), 0.01 * scale))
+    print(f"top mount: rig against the reference {err:.2e}")
+    assert err < 5e-3

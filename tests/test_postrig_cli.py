@@ -59,7 +59,7 @@ def test_stepped_sine_one_post_and_circuit_pressures(run_his, tmp_path):
     (["--kind", "free-decay", "--pressure", "5 bar"], "--pressure"),  # below the 10 bar precharge
     (["--kind", "stepped-sine"], "--drive"),  # a sweep needs a pattern
     (["--kind", "free-decay", "--extra-channels", "drive"], "--extra-channels"),  # drive_<station> always
-    (["--kind", "free-decay", "--effect", "fluid_compliance:bulk_modulus=0.6 GPa"], "--effect"),  # no post form
+    (["--kind", "free-decay", "--effect", "fluid_compliance:bulk_modulus=0.6 GPa"], "--effect"),  # no form
     (["--kind", "free-decay", "--set", "stations.fl.spring.stifness=1"], "stations.fl.spring.stifness"),
 ])
 def test_bad_input_is_one_line_exit_2(run_his, tmp_path, args, option):

@@ -25,17 +25,23 @@ EFFECTS = {"coulomb_friction": {"force": "40 N"},
            "gas_polytropic": {"n": 1.3}}
 
 
+MOUNT = {"top_mount_compliance": {"stiffness": "1e6 N/m", "damping": "200 N*s/m", "loss_factor": 0.05,
+                                  "mass": "1.5 kg"}}
+
+
 # compressible chambers (states p, Q per branch), and incompressible ones (no dead volume: added mass);
-# the full car's accumulators behind a damper valve (k_v,acc)
-@pytest.mark.parametrize("name, sets", [
-    ("fullcar-roll-his", ["circuits.left_bore.accumulator.valve=damper_valve"]),
-    ("uts-halfcar-topology", []),
+# the full car's accumulators behind a damper valve (k_v,acc); top mounts (a node per strut), without the
+# friction there: its slope F/v_ε on a 1.5 kg node (5e4 /s) would want a far shorter RK4 step
+@pytest.mark.parametrize("name, sets, effects", [
+    ("fullcar-roll-his", ["circuits.left_bore.accumulator.valve=damper_valve"], EFFECTS),
+    ("uts-halfcar-topology", [], EFFECTS),
+    ("fullcar-roll-pitch-his", [], {**EFFECTS, "coulomb_friction": None, **MOUNT}),
 ])
-def test_energy_balance(name, sets):
+def test_energy_balance(name, sets, effects):
     cfg = load_vehicle_config(VEHICLES / f"{name}.yaml", sets)
-    setup = resolve_post_setup(cfg, effects=EFFECTS)
+    setup = resolve_post_setup(cfg, effects=effects)
     g = np.array([1.0, 0.3, -0.5, 0.0][: len(setup.stations)])  # an uneven pattern: every DOF moves
-    system = with_drive(build_post_system(setup), g)
+    system = with_drive(build_post_system(setup, mount_loss_omega=2 * np.pi * 3.0), g)
     X, f, dt, T = 8e-3, 2.7, 4e-4, 1.2  # 8 mm: the valves well past their knee, the gas law nonlinear
     u3 = ramped_sine_drive(X, np.array([2 * np.pi * f]), np.array([1.5 / f]))
 
