@@ -38,7 +38,15 @@ chamber (C_k = 0: no dead volume nor stroke) has Q_k = q_k and p_k = p_J,c + (r 
 Δv(q_k): its inertance is an added mass g_kᵀ L_k g_k and its resistance a damping g_kᵀ R g_k.  A
 compressible chamber needs inertance in its branch (a line), else its flow would be algebraic.
 
-Form: the descriptor system M_X Ẋ = A_X X + B_X u + Γ φ(J X + j0) + G_f f_push over X = [c, ċ, p, Q]
+Effects (vehicle forms, every strut or circuit alike): coulomb_friction (f_i, and its viscous part across
+the struts), structural_damping (added to c_s, c_t), valve_nonlinearity (Δv on every branch's valves),
+gas_polytropic (n; with τ a gas temperature ϑ_c per circuit, ϑ̇ = −(n − 1)(1 + ϑ) V̇/V − (n/τ) ϑ and
+p_gas = p_m (V_m/V)(1 + ϑ), the effect's own law), top_mount_compliance: a rod-end node z_i per station
+(mass m_mount, the half-car rig's fallback when it has none at all) with the cylinder on the strut
+compression δ_i = z_wi − z_i (chamber flows, friction) and the mount k_m, c_m (+ η k_m/ω_ref) on
+z_i − z_b,i; the coil spring and damper stay on z_wi − z_b,i.
+
+Form: the descriptor system M_X Ẋ = A_X X + B_X u + Γ φ(J X + j0) + G_f f_push over X = [c, ċ, p, Q, (ϑ)]
 (p, Q of the compressible branches) and u = [r, ṙ, r̈] is solved for Ẋ once, at build time:
 Ẋ = A X + B_u u + F φ(J X + j0) + force_map f_push, the Lur'e form of the half-car rig (`hiscli.rig.system`),
 integrated by the same batched RK4/ETDRK4 (`hiscli.rig.stepping.plan_steps`).  Nonlinear blocks: the gas
