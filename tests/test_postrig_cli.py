@@ -59,7 +59,7 @@ def test_stepped_sine_one_post_and_circuit_pressures(run_his, tmp_path):
     (["--kind", "free-decay", "--pressure", "5 bar"], "--pressure"),  # below the 10 bar precharge
     (["--kind", "stepped-sine"], "--drive"),  # a sweep needs a pattern
     (["--kind", "free-decay", "--extra-channels", "drive"], "--extra-channels"),  # drive_<station> always
-    (["--kind", "free-decay", "--effect", "fluid_compliance:bulk_modulus=0.6 GPa"], "--effect"),  # no form
+    (["--kind", "free-decay", "--effect", "coulomb_friction:force=-3"], "--effect"),  # impossible value
     (["--kind", "free-decay", "--set", "stations.fl.spring.stifness=1"], "stations.fl.spring.stifness"),
 ])
 def test_bad_input_is_one_line_exit_2(run_his, tmp_path, args, option):
@@ -80,3 +80,15 @@ def test_a_recalibration_sets_one_circuits_key_under_a_shared_anchor(run_his, tm
     ratio = (10e5 + 101325) / (20e5 + 101325)  # isothermal charging from the 10 bar precharge to 20 bar
     assert circ["left_bore"]["mean_gas_volume_m3"] == pytest.approx(0.3e-3 * ratio)
     assert circ["right_bore"]["mean_gas_volume_m3"] == pytest.approx(0.4e-3 * ratio)
+
+
+def test_a_law_without_a_vehicle_form_is_refused():
+    """A rig law on a hook the post rig has no vehicle form of (a chamber bypass, indexed by the half-car's
+    four chambers) is refused, naming it, not ignored."""
+    from hiscli.config.topology import load_vehicle_config
+    from hiscli.effects.base import RigLaw
+    from hiscli.errors import InputError
+    from hiscli.rig.post.experiments import post_free_decay
+
+    with pytest.raises(InputError, match="leak.*chamber bypass"):
+        post_free_decay(load_vehicle_config(ROLL), laws={"leak": RigLaw(chamber_bypass=((0, 1, 1e-12),))})

@@ -36,6 +36,7 @@ MOUNT = {"top_mount_compliance": {"stiffness": "1e6 N/m", "damping": "200 N*s/m"
     ("fullcar-roll-his", ["circuits.left_bore.accumulator.valve=damper_valve"], EFFECTS),
     ("uts-halfcar-topology", [], EFFECTS),
     ("fullcar-roll-pitch-his", [], {**EFFECTS, "coulomb_friction": None, **MOUNT}),
+    ("fullcar-roll-his", [], {**EFFECTS, "fluid_compliance": {"bulk_modulus": "6e8 Pa"}}),  # T-sections
 ])
 def test_energy_balance(name, sets, effects):
     cfg = load_vehicle_config(VEHICLES / f"{name}.yaml", sets)

@@ -1,7 +1,7 @@
 """The four-post rig on the UTS half-car written as a topology (`uts-halfcar-topology.yaml`: mass config 4,
 anti-oppositional, 20 bar) against the half-car rig (`hiscli.rig`, `uts-halfcar.yaml`): two independent
-assemblies of the same physics, so the same pushes give the same free decays, nominal and with the effects'
-vehicle forms (Coulomb friction, the valve knee, the thermal gas, the top mounts)."""
+assemblies of the same physics, so the same pushes give the same free decays (to 1e-8), nominal and with
+the effects' vehicle forms (Coulomb friction, valve knee, thermal gas, line compliance, top mounts)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ EFFECTS = {
         "valve_nonlinearity": {"knee_flow": "1e-4 m^3/s", "slope_ratio": 0.4},
         "gas_polytropic": {"n": 1.3, "thermal_time_constant": "0.5 s"},
     },
+    "fluid compliance, valve knee": {"fluid_compliance": {"bulk_modulus": "6e8 Pa"},
+                                     "valve_nonlinearity": {"knee_flow": "1e-4 m^3/s", "slope_ratio": 0.4}},
     "top mounts": {"top_mount_compliance": {"stiffness": "6e6 N/m", "damping": "500 N*s/m",
                                             "loss_factor": 0.1}},
 }
@@ -44,4 +46,4 @@ def test_free_decays_equal_the_half_car_rigs(case):
         want = np.column_stack([(sl + sr) / 2, (sl - sr) / (2 * off), wl, wr])  # bounce, roll, wheels
         wheels = post.columns(e_post.acceleration, "wheel")
         got = np.column_stack([(bl + br) / 2, (bl - br) / (2 * b), wheels])
-        assert np.max(np.abs(got - want) / np.abs(want).max(axis=0)) < 1e-9
+        assert np.max(np.abs(got - want) / np.abs(want).max(axis=0)) < 1e-8  # round-off of the stiff steps

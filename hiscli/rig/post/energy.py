@@ -38,7 +38,8 @@ def _motion(system: PostSystem, x: np.ndarray) -> dict:
 
 
 def _branches(system: PostSystem, x: np.ndarray):
-    """Per circuit: [(branch, its flow Q (batch,), its chamber pressure p or None, piston volume g c)]."""
+    """Per circuit: [(branch, its piston flow q, the flow Q past its node (q without one), the node's
+    pressure p or None, the piston volume g c)], each (batch,)."""
     s = system.setup
     mo = _motion(system, x)
     nq = sum(q is not None for rows in system.branch_index.values() for _, q in rows)
@@ -48,11 +49,11 @@ def _branches(system: PostSystem, x: np.ndarray):
         for b, (ch, q) in zip(c.branches, system.branch_index[c.name], strict=True):
             ga = s.chamber_sign[ch] * s.chamber_area[ch]
             i = s.chamber_station[ch]
-            vol = ga * mo["st"][:, i]
+            qp = ga * mo["dst"][:, i]
             if q is None:
-                rows.append((b, ga * mo["dst"][:, i], None, vol))
+                rows.append((b, qp, qp, None, ga * mo["st"][:, i]))
             else:  # states [c, ċ, p (nq), Q (nq), …]: a branch's p sits nq before its Q
-                rows.append((b, x[:, q], x[:, q - nq], vol))
+                rows.append((b, qp, x[:, q], x[:, q - nq], ga * mo["st"][:, i]))
         out.append(rows)
     return out
 
@@ -76,8 +77,9 @@ def stored_energy(system: PostSystem, x: np.ndarray, xi: np.ndarray) -> np.ndarr
         ).sum(axis=1)
     for circ, rows in zip(s.circuits, _branches(system, x), strict=True):
         U = 0.0
-        for b, Q, p, vol in rows:
-            E += 0.5 * b.inertance * Q**2
+        for b, q, Q, p, vol in rows:
+            (La, _, _), (Lb, _, _) = b.sides()
+            E += 0.5 * La * q**2 + 0.5 * Lb * Q**2
             U = U + vol
             if p is not None:
                 E += 0.5 * b.compliance * p**2
@@ -113,10 +115,13 @@ def power(
     flows = []
     for circ, rows in zip(s.circuits, _branches(system, x), strict=True):
         total = 0.0
-        for b, Q, _, _ in rows:
-            D += (r * b.valve_loss + b.line_resistance) * Q**2
+        for b, q, Q, _, _ in rows:
+            (_, Ra, va), (_, Rb, _) = b.sides()
+            D += Ra * q**2 + Rb * Q**2
+            qv = q if va else Q  # the flow through the valves
+            D += r * b.valve_loss * qv**2
             total = total + Q
-            flows.append((b, Q))
+            flows.append((b, qv))
         D += circ.accumulator_valve_loss * total**2
     if law.valve_excess is not None and r < 1.0 and flows:
         k_ex = np.array([b.valve_loss for b, _ in flows]) * (1.0 - r)

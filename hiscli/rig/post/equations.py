@@ -166,11 +166,11 @@ def build_post_system(
     M, K, C = mechanical_matrices(setup, kin, opts, mount_loss_omega)
     comp = [(ci, b) for ci, c in enumerate(setup.circuits) for b in c.branches if b.compliance > 0]
     for _, b in comp:
-        if b.inertance <= 0:
+        if b.sides()[1][0] <= 0:
             raise InputError(
                 f"circuits: {setup.chambers[b.chamber]}",
-                "a compressible chamber (dead volume or "
-                "stroke) needs a line (inertance) in its branch on the post rig",
+                "a compressible chamber (dead volume or stroke) needs a line (inertance) in its branch on "
+                "the post rig",
             )
     nq = len(comp)
     thermal = bool(setup.circuits) and setup.law.gas_thermal_time_constant is not None
@@ -189,19 +189,20 @@ def build_post_system(
         for b in c.branches:
             g = kin.G[b.chamber]
             N_all[ci, :nd] += g
-            if b.compliance > 0:
+            (La, Ra, va), (Lb, Rb, vb) = b.sides()
+            Mv += La * np.outer(g, g)  # the chamber's side: in series with the piston flow q = g ċ
+            Cv += (Ra + (r * b.valve_loss if va else 0.0)) * np.outer(g, g)
+            if b.compliance > 0:  # the node: C ṗ = q − Q; L_b Q̇ = p − R_b Q − p_J
                 p_i, q_i = iP + k, iQ + k
-                d.MX[p_i, p_i], d.MX[q_i, q_i] = b.compliance, b.inertance
-                d.AX[v, p_i] = -g  # the chamber pressure on the pistons
-                d.AX[p_i, v], d.AX[p_i, q_i] = g, -1.0  # C ṗ = q − Q
-                d.AX[q_i, p_i], d.AX[q_i, q_i] = 1.0, -(r * b.valve_loss + b.line_resistance)
+                d.MX[p_i, p_i], d.MX[q_i, q_i] = b.compliance, Lb
+                d.AX[v, p_i] = -g  # the node pressure on the pistons
+                d.AX[p_i, v], d.AX[p_i, q_i] = g, -1.0
+                d.AX[q_i, p_i], d.AX[q_i, q_i] = 1.0, -(Rb + (r * b.valve_loss if vb else 0.0))
                 N_all[ci, p_i] = -b.compliance
                 inflow[ci, q_i] = 1.0
                 branch_index[c.name].append((b.chamber, q_i))
                 k += 1
-            else:  # incompressible: Q = g ċ; inertance an added mass, resistance a damping
-                Mv += b.inertance * np.outer(g, g)
-                Cv += (r * b.valve_loss + b.line_resistance) * np.outer(g, g)
+            else:
                 inflow[ci, v] += g
                 branch_index[c.name].append((b.chamber, None))
         # the junction pressure acts where the flows enter (−g_kᵀ on ċ, −1 on Q rows): p_J,c ∋ k_acc ṅ_c
@@ -345,9 +346,9 @@ def _valve_block(
     ]
     rows, gamma = np.zeros((len(branches), n)), np.zeros((n, len(branches)))
     for j, (b, q) in enumerate(branches):
-        if q is not None:
+        if not b.sides()[0][2]:  # the valve on the node's junction side: on Q
             rows[j, q], gamma[q, j] = 1.0, -1.0
-        else:
+        else:  # on the piston flow
             rows[j, nd : 2 * nd] = kin.G[b.chamber]
             gamma[nd : 2 * nd, j] = -kin.G[b.chamber]
     k_ex = np.array([b.valve_loss for b, _ in branches]) * (1.0 - law.valve_slope)

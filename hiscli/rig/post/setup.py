@@ -36,19 +36,32 @@ VEHICLE_HOOKS = (
     "gas_thermal_law",
     "mount",
     "mount_mass",
+    "bulk_modulus",
 )
 
 
 @dataclass(frozen=True)
 class Branch:
     """One branch: its chamber (index into `PostSetup.chambers`), valve loss, line resistance, inertance and
-    the chamber's compliance V/β."""
+    its compliance node: the chamber's V/β at the chamber, or (`split`, fluid_compliance) the branch's fluid
+    volume (chamber + lines) over β_e at the middle of its lines, a T-section as on the half-car rig."""
 
     chamber: int
     valve_loss: float  # Σ k_v, Pa s/m³
     line_resistance: float  # Σ 128 μ l/(π d⁴), Pa s/m³
     inertance: float  # Σ ρ l/A, kg/m⁴
-    compliance: float  # V/β of the chamber, m³/Pa
+    compliance: float  # m³/Pa (0: incompressible)
+    split: bool = False
+
+    def sides(self) -> tuple[tuple[float, float, bool], tuple[float, float, bool]]:
+        """(L, R, valve here) of the chamber's side of the compliance node (in series with the piston flow)
+        and of its junction side (the flow Q): all on the chamber's side without a node."""
+        L, R = self.inertance, self.line_resistance
+        if self.compliance <= 0:
+            return (L, R, True), (0.0, 0.0, False)
+        if self.split:
+            return (L / 2, R / 2, True), (L / 2, R / 2, False)
+        return (0.0, 0.0, False), (L, R, True)
 
 
 @dataclass(frozen=True)
@@ -175,8 +188,8 @@ def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions,
             raise InputError(
                 "--effect",
                 f"{', '.join(named)}: the post rig has no vehicle form of the "
-                f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, "
-                "structural_damping, valve_nonlinearity, gas_polytropic, top_mount_compliance)",
+                f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, structural_damping, "
+                "valve_nonlinearity, gas_polytropic, top_mount_compliance, fluid_compliance)",
             )
     return fx, law
 
@@ -190,8 +203,11 @@ def _branch(
     rho: float,
     options: RigOptions,
     dampers_installed: bool = True,
+    bulk_modulus: float | None = None,
 ) -> Branch:
-    kv = R = L = 0.0
+    """A branch's lumped terms; with an effective `bulk_modulus` (fluid_compliance) its whole fluid volume
+    (chamber and lines) is one compliance at the middle of its lines."""
+    kv = R = L = V_lines = 0.0
     for name in elements:
         comp = cfg.components[name]
         if isinstance(comp, Valve):
@@ -199,9 +215,18 @@ def _branch(
         elif isinstance(comp, Pipe | Hose):  # "rl": incompressible lines (no wall compliance)
             R += 128.0 * mu * comp.length / (np.pi * comp.bore**4)
             L += rho * comp.length / (np.pi * comp.bore**2 / 4.0)
+            V_lines += np.pi * comp.bore**2 / 4.0 * comp.length
     if not options.line_resistance:
         R = 0.0
-    return Branch(chamber, kv, R, L, volume / cfg.fluid.bulk_modulus)
+    if bulk_modulus is None:
+        return Branch(chamber, kv, R, L, volume / cfg.fluid.bulk_modulus)
+    if L <= 0:
+        raise InputError(
+            "--effect",
+            "a line compliance (effective bulk modulus) needs at least one line in "
+            f"every branch; {'.'.join(map(str, elements)) or 'a branch'} has none",
+        )
+    return Branch(chamber, kv, R, L, (volume + V_lines) / bulk_modulus, split=True)
 
 
 def resolve_post_setup(
@@ -260,6 +285,7 @@ def resolve_post_setup(
                 cfg.fluid.density,
                 opts,
                 dampers_installed,
+                law.bulk_modulus,
             )
             for b in c.branches
         )
