@@ -44,7 +44,10 @@ gas_polytropic (n; with τ a gas temperature ϑ_c per circuit, ϑ̇ = −(n − 
 p_gas = p_m (V_m/V)(1 + ϑ), the effect's own law), top_mount_compliance: a rod-end node z_i per station
 (mass m_mount, the half-car rig's fallback when it has none at all) with the cylinder on the strut
 compression δ_i = z_wi − z_i (chamber flows, friction) and the mount k_m, c_m (+ η k_m/ω_ref) on
-z_i − z_b,i; the coil spring and damper stay on z_wi − z_b,i.
+z_i − z_b,i; the coil spring and damper stay on z_wi − z_b,i.  fluid_compliance (β_e): each branch's node
+moves to the middle of its lines with C_k = (chamber + line volume)/β_e, the valves and half the lines
+(L/2, R/2) on the chamber's side in series with the piston flow (an added mass and damping, as an
+incompressible chamber's), the other half between the node and the junction (the half-car rig's T-section).
 
 Form: the descriptor system M_X Ẋ = A_X X + B_X u + Γ φ(J X + j0) + G_f f_push over X = [c, ċ, p, Q, (ϑ)]
 (p, Q of the compressible branches) and u = [r, ṙ, r̈] is solved for Ẋ once, at build time:
