@@ -167,24 +167,59 @@ def build_post_system(
     kin = kinematics(setup)
     nd = len(setup.coords)
     M, K, C = mechanical_matrices(setup, kin, opts, mount_loss_omega)
-    comp = [(ci, b) for ci, c in enumerate(setup.circuits) for b in c.branches if b.compliance > 0]
-    for _, b in comp:
+    comp = [b for c in setup.circuits for b in c.branches if b.compliance > 0]
+    for b in comp:
         if b.sides()[1][0] <= 0:
-            raise InputError(
-                f"circuits: {setup.chambers[b.chamber]}",
-                "a compressible chamber (dead volume or stroke) needs a line (inertance) in its branch on "
-                "the post rig",
-            )
-    nq = len(comp)
+            raise InputError(f"circuits: {setup.chambers[b.chamber]}", "a compressible chamber (dead volume "
+                             "or stroke) needs a line (inertance) in its branch on the post rig")
     thermal = bool(setup.circuits) and setup.law.gas_thermal_time_constant is not None
-    n = 2 * nd + 2 * nq + (len(setup.circuits) if thermal else 0)
-    v, iP, iQ = slice(nd, 2 * nd), 2 * nd, 2 * nd + nq
+    n = 2 * nd + 2 * len(comp) + (len(setup.circuits) if thermal else 0)
+    v = slice(nd, 2 * nd)
     d = _Descriptor(MX=np.eye(n), AX=np.zeros((n, n)))
     d.AX[:nd, v] = np.eye(nd)
+    Mv, Cv, N_all, inflow, branch_index = _branch_rows(setup, kin, d, M.copy(), C.copy(), nd, len(comp))
+    info: dict = {}
+    if setup.mounted:  # a node with no mass at all (compressible chambers): the half-car rig's fallback
+        zi = np.arange(nd - len(setup.stations), nd)
+        if np.linalg.eigvalsh(Mv[np.ix_(zi, zi)]).min() < 1e-6:
+            Mv[zi, zi] += opts.mount_node_mass_fallback
+            info["mount_node_mass_added"] = opts.mount_node_mass_fallback
+    d.MX[v, v] = Mv
+    d.AX[v, :nd] = -K
+    d.AX[v, v] += -Cv
+    gas_args = _gas_block(setup, d, N_all, inflow, nd, n) if setup.circuits else None
+    _valve_block(setup, d, kin, branch_index, nd, n)
+    _friction_block(setup, opts, d, kin, nd, n)
+    J, j0, GX, blocks = d.nonlinear()
+    Minv = np.linalg.inv(d.MX)
+    n_out = len(setup.dof)  # forces on and accelerations of the body and wheels (not the nodes)
+    Gy = np.zeros((n, n_out))
+    Gy[nd : nd + n_out] = np.eye(n_out)
+    A1X = np.zeros((n, n))
+    if setup.mounted:
+        A1X[v, v] = -kin.H.T @ kin.H
+    names = ([f"pos:{q}" for q in setup.coords] + [f"vel:{q}" for q in setup.coords]
+             + [f"{w}:{setup.chambers[b.chamber]}" for w in ("P", "Q") for b in comp]
+             + ([f"gas_temp:{c.name}" for c in setup.circuits] if thermal else []))
+    return PostSystem(
+        setup=setup, options=opts, state_names=names, prescribed=[], A=Minv @ d.AX, Bu=np.zeros((n, 3)),
+        F=Minv @ GX, J=J, Ju=np.zeros((J.shape[0], 3)), j0=j0, blocks=blocks, A1=Minv @ A1X,
+        B1=np.zeros((n, 3)), force_map=Minv @ Gy, out_x=Gy.copy(), out_u=np.zeros((3, n_out)),
+        gas_args=gas_args, inflow=(inflow, np.zeros((len(setup.circuits), 3))), kin=kin,
+        branch_index=branch_index, mount_damping=mount_damping(setup, mount_loss_omega),
+        info={**info, "descriptor": (d.MX, d.AX, GX)},
+    )
+
+
+def _branch_rows(setup: PostSetup, kin: Kinematics, d: _Descriptor, Mv, Cv, nd: int, nq: int):
+    """Every branch into the descriptor: its chamber's side on the pistons (added mass L_a g gᵀ, damping
+    R_a g gᵀ), its node (C ṗ = q − Q, L_b Q̇ = p − R_b Q − p_J) and the junction's valve k_v,acc.  Returns
+    the mechanics' M, C, the rows of each accumulator's volume U_c = N X and inflow ṅ_c, and per circuit
+    [(chamber, index of Q or None)]."""
+    n, v, iP, iQ = d.MX.shape[0], slice(nd, 2 * nd), 2 * nd, 2 * nd + nq
     r = setup.law.valve_slope if setup.law.valve_excess is not None else 1.0
-    Mv, Cv = M.copy(), C.copy()
-    N_all = np.zeros((len(setup.circuits), n))  # rows: volume into each accumulator, U_c = N X
-    inflow = np.zeros((len(setup.circuits), n))  # rows: flow into each accumulator
+    N_all = np.zeros((len(setup.circuits), n))
+    inflow = np.zeros((len(setup.circuits), n))
     branch_index: dict = {}
     k = 0
     for ci, c in enumerate(setup.circuits):
@@ -195,7 +230,7 @@ def build_post_system(
             (La, Ra, va), (Lb, Rb, vb) = b.sides()
             Mv += La * np.outer(g, g)  # the chamber's side: in series with the piston flow q = g ċ
             Cv += (Ra + (r * b.valve_loss if va else 0.0)) * np.outer(g, g)
-            if b.compliance > 0:  # the node: C ṗ = q − Q; L_b Q̇ = p − R_b Q − p_J
+            if b.compliance > 0:
                 p_i, q_i = iP + k, iQ + k
                 d.MX[p_i, p_i], d.MX[q_i, q_i] = b.compliance, Lb
                 d.AX[v, p_i] = -g  # the node pressure on the pistons
@@ -210,59 +245,7 @@ def build_post_system(
                 branch_index[c.name].append((b.chamber, None))
         # the junction pressure acts where the flows enter (−g_kᵀ on ċ, −1 on Q rows): p_J,c ∋ k_acc ṅ_c
         d.AX -= c.accumulator_valve_loss * np.outer(inflow[ci], inflow[ci])
-    info: dict = {}
-    if setup.mounted:  # a node with no mass at all (compressible chambers): the half-car rig's fallback
-        zi = np.arange(nd - len(setup.stations), nd)
-        if np.linalg.eigvalsh(Mv[np.ix_(zi, zi)]).min() < 1e-6:
-            Mv[zi, zi] += opts.mount_node_mass_fallback
-            info["mount_node_mass_added"] = opts.mount_node_mass_fallback
-    d.MX[v, v] = Mv
-    d.AX[v, :nd] = -K
-    d.AX[v, v] += -Cv
-    BX = np.zeros((n, 3))
-    gas_args = _gas_block(setup, d, N_all, inflow, nd, n) if setup.circuits else None
-    _valve_block(setup, d, kin, branch_index, nd, n)
-    _friction_block(setup, opts, d, kin, nd, n)
-    J, j0, GX, blocks = d.nonlinear()
-    Minv = np.linalg.inv(d.MX)
-    n_out = len(setup.dof)  # forces on and accelerations of the body and wheels (not the nodes)
-    Gy = np.zeros((n, n_out))
-    Gy[nd : nd + n_out] = np.eye(n_out)
-    out_x = Gy.copy()
-    A1X = np.zeros((n, n))
-    if setup.mounted:
-        A1X[v, v] = -kin.H.T @ kin.H
-    names = (
-        [f"pos:{q}" for q in setup.coords]
-        + [f"vel:{q}" for q in setup.coords]
-        + [f"P:{setup.chambers[b.chamber]}" for _, b in comp]
-        + [f"Q:{setup.chambers[b.chamber]}" for _, b in comp]
-        + ([f"gas_temp:{c.name}" for c in setup.circuits] if thermal else [])
-    )
-    return PostSystem(
-        setup=setup,
-        options=opts,
-        state_names=names,
-        prescribed=[],
-        A=Minv @ d.AX,
-        Bu=Minv @ BX,
-        F=Minv @ GX,
-        J=J,
-        Ju=np.zeros((J.shape[0], 3)),
-        j0=j0,
-        blocks=blocks,
-        A1=Minv @ A1X,
-        B1=np.zeros((n, 3)),
-        force_map=Minv @ Gy,
-        out_x=out_x,
-        out_u=np.zeros((3, n_out)),
-        gas_args=gas_args,
-        inflow=(inflow, np.zeros((len(setup.circuits), 3))),
-        kin=kin,
-        branch_index=branch_index,
-        mount_damping=mount_damping(setup, mount_loss_omega),
-        info={**info, "descriptor": (d.MX, d.AX, GX)},
-    )
+    return Mv, Cv, N_all, inflow, branch_index
 
 
 def with_drive(system: PostSystem, patterns: np.ndarray) -> PostSystem:
