@@ -199,8 +199,6 @@ def _branch(
     chamber: int,
     elements: list[str],
     volume: float,
-    mu: float,
-    rho: float,
     options: RigOptions,
     dampers_installed: bool = True,
     bulk_modulus: float | None = None,
@@ -208,6 +206,7 @@ def _branch(
     """A branch's lumped terms; with an effective `bulk_modulus` (fluid_compliance) its whole fluid volume
     (chamber and lines) is one compliance at the middle of its lines."""
     kv = R = L = V_lines = 0.0
+    mu, rho = cfg.fluid.viscosity, cfg.fluid.density
     for name in elements:
         comp = cfg.components[name]
         if isinstance(comp, Valve):
@@ -243,79 +242,52 @@ def resolve_post_setup(
     library; without `dampers_installed` the branches' valves are taken out (k_v = 0)."""
     opts = options or RigOptions()
     if cfg.line_model != "rl":
-        raise InputError(
-            "line_model",
-            f"the post rig integrates line_model 'rl' (incompressible lines), not {cfg.line_model!r}",
-        )
+        raise InputError("line_model", "the post rig integrates line_model 'rl' (incompressible lines), not "
+                         f"{cfg.line_model!r}")
     fx, law = _vehicle_laws(cfg, effects, opts, laws)
     names = tuple(cfg.stations)
     st = [cfg.stations[n] for n in names]
-    chambers, ch_st, sign, area, volume = [], [], [], [], []
-    for i, (n, s) in enumerate(zip(names, st, strict=True)):
-        cyl = cfg.cylinders[s.strut.cylinder]
-        for role, a, sg in zip(
-            CHAMBER_ROLES,
-            (np.pi * cyl.bore**2 / 4.0, np.pi * (cyl.bore**2 - cyl.rod**2) / 4.0),
-            (1.0, -1.0),
-            strict=True,
-        ):
-            chambers += [f"{n}.{role}"]
-            ch_st += [i]
-            sign += [sg]
-            area += [a]
-            volume += [cyl.dead_volume + a * cyl.stroke / 2.0]
+    ch = _chambers(cfg)
     pressures = circuit_pressures(cfg, None) if pressures is None else pressures
     circuits = []
     for cname, c in cfg.circuits.items():
-        acc = c.accumulator
-        pm = pressures[cname]
+        acc, pm = c.accumulator, pressures[cname]
         if pm <= acc.precharge:
-            raise InputError(
-                pressure_source,
-                f"circuit {cname}: {pm / 1e5:g} bar gauge is at or below the "
-                f"accumulator precharge ({acc.precharge / 1e5:g} bar)",
-            )
-        brs = tuple(
-            _branch(
-                cfg,
-                chambers.index(b.chamber),
-                b.elements,
-                volume[chambers.index(b.chamber)],
-                cfg.fluid.viscosity,
-                cfg.fluid.density,
-                opts,
-                dampers_installed,
-                law.bulk_modulus,
-            )
-            for b in c.branches
-        )
+            raise InputError(pressure_source, f"circuit {cname}: {pm / 1e5:g} bar gauge is at or below the "
+                             f"accumulator precharge ({acc.precharge / 1e5:g} bar)")
+        idx = [ch["names"].index(b.chamber) for b in c.branches]
+        brs = tuple(_branch(cfg, i, b.elements, ch["volume"][i], opts, dampers_installed, law.bulk_modulus)
+                    for i, b in zip(idx, c.branches, strict=True))
         k_acc = cfg.components[acc.valve].loss_coefficient if acc.valve else 0.0
         n = law.gas_index if law.gas_index is not None else acc.polytropic_index
         circuits.append(CircuitSI(cname, brs, pm, acc.gas_volume, acc.precharge, n, k_acc))
     cg = cfg.body.cg
     return PostSetup(
-        name=cfg.name,
-        stations=names,
-        x=np.array([s.x - cg.x for s in st]),
+        name=cfg.name, stations=names, x=np.array([s.x - cg.x for s in st]),
         y=np.array([s.y - cg.y for s in st]),
-        body_mass=cfg.body.mass,
-        roll_inertia=cfg.body.roll_inertia,
-        pitch_inertia=cfg.body.pitch_inertia,
+        body_mass=cfg.body.mass, roll_inertia=cfg.body.roll_inertia, pitch_inertia=cfg.body.pitch_inertia,
         unsprung_mass=np.array([s.unsprung_mass for s in st]),
         tyre_stiffness=np.array([s.tyre.stiffness for s in st]),
         tyre_damping=np.array([s.tyre.damping for s in st]) + law.tyre_damping,
         spring_stiffness=np.array([s.spring.stiffness for s in st]),
         spring_damping=np.array([s.spring.damping for s in st]) + law.suspension_damping,
-        chambers=tuple(chambers),
-        chamber_station=np.array(ch_st, dtype=int),
-        chamber_sign=np.array(sign),
-        chamber_area=np.array(area),
-        circuits=tuple(circuits),
-        strut_station=np.arange(len(names)),
-        dampers_installed=dampers_installed,
-        effects=fx,
-        law=law,
+        chambers=tuple(ch["names"]), chamber_station=np.array(ch["station"], dtype=int),
+        chamber_sign=np.array(ch["sign"]), chamber_area=np.array(ch["area"]), circuits=tuple(circuits),
+        strut_station=np.arange(len(names)), dampers_installed=dampers_installed, effects=fx, law=law,
     )
+
+
+def _chambers(cfg: VehicleConfig) -> dict[str, list]:
+    """Every strut's bore and annulus: names, station index, sign (+1 bore), area and volume at mid stroke."""
+    out: dict[str, list] = {"names": [], "station": [], "sign": [], "area": [], "volume": []}
+    for i, (name, st) in enumerate(cfg.stations.items()):
+        cyl = cfg.cylinders[st.strut.cylinder]
+        areas = (np.pi * cyl.bore**2 / 4.0, np.pi * (cyl.bore**2 - cyl.rod**2) / 4.0)
+        for role, a, sg in zip(CHAMBER_ROLES, areas, (1.0, -1.0), strict=True):
+            for key, val in zip(out, (f"{name}.{role}", i, sg, a, cyl.dead_volume + a * cyl.stroke / 2.0),
+                                strict=True):
+                out[key].append(val)
+    return out
 
 
 def linear_setup(setup: PostSetup) -> PostSetup:
