@@ -187,15 +187,9 @@ def _truth(
     return out
 
 
-def post_free_decay(
-    cfg: VehicleConfig,
-    pressures: dict[str, float] | None = None,
-    *,
-    run: RigRun | None = None,
-    pushes: Pushes | None = None,
-    pressure_channels: bool = False,
-    **kw,
-) -> tuple[VehicleRecording, dict]:
+def post_free_decay(cfg: VehicleConfig, pressures: dict[str, float] | None = None, *,
+                    run: RigRun | None = None, pushes: Pushes | None = None, pressure_channels: bool = False,
+                    **kw) -> tuple[VehicleRecording, dict]:
     """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
     n_st = len(cfg.stations)
     run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
@@ -217,42 +211,16 @@ def post_free_decay(
     t0 = pushes.pre_trigger_s
     amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where], : len(setup.dof)]
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
-    nc = len(setup.circuits)
     data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run, rng)
-    out = _recording(
-        "free-decay",
-        setup,
-        fs,
-        names,
-        units,
-        f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})",
-    )
-    out.events = [
-        VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}") for i, s in enumerate(where)
-    ]
-    truth = _truth(
-        "free-decay",
-        run,
-        setup,
-        system,
-        plan,
-        dt,
-        rec[:, :, -2 * nc : -nc] if nc else None,
-        event_duration_s=n_samples / fs,
-        decay_rate_per_s=sigma,
-        events=[
-            {
-                "name": m.name,
-                "station": s,
-                "peak_force_N": float(p),
-                "duration_s": float(d),
-                "start_s": t0,
-                "impulse_Ns": float(2.0 * p * d / math.pi),
-                "direction": "down",
-            }
-            for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)
-        ],
-    )
+    out = _recording("free-decay", setup, fs, names, units,
+                     f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})")
+    out.events = [VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}")
+                  for i, s in enumerate(where)]
+    events = [{"name": m.name, "station": s, "peak_force_N": float(p), "duration_s": float(d), "start_s": t0,
+               "impulse_Ns": float(2.0 * p * d / math.pi), "direction": "down"}
+              for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)]
+    truth = _truth("free-decay", run, setup, system, plan, dt, _gas_records(setup, rec, False),
+                   event_duration_s=n_samples / fs, decay_rate_per_s=sigma, events=events)
     return out, truth
 
 
@@ -264,16 +232,10 @@ def post_stepped_sine(
     return rec, truth
 
 
-def post_stepped_sines(
-    cfg: VehicleConfig,
-    patterns: list[dict[str, float]],
-    pressures: dict[str, float] | None = None,
-    *,
-    run: RigRun | None = None,
-    steps: SineSteps | None = None,
-    pressure_channels: bool = False,
-    **kw,
-) -> list[tuple[VehicleRecording, dict]]:
+def post_stepped_sines(cfg: VehicleConfig, patterns: list[dict[str, float]],
+                       pressures: dict[str, float] | None = None, *, run: RigRun | None = None,
+                       steps: SineSteps | None = None, pressure_channels: bool = False,
+                       **kw) -> list[tuple[VehicleRecording, dict]]:
     """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
@@ -292,77 +254,51 @@ def post_stepped_sines(
     settle = min(MAX_SETTLE_S, math.log(1.0 / steps.settle_tol) / sigma) if sigma > 0 else MAX_SETTLE_S
     t_ramp = steps.ramp_cycles / freqs
     n_rec = np.ceil(np.maximum(steps.min_record_s, steps.min_cycles / freqs) * fs).astype(int)
-    n_need = np.ceil((t_ramp + n_rec / fs + settle) * fs).astype(int)
-    n_run = stagger(n_need, int(steps.stagger_groups))
-    rec, plans, segments = _run_staggered(
-        system,
-        fs,
-        omega,
-        cb,
-        X,
-        t_ramp,
-        n_run,
-        int(n_rec.max()),
-        inputs=drive_inputs(np.repeat(np.arange(P), nf), P),
-    )
+    n_run = stagger(np.ceil((t_ramp + n_rec / fs + settle) * fs).astype(int), int(steps.stagger_groups))
+    rec, plans, segments = _run_staggered(system, fs, omega, cb, X, t_ramp, n_run, int(n_rec.max()),
+                                          inputs=drive_inputs(np.repeat(np.arange(P), nf), P))
     _check_finite(rec, "stepped-sine")
     plan, dt = plans[-1]
-    nd, nc = len(setup.dof), len(setup.circuits)
+    common = dict(amplitude_m=float(X), frequencies_Hz=freqs1.tolist(), settle_s=settle,
+                  decay_rate_per_s=sigma, run_length_s=int(n_run.max()) / fs, segments=segments,
+                  sweeps_in_batch=P)
     out = []
     for p in range(P):
         sl = slice(p * nf, (p + 1) * nf)
         rp = replace(run, seed=run.seed + p)
-        data, names, units = _columns(
-            setup, system, np.delete(rec[:, sl], nd, axis=2), rec[:, sl, nd], g[p], pressure_channels, rp
-        )
-        drive = {s: float(v) for s, v in zip(setup.stations, g[p], strict=True) if v != 0}
-        r = _recording(
-            "stepped-sine",
-            setup,
-            fs,
-            names,
-            units,
-            f"virtual four-post rig stepped sine: posts {drive} × ±{X * 1e3:g} mm, {nf} steps "
-            f"{freqs1.min():g}–{freqs1.max():g} Hz",
-        )
-        n_kept = data.shape[0]
-        r.steps = [
-            VehicleStep(data[n_kept - n :, i], float(f), float(X), dict(drive), name=f"{i:03d}")
-            for i, (n, f) in enumerate(zip(n_rec[sl], freqs1, strict=True))
-        ]
-        truth = _truth(
-            "stepped-sine",
-            rp,
-            setup,
-            system,
-            plan,
-            dt,
-            rec[:, sl, nd + 1 : nd + 1 + nc] if nc else None,
-            drive_pattern=drive,
-            amplitude_m=float(X),
-            frequencies_Hz=freqs1.tolist(),
-            settle_s=settle,
-            decay_rate_per_s=sigma,
-            record_s=(n_rec[sl] / fs).tolist(),
-            run_length_s=int(n_run.max()) / fs,
-            step_run_s=(n_run[sl] / fs).tolist(),
-            segments=segments,
-            sweeps_in_batch=P,
-        )
+        r, drive = _sweep(setup, system, rec[:, sl], g[p], freqs1, n_rec[sl], X, fs, pressure_channels, rp)
+        truth = _truth("stepped-sine", rp, setup, system, plan, dt, _gas_records(setup, rec[:, sl], True),
+                       drive_pattern=drive, record_s=(n_rec[sl] / fs).tolist(),
+                       step_run_s=(n_run[sl] / fs).tolist(), **common)
         out.append((r, truth))
     return out
 
 
-def post_broadband(
-    cfg: VehicleConfig,
-    pattern: dict[str, float],
-    pressures: dict[str, float] | None = None,
-    *,
-    run: RigRun | None = None,
-    drive: BroadbandDrive | None = None,
-    pressure_channels: bool = False,
-    **kw,
-) -> tuple[VehicleRecording, dict]:
+def _gas_records(setup: PostSetup, rec: np.ndarray, driven: bool) -> np.ndarray | None:
+    """The gas pressure perturbations (n, runs, ncircuit) among the records [c̈, (r), Δp_gas, p_J]."""
+    nd, nc = len(setup.dof) + int(driven), len(setup.circuits)
+    return rec[:, :, nd:nd + nc] if nc else None
+
+
+def _sweep(setup: PostSetup, system: PostSystem, rec: np.ndarray, g: np.ndarray, freqs: np.ndarray,
+           n_rec: np.ndarray, X: float, fs: float, pressure_channels: bool, run: RigRun):
+    """One pattern's recording (its steps the last n_rec samples of their runs) and its drive pattern."""
+    nd = len(setup.dof)
+    data, names, units = _columns(setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g,
+                                  pressure_channels, run)
+    drive = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
+    r = _recording("stepped-sine", setup, fs, names, units,
+                   f"virtual four-post rig stepped sine: posts {drive} × ±{X * 1e3:g} mm, {freqs.size} steps "
+                   f"{freqs.min():g}–{freqs.max():g} Hz")
+    n_kept = data.shape[0]
+    r.steps = [VehicleStep(data[n_kept - n:, i], float(f), float(X), dict(drive), name=f"{i:03d}")
+               for i, (n, f) in enumerate(zip(n_rec, freqs, strict=True))]
+    return r, drive
+
+
+def post_broadband(cfg: VehicleConfig, pattern: dict[str, float], pressures: dict[str, float] | None = None,
+                   *, run: RigRun | None = None, drive: BroadbandDrive | None = None,
+                   pressure_channels: bool = False, **kw) -> tuple[VehicleRecording, dict]:
     """Broadband runs: the posts at g_i × r(t), r the half-car rig's tapered random (RMS `amplitude`) or
     chirp (peak) reference displacement over `band_hz` (`hiscli.rig.broadband.drive_table`), every run one
     batch from rest, sampled at `BROADBAND_FS` unless `fs` is given."""
@@ -389,46 +325,20 @@ def post_broadband(
     x0 = np.zeros((drive.n_runs, system.n_states))
     _, rec = plan.run(system.make_rhs(drive=u), x0, dt, n_steps, record_every=k, observe=_observer(system, u))
     _check_finite(rec, "broadband")
-    nd, nc = len(setup.dof), len(setup.circuits)
-    data, names, units = _columns(
-        setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g, pressure_channels, run
-    )
+    nd = len(setup.dof)
+    data, names, units = _columns(setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g,
+                                  pressure_channels, run)
     pat = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
-    what = (
-        f"RMS {drive.amplitude * 1e3:g} mm"
-        if drive.excitation == "random"
-        else f"peak {drive.amplitude * 1e3:g} mm"
-    )
-    out = _recording(
-        "broadband",
-        setup,
-        fs,
-        names,
-        units,
-        f"virtual four-post rig broadband: posts {pat}, {drive.excitation} {lo:g}–{hi:g} Hz, {what}, "
-        f"{drive.n_runs} runs of {n_samples / fs:g} s",
-    )
-    out.runs = [
-        VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat), name=f"{i:03d}")
-        for i in range(drive.n_runs)
-    ]
+    what = f"{'RMS' if drive.excitation == 'random' else 'peak'} {drive.amplitude * 1e3:g} mm"
+    out = _recording("broadband", setup, fs, names, units,
+                     f"virtual four-post rig broadband: posts {pat}, {drive.excitation} {lo:g}–{hi:g} Hz, "
+                     f"{what}, {drive.n_runs} runs of {n_samples / fs:g} s")
+    out.runs = [VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat),
+                           name=f"{i:03d}") for i in range(drive.n_runs)]
     chirp = drive.excitation == "chirp"
-    truth = _truth(
-        "broadband",
-        run,
-        setup,
-        system,
-        plan,
-        dt,
-        rec[:, :, nd + 1 : nd + 1 + nc] if nc else None,
-        drive_pattern=pat,
-        excitation=drive.excitation,
-        band_Hz=[lo, hi],
-        amplitude_m=float(drive.amplitude),
-        n_runs=drive.n_runs,
-        run_s=n_samples / fs,
-        sweep=drive.sweep if chirp else None,
-        sweep_Hz=[f0, f1] if chirp else None,
-        taper_s=[t_in, t_out],
-    )
+    truth = _truth("broadband", run, setup, system, plan, dt, _gas_records(setup, rec, True),
+                   drive_pattern=pat, excitation=drive.excitation, band_Hz=[lo, hi],
+                   amplitude_m=float(drive.amplitude), n_runs=drive.n_runs, run_s=n_samples / fs,
+                   sweep=drive.sweep if chirp else None, sweep_Hz=[f0, f1] if chirp else None,
+                   taper_s=[t_in, t_out])
     return out, truth
