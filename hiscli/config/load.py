@@ -54,20 +54,11 @@ def problems_error(source: str, problems, limit: int = MAX_PROBLEMS) -> InputErr
     return InputError(source, f"{len(problems)} problems", details)
 
 
-def _unshared(x: Any) -> Any:
-    """A deep copy of nested dicts and lists in which no two places share an object."""
-    if isinstance(x, dict):
-        return {k: _unshared(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_unshared(v) for v in x]
-    return copy.deepcopy(x)
-
-
 def apply_overrides(data: dict, overrides: Iterable[str], source: str = "--set") -> dict:
-    """Return a copy of `data` with each "a.b.c=value" applied; the value is read as YAML.  The copy shares
-    no mapping or list (YAML anchors and aliases are copied apart), so a key set under one alias (one
-    circuit's `accumulator: *acc`) changes that place only."""
-    out = _unshared(data)
+    """Return a copy of `data` with each "a.b.c=value" applied; the value is read as YAML.  The mappings on
+    the way to a key are copied apart, so a key set under a YAML alias (one circuit's `accumulator: *acc`)
+    changes that place only (the rest stays shared: an alias bomb is not expanded)."""
+    out = copy.deepcopy(data)
     problems = []
     for item in overrides:
         if "=" not in item:
@@ -87,7 +78,10 @@ def apply_overrides(data: dict, overrides: Iterable[str], source: str = "--set")
             key = _key(node, k)
             if not isinstance(node, dict):
                 break
-            node = node.setdefault(key, {})
+            child = node.get(key, {})
+            if isinstance(child, dict):
+                node[key] = child = dict(child)  # this place's own copy, apart from its aliases
+            node = child
         if not isinstance(node, dict):
             problems.append((path, f"{k!r} is not a mapping"))
             continue
