@@ -19,7 +19,8 @@ PITCH = VEHICLES / "fullcar-roll-pitch-his.yaml"
 def test_free_decay_pushes_each_station(run_his, tmp_path):
     out = tmp_path / "decay.h5"
     code, stdout, err = run_his("simulate", ROLL, "--kind", "free-decay", "--pressure", "18 bar",
-                                "--seed", "3", "--sample-rate", "200", "--out", out)
+                                "--seed", "3", "--sample-rate", "200", "--extra-channels", "pressure",
+                                "--out", out)
     assert code == 0, err
     rec = read_recording(out)
     assert isinstance(rec, VehicleRecording) and rec.format_version == 3 and rec.kind == "free-decay"
@@ -28,6 +29,9 @@ def test_free_decay_pushes_each_station(run_his, tmp_path):
     for e in rec.events:  # the body moves most where it was pushed (at its strut top)
         body = rec.columns(e.acceleration, "body")
         assert rec.stations[int(np.argmax(np.abs(body).max(axis=0)))] == e.impulse_station
+    for c in ("left_bore", "right_bore"):  # the junctions at the mean pressure before the first push
+        pre = rec.channel(rec.events[0].acceleration, f"pressure_{c}")[:50]
+        assert rec.unit(f"pressure_{c}") == "Pa" and abs(pre.mean() - 18e5) < 100.0
     truth = json.loads(out.with_suffix(".truth.json").read_text())
     assert truth["seed"] == 3 and [ev["station"] for ev in truth["events"]] == rec.stations
     assert "18 bar" in stdout and "4 pushes" in stdout
@@ -54,9 +58,37 @@ def test_stepped_sine_one_post_and_circuit_pressures(run_his, tmp_path):
     (["--kind", "free-decay", "--arrangement", "anti-synchronous"], "--arrangement"),
     (["--kind", "free-decay", "--pressure", "5 bar"], "--pressure"),  # below the 10 bar precharge
     (["--kind", "stepped-sine"], "--drive"),  # a sweep needs a pattern
+    (["--kind", "free-decay", "--extra-channels", "drive"], "--extra-channels"),  # drive_<station> always
+    (["--kind", "free-decay", "--effect", "coulomb_friction:force=-3"], "--effect"),  # impossible value
+    (["--kind", "free-decay", "--set", "stations.fl.spring.stifness=1"], "stations.fl.spring.stifness"),
 ])
 def test_bad_input_is_one_line_exit_2(run_his, tmp_path, args, option):
     out = tmp_path / "x.h5"
     code, _, err = run_his("simulate", ROLL, *args, "--out", out)
     assert code == 2 and option in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() and not out.with_suffix(".truth.json").exists()
+
+
+def test_a_recalibration_sets_one_circuits_key_under_a_shared_anchor(run_his, tmp_path):
+    """The example cars' circuits share one accumulator by a YAML anchor (`&acc`/`*acc`); `--set` on one
+    circuit's gas volume changes that circuit only (the simulated truth's mean gas volumes, V_0 p_0/p_m)."""
+    out = tmp_path / "d.h5"
+    code, _, err = run_his("simulate", ROLL, "--kind", "free-decay", "--sample-rate", "200",
+                           "--set", "circuits.left_bore.accumulator.gas_volume=0.3 L", "--out", out)
+    assert code == 0, err
+    circ = json.loads(out.with_suffix(".truth.json").read_text())["setup"]["circuits"]
+    ratio = (10e5 + 101325) / (20e5 + 101325)  # isothermal charging from the 10 bar precharge to 20 bar
+    assert circ["left_bore"]["mean_gas_volume_m3"] == pytest.approx(0.3e-3 * ratio)
+    assert circ["right_bore"]["mean_gas_volume_m3"] == pytest.approx(0.4e-3 * ratio)
+
+
+def test_a_law_without_a_vehicle_form_is_refused():
+    """A rig law on a hook the post rig has no vehicle form of (a chamber bypass, indexed by the half-car's
+    four chambers) is refused, naming it, not ignored."""
+    from hiscli.config.topology import load_vehicle_config
+    from hiscli.effects.base import RigLaw
+    from hiscli.errors import InputError
+    from hiscli.rig.post.experiments import post_free_decay
+
+    with pytest.raises(InputError, match="leak.*chamber bypass"):
+        post_free_decay(load_vehicle_config(ROLL), laws={"leak": RigLaw(chamber_bypass=((0, 1, 1e-12),))})

@@ -28,27 +28,56 @@ import numpy as np
 import hiscli
 from hiscli.config.topology import VehicleConfig
 from hiscli.errors import InputError
-from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleStep
-from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
-from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
+from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleRun, VehicleStep
+from hiscli.rig.broadband import BROADBAND_FS, CHIRP_EXTEND, _broadband_band, _taper, drive_table
+from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng, _observer
+from hiscli.rig.experiments import (
+    FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ,
+    MAX_SETTLE_S,
+    _draw_pushes,
+    _integrate_pushes,
+    _run_staggered,
+    _step_frequencies,
+    stagger,
+)
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
-from hiscli.rig.settings import Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
 from hiscli.rig.stepping import plan_steps
 
-MAX_SETTLE_S = 60.0
 
-
-def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
+def _prepare(
+    cfg: VehicleConfig, pressures, run: RigRun, ref_hz: float | None = None
+) -> tuple[PostSetup, PostSystem, RigOptions, float | None]:
+    """The setup, its system and options, and ω_ref of a mount loss factor η (rad/s: `ref_hz`, else the
+    options', else 3 Hz; None when a stepped sine takes η k/ω per step, `ref_hz` = 0)."""
     opts = run.options or RigOptions()
-    setup = resolve_post_setup(cfg, pressures, run.effects, opts, run.pressure_source)
-    return setup, build_post_system(setup, opts), opts
+    setup = resolve_post_setup(
+        cfg, pressures, run.effects, opts, run.pressure_source, run.dampers_installed, run.laws
+    )
+    hz = opts.mount_loss_reference_hz or ref_hz
+    omega_ref = None if hz == 0 else 2.0 * math.pi * (hz or FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ)
+    return setup, build_post_system(setup, opts, omega_ref), opts, omega_ref
 
 
-def settle_rate(setup: PostSetup, opts: RigOptions) -> float:
-    """σ_min (1/s): the slowest decay rate of the linearised rig without friction, valves at r k_v."""
-    ev = np.linalg.eigvals(build_post_system(linear_setup(setup), opts).jacobian())
+def _pattern_gains(setup: PostSetup, pattern: dict[str, float]) -> np.ndarray:
+    """The posts' gains (nstation,) of a pattern {station: gain}, checked."""
+    unknown = sorted(set(pattern) - set(setup.stations))
+    if unknown:
+        raise InputError(
+            "--drive", f"unknown station(s) {', '.join(unknown)} (stations: {', '.join(setup.stations)})"
+        )
+    g = np.array([float(pattern.get(s, 0.0)) for s in setup.stations])
+    if not np.any(g != 0):
+        raise InputError("--drive", "the drive pattern moves no post")
+    return g
+
+
+def settle_rate(setup: PostSetup, opts: RigOptions, mount_loss_omega: float | None = None) -> float:
+    """σ_min (1/s): the slowest decay rate of the linearised rig without friction, valves at r k_v (a mount
+    loss factor at `mount_loss_omega`)."""
+    ev = np.linalg.eigvals(build_post_system(linear_setup(setup), opts, mount_loss_omega).jacobian())
     return float(np.min(-ev.real))
 
 
@@ -74,14 +103,16 @@ def _columns(
     pattern: np.ndarray | None,
     pressures: bool,
     run: RigRun,
+    rng: np.random.Generator | None = None,
 ) -> tuple[np.ndarray, list[str], list[str]]:
-    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J]."""
+    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J];
+    the accelerometers' noise from `rng` (default: default_rng(seed))."""
     nd, st = len(setup.dof), setup.stations
     acc = rec[:, :, :nd]
-    body = acc @ system.kin.P.T
+    body = acc @ system.kin.P[:, :nd].T
     wheel = acc[:, :, setup.n_body :]
     names = [f"body_{s}" for s in st] + [f"wheel_{s}" for s in st]
-    rng = np.random.default_rng(run.seed)
+    rng = np.random.default_rng(run.seed) if rng is None else rng
     cols = [body, wheel]
     sig = _noise(run, names)
     noisy = np.concatenate(cols, axis=2) + rng.standard_normal(body.shape[:2] + (len(names),)) * sig
@@ -113,7 +144,7 @@ def _recording(kind: str, setup: PostSetup, fs: float, names, units, description
         kind=kind,
         vehicle=setup.name,
         stations=list(setup.stations),
-        dampers_installed=True,
+        dampers_installed=setup.dampers_installed,
         sample_rate_Hz=float(fs),
         channels=names,
         channel_units=units,
@@ -143,6 +174,8 @@ def _truth(
         "options": system.options.as_dict(),
         "noise_std": run.noise_std if isinstance(run.noise_std, dict) else float(run.noise_std),
         "integrator": plan.record(dt),
+        "mount_damping_Ns_per_m": system.mount_damping,
+        **{k: v for k, v in system.info.items() if k == "mount_node_mass_added"},
         **extra,
     }
     if gas is not None and setup.circuits:
@@ -154,26 +187,20 @@ def _truth(
     return out
 
 
-def post_free_decay(
-    cfg: VehicleConfig,
-    pressures: dict[str, float] | None = None,
-    *,
-    run: RigRun | None = None,
-    pushes: Pushes | None = None,
-    pressure_channels: bool = False,
-    **kw,
-) -> tuple[VehicleRecording, dict]:
+def post_free_decay(cfg: VehicleConfig, pressures: dict[str, float] | None = None, *,
+                    run: RigRun | None = None, pushes: Pushes | None = None, pressure_channels: bool = False,
+                    **kw) -> tuple[VehicleRecording, dict]:
     """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
     n_st = len(cfg.stations)
     run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
     if pushes.n_events < 1:
         raise InputError("--events", f"need at least one event, got {pushes.n_events}")
-    setup, system, opts = _prepare(cfg, pressures, run)
+    setup, system, opts, omega_ref = _prepare(cfg, pressures, run)
     fs = run.fs
     rng = np.random.default_rng(run.seed)
     peaks, durs = _draw_pushes(pushes, rng)
     where = [setup.stations[i % n_st] for i in range(pushes.n_events)]
-    sigma = settle_rate(setup, opts)
+    sigma = settle_rate(setup, opts, omega_ref)
     duration = pushes.duration_s
     if duration is None:
         tail = math.log(1.0 / pushes.decay_tol) / sigma if sigma > 0 else 30.0
@@ -182,44 +209,18 @@ def post_free_decay(
     dt = 1.0 / (fs * plan.substeps)
     n_samples = int(round(duration * fs))
     t0 = pushes.pre_trigger_s
-    amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where]]
+    amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where], : len(setup.dof)]
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
-    nc = len(setup.circuits)
-    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run)
-    out = _recording(
-        "free-decay",
-        setup,
-        fs,
-        names,
-        units,
-        f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})",
-    )
-    out.events = [
-        VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}") for i, s in enumerate(where)
-    ]
-    truth = _truth(
-        "free-decay",
-        run,
-        setup,
-        system,
-        plan,
-        dt,
-        rec[:, :, -2 * nc : -nc] if nc else None,
-        event_duration_s=n_samples / fs,
-        decay_rate_per_s=sigma,
-        events=[
-            {
-                "name": m.name,
-                "station": s,
-                "peak_force_N": float(p),
-                "duration_s": float(d),
-                "start_s": t0,
-                "impulse_Ns": float(2.0 * p * d / math.pi),
-                "direction": "down",
-            }
-            for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)
-        ],
-    )
+    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run, rng)
+    out = _recording("free-decay", setup, fs, names, units,
+                     f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})")
+    out.events = [VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}")
+                  for i, s in enumerate(where)]
+    events = [{"name": m.name, "station": s, "peak_force_N": float(p), "duration_s": float(d), "start_s": t0,
+               "impulse_Ns": float(2.0 * p * d / math.pi), "direction": "down"}
+              for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)]
+    truth = _truth("free-decay", run, setup, system, plan, dt, _gas_records(setup, rec, False),
+                   event_duration_s=n_samples / fs, decay_rate_per_s=sigma, events=events)
     return out, truth
 
 
@@ -231,89 +232,113 @@ def post_stepped_sine(
     return rec, truth
 
 
-def post_stepped_sines(
-    cfg: VehicleConfig,
-    patterns: list[dict[str, float]],
-    pressures: dict[str, float] | None = None,
-    *,
-    run: RigRun | None = None,
-    steps: SineSteps | None = None,
-    pressure_channels: bool = False,
-    **kw,
-) -> list[tuple[VehicleRecording, dict]]:
+def post_stepped_sines(cfg: VehicleConfig, patterns: list[dict[str, float]],
+                       pressures: dict[str, float] | None = None, *, run: RigRun | None = None,
+                       steps: SineSteps | None = None, pressure_channels: bool = False,
+                       **kw) -> list[tuple[VehicleRecording, dict]]:
     """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
-    setup, system, opts = _prepare(cfg, pressures, run)
-    g = np.array([[float(pt.get(s, 0.0)) for s in setup.stations] for pt in patterns])
-    if not np.all(np.any(g != 0, axis=1)):
-        raise InputError("--drive", "a drive pattern moves no post")
+    setup, system, opts, omega_ref = _prepare(cfg, pressures, run, ref_hz=0.0)  # a mount's η: per step
+    g = np.array([_pattern_gains(setup, pt) for pt in patterns])
     system = with_drive(system, g)
     fs, X = run.fs, steps.amplitude
     freqs1 = _step_frequencies(steps, fs)
     nf, P = freqs1.size, len(patterns)
     freqs = np.tile(freqs1, P)
     omega = 2.0 * np.pi * freqs
-    sigma = settle_rate(setup, opts)
+    eta_k = setup.law.mount[2] * setup.law.mount[0] if setup.mounted and omega_ref is None else 0.0
+    cb = eta_k / omega if eta_k > 0 else None  # c_b = η k/ω of each step (the half-car rig's)
+    # the least-damped step: the highest frequency has the smallest c_b
+    sigma = settle_rate(setup, opts, float(omega.max()) if omega_ref is None else omega_ref)
     settle = min(MAX_SETTLE_S, math.log(1.0 / steps.settle_tol) / sigma) if sigma > 0 else MAX_SETTLE_S
     t_ramp = steps.ramp_cycles / freqs
     n_rec = np.ceil(np.maximum(steps.min_record_s, steps.min_cycles / freqs) * fs).astype(int)
-    n_need = np.ceil((t_ramp + n_rec / fs + settle) * fs).astype(int)
-    n_run = stagger(n_need, int(steps.stagger_groups))
-    rec, plans, segments = _run_staggered(
-        system,
-        fs,
-        omega,
-        None,
-        X,
-        t_ramp,
-        n_run,
-        int(n_rec.max()),
-        inputs=drive_inputs(np.repeat(np.arange(P), nf), P),
-    )
+    n_run = stagger(np.ceil((t_ramp + n_rec / fs + settle) * fs).astype(int), int(steps.stagger_groups))
+    rec, plans, segments = _run_staggered(system, fs, omega, cb, X, t_ramp, n_run, int(n_rec.max()),
+                                          inputs=drive_inputs(np.repeat(np.arange(P), nf), P))
     _check_finite(rec, "stepped-sine")
     plan, dt = plans[-1]
-    nd, nc = len(setup.dof), len(setup.circuits)
+    common = dict(amplitude_m=float(X), frequencies_Hz=freqs1.tolist(), settle_s=settle,
+                  decay_rate_per_s=sigma, run_length_s=int(n_run.max()) / fs, segments=segments,
+                  sweeps_in_batch=P)
     out = []
     for p in range(P):
         sl = slice(p * nf, (p + 1) * nf)
         rp = replace(run, seed=run.seed + p)
-        data, names, units = _columns(
-            setup, system, np.delete(rec[:, sl], nd, axis=2), rec[:, sl, nd], g[p], pressure_channels, rp
-        )
-        drive = {s: float(v) for s, v in zip(setup.stations, g[p], strict=True) if v != 0}
-        r = _recording(
-            "stepped-sine",
-            setup,
-            fs,
-            names,
-            units,
-            f"virtual four-post rig stepped sine: posts {drive} × ±{X * 1e3:g} mm, {nf} steps "
-            f"{freqs1.min():g}–{freqs1.max():g} Hz",
-        )
-        n_kept = data.shape[0]
-        r.steps = [
-            VehicleStep(data[n_kept - n :, i], float(f), float(X), dict(drive), name=f"{i:03d}")
-            for i, (n, f) in enumerate(zip(n_rec[sl], freqs1, strict=True))
-        ]
-        truth = _truth(
-            "stepped-sine",
-            rp,
-            setup,
-            system,
-            plan,
-            dt,
-            rec[:, sl, nd + 1 : nd + 1 + nc] if nc else None,
-            drive_pattern=drive,
-            amplitude_m=float(X),
-            frequencies_Hz=freqs1.tolist(),
-            settle_s=settle,
-            decay_rate_per_s=sigma,
-            record_s=(n_rec[sl] / fs).tolist(),
-            run_length_s=int(n_run.max()) / fs,
-            step_run_s=(n_run[sl] / fs).tolist(),
-            segments=segments,
-            sweeps_in_batch=P,
-        )
+        r, drive = _sweep(setup, system, rec[:, sl], g[p], freqs1, n_rec[sl], X, fs, pressure_channels, rp)
+        truth = _truth("stepped-sine", rp, setup, system, plan, dt, _gas_records(setup, rec[:, sl], True),
+                       drive_pattern=drive, record_s=(n_rec[sl] / fs).tolist(),
+                       step_run_s=(n_run[sl] / fs).tolist(), **common)
         out.append((r, truth))
     return out
+
+
+def _gas_records(setup: PostSetup, rec: np.ndarray, driven: bool) -> np.ndarray | None:
+    """The gas pressure perturbations (n, runs, ncircuit) among the records [c̈, (r), Δp_gas, p_J]."""
+    nd, nc = len(setup.dof) + int(driven), len(setup.circuits)
+    return rec[:, :, nd:nd + nc] if nc else None
+
+
+def _sweep(setup: PostSetup, system: PostSystem, rec: np.ndarray, g: np.ndarray, freqs: np.ndarray,
+           n_rec: np.ndarray, X: float, fs: float, pressure_channels: bool, run: RigRun):
+    """One pattern's recording (its steps the last n_rec samples of their runs) and its drive pattern."""
+    nd = len(setup.dof)
+    data, names, units = _columns(setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g,
+                                  pressure_channels, run)
+    drive = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
+    r = _recording("stepped-sine", setup, fs, names, units,
+                   f"virtual four-post rig stepped sine: posts {drive} × ±{X * 1e3:g} mm, {freqs.size} steps "
+                   f"{freqs.min():g}–{freqs.max():g} Hz")
+    n_kept = data.shape[0]
+    r.steps = [VehicleStep(data[n_kept - n:, i], float(f), float(X), dict(drive), name=f"{i:03d}")
+               for i, (n, f) in enumerate(zip(n_rec, freqs, strict=True))]
+    return r, drive
+
+
+def post_broadband(cfg: VehicleConfig, pattern: dict[str, float], pressures: dict[str, float] | None = None,
+                   *, run: RigRun | None = None, drive: BroadbandDrive | None = None,
+                   pressure_channels: bool = False, **kw) -> tuple[VehicleRecording, dict]:
+    """Broadband runs: the posts at g_i × r(t), r the half-car rig's tapered random (RMS `amplitude`) or
+    chirp (peak) reference displacement over `band_hz` (`hiscli.rig.broadband.drive_table`), every run one
+    batch from rest, sampled at `BROADBAND_FS` unless `fs` is given."""
+    run, drive = settings_from(run or RigRun(fs=BROADBAND_FS), drive or BroadbandDrive(), kw)
+    setup, system, _, _ = _prepare(cfg, pressures, run)
+    g = _pattern_gains(setup, pattern)
+    system = with_drive(system, g[None])
+    fs = run.fs
+    lo, hi, t_in, t_out = _broadband_band(drive, fs)
+    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
+    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
+    k = plan.substeps
+    dt = 1.0 / (fs * k)
+    n_samples = int(round(drive.duration_s * fs))
+    n_steps = (n_samples - 1) * k
+    h = dt / 2.0  # every stage time of RK4 and ETDRK4 is on this grid
+    t = np.arange(2 * n_steps + 1) * h
+    U3 = drive_table(drive, run.seed, t, _taper(t, t[-1], t_in, t_out), (lo, hi, f0, f1))
+    U = drive_inputs(np.zeros(drive.n_runs, dtype=int), 1)(U3, np.arange(drive.n_runs))
+
+    def u(tt: float) -> np.ndarray:
+        return U[int(round(tt / h))]
+
+    x0 = np.zeros((drive.n_runs, system.n_states))
+    _, rec = plan.run(system.make_rhs(drive=u), x0, dt, n_steps, record_every=k, observe=_observer(system, u))
+    _check_finite(rec, "broadband")
+    nd = len(setup.dof)
+    data, names, units = _columns(setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g,
+                                  pressure_channels, run)
+    pat = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
+    what = f"{'RMS' if drive.excitation == 'random' else 'peak'} {drive.amplitude * 1e3:g} mm"
+    out = _recording("broadband", setup, fs, names, units,
+                     f"virtual four-post rig broadband: posts {pat}, {drive.excitation} {lo:g}–{hi:g} Hz, "
+                     f"{what}, {drive.n_runs} runs of {n_samples / fs:g} s")
+    out.runs = [VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat),
+                           name=f"{i:03d}") for i in range(drive.n_runs)]
+    chirp = drive.excitation == "chirp"
+    truth = _truth("broadband", run, setup, system, plan, dt, _gas_records(setup, rec, True),
+                   drive_pattern=pat, excitation=drive.excitation, band_Hz=[lo, hi],
+                   amplitude_m=float(drive.amplitude), n_runs=drive.n_runs, run_s=n_samples / fs,
+                   sweep=drive.sweep if chirp else None, sweep_Hz=[f0, f1] if chirp else None,
+                   taper_s=[t_in, t_out])
+    return out, truth
