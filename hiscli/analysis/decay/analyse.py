@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -11,7 +14,7 @@ from hiscli.analysis.decay.impulse import _event_channels
 from hiscli.analysis.decay.params import BODY_MODES, DEFAULT_PARAMS, N_LIN, DecayFitParams, blas_single_thread
 from hiscli.analysis.decay.results import DecayFit, FreeDecayResult, UnusableEvent
 from hiscli.analysis.decay.varpro import _modal_params
-from hiscli.analysis.decay.window import _fit_window, _prepare
+from hiscli.analysis.decay.window import _Event, _fit_window, _prepare
 from hiscli.errors import InputError
 from hiscli.io.types import SPRUNG, Recording
 
@@ -48,41 +51,72 @@ def _fit_event(data: np.ndarray, fs: float, channels: list[str], offset_m: float
     data = np.asarray(data, dtype=float)
     used, y = _event_channels(data, channels, use_wheels, where)
     ev = _prepare(data, channels, used, y, fs, offset_m, hint_s, where, params)
+    return fit_prepared(ev, _halfcar_names, impulse_side=impulse_side, name=name, where=where)
+
+
+@dataclass
+class FittedPoles:
+    """The poles of one event's fit, for naming them: ω_n, ζ and their standard errors (p,), the residues
+    `R` (n_out, p) in the outputs' units, `R_raw` (p, C) in the recorded channels' and `energy` (n_out, p)
+    Σ_t |Re R e^{s t}|² per output over its noise variance."""
+
+    omega_n: np.ndarray
+    zeta: np.ndarray
+    omega_n_se: np.ndarray
+    zeta_se: np.ndarray
+    R: np.ndarray
+    R_raw: np.ndarray
+    energy: np.ndarray
+    params: DecayFitParams
+
+
+def _halfcar_names(fp: FittedPoles) -> dict[str, tuple[int, int]]:
+    """Bounce and roll (module docstring, step 8): mode name -> (its output channel, pole)."""
+    p, C = fp.R_raw.shape
+    # body modes move the sprung mass more than the wheels (wheel hop the other way round)
+    R_raw = np.abs(fp.R_raw)
+    body = R_raw[:, :2].max(axis=1) >= (R_raw[:, 2:].max(axis=1) if C > 2 else 0.0)
+    body &= fp.zeta < fp.params.nuisance_zeta
+    named = _name_modes(fp.energy, [k for k in range(p) if body[k]])
+    return {BODY_MODES[c]: (c, k) for c, k in named.items()}
+
+
+def fit_prepared(ev: _Event, namer: Callable[[FittedPoles], dict[str, tuple[int, int]]], *,
+                 impulse_side: str = "", name: str = "", where: str = "") -> DecayFit:
+    """Fit one prepared event (`_fit_window`), name its poles (`namer`: mode name -> (output, pole)),
+    check its length and its quality gates: the event's `DecayFit`, or `UnusableEvent`."""
     fit, i_s = _fit_window(ev)
-    i_e, Tm, sig = ev.i_e, ev.Tm, ev.sig
+    i_e, Tm, sig, params = ev.i_e, ev.Tm, ev.sig, ev.params
     wn, zeta, wn_se, z_se = _modal_params(fit)
     p = len(fit.poles)
     coef = fit.coef * sig  # recorded-channel units, bias removed
     R = Tm @ (coef[N_LIN:N_LIN + p] - 1j * coef[N_LIN + p:]).T  # (C, p) output channels: R = a − j b
     sig_out = np.sqrt((Tm ** 2) @ sig ** 2)
-    t_rel = np.arange(i_e - i_s) / fs
+    t_rel = np.arange(i_e - i_s) / ev.fs
     contrib = np.real(R[:, None, :] * np.exp(np.outer(t_rel, fit.poles))[None])  # (C, n_w, p)
     energy_w = np.sum(contrib ** 2, axis=1) / (sig_out[:, None] ** 2)  # (C, p), noise-normalised
-    # body modes move the sprung mass more than the wheels (wheel hop the other way round)
-    R_raw = np.abs(coef[N_LIN:N_LIN + p] - 1j * coef[N_LIN + p:])  # (p, C)
-    C = R_raw.shape[1]
-    body = R_raw[:, :2].max(axis=1) >= (R_raw[:, 2:].max(axis=1) if C > 2 else 0.0)
-    body &= zeta < params.nuisance_zeta
+    R_raw = coef[N_LIN:N_LIN + p] - 1j * coef[N_LIN + p:]  # (p, C) recorded channels
+    fp = FittedPoles(wn, zeta, wn_se, z_se, R, R_raw, energy_w, params)
     pole_names = [f"mode{k}" for k in range(p)]
     modes: dict[str, dict[str, float]] = {}
     amplitude: dict[str, float] = {}
-    for c, k in sorted(_name_modes(energy_w, [k for k in range(p) if body[k]]).items()):
-        nm = BODY_MODES[c]
+    for nm, (c, k) in sorted(namer(fp).items(), key=lambda kv: kv[1]):
         pole_names[k] = nm
         modes[nm] = {"omega_n": float(wn[k]), "zeta": float(zeta[k]), "omega_n_se": float(wn_se[k]),
                      "zeta_se": float(z_se[k])}
         amplitude[nm] = float(np.abs(R[c, k]))
-    _check_length(modes, (ev.n - i_s) / fs, where, params)
+    _check_length(modes, (ev.n - i_s) / ev.fs, where, params)
     data_out = ev.y[i_s:i_e] @ Tm.T
     model = (coef[0] + ev.bias + np.outer(t_rel, coef[1])) @ Tm.T + contrib.sum(axis=2).T
     floor = params.residual_floor * np.max(np.abs(data_out - np.median(data_out, axis=0)), axis=0)
-    quality = decay_quality(ev.yw, (data_out - model) / np.maximum(sig_out, floor), fs, ev.onset, ev.i_c)
+    quality = decay_quality(ev.yw, (data_out - model) / np.maximum(sig_out, floor), ev.fs, ev.onset, ev.i_c,
+                            ev.n_push, ev.ybr.shape[1])
     why = decay_quality_problem(quality, modes, params)
     if why:
         raise UnusableEvent(where, why)
     return DecayFit(event=name, impulse_side=impulse_side, modes=modes, amplitude=amplitude,
-                    window=(int(i_s), int(i_e)), onset=int(ev.onset), sample_rate_Hz=float(fs),
-                    channels=ev.names, t=np.arange(i_s, i_e) / fs, model_signals=model,
+                    window=(int(i_s), int(i_e)), onset=int(ev.onset), sample_rate_Hz=float(ev.fs),
+                    channels=ev.names, t=np.arange(i_s, i_e) / ev.fs, model_signals=model,
                     data_signals=data_out, residual_rms=np.sqrt(np.mean((data_out - model) ** 2, axis=0)),
                     poles=fit.poles, pole_names=pole_names, residues=R, pole_cov=fit.cov, noise_std=sig_out,
                     quality=quality)

@@ -22,15 +22,17 @@ def _check_length(modes: dict, have: float, where: str, params: DecayFitParams) 
                                 f"need ≥ {need:.3g} s ({params.min_bounce_periods:g} bounce periods)")
 
 
-def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int) -> dict[str, float]:
+def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int, n_push: int = 2,
+                  n_body: int = 2) -> dict[str, float]:
     """Measures of how well one event fits the model of a single push followed by a free decay.
 
     `yw` (n, C): the recorded channels over the whole event in noise units (pre-trigger σ = 1);
-    `z` (n_window, C): the fit residual in the same units.  The noise a residual is judged against is
-    the larger of the pre-trigger σ and the local white-noise level of the residual itself, σ_loc (median
-    absolute second difference / (0.6745·√6), scaled by the pre-trigger's ratio of the two estimates, 1 for
-    white noise): noise that grows with the signal (proportional noise) raises σ_loc and passes, while a
-    smooth misfit (a second push's decay, a flat top) barely changes it.  Returns
+    `z` (n_window, C): the fit residual in the same units (outputs: the `n_body` body coordinates first;
+    `yw`'s first `n_push` columns are the body's recorded channels).  The noise a residual is judged
+    against is the larger of the pre-trigger σ and the local white-noise level of the residual itself,
+    σ_loc (median absolute second difference / (0.6745·√6), scaled by the pre-trigger's ratio of the two
+    estimates, 1 for white noise): noise that grows with the signal (proportional noise) raises σ_loc and
+    passes, while a smooth misfit (a second push's decay, a flat top) barely changes it.  Returns
     - `residual_block_ratio`: the largest RMS of the residual over that noise in 0.25 s blocks of the
       window, per sprung channel (σ_loc per block);
     - `residual_ratio`: the RMS of those block ratios (≈ 1 when the model explains the decay);
@@ -41,10 +43,10 @@ def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int
     def loc_sigma(r: np.ndarray) -> np.ndarray:
         return np.median(np.abs(np.diff(r, n=2, axis=0)), axis=0) / 0.6745 / np.sqrt(6.0)
 
-    pre = yw[: max(0, onset - int(0.02 * fs)), :2]
+    pre = yw[: max(0, onset - int(0.02 * fs)), :n_push]
     colour = (float(np.mean(np.std(pre, axis=0) / np.maximum(loc_sigma(pre), 1e-300)))
               if len(pre) >= 20 else 1.0)
-    r = z[:, :2]
+    r = z[:, :n_body]
     nb = max(8, int(round(0.25 * fs)))
     m = max(1, len(r) // nb)
     blocks = [r[k * nb:(k + 1) * nb] if k < m - 1 else r[k * nb:] for k in range(m)]
@@ -52,7 +54,7 @@ def decay_quality(yw: np.ndarray, z: np.ndarray, fs: float, onset: int, i_c: int
                        for b in blocks])
     ratio = float(np.sqrt(np.mean(ratios**2)))
     block = float(np.max(ratios))
-    env = np.sqrt(uniform_filter1d(np.mean(yw[:, :2] ** 2, axis=1), size=max(3, int(0.5 * fs)),
+    env = np.sqrt(uniform_filter1d(np.mean(yw[:, :n_push] ** 2, axis=1), size=max(3, int(0.5 * fs)),
                                    mode="nearest"))
     quiet = np.nonzero(env[i_c:] <= 2.0)[0]
     rebound = float(np.max(env[i_c + quiet[0]:])) if len(quiet) else 0.0

@@ -113,10 +113,11 @@ def _check_start(yw: np.ndarray, fs: float, poles: np.ndarray, s2: np.ndarray, i
 class _Event:
     """One event prepared for the fit: the fitted channels in noise units and where the decay lies.
 
-    `y` (n, C) the fitted recorded channels, `yw` = (y − bias)/σ, `ybr` bounce and roll in noise units,
-    `ya` the wheel channels left out of the fit (noise units; None when none), `Tm` the map from the
-    recorded channels to the outputs (bounce, roll, wheels), `onset`, `i_c` (conservative end of the
-    force) and `i_e` (end of the window) sample indices."""
+    `y` (n, C) the fitted recorded channels, `yw` = (y − bias)/σ, `ybr` the body coordinates (bounce and
+    roll; a vehicle's bounce, roll, pitch) in noise units, `ya` the wheel channels left out of the fit
+    (noise units; None when none), `Tm` the map from the recorded channels to the outputs (the body
+    coordinates, then the wheels), `onset`, `i_c` (conservative end of the force) and `i_e` (end of the
+    window) sample indices; the first `n_push` recorded channels are the body's (where the push acts)."""
 
     y: np.ndarray
     yw: np.ndarray
@@ -132,18 +133,21 @@ class _Event:
     fs: float
     where: str
     params: DecayFitParams
+    n_push: int = 2
 
     @property
     def n(self) -> int:
         return len(self.y)
 
     def seeds(self, i: int) -> list[complex]:
-        """Pencil poles on [i, i_e): of the fitted channels, of bounce and of roll separately (each is
-        dominated by its own mode, so its pencil resolves that mode even when the joint pencil merges two
-        heavily damped neighbours), and of the wheels left out of the fit (the poles are shared)."""
+        """Pencil poles on [i, i_e): of the fitted channels, of each body coordinate separately (bounce,
+        roll, …: each is dominated by its own mode, so its pencil resolves that mode even when the joint
+        pencil merges two heavily damped neighbours), and of the wheels left out of the fit (the poles are
+        shared)."""
         fs, i_e = self.fs, self.i_e
         out = list(seed_poles(self.yw[i:i_e], fs))
-        out += list(seed_poles(self.ybr[i:i_e, :1], fs)) + list(seed_poles(self.ybr[i:i_e, 1:], fs))
+        for c in range(self.ybr.shape[1]):
+            out += list(seed_poles(self.ybr[i:i_e, c:c + 1], fs))
         return out + list(seed_poles(self.ya[i:i_e], fs)) if self.ya is not None else out
 
     def min_move(self) -> int:
@@ -153,7 +157,7 @@ class _Event:
         return np.maximum(fit.resid_ms, self.params.min_noise_ms)
 
     def scan(self, poles: np.ndarray, s2: np.ndarray, i_s: int) -> int:
-        return _scan_start(self.yw, self.fs, poles, s2, self.onset, i_s, self.i_e)
+        return _scan_start(self.yw, self.fs, poles, s2, self.onset, i_s, self.i_e, self.n_push)
 
     def fail(self) -> NoReturn:
         have = (self.n - self.onset) / self.fs
@@ -165,17 +169,30 @@ class _Event:
 
 def _prepare(data: np.ndarray, channels: list[str], used: list[str], y: np.ndarray, fs: float,
              offset_m: float, hint_s: float | None, where: str, params: DecayFitParams) -> _Event:
-    """The impulse, the noise weights, the output map and the window end of one event."""
-    n, C = y.shape
-    onset, i_c = find_impulse(y[:, :2], fs, hint_s, where=where)
-    if (n - i_c) / fs < params.min_decay_s:
-        raise InputError(where, f"decay too short to fit: {(n - onset) / fs:.3g} s after the impulse "
-                                f"(need ≥ {params.min_decay_s + (i_c - onset) / fs:.3g} s)")
-    # outputs = Tm @ recorded channels: bounce, roll, then the wheels as they are
+    """The half-car's event (`prepare_event`): outputs bounce = (sl + sr)/2, roll = (sl − sr)/(2·offset),
+    then the fitted wheels as they are; the wheels left out of the fit offered as seeds."""
+    C = y.shape[1]
     Tm = np.zeros((C, C))
     Tm[0, :2] = 0.5
     Tm[1, :2] = np.array([1.0, -1.0]) / (2.0 * offset_m)
     Tm[2:, 2:] = np.eye(C - 2)
+    aux = [c for c in WHEELS if c in channels and c not in used]
+    ya = np.column_stack([data[:, channels.index(c)] for c in aux]) if aux else None
+    return prepare_event(y, fs, Tm, ("bounce", "roll") + tuple(used[2:]), 2, hint_s, where, params, aux=ya)
+
+
+def prepare_event(y: np.ndarray, fs: float, Tm: np.ndarray, names: tuple[str, ...], n_body: int,
+                  hint_s: float | None, where: str, params: DecayFitParams, *, n_push: int = 2,
+                  aux: np.ndarray | None = None) -> _Event:
+    """The impulse, the noise weights and the window end of one event: `y` (n, C) the fitted recorded
+    channels, the first `n_push` of them the body's; `Tm` (n_out, C) maps them to the outputs `names`,
+    the first `n_body` of which are the body coordinates; `aux` (n, A) channels left out of the fit whose
+    pencils offer seeds (the poles are shared), or None."""
+    n, C = y.shape
+    onset, i_c = find_impulse(y[:, :n_push], fs, hint_s, where=where)
+    if (n - i_c) / fs < params.min_decay_s:
+        raise InputError(where, f"decay too short to fit: {(n - onset) / fs:.3g} s after the impulse "
+                                f"(need ≥ {params.min_decay_s + (i_c - onset) / fs:.3g} s)")
     sig = _noise_std(y, onset, fs)
     pre_end = max(0, onset - int(params.pre_guard_s * fs))
     bias = np.mean(y[:pre_end], axis=0) if pre_end >= params.min_pre_samples else np.zeros(C)
@@ -187,21 +204,16 @@ def _prepare(data: np.ndarray, channels: list[str], used: list[str], y: np.ndarr
     i_last = i_c + (int(loud[-1]) if len(loud) else 0)
     i_e = int(min(n, i_last + int(params.end_margin_s * fs) + (i_last - i_c) // 2))
     i_e = max(i_e, min(n, i_c + int(params.min_decay_s * fs)))
-    # wheel channels left out of the fit still show the wheel-hop poles clearly; they are offered as
-    # candidates (the poles are shared), kept only if significant in the fitted channels
+    # channels left out of the fit (the wheels) still show the wheel-hop poles clearly; they are offered
+    # as candidates (the poles are shared), kept only if significant in the fitted channels
     ya = None
-    aux = [c for c in WHEELS if c in channels and c not in used]
-    if aux:
-        ya = np.column_stack([data[:, channels.index(c)] for c in aux])
-        if np.all(np.isfinite(ya)):
-            ya = (ya - np.mean(ya[: max(1, pre_end)], axis=0)) / _noise_std(ya, onset, fs)
-        else:
-            ya = None
-    ybr = (y[:, :2] - bias[:2]) @ Tm[:2, :2].T
-    ybr = ybr / np.sqrt((Tm[:2, :2] ** 2) @ sig[:2] ** 2)
-    return _Event(y=y, yw=yw, ybr=ybr, ya=ya, sig=sig, bias=bias, Tm=Tm,
-                  names=("bounce", "roll") + tuple(used[2:]), onset=onset, i_c=i_c, i_e=i_e, fs=fs,
-                  where=where, params=params)
+    if aux is not None and np.all(np.isfinite(aux)):
+        ya = (aux - np.mean(aux[: max(1, pre_end)], axis=0)) / _noise_std(aux, onset, fs)
+    Tb = Tm[:n_body, :n_push]
+    ybr = (y[:, :n_push] - bias[:n_push]) @ Tb.T
+    ybr = ybr / np.sqrt((Tb ** 2) @ sig[:n_push] ** 2)
+    return _Event(y=y, yw=yw, ybr=ybr, ya=ya, sig=sig, bias=bias, Tm=Tm, names=tuple(names), onset=onset,
+                  i_c=i_c, i_e=i_e, fs=fs, where=where, params=params, n_push=n_push)
 
 
 def _fit_window(ev: _Event) -> tuple[_Fit, int]:
@@ -238,7 +250,7 @@ def _fit_window(ev: _Event) -> tuple[_Fit, int]:
         ev.fail()
     # the final poles must explain the start of their window too (a pole dropped by the strict pruning
     # may have been what let the start move back): if not, move the start forward until they do
-    i_chk = _check_start(yw, fs, fit.poles, ev.s2(fit), i_s, i_e)
+    i_chk = _check_start(yw, fs, fit.poles, ev.s2(fit), i_s, i_e, ev.n_push)
     if i_chk > i_s:
         i_s = i_chk
         fit = _fit_pruned(yw[i_s:i_e], fs, fit.poles, excess=excess)
