@@ -26,11 +26,19 @@ def fit_free(config, recordings, *, free: str | None = None, overrides=(), progr
     """ω_n and ζ of bounce and roll from free decays (HDF5, one per mass config) or a modal CSV, then
     Theory 1's valve loss coefficients (`his fit-free`); `free` (a comma list of config parameters) also
     calibrates those to ω_n and ζ.  The result's `.work` holds table3, the Theory 1 result, the decays and
-    the calibration; `.write(folder)` writes what the CLI writes."""
+    the calibration; `.write(folder)` writes what the CLI writes.  A vehicle topology config (a file with
+    top-level `stations:`) takes version-3 recordings instead (`hiscli.api.vehicle_free`)."""
     from types import SimpleNamespace
 
+    from hiscli.config.topology import is_vehicle_config
     from hiscli.fitting.modal import ModalData, fit_modal, theory1
 
+    if isinstance(config, str | Path) and is_vehicle_config(config):
+        from hiscli.api.vehicle_free import fit_free_vehicle
+
+        if free:
+            raise InputError("--free", "applies to half-car rig configs, not to vehicle topology configs")
+        return fit_free_vehicle(config, recordings, overrides=overrides, progress=progress)
     cfg, path = rig_config(config, overrides)
     free_params = parse_free(cfg, free)
     recordings = [Path(p) for p in recordings]

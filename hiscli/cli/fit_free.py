@@ -40,16 +40,25 @@ def command(config, recordings, free, overrides, figures, out, force):
     k_v,acc ≥ 0 so the model's complex modes give the measured damping ratios, per mass config and
     jointly.  --free also calibrates other parameters to ω_n and ζ of all mass configs.
 
+    With a vehicle topology config (docs/vehicles.md), RECORDINGS are version-3 free decays of that
+    vehicle (one push per station): bounce, roll and pitch ω_n and ζ from the body channels, and each
+    valve component's k_v fitted to the damping ratios (Theory 1 over the vehicle's modes).
+
     \b
     Examples:
       his fit-free configs/uts-halfcar.yaml data/paper-table3.csv
       his fit-free configs/uts-halfcar.yaml rig_data/nominal/free-decay_mc*_ao_10bar.h5
       his fit-free configs/uts-halfcar.yaml data/paper-table3.csv --free cylinder.bore,accumulator.gas_volume
+      his fit-free configs/vehicles/fullcar-roll-his.yaml free-decay_fullcar.h5
     """
     from hiscli.api import fit_free
+    from hiscli.config.topology import is_vehicle_config, load_vehicle_config
 
-    cfg = load(config, overrides)
-    parse_free(cfg, free)  # a bad --free before the output folder is looked at
+    vehicle = is_vehicle_config(config)
+    if vehicle:
+        load_vehicle_config(config, overrides)
+    else:
+        parse_free(load(config, overrides), free)  # a bad --free before the output folder is looked at
     out = output_folder(out, "fit-free", recordings_label(recordings))
     check_target(out, force)
     with progress_bar("fit-free", len(recordings)) as bar:
@@ -58,6 +67,9 @@ def command(config, recordings, free, overrides, figures, out, force):
             bar.update(1)
 
         result = fit_free(config, recordings, free=free, overrides=overrides, progress=progress)
+    if vehicle:
+        result.write(out, force=force, figures=figures)
+        return _echo_vehicle(result, out)
     w = result.work
     t3, t1, calib = w.table3, w.theory1, w.calibration
     decayed = {str(p): res for p, res in w.decays}
@@ -83,3 +95,19 @@ def command(config, recordings, free, overrides, figures, out, force):
     if calib is not None:
         echo("calibration:")
         echo(str(calib.report))
+
+
+def _echo_vehicle(result, out) -> None:
+    """The vehicle's modes per recording and Theory 1's valve groups."""
+    t1 = result.theory1
+    echo(f"his fit-free: {len(result.recordings)} recording(s) of {result.vehicle!r} -> {out}")
+    echo(result.work.modes.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    for g, kv in t1.k_v.items():
+        lo, hi = t1.ci95[g]
+        echo(f"Theory 1: k_v of {g} = {fmt_pm(kv, t1.stderr[g])} kg s^-1 m^-4 (95 %: {lo:.4g}–{hi:.4g}; "
+             f"config {t1.config_k_v[g]:.4g})")
+    echo(f"  fitted to the damping ratios of {', '.join(t1.modes_used)}")
+    if t1.verdict != "ok":
+        echo(f"  Theory 1: {t1.verdict}")
+    for w in t1.warnings:
+        echo(f"warning: {w}")

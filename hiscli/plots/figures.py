@@ -111,12 +111,17 @@ def plot_profile(
 
 
 @styled
-def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8) -> Figure:
-    """Each impulse's measured bounce and roll decay against the fitted modal sum, one trace per impulse
-    (scaled to its measured peak, stacked downwards), its ω_n and ζ written above it."""
+def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8,
+                channels: Sequence[str] = ("bounce", "roll")) -> Figure:
+    """Each impulse's measured decay in each of `channels` (bounce and roll; a vehicle's pitch too) against
+    the fitted modal sum, one trace per impulse (scaled to its measured peak, stacked downwards), its ω_n
+    and ζ written above it."""
     events = fit.events[:max_events]
-    fig, axes = subplots(1, 2, figsize=(7.5, 0.6 * len(events) + 1.3), sharey=True, constrained_layout=True)
-    for ax, ch, unit in zip(axes, ("bounce", "roll"), ("m/s²", "rad/s²"), strict=True):
+    fig, axes = subplots(1, len(channels), figsize=(3.75 * len(channels), 0.6 * len(events) + 1.3),
+                         sharey=True, constrained_layout=True)
+    units = {"bounce": "m/s²"}
+    for ax, ch in zip(axes, channels, strict=True):
+        unit = units.get(ch, "rad/s²")
         for i, ev in enumerate(events):
             if ch not in ev.channels:
                 continue

@@ -184,9 +184,15 @@ def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = Fa
                 if not skip_unusable or (not fits and i == len(rec.events) - 1):
                     raise  # refused, or every event refused: the last one's reason
                 skipped.append(str(exc))
+    return summarise(fits, where, BODY_MODES, skipped, rec.import_warnings)
+
+
+def summarise(fits: list[DecayFit], where: str, names, skipped=(), import_warnings=()) -> FreeDecayResult:
+    """The recording's result from its events' fits: per mode in `names` the inverse-variance weighted
+    mean and the spread (ddof 1) of ω_n and ζ over the events that identified it."""
     mean, std, count = {}, {}, {}
     rows = []
-    for mode in BODY_MODES:
+    for mode in names:
         got = [f for f in fits if mode in f.modes]
         if not got:
             continue
@@ -204,4 +210,5 @@ def analyse_free_decay(rec: Recording, where: str = "", *, use_wheels: bool = Fa
                          "amplitude": f.amplitude[mode], "zeta": m["zeta"], "omega_n": m["omega_n"]})
     zva = pd.DataFrame(rows, columns=["event", "impulse_side", "mode", "amplitude", "zeta", "omega_n"])
     return FreeDecayResult(source=where, events=fits, mean=mean, std=std, n_events=count,
-                           zeta_vs_amplitude=zva, skipped=skipped, import_warnings=rec.import_warnings)
+                           zeta_vs_amplitude=zva, skipped=list(skipped),
+                           import_warnings=list(import_warnings))

@@ -122,6 +122,11 @@ def _event_channels(data: np.ndarray, channels: list[str], use_wheels: bool,
     used = list(SPRUNG)
     if use_wheels:
         used += [c for c in WHEELS if c in channels]
+    return used, checked_columns(data, channels, used, where)
+
+
+def checked_columns(data: np.ndarray, channels: list[str], used: list[str], where: str) -> np.ndarray:
+    """The columns `used` of an event's data (n, len(channels)), each finite and not clipped."""
     y = np.column_stack([data[:, channels.index(c)] for c in used])
     for c, x in zip(used, y.T, strict=True):
         bad = ~np.isfinite(x)
@@ -131,4 +136,4 @@ def _event_channels(data: np.ndarray, channels: list[str], use_wheels: bool,
         why = clipping_problem(x)
         if why:
             raise InputError(where, f"channel {c} {why}")
-    return used, y
+    return y

@@ -1,0 +1,165 @@
+r"""Free decays of a vehicle on a post rig: its body modes from the body channels of multi-station pushes.
+
+Each event is one push at one station (`impulse_station`).  The body is rigid, so the body channel at
+station i (x_i forward, y_i left of the c.g.) is
+
+    a_i = z̈ + y_i φ̈ − x_i θ̈ = P_i q̈,      q̈ = P⁺ a   (least squares over the stations; P⁺ = `body_map`),
+
+with q = (z, φ, θ) (no θ for a roll-plane vehicle).  The event is fitted as the half-car's
+(`hiscli.analysis.decay`, steps 1–7): one set of damped poles shared by every body channel, each channel
+weighted by its own noise, and the residues mapped to the modal coordinates by P⁺: the joint fit of the
+modal coordinates with their noise correlation respected.  The pencils seed each coordinate separately.
+A full car's modes are coupled (bounce with pitch through the c.g. position, roll with pitch through an
+HIS), so a coordinate holds several poles and the fit keeps as many as are significant.
+
+Naming (`name_by_shapes`).  A pole's residue vector over q, R_k, is its mode shape (up to a complex
+factor, whatever the push), so poles are matched to the model's modes (`hiscli.model.vehicle_modes`,
+every mode, body and wheel hop, with its shape over q) by the mass-weighted modal assurance criterion
+
+    MAC_jk = |v_jᴴ W R_k|² / ((v_jᴴ W v_j)(R_kᴴ W R_k)),   W = diag(m, I_xx, I_yy),
+
+one-to-one (`linear_sum_assignment`) at the cost −ln MAC_jk + |ln(ω_k/ω_j)|: the shape decides, the
+frequency only breaks ties between modes of one shape (a wheel hop's body part can look like bounce).  A
+match counts only with MAC ≥ `MIN_MAC` and ω_k within a factor `MAX_FREQUENCY_RATIO` of the model's, and
+for poles damped less than the nuisance limit.  Reported: bounce, roll and pitch.
+
+Warp is not reported from the body channels.  The body is rigid, so they hold no warp coordinate (with
+four stations the fourth combination of the body channels is noise); the model's warp mode is an
+articulation of the wheels at wheel-hop frequency, whose body part is pure roll like that of wheel hop
+in roll (same shape, 3 % apart in frequency on the example cars, both outside the body-mode range of the
+gates): no rule on the body channels can tell the two apart, so warp would be named by frequency alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from hiscli.analysis.decay.analyse import FittedPoles, fit_prepared, summarise
+from hiscli.analysis.decay.impulse import checked_columns
+from hiscli.analysis.decay.params import DEFAULT_PARAMS, DecayFitParams, blas_single_thread
+from hiscli.analysis.decay.results import DecayFit, FreeDecayResult, UnusableEvent
+from hiscli.analysis.decay.window import prepare_event
+from hiscli.errors import InputError
+
+COORDINATES = ("bounce", "roll", "pitch")  # q = (z, φ, θ): m/s², rad/s², rad/s²
+VEHICLE_MODES = ("bounce", "roll", "pitch")  # the modes named (warp: module docstring)
+MIN_MAC = 0.5  # a pole matches a model mode only if their shapes agree this well ...
+MAX_FREQUENCY_RATIO = 2.0  # ... and their natural frequencies within this factor
+
+
+@dataclass(frozen=True)
+class ReferenceMode:
+    """A model mode to name fitted poles by: its name, ω_n (rad/s) and shape over the body coordinates."""
+
+    name: str
+    omega_n: float
+    shape: np.ndarray  # complex (n_body,)
+
+
+@dataclass(frozen=True)
+class VehicleLayout:
+    """What the fit needs of the vehicle: station names and positions from the c.g. (m), the body's mass
+    and inertias (the MAC's weights, n_body of them) and the model's modes to name poles by."""
+
+    stations: tuple[str, ...]
+    x: np.ndarray
+    y: np.ndarray
+    body_inertia: np.ndarray  # (m, I_xx[, I_yy])
+    reference: tuple[ReferenceMode, ...]
+
+    @property
+    def n_body(self) -> int:
+        return len(self.body_inertia)
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        return COORDINATES[:self.n_body]
+
+
+def body_map(x: np.ndarray, y: np.ndarray, n_body: int) -> np.ndarray:
+    """P⁺ (n_body, n_station): the least-squares modal coordinates q̈ = P⁺ a of the body channels a,
+    rows of P = (1, y_i, −x_i) (module docstring)."""
+    P = np.column_stack([np.ones_like(x), y, -x])[:, :n_body]
+    if np.linalg.matrix_rank(P) < n_body:
+        raise InputError("stations", f"their positions do not determine the body's {n_body} coordinates")
+    return np.linalg.pinv(P)
+
+
+def mac(reference: np.ndarray, fitted: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """MAC_jk (n_ref, n_fit) of reference shapes (n_ref, n) and fitted shapes (n, n_fit), W = diag(weights)
+    (module docstring)."""
+    cross = np.abs(np.conj(reference) @ (weights[:, None] * fitted)) ** 2
+    na = np.real(np.sum(np.abs(reference) ** 2 * weights, axis=1))
+    nb = np.real(np.sum(np.abs(fitted) ** 2 * weights[:, None], axis=0))
+    return cross / np.maximum(np.outer(na, nb), 1e-300)
+
+
+def name_by_shapes(fp: FittedPoles, layout: VehicleLayout) -> dict[str, tuple[int, int]]:
+    """Mode name -> (output channel of its largest weighted coordinate, pole), by the rule of the module
+    docstring, for the names of `VEHICLE_MODES`."""
+    nb = layout.n_body
+    cand = np.nonzero(fp.zeta < fp.params.nuisance_zeta)[0]
+    if not len(cand) or not layout.reference:
+        return {}
+    shapes = fp.R[:nb, cand]
+    M = mac(np.array([r.shape for r in layout.reference]), shapes, layout.body_inertia)
+    w_ref = np.array([r.omega_n for r in layout.reference])
+    ratio = np.abs(np.log(fp.omega_n[cand][None, :] / w_ref[:, None]))
+    cost = -np.log(np.maximum(M, 1e-12)) + ratio
+    out = {}
+    for j, i in zip(*linear_sum_assignment(cost), strict=True):
+        ref, k = layout.reference[j], int(cand[i])
+        if ref.name in VEHICLE_MODES and M[j, i] >= MIN_MAC and ratio[j, i] <= np.log(MAX_FREQUENCY_RATIO):
+            c = int(np.argmax(layout.body_inertia * np.abs(fp.R[:nb, k]) ** 2))
+            out[ref.name] = (c, k)
+    return out
+
+
+def fit_vehicle_event(data: np.ndarray, fs: float, channels: list[str], layout: VehicleLayout, *,
+                      hint_s: float | None = None, impulse_station: str = "", name: str = "", where: str = "",
+                      params: DecayFitParams = DEFAULT_PARAMS) -> DecayFit:
+    """The body modes of one push (acceleration (n, n_channels) with `body_<station>` for every station):
+    the fitted outputs are the modal coordinates (`layout.coordinates`)."""
+    data = np.asarray(data, dtype=float)
+    if data.ndim != 2 or data.shape[1] != len(channels):
+        raise InputError(where, f"acceleration has shape {data.shape}, expected (n, {len(channels)})")
+    body = [f"body_{s}" for s in layout.stations]
+    missing = [c for c in body if c not in channels]
+    if missing:
+        raise InputError(where, f"missing channel {missing[0]} (a vehicle's free decay needs body_<station> "
+                                f"for every station: {', '.join(body)})")
+    y = checked_columns(data, channels, body, where)
+    wheels = [f"wheel_{s}" for s in layout.stations if f"wheel_{s}" in channels]
+    aux = np.column_stack([data[:, channels.index(c)] for c in wheels]) if wheels else None
+    Tm = body_map(layout.x, layout.y, layout.n_body)
+    ev = prepare_event(y, fs, Tm, layout.coordinates, layout.n_body, hint_s, where, params, n_push=len(body),
+                       aux=aux)
+    return fit_prepared(ev, lambda fp: name_by_shapes(fp, layout), impulse_side=impulse_station, name=name,
+                        where=where)
+
+
+def analyse_vehicle_decay(events, fs: float, channels: list[str], layout: VehicleLayout, where: str, *,
+                          params: DecayFitParams = DEFAULT_PARAMS, skip_unusable: bool = False,
+                          import_warnings=()) -> FreeDecayResult:
+    """Fit every event (each with `acceleration`, `name`, `impulse_time_s` and `impulse_station`) of a
+    vehicle's free-decay recording; per mode the mean and spread over the events (`summarise`).  Errors
+    and `skip_unusable` as `analyse_free_decay`'s."""
+    if not events:
+        raise InputError(where, "no events in /events")
+    fits, skipped = [], []
+    with blas_single_thread():
+        for i, ev in enumerate(events):
+            nm = ev.name or f"{i:03d}"
+            station = getattr(ev, "impulse_station", None) or getattr(ev, "impulse_side", "")
+            try:
+                fits.append(fit_vehicle_event(ev.acceleration, fs, list(channels), layout,
+                                              hint_s=ev.impulse_time_s, impulse_station=station, name=nm,
+                                              where=f"{where}:/events/{nm}", params=params))
+            except UnusableEvent as exc:
+                if not skip_unusable or (not fits and i == len(events) - 1):
+                    raise
+                skipped.append(str(exc))
+    return summarise(fits, where, VEHICLE_MODES, skipped, import_warnings)

@@ -1,0 +1,122 @@
+"""`fit_free` on vehicle topology configs: body modes from multi-station free decays (format version 3) and
+Theory 1 for the config's valve groups (called by `hiscli.api.fit_free`; `hiscli.fitting.vehicle_free`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hiscli.api._common import noop
+from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
+from hiscli.errors import InputError
+from hiscli.fitting.vehicle_free import (
+    VehicleFitFreeResult,
+    VehicleFreeRecording,
+    VehicleModalData,
+    VehicleTheory1Summary,
+    measured_modes,
+    vehicle_theory1,
+    with_setup,
+)
+from hiscli.output.provenance import provenance
+from hiscli.output.tables import write_table
+
+
+def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> VehicleFitFreeResult:
+    """Bounce, roll and pitch (ω_n, ζ, standard errors) of each version-3 free-decay recording of the
+    config's vehicle, then every valve group's k_v fitted to the damping ratios.  `.work` holds the decay
+    results, the measured modes and the Theory 1 fit; `.write(folder)` writes the modes table, Theory 1's
+    table and the decay figures."""
+    from types import SimpleNamespace
+
+    cfg = load_vehicle_config(config, overrides)
+    paths = [Path(p) for p in recordings]
+    decays, data, summaries = [], [], []
+    for p in paths:
+        progress(p.name)
+        rec = read_vehicle_decay(p, cfg)
+        pressures = circuit_pressures(rec, cfg, p)
+        res = analyse(rec, with_setup(cfg, None, pressures), str(p))
+        modes = measured_modes(res)
+        if not modes:
+            raise InputError(str(p), "no event identified a body mode (bounce, roll or pitch)")
+        decays.append((p, res))
+        data.append(VehicleModalData(str(p), pressures, modes))
+        summaries.append(VehicleFreeRecording(
+            file=str(p), vehicle=rec.vehicle, circuit_pressures_Pa=pressures, modes=modes,
+            impulse_stations=[e.impulse_station for e in rec.events], events=res.table().to_dict("records"),
+            skipped=res.skipped))
+    t1 = vehicle_theory1(cfg, data)
+    result = VehicleFitFreeResult(vehicle=cfg.name, recordings=summaries,
+                                  theory1=VehicleTheory1Summary.from_fit(t1),
+                                  provenance=provenance(Path(config), paths, vehicle_config_to_si_dict(cfg)))
+    table = t1.table()
+    result._work = SimpleNamespace(decays=decays, modal_data=data, theory1=t1, modes=table)
+
+    def files(tmp: Path, out: Path, figures: bool) -> None:
+        write_table(table, tmp / "modes", formats=("csv", "md"),
+                    caption="Body modes: measured (ω_n rad/s, ζ, standard errors), the model's with the "
+                            "config's k_v and with Theory 1's")
+        write_table(t1.report.table(), tmp / "theory1", formats=("csv", "md"),
+                    caption="Theory 1: each valve group's k_v (kg s⁻¹ m⁻⁴)")
+        for p, res in decays:
+            res.table().to_csv(tmp / f"events_{p.stem}.csv", index=False)
+        if figures:
+            _figures(decays, tmp)
+
+    result._files = files
+    return result
+
+
+def read_vehicle_decay(path: Path, cfg):
+    """A version-3 free-decay recording of the config's vehicle (InputError, one line, otherwise)."""
+    from hiscli.api.options import read_any_recording
+    from hiscli.io.vehicle_format import VehicleRecording
+
+    if path.suffix.lower() == ".csv":
+        raise InputError(str(path), "a vehicle config's fit-free reads version-3 free-decay HDF5 recordings, "
+                                    "not a modal CSV")
+    rec = read_any_recording(path, "free-decay")
+    if not isinstance(rec, VehicleRecording):
+        raise InputError(str(path), "is a half-car rig recording (format version 1 or 2); a vehicle config "
+                                    f"({cfg.name!r}) needs version-3 recordings of its stations")
+    if rec.vehicle != cfg.name:
+        raise InputError(str(path), f"records vehicle {rec.vehicle!r}, not the config's {cfg.name!r}")
+    if tuple(rec.stations) != tuple(cfg.stations):
+        raise InputError(str(path), f"has stations {', '.join(rec.stations)}; the config's are "
+                                    f"{', '.join(cfg.stations)}")
+    return rec
+
+
+def circuit_pressures(rec, cfg, path: Path) -> list[float]:
+    """Each circuit's mean pressure (Pa, gauge) in the recording: `circuit_pressures_Pa`, else
+    `mean_pressure_Pa` for all."""
+    given = getattr(rec, "circuit_pressures_Pa", None)
+    if given is not None:
+        if len(given) != len(cfg.circuits):
+            raise InputError(f"{path}: circuit_pressures_Pa", f"holds {len(given)} pressures; the config has "
+                                                               f"{len(cfg.circuits)} circuits")
+        return [float(p) for p in given]
+    return [float(rec.mean_pressure_Pa)] * len(cfg.circuits)
+
+
+def analyse(rec, cfg, where: str):
+    """The recording's decays fitted (`analyse_vehicle_decay`), poles named by the model's modes."""
+    from hiscli.analysis.decay.vehicle import ReferenceMode, VehicleLayout, analyse_vehicle_decay
+    from hiscli.model.vehicle import vehicle_from_config
+
+    v = vehicle_from_config(cfg)
+    nb = v.n_body
+    ref = tuple(ReferenceMode(m.name, m.omega_n, np.asarray(m.shape)[:nb]) for m in v.modes().modes)
+    layout = VehicleLayout(v.stations, v.x, v.y, np.diag(v.M)[:nb], ref)
+    return analyse_vehicle_decay(rec.events, rec.sample_rate_Hz, list(rec.channels), layout, where,
+                                 import_warnings=rec.attrs.get("import_warnings") or ())
+
+
+def _figures(decays: list, tmp: Path) -> None:
+    from hiscli.output.style import save
+    from hiscli.plots.figures import plot_decays
+
+    for p, res in decays:
+        save(plot_decays(res, title=str(p), channels=("bounce", "roll", "pitch")), tmp / f"decays_{p.stem}")

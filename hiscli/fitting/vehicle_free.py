@@ -1,0 +1,223 @@
+r"""Theory 1 for any vehicle, and the typed result of `his fit-free VEHICLE.yaml REC...`.
+
+Measured modes.  Per recording and body mode, ω_n and ζ are the events' inverse-variance weighted means
+(`hiscli.analysis.decay.summarise`), with the standard error of that mean widened by the Birge ratio where
+the events scatter more than their own errors say:
+
+    x̄ = Σ w_i x_i / Σ w_i,  w_i = 1/se_i²,   se(x̄) = (Σ w_i)^(-1/2) · max(1, χ²/(n − 1))^(1/2),
+    χ² = Σ w_i (x_i − x̄)²      (one event: its own se).
+
+Theory 1, generalised.  Each `type: valve` component of the config is one valve group with one loss
+coefficient k_v,g (every branch that names it shares it).  The k_v,g ≥ 0 are fitted so the vehicle
+model's modes (`vehicle_from_config(...).modes()`, at each recording's circuit pressures) give the
+measured damping ratios: bounded least squares (`hiscli.fitting.params.least_squares_fit`) on
+
+    r_(rec, mode) = (ζ_model(rec, mode; k_v) − ζ_measured) / se(ζ_measured)
+
+over every body mode (bounce, roll, pitch) identified in every recording with a finite standard error:
+with one group and three modes it is a least squares over the modes, with three groups and three modes
+an exact solve.  Intervals: from the Jacobian with σ = se(ζ), widened by the reduced χ² where it
+exceeds 1 (as the half-car's Theory 1); warnings at the bounds and for ill-conditioning are the fit
+report's.  ω_n is not fitted (k_v barely moves it); the table compares it with the model's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from pydantic import Field
+
+from hiscli.errors import InputError
+from hiscli.fitting.params import FitReport, Param, fit_verdict, least_squares_fit
+from hiscli.fitting.results import MeasuredMode
+from hiscli.results import Record, Result
+
+BODY_MODES = ("bounce", "roll", "pitch")
+
+
+# --- configs ---------------------------------------------------------------------------------------
+def valve_groups(cfg) -> list[str]:
+    """The config's valve components (each one group with one k_v), in the config's order."""
+    return [name for name, c in cfg.components.items() if getattr(c, "type", None) == "valve"]
+
+
+def with_setup(cfg, k_v: dict[str, float] | None = None, pressures: list[float] | None = None):
+    """A copy of a VehicleConfig with valve groups' loss coefficients and circuits' mean pressures (Pa,
+    gauge, one per circuit in the config's order) replaced."""
+    update = {}
+    if k_v:
+        comps = dict(cfg.components)
+        for name, v in k_v.items():
+            comps[name] = comps[name].model_copy(update={"loss_coefficient": float(v)})
+        update["components"] = comps
+    if pressures is not None:
+        update["circuits"] = {name: c.model_copy(update={"mean_pressure": float(p)})
+                              for (name, c), p in zip(cfg.circuits.items(), pressures, strict=True)}
+    return cfg.model_copy(update=update) if update else cfg
+
+
+# --- measured modes --------------------------------------------------------------------------------
+def weighted_estimate(x, se) -> tuple[float, float]:
+    """(x̄, se(x̄)) of the module docstring; the plain mean and std/√n where an se is missing."""
+    x, se = np.asarray(x, dtype=float), np.asarray(se, dtype=float)
+    n = len(x)
+    if not np.all(np.isfinite(se) & (se > 0)):
+        return float(np.mean(x)), float(np.std(x, ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    w = 1.0 / se**2
+    mean = float(np.sum(w * x) / np.sum(w))
+    birge = float(np.sum(w * (x - mean) ** 2) / (n - 1)) if n > 1 else 1.0
+    return mean, float(np.sqrt(max(1.0, birge) / np.sum(w)))
+
+
+def measured_modes(res) -> dict[str, MeasuredMode]:
+    """The body modes of one recording's decay result (`FreeDecayResult`): mean and standard error."""
+    out = {}
+    for mode in BODY_MODES:
+        got = [f.modes[mode] for f in res.events if mode in f.modes]
+        if not got:
+            continue
+        wn, wn_se = weighted_estimate([m["omega_n"] for m in got], [m["omega_n_se"] for m in got])
+        z, z_se = weighted_estimate([m["zeta"] for m in got], [m["zeta_se"] for m in got])
+        out[mode] = MeasuredMode(omega_n_rad_s=wn, zeta=z, omega_n_std=wn_se, zeta_std=z_se,
+                                 n_events=len(got), omega_n_sem=wn_se, zeta_sem=z_se)
+    return out
+
+
+@dataclass
+class VehicleModalData:
+    """One recording's measured modes and the circuit pressures (Pa, per circuit) it was made at."""
+
+    file: str
+    pressures: list[float]
+    modes: dict[str, MeasuredMode]
+
+
+# --- Theory 1 --------------------------------------------------------------------------------------
+@dataclass
+class VehicleTheory1:
+    """The fit of the valve groups' k_v to the measured ζ (module docstring)."""
+
+    report: FitReport
+    groups: list[str]
+    config_kv: dict[str, float]
+    used: list[tuple[str, str]]  # (file, mode) of each residual
+    rows: list[dict] = field(default_factory=list)  # per (file, mode): measured, model, fitted
+
+    def verdicts(self) -> dict[str, str]:
+        rep, at = self.report, self.report.at_bound()
+        return {g: fit_verdict(rep.params[g], g in at, rep.reduced_chi2(), rep.dof, True, f"k_v of {g}")
+                for g in self.groups}
+
+    def verdict(self) -> str:
+        if not self.report.success:
+            return f"unusable: the fit did not converge ({self.report.message})"
+        return next((v for v in self.verdicts().values() if v != "ok"), "ok")
+
+    def table(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows)
+
+
+def _model_modes(cfg, data: VehicleModalData, k_v: dict[str, float] | None):
+    from hiscli.model.vehicle import vehicle_from_config
+
+    return vehicle_from_config(with_setup(cfg, k_v, data.pressures)).modes()
+
+
+def vehicle_theory1(cfg, data: list[VehicleModalData]) -> VehicleTheory1:
+    """Fit every valve group's k_v ≥ 0 to the measured damping ratios of `data` (module docstring)."""
+    groups = valve_groups(cfg)
+    if not groups:
+        raise InputError("components", "the config has no valve component (type: valve) to fit")
+    used = [(d, m) for d in data for m in BODY_MODES
+            if m in d.modes and np.isfinite(d.modes[m].zeta_std or np.nan) and d.modes[m].zeta_std > 0]
+    if not used:
+        raise InputError(", ".join(d.file for d in data), "no body mode with a damping ratio and its "
+                         "standard error to fit the valve groups to")
+    config_kv = {g: float(cfg.components[g].loss_coefficient) for g in groups}
+
+    def residual(values):
+        modes = {d.file: _model_modes(cfg, d, values) for d in data}
+        return np.array([(modes[d.file][m].zeta - d.modes[m].zeta) / d.modes[m].zeta_std
+                         if m in modes[d.file] else np.nan for d, m in used])
+
+    params = [Param(g, config_kv[g], 0.0, 1e13, scale=1e9) for g in groups]
+    report = least_squares_fit(residual, params, sigma_known=True, widen=True, floor_step=True)
+    rows = []
+    for d in data:
+        nominal, fitted = _model_modes(cfg, d, None), _model_modes(cfg, d, report.params)
+        for m, meas in d.modes.items():
+            rows.append({"file": d.file, "mode": m, "omega_n_measured": meas.omega_n_rad_s,
+                         "omega_n_se": meas.omega_n_std, "omega_n_model": _get(nominal, m, "omega_n"),
+                         "zeta_measured": meas.zeta, "zeta_se": meas.zeta_std,
+                         "zeta_model": _get(nominal, m, "zeta"), "zeta_theory1": _get(fitted, m, "zeta"),
+                         "n_events": meas.n_events, "in_fit": (d, m) in used})
+    return VehicleTheory1(report, groups, config_kv, [(d.file, m) for d, m in used], rows)
+
+
+def _get(modes, name: str, what: str) -> float:
+    return float(getattr(modes[name], what)) if name in modes else float("nan")
+
+
+# --- the typed result ------------------------------------------------------------------------------
+class VehicleFreeRecording(Record):
+    """One recording: its body modes (ω_n, ζ and their standard errors, `omega_n_std` and `zeta_std`, as
+    the module docstring), the pushed stations, the per-event table and the events left out."""
+
+    file: str | None = None
+    vehicle: str | None = None
+    circuit_pressures_Pa: list[float] = []
+    modes: dict[str, MeasuredMode] = {}
+    impulse_stations: list[str] = []
+    events: list[dict] | None = None
+    skipped: list[str] = []
+
+
+class VehicleTheory1Summary(Record):
+    """Theory 1 of a vehicle: each valve group's k_v (kg s⁻¹ m⁻⁴), its standard error and 95 % interval,
+    the config's value, the modes the fit used (`file:mode`), the verdict and the fit's warnings."""
+
+    k_v: dict[str, float] = {}
+    stderr: dict[str, float | None] = {}
+    ci95: dict[str, list[float | None]] = {}
+    config_k_v: dict[str, float | None] | None = None
+    modes_used: list[str] = []
+    interval_method: str | None = None
+    reduced_chi2: float | None = None
+    verdict: str | None = None
+    warnings: list[str] = []
+
+    @classmethod
+    def from_fit(cls, t1: VehicleTheory1) -> VehicleTheory1Summary:
+        rep = t1.report
+        return cls(k_v=rep.params, stderr=dict(zip(rep.names, map(float, rep.stderr), strict=True)),
+                   ci95={k: list(v) for k, v in rep.ci95().items()}, config_k_v=t1.config_kv,
+                   modes_used=[f"{f}:{m}" for f, m in t1.used], interval_method=rep.interval_method,
+                   reduced_chi2=rep.reduced_chi2(), verdict=t1.verdict(), warnings=list(rep.warnings))
+
+
+class VehicleFitFreeResult(Result):
+    """`his fit-free VEHICLE.yaml REC...`: the recordings' body modes and Theory 1's valve groups."""
+
+    command: Literal["fit-free"] = "fit-free"
+    kind: Literal["vehicle"] = "vehicle"
+    vehicle: str | None = None
+    recordings: list[VehicleFreeRecording] = []
+    theory1: VehicleTheory1Summary = Field(default_factory=VehicleTheory1Summary)
+
+    @property
+    def files(self) -> list[str]:
+        return list(dict.fromkeys(r.file for r in self.recordings if r.file))
+
+    def all_warnings(self) -> list[str]:
+        return list(self.theory1.warnings)
+
+    def table(self) -> pd.DataFrame:
+        """One row per (recording, mode): ω_n and ζ with their standard errors."""
+        rows = [{"file": r.file, "mode": name, "omega_n_rad_s": m.omega_n_rad_s, "omega_n_std": m.omega_n_std,
+                 "zeta": m.zeta, "zeta_std": m.zeta_std, "n_events": m.n_events}
+                for r in self.recordings for name, m in r.modes.items()]
+        return pd.DataFrame(rows, columns=["file", "mode", "omega_n_rad_s", "omega_n_std", "zeta", "zeta_std",
+                                           "n_events"])

@@ -1,0 +1,143 @@
+"""fit-free for vehicles on synthetic decays made here (not the virtual post rig): a known sum of damped
+modes, each with its own ω_n, ζ and body shape (bounce, roll, pitch), projected onto the stations' body
+channels a_i = z̈ + y_i φ̈ − x_i θ̈, with white noise.  The fit must recover the modes it was given (the
+reference), name them by shape even where the model's frequencies are off, and Theory 1 must return the
+k_v that made a set of damping ratios."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hiscli.analysis.decay.vehicle import ReferenceMode, VehicleLayout, analyse_vehicle_decay, body_map
+from hiscli.config.topology import load_vehicle_config
+from hiscli.fitting.results import MeasuredMode
+from hiscli.fitting.vehicle_free import (
+    VehicleModalData,
+    measured_modes,
+    valve_groups,
+    vehicle_theory1,
+    weighted_estimate,
+    with_setup,
+)
+from hiscli.model.vehicle import vehicle_from_config
+
+CONFIG = "configs/vehicles/fullcar-roll-his.yaml"
+FS = 500.0
+NOISE = 0.02  # m/s² per channel, the virtual rig's default
+
+
+@pytest.fixture(scope="module")
+def car():
+    cfg = load_vehicle_config(CONFIG)
+    v = vehicle_from_config(cfg)
+    return cfg, v, v.modes()
+
+
+def layout_of(v, modes) -> VehicleLayout:
+    nb = v.n_body
+    ref = tuple(ReferenceMode(m.name, m.omega_n, np.asarray(m.shape)[:nb]) for m in modes.modes)
+    return VehicleLayout(v.stations, v.x, v.y, np.diag(v.M)[:nb], ref)
+
+
+def synthetic_events(v, truth: dict, seed: int = 0, scale: float = 100.0):
+    """One push per station: a_i(t) = Re Σ_k c_k (P_i u_k) e^{s_k t} after t0 = 1 s, with
+    s_k = ω_k(−ζ_k + j√(1 − ζ_k²)), u_k the given body shape and c_k its impulse participation
+    (P_pushed · u_k)/(u_kᴴ W u_k) · s_k²/(jω_d) (an ideal impulse's acceleration), plus white noise."""
+    rng = np.random.default_rng(seed)
+    nb, W = v.n_body, np.diag(v.M)[:v.n_body]
+    P = v.P[:, :nb]
+    t = np.arange(int(6 * FS)) / FS
+    tau = np.clip(t - 1.0, 0.0, None)
+    events = []
+    for i, st in enumerate(v.stations):
+        acc = np.zeros((len(t), len(v.stations)))
+        for wn, z, u in truth.values():
+            s = wn * (-z + 1j * np.sqrt(1 - z * z))
+            c = (P[i] @ u) / np.real(np.conj(u) @ (W * u)) * s * s / (1j * s.imag)
+            acc += np.real(np.outer(c * np.exp(s * tau), P @ u)) * (t >= 1.0)[:, None]
+        acc = scale * acc + NOISE * rng.standard_normal(acc.shape)
+        events.append(SimpleNamespace(acceleration=acc, name=f"{i:03d}", impulse_time_s=None,
+                                      impulse_station=st))
+    return events, [f"body_{s}" for s in v.stations]
+
+
+def truth_from(modes, factors: dict | None = None) -> dict:
+    """name -> (ω_n, ζ, body shape) of the model's body modes and first wheel hop, ω_n scaled by factors."""
+    factors = factors or {}
+    names = ("bounce", "roll", "pitch", "wheel_hop_bounce")
+    return {n: (modes[n].omega_n * factors.get(n, 1.0), modes[n].zeta, np.asarray(modes[n].shape)[:3])
+            for n in names}
+
+
+def test_body_map_inverts_rigid_body_kinematics(car):
+    """P⁺ maps the body points of a known (z, φ, θ) back to it (least squares over four stations)."""
+    _, v, _ = car
+    q = np.array([0.01, 0.02, -0.03])
+    a = np.column_stack([np.ones(4), v.y, -v.x]) @ q
+    assert np.allclose(body_map(v.x, v.y, 3) @ a, q, atol=1e-15)
+
+
+def test_modes_recovered_from_four_station_pushes(car):
+    """bounce, roll and pitch ω_n and ζ from one push per station, against the modes the data hold."""
+    _, v, modes = car
+    truth = truth_from(modes)
+    events, channels = synthetic_events(v, truth)
+    res = analyse_vehicle_decay(events, FS, channels, layout_of(v, modes), "synthetic")
+    got = measured_modes(res)
+    assert set(got) == {"bounce", "roll", "pitch"}
+    for name, m in got.items():
+        wn, z, _ = truth[name]
+        # within 4 standard errors of the truth, errors that this noise allows on modes damped 34–43 %
+        # (measured, seeds 0–3: bounce ω_n 0.24–0.45 %, pitch 0.27 %, roll 0.08 %; ζ 0.3–1.5 %)
+        assert abs(m.omega_n_rad_s - wn) < 4 * m.omega_n_std, name
+        assert abs(m.zeta - z) < 4 * m.zeta_std, name
+        assert m.omega_n_std < 0.006 * wn and m.zeta_std < 0.02 * z, name
+    # a front push excites bounce far more than pitch (the c.g. near the front axle), a rear push pitch
+    amp = {(r.impulse_side, r["mode"]): r.amplitude for _, r in res.table().iterrows()}
+    assert amp[("fl", "bounce")] > 3 * amp.get(("fl", "pitch"), 0.0)
+    assert amp[("rl", "pitch")] > 3 * amp.get(("rl", "bounce"), 0.0)
+
+
+def test_naming_by_shape_not_frequency(car):
+    """With the data's bounce 15 % above the model's and its pitch 10 % below (their order swapped), the
+    poles are still named by their shapes."""
+    _, v, modes = car
+    truth = truth_from(modes, {"bounce": 1.15, "pitch": 0.9})
+    assert truth["bounce"][0] > truth["pitch"][0] and modes["bounce"].omega_n < modes["pitch"].omega_n
+    events, channels = synthetic_events(v, truth, seed=1)
+    got = measured_modes(analyse_vehicle_decay(events, FS, channels, layout_of(v, modes), "synthetic"))
+    for name in ("bounce", "pitch"):
+        assert got[name].omega_n_rad_s == pytest.approx(truth[name][0], rel=0.01), name
+
+
+def test_weighted_estimate_birge():
+    """The weighted mean's error: 1/√Σw for consistent data, widened by √(χ²/(n−1)) for scattered data."""
+    m, se = weighted_estimate([1.0, 1.0], [0.1, 0.1])
+    assert (m, se) == pytest.approx((1.0, 0.1 / np.sqrt(2)))
+    m, se = weighted_estimate([0.0, 2.0], [0.1, 0.1])  # χ² = 200 on 1 dof
+    assert (m, se) == pytest.approx((1.0, np.sqrt(200.0 / 200.0)))
+
+
+def test_theory1_recovers_the_valve_that_made_the_damping(car):
+    """ζ of bounce, roll and pitch made by the model with k_v = 2.2e9 (the config says 3e9), given 1 %
+    standard errors: the one-group least squares over the three modes returns 2.2e9 inside its interval."""
+    cfg, _, _ = car
+    assert valve_groups(cfg) == ["damper_valve"]
+    true_kv = 2.2e9
+    pressures = [float(c.mean_pressure) for c in cfg.circuits.values()]
+    made = vehicle_from_config(with_setup(cfg, {"damper_valve": true_kv})).modes()
+    modes = {n: MeasuredMode(omega_n_rad_s=made[n].omega_n, zeta=made[n].zeta, omega_n_std=0.01,
+                             zeta_std=0.01 * made[n].zeta) for n in ("bounce", "roll", "pitch")}
+    t1 = vehicle_theory1(cfg, [VehicleModalData("synthetic", pressures, modes)])
+    rep = t1.report
+    assert len(t1.used) == 3 and rep.dof == 2
+    assert rep.params["damper_valve"] == pytest.approx(true_kv, rel=1e-3)
+    lo, hi = rep.ci95()["damper_valve"]
+    assert lo < true_kv < hi and (hi - lo) / true_kv < 0.2
+    assert t1.verdict() == "ok"
+    # the config's own k_v gives ζ that differ from the data by more than their errors
+    nominal = {r["mode"]: r for r in t1.rows}
+    assert all(abs(r["zeta_model"] - r["zeta_measured"]) > 3 * r["zeta_se"] for r in nominal.values())
