@@ -119,4 +119,5 @@ def _figures(decays: list, tmp: Path) -> None:
     from hiscli.plots.figures import plot_decays
 
     for p, res in decays:
-        save(plot_decays(res, title=str(p), channels=("bounce", "roll", "pitch")), tmp / f"decays_{p.stem}")
+        coordinates = res.events[0].channels if res.events else ("bounce", "roll")
+        save(plot_decays(res, title=str(p), channels=coordinates), tmp / f"decays_{p.stem}")
