@@ -31,12 +31,12 @@ def car():
     return cfg, v, v.modes()
 
 
-def test_body_map_inverts_rigid_body_kinematics(car):
-    """P⁺ maps the body points of a known (z, φ, θ) back to it (least squares over four stations)."""
-    _, v, _ = car
+def test_body_map_inverts_the_model_body_points(car):
+    """P⁺ maps the model's body points (`Vehicle.P`) of a known (z, φ, θ) back to it (four stations)."""
+    _, v, modes = car
     q = np.array([0.01, 0.02, -0.03])
-    a = np.column_stack([np.ones(4), v.y, -v.x]) @ q
-    assert np.allclose(body_map(v.x, v.y, 3) @ a, q, atol=1e-15)
+    a = v.P[:, :3] @ q
+    assert np.allclose(body_map(layout_of(v, modes)) @ a, q, atol=1e-15)
 
 
 def test_modes_recovered_from_four_station_pushes(car):

@@ -48,7 +48,7 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
             impulse_stations=[e.impulse_station for e in rec.events], events=res.table().to_dict("records"),
             skipped=res.skipped))
     t1 = vehicle_theory1(cfg, data)
-    result = VehicleFitFreeResult(vehicle=cfg.name, recordings=summaries,
+    result = VehicleFitFreeResult(kind="vehicle", vehicle=cfg.name, recordings=summaries,
                                   theory1=VehicleTheory1Summary.from_fit(t1),
                                   provenance=provenance(Path(config), paths, vehicle_config_to_si_dict(cfg)))
     table = t1.table()

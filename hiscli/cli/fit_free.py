@@ -106,7 +106,8 @@ def _echo_vehicle(result, out) -> None:
         lo, hi = t1.ci95[g]
         echo(f"Theory 1: k_v of {g} = {fmt_pm(kv, t1.stderr[g])} kg s^-1 m^-4 (95 %: {lo:.4g}–{hi:.4g}; "
              f"config {t1.config_k_v[g]:.4g})")
-    echo(f"  fitted to the damping ratios of {', '.join(t1.modes_used)}")
+    used = [f"{Path(u.rsplit(':', 1)[0]).name}:{u.rsplit(':', 1)[1]}" for u in t1.modes_used]
+    echo(f"  fitted to the damping ratios of {', '.join(used)}")
     if t1.verdict != "ok":
         echo(f"  Theory 1: {t1.verdict}")
     for w in t1.warnings:

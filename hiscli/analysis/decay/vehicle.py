@@ -79,12 +79,16 @@ class VehicleLayout:
         return COORDINATES[:self.n_body]
 
 
-def body_map(x: np.ndarray, y: np.ndarray, n_body: int) -> np.ndarray:
-    """P⁺ (n_body, n_station): the least-squares modal coordinates q̈ = P⁺ a of the body channels a,
-    rows of P = (1, y_i, −x_i) (module docstring)."""
-    P = np.column_stack([np.ones_like(x), y, -x])[:, :n_body]
-    if np.linalg.matrix_rank(P) < n_body:
-        raise InputError("stations", f"their positions do not determine the body's {n_body} coordinates")
+def body_map(layout: VehicleLayout) -> np.ndarray:
+    """P⁺ (n_body, n_station): the least-squares modal coordinates q̈ = P⁺ a of the body channels a, P the
+    rigid body's (`hiscli.analysis.body.rigid_body_matrix`; module docstring)."""
+    from hiscli.analysis.body import rigid_body_matrix
+
+    positions = {s: (float(x), float(y)) for s, x, y in zip(layout.stations, layout.x, layout.y, strict=True)}
+    P = rigid_body_matrix(layout.stations, positions, layout.n_body == 3)
+    if np.linalg.matrix_rank(P) < layout.n_body:
+        raise InputError("stations", f"their positions do not determine the body's {layout.n_body} "
+                                     "coordinates")
     return np.linalg.pinv(P)
 
 
@@ -134,7 +138,7 @@ def fit_vehicle_event(data: np.ndarray, fs: float, channels: list[str], layout: 
     y = checked_columns(data, channels, body, where)
     wheels = [f"wheel_{s}" for s in layout.stations if f"wheel_{s}" in channels]
     aux = np.column_stack([data[:, channels.index(c)] for c in wheels]) if wheels else None
-    Tm = body_map(layout.x, layout.y, layout.n_body)
+    Tm = body_map(layout)
     ev = prepare_event(y, fs, Tm, layout.coordinates, layout.n_body, hint_s, where, params, n_push=len(body),
                        aux=aux)
     return fit_prepared(ev, lambda fp: name_by_shapes(fp, layout), impulse_side=impulse_station, name=name,
