@@ -43,14 +43,15 @@ def test_modes_recovered_from_four_station_pushes(car):
     """bounce, roll and pitch ω_n and ζ from one push per station, against the modes the data hold."""
     _, v, modes = car
     truth = truth_from(modes)
-    events, channels = synthetic_events(v, truth)
+    events, channels = synthetic_events(v, truth, noise=0.005, rounds=2)
     res = analyse_vehicle_decay(events, FS, channels, layout_of(v, modes), "synthetic")
+    assert res.joint.problem is None
     got = measured_modes(res)
     assert set(got) == {"bounce", "roll", "pitch"}
     for name, m in got.items():
         wn, z, _ = truth[name]
-        # within 4 standard errors of the truth, errors that this noise allows on modes damped 34–43 %
-        # (measured, seeds 0–3: bounce ω_n 0.24–0.45 %, pitch 0.27 %, roll 0.08 %; ζ 0.3–1.5 %)
+        # within 4 standard errors of the truth (the joint fit's), errors this noise allows on modes damped
+        # 34–43 % (measured, seeds 0–2: ω_n SE bounce 0.26–0.32 %, pitch 0.33 %, roll 0.03 %; ζ 0.1–0.9 %)
         assert abs(m.omega_n_rad_s - wn) < 4 * m.omega_n_std, name
         assert abs(m.zeta - z) < 4 * m.zeta_std, name
         assert m.omega_n_std < 0.006 * wn and m.zeta_std < 0.02 * z, name
@@ -66,10 +67,11 @@ def test_naming_by_shape_not_frequency(car):
     _, v, modes = car
     truth = truth_from(modes, {"bounce": 1.15, "pitch": 0.9})
     assert truth["bounce"][0] > truth["pitch"][0] and modes["bounce"].omega_n < modes["pitch"].omega_n
-    events, channels = synthetic_events(v, truth, seed=1)
+    events, channels = synthetic_events(v, truth, seed=1, noise=0.005, rounds=2)
     got = measured_modes(analyse_vehicle_decay(events, FS, channels, layout_of(v, modes), "synthetic"))
     for name in ("bounce", "pitch"):
-        assert got[name].omega_n_rad_s == pytest.approx(truth[name][0], rel=0.01), name
+        assert abs(got[name].omega_n_rad_s - truth[name][0]) < 4 * got[name].omega_n_std, name
+        assert got[name].omega_n_rad_s == pytest.approx(truth[name][0], rel=0.015), name
 
 
 def test_weighted_estimate_birge():

@@ -17,12 +17,13 @@ NOISE = 0.02  # m/s² per channel, the virtual rig's default
 
 def layout_of(v, modes) -> VehicleLayout:
     nb = v.n_body
-    ref = tuple(ReferenceMode(m.name, m.omega_n, np.asarray(m.shape)[:nb]) for m in modes.modes)
+    ref = tuple(ReferenceMode(m.name, m.s, np.asarray(m.shape)[:nb]) for m in modes.modes)
     return VehicleLayout(v.stations, v.x, v.y, np.diag(v.M)[:nb], ref)
 
 
-def synthetic_events(v, truth: dict, seed: int = 0, scale: float = 100.0):
-    """One push per station: a_i(t) = Re Σ_k c_k (P_i u_k) e^{s_k t} after t0 = 1 s, with
+def synthetic_events(v, truth: dict, seed: int = 0, scale: float = 100.0, noise: float = NOISE,
+                     rounds: int = 1):
+    """`rounds` pushes per station: a_i(t) = Re Σ_k c_k (P_i u_k) e^{s_k t} after t0 = 1 s, with
     s_k = ω_k(−ζ_k + j√(1 − ζ_k²)), u_k the given body shape and c_k its impulse participation
     (P_pushed · u_k)/(u_kᴴ W u_k) · s_k²/(jω_d) (an ideal impulse's acceleration), plus white noise."""
     rng = np.random.default_rng(seed)
@@ -31,14 +32,15 @@ def synthetic_events(v, truth: dict, seed: int = 0, scale: float = 100.0):
     t = np.arange(int(6 * FS)) / FS
     tau = np.clip(t - 1.0, 0.0, None)
     events = []
-    for i, st in enumerate(v.stations):
+    for j in range(rounds * len(v.stations)):
+        i, st = j % len(v.stations), v.stations[j % len(v.stations)]
         acc = np.zeros((len(t), len(v.stations)))
         for wn, z, u in truth.values():
             s = wn * (-z + 1j * np.sqrt(1 - z * z))
             c = (P[i] @ u) / np.real(np.conj(u) @ (W * u)) * s * s / (1j * s.imag)
             acc += np.real(np.outer(c * np.exp(s * tau), P @ u)) * (t >= 1.0)[:, None]
-        acc = scale * acc + NOISE * rng.standard_normal(acc.shape)
-        events.append(SimpleNamespace(acceleration=acc, name=f"{i:03d}", impulse_time_s=None,
+        acc = scale * acc + noise * rng.standard_normal(acc.shape)
+        events.append(SimpleNamespace(acceleration=acc, name=f"{j:03d}", impulse_time_s=None,
                                       impulse_station=st))
     return events, [f"body_{s}" for s in v.stations]
 

@@ -46,7 +46,7 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
         summaries.append(VehicleFreeRecording(
             file=str(p), vehicle=rec.vehicle, circuit_pressures_Pa=pressures, modes=modes,
             impulse_stations=[e.impulse_station for e in rec.events], events=res.table().to_dict("records"),
-            skipped=res.skipped))
+            skipped=res.skipped, warnings=joint_warnings(res)))
     t1 = vehicle_theory1(cfg, data)
     result = VehicleFitFreeResult(kind="vehicle", vehicle=cfg.name, recordings=summaries,
                                   theory1=VehicleTheory1Summary.from_fit(t1),
@@ -67,6 +67,14 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
 
     result._files = files
     return result
+
+
+def joint_warnings(res) -> list[str]:
+    """What the user must know of the joint fit: that it failed and the events' means stand in."""
+    if res.joint is None or res.joint.problem is None:
+        return []
+    return [f"{res.joint.problem}; the modes are the events' weighted means, whose errors leave out the "
+            "bias of a mode too weak in some pushes"]
 
 
 def read_vehicle_decay(path: Path, cfg):
@@ -108,7 +116,7 @@ def analyse(rec, cfg, where: str):
 
     v = vehicle_from_config(cfg)
     nb = v.n_body
-    ref = tuple(ReferenceMode(m.name, m.omega_n, np.asarray(m.shape)[:nb]) for m in v.modes().modes)
+    ref = tuple(ReferenceMode(m.name, m.s, np.asarray(m.shape)[:nb]) for m in v.modes().modes)
     layout = VehicleLayout(v.stations, v.x, v.y, np.diag(v.M)[:nb], ref)
     return analyse_vehicle_decay(rec.events, rec.sample_rate_Hz, list(rec.channels), layout, where,
                                  import_warnings=rec.attrs.get("import_warnings") or ())

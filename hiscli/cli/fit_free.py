@@ -110,5 +110,5 @@ def _echo_vehicle(result, out) -> None:
     echo(f"  fitted to the damping ratios of {', '.join(used)}")
     if t1.verdict != "ok":
         echo(f"  Theory 1: {t1.verdict}")
-    for w in t1.warnings:
+    for w in result.all_warnings():
         echo(f"warning: {w}")

@@ -1,8 +1,12 @@
 r"""Theory 1 for any vehicle, and the typed result of `his fit-free VEHICLE.yaml REC...`.
 
-Measured modes.  Per recording and body mode, ω_n and ζ are the events' inverse-variance weighted means
-(`hiscli.analysis.decay.summarise`), with the standard error of that mean widened by the Birge ratio where
-the events scatter more than their own errors say:
+Measured modes.  Per recording and body mode, ω_n and ζ and their standard errors are those of the joint
+fit of all its events (`hiscli.analysis.decay.vehicle.joint_fit`: one set of poles, the covariance of the
+variable projection).  Where that fit cannot determine every body mode (`JointModes.problem`: at high
+noise two close, heavily damped modes such as bounce and pitch), the events' inverse-variance weighted
+means stand in, their standard errors widened by the Birge ratio where the events scatter more than
+their own errors say (a warning says so: an event's fit leaves out a mode too weak in it, which biases
+its strong neighbour beyond those errors):
 
     x̄ = Σ w_i x_i / Σ w_i,  w_i = 1/se_i²,   se(x̄) = (Σ w_i)^(-1/2) · max(1, χ²/(n − 1))^(1/2),
     χ² = Σ w_i (x_i − x̄)²      (one event: its own se).
@@ -73,10 +77,17 @@ def weighted_estimate(x, se) -> tuple[float, float]:
 
 
 def measured_modes(res) -> dict[str, MeasuredMode]:
-    """The body modes of one recording's decay result (`FreeDecayResult`): mean and standard error."""
+    """The body modes of one recording's decay result (`VehicleDecayResult`, module docstring)."""
     out = {}
+    joint = getattr(res, "joint", None)
     for mode in BODY_MODES:
         got = [f.modes[mode] for f in res.events if mode in f.modes]
+        if joint is not None and joint.problem is None and mode in joint.modes:
+            m = joint.modes[mode]
+            out[mode] = MeasuredMode(omega_n_rad_s=m["omega_n"], zeta=m["zeta"], omega_n_std=m["omega_n_se"],
+                                     zeta_std=m["zeta_se"], n_events=len(joint.events),
+                                     omega_n_sem=m["omega_n_se"], zeta_sem=m["zeta_se"])
+            continue
         if not got:
             continue
         wn, wn_se = weighted_estimate([m["omega_n"] for m in got], [m["omega_n_se"] for m in got])
@@ -164,7 +175,7 @@ def _get(modes, name: str, what: str) -> float:
 # --- the typed result ------------------------------------------------------------------------------
 class VehicleFreeRecording(Record):
     """One recording: its body modes (ω_n, ζ and their standard errors, `omega_n_std` and `zeta_std`, as
-    the module docstring), the pushed stations, the per-event table and the events left out."""
+    the module docstring), the pushed stations, the per-event table, the events left out and warnings."""
 
     file: str | None = None
     vehicle: str | None = None
@@ -173,6 +184,7 @@ class VehicleFreeRecording(Record):
     impulse_stations: list[str] = []
     events: list[dict] | None = None
     skipped: list[str] = []
+    warnings: list[str] = []
 
 
 class VehicleTheory1Summary(Record):
@@ -212,7 +224,8 @@ class VehicleFitFreeResult(Result):
         return list(dict.fromkeys(r.file for r in self.recordings if r.file))
 
     def all_warnings(self) -> list[str]:
-        return list(self.theory1.warnings)
+        """Each recording's (the joint fit's), then Theory 1's."""
+        return [f"{r.file}: {w}" for r in self.recordings for w in r.warnings] + list(self.theory1.warnings)
 
     def table(self) -> pd.DataFrame:
         """One row per (recording, mode): ω_n and ζ with their standard errors."""

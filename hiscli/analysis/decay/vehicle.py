@@ -39,24 +39,31 @@ from scipy.optimize import linear_sum_assignment
 
 from hiscli.analysis.decay.analyse import FittedPoles, fit_prepared, summarise
 from hiscli.analysis.decay.impulse import checked_columns
-from hiscli.analysis.decay.params import DEFAULT_PARAMS, DecayFitParams, blas_single_thread
+from hiscli.analysis.decay.params import DEFAULT_PARAMS, N_LIN, DecayFitParams, blas_single_thread
+from hiscli.analysis.decay.pencil import _near
 from hiscli.analysis.decay.results import DecayFit, FreeDecayResult, UnusableEvent
-from hiscli.analysis.decay.window import prepare_event
+from hiscli.analysis.decay.varpro import _fit_pruned, _modal_params, _nls
+from hiscli.analysis.decay.window import _Event, prepare_event
 from hiscli.errors import InputError
 
 COORDINATES = ("bounce", "roll", "pitch")  # q = (z, φ, θ): m/s², rad/s², rad/s²
 VEHICLE_MODES = ("bounce", "roll", "pitch")  # the modes named (warp: module docstring)
 MIN_MAC = 0.5  # a pole matches a model mode only if their shapes agree this well ...
 MAX_FREQUENCY_RATIO = 2.0  # ... and their natural frequencies within this factor
+JOINT_MAX_SE = 0.25  # a body mode of the joint fit with a larger relative standard error of ω_n: no result
 
 
 @dataclass(frozen=True)
 class ReferenceMode:
-    """A model mode to name fitted poles by: its name, ω_n (rad/s) and shape over the body coordinates."""
+    """A model mode to name fitted poles by: its name, pole s (rad/s) and shape over the body coordinates."""
 
     name: str
-    omega_n: float
+    s: complex
     shape: np.ndarray  # complex (n_body,)
+
+    @property
+    def omega_n(self) -> float:
+        return abs(self.s)
 
 
 @dataclass(frozen=True)
@@ -127,6 +134,11 @@ def fit_vehicle_event(data: np.ndarray, fs: float, channels: list[str], layout: 
                       params: DecayFitParams = DEFAULT_PARAMS) -> DecayFit:
     """The body modes of one push (acceleration (n, n_channels) with `body_<station>` for every station):
     the fitted outputs are the modal coordinates (`layout.coordinates`)."""
+    return _fit_one(data, fs, channels, layout, hint_s, impulse_station, name, where, params)[0]
+
+
+def _fit_one(data, fs, channels, layout, hint_s, impulse_station, name, where, params):
+    """(`DecayFit`, the prepared event) of one push."""
     data = np.asarray(data, dtype=float)
     if data.ndim != 2 or data.shape[1] != len(channels):
         raise InputError(where, f"acceleration has shape {data.shape}, expected (n, {len(channels)})")
@@ -138,32 +150,111 @@ def fit_vehicle_event(data: np.ndarray, fs: float, channels: list[str], layout: 
     y = checked_columns(data, channels, body, where)
     wheels = [f"wheel_{s}" for s in layout.stations if f"wheel_{s}" in channels]
     aux = np.column_stack([data[:, channels.index(c)] for c in wheels]) if wheels else None
-    Tm = body_map(layout)
-    ev = prepare_event(y, fs, Tm, layout.coordinates, layout.n_body, hint_s, where, params, n_push=len(body),
-                       aux=aux)
-    return fit_prepared(ev, lambda fp: name_by_shapes(fp, layout), impulse_side=impulse_station, name=name,
-                        where=where)
+    ev = prepare_event(y, fs, body_map(layout), layout.coordinates, layout.n_body, hint_s, where, params,
+                       n_push=len(body), aux=aux)
+    fit = fit_prepared(ev, lambda fp: name_by_shapes(fp, layout), impulse_side=impulse_station, name=name,
+                       where=where)
+    return fit, ev
+
+
+@dataclass
+class JointModes:
+    """The body modes of a recording from all its events at once (`joint_fit`): `modes[name]` holds
+    omega_n, zeta, omega_n_se, zeta_se; every fitted pole with its name ("mode<k>" if none) and its shape
+    over the body coordinates; the common window length (samples) and the events fitted; `problem`, why
+    the fit is no result (a body mode undetermined)."""
+
+    modes: dict[str, dict[str, float]]
+    poles: np.ndarray
+    pole_names: list[str]
+    shapes: np.ndarray
+    n_samples: int
+    events: list[str]
+    problem: str | None = None  # why its modes cannot be used (then the events' means stand in), or None
+
+
+@dataclass
+class VehicleDecayResult(FreeDecayResult):
+    """`FreeDecayResult` (each event fitted alone) and the joint fit of all events."""
+
+    joint: JointModes | None = None
+
+
+def _seeds(fits: list[DecayFit], layout: VehicleLayout) -> tuple[list[str], list[complex], list[complex]]:
+    """(body mode names, their seeds, other candidates) for the joint fit: per body mode the median pole of
+    the events that named it (the model's pole where none did); the events' other poles, one per cluster."""
+    names, body = [], []
+    for r in layout.reference:
+        if r.name in layout.coordinates:
+            got = [f.poles[f.pole_names.index(r.name)] for f in fits if r.name in f.pole_names]
+            names.append(r.name)
+            body.append(complex(np.median(np.real(got)), np.median(np.imag(got))) if got else r.s)
+    other: list[complex] = []
+    for f in fits:
+        for z, nm in zip(f.poles, f.pole_names, strict=True):
+            if nm not in layout.coordinates and all(not _near(z, o) for o in other + body):
+                other.append(complex(z))
+    return names, body, other
+
+
+def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> JointModes:
+    """One set of poles for every event: each event's free-decay window (from its own start, cut to the
+    shortest) in noise units side by side, each column with its own residues, offset and drift, fitted by
+    the same variable projection (`_nls`).  Every body mode is kept (seeded by `_seeds`, named by its seed):
+    a mode strong in one push (bounce in a front one) and weak in another is then determined by all of
+    them, and its weak appearances no longer go unmodelled and bias their strong neighbour (by up to
+    √(its gain) standard errors; 0.4 % on pitch, 3 σ, in tests).  Where the data cannot separate two modes
+    their standard errors say so.  The other poles (wheel hop, transients) are those the pruned fit keeps
+    (`_fit_pruned`) more than 10 % in ω_n from every body seed.  Each pole's shape: the first right
+    singular vector of its residues over the events (mass-weighted)."""
+    fits = [f for f, _ in pairs]
+    n = min(f.window[1] - f.window[0] for f in fits)
+    ev0 = pairs[0][1]
+    Y = np.hstack([ev.yw[f.window[0]:f.window[0] + n] for f, ev in pairs])
+    names, body, other = _seeds(fits, layout)
+    sel = _fit_pruned(Y, ev0.fs, body, other, excess=ev0.params.noise_excess)
+    lw = np.log(np.abs(body))
+    extra = [z for z in (sel.poles if sel is not None else []) if np.min(np.abs(np.log(abs(z)) - lw)) > 0.1]
+    fit = _nls(Y, ev0.fs, np.array(body + extra))
+    wn, zeta, wn_se, z_se = _modal_params(fit)
+    p, nb, C = len(fit.poles), layout.n_body, ev0.y.shape[1]
+    R = []
+    for e, (_, ev) in enumerate(pairs):
+        c = fit.coef[:, e * C:(e + 1) * C] * ev.sig
+        R.append((ev.Tm @ (c[N_LIN:N_LIN + p] - 1j * c[N_LIN + p:]).T)[:nb])  # (nb, p)
+    sw = np.sqrt(layout.body_inertia)
+    shapes = np.column_stack([np.linalg.svd(np.array([r[:, k] for r in R]) * sw)[2][0] / sw
+                              for k in range(p)])
+    modes = {nm: {"omega_n": float(wn[k]), "zeta": float(zeta[k]), "omega_n_se": float(wn_se[k]),
+                  "zeta_se": float(z_se[k])} for k, nm in enumerate(names)}
+    pole_names = names + [f"mode{k}" for k in range(len(names), p)]
+    bad = [nm for k, nm in enumerate(names) if not (wn_se[k] < JOINT_MAX_SE * wn[k] and zeta[k] < 1.0
+                                                   and abs(np.log(wn[k] / abs(body[k]))) < np.log(1.5))]
+    problem = (f"the joint fit of the {len(fits)} events could not determine {', '.join(bad)} (a standard "
+               f"error above {100 * JOINT_MAX_SE:g} % or a pole run off from its seed)") if bad else None
+    return JointModes(modes, fit.poles, pole_names, shapes, int(n), [f.event for f in fits], problem)
 
 
 def analyse_vehicle_decay(events, fs: float, channels: list[str], layout: VehicleLayout, where: str, *,
                           params: DecayFitParams = DEFAULT_PARAMS, skip_unusable: bool = False,
-                          import_warnings=()) -> FreeDecayResult:
+                          import_warnings=()) -> VehicleDecayResult:
     """Fit every event (each with `acceleration`, `name`, `impulse_time_s` and `impulse_station`) of a
-    vehicle's free-decay recording; per mode the mean and spread over the events (`summarise`).  Errors
-    and `skip_unusable` as `analyse_free_decay`'s."""
+    vehicle's free-decay recording alone (per mode the mean and spread over the events, `summarise`), then
+    all of them jointly (`joint_fit`).  Errors and `skip_unusable` as `analyse_free_decay`'s."""
     if not events:
         raise InputError(where, "no events in /events")
-    fits, skipped = [], []
+    pairs, skipped = [], []
     with blas_single_thread():
         for i, ev in enumerate(events):
             nm = ev.name or f"{i:03d}"
             station = getattr(ev, "impulse_station", None) or getattr(ev, "impulse_side", "")
             try:
-                fits.append(fit_vehicle_event(ev.acceleration, fs, list(channels), layout,
-                                              hint_s=ev.impulse_time_s, impulse_station=station, name=nm,
-                                              where=f"{where}:/events/{nm}", params=params))
+                pairs.append(_fit_one(ev.acceleration, fs, list(channels), layout, ev.impulse_time_s, station,
+                                      nm, f"{where}:/events/{nm}", params))
             except UnusableEvent as exc:
-                if not skip_unusable or (not fits and i == len(events) - 1):
+                if not skip_unusable or (not pairs and i == len(events) - 1):
                     raise
                 skipped.append(str(exc))
-    return summarise(fits, where, VEHICLE_MODES, skipped, import_warnings)
+        joint = joint_fit(pairs, layout)
+    res = summarise([f for f, _ in pairs], where, VEHICLE_MODES, skipped, import_warnings)
+    return VehicleDecayResult(**vars(res), joint=joint)
