@@ -61,6 +61,20 @@ def test_modes_recovered_from_four_station_pushes(car):
     assert amp[("rl", "pitch")] > 3 * amp.get(("rl", "bounce"), 0.0)
 
 
+def test_events_means_stand_in_where_the_joint_fit_fails(car):
+    """Where the joint fit is no result, each mode is the events' inverse-variance weighted mean."""
+    _, v, modes = car
+    events, channels = synthetic_events(v, truth_from(modes), seed=2)
+    res = analyse_vehicle_decay(events, FS, channels, layout_of(v, modes), "synthetic")
+    res.joint.problem = "undetermined (as a test)"
+    got = measured_modes(res)
+    for name, m in got.items():
+        fits = [f.modes[name] for f in res.events if name in f.modes]
+        w = np.array([1 / f["omega_n_se"] ** 2 for f in fits])
+        assert m.omega_n_rad_s == pytest.approx(np.sum(w * [f["omega_n"] for f in fits]) / w.sum(), rel=1e-12)
+        assert m.n_events == len(fits) and m.omega_n_std >= 1 / np.sqrt(w.sum())
+
+
 def test_naming_by_shape_not_frequency(car):
     """With the data's bounce 15 % above the model's and its pitch 10 % below (their order swapped), the
     poles are still named by their shapes."""

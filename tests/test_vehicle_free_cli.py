@@ -83,3 +83,11 @@ def test_recording_of_another_vehicle_exits_2(run_his, tmp_path, change, words):
     code, _, err = run_his("fit-free", CONFIG, rec, "--out", tmp_path / "o")
     assert code == 2 and words in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def test_report_shows_the_valve_groups(fitted, run_his, tmp_path):
+    code, _, err = run_his("report", fitted, "--out", tmp_path / "rep")
+    assert code == 0, err
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "k_v of damper_valve" in md and "Body modes fitted to the decays" in md
+    assert "cylinder valves k_v,cyl" not in md  # the half-car's words are not said of a vehicle

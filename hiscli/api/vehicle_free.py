@@ -128,4 +128,7 @@ def _figures(decays: list, tmp: Path) -> None:
 
     for p, res in decays:
         coordinates = res.events[0].channels if res.events else ("bounce", "roll")
-        save(plot_decays(res, title=str(p), channels=coordinates), tmp / f"decays_{p.stem}")
+        joint = res.joint.modes if res.joint is not None and res.joint.problem is None else {}
+        said = ", ".join(f"{k} {m['omega_n']:.3g} rad/s, ζ {100 * m['zeta']:.3g} %" for k, m in joint.items())
+        title = f"{p}; all events jointly: {said}" if joint else str(p)
+        save(plot_decays(res, title=title, channels=coordinates), tmp / f"decays_{p.stem}")

@@ -22,6 +22,7 @@ from hiscli.diagnosis.results import (
     outcome_sentence,
 )
 from hiscli.fitting.results import FitForcedResult, FitFreeResult, FitReportSummary
+from hiscli.fitting.vehicle_free import VehicleFitFreeResult
 from hiscli.model.results import ModeSummary, PredictResult, RideResult
 from hiscli.report.gather import OutputFolder
 from hiscli.results import Provenance, Result
@@ -229,7 +230,31 @@ def view_predict(s: PredictResult, name: str) -> View:
     return v
 
 
+def view_vehicle_free(s: VehicleFitFreeResult, name: str) -> View:
+    """`his fit-free` on a vehicle: each valve group's Theory 1 k_v and the recordings' body modes."""
+    t1 = s.theory1
+    groups = {g: kv(k) + (f" ± {kv9(t1.stderr.get(g), 2)} × 10⁹" if num(t1.stderr.get(g)) is not None else "")
+              for g, k in t1.k_v.items()}
+    v = View(verdict="Theory 1 from the free vibration of a vehicle: " + (", ".join(
+        f"{g} k_v = {val}" for g, val in groups.items()) or DASH) + " (± one standard error).")
+    v.key = [("vehicle", s.vehicle or DASH), ("inputs", ", ".join(s.files) or DASH),
+             *((f"k_v of {g}", val) for g, val in groups.items()),
+             *((f"k_v of {g} in the config", kv(c)) for g, c in (t1.config_k_v or {}).items()),
+             ("damping ratios fitted", ", ".join(u.rsplit(":", 1)[-1] for u in t1.modes_used) or DASH)]
+    rows = [[r.file or DASH, n, str(m.n_events), f"{sci(m.omega_n_rad_s, 4)} ± {sci(m.omega_n_std, 2)}",
+             f"{sci(m.zeta, 3)} ± {sci(m.zeta_std, 2)}"] for r in s.recordings for n, m in r.modes.items()]
+    if rows:
+        v.tables.append(Table("Body modes fitted to the decays (± standard error)",
+                              ["recording", "mode", "events", "ω_n (rad/s)", "ζ (–)"], rows))
+    v.notes = s.all_warnings()
+    v.findings.append(("Fitted", "valve loss coefficients by Theory 1 from free vibration: "
+                                 + (", ".join(f"{g} {val}" for g, val in groups.items()) or DASH) + "."))
+    return v
+
+
 def view_fit_free(s: FitFreeResult, name: str) -> View:
+    if isinstance(s, VehicleFitFreeResult):
+        return view_vehicle_free(s, name)
     t1, calib = s.theory1, s.calibration or FitReportSummary()
     cyl = kv(t1.k_v_cyl) + (f" ± {kv9(t1.k_v_cyl_se, 2)} × 10⁹" if num(t1.k_v_cyl_se) is not None else "")
     v = View(verdict=f"Theory 1 from free vibration: cylinder valves k_v,cyl = {cyl} (± one standard error).")
@@ -399,7 +424,8 @@ def view_other(summary: Result) -> View:
     return View(verdict=f"Output of `{summary.command}` (a command this report does not know).", key=items)
 
 
-VIEWS = {"predict": (PredictResult, view_predict), "fit-free": (FitFreeResult, view_fit_free),
+VIEWS = {"predict": (PredictResult, view_predict),
+         "fit-free": ((FitFreeResult, VehicleFitFreeResult), view_fit_free),
          "fit-forced": (FitForcedResult, view_fit_forced), "diagnose": (DiagnosisResult, view_diagnose),
          "ride": (RideResult, view_ride)}
 

@@ -14,6 +14,7 @@ from pydantic import ValidationError
 
 from hiscli.diagnosis.results import DiagnosisResult
 from hiscli.fitting.results import FitForcedResult, FitFreeResult
+from hiscli.fitting.vehicle_free import VehicleFitFreeResult
 from hiscli.model.results import PredictResult, RideResult
 from hiscli.report.results import ReportResult
 from hiscli.results import Result, read_summary
@@ -29,10 +30,16 @@ def load_result(path: str | Path) -> Result:
     return typed(read_summary(path))
 
 
+# a command whose summaries come in kinds (`kind`) with their own model
+KINDS: dict[tuple[str, str], type[Result]] = {("fit-free", "vehicle"): VehicleFitFreeResult}
+
+
 def typed(data: dict[str, Any]) -> Result:
-    """`data` as its command's model, or as the base `Result` for a command without one."""
+    """`data` as its command's model (its kind's, `KINDS`), or as the base `Result` for a command without
+    one."""
     base = _lenient(Result, data)
-    return _lenient(RESULTS.get(base.command, Result), data)
+    cls = KINDS.get((base.command, str(data.get("kind"))), RESULTS.get(base.command, Result))
+    return _lenient(cls, data)
 
 
 def _lenient(cls: type[Result], data: dict[str, Any]) -> Result:
