@@ -91,3 +91,10 @@ def test_report_shows_the_valve_groups(fitted, run_his, tmp_path):
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "k_v of damper_valve" in md and "Body modes fitted to the decays" in md
     assert "cylinder valves k_v,cyl" not in md  # the half-car's words are not said of a vehicle
+
+
+def test_a_recording_given_twice_exits_2(run_his, tmp_path):
+    rec = write_decays(tmp_path / "d.h5", load_vehicle_config(CONFIG))
+    code, _, err = run_his("fit-free", CONFIG, rec, rec, "--out", tmp_path / "o")
+    assert code == 2 and "given twice" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()

@@ -32,6 +32,9 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
 
     cfg = load_vehicle_config(config, overrides)
     paths = [Path(p) for p in recordings]
+    twice = next((p for i, p in enumerate(paths) if p.resolve() in {q.resolve() for q in paths[:i]}), None)
+    if twice is not None:
+        raise InputError(str(twice), "is given twice (its decays would count twice in Theory 1)")
     decays, data, summaries = [], [], []
     for p in paths:
         progress(p.name)
@@ -47,7 +50,7 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
             file=str(p), vehicle=rec.vehicle, circuit_pressures_Pa=pressures, modes=modes,
             impulse_stations=[e.impulse_station for e in rec.events], events=res.table().to_dict("records"),
             skipped=res.skipped, warnings=joint_warnings(res)))
-    t1 = vehicle_theory1(cfg, data)
+    t1 = vehicle_theory1(cfg, data, str(config))
     result = VehicleFitFreeResult(kind="vehicle", vehicle=cfg.name, recordings=summaries,
                                   theory1=VehicleTheory1Summary.from_fit(t1),
                                   provenance=provenance(Path(config), paths, vehicle_config_to_si_dict(cfg)))

@@ -137,12 +137,13 @@ def _model_modes(cfg, data: VehicleModalData, k_v: dict[str, float] | None):
     return vehicle_from_config(with_setup(cfg, k_v, data.pressures)).modes()
 
 
-def vehicle_theory1(cfg, data: list[VehicleModalData]) -> VehicleTheory1:
-    """Fit every valve group's k_v ≥ 0 to the measured damping ratios of `data` (module docstring)."""
+def vehicle_theory1(cfg, data: list[VehicleModalData], source: str = "config") -> VehicleTheory1:
+    """Fit every valve group's k_v ≥ 0 to the measured damping ratios of `data` (module docstring);
+    `source` (the config file) names the config in messages."""
     groups = valve_groups(cfg)
     if not groups:
-        raise InputError("components", "the config has no valve component (type: valve) to fit")
-    used = [(d, m) for d in data for m in BODY_MODES
+        raise InputError(f"{source}: components", "holds no valve (type: valve) for Theory 1 to fit")
+    used = [(i, m) for i, d in enumerate(data) for m in BODY_MODES
             if m in d.modes and np.isfinite(d.modes[m].zeta_std or np.nan) and d.modes[m].zeta_std > 0]
     if not used:
         raise InputError(", ".join(d.file for d in data), "no body mode with a damping ratio and its "
@@ -150,22 +151,28 @@ def vehicle_theory1(cfg, data: list[VehicleModalData]) -> VehicleTheory1:
     config_kv = {g: float(cfg.components[g].loss_coefficient) for g in groups}
 
     def residual(values):
-        modes = {d.file: _model_modes(cfg, d, values) for d in data}
-        return np.array([(modes[d.file][m].zeta - d.modes[m].zeta) / d.modes[m].zeta_std
-                         if m in modes[d.file] else np.nan for d, m in used])
+        modes = [_model_modes(cfg, d, values) for d in data]
+        return np.array([(modes[i][m].zeta - data[i].modes[m].zeta) / data[i].modes[m].zeta_std
+                         if m in modes[i] else np.nan for i, m in used])
 
     params = [Param(g, config_kv[g], 0.0, 1e13, scale=1e9) for g in groups]
-    report = least_squares_fit(residual, params, sigma_known=True, widen=True, floor_step=True)
+    try:
+        report = least_squares_fit(residual, params, sigma_known=True, widen=True, floor_step=True)
+    except ValueError as e:  # scipy: "Residuals are not finite in the initial point."
+        if "initial point" not in str(e):
+            raise
+        raise InputError(source, "the model with the config's loss coefficients lacks a body mode the "
+                                 "recordings have (overdamped): start from a smaller damping") from None
     rows = []
-    for d in data:
+    for i, d in enumerate(data):
         nominal, fitted = _model_modes(cfg, d, None), _model_modes(cfg, d, report.params)
         for m, meas in d.modes.items():
             rows.append({"file": d.file, "mode": m, "omega_n_measured": meas.omega_n_rad_s,
                          "omega_n_se": meas.omega_n_std, "omega_n_model": _get(nominal, m, "omega_n"),
                          "zeta_measured": meas.zeta, "zeta_se": meas.zeta_std,
                          "zeta_model": _get(nominal, m, "zeta"), "zeta_theory1": _get(fitted, m, "zeta"),
-                         "n_events": meas.n_events, "in_fit": (d, m) in used})
-    return VehicleTheory1(report, groups, config_kv, [(d.file, m) for d, m in used], rows)
+                         "n_events": meas.n_events, "in_fit": (i, m) in used})
+    return VehicleTheory1(report, groups, config_kv, [(data[i].file, m) for i, m in used], rows)
 
 
 def _get(modes, name: str, what: str) -> float:
@@ -214,7 +221,7 @@ class VehicleFitFreeResult(Result):
     """`his fit-free VEHICLE.yaml REC...`: the recordings' body modes and Theory 1's valve groups."""
 
     command: Literal["fit-free"] = "fit-free"
-    kind: Literal["vehicle"] = "vehicle"
+    kind: Literal["vehicle"]  # required: it tells this result from the half-car's (`report.summaries`)
     vehicle: str | None = None
     recordings: list[VehicleFreeRecording] = []
     theory1: VehicleTheory1Summary = Field(default_factory=VehicleTheory1Summary)

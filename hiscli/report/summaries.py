@@ -30,16 +30,27 @@ def load_result(path: str | Path) -> Result:
     return typed(read_summary(path))
 
 
-# a command whose summaries come in kinds (`kind`) with their own model
-KINDS: dict[tuple[str, str], type[Result]] = {("fit-free", "vehicle"): VehicleFitFreeResult}
+# a command whose summaries come in kinds, each with its model (which requires its discriminating fields)
+KINDS: dict[str, tuple[type[Result], ...]] = {"fit-free": (VehicleFitFreeResult,)}
 
 
 def typed(data: dict[str, Any]) -> Result:
-    """`data` as its command's model (its kind's, `KINDS`), or as the base `Result` for a command without
+    """`data` as its command's model (or its kind's, `KINDS`), or as the base `Result` for a command without
     one."""
     base = _lenient(Result, data)
-    cls = KINDS.get((base.command, str(data.get("kind"))), RESULTS.get(base.command, Result))
+    kinds = [k for k in KINDS.get(base.command, ()) if _of_kind(k, data)]
+    cls = kinds[0] if kinds else RESULTS.get(base.command, Result)
     return _lenient(cls, data)
+
+
+def _of_kind(cls: type[Result], data: dict[str, Any]) -> bool:
+    """Whether `data` holds the fields `cls` requires (its kind), right (other keys may still be odd)."""
+    required = {n for n, f in cls.model_fields.items() if f.is_required()}
+    try:
+        cls.model_validate(data)
+    except ValidationError as exc:
+        return not any(e["loc"] and e["loc"][0] in required for e in exc.errors())
+    return True
 
 
 def _lenient(cls: type[Result], data: dict[str, Any]) -> Result:

@@ -12,6 +12,14 @@ modal coordinates with their noise correlation respected.  The pencils seed each
 A full car's modes are coupled (bounce with pitch through the c.g. position, roll with pitch through an
 HIS), so a coordinate holds several poles and the fit keeps as many as are significant.
 
+The recording's modes come from all its events at once (`joint_fit`): one set of poles for every event,
+each event with its own residues, every body mode kept.  One push excites each mode by how far the
+pushed station is from the mode's node: on fullcar-roll-his (c.g. 1.13 m behind the front axle) a front
+push moves bounce 8× more than pitch and a rear push the other way round, so an event alone keeps only
+its strong mode of that close pair (14 % apart in ω_n, ζ 0.37 and 0.43) and the weak one it leaves out
+pulls the strong one towards it (0.4 %, 3 standard errors, on the post rig's decays).  The events' own
+fits seed the joint fit and name its poles, and give the per-event table.
+
 Naming (`name_by_shapes`).  A pole's residue vector over q, R_k, is its mode shape (up to a complex
 factor, whatever the push), so poles are matched to the model's modes (`hiscli.model.vehicle_modes`,
 every mode, body and wheel hop, with its shape over q) by the mass-weighted modal assurance criterion
@@ -47,7 +55,7 @@ from hiscli.analysis.decay.window import _Event, prepare_event
 from hiscli.errors import InputError
 
 COORDINATES = ("bounce", "roll", "pitch")  # q = (z, φ, θ): m/s², rad/s², rad/s²
-VEHICLE_MODES = ("bounce", "roll", "pitch")  # the modes named (warp: module docstring)
+VEHICLE_MODES = COORDINATES  # the modes named: the body's (warp: module docstring)
 MIN_MAC = 0.5  # a pole matches a model mode only if their shapes agree this well ...
 MAX_FREQUENCY_RATIO = 2.0  # ... and their natural frequencies within this factor
 JOINT_MAX_SE = 0.25  # a body mode of the joint fit with a larger relative standard error of ω_n: no result
