@@ -1,5 +1,6 @@
 r"""Experiments on the virtual four-post rig: free decays (a push at each station in turn) and stepped sines
-(the posts moving as a drive pattern), returning the channels as arrays (`PostRecording`) and the truth.
+(the posts moving as a drive pattern), each returning its recording (`hiscli.io.VehicleRecording`, format
+version 3) and its truth.
 
 Free decay: event i pushes the body down at station i's strut top (stations in the config's order, then
 again from the first), a half-sine force F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force
@@ -20,53 +21,45 @@ pushes), drive and pressure channels (1e-6 m, 100 Pa) from the seed's second str
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
 import hiscli
 from hiscli.config.topology import VehicleConfig
 from hiscli.errors import InputError
-from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
+from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleRun, VehicleStep
+from hiscli.rig.broadband import BROADBAND_FS, CHIRP_EXTEND, _broadband_band, _taper, drive_table
+from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng, _observer
 from hiscli.rig.experiments import _draw_pushes, _integrate_pushes, _run_staggered, _step_frequencies, stagger
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
-from hiscli.rig.settings import Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
 from hiscli.rig.stepping import plan_steps
 
 MAX_SETTLE_S = 60.0
 
 
-@dataclass
-class Member:
-    """One event (free decay) or step (stepped sine): its data (n_samples, n_channels) and attributes."""
-
-    name: str
-    data: np.ndarray
-    attrs: dict
-
-
-@dataclass
-class PostRecording:
-    """What the post rig recorded: root attributes, channel names and units, and the members."""
-
-    kind: str
-    vehicle: str
-    stations: tuple[str, ...]
-    circuits: tuple[str, ...]
-    circuit_pressures_Pa: tuple[float, ...]
-    sample_rate_Hz: float
-    channels: list[str]
-    channel_units: list[str]
-    members: list[Member] = field(default_factory=list)
-    attrs: dict = field(default_factory=dict)
-
-
 def _prepare(cfg: VehicleConfig, pressures, run: RigRun) -> tuple[PostSetup, PostSystem, RigOptions]:
     opts = run.options or RigOptions()
-    setup = resolve_post_setup(cfg, pressures, run.effects, opts, run.pressure_source)
+    setup = resolve_post_setup(
+        cfg, pressures, run.effects, opts, run.pressure_source, run.dampers_installed, run.laws
+    )
     return setup, build_post_system(setup, opts), opts
+
+
+def _pattern_gains(setup: PostSetup, pattern: dict[str, float]) -> np.ndarray:
+    """The posts' gains (nstation,) of a pattern {station: gain}, checked."""
+    unknown = sorted(set(pattern) - set(setup.stations))
+    if unknown:
+        raise InputError(
+            "--drive", f"unknown station(s) {', '.join(unknown)} (stations: {', '.join(setup.stations)})"
+        )
+    g = np.array([float(pattern.get(s, 0.0)) for s in setup.stations])
+    if not np.any(g != 0):
+        raise InputError("--drive", "the drive pattern moves no post")
+    return g
 
 
 def settle_rate(setup: PostSetup, opts: RigOptions) -> float:
@@ -97,14 +90,16 @@ def _columns(
     pattern: np.ndarray | None,
     pressures: bool,
     run: RigRun,
+    rng: np.random.Generator | None = None,
 ) -> tuple[np.ndarray, list[str], list[str]]:
-    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J]."""
+    """(n, runs, channels) data with noise, names and units from the records [c̈ (nd), (r), Δp_gas, p_J];
+    the accelerometers' noise from `rng` (default: default_rng(seed))."""
     nd, st = len(setup.dof), setup.stations
     acc = rec[:, :, :nd]
     body = acc @ system.kin.P.T
     wheel = acc[:, :, setup.n_body :]
     names = [f"body_{s}" for s in st] + [f"wheel_{s}" for s in st]
-    rng = np.random.default_rng(run.seed)
+    rng = np.random.default_rng(run.seed) if rng is None else rng
     cols = [body, wheel]
     sig = _noise(run, names)
     noisy = np.concatenate(cols, axis=2) + rng.standard_normal(body.shape[:2] + (len(names),)) * sig
@@ -126,18 +121,22 @@ def _columns(
     return data, names + xnames, ["m/s^2"] * len(names) + xunits
 
 
-def _recording(kind: str, setup: PostSetup, fs: float, names, units, description: str) -> PostRecording:
+def _recording(kind: str, setup: PostSetup, fs: float, names, units, description: str) -> VehicleRecording:
+    """The recording's root (members added by the caller): one mean pressure if every circuit has it."""
     from datetime import UTC, datetime
 
-    return PostRecording(
+    p = [float(c.mean_pressure) for c in setup.circuits]
+    same = bool(p) and all(v == p[0] for v in p)
+    return VehicleRecording(
         kind=kind,
         vehicle=setup.name,
-        stations=setup.stations,
-        circuits=tuple(c.name for c in setup.circuits),
-        circuit_pressures_Pa=tuple(float(c.mean_pressure) for c in setup.circuits),
+        stations=list(setup.stations),
+        dampers_installed=setup.dampers_installed,
         sample_rate_Hz=float(fs),
         channels=names,
         channel_units=units,
+        mean_pressure_Pa=p[0] if same else (None if p else 0.0),
+        circuit_pressures_Pa=None if same or not p else p,
         attrs={
             "synthetic": True,
             "rig": "virtual four-post rig",
@@ -181,7 +180,7 @@ def post_free_decay(
     pushes: Pushes | None = None,
     pressure_channels: bool = False,
     **kw,
-) -> tuple[PostRecording, dict]:
+) -> tuple[VehicleRecording, dict]:
     """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
     n_st = len(cfg.stations)
     run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
@@ -204,7 +203,7 @@ def post_free_decay(
     amp = -peaks[:, None] * system.kin.P[[setup.stations.index(s) for s in where]]
     rec = _integrate_pushes(system, plan, fs, n_samples, t0, durs, amp)
     nc = len(setup.circuits)
-    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run)
+    data, names, units = _columns(setup, system, rec, None, None, pressure_channels, run, rng)
     out = _recording(
         "free-decay",
         setup,
@@ -213,9 +212,8 @@ def post_free_decay(
         units,
         f"virtual four-post rig free decay: {pushes.n_events} pushes ({', '.join(where)})",
     )
-    out.members = [
-        Member(f"{i:03d}", data[:, i], {"impulse_station": s, "impulse_time_s": float(t0 + durs[i] / 2)})
-        for i, s in enumerate(where)
+    out.events = [
+        VehicleEvent(data[:, i], s, float(t0 + durs[i] / 2), name=f"{i:03d}") for i, s in enumerate(where)
     ]
     truth = _truth(
         "free-decay",
@@ -237,7 +235,7 @@ def post_free_decay(
                 "impulse_Ns": float(2.0 * p * d / math.pi),
                 "direction": "down",
             }
-            for m, s, p, d in zip(out.members, where, peaks, durs, strict=True)
+            for m, s, p, d in zip(out.events, where, peaks, durs, strict=True)
         ],
     )
     return out, truth
@@ -245,7 +243,7 @@ def post_free_decay(
 
 def post_stepped_sine(
     cfg: VehicleConfig, pattern: dict[str, float], pressures: dict[str, float] | None = None, **kw
-) -> tuple[PostRecording, dict]:
+) -> tuple[VehicleRecording, dict]:
     """Stepped sine: the posts at g_i × X sin ωt (`pattern` station → gain), steps in one batch."""
     ((rec, truth),) = post_stepped_sines(cfg, [pattern], pressures, **kw)
     return rec, truth
@@ -260,14 +258,12 @@ def post_stepped_sines(
     steps: SineSteps | None = None,
     pressure_channels: bool = False,
     **kw,
-) -> list[tuple[PostRecording, dict]]:
+) -> list[tuple[VehicleRecording, dict]]:
     """One sweep per drive pattern, all their steps integrated as one staggered batch; sweep p's noise
     from seed + p.  Returns [(recording, truth)] in the patterns' order."""
     run, steps = settings_from(run or RigRun(), steps or SineSteps(), kw)
     setup, system, opts = _prepare(cfg, pressures, run)
-    g = np.array([[float(pt.get(s, 0.0)) for s in setup.stations] for pt in patterns])
-    if not np.all(np.any(g != 0, axis=1)):
-        raise InputError("--drive", "a drive pattern moves no post")
+    g = np.array([_pattern_gains(setup, pt) for pt in patterns])
     system = with_drive(system, g)
     fs, X = run.fs, steps.amplitude
     freqs1 = _step_frequencies(steps, fs)
@@ -312,12 +308,8 @@ def post_stepped_sines(
             f"{freqs1.min():g}–{freqs1.max():g} Hz",
         )
         n_kept = data.shape[0]
-        r.members = [
-            Member(
-                f"{i:03d}",
-                data[n_kept - n :, i],
-                {"frequency_Hz": float(f), "amplitude_m": float(X), "drive_pattern": drive},
-            )
+        r.steps = [
+            VehicleStep(data[n_kept - n :, i], float(f), float(X), dict(drive), name=f"{i:03d}")
             for i, (n, f) in enumerate(zip(n_rec[sl], freqs1, strict=True))
         ]
         truth = _truth(
@@ -341,3 +333,84 @@ def post_stepped_sines(
         )
         out.append((r, truth))
     return out
+
+
+def post_broadband(
+    cfg: VehicleConfig,
+    pattern: dict[str, float],
+    pressures: dict[str, float] | None = None,
+    *,
+    run: RigRun | None = None,
+    drive: BroadbandDrive | None = None,
+    pressure_channels: bool = False,
+    **kw,
+) -> tuple[VehicleRecording, dict]:
+    """Broadband runs: the posts at g_i × r(t), r the half-car rig's tapered random (RMS `amplitude`) or
+    chirp (peak) reference displacement over `band_hz` (`hiscli.rig.broadband.drive_table`), every run one
+    batch from rest, sampled at `BROADBAND_FS` unless `fs` is given."""
+    run, drive = settings_from(run or RigRun(fs=BROADBAND_FS), drive or BroadbandDrive(), kw)
+    setup, system, _ = _prepare(cfg, pressures, run)
+    g = _pattern_gains(setup, pattern)
+    system = with_drive(system, g[None])
+    fs = run.fs
+    lo, hi, t_in, t_out = _broadband_band(drive, fs)
+    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
+    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
+    k = plan.substeps
+    dt = 1.0 / (fs * k)
+    n_samples = int(round(drive.duration_s * fs))
+    n_steps = (n_samples - 1) * k
+    h = dt / 2.0  # every stage time of RK4 and ETDRK4 is on this grid
+    t = np.arange(2 * n_steps + 1) * h
+    U3 = drive_table(drive, run.seed, t, _taper(t, t[-1], t_in, t_out), (lo, hi, f0, f1))
+    U = drive_inputs(np.zeros(drive.n_runs, dtype=int), 1)(U3, np.arange(drive.n_runs))
+
+    def u(tt: float) -> np.ndarray:
+        return U[int(round(tt / h))]
+
+    x0 = np.zeros((drive.n_runs, system.n_states))
+    _, rec = plan.run(system.make_rhs(drive=u), x0, dt, n_steps, record_every=k, observe=_observer(system, u))
+    _check_finite(rec, "broadband")
+    nd, nc = len(setup.dof), len(setup.circuits)
+    data, names, units = _columns(
+        setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g, pressure_channels, run
+    )
+    pat = {s: float(v) for s, v in zip(setup.stations, g, strict=True) if v != 0}
+    what = (
+        f"RMS {drive.amplitude * 1e3:g} mm"
+        if drive.excitation == "random"
+        else f"peak {drive.amplitude * 1e3:g} mm"
+    )
+    out = _recording(
+        "broadband",
+        setup,
+        fs,
+        names,
+        units,
+        f"virtual four-post rig broadband: posts {pat}, {drive.excitation} {lo:g}–{hi:g} Hz, {what}, "
+        f"{drive.n_runs} runs of {n_samples / fs:g} s",
+    )
+    out.runs = [
+        VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat), name=f"{i:03d}")
+        for i in range(drive.n_runs)
+    ]
+    chirp = drive.excitation == "chirp"
+    truth = _truth(
+        "broadband",
+        run,
+        setup,
+        system,
+        plan,
+        dt,
+        rec[:, :, nd + 1 : nd + 1 + nc] if nc else None,
+        drive_pattern=pat,
+        excitation=drive.excitation,
+        band_Hz=[lo, hi],
+        amplitude_m=float(drive.amplitude),
+        n_runs=drive.n_runs,
+        run_s=n_samples / fs,
+        sweep=drive.sweep if chirp else None,
+        sweep_Hz=[f0, f1] if chirp else None,
+        taper_s=[t_in, t_out],
+    )
+    return out, truth
