@@ -62,11 +62,12 @@ def test_summary_holds_the_modes_and_theory1(fitted):
 
 
 def test_summary_loads_as_the_typed_result(fitted):
-    from hiscli.fitting.vehicle_free import VehicleFitFreeResult
+    from hiscli.fitting.results import VehicleFitFreeResult
 
     r = VehicleFitFreeResult.load(fitted / "summary.json")
     assert list(r.table()["mode"]) == ["bounce", "roll", "pitch"]
     assert np.isfinite(r.theory1.k_v["damper_valve"])
+    assert r.plot().axes  # its figure: the modes with their standard errors
 
 
 def test_half_car_recording_with_a_vehicle_config_exits_2(run_his, tmp_path):

@@ -18,24 +18,19 @@ import pytest
 
 from hiscli.config.topology import load_vehicle_config
 from hiscli.io.recording import write_recording
-from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording
 
 CONFIG = "configs/vehicles/fullcar-roll-his.yaml"
 
 
 def rig_decays(path, seed: int = 7):
-    """The post rig's free decays (`hiscli.rig.post`), written as a version-3 recording."""
+    """The post rig's free decays (`hiscli.rig.post`), written as a version-3 recording (the CLI pushes once
+    per station; these are two rounds, for the precision the tolerances need)."""
     from hiscli.rig.post.experiments import post_free_decay
     from hiscli.rig.settings import Pushes
 
     rec, _ = post_free_decay(load_vehicle_config(CONFIG), seed=seed, noise_std=0.002,
                              pushes=Pushes(n_events=8))
-    write_recording(VehicleRecording(
-        kind="free-decay", vehicle=rec.vehicle, stations=list(rec.stations), dampers_installed=True,
-        sample_rate_Hz=rec.sample_rate_Hz, channels=rec.channels, channel_units=rec.channel_units,
-        circuit_pressures_Pa=list(rec.circuit_pressures_Pa), attrs=rec.attrs,
-        events=[VehicleEvent(m.data, m.attrs["impulse_station"], m.attrs["impulse_time_s"], m.name)
-                for m in rec.members]), path)
+    write_recording(rec, path)
     return path
 
 

@@ -10,15 +10,8 @@ import numpy as np
 from hiscli.api._common import noop
 from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
 from hiscli.errors import InputError
-from hiscli.fitting.vehicle_free import (
-    VehicleFitFreeResult,
-    VehicleFreeRecording,
-    VehicleModalData,
-    VehicleTheory1Summary,
-    measured_modes,
-    vehicle_theory1,
-    with_setup,
-)
+from hiscli.fitting.results import VehicleFitFreeResult, VehicleFreeRecording, VehicleTheory1Summary
+from hiscli.fitting.vehicle_free import VehicleModalData, measured_modes, vehicle_theory1, with_setup
 from hiscli.output.provenance import provenance
 from hiscli.output.tables import write_table
 

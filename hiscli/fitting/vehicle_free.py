@@ -1,4 +1,5 @@
-r"""Theory 1 for any vehicle, and the typed result of `his fit-free VEHICLE.yaml REC...`.
+r"""Theory 1 for any vehicle and the measured modes of `his fit-free VEHICLE.yaml REC...` (its typed result:
+`hiscli.fitting.results.VehicleFitFreeResult`).
 
 Measured modes.  Per recording and body mode, ω_n and ζ and their standard errors are those of the joint
 fit of all its events (`hiscli.analysis.decay.vehicle.joint_fit`: one set of poles, the covariance of the
@@ -28,16 +29,13 @@ report's.  ω_n is not fitted (k_v barely moves it); the table compares it with 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import Field
 
 from hiscli.errors import InputError
 from hiscli.fitting.params import FitReport, Param, fit_verdict, least_squares_fit
 from hiscli.fitting.results import MeasuredMode
-from hiscli.results import Record, Result
 
 BODY_MODES = ("bounce", "roll", "pitch")
 
@@ -177,67 +175,3 @@ def vehicle_theory1(cfg, data: list[VehicleModalData], source: str = "config") -
 
 def _get(modes, name: str, what: str) -> float:
     return float(getattr(modes[name], what)) if name in modes else float("nan")
-
-
-# --- the typed result ------------------------------------------------------------------------------
-class VehicleFreeRecording(Record):
-    """One recording: its body modes (ω_n, ζ and their standard errors, `omega_n_std` and `zeta_std`, as
-    the module docstring), the pushed stations, the per-event table, the events left out and warnings."""
-
-    file: str | None = None
-    vehicle: str | None = None
-    circuit_pressures_Pa: list[float] = []
-    modes: dict[str, MeasuredMode] = {}
-    impulse_stations: list[str] = []
-    events: list[dict] | None = None
-    skipped: list[str] = []
-    warnings: list[str] = []
-
-
-class VehicleTheory1Summary(Record):
-    """Theory 1 of a vehicle: each valve group's k_v (kg s⁻¹ m⁻⁴), its standard error and 95 % interval,
-    the config's value, the modes the fit used (`file:mode`), the verdict and the fit's warnings."""
-
-    k_v: dict[str, float] = {}
-    stderr: dict[str, float | None] = {}
-    ci95: dict[str, list[float | None]] = {}
-    config_k_v: dict[str, float | None] | None = None
-    modes_used: list[str] = []
-    interval_method: str | None = None
-    reduced_chi2: float | None = None
-    verdict: str | None = None
-    warnings: list[str] = []
-
-    @classmethod
-    def from_fit(cls, t1: VehicleTheory1) -> VehicleTheory1Summary:
-        rep = t1.report
-        return cls(k_v=rep.params, stderr=dict(zip(rep.names, map(float, rep.stderr), strict=True)),
-                   ci95={k: list(v) for k, v in rep.ci95().items()}, config_k_v=t1.config_kv,
-                   modes_used=[f"{f}:{m}" for f, m in t1.used], interval_method=rep.interval_method,
-                   reduced_chi2=rep.reduced_chi2(), verdict=t1.verdict(), warnings=list(rep.warnings))
-
-
-class VehicleFitFreeResult(Result):
-    """`his fit-free VEHICLE.yaml REC...`: the recordings' body modes and Theory 1's valve groups."""
-
-    command: Literal["fit-free"] = "fit-free"
-    kind: Literal["vehicle"]  # required: it tells this result from the half-car's (`report.summaries`)
-    vehicle: str | None = None
-    recordings: list[VehicleFreeRecording] = []
-    theory1: VehicleTheory1Summary = Field(default_factory=VehicleTheory1Summary)
-
-    @property
-    def files(self) -> list[str]:
-        return list(dict.fromkeys(r.file for r in self.recordings if r.file))
-
-    def all_warnings(self) -> list[str]:
-        """Each recording's (the joint fit's), then Theory 1's."""
-        return [f"{r.file}: {w}" for r in self.recordings for w in r.warnings] + list(self.theory1.warnings)
-
-    def table(self) -> pd.DataFrame:
-        """One row per (recording, mode): ω_n and ζ with their standard errors."""
-        rows = [{"file": r.file, "mode": name, "omega_n_rad_s": m.omega_n_rad_s, "omega_n_std": m.omega_n_std,
-                 "zeta": m.zeta, "zeta_std": m.zeta_std, "n_events": m.n_events}
-                for r in self.recordings for name, m in r.modes.items()]
-        return pd.DataFrame(rows, columns=["file", "mode", "omega_n_rad_s", "omega_n_std", "zeta", "zeta_std",
-                                           "n_events"])

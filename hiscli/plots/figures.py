@@ -248,16 +248,17 @@ def plot_modes_vs_pressure(table: pd.DataFrame, title: str | None = None) -> Fig
 
 
 @styled
-def plot_measured_modes(table: pd.DataFrame, title: str | None = None) -> Figure:
-    """Measured ω_n and ζ (± standard error) of each mode per mass config (`FitFreeResult.table()`)."""
+def plot_measured_modes(table: pd.DataFrame, title: str | None = None, by: str = "mass_config") -> Figure:
+    """Measured ω_n and ζ (± standard error) of each mode per mass config (`FitFreeResult.table()`), or per
+    the column `by`."""
     fig, axes = subplots(1, 2, figsize=(7.5, 3.0), constrained_layout=True)
     for i, (mode, g) in enumerate(table.groupby("mode", sort=False)):
-        x = g.mass_config.astype(str).to_numpy()
+        x = g[by].astype(str).to_numpy()
         axes[0].errorbar(x, g.omega_n_rad_s.to_numpy(float), yerr=g.omega_n_sem.to_numpy(float), fmt="o",
                          color=f"C{i}", ms=4, capsize=2, label=mode)
         axes[1].errorbar(x, 100 * g.zeta.to_numpy(float), yerr=100 * g.zeta_sem.to_numpy(float), fmt="o",
                          color=f"C{i}", ms=4, capsize=2, label=mode)
-    return _mode_pair(fig, axes, "ω_n (rad/s)", "mass config", title)
+    return _mode_pair(fig, axes, "ω_n (rad/s)", by.replace("_", " "), title)
 
 
 @styled

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from hiscli.diagnosis.results import DiagnosisResult
-from hiscli.fitting.results import FitForcedResult, FitFreeResult
+from hiscli.fitting.results import FitForcedResult, FitFreeResult, VehicleFitFreeResult
 from hiscli.io.results import ImportResult
 from hiscli.model.halfcar import Transmissibility
 from hiscli.model.results import PredictResult
@@ -23,6 +25,12 @@ def fit_free(r: FitFreeResult):
     p = r.setup.mean_pressure_Pa
     return figures.plot_measured_modes(r.table(), title=f"Free vibration: {r.setup.arrangement}, "
                                                         f"{(p if p is not None else np.nan) / 1e5:g} bar")
+
+
+def fit_free_vehicle(r: VehicleFitFreeResult):
+    t = r.table().rename(columns={"omega_n_std": "omega_n_sem", "zeta_std": "zeta_sem"})
+    t["recording"] = [Path(f).stem for f in t.file]
+    return figures.plot_measured_modes(t, title=f"Free vibration: {r.vehicle}", by="recording")
 
 
 def fit_forced(r: FitForcedResult):
@@ -56,6 +64,7 @@ def transmissibility(t: Transmissibility, axes=None, **kw):
     return figures.plot_transmissibility([t], axes=axes, **kw)
 
 
-PLOTTERS = {PredictResult: predict, FitFreeResult: fit_free, FitForcedResult: fit_forced,
+PLOTTERS = {PredictResult: predict, FitFreeResult: fit_free, VehicleFitFreeResult: fit_free_vehicle,
+            FitForcedResult: fit_forced,
             DiagnosisResult: diagnosis, ImportResult: import_, StudyResult: study, ReportResult: report,
             Transmissibility: transmissibility}

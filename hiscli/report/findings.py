@@ -21,8 +21,7 @@ from hiscli.diagnosis.results import (
     effect_text,
     outcome_sentence,
 )
-from hiscli.fitting.results import FitForcedResult, FitFreeResult, FitReportSummary
-from hiscli.fitting.vehicle_free import VehicleFitFreeResult
+from hiscli.fitting.results import FitForcedResult, FitFreeResult, FitReportSummary, VehicleFitFreeResult
 from hiscli.model.results import ModeSummary, PredictResult, RideResult
 from hiscli.report.gather import OutputFolder
 from hiscli.results import Provenance, Result

@@ -13,8 +13,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from hiscli.diagnosis.results import DiagnosisResult
-from hiscli.fitting.results import FitForcedResult, FitFreeResult
-from hiscli.fitting.vehicle_free import VehicleFitFreeResult
+from hiscli.fitting.results import FitForcedResult, FitFreeResult, VehicleFitFreeResult
 from hiscli.model.results import PredictResult, RideResult
 from hiscli.report.results import ReportResult
 from hiscli.results import Result, read_summary
