@@ -171,6 +171,14 @@ class VehicleRecording:
         return "/".join(f"{p / 1e5:g}" for p in self.circuit_pressures_Pa) + " bar"
 
 
+def refuse_vehicle(rec, where: str) -> None:
+    """InputError for a `VehicleRecording` given to a half-car analysis (a rig config, not a vehicle's)."""
+    if isinstance(rec, VehicleRecording):
+        raise InputError(where, f"is a vehicle recording (format version 3, vehicle {rec.vehicle!r}); "
+                                "analyse it with the vehicle's topology config (one with stations:), not a "
+                                "half-car rig config")
+
+
 def channel_dimension(name: str) -> str | None:
     """The dimension a version-3 channel name implies (`PREFIX_DIMENSION`), or None (kept, ignored)."""
     prefix, _, rest = name.partition("_")
@@ -352,3 +360,18 @@ def station_positions(cfg) -> dict[str, tuple[float, float]]:
     """{station: (x, y)} relative to the c.g. of a `hiscli.config.topology.VehicleConfig` (m)."""
     cg = cfg.body.cg
     return {name: (st.x - cg.x, st.y - cg.y) for name, st in cfg.stations.items()}
+
+
+def pattern_name(gains: Mapping[str, float], positions: Mapping[str, tuple[float, float]]) -> str:
+    """The name of the pattern `gains` is (`NAMED_PATTERNS`, or a station driven alone, with gains as
+    `drive_pattern` gives them), else its JSON text."""
+    gains = {s: float(g) for s, g in gains.items() if float(g) != 0.0}
+    if len(gains) == 1 and next(iter(gains.values())) == 1.0:
+        return next(iter(gains))
+    for name in NAMED_PATTERNS:
+        try:
+            if drive_pattern(name, positions) == gains:
+                return name
+        except InputError:
+            continue
+    return pattern_json(gains)
