@@ -116,3 +116,28 @@ def test_theory1_recovers_the_valve_that_made_the_damping(car):
     # the config's own k_v gives ζ that differ from the data by more than their errors
     nominal = {r["mode"]: r for r in t1.rows}
     assert all(abs(r["zeta_model"] - r["zeta_measured"]) > 3 * r["zeta_se"] for r in nominal.values())
+
+
+def test_theory1_two_valve_groups(tmp_path):
+    """Front and rear valves as two groups (2e9 and 4.5e9 made the data, 1 % errors on ζ): both come
+    back, each inside its interval, from the three body modes."""
+    import yaml
+
+    data = yaml.safe_load(open(CONFIG, encoding="utf-8"))
+    data["components"]["rear_valve"] = {"type": "valve", "loss_coefficient": "3e9 kg/s/m^4"}
+    for c in data["circuits"].values():
+        for br in c["branches"]:
+            if br["chamber"].startswith("r"):
+                br["elements"] = ["rear_valve" if e == "damper_valve" else e for e in br["elements"]]
+    (tmp_path / "two.yaml").write_text(yaml.safe_dump(data), encoding="utf-8")
+    cfg = load_vehicle_config(tmp_path / "two.yaml")
+    assert valve_groups(cfg) == ["damper_valve", "rear_valve"]
+    truth = {"damper_valve": 2e9, "rear_valve": 4.5e9}
+    made = vehicle_from_config(with_setup(cfg, truth)).modes()
+    modes = {n: MeasuredMode(omega_n_rad_s=made[n].omega_n, zeta=made[n].zeta, omega_n_std=0.01,
+                             zeta_std=0.01 * made[n].zeta) for n in ("bounce", "roll", "pitch")}
+    pressures = [float(c.mean_pressure) for c in cfg.circuits.values()]
+    rep = vehicle_theory1(cfg, [VehicleModalData("synthetic", pressures, modes)]).report
+    for g, kv in truth.items():
+        lo, hi = rep.ci95()[g]
+        assert rep.params[g] == pytest.approx(kv, rel=1e-3) and lo < kv < hi, g
