@@ -99,3 +99,9 @@ def test_a_recording_given_twice_exits_2(run_his, tmp_path):
     code, _, err = run_his("fit-free", CONFIG, rec, rec, "--out", tmp_path / "o")
     assert code == 2 and "given twice" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def test_vehicle_recording_with_a_half_car_config_exits_2(run_his, tmp_path, config_path):
+    rec = write_decays(tmp_path / "d.h5", load_vehicle_config(CONFIG))
+    code, _, err = run_his("fit-free", config_path, rec, "--out", tmp_path / "o")
+    assert code == 2 and "is a vehicle recording" in err and len(err.strip().splitlines()) == 1, err

@@ -113,8 +113,12 @@ def _modal_rows(path: Path):
             recs.append(FreeRecording(file=str(path), mass_config=int(mc), modes=modes))
         return t.data.to_dict("records"), setup, recs, None
     from hiscli.analysis.decay import analyse_free_decay
+    from hiscli.io.vehicle_format import VehicleRecording
 
     rec = read_any_recording(path, "free-decay")
+    if isinstance(rec, VehicleRecording):
+        raise InputError(str(path), f"is a vehicle recording (format version 3, of {rec.vehicle!r}); give it "
+                                    "with that vehicle's topology config")
     res = analyse_free_decay(rec, str(path))
     rows, modes = [], {}
     for mode in ("bounce", "roll"):

@@ -87,7 +87,7 @@ def read_vehicle_decay(path: Path, cfg):
                                     f"({cfg.name!r}) needs version-3 recordings of its stations")
     if rec.vehicle != cfg.name:
         raise InputError(str(path), f"records vehicle {rec.vehicle!r}, not the config's {cfg.name!r}")
-    if tuple(rec.stations) != tuple(cfg.stations):
+    if set(rec.stations) != set(cfg.stations):
         raise InputError(str(path), f"has stations {', '.join(rec.stations)}; the config's are "
                                     f"{', '.join(cfg.stations)}")
     return rec
