@@ -23,7 +23,10 @@ over every body mode (bounce, roll, pitch) identified in every recording with a 
 with one group and three modes it is a least squares over the modes, with three groups and three modes
 an exact solve.  Intervals: from the Jacobian with σ = se(ζ), widened by the reduced χ² where it
 exceeds 1 (as the half-car's Theory 1); warnings at the bounds and for ill-conditioning are the fit
-report's.  ω_n is not fitted (k_v barely moves it); the table compares it with the model's.
+report's.  The interval holds the measurement errors of ζ alone: a pole too weak for the decay fit to keep
+biases its neighbour's ζ beyond them (on the post rig's decays of fullcar-roll-his, a roll-coupled pole
+near 20 rad/s: roll ζ +0.15 %, k_v +0.3–0.5 %, about twice the interval's half-width).  ω_n is not
+fitted (k_v barely moves it); the table compares it with the model's.
 """
 
 from __future__ import annotations
