@@ -205,6 +205,14 @@ def _seeds(fits: list[DecayFit], layout: VehicleLayout) -> tuple[list[str], list
     return names, body, other
 
 
+def _body_hop(layout: VehicleLayout) -> complex | None:
+    """The model's wheel-hop pole that moves the body most (mass-weighted norm of its body part), or None."""
+    hops = [r for r in layout.reference if r.name not in COORDINATES]
+    if not hops:
+        return None
+    return max(hops, key=lambda r: float(np.sum(layout.body_inertia * np.abs(r.shape) ** 2))).s
+
+
 def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> JointModes:
     """One set of poles for every event: each event's free-decay window (from its own start, cut to the
     shortest) in noise units side by side, each column with its own residues, offset and drift, fitted by
@@ -224,6 +232,12 @@ def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> Jo
     lw = np.log(np.abs(body))
     extra = [z for z in (sel.poles if sel is not None else []) if np.min(np.abs(np.log(abs(z)) - lw)) > 0.1]
     fit = _nls(Y, ev0.fs, np.array(body + extra))
+    hop = _body_hop(layout)
+    if hop is not None and all(abs(np.log(abs(z) / abs(hop))) > 0.1 for z in extra):
+        trial = _nls(Y, ev0.fs, np.array(body + extra + [hop]))
+        wn, zeta, wn_se, _ = _modal_params(trial)
+        if np.isfinite(wn_se[-1]) and zeta[-1] < 0.95 and abs(np.log(wn[-1] / abs(hop))) < np.log(1.5):
+            fit = trial
     wn, zeta, wn_se, z_se = _modal_params(fit)
     p, nb, C = len(fit.poles), layout.n_body, ev0.y.shape[1]
     R = []
@@ -243,12 +257,29 @@ def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> Jo
     return JointModes(modes, fit.poles, pole_names, shapes, int(n), [f.event for f in fits], problem)
 
 
+def with_jackknife(joint: JointModes, pairs: list, layout: VehicleLayout) -> JointModes:
+    """The joint fit's standard errors no smaller than the jackknife's over the events (E ≥ 3):
+    se_J² = (E − 1)/E Σ_i (θ_(i) − θ̄)², θ_(i) the joint fit without event i.  The linearised errors of the
+    variable projection are too small where two heavily damped modes lie close (bounce and pitch: 40 % too
+    small from four pushes, in tests); the jackknife sees the spread the data give."""
+    E = len(pairs)
+    if E < 3 or joint.problem is not None:
+        return joint
+    loo = [joint_fit(pairs[:i] + pairs[i + 1:], layout) for i in range(E)]
+    for name, m in joint.modes.items():
+        for q in ("omega_n", "zeta"):
+            th = np.array([j.modes[name][q] for j in loo])
+            m[f"{q}_se"] = max(m[f"{q}_se"], float(np.sqrt((E - 1) / E * np.sum((th - th.mean()) ** 2))))
+    return joint
+
+
 def analyse_vehicle_decay(events, fs: float, channels: list[str], layout: VehicleLayout, where: str, *,
                           params: DecayFitParams = DEFAULT_PARAMS, skip_unusable: bool = False,
                           import_warnings=()) -> VehicleDecayResult:
     """Fit every event (each with `acceleration`, `name`, `impulse_time_s` and `impulse_station`) of a
     vehicle's free-decay recording alone (per mode the mean and spread over the events, `summarise`), then
-    all of them jointly (`joint_fit`).  Errors and `skip_unusable` as `analyse_free_decay`'s."""
+    all of them jointly (`joint_fit`, its errors `with_jackknife`).  Errors and `skip_unusable` as
+    `analyse_free_decay`'s."""
     if not events:
         raise InputError(where, "no events in /events")
     pairs, skipped = [], []
@@ -263,6 +294,6 @@ def analyse_vehicle_decay(events, fs: float, channels: list[str], layout: Vehicl
                 if not skip_unusable or (not pairs and i == len(events) - 1):
                     raise
                 skipped.append(str(exc))
-        joint = joint_fit(pairs, layout)
+        joint = with_jackknife(joint_fit(pairs, layout), pairs, layout)
     res = summarise([f for f, _ in pairs], where, VEHICLE_MODES, skipped, import_warnings)
     return VehicleDecayResult(**vars(res), joint=joint)
