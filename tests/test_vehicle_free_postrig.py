@@ -8,7 +8,7 @@ Theory 1's k_v (one fit over both recordings' six damping ratios) within 1 % of 
 
 Bounce and pitch (ζ 0.37 and 0.43, 14 % apart in ω_n, coupled by the c.g. ahead of the middle) are the
 hard pair: a front push hardly moves pitch, a rear push hardly bounce.  Measured over seeds 7–12 at 20 bar
-and this noise: |ω_n error| ≤ 0.44 % (standard errors 0.1–0.4 %), |ζ error| ≤ 1.2 %.  At the rig's
+and this noise: |ω_n error| ≤ 0.48 % (bounce; standard errors 0.03–0.55 %), |ζ error| ≤ 1.2 %.  At the rig's
 default noise (0.02 m/s²) the standard errors of bounce and pitch ω_n are 0.5–5 % from eight pushes:
 0.5 % then needs a quieter sensor or many more pushes.
 """

@@ -205,14 +205,6 @@ def _seeds(fits: list[DecayFit], layout: VehicleLayout) -> tuple[list[str], list
     return names, body, other
 
 
-def _body_hop(layout: VehicleLayout) -> complex | None:
-    """The model's wheel-hop pole that moves the body most (mass-weighted norm of its body part), or None."""
-    hops = [r for r in layout.reference if r.name not in COORDINATES]
-    if not hops:
-        return None
-    return max(hops, key=lambda r: float(np.sum(layout.body_inertia * np.abs(r.shape) ** 2))).s
-
-
 def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> JointModes:
     """One set of poles for every event: each event's free-decay window (from its own start, cut to the
     shortest) in noise units side by side, each column with its own residues, offset and drift, fitted by
@@ -232,12 +224,6 @@ def joint_fit(pairs: list[tuple[DecayFit, _Event]], layout: VehicleLayout) -> Jo
     lw = np.log(np.abs(body))
     extra = [z for z in (sel.poles if sel is not None else []) if np.min(np.abs(np.log(abs(z)) - lw)) > 0.1]
     fit = _nls(Y, ev0.fs, np.array(body + extra))
-    hop = _body_hop(layout)
-    if hop is not None and all(abs(np.log(abs(z) / abs(hop))) > 0.1 for z in extra):
-        trial = _nls(Y, ev0.fs, np.array(body + extra + [hop]))
-        wn, zeta, wn_se, _ = _modal_params(trial)
-        if np.isfinite(wn_se[-1]) and zeta[-1] < 0.95 and abs(np.log(wn[-1] / abs(hop))) < np.log(1.5):
-            fit = trial
     wn, zeta, wn_se, z_se = _modal_params(fit)
     p, nb, C = len(fit.poles), layout.n_body, ev0.y.shape[1]
     R = []
