@@ -247,7 +247,8 @@ def with_jackknife(joint: JointModes, pairs: list, layout: VehicleLayout) -> Joi
     """The joint fit's standard errors no smaller than the jackknife's over the events (E ≥ 3):
     se_J² = (E − 1)/E Σ_i (θ_(i) − θ̄)², θ_(i) the joint fit without event i.  The linearised errors of the
     variable projection are too small where two heavily damped modes lie close (bounce and pitch: 40 % too
-    small from four pushes, in tests); the jackknife sees the spread the data give."""
+    small from four pushes, in tests); the jackknife sees the spread the data give.  A body mode whose
+    error is then above `JOINT_MAX_SE` makes the fit no result (`JointModes.problem`)."""
     E = len(pairs)
     if E < 3 or joint.problem is not None:
         return joint
@@ -256,6 +257,10 @@ def with_jackknife(joint: JointModes, pairs: list, layout: VehicleLayout) -> Joi
         for q in ("omega_n", "zeta"):
             th = np.array([j.modes[name][q] for j in loo])
             m[f"{q}_se"] = max(m[f"{q}_se"], float(np.sqrt((E - 1) / E * np.sum((th - th.mean()) ** 2))))
+    bad = [nm for nm, m in joint.modes.items() if not m["omega_n_se"] < JOINT_MAX_SE * m["omega_n"]]
+    if bad:
+        joint.problem = (f"the joint fit of the {E} events could not determine {', '.join(bad)} (its "
+                         f"jackknife standard error over the events is above {100 * JOINT_MAX_SE:g} %)")
     return joint
 
 
