@@ -9,8 +9,9 @@ Theory 1's k_v (one fit over both recordings' six damping ratios) within 1 % of 
 Bounce and pitch (ζ 0.37 and 0.43, 14 % apart in ω_n, coupled by the c.g. ahead of the middle) are the
 hard pair: a front push hardly moves pitch, a rear push hardly bounce.  Measured over seeds 7–12 at 20 bar
 and this noise: |ω_n error| ≤ 0.48 % (bounce; standard errors 0.03–0.55 %), |ζ error| ≤ 1.2 %.  At the rig's
-default noise (0.02 m/s²) the standard errors of bounce and pitch ω_n are 0.5–5 % from eight pushes:
-0.5 % then needs a quieter sensor or many more pushes.
+default noise (0.02 m/s²) and its one push per station (`his simulate`), the joint fit's errors on bounce
+and pitch are 3–10 %, the events' means stand in (with a warning) and are 0.3–1.7 % from `his predict`
+(standard errors 0.3–0.9 %; seeds 1–6): 0.5 % needs a quieter sensor or more pushes.
 """
 
 from __future__ import annotations

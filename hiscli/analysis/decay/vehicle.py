@@ -58,7 +58,10 @@ COORDINATES = ("bounce", "roll", "pitch")  # q = (z, φ, θ): m/s², rad/s², ra
 VEHICLE_MODES = COORDINATES  # the modes named: the body's (warp: module docstring)
 MIN_MAC = 0.5  # a pole matches a model mode only if their shapes agree this well ...
 MAX_FREQUENCY_RATIO = 2.0  # ... and their natural frequencies within this factor
-JOINT_MAX_SE = 0.25  # a body mode of the joint fit with a larger relative standard error of ω_n: no result
+# a body mode of the joint fit with a larger relative standard error of ω_n makes it no result: the
+# events' means then stand in, whose bias (a mode too weak in a push left out) was ≤ 0.5 % on the post rig's
+# decays, so a joint error above 2 % carries less (at the rig's default noise and four pushes: 3–10 %)
+JOINT_MAX_SE = 0.02
 
 
 @dataclass(frozen=True)
