@@ -18,7 +18,10 @@ pushed station is from the mode's node: on fullcar-roll-his (c.g. 1.13 m behind 
 push moves bounce 8× more than pitch and a rear push the other way round, so an event alone keeps only
 its strong mode of that close pair (14 % apart in ω_n, ζ 0.37 and 0.43) and the weak one it leaves out
 pulls the strong one towards it (0.4 %, 3 standard errors, on the post rig's decays).  The events' own
-fits seed the joint fit and name its poles, and give the per-event table.
+fits seed the joint fit and name its poles, and give the per-event table.  The joint fit's standard
+errors are at least the jackknife's over the events; where one body ω_n is not determined to
+`JOINT_MAX_SE` the joint fit is no result and the events' inverse-variance means stand in (a warning
+says so: their errors leave out that bias).
 
 Naming (`name_by_shapes`).  A pole's residue vector over q, R_k, is its mode shape (up to a complex
 factor, whatever the push), so poles are matched to the model's modes (`hiscli.model.vehicle_modes`,
