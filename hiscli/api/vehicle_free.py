@@ -41,8 +41,8 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
         data.append(VehicleModalData(str(p), pressures, modes))
         summaries.append(VehicleFreeRecording(
             file=str(p), vehicle=rec.vehicle, circuit_pressures_Pa=pressures, modes=modes,
-            impulse_stations=[e.impulse_station for e in rec.events], events=res.table().to_dict("records"),
-            skipped=res.skipped, warnings=joint_warnings(res)))
+            impulse_stations=[e.impulse_station for e in rec.events],
+            events=events_table(res).to_dict("records"), skipped=res.skipped, warnings=joint_warnings(res)))
     t1 = vehicle_theory1(cfg, data, str(config))
     result = VehicleFitFreeResult(kind="vehicle", vehicle=cfg.name, recordings=summaries,
                                   theory1=VehicleTheory1Summary.from_fit(t1),
@@ -57,12 +57,17 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
         write_table(t1.report.table(), tmp / "theory1", formats=("csv", "md"),
                     caption="Theory 1: each valve group's k_v (kg s⁻¹ m⁻⁴)")
         for p, res in decays:
-            res.table().to_csv(tmp / f"events_{p.stem}.csv", index=False)
+            events_table(res).to_csv(tmp / f"events_{p.stem}.csv", index=False)
         if figures:
             _figures(decays, tmp)
 
     result._files = files
     return result
+
+
+def events_table(res):
+    """Each event's own fit, one row per mode (the push's station as `impulse_station`)."""
+    return res.table().rename(columns={"impulse_side": "impulse_station"})
 
 
 def joint_warnings(res) -> list[str]:
