@@ -111,12 +111,17 @@ def plot_profile(
 
 
 @styled
-def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8) -> Figure:
-    """Each impulse's measured bounce and roll decay against the fitted modal sum, one trace per impulse
-    (scaled to its measured peak, stacked downwards), its ω_n and ζ written above it."""
+def plot_decays(fit: FreeDecayResult, title: str | None = None, max_events: int = 8,
+                channels: Sequence[str] = ("bounce", "roll")) -> Figure:
+    """Each impulse's measured decay in each of `channels` (bounce and roll; a vehicle's pitch too) against
+    the fitted modal sum, one trace per impulse (scaled to its measured peak, stacked downwards), its ω_n
+    and ζ written above it."""
     events = fit.events[:max_events]
-    fig, axes = subplots(1, 2, figsize=(7.5, 0.6 * len(events) + 1.3), sharey=True, constrained_layout=True)
-    for ax, ch, unit in zip(axes, ("bounce", "roll"), ("m/s²", "rad/s²"), strict=True):
+    fig, axes = subplots(1, len(channels), figsize=(3.75 * len(channels), 0.6 * len(events) + 1.3),
+                         sharey=True, constrained_layout=True)
+    units = {"bounce": "m/s²"}
+    for ax, ch in zip(axes, channels, strict=True):
+        unit = units.get(ch, "rad/s²")
         for i, ev in enumerate(events):
             if ch not in ev.channels:
                 continue
@@ -243,16 +248,17 @@ def plot_modes_vs_pressure(table: pd.DataFrame, title: str | None = None) -> Fig
 
 
 @styled
-def plot_measured_modes(table: pd.DataFrame, title: str | None = None) -> Figure:
-    """Measured ω_n and ζ (± standard error) of each mode per mass config (`FitFreeResult.table()`)."""
+def plot_measured_modes(table: pd.DataFrame, title: str | None = None, by: str = "mass_config") -> Figure:
+    """Measured ω_n and ζ (± standard error) of each mode per mass config (`FitFreeResult.table()`), or per
+    the column `by`."""
     fig, axes = subplots(1, 2, figsize=(7.5, 3.0), constrained_layout=True)
     for i, (mode, g) in enumerate(table.groupby("mode", sort=False)):
-        x = g.mass_config.astype(str).to_numpy()
+        x = g[by].astype(str).to_numpy()
         axes[0].errorbar(x, g.omega_n_rad_s.to_numpy(float), yerr=g.omega_n_sem.to_numpy(float), fmt="o",
                          color=f"C{i}", ms=4, capsize=2, label=mode)
         axes[1].errorbar(x, 100 * g.zeta.to_numpy(float), yerr=100 * g.zeta_sem.to_numpy(float), fmt="o",
                          color=f"C{i}", ms=4, capsize=2, label=mode)
-    return _mode_pair(fig, axes, "ω_n (rad/s)", "mass config", title)
+    return _mode_pair(fig, axes, "ω_n (rad/s)", by.replace("_", " "), title)
 
 
 @styled

@@ -13,7 +13,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from hiscli.diagnosis.results import DiagnosisResult
-from hiscli.fitting.results import FitForcedResult, FitFreeResult
+from hiscli.fitting.results import FitForcedResult, FitFreeResult, VehicleFitFreeResult
 from hiscli.model.results import PredictResult, RideResult
 from hiscli.report.results import ReportResult
 from hiscli.results import Result, read_summary
@@ -29,10 +29,27 @@ def load_result(path: str | Path) -> Result:
     return typed(read_summary(path))
 
 
+# a command whose summaries come in kinds, each with its model (which requires its discriminating fields)
+KINDS: dict[str, tuple[type[Result], ...]] = {"fit-free": (VehicleFitFreeResult,)}
+
+
 def typed(data: dict[str, Any]) -> Result:
-    """`data` as its command's model, or as the base `Result` for a command without one."""
+    """`data` as its command's model (or its kind's, `KINDS`), or as the base `Result` for a command without
+    one."""
     base = _lenient(Result, data)
-    return _lenient(RESULTS.get(base.command, Result), data)
+    kinds = [k for k in KINDS.get(base.command, ()) if _of_kind(k, data)]
+    cls = kinds[0] if kinds else RESULTS.get(base.command, Result)
+    return _lenient(cls, data)
+
+
+def _of_kind(cls: type[Result], data: dict[str, Any]) -> bool:
+    """Whether `data` holds the fields `cls` requires (its kind), right (other keys may still be odd)."""
+    required = {n for n, f in cls.model_fields.items() if f.is_required()}
+    try:
+        cls.model_validate(data)
+    except ValidationError as exc:
+        return not any(e["loc"] and e["loc"][0] in required for e in exc.errors())
+    return True
 
 
 def _lenient(cls: type[Result], data: dict[str, Any]) -> Result:
