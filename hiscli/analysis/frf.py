@@ -1,5 +1,6 @@
-"""Measured transmissibilities: one type (`FRFData`) and one loader (`load_frf`) for stepped-sine and
-broadband HDF5 recordings (processed here: harmonic fits, or H1 with coherence) and transmissibility CSVs.
+"""Measured transmissibilities: one type (`FRFData`, the measurement's `hiscli.frf.FRF`, the type the model's
+transmissibilities are too) and one loader (`load_frf`) for stepped-sine and broadband HDF5 recordings
+(processed here: harmonic fits, or H1 with coherence) and transmissibility CSVs.
 
 Theory 2 (`hiscli.fitting.forced`), the diagnosis and the CLI all read measured transmissibilities
 through `load_frf` (or `frf_from_recording` for a recording already read)."""
@@ -12,8 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hiscli.config.setup import OUTPUTS
 from hiscli.errors import InputError
+from hiscli.frf import CHANNELS, FRF
 from hiscli.units import hz_to_rad
 
 if TYPE_CHECKING:
@@ -21,17 +22,16 @@ if TYPE_CHECKING:
     from hiscli.analysis.stepped_sine import SteppedSineResult
     from hiscli.io.csvdata import CSVTable
     from hiscli.io.types import Recording
-    from hiscli.model import Transmissibility
 
-CHANNELS = OUTPUTS  # the FRF's series
 FRF_KINDS = ("stepped-sine", "broadband")
 
 
 @dataclass
-class FRFData:
+class FRFData(FRF):
     """Measured transmissibilities of one setup, relative to the driven left wheel: the one type for them,
-    whether from a stepped sine, a broadband recording or a CSV (`load_frf`).  `processed` is the
-    processing result they came from (`SteppedSineResult`, `BroadbandResult`; None for a CSV)."""
+    whether from a stepped sine, a broadband recording or a CSV (`load_frf`), and an `FRF` like the model's
+    (its channels complex where measured, else |T|).  `processed` is the processing result they came from
+    (`SteppedSineResult`, `BroadbandResult`; None for a CSV)."""
 
     frequency_hz: np.ndarray
     magnitude: np.ndarray  # (n, 3): |T| of right wheel, bounce, roll (rad/m)
@@ -56,6 +56,27 @@ class FRFData:
     def omega(self) -> np.ndarray:
         return hz_to_rad(self.frequency_hz)
 
+    def series(self) -> np.ndarray:
+        """(n, 3) T: complex where measured, else |T|."""
+        return self.complex_values if self.complex_values is not None else self.magnitude
+
+    @property
+    def wheel_right(self) -> np.ndarray:
+        return self.series()[:, 0]
+
+    @property
+    def bounce(self) -> np.ndarray:
+        return self.series()[:, 1]
+
+    @property
+    def roll(self) -> np.ndarray:
+        return self.series()[:, 2]
+
+    def pressure_of(self, name: str) -> np.ndarray | None:
+        if name not in self.pressure_names:
+            return None
+        return self.pressure[:, self.pressure_names.index(name)]
+
     def pressure_weights(self, use_phase: bool = False) -> np.ndarray:
         """Eq. 8 weights (n, k) of the pressure terms, so that each pressure term's noise variance is the mean
         noise variance of the |T| terms (Pa/m and m/m have no other common scale): w_p = v̄/v_p, v the
@@ -76,18 +97,14 @@ class FRFData:
             return self.weight
         return np.column_stack([self.weights(), self.pressure_weights(use_phase)])
 
-    def outputs(self, tr: Transmissibility | None = None, complex_values: bool = False) -> np.ndarray:
+    def outputs(self, tr: FRF | None = None, complex_values: bool = False) -> np.ndarray:
         """(n, 3 + k): T of right wheel, bounce, roll, then each measured pressure's T_p (Pa/m); of the
-        measurement, or of the model's `tr` on the same axis.  Magnitudes, or complex."""
+        measurement, or of another FRF `tr` (the model's) on the same axis.  Magnitudes, or complex."""
         if tr is None:
             T = self.complex_values if complex_values else self.magnitude
-            p = self.pressure
-        else:
-            T = np.column_stack([tr.wheel_right, tr.bounce, tr.roll])
-            p = np.column_stack([getattr(tr, nm) for nm in self.pressure_names]) if self.pressure_names \
-                else None
-        out = T if p is None else np.column_stack([T, p])
-        return out if complex_values else np.abs(out)
+            out = T if self.pressure is None else np.column_stack([T, self.pressure])
+            return out if complex_values else np.abs(out)
+        return tr.responses(self.pressure_names, complex_values)
 
     def output_sigma(self) -> np.ndarray | None:
         """σ of each of `outputs`' magnitudes (n, 3 + k), or None."""
@@ -110,12 +127,9 @@ class FRFData:
         """The Eq. 8 weights (n, 3): `weight`, or all 1."""
         return self.weight if self.weight is not None else np.ones_like(self.magnitude)
 
-    def as_transmissibility(self) -> Transmissibility:
-        """The model's curve type on the same axis (complex where measured, else |T|), for plots and maps."""
-        from hiscli.model import Transmissibility
-
-        v = self.complex_values if self.complex_values is not None else self.magnitude
-        return Transmissibility(self.omega, v[:, 0], v[:, 1], v[:, 2], label={"source": self.source})
+    def as_transmissibility(self) -> FRFData:
+        """The data themselves: they are an `FRF` as the model's curves are (kept for older callers)."""
+        return self
 
     def label(self) -> str:
         return f"{self.arrangement}, {self.mean_pressure_Pa / 1e5:g} bar"

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hiscli.errors import InputError
+from hiscli.frf import CHANNELS
 from hiscli.units import P_ATM
 
 if TYPE_CHECKING:
@@ -40,8 +41,8 @@ CIRCUITS = ("A", "B")
 # strut compressions (left, right) -> chamber outflows per unit area, chambers 1..4: annulus fills (−), bore
 # empties (+); the model's and the rig's S
 S_CHAMBERS = np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
-RESPONSES = ("wheel_left", "wheel_right", "bounce", "roll")  # the half-car's coordinates, model and measured
-OUTPUTS = RESPONSES[1:]  # the transmissibilities' outputs, against the driven left wheel
+OUTPUTS = CHANNELS  # the transmissibilities' outputs, against the driven left wheel (`hiscli.frf`)
+RESPONSES = ("wheel_left", *OUTPUTS)  # the half-car's coordinates, model and measured
 SPRUNG_SENSOR_OFFSET_M = 0.6  # m, the rig of record's sprung sensors from the centre line: the virtual rig's
 # default, and the typical offset a declared `uncertain: sprung_sensor_offset` range is checked on
 

@@ -242,7 +242,7 @@ class Evaluator:
             return curve.magnitudes()
         from hiscli.diagnosis.instruments import measured_view
 
-        T = np.column_stack([curve.wheel_right, curve.bounce, curve.roll])
+        T = curve.series()
         return np.abs(measured_view(T, curve.omega, self.data.offset(i), faults))
 
     def outputs(self, i: int, curve: Transmissibility, faults: dict | None = None) -> np.ndarray:
@@ -252,7 +252,7 @@ class Evaluator:
         d = self.data.frf[i]
         if not d.pressure_names:
             return mag
-        p = np.abs(np.column_stack([getattr(curve, nm) for nm in d.pressure_names]))
+        p = np.abs(np.column_stack([curve.pressure_of(nm) for nm in d.pressure_names]))
         if faults:
             from hiscli.diagnosis.instruments import channel_factors
 

@@ -25,10 +25,10 @@ CHANNELS = ("wheel_right", "bounce", "roll")
 
 if TYPE_CHECKING:
     from hiscli.diagnosis.data import DiagnosisData
-    from hiscli.model import Transmissibility
+    from hiscli.frf import FRF
 
 
-def residual_map(data: DiagnosisData, curves: Sequence[Transmissibility]) -> pd.DataFrame:
+def residual_map(data: DiagnosisData, curves: Sequence[FRF]) -> pd.DataFrame:
     """Rows: setup × channel; columns: bands; values: mean r² (NaN where a band holds no data)."""
     rows = []
     for i, c in enumerate(curves):
@@ -68,7 +68,7 @@ def _peak(f: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
 
 
 def peak_table(
-    data: DiagnosisData, nominal_dense: Sequence[Transmissibility], dense_f: np.ndarray
+    data: DiagnosisData, nominal_dense: Sequence[FRF], dense_f: np.ndarray
 ) -> pd.DataFrame:
     """Per setup and channel: the measured resonance against the model's (frequency, |T|, damping)."""
     rows = []
@@ -161,7 +161,7 @@ def zeta_amplitude_trend(decays: Sequence, labels: Sequence[str]) -> pd.DataFram
     return pd.DataFrame(rows)
 
 
-def amplitude_dependence(data: DiagnosisData, curves: Sequence[Transmissibility] | None = None
+def amplitude_dependence(data: DiagnosisData, curves: Sequence[FRF] | None = None
                          ) -> pd.DataFrame:
     """Homogeneity where one setup was swept at two drive amplitudes.
 

@@ -28,16 +28,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hiscli.config.setup import OUTPUTS, S_CHAMBERS
+from hiscli.config.setup import S_CHAMBERS
+from hiscli.frf import FRF
 from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
-
-    import pandas as pd
-    from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
+    from collections.abc import Callable
 
     from hiscli.effects.base import FDElement
     from hiscli.model.modes import ModalResult
@@ -434,8 +431,9 @@ class Response:
 
 
 @dataclass
-class Transmissibility:
-    """Complex transmissibilities relative to the driven left wheel over ω (rad/s)."""
+class Transmissibility(FRF):
+    """The model's FRF (`hiscli.frf.FRF`): complex transmissibilities relative to the driven left wheel
+    over ω (rad/s), the model's label and iteration info, and each circuit's junction pressure."""
 
     omega: np.ndarray
     wheel_right: np.ndarray
@@ -446,25 +444,13 @@ class Transmissibility:
     # each circuit's junction pressure, Pa/m (`Response.pressures`): {"A": …, "B": …}, or what gives it
     pressures: dict | Callable[[], dict] | None = field(default=None, repr=False, compare=False)
 
-    CHANNELS = OUTPUTS
-    PRESSURES = ("pressure_A", "pressure_B")
-
-    def _pressure(self, circuit: str) -> np.ndarray | None:
+    def pressure_of(self, name: str) -> np.ndarray | None:
         if callable(self.pressures):
             self.pressures = self.pressures()
-        return (self.pressures or {}).get(circuit)
-
-    @property
-    def pressure_A(self) -> np.ndarray | None:
-        """Circuit A's junction pressure per unit left-wheel displacement (Pa/m, complex), or None."""
-        return self._pressure("A")
-
-    @property
-    def pressure_B(self) -> np.ndarray | None:
-        return self._pressure("B")
+        return (self.pressures or {}).get(name.removeprefix("pressure_"))
 
     def __getstate__(self) -> dict:
-        self._pressure("A")  # a pickle holds the values, not the response they come from
+        self.pressure_of("pressure_A")  # a pickle holds the values, not the response they come from
         return self.__dict__.copy()
 
     @property
@@ -472,23 +458,3 @@ class Transmissibility:
         from hiscli.units import rad_to_hz
 
         return rad_to_hz(self.omega)
-
-    def magnitudes(self) -> np.ndarray:
-        """(n, 3) |T| for right wheel, bounce, roll."""
-        return np.abs(np.column_stack([self.wheel_right, self.bounce, self.roll]))
-
-    def table(self) -> pd.DataFrame:
-        """A DataFrame with the contract's columns (magnitudes) plus phases in degrees."""
-        import pandas as pd
-
-        df = pd.DataFrame({"frequency_Hz": self.frequency_hz})
-        for ch in self.CHANNELS:
-            df[ch] = np.abs(getattr(self, ch))
-        for ch in self.CHANNELS:
-            df[f"{ch}_phase_deg"] = np.degrees(np.angle(getattr(self, ch)))
-        return df
-
-    def plot(self, axes: Sequence[Axes] | np.ndarray | None = None, **kw: Any) -> Figure:
-        from hiscli.results import plot
-
-        return plot(self, axes=axes, **kw)

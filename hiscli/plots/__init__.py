@@ -8,7 +8,7 @@ from __future__ import annotations
 
 
 def plot(obj, **kw):
-    """The figure of `obj` (a typed result or a `Transmissibility`), drawn by the function of its class."""
+    """The figure of `obj` (a typed result or an FRF, `hiscli.frf.FRF`), drawn by its class's function."""
     from hiscli.plots.results import PLOTTERS
 
     for cls in type(obj).__mro__:

@@ -50,8 +50,8 @@ def plot_transmissibility(
 ) -> Figure:
     """Three panels (right wheel, bounce, roll) of |T| against frequency in Hz.
 
-    `curves` are model `Transmissibility` objects (lines); `measured` objects with the same
-    attributes are drawn as markers.
+    `curves` are FRFs (`hiscli.frf.FRF`, the model's: lines); `measured` FRFs (measured ones) are drawn
+    as markers.
     """
     if axes is None:
         fig, axes = three_panels(title)

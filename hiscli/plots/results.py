@@ -6,8 +6,8 @@ import numpy as np
 
 from hiscli.diagnosis.results import DiagnosisResult
 from hiscli.fitting.results import FitForcedResult, FitFreeResult
+from hiscli.frf import FRF
 from hiscli.io.results import ImportResult
-from hiscli.model.halfcar import Transmissibility
 from hiscli.model.results import PredictResult
 from hiscli.plots import figures
 from hiscli.report.results import ReportResult
@@ -52,10 +52,10 @@ def report(r: ReportResult):
                                title=f"Report of {r.results_dir}")
 
 
-def transmissibility(t: Transmissibility, axes=None, **kw):
+def transmissibility(t: FRF, axes=None, **kw):
     return figures.plot_transmissibility([t], axes=axes, **kw)
 
 
 PLOTTERS = {PredictResult: predict, FitFreeResult: fit_free, FitForcedResult: fit_forced,
             DiagnosisResult: diagnosis, ImportResult: import_, StudyResult: study, ReportResult: report,
-            Transmissibility: transmissibility}
+            FRF: transmissibility}
