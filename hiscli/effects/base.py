@@ -21,9 +21,13 @@ Hook points of the frequency-domain model (all optional; an element uses the one
 - `strut_df(ω, |δ|) -> c_eq` (n, 2): an equivalent viscous damping across each strut at compression
   amplitude |δ| (m) and ω (rad/s);
 - `mechanics(mech) -> mech`: a static change of the half-car's `Mechanics` (damping in its springs);
-- `mount_mass`: kg at each node between a series mount and its rod (the mount hardware).
+- `mount_mass`: kg at each node between a series mount and its rod (the mount hardware);
+- `vehicle(v) -> v`: the static change (`hydraulics`, `mechanics`) on any vehicle (`hiscli.model.vehicle`:
+  its station arrays, circuits and accumulators), for the general model (`vehicle_effects.with_elements`).
 
-The describing functions are iterated to a fixed point by the model (`HalfCar.response`).
+On a vehicle of any topology, mounts, mount masses and the describing functions act at every strut, a
+chamber admittance is Y(s, vehicle) over its chambers.  The describing functions are iterated to a fixed
+point by the model (`hiscli.model.vehicle_effects.response`, the half-car's through `HalfCar.response`).
 
 Hook points of the virtual rig (`RigLaw`): a series strut mount (and its hardware mass), the cylinder valves'
 law above their incremental slope, a dry-friction force per strut (and its law), viscous damping across the
@@ -124,6 +128,7 @@ class FDElement:
     strut_df: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
     mechanics: Callable[[Any], Any] | None = None
     mount_mass: float | None = None
+    vehicle: Callable[[Any], Any] | None = None
 
 
 # --- the virtual rig's view ---------------------------------------------------------------------------

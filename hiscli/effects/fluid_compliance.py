@@ -30,20 +30,33 @@ class Params(Strict):
     bulk_modulus: BulkModulus
 
 
-def with_effective_bulk_modulus(system, beta: float):
-    """`system` (a hiscli.model HydraulicSystem) with every line and chamber at β."""
+def _at_beta(spec, beta: float):
+    return replace(spec, bulk_modulus=beta) if "bulk_modulus" in {f.name for f in fields(spec)} else spec
 
-    def adjust(spec):
-        return replace(spec, bulk_modulus=beta) if "bulk_modulus" in {f.name for f in fields(spec)} else spec
 
-    circuits = {k: (tuple(map(adjust, lt)), tuple(map(adjust, rt)))
-                for k, (lt, rt) in system.circuits.items()}
+def _compressible(system, beta: float, circuits) -> object:
+    """`system` with the fluid at β, `circuits`, and rl lines made compressible (lumped, linear friction)."""
     extra = {"line_model": "lumped", "line_friction": "linear"} if system.line_model == "rl" else {}
     return replace(system, fluid=replace(system.fluid, bulk_modulus=beta), circuits=circuits, **extra)
 
 
+def with_effective_bulk_modulus(system, beta: float):
+    """`system` (a hiscli.model HydraulicSystem) with every line and chamber at β."""
+    circuits = {k: (tuple(_at_beta(s, beta) for s in lt), tuple(_at_beta(s, beta) for s in rt))
+                for k, (lt, rt) in system.circuits.items()}
+    return _compressible(system, beta, circuits)
+
+
+def vehicle_at_bulk_modulus(v, beta: float):
+    """`v` (a hiscli.model Vehicle) with every line and chamber at β."""
+    circuits = tuple(replace(c, branches=tuple(tuple(_at_beta(s, beta) for s in br) for br in c.branches))
+                     for c in v.circuits)
+    return _compressible(v, beta, circuits)
+
+
 def fd_element(p: Params, cfg) -> FDElement:
-    return FDElement(hydraulics=partial(with_effective_bulk_modulus, beta=p.bulk_modulus))
+    return FDElement(hydraulics=partial(with_effective_bulk_modulus, beta=p.bulk_modulus),
+                     vehicle=partial(vehicle_at_bulk_modulus, beta=p.bulk_modulus))
 
 
 def rig_law(p: Params, cfg, options) -> RigLaw:

@@ -57,8 +57,16 @@ def _with_gas(system, n: float, tau: float | None):
     return replace(system, accumulator=replace(system.accumulator, polytropic_index=n, index_law=law))
 
 
+def _with_gas_vehicle(v, n: float, tau: float | None):
+    """`v` (a hiscli.model Vehicle) with every circuit's accumulator at index n and, with τ, n(s)."""
+    law = None if tau is None else partial(thermal_index, n=n, tau=tau)
+    return replace(v, circuits=tuple(replace(c, accumulator=replace(c.accumulator, polytropic_index=n,
+                                                                     index_law=law)) for c in v.circuits))
+
+
 def fd_element(p: Params, cfg) -> FDElement:
-    return FDElement(hydraulics=partial(_with_gas, n=p.n, tau=p.thermal_time_constant))
+    return FDElement(hydraulics=partial(_with_gas, n=p.n, tau=p.thermal_time_constant),
+                     vehicle=partial(_with_gas_vehicle, n=p.n, tau=p.thermal_time_constant))
 
 
 # --- virtual rig ------------------------------------------------------------------------------------

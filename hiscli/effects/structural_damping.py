@@ -17,6 +17,7 @@ a few kN s/m is a shock absorber, not the structure of a spring.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import partial
 
 from hiscli.effects.base import Candidate, CandidateParam, Effect, FDElement, RigLaw
@@ -36,10 +37,16 @@ def _damped(mech, c_s: float, c_t: float):
     return mech.with_damping((c_s, c_s), (c_t, c_t))
 
 
+def _damped_vehicle(v, c_s: float, c_t: float):
+    """`v` (a hiscli.model Vehicle) with c_s in each station's suspension spring and c_t in each tyre."""
+    return replace(v, spring_damping=v.spring_damping + c_s, tyre_damping=v.tyre_damping + c_t)
+
+
 def fd_element(p: Params, cfg) -> FDElement | None:
     if p.suspension <= 0 and p.tyre <= 0:
         return None
-    return FDElement(mechanics=partial(_damped, c_s=p.suspension, c_t=p.tyre))
+    return FDElement(mechanics=partial(_damped, c_s=p.suspension, c_t=p.tyre),
+                     vehicle=partial(_damped_vehicle, c_s=p.suspension, c_t=p.tyre))
 
 
 def rig_law(p: Params, cfg, options) -> RigLaw | None:

@@ -23,13 +23,15 @@ pressure p_J = [T_a]₀ [p_a; q_a] (gauge, dynamic part, Pa per m of left-wheel 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hiscli.config.setup import S_CHAMBERS
 from hiscli.frf import FRF
+from hiscli.model.hydraulics import FluidProps
 from hiscli.model.mechanics import Mechanics
 from hiscli.model.system import HydraulicSystem
 
@@ -38,23 +40,22 @@ if TYPE_CHECKING:
 
     from hiscli.effects.base import FDElement
     from hiscli.model.modes import ModalResult
+    from hiscli.model.vehicle import Vehicle
 
 
-def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
-    """Pᵀ X Q for a stack X (n, k, k) and constant P (k, i), Q (k, j), as two BLAS products."""
-    Q = P if Q is None else Q
-    n, k, _ = X.shape
-    XQ = (X.reshape(n * k, k) @ Q).reshape(n, k, Q.shape[1])  # X Q
-    return (np.swapaxes(XQ, 1, 2).reshape(-1, k) @ P).reshape(n, Q.shape[1], P.shape[1]).swapaxes(1, 2)
+ORDER = [2, 3, 0, 1]  # y = [y_wl, y_wr, y_v, θ] in the Vehicle's dof (bounce, roll, wheel_left, wheel_right)
+BACK = np.argsort(ORDER)  # the Vehicle's dof in y
+CHAMBERS = ("left.annulus", "left.bore", "right.annulus", "right.bore")  # chambers 1–4
 
 
-C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
-
+def _permuted(X: np.ndarray) -> np.ndarray:
+    """(n, ndof, ndof) in the Vehicle's dof → in y = [y_wl, y_wr, y_v, θ]."""
+    return X[:, ORDER][:, :, ORDER]
 
 
 @dataclass(frozen=True)
 class HalfCar:
-    """The linear frequency-domain model of one rig setup."""
+    """The linear frequency-domain model of one rig setup: a preset of the general model (`vehicle`)."""
 
     mech: Mechanics
     hyd: HydraulicSystem | None
@@ -76,10 +77,10 @@ class HalfCar:
     def mount_stiffness(self, s: np.ndarray) -> np.ndarray | None:
         """Dynamic stiffness (n,) of what sits in series between each rod and the body (None: nothing);
         several mounts combine in series."""
-        ks = [f(s) for f in self._hooks("strut_mount")]
-        if not ks:
-            return None
-        return ks[0] if len(ks) == 1 else 1.0 / sum(1.0 / k for k in ks)
+        from hiscli.model.vehicle_effects import series_mount
+
+        mount = series_mount(self._hooks("strut_mount"))
+        return None if mount is None else mount(s)
 
     @property
     def mount_mass(self) -> float:
@@ -91,13 +92,20 @@ class HalfCar:
         ys = [f(s, self.hyd) for f in self._hooks("chamber_admittance")]
         return sum(ys) if ys else None
 
+    # --- the general model ---------------------------------------------------------------------
+    @cached_property
+    def vehicle(self) -> Vehicle:
+        """This half-car as a `Vehicle`: stations left and right at y = ±b, chambers 1–4, circuits A and B
+        on the arrangement's chambers, the effects' hooks per strut and per circuit.  Its dof are
+        (bounce, roll, wheel_left, wheel_right) (`ORDER`).  A stack of draws (`hiscli.study.stack`, M, C, K
+        along the axis) keeps its mechanics in `mech`: the Vehicle then holds the struts only."""
+        return _as_vehicle(self)
+
     def chamber_impedance(self, s: np.ndarray) -> np.ndarray:
         """Z'(s) (n, 4, 4): chamber pressures from piston outflows, with the chamber admittances."""
-        Z = self.hyd.impedance(s)
-        Y = self.chamber_admittance(s)
-        if Y is None:
-            return Z
-        return np.linalg.solve(np.eye(4) + Z @ Y, Z)
+        from hiscli.model.vehicle_effects import chamber_impedance
+
+        return chamber_impedance(self.vehicle, np.asarray(s, dtype=complex).reshape(-1))
 
     # --- matrices of the paper ---------------------------------------------------------------
     @property
@@ -122,16 +130,19 @@ class HalfCar:
 
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
         """C'(s) = −D1 A Z(s) A D2 (n, 4, 4), force per velocity (without top mounts)."""
-        Z = self.chamber_impedance(s)
-        return congruence(Z, -(self.D1 @ self.A).T, self.A @ self.D2)
+        from hiscli.model.vehicle_effects import congruence
+
+        G = self.A @ self.D2
+        return congruence(self.chamber_impedance(s), G)
 
     def strut_stiffness(self, s: np.ndarray) -> np.ndarray:
         """K_c(s) = s Sᵀ A Z(s) A S (n, 2, 2): the cylinders' dynamic stiffness on their compressions."""
-        s = np.asarray(s, dtype=complex)
+        from hiscli.model.vehicle_effects import congruence
+
+        s = np.asarray(s, dtype=complex).reshape(-1)
         if self.hyd is None:
             return np.zeros(s.shape + (2, 2), dtype=complex)
-        Z = self.chamber_impedance(s)
-        return s[:, None, None] * congruence(Z, self.A @ S_CHAMBERS)
+        return s[:, None, None] * congruence(self.chamber_impedance(s), self.vehicle.S)
 
     def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
         """B(s) = s² M + s C + K + (hydraulic struts, through the top mounts if any), (n, 4, 4).
@@ -141,36 +152,13 @@ class HalfCar:
         return self._assemble(s, strut_damping)[0]
 
     def _assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
-        """B(s) and the map P(s) (n, 2, 4) from y to the cylinder compressions."""
+        """B(s) and the map P(s) (n, 2, 4) from y to the cylinder compressions: the mechanics of `mech` and
+        the general model's struts (`Vehicle.strut_stiffness`)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         m = self.mech
-        E = self.E
         B = s[:, None, None] ** 2 * m.M + s[:, None, None] * m.C + m.K
-        if strut_damping is not None:
-            cd = np.zeros(s.shape + (2, 2), dtype=complex)
-            cd[:, 0, 0], cd[:, 1, 1] = strut_damping[:, 0], strut_damping[:, 1]
-            B = B + s[:, None, None] * congruence(cd, E)
-        P = np.broadcast_to(E, s.shape + E.shape)
-        if self.hyd is None:
-            return B, P
-        Kc = self.strut_stiffness(s)
-        k_mount = self.mount_stiffness(s)
-        if k_mount is None:
-            return B + congruence(Kc, E), P
-        # extended coordinates: cylinders between wheels and mount nodes z, mounts between z and body
-        km = np.broadcast_to(k_mount, s.shape)[:, None, None] * np.eye(2)
-        W = E + np.array([[0, 0, 1.0, m.half_track], [0, 0, 1.0, -m.half_track]])  # wheels only
-        Bdy = W - E  # body points: y_v ± bθ
-        # c = W y − z,   mount deflection = z − Bdy y
-        L_yy = congruence(Kc, W) + congruence(km, Bdy)
-        eye = np.eye(2)
-        L_yz = -congruence(Kc, W, eye) - congruence(km, Bdy, eye)
-        L_zz = Kc + km
-        if self.mount_mass:  # the mount hardware between rubber and rod: s² m at each node
-            L_zz = L_zz + (self.mount_mass * s[:, None, None] ** 2) * eye
-        z_of_y = -np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))  # z = z_of_y · y
-        red = L_yy + L_yz @ z_of_y
-        return B + red, W[None] - z_of_y
+        H, P = self.vehicle.strut_stiffness(s, strut_damping)
+        return B + _permuted(H), P[:, :, ORDER]
 
     # --- responses ---------------------------------------------------------------------------
     def road_frf(self, omega: np.ndarray) -> np.ndarray:
@@ -187,83 +175,27 @@ class HalfCar:
         the paper's linear one."""
         return self.response(omega, amplitude).transmissibility
 
-    def _solve_driven(self, s: np.ndarray, strut_damping=None):
-        B, P = self._assemble(s, strut_damping)
+    def _solve_driven(self, s: np.ndarray):
+        B, P = self._assemble(s)
         Yr = np.linalg.solve(B[:, 1:, 1:], -B[:, 1:, 0:1])[:, :, 0]
         return np.column_stack([np.ones(s.shape[0], dtype=complex), Yr]), P
 
     def response(self, omega: np.ndarray, amplitude: float | None = None, tol: float = 1e-6,
                  max_iter: int = 400, relax: float = 0.5, start: dict | None = None) -> Response:
-        r"""The driven response, with the describing functions iterated to a fixed point.
-
-        At the drive amplitude X every frequency's element amplitudes follow from the response:
-        cylinder compressions ĉ = |P y| X, chamber flows q = A S s c, valve flows and accumulator
-        flows through each circuit, strut compressions δ̂ = |E y| X.  They set the describing functions
-        (`_describing_functions`: the gas law's, `hiscli.model.describing`, and the effects' `valve_df`
-        and `strut_df` hooks), which are updated with relaxation until the largest relative change is
-        below `tol` at every frequency.  `start` (the `info` of a response of a nearby model on the same
-        axis) warm-starts the iteration.  Once converged, the response returned is the one the last
-        targets came from (its describing functions within `tol` of them), not solved again.
-        """
-        from hiscli.model.describing import EPS_MAX
+        r"""The driven response (the left wheel by displacement), with the describing functions iterated to
+        a fixed point: the general model's (`hiscli.model.vehicle_effects.response`, its docstring), the
+        gas law's per circuit, the valves' per branch ('A.left', …) and the struts' per side.  `start`
+        (the `info` of a response of a nearby model on the same axis) warm-starts the iteration."""
+        from hiscli.model.vehicle_effects import response
 
         omega = np.asarray(omega, dtype=float).reshape(-1)
-        s = 1j * omega
-        y, P = self._solve_driven(s)
-        info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
+        v = self.vehicle
         if amplitude is None or self.hyd is None and not self.has_strut_df:
-            return Response(omega, y, self, info, P)
-        gas, valve, strut = self._describing_functions(omega.size, start)
-        dfs = [df for df in (valve, gas, strut) if df.active]
-        model = self._with_scales(valve, gas)
-        Y = self.chamber_admittance(s) if self.hyd is not None else None
-        w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
-        prev = np.full(omega.size, np.inf)
-        for it in range(1, max_iter + 1):
-            y, P = model._solve_driven(s, strut.damping)
-            step = _Step(self, model, s, omega, y, P, amplitude, Y)
-            targets = [df.target(step) for df in dfs]
-            change = np.zeros(omega.size)
-            for df, new in zip(dfs, targets, strict=True):
-                change = np.maximum(change, df.change(new))
-            info.update(iterations=it, converged=change < tol)
-            if np.all(change < tol):
-                break  # y is the response at these describing functions, each within tol of its target
-            w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
-            prev = change
-            for df, new in zip(dfs, targets, strict=True):
-                df.relax(new, w)
-            model = self._with_scales(valve, gas)
-        else:  # not converged: the response at the last relaxed describing functions
-            y, P = model._solve_driven(s, strut.damping)
-        info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
-                    max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
-        return Response(omega, y, model, info, P)
-
-    def _describing_functions(self, n: int, start: dict | None):
-        """The gas law's (per circuit), the valves' (per branch) and the struts' describing functions, at
-        their linear values or warm-started from `start`."""
-        hyd = self.hyd is not None
-        gas = _GasScales({c: np.ones(n) for c in CIRCUIT_NAMES}, active=hyd)
-        valve = _ValveScales({f"{c}.{side}": np.ones(n) for c in CIRCUIT_NAMES for side in SIDES},
-                             active=hyd and self.has_valve_df, fns=self._hooks("valve_df"))
-        strut = _StrutDamping(np.zeros((n, 2)), active=self.has_strut_df, fns=self._hooks("strut_df"))
-        if start is not None and start.get("gas_scale") and len(start["gas_scale"]["A"]) == n:
-            # warm start only the elements this model has (a linear valve keeps its scale of 1)
-            gas.values = {k: v.copy() for k, v in start["gas_scale"].items()}
-            if self.has_valve_df:
-                valve.values = {k: v.copy() for k, v in start["valve_scale"].items()}
-            if strut.active:
-                strut.c = start["strut_damping"].copy()
-        return gas, valve, strut
-
-    def _with_scales(self, valve: _ValveScales, gas: _GasScales) -> HalfCar:
-        if self.hyd is None:
-            return self
-        # linear valves carry no scale: their branches are the cached linear ones (`_unit_branch`)
-        hyd = replace(self.hyd, valve_scale=dict(valve.values) if valve.active else {},
-                      gas_scale=dict(gas.values))
-        return replace(self, hyd=hyd)
+            y, P = self._solve_driven(1j * omega)
+            info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
+            return Response(omega, y, self, info, P, v)
+        y, model, info, P = response(v, omega, v.wheel_index("left"), amplitude, tol, max_iter, relax, start)
+        return Response(omega, y[:, ORDER], self, info, P[:, :, ORDER], model)
 
     def modes(self, **kw: Any) -> ModalResult:
         """Complex modes: roots of det B(s) = 0 (see `hiscli.model.modes`)."""
@@ -272,155 +204,70 @@ class HalfCar:
         return solve_modes(self, **kw)
 
 
-# --- describing functions iterated by `HalfCar.response` ------------------------------------------------
-
-CIRCUIT_NAMES = ("A", "B")
-SIDES = ("left", "right")
+def _admittance(car: HalfCar):
+    return lambda s, v: car.chamber_admittance(s)
 
 
-@dataclass
-class _Step:
-    """One iteration's response and the element amplitudes it implies (computed once, when asked)."""
+def _as_vehicle(car: HalfCar) -> Vehicle:
+    """`HalfCar.vehicle` (its docstring)."""
+    from hiscli.model.vehicle import CircuitModel, Vehicle
 
-    car: HalfCar  # the model without describing functions (its hydraulics and admittances)
-    model: HalfCar  # the model at the current describing functions
-    s: np.ndarray
-    omega: np.ndarray
-    y: np.ndarray
-    P: np.ndarray
-    amplitude: float
-    Y: np.ndarray | None  # the chamber admittances (n, 4, 4), if any
-    _flows: dict = field(default_factory=dict)
-
-    def chamber_flows(self) -> np.ndarray:
-        """Chamber outflows into the circuits q = A S s ĉ (n, 4), less what the chamber admittances take."""
-        hyd, s = self.car.hyd, self.s
-        c = np.einsum("nij,nj->ni", self.P, self.y) * self.amplitude  # cylinder compressions (complex, m)
-        q = (hyd.areas[None, :] * (c @ S_CHAMBERS.T)) * s[:, None]
-        if self.Y is not None:  # what the chamber admittances take leaves the circuits: q − Y p
-            p_ch = np.einsum("nij,nj->ni", self.model.chamber_impedance(s), q)
-            q = q - np.einsum("nij,nj->ni", self.Y, p_ch)
-        return q
-
-    def flows(self, circuit: str) -> dict:
-        """`HydraulicSystem.circuit_flows` of one circuit at this step's chamber flows."""
-        if circuit not in self._flows:
-            if "q" not in self._flows:
-                self._flows["q"] = self.chamber_flows()
-            q = self._flows["q"]
-            a, b = self.car.hyd.chambers(circuit)
-            self._flows[circuit] = self.model.hyd.circuit_flows(self.s, circuit, q[:, a], q[:, b])
-        return self._flows[circuit]
-
-
-@dataclass
-class _Scales:
-    """Multipliers per key over the axis, compared relatively and relaxed key by key."""
-
-    values: dict[str, np.ndarray]
-    active: bool = True
-
-    def change(self, new: dict) -> np.ndarray:
-        out = np.zeros(next(iter(self.values.values())).shape)
-        for k, v in new.items():
-            out = np.maximum(out, np.abs(v - self.values[k]) / np.abs(self.values[k]))
-        return out
-
-    def relax(self, new: dict, w: np.ndarray) -> None:
-        for k, v in new.items():
-            self.values[k] = self.values[k] + w * (v - self.values[k])
-
-
-@dataclass
-class _GasScales(_Scales):
-    """The gas law's stiffening r(ε) per circuit at the accumulator's volume swing ε = |q_acc/s|/V_m."""
-
-    eps_max: float = 0.0
-
-    def target(self, step: _Step) -> dict:
-        from hiscli.model.describing import gas_law_df
-
-        out, self.eps_max = {}, 0.0
-        for name in CIRCUIT_NAMES:
-            acc = step.car.hyd.accumulator_of(name)
-            e = np.abs(step.flows(name)["accumulator"] / step.s) / acc.mean_volume
-            self.eps_max = max(self.eps_max, float(e.max()))
-            out[name] = gas_law_df(e, acc.polytropic_index)
-        return out
-
-
-@dataclass
-class _ValveScales(_Scales):
-    """k_eq/k_v per branch: the effects' `valve_df` hooks at each valve's flow amplitude (product of all)."""
-
-    fns: list = field(default_factory=list)
-
-    def target(self, step: _Step) -> dict:
-        out = {}
-        for name in CIRCUIT_NAMES:
-            flows = step.flows(name)
-            for side in SIDES:
-                dfs = [f(np.abs(flows[f"{side}_valve"])) for f in self.fns]
-                out[f"{name}.{side}"] = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
-        return out
-
-
-@dataclass
-class _StrutDamping:
-    """Equivalent viscous damping (n, 2) across the struts: the sum of the effects' `strut_df` hooks at the
-    strut compression amplitudes |E y| X.  Compared and relaxed as φ = c/(c + c_ref) ∈ [0, 1), so that a
-    stuck strut is φ → 1."""
-
-    c: np.ndarray
-    active: bool = True
-    fns: list = field(default_factory=list)
-
-    @property
-    def damping(self) -> np.ndarray | None:
-        return self.c if self.active else None
-
-    def target(self, step: _Step) -> np.ndarray:
-        delta = np.abs(np.einsum("ij,nj->ni", step.car.E, step.y)) * step.amplitude
-        return sum(f(step.omega[:, None], delta) for f in self.fns)
-
-    def change(self, new: np.ndarray) -> np.ndarray:
-        return np.max(np.abs(new / (new + C_REF) - self.c / (self.c + C_REF)), axis=1)
-
-    def relax(self, new: np.ndarray, w: np.ndarray) -> None:
-        phi_old, phi_new = self.c / (self.c + C_REF), new / (new + C_REF)
-        phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
-        self.c = C_REF * phi / (1.0 - phi)
+    m, h = car.mech, car.hyd
+    b = m.half_track
+    kt, ct = np.asarray(m.tyre_stiffness, float), np.asarray(m.tyre_damping, float)
+    if m.M.ndim == 2:  # the rates back from the matrices: K = Σ k e eᵀ, so K_ii = k_s,i + k_t,i at each wheel
+        body, inertia = m.M[2, 2], m.M[3, 3]
+        ks, cs = np.diagonal(m.K)[:2] - kt, np.diagonal(m.C)[:2] - ct
+        mu = np.diagonal(m.M)[:2]
+    else:  # a stack's mechanics stay in `mech`
+        body, inertia, mu, ks, cs = 0.0, 0.0, np.zeros(2), np.zeros(2), np.zeros(2)
+    hyd: dict = {}
+    if h is not None:
+        circuits = tuple(CircuitModel(name, h.chambers(name), h.circuits[name], h.accumulator_of(name),
+                                      branch_names=("left", "right")) for name in ("A", "B"))
+        mounted = bool(car._hooks("strut_mount"))
+        hyd = dict(chambers=CHAMBERS, chamber_station=np.array([0, 0, 1, 1]),
+                   chamber_sign=np.array([-1.0, 1.0, -1.0, 1.0]), chamber_area=np.asarray(h.areas, float),
+                   chamber_volume=np.asarray(h.chamber_volumes, float), circuits=circuits,
+                   line_model=h.line_model, segments=h.segments, line_friction=h.line_friction,
+                   strut_mount=(car.mount_stiffness,) * 2 if mounted else (),
+                   mount_mass=np.full(2, car.mount_mass),
+                   chamber_admittance=_admittance(car) if car._hooks("chamber_admittance") else None,
+                   valve_scale=dict(h.valve_scale), gas_scale=dict(h.gas_scale))
+    fluid = h.fluid if h is not None else FluidProps(0.0, 0.0, 1.0)
+    return Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
+                   body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
+                   tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
+                   valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
 
 
 @dataclass
 class Response:
-    """The driven response y (n, 4) per unit left-wheel displacement, with the model it was solved on and
-    the map P (n, 2, 4) from y to the cylinder compressions."""
+    """The driven response y (n, 4) per unit left-wheel displacement, with the half-car it was solved on,
+    the map P (n, 2, 4) from y to the cylinder compressions and the general model at the describing
+    functions (`vehicle`)."""
 
     omega: np.ndarray
     y: np.ndarray
     model: HalfCar
     info: dict
     P: np.ndarray | None = None
+    vehicle: Vehicle | None = None
 
     def pressures(self) -> dict[str, np.ndarray]:
         r"""Each circuit's junction pressure per unit left-wheel displacement (Pa/m, complex, over ω).
 
         The pressure at the circuit's three-way junction, the accumulator's port: gauge, its dynamic part
-        (the perturbation about the mean p_m).  From the response y: the cylinder compressions c = P y,
-        the chamber outflows q = A S s c less what the chamber admittances take (q − Y p, p = Z′ q), the
-        circuit's chamber pressures [p_a; p_b] = Z_c [q_a; q_b], and the left branch's transfer T_a
-        (chamber a → junction, valves at their describing functions) walked to the junction,
+        (the perturbation about the mean p_m), from the response y through the general model's circuits
+        (`hiscli.model.vehicle_effects.junction_pressures`: chamber outflows q = S s c less what the
+        chamber admittances take, then p_J = Σ_l (det_l/a_l) q_l / Y, = Z_acc q_acc).  Empty without
+        hydraulics."""
+        from hiscli.model.vehicle_effects import junction_pressures
 
-            p_J = T_a,11 p_a + T_a,12 q_a        ( = Z_acc q_acc, q_acc the junction's net inflow).
-
-        Empty without hydraulics."""
         if self.model.hyd is None:
             return {}
-        s = 1j * self.omega
-        step = _Step(self.model, self.model, s, self.omega, self.y, self.P, 1.0,
-                     self.model.chamber_admittance(s))
-        return {c: step.flows(c)["junction_pressure"] for c in CIRCUIT_NAMES}
+        v = self.vehicle if self.vehicle is not None else self.model.vehicle
+        return junction_pressures(v, self.omega, self.y[:, BACK], self.P[:, :, BACK])
 
     @property
     def transmissibility(self) -> Transmissibility:

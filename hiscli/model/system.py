@@ -142,6 +142,26 @@ def _after_valve(X: np.ndarray, k: np.ndarray) -> np.ndarray:
     return out
 
 
+def branch_parts(fluid: FluidProps, s: np.ndarray, specs: tuple, volume: float, model: str, segments: int,
+                 friction: str | None) -> tuple[tuple, tuple]:
+    """`_branch_parts` on the axis s, cached where the axis recurs (`_recurs`)."""
+    s = np.ascontiguousarray(s, dtype=complex)
+    build = _branch_parts if _recurs(s) else _branch_parts.__wrapped__
+    return build(fluid, s.tobytes(), specs, volume, model, segments, friction)
+
+
+def branch_transfer(fluid: FluidProps, s: np.ndarray, specs: tuple, volume: float, model: str, segments: int,
+                    friction: str | None, scale: np.ndarray | None = None) -> np.ndarray:
+    """T (n, 2, 2) of a branch from its chamber (compliance V/β) through `specs` to the junction, its valves'
+    loss coefficients times `scale` (a describing function over the axis; None: linear, the cached branch
+    where the axis recurs).  The one branch of both models (`HydraulicSystem`, `hiscli.model.vehicle`)."""
+    s = np.ascontiguousarray(s, dtype=complex)
+    if scale is None and _recurs(s):
+        return _unit_branch(fluid, s.tobytes(), specs, volume, model, segments, friction)
+    parts, valves = branch_parts(fluid, s, specs, volume, model, segments, friction)
+    return _with_valves(parts, valves, 1.0 if scale is None else scale, s.shape[0])
+
+
 @dataclass(frozen=True)
 class HydraulicSystem:
     """Everything the frequency-domain hydraulics need, in SI."""
@@ -173,20 +193,14 @@ class HydraulicSystem:
         return self.accumulator if v0 is None else replace(self.accumulator, gas_volume=v0)
 
     def _parts(self, s: np.ndarray, specs: tuple, chamber: int) -> tuple[tuple, tuple]:
-        build = _branch_parts if _recurs(s) else _branch_parts.__wrapped__
-        return build(self.fluid, s.tobytes(), specs, float(self.chamber_volumes[chamber]), self.line_model,
-                     self.segments, self.line_friction)
+        return branch_parts(self.fluid, s, specs, float(self.chamber_volumes[chamber]), self.line_model,
+                            self.segments, self.line_friction)
 
     def _branch(self, medium: Medium, specs: tuple, chamber: int, circuit: str, side: str) -> TwoPort:
-        """The branch's transfer from its cached constant parts and the valves at their scales (without a
-        scale, the cached linear branch on an axis worth caching)."""
-        s = np.ascontiguousarray(medium.s, dtype=complex)
-        name, scale = f"branch {circuit}.{side}", self.valve_scale.get(f"{circuit}.{side}")
-        if scale is None and _recurs(s):
-            return TwoPort(_unit_branch(self.fluid, s.tobytes(), specs, float(self.chamber_volumes[chamber]),
-                                        self.line_model, self.segments, self.line_friction), name)
-        parts, valves = self._parts(s, specs, chamber)
-        return TwoPort(_with_valves(parts, valves, 1.0 if scale is None else scale, medium.n), name)
+        """The branch's transfer (`branch_transfer`), its valves at their scales."""
+        return TwoPort(branch_transfer(self.fluid, medium.s, specs, float(self.chamber_volumes[chamber]),
+                                       self.line_model, self.segments, self.line_friction,
+                                       self.valve_scale.get(f"{circuit}.{side}")), f"branch {circuit}.{side}")
 
     def circuit_transfer(self, s: np.ndarray, circuit: str) -> TwoPort:
         """End-to-end transfer matrix of one circuit, chamber a (left) → chamber b (right)."""

@@ -47,14 +47,15 @@ compliance V_k/β; each junction holds the accumulator compliance C_a = V_m/(n p
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
 from hiscli.config.schema import Hose, Pipe, Valve
-from hiscli.model.hydraulics import FluidProps, Medium, accumulator_impedance
-from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec
+from hiscli.model.hydraulics import FluidProps
+from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, branch_transfer
 from hiscli.units import gauge_to_absolute
 
 G0 = 9.80665  # m/s², standard gravity
@@ -69,6 +70,11 @@ class CircuitModel:
     chambers: tuple[int, ...]
     branches: tuple[tuple, ...]
     accumulator: AccumulatorSpec
+    branch_names: tuple[str, ...] = ()  # each branch's name in `Vehicle.valve_scale` (default: its index)
+
+    def branch_key(self, k: int) -> str:
+        """`<circuit>.<branch>`: the key of branch k's valve describing function."""
+        return f"{self.name}.{self.branch_names[k] if self.branch_names else k}"
 
 
 @dataclass(frozen=True)
@@ -123,6 +129,22 @@ class Vehicle:
     circuits: tuple[CircuitModel, ...] = ()
     line_model: str = "lumped"
     segments: int = 1
+    line_friction: str | None = None  # None: the line model's own friction law
+    # the effects' hooks (`hiscli.effects.base.FDElement`, applied by `vehicle_effects.with_elements`):
+    # per station, a mount's dynamic stiffness k_m(s) (n,) in series between its strut's rod and the body
+    # (None: rigid) and the mount hardware's mass at the node between them (kg)
+    strut_mount: tuple = ()
+    mount_mass: np.ndarray | None = None
+    # Y(s) (n, nchamber, nchamber): flows f = Y p out of the chambers besides the circuits (a leak, a bypass)
+    chamber_admittance: Callable | None = None
+    # describing functions over the axis: k_eq/k_v per branch (`CircuitModel.branch_key`) and the gas
+    # stiffness multiplier per circuit (by name)
+    valve_scale: dict = field(default_factory=dict)
+    gas_scale: dict = field(default_factory=dict)
+    # amplitude-dependent elements iterated by `vehicle_effects.response`: the valves' k_eq/k_v at flow
+    # amplitude |q| (their product) and the struts' equivalent viscous damping c(ω, |δ|) (their sum)
+    valve_df: tuple = ()
+    strut_df: tuple = ()
 
     # --- geometry and mechanics --------------------------------------------------------------
     @property
@@ -205,8 +227,6 @@ class Vehicle:
 
     def conventional(self) -> Vehicle:
         """The same car without the HIS: no circuits (all chambers vented), masses as the config says."""
-        from dataclasses import replace
-
         return replace(self, circuits=())
 
     # --- hydraulics --------------------------------------------------------------------------
@@ -234,51 +254,32 @@ class Vehicle:
         return np.vstack([self.M.reshape(1, -1), self.C.reshape(1, -1), self.K.reshape(1, -1),
                           gg]).astype(complex)
 
-    def _chain(self, medium: Medium, specs: tuple) -> tuple[np.ndarray, ...]:
-        """(a, b, c, d), each (n,), of a branch's elements from chamber to junction (without the chamber).
-
-        Valves and "rl" lines are series elements ([[1, −z], [0, 1]]): their chain is the sum of z."""
-        series_only = self.line_model == "rl" or all(isinstance(sp, ValveSpec) for sp in specs)
-        out = None
-        for spec in specs:
-            if isinstance(spec, ValveSpec):
-                el = medium.valve(spec.loss_coefficient, spec.name)
-            else:
-                el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus, self.segments,
-                                 spec.name)
-            if series_only:
-                out = el.T[:, 0, 1] if out is None else out + el.T[:, 0, 1]
-            else:
-                out = el if out is None else out ** el
-        one = np.ones(medium.n, dtype=complex)
-        if out is None:
-            return one, 0.0 * one, 0.0 * one, one
-        if series_only:
-            return one, out, 0.0 * one, one
-        T = out.T
-        return T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1]
-
     def _factors(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
-        """(1/a, b, det) per branch (n, n_c) and Y (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k."""
-        medium = Medium(self.fluid, s)
+        """(1/a, b, det) per branch (n, n_c), Y and Z_a (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k, with
+        [[a, b], [c, d]] each branch's transfer from its chamber to the junction (`system.branch_transfer`,
+        its valves at their describing functions) and Z_a the accumulator's (its gas at its own)."""
         cols = []
-        for ch, specs in zip(circuit.chambers, circuit.branches, strict=True):
-            if specs not in cache:
-                cache[specs] = self._chain(medium, specs)
-            a0, b, c0, d = cache[specs]
-            sc = s * (float(self.chamber_volume[ch]) / self.fluid.bulk_modulus)
-            cols.append((a0 - b * sc, b, c0 - d * sc, a0 * d - b * c0))  # T · [[1, 0], [−sC, 1]]
-        a, b, c, det = (np.stack(v, axis=1) for v in zip(*cols, strict=True))
-        acc = circuit.accumulator
-        Za = accumulator_impedance(s, acc.mean_volume, acc.mean_pressure_abs, acc.polytropic_index,
-                                   acc.valve_loss)
+        for k, (ch, specs) in enumerate(zip(circuit.chambers, circuit.branches, strict=True)):
+            scale = self.valve_scale.get(circuit.branch_key(k))
+            key = (specs, float(self.chamber_volume[ch]))
+            if scale is not None or key not in cache:
+                T = branch_transfer(self.fluid, s, specs, key[1], self.line_model, self.segments,
+                                    self.line_friction, scale)
+                if scale is not None:
+                    cols.append(T)
+                    continue
+                cache[key] = T
+            cols.append(cache[key])
+        T = np.stack(cols, axis=1)
+        a, b, c, d = T[..., 0, 0], T[..., 0, 1], T[..., 1, 0], T[..., 1, 1]
+        Za = circuit.accumulator.impedance(s, self.gas_scale.get(circuit.name, 1.0))
         Y = 1.0 / Za - np.sum(c / a, axis=1)
-        return 1.0 / a, b, det, Y
+        return 1.0 / a, b, a * d - b * c, Y, Za
 
     def circuit_impedance(self, s: np.ndarray, circuit: CircuitModel) -> np.ndarray:
         """Z_c(s) (n, n_c, n_c): chamber pressures from piston outflows (module docstring)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        ia, b, det, Y = self._factors(s, circuit, {})
+        ia, b, det, Y, _ = self._factors(s, circuit, {})
         Z = (ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]
         k = np.arange(len(circuit.chambers))
         Z[:, k, k] -= b * ia
@@ -291,7 +292,7 @@ class Vehicle:
         e = np.zeros((s.size, len(self.chambers)), dtype=complex)
         ranks = []
         for c in self.circuits:
-            ia, b, det, Y = self._factors(s, c, cache)
+            ia, b, det, Y, _ = self._factors(s, c, cache)
             idx = list(c.chambers)
             Gc = self.G[idx]
             e[:, idx] = -b * ia
@@ -311,21 +312,61 @@ class Vehicle:
             out += (u / Y[:, None])[:, :, None] * w[:, None, :]
         return out
 
-    def dynamic_stiffness(self, s: np.ndarray) -> np.ndarray:
+    @property
+    def hooked(self) -> bool:
+        """Struts behind mounts or chamber admittances: B(s) by `vehicle_effects.strut_terms`."""
+        return self.chamber_admittance is not None or any(k is not None for k in self.strut_mount)
+
+    @cached_property
+    def S(self) -> np.ndarray:
+        """(nchamber, nstation): piston outflows per strut compression rate, q = S ċ (G = S E)."""
+        S = np.zeros((len(self.chambers), len(self.stations)))
+        S[np.arange(len(self.chambers)), self.chamber_station] = self.chamber_sign * self.chamber_area
+        return S
+
+    @cached_property
+    def _strut_stack(self) -> np.ndarray:
+        """(nstation, ndof²): vec E_iᵀ E_i, the struts' viscous damping per coefficient."""
+        return np.einsum("ki,kj->kij", self.E, self.E).reshape(len(self.stations), -1).astype(complex)
+
+    def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
         """B(s) = s² M + s (C + C'(s)) + K, (n, ndof, ndof), for complex s (s = jω on the frequency axis).
 
         Assembled as [s², s, 1, s e(s)] @ [vec M; vec C; vec K; vec g_k g_kᵀ] plus the circuits' rank-one
-        terms s u_c w_cᵀ / Y_c (`_hydraulic_terms`)."""
+        terms s u_c w_cᵀ / Y_c (`_hydraulic_terms`); struts behind mounts or with chamber admittances through
+        `vehicle_effects.strut_terms`.  `strut_damping` (n, nstation) adds viscous coefficients across each
+        strut, s Σ_i c_i E_iᵀ E_i (the describing function of dry friction)."""
+        return self.assemble(s, strut_damping)[0]
+
+    def assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
+        """B(s) (`dynamic_stiffness`) and the map (n, nstation, ndof) from y to the strut compressions."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         nd = len(self.dof)
-        X = np.column_stack([s * s, s, np.ones_like(s)])
+        B = (np.column_stack([s * s, s, np.ones_like(s)]) @ self._stack[:3]).reshape(s.size, nd, nd)
+        H, P = self.strut_stiffness(s, strut_damping)
+        return B + H, P
+
+    def strut_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
+        """The struts' part of B(s), s C'(s) (n, ndof, ndof) (through the mounts, with the chamber
+        admittances: `vehicle_effects.strut_terms`) plus s Σ_i c_i E_iᵀ E_i of `strut_damping`; and the map
+        (n, nstation, ndof) from y to the strut compressions."""
+        s = np.asarray(s, dtype=complex).reshape(-1)
+        nd = len(self.dof)
         if not self.circuits:
-            return (X @ self._stack[:3]).reshape(s.size, nd, nd)
-        e, ranks = self._hydraulic_terms(s)
-        B = (np.concatenate([X, s[:, None] * e], axis=1) @ self._stack).reshape(s.size, nd, nd)
-        for u, w, Y in ranks:
-            B += ((s / Y)[:, None] * u)[:, :, None] * w[:, None, :]
-        return B
+            H, P = np.zeros((s.size, nd, nd), dtype=complex), np.broadcast_to(self.E, s.shape + self.E.shape)
+        elif self.hooked:
+            from hiscli.model.vehicle_effects import strut_terms
+
+            H, P = strut_terms(self, s)
+        else:
+            e, ranks = self._hydraulic_terms(s)
+            H = ((s[:, None] * e) @ self._stack[3:]).reshape(s.size, nd, nd)
+            for u, w, Y in ranks:
+                H += ((s / Y)[:, None] * u)[:, :, None] * w[:, None, :]
+            P = np.broadcast_to(self.E, s.shape + self.E.shape)
+        if strut_damping is not None:
+            H = H + (s[:, None] * strut_damping @ self._strut_stack).reshape(s.size, nd, nd)
+        return H, P
 
     def road_forcing(self, s: np.ndarray) -> np.ndarray:
         """F̄(s) (n, ndof, nstation): generalised force per unit road displacement at each station."""

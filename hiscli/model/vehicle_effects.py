@@ -1,0 +1,332 @@
+r"""The effects on any `Vehicle`: struts behind mounts, chamber admittances, the circuits' inner flows, and
+the describing functions iterated to a fixed point.  The half-car (`HalfCar`) is one such vehicle.
+
+Struts (hooks per station, `Vehicle.strut_mount`, `Vehicle.mount_mass`).  The cylinders' dynamic stiffness
+on their compressions c is K_c(s) = s Sᵀ Z′(s) S (q = S ċ).  Where a mount k_m,i(s) sits in series between a
+strut's rod and the body, a node z_i (mass m_i, the mount hardware) lies between them: the cylinder acts on
+c_i = W_i y − z_i (wheel minus node), the mount on z_i − P_i y (node minus body point).  With Ŵ = E + R P_m
+(R selects the mounted stations, P_m their body points) and y, z the coordinates,
+
+    Λ_yy = Ŵᵀ K_c Ŵ + P_mᵀ K_m P_m,   Λ_yz = −Ŵᵀ K_c R − P_mᵀ K_m,   Λ_zz = Rᵀ K_c R + K_m + s² m,
+
+and the node is condensed out at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy; the compressions are
+c = (Ŵ − R z_of_y) y with z_of_y = −Λ_zz⁻¹ Λ_zy.
+
+Chamber admittances (`Vehicle.chamber_admittance`): flows f = Y p leaving the chambers besides the
+circuits, p = Z (q − f), so Z′ = (I + Z Y)⁻¹ Z with Z the circuits' block-diagonal impedance.
+
+Inner flows (`circuit_flows`), for the chamber outflows q into a circuit: the junction pressure
+p_J = Σ_l (det_l/a_l) q_l / Y (`Vehicle._factors`), the accumulator's inflow q_acc = p_J / Z_a, and each
+branch's valve flow, the flow leaving its chamber and the lines before its first valve.
+
+Describing functions (`response`).  At the drive amplitude X the element amplitudes follow from the
+response y: strut compressions ĉ = |P y| X, chamber outflows q = S s c (less what the chamber admittances
+take, q − Y Z′ q), the valve and accumulator flows of each circuit, suspension deflections |E y| X.  They
+set the gas law's stiffening r(ε) per circuit (ε = |q_acc/s|/V_m, `hiscli.model.describing`), the
+valves' k_eq/k_v per branch (`Vehicle.valve_df`) and the struts' equivalent damping (`Vehicle.strut_df`),
+updated with relaxation until the largest relative change is below `tol` at every frequency.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from hiscli.model.vehicle import CircuitModel, Vehicle
+
+C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
+
+
+def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
+    """Pᵀ X Q for a stack X (n, k, k) and constant P (k, i), Q (k, j), as two BLAS products."""
+    Q = P if Q is None else Q
+    n, k, _ = X.shape
+    XQ = (X.reshape(n * k, k) @ Q).reshape(n, k, Q.shape[1])  # X Q
+    return (np.swapaxes(XQ, 1, 2).reshape(-1, k) @ P).reshape(n, Q.shape[1], P.shape[1]).swapaxes(1, 2)
+
+
+def chamber_impedance(v: Vehicle, s: np.ndarray) -> np.ndarray:
+    """Z′(s) (n, nchamber, nchamber): chamber pressures from piston outflows, with the chamber admittances."""
+    Z = np.zeros((s.size, len(v.chambers), len(v.chambers)), dtype=complex)
+    for c in v.circuits:
+        idx = np.array(c.chambers)
+        Z[:, idx[:, None], idx[None, :]] = v.circuit_impedance(s, c)
+    if v.chamber_admittance is None:
+        return Z
+    return np.linalg.solve(np.eye(len(v.chambers)) + Z @ v.chamber_admittance(s, v), Z)
+
+
+def strut_terms(v: Vehicle, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hydraulic struts' part of B(s) (n, ndof, ndof), through the mounts if any, and the map
+    (n, nstation, ndof) from y to the strut compressions (module docstring)."""
+    Kc = s[:, None, None] * congruence(chamber_impedance(v, s), v.S)
+    idx = [i for i, k in enumerate(v.strut_mount) if k is not None]
+    if not idx:
+        return congruence(Kc, v.E), np.broadcast_to(v.E, s.shape + v.E.shape)
+    R = np.eye(len(v.stations))[:, idx]
+    Pm = v.P[idx]
+    W = v.E + R @ Pm
+    km = np.stack([np.broadcast_to(v.strut_mount[i](s), s.shape) for i in idx], axis=1)
+    mass = np.zeros(len(idx)) if v.mount_mass is None else np.asarray(v.mount_mass, dtype=float)[idx]
+    eye = np.eye(len(idx))
+    Km = km[:, :, None] * eye
+    L_yy = congruence(Kc, W) + congruence(Km, Pm)
+    L_yz = -congruence(Kc, W, R) - congruence(Km, Pm, eye)
+    L_zz = congruence(Kc, R) + Km
+    if mass.any():
+        L_zz = L_zz + (s[:, None, None] ** 2) * (mass * eye)
+    z_of_y = -np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))
+    return L_yy + L_yz @ z_of_y, W[None] - R @ z_of_y
+
+
+def circuit_flows(v: Vehicle, s: np.ndarray, circuit: CircuitModel, q: np.ndarray) -> dict:
+    """Flows inside one circuit for chamber outflows q (n, n_c): the junction pressure, the accumulator's
+    inflow and each branch's valve flow (n, n_c; 0 for a branch without valves)."""
+    ia, b, det, Y, Za = v._factors(s, circuit, {})
+    p_j = np.sum(det * ia * q, axis=1) / Y
+    p = ia * (p_j[:, None] - b * q)  # chamber pressures p_k = (p_J − b_k q_k)/a_k
+    valves = np.zeros_like(q)
+    for k, (ch, specs) in enumerate(zip(circuit.chambers, circuit.branches, strict=True)):
+        from hiscli.model.system import branch_parts
+
+        parts, kv = branch_parts(v.fluid, s, specs, float(v.chamber_volume[ch]), v.line_model, v.segments,
+                                 v.line_friction)
+        if kv:  # chamber to the first valve: the valve's flow is the flow leaving it
+            valves[:, k] = parts[0][:, 1, 0] * p[:, k] + parts[0][:, 1, 1] * q[:, k]
+    return {"junction_pressure": p_j, "accumulator": p_j / Za, "valves": valves}
+
+
+# --- describing functions ---------------------------------------------------------------------------------
+
+def solve_driven(v: Vehicle, s: np.ndarray, driven: int, strut_damping: np.ndarray | None = None):
+    """y (n, ndof) per unit displacement of DOF `driven`, the others solved, Y_r = −B_rr⁻¹ B_r,d; and the
+    compressions' map."""
+    B, P = v.assemble(s, strut_damping)
+    rest = [i for i in range(B.shape[1]) if i != driven]
+    y = np.empty((s.size, B.shape[1]), dtype=complex)
+    y[:, driven] = 1.0
+    y[:, rest] = np.linalg.solve(B[:, rest][:, :, rest], -B[:, rest, driven:driven + 1])[:, :, 0]
+    return y, P
+
+
+@dataclass
+class Step:
+    """One iteration's response and the element amplitudes it implies (computed once, when asked)."""
+
+    car: Vehicle  # the model without describing functions
+    model: Vehicle  # the model at the current describing functions
+    s: np.ndarray
+    omega: np.ndarray
+    y: np.ndarray
+    P: np.ndarray
+    amplitude: float
+    _flows: dict = field(default_factory=dict)
+
+    def chamber_flows(self) -> np.ndarray:
+        """Chamber outflows into the circuits q = S s ĉ (n, nchamber), less what the admittances take."""
+        c = np.einsum("nij,nj->ni", self.P, self.y) * self.amplitude  # strut compressions (complex, m)
+        q = (c @ self.car.S.T) * self.s[:, None]
+        if self.car.chamber_admittance is not None:
+            p = np.einsum("nij,nj->ni", chamber_impedance(self.model, self.s), q)
+            q = q - np.einsum("nij,nj->ni", self.car.chamber_admittance(self.s, self.car), p)
+        return q
+
+    def flows(self, k: int) -> dict:
+        """`circuit_flows` of circuit k at this step's chamber flows."""
+        if k not in self._flows:
+            if "q" not in self._flows:
+                self._flows["q"] = self.chamber_flows()
+            c = self.model.circuits[k]
+            self._flows[k] = circuit_flows(self.model, self.s, c, self._flows["q"][:, list(c.chambers)])
+        return self._flows[k]
+
+
+@dataclass
+class _Scales:
+    """Multipliers per key over the axis, compared relatively and relaxed key by key."""
+
+    values: dict[str, np.ndarray]
+    active: bool = True
+
+    def change(self, new: dict) -> np.ndarray:
+        out = np.zeros(next(iter(self.values.values())).shape)
+        for k, val in new.items():
+            out = np.maximum(out, np.abs(val - self.values[k]) / np.abs(self.values[k]))
+        return out
+
+    def relax(self, new: dict, w: np.ndarray) -> None:
+        for k, val in new.items():
+            self.values[k] = self.values[k] + w * (val - self.values[k])
+
+
+@dataclass
+class _GasScales(_Scales):
+    """The gas law's stiffening r(ε) per circuit at the accumulator's volume swing ε = |q_acc/s|/V_m."""
+
+    eps_max: float = 0.0
+
+    def target(self, step: Step) -> dict:
+        from hiscli.model.describing import gas_law_df
+
+        out, self.eps_max = {}, 0.0
+        for k, c in enumerate(step.car.circuits):
+            acc = c.accumulator
+            e = np.abs(step.flows(k)["accumulator"] / step.s) / acc.mean_volume
+            self.eps_max = max(self.eps_max, float(e.max()))
+            out[c.name] = gas_law_df(e, acc.polytropic_index)
+        return out
+
+
+@dataclass
+class _ValveScales(_Scales):
+    """k_eq/k_v per branch: the `valve_df` hooks at each branch's valve flow amplitude (product of all)."""
+
+    fns: tuple = ()
+
+    def target(self, step: Step) -> dict:
+        out = {}
+        for k, c in enumerate(step.car.circuits):
+            valves = np.abs(step.flows(k)["valves"])
+            for j in range(len(c.chambers)):
+                dfs = [f(valves[:, j]) for f in self.fns]
+                out[c.branch_key(j)] = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
+        return out
+
+
+@dataclass
+class _StrutDamping:
+    """Equivalent viscous damping (n, nstation) across the struts: the sum of the `strut_df` hooks at the
+    suspension deflection amplitudes |E y| X.  Compared and relaxed as φ = c/(c + c_ref) ∈ [0, 1), so that
+    a stuck strut is φ → 1."""
+
+    c: np.ndarray
+    active: bool = True
+    fns: tuple = ()
+
+    @property
+    def damping(self) -> np.ndarray | None:
+        return self.c if self.active else None
+
+    def target(self, step: Step) -> np.ndarray:
+        delta = np.abs(np.einsum("ij,nj->ni", step.car.E, step.y)) * step.amplitude
+        return sum(f(step.omega[:, None], delta) for f in self.fns)
+
+    def change(self, new: np.ndarray) -> np.ndarray:
+        return np.max(np.abs(new / (new + C_REF) - self.c / (self.c + C_REF)), axis=1)
+
+    def relax(self, new: np.ndarray, w: np.ndarray) -> None:
+        phi_old, phi_new = self.c / (self.c + C_REF), new / (new + C_REF)
+        phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
+        self.c = C_REF * phi / (1.0 - phi)
+
+
+def _describing_functions(v: Vehicle, n: int, start: dict | None):
+    """The gas law's (per circuit), the valves' (per branch) and the struts' describing functions, at their
+    linear values or warm-started from `start` (the `info` of a response of a nearby model, same axis)."""
+    hyd = bool(v.circuits)
+    gas = _GasScales({c.name: np.ones(n) for c in v.circuits}, active=hyd)
+    valve = _ValveScales({c.branch_key(k): np.ones(n) for c in v.circuits for k in range(len(c.chambers))},
+                         active=hyd and bool(v.valve_df), fns=v.valve_df)
+    strut = _StrutDamping(np.zeros((n, len(v.stations))), active=bool(v.strut_df), fns=v.strut_df)
+    warm = start is not None and start.get("gas_scale") and start["gas_scale"].keys() == gas.values.keys()
+    if warm and all(len(x) == n for x in start["gas_scale"].values()):
+        # warm start only the elements this model has (a linear valve keeps its scale of 1)
+        gas.values = {k: x.copy() for k, x in start["gas_scale"].items()}
+        if valve.active:
+            valve.values = {k: x.copy() for k, x in start["valve_scale"].items()}
+        if strut.active:
+            strut.c = start["strut_damping"].copy()
+    return gas, valve, strut
+
+
+def _with_scales(v: Vehicle, valve: _ValveScales, gas: _GasScales) -> Vehicle:
+    if not v.circuits:
+        return v
+    # linear valves carry no scale: their branches are the cached linear ones (`system.branch_transfer`)
+    return replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
+
+
+def response(v: Vehicle, omega: np.ndarray, driven: int, amplitude: float | None = None, tol: float = 1e-6,
+             max_iter: int = 400, relax: float = 0.5, start: dict | None = None):
+    """(y (n, ndof) per unit displacement of DOF `driven`, the model it was solved on, info, the compressions'
+    map), with the describing functions at the drive amplitude iterated to a fixed point (module
+    docstring).  Once converged, the response returned is the one the last targets came from (its
+    describing functions within `tol` of them), not solved again."""
+    from hiscli.model.describing import EPS_MAX
+
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    s = 1j * omega
+    y, P = solve_driven(v, s, driven)
+    info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
+    if amplitude is None or not v.circuits and not v.strut_df:
+        return y, v, info, P
+    gas, valve, strut = _describing_functions(v, omega.size, start)
+    dfs = [df for df in (valve, gas, strut) if df.active]
+    model = _with_scales(v, valve, gas)
+    w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
+    prev = np.full(omega.size, np.inf)
+    for it in range(1, max_iter + 1):
+        y, P = solve_driven(model, s, driven, strut.damping)
+        step = Step(v, model, s, omega, y, P, amplitude)
+        targets = [df.target(step) for df in dfs]
+        change = np.zeros(omega.size)
+        for df, new in zip(dfs, targets, strict=True):
+            change = np.maximum(change, df.change(new))
+        info.update(iterations=it, converged=change < tol)
+        if np.all(change < tol):
+            break  # y is the response at these describing functions, each within tol of its target
+        w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
+        prev = change
+        for df, new in zip(dfs, targets, strict=True):
+            df.relax(new, w)
+        model = _with_scales(v, valve, gas)
+    else:  # not converged: the response at the last relaxed describing functions
+        y, P = solve_driven(model, s, driven, strut.damping)
+    info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
+                max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
+    return y, model, info, P
+
+
+def junction_pressures(model: Vehicle, omega: np.ndarray, y: np.ndarray, P: np.ndarray) -> dict:
+    """Each circuit's junction pressure per unit displacement of the response y (Pa/m, complex, over ω)."""
+    s = 1j * np.asarray(omega, dtype=float)
+    step = Step(model, model, s, omega, y, P, 1.0)
+    return {c.name: step.flows(k)["junction_pressure"] for k, c in enumerate(model.circuits)}
+
+
+# --- the effects' elements on a vehicle -------------------------------------------------------------------
+
+def series_mount(fns) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The mounts k_m(s) of `fns` in series, 1/k = Σ 1/k_j (None: no mount)."""
+    fns = tuple(fns)
+    if not fns:
+        return None
+    if len(fns) == 1:
+        return fns[0]
+    return lambda s: 1.0 / sum(1.0 / f(s) for f in fns)
+
+
+def with_elements(v: Vehicle, elements) -> Vehicle:
+    """`v` with the effects' frequency-domain elements (`hiscli.effects.base.FDElement`) on its hooks: each
+    element's `vehicle` change (the static ones: damping in the springs, bulk moduli, the gas process), then
+    its mounts (in series) at every strut, their hardware mass at each node, its chamber admittance
+    Y(s, v) (n, nchamber, nchamber), and its valve and strut describing functions."""
+
+    def hooks(kind: str) -> list:
+        return [getattr(e, kind) for e in elements if getattr(e, kind) is not None]
+
+    for change in hooks("vehicle"):
+        v = change(v)
+    mount = series_mount(hooks("strut_mount"))
+    struts = set(np.asarray(v.chamber_station).tolist())
+    ys = hooks("chamber_admittance")
+    admittance = (lambda s, car: sum(f(s, car) for f in ys)) if ys else v.chamber_admittance
+    return replace(v, strut_mount=tuple(mount if i in struts else None for i in range(len(v.stations)))
+                   if mount is not None else v.strut_mount,
+                   mount_mass=np.full(len(v.stations), float(sum(hooks("mount_mass")))),
+                   chamber_admittance=admittance, valve_df=v.valve_df + tuple(hooks("valve_df")),
+                   strut_df=v.strut_df + tuple(hooks("strut_df")))
