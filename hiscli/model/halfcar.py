@@ -43,14 +43,9 @@ if TYPE_CHECKING:
     from hiscli.model.vehicle import Vehicle
 
 
-ORDER = [2, 3, 0, 1]  # y = [y_wl, y_wr, y_v, θ] in the Vehicle's dof (bounce, roll, wheel_left, wheel_right)
-BACK = np.argsort(ORDER)  # the Vehicle's dof in y
+ORDER = (2, 3, 0, 1)  # y = [y_wl, y_wr, y_v, θ] in the Vehicle's dof (bounce, roll, wheel_left, wheel_right)
+BACK = list(np.argsort(ORDER))  # the Vehicle's dof in y
 CHAMBERS = ("left.annulus", "left.bore", "right.annulus", "right.bore")  # chambers 1–4
-
-
-def _permuted(X: np.ndarray) -> np.ndarray:
-    """(n, ndof, ndof) in the Vehicle's dof → in y = [y_wl, y_wr, y_v, θ]."""
-    return X[:, ORDER][:, :, ORDER]
 
 
 @dataclass(frozen=True)
@@ -153,12 +148,13 @@ class HalfCar:
 
     def _assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
         """B(s) and the map P(s) (n, 2, 4) from y to the cylinder compressions: the mechanics of `mech` and
-        the general model's struts (`Vehicle.strut_stiffness`)."""
+        the general model's (`Vehicle.assemble` in y's order; a stack's mechanics from `mech`)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         m = self.mech
-        B = s[:, None, None] ** 2 * m.M + s[:, None, None] * m.C + m.K
-        H, P = self.vehicle.strut_stiffness(s, strut_damping)
-        return B + _permuted(H), P[:, :, ORDER]
+        if m.M.ndim == 2:
+            return self.vehicle.assemble(s, strut_damping, ORDER)
+        H, P = self.vehicle.assemble(s, strut_damping, ORDER, mechanics=False)
+        return s[:, None, None] ** 2 * m.M + s[:, None, None] * m.C + m.K + H, P
 
     # --- responses ---------------------------------------------------------------------------
     def road_frf(self, omega: np.ndarray) -> np.ndarray:
@@ -195,7 +191,7 @@ class HalfCar:
             info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
             return Response(omega, y, self, info, P, v)
         y, model, info, P = response(v, omega, v.wheel_index("left"), amplitude, tol, max_iter, relax, start)
-        return Response(omega, y[:, ORDER], self, info, P[:, :, ORDER], model)
+        return Response(omega, y[:, list(ORDER)], self, info, P[:, :, list(ORDER)], model)
 
     def modes(self, **kw: Any) -> ModalResult:
         """Complex modes: roots of det B(s) = 0 (see `hiscli.model.modes`)."""

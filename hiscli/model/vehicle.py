@@ -55,7 +55,7 @@ import numpy as np
 
 from hiscli.config.schema import Hose, Pipe, Valve
 from hiscli.model.hydraulics import FluidProps
-from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, branch_transfer
+from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, _recurs, branch_transfer
 from hiscli.units import gauge_to_absolute
 
 G0 = 9.80665  # m/s², standard gravity
@@ -145,6 +145,7 @@ class Vehicle:
     # amplitude |q| (their product) and the struts' equivalent viscous damping c(ω, |δ|) (their sum)
     valve_df: tuple = ()
     strut_df: tuple = ()
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # --- geometry and mechanics --------------------------------------------------------------
     @property
@@ -246,14 +247,6 @@ class Vehicle:
     def D1(self) -> np.ndarray:
         return -self.D2.T
 
-    @cached_property
-    def _stack(self) -> np.ndarray:
-        """(3 + nchamber, ndof²): rows vec M, vec C, vec K, then vec g_k g_kᵀ per chamber (g_k = row k of G),
-        complex (complex @ complex runs in BLAS)."""
-        gg = np.einsum("ki,kj->kij", self.G, self.G).reshape(len(self.chambers), -1)
-        return np.vstack([self.M.reshape(1, -1), self.C.reshape(1, -1), self.K.reshape(1, -1),
-                          gg]).astype(complex)
-
     def _factors(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
         """(1/a, b, det) per branch (n, n_c), Y and Z_a (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k, with
         [[a, b], [c, d]] each branch's transfer from its chamber to the junction (`system.branch_transfer`,
@@ -285,32 +278,53 @@ class Vehicle:
         Z[:, k, k] -= b * ia
         return Z
 
-    def _hydraulic_terms(self, s: np.ndarray):
-        """C'(s) = Σ_c u_c w_cᵀ / Y_c + Σ_k e_k g_k g_kᵀ with u_c = G_cᵀ(1/a), w_c = G_cᵀ(det/a) and
-        e_k = −b_k/a_k per chamber (0 if vented): returns (e (n, nchamber), [(u, w, Y)...])."""
+    def _impedances(self, s: np.ndarray) -> np.ndarray:
+        """(n, npair): every circuit's Z_c(s) flattened, in the order of `_stack`'s chamber pairs; kept per
+        instance on an axis that recurs (an instance's describing functions are fixed)."""
+        key = ("Z", s.shape, s.tobytes()) if _recurs(s) else None
+        if key is not None and key in self._cache:
+            return self._cache[key]
         cache: dict = {}
-        e = np.zeros((s.size, len(self.chambers)), dtype=complex)
-        ranks = []
+        out = []
         for c in self.circuits:
             ia, b, det, Y, _ = self._factors(s, c, cache)
-            idx = list(c.chambers)
-            Gc = self.G[idx]
-            e[:, idx] = -b * ia
-            ranks.append((ia @ Gc, (det * ia) @ Gc, Y))
-        return e, ranks
+            Z = (ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]
+            k = np.arange(len(c.chambers))
+            Z[:, k, k] -= b * ia
+            out.append(Z.reshape(s.size, -1))
+        out = np.concatenate(out, axis=1)
+        if key is not None:
+            if len(self._cache) > 64:  # many axes (a study's): keep it bounded
+                self._cache.clear()
+            self._cache[key] = out
+        return out
+
+    def _stack(self, order: tuple[int, ...] | None = None) -> np.ndarray:
+        """(3 + npair + nstation, ndof²): rows vec M, vec C, vec K, then vec g_k g_lᵀ for each pair (k, l) of
+        chambers of one circuit (g_k = row k of G), then vec E_iᵀ E_i per station; the dof in `order` (None:
+        `dof`'s order); complex (complex @ complex runs in BLAS); cached per order.
+
+        With it B(s) = [s², s, 1, s vec Z_c(s)..., s c_i...] @ `_stack`: C'(s) = Σ_c G_cᵀ Z_c G_c =
+        Σ_c Σ_kl Z_c,kl g_k g_lᵀ, and the struts' viscous damping Σ_i c_i E_iᵀ E_i."""
+        key = ("stack", order)
+        if key not in self._cache:
+            idx = np.arange(len(self.dof)) if order is None else np.asarray(order)
+            G, E = self.G[:, idx], self.E[:, idx]
+            pairs = [(k, m) for c in self.circuits for k in c.chambers for m in c.chambers]
+            gg = np.array([np.outer(G[k], G[m]).ravel() for k, m in pairs]).reshape(len(pairs), idx.size**2)
+            ee = np.einsum("ki,kj->kij", E, E).reshape(len(self.stations), -1)
+            mech = [X[np.ix_(idx, idx)].reshape(1, -1) for X in (self.M, self.C, self.K)]
+            self._cache[key] = np.vstack([*mech, gg, ee]).astype(complex)
+        return self._cache[key]
 
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
         """C'(s) = −D1 A Z(s) A D2 = Σ_c G_cᵀ Z_c G_c, (n, ndof, ndof), force per velocity."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         nd = len(self.dof)
-        out = np.zeros((s.size, nd, nd), dtype=complex)
         if not self.circuits:
-            return out
-        e, ranks = self._hydraulic_terms(s)
-        out += (e @ self._stack[3:]).reshape(s.size, nd, nd)
-        for u, w, Y in ranks:
-            out += (u / Y[:, None])[:, :, None] * w[:, None, :]
-        return out
+            return np.zeros((s.size, nd, nd), dtype=complex)
+        Zf = self._impedances(s)
+        return (Zf @ self._stack()[3:3 + Zf.shape[1]]).reshape(s.size, nd, nd)
 
     @property
     def hooked(self) -> bool:
@@ -324,49 +338,46 @@ class Vehicle:
         S[np.arange(len(self.chambers)), self.chamber_station] = self.chamber_sign * self.chamber_area
         return S
 
-    @cached_property
-    def _strut_stack(self) -> np.ndarray:
-        """(nstation, ndof²): vec E_iᵀ E_i, the struts' viscous damping per coefficient."""
-        return np.einsum("ki,kj->kij", self.E, self.E).reshape(len(self.stations), -1).astype(complex)
-
     def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
         """B(s) = s² M + s (C + C'(s)) + K, (n, ndof, ndof), for complex s (s = jω on the frequency axis).
 
-        Assembled as [s², s, 1, s e(s)] @ [vec M; vec C; vec K; vec g_k g_kᵀ] plus the circuits' rank-one
-        terms s u_c w_cᵀ / Y_c (`_hydraulic_terms`); struts behind mounts or with chamber admittances through
-        `vehicle_effects.strut_terms`.  `strut_damping` (n, nstation) adds viscous coefficients across each
-        strut, s Σ_i c_i E_iᵀ E_i (the describing function of dry friction)."""
+        One BLAS product over the frequency axis (`_stack`); struts behind mounts or with chamber admittances
+        through `vehicle_effects.strut_terms`.  `strut_damping` (n, nstation) adds viscous coefficients
+        across each strut, s Σ_i c_i E_iᵀ E_i (the describing function of dry friction)."""
         return self.assemble(s, strut_damping)[0]
 
-    def assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
-        """B(s) (`dynamic_stiffness`) and the map (n, nstation, ndof) from y to the strut compressions."""
+    def assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None,
+                 order: tuple[int, ...] | None = None, mechanics: bool = True):
+        """B(s) (`dynamic_stiffness`) and the map (n, nstation, ndof) from y to the strut compressions, the
+        dof in `order` (None: `dof`'s); without `mechanics`, only the struts' part s C'(s) + s Σ c_i E_iᵀ E_i
+        (for mechanics held elsewhere, e.g. a stack of draws)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        nd = len(self.dof)
-        B = (np.column_stack([s * s, s, np.ones_like(s)]) @ self._stack[:3]).reshape(s.size, nd, nd)
-        H, P = self.strut_stiffness(s, strut_damping)
-        return B + H, P
-
-    def strut_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None):
-        """The struts' part of B(s), s C'(s) (n, ndof, ndof) (through the mounts, with the chamber
-        admittances: `vehicle_effects.strut_terms`) plus s Σ_i c_i E_iᵀ E_i of `strut_damping`; and the map
-        (n, nstation, ndof) from y to the strut compressions."""
-        s = np.asarray(s, dtype=complex).reshape(-1)
-        nd = len(self.dof)
-        if not self.circuits:
-            H, P = np.zeros((s.size, nd, nd), dtype=complex), np.broadcast_to(self.E, s.shape + self.E.shape)
-        elif self.hooked:
+        nd, ns = len(self.dof), len(self.stations)
+        stack = self._stack(order)
+        E = self.E if order is None else self.E[:, list(order)]
+        P = np.broadcast_to(E, s.shape + E.shape)
+        cols, rows = [], []
+        if mechanics:
+            cols.append(np.column_stack([s * s, s, np.ones_like(s)]))
+            rows.append(stack[:3])
+        npair = stack.shape[0] - 3 - ns
+        if self.circuits and not self.hooked:
+            cols.append(s[:, None] * self._impedances(s))
+            rows.append(stack[3:3 + npair])
+        if strut_damping is not None:
+            cols.append(s[:, None] * strut_damping)
+            rows.append(stack[3 + npair:])
+        B = (np.concatenate(cols, axis=1) @ np.concatenate(rows)).reshape(s.size, nd, nd) if cols \
+            else np.zeros((s.size, nd, nd), dtype=complex)
+        if self.circuits and self.hooked:
             from hiscli.model.vehicle_effects import strut_terms
 
             H, P = strut_terms(self, s)
-        else:
-            e, ranks = self._hydraulic_terms(s)
-            H = ((s[:, None] * e) @ self._stack[3:]).reshape(s.size, nd, nd)
-            for u, w, Y in ranks:
-                H += ((s / Y)[:, None] * u)[:, :, None] * w[:, None, :]
-            P = np.broadcast_to(self.E, s.shape + self.E.shape)
-        if strut_damping is not None:
-            H = H + (s[:, None] * strut_damping @ self._strut_stack).reshape(s.size, nd, nd)
-        return H, P
+            if order is not None:
+                o = list(order)
+                H, P = H[:, o][:, :, o], P[:, :, o]
+            B = B + H
+        return B, P
 
     def road_forcing(self, s: np.ndarray) -> np.ndarray:
         """F̄(s) (n, ndof, nstation): generalised force per unit road displacement at each station."""
