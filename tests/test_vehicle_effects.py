@@ -158,3 +158,27 @@ def test_describing_functions_on_a_full_car_converge():
     y0 = response(vg, w, fl, 1e-9, tol=1e-12)[0]
     lin = solve_driven(vg, 1j * w, fl)[0]
     np.testing.assert_allclose(y0, lin, rtol=0, atol=1e-6 * np.abs(lin).max())
+
+
+@pytest.mark.parametrize("effects", [[], EFFECTS["fluid"], EFFECTS["gas"]])
+def test_inner_flows_are_the_two_port_cascades(effects):
+    """The general model's inner circuit flows (n-branch junction, `circuit_flows`) and chamber impedance
+    equal the half-car's two-port cascade T_left · T_junction · rev(T_right) (`HydraulicSystem`, the
+    paper's form), valves and gas at describing functions."""
+    from hiscli.model.vehicle_effects import chamber_impedance, circuit_flows
+
+    cfg = load_config(CONFIG, effects)
+    hc = halfcar_from_config(cfg, 4, "anti-synchronous", 20e5)
+    s = 1j * OMEGA
+    rng = np.random.default_rng(5)
+    scales = {k: 1 + 0.3 * rng.random(s.size) for k in ("A.left", "A.right", "B.left", "B.right")}
+    hyd = replace(hc.hyd, valve_scale=scales, gas_scale={"A": 1 + 0.1 * rng.random(s.size)})
+    v = replace(hc, hyd=hyd).vehicle
+    np.testing.assert_allclose(chamber_impedance(v, s), hyd.impedance(s), rtol=1e-10, atol=0)
+    for k, name in enumerate(("A", "B")):
+        q = rng.normal(size=(s.size, 2)) + 1j * rng.normal(size=(s.size, 2))
+        got, want = circuit_flows(v, s, v.circuits[k], q), hyd.circuit_flows(s, name, q[:, 0], q[:, 1])
+        np.testing.assert_allclose(got["valves"], np.column_stack([want["left_valve"], want["right_valve"]]),
+                                   rtol=1e-10)
+        np.testing.assert_allclose(got["accumulator"], want["accumulator"], rtol=1e-9)
+        np.testing.assert_allclose(got["junction_pressure"], want["junction_pressure"], rtol=1e-9)
