@@ -49,7 +49,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -156,7 +156,7 @@ class Vehicle:
     def n_body(self) -> int:
         return 3 if self.has_pitch else 2
 
-    @property
+    @cached_property
     def dof(self) -> tuple[str, ...]:
         body = ("bounce", "roll", "pitch") if self.has_pitch else ("bounce", "roll")
         return body + tuple(f"wheel_{s}" for s in self.stations)
@@ -250,7 +250,19 @@ class Vehicle:
     def _factors(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
         """(1/a, b, det) per branch (n, n_c), Y and Z_a (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k, with
         [[a, b], [c, d]] each branch's transfer from its chamber to the junction (`system.branch_transfer`,
-        its valves at their describing functions) and Z_a the accumulator's (its gas at its own)."""
+        its valves at their describing functions) and Z_a the accumulator's (its gas at its own); kept per
+        instance and axis (the instance's describing functions are fixed), `cache` shares alike branches."""
+        key = ("factors", circuit.name, s.shape, s.tobytes())
+        if key not in self._cache:
+            self._keep(key, self._factors_of(s, circuit, cache))
+        return self._cache[key]
+
+    def _keep(self, key, value) -> None:
+        if len(self._cache) > 64:  # many axes (a modal search's, a study's): keep it bounded
+            self._cache.clear()
+        self._cache[key] = value
+
+    def _factors_of(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
         cols = []
         for k, (ch, specs) in enumerate(zip(circuit.chambers, circuit.branches, strict=True)):
             scale = self.valve_scale.get(circuit.branch_key(k))
@@ -294,9 +306,7 @@ class Vehicle:
             out.append(Z.reshape(s.size, -1))
         out = np.concatenate(out, axis=1)
         if key is not None:
-            if len(self._cache) > 64:  # many axes (a study's): keep it bounded
-                self._cache.clear()
-            self._cache[key] = out
+            self._keep(key, out)
         return out
 
     def _stack(self, order: tuple[int, ...] | None = None) -> np.ndarray:
@@ -308,13 +318,12 @@ class Vehicle:
         Σ_c Σ_kl Z_c,kl g_k g_lᵀ, and the struts' viscous damping Σ_i c_i E_iᵀ E_i."""
         key = ("stack", order)
         if key not in self._cache:
-            idx = np.arange(len(self.dof)) if order is None else np.asarray(order)
-            G, E = self.G[:, idx], self.E[:, idx]
-            pairs = [(k, m) for c in self.circuits for k in c.chambers for m in c.chambers]
-            gg = np.array([np.outer(G[k], G[m]).ravel() for k, m in pairs]).reshape(len(pairs), idx.size**2)
-            ee = np.einsum("ki,kj->kij", E, E).reshape(len(self.stations), -1)
-            mech = [X[np.ix_(idx, idx)].reshape(1, -1) for X in (self.M, self.C, self.K)]
-            self._cache[key] = np.vstack([*mech, gg, ee]).astype(complex)
+            pairs = np.array([(k, m) for c in self.circuits for k in c.chambers for m in c.chambers],
+                             dtype=int).reshape(-1, 2)
+            idx = tuple(range(len(self.dof))) if order is None else tuple(order)
+            mats = np.stack([self.M, self.C, self.K]).astype(float)
+            self._cache[key] = _stack_of(mats.tobytes(), np.asarray(self.G, float).tobytes(),
+                                         np.asarray(self.E, float).tobytes(), pairs.tobytes(), idx)
         return self._cache[key]
 
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
@@ -430,6 +439,23 @@ class Vehicle:
         from hiscli.model.vehicle_modes import solve_modes
 
         return solve_modes(self, **kw)
+
+
+@lru_cache(maxsize=256)
+def _stack_of(mats: bytes, G: bytes, E: bytes, pairs: bytes, idx: tuple[int, ...]) -> np.ndarray:
+    """`Vehicle._stack` from its matrices' bytes (M, C, K stacked; G; E; the chamber pairs (k, l)), the dof
+    in the order `idx`; shared by the models alike in them (a fit's, a diagnosis' evaluations), read-only."""
+    nd = len(idx)
+    ix = np.asarray(idx)
+    M = np.frombuffer(mats).reshape(3, nd, nd)[:, ix][:, :, ix].reshape(3, -1)
+    G = np.frombuffer(G).reshape(-1, nd)[:, ix]
+    E = np.frombuffer(E).reshape(-1, nd)[:, ix]
+    kl = np.frombuffer(pairs, dtype=int).reshape(-1, 2)
+    gg = (G[kl[:, 0], :, None] * G[kl[:, 1], None, :]).reshape(len(kl), nd * nd)
+    ee = (E[:, :, None] * E[:, None, :]).reshape(len(E), -1)
+    out = np.vstack([M, gg, ee]).astype(complex)
+    out.setflags(write=False)
+    return out
 
 
 def _element_spec(name: str, comp) -> ValveSpec | LineSpec:

@@ -51,36 +51,54 @@ def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.
 
 def chamber_impedance(v: Vehicle, s: np.ndarray) -> np.ndarray:
     """Z′(s) (n, nchamber, nchamber): chamber pressures from piston outflows, with the chamber admittances."""
-    Z = np.zeros((s.size, len(v.chambers), len(v.chambers)), dtype=complex)
-    for c in v.circuits:
-        idx = np.array(c.chambers)
-        Z[:, idx[:, None], idx[None, :]] = v.circuit_impedance(s, c)
+    nch = len(v.chambers)
+    Z = np.zeros((s.size, nch * nch), dtype=complex)
+    Z[:, [k * nch + m for c in v.circuits for k in c.chambers for m in c.chambers]] = v._impedances(s)
+    Z = Z.reshape(s.size, nch, nch)
     if v.chamber_admittance is None:
         return Z
-    return np.linalg.solve(np.eye(len(v.chambers)) + Z @ v.chamber_admittance(s, v), Z)
+    return np.linalg.solve(np.eye(nch) + Z @ v.chamber_admittance(s, v), Z)
+
+
+def _mounts(v: Vehicle) -> tuple:
+    """The mounted stations' constants: their indices, the selector R (None: every station), body points
+    P_m, Ŵ = E + R P_m, vec P_iᵀ P_i per mounted station, and the mount masses (kg)."""
+    key = ("mounts",)
+    if key not in v._cache:
+        idx = [i for i, k in enumerate(v.strut_mount) if k is not None]
+        every = idx == list(range(len(v.stations)))
+        R = None if every else np.eye(len(v.stations))[:, idx]
+        Pm = v.P[idx]
+        W = v.E + (Pm if every else R @ Pm)
+        pp = (Pm[:, :, None] * Pm[:, None, :]).reshape(len(idx), -1)
+        mass = np.zeros(len(idx)) if v.mount_mass is None else np.asarray(v.mount_mass, dtype=float)[idx]
+        v._cache[key] = (idx, R, Pm, W, pp, mass)
+    return v._cache[key]
 
 
 def strut_terms(v: Vehicle, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The hydraulic struts' part of B(s) (n, ndof, ndof), through the mounts if any, and the map
     (n, nstation, ndof) from y to the strut compressions (module docstring)."""
     Kc = s[:, None, None] * congruence(chamber_impedance(v, s), v.S)
-    idx = [i for i, k in enumerate(v.strut_mount) if k is not None]
-    if not idx:
+    if all(k is None for k in v.strut_mount):
         return congruence(Kc, v.E), np.broadcast_to(v.E, s.shape + v.E.shape)
-    R = np.eye(len(v.stations))[:, idx]
-    Pm = v.P[idx]
-    W = v.E + R @ Pm
-    km = np.stack([np.broadcast_to(v.strut_mount[i](s), s.shape) for i in idx], axis=1)
-    mass = np.zeros(len(idx)) if v.mount_mass is None else np.asarray(v.mount_mass, dtype=float)[idx]
-    eye = np.eye(len(idx))
-    Km = km[:, :, None] * eye
-    L_yy = congruence(Kc, W) + congruence(Km, Pm)
-    L_yz = -congruence(Kc, W, R) - congruence(Km, Pm, eye)
-    L_zz = congruence(Kc, R) + Km
-    if mass.any():
-        L_zz = L_zz + (s[:, None, None] ** 2) * (mass * eye)
-    z_of_y = -np.linalg.solve(L_zz, np.swapaxes(L_yz, 1, 2))
-    return L_yy + L_yz @ z_of_y, W[None] - R @ z_of_y
+    idx, R, Pm, W, pp, mass = _mounts(v)
+    once: dict = {}  # a mount shared by the struts is evaluated once
+    for i in idx:
+        if id(v.strut_mount[i]) not in once:
+            once[id(v.strut_mount[i])] = np.broadcast_to(v.strut_mount[i](s), s.shape)
+    km = np.stack([once[id(v.strut_mount[i])] for i in idx], axis=1)  # (n, nm)
+    nd, nm = W.shape[1], len(idx)
+    L_yy = congruence(Kc, W) + (km @ pp).reshape(s.size, nd, nd)
+    KcR = Kc if R is None else Kc[:, :, idx]
+    L_yz = -np.swapaxes(KcR, 1, 2).reshape(-1, Kc.shape[1]) @ W  # −(Ŵᵀ K_c R)ᵀ, rows per node
+    L_zy = L_yz.reshape(s.size, nm, nd) - km[:, :, None] * Pm[None]  # Λ_zy = −Rᵀ K_c Ŵ − K_m P_m
+    L_zz = (KcR if R is None else KcR[:, idx]).copy()
+    k = np.arange(nm)
+    L_zz[:, k, k] += km + (s**2)[:, None] * mass
+    z_of_y = -np.linalg.solve(L_zz, L_zy)
+    H = L_yy + np.swapaxes(L_zy, 1, 2) @ z_of_y
+    return H, W[None] - (z_of_y if R is None else R @ z_of_y)
 
 
 def circuit_flows(v: Vehicle, s: np.ndarray, circuit: CircuitModel, q: np.ndarray) -> dict:
@@ -247,7 +265,12 @@ def _with_scales(v: Vehicle, valve: _ValveScales, gas: _GasScales) -> Vehicle:
     if not v.circuits:
         return v
     # linear valves carry no scale: their branches are the cached linear ones (`system.branch_transfer`)
-    return replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
+    out = replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
+    # what the describing functions leave alone: B's constant matrices, the geometry
+    out._cache.update({k: x for k, x in v._cache.items() if k[0] == "stack"})
+    out.__dict__.update({k: v.__dict__[k] for k in ("dof", "P", "W", "E", "S", "G", "M", "C", "K")
+                         if k in v.__dict__})
+    return out
 
 
 def response(v: Vehicle, omega: np.ndarray, driven: int, amplitude: float | None = None, tol: float = 1e-6,
