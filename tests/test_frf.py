@@ -69,3 +69,24 @@ def test_one_type_one_loader():
     assert readers == ["analysis/frf.py"]
     gone = [p.name for p in hiscli.rglob("*.py") if "TransmissibilityTable" in p.read_text()]
     assert gone == []
+
+
+def test_model_and_measurement_are_one_frf_type(sweep, cfg):
+    """The measured FRFData and the model's Transmissibility are both `hiscli.frf.FRF`s: the same channels,
+    table and responses, so a measurement reads a model on its axis (`outputs`) as its own columns."""
+    from hiscli.frf import FRF
+    from hiscli.model import halfcar_from_config
+
+    tr = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5).transmissibility(sweep.omega)
+    assert isinstance(sweep, FRF) and isinstance(tr, FRF) and sweep.as_transmissibility() is sweep
+    np.testing.assert_array_equal(sweep.series(), sweep.complex_values)
+    np.testing.assert_array_equal(np.abs(sweep.roll), sweep.magnitude[:, 2])
+    np.testing.assert_allclose(sweep.frequency_hz, tr.frequency_hz, rtol=1e-15)
+    np.testing.assert_array_equal(sweep.outputs(tr), np.abs(np.column_stack([tr.wheel_right, tr.bounce,
+                                                                             tr.roll])))
+    a, b = sweep.table(), tr.table()
+    assert list(a.columns) == list(b.columns)
+    np.testing.assert_allclose(a.bounce_phase_deg, np.degrees(np.angle(sweep.complex_values[:, 1])))
+    mag = FRFData(sweep.frequency_hz, sweep.magnitude, "anti-oppositional", 4, 2e6)  # a CSV's: |T| only
+    np.testing.assert_array_equal(mag.magnitudes(), sweep.magnitude)
+    assert mag.pressure_A is None and tr.pressure_A is not None

@@ -1,7 +1,7 @@
 r"""First-harmonic describing function of the nominal model's amplitude-dependent element, the gas law.
 
 The effects' describing functions (valve blow-off, dry friction) live in their modules (hiscli.effects);
-the model iterates all of them to a fixed point (`HalfCar.response`).
+the model iterates all of them to a fixed point (`vehicle_effects.response`, `HalfCar.response`).
 
 - Gas law, p = p_m (V_m/V)^n with V = V_m − V̂ sin φ (ε = V̂/V_m):
       r(ε) = (1/(π n ε)) ∫₀^{2π} (1 − ε sin φ)^{−n} sin φ dφ = ₂F₁((n+1)/2, (n+2)/2; 2; ε²)

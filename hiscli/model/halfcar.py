@@ -1,4 +1,4 @@
-r"""The integrated half-car + HIS in the frequency domain (the paper's Eqs. 1–5).
+r"""The half-car + HIS in the frequency domain (the paper's Eqs. 1–5): a preset of the general model.
 
     B(s) Y(s) = F̄(s) ξ(s),   B(s) = s² M + s (C + C'(s)) + K,   C'(s) = −D1 A Z(s) A D2.
 
@@ -6,19 +6,19 @@ The cylinders act on their compressions c = E y (E = [[1, 0, −1, −b], [0, 1,
 flows are q = A S ċ with S mapping compressions to chambers 1–4 (annulus −, bore +).  The hydraulic
 dynamic stiffness on c is K_c(s) = s Sᵀ A Z(s) A S, so D2 = S E and C'(s) = Eᵀ Sᵀ A Z A S E.
 
-Effects (hiscli.effects) enter through the elements' hook points (hiscli.effects.base.FDElement):
-- a series strut mount puts a node between each rod and the body (massless, or the mount hardware's mass
-  m: Λ_zz gains s² m); the node is condensed out at every frequency: Λ_red = Λ_yy − Λ_yz Λ_zz⁻¹ Λ_zy;
-- a mechanics hook changes M, C, K (damping in the springs);
-- a chamber admittance Y(s) (flows f = Y p leaving the chambers besides the circuits, p = Z (q − f))
-  replaces the chamber impedance by Z' = (I + Z Y)⁻¹ Z;
-- describing functions of the cylinder valves (k_v multipliers) and of the struts (equivalent viscous
-  dampers) are iterated to a fixed point with the gas law's (`response`).
+`HalfCar` holds the setup (`mech`, the two-circuit `hyd`, the effects' `elements`) and computes nothing of
+its own: `HalfCar.vehicle` is the same half-car as a `hiscli.model.vehicle.Vehicle` (two stations at
+y = ±b, chambers 1–4, circuits A and B on the arrangement's chambers), and B(s), the transmissibilities,
+the circuit pressures and the describing-function response are that model's
+(`hiscli.model.vehicle_effects`: the effects' hooks per strut and per circuit — series mounts with their
+mass, chamber admittances, the valves', struts' and gas law's describing functions), read in the order
+y = [y_wl, y_wr, y_v, θ] (`ORDER`).  The effects' `mechanics` and `hydraulics` hooks act on `mech` and
+`hyd` before (`hiscli.model.build`).
 
 The rig drives the left wheel by displacement, so its transmissibilities solve the remaining three
 rows with y_wl prescribed: Y_r = −B_rr⁻¹ B_r,wl U.  Each circuit's pressure follows from the same
-response through the hydraulic impedances (`Response.pressures`): the junction (accumulator port)
-pressure p_J = [T_a]₀ [p_a; q_a] (gauge, dynamic part, Pa per m of left-wheel displacement).
+response (`Response.pressures`): the junction (accumulator port) pressure (gauge, dynamic part, Pa per m
+of left-wheel displacement).
 """
 
 from __future__ import annotations
