@@ -48,10 +48,12 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
     (`simulate_vehicle`; `drive` its pattern).  `.write(path)` writes it."""
     if isinstance(config, str | Path) and is_vehicle_config(config):
         given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
-                 "--daq": daq is not None, "--extra-channels": bool(extra_channels)}
+                 "--daq": daq is not None}
         return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
                                 seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
-                                overrides=overrides, given=given)
+                                overrides=overrides, given=given, extra_channels=extra_channels,
+                                broadband=dict(excitation=excitation, sweep=sweep, band=band,
+                                               duration=duration, n_runs=n_runs))
     if mass_config is None:
         raise InputError("--mass-config", "is required for a half-car rig config")
     if drive is not None:
@@ -86,13 +88,16 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
 
 def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | None = None, effects=(),
                      seed: int = 0, sample_rate: float = 500.0, noise: str | float = "0.02",
-                     amplitude: str = "2.6 mm", overrides=(), given: dict | None = None) -> Simulation:
-    """A free decay (a push at each station in turn) or a stepped sine (the posts as the `drive` pattern:
-    bounce, roll, pitch, warp or one station) of a vehicle config on the virtual four-post rig.  `pressure`
-    sets every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`."""
+                     amplitude: str = "2.6 mm", overrides=(), given: dict | None = None,
+                     broadband: dict | None = None, extra_channels: str = "") -> Simulation:
+    """A free decay (a push at each station in turn), a stepped sine or broadband runs (the posts as the
+    `drive` pattern: bounce, roll, pitch, warp or one station; `broadband`: excitation, sweep, band,
+    duration, n_runs as `simulate`'s) of a vehicle config on the virtual four-post rig.  `pressure` sets
+    every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`;
+    `extra_channels` "pressure" adds each circuit's junction pressure (`pressure_<circuit>`, Pa gauge)."""
     from hiscli.config.topology import load_vehicle_config
     from hiscli.io.vehicle_format import drive_pattern, station_positions
-    from hiscli.rig.post.experiments import post_free_decay, post_stepped_sine
+    from hiscli.rig.post.experiments import post_broadband, post_free_decay, post_stepped_sine
     from hiscli.rig.post.setup import circuit_pressures
 
     for opt, was in (given or {}).items():
@@ -107,20 +112,32 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
         raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
     noise_std, amp = _noise_and_amplitude(noise, amplitude)
     fx = parse_effects(effects)
-    common = dict(seed=seed, fs=float(sample_rate), noise_std=noise_std, effects=fx or None)
+    extra = [c.strip() for c in extra_channels.split(",") if c.strip()]
+    bad = sorted(set(extra) - {"pressure"})
+    if bad:
+        raise InputError("--extra-channels", f"unknown channel(s) {', '.join(bad)} (the four-post rig "
+                         "records: pressure, each circuit's; the drive_<station> channels always)")
+    common = dict(seed=seed, fs=float(sample_rate), noise_std=noise_std, effects=fx or None,
+                  pressure_channels=bool(extra))
     if kind == "free-decay":
         if drive is not None:
             raise InputError("--drive", "a free decay pushes at each station in turn; --drive is for a "
-                             "stepped sine")
+                             "stepped sine or broadband runs")
         rec, truth = post_free_decay(cfg, pressures, **common)
-    elif kind == "stepped-sine":
+    else:
         if drive is None:
-            raise InputError("--drive", f"a stepped sine on the post rig needs a drive pattern (bounce, "
+            raise InputError("--drive", f"a {kind} run on the post rig needs a drive pattern (bounce, "
                              f"roll, pitch, warp or a station: {', '.join(cfg.stations)})")
         pattern = drive_pattern(drive, station_positions(cfg))
-        rec, truth = post_stepped_sine(cfg, pattern, pressures, amplitude=amp, **common)
-    else:
-        raise InputError("--kind", f"{kind} is not on the four-post rig yet (free-decay, stepped-sine)")
+        if kind == "stepped-sine":
+            rec, truth = post_stepped_sine(cfg, pattern, pressures, amplitude=amp, **common)
+        else:
+            bb = {**dict(excitation="random", sweep="log", band="0.5,20", duration="60 s", n_runs=4),
+                  **(broadband or {})}
+            lo_hi, dur = _broadband_options(bb["band"], bb["duration"])
+            rec, truth = post_broadband(cfg, pattern, pressures, excitation=bb["excitation"], band_hz=lo_hi,
+                                        amplitude=amp, duration_s=dur, n_runs=bb["n_runs"], sweep=bb["sweep"],
+                                        **common)
     truth = {**truth, "config": _config_ref(path, overrides), "effects_requested": fx, "drive": drive}
     sim = Simulation(kind, rec, truth)
     sim._write = lambda out, force: _write_recording(rec, truth, out, force)

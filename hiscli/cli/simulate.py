@@ -48,7 +48,8 @@ def effects_help() -> str:
 @click.option("--extra-channels", "extra_channels", default="", metavar="NAME[,NAME...]",
               help="Also record drive (the actuator LVDT, m), pressure_A, pressure_B (circuit pressures, "
                    "Pa gauge); writes format version 2.  A broadband recording always has drive.  With "
-                   "--daq: the pressures as DAQ channels in bar.")
+                   "--daq: the pressures as DAQ channels in bar.  Vehicle configs: pressure (each "
+                   "circuit's, pressure_<circuit>); drive_<station> is always recorded.")
 @click.option("--daq", type=click.Choice(["csv", "tdms", "uff", "mdf"]), default=None,
               help="Write the test as one continuous DAQ file (idle time, pushes or steps with transitions, "
                    "DAQ units, offsets, drift) in this format, with <out>.map.yaml and .truth.json beside "
@@ -77,6 +78,15 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
           --pressure "20 bar" --sample-rate 200 --duration "60 s" --out runs/ao20-chirp.h5
       his simulate configs/uts-halfcar.yaml --kind stepped-sine --mass-config 4 --pressure "20 bar" \\
           --extra-channels drive,pressure_A,pressure_B --out runs/ao20-v2.h5
+
+    A vehicle topology config (configs/vehicles/) runs on the virtual four-post rig: free decays push at
+    each station in turn; stepped sines and broadband runs move the posts as --drive (format version 3).
+
+    \b
+      his simulate configs/vehicles/fullcar-roll-his.yaml --kind free-decay --pressure "20 bar" \\
+          --sample-rate 200 --out runs/car-decay.h5
+      his simulate configs/vehicles/fullcar-roll-his.yaml --kind stepped-sine --drive roll \\
+          --effect "coulomb_friction:force=40 N" --sample-rate 200 --out runs/car-roll.h5
     """
     from hiscli.api import simulate
     from hiscli.api.simulation import WHAT, check_daq_target, check_recording_target
@@ -85,7 +95,8 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
 
     if is_vehicle_config(config):
         return _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate,
-                        noise, amplitude, extra_channels, daq, overrides, out, force)
+                        noise, amplitude, extra_channels, daq, overrides, out, force,
+                        dict(excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs))
     if mass_config is None:
         raise click.UsageError("Missing option '--mass-config' (a half-car rig config needs one).")
     load(config, overrides)  # a bad config or --set first, then the output, before any work
@@ -113,7 +124,7 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
 
 
 def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate, noise,
-             amplitude, extra_channels, daq, overrides, out, force) -> None:
+             amplitude, extra_channels, daq, overrides, out, force, broadband: dict) -> None:
     """A vehicle topology config on the virtual four-post rig."""
     from hiscli.api import simulate
     from hiscli.api.simulation import check_recording_target
@@ -123,9 +134,9 @@ def _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, s
     check_recording_target(out, force)
     sim = simulate(config, kind=kind, mass_config=mass_config, arrangement=arrangement, pressure=pressure,
                    effects=effects, seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
-                   extra_channels=extra_channels, daq=daq, overrides=overrides, drive=drive)
+                   extra_channels=extra_channels, daq=daq, overrides=overrides, drive=drive, **broadband)
     sim.write(out, force)
     rec, fx = sim.recording, sim.truth["effects_requested"]
-    what = "pushes" if kind == "free-decay" else f"steps, drive {drive}"
+    what = {"free-decay": "pushes", "stepped-sine": f"steps, drive {drive}"}.get(kind, f"runs, drive {drive}")
     echo(f"his simulate: {kind}, {rec.vehicle}, {rec.label()}, {len(rec.members)} {what}"
          f"{', effects: ' + ', '.join(fx) if fx else ''} -> {out}")

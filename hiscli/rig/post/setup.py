@@ -32,19 +32,36 @@ VEHICLE_HOOKS = (
     "valve_slope",
     "valve_excess",
     "gas_index",
+    "gas_thermal_time_constant",
+    "gas_thermal_law",
+    "mount",
+    "mount_mass",
+    "bulk_modulus",
 )
 
 
 @dataclass(frozen=True)
 class Branch:
     """One branch: its chamber (index into `PostSetup.chambers`), valve loss, line resistance, inertance and
-    the chamber's compliance V/β."""
+    its compliance node: the chamber's V/β at the chamber, or (`split`, fluid_compliance) the branch's fluid
+    volume (chamber + lines) over β_e at the middle of its lines, a T-section as on the half-car rig."""
 
     chamber: int
     valve_loss: float  # Σ k_v, Pa s/m³
     line_resistance: float  # Σ 128 μ l/(π d⁴), Pa s/m³
     inertance: float  # Σ ρ l/A, kg/m⁴
-    compliance: float  # V/β of the chamber, m³/Pa
+    compliance: float  # m³/Pa (0: incompressible)
+    split: bool = False
+
+    def sides(self) -> tuple[tuple[float, float, bool], tuple[float, float, bool]]:
+        """(L, R, valve here) of the chamber's side of the compliance node (in series with the piston flow)
+        and of its junction side (the flow Q): all on the chamber's side without a node."""
+        L, R = self.inertance, self.line_resistance
+        if self.compliance <= 0:
+            return (L, R, True), (0.0, 0.0, False)
+        if self.split:
+            return (L / 2, R / 2, True), (L / 2, R / 2, False)
+        return (0.0, 0.0, False), (L, R, True)
 
 
 @dataclass(frozen=True)
@@ -89,6 +106,7 @@ class PostSetup:
     chamber_area: np.ndarray  # m²
     circuits: tuple[CircuitSI, ...]
     strut_station: np.ndarray  # stations with a strut (friction acts across them)
+    dampers_installed: bool = True  # False: the branches' valves taken out
     effects: object = None  # the merged effects (the schema's model)
     law: RigLaw = field(default_factory=RigLaw)
 
@@ -104,6 +122,16 @@ class PostSetup:
     @property
     def n_body(self) -> int:
         return 3 if self.has_pitch else 2
+
+    @property
+    def mounted(self) -> bool:
+        """A top mount (top_mount_compliance) between every strut's rod and the body."""
+        return self.law.mount is not None
+
+    @property
+    def coords(self) -> tuple[str, ...]:
+        """The coordinates: `dof` and, with mounts, one rod-end node per station."""
+        return self.dof + (tuple(f"node_{s}" for s in self.stations) if self.mounted else ())
 
     def as_dict(self) -> dict:
         """The truth sidecar's `setup`."""
@@ -146,20 +174,22 @@ def circuit_pressures(
     }
 
 
-def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions):
+def _vehicle_laws(cfg: VehicleConfig, effects: dict | None, options: RigOptions, laws: dict | None = None):
+    """The merged effects and their combined rig law (with `laws` outside the library), refusing a hook the
+    post rig has no vehicle form of."""
     from hiscli.config.schema import Effects
 
     fx = merge_effects(Effects(), effects)
-    law = effect_laws(cfg, fx, options)
+    law = effect_laws(cfg, fx, options, laws)
     empty = RigLaw()
     for hook in RigLaw.__dataclass_fields__:
         if hook not in VEHICLE_HOOKS and getattr(law, hook) != getattr(empty, hook):
-            named = [n for n in fx.model_dump(exclude_none=True)]
+            named = [*fx.model_dump(exclude_none=True), *(laws or {})]
             raise InputError(
                 "--effect",
                 f"{', '.join(named)}: the post rig has no vehicle form of the "
-                f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, "
-                "structural_damping, valve_nonlinearity, gas_polytropic without thermal_time_constant)",
+                f"{hook.replace('_', ' ')} law (vehicle forms: coulomb_friction, structural_damping, "
+                "valve_nonlinearity, gas_polytropic, top_mount_compliance, fluid_compliance)",
             )
     return fx, law
 
@@ -172,18 +202,31 @@ def _branch(
     mu: float,
     rho: float,
     options: RigOptions,
+    dampers_installed: bool = True,
+    bulk_modulus: float | None = None,
 ) -> Branch:
-    kv = R = L = 0.0
+    """A branch's lumped terms; with an effective `bulk_modulus` (fluid_compliance) its whole fluid volume
+    (chamber and lines) is one compliance at the middle of its lines."""
+    kv = R = L = V_lines = 0.0
     for name in elements:
         comp = cfg.components[name]
         if isinstance(comp, Valve):
-            kv += comp.loss_coefficient
+            kv += comp.loss_coefficient if dampers_installed else 0.0
         elif isinstance(comp, Pipe | Hose):  # "rl": incompressible lines (no wall compliance)
             R += 128.0 * mu * comp.length / (np.pi * comp.bore**4)
             L += rho * comp.length / (np.pi * comp.bore**2 / 4.0)
+            V_lines += np.pi * comp.bore**2 / 4.0 * comp.length
     if not options.line_resistance:
         R = 0.0
-    return Branch(chamber, kv, R, L, volume / cfg.fluid.bulk_modulus)
+    if bulk_modulus is None:
+        return Branch(chamber, kv, R, L, volume / cfg.fluid.bulk_modulus)
+    if L <= 0:
+        raise InputError(
+            "--effect",
+            "a line compliance (effective bulk modulus) needs at least one line in "
+            f"every branch; {'.'.join(map(str, elements)) or 'a branch'} has none",
+        )
+    return Branch(chamber, kv, R, L, (volume + V_lines) / bulk_modulus, split=True)
 
 
 def resolve_post_setup(
@@ -192,16 +235,19 @@ def resolve_post_setup(
     effects: dict | None = None,
     options: RigOptions | None = None,
     pressure_source: str = "--pressure",
+    dampers_installed: bool = True,
+    laws: dict[str, RigLaw] | None = None,
 ) -> PostSetup:
     """The `PostSetup` of a validated vehicle config, its circuits at `pressures` (gauge Pa, per circuit;
-    None: the config's) and with `effects` ({name: {param: value}}) merged in."""
+    None: the config's), with `effects` ({name: {param: value}}) merged in and rig `laws` outside the
+    library; without `dampers_installed` the branches' valves are taken out (k_v = 0)."""
     opts = options or RigOptions()
     if cfg.line_model != "rl":
         raise InputError(
             "line_model",
             f"the post rig integrates line_model 'rl' (incompressible lines), not {cfg.line_model!r}",
         )
-    fx, law = _vehicle_laws(cfg, effects, opts)
+    fx, law = _vehicle_laws(cfg, effects, opts, laws)
     names = tuple(cfg.stations)
     st = [cfg.stations[n] for n in names]
     chambers, ch_st, sign, area, volume = [], [], [], [], []
@@ -238,6 +284,8 @@ def resolve_post_setup(
                 cfg.fluid.viscosity,
                 cfg.fluid.density,
                 opts,
+                dampers_installed,
+                law.bulk_modulus,
             )
             for b in c.branches
         )
@@ -264,6 +312,7 @@ def resolve_post_setup(
         chamber_area=np.array(area),
         circuits=tuple(circuits),
         strut_station=np.arange(len(names)),
+        dampers_installed=dampers_installed,
         effects=fx,
         law=law,
     )
