@@ -25,10 +25,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import Field, ValidationError
+from pydantic import BeforeValidator, Field, ValidationError
 
 from hiscli.config.load import apply_overrides, problems_error, read_yaml, validation_problems
-from hiscli.config.schema import Accumulator, Component, Cylinder, Fluid, LineModel, Pressure
+from hiscli.config.schema import Accumulator, Component, Cylinder, Fluid, LineModel, Pressure, _flat
 from hiscli.errors import InputError
 from hiscli.quantities import Damping, Inertia, Mass, Stiffness, Strict, _q
 
@@ -97,6 +97,8 @@ class VehicleConfig(Strict):
     stations: dict[str, Station]
     components: dict[str, Component] = Field(default_factory=dict)
     circuits: dict[str, Circuit] = Field(default_factory=dict)
+    # the values a lab may have got wrong (dotted key -> range, `hiscli.config.uncertain`), as a rig config's
+    uncertain: Annotated[dict[str, str], BeforeValidator(_flat)] = {}
 
 
 def topology_problems(cfg: VehicleConfig) -> list[tuple[str, str]]:
@@ -175,6 +177,10 @@ def validate_vehicle(data: dict, source: str, overridden: Iterable[str] = ()) ->
         raise problems_error(source, [mark(*pw) for pw in validation_problems(err, data, VehicleConfig)]) \
             from None
     problems = topology_problems(cfg)
+    if not problems and cfg.uncertain:
+        from hiscli.config.uncertain import problems as uncertain_problems
+
+        problems = uncertain_problems(cfg)
     if problems:
         raise problems_error(source, [mark(*pw) for pw in problems])
     return cfg

@@ -79,6 +79,8 @@ class UncertainValue:
             words = f"accumulator {words}"
         if parts[0] == "mass_configs" and len(parts) == 3:
             return f"{words} of mass config {parts[1]}"
+        if parts[0] == "stations" and len(parts) >= 3:  # a vehicle's station: 'fl spring stiffness'
+            return " ".join([parts[1], *(p.replace("_", " ") for p in parts[2:])])
         if parts[-1] in ("left", "right") and len(parts) >= 2:
             return f"{parts[-2].replace('_', ' ')} ({parts[-1]})"
         if "circuits" in parts:
@@ -99,12 +101,13 @@ def _strip_optional(t: Any) -> Any:
     return t
 
 
-def leaf_type(parts: list[str], data: Any) -> Any:
-    """The schema's type of the value at `parts` (its quantity type: Annotated), None if no such key."""
+def leaf_type(parts: list[str], data: Any, root: Any = None) -> Any:
+    """The schema's type of the value at `parts` (its quantity type: Annotated), None if no such key;
+    `root` the config's model (default `RigConfig`; a vehicle's `VehicleConfig`)."""
     from hiscli.config.load import _unwrap
     from hiscli.config.schema import RigConfig
 
-    t: Any = RigConfig
+    t: Any = root or RigConfig
     node = data
     for i, part in enumerate(parts):
         t = _unwrap(t, node) if i else t
@@ -185,13 +188,12 @@ def set_value(data: dict, key: str, value: Any) -> None:
 
 
 def with_values(cfg: RigConfig, values: dict[str, float]) -> RigConfig:
-    """A copy of `cfg` with each dotted key set to its SI value, validated again."""
-    from hiscli.config.schema import RigConfig
-
+    """A copy of `cfg` (a rig or a vehicle config) with each dotted key set to its SI value, validated
+    again."""
     data = cfg.model_dump()
     for k, v in values.items():
         set_value(data, k, float(v))
-    return RigConfig.model_validate(data)
+    return type(cfg).model_validate(data)
 
 
 # --- ranges ---------------------------------------------------------------------------------------
@@ -286,7 +288,7 @@ def _resolve(cfg: RigConfig) -> tuple[list[UncertainValue], list[tuple[str, str]
             bad.append((where, "the wildcard matches no key of the config"))
         for parts in paths:
             key = ".".join(parts)
-            t = leaf_type(parts, data)
+            t = leaf_type(parts, data, type(cfg))
             v = config_value(data, parts)
             dim = dimension_of(t) if t is not None else None
             if t is None or v is None or dim is None:

@@ -172,14 +172,41 @@ def resolver(cfg: ConfigLike) -> Callable[[], RigConfig]:
     return cache(cfg) if callable(cfg) else (lambda: cfg)
 
 
+class HalfCarModels:
+    """The seam between the selector and a model: a model state's config, and the model curve of one sweep
+    (and the linear modes of one modal target) on that config.  This one is the rig's half-car; a vehicle's
+    is `diagnosis.vehicle.VehicleModels`."""
+
+    def config(self, state, cfg: RigConfig, library: dict) -> RigConfig:
+        """The config of a `selection.ModelState`: its effects, recalibrated values and k_v,cyl."""
+        return state.config(cfg, library)
+
+    def config_kv(self, cfg: RigConfig) -> float:
+        from hiscli.fitting.params import get_param
+
+        return get_param(cfg, "k_v_cyl")
+
+    def curve(self, cfg: RigConfig, d: FRFData, omega: np.ndarray, tol: float, start: dict | None):
+        """Sweep `d`'s setup at its drive amplitude on the axis `omega`: (its FRF, the warm-start info)."""
+        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
+        res = solve_describing(model, omega, d.amplitude_m, tol, start)
+        return res.transmissibility, res.info
+
+    def modes(self, cfg: RigConfig, t: ModalTarget, guesses):
+        model = halfcar_from_config(cfg, t.mass_config, t.arrangement, t.mean_pressure_Pa, t.source)
+        return solve_modes(model, guesses=guesses)
+
+
 class Evaluator:
     """Residuals and Eq. 8 errors of configs on the data, warm-starting each setup's describing functions.
-    `cfg` may be the function that makes it (`resolver`): with a cache `key`, it runs only on a miss."""
+    `cfg` may be the function that makes it (`resolver`): with a cache `key`, it runs only on a miss.
+    `models` builds the model of a config (`HalfCarModels`, the default, or a vehicle's)."""
 
     CACHE = 16  # model curves kept per rig state: a fit of the measurement chain reuses them
 
-    def __init__(self, data: DiagnosisData):
+    def __init__(self, data: DiagnosisData, models=None):
         self.data = data
+        self.models = models or HalfCarModels()
         self._warm: dict[int, dict] = {}
         self._warm_modes: dict[int, object] = {}
         self._cache: dict = {}  # (key, which) -> curves; key names the rig state (the caller's)
@@ -196,8 +223,7 @@ class Evaluator:
         """The model's bounce and roll ω_n, ζ at each modal target's setup (linear modes)."""
         out = []
         for i, t in enumerate(self.data.modal):
-            model = halfcar_from_config(cfg, t.mass_config, t.arrangement, t.mean_pressure_Pa, t.source)
-            res = solve_modes(model, guesses=self._warm_modes.get(i))
+            res = self.models.modes(cfg, t, self._warm_modes.get(i))
             self._warm_modes[i] = res
             found = {m.name: m for m in res.modes}
             out.append({mode: {"omega_n": found[mode].omega_n, "zeta": found[mode].zeta}
@@ -231,10 +257,8 @@ class Evaluator:
     def _curve(self, cfg: RigConfig, i: int) -> Transmissibility:
         """Sweep i's model at its drive amplitude, the describing functions warm-started."""
         d = self.data.frf[i]
-        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
-        res = solve_describing(model, d.omega, d.amplitude_m, DF_TOL, self._warm.get(i))
-        self._warm[i] = res.info
-        return res.transmissibility
+        curve, self._warm[i] = self.models.curve(cfg, d, d.omega, DF_TOL, self._warm.get(i))
+        return curve
 
     def magnitudes(self, i: int, curve: Transmissibility, faults: dict | None = None) -> np.ndarray:
         """|T| of sweep i as the analysis would see it through a faulty measurement chain (`instruments`)."""

@@ -34,7 +34,7 @@ def residual_map(data: DiagnosisData, curves: Sequence[FRF]) -> pd.DataFrame:
     for i, c in enumerate(curves):
         d = data.frf[i]
         r = (c.magnitudes() - d.magnitude) / data.sigma(i)
-        for j, ch in enumerate(CHANNELS):
+        for j, ch in enumerate(d.names):  # the half-car's CHANNELS, or a vehicle's outputs
             amp = d.amplitude_m * 1e3 if d.amplitude_m is not None else np.nan
             row = {"setup": d.label(), "amplitude_mm": amp, "split": data.split[i], "channel": ch}
             for lo, hi in BANDS_HZ:

@@ -113,10 +113,12 @@ class Selector(Screening, Judge):
         library: Sequence,
         progress: Callable[[str], None] | None = None,
         jobs: int | None = None,
+        models=None,
     ):
         self.cfg, self.data = cfg, data
         self.library = {c.name: c for c in library}
-        self.ev = Evaluator(data)
+        self.ev = Evaluator(data, models)
+        self.models = self.ev.models  # the seam to the model: `data.HalfCarModels`, or a vehicle's
         self.progress = progress or (lambda msg: None)
         self.jobs = jobs if jobs is not None else int(os.environ.get("HIS_JOBS", min(2, os.cpu_count() or 1)))
         self.n_train = self.ev.n_points("train")
@@ -128,7 +130,7 @@ class Selector(Screening, Judge):
     # --- evaluating a state ----------------------------------------------------------------------
     def _config(self, state: ModelState) -> Callable[[], RigConfig]:
         """The state's config, made only when the evaluator's cache misses (`data.resolver`)."""
-        return partial(state.config, self.cfg, self.library)
+        return partial(self.models.config, state, self.cfg, self.library)
 
     def residuals(self, state: ModelState, which: str) -> np.ndarray:
         return self.ev.residuals(self._config(state), which, state.faults(self.library),
@@ -158,15 +160,11 @@ class Selector(Screening, Judge):
 
     def dense_curve(self, state: ModelState, i: int, f_hz: np.ndarray):
         """The model of sweep i's setup on a dense grid `f_hz`, through the state's measurement chain."""
-        from hiscli.diagnosis.data import solve_describing
         from hiscli.diagnosis.instruments import measured_view
-        from hiscli.model import halfcar_from_config
         from hiscli.units import hz_to_rad
 
-        d = self.data.frf[i]
-        model = halfcar_from_config(state.config(self.cfg, self.library), d.mass_config, d.arrangement,
-                                    d.mean_pressure_Pa, d.source)
-        c = solve_describing(model, hz_to_rad(f_hz), d.amplitude_m, 1e-6).transmissibility
+        c, _ = self.models.curve(self.models.config(state, self.cfg, self.library), self.data.frf[i],
+                                 hz_to_rad(f_hz), 1e-6, None)
         faults = state.faults(self.library)
         if not faults:
             return c
@@ -438,6 +436,4 @@ class Selector(Screening, Judge):
         return None
 
     def _config_kv(self) -> float:
-        from hiscli.fitting.params import get_param
-
-        return get_param(self.cfg, "k_v_cyl")
+        return self.models.config_kv(self.cfg)
