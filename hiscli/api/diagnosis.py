@@ -16,8 +16,15 @@ def diagnose(config, recordings, *, fmax: float = 20.0, overrides=(), progress=n
     """Diagnose what the model misses (`his diagnose`): outcome named, partial, ambiguous, unexplained or
     none.  `config` is a rig config file or a RigConfig; `recordings` stepped-sine sweeps (HDF5 or
     transmissibility CSVs) and optionally free decays.  `progress(msg)` is called once a stage.  The
-    result's `.work` is the `Diagnosis`; `.write(folder)` writes what the CLI writes."""
+    result's `.work` is the `Diagnosis`; `.write(folder)` writes what the CLI writes.  A vehicle topology
+    config (`stations:`) takes post-rig sweeps (`hiscli.api.vehicle_diagnosis`)."""
+    from hiscli.api.forced import _vehicle
     from hiscli.diagnosis.workflow import run_diagnosis
+
+    if _vehicle(config):
+        from hiscli.api.vehicle_diagnosis import diagnose_vehicle
+
+        return diagnose_vehicle(config, recordings, fmax=fmax, overrides=overrides, progress=progress)
 
     cfg, path = rig_config(config, overrides)
     recordings = [Path(p) for p in recordings]

@@ -41,15 +41,21 @@ def command(config, recordings, fmax, overrides, figures, out, force):
     (the rig config with the named effects: `his predict` with it reproduces the augmented curves) and
     summary.json.
 
+    A vehicle topology config (stations:) takes post-rig sweeps (format version 3), held out by pressure
+    or by drive pattern; its candidates are coulomb_friction, gas_polytropic, valve_nonlinearity,
+    top_mount_compliance and the values its uncertain: block declares (recalibrate:<key>).
+
     \b
     Examples:
       his diagnose configs/uts-halfcar.yaml rig_data/valve_nonlinearity/*.h5
       his diagnose configs/uts-halfcar.yaml rig_data/nominal/stepped-sine_mc4_*.h5 --out runs/diag-nominal
     """
     from hiscli.api import diagnose
+    from hiscli.config.topology import is_vehicle_config, load_vehicle_config
     from hiscli.diagnosis.results import printout
 
-    load(config, overrides)  # a bad config or --set before the output folder is looked at
+    # a bad config or --set before the output folder is looked at
+    (load_vehicle_config if is_vehicle_config(config) else load)(config, overrides)
     out = output_folder(out, "diagnose", recordings_label(recordings))
     check_target(out, force)
     # one stage per recording read, the baseline, a screening and three refits per effect, the curves

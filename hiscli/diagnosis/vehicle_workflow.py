@@ -1,12 +1,12 @@
-"""`his diagnose VEHICLE.yaml REC...`: the half-car's workflow (`workflow`) on post-rig sweeps of a vehicle,
-through the vehicle's model adapter (`vehicle.VehicleModels`); the selector and the outcome rules unchanged."""
+"""`his diagnose VEHICLE.yaml REC...`: the half-car's workflow (`workflow`) on a vehicle's post-rig sweeps,
+through the vehicle's model adapter (`vehicle.VehicleModels`); the selector and the outcome rules unchanged.
+The model curves are kept on the sweeps' own frequencies (`curves`: per sweep, before and after)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from hiscli.diagnosis.data import DiagnosisData
@@ -15,8 +15,6 @@ from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
 from hiscli.diagnosis.vehicle import VehicleModels, vehicle_hold_out, vehicle_library
 from hiscli.diagnosis.workflow import Diagnosis, unconfirmed
 from hiscli.errors import InputError
-
-DENSE_POINTS = 200
 
 
 def load_vehicle_inputs(cfg, paths: Sequence[Path], fmax_hz: float, progress: Callable[[str], None]
@@ -74,7 +72,6 @@ def run_vehicle_diagnosis(cfg, paths: Sequence[Path], progress: Callable[[str], 
         recommendation = "inspect the remainder's bands on the residual map"
     progress("model curves and tables")
     before, after = sel.curves(found.baseline_state, "all"), sel.curves(found.state, "all")
-    dense_f = np.linspace(max(0.25, 0.5 * min(float(d.frequency_hz.min()) for d in frf)), fmax_hz, DENSE_POINTS)
     res_after = residual_map(data, after)
     rem = remainder(res_after, GAP_RED_CHI2) if found.outcome in ("partial", "unexplained") else []
     empty = pd.DataFrame()
@@ -82,7 +79,7 @@ def run_vehicle_diagnosis(cfg, paths: Sequence[Path], progress: Callable[[str], 
         outcome=found.outcome, named=list(found.named), selection=found, library=sel.library, data=data,
         hold_out_note=note, residual_before=residual_map(data, before), residual_after=res_after,
         peaks=empty, distortion=empty, zeta_trend=empty,
-        curves={"nominal": before, "augmented": after}, dense_f=dense_f,
+        curves={"nominal": before, "augmented": after}, dense_f=frf[0].frequency_hz,
         config_after=sel.models.config(found.state, cfg, sel.library), recommendation=recommendation,
         warnings=warnings, effects={n: sel.library[n].to_effect(found.state.effects[n]) for n in found.named},
         remainder=rem)

@@ -1,0 +1,118 @@
+"""Issue 27, acceptance 4: `his diagnose VEHICLE.yaml REC...` on synthetic campaigns of the virtual four-post
+rig (the nonlinear time-domain rig, independent of the frequency-domain model the diagnosis fits) of
+`fullcar-roll-his.yaml`: bounce, roll, pitch and warp sweeps (20 steps, 0.5–19.5 Hz, ±2.6 mm), the warp
+sweep held out.  (a) Coulomb friction hidden in every strut is named, its force within 15 % of the rig's;
+(b) without it the outcome is `none`; (c) a corner's spring stiffness 10 % below the config's (declared
+uncertain, with a second corner's as a rival) is named as that station's recalibration."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hiscli.config.topology import load_vehicle_config
+from hiscli.io import drive_pattern, station_positions, write_recording
+
+FULLCAR = "configs/vehicles/fullcar-roll-his.yaml"
+PATTERNS = ("bounce", "roll", "pitch", "warp")
+FRICTION_N = 10.0  # per strut (at 40 N the struts stick for part of a cycle: no describing function fits)
+K_CONFIG = 18e3  # N/m, the config's fl spring
+K_TRUE = K_CONFIG / 1.1  # the rig's: the config's value is 10 % high
+UNCERTAIN = ["uncertain.stations.fl.spring.stiffness=±20 %", "uncertain.stations.rr.spring.stiffness=±20 %"]
+
+
+def _campaign(folder, sets=(), effects=None) -> list:
+    """Four sweeps of the post rig (one staggered batch), written as format-3 recordings."""
+    from hiscli.rig.post.experiments import post_stepped_sines
+    from hiscli.rig.settings import SineSteps
+
+    cfg = load_vehicle_config(FULLCAR, sets)
+    pos = station_positions(cfg)
+    steps = SineSteps(f_start=0.5, f_stop=19.5, f_step=1.0, min_record_s=2.0, min_cycles=8.0)
+    sweeps = post_stepped_sines(cfg, [drive_pattern(p, pos) for p in PATTERNS], steps=steps, seed=3,
+                                fs=200.0, effects=effects)
+    folder.mkdir()
+    paths = [folder / f"{p}.h5" for p in PATTERNS]
+    for (rec, _), path in zip(sweeps, paths, strict=True):
+        write_recording(rec, path)
+    return paths
+
+
+@pytest.fixture(scope="module")
+def campaigns(tmp_path_factory):
+    root = tmp_path_factory.mktemp("vehicle_campaigns")
+    return {"friction": _campaign(root / "friction", effects={"coulomb_friction": {"force": FRICTION_N}}),
+            "nominal": _campaign(root / "nominal"),
+            "spring": _campaign(root / "spring", [f"stations.fl.spring.stiffness={K_TRUE} N/m"])}
+
+
+def _diagnose(paths, overrides=()):
+    from hiscli.api import diagnose
+
+    return diagnose(FULLCAR, paths, overrides=overrides)
+
+
+def test_friction_in_every_strut_is_named(campaigns):
+    r = _diagnose(campaigns["friction"])
+    assert r.outcome == "named" and r.named_effects == ["coulomb_friction"], r.candidates
+    force = r.effects["coulomb_friction"]["force"]
+    print(f"coulomb_friction: fitted {force:.3f} N per strut, rig {FRICTION_N:g} N; held-out reduced χ² "
+          f"{r.reduced_chi2_test_before:.3g} -> {r.reduced_chi2_test_after:.3g}")
+    assert abs(force / FRICTION_N - 1) < 0.15
+    assert r.reduced_chi2_test_after < 2.0 < r.reduced_chi2_test_before
+    assert r.epsilon_after < r.epsilon_before
+    assert "warp" in r.hold_out and [s.split for s in r.splits] == ["train"] * 3 + ["test"]
+
+
+def test_nominal_campaign_is_none(campaigns):
+    r = _diagnose(campaigns["nominal"])
+    print(f"nominal: held-out reduced χ² {r.reduced_chi2_test_before:.3g}")
+    assert r.outcome == "none" and r.named_effects == []
+    assert r.reduced_chi2_test_before < 2.0
+
+
+def test_spring_recalibration_named_with_its_station(campaigns, run_his, tmp_path):
+    """Through the CLI: summary.json's contract keys, and config_out.yaml a vehicle config with the value."""
+    out = tmp_path / "diag"
+    sets = [a for s in UNCERTAIN for a in ("--set", s)]
+    code, stdout, err = run_his("diagnose", FULLCAR, *campaigns["spring"], *sets, "--out", out)
+    assert code == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    key = "recalibrate:stations.fl.spring.stiffness"
+    assert s["outcome"] == "named" and s["named_effects"] == [key], s["candidates"]
+    assert {"candidates", "epsilon_before", "epsilon_after", "remainder", "config_out"} <= set(s)
+    value = s["effects"][key]["value"]
+    print(f"fl spring: fitted {value:.1f} N/m, rig {K_TRUE:.1f} N/m; {s['effects'][key]['statement']}")
+    assert abs(value / K_TRUE - 1) < 0.02
+    assert "fl spring stiffness looks" in s["effects"][key]["statement"] and " high " in \
+        s["effects"][key]["statement"]
+    assert "fl spring stiffness" in stdout
+    after = load_vehicle_config(s["config_out"])
+    assert after.stations["fl"].spring.stiffness == pytest.approx(K_TRUE, rel=0.02)
+    assert after.stations["rr"].spring.stiffness == K_CONFIG
+
+
+def test_vehicle_curve_is_the_linear_model_in_the_linear_limit(campaigns):
+    """The adapter's post-rig response (no effect, a tiny drive amplitude: the gas law's describing
+    function at 1) against fit-forced's linear projection H(jω) g of `Vehicle.frf` (a second path)."""
+    from dataclasses import replace
+
+    from hiscli.analysis.vehicle_sine import load_vehicle_frf
+    from hiscli.diagnosis.vehicle import VehicleModels, VehicleState
+    from hiscli.fitting.vehicle_forced import VehicleFRFModel
+
+    cfg = load_vehicle_config(FULLCAR)
+    d = load_vehicle_frf(campaigns["nominal"][1], station_positions(cfg))
+    tiny = replace(d, amplitude_m=1e-9)
+    c, _ = VehicleModels(cfg).curve(VehicleState(cfg, ()), tiny, d.omega, 1e-12, None)
+    ref = VehicleFRFModel(cfg, d).transmissibility({})
+    np.testing.assert_allclose(c.series(), ref, rtol=1e-6, atol=1e-9)
+
+
+def test_half_car_recording_refused(run_his, tmp_path):
+    code, _, err = run_his("diagnose", FULLCAR, "rig_data/nominal/stepped-sine_mc4_ao_15bar.h5", "--out",
+                           tmp_path / "d")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "stepped-sine_mc4_ao_15bar.h5" in err, err
+    assert not (tmp_path / "d").exists()
