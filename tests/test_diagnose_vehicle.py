@@ -116,3 +116,17 @@ def test_half_car_recording_refused(run_his, tmp_path):
                            tmp_path / "d")
     assert code == 2 and len(err.strip().splitlines()) == 1 and "stepped-sine_mc4_ao_15bar.h5" in err, err
     assert not (tmp_path / "d").exists()
+
+
+def test_hold_out_by_pressure_else_by_drive_pattern():
+    """Whole sweeps: the middle of three pressures (the half-car's rule), else the last drive pattern."""
+    from types import SimpleNamespace as NS
+
+    from hiscli.diagnosis.vehicle import vehicle_hold_out
+
+    by_p = [NS(mean_pressure_Pa=p * 1e5, arrangement=a) for p in (15, 20, 25) for a in ("roll", "pitch")]
+    assert vehicle_hold_out(by_p)[0] == ["train", "train", "test", "test", "train", "train"]
+    by_pattern = [NS(mean_pressure_Pa=20e5, arrangement=a) for a in ("roll", "pitch", "roll")]
+    split, note = vehicle_hold_out(by_pattern)
+    assert split == ["train", "test", "train"] and "pitch" in note
+    assert vehicle_hold_out(by_pattern[:1])[0] == ["train"]

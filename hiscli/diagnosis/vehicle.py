@@ -112,7 +112,8 @@ def post_response(v, omega: np.ndarray, gains: np.ndarray, amplitude: float | No
 
 class VehicleModels:
     """The model adapter of a vehicle (`data.HalfCarModels` is the half-car's): config + state → Vehicle →
-    the predicted transmissibilities on a sweep's outputs and drive patterns."""
+    the predicted transmissibilities on a sweep's outputs and drive patterns.  (No modes: a vehicle's free
+    decays are not modal targets yet, so the evaluator never asks for them.)"""
 
     def __init__(self, cfg):
         from hiscli.fitting.vehicle_forced import config_kv, valve_groups
@@ -175,9 +176,6 @@ class VehicleModels:
             y, info = post_response(v, omega, G, d.amplitude_m, tol, start=start)
         cols = [v.dof.index(nm) for nm in d.names]
         return VehicleCurve(omega, y[:, cols], tuple(d.names), info), info
-
-    def modes(self, cfg, t, guesses):
-        raise NotImplementedError("free decays of a vehicle are not modal targets of the diagnosis")
 
 
 def vehicle_library(cfg) -> list:
