@@ -231,10 +231,14 @@ def _as_vehicle(car: HalfCar) -> Vehicle:
                    chamber_admittance=_admittance(car) if car._hooks("chamber_admittance") else None,
                    valve_scale=dict(h.valve_scale), gas_scale=dict(h.gas_scale))
     fluid = h.fluid if h is not None else FluidProps(0.0, 0.0, 1.0)
-    return Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
+    v = Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
                    body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
                    tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
                    valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
+    if m.M.ndim == 2:  # its matrices are the half-car's (equal to rounding to its own Σ k e eᵀ)
+        ix = np.ix_(BACK, BACK)
+        v.__dict__.update(M=m.M[ix], C=m.C[ix], K=m.K[ix])
+    return v
 
 
 @dataclass

@@ -55,7 +55,7 @@ import numpy as np
 
 from hiscli.config.schema import Hose, Pipe, Valve
 from hiscli.model.hydraulics import FluidProps
-from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, _recurs, branch_transfer
+from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, _recurs, branch_parts, branch_transfer
 from hiscli.units import gauge_to_absolute
 
 G0 = 9.80665  # m/s², standard gravity
@@ -74,7 +74,13 @@ class CircuitModel:
 
     def branch_key(self, k: int) -> str:
         """`<circuit>.<branch>`: the key of branch k's valve describing function."""
-        return f"{self.name}.{self.branch_names[k] if self.branch_names else k}"
+        return self.keys[k]
+
+    @cached_property
+    def keys(self) -> tuple[str, ...]:
+        """Every branch's `branch_key`."""
+        return tuple(f"{self.name}.{self.branch_names[k] if self.branch_names else k}"
+                     for k in range(len(self.chambers)))
 
 
 @dataclass(frozen=True)
@@ -251,10 +257,35 @@ class Vehicle:
         """(1/a, b, det) per branch (n, n_c), Y and Z_a (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k, with
         [[a, b], [c, d]] each branch's transfer from its chamber to the junction (`system.branch_transfer`,
         its valves at their describing functions) and Z_a the accumulator's (its gas at its own); kept per
-        instance and axis (the instance's describing functions are fixed), `cache` shares alike branches."""
-        key = ("factors", circuit.name, s.shape, s.tobytes())
+        instance and axis (the instance's describing functions are fixed) and shared by circuits built alike
+        (same branches, chamber volumes, accumulator and describing functions); `cache` shares branches."""
+        key = ("factors", self._alike(circuit), s.shape, s.tobytes())
         if key not in self._cache:
             self._keep(key, self._factors_of(s, circuit, cache))
+        return self._cache[key]
+
+    def _alike(self, c: CircuitModel) -> tuple:
+        """What a circuit's factors depend on: circuits with the same key have the same factors."""
+        key = ("alike", c.name)
+        if key not in self._cache:  # the part the describing functions leave alone
+            self._cache[key] = (c.branches, tuple(float(self.chamber_volume[k]) for k in c.chambers),
+                                id(c.accumulator))
+        return (self._cache[key], id(self.gas_scale.get(c.name)),
+                tuple(id(self.valve_scale.get(k)) for k in c.keys))
+
+    def valve_rows(self, s: np.ndarray, c: CircuitModel) -> np.ndarray | None:
+        """(n, n_c, 2): for each branch, the flow leaving its chamber and the lines before its first valve
+        per [chamber pressure, piston outflow] (0 for a branch without valves), None if no branch has one;
+        the describing functions leave it alone."""
+        key = ("valves", c.name, s.shape, s.tobytes())
+        if key not in self._cache:
+            rows = np.zeros((s.size, len(c.chambers), 2), dtype=complex)
+            for k, (ch, specs) in enumerate(zip(c.chambers, c.branches, strict=True)):
+                parts, kv = branch_parts(self.fluid, s, specs, float(self.chamber_volume[ch]),
+                                         self.line_model, self.segments, self.line_friction)
+                if kv:
+                    rows[:, k] = parts[0][:, 1, :]
+            self._keep(key, rows if rows.any() else None)
         return self._cache[key]
 
     def _keep(self, key, value) -> None:
@@ -297,13 +328,16 @@ class Vehicle:
         if key is not None and key in self._cache:
             return self._cache[key]
         cache: dict = {}
+        done: dict = {}  # circuits built alike share their Z
         out = []
         for c in self.circuits:
-            ia, b, det, Y, _ = self._factors(s, c, cache)
-            Z = (ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]
-            k = np.arange(len(c.chambers))
-            Z[:, k, k] -= b * ia
-            out.append(Z.reshape(s.size, -1))
+            factors = self._factors(s, c, cache)
+            if id(factors) not in done:
+                ia, b, det, Y, _ = factors
+                Z = ((ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]).reshape(s.size, -1)
+                Z[:, ::len(c.chambers) + 1] -= b * ia  # the diagonal
+                done[id(factors)] = Z
+            out.append(done[id(factors)])
         out = np.concatenate(out, axis=1)
         if key is not None:
             self._keep(key, out)
@@ -362,22 +396,20 @@ class Vehicle:
         (for mechanics held elsewhere, e.g. a stack of draws)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         nd, ns = len(self.dof), len(self.stations)
-        stack = self._stack(order)
-        E = self.E if order is None else self.E[:, list(order)]
-        P = np.broadcast_to(E, s.shape + E.shape)
-        cols, rows = [], []
-        if mechanics:
-            cols.append(np.column_stack([s * s, s, np.ones_like(s)]))
-            rows.append(stack[:3])
+        stack, E = self._stack(order), self._ordered("E", order)
         npair = stack.shape[0] - 3 - ns
-        if self.circuits and not self.hooked:
-            cols.append(s[:, None] * self._impedances(s))
-            rows.append(stack[3:3 + npair])
+        hyd = bool(self.circuits) and not self.hooked
+        lo = 0 if mechanics else 3
+        hi = 3 + (npair if hyd or strut_damping is not None else 0) + (ns if strut_damping is not None else 0)
+        X = np.zeros((s.size, hi - lo), dtype=complex)
+        if mechanics:
+            X[:, 0], X[:, 1], X[:, 2] = s * s, s, 1.0
+        if hyd:
+            X[:, 3 - lo:3 - lo + npair] = s[:, None] * self._impedances(s)
         if strut_damping is not None:
-            cols.append(s[:, None] * strut_damping)
-            rows.append(stack[3 + npair:])
-        B = (np.concatenate(cols, axis=1) @ np.concatenate(rows)).reshape(s.size, nd, nd) if cols \
-            else np.zeros((s.size, nd, nd), dtype=complex)
+            X[:, 3 - lo + npair:] = s[:, None] * strut_damping
+        B = (X @ stack[lo:hi]).reshape(s.size, nd, nd)
+        P = np.broadcast_to(E, s.shape + E.shape)
         if self.circuits and self.hooked:
             from hiscli.model.vehicle_effects import strut_terms
 
@@ -387,6 +419,14 @@ class Vehicle:
                 H, P = H[:, o][:, :, o], P[:, :, o]
             B = B + H
         return B, P
+
+    def _ordered(self, name: str, order: tuple[int, ...] | None) -> np.ndarray:
+        """The matrix `name` (E, P, W: (nstation, ndof)) with its dof in `order`, cached."""
+        key = (name, order)
+        if key not in self._cache:
+            X = getattr(self, name)
+            self._cache[key] = X if order is None else X[:, list(order)]
+        return self._cache[key]
 
     def road_forcing(self, s: np.ndarray) -> np.ndarray:
         """F̄(s) (n, ndof, nstation): generalised force per unit road displacement at each station."""

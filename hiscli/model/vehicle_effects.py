@@ -106,15 +106,12 @@ def circuit_flows(v: Vehicle, s: np.ndarray, circuit: CircuitModel, q: np.ndarra
     inflow and each branch's valve flow (n, n_c; 0 for a branch without valves)."""
     ia, b, det, Y, Za = v._factors(s, circuit, {})
     p_j = np.sum(det * ia * q, axis=1) / Y
-    p = ia * (p_j[:, None] - b * q)  # chamber pressures p_k = (p_J − b_k q_k)/a_k
-    valves = np.zeros_like(q)
-    for k, (ch, specs) in enumerate(zip(circuit.chambers, circuit.branches, strict=True)):
-        from hiscli.model.system import branch_parts
-
-        parts, kv = branch_parts(v.fluid, s, specs, float(v.chamber_volume[ch]), v.line_model, v.segments,
-                                 v.line_friction)
-        if kv:  # chamber to the first valve: the valve's flow is the flow leaving it
-            valves[:, k] = parts[0][:, 1, 0] * p[:, k] + parts[0][:, 1, 1] * q[:, k]
+    rows = v.valve_rows(s, circuit)
+    if rows is None:
+        valves = np.zeros_like(q)
+    else:  # chamber to the first valve: the valve's flow is the flow leaving it
+        p = ia * (p_j[:, None] - b * q)  # chamber pressures p_k = (p_J − b_k q_k)/a_k
+        valves = rows[:, :, 0] * p + rows[:, :, 1] * q
     return {"junction_pressure": p_j, "accumulator": p_j / Za, "valves": valves}
 
 
@@ -267,7 +264,7 @@ def _with_scales(v: Vehicle, valve: _ValveScales, gas: _GasScales) -> Vehicle:
     # linear valves carry no scale: their branches are the cached linear ones (`system.branch_transfer`)
     out = replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
     # what the describing functions leave alone: B's constant matrices, the geometry
-    out._cache.update({k: x for k, x in v._cache.items() if k[0] == "stack"})
+    out._cache.update({k: x for k, x in v._cache.items() if k[0] in ("stack", "E", "alike", "valves")})
     out.__dict__.update({k: v.__dict__[k] for k in ("dof", "P", "W", "E", "S", "G", "M", "C", "K")
                          if k in v.__dict__})
     return out
