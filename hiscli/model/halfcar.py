@@ -24,7 +24,7 @@ of left-wheel displacement).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -232,13 +232,29 @@ def _as_vehicle(car: HalfCar) -> Vehicle:
                    valve_scale=dict(h.valve_scale), gas_scale=dict(h.gas_scale))
     fluid = h.fluid if h is not None else FluidProps(0.0, 0.0, 1.0)
     v = Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
-                   body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
-                   tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
-                   valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
+                body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
+                tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
+                valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
     if m.M.ndim == 2:  # its matrices are the half-car's (equal to rounding to its own Σ k e eᵀ)
         ix = np.ix_(BACK, BACK)
         v.__dict__.update(M=m.M[ix], C=m.C[ix], K=m.K[ix])
+    geometry = _geometry(b, np.asarray(v.chamber_area, float).tobytes())
+    if not geometry:  # the first half-car of this track and these areas: its geometry, for the next ones
+        geometry.update({k: getattr(v, k) for k in GEOMETRY})
+        for x in geometry.values():
+            if isinstance(x, np.ndarray):
+                x.setflags(write=False)
+    v.__dict__.update(geometry)
     return v
+
+
+GEOMETRY = ("dof", "P", "W", "E", "S", "G")  # the Vehicle's, alike for every half-car of one track and areas
+
+
+@lru_cache(maxsize=64)
+def _geometry(half_track: float, areas: bytes) -> dict:
+    """The half-car Vehicle's geometry (`GEOMETRY`) for one half track and chamber areas (filled once)."""
+    return {}
 
 
 @dataclass

@@ -260,9 +260,14 @@ class Vehicle:
         instance and axis (the instance's describing functions are fixed) and shared by circuits built alike
         (same branches, chamber volumes, accumulator and describing functions); `cache` shares branches."""
         key = ("factors", self._alike(circuit), s.shape, s.tobytes())
-        if key not in self._cache:
-            self._keep(key, self._factors_of(s, circuit, cache))
-        return self._cache[key]
+        store = self._cache if _recurs(s) else cache  # a modal search's trial s: this call's only
+        if key not in store:
+            value = self._factors_of(s, circuit, cache)
+            if store is cache:
+                cache[key] = value
+            else:
+                self._keep(key, value)
+        return store[key]
 
     def _alike(self, c: CircuitModel) -> tuple:
         """What a circuit's factors depend on: circuits with the same key have the same factors."""
@@ -289,8 +294,10 @@ class Vehicle:
         return self._cache[key]
 
     def _keep(self, key, value) -> None:
-        if len(self._cache) > 64:  # many axes (a modal search's, a study's): keep it bounded
-            self._cache.clear()
+        """Keep `value` of an axis (key[0] "factors", "Z", "valves"), at most 64 of them (a study's axes)."""
+        if len(self._cache) > 64:
+            for k in [k for k in self._cache if k[0] in ("factors", "Z", "valves")]:
+                del self._cache[k]
         self._cache[key] = value
 
     def _factors_of(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
@@ -413,10 +420,7 @@ class Vehicle:
         if self.circuits and self.hooked:
             from hiscli.model.vehicle_effects import strut_terms
 
-            H, P = strut_terms(self, s)
-            if order is not None:
-                o = list(order)
-                H, P = H[:, o][:, :, o], P[:, :, o]
+            H, P = strut_terms(self, s, order)
             B = B + H
         return B, P
 

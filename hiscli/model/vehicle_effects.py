@@ -60,34 +60,37 @@ def chamber_impedance(v: Vehicle, s: np.ndarray) -> np.ndarray:
     return np.linalg.solve(np.eye(nch) + Z @ v.chamber_admittance(s, v), Z)
 
 
-def _mounts(v: Vehicle) -> tuple:
-    """The mounted stations' constants: their indices, the selector R (None: every station), body points
-    P_m, Ŵ = E + R P_m, vec P_iᵀ P_i per mounted station, and the mount masses (kg)."""
-    key = ("mounts",)
+def _mounts(v: Vehicle, order: tuple[int, ...] | None = None) -> tuple:
+    """The mounted stations' constants, the dof in `order`: their indices, the selector R (None: every
+    station), body points P_m, Ŵ = E + R P_m, vec P_iᵀ P_i per mounted station, the mount masses (kg)."""
+    key = ("mounts", order)
     if key not in v._cache:
         idx = [i for i, k in enumerate(v.strut_mount) if k is not None]
         every = idx == list(range(len(v.stations)))
         R = None if every else np.eye(len(v.stations))[:, idx]
-        Pm = v.P[idx]
-        W = v.E + (Pm if every else R @ Pm)
+        Pm = v._ordered("P", order)[idx]
+        W = v._ordered("E", order) + (Pm if every else R @ Pm)
         pp = (Pm[:, :, None] * Pm[:, None, :]).reshape(len(idx), -1)
         mass = np.zeros(len(idx)) if v.mount_mass is None else np.asarray(v.mount_mass, dtype=float)[idx]
         v._cache[key] = (idx, R, Pm, W, pp, mass)
     return v._cache[key]
 
 
-def strut_terms(v: Vehicle, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def strut_terms(v: Vehicle, s: np.ndarray, order: tuple[int, ...] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """The hydraulic struts' part of B(s) (n, ndof, ndof), through the mounts if any, and the map
-    (n, nstation, ndof) from y to the strut compressions (module docstring)."""
+    (n, nstation, ndof) from y to the strut compressions (module docstring), the dof in `order`."""
     Kc = s[:, None, None] * congruence(chamber_impedance(v, s), v.S)
     if all(k is None for k in v.strut_mount):
-        return congruence(Kc, v.E), np.broadcast_to(v.E, s.shape + v.E.shape)
-    idx, R, Pm, W, pp, mass = _mounts(v)
-    once: dict = {}  # a mount shared by the struts is evaluated once
-    for i in idx:
-        if id(v.strut_mount[i]) not in once:
-            once[id(v.strut_mount[i])] = np.broadcast_to(v.strut_mount[i](s), s.shape)
-    km = np.stack([once[id(v.strut_mount[i])] for i in idx], axis=1)  # (n, nm)
+        E = v._ordered("E", order)
+        return congruence(Kc, E), np.broadcast_to(E, s.shape + E.shape)
+    idx, R, Pm, W, pp, mass = _mounts(v, order)
+    mounts = {id(v.strut_mount[i]): v.strut_mount[i] for i in idx}
+    if len(mounts) == 1:  # one mount at every strut: evaluated once
+        km = np.broadcast_to(np.broadcast_to(v.strut_mount[idx[0]](s), s.shape)[:, None], (s.size, len(idx)))
+    else:
+        k_of = {key: np.broadcast_to(f(s), s.shape) for key, f in mounts.items()}
+        km = np.stack([k_of[id(v.strut_mount[i])] for i in idx], axis=1)  # (n, nm)
     nd, nm = W.shape[1], len(idx)
     L_yy = congruence(Kc, W) + (km @ pp).reshape(s.size, nd, nd)
     KcR = Kc if R is None else Kc[:, :, idx]
@@ -264,7 +267,8 @@ def _with_scales(v: Vehicle, valve: _ValveScales, gas: _GasScales) -> Vehicle:
     # linear valves carry no scale: their branches are the cached linear ones (`system.branch_transfer`)
     out = replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
     # what the describing functions leave alone: B's constant matrices, the geometry
-    out._cache.update({k: x for k, x in v._cache.items() if k[0] in ("stack", "E", "alike", "valves")})
+    kept = ("stack", "E", "P", "alike", "valves", "mounts")
+    out._cache.update({k: x for k, x in v._cache.items() if k[0] in kept})
     out.__dict__.update({k: v.__dict__[k] for k in ("dof", "P", "W", "E", "S", "G", "M", "C", "K")
                          if k in v.__dict__})
     return out
