@@ -182,3 +182,16 @@ def test_inner_flows_are_the_two_port_cascades(effects):
                                    rtol=1e-10)
         np.testing.assert_allclose(got["accumulator"], want["accumulator"], rtol=1e-9)
         np.testing.assert_allclose(got["junction_pressure"], want["junction_pressure"], rtol=1e-9)
+
+
+def test_the_halfcars_chamber_admittance_reaches_its_vehicle(cfg):
+    """The half-car's chamber admittance hook (Y(s, system) over chambers 1–4) on its Vehicle: a compliance
+    beside each chamber is the half-car with its chambers ΔV larger, transmissibilities and pressures."""
+    hc = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5)
+    dv, beta = 25e-6, hc.hyd.fluid.bulk_modulus
+    el = FDElement(chamber_admittance=lambda s, system: (s * dv / beta)[:, None, None] * np.eye(4))
+    leak = replace(hc, elements=(el,)).transmissibility(OMEGA)
+    bigger = replace(hc.hyd, chamber_volumes=hc.hyd.chamber_volumes + dv)
+    big = replace(hc, hyd=bigger).transmissibility(OMEGA)
+    np.testing.assert_allclose(leak.series(), big.series(), rtol=1e-9)
+    np.testing.assert_allclose(leak.pressure_A, big.pressure_A, rtol=1e-9)

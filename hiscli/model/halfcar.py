@@ -24,7 +24,7 @@ of left-wheel displacement).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property, lru_cache, partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -200,8 +200,9 @@ class HalfCar:
         return solve_modes(self, **kw)
 
 
-def _admittance(car: HalfCar):
-    return lambda s, v: car.chamber_admittance(s)
+def _admittance(car: HalfCar, s: np.ndarray, v: Vehicle) -> np.ndarray | None:
+    """The half-car's chamber admittances as the Vehicle's hook Y(s, v) (chambers 1–4 are the Vehicle's)."""
+    return car.chamber_admittance(s)
 
 
 def _as_vehicle(car: HalfCar) -> Vehicle:
@@ -228,7 +229,7 @@ def _as_vehicle(car: HalfCar) -> Vehicle:
                    line_model=h.line_model, segments=h.segments, line_friction=h.line_friction,
                    strut_mount=(car.mount_stiffness,) * 2 if mounted else (),
                    mount_mass=np.full(2, car.mount_mass),
-                   chamber_admittance=_admittance(car) if car._hooks("chamber_admittance") else None,
+                   chamber_admittance=partial(_admittance, car) if car._hooks("chamber_admittance") else None,
                    valve_scale=dict(h.valve_scale), gas_scale=dict(h.gas_scale))
     fluid = h.fluid if h is not None else FluidProps(0.0, 0.0, 1.0)
     v = Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
