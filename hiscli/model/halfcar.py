@@ -24,7 +24,7 @@ of left-wheel displacement).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache, partial
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -200,8 +200,9 @@ class HalfCar:
         return solve_modes(self, **kw)
 
 
-def _admittance(car: HalfCar):
-    return lambda s, v: car.chamber_admittance(s)
+def _admittance(car: HalfCar, s: np.ndarray, v: Vehicle) -> np.ndarray | None:
+    """The half-car's chamber admittances as the Vehicle's hook Y(s, v) (chambers 1–4 are the Vehicle's)."""
+    return car.chamber_admittance(s)
 
 
 def _as_vehicle(car: HalfCar) -> Vehicle:
@@ -228,13 +229,33 @@ def _as_vehicle(car: HalfCar) -> Vehicle:
                    line_model=h.line_model, segments=h.segments, line_friction=h.line_friction,
                    strut_mount=(car.mount_stiffness,) * 2 if mounted else (),
                    mount_mass=np.full(2, car.mount_mass),
-                   chamber_admittance=_admittance(car) if car._hooks("chamber_admittance") else None,
+                   chamber_admittance=partial(_admittance, car) if car._hooks("chamber_admittance") else None,
                    valve_scale=dict(h.valve_scale), gas_scale=dict(h.gas_scale))
     fluid = h.fluid if h is not None else FluidProps(0.0, 0.0, 1.0)
-    return Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
-                   body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
-                   tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
-                   valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
+    v = Vehicle(name="half-car", stations=("left", "right"), x=np.zeros(2), y=np.array([b, -b]),
+                body_mass=body, roll_inertia=inertia, pitch_inertia=None, unsprung_mass=mu,
+                tyre_stiffness=kt, tyre_damping=ct, spring_stiffness=ks, spring_damping=cs, fluid=fluid,
+                valve_df=tuple(car._hooks("valve_df")), strut_df=tuple(car._hooks("strut_df")), **hyd)
+    if m.M.ndim == 2:  # its matrices are the half-car's (equal to rounding to its own Σ k e eᵀ)
+        ix = np.ix_(BACK, BACK)
+        v.__dict__.update(M=m.M[ix], C=m.C[ix], K=m.K[ix])
+    geometry = _geometry(b, np.asarray(v.chamber_area, float).tobytes())
+    if not geometry:  # the first half-car of this track and these areas: its geometry, for the next ones
+        geometry.update({k: getattr(v, k) for k in GEOMETRY})
+        for x in geometry.values():
+            if isinstance(x, np.ndarray):
+                x.setflags(write=False)
+    v.__dict__.update(geometry)
+    return v
+
+
+GEOMETRY = ("dof", "P", "W", "E", "S", "G")  # the Vehicle's, alike for every half-car of one track and areas
+
+
+@lru_cache(maxsize=64)
+def _geometry(half_track: float, areas: bytes) -> dict:
+    """The half-car Vehicle's geometry (`GEOMETRY`) for one half track and chamber areas (filled once)."""
+    return {}
 
 
 @dataclass
