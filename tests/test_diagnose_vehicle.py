@@ -130,3 +130,11 @@ def test_hold_out_by_pressure_else_by_drive_pattern():
     split, note = vehicle_hold_out(by_pattern)
     assert split == ["train", "test", "train"] and "pitch" in note
     assert vehicle_hold_out(by_pattern[:1])[0] == ["train"]
+
+
+def test_bad_uncertain_key_of_a_vehicle_config_refused(run_his, tmp_path):
+    code, _, err = run_his("diagnose", FULLCAR, tmp_path / "none.h5", "--set",
+                           "uncertain.stations.fl.spring.stifness=±10 %", "--out", tmp_path / "d")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "uncertain.stations.fl.spring.stifness" in err and "stiffness" in err, err
+    assert not (tmp_path / "d").exists()
