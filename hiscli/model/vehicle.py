@@ -47,14 +47,15 @@ compliance V_k/β; each junction holds the accumulator compliance C_a = V_m/(n p
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from functools import cached_property
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 
 import numpy as np
 
 from hiscli.config.schema import Hose, Pipe, Valve
-from hiscli.model.hydraulics import FluidProps, Medium, accumulator_impedance
-from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec
+from hiscli.model.hydraulics import FluidProps
+from hiscli.model.system import AccumulatorSpec, LineSpec, ValveSpec, _recurs, branch_parts, branch_transfer
 from hiscli.units import gauge_to_absolute
 
 G0 = 9.80665  # m/s², standard gravity
@@ -69,6 +70,17 @@ class CircuitModel:
     chambers: tuple[int, ...]
     branches: tuple[tuple, ...]
     accumulator: AccumulatorSpec
+    branch_names: tuple[str, ...] = ()  # each branch's name in `Vehicle.valve_scale` (default: its index)
+
+    def branch_key(self, k: int) -> str:
+        """`<circuit>.<branch>`: the key of branch k's valve describing function."""
+        return self.keys[k]
+
+    @cached_property
+    def keys(self) -> tuple[str, ...]:
+        """Every branch's `branch_key`."""
+        return tuple(f"{self.name}.{self.branch_names[k] if self.branch_names else k}"
+                     for k in range(len(self.chambers)))
 
 
 @dataclass(frozen=True)
@@ -123,6 +135,23 @@ class Vehicle:
     circuits: tuple[CircuitModel, ...] = ()
     line_model: str = "lumped"
     segments: int = 1
+    line_friction: str | None = None  # None: the line model's own friction law
+    # the effects' hooks (`hiscli.effects.base.FDElement`, applied by `vehicle_effects.with_elements`):
+    # per station, a mount's dynamic stiffness k_m(s) (n,) in series between its strut's rod and the body
+    # (None: rigid) and the mount hardware's mass at the node between them (kg)
+    strut_mount: tuple = ()
+    mount_mass: np.ndarray | None = None
+    # Y(s) (n, nchamber, nchamber): flows f = Y p out of the chambers besides the circuits (a leak, a bypass)
+    chamber_admittance: Callable | None = None
+    # describing functions over the axis: k_eq/k_v per branch (`CircuitModel.branch_key`) and the gas
+    # stiffness multiplier per circuit (by name)
+    valve_scale: dict = field(default_factory=dict)
+    gas_scale: dict = field(default_factory=dict)
+    # amplitude-dependent elements iterated by `vehicle_effects.response`: the valves' k_eq/k_v at flow
+    # amplitude |q| (their product) and the struts' equivalent viscous damping c(ω, |δ|) (their sum)
+    valve_df: tuple = ()
+    strut_df: tuple = ()
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # --- geometry and mechanics --------------------------------------------------------------
     @property
@@ -133,7 +162,7 @@ class Vehicle:
     def n_body(self) -> int:
         return 3 if self.has_pitch else 2
 
-    @property
+    @cached_property
     def dof(self) -> tuple[str, ...]:
         body = ("bounce", "roll", "pitch") if self.has_pitch else ("bounce", "roll")
         return body + tuple(f"wheel_{s}" for s in self.stations)
@@ -205,8 +234,6 @@ class Vehicle:
 
     def conventional(self) -> Vehicle:
         """The same car without the HIS: no circuits (all chambers vented), masses as the config says."""
-        from dataclasses import replace
-
         return replace(self, circuits=())
 
     # --- hydraulics --------------------------------------------------------------------------
@@ -226,106 +253,184 @@ class Vehicle:
     def D1(self) -> np.ndarray:
         return -self.D2.T
 
-    @cached_property
-    def _stack(self) -> np.ndarray:
-        """(3 + nchamber, ndof²): rows vec M, vec C, vec K, then vec g_k g_kᵀ per chamber (g_k = row k of G),
-        complex (complex @ complex runs in BLAS)."""
-        gg = np.einsum("ki,kj->kij", self.G, self.G).reshape(len(self.chambers), -1)
-        return np.vstack([self.M.reshape(1, -1), self.C.reshape(1, -1), self.K.reshape(1, -1),
-                          gg]).astype(complex)
-
-    def _chain(self, medium: Medium, specs: tuple) -> tuple[np.ndarray, ...]:
-        """(a, b, c, d), each (n,), of a branch's elements from chamber to junction (without the chamber).
-
-        Valves and "rl" lines are series elements ([[1, −z], [0, 1]]): their chain is the sum of z."""
-        series_only = self.line_model == "rl" or all(isinstance(sp, ValveSpec) for sp in specs)
-        out = None
-        for spec in specs:
-            if isinstance(spec, ValveSpec):
-                el = medium.valve(spec.loss_coefficient, spec.name)
-            else:
-                el = medium.line(spec.bore, spec.length, self.line_model, spec.bulk_modulus, self.segments,
-                                 spec.name)
-            if series_only:
-                out = el.T[:, 0, 1] if out is None else out + el.T[:, 0, 1]
-            else:
-                out = el if out is None else out ** el
-        one = np.ones(medium.n, dtype=complex)
-        if out is None:
-            return one, 0.0 * one, 0.0 * one, one
-        if series_only:
-            return one, out, 0.0 * one, one
-        T = out.T
-        return T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1]
-
     def _factors(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
-        """(1/a, b, det) per branch (n, n_c) and Y (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k."""
-        medium = Medium(self.fluid, s)
+        """(1/a, b, det) per branch (n, n_c), Y and Z_a (n,): Z_kl = (1/a_k)(det_l/a_l)/Y − δ_kl b_k/a_k, with
+        [[a, b], [c, d]] each branch's transfer from its chamber to the junction (`system.branch_transfer`,
+        its valves at their describing functions) and Z_a the accumulator's (its gas at its own); kept per
+        instance and axis (the instance's describing functions are fixed) and shared by circuits built alike
+        (same branches, chamber volumes, accumulator and describing functions); `cache` shares branches."""
+        key = ("factors", self._alike(circuit), s.shape, s.tobytes())
+        store = self._cache if _recurs(s) else cache  # a modal search's trial s: this call's only
+        if key not in store:
+            value = self._factors_of(s, circuit, cache)
+            if store is cache:
+                cache[key] = value
+            else:
+                self._keep(key, value)
+        return store[key]
+
+    def _alike(self, c: CircuitModel) -> tuple:
+        """What a circuit's factors depend on: circuits with the same key have the same factors."""
+        key = ("alike", c.name)
+        if key not in self._cache:  # the part the describing functions leave alone
+            self._cache[key] = (c.branches, tuple(float(self.chamber_volume[k]) for k in c.chambers),
+                                id(c.accumulator))
+        return (self._cache[key], id(self.gas_scale.get(c.name)),
+                tuple(id(self.valve_scale.get(k)) for k in c.keys))
+
+    def valve_rows(self, s: np.ndarray, c: CircuitModel) -> np.ndarray | None:
+        """(n, n_c, 2): for each branch, the flow leaving its chamber and the lines before its first valve
+        per [chamber pressure, piston outflow] (0 for a branch without valves), None if no branch has one;
+        the describing functions leave it alone."""
+        key = ("valves", c.name, s.shape, s.tobytes())
+        if key not in self._cache:
+            rows = np.zeros((s.size, len(c.chambers), 2), dtype=complex)
+            for k, (ch, specs) in enumerate(zip(c.chambers, c.branches, strict=True)):
+                parts, kv = branch_parts(self.fluid, s, specs, float(self.chamber_volume[ch]),
+                                         self.line_model, self.segments, self.line_friction)
+                if kv:
+                    rows[:, k] = parts[0][:, 1, :]
+            self._keep(key, rows if rows.any() else None)
+        return self._cache[key]
+
+    def _keep(self, key, value) -> None:
+        """Keep `value` of an axis (key[0] "factors", "Z", "valves"), at most 64 of them (a study's axes)."""
+        if len(self._cache) > 64:
+            for k in [k for k in self._cache if k[0] in ("factors", "Z", "valves")]:
+                del self._cache[k]
+        self._cache[key] = value
+
+    def _factors_of(self, s: np.ndarray, circuit: CircuitModel, cache: dict):
         cols = []
-        for ch, specs in zip(circuit.chambers, circuit.branches, strict=True):
-            if specs not in cache:
-                cache[specs] = self._chain(medium, specs)
-            a0, b, c0, d = cache[specs]
-            sc = s * (float(self.chamber_volume[ch]) / self.fluid.bulk_modulus)
-            cols.append((a0 - b * sc, b, c0 - d * sc, a0 * d - b * c0))  # T · [[1, 0], [−sC, 1]]
-        a, b, c, det = (np.stack(v, axis=1) for v in zip(*cols, strict=True))
-        acc = circuit.accumulator
-        Za = accumulator_impedance(s, acc.mean_volume, acc.mean_pressure_abs, acc.polytropic_index,
-                                   acc.valve_loss)
+        for k, (ch, specs) in enumerate(zip(circuit.chambers, circuit.branches, strict=True)):
+            scale = self.valve_scale.get(circuit.branch_key(k))
+            key = (specs, float(self.chamber_volume[ch]))
+            if scale is not None or key not in cache:
+                T = branch_transfer(self.fluid, s, specs, key[1], self.line_model, self.segments,
+                                    self.line_friction, scale)
+                if scale is not None:
+                    cols.append(T)
+                    continue
+                cache[key] = T
+            cols.append(cache[key])
+        T = np.stack(cols, axis=1)
+        a, b, c, d = T[..., 0, 0], T[..., 0, 1], T[..., 1, 0], T[..., 1, 1]
+        Za = circuit.accumulator.impedance(s, self.gas_scale.get(circuit.name, 1.0))
         Y = 1.0 / Za - np.sum(c / a, axis=1)
-        return 1.0 / a, b, det, Y
+        return 1.0 / a, b, a * d - b * c, Y, Za
 
     def circuit_impedance(self, s: np.ndarray, circuit: CircuitModel) -> np.ndarray:
         """Z_c(s) (n, n_c, n_c): chamber pressures from piston outflows (module docstring)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        ia, b, det, Y = self._factors(s, circuit, {})
+        ia, b, det, Y, _ = self._factors(s, circuit, {})
         Z = (ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]
         k = np.arange(len(circuit.chambers))
         Z[:, k, k] -= b * ia
         return Z
 
-    def _hydraulic_terms(self, s: np.ndarray):
-        """C'(s) = Σ_c u_c w_cᵀ / Y_c + Σ_k e_k g_k g_kᵀ with u_c = G_cᵀ(1/a), w_c = G_cᵀ(det/a) and
-        e_k = −b_k/a_k per chamber (0 if vented): returns (e (n, nchamber), [(u, w, Y)...])."""
+    def _impedances(self, s: np.ndarray) -> np.ndarray:
+        """(n, npair): every circuit's Z_c(s) flattened, in the order of `_stack`'s chamber pairs; kept per
+        instance on an axis that recurs (an instance's describing functions are fixed)."""
+        key = ("Z", s.shape, s.tobytes()) if _recurs(s) else None
+        if key is not None and key in self._cache:
+            return self._cache[key]
         cache: dict = {}
-        e = np.zeros((s.size, len(self.chambers)), dtype=complex)
-        ranks = []
+        done: dict = {}  # circuits built alike share their Z
+        out = []
         for c in self.circuits:
-            ia, b, det, Y = self._factors(s, c, cache)
-            idx = list(c.chambers)
-            Gc = self.G[idx]
-            e[:, idx] = -b * ia
-            ranks.append((ia @ Gc, (det * ia) @ Gc, Y))
-        return e, ranks
+            factors = self._factors(s, c, cache)
+            if id(factors) not in done:
+                ia, b, det, Y, _ = factors
+                Z = ((ia / Y[:, None])[:, :, None] * (det * ia)[:, None, :]).reshape(s.size, -1)
+                Z[:, ::len(c.chambers) + 1] -= b * ia  # the diagonal
+                done[id(factors)] = Z
+            out.append(done[id(factors)])
+        out = np.concatenate(out, axis=1)
+        if key is not None:
+            self._keep(key, out)
+        return out
+
+    def _stack(self, order: tuple[int, ...] | None = None) -> np.ndarray:
+        """(3 + npair + nstation, ndof²): rows vec M, vec C, vec K, then vec g_k g_lᵀ for each pair (k, l) of
+        chambers of one circuit (g_k = row k of G), then vec E_iᵀ E_i per station; the dof in `order` (None:
+        `dof`'s order); complex (complex @ complex runs in BLAS); cached per order.
+
+        With it B(s) = [s², s, 1, s vec Z_c(s)..., s c_i...] @ `_stack`: C'(s) = Σ_c G_cᵀ Z_c G_c =
+        Σ_c Σ_kl Z_c,kl g_k g_lᵀ, and the struts' viscous damping Σ_i c_i E_iᵀ E_i."""
+        key = ("stack", order)
+        if key not in self._cache:
+            pairs = np.array([(k, m) for c in self.circuits for k in c.chambers for m in c.chambers],
+                             dtype=int).reshape(-1, 2)
+            idx = tuple(range(len(self.dof))) if order is None else tuple(order)
+            mats = np.stack([self.M, self.C, self.K]).astype(float)
+            self._cache[key] = _stack_of(mats.tobytes(), np.asarray(self.G, float).tobytes(),
+                                         np.asarray(self.E, float).tobytes(), pairs.tobytes(), idx)
+        return self._cache[key]
 
     def hydraulic_damping(self, s: np.ndarray) -> np.ndarray:
         """C'(s) = −D1 A Z(s) A D2 = Σ_c G_cᵀ Z_c G_c, (n, ndof, ndof), force per velocity."""
         s = np.asarray(s, dtype=complex).reshape(-1)
         nd = len(self.dof)
-        out = np.zeros((s.size, nd, nd), dtype=complex)
         if not self.circuits:
-            return out
-        e, ranks = self._hydraulic_terms(s)
-        out += (e @ self._stack[3:]).reshape(s.size, nd, nd)
-        for u, w, Y in ranks:
-            out += (u / Y[:, None])[:, :, None] * w[:, None, :]
-        return out
+            return np.zeros((s.size, nd, nd), dtype=complex)
+        Zf = self._impedances(s)
+        return (Zf @ self._stack()[3:3 + Zf.shape[1]]).reshape(s.size, nd, nd)
 
-    def dynamic_stiffness(self, s: np.ndarray) -> np.ndarray:
+    @property
+    def hooked(self) -> bool:
+        """Struts behind mounts or chamber admittances: B(s) by `vehicle_effects.strut_terms`."""
+        return self.chamber_admittance is not None or any(k is not None for k in self.strut_mount)
+
+    @cached_property
+    def S(self) -> np.ndarray:
+        """(nchamber, nstation): piston outflows per strut compression rate, q = S ċ (G = S E)."""
+        S = np.zeros((len(self.chambers), len(self.stations)))
+        S[np.arange(len(self.chambers)), self.chamber_station] = self.chamber_sign * self.chamber_area
+        return S
+
+    def dynamic_stiffness(self, s: np.ndarray, strut_damping: np.ndarray | None = None) -> np.ndarray:
         """B(s) = s² M + s (C + C'(s)) + K, (n, ndof, ndof), for complex s (s = jω on the frequency axis).
 
-        Assembled as [s², s, 1, s e(s)] @ [vec M; vec C; vec K; vec g_k g_kᵀ] plus the circuits' rank-one
-        terms s u_c w_cᵀ / Y_c (`_hydraulic_terms`)."""
+        One BLAS product over the frequency axis (`_stack`); struts behind mounts or with chamber admittances
+        through `vehicle_effects.strut_terms`.  `strut_damping` (n, nstation) adds viscous coefficients
+        across each strut, s Σ_i c_i E_iᵀ E_i (the describing function of dry friction)."""
+        return self.assemble(s, strut_damping)[0]
+
+    def assemble(self, s: np.ndarray, strut_damping: np.ndarray | None = None,
+                 order: tuple[int, ...] | None = None, mechanics: bool = True):
+        """B(s) (`dynamic_stiffness`) and the map (n, nstation, ndof) from y to the strut compressions, the
+        dof in `order` (None: `dof`'s); without `mechanics`, only the struts' part s C'(s) + s Σ c_i E_iᵀ E_i
+        (for mechanics held elsewhere, e.g. a stack of draws)."""
         s = np.asarray(s, dtype=complex).reshape(-1)
-        nd = len(self.dof)
-        X = np.column_stack([s * s, s, np.ones_like(s)])
-        if not self.circuits:
-            return (X @ self._stack[:3]).reshape(s.size, nd, nd)
-        e, ranks = self._hydraulic_terms(s)
-        B = (np.concatenate([X, s[:, None] * e], axis=1) @ self._stack).reshape(s.size, nd, nd)
-        for u, w, Y in ranks:
-            B += ((s / Y)[:, None] * u)[:, :, None] * w[:, None, :]
-        return B
+        nd, ns = len(self.dof), len(self.stations)
+        stack, E = self._stack(order), self._ordered("E", order)
+        npair = stack.shape[0] - 3 - ns
+        hyd = bool(self.circuits) and not self.hooked
+        lo = 0 if mechanics else 3
+        hi = 3 + (npair if hyd or strut_damping is not None else 0) + (ns if strut_damping is not None else 0)
+        X = np.zeros((s.size, hi - lo), dtype=complex)
+        if mechanics:
+            X[:, 0], X[:, 1], X[:, 2] = s * s, s, 1.0
+        if hyd:
+            X[:, 3 - lo:3 - lo + npair] = s[:, None] * self._impedances(s)
+        if strut_damping is not None:
+            X[:, 3 - lo + npair:] = s[:, None] * strut_damping
+        B = (X @ stack[lo:hi]).reshape(s.size, nd, nd)
+        P = np.broadcast_to(E, s.shape + E.shape)
+        if self.circuits and self.hooked:
+            from hiscli.model.vehicle_effects import strut_terms
+
+            H, P = strut_terms(self, s, order)
+            B = B + H
+        return B, P
+
+    def _ordered(self, name: str, order: tuple[int, ...] | None) -> np.ndarray:
+        """The matrix `name` (E, P, W: (nstation, ndof)) with its dof in `order`, cached."""
+        key = (name, order)
+        if key not in self._cache:
+            X = getattr(self, name)
+            self._cache[key] = X if order is None else X[:, list(order)]
+        return self._cache[key]
 
     def road_forcing(self, s: np.ndarray) -> np.ndarray:
         """F̄(s) (n, ndof, nstation): generalised force per unit road displacement at each station."""
@@ -378,6 +483,23 @@ class Vehicle:
         from hiscli.model.vehicle_modes import solve_modes
 
         return solve_modes(self, **kw)
+
+
+@lru_cache(maxsize=256)
+def _stack_of(mats: bytes, G: bytes, E: bytes, pairs: bytes, idx: tuple[int, ...]) -> np.ndarray:
+    """`Vehicle._stack` from its matrices' bytes (M, C, K stacked; G; E; the chamber pairs (k, l)), the dof
+    in the order `idx`; shared by the models alike in them (a fit's, a diagnosis' evaluations), read-only."""
+    nd = len(idx)
+    ix = np.asarray(idx)
+    M = np.frombuffer(mats).reshape(3, nd, nd)[:, ix][:, :, ix].reshape(3, -1)
+    G = np.frombuffer(G).reshape(-1, nd)[:, ix]
+    E = np.frombuffer(E).reshape(-1, nd)[:, ix]
+    kl = np.frombuffer(pairs, dtype=int).reshape(-1, 2)
+    gg = (G[kl[:, 0], :, None] * G[kl[:, 1], None, :]).reshape(len(kl), nd * nd)
+    ee = (E[:, :, None] * E[:, None, :]).reshape(len(E), -1)
+    out = np.vstack([M, gg, ee]).astype(complex)
+    out.setflags(write=False)
+    return out
 
 
 def _element_spec(name: str, comp) -> ValveSpec | LineSpec:
