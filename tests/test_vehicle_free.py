@@ -72,7 +72,8 @@ def test_events_means_stand_in_where_the_joint_fit_fails(car):
         fits = [f.modes[name] for f in res.events if name in f.modes]
         w = np.array([1 / f["omega_n_se"] ** 2 for f in fits])
         assert m.omega_n_rad_s == pytest.approx(np.sum(w * [f["omega_n"] for f in fits]) / w.sum(), rel=1e-12)
-        assert m.n_events == len(fits) and m.omega_n_std >= 1 / np.sqrt(w.sum())
+        # never below the inverse-variance standard error (equal to it when the events agree; 1e-12: rounding)
+        assert m.n_events == len(fits) and m.omega_n_std >= (1 - 1e-12) / np.sqrt(w.sum())
 
 
 def test_naming_by_shape_not_frequency(car):
