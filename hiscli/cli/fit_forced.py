@@ -133,7 +133,7 @@ def _vehicle(config, recordings, options: dict, figures: bool, out, force: bool)
     echo(f"his fit-forced: {len(recordings)} sweep(s) of {result.vehicle} -> {out}")
     t = result.table().drop(columns=["recording", "k_v_config"])
     t["verdict"] = t.verdict.str.split(":").str[0]
-    echo(t.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    echo(t.to_string(index=False, float_format=lambda x: f"{x:.5g}"))  # k_v and its interval apart
     echo(f"  k_v intervals: {result.theory2.interval_method}")
     for r in result.recordings:
         for e in r.steps_excluded:
