@@ -359,8 +359,7 @@ class Vehicle:
         Σ_c Σ_kl Z_c,kl g_k g_lᵀ, and the struts' viscous damping Σ_i c_i E_iᵀ E_i."""
         key = ("stack", order)
         if key not in self._cache:
-            pairs = np.array([(k, m) for c in self.circuits for k in c.chambers for m in c.chambers],
-                             dtype=int).reshape(-1, 2)
+            pairs = np.array(self._pairs, dtype=int).reshape(-1, 2)
             idx = tuple(range(len(self.dof))) if order is None else tuple(order)
             mats = np.stack([self.M, self.C, self.K]).astype(float)
             self._cache[key] = _stack_of(mats.tobytes(), np.asarray(self.G, float).tobytes(),
@@ -373,8 +372,43 @@ class Vehicle:
         nd = len(self.dof)
         if not self.circuits:
             return np.zeros((s.size, nd, nd), dtype=complex)
-        Zf = self._impedances(s)
-        return (Zf @ self._stack()[3:3 + Zf.shape[1]]).reshape(s.size, nd, nd)
+        coef = self._coefficients(s)
+        out = (coef @ self._stack()[3:3 + coef.shape[1]]).reshape(s.size, nd, nd)
+        return out if not self._rank_one else out + self._rank_terms(s, None, 1.0)
+
+    @cached_property
+    def _rank_one(self) -> bool:
+        """Circuits of many branches: C'(s) as each circuit's rank-one term u wᵀ/Y (`_rank_terms`) plus the
+        diagonal Σ_k e_k g_k g_kᵀ, e_k = −b_k/a_k, cheaper than all n_c² pairs when Σ n_c² > 2 nchamber."""
+        n = [len(c.chambers) for c in self.circuits]
+        return sum(k * k for k in n) > 2 * sum(n)
+
+    @cached_property
+    def _pairs(self) -> tuple[tuple[int, int], ...]:
+        """The chamber pairs (k, l) of `_stack`'s hydraulic rows: every pair of a circuit, or (k, k) alone
+        (`_rank_one`)."""
+        if self._rank_one:
+            return tuple((k, k) for c in self.circuits for k in c.chambers)
+        return tuple((k, m) for c in self.circuits for k in c.chambers for m in c.chambers)
+
+    def _coefficients(self, s: np.ndarray) -> np.ndarray:
+        """(n, npair): the coefficients of `_stack`'s hydraulic rows, Z_c,kl (or −b_k/a_k, `_rank_one`)."""
+        if not self._rank_one:
+            return self._impedances(s)
+        cache: dict = {}
+        return np.concatenate([-(f[1] * f[0]) for f in (self._factors(s, c, cache) for c in self.circuits)],
+                              axis=1)
+
+    def _rank_terms(self, s: np.ndarray, order: tuple[int, ...] | None, scale) -> np.ndarray:
+        """Σ_c scale u_c w_cᵀ / Y_c (n, ndof, ndof), u_c = G_cᵀ(1/a), w_c = G_cᵀ(det/a); dof in `order`."""
+        G, cache = self._ordered("G", order), {}
+        U, W = [], []
+        for c in self.circuits:
+            ia, _, det, Y, _ = self._factors(s, c, cache)
+            Gc = G[list(c.chambers)]
+            U.append((scale / Y)[:, None] * (ia @ Gc))
+            W.append((det * ia) @ Gc)
+        return np.stack(U, axis=2) @ np.stack(W, axis=1)
 
     @property
     def hooked(self) -> bool:
@@ -412,10 +446,12 @@ class Vehicle:
         if mechanics:
             X[:, 0], X[:, 1], X[:, 2] = s * s, s, 1.0
         if hyd:
-            X[:, 3 - lo:3 - lo + npair] = s[:, None] * self._impedances(s)
+            X[:, 3 - lo:3 - lo + npair] = s[:, None] * self._coefficients(s)
         if strut_damping is not None:
             X[:, 3 - lo + npair:] = s[:, None] * strut_damping
         B = (X @ stack[lo:hi]).reshape(s.size, nd, nd)
+        if hyd and self._rank_one:
+            B = B + self._rank_terms(s, order, s)
         P = np.broadcast_to(E, s.shape + E.shape)
         if self.circuits and self.hooked:
             from hiscli.model.vehicle_effects import strut_terms
@@ -425,7 +461,7 @@ class Vehicle:
         return B, P
 
     def _ordered(self, name: str, order: tuple[int, ...] | None) -> np.ndarray:
-        """The matrix `name` (E, P, W: (nstation, ndof)) with its dof in `order`, cached."""
+        """The matrix `name` (E, P, W: (nstation, ndof); G) with its dof in `order`, cached."""
         key = (name, order)
         if key not in self._cache:
             X = getattr(self, name)

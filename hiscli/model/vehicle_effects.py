@@ -267,7 +267,7 @@ def _with_scales(v: Vehicle, valve: _ValveScales, gas: _GasScales) -> Vehicle:
     # linear valves carry no scale: their branches are the cached linear ones (`system.branch_transfer`)
     out = replace(v, valve_scale=dict(valve.values) if valve.active else {}, gas_scale=dict(gas.values))
     # what the describing functions leave alone: B's constant matrices, the geometry
-    kept = ("stack", "E", "P", "alike", "valves", "mounts")
+    kept = ("stack", "E", "P", "G", "alike", "valves", "mounts")
     out._cache.update({k: x for k, x in v._cache.items() if k[0] in kept})
     out.__dict__.update({k: v.__dict__[k] for k in ("dof", "P", "W", "E", "S", "G", "M", "C", "K")
                          if k in v.__dict__})
