@@ -451,7 +451,7 @@ class Vehicle:
             X[:, 3 - lo + npair:] = s[:, None] * strut_damping
         B = (X @ stack[lo:hi]).reshape(s.size, nd, nd)
         if hyd and self._rank_one:
-            B = B + self._rank_terms(s, order, s)
+            B += self._rank_terms(s, order, s)
         P = np.broadcast_to(E, s.shape + E.shape)
         if self.circuits and self.hooked:
             from hiscli.model.vehicle_effects import strut_terms
