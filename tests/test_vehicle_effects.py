@@ -16,7 +16,13 @@ from hiscli.config.topology import load_vehicle_config, validate_vehicle
 from hiscli.effects.base import FDElement
 from hiscli.model.build import fd_elements, halfcar_from_config
 from hiscli.model.vehicle import vehicle_from_config
-from hiscli.model.vehicle_effects import junction_pressures, response, solve_driven, with_elements
+from hiscli.model.vehicle_effects import (
+    junction_pressures,
+    response,
+    road_response,
+    solve_driven,
+    with_elements,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
@@ -157,6 +163,29 @@ def test_describing_functions_on_a_full_car_converge():
     vg = with_elements(full, fd_elements(vg_cfg))
     y0 = response(vg, w, fl, 1e-9, tol=1e-12)[0]
     lin = solve_driven(vg, 1j * w, fl)[0]
+    np.testing.assert_allclose(y0, lin, rtol=0, atol=1e-6 * np.abs(lin).max())
+
+
+def test_posts_moving_as_a_drive_pattern():
+    """A four-post rig's drive (posts at gains × r): linear, the receptance's columns summed by the gains
+    (a second route, `Vehicle.frf`); with valve blow-off and dry friction at every strut the fixed point
+    holds (solved once more at its describing functions, y comes back); at a tiny drive the valves' and the
+    gas law's describing functions give the linear response."""
+    full = vehicle_from_config(load_vehicle_config(ROLL))
+    w = np.linspace(1.0, 100.0, 40)
+    roll = np.sign(full.y)  # left posts up, right down
+    y = road_response(full, w, roll)[0]
+    np.testing.assert_allclose(y, full.frf(w) @ roll, rtol=1e-10, atol=1e-14)
+    v = with_elements(full, fd_elements(load_config(CONFIG, EFFECTS["all"])))
+    y, model, info, _ = road_response(v, w, roll, 5e-3, tol=1e-10)
+    assert np.all(info["converged"]) and np.all(info["strut_damping"] > 0)
+    B, _ = model.assemble(1j * w, info["strut_damping"])
+    f = np.einsum("nds,s->nd", v.road_forcing(1j * w), roll)
+    np.testing.assert_allclose(np.linalg.solve(B, f[:, :, None])[:, :, 0], y, rtol=1e-8, atol=1e-12)
+    vg_cfg = load_config(CONFIG, EFFECTS["valve"] + ["effects.gas_polytropic.n=1.4"])
+    vg = with_elements(full, fd_elements(vg_cfg))
+    y0 = road_response(vg, w, roll, 1e-9, tol=1e-12)[0]
+    lin = road_response(vg, w, roll)[0]
     np.testing.assert_allclose(y0, lin, rtol=0, atol=1e-6 * np.abs(lin).max())
 
 

@@ -280,21 +280,46 @@ def response(v: Vehicle, omega: np.ndarray, driven: int, amplitude: float | None
     map), with the describing functions at the drive amplitude iterated to a fixed point (module
     docstring).  Once converged, the response returned is the one the last targets came from (its
     describing functions within `tol` of them), not solved again."""
-    from hiscli.model.describing import EPS_MAX
-
     omega = np.asarray(omega, dtype=float).reshape(-1)
     s = 1j * omega
-    y, P = solve_driven(v, s, driven)
+    return fixed_point(v, omega, lambda model, damping: solve_driven(model, s, driven, damping), amplitude,
+                       tol=tol, max_iter=max_iter, relax=relax, start=start)
+
+
+def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: float | None = None,
+                  **kw):
+    """`response` for posts moving as gains (n, n_station) × a reference displacement r (a four-post rig's
+    drive pattern): B(s) y = F̄(s) g r, y per unit r (n, ndof)."""
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    s = 1j * omega
+    f = np.einsum("nds,ns->nd", v.road_forcing(s), np.broadcast_to(gains, (omega.size, len(v.stations))))
+
+    def solve(model: Vehicle, damping):
+        B, P = model.assemble(s, damping)
+        return np.linalg.solve(B, f[:, :, None])[:, :, 0], P
+
+    return fixed_point(v, omega, solve, amplitude, **kw)
+
+
+def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, tol: float = 1e-6,
+                max_iter: int = 400, relax: float = 0.5, start: dict | None = None):
+    """The describing functions' fixed point: y = solve(model at the DFs, strut damping), each DF's target
+    from y, relaxed per frequency (halved where the change grows) until every change is below `tol`.
+    Returns (y, model, info, P)."""
+    from hiscli.model.describing import EPS_MAX
+
+    y, P = solve(v, None)
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
     if amplitude is None or not v.circuits and not v.strut_df:
         return y, v, info, P
+    s = 1j * omega
     gas, valve, strut = _describing_functions(v, omega.size, start)
     dfs = [df for df in (valve, gas, strut) if df.active]
     model = _with_scales(v, valve, gas)
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
     for it in range(1, max_iter + 1):
-        y, P = solve_driven(model, s, driven, strut.damping)
+        y, P = solve(model, strut.damping)
         step = Step(v, model, s, omega, y, P, amplitude)
         targets = [df.target(step) for df in dfs]
         change = np.zeros(omega.size)
@@ -309,7 +334,7 @@ def response(v: Vehicle, omega: np.ndarray, driven: int, amplitude: float | None
             df.relax(new, w)
         model = _with_scales(v, valve, gas)
     else:  # not converged: the response at the last relaxed describing functions
-        y, P = solve_driven(model, s, driven, strut.damping)
+        y, P = solve(model, strut.damping)
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                 max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
     return y, model, info, P
