@@ -40,22 +40,26 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
              pressure: str | None = None, effects=(), seed: int = 0, sample_rate: float = 500.0,
              noise: str | float = "0.02", amplitude: str = "2.6 mm", excitation: str = "random",
              sweep: str = "log", band: str = "0.5,20", duration: str = "60 s", n_runs: int = 4,
-             extra_channels: str = "", daq: str | None = None, overrides=(), drive: str | None = None
-             ) -> Simulation:
+             extra_channels: str = "", daq: str | None = None, overrides=(), drive: str | None = None,
+             n_events: int | None = None) -> Simulation:
     """A free-decay, stepped-sine or broadband experiment on the virtual rig (`his simulate`), options as
     the CLI's (`effects` as `--effect` strings, `name:param=value,...`); `daq` (csv, tdms, uff, mdf) makes a
     whole DAQ test instead.  A vehicle topology config (top-level `stations:`) goes to the four-post rig
-    (`simulate_vehicle`; `drive` its pattern).  `.write(path)` writes it."""
+    (`simulate_vehicle`; `drive` its pattern, `n_events` its free decay's pushes).  `.write(path)` writes
+    it."""
     if isinstance(config, str | Path) and is_vehicle_config(config):
         given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
                  "--daq": daq is not None}
         return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
                                 seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
                                 overrides=overrides, given=given, extra_channels=extra_channels,
+                                n_events=n_events,
                                 broadband=dict(excitation=excitation, sweep=sweep, band=band,
                                                duration=duration, n_runs=n_runs))
     if mass_config is None:
         raise InputError("--mass-config", "is required for a half-car rig config")
+    if n_events is not None:
+        raise InputError("--events", "applies to vehicle topology configs (the half-car rig pushes 8 times)")
     if drive is not None:
         raise InputError("--drive", "applies to vehicle topology configs (the four-post rig); the half-car "
                          "rig drives its left wheel")
@@ -89,12 +93,14 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
 def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | None = None, effects=(),
                      seed: int = 0, sample_rate: float = 500.0, noise: str | float = "0.02",
                      amplitude: str = "2.6 mm", overrides=(), given: dict | None = None,
-                     broadband: dict | None = None, extra_channels: str = "") -> Simulation:
+                     broadband: dict | None = None, extra_channels: str = "", n_events: int | None = None
+                     ) -> Simulation:
     """A free decay (a push at each station in turn), a stepped sine or broadband runs (the posts as the
     `drive` pattern: bounce, roll, pitch, warp or one station; `broadband`: excitation, sweep, band,
     duration, n_runs as `simulate`'s) of a vehicle config on the virtual four-post rig.  `pressure` sets
     every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`;
-    `extra_channels` "pressure" adds each circuit's junction pressure (`pressure_<circuit>`, Pa gauge)."""
+    `extra_channels` "pressure" adds each circuit's junction pressure (`pressure_<circuit>`, Pa gauge);
+    `n_events` the free decay's pushes (None: `hiscli.rig.post.experiments.vehicle_pushes`)."""
     from hiscli.config.topology import load_vehicle_config
     from hiscli.io.vehicle_format import drive_pattern, station_positions
     from hiscli.rig.post.experiments import post_broadband, post_free_decay, post_stepped_sine
@@ -123,8 +129,11 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
         if drive is not None:
             raise InputError("--drive", "a free decay pushes at each station in turn; --drive is for a "
                              "stepped sine or broadband runs")
-        rec, truth = post_free_decay(cfg, pressures, **common)
+        rec, truth = post_free_decay(cfg, pressures, **common, **({} if n_events is None else
+                                                                    {"n_events": int(n_events)}))
     else:
+        if n_events is not None:
+            raise InputError("--events", "applies to a free decay (its pushes)")
         if drive is None:
             raise InputError("--drive", f"a {kind} run on the post rig needs a drive pattern (bounce, "
                              f"roll, pitch, warp or a station: {', '.join(cfg.stations)})")

@@ -30,6 +30,8 @@ def effects_help() -> str:
               help='Mean pressure, gauge ("20 bar"); vehicle configs: of every circuit.')
 @click.option("--effect", "effects", multiple=True, metavar="NAME:PARAM=VALUE[,...]",
               help=f"Hide an effect in the data (repeatable). Effects (parameters): {effects_help()}.")
+@click.option("--events", "n_events", type=int, default=None, metavar="N",
+              help="Vehicle free decay: pushes in all, at the stations in turn [default: 3 per station].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise and the pushes.")
 @click.option("--sample-rate", type=float, default=500.0, show_default=True, help="Sampling rate (Hz).")
 @click.option("--noise", default="0.02", show_default=True,
@@ -58,8 +60,9 @@ def effects_help() -> str:
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
-def command(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate, noise,
-            amplitude, excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out, force):
+def command(config, kind, mass_config, drive, arrangement, pressure, effects, n_events, seed, sample_rate,
+            noise, amplitude, excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out,
+            force):
     """Simulate a free-decay, stepped-sine or broadband experiment on the virtual rig.
 
     The rig integrates the nonlinear equations of motion in time (gas law, valve law, friction, top
@@ -96,9 +99,13 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, se
     if is_vehicle_config(config):
         return _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate,
                         noise, amplitude, extra_channels, daq, overrides, out, force,
-                        dict(excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs))
+                        dict(excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs,
+                             n_events=n_events))
     if mass_config is None:
         raise click.UsageError("Missing option '--mass-config' (a half-car rig config needs one).")
+    if n_events is not None:
+        raise click.UsageError("Option '--events' applies to vehicle topology configs (the half-car rig "
+                               "pushes 8 times).")
     load(config, overrides)  # a bad config or --set first, then the output, before any work
     if daq is not None:
         check_daq_target(daq, out, force)

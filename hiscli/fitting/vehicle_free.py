@@ -4,7 +4,8 @@ r"""Theory 1 for any vehicle and the measured modes of `his fit-free VEHICLE.yam
 Measured modes.  Per recording and body mode, ω_n and ζ and their standard errors are those of the joint
 fit of all its events (`hiscli.analysis.decay.vehicle.joint_fit`: one set of poles, the covariance of the
 variable projection).  Where that fit cannot determine every body mode (`JointModes.problem`: at high
-noise two close, heavily damped modes such as bounce and pitch), the events' inverse-variance weighted
+noise two close, heavily damped modes such as bounce and pitch), or determines one's ω_n less precisely
+than the events' mean does (`_prefer_means`), the events' inverse-variance weighted
 means stand in, their standard errors widened by the Birge ratio where the events scatter more than
 their own errors say (a warning says so: an event's fit leaves out a mode too weak in it, which biases
 its strong neighbour beyond those errors):
@@ -79,23 +80,41 @@ def weighted_estimate(x, se) -> tuple[float, float]:
 
 def measured_modes(res) -> dict[str, MeasuredMode]:
     """The body modes of one recording's decay result (`VehicleDecayResult`, module docstring)."""
-    out = {}
-    joint = getattr(res, "joint", None)
+    means = {}
     for mode in BODY_MODES:
         got = [f.modes[mode] for f in res.events if mode in f.modes]
-        if joint is not None and joint.problem is None and mode in joint.modes:
+        if got:
+            wn, wn_se = weighted_estimate([m["omega_n"] for m in got], [m["omega_n_se"] for m in got])
+            z, z_se = weighted_estimate([m["zeta"] for m in got], [m["zeta_se"] for m in got])
+            means[mode] = MeasuredMode(omega_n_rad_s=wn, zeta=z, omega_n_std=wn_se, zeta_std=z_se,
+                                       n_events=len(got), omega_n_sem=wn_se, zeta_sem=z_se)
+    joint = getattr(res, "joint", None)
+    if joint is None:
+        return means
+    _prefer_means(joint, means)
+    out = dict(means)
+    for mode in BODY_MODES:
+        if joint.problem is None and mode in joint.modes:
             m = joint.modes[mode]
             out[mode] = MeasuredMode(omega_n_rad_s=m["omega_n"], zeta=m["zeta"], omega_n_std=m["omega_n_se"],
                                      zeta_std=m["zeta_se"], n_events=len(joint.events),
                                      omega_n_sem=m["omega_n_se"], zeta_sem=m["zeta_se"])
-            continue
-        if not got:
-            continue
-        wn, wn_se = weighted_estimate([m["omega_n"] for m in got], [m["omega_n_se"] for m in got])
-        z, z_se = weighted_estimate([m["zeta"] for m in got], [m["zeta_se"] for m in got])
-        out[mode] = MeasuredMode(omega_n_rad_s=wn, zeta=z, omega_n_std=wn_se, zeta_std=z_se,
-                                 n_events=len(got), omega_n_sem=wn_se, zeta_sem=z_se)
     return out
+
+
+def _prefer_means(joint, means: dict[str, MeasuredMode]) -> None:
+    """The joint fit made no result (`joint.problem`) where a body mode's ω_n is less precise in it than in
+    the events' weighted mean.  The joint fit uses every event and should be the more precise; where it is
+    not, its close poles trade against each other (bounce and pitch of fullcar-roll-his, one cycle each,
+    from 12 pushes at 0.02 m/s² noise: joint errors 1–2 % and ω_n 1–3 % off where the means' are 0.1–0.3 %
+    and within 0.5 %, seeds 5–10)."""
+    if joint.problem is not None:
+        return
+    worse = [nm for nm, m in joint.modes.items()
+             if nm in means and m["omega_n_se"] > means[nm].omega_n_std]
+    if worse:
+        joint.problem = (f"the joint fit of the {len(joint.events)} events determines {', '.join(worse)} "
+                         "less precisely than the events' means (its close poles trade against each other)")
 
 
 @dataclass

@@ -3,9 +3,13 @@ r"""Experiments on the virtual four-post rig: free decays (a push at each statio
 version 3) and its truth.
 
 Free decay: event i pushes the body down at station i's strut top (stations in the config's order, then
-again from the first), a half-sine force F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force
-−P P_i), P ~ U(300, 900) N and T ~ U(0.05, 0.25) s from the seed (`hiscli.rig.settings.Pushes`, as the
-half-car rig's pushes); the posts stand still.  All events run as one batch (`hiscli.rig.experiments.
+again from the first; `VEHICLE_PUSHES_PER_STATION` rounds by default), a half-sine force
+F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force −P P_i), T ~ U(0.05, 0.25) s and
+P ~ U(0.46, 1.39) N/kg × m_body from the seed (`vehicle_pushes`: the half-car rig's 300–900 N on its
+649 kg sprung mass, 4.7–14 % of its weight, per kg of body, so a heavier body is pushed as far; 560–1680 N
+on fullcar-roll-his's 1210 kg); the posts stand still.  Three pushes at each station, as a lab repeats
+a push to average its scatter: the heavily damped body modes (one cycle per decay) of a full car need
+them for their ω_n to 0.5 % at the rig's default noise.  All events run as one batch (`hiscli.rig.experiments.
 _integrate_pushes`), each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min,
 within 6–30 s).
 
@@ -43,7 +47,15 @@ from hiscli.rig.experiments import (
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
-from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.settings import (
+    VEHICLE_PUSH_N_PER_KG,
+    VEHICLE_PUSHES_PER_STATION,
+    BroadbandDrive,
+    Pushes,
+    RigRun,
+    SineSteps,
+    settings_from,
+)
 from hiscli.rig.stepping import plan_steps
 
 
@@ -187,12 +199,20 @@ def _truth(
     return out
 
 
+def vehicle_pushes(cfg: VehicleConfig) -> Pushes:
+    """The default pushes of a vehicle (module docstring): `VEHICLE_PUSHES_PER_STATION` at each station,
+    peak forces `VEHICLE_PUSH_N_PER_KG` × the body's mass."""
+    m = float(cfg.body.mass)
+    lo, hi = VEHICLE_PUSH_N_PER_KG
+    return Pushes(n_events=VEHICLE_PUSHES_PER_STATION * len(cfg.stations), peak_range_N=(lo * m, hi * m))
+
+
 def post_free_decay(cfg: VehicleConfig, pressures: dict[str, float] | None = None, *,
                     run: RigRun | None = None, pushes: Pushes | None = None, pressure_channels: bool = False,
                     **kw) -> tuple[VehicleRecording, dict]:
-    """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
+    """Free decays: a push at each station in turn (`pushes`, default `vehicle_pushes`)."""
     n_st = len(cfg.stations)
-    run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
+    run, pushes = settings_from(run or RigRun(), pushes or vehicle_pushes(cfg), kw)
     if pushes.n_events < 1:
         raise InputError("--events", f"need at least one event, got {pushes.n_events}")
     setup, system, opts, omega_ref = _prepare(cfg, pressures, run)
