@@ -10,8 +10,9 @@ Bounce and pitch (ζ 0.37 and 0.43, 14 % apart in ω_n, coupled by the c.g. ahea
 hard pair: a front push hardly moves pitch, a rear push hardly bounce.  Measured over seeds 7–12 at 20 bar
 and this noise: |ω_n error| ≤ 0.48 % (bounce; standard errors 0.03–0.55 %), |ζ error| ≤ 1.2 %.  At the rig's
 default noise (0.02 m/s²) and its one push per station (`his simulate`), the joint fit's errors on bounce
-and pitch are 3–10 %, the events' means stand in (with a warning) and are 0.3–1.7 % from `his predict`
-(standard errors 0.3–0.9 %; seeds 1–6): 0.5 % needs a quieter sensor or more pushes.
+and pitch were 3–10 %, the events' means stood in (with a warning) and were 0.3–1.7 % from `his predict`
+(standard errors 0.3–0.9 %; seeds 1–6): the rig's default campaign now pushes three times at each
+station, harder (`vehicle_pushes`; tests/test_vehicle_free_default.py).
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ PRESSURES = {"20 bar": 7, "12 bar": 4}  # each campaign's circuit pressure and s
 
 def rig_decays(path, seed: int = 7, pressure: float | None = None):
     """The post rig's free decays (`hiscli.rig.post`) at `pressure` (Pa, every circuit; None: the
-    config's), written as a version-3 recording (the CLI pushes once per station; these are two rounds,
-    for the precision the tolerances need)."""
+    config's), written as a version-3 recording (two rounds of the half-car rig's pushes, 300–900 N, at a
+    tenth of the default noise; the CLI's default campaign is tests/test_vehicle_free_default.py's)."""
     from hiscli.rig.post.experiments import post_free_decay
     from hiscli.rig.settings import Pushes
 

@@ -21,7 +21,11 @@ pulls the strong one towards it (0.4 %, 3 standard errors, on the post rig's dec
 fits seed the joint fit and name its poles, and give the per-event table.  The joint fit's standard
 errors are at least the jackknife's over the events; where one body ω_n is not determined to
 `JOINT_MAX_SE` the joint fit is no result and the events' inverse-variance means stand in (a warning
-says so: their errors leave out that bias).
+says so: their errors leave out that bias).  Each event's residues are free for every pole in every
+coordinate, so in a front push the weak pitch pole can take part of bounce's decay: at the rig's default
+campaign (`hiscli.rig.post.experiments.vehicle_pushes`, 12 pushes, 0.02 m/s² noise) the joint fit's bounce
+and pitch errors are 1–3 % and its ω_n 1–4 % off (seeds 1–8), where the events' means' are 0.1–0.2 % and
+within 0.3 %; `hiscli.fitting.vehicle_free.measured_modes` then takes the means.
 
 Naming (`name_by_shapes`).  A pole's residue vector over q, R_k, is its mode shape (up to a complex
 factor, whatever the push), so poles are matched to the model's modes (`hiscli.model.vehicle_modes`,
@@ -63,7 +67,7 @@ MIN_MAC = 0.5  # a pole matches a model mode only if their shapes agree this wel
 MAX_FREQUENCY_RATIO = 2.0  # ... and their natural frequencies within this factor
 # a body mode of the joint fit with a larger relative standard error of ω_n makes it no result: the
 # events' means then stand in, whose bias (a mode too weak in a push left out) was ≤ 0.5 % on the post rig's
-# decays, so a joint error above 2 % carries less (at the rig's default noise and four pushes: 3–10 %)
+# decays, so a joint error above 2 % carries less (at the rig's default noise, one push per station: 3–10 %)
 JOINT_MAX_SE = 0.02
 
 
