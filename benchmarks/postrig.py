@@ -1,5 +1,5 @@
 """Virtual four-post rig speed (issue 27, acceptance 5: a full-car campaign simulated in ≤ 20 s): the default
-free decays (three pushes per station) and four stepped sines of 79 steps (bounce, roll, pitch and warp,
+free decays (four pushes per station) and four stepped sines of 79 steps (bounce, roll, pitch and warp,
 0.5–20 Hz in 0.25 Hz), at the campaigns' sampling rate (200 Hz), wall and CPU time.  The four sweeps run
 as one staggered batch (`post_stepped_sines`); the same sweeps one integration each are timed too, for
 comparison.

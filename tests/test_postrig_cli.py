@@ -25,7 +25,7 @@ def test_free_decay_pushes_each_station(run_his, tmp_path):
     rec = read_recording(out)
     assert isinstance(rec, VehicleRecording) and rec.format_version == 3 and rec.kind == "free-decay"
     assert rec.mean_pressure_Pa == pytest.approx(18e5) and rec.stations == ["fl", "fr", "rl", "rr"]
-    assert [e.impulse_station for e in rec.events] == rec.stations * 3  # three rounds (`vehicle_pushes`)
+    assert [e.impulse_station for e in rec.events] == rec.stations * 4  # four rounds (`vehicle_pushes`)
     for e in rec.events:  # the body moves most where it was pushed (at its strut top)
         body = rec.columns(e.acceleration, "body")
         assert rec.stations[int(np.argmax(np.abs(body).max(axis=0)))] == e.impulse_station
@@ -33,8 +33,8 @@ def test_free_decay_pushes_each_station(run_his, tmp_path):
         pre = rec.channel(rec.events[0].acceleration, f"pressure_{c}")[:50]
         assert rec.unit(f"pressure_{c}") == "Pa" and abs(pre.mean() - 18e5) < 100.0
     truth = json.loads(out.with_suffix(".truth.json").read_text())
-    assert truth["seed"] == 3 and [ev["station"] for ev in truth["events"]] == rec.stations * 3
-    assert "18 bar" in stdout and "12 pushes" in stdout
+    assert truth["seed"] == 3 and [ev["station"] for ev in truth["events"]] == rec.stations * 4
+    assert "18 bar" in stdout and "16 pushes" in stdout
 
 
 def test_stepped_sine_one_post_and_circuit_pressures(run_his, tmp_path):

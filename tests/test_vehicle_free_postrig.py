@@ -11,7 +11,7 @@ hard pair: a front push hardly moves pitch, a rear push hardly bounce.  Measured
 and this noise: |ω_n error| ≤ 0.48 % (bounce; standard errors 0.03–0.55 %), |ζ error| ≤ 1.2 %.  At the rig's
 default noise (0.02 m/s²) and its one push per station (`his simulate`), the joint fit's errors on bounce
 and pitch were 3–10 %, the events' means stood in (with a warning) and were 0.3–1.7 % from `his predict`
-(standard errors 0.3–0.9 %; seeds 1–6): the rig's default campaign now pushes three times at each
+(standard errors 0.3–0.9 %; seeds 1–6): the rig's default campaign now pushes four times at each
 station, harder (`vehicle_pushes`; tests/test_vehicle_free_default.py).
 """
 

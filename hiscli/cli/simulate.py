@@ -31,7 +31,7 @@ def effects_help() -> str:
 @click.option("--effect", "effects", multiple=True, metavar="NAME:PARAM=VALUE[,...]",
               help=f"Hide an effect in the data (repeatable). Effects (parameters): {effects_help()}.")
 @click.option("--events", "n_events", type=int, default=None, metavar="N",
-              help="Vehicle free decay: pushes in all, at the stations in turn [default: 3 per station].")
+              help="Vehicle free decay: pushes in all, at the stations in turn [default: 4 per station].")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the noise and the pushes.")
 @click.option("--sample-rate", type=float, default=500.0, show_default=True, help="Sampling rate (Hz).")
 @click.option("--noise", default="0.02", show_default=True,

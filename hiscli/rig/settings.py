@@ -25,7 +25,7 @@ STAGGER_GROUPS = 6  # distinct start times of the stepped sine's steps (segments
 # a vehicle's pushes on the post rig: the half-car rig's peak forces (300–900 N on its 649 kg sprung mass,
 # 4.7–14 % of its weight) per kg of body, P ∈ U(0.46, 1.39) N/kg × m_body: a heavier body pushed as far
 VEHICLE_PUSH_N_PER_KG = (300.0 / 648.8, 900.0 / 648.8)
-VEHICLE_PUSHES_PER_STATION = 3  # pushes at each station (rounds of one push per station)
+VEHICLE_PUSHES_PER_STATION = 4  # pushes at each station (rounds of one push per station)
 
 
 @dataclass(frozen=True)

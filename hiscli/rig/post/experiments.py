@@ -7,11 +7,12 @@ again from the first; `VEHICLE_PUSHES_PER_STATION` rounds by default), a half-si
 F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force −P P_i), T ~ U(0.05, 0.25) s and
 P ~ U(0.46, 1.39) N/kg × m_body from the seed (`vehicle_pushes`: the half-car rig's 300–900 N on its
 649 kg sprung mass, 4.7–14 % of its weight, per kg of body, so a heavier body is pushed as far; 560–1680 N
-on fullcar-roll-his's 1210 kg); the posts stand still.  Three pushes at each station, as a lab repeats
-a push to average its scatter: the heavily damped body modes (one cycle per decay) of a full car need
-them for their ω_n to 0.5 % at the rig's default noise.  All events run as one batch (`hiscli.rig.experiments.
-_integrate_pushes`), each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min,
-within 6–30 s).
+on fullcar-roll-his's 1210 kg); the posts stand still.  Four pushes at each station, as a lab repeats a
+push to average its scatter: the heavily damped body modes of a full car (one cycle per decay) need them
+for ω_n to 0.5 % at the rig's default noise (fullcar-roll-his at 12 bar, 0.02 m/s²: three per station
+at 300–900 N, ω_n up to 1.0 % off, seeds 21–26; three at these forces, up to 0.55 %, seeds 21–30; four,
+up to 0.46 %, seeds 21–40).  All events run as one batch (`hiscli.rig.experiments._integrate_pushes`),
+each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min, within 6–30 s).
 
 Stepped sine: ξ_i = g_i r(t), r = X ramp(t) sin ωt (the half-car rig's quintic ramp, settle and staggered
 batch, `hiscli.rig.experiments._run_staggered`, reused as is: the drive enters through u = [r, ṙ, r̈]).
