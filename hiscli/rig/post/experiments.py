@@ -3,11 +3,16 @@ r"""Experiments on the virtual four-post rig: free decays (a push at each statio
 version 3) and its truth.
 
 Free decay: event i pushes the body down at station i's strut top (stations in the config's order, then
-again from the first), a half-sine force F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force
-−P P_i), P ~ U(300, 900) N and T ~ U(0.05, 0.25) s from the seed (`hiscli.rig.settings.Pushes`, as the
-half-car rig's pushes); the posts stand still.  All events run as one batch (`hiscli.rig.experiments.
-_integrate_pushes`), each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min,
-within 6–30 s).
+again from the first; `VEHICLE_PUSHES_PER_STATION` rounds by default), a half-sine force
+F(t) = −P sin(π (t − t_0)/T) at the body point (generalised force −P P_i), T ~ U(0.05, 0.25) s and
+P ~ U(0.46, 1.39) N/kg × m_body from the seed (`vehicle_pushes`: the half-car rig's 300–900 N on its
+649 kg sprung mass, 4.7–14 % of its weight, per kg of body, so a heavier body is pushed as far; 560–1680 N
+on fullcar-roll-his's 1210 kg); the posts stand still.  Four pushes at each station, as a lab repeats a
+push to average its scatter: the heavily damped body modes of a full car (one cycle per decay) need them
+for ω_n to 0.5 % at the rig's default noise (fullcar-roll-his at 12 bar, 0.02 m/s²: three per station
+at 300–900 N, ω_n up to 1.0 % off, seeds 21–26; three at these forces, up to 0.55 %, seeds 21–30; four,
+up to 0.46 %, seeds 21–40).  All events run as one batch (`hiscli.rig.experiments._integrate_pushes`),
+each event `duration_s` long (None: pre-trigger + longest push + ln(1/decay_tol)/σ_min, within 6–30 s).
 
 Stepped sine: ξ_i = g_i r(t), r = X ramp(t) sin ωt (the half-car rig's quintic ramp, settle and staggered
 batch, `hiscli.rig.experiments._run_staggered`, reused as is: the drive enters through u = [r, ṙ, r̈]).
@@ -43,7 +48,15 @@ from hiscli.rig.experiments import (
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.equations import PostSystem, build_post_system, drive_inputs, with_drive
 from hiscli.rig.post.setup import PostSetup, linear_setup, resolve_post_setup
-from hiscli.rig.settings import BroadbandDrive, Pushes, RigRun, SineSteps, settings_from
+from hiscli.rig.settings import (
+    VEHICLE_PUSH_N_PER_KG,
+    VEHICLE_PUSHES_PER_STATION,
+    BroadbandDrive,
+    Pushes,
+    RigRun,
+    SineSteps,
+    settings_from,
+)
 from hiscli.rig.stepping import plan_steps
 
 
@@ -187,12 +200,20 @@ def _truth(
     return out
 
 
+def vehicle_pushes(cfg: VehicleConfig) -> Pushes:
+    """The default pushes of a vehicle (module docstring): `VEHICLE_PUSHES_PER_STATION` at each station,
+    peak forces `VEHICLE_PUSH_N_PER_KG` × the body's mass."""
+    m = float(cfg.body.mass)
+    lo, hi = VEHICLE_PUSH_N_PER_KG
+    return Pushes(n_events=VEHICLE_PUSHES_PER_STATION * len(cfg.stations), peak_range_N=(lo * m, hi * m))
+
+
 def post_free_decay(cfg: VehicleConfig, pressures: dict[str, float] | None = None, *,
                     run: RigRun | None = None, pushes: Pushes | None = None, pressure_channels: bool = False,
                     **kw) -> tuple[VehicleRecording, dict]:
-    """Free decays: one push at each station in turn (`pushes.n_events`, default one per station)."""
+    """Free decays: a push at each station in turn (`pushes`, default `vehicle_pushes`)."""
     n_st = len(cfg.stations)
-    run, pushes = settings_from(run or RigRun(), pushes or Pushes(n_events=n_st), kw)
+    run, pushes = settings_from(run or RigRun(), pushes or vehicle_pushes(cfg), kw)
     if pushes.n_events < 1:
         raise InputError("--events", f"need at least one event, got {pushes.n_events}")
     setup, system, opts, omega_ref = _prepare(cfg, pressures, run)
