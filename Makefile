@@ -22,9 +22,9 @@ CAMPAIGNS := nominal top_mount_compliance valve_nonlinearity coulomb_friction ga
 DIAGNOSES := $(foreach c,$(CAMPAIGNS),$(RESULTS)/diagnose/$(c)/summary.json)
 REPORT  := $(RESULTS)/report/report.html
 
-.PHONY: all setup test check predict table3 table4 figures diagnose report rig-data lint bench clean
+.PHONY: all setup test check predict table3 table4 figures diagnose fullcar report rig-data lint bench clean
 
-all: predict table3 table4 diagnose report
+all: predict table3 table4 diagnose fullcar report
 
 setup: $(STAMP)
 
@@ -98,12 +98,44 @@ diagnose: $(DIAGNOSES)
 $(RESULTS)/diagnose/%/summary.json: $(DEPS) $(RIGDATA)/README.md
 	$(HIS) diagnose $(CONFIG) $(RIGDATA)/$*/*.h5 --out $(@D) --force
 
+# --- a full car on the virtual four-post rig (synthetic; docs/vehicles.md) ---------------------------
+# decays pushed at each station and bounce, roll, pitch and warp sweeps at 20 bar, nominal and with dry
+# friction hidden in every strut; fitted (fit-free, fit-forced) and diagnosed
+FULLCAR  := configs/vehicles/fullcar-roll-his.yaml
+CARRIG   := $(RESULTS)/fullcar-rig
+CAR_FRICTION := 20 N
+PATTERNS := bounce roll pitch warp
+CARSWEEP  = $(foreach d,$(PATTERNS),$(CARRIG)/$(1)/$(d)_20bar.h5)
+FULLCAR_DIAG := $(RESULTS)/diagnose/fullcar-nominal/summary.json $(RESULTS)/diagnose/fullcar-friction/summary.json
+FULLCAR_OUT := $(RESULTS)/fit-free/fullcar/summary.json $(RESULTS)/fit-forced/fullcar/summary.json $(FULLCAR_DIAG)
+
+fullcar: $(FULLCAR_OUT)
+
+$(CARRIG)/nominal/decay_20bar.h5: $(DEPS) $(FULLCAR)
+	$(HIS) simulate $(FULLCAR) --kind free-decay --pressure "20 bar" --seed 1 --out $@ --force
+
+$(CARRIG)/nominal/%_20bar.h5: $(DEPS) $(FULLCAR)
+	$(HIS) simulate $(FULLCAR) --kind stepped-sine --drive $* --pressure "20 bar" --seed 2 --out $@ --force
+
+$(CARRIG)/friction/%_20bar.h5: $(DEPS) $(FULLCAR)
+	$(HIS) simulate $(FULLCAR) --kind stepped-sine --drive $* --pressure "20 bar" --seed 3 \
+	    --effect "coulomb_friction:force=$(CAR_FRICTION)" --out $@ --force
+
+$(RESULTS)/fit-free/fullcar/summary.json: $(CARRIG)/nominal/decay_20bar.h5
+	$(HIS) fit-free $(FULLCAR) $< --out $(@D) --force
+
+$(RESULTS)/fit-forced/fullcar/summary.json: $(call CARSWEEP,nominal)
+	$(HIS) fit-forced $(FULLCAR) $(call CARSWEEP,nominal) --out $(@D) --force
+
+$(FULLCAR_DIAG): $(RESULTS)/diagnose/fullcar-%/summary.json: $(call CARSWEEP,nominal) $(call CARSWEEP,friction)
+	$(HIS) diagnose $(FULLCAR) $(call CARSWEEP,$*) --out $(@D) --force
+
 # --- the report: one self-contained HTML page (and a Markdown twin) over results/ ------------------
 report: $(REPORT)
 
 $(REPORT): $(PREDICT_TABLE3) $(PREDICT_MC4) $(RESULTS)/fit-free/paper/summary.json \
            $(RESULTS)/fit-free/rig-nominal/summary.json $(RESULTS)/fit-forced/rig-nominal/summary.json \
-           $(RESULTS)/fit-forced/rig-nominal-df/summary.json $(DIAGNOSES)
+           $(RESULTS)/fit-forced/rig-nominal-df/summary.json $(DIAGNOSES) $(FULLCAR_OUT)
 	$(HIS) report $(RESULTS) --out $(@D) --force
 
 clean:
