@@ -248,6 +248,25 @@ def test_residual_map_tells_two_drive_amplitudes_apart():
     assert t.amplitude_mm.tolist() == [1.3] * 3 + [2.6] * 3
     bands = [c for c in t.columns if c.endswith("Hz")]
     assert (t[bands].iloc[:3].to_numpy() == 0).all()
-    # the 1 % offset of b, against σ = 0.1 % (+ the 0.05 % floor on 1.01|T|): r = 0.01/√(1e-6 + (5.05e-4)²)
-    expect = (0.01 / np.hypot(1e-3, 5.05e-4)) ** 2
+    # the 1 % offset of b, against σ = 0.1 % (+ the floor ρ on 1.01|T|): r = 0.01/√(1e-6 + (1.01ρ)²)
+    from hiscli.diagnosis.data import MODEL_FLOOR
+
+    expect = (0.01 / np.hypot(1e-3, 1.01 * MODEL_FLOOR)) ** 2
     np.testing.assert_allclose(t[bands].iloc[3:].to_numpy(), expect, rtol=1e-9)
+
+
+def test_nominal_held_out_chi2_is_the_noise(cfg):
+    """The nominal campaign's held-out sweeps (20 bar) against the rig's own config (its truth): χ²/n within
+    the 95 % interval of χ²_n/n, the noise-weighted residuals being unit normal; with the floor of 5e-4 it
+    was 0.66, hiding weak effects under the practical threshold."""
+    from hiscli.diagnosis.data import DiagnosisData, Evaluator, hold_out
+    from hiscli.diagnosis.workflow import load_inputs
+    from hiscli.distributions import chi2_isf
+
+    frf, processed, *_ = load_inputs([p for p in recordings("nominal") if p.name.startswith("stepped")])
+    split, _ = hold_out(frf)
+    ev = Evaluator(DiagnosisData(frf, split, processed))
+    r = ev.residuals(cfg, "test")
+    n = r.size
+    assert n == 2 * 74 * 3
+    assert chi2_isf(0.975, n) / n < np.sum(r**2) / n < chi2_isf(0.025, n) / n

@@ -292,7 +292,7 @@ def test_one_broadband_run_of_a_nominal_rig_is_none(tmp_path, config_path, cfg):
 
 def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_model_misses():
     """Two amplitudes of one setup; the data's right wheel grows 5 % in 8–15 Hz, the model does not."""
-    from hiscli.diagnosis.data import DiagnosisData
+    from hiscli.diagnosis.data import MODEL_FLOOR, DiagnosisData
     from hiscli.diagnosis.diagnostics import amplitude_dependence, describe_remainder, remainder, residual_map
     from hiscli.fitting.forced import FRFData
 
@@ -308,8 +308,9 @@ def test_remainder_is_located_largest_first_with_the_amplitude_dependence_the_mo
     rem = remainder(residual_map(data, model), 2.0, amplitude_dependence(data, model))
     assert [(r["channel"], r["band"], r["amplitude_mm"]) for r in rem] == [
         ("wheel_right", "8-15 Hz", 2.6), ("bounce", "15-20 Hz", 2.6)]
-    # r = 0.05/√(σ² + floor²) with σ = 1e-3·1.05, floor 5e-4·1.05 (relative to the measured |T|)
-    assert rem[0]["reduced_chi2"] == pytest.approx((0.05 / (1.05 * np.hypot(1e-3, 5e-4))) ** 2, rel=1e-9)
+    # r = 0.05/√(σ² + floor²) with σ = 1e-3·1.05, floor ρ·1.05 (relative to the measured |T|)
+    rho = MODEL_FLOOR
+    assert rem[0]["reduced_chi2"] == pytest.approx((0.05 / (1.05 * np.hypot(1e-3, rho))) ** 2, rel=1e-9)
     amp = rem[0]["amplitude_dependence"]
     assert amp["mean_change_pct"] == pytest.approx(100 * np.log(1.05), rel=1e-9)
     text = describe_remainder(rem)

@@ -288,3 +288,27 @@ def test_79_steps_processed():
     rec = make_rec([make_step(f, dur=10.0, rng=rng) for f in freqs])
     res = process_stepped_sine(rec)  # its speed: benchmarks/fit_forced.py
     assert len(res.frequency_hz) == 79
+
+
+@pytest.mark.slow
+def test_sigma_of_T_matches_the_spread_over_seeds_on_the_virtual_rig(cfg):
+    """σ of |T| from the harmonic fit against a second method: the spread of |T| over 48 noise seeds of the
+    virtual rig (nominal, 20 bar; the physics is the same in every run, only the white noise of 0.02 m/s²
+    differs).  Pooled over 3 steps × 3 outputs (423 degrees of freedom) the variance ratio has a standard
+    error of √(2/423) = 7 %: a 13 % bias of σ (27 % of variance) would be 4 standard errors off."""
+    from hiscli.rig.experiments import simulate_stepped_sine
+    from hiscli.rig.settings import RigRun, SineSteps
+
+    steps = SineSteps(frequencies_hz=[3.25, 9.0, 16.0])
+    mags, sig = [], []
+    for seed in range(48):
+        rec, _ = simulate_stepped_sine(cfg, 4, "anti-oppositional", 20e5, steps=steps,
+                                       run=RigRun(seed=7000 + seed, fs=200.0, noise_std=0.02))
+        res = process_stepped_sine(rec)
+        mags.append([np.abs(getattr(res, nm)) for nm in ("wheel_right", "bounce", "roll")])
+        sig.append([getattr(res, f"sigma_{nm}") for nm in ("wheel_right", "bounce", "roll")])
+    spread2 = np.var(mags, axis=0, ddof=1)  # (3 outputs, 3 steps)
+    est2 = np.mean(np.square(sig), axis=0)
+    assert np.mean(est2 / spread2) == pytest.approx(1.0, abs=0.15)  # ±2 standard errors
+    # each estimate scatters over the seeds by its own degrees of freedom only (a few %, n ≥ 600 samples)
+    assert np.all(np.std(sig, axis=0) / np.mean(sig, axis=0) < 0.06)

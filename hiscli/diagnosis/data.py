@@ -37,7 +37,12 @@ if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
     from hiscli.io.types import Recording
 
-MODEL_FLOOR = 5e-4  # relative: 0.05 % of |T|
+# relative: 0.01 % of |T|.  The describing-function model against the noise-free rig (mass config 4, the
+# 2.6 mm drive): RMS 0.3-0.8e-4 at 15 bar, 1-2.7e-4 at 20 bar, 2.5-5e-4 at 25 bar (∝ amplitude²: a first-
+# harmonic model's error, not the rig's integrator).  The harmonic fit's σ of |T| is unbiased (within 1 %
+# of the spread over seeds); a floor of 5e-4, above the noise of wheel_right from 8 Hz up, put the nominal
+# held-out χ²/n at 0.66, where 1e-4 gives 0.99 (rig_data/nominal, n = 444: 95 % of χ²/n in 0.87-1.14)
+MODEL_FLOOR = 1e-4
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
 MODAL_MODES = ("bounce", "roll")
 MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)
