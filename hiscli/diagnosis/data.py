@@ -6,8 +6,9 @@ relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FL
 each setup at its own drive amplitude, through describing functions.
 
 Circuit pressures, where a sweep has them (`pressure_A`, `pressure_B`), are further outputs alike:
-r = (|T_p,model| − |T_p,meas|)/σ_p with the same relative floor; a gain on the wheel_left accelerometer
-scales them as it scales every transmissibility (they are taken against the same drive).
+r = (|T_p,model| − |T_p,meas|)/σ_p with a relative floor of their own (`PRESSURE_FLOOR`); a gain on the
+wheel_left accelerometer scales them as it scales every transmissibility (they are taken against the same
+drive).
 
 Free decays enter as modal targets: each recording's bounce and roll ω_n and ζ (the inverse-variance
 weighted means over its pushes) against the model's linear modes at that setup,
@@ -43,6 +44,10 @@ if TYPE_CHECKING:
 # of the spread over seeds); a floor of 5e-4, above the noise of wheel_right from 8 Hz up, put the nominal
 # held-out χ²/n at 0.66, where 1e-4 gives 0.99 (rig_data/nominal, n = 444: 95 % of χ²/n in 0.87-1.14)
 MODEL_FLOOR = 1e-4
+# the circuit pressures' own: the model's |T_p| against the rig's is off by 0.14-0.29 % RMS (15-25 bar), far
+# above their noise (1.2e-4 of |T_p|); kept at the 5e-4 they had before, with which nominal campaigns with
+# pressures name nothing (`pressures_control`)
+PRESSURE_FLOOR = 5e-4
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
 MODAL_MODES = ("bounce", "roll")
 MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)
@@ -123,13 +128,13 @@ class DiagnosisData:
         return s
 
     def output_sigma(self, i: int) -> np.ndarray:
-        """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (same floor), (n, 3 + k)."""
+        """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (their floor), (n, 3 + k)."""
         d = self.frf[i]
         s = self.sigma(i)
         if not d.pressure_names:
             return s
         mag = np.abs(d.pressure)
-        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (MODEL_FLOOR * mag) ** 2)])
+        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (PRESSURE_FLOOR * mag) ** 2)])
 
     def setups(self, which: str = "all") -> list[str]:
         return [self.frf[i].label() for i in self.indices(which)]
