@@ -216,10 +216,12 @@ PAIRS = {  # hidden together; the second pair's members are each outscored alone
     "valve+friction": ({"valve_nonlinearity": {"knee_flow": 9e-5, "slope_ratio": 0.5},
                         "coulomb_friction": {"force": 4.0}}, 97_000,
                        {"coulomb_friction": ("force", 4.0), "valve_nonlinearity": ("slope_ratio", 0.5)}),
-    # friction 0.5 N is the weaker member: refitted without it the held-out reduced χ² is 1.34 (0.71 with
-    # it), within the practical threshold 2, so by the drop test (specs/effects.md) it is not named
+    # friction 0.5 N is the weaker member: with the old uniform floor of 5e-4 (held-out χ²/n 0.66 at the
+    # noise) refitting without it left 1.34, within the practical threshold, and the drop test dropped it;
+    # with σ at the noise the held-out data need it (fitted 0.498 N)
     "friction+fluid": ({"coulomb_friction": {"force": 0.5}, "fluid_compliance": {"bulk_modulus": 8.5e9}},
-                       98_000, {"fluid_compliance": ("bulk_modulus", 8.5e9)}),
+                       98_000, {"coulomb_friction": ("force", 0.5),
+                                "fluid_compliance": ("bulk_modulus", 8.5e9)}),
     # issue 24: a gas index with a strong friction (the pair was once rejected, its thermal rate "pinned")
     "gas+friction": ({"gas_polytropic": {"n": 1.3}, "coulomb_friction": {"force": 10.0}}, 71_000,
                      {"gas_polytropic": ("n", 1.3), "coulomb_friction": ("force", 10.0)}),
@@ -232,7 +234,7 @@ def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, 
     """Two effects hidden together (virtual rig, 6 sweeps at 0.5 Hz steps): those that matter on the
     held-out data named (the keys of the pair's values), nothing else.  Friction 0.5 N with fluid
     compliance B = 8.5e9 Pa ended `ambiguous` (gas index vs a wheel gain) before pairs were screened and
-    refit together; since the drop test, the friction of that pair is too weak to be named."""
+    refit together; both are named since σ is the noise's (the floors of `diagnosis.data`)."""
 
     effects, seed, values = PAIRS[pair]
     s = _diagnose(config_path, _six_sweeps(cfg, tmp_path, seed, effects), tmp_path / "out")

@@ -1,9 +1,11 @@
 """The data a diagnosis works on, its held-out split, and the noise-weighted residuals of a model.
 
 Stepped-sine transmissibilities enter as r = (|T_model| − |T_meas|)/σ, σ the standard deviation of each
-measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with a small
-relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FLOOR`).  The model sees
-each setup at its own drive amplitude, through describing functions.
+measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with floors for
+what a first-harmonic model cannot represent: σ² = σ_noise² + (ρ|T|)² + (κ ΔT_DF)², with
+ΔT_DF = |T(A)| − |T(A → 0)| what the describing functions change at the drive amplitude A in the config's
+model (`describing_change`, fixed before any fit), ρ = `MODEL_FLOOR`, κ = `DF_FLOOR`.  The model sees each
+setup at its own drive amplitude, through describing functions.
 
 Circuit pressures, where a sweep has them (`pressure_A`, `pressure_B`), are further outputs alike:
 r = (|T_p,model| − |T_p,meas|)/σ_p with a relative floor of their own (`PRESSURE_FLOOR`); a gain on the
@@ -38,12 +40,16 @@ if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
     from hiscli.io.types import Recording
 
-# relative: 0.01 % of |T|.  The describing-function model against the noise-free rig (mass config 4, the
-# 2.6 mm drive): RMS 0.3-0.8e-4 at 15 bar, 1-2.7e-4 at 20 bar, 2.5-5e-4 at 25 bar (∝ amplitude²: a first-
-# harmonic model's error, not the rig's integrator).  The harmonic fit's σ of |T| is unbiased (within 1 %
-# of the spread over seeds); a floor of 5e-4, above the noise of wheel_right from 8 Hz up, put the nominal
-# held-out χ²/n at 0.66, where 1e-4 gives 0.99 (rig_data/nominal, n = 444: 95 % of χ²/n in 0.87-1.14)
-MODEL_FLOOR = 1e-4
+# The describing-function model against the noise-free rig (mass config 4, the 2.6 mm drive) is off by RMS
+# 0.3-0.8e-4 of |T| at 15 bar, 1-2.7e-4 at 20 bar, 2.5-5e-4 at 25 bar (∝ amplitude²: the first harmonic's
+# error, not the rig's integrator), 2-9 % of what its describing functions change (ΔT_DF).  The harmonic
+# fit's σ of |T| is unbiased (within 1 % of the spread over seeds).  A uniform floor of 5e-4, above the
+# noise of wheel_right from 8 Hz up, put the nominal held-out χ²/n at 0.66; these floors give 0.94 held out
+# (rig_data/nominal, n = 444: 95 % of χ²_n/n in 0.87-1.14) and 1.0-1.27 at 25 bar (1.8-2.3 with the noise
+# alone), so that the gas law's second-order response neither hides effects nor weighs on the fits
+MODEL_FLOOR = 1e-4  # ρ, relative to |T|
+DF_FLOOR = 0.03  # κ, of ΔT_DF
+LINEAR_LIMIT = 1e-3  # of the drive amplitude: the model's linear limit
 # the circuit pressures' own: the model's |T_p| against the rig's is off by 0.14-0.29 % RMS (15-25 bar), far
 # above their noise (1.2e-4 of |T_p|); kept at the 5e-4 they had before, with which nominal campaigns with
 # pressures name nothing (`pressures_control`)
@@ -102,6 +108,7 @@ class DiagnosisData:
     modal: list[ModalTarget] = field(default_factory=list)  # the same decays as modal targets
     notes: list[str] = field(default_factory=list)
     offsets: list[float | None] = field(default_factory=list)  # each sweep's stated sprung-sensor offset (m)
+    describing: list = field(default_factory=list)  # per sweep, what the describing functions change (n, 3)
 
     def offset(self, i: int) -> float | None:
         return self.offsets[i] if i < len(self.offsets) else None
@@ -122,10 +129,14 @@ class DiagnosisData:
         d = self.frf[i]
         base = d.sigma if d.sigma is not None else np.full_like(d.magnitude, np.nan)
         floor = MODEL_FLOOR * d.magnitude
-        s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2)
+        s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2 + self.describing_floor(i) ** 2)
         if d.sigma is None:  # a CSV without noise estimates: take the spread of the data itself
             s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
         return s
+
+    def describing_floor(self, i: int) -> np.ndarray | float:
+        """κ·| |T(A)| − |T(A → 0)| | of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
+        return DF_FLOOR * np.abs(self.describing[i]) if i < len(self.describing) else 0.0
 
     def output_sigma(self, i: int) -> np.ndarray:
         """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (their floor), (n, 3 + k)."""
@@ -138,6 +149,18 @@ class DiagnosisData:
 
     def setups(self, which: str = "all") -> list[str]:
         return [self.frf[i].label() for i in self.indices(which)]
+
+
+def describing_change(cfg: RigConfig, frf: Sequence[FRFData]) -> list[np.ndarray]:
+    """Per sweep, |T(A)| − |T(A → 0)| of the config's model at the sweep's drive amplitude A: what its
+    describing functions (the gas law's first harmonic, and any nonlinear effect of the config) change."""
+    out = []
+    for d in frf:
+        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
+        at = [solve_describing(model, d.omega, a, DF_TOL).transmissibility.magnitudes()
+              for a in (d.amplitude_m, LINEAR_LIMIT * d.amplitude_m)]
+        out.append(at[0] - at[1])
+    return out
 
 
 def hold_out(frf: Sequence[FRFData]) -> tuple[list[str], str]:

@@ -43,12 +43,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hiscli.diagnosis.data import DiagnosisData, Evaluator
+from hiscli.diagnosis.data import DiagnosisData, Evaluator, describing_change
 from hiscli.diagnosis.judge import Judge
 from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, value_reasons
 from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, imported from here
@@ -136,6 +137,19 @@ class Selector(Screening, Judge):
 
     def chi2(self, state: ModelState, which: str) -> float:
         return float(np.sum(self.residuals(state, which) ** 2))
+
+    def gap_chi2(self, state: ModelState) -> float:
+        """χ² of `state` on the held-out data with the describing floor of its own model: what the first
+        harmonics of its named nonlinear effects change, as well as the config's (`describing_change`).
+        Each model's gap is judged against what a first-harmonic model of it cannot represent, the
+        baseline's with the config's floor; the fits and the candidates' scores keep the data's."""
+        if not self.data.describing or not state.effects:
+            return self.chi2(state, self.test)
+        cfg = self._config(state)
+        own = Evaluator(replace(self.data, describing=describing_change(cfg(), self.data.frf)))
+        own.restore(self.ev.snapshot())  # the same warm starts and cached curves
+        r = own.residuals(cfg, self.test, state.faults(self.library), state.rig_key(self.library))
+        return float(np.sum(r**2))
 
     def epsilon(self, state: ModelState, which: str = "test") -> float:
         return self.ev.epsilon(self._config(state), which, state.faults(self.library),
@@ -392,7 +406,7 @@ class Selector(Screening, Judge):
             state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
             more = self.above_noise(chi_te)
         state, named, se, drops = self.backward(state, named, steps, se, fixed=list(start or ()))
-        eps_after, chi_te = self.epsilon(state, self.test), self.chi2(state, self.test)
+        eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
         chi_tr = self.chi2(state, "train")
         return SelectionResult(
             outcome=outcome_of(named, gap0, ambiguous, chi_te / max(self.n_test, 1)),

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from hiscli.diagnosis.data import DiagnosisData, ModalTarget, hold_out
+from hiscli.diagnosis.data import DiagnosisData, ModalTarget, describing_change, hold_out
 from hiscli.diagnosis.diagnostics import (
     amplitude_dependence,
     distortion,
@@ -307,7 +307,7 @@ def run_diagnosis(
     frf, processed, decays, dlabels, modal, offsets = load_inputs(paths, fmax_hz, progress)
     split, note = hold_out(frf)
     data = DiagnosisData(frf=frf, split=split, processed=processed, decays=decays, modal=modal,
-                         offsets=offsets)
+                         offsets=offsets, describing=describing_change(cfg, frf))
     cands = [*superseded(library(cfg), cfg), *non_effect_candidates(cfg, data)]
     sel = Selector(cfg, data, cands, progress=progress, jobs=jobs)
     found = sel.run(start=reversed_channels(sel, frf))
