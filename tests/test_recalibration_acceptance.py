@@ -4,12 +4,16 @@ and diagnosed with the nominal rig of record, is named `recalibrate:<key>` with 
 Reference: the truth of each synthetic campaign (tests/recal_helpers.py).  One campaign per key family of
 the rig of record's `uncertain:` block (~6 CPU-s simulated, ~4 CPU-s diagnosed each).
 
-The value is recovered to 0.03-0.15 % of the truth, but its standard error (from the noise alone) is smaller
-still: 2e-4 of the value and less.  At that level the linear frequency-domain model and the nonlinear rig
-differ, by the gas law's second-order response that its first-harmonic describing function leaves out
-(it grows as the drive amplitude squared: the fitted mass config 4 roll inertia on noise-free nominal sweeps
-is +0.056 kg m² at ±2.6 mm, +0.015 at ±1.3 mm; the committed nominal campaign gives +0.064 = 4 standard
-errors), so "within 3 standard errors" holds only where the noise dominates: strict xfails say where not.
+The value is recovered to 0.02-0.16 % of the truth, but its standard error (from the noise alone) is smaller
+still: 5e-4 of the value and less (4-7 standard errors off; the suspension stiffness 2.4).  The standard
+error is honest about the noise: the harmonic fit's σ of |T| is within 1 % of the spread over rig seeds;
+over 9 seeds of the roll inertia's campaign the value scatters by 0.86 of its standard error; the final
+fits' training χ²/n is 0.98-1.12 (a quasi-likelihood widening by √(χ²/n) moves them by < 6 %).  The point
+is biased: the 9 seeds' mean is +0.079 kg m² (0.028 %, 5.3 standard errors).  The linear frequency-domain
+model and the nonlinear rig differ there, by the gas law's second-order response that its first-harmonic
+describing function leaves out (the model's error on the noise-free rig falls 16-fold at a quarter of the
+drive amplitude), and the value absorbs it without a trace in the residuals; so "within 3 standard
+errors" holds only where the noise dominates: strict xfails say where not.
 """
 
 from __future__ import annotations
@@ -23,7 +27,8 @@ FAMILIES = [*CASES, "offset"]
 BIASED = {"sprung_mass", "roll_inertia", "tyre_stiffness", "suspension_damping", "tyre_damping", "offset",
           "gas_volume"}
 # one circuit's gas -30 %: the model's describing functions miss 2 % (∝ amplitude², at 4.5 Hz, ±2.6 mm) of
-# what unequal circuits do on the rig; gas_polytropic is named beside the circuit's volume (`partial`)
+# what unequal circuits do on the rig; the circuit's volume is named, the gap stays (`partial`: wheel_right
+# and bounce 3-8 Hz at 25 bar, reduced χ² 35)
 NOT_ALONE = {"gas_volume"}
 
 
@@ -55,7 +60,7 @@ def _fitted(s: dict, name: str) -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("family", [pytest.param(f, marks=pytest.mark.xfail(
-    strict=True, reason="partial: gas_polytropic named beside it")) if f in NOT_ALONE else f
+    strict=True, reason="partial: the model's gas law leaves a gap")) if f in NOT_ALONE else f
     for f in FAMILIES])
 def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
     s, name, truth, out = campaigns(family)
