@@ -15,7 +15,9 @@ Quality measures (per channel):
 - SNR of the fundamental = (|X_1|²/2) / σ² (sinusoid power over noise power), also in dB;
 - THD = sqrt(Σ_{k≥2} |X_k|²) / |X_1|;  THD_odd over k = 3, 5, …;  THD_even over k = 2, 4, …
   (THD² = THD_odd² + THD_even²);
-- standard error of an amplitude (either of a_k, b_k, and so of |X_k|) σ_X ≈ σ·sqrt(2/n) (white noise).
+- standard error of an amplitude (either of a_k, b_k, and so of |X_k|) σ_X ≈ σ·sqrt(2/n) (white noise);
+  the σ of |T| below is within 1 % of the spread of |T| over 300 noise seeds of the virtual rig (the
+  complex spread at seven steps, 0.75-20 Hz; tests/test_stepped_sine.py checks it on 48).
 
 Transmissibilities relative to the driven left wheel, from the fundamentals (accelerations: their ratio is
 the ratio of displacements, the −ω² cancels):
