@@ -137,9 +137,10 @@ def _without_pressures(rec: Recording) -> Recording:
 @pytest.mark.slow  # ~15 s: one power-study campaign, simulated and diagnosed twice
 def test_a_weak_top_mount_the_accelerations_miss_is_named_with_the_pressures(tmp_path):
     """Acceptance (issue 25, 6), one campaign of the power study's programme (3 free decays, 6 sweeps):
-    a top mount of 7.3e7 N/m (1.5 σ of |T|).  From the accelerations alone the held-out gap stays below the
-    practical threshold (outcome `none`); with the circuit pressures as further outputs the mount is named,
-    and not the fluid compliance that softens the same hydraulic path."""
+    a top mount of 7.3e7 N/m (1.5 σ of |T|).  With the circuit pressures as further outputs the mount is
+    named, and not the fluid compliance that softens the same hydraulic path.  From the accelerations alone
+    the held-out gap stayed below the practical threshold (`none`) while a uniform floor of 5e-4 of |T| put
+    the noise at χ²/n 0.66; with σ at the noise (`diagnosis.data`) they name the mount too."""
     from pathlib import Path
 
     from hiscli.config.schema import RigConfig
@@ -160,9 +161,9 @@ def test_a_weak_top_mount_the_accelerations_miss_is_named_with_the_pressures(tmp
             paths.append(tmp_path / f"{label}_{i:02d}_{rec.kind}.h5")
             write_recording(rec, paths[-1])
         out[label] = run_diagnosis(cfg, paths, jobs=1)
-    assert out["accelerations"].outcome == "none"
+    for d in (out["accelerations"], out["pressures"]):
+        assert d.outcome == "named" and d.named_effects[:1] == ["top_mount_compliance"], (d.outcome, d.named)
     d = out["pressures"]
-    assert d.outcome == "named" and d.named_effects[:1] == ["top_mount_compliance"], (d.outcome, d.named)
     assert d.data.frf[0].pressure_names == PRESSURES
 
 
