@@ -1,13 +1,16 @@
 """The data a diagnosis works on, its held-out split, and the noise-weighted residuals of a model.
 
 Stepped-sine transmissibilities enter as r = (|T_model| − |T_meas|)/σ, σ the standard deviation of each
-measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with a small
-relative floor ρ|T| for what a first-harmonic model cannot represent (`MODEL_FLOOR`).  The model sees
-each setup at its own drive amplitude, through describing functions.
+measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with floors for
+what a first-harmonic model cannot represent: σ² = σ_noise² + (ρ|T|)² + (κ ΔT_DF)², with
+ΔT_DF = |T(A)| − |T(A → 0)| what the describing functions change at the drive amplitude A in the config's
+model (`describing_change`, fixed before any fit), ρ = `MODEL_FLOOR`, κ = `DF_FLOOR`.  The model sees each
+setup at its own drive amplitude, through describing functions.
 
 Circuit pressures, where a sweep has them (`pressure_A`, `pressure_B`), are further outputs alike:
-r = (|T_p,model| − |T_p,meas|)/σ_p with the same relative floor; a gain on the wheel_left accelerometer
-scales them as it scales every transmissibility (they are taken against the same drive).
+r = (|T_p,model| − |T_p,meas|)/σ_p with a relative floor of their own (`PRESSURE_FLOOR`); a gain on the
+wheel_left accelerometer scales them as it scales every transmissibility (they are taken against the same
+drive).
 
 Free decays enter as modal targets: each recording's bounce and roll ω_n and ζ (the inverse-variance
 weighted means over its pushes) against the model's linear modes at that setup,
@@ -37,7 +40,20 @@ if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
     from hiscli.io.types import Recording
 
-MODEL_FLOOR = 5e-4  # relative: 0.05 % of |T|
+# The describing-function model against the noise-free rig (mass config 4, the 2.6 mm drive) is off by RMS
+# 0.3-0.8e-4 of |T| at 15 bar, 1-2.7e-4 at 20 bar, 2.5-5e-4 at 25 bar (∝ amplitude²: the first harmonic's
+# error, not the rig's integrator), 2-9 % of what its describing functions change (ΔT_DF).  The harmonic
+# fit's σ of |T| is unbiased (within 1 % of the spread over seeds).  A uniform floor of 5e-4, above the
+# noise of wheel_right from 8 Hz up, put the nominal held-out χ²/n at 0.66; these floors give 0.94 held out
+# (rig_data/nominal, n = 444: 95 % of χ²_n/n in 0.87-1.14) and 1.0-1.27 at 25 bar (1.8-2.3 with the noise
+# alone), so that the gas law's second-order response neither hides effects nor weighs on the fits
+MODEL_FLOOR = 1e-4  # ρ, relative to |T|
+DF_FLOOR = 0.03  # κ, of ΔT_DF
+LINEAR_LIMIT = 1e-3  # of the drive amplitude: the model's linear limit
+# the circuit pressures' own: the model's |T_p| against the rig's is off by 0.14-0.29 % RMS (15-25 bar), far
+# above their noise (1.2e-4 of |T_p|); kept at the 5e-4 they had before, with which nominal campaigns with
+# pressures name nothing (`pressures_control`)
+PRESSURE_FLOOR = 5e-4
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
 MODAL_MODES = ("bounce", "roll")
 MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)
@@ -92,6 +108,7 @@ class DiagnosisData:
     modal: list[ModalTarget] = field(default_factory=list)  # the same decays as modal targets
     notes: list[str] = field(default_factory=list)
     offsets: list[float | None] = field(default_factory=list)  # each sweep's stated sprung-sensor offset (m)
+    describing: list = field(default_factory=list)  # per sweep, what the describing functions change (n, 3)
 
     def offset(self, i: int) -> float | None:
         return self.offsets[i] if i < len(self.offsets) else None
@@ -112,22 +129,38 @@ class DiagnosisData:
         d = self.frf[i]
         base = d.sigma if d.sigma is not None else np.full_like(d.magnitude, np.nan)
         floor = MODEL_FLOOR * d.magnitude
-        s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2)
+        s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2 + self.describing_floor(i) ** 2)
         if d.sigma is None:  # a CSV without noise estimates: take the spread of the data itself
             s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
         return s
 
+    def describing_floor(self, i: int) -> np.ndarray | float:
+        """κ·| |T(A)| − |T(A → 0)| | of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
+        return DF_FLOOR * np.abs(self.describing[i]) if i < len(self.describing) else 0.0
+
     def output_sigma(self, i: int) -> np.ndarray:
-        """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (same floor), (n, 3 + k)."""
+        """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (their floor), (n, 3 + k)."""
         d = self.frf[i]
         s = self.sigma(i)
         if not d.pressure_names:
             return s
         mag = np.abs(d.pressure)
-        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (MODEL_FLOOR * mag) ** 2)])
+        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (PRESSURE_FLOOR * mag) ** 2)])
 
     def setups(self, which: str = "all") -> list[str]:
         return [self.frf[i].label() for i in self.indices(which)]
+
+
+def describing_change(cfg: RigConfig, frf: Sequence[FRFData]) -> list[np.ndarray]:
+    """Per sweep, |T(A)| − |T(A → 0)| of the config's model at the sweep's drive amplitude A: what its
+    describing functions (the gas law's first harmonic, and any nonlinear effect of the config) change."""
+    out = []
+    for d in frf:
+        model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
+        at = [solve_describing(model, d.omega, a, DF_TOL).transmissibility.magnitudes()
+              for a in (d.amplitude_m, LINEAR_LIMIT * d.amplitude_m)]
+        out.append(at[0] - at[1])
+    return out
 
 
 def hold_out(frf: Sequence[FRFData]) -> tuple[list[str], str]:
