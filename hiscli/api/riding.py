@@ -23,7 +23,12 @@ def ride(config, *, speed: str, road_class: str | None = None, gd: str | None = 
     comparison, its table and the road; `.write(folder)` writes what the CLI writes."""
     from types import SimpleNamespace
 
-    from hiscli.config.topology import is_vehicle_config, load_vehicle_config, vehicle_config_to_si_dict
+    from hiscli.config.topology import (
+        is_vehicle_config,
+        load_vehicle_config,
+        refuse_effects,
+        vehicle_config_to_si_dict,
+    )
     from hiscli.model.ride import compare, undamped_frequencies
     from hiscli.model.vehicle import vehicle_from_config
 
@@ -34,6 +39,7 @@ def ride(config, *, speed: str, road_class: str | None = None, gd: str | None = 
         raise InputError(str(config), "is not a vehicle config (no top-level `stations:`); the half-car rig "
                                       "in that form is configs/vehicles/uts-halfcar-topology.yaml")
     cfg = load_vehicle_config(config, overrides)
+    refuse_effects(cfg, str(config), "his ride")
     vehicle = vehicle_from_config(cfg)
     if not vehicle.with_his:
         raise InputError(str(config), "has no HIS circuits: nothing to compare with the conventional car")

@@ -95,7 +95,7 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
     duration, n_runs as `simulate`'s) of a vehicle config on the virtual four-post rig.  `pressure` sets
     every circuit's mean pressure but those set per circuit by `--set circuits.NAME.mean_pressure`;
     `extra_channels` "pressure" adds each circuit's junction pressure (`pressure_<circuit>`, Pa gauge)."""
-    from hiscli.config.topology import load_vehicle_config
+    from hiscli.config.topology import config_effects, load_vehicle_config
     from hiscli.io.vehicle_format import drive_pattern, station_positions
     from hiscli.rig.post.experiments import post_broadband, post_free_decay, post_stepped_sine
     from hiscli.rig.post.setup import circuit_pressures
@@ -111,7 +111,7 @@ def simulate_vehicle(config, *, kind: str, drive: str | None, pressure: str | No
     if not 0 < sample_rate <= 100_000:
         raise InputError("--sample-rate", f"{sample_rate:g} Hz is out of range")
     noise_std, amp = _noise_and_amplitude(noise, amplitude)
-    fx = parse_effects(effects)
+    fx = {**config_effects(cfg), **parse_effects(effects)}  # the config's effects:, then --effect's
     extra = [c.strip() for c in extra_channels.split(",") if c.strip()]
     bad = sorted(set(extra) - {"pressure"})
     if bad:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
+from hiscli.config.topology import load_vehicle_config, refuse_effects, vehicle_config_to_si_dict
 from hiscli.errors import InputError
 from hiscli.model.results import ComparedConfig, ModeSummary, PredictResult, VehicleSummary
 from hiscli.model.vehicle import Vehicle, vehicle_from_config
@@ -148,6 +148,8 @@ def predict_vehicles(configs, overrides=(), fmax: float = 20.0, points: int = 80
 
     labels = config_labels(configs)
     cfgs = [load_vehicle_config(c, overrides) for c in configs]
+    for cfg, c in zip(cfgs, configs, strict=True):
+        refuse_effects(cfg, str(c), "his predict")
     preds = [predict_vehicle(cfg, lab, str(c)) for cfg, lab, c in zip(cfgs, labels, configs, strict=True)]
     f_hz = np.linspace(0.0, fmax, points)[1:]
     modes_long = pd.concat([p.modes_table() for p in preds], ignore_index=True)

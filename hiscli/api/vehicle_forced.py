@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from hiscli.api._common import noop
-from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
+from hiscli.config.topology import load_vehicle_config, refuse_effects, vehicle_config_to_si_dict
 from hiscli.errors import InputError
 from hiscli.fitting.vehicle_results import (
     FitForcedVehicleResult,
@@ -46,6 +46,7 @@ def fit_forced_vehicle(config, recordings, *, kv: float | None = None, fmax: flo
                                            "its valve groups' k_v; --kv and --fmax apply)")
     path = Path(config) if isinstance(config, str | Path) else None
     cfg = load_vehicle_config(path, tuple(overrides)) if path else config
+    refuse_effects(cfg, str(path or cfg.name), "his fit-forced")
     groups = valve_groups(cfg)
     if not groups:
         raise InputError(str(path or cfg.name), "the vehicle's circuits hold no valve component to fit")

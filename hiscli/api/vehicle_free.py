@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from hiscli.api._common import noop
-from hiscli.config.topology import load_vehicle_config, vehicle_config_to_si_dict
+from hiscli.config.topology import load_vehicle_config, refuse_effects, vehicle_config_to_si_dict
 from hiscli.errors import InputError
 from hiscli.fitting.results import VehicleFitFreeResult, VehicleFreeRecording, VehicleTheory1Summary
 from hiscli.fitting.vehicle_free import VehicleModalData, measured_modes, vehicle_theory1, with_setup
@@ -24,6 +24,7 @@ def fit_free_vehicle(config, recordings, *, overrides=(), progress=noop) -> Vehi
     from types import SimpleNamespace
 
     cfg = load_vehicle_config(config, overrides)
+    refuse_effects(cfg, str(config), "his fit-free")
     paths = [Path(p) for p in recordings]
     twice = next((p for i, p in enumerate(paths) if p.resolve() in {q.resolve() for q in paths[:i]}), None)
     if twice is not None:

@@ -12,6 +12,9 @@ config, and pressures are gauge.  Layout:
     components: {name: valve | pipe | hose}              (as in the rig config)
     circuits:   {name: {mean_pressure, accumulator {...}, branches: [{chamber: "fl.bore",
                                                                      elements: [component names]}]}}
+    effects:    the rig config's block (`schema.EffectsBlock`), in its vehicle forms: every strut or
+                circuit alike; honoured by `his simulate` and `his diagnose`, refused by the linear
+                commands (`refuse_effects`)
 
 Positions x (forward) and y (left) are in any frame; the model uses them relative to the c.g.  Each strut
 has two chambers, `<station>.bore` and `<station>.annulus`; a chamber in no circuit is vented (no
@@ -25,10 +28,19 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BeforeValidator, Field, ValidationError
+from pydantic import BeforeValidator, ConfigDict, Field, ValidationError
 
 from hiscli.config.load import apply_overrides, problems_error, read_yaml, validation_problems
-from hiscli.config.schema import Accumulator, Component, Cylinder, Fluid, LineModel, Pressure, _flat
+from hiscli.config.schema import (
+    Accumulator,
+    Component,
+    Cylinder,
+    EffectsBlock,
+    Fluid,
+    LineModel,
+    Pressure,
+    _flat,
+)
 from hiscli.errors import InputError
 from hiscli.quantities import Damping, Inertia, Mass, Stiffness, Strict, _q
 
@@ -87,6 +99,8 @@ class Circuit(Strict):
 
 
 class VehicleConfig(Strict):
+    model_config = ConfigDict(**Strict.model_config, defer_build=True)  # built when first used: EffectsBlock
+
     name: str
     synthetic: bool = False
     line_model: LineModel = "lumped"
@@ -99,6 +113,23 @@ class VehicleConfig(Strict):
     circuits: dict[str, Circuit] = Field(default_factory=dict)
     # the values a lab may have got wrong (dotted key -> range, `hiscli.config.uncertain`), as a rig config's
     uncertain: Annotated[dict[str, str], BeforeValidator(_flat)] = {}
+    # optional physics beyond the nominal model, the rig config's `effects:` block (null: absent)
+    effects: EffectsBlock = Field(default_factory=lambda: EffectsBlock.model()())
+
+
+def config_effects(cfg: VehicleConfig) -> dict[str, dict]:
+    """The config's effects that are set: {name: {param: SI value}} (null parameters left out)."""
+    return {n: {k: x for k, x in p.items() if x is not None}
+            for n, p in cfg.effects.model_dump().items() if p is not None}
+
+
+def refuse_effects(cfg: VehicleConfig, source: str, command: str) -> None:
+    """A command that cannot honour a vehicle config's `effects:` says so, in one line (never ignores it)."""
+    names = list(config_effects(cfg))
+    if names:
+        raise InputError(f"{source}: effects.{names[0]}", f"{command} on a vehicle config does not take its "
+                         f"effects: block yet ({', '.join(names)}; his simulate and his diagnose do): "
+                         "remove the block or use the config without it")
 
 
 def topology_problems(cfg: VehicleConfig) -> list[tuple[str, str]]:
