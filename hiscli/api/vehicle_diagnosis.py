@@ -19,7 +19,8 @@ def diagnose_vehicle(config, recordings, *, fmax: float = 20.0, overrides=(), pr
                      jobs: int | None = None) -> DiagnosisResult:
     """Diagnose what the vehicle model misses on its post-rig sweeps (`his diagnose VEHICLE.yaml REC...`):
     the half-car's outcomes and summary.json; `config_out.yaml` the vehicle config with the fitted valve
-    k_v and the recalibrated values (the named effects as comments: a vehicle config has no `effects:`)."""
+    k_v, the recalibrated values and the named effects in its `effects:` block (SI), the starting model
+    when it is diagnosed again."""
     from hiscli.diagnosis.vehicle_workflow import run_vehicle_diagnosis
 
     path = Path(config) if isinstance(config, str | Path) else None
@@ -42,10 +43,10 @@ def diagnose_vehicle(config, recordings, *, fmax: float = 20.0, overrides=(), pr
             save(plot_residual_maps(diag.residual_before, diag.residual_after, remainder=diag.remainder),
                  tmp / "residual_map")
             figs["residual map before and after"] = "residual_map.png"
-        data, notes = updated_vehicle_config(path, cfg, overrides, diag)
+        data = updated_vehicle_config(path, cfg, overrides, diag)
         (tmp / "config_out.yaml").write_text(
-            "# written by `his diagnose`: the input vehicle config with the fitted valve k_v and the "
-            "recalibrated values\n" + "".join(f"# named effect: {n}\n" for n in notes)
+            "# written by `his diagnose`: the input vehicle config with the fitted valve k_v, the "
+            "recalibrated values and the named effects\n"
             + yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
         (tmp / "report.md").write_text(diag.to_markdown(figs), encoding="utf-8")
         result.config_out = str(out / "config_out.yaml")
@@ -54,9 +55,10 @@ def diagnose_vehicle(config, recordings, *, fmax: float = 20.0, overrides=(), pr
     return result
 
 
-def updated_vehicle_config(path: Path | None, cfg, overrides, diag) -> tuple[dict, list[str]]:
-    """The input config (as written, with the --set overrides) with the fitted valve groups' k_v and the
-    recalibrated values in their units; and each named effect with its parameters, in words."""
+def updated_vehicle_config(path: Path | None, cfg, overrides, diag) -> dict:
+    """The input config (as written, with the --set overrides) with the fitted valve groups' k_v, the
+    recalibrated values in their units and the named effects in its `effects:` block (SI, as the rig
+    config's `api.diagnosis._updated_config` writes them)."""
     from hiscli.config import apply_overrides
     from hiscli.config.uncertain import set_value
     from hiscli.diagnosis.recalibration import is_recalibration
@@ -67,13 +69,15 @@ def updated_vehicle_config(path: Path | None, cfg, overrides, diag) -> tuple[dic
     for name, comp in after.components.items():
         if getattr(comp, "type", None) == "valve" and name in data.get("components", {}):
             data["components"][name]["loss_coefficient"] = f"{comp.loss_coefficient:.6g} kg/s/m^4"
-    notes = []
+    effects = data.get("effects") or {}
     for name in diag.named:
         cand = diag.library[name]
         if is_recalibration(name) and diag.effects.get(name):
             set_value(data, cand.uncertain.key, cand.uncertain.shown(diag.effects[name]["value"]))
         elif diag.effects.get(name):
-            notes.append(f"{name}: " + ", ".join(f"{k}={v:.4g}" for k, v in diag.effects[name].items()))
+            effects[name] = dict(diag.effects[name])
+    if effects:
+        data["effects"] = effects
     named = ", ".join(diag.named_effects) or "no effect named"
     data["name"] = f"{data.get('name', 'vehicle')} (diagnosed: {named})"
-    return data, notes
+    return data

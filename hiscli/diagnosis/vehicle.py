@@ -14,6 +14,9 @@ with the describing functions (the gas law per circuit, the valves per branch, d
 the sweep's drive amplitude X iterated to a fixed point, as `vehicle_effects.response` does for a driven
 coordinate: element amplitudes from X y, the struts' deflections |E y| X.
 
+The config's own `effects:` block is the starting model (a state's effect replaces the config's of
+that name; at its null, removes it), so a diagnosis' config_out diagnosed again starts where it ended.
+
 Candidates: `coulomb_friction` (one force, all struts alike), `gas_polytropic` (every circuit's index alike,
 where the circuits share one), `valve_nonlinearity`, `top_mount_compliance`, and `recalibrate:<key>` per
 declared value.  Hold-out (`vehicle_hold_out`): by pressure as the half-car's, else by drive pattern.
@@ -125,28 +128,30 @@ class VehicleModels:
         return self.kv0[self.groups[0]] if self.groups else 1.0
 
     def config(self, state, cfg, library: dict) -> VehicleState:
+        from hiscli.config.topology import config_effects
         from hiscli.config.uncertain import with_values
         from hiscli.fitting.vehicle_forced import with_valves
 
-        values, fx = {}, []
+        values, fx = {}, config_effects(cfg)  # the config's effects: the starting model
         for n, v in state.effects.items():
             c = library[n]
             if is_instrument(c):
                 continue
             out = c.to_effect(v)
-            if out is None:
-                continue
             if is_recalibration(n):
-                values[out["key"]] = out["value"]
+                if out is not None:
+                    values[out["key"]] = out["value"]
+            elif out is None:  # at its null: absent (as `effects.with_effects` sets it)
+                fx.pop(n, None)
             else:
-                fx.append((n, out))
+                fx[n] = out
         if values:
             cfg = with_values(cfg, values)
         if self.groups:
             ratio = state.k_v / self.config_kv(cfg)
             cfg = with_valves(cfg, {g: k * ratio for g, k in self.kv0.items()})
         order = {n: i for i, n in enumerate(VEHICLE_EFFECTS)}
-        return VehicleState(cfg, tuple(sorted(fx, key=lambda t: order.get(t[0], len(order)))))
+        return VehicleState(cfg, tuple(sorted(fx.items(), key=lambda t: order.get(t[0], len(order)))))
 
     def gains(self, cfg, d, omega: np.ndarray) -> np.ndarray:
         """Each frequency's post gains (n, nstation): the sweep's own steps, or on another axis the
