@@ -7,6 +7,17 @@ not yet modal targets of a vehicle diagnosis).  Prints the simulation's and the 
 diagnosis' CPU time (its own and its forked workers'), the outcome and the named effects' values.
 No wall-clock assert: this prints.
 
+The sweeps are sampled at 1 kHz (`SWEEP_FS`).  At 200 Hz the full campaign's friction was `partial`
+(held-out reduced χ² 2.29, the roll sweep's wheels at 3–8 Hz), and not for a limit of the describing
+function: on long noise-free roll steps the rig's wheel |T| sat 1.0–1.5 % from the model's at 5–14 Hz with
+10 N (25–53 % with 40 N), falling to ≤ 0.13 % (10 N) at 1 kHz.  Two causes, both the data's: (a) at
+200 Hz the rig integrates one ETDRK4 step of 5 ms per sample, its linear part the Jacobian at rest (with the
+stuck friction's slope F/v_ε), which the slipping strut's friction leaves far from; RK4 at 10+ substeps
+converges; (b) the accelerometers have no anti-alias filter, so friction's odd harmonics k with
+(k ∓ 1) f = m fs fall on the fundamental (k = 49, 51 at 4 Hz): 0.5–0.8 % of |T| at 4–5 Hz with 10 N and
+RK4 converged.  What remains at 1 kHz is the first-harmonic limit itself: ≤ 0.1 % on the wheels at 10 N,
+2 % in roll at 1 Hz where the struts stick (relative velocity ≈ 4 v_ε); 0.2–2.6 % at 40 N.
+
     .venv/bin/python benchmarks/diagnose_vehicle.py [--effect coulomb_friction:force=10] [--jobs 2]
 """
 
@@ -26,6 +37,7 @@ from hiscli.rig.post.experiments import post_free_decay, post_stepped_sines
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 60.0
 PATTERNS = ("bounce", "roll", "pitch", "warp")
+SWEEP_FS = 1000.0  # Hz: at 200 Hz friction's odd harmonics alias onto the fundamental (no anti-alias filter)
 
 
 def _effect(text: str) -> dict | None:
@@ -46,6 +58,7 @@ def main() -> None:
     ap.add_argument("--config", default=str(ROOT / "configs" / "vehicles" / "fullcar-roll-his.yaml"))
     ap.add_argument("--effect", default="coulomb_friction:force=10")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--fs", type=float, default=SWEEP_FS, help="the sweeps' sampling rate, Hz")
     a = ap.parse_args()
     os.environ["HIS_JOBS"] = str(a.jobs)
     from hiscli.api import diagnose
@@ -57,7 +70,7 @@ def main() -> None:
         t0 = time.perf_counter()
         decay, _ = post_free_decay(cfg, seed=1, fs=200.0, effects=effects)
         sweeps = post_stepped_sines(cfg, [drive_pattern(p, station_positions(cfg)) for p in PATTERNS],
-                                    seed=2, fs=200.0, effects=effects)
+                                    seed=2, fs=a.fs, effects=effects)
         paths = [folder / "decays.h5", *(folder / f"{p}.h5" for p in PATTERNS)]
         write_recording(decay, paths[0])
         for (rec, _), path in zip(sweeps, paths[1:], strict=True):

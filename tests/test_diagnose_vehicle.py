@@ -3,7 +3,11 @@ rig (the nonlinear time-domain rig, independent of the frequency-domain model th
 `fullcar-roll-his.yaml`: bounce, roll, pitch and warp sweeps (20 steps, 0.5–19.5 Hz, ±2.6 mm), the warp
 sweep held out.  (a) Coulomb friction hidden in every strut is named, its force within 15 % of the rig's;
 (b) without it the outcome is `none`; (c) a corner's spring stiffness 10 % below the config's (declared
-uncertain, with a second corner's as a rival) is named as that station's recalibration."""
+uncertain, with a second corner's as a rival) is named as that station's recalibration; (d) config_out.yaml
+carries the named friction in its `effects:` block, and diagnosed again the campaign is `none`.  The sweeps
+are sampled at 1 kHz: at 200 Hz friction's odd harmonics (the rig's accelerometers have no anti-alias
+filter) alias onto the fundamental, 0.5–0.8 % of |T| on the wheels at 4–5 Hz, and the rig's one 5 ms
+ETDRK4 step per sample misses the friction by 1–1.5 % at 10 N (benchmarks/diagnose_vehicle.py's docstring)."""
 
 from __future__ import annotations
 
@@ -17,7 +21,8 @@ from hiscli.io import drive_pattern, station_positions, write_recording
 
 FULLCAR = "configs/vehicles/fullcar-roll-his.yaml"
 PATTERNS = ("bounce", "roll", "pitch", "warp")
-FRICTION_N = 10.0  # per strut (at 40 N the struts stick for part of a cycle: no describing function fits)
+FRICTION_N = 10.0  # per strut (the benchmark names 10, 20 and 40 N on 79-step sweeps)
+FS = 1000.0  # Hz (the module docstring)
 K_CONFIG = 18e3  # N/m, the config's fl spring
 K_TRUE = K_CONFIG / 1.1  # the rig's: the config's value is 10 % high
 UNCERTAIN = ["uncertain.stations.fl.spring.stiffness=±20 %", "uncertain.stations.rr.spring.stiffness=±20 %"]
@@ -32,7 +37,7 @@ def _campaign(folder, sets=(), effects=None) -> list:
     pos = station_positions(cfg)
     steps = SineSteps(f_start=0.5, f_stop=19.5, f_step=1.0, min_record_s=2.0, min_cycles=8.0)
     sweeps = post_stepped_sines(cfg, [drive_pattern(p, pos) for p in PATTERNS], steps=steps, seed=3,
-                                fs=200.0, effects=effects)
+                                fs=FS, effects=effects)
     folder.mkdir()
     paths = [folder / f"{p}.h5" for p in PATTERNS]
     for (rec, _), path in zip(sweeps, paths, strict=True):
@@ -54,8 +59,16 @@ def _diagnose(paths, overrides=()):
     return diagnose(FULLCAR, paths, overrides=overrides)
 
 
-def test_friction_in_every_strut_is_named(campaigns):
+@pytest.fixture(scope="module")
+def friction_diagnosis(campaigns, tmp_path_factory):
     r = _diagnose(campaigns["friction"])
+    out = tmp_path_factory.mktemp("friction_diagnosis") / "diag"
+    r.write(out, figures=False)
+    return r, out / "config_out.yaml"
+
+
+def test_friction_in_every_strut_is_named(friction_diagnosis):
+    r, _ = friction_diagnosis
     assert r.outcome == "named" and r.named_effects == ["coulomb_friction"], r.candidates
     force = r.effects["coulomb_friction"]["force"]
     print(f"coulomb_friction: fitted {force:.3f} N per strut, rig {FRICTION_N:g} N; held-out reduced χ² "
@@ -64,6 +77,44 @@ def test_friction_in_every_strut_is_named(campaigns):
     assert r.reduced_chi2_test_after < 2.0 < r.reduced_chi2_test_before
     assert r.epsilon_after < r.epsilon_before
     assert "warp" in r.hold_out and [s.split for s in r.splits] == ["train"] * 3 + ["test"]
+
+
+def test_config_out_carries_the_friction_and_rediagnosed_is_none(campaigns, friction_diagnosis):
+    """config_out.yaml's effects: block is the named friction (the fitted force, SI), and as the starting
+    model of a second diagnosis of the same campaign it leaves the gap at the noise: `none`."""
+    first, config_out = friction_diagnosis
+    after = load_vehicle_config(config_out)
+    assert after.effects.coulomb_friction.force == pytest.approx(first.effects["coulomb_friction"]["force"])
+    from hiscli.api import diagnose
+
+    r = diagnose(config_out, campaigns["friction"])
+    print(f"rediagnosed with config_out: {r.outcome}, held-out reduced χ² {r.reduced_chi2_test_before:.3g}")
+    assert r.outcome == "none" and r.named_effects == []
+    assert r.reduced_chi2_test_before < 2.0 < first.reduced_chi2_test_before
+
+
+def test_config_effects_simulated_as_effect_option(tmp_path):
+    """`his simulate` honours a vehicle config's effects: block: the same recording as --effect's."""
+    from hiscli.api import simulate
+
+    kw = dict(kind="free-decay", sample_rate=200.0, seed=5)
+    by_cfg = simulate(FULLCAR, overrides=["effects.coulomb_friction.force=10 N"], **kw)
+    by_opt = simulate(FULLCAR, effects=["coulomb_friction:force=10"], **kw)
+    a, b = by_cfg.recording, by_opt.recording
+    assert len(a.events) == len(b.events) > 0
+    for ea, eb in zip(a.events, b.events, strict=True):
+        np.testing.assert_array_equal(ea.acceleration, eb.acceleration)
+    assert by_cfg.truth["effects_requested"]["coulomb_friction"]["force"] == 10.0
+
+
+@pytest.mark.parametrize("command", ["predict", "ride"])
+def test_linear_commands_refuse_a_vehicle_effects_block(run_his, tmp_path, command):
+    extra = ["--road", "C", "--speed", "20 m/s"] if command == "ride" else []
+    code, _, err = run_his(command, FULLCAR, "--set", "effects.coulomb_friction.force=10 N", *extra,
+                           "--out", tmp_path / "o")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "effects.coulomb_friction" in err and f"his {command}" in err, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_nominal_campaign_is_none(campaigns):
