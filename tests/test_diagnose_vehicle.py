@@ -107,9 +107,9 @@ def test_config_effects_simulated_as_effect_option(tmp_path):
     assert by_cfg.truth["effects_requested"]["coulomb_friction"]["force"] == 10.0
 
 
-@pytest.mark.parametrize("command", ["predict", "ride"])
+@pytest.mark.parametrize("command", ["predict", "ride", "fit-free", "fit-forced"])
 def test_linear_commands_refuse_a_vehicle_effects_block(run_his, tmp_path, command):
-    extra = ["--road", "C", "--speed", "20 m/s"] if command == "ride" else []
+    extra = {"ride": ["--road", "C", "--speed", "20 m/s"], "predict": []}.get(command, [tmp_path / "r.h5"])
     code, _, err = run_his(command, FULLCAR, "--set", "effects.coulomb_friction.force=10 N", *extra,
                            "--out", tmp_path / "o")
     assert code == 2 and len(err.strip().splitlines()) == 1, err
