@@ -8,11 +8,11 @@ first group's, the others keep their ratio to it), plus the candidate effects' p
 is `Vehicle` (`vehicle_from_config` at the sweep's circuit pressures, the effects on its per-strut and
 per-circuit hooks: `vehicle_effects.with_elements`) projected on each step's drive pattern g,
 
-    B(jω; d) y = F̄(jω) g,      T_o = y_o      (per unit reference displacement, `post_response`),
+    B(jω; d) y = F̄(jω) g,   T_o = y_o   (per unit reference displacement, `vehicle_effects.road_response`),
 
 with the describing functions (the gas law per circuit, the valves per branch, dry friction per strut) at
-the sweep's drive amplitude X iterated to a fixed point, as `vehicle_effects.response` does for a driven
-coordinate: element amplitudes from X y, the struts' deflections |E y| X.
+the sweep's drive amplitude X iterated to a fixed point (`vehicle_effects.fixed_point`, the one loop the
+half-car's driven wheel uses too): element amplitudes from X y, the struts' deflections |E y| X.
 
 The config's own `effects:` block is the starting model (a state's effect replaces the config's of
 that name; at its null, removes it), so a diagnosis' config_out diagnosed again starts where it ended.
@@ -71,48 +71,6 @@ class VehicleCurve(FRF):
         return np.abs(self.T)
 
 
-def post_response(v, omega: np.ndarray, gains: np.ndarray, amplitude: float | None, tol: float = 1e-6,
-                  max_iter: int = 400, relax: float = 0.5, start: dict | None = None):
-    """(y (n, ndof) per unit reference displacement of the posts moving as `gains` (n, nstation), info),
-    the describing functions at the drive `amplitude` iterated to a fixed point (module docstring)."""
-    from hiscli.model.vehicle_effects import Step, _describing_functions, _with_scales
-
-    omega = np.asarray(omega, dtype=float).reshape(-1)
-    s = 1j * omega
-    f = np.einsum("nds,ns->nd", v.road_forcing(s), gains)
-
-    def solve(model, damping):
-        B, P = model.assemble(s, damping)
-        return np.linalg.solve(B, f[:, :, None])[:, :, 0], P
-
-    info = {"iterations": 0, "converged": np.ones(omega.shape, bool)}
-    if amplitude is None or not v.circuits and not v.strut_df:
-        return solve(v, None)[0], info
-    gas, valve, strut = _describing_functions(v, omega.size, start)
-    dfs = [df for df in (valve, gas, strut) if df.active]
-    model = _with_scales(v, valve, gas)
-    w, prev = np.full(omega.size, relax), np.full(omega.size, np.inf)
-    for it in range(1, max_iter + 1):
-        y, P = solve(model, strut.damping)
-        step = Step(v, model, s, omega, y, P, amplitude)
-        targets = [df.target(step) for df in dfs]
-        change = np.zeros(omega.size)
-        for df, new in zip(dfs, targets, strict=True):
-            change = np.maximum(change, df.change(new))
-        info.update(iterations=it, converged=change < tol)
-        if np.all(change < tol):
-            break
-        w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
-        prev = change
-        for df, new in zip(dfs, targets, strict=True):
-            df.relax(new, w)
-        model = _with_scales(v, valve, gas)
-    else:
-        y, _ = solve(model, strut.damping)
-    info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c)
-    return y, info
-
-
 class VehicleModels:
     """The model adapter of a vehicle (`data.HalfCarModels` is the half-car's): config + state → Vehicle →
     the predicted transmissibilities on a sweep's outputs and drive patterns.  (No modes: a vehicle's free
@@ -168,7 +126,7 @@ class VehicleModels:
     def curve(self, state: VehicleState, d, omega: np.ndarray, tol: float, start: dict | None):
         from hiscli.fitting.vehicle_forced import with_valves
         from hiscli.model.vehicle import vehicle_from_config
-        from hiscli.model.vehicle_effects import with_elements
+        from hiscli.model.vehicle_effects import road_response, with_elements
 
         cfg = with_valves(state.cfg, {}, d.vehicle_setup.circuit_pressures(list(state.cfg.circuits)))
         v = vehicle_from_config(cfg)
@@ -176,9 +134,10 @@ class VehicleModels:
         if elements:
             v = with_elements(v, elements)
         G = self.gains(cfg, d, omega)
-        y, info = post_response(v, omega, G, d.amplitude_m, tol, DF_FAST_ITER, DF_FAST_RELAX, start)
+        y, _, info, _ = road_response(v, omega, G, d.amplitude_m, tol=tol, max_iter=DF_FAST_ITER,
+                                      relax=DF_FAST_RELAX, start=start)
         if not np.all(info["converged"]):
-            y, info = post_response(v, omega, G, d.amplitude_m, tol, start=start)
+            y, _, info, _ = road_response(v, omega, G, d.amplitude_m, tol=tol, start=start)
         cols = [v.dof.index(nm) for nm in d.names]
         return VehicleCurve(omega, y[:, cols], tuple(d.names), info), info
 

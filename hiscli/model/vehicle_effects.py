@@ -308,9 +308,9 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
-    y, P = solve(v, None)
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
     if amplitude is None or not v.circuits and not v.strut_df:
+        y, P = solve(v, None)  # linear: no amplitudes to iterate
         return y, v, info, P
     s = 1j * omega
     gas, valve, strut = _describing_functions(v, omega.size, start)
