@@ -417,3 +417,12 @@ def test_summaries_of_the_previous_version_give_the_same_page(tmp_path):
     assert "channel sprung_left, gain 0.995" in got
     assert re.sub(r"channel (sprung|wheel)_\w+", "channel –", got) == expected
     assert "k_v = 2.643 × 10⁹ kg s⁻¹ m⁻⁴ (95 % interval 2.634–2.652 × 10⁹)" in got
+
+
+def test_an_intervals_ends_are_told_apart():
+    """k_v and its 95 % interval get the digits that separate the ends (a full car's narrow interval)."""
+    from hiscli.report.findings import apart, kv9
+
+    assert apart(2.622e9, 2.640e9) == 4
+    assert apart(2.99970e9, 2.99990e9) == 5 and kv9(2.99970e9, 5) != kv9(2.99990e9, 5)
+    assert apart(3e9, 3e9) == 8  # ends alike at every precision: the most digits

@@ -84,6 +84,11 @@ def kv9(x: Any, digits: int = 4) -> str:
     return DASH if v is None else sci(v / 1e9, digits)
 
 
+def apart(lo: Any, hi: Any) -> int:
+    """The fewest significant digits (4 to 8) that tell an interval's two ends apart."""
+    return next((d for d in range(4, 9) if kv9(lo, d) != kv9(hi, d)), 8)
+
+
 def eps(x: Any, digits: int = 3, unit: bool = True) -> str:
     """ε at the page's one scale."""
     v = num(x)
@@ -288,15 +293,17 @@ def view_fit_free(s: FitFreeResult, name: str) -> View:
 
 def view_fit_forced(s: FitForcedResult, name: str) -> View:
     t2, t1, free = s.theory2, s.theory1, s.free_fit or FitReportSummary()
-    ci = (f" (95 % interval {kv9(t2.ci[0])}–{kv9(t2.ci[1])} × 10⁹)" if t2.ci else "")
+    digits = apart(*t2.ci) if t2.ci else 4
+    ci = (f" (95 % interval {kv9(t2.ci[0], digits)}–{kv9(t2.ci[1], digits)} × 10⁹)" if t2.ci else "")
     fit = (f"joint fit over {len(s.recordings)} sweeps" if s.joint is not None
            else f"{len(s.recordings)} sweep(s)")
     word, _, why = (t2.verdict or "ok").partition(": ")
     said = {"misfit": f" Model misfit: {why}.", "unusable": f" Unusable: {why}."}.get(word, "")
-    v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {kv(t2.k_v)}{ci}; ε = {eps(t2.epsilon)} against "
+    k = kv(t2.k_v, digits)
+    v = View(verdict=f"Theory 2 (Eq. 8, {fit}): k_v = {k}{ci}; ε = {eps(t2.epsilon)} against "
                      f"{eps(t2.epsilon_noise)} from noise alone.{said}",
              tone={"ok": "ok", "misfit": "warn", "unusable": "bad"}.get(word, "info"))
-    v.key = [("model", s.model or DASH), ("Theory 2 k_v", kv(t2.k_v) + ci),
+    v.key = [("model", s.model or DASH), ("Theory 2 k_v", k + ci),
              ("Theory 2 ε (Eq. 8)", eps(t2.epsilon)),
              ("Theory 1 k_v (for comparison)", kv(t1.k_v)), ("Theory 1 ε", eps(t1.epsilon)),
              ("ε from measurement noise alone", eps(t2.epsilon_noise))]
@@ -312,7 +319,7 @@ def view_fit_forced(s: FitForcedResult, name: str) -> View:
                               "config's k_v."))
     warnings = s.all_warnings()
     v.notes = warnings + [w for w in free.warnings if w not in warnings]
-    v.findings.append(("Fitted", f"valve loss coefficient k_v = {kv(t2.k_v)}{ci} by Theory 2 "
+    v.findings.append(("Fitted", f"valve loss coefficient k_v = {k}{ci} by Theory 2 "
                                  f"({s.model or 'model'}"
                                  f", {fit}); ε = {eps(t2.epsilon)}, noise alone {eps(t2.epsilon_noise)}."
                                  + said))
