@@ -21,7 +21,19 @@ only has to follow N.  k is the least integer with
   modes, ζ ≈ 2e-4) when ωₛh is near a multiple of 2π; so |1 − e^{λh}| ≥ `RESONANCE_MIN` for every such mode;
 - stability on the linearisations the nonlinear blocks can reach, from their slopes at the equilibrium
   (x' = L x, exact) to none at all (x' = A x: friction saturated, valves at their incremental slope, no gas
-  stiffness) and half way: the spectral radius of the step's amplification matrix ≤ 1 + `STABILITY_TOL`.
+  stiffness) and half way: the spectral radius of the step's amplification matrix ≤ 1 + `STABILITY_TOL`;
+- accuracy where a nonlinear block is steep: h·ρ(J0 − A) ≤ `NONLINEAR_RATE_LIMIT` (0.5), J0 − A the nonlinear
+  blocks' slopes at rest, the rates N must follow (∂N/∂x = J − J0 ranges over −(J0 − A) … 0).  Stiffness that
+  is linear (top mounts, line compliance: in A) leaves ρ(J0 − A) small and the plans as they were.
+
+The accuracy rule's measurement: fullcar-roll-his with dry friction F tanh(δ̇/v_ε) (v_ε = 0.5 mm/s) in every
+strut, ρ(J0 − A) ≈ F/v_ε over the wheel mass (557 /s at 10 N, 1114 /s at 20 N), a noise-free bounce sine at
+5, 9, 13 Hz, |T| of every accelerometer against RK4 at 40 substeps: ETDRK4's error is ≈ 4e-3 at
+h·ρ = 1.1, 3–7e-4 at 0.74 and 2–4e-4 at 0.56, at both forces (one 2 ms step at 20 N, the stability-only
+plan: 3.8e-2; at 200 Hz, 40 N, its one 5 ms step: 25–53 %).  With the rule such runs go to RK4 by the cost
+rule (20 N: 2 substeps at 500 Hz, 5 at 200 Hz), within 4.2e-4 of the reference from 10 to 40 N at 200 and
+500 Hz; tests/test_postrig_accuracy.py.  The half-car rig's campaigns have ρ(J0 − A) ≤ 66 /s (1.5 N
+friction, the valve knee) and keep their plans.
 
 The choice is by cost.  An ETDRK4 step evaluates f four times, as RK4 does, plus ten (batch, n) × (n, n)
 products; measured per step on the rig's batches (79 sweep steps, 8 decay events; n = 6–16 states; CPU time on
@@ -60,6 +72,7 @@ if TYPE_CHECKING:
 STIFF_RATE_PER_S = 1000.0  # |λ|max above which ETDRK4 is considered (RK4 steps below 1.5 ms)
 ETDRK4_STEP_COST = 1.6  # an ETDRK4 step against an RK4 step (measured 0.7–1.55; see the docstring)
 STABILITY_TOL = 1e-6  # amplification ≤ 1 + this on the test linearisations
+NONLINEAR_RATE_LIMIT = 0.5  # ETDRK4: h·ρ(J0 − A) ≤ this (N follows the nonlinear blocks' slopes)
 RESONANCE_MIN = 0.5  # least |1 − e^{λh}| of every mode with |λ|h > 1 (error accumulation ≤ 2 steps' worth)
 
 
@@ -117,8 +130,9 @@ def plan_steps(system: RigSystem, fs: float, omega_max: float, cb: np.ndarray | 
     tests = (system.A + cb_max * system.A1, 0.5 * (system.A + J0) + cb_max * system.A1)
     dt = 1.0 / fs
     k_drive = max(1, math.ceil(dt * omega_max / system.options.drive_phase_limit))
-    k_max = max(k4, k_drive) if force else math.ceil(k4 / ETDRK4_STEP_COST) - 1  # cheaper than RK4
-    for k in range(k_drive, k_max + 1):
+    k_min = max(k_drive, nonlinear_substeps(system, J0, dt))
+    k_max = max(k4, k_min) if force else math.ceil(k4 / ETDRK4_STEP_COST) - 1  # cheaper than RK4
+    for k in range(k_min, k_max + 1):
         if not _resonance_free(lam, dt / k):
             continue
         coef = etdrk4_coefficients(L_worst, dt / k)
@@ -133,6 +147,12 @@ def plan_steps(system: RigSystem, fs: float, omega_max: float, cb: np.ndarray | 
     else:
         L = L_worst
     return StepPlan("etdrk4", k, rate, k4, L, coef)
+
+
+def nonlinear_substeps(system: RigSystem, J0: np.ndarray, dt: float) -> int:
+    """ETDRK4's least k for accuracy: ρ(J0 − A)·dt/k ≤ `NONLINEAR_RATE_LIMIT` (see the module docstring)."""
+    rate = float(np.max(np.abs(np.linalg.eigvals(J0 - system.A))))
+    return max(1, math.ceil(dt * rate / NONLINEAR_RATE_LIMIT))
 
 
 def _resonance_free(lam: np.ndarray, h: float) -> bool:
