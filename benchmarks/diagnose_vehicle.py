@@ -7,16 +7,17 @@ not yet modal targets of a vehicle diagnosis).  Prints the simulation's and the 
 diagnosis' CPU time (its own and its forked workers'), the outcome and the named effects' values.
 No wall-clock assert: this prints.
 
-The sweeps are sampled at 1 kHz (`SWEEP_FS`).  At 200 Hz the full campaign's friction was `partial`
-(held-out reduced χ² 2.29, the roll sweep's wheels at 3–8 Hz), and not for a limit of the describing
-function: on long noise-free roll steps the rig's wheel |T| sat 1.0–1.5 % from the model's at 5–14 Hz with
-10 N (25–53 % with 40 N), falling to ≤ 0.13 % (10 N) at 1 kHz.  Two causes, both the data's: (a) at
-200 Hz the rig integrates one ETDRK4 step of 5 ms per sample, its linear part the Jacobian at rest (with the
-stuck friction's slope F/v_ε), which the slipping strut's friction leaves far from; RK4 at 10+ substeps
-converges; (b) the accelerometers have no anti-alias filter, so friction's odd harmonics k with
-(k ∓ 1) f = m fs fall on the fundamental (k = 49, 51 at 4 Hz): 0.5–0.8 % of |T| at 4–5 Hz with 10 N and
-RK4 converged.  What remains at 1 kHz is the first-harmonic limit itself: ≤ 0.1 % on the wheels at 10 N,
-2 % in roll at 1 Hz where the struts stick (relative velocity ≈ 4 v_ε); 0.2–2.6 % at 40 N.
+The sweeps are sampled at 1 kHz (`SWEEP_FS`).  At 200 Hz the full campaign's friction was `partial` (held-out
+reduced χ² 2.29, the roll sweep's wheels at 3–8 Hz), and not for a limit of the describing function: on long
+noise-free roll steps the rig's wheel |T| sat 1.0–1.5 % from the model's at 5–14 Hz with 10 N (25–53 % with 40
+N), falling to ≤ 0.13 % (10 N) at 1 kHz.  Two causes, both the data's: (a) at 200 Hz the rig integrates one
+ETDRK4 step of 5 ms per sample, its linear part the Jacobian at rest (with the stuck friction's slope F/v_ε),
+which the slipping strut's friction leaves far from; RK4 at 10+ substeps converges (since
+`hiscli.rig.stepping`'s accuracy rule h·ρ(J0 − A) ≤ 0.5 such runs take RK4: 5 substeps at 200 Hz, within 4e-4
+of it); (b) the accelerometers have no anti-alias filter, so friction's odd harmonics k with (k ∓ 1) f = m fs
+fall on the fundamental (k = 49, 51 at 4 Hz): 0.5–0.8 % of |T| at 4–5 Hz with 10 N and RK4 converged.  What
+remains at 1 kHz is the first-harmonic limit itself: ≤ 0.1 % on the wheels at 10 N, 2 % in roll at 1 Hz where
+the struts stick (relative velocity ≈ 4 v_ε); 0.2–2.6 % at 40 N.
 
     .venv/bin/python benchmarks/diagnose_vehicle.py [--effect coulomb_friction:force=10] [--jobs 2]
 """

@@ -6,8 +6,9 @@ sweep held out.  (a) Coulomb friction hidden in every strut is named, its force 
 uncertain, with a second corner's as a rival) is named as that station's recalibration; (d) config_out.yaml
 carries the named friction in its `effects:` block, and diagnosed again the campaign is `none`.  The sweeps
 are sampled at 1 kHz: at 200 Hz friction's odd harmonics (the rig's accelerometers have no anti-alias
-filter) alias onto the fundamental, 0.5–0.8 % of |T| on the wheels at 4–5 Hz, and the rig's one 5 ms
-ETDRK4 step per sample misses the friction by 1–1.5 % at 10 N (benchmarks/diagnose_vehicle.py's docstring)."""
+filter) alias onto the fundamental, 0.5–0.8 % of |T| on the wheels at 4–5 Hz (benchmarks/diagnose_vehicle.py's
+docstring; the rig's step plan, once one 5 ms ETDRK4 step missing the friction by 1–1.5 % at 10 N, now
+follows friction's slope: hiscli.rig.stepping)."""
 
 from __future__ import annotations
 
