@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
 VEHICLE = ROOT / "configs" / "vehicles" / "fullcar-roll-his.yaml"
 SWEEP = ROOT / "rig_data" / "nominal" / "stepped-sine_mc4_ao_20bar.h5"
-VALVE = sorted((ROOT / "rig_data" / "valve_nonlinearity").glob("*.h5"))
+MOUNT = sorted((ROOT / "rig_data" / "top_mount_compliance").glob("*.h5"))  # the quickest named campaign
 TABLE3 = ROOT / "data" / "paper-table3.csv"
 VARYING = ("created", "command_line")  # the provenance's: when and how it was run
 
@@ -94,11 +94,11 @@ def test_fit_forced(run_his, tmp_path):
 
 
 def test_diagnose(run_his, tmp_path):
-    code, _, err = run_his("diagnose", CONFIG, *VALVE, "--no-figures", "--out", tmp_path / "cli")
+    code, _, err = run_his("diagnose", CONFIG, *MOUNT, "--no-figures", "--out", tmp_path / "cli")
     assert code == 0, err
-    res = api.diagnose(CONFIG, VALVE)
+    res = api.diagnose(CONFIG, MOUNT)
     assert isinstance(res, DiagnosisResult)
-    assert res.outcome == "named" and res.named_effects == ["valve_nonlinearity"]  # the campaign's outcome
+    assert res.outcome == "named" and res.named_effects == ["top_mount_compliance"]  # the campaign's outcome
     same(res, tmp_path / "cli", tmp_path, drop=("config_out",))  # the folder's own path
 
 

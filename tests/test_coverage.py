@@ -36,7 +36,7 @@ from hiscli.model import halfcar_from_config
 
 P, LEVEL = 0.95, 0.99
 N_FIT = 200  # Theory 1 (fast: interpolated model)
-N_T2 = 1000  # Theory 2 (faster still: one data set, one parameter)
+N_T2 = 700  # Theory 2 (one data set, one parameter; test_the_test_has_power holds its power)
 N_DECAY = 100  # decays (each a full fit_event)
 
 

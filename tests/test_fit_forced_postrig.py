@@ -1,13 +1,11 @@
 """Issue 27, acceptance 3: `fit-forced` on roll and pitch sweeps of the virtual four-post rig (the nonlinear
 time-domain rig, independent of the frequency-domain model that fits them) at 15, 20 and 25 bar gives the
-valve k_v within 1 % of the config's value, with a 95 % interval that covers it.  The fast test runs eight
-steps per sweep; the slow one the campaigns' 79 (0.5–20 Hz in 0.25 Hz) through `his simulate`."""
+valve k_v within 1 % of the config's value, with a 95 % interval that covers it, on eight steps per sweep (the campaigns' 79 through
+`his simulate` run in `make all`'s `fullcar` target)."""
 
 from __future__ import annotations
 
 import json
-
-import pytest
 
 from hiscli.config.topology import load_vehicle_config
 from hiscli.io import drive_pattern, station_positions, write_recording
@@ -49,22 +47,3 @@ def test_kv_from_post_rig_sweeps(run_his, tmp_path):
     code, _, err = run_his("fit-forced", FULLCAR, *paths, "--kv", "1.5e9 kg/s/m^4", "--out", out)
     assert code == 0, err
     _check(json.loads((out / "summary.json").read_text()))
-
-
-@pytest.mark.slow
-def test_kv_from_post_rig_campaign_sweeps(run_his, tmp_path):
-    """The campaigns' sweeps: `his simulate --kind stepped-sine --drive roll|pitch --pressure P`, 79 steps."""
-    paths = []
-    for bar in PRESSURES_BAR:
-        for i, drive in enumerate(("roll", "pitch")):
-            paths.append(tmp_path / f"{drive}_{bar}bar.h5")
-            code, _, err = run_his("simulate", FULLCAR, "--kind", "stepped-sine", "--drive", drive,
-                                   "--pressure", f"{bar} bar", "--sample-rate", "200", "--seed", str(bar + i),
-                                   "--out", paths[-1])
-            assert code == 0, err
-    out = tmp_path / "fit"
-    code, _, err = run_his("fit-forced", FULLCAR, *paths, "--out", out)
-    assert code == 0, err
-    summary = json.loads((out / "summary.json").read_text())
-    _check(summary)
-    assert all(len(r["outputs"]) >= 5 for r in summary["recordings"])
