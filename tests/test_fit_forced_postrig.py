@@ -1,7 +1,7 @@
 """Issue 27, acceptance 3: `fit-forced` on roll and pitch sweeps of the virtual four-post rig (the nonlinear
 time-domain rig, independent of the frequency-domain model that fits them) at 15, 20 and 25 bar gives the
-valve k_v within 1 % of the config's value, with a 95 % interval that covers it, on eight steps per sweep (the campaigns' 79 through
-`his simulate` run in `make all`'s `fullcar` target)."""
+valve k_v within 1 % of the config's value, with a 95 % interval that covers it, on eight steps per sweep
+(the campaigns' 79 through `his simulate` run in `make all`'s `fullcar` target)."""
 
 from __future__ import annotations
 
