@@ -103,7 +103,7 @@ $(RESULTS)/diagnose/%/summary.json: $(DEPS) $(RIGDATA)/README.md
 # friction hidden in every strut; fitted (fit-free, fit-forced) and diagnosed
 FULLCAR  := configs/vehicles/fullcar-roll-his.yaml
 CARRIG   := $(RESULTS)/fullcar-rig
-CAR_FRICTION := 20 N
+CAR_FRICTION := 10 N
 PATTERNS := bounce roll pitch warp
 CARSWEEP  = $(foreach d,$(PATTERNS),$(CARRIG)/$(1)/$(d)_20bar.h5)
 FULLCAR_DIAG := $(RESULTS)/diagnose/fullcar-nominal/summary.json $(RESULTS)/diagnose/fullcar-friction/summary.json
