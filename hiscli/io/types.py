@@ -77,8 +77,32 @@ class Run:
     name: str = ""
 
 
+class Channels:
+    """What a recording of any version answers about its members and channels (its `kind`, `events`,
+    `steps`, `runs`, `channels`, `channel_units`; `unit_of(name)` the unit of a channel the file gives
+    none for)."""
+
+    @property
+    def members(self) -> list:
+        """The events, steps or runs, whichever this kind holds."""
+        return {"free-decay": self.events, "stepped-sine": self.steps}.get(self.kind, self.runs)
+
+    def channel(self, data: np.ndarray, name: str) -> np.ndarray:
+        """The column of `data` (an event's, step's or run's array) for channel `name`."""
+        return data[:, self.channels.index(name)]
+
+    def has(self, name: str) -> bool:
+        return name in self.channels
+
+    def unit(self, name: str) -> str:
+        """The unit string of channel `name` (`unit_of` where the file gives no units)."""
+        if self.channel_units is None:
+            return self.unit_of(name)
+        return self.channel_units[self.channels.index(name)]
+
+
 @dataclass
-class Recording:
+class Recording(Channels):
     """A whole recording: root attributes plus its events (free decay), steps (stepped sine) or runs
     (broadband).
 
@@ -102,23 +126,7 @@ class Recording:
     runs: list[Run] = field(default_factory=list)
     channel_units: list[str] | None = None
 
-    @property
-    def members(self) -> list:
-        """The events, steps or runs, whichever this kind holds."""
-        return {"free-decay": self.events, "stepped-sine": self.steps}.get(self.kind, self.runs)
-
-    def channel(self, data: np.ndarray, name: str) -> np.ndarray:
-        """The column of `data` (an event's, step's or run's array) for channel `name`."""
-        return data[:, self.channels.index(name)]
-
-    def has(self, name: str) -> bool:
-        return name in self.channels
-
-    def unit(self, name: str) -> str:
-        """The unit string of channel `name` (m/s² for every channel of a version-1 recording)."""
-        if self.channel_units is None:
-            return default_unit(name)
-        return self.channel_units[self.channels.index(name)]
+    unit_of = staticmethod(default_unit)  # a channel's unit when the file gives none
 
     @property
     def import_warnings(self) -> list[str]:

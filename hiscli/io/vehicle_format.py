@@ -43,7 +43,7 @@ from hiscli.io.recording_format import (
     check_event_time,
     check_member,
 )
-from hiscli.io.types import SI_UNIT
+from hiscli.io.types import SI_UNIT, Channels
 from hiscli.units import MAX_PRESSURE
 
 FORMAT_VERSION_3 = 3
@@ -101,7 +101,7 @@ class VehicleRun:
 
 
 @dataclass
-class VehicleRecording:
+class VehicleRecording(Channels):
     """A version-3 recording: a vehicle of a topology config on a post rig (see the module docstring).
 
     The circuits' mean pressures are `mean_pressure_Pa` (every circuit) or `circuit_pressures_Pa` (one per
@@ -125,20 +125,10 @@ class VehicleRecording:
 
     format_version = FORMAT_VERSION_3
 
-    @property
-    def members(self) -> list:
-        return {"free-decay": self.events, "stepped-sine": self.steps}.get(self.kind, self.runs)
-
-    def channel(self, data: np.ndarray, name: str) -> np.ndarray:
-        return data[:, self.channels.index(name)]
-
-    def has(self, name: str) -> bool:
-        return name in self.channels
-
-    def unit(self, name: str) -> str:
-        if self.channel_units is None:
-            return default_unit_v3(name)
-        return self.channel_units[self.channels.index(name)]
+    @staticmethod
+    def unit_of(name: str) -> str:
+        """A channel's SI unit by its name (a file without `channel_units`)."""
+        return default_unit_v3(name)
 
     def stations_with(self, prefix: str) -> list[str]:
         """The stations (in `stations` order) with a `<prefix>_<station>` channel, e.g. prefix "body"."""
