@@ -142,27 +142,6 @@ def test_truth_files_are_never_read(diagnosed):
 
 
 @pytest.mark.slow
-def test_the_diagnosis_is_the_damped_iterations_diagnosis(diagnosed, cfg, monkeypatch):
-    """The whole diagnosis of a committed campaign with the describing functions solved as before (damped,
-    relaxation 0.5) and as now (undamped first: the summary `diagnosed` keeps): the same outcome and
-    names, fitted values within 1e-4 (tests/test_diagnose_speed.py checks the fast paths one by one)."""
-    from hiscli.diagnosis import data as ddata
-    from hiscli.diagnosis.workflow import run_diagnosis
-
-    now, _ = diagnosed("valve_nonlinearity")
-    monkeypatch.setattr(ddata, "DF_FAST_RELAX", 0.5)
-    before = run_diagnosis(cfg, recordings("valve_nonlinearity"), jobs=1)
-    assert (now["outcome"], now["named_effects"]) == (before.outcome, list(before.named))
-    assert now["named_effects"] == ["valve_nonlinearity"]
-    sel = before.selection
-    assert now["k_v"] == pytest.approx(sel.state.k_v, rel=1e-4)
-    for n in before.named:
-        for k, v in now["effects"][n].items():  # the effect's parameters (its held law shapes left out)
-            assert v == pytest.approx(sel.state.effects[n][k], rel=1e-4)
-    assert now["reduced_chi2_test_after"] == pytest.approx(sel.chi2_test_after / before.n_test, rel=1e-4)
-
-
-@pytest.mark.slow
 @pytest.mark.parametrize("campaign", ["nominal", *EFFECTS])
 def test_outcomes_are_honest(diagnosed, campaign):
     """specs/effects.md: no `ambiguous` whose candidates leave the held-out gap open, no name whose drop
