@@ -13,6 +13,7 @@ batch; each has its own drive (random) and noise.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from hiscli.rig.channels import (
 )
 from hiscli.rig.equations import RigOptions, build_system, resolve_setup
 from hiscli.rig.settings import BroadbandDrive, RigRun, settings_from
-from hiscli.rig.stepping import plan_steps
+from hiscli.rig.stepping import StepPlan, plan_steps
 
 CHIRP_EXTEND = (1.2, 1.1)  # the sweep runs from f_lo/1.2 to 1.1·f_hi, so the band's edges get full drive
 BROADBAND_FS = 200.0  # Hz, the broadband experiment's default sampling rate
@@ -85,6 +86,43 @@ def chirp_drive(t: np.ndarray, f0: float, f1: float, duration: float, peak: floa
     return peak * np.stack([s, c * pd, -s * pd**2 + c * pdd])
 
 
+@dataclass(frozen=True)
+class DriveGrid:
+    """A broadband batch's integration: its step plan, step `dt`, `n_steps`, and the drive table `table`
+    (n_grid, runs, 3) on the half-step grid h = dt/2 (RK4 and ETDRK4 evaluate the drive at t, t + dt/2,
+    t + dt: all on it), for the band (lo, hi, t_in, t_out) of `_broadband_band`; the half-car rig's and the
+    post rig's broadband runs alike."""
+
+    plan: StepPlan
+    dt: float
+    n_steps: int
+    table: np.ndarray
+    sweep_hz: tuple[float, float]  # the chirp's sweep, the band widened by CHIRP_EXTEND
+
+    @classmethod
+    def plan_for(cls, system, drive: BroadbandDrive, seed, fs: float, band: tuple) -> DriveGrid:
+        lo, hi, t_in, t_out = band
+        f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
+        plan = plan_steps(system, fs, 2.0 * math.pi * f1)
+        dt = 1.0 / (fs * plan.substeps)
+        n_steps = (int(round(drive.duration_s * fs)) - 1) * plan.substeps
+        t = np.arange(2 * n_steps + 1) * (dt / 2.0)
+        table = drive_table(drive, seed, t, _taper(t, t[-1], t_in, t_out), (lo, hi, f0, f1))
+        return cls(plan, dt, n_steps, table, (f0, f1))
+
+    def integrate(self, system, U: np.ndarray, n_runs: int) -> np.ndarray:
+        """The batch from rest under the inputs U (n_grid, runs, ·) on the half-step grid; its records."""
+        h = self.dt / 2.0
+
+        def u(tt: float) -> np.ndarray:
+            return U[int(round(tt / h))]
+
+        _, rec = self.plan.run(system.make_rhs(drive=u), np.zeros((n_runs, system.n_states)), self.dt,
+                               self.n_steps, record_every=self.plan.substeps, observe=_observer(system, u))
+        _check_finite(rec, "broadband")
+        return rec
+
+
 def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None = None,
                        mean_pressure: float | None = None, *, run: RigRun | None = None,
                        drive: BroadbandDrive | None = None, **kw) -> tuple[Recording, dict]:
@@ -104,23 +142,9 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
     system = build_system(setup, opts, prescribe_left_wheel=True, mount_loss_omega=omega_ref)
     std = _noise_std(run.noise_std)
     rng = np.random.default_rng(run.seed)
-    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
-    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
-    k = plan.substeps
-    dt = 1.0 / (fs * k)
+    grid = DriveGrid.plan_for(system, drive, run.seed, fs, (lo, hi, t_in, t_out))
+    rec = grid.integrate(system, grid.table, n_runs)
     n_samples = int(round(drive.duration_s * fs))
-    n_steps = (n_samples - 1) * k
-    h = dt / 2.0  # RK4 and ETDRK4 evaluate the drive at t, t + dt/2, t + dt: all on this grid
-    t = np.arange(2 * n_steps + 1) * h
-    w = _taper(t, t[-1], t_in, t_out)
-    U = drive_table(drive, run.seed, t, w, (lo, hi, f0, f1))  # (n_grid, runs, 3)
-
-    def u(tt: float) -> np.ndarray:
-        return U[int(round(tt / h))]
-
-    _, rec = plan.run(system.make_rhs(drive=u), np.zeros((n_runs, system.n_states)), dt, n_steps,
-                      record_every=k, observe=_observer(system, u))
-    _check_finite(rec, "broadband")
     data = _channels(rec[:, :, :4], run.sprung_sensor_offset_m)
     gas_all, circ = (rec[:, :, 5:7], rec[:, :, 7:9]) if rec.shape[2] > 5 else (None, None)
     accs = _recorded(data, rec[:, :, 4], circ, std, rng, extra, setup.mean_pressure, run.seed)
@@ -131,10 +155,10 @@ def simulate_broadband(cfg: RigConfig, mass_config: int, arrangement: str | None
                  f"virtual-rig broadband: left wheel {excitation} {lo:g}–{hi:g} Hz, {what}, {n_runs} runs of "
                  f"{n_samples / fs:g} s, mass config {mass_config}, {setup.arrangement}", extra)
     chirp = excitation == "chirp"
-    truth = _truth("broadband", run.seed, cfg, setup, system, std, dt, plan, gas_all,
+    truth = _truth("broadband", run.seed, cfg, setup, system, std, grid.dt, grid.plan, gas_all,
                    excitation=excitation, band_Hz=[lo, hi], amplitude_m=float(amplitude), n_runs=n_runs,
                    run_s=n_samples / fs, sweep=drive.sweep if chirp else None,
-                   sweep_Hz=[f0, f1] if chirp else None, taper_s=[t_in, t_out],
+                   sweep_Hz=list(grid.sweep_hz) if chirp else None, taper_s=[t_in, t_out],
                    drive_rms_m=[float(np.sqrt(np.mean(rec[:, i, 4] ** 2))) for i in range(n_runs)],
                    extra_channels_noise_std={c: EXTRA_NOISE[c] for c in extra},
                    mount_loss_reference_hz=omega_ref / (2 * math.pi))

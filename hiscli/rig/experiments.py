@@ -112,10 +112,7 @@ def simulate_free_decay(cfg: RigConfig, mass_config: int, arrangement: str | Non
     peaks, durs = _draw_pushes(pushes, rng)
     sides = ["left"] * (n_events // 2) + ["right"] * (n_events - n_events // 2)
     sigma = _settle_rate(setup, opts, False, omega_ref)
-    duration_s = pushes.duration_s
-    if duration_s is None:
-        tail = math.log(1.0 / pushes.decay_tol) / sigma if sigma > 0 else 30.0
-        duration_s = min(30.0, max(6.0, pushes.pre_trigger_s + durs.max() + tail))
+    duration_s = pushes.event_duration(durs, sigma)
     plan = plan_steps(system, fs, math.pi / durs.min())
     dt = 1.0 / (fs * plan.substeps)
     n_samples = int(round(duration_s * fs))

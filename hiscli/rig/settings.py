@@ -9,9 +9,12 @@ A simulator takes them as `run=` and its own object, or as the keyword arguments
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, TypeVar
+
+import numpy as np
 
 from hiscli.config.setup import SPRUNG_SENSOR_OFFSET_M
 
@@ -62,6 +65,14 @@ class Pushes:
     peak_range_N: tuple[float, float] = (300.0, 900.0)
     duration_range_s: tuple[float, float] = (0.05, 0.25)
     decay_tol: float = 1e-4
+
+    def event_duration(self, pulse_durations: np.ndarray, settle_rate: float) -> float:
+        """`duration_s`, or pre-trigger + the longest pulse + ln(1/decay_tol)/σ_min within 6–30 s (σ_min:
+        the slowest mode's decay rate, 1/s)."""
+        if self.duration_s is not None:
+            return self.duration_s
+        tail = math.log(1.0 / self.decay_tol) / settle_rate if settle_rate > 0 else 30.0
+        return min(30.0, max(6.0, self.pre_trigger_s + float(np.max(pulse_durations)) + tail))
 
 
 @dataclass(frozen=True)

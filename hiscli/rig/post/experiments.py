@@ -34,8 +34,8 @@ import hiscli
 from hiscli.config.topology import VehicleConfig
 from hiscli.errors import InputError
 from hiscli.io.vehicle_format import VehicleEvent, VehicleRecording, VehicleRun, VehicleStep
-from hiscli.rig.broadband import BROADBAND_FS, CHIRP_EXTEND, _broadband_band, _taper, drive_table
-from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng, _observer
+from hiscli.rig.broadband import BROADBAND_FS, DriveGrid, _broadband_band
+from hiscli.rig.channels import EXTRA_NOISE, _check_finite, _extra_rng
 from hiscli.rig.experiments import (
     FREE_DECAY_MOUNT_LOSS_REFERENCE_HZ,
     MAX_SETTLE_S,
@@ -222,10 +222,7 @@ def post_free_decay(cfg: VehicleConfig, pressures: dict[str, float] | None = Non
     peaks, durs = _draw_pushes(pushes, rng)
     where = [setup.stations[i % n_st] for i in range(pushes.n_events)]
     sigma = settle_rate(setup, opts, omega_ref)
-    duration = pushes.duration_s
-    if duration is None:
-        tail = math.log(1.0 / pushes.decay_tol) / sigma if sigma > 0 else 30.0
-        duration = min(30.0, max(6.0, pushes.pre_trigger_s + durs.max() + tail))
+    duration = pushes.event_duration(durs, sigma)
     plan = plan_steps(system, fs, math.pi / durs.min())
     dt = 1.0 / (fs * plan.substeps)
     n_samples = int(round(duration * fs))
@@ -329,23 +326,10 @@ def post_broadband(cfg: VehicleConfig, pattern: dict[str, float], pressures: dic
     system = with_drive(system, g[None])
     fs = run.fs
     lo, hi, t_in, t_out = _broadband_band(drive, fs)
-    f0, f1 = lo / CHIRP_EXTEND[0], hi * CHIRP_EXTEND[1]
-    plan = plan_steps(system, fs, 2.0 * math.pi * f1)
-    k = plan.substeps
-    dt = 1.0 / (fs * k)
+    grid = DriveGrid.plan_for(system, drive, run.seed, fs, (lo, hi, t_in, t_out))
+    U = drive_inputs(np.zeros(drive.n_runs, dtype=int), 1)(grid.table, np.arange(drive.n_runs))
+    rec = grid.integrate(system, U, drive.n_runs)
     n_samples = int(round(drive.duration_s * fs))
-    n_steps = (n_samples - 1) * k
-    h = dt / 2.0  # every stage time of RK4 and ETDRK4 is on this grid
-    t = np.arange(2 * n_steps + 1) * h
-    U3 = drive_table(drive, run.seed, t, _taper(t, t[-1], t_in, t_out), (lo, hi, f0, f1))
-    U = drive_inputs(np.zeros(drive.n_runs, dtype=int), 1)(U3, np.arange(drive.n_runs))
-
-    def u(tt: float) -> np.ndarray:
-        return U[int(round(tt / h))]
-
-    x0 = np.zeros((drive.n_runs, system.n_states))
-    _, rec = plan.run(system.make_rhs(drive=u), x0, dt, n_steps, record_every=k, observe=_observer(system, u))
-    _check_finite(rec, "broadband")
     nd = len(setup.dof)
     data, names, units = _columns(setup, system, np.delete(rec, nd, axis=2), rec[:, :, nd], g,
                                   pressure_channels, run)
@@ -357,9 +341,9 @@ def post_broadband(cfg: VehicleConfig, pattern: dict[str, float], pressures: dic
     out.runs = [VehicleRun(data[:, i], drive.excitation, (lo, hi), float(drive.amplitude), dict(pat),
                            name=f"{i:03d}") for i in range(drive.n_runs)]
     chirp = drive.excitation == "chirp"
-    truth = _truth("broadband", run, setup, system, plan, dt, _gas_records(setup, rec, True),
+    truth = _truth("broadband", run, setup, system, grid.plan, grid.dt, _gas_records(setup, rec, True),
                    drive_pattern=pat, excitation=drive.excitation, band_Hz=[lo, hi],
                    amplitude_m=float(drive.amplitude), n_runs=drive.n_runs, run_s=n_samples / fs,
-                   sweep=drive.sweep if chirp else None, sweep_Hz=[f0, f1] if chirp else None,
+                   sweep=drive.sweep if chirp else None, sweep_Hz=list(grid.sweep_hz) if chirp else None,
                    taper_s=[t_in, t_out])
     return out, truth
