@@ -210,12 +210,7 @@ class FitForcedResult(Result):
     free_fit: FitReportSummary | None = None
 
     def all_warnings(self) -> list[str]:
-        out: list[str] = []
-        joint = self.joint.warnings if self.joint else []
-        for w in [w for r in self.recordings for w in r.warnings] + joint:
-            if w not in out:
-                out.append(w)
-        return out
+        return sweeps_warnings(self.recordings, self.joint)
 
     def table(self) -> pd.DataFrame:
         """One row per recording (then the joint fit): Theory 2 k_v with its 95 % interval, ε, Theory 1 ε
@@ -297,3 +292,10 @@ class VehicleFitFreeResult(Result):
                 for r in self.recordings for name, m in r.modes.items()]
         return pd.DataFrame(rows, columns=["file", "mode", "omega_n_rad_s", "omega_n_std", "zeta", "zeta_std",
                                            "n_events"])
+
+
+def sweeps_warnings(recordings, joint) -> list[str]:
+    """Each sweep's fit's warnings, then the joint fit's, each said once (a fit-forced result's, the
+    half-car's and a vehicle's alike)."""
+    said = [w for r in recordings for w in r.warnings] + (joint.warnings if joint else [])
+    return list(dict.fromkeys(said))

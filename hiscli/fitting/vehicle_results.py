@@ -13,6 +13,7 @@ from typing import Literal
 import pandas as pd
 from pydantic import Field
 
+from hiscli.fitting.results import sweeps_warnings
 from hiscli.results import Record, Result
 
 
@@ -82,12 +83,7 @@ class FitForcedVehicleResult(Result):
     joint: VehicleTheory2 | None = None
 
     def all_warnings(self) -> list[str]:
-        out: list[str] = []
-        joint = self.joint.warnings if self.joint else []
-        for w in [w for r in self.recordings for w in r.warnings] + joint:
-            if w not in out:
-                out.append(w)
-        return out
+        return sweeps_warnings(self.recordings, self.joint)
 
     def table(self) -> pd.DataFrame:
         """One row per (sweep, then the joint fit; valve group): k_v with its 95 % interval, ε at it and at
