@@ -180,9 +180,13 @@ def test_selection_result_is_derived_not_edited():
     from hiscli.diagnosis.selection import CandidateScore, ModelState, SelectionResult, outcome_of
     from hiscli.diagnosis.workflow import unconfirmed
 
-    assert outcome_of(["a"], True, [], 1.5) == "named" and outcome_of(["a"], True, [], 3.0) == "partial"
-    assert outcome_of([], False, [], 9.0) == "none" and outcome_of([], True, ["a", "b"], 9.0) == "ambiguous"
-    assert outcome_of([], True, [], 9.0) == "unexplained"
+    n = 444  # the paper's programme: G = 1.3
+    assert outcome_of(["a"], True, [], 1.2 * n, n) == "named"
+    assert outcome_of(["a"], True, [], 1.4 * n, n) == "partial"
+    assert outcome_of([], False, [], 9.0 * n, n) == "none"
+    assert outcome_of([], True, ["a", "b"], 9 * n, n) == "ambiguous"
+    assert outcome_of([], True, [], 9.0 * n, n) == "unexplained"
+    assert outcome_of(["a"], True, [], 1.4 * 50, 50) == "named"  # 50 points: the noise's quantile, 1.73
 
     def score(name, accepted):
         return CandidateScore(name=name, params={}, k_v=KV, chi2_train=1.0, chi2_test=1.0, epsilon_test=1e-6,

@@ -400,8 +400,11 @@ def test_outcome_rules_on_hand_values(cfg):
     assert implausible(mount, {"compliance": 5e-10, "damping_time": 0.0, "mass": 0.0}) == [
         "compliance = 5e-10 outside 1e-09..1e-05"]
     assert implausible(mount, {"compliance": 1 / 2.7e7, "damping_time": 0.0, "mass": 0.0}) == []
-    assert drop_reasons(1.0, 2.5) == [] and drop_reasons(1.5, 2.4)  # 2.4 − 1.5 = 0.9 < 1
-    assert drop_reasons(0.9, 1.9) and drop_reasons(50.0, 50.5)  # within G; a partial's 1 % rise
+    n = 444  # G = 1.3
+    assert drop_reasons(1.0, 1.4, n) == [] and drop_reasons(1.2, 1.45, n)  # 1.45 − 1.2 = 0.25 < 0.3
+    assert drop_reasons(0.9, 1.25, n) and drop_reasons(50.0, 64.0, n)  # within G; a partial's 28 % rise
+    assert drop_reasons(50.0, 66.0, n) == []  # 16/50 > 0.3
+    assert drop_reasons(1.0, 1.6, 50) and drop_reasons(1.0, 1.8, 50) == []  # 50 points: G = 1.73
 
 
 def test_a_fit_on_a_physical_limit_is_held_there_and_refitted(cfg):

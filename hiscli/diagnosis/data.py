@@ -4,13 +4,15 @@ Stepped-sine transmissibilities enter as r = (|T_model| − |T_meas|)/σ, σ the
 measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with floors for
 what a first-harmonic model cannot represent: σ² = σ_noise² + (ρ|T|)² + (κ ΔT_DF)², with
 ΔT_DF = |T(A)| − |T(A → 0)| what the describing functions change at the drive amplitude A in the config's
-model (`describing_change`, fixed before any fit), ρ = `MODEL_FLOOR`, κ = `DF_FLOOR`.  The model sees each
+model (`describing_change`, fixed before any fit), ρ = `MODEL_FLOOR` (`BROADBAND_FLOOR` for a broadband
+run's H1 estimate, biased by its bins), κ = `DF_FLOOR`.  The model sees each
 setup at its own drive amplitude, through describing functions.
 
 Circuit pressures, where a sweep has them (`pressure_A`, `pressure_B`), are further outputs alike:
-r = (|T_p,model| − |T_p,meas|)/σ_p with a relative floor of their own (`PRESSURE_FLOOR`); a gain on the
-wheel_left accelerometer scales them as it scales every transmissibility (they are taken against the same
-drive).
+r = (|T_p,model| − |T_p,meas|)/σ_p with floors of their own, σ_p² = σ_p,noise² + (ρ_p|T_p|)² +
+(κ_p ΔT_p,DF)² (`PRESSURE_FLOOR`, `PRESSURE_DF_FLOOR`: the first-harmonic gas law weighs most on them); a
+gain on the wheel_left accelerometer scales them as it scales every transmissibility (they are taken against
+the same drive).
 
 Free decays enter as modal targets: each recording's bounce and roll ω_n and ζ (the inverse-variance
 weighted means over its pushes) against the model's linear modes at that setup,
@@ -31,6 +33,7 @@ from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
+from hiscli.analysis.broadband import BroadbandResult
 from hiscli.fitting.forced import FRFData, epsilon
 from hiscli.model import Transmissibility, halfcar_from_config
 from hiscli.model.modes import solve_modes
@@ -48,12 +51,20 @@ if TYPE_CHECKING:
 # (rig_data/nominal, n = 444: 95 % of χ²_n/n in 0.87-1.14) and 1.0-1.27 at 25 bar (1.8-2.3 with the noise
 # alone), so that the gas law's second-order response neither hides effects nor weighs on the fits
 MODEL_FLOOR = 1e-4  # ρ, relative to |T|
+# a broadband run's H1 estimate is biased by its bins (the transmissibility varies across the DFT lines
+# averaged in a bin, most near the modes): 8 nominal chirp runs' mean (20 bar, 2 runs of 60 s each) is off
+# the model by 0.1-0.6 % of |T| from 3 Hz up, 0.6 σ RMS beyond its noise (whose σ from the coherence is
+# not low: the seeds' spread is 0.69-1.03 of it); a nominal campaign of a chirp (held out) and a sweep gave
+# held-out χ²/n 1.34 with ρ = 1e-4, 0.85-0.93 with this (3 seeds; 0.68-0.73 with 3e-3)
+BROADBAND_FLOOR = 2e-3  # ρ of a broadband estimate, relative to |T|
 DF_FLOOR = 0.03  # κ, of ΔT_DF
 LINEAR_LIMIT = 1e-3  # of the drive amplitude: the model's linear limit
-# the circuit pressures' own: the model's |T_p| against the rig's is off by 0.14-0.29 % RMS (15-25 bar), far
-# above their noise (1.2e-4 of |T_p|); kept at the 5e-4 they had before, with which nominal campaigns with
-# pressures name nothing (`pressures_control`)
+# the circuit pressures' own: the model's |T_p| against the rig's is off by 0.06-0.24 % RMS (15-25 bar), far
+# above their noise (1.2e-4 of |T_p|), 6-27 % of what the describing functions change there (ΔT_p,DF: 0.26-
+# 0.97 % of |T_p|); with 5e-4 alone a nominal campaign's pressures gave χ²/point up to 9 at 25 bar (held
+# out at 20 bar: 1.3-2.8, the whole held-out χ²/n 1.24-1.29, n = 740); κ_p = 0.15 covers the median ratio
 PRESSURE_FLOOR = 5e-4
+PRESSURE_DF_FLOOR = 0.15
 MODAL_FLOOR = {"omega_n": 3e-3, "zeta": 2e-2}  # relative
 MODAL_MODES = ("bounce", "roll")
 MISSING_MODE = 1e3  # the residual of a mode the model no longer has (a fit's trial far off)
@@ -108,7 +119,7 @@ class DiagnosisData:
     modal: list[ModalTarget] = field(default_factory=list)  # the same decays as modal targets
     notes: list[str] = field(default_factory=list)
     offsets: list[float | None] = field(default_factory=list)  # each sweep's stated sprung-sensor offset (m)
-    describing: list = field(default_factory=list)  # per sweep, what the describing functions change (n, 3)
+    describing: list = field(default_factory=list)  # per sweep, what describing functions change (n, 3 + k)
 
     def offset(self, i: int) -> float | None:
         return self.offsets[i] if i < len(self.offsets) else None
@@ -128,7 +139,7 @@ class DiagnosisData:
     def sigma(self, i: int) -> np.ndarray:
         d = self.frf[i]
         base = d.sigma if d.sigma is not None else np.full_like(d.magnitude, np.nan)
-        floor = MODEL_FLOOR * d.magnitude
+        floor = (BROADBAND_FLOOR if isinstance(d.processed, BroadbandResult) else MODEL_FLOOR) * d.magnitude
         s = np.sqrt(np.nan_to_num(base, nan=0.0) ** 2 + floor**2 + self.describing_floor(i) ** 2)
         if d.sigma is None:  # a CSV without noise estimates: take the spread of the data itself
             s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
@@ -136,7 +147,7 @@ class DiagnosisData:
 
     def describing_floor(self, i: int) -> np.ndarray | float:
         """κ·| |T(A)| − |T(A → 0)| | of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
-        return DF_FLOOR * np.abs(self.describing[i]) if i < len(self.describing) else 0.0
+        return DF_FLOOR * np.abs(self.describing[i][:, :3]) if i < len(self.describing) else 0.0
 
     def output_sigma(self, i: int) -> np.ndarray:
         """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (their floor), (n, 3 + k)."""
@@ -145,20 +156,25 @@ class DiagnosisData:
         if not d.pressure_names:
             return s
         mag = np.abs(d.pressure)
-        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (PRESSURE_FLOOR * mag) ** 2)])
+        df = PRESSURE_DF_FLOOR * np.abs(self.describing[i][:, 3:]) if i < len(self.describing) else 0.0
+        return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (PRESSURE_FLOOR * mag) ** 2 + df**2)])
 
     def setups(self, which: str = "all") -> list[str]:
         return [self.frf[i].label() for i in self.indices(which)]
 
 
 def describing_change(cfg: RigConfig, frf: Sequence[FRFData]) -> list[np.ndarray]:
-    """Per sweep, |T(A)| − |T(A → 0)| of the config's model at the sweep's drive amplitude A: what its
-    describing functions (the gas law's first harmonic, and any nonlinear effect of the config) change."""
+    """Per sweep, |T(A)| − |T(A → 0)| of the config's model at the sweep's drive amplitude A, and so of the
+    sweep's pressures |T_p| (n, 3 + k): what its describing functions (the gas law's first harmonic, and any
+    nonlinear effect of the config) change."""
     out = []
     for d in frf:
         model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
-        at = [solve_describing(model, d.omega, a, DF_TOL).transmissibility.magnitudes()
-              for a in (d.amplitude_m, LINEAR_LIMIT * d.amplitude_m)]
+        at = []
+        for a in (d.amplitude_m, LINEAR_LIMIT * d.amplitude_m):
+            t = solve_describing(model, d.omega, a, DF_TOL).transmissibility
+            p = [np.abs(t.pressure_of(n)) for n in d.pressure_names]
+            at.append(np.column_stack([t.magnitudes(), *p]))
         out.append(at[0] - at[1])
     return out
 

@@ -71,7 +71,7 @@ class Judge:
                 else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
         pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
                   if f"{n}.{q.name}" in rep.at_bound() and not np.isclose(new.effects[n][q.name], q.null)
-                  and not q.limit_at(new.effects[n][q.name])]
+                  and not q.limit_at(new.effects[n][q.name]) and not q.declared]
         sc = CandidateScore(
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,

@@ -8,10 +8,17 @@ candidate's `CandidateParam`s (null, bounds, `plausible`, `limits`).
 - A candidate is named only when some free parameter of it lies more than one standard error from its null
   (|θ − θ₀| > se; alt-only parameters have no null and do not count): `at_null`.
 - A fitted value outside the parameter's plausible range (default: its bounds) is implausible, not named.
-- The drop test: with the effect removed and the rest refitted, the held-out reduced χ² must rise above the
-  practical threshold G (`GAP_RED_CHI2`), and by more than G − 1, the threshold's margin over the noise
-  (χ²/n = 1): χ²_drop/n > G and χ²_drop/n − χ²/n > G − 1.
-- `ambiguous` needs every candidate of it to close the held-out gap: χ²_test/n ≤ G (`closes`).
+- The practical threshold on n held-out points: G(n) = max(G₀, χ²_n⁻¹(1 − α_G)/n) (`gap_threshold`), with
+  G₀ = `GAP_RED_CHI2` the size of a gap worth naming and the noise's own 1 − α_G quantile where few points
+  are held out (n = 444, the paper's programme: G = G₀).  The floors of `data` carry the model's measured
+  error, so a nominal campaign's held-out χ²/n is 0.94 (pure noise: 0.87–1.14): G₀ = 1.3 leaves room for
+  the noise and a model error of √0.3 ≈ 0.55 σ RMS beyond it, and no more.
+- The drop test: with the effect removed and the rest refitted, the held-out reduced χ² must rise above G,
+  and by more than G − 1, the threshold's margin over the noise (χ²/n = 1), in units of the full model's
+  overdispersion ĉ = max(1, χ²/n) (a `partial` far above the noise must gain in proportion):
+  χ²_drop/n > G and (χ²_drop/n − χ²/n)/ĉ > G − 1.
+- `ambiguous` needs every candidate of it to close the held-out gap: χ²_test/n ≤ G (`closes`), and the
+  held-out data unable to tell the two apart (`told_apart`, Vuong's test for non-nested models).
 """
 
 from __future__ import annotations
@@ -20,15 +27,38 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from hiscli.distributions import chi2_isf, norm_ppf
 from hiscli.fitting.params import PRACTICAL_RED_CHI2
 
-GAP_RED_CHI2 = PRACTICAL_RED_CHI2  # held-out reduced χ² above this is a practical gap (2)
+GAP_RED_CHI2 = 1.3  # G₀: a held-out reduced χ² above this is a practical gap (the floors hold model error)
+GAP_ALPHA = 1e-3  # and above the noise's own quantile at this tail, where few points are held out
+REMAINDER_RED_CHI2 = PRACTICAL_RED_CHI2  # a block of the residual map (tens of points) left in the remainder
+ALPHA_APART = 0.01  # Vuong's test (`told_apart`), one-sided: the better model is the one tested
 BOUND_RTOL = 1e-4  # of a parameter's scale: at its bound (as `FitReport.at_bound`)
+
+
+def gap_threshold(n_test: int) -> float:
+    """G(n) = max(G₀, χ²_n⁻¹(1 − α_G)/n): the held-out reduced χ² above which a gap is practical."""
+    n = max(int(n_test), 1)
+    return max(GAP_RED_CHI2, float(chi2_isf(GAP_ALPHA, n)) / n)
 
 
 def closes(chi2_test: float, n_test: int) -> bool:
     """Does a model close the held-out gap to the practical threshold?"""
-    return bool(chi2_test / max(n_test, 1) <= GAP_RED_CHI2)
+    return bool(chi2_test / max(n_test, 1) <= gap_threshold(n_test))
+
+
+def told_apart(r_best: np.ndarray, r_rival: np.ndarray) -> bool:
+    """Do the held-out data prefer the better of two non-nested models significantly (Vuong 1989)?  With
+    the noise-weighted residuals of both on the same points, ℓᵢ = r_rival,i² − r_best,i² (twice the
+    log-likelihood ratio per point) and V = Σℓᵢ/(√n·s_ℓ) against the normal's 1 − α quantile (α =
+    `ALPHA_APART`).  A relative rule on χ² cannot say this: 444 points at χ²/n = 1.0 against 1.1 differ by
+    44, far beyond the noise, while two look-alikes far above the noise may differ by more by chance."""
+    ell = np.asarray(r_rival, float) ** 2 - np.asarray(r_best, float) ** 2
+    sd = float(np.std(ell, ddof=1)) if ell.size > 1 else 0.0
+    if not sd > 0:
+        return False
+    return bool(ell.sum() / (np.sqrt(ell.size) * sd) > norm_ppf(1.0 - ALPHA_APART))
 
 
 def limits(cand, values: dict[str, float]) -> dict[str, float]:
@@ -79,10 +109,11 @@ def value_reasons(key: str, cand, values: dict[str, float], stderr: dict[str, fl
     return out
 
 
-def drop_reasons(red_full: float, red_drop: float) -> list[str]:
-    """The drop test on held-out reduced χ² (with the effect, and refitted without it)."""
-    if red_drop > GAP_RED_CHI2 and red_drop - red_full > GAP_RED_CHI2 - 1.0:
+def drop_reasons(red_full: float, red_drop: float, n_test: int) -> list[str]:
+    """The drop test on held-out reduced χ² (with the effect, and refitted without it), n_test points."""
+    g, c = gap_threshold(n_test), max(1.0, red_full)
+    if red_drop > g and (red_drop - red_full) / c > g - 1.0:
         return []
     return [f"does not matter on the held-out data: without it the held-out reduced χ² is {red_drop:.3g} "
-            f"(with it {red_full:.3g}; a name must raise it above {GAP_RED_CHI2:g} and by more than "
-            f"{GAP_RED_CHI2 - 1:g})"]
+            f"(with it {red_full:.3g}; a name must raise it above {g:.3g} and by more than "
+            f"{(g - 1) * c:.3g})"]

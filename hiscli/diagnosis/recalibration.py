@@ -9,7 +9,9 @@ that mass config (elsewhere it moves nothing).  `sprung_sensor_offset` is not a 
 measurement chain's `sensor_offset_error` (`instruments.instrument_library`), never a second candidate.
 
 What is named is said plainly: 'the config's roll inertia of mass config 4 looks 8 % low (fitted 282.2
-kg*m^2, config 261.3 kg*m^2)', i.e. the fitted value v against the config's v₀ as 100 (v/v₀ − 1) %.
+kg*m^2, config 261.3 kg*m^2)', i.e. the fitted value v against the config's v₀ as 100 (v/v₀ − 1) %.  The
+declared range is the lab's uncertainty, so a fit on its edge is the best value it allows: named, and said
+to be on the edge (it may be further off), never rejected as pinned at a bound.
 """
 
 from __future__ import annotations
@@ -66,7 +68,13 @@ class RecalibrationCandidate(Fitted):
             return f"the config's {u.what} is {u.shown(0.0)}; the data ask for {u.shown(v)}"
         pct = 100.0 * (v / u.value - 1.0)
         size = f"{abs(pct):.2g}" if abs(pct) < 10 else f"{abs(pct):.0f}"
-        return f"the config's {u.what} looks {size} % {'low' if pct > 0 else 'high'} {both}"
+        edge = (f", at the edge of its declared range ({u.text}): it may be further off"
+                if self._at_edge(v) else "")
+        return f"the config's {u.what} looks {size} % {'low' if pct > 0 else 'high'} {both}{edge}"
+
+    def _at_edge(self, v: float) -> bool:
+        p = self.params[0]
+        return min(abs(v - p.lower), abs(v - p.upper)) <= 1e-4 * p.scale
 
 
 def candidate(cfg: RigConfig, u: UncertainValue) -> RecalibrationCandidate:
@@ -74,7 +82,7 @@ def candidate(cfg: RigConfig, u: UncertainValue) -> RecalibrationCandidate:
     width = hi - lo
     scale = 0.01 * (abs(u.value) or width)
     start = u.value + START * ((hi if hi > u.value else lo) - u.value)
-    param = CandidateParam("value", u.value, lo, hi, scale, start, u.unit[0])
+    param = CandidateParam("value", u.value, lo, hi, scale, start, u.unit[0], declared=True)
     return RecalibrationCandidate(
         u, (param,), f"the config's {u.what} ({u.key}), declared uncertain by {u.text}",
         "a config value that is off: every setup it enters moves as the model with that value would")

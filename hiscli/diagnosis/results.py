@@ -121,7 +121,7 @@ class DiagnosisResult(Result):
     def from_diagnosis(cls, diag, config_out: str, provenance: dict | None = None) -> DiagnosisResult:
         """From a `workflow.Diagnosis`; `config_out` is the path of the updated rig config."""
         from hiscli.diagnosis.diagnostics import describe_remainder
-        from hiscli.diagnosis.selection import GAP_RED_CHI2
+        from hiscli.diagnosis.outcomes import gap_threshold
 
         s, lib = diag.selection, diag.library
         return cls(
@@ -135,7 +135,7 @@ class DiagnosisResult(Result):
             reduced_chi2_test_before=s.reduced_chi2_test_before,
             reduced_chi2_test_after=s.reduced_chi2_test_after, named_keys=list(diag.named),
             drop_test=dict(s.drop_test),
-            gap_threshold_reduced_chi2=GAP_RED_CHI2, n_test=s.n_test, steps=list(s.steps),
+            gap_threshold_reduced_chi2=gap_threshold(s.n_test), n_test=s.n_test, steps=list(s.steps),
             ambiguous=list(s.ambiguous_keys or s.ambiguous) or None, recommendation=diag.recommendation,
             hold_out=diag.hold_out_note,
             splits=[Split(file=d.source, setup=d.label(), split=sp)

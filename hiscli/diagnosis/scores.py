@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hiscli.diagnosis.effects import with_effects
-from hiscli.diagnosis.outcomes import GAP_RED_CHI2
+from hiscli.diagnosis.outcomes import closes
 from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport
 
@@ -120,7 +120,7 @@ class SelectionResult:
     baseline_fit: FitReport
     candidates: tuple[CandidateScore, ...]
     steps: tuple[dict, ...]
-    gap: bool  # the baseline's reduced χ² was above GAP_RED_CHI2
+    gap: bool  # the baseline's reduced χ² was above `outcomes.gap_threshold`
     chi2_train_before: float
     chi2_test_before: float
     epsilon_before: float
@@ -140,10 +140,11 @@ class SelectionResult:
         return self.chi2_test_after / max(self.n_test, 1)
 
 
-def outcome_of(named: Sequence[str], gap: bool, ambiguous: Sequence[str], red_after: float) -> str:
+def outcome_of(named: Sequence[str], gap: bool, ambiguous: Sequence[str], chi2_after: float,
+               n_test: int) -> str:
     """`named` (the gap closed), `partial` (named, gap stays), `none` (no gap), `ambiguous`, `unexplained`."""
     if named:
-        return "named" if red_after <= GAP_RED_CHI2 else "partial"
+        return "named" if closes(chi2_after, n_test) else "partial"
     if not gap:
         return "none"
     return "ambiguous" if ambiguous else "unexplained"

@@ -2,7 +2,7 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
 
 1. Baseline: k_v,cyl fitted to the training sweeps with every known physics in the model (the gas law as
    a describing function at each sweep's drive amplitude).
-2. Gap test: the held-out sweeps' reduced χ² (noise-weighted) against `GAP_RED_CHI2`.  Below it the gap
+2. Gap test: the held-out sweeps' reduced χ² (noise-weighted) against `gap_threshold`.  Below it the gap
    is at the noise level (and within what a first-harmonic model can represent): outcome `none`.
 3. Screening: a score (Lagrange-multiplier) test per candidate at the current model.  With residuals r,
    the baseline Jacobian J₀ (k_v) and the candidate's J_e, P⊥ = I − J₀(J₀ᵀJ₀)⁻¹J₀ᵀ removes what
@@ -27,14 +27,15 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    the tests are no longer inflated); then each named effect must pass the same three tests on its own
    with the others in (drop-one, ĉ of the full model), and every named effect the drop test (removing it
    lifts the held-out reduced χ² above the practical threshold, `outcomes.drop_reasons`), else it is
-   removed and the check repeats.  Two accepted candidates whose held-out χ² are within `AMBIGUITY` of
-   each other, that are not both needed and that each close the held-out gap, give `ambiguous`; if
-   the best of such look-alikes leaves the gap open, neither is named (`partial`/`unexplained`).
+   removed and the check repeats.  Two accepted candidates that the held-out data cannot tell apart
+   (Vuong's test, `outcomes.told_apart`), that are not both needed and that each close the held-out gap,
+   give `ambiguous`; if the best of such look-alikes leaves the gap open, neither is named
+   (`partial`/`unexplained`).
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
    pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.
-7. Outcome: `named` when the held-out reduced χ² of the final model is at most `GAP_RED_CHI2`; `partial`
+7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
    when effects were named but it stays above; `unexplained` when no candidate closes a significant gap;
    `none` when there is no gap.
 """
@@ -51,7 +52,7 @@ import numpy as np
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator, describing_change
 from hiscli.diagnosis.judge import Judge
-from hiscli.diagnosis.outcomes import GAP_RED_CHI2, closes, drop_reasons, value_reasons
+from hiscli.diagnosis.outcomes import closes, drop_reasons, gap_threshold, told_apart, value_reasons
 from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, imported from here
     ALPHA,
     AMBIGUITY,
@@ -301,7 +302,7 @@ class Selector(Screening, Judge):
                 dq = aicc(chi_tr / ch, k_all, self.n_train) - aicc(ct_w / ch, k_all - k, self.n_train)
                 why = self._why_not(boundary_p(lrt / ch, k), dq, chi_te, ce_w, ch) if len(named) > 1 else []
                 why += value_reasons(n, self.library[n], state.effects[n], se, self._held(state, n))
-                why += drop_reasons(chi_te / max(self.n_test, 1), ce_w / max(self.n_test, 1))
+                why += drop_reasons(chi_te / max(self.n_test, 1), ce_w / max(self.n_test, 1), self.n_test)
                 drops[n] = ce_w / max(self.n_test, 1)
                 if why and lrt / ch < worst_gain:
                     worst, worst_gain = (n, reduced, why, se_w), lrt / ch
@@ -349,7 +350,7 @@ class Selector(Screening, Judge):
         eps0 = self.epsilon(base, self.test)
         red_test0 = chi_te0 / max(self.n_test, 1)
         eps_noise = self.ev.noise_epsilon(self.test)
-        gap = red_test0 > GAP_RED_CHI2
+        gap = red_test0 > gap_threshold(self.n_test)
         gap0 = bool(gap)
         ambiguous: list[str] = []
         ambiguous_keys: list[str] = []
@@ -359,7 +360,7 @@ class Selector(Screening, Judge):
             state, chi_tr, chi_te, se = self._from_start(base, start)
             named = list(start)
             steps = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
-            gap = chi_te / max(self.n_test, 1) > GAP_RED_CHI2
+            gap = not closes(chi_te, self.n_test)
         more = self.above_noise(chi_te) if named else gap
         while more and len(named) < MAX_EFFECTS:
             remaining = [n for n in self.library if n not in named]
@@ -407,7 +408,7 @@ class Selector(Screening, Judge):
         eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
         chi_tr = self.chi2(state, "train")
         return SelectionResult(
-            outcome=outcome_of(named, gap0, ambiguous, chi_te / max(self.n_test, 1)),
+            outcome=outcome_of(named, gap0, ambiguous, chi_te, self.n_test),
             named=tuple(named), state=state, baseline_state=base, baseline_fit=rep0,
             candidates=tuple(candidates), steps=tuple(steps), gap=gap0,
             chi2_train_before=float(chi_tr0), chi2_test_before=float(chi_te0), epsilon_before=float(eps0),
@@ -425,11 +426,13 @@ class Selector(Screening, Judge):
         return state, float(rep.chi2), self.chi2(state, self.test), se
 
     def _look_alikes(self, ok: list, step: int) -> dict | None:
-        """The best two accepted candidates (`ok`, best first) within `AMBIGUITY` of each other and not both
-        needed: the step that ends the forward search (`ambiguous` when both close the held-out gap, a
-        `tie` naming neither when the best leaves it open); None when the best may be named."""
+        """The best two accepted candidates (`ok`, best first) that the held-out data cannot tell apart
+        (`outcomes.told_apart`) and not both needed: the step that ends the forward search (`ambiguous`
+        when both close the held-out gap, a `tie` naming neither when the best leaves it open); None when
+        the best may be named."""
         best, best_state = ok[0]
-        if len(ok) < 2 or ok[1][0].chi2_test > best.chi2_test * (1 + AMBIGUITY):
+        if len(ok) < 2 or told_apart(self.residuals(best_state, self.test),
+                                     self.residuals(ok[1][1], self.test)):
             return None
         rival = ok[1][0]
         try:

@@ -11,7 +11,8 @@ import pandas as pd
 
 from hiscli.diagnosis.data import DiagnosisData
 from hiscli.diagnosis.diagnostics import remainder, residual_map
-from hiscli.diagnosis.selection import GAP_RED_CHI2, Selector
+from hiscli.diagnosis.outcomes import REMAINDER_RED_CHI2
+from hiscli.diagnosis.selection import Selector
 from hiscli.diagnosis.vehicle import VehicleModels, vehicle_hold_out, vehicle_library
 from hiscli.diagnosis.workflow import Diagnosis, unconfirmed
 from hiscli.errors import InputError
@@ -73,7 +74,7 @@ def run_vehicle_diagnosis(cfg, paths: Sequence[Path], progress: Callable[[str], 
     progress("model curves and tables")
     before, after = sel.curves(found.baseline_state, "all"), sel.curves(found.state, "all")
     res_after = residual_map(data, after)
-    rem = remainder(res_after, GAP_RED_CHI2) if found.outcome in ("partial", "unexplained") else []
+    rem = remainder(res_after, REMAINDER_RED_CHI2) if found.outcome in ("partial", "unexplained") else []
     empty = pd.DataFrame()
     return Diagnosis(
         outcome=found.outcome, named=list(found.named), selection=found, library=sel.library, data=data,

@@ -27,9 +27,9 @@ from hiscli.diagnosis.instruments import (
     polarity_candidate,
     polarity_flips,
 )
-from hiscli.diagnosis.outcomes import closes
+from hiscli.diagnosis.outcomes import REMAINDER_RED_CHI2, closes, gap_threshold
 from hiscli.diagnosis.recalibration import non_effect_candidates, superseded
-from hiscli.diagnosis.selection import GAP_RED_CHI2, SelectionResult, Selector, effect_name
+from hiscli.diagnosis.selection import SelectionResult, Selector, effect_name
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -172,7 +172,8 @@ class Diagnosis:
             "",
             f"The calibrated baseline (k_v = {s.baseline_state.k_v / 1e9:.4g}e9 kg s⁻¹ m⁻⁴, gas law as a "
             f"describing function at each sweep's drive amplitude) leaves a held-out reduced χ² of "
-            f"{red:.3g} (1 is the measurement noise; a gap is practical above {GAP_RED_CHI2:g}).",
+            f"{red:.3g} (1 is the measurement noise; a gap is practical above "
+            f"{gap_threshold(s.n_test):.3g}).",
             f"Eq. 8 on the held-out sweeps: ε = {s.epsilon_before:.3g}"
             + (f", of which noise explains {s.epsilon_noise:.3g}." if s.epsilon_noise else "."),
             "",
@@ -346,7 +347,7 @@ def run_diagnosis(
     res_after = residual_map(data, after_curves)
     homog_after = amplitude_dependence(data, after_curves)
     open_gap = found.outcome in ("partial", "unexplained")
-    rem = remainder(res_after, GAP_RED_CHI2, homog_after) if open_gap else []
+    rem = remainder(res_after, REMAINDER_RED_CHI2, homog_after) if open_gap else []
     return Diagnosis(
         outcome=found.outcome,
         named=list(found.named),

@@ -68,6 +68,9 @@ class CandidateParam:
     # values at which the parameter is a physical limit of the law, and what the law is there (e.g.
     # ((0.0, "a sharp knee"),)): a fit there reduces the effect to that simpler law, it is no failure
     limits: tuple[tuple[float, str], ...] = ()
+    # the bounds are a declared range (a lab's uncertainty of a config value), not the law's: a fit at
+    # one is the best value the declaration allows, named with that said, never rejected as pinned
+    declared: bool = False
 
     def limit_of(self, value: float, rtol: float = 1e-6) -> tuple[float, str] | None:
         """The physical limit that `value` sits at (its value, the simpler law), within rtol · scale."""
