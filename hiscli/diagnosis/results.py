@@ -94,6 +94,8 @@ class DiagnosisResult(Result):
     named_effects: list[str] = []
     named_keys: list[str] = []  # the same names with their channel or key (sensor_gain:wheel_left)
     drop_test: dict[str, float] = {}  # named key -> held-out reduced χ² refitted without it
+    # the final fit's parameters ("k_v_cyl", "<key>.<param>") -> standard errors: noise, model, total
+    stderr: dict[str, dict[str, float]] = {}
     effects: dict[str, dict[str, Any]] = {}  # named effect -> its parameters (specs/effects.md)
     effect_notes: dict[str, str] = {}  # named effect -> what its values do not say (`effect_note`)
     remainder: list[RemainderBlock] = []
@@ -134,7 +136,7 @@ class DiagnosisResult(Result):
             epsilon_before=s.epsilon_before, epsilon_after=s.epsilon_after, epsilon_noise=s.epsilon_noise,
             reduced_chi2_test_before=s.reduced_chi2_test_before,
             reduced_chi2_test_after=s.reduced_chi2_test_after, named_keys=list(diag.named),
-            drop_test=dict(s.drop_test),
+            drop_test=dict(s.drop_test), stderr=s.uncertainty(),
             gap_threshold_reduced_chi2=gap_threshold(s.n_test), n_test=s.n_test, steps=list(s.steps),
             ambiguous=list(s.ambiguous_keys or s.ambiguous) or None, recommendation=diag.recommendation,
             hold_out=diag.hold_out_note,

@@ -134,6 +134,18 @@ class SelectionResult:
     ambiguous: tuple[str, ...] = ()  # effect names of the two look-alikes
     ambiguous_keys: tuple[str, ...] = ()
     drop_test: tuple[tuple[str, float], ...] = ()  # named key -> held-out reduced χ² refitted without it
+    stderr: tuple[tuple[str, float], ...] = ()  # the final fit's parameters -> their noise standard error
+    stderr_model: tuple[tuple[str, float], ...] = ()  # -> their standard error from the model (`model_error`)
+
+    def uncertainty(self) -> dict[str, dict[str, float]]:
+        """Each fitted parameter of the final model ("k_v_cyl", "<key>.<param>"): its standard errors from
+        the noise, from the model's own error, and both, sqrt(noise² + model²)."""
+        model = dict(self.stderr_model)
+        out = {}
+        for k, se in self.stderr:
+            m = model.get(k, 0.0)
+            out[k] = {"noise": float(se), "model": float(m), "total": float(np.hypot(se, m))}
+        return out
 
     @property
     def reduced_chi2_test_after(self) -> float:

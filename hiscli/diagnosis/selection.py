@@ -52,6 +52,7 @@ import numpy as np
 
 from hiscli.diagnosis.data import DiagnosisData, Evaluator, describing_change
 from hiscli.diagnosis.judge import Judge
+from hiscli.diagnosis.model_error import model_error_stderr
 from hiscli.diagnosis.outcomes import closes, drop_reasons, gap_threshold, told_apart, value_reasons
 from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, imported from here
     ALPHA,
@@ -405,6 +406,7 @@ class Selector(Screening, Judge):
             state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
             more = self.above_noise(chi_te)
         state, named, se, drops = self.backward(state, named, steps, se, fixed=list(start or ()))
+        se_model = model_error_stderr(self, state) if named else {}
         eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
         chi_tr = self.chi2(state, "train")
         return SelectionResult(
@@ -416,7 +418,8 @@ class Selector(Screening, Judge):
             chi2_train_after=chi_tr, chi2_test_after=chi_te, epsilon_after=eps_after, n_train=self.n_train,
             n_test=self.n_test,
             ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
-            drop_test=tuple(drops.items()))
+            drop_test=tuple(drops.items()), stderr=tuple(se.items()) if named else (),
+            stderr_model=tuple(se_model.items()))
 
     def _from_start(self, base: ModelState, start: dict) -> tuple[ModelState, float, float, dict]:
         """The baseline with the faults found before the selection, refitted: (state, χ²_train, χ²_test,

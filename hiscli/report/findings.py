@@ -337,11 +337,18 @@ def _named_effect_text(s: DiagnosisResult, name: str) -> str:
     c = next((c for c in s.candidates if c.name == name and c.accepted), None)
     if c is not None:
         rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
-               for k, val in c.fit_params.items()
-               if val and (se := c.stderr.get(k, c.stderr.get(f"{name}.{k}"))) is not None]
+               for k, val in c.fit_params.items() if val and (se := _stderr(s, c, name, k)) is not None]
         if rel and set(c.fit_params) != set(s.effects.get(name, {})):
-            text += f" (fitted as {', '.join(rel)}, ± one standard error)"
+            text += f" (fitted as {', '.join(rel)}, ± one standard error, the model's own error included)"
     return text
+
+
+def _stderr(s: DiagnosisResult, c: CandidateSummary, name: str, k: str) -> float | None:
+    """The final fit's whole standard error of `name`'s `k` (noise and model), else the candidate's."""
+    key = f"{c.key or name}.{k}"
+    if key in s.stderr:
+        return s.stderr[key].get("total")
+    return c.stderr.get(k, c.stderr.get(f"{name}.{k}"))
 
 
 def _why_not_named(c: CandidateSummary, s: DiagnosisResult) -> str:
