@@ -3,7 +3,7 @@
 Stepped-sine transmissibilities enter as r = (|T_model| − |T_meas|)/σ, σ the standard deviation of each
 measured |T| from its harmonic fit (the noise, estimated from the data itself), combined with floors for
 what a first-harmonic model cannot represent: σ² = σ_noise² + (ρ|T|)² + (κ ΔT_DF)², with
-ΔT_DF = |T(A)| − |T(A → 0)| what the describing functions change at the drive amplitude A in the config's
+ΔT_DF ≈ |T(A)| − |T(A → 0)| what the describing functions change at the drive amplitude A in the config's
 model (`describing_change`, fixed before any fit), ρ = `MODEL_FLOOR` (`BROADBAND_FLOOR` for a broadband
 run's H1 estimate, biased by its bins), κ = `DF_FLOOR`.  The model sees each
 setup at its own drive amplitude, through describing functions.
@@ -58,7 +58,7 @@ MODEL_FLOOR = 1e-4  # ρ, relative to |T|
 # held-out χ²/n 1.34 with ρ = 1e-4, 0.85-0.93 with this (3 seeds; 0.68-0.73 with 3e-3)
 BROADBAND_FLOOR = 2e-3  # ρ of a broadband estimate, relative to |T|
 DF_FLOOR = 0.03  # κ, of ΔT_DF
-LINEAR_LIMIT = 1e-3  # of the drive amplitude: the model's linear limit
+HALF = 0.5  # the second amplitude of `describing_change`, of the drive's
 # the circuit pressures' own: the model's |T_p| against the rig's is off by 0.06-0.24 % RMS (15-25 bar), far
 # above their noise (1.2e-4 of |T_p|), 6-27 % of what the describing functions change there (ΔT_p,DF: 0.26-
 # 0.97 % of |T_p|); with 5e-4 alone a nominal campaign's pressures gave χ²/point up to 9 at 25 bar (held
@@ -146,7 +146,7 @@ class DiagnosisData:
         return s
 
     def describing_floor(self, i: int) -> np.ndarray | float:
-        """κ·| |T(A)| − |T(A → 0)| | of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
+        """κ·|ΔT_DF| of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
         return DF_FLOOR * np.abs(self.describing[i][:, :3]) if i < len(self.describing) else 0.0
 
     def output_sigma(self, i: int) -> np.ndarray:
@@ -164,18 +164,22 @@ class DiagnosisData:
 
 
 def describing_change(cfg: RigConfig, frf: Sequence[FRFData]) -> list[np.ndarray]:
-    """Per sweep, |T(A)| − |T(A → 0)| of the config's model at the sweep's drive amplitude A, and so of the
-    sweep's pressures |T_p| (n, 3 + k): what its describing functions (the gas law's first harmonic, and any
-    nonlinear effect of the config) change."""
+    """Per sweep, ΔT_DF = (|T(A)| − |T(A/2)|)/(1 − ¼) of the config's model at the sweep's drive amplitude
+    A, and so of the sweep's pressures |T_p| (n, 3 + k): what its describing functions (the gas law's first
+    harmonic, and any nonlinear effect of the config) change about A, extrapolated to A → 0 as a quadratic
+    law's change (the gas law's, ∝ A²: then |T(A)| − |T(A → 0)|).  Taken about A, not from A → 0: friction
+    (∝ 1/A) locks the struts as A → 0 and a knee is flat below it, and their first harmonics' error at A is
+    a few per cent of their local change (2-6 % for 0.5-1.5 N of friction on the noise-free rig), 0.1-0.3 %
+    of the change from a locked strut."""
     out = []
     for d in frf:
         model = halfcar_from_config(cfg, d.mass_config, d.arrangement, d.mean_pressure_Pa, d.source)
         at = []
-        for a in (d.amplitude_m, LINEAR_LIMIT * d.amplitude_m):
+        for a in (d.amplitude_m, HALF * d.amplitude_m):
             t = solve_describing(model, d.omega, a, DF_TOL).transmissibility
             p = [np.abs(t.pressure_of(n)) for n in d.pressure_names]
             at.append(np.column_stack([t.magnitudes(), *p]))
-        out.append(at[0] - at[1])
+        out.append((at[0] - at[1]) / (1.0 - HALF**2))
     return out
 
 

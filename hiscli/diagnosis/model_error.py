@@ -3,7 +3,7 @@ r"""The first-harmonic model's own error in the standard errors of what a diagno
 The noise gives each fitted value a standard error, but the model has an error of its own: its describing
 functions (the gas law's first harmonic) miss part of what the nonlinear rig does, and a value fitted to
 many points absorbs that error without a trace in the residuals.  Its shape is what the describing
-functions change, ΔT_DF = |T(A)| − |T(A → 0)| (`data.describing_change`), and its size a fraction of it:
+functions change, ΔT_DF ≈ |T(A)| − |T(A → 0)| (`data.describing_change`), and its size a fraction of it:
 on the noise-free rig 2–9 % (`data.DF_FLOOR` = 3 % is the floor's share).  So the model error is taken as
 
     e = z · κ ΔT_DF / σ    (κ = DF_FLOOR for |T|, PRESSURE_DF_FLOOR for the pressures),
