@@ -60,6 +60,14 @@ class CandidateSummary(Record):
                    shape=getattr(score, "shape", {}))
 
 
+class StdErr(Record):
+    """A fitted parameter's standard errors: from the noise, from the model's own error, and both."""
+
+    noise: float | None = None
+    model: float | None = None
+    total: float | None = None
+
+
 class RemainderBlock(Record):
     """Where a gap remains: one (setup, channel, band) block of the residual map."""
 
@@ -95,7 +103,7 @@ class DiagnosisResult(Result):
     named_keys: list[str] = []  # the same names with their channel or key (sensor_gain:wheel_left)
     drop_test: dict[str, float] = {}  # named key -> held-out reduced χ² refitted without it
     # the final fit's parameters ("k_v_cyl", "<key>.<param>") -> standard errors: noise, model, total
-    stderr: dict[str, dict[str, float]] = {}
+    stderr: dict[str, StdErr] = {}
     effects: dict[str, dict[str, Any]] = {}  # named effect -> its parameters (specs/effects.md)
     effect_notes: dict[str, str] = {}  # named effect -> what its values do not say (`effect_note`)
     remainder: list[RemainderBlock] = []

@@ -339,7 +339,8 @@ def _named_effect_text(s: DiagnosisResult, name: str) -> str:
         rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
                for k, val in c.fit_params.items() if val and (se := _stderr(s, c, name, k)) is not None]
         if rel and set(c.fit_params) != set(s.effects.get(name, {})):
-            text += f" (fitted as {', '.join(rel)}, ± one standard error, the model's own error included)"
+            whole = ", the model's own error included" if s.stderr else ""
+            text += f" (fitted as {', '.join(rel)}, ± one standard error{whole})"
     return text
 
 
@@ -347,7 +348,7 @@ def _stderr(s: DiagnosisResult, c: CandidateSummary, name: str, k: str) -> float
     """The final fit's whole standard error of `name`'s `k` (noise and model), else the candidate's."""
     key = f"{c.key or name}.{k}"
     if key in s.stderr:
-        return s.stderr[key].get("total")
+        return s.stderr[key].total
     return c.stderr.get(k, c.stderr.get(f"{name}.{k}"))
 
 
