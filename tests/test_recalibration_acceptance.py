@@ -4,28 +4,28 @@ and diagnosed with the nominal rig of record, is named `recalibrate:<key>` with 
 Reference: the truth of each synthetic campaign (tests/recal_helpers.py).  One campaign per key family of
 the rig of record's `uncertain:` block (~6 CPU-s simulated, ~4 CPU-s diagnosed each).
 
-The value is recovered to 0.02-0.16 % of the truth, but its standard error (from the noise alone) is smaller
-still: 5e-4 of the value and less (4-7 standard errors off; the suspension stiffness 2.4).  The standard
-error is honest about the noise: the harmonic fit's σ of |T| is within 1 % of the spread over rig seeds;
-over 9 seeds of the roll inertia's campaign the value scatters by 0.86 of its standard error; the final
-fits' training χ²/n is 0.98-1.12 (a quasi-likelihood widening by √(χ²/n) moves them by < 6 %).  The point
-is biased: the 9 seeds' mean is +0.079 kg m² (0.028 %, 5.3 standard errors).  The linear frequency-domain
-model and the nonlinear rig differ there, by the gas law's second-order response that its first-harmonic
-describing function leaves out (the model's error on the noise-free rig falls 16-fold at a quarter of the
-drive amplitude), and the value absorbs it without a trace in the residuals; so "within 3 standard
-errors" holds only where the noise dominates: strict xfails say where not.
+The value is recovered to 0.02-0.16 % of the truth.  Its standard error from the noise alone is smaller
+still: 5e-4 of the value and less (4-7 of them off; the suspension stiffness 2.4).  That one is honest about
+the noise (the harmonic fit's σ of |T| is within 1 % of the spread over rig seeds; over 9 seeds of the roll
+inertia's campaign the value scatters by 0.86 of it), but the point is biased: the linear frequency-domain
+model and the nonlinear rig differ by the gas law's second-order response that its first-harmonic
+describing function leaves out, in the shape of what the describing functions change, and the value
+absorbs it without a trace in the residuals.  summary.json's `stderr` holds that error too
+(`hiscli.diagnosis.model_error`: `total` = sqrt(noise² + model²)), and the value is within 3 of those.
+One circuit's gas -30 % stays `partial` (the model's describing functions miss what unequal circuits do):
+its value is 12 of them off, a strict xfail.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from recal_helpers import CASES, OFFSET_TRUE, diagnose, make_campaign
 
 pytestmark = pytest.mark.slow
 FAMILIES = [*CASES, "offset"]
-# the model's first-harmonic gas law is off by more than the noise: the value is near, not within 3 σ
-BIASED = {"sprung_mass", "roll_inertia", "tyre_stiffness", "suspension_damping", "tyre_damping", "offset",
-          "gas_volume"}
+# a `partial` fit: the model misses what unequal circuits do, and the value more than its standard error
+BIASED = {"gas_volume"}
 # one circuit's gas -30 %: the model's describing functions miss 2 % (∝ amplitude², at 4.5 Hz, ±2.6 mm) of
 # what unequal circuits do on the rig; the circuit's volume is named, the gap stays (`partial`: wheel_right
 # and bounce 3-8 Hz at 25 bar, reduced χ² 35)
@@ -54,9 +54,13 @@ def campaigns(tmp_path_factory):
 
 
 def _fitted(s: dict, name: str) -> tuple[float, float]:
+    """The named value and its whole standard error (noise and the model's own error, summary's `stderr`)."""
     c = [c for c in s["candidates"] if c["key"] == name and c["accepted"]][-1]
     (p, v), = c["fit_params"].items()
-    return v, c["stderr"][f"{name}.{p}"]
+    se = s["stderr"][f"{name}.{p}"]
+    assert se["model"] > se["noise"] > 0 and se["total"] == pytest.approx(float(np.hypot(se["noise"],
+                                                                                       se["model"])))
+    return v, se["total"]
 
 
 @pytest.mark.parametrize("family", [pytest.param(f, marks=pytest.mark.xfail(
@@ -82,7 +86,7 @@ def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
 
 
 @pytest.mark.parametrize("family", [pytest.param(f, marks=pytest.mark.xfail(
-    strict=True, reason="model-rig bias of the first-harmonic gas law above the noise")) if f in BIASED else f
+    strict=True, reason="partial: the value is biased beyond its standard error")) if f in BIASED else f
     for f in FAMILIES])
 def test_the_value_is_within_three_standard_errors(campaigns, family):
     s, name, truth, _ = campaigns(family)
