@@ -136,11 +136,18 @@ def frf_surrogate(cfg):
     return lambda self, values: spline(np.log(values["k_v_cyl"]))
 
 
+def surrogate_transmissibility(mags):
+    """FRFModel.transmissibility (what Eq. 8 and the interval read, through `outputs`) from the |T|
+    surrogate: an FRF of magnitudes only, on FREQ."""
+    return lambda self, values: FRFData(frequency_hz=FREQ, magnitude=mags(self, values),
+                                        arrangement="anti-oppositional", mass_config=4, mean_pressure_Pa=20e5)
+
+
 @pytest.mark.parametrize("noise,sigma_cols", [("additive", False), ("proportional", False),
                                               ("proportional", True)])
 @pytest.mark.slow
 def test_theory2_coverage(cfg, frf_surrogate, monkeypatch, noise, sigma_cols):
-    monkeypatch.setattr(forced.FRFModel, "magnitudes", frf_surrogate)
+    monkeypatch.setattr(forced.FRFModel, "transmissibility", surrogate_transmissibility(frf_surrogate))
     true = frf_surrogate(None, {"k_v_cyl": KV2})
     sig = (np.full_like(true, 0.01 * true.max()) if noise == "additive" else 0.02 * true)
     rng = np.random.default_rng(np.random.SeedSequence([16, 2, int(sigma_cols), noise == "additive"]))
@@ -151,6 +158,7 @@ def test_theory2_coverage(cfg, frf_surrogate, monkeypatch, noise, sigma_cols):
                     mean_pressure_Pa=20e5, sigma=sig if sigma_cols else None)
         fit = fit_theory2(cfg, [d], KV2)
         hits += fit.ci[0] <= KV2 <= fit.ci[1]
+    assert isinstance(fit.curves["theory2"][0], FRFData)  # fitted with the surrogate, not the model
     assert fit.interval_method.startswith("sigma from data" if sigma_cols else "sigma from residuals")
     assert fit.noise_source == ("sigma columns" if sigma_cols else "estimated from residuals")
     assert_covers(hits, N_T2, f"Theory 2 k_v, {noise} noise, {'with' if sigma_cols else 'no'} σ columns")
