@@ -1,7 +1,7 @@
 """Campaigns simulated with a reviewer's laws (benchmarks/outside_laws.py, written apart from the
 candidates): after naming, the held-out reduced χ² is at most 20 (issue 24, acceptance 3), and the effect
 named first is the law's own.  Synthetic data: the virtual rig with the outside law on its RigLaw hooks,
-the committed campaigns' programme (3 free decays, 6 sweeps) with steps 0.5 Hz apart."""
+the committed campaigns' programme (3 free decays, 6 sweeps) with steps 1 Hz apart (`F_STEP`)."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import outside_laws  # noqa: E402
 
 MAX_RED_CHI2 = 20.0
+# the sweeps' steps: at 1 Hz (0.5-19.5 Hz) the four laws are named as at the benchmark's 0.5 Hz (χ² after
+# 0.36, 1.7, 0.15, 12 against 0.30, 1.7, 0.16, 12) for 10 % less CPU; with no law shape ever freed
+# (`shape_refit` planted to return None) every case fails
+F_STEP = 1.0
 
 
 def test_the_library_never_imports_the_outside_laws():
@@ -54,7 +58,7 @@ def test_a_campaign_with_an_outside_law_is_explained(cfg, tmp_path, law):
     from hiscli.diagnosis.workflow import run_diagnosis
 
     make, expect = outside_laws.LAWS[law]
-    paths = outside_laws.simulate_campaign(cfg, make(), law, tmp_path)
+    paths = outside_laws.simulate_campaign(cfg, make(), law, tmp_path, f_step=F_STEP)
     d = run_diagnosis(cfg, paths, jobs=1)
     s = d.selection
     assert s.reduced_chi2_test_before > 100  # the law is far outside the nominal model
