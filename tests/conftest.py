@@ -88,23 +88,25 @@ def broken_copy():
 
 
 # `make test` hands whole files to the workers (--dist loadfile --no-loadscope-reorder) in collection order:
-# the longest files first (77 down to 2 s each, measured in a whole run, 24 Dec 2026 after the full car came
-# in: 662 s in all, 5 min 38 s on 2 cores), so that no long file starts last while the other worker idles.  Only the order
-# changes (a stable sort: the tests of a file keep theirs, and a file not listed runs after these).
-LONGEST_FIRST = ("test_outside_laws.py", "test_docs.py", "test_coverage.py", "test_selection.py",
-                 "test_diagnose.py", "test_recalibration_acceptance.py", "test_docs_readme.py",
-                 "test_robustness.py", "test_pressure_outputs.py", "test_import_roundtrip.py",
-                 "test_diagnose_vehicle.py", "test_broadband.py", "test_import_backtoback.py",
-                 "test_study.py", "test_api.py", "test_gates.py", "test_rig.py", "test_effect_plugin.py",
-                 "test_recording_v2.py", "test_rig_stiff.py", "test_cli_free.py",
-                 "test_study_uncertainty.py", "test_study_power.py", "test_stepped_sine.py",
-                 "test_effects.py", "test_study_dask.py", "test_outputs.py", "test_postrig_accuracy.py",
-                 "test_fit_forced_postrig.py", "test_fit_forced_vehicle.py",
-                 "test_vehicle_free_default.py", "test_report_browser.py", "test_decay.py",
-                 "test_cli_predict.py", "test_rig_stagger.py", "test_vehicle_free_postrig.py",
-                 "test_import_polarity.py", "test_report.py", "test_study_campaign.py",
-                 "test_postrig_broadband.py", "test_import_no_internal_error.py", "test_ride_cli.py",
-                 "test_cli_rig.py")
+# the longest files first (75 down to 2 CPU-s each: measured file by file, and from whole runs under load,
+# 24 Dec 2026 after the coverage surrogate's fix: about 550 CPU-s in all), so that no long file starts last
+# while the other worker idles.  Only the order changes (a stable sort: the tests of a file keep theirs, and a
+# file not listed runs after these).
+LONGEST_FIRST = ("test_docs.py", "test_outside_laws.py", "test_selection.py",
+                 "test_recalibration_acceptance.py", "test_docs_readme.py", "test_diagnose.py",
+                 "test_robustness.py", "test_import_roundtrip.py",
+                 "test_coverage.py", "test_pressure_outputs.py", "test_diagnose_vehicle.py",
+                 "test_effect_plugin.py", "test_import_backtoback.py", "test_study.py", "test_gates.py",
+                 "test_api.py", "test_broadband.py", "test_rig.py", "test_study_dask.py",
+                 "test_study_uncertainty.py", "test_recording_v2.py", "test_cli_free.py", "test_rig_stiff.py",
+                 "test_outputs.py", "test_study_power.py", "test_vehicle_free_default.py", "test_effects.py",
+                 "test_stepped_sine.py", "test_rig_stagger.py", "test_postrig_accuracy.py", "test_decay.py",
+                 "test_vehicle_free.py", "test_study_campaign.py", "test_vehicle_free_postrig.py",
+                 "test_report_browser.py", "test_import_polarity.py", "test_fit_forced_postrig.py",
+                 "test_first_contact.py", "test_warnings_travel.py", "test_import_pressure.py",
+                 "test_cli_predict.py", "test_fit_forced_vehicle.py", "test_report.py", "test_ride_cli.py",
+                 "test_ride_timedomain.py", "test_fitting.py", "test_postrig.py", "test_layers.py",
+                 "test_import_no_internal_error.py", "test_vehicle_free_cli.py", "test_cli_rig.py")
 
 
 def pytest_collection_modifyitems(config, items):
