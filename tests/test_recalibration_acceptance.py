@@ -18,6 +18,8 @@ its value is 12 of them off, a strict xfail.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from recal_helpers import CASES, OFFSET_TRUE, diagnose, make_campaign
@@ -92,3 +94,40 @@ def test_the_value_is_within_three_standard_errors(campaigns, family):
     s, name, truth, _ = campaigns(family)
     v, se = _fitted(s, name)
     assert abs(v - truth) <= 3 * se, (v, truth, se)
+
+
+def test_the_model_errors_step_is_what_a_refit_moves(campaigns):
+    """A second method for `hiscli.diagnosis.model_error`: the standard error from the model is Z·|δ|, δ
+    the linear step that a model error of the describing functions' shape (z = 1: κ ΔT_DF) moves the fit
+    by; the same error added to the measured |T| and the model refitted (bounded nonlinear least squares)
+    must move the values by δ (the roll inertia's campaign)."""
+    from recal_helpers import CONFIG
+
+    from hiscli.config import load_config
+    from hiscli.diagnosis.data import DF_FLOOR
+    from hiscli.diagnosis.model_error import MODEL_ERROR_Z, model_error_stderr
+    from hiscli.diagnosis.selection import Selector
+    from hiscli.diagnosis.workflow import run_diagnosis
+
+    _, name, _, out = campaigns("roll_inertia")
+    cfg = load_config(CONFIG)
+    d = run_diagnosis(cfg, sorted((out.parent / "rec").glob("*.h5")), jobs=1)
+    assert d.named == [name]
+    state = d.selection.state
+
+    def refit(data):
+        sel = Selector(cfg, data, list(d.library.values()), jobs=1)
+        new, rep = sel.fit(state, list(state.effects), max_nfev=60)
+        return sel, {"k_v_cyl": new.k_v, f"{name}.value": new.effects[name]["value"]}
+
+    sel, before = refit(d.data)
+    se = model_error_stderr(sel, state)
+    shifted = [replace(f, magnitude=f.magnitude + (DF_FLOOR * d.data.describing[i][:, :3]
+                                                    if d.data.split[i] == "train" else 0.0))
+               for i, f in enumerate(d.data.frf)]
+    _, after = refit(replace(d.data, frf=shifted))
+    for k in before:
+        moved = after[k] - before[k]
+        assert abs(moved) == pytest.approx(se[k] / MODEL_ERROR_Z, rel=0.1), (k, moved, se[k])
+    assert se[f"{name}.value"] > 2 * dict(d.selection.stderr)[f"{name}.value"]  # it matters here
+    assert np.isfinite(list(se.values())).all()

@@ -51,12 +51,24 @@ SEPARATING = {  # the experiment that tells two look-alike effects apart
     frozenset(
         {"top_mount_compliance", "valve_nonlinearity"}
     ): "a second drive amplitude (the mount is amplitude-independent, the valve law is not)",
+    frozenset(
+        {"gas_polytropic", "gas_volume"}
+    ): "sweeps over a wider range of mean pressures, or at a second drive amplitude: a gas index and a gas "
+    "volume change the gas stiffness n·p/V alike, and part only in how V follows the mean pressure from the "
+    "precharge and in the gas law's curvature; the circuit pressures tell one circuit's lost gas from both",
+    frozenset(
+        {"coulomb_friction", "gas_polytropic"}
+    ): "free decays at several push strengths, or sweeps at a smaller drive amplitude (friction damps "
+    "small motions more; a gas index acts alike at every amplitude)",
 }
 
 
 def separating_experiment(a: str, b: str) -> str:
+    def kind(name: str) -> str:  # a circuit's declared gas volume, whichever circuit
+        return "gas_volume" if name.endswith("accumulator.gas_volume") else name
+
     return SEPARATING.get(
-        frozenset({a, b}), "a sweep at a second drive amplitude and at another mean pressure"
+        frozenset({kind(a), kind(b)}), "a sweep at a second drive amplitude and at another mean pressure"
     )
 
 
