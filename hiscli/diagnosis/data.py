@@ -145,9 +145,20 @@ class DiagnosisData:
             s = np.maximum(s, 0.01 * np.max(d.magnitude, axis=0))
         return s
 
-    def describing_floor(self, i: int) -> np.ndarray | float:
-        """κ·|ΔT_DF| of sweep i (`DF_FLOOR`; 0 where `describing` was not measured)."""
-        return DF_FLOOR * np.abs(self.describing[i][:, :3]) if i < len(self.describing) else 0.0
+    def describing_error(self, i: int) -> np.ndarray:
+        """κ·ΔT_DF of sweep i, signed, per output (n, m + k: its m |T|, then its k pressures): κ =
+        `DF_FLOOR` for |T|, `PRESSURE_DF_FLOOR` for the pressures; 0 where `describing` was not measured."""
+        d = self.frf[i]
+        m = d.magnitude.shape[1]
+        if i >= len(self.describing):
+            return np.zeros((d.magnitude.shape[0], m + len(d.pressure_names)))
+        kappa = np.full(m + len(d.pressure_names), PRESSURE_DF_FLOOR)
+        kappa[:m] = DF_FLOOR
+        return kappa * self.describing[i]
+
+    def describing_floor(self, i: int) -> np.ndarray:
+        """κ·|ΔT_DF| of sweep i's |T| (`describing_error`)."""
+        return np.abs(self.describing_error(i)[:, : self.frf[i].magnitude.shape[1]])
 
     def output_sigma(self, i: int) -> np.ndarray:
         """`sigma` of the |T| and, where sweep i has pressures, of its |T_p| (their floor), (n, 3 + k)."""
@@ -156,7 +167,7 @@ class DiagnosisData:
         if not d.pressure_names:
             return s
         mag = np.abs(d.pressure)
-        df = PRESSURE_DF_FLOOR * np.abs(self.describing[i][:, 3:]) if i < len(self.describing) else 0.0
+        df = self.describing_error(i)[:, s.shape[1]:]
         return np.column_stack([s, np.sqrt(d.pressure_sigma**2 + (PRESSURE_FLOOR * mag) ** 2 + df**2)])
 
     def setups(self, which: str = "all") -> list[str]:

@@ -6,7 +6,8 @@ many points absorbs that error without a trace in the residuals.  Its shape is w
 functions change, ΔT_DF ≈ |T(A)| − |T(A → 0)| (`data.describing_change`), and its size a fraction of it:
 on the noise-free rig 2–9 % (`data.DF_FLOOR` = 3 % is the floor's share).  So the model error is taken as
 
-    e = z · κ ΔT_DF / σ    (κ = DF_FLOOR for |T|, PRESSURE_DF_FLOOR for the pressures),
+    e = z · κ ΔT_DF / σ    (`DiagnosisData.describing_error`: κ = DF_FLOOR for |T|, PRESSURE_DF_FLOOR for
+                            the pressures),
 
 one z for the whole campaign, z ~ N(0, Z²) with Z = `MODEL_ERROR_Z`.  A linear step of the fit moves the
 parameters by δ = (JᵀJ)⁻¹Jᵀe, J the noise-weighted training Jacobian at the final model, so each value's
@@ -24,8 +25,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hiscli.diagnosis.data import DF_FLOOR, PRESSURE_DF_FLOOR
-
 if TYPE_CHECKING:
     from hiscli.diagnosis.scores import ModelState
     from hiscli.diagnosis.selection import Selector
@@ -37,12 +36,8 @@ STEP = 1e-4  # of a parameter's scale: the finite-difference step of the Jacobia
 def model_error_shape(sel: Selector) -> np.ndarray:
     """e for z = 1 on the training residuals, in their order (per sweep (n, 3 + k) raveled, then the
     modal targets, on which the model error is not taken)."""
-    d, out = sel.data, []
-    for i in d.indices("train"):
-        dd = d.describing[i] if i < len(d.describing) else np.zeros(d.output_sigma(i).shape)
-        kappa = np.full(dd.shape[1], PRESSURE_DF_FLOOR)
-        kappa[:3] = DF_FLOOR
-        out.append((kappa * dd / d.output_sigma(i)).ravel())
+    d = sel.data
+    out = [(d.describing_error(i) / d.output_sigma(i)).ravel() for i in d.indices("train")]
     return np.concatenate(out) if out else np.zeros(0)
 
 

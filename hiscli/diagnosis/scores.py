@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 ALPHA = 0.01
 MIN_DAICC = -10.0  # on the quasi-likelihood scale: ΔQAICc
 MIN_HELDOUT_GAIN = 0.3  # held-out χ² must fall by ≥ 30 % of its excess over the noise
-AMBIGUITY = 0.15  # held-out χ² within 15 % of each other: the data cannot tell the two apart
+AMBIGUITY = 0.15  # a pair, or both look-alikes together, must lower the held-out χ² by 15 % to be needed
 MAX_EFFECTS = 3
 SHORTLIST = 3
 PAIRS = 4  # pairs refit jointly when one effect does not close the gap
