@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import yaml
+from topology_helpers import halfcar_topology
 
 from hiscli.config.topology import load_vehicle_config, validate_vehicle
 from hiscli.model.build import halfcar_from_config
@@ -40,25 +41,10 @@ SETUPS = [(mc, arr, p) for mc in (1, 2, 3, 4) for arr in ("anti-oppositional", "
           for p in (10e5, 15e5, 20e5, 25e5)]
 
 
-def _halfcar_topology(rig, mc: int, arrangement: str, p: float):
-    """The topology config of one rig setup: the rig's branches on the arrangement's chambers."""
-    data = _data(HALF)
-    data["body"]["mass"] = rig.mass_configs[mc].sprung_mass
-    data["body"]["roll_inertia"] = rig.mass_configs[mc].roll_inertia
-    chambers = {
-        "anti-oppositional": {"A": ("left.annulus", "right.bore"), "B": ("left.bore", "right.annulus")},
-        "anti-synchronous": {"A": ("left.annulus", "right.annulus"), "B": ("left.bore", "right.bore")}}
-    for name, (left, right) in chambers[arrangement].items():
-        c = data["circuits"][name]
-        c["mean_pressure"] = p
-        c["branches"][0]["chamber"], c["branches"][1]["chamber"] = left, right
-    return vehicle_from_config(validate_vehicle(data, "test"))
-
-
 @pytest.mark.parametrize("mc,arrangement,p", SETUPS)
 def test_halfcar_in_the_new_form_reproduces_halfcar(cfg, mc, arrangement, p):
     hc = halfcar_from_config(cfg, mc, arrangement, p)
-    v = _halfcar_topology(cfg, mc, arrangement, p)
+    v = halfcar_topology(cfg, mc, arrangement, p)
     assert v.dof == ("bounce", "roll", "wheel_left", "wheel_right")
     ref, new = hc.modes(), v.modes()
     assert len(new.modes) == 4

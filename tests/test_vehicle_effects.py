@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from topology_helpers import halfcar_topology
 
 from hiscli.config import load_config
-from hiscli.config.topology import load_vehicle_config, validate_vehicle
+from hiscli.config.topology import load_vehicle_config
 from hiscli.effects.base import FDElement
 from hiscli.model.build import fd_elements, halfcar_from_config
 from hiscli.model.vehicle import vehicle_from_config
@@ -26,7 +26,6 @@ from hiscli.model.vehicle_effects import (
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "uts-halfcar.yaml"
-HALF = ROOT / "configs" / "vehicles" / "uts-halfcar-topology.yaml"
 ROLL = ROOT / "configs" / "vehicles" / "fullcar-roll-his.yaml"
 OMEGA = np.linspace(0.5, 2 * np.pi * 20, 150)
 SETUPS = [(mc, arr, p) for mc in (1, 2, 3, 4) for arr in ("anti-oppositional", "anti-synchronous")
@@ -46,21 +45,6 @@ EFFECTS = {
 }
 
 
-def _topology(rig, mc: int = 4, arrangement: str = "anti-oppositional", p: float = 20e5):
-    """The rig setup as a topology config (as in tests/test_vehicle.py), through vehicle_from_config."""
-    data = yaml.safe_load(HALF.read_text())
-    data["body"]["mass"] = rig.mass_configs[mc].sprung_mass
-    data["body"]["roll_inertia"] = rig.mass_configs[mc].roll_inertia
-    chambers = {
-        "anti-oppositional": {"A": ("left.annulus", "right.bore"), "B": ("left.bore", "right.annulus")},
-        "anti-synchronous": {"A": ("left.annulus", "right.annulus"), "B": ("left.bore", "right.bore")}}
-    for name, (left, right) in chambers[arrangement].items():
-        c = data["circuits"][name]
-        c["mean_pressure"] = p
-        c["branches"][0]["chamber"], c["branches"][1]["chamber"] = left, right
-    return vehicle_from_config(validate_vehicle(data, "test"))
-
-
 def _driven(v, omega=OMEGA):
     """y over v.dof per unit left-wheel displacement, and the map to the compressions."""
     return solve_driven(v, 1j * omega, v.wheel_index("left"))
@@ -72,7 +56,7 @@ def test_halfcar_is_a_preset_of_the_general_model(cfg, mc, arrangement, p):
     topology config (a second route, from the YAML) gives them to 1e-9."""
     hc = halfcar_from_config(cfg, mc, arrangement, p)
     tr = hc.transmissibility(OMEGA)
-    for v in (hc.vehicle, _topology(cfg, mc, arrangement, p)):
+    for v in (hc.vehicle, halfcar_topology(cfg, mc, arrangement, p)):
         assert v.dof == ("bounce", "roll", "wheel_left", "wheel_right")
         y, P = _driven(v)
         for got, want in ((y[:, 3], tr.wheel_right), (y[:, 0], tr.bounce), (y[:, 1], tr.roll)):
@@ -93,7 +77,7 @@ def test_the_effects_on_the_topology_vehicle_are_the_halfcars(effect):
     iterated to 1e-10) to 1e-7, pressures included."""
     cfg = load_config(CONFIG, EFFECTS[effect])
     hc = halfcar_from_config(cfg, 4, "anti-oppositional", 20e5)
-    v = with_elements(_topology(cfg), fd_elements(cfg))
+    v = with_elements(halfcar_topology(cfg), fd_elements(cfg))
     tr = hc.transmissibility(OMEGA)
     y, P = _driven(v)
     np.testing.assert_allclose(y[:, [3, 0, 1]], tr.series(), rtol=1e-9, atol=0)
