@@ -187,6 +187,8 @@ def test_selection_result_is_derived_not_edited():
     assert outcome_of([], True, ["a", "b"], 9 * n, n) == "ambiguous"
     assert outcome_of([], True, [], 9.0 * n, n) == "unexplained"
     assert outcome_of(["a"], True, [], 1.4 * 50, 50) == "named"  # 50 points: the noise's quantile, 1.73
+    assert outcome_of(["a"], True, ["b", "c"], 1.4 * n, n) == "ambiguous"  # look-alikes beside a name
+    assert outcome_of(["a"], True, ["b", "c"], 1.2 * n, n) == "named"  # the name alone closes the gap
 
     def score(name, accepted):
         return CandidateScore(name=name, params={}, k_v=KV, chi2_train=1.0, chi2_test=1.0, epsilon_test=1e-6,

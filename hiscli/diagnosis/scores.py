@@ -154,9 +154,12 @@ class SelectionResult:
 
 def outcome_of(named: Sequence[str], gap: bool, ambiguous: Sequence[str], chi2_after: float,
                n_test: int) -> str:
-    """`named` (the gap closed), `partial` (named, gap stays), `none` (no gap), `ambiguous`, `unexplained`."""
+    """`named` (the gap closed), `partial` (named, gap stays), `none` (no gap), `ambiguous` (look-alikes that
+    each close the gap, beside what is named), `unexplained`."""
     if named:
-        return "named" if closes(chi2_after, n_test) else "partial"
+        if closes(chi2_after, n_test):
+            return "named"
+        return "ambiguous" if ambiguous else "partial"
     if not gap:
         return "none"
     return "ambiguous" if ambiguous else "unexplained"

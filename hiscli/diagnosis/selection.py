@@ -34,7 +34,9 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
-   pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.
+   pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  The
+   best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
+   are: the shared member is named, the other two are `ambiguous` beside it (or a `tie`, gap open).
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
    when effects were named but it stays above; `unexplained` when no candidate closes a significant gap;
    `none` when there is no gap.
@@ -337,8 +339,32 @@ class Selector(Screening, Judge):
                      if sc.accepted], key=lambda r: r[0].chi2_test)
         if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
             sc, new, names = ok[0]
-            return names, sc, new
+            return self._pair_look_alike(ok, state, step) or (names, sc, new, {})
         return None
+
+    def _pair_look_alike(self, ok: list, state: ModelState, step: int) -> tuple | None:
+        """The best two accepted pairs (`ok`, best first) when they share one member and the held-out data
+        cannot tell them apart (`outcomes.told_apart`), as `_look_alikes` judges two singles: the shared
+        member is named alone (its state refit without the others) and the step says `ambiguous` between
+        the other two when both pairs close the held-out gap, a `tie` naming neither when they do not.
+        None when the best pair may be named."""
+        if len(ok) < 2:
+            return None
+        (sc, new, pa), (sc2, new2, pb) = ok[0], ok[1]
+        shared = [n for n in pa if n in pb]
+        if len(shared) != 1 or told_apart(self.residuals(new, self.test), self.residuals(new2, self.test)):
+            return None
+        keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
+        start = ModelState(state.k_v, {**state.effects, keep: new.effects[keep]}, state.held)
+        alone, rep = self.fit(start, [])
+        te = self.chi2(alone, self.test)
+        one = replace(sc, name=keep, params=dict(new.effects[keep]), chi2_train=float(rep.chi2), chi2_test=te,
+                      stderr={k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)})
+        both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
+        tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
+               {"step": step, "tie": [x, y], "beside": keep,
+                "why": "look-alike pairs that leave the held-out gap above the practical threshold"})
+        return [keep], one, alone, tie
 
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
@@ -384,12 +410,17 @@ class Selector(Screening, Judge):
                                    ok[0][0] if ok else None, steps, results)
                     if len(named) + 2 <= MAX_EFFECTS else None)
             if pair is not None:
-                pair_names, sc, new = pair
+                pair_names, sc, new, tie = pair
                 named += pair_names
                 steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
                           for n in pair_names]
                 state, chi_tr, chi_te, se = new, sc.chi2_train, sc.chi2_test, sc.stderr
                 more = self.above_noise(chi_te)
+                if tie:
+                    steps.append(tie)
+                    ambiguous_keys = tie.get("ambiguous", [])
+                    ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
+                    break
                 continue
             if not ok:
                 break
