@@ -48,9 +48,9 @@ class Judge:
             why = "failed in the refit: non-finite χ²"
             return failed_score(key, eff, state, chi_tr, chi_te, step, lm, why), None
         sc = self._judge(name, names, new, rep, ce, eps, lm, chi_tr, chi_te, step, reduced)
-        # while a second effect could be asked for, so may the law's shape (a pair starts from its better
-        # member's single fit at today's shapes: `selection._warm`)
-        if sc.accepted and self.above_noise(ce):
+        # while a second effect could be asked for, so may the law's shape (singles; a pair starts from its
+        # better member's single fit, shape included: `_warm`)
+        if isinstance(name, str) and sc.accepted and self.above_noise(ce):
             shaped = shape_refit(self, name, names, new, rep, ce, lm, chi_tr, chi_te, step)
             if shaped is not None and shaped[0].accepted:
                 return shaped

@@ -77,25 +77,22 @@ from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, impo
     outcome_of,
 )
 from hiscli.diagnosis.screening import Screening, one_sided_lm  # noqa: F401
-from hiscli.diagnosis.shapes import shape_freed, shape_params
+from hiscli.diagnosis.shapes import shape_freed
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
 
 
-def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict, library: dict) -> tuple:
+def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict) -> tuple:
     """A pair's refit start: from the better of its members' single refits (its k_v and values), the
-    other member at the pair's Gauss–Newton start; without one, the Gauss–Newton start of both.  Law
-    shapes start at today's law: a shape the single freed may have stood in for the other member, and
-    the pair's own refit frees what its data ask (`Judge.refit`)."""
+    other member at the pair's Gauss–Newton start; without one, the Gauss–Newton start of both."""
     done = sorted((fitted[n][0].chi2_train, n) for n in (a, b) if n in fitted)
     if not done:
         return state, (a, b), starts
     n = done[0][1]
     single = fitted[n][1]
-    values = {**single.effects[n], **{p.name: p.null for p in shape_params(library[n])}}
-    return ModelState(single.k_v, state.effects, state.held), (a, b), {**starts, n: values}
+    return ModelState(single.k_v, state.effects, state.held), (a, b), {**starts, n: single.effects[n]}
 
 
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
@@ -333,7 +330,7 @@ class Selector(Screening, Judge):
             return None
         self.progress(f"refit in pairs: {', '.join(a + '+' + b for a, b, _, _ in tries)}")
         fitted = {sc.name: (sc, new) for sc, new in singles if new is not None}
-        res = self._map("refit", [(*_warm(state, a, b, st, fitted, self.library), lm, chi_tr, chi_te, step)
+        res = self._map("refit", [(*_warm(state, a, b, st, fitted), lm, chi_tr, chi_te, step)
                                   for a, b, lm, st in tries])
         steps.append({"step": step, "pairs": [
             {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
