@@ -130,3 +130,24 @@ def test_an_inverted_wheel_left_is_a_polarity_error_or_with_warn_a_warning(run_h
     assert "warning" in err and "wheel_left: polarity disagrees with drive" in err
     doc = json.loads((tmp_path / "rec.h5.import.json").read_text())
     assert [c["channel"] for c in doc["checks"] if c["check"] == "polarity"] == ["wheel_left"]
+
+
+def test_a_plateau_grows_on_its_window_as_on_the_whole_run():
+    """`_extend` takes the lock-in on a window around the plateau, doubled while the growth nears its edge;
+    reference: the same growth with the lock-in over the whole run (`_grow` on [lo, hi), as it was done).
+    Synthetic: three noisy dwells back to back (12, 3 and 6 s at 2.0, 2.6 and 5.1 Hz), each grown from 0.6 s
+    in its middle, so the 12 s dwell needs the window doubled several times."""
+    from hiscli.io.segment import _extend, _grow
+
+    rng = np.random.default_rng(7)
+    durs, freqs = (12.0, 3.0, 6.0), (2.0, 2.6, 5.1)
+    y = np.concatenate([np.sin(2 * np.pi * f * np.arange(int(d * FS)) / FS + 0.4 * i)
+                        for i, (d, f) in enumerate(zip(durs, freqs, strict=True))])
+    y += 2e-3 * rng.standard_normal(len(y))
+    ends = np.cumsum([0] + [int(d * FS) for d in durs])
+    for (s, e), f in zip(zip(ends[:-1], ends[1:], strict=True), freqs, strict=True):
+        mid = (s + e) // 2
+        pa, pb = mid - int(0.3 * FS), mid + int(0.3 * FS)
+        got = _extend(y, FS, f, pa, pb, 0, len(y), 0.01)
+        assert got == _grow(y, FS, f, pa, pb, 0, len(y), 0, 0.01)
+        assert got[0] <= s + 2 * FS / f and got[1] >= e - 2 * FS / f  # to within 2 cycles of its ends

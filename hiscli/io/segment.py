@@ -294,20 +294,35 @@ def _extend(y: np.ndarray, fs: float, f: float, pa: int, pb: int, lo: int, hi: i
     two cycles, `_lockin`) stays near its course on the plateau (| |q|/mean |q| − 1 | ≤ min(tol, 0.6 %), arg q
     within 1.5 tol of the line fitted to it there, whose slope is the error of f):
     out to a neighbouring dwell at another frequency or phase (back to back, no transient), or into a
-    ramp while it is within 0.6 % of the plateau (noise only stops it sooner)."""
-    q = _lockin(y, fs, f, lo, hi, 1.0)
-    i = np.arange(len(q))
-    k = slice(pa - lo, pb - lo)
+    ramp while it is within 0.6 % of the plateau (noise only stops it sooner).  q is taken on a window
+    around the plateau, doubled while the growth ends within 2 boxes of a window edge inside [lo, hi):
+    q's two one-cycle boxes reach w = fs/f samples, so beyond that q is the run's own (a back-to-back
+    file is one run: q over all of it per step made the import quadratic in the number of steps)."""
+    w = max(1, int(round(fs / f)))
+    m = max(pb - pa, 8 * w)
+    while True:
+        wa, wb = max(lo, pa - m), min(hi, pb + m)
+        a, b = _grow(y, fs, f, pa, pb, wa, wb, lo, tol)
+        if (wa == lo or a > wa + 2 * w) and (wb == hi or b < wb - 2 * w):
+            return a, b
+        m *= 2
+
+
+def _grow(y, fs, f, pa, pb, wa, wb, lo, tol):
+    """`_extend` with q taken on [wa, wb) alone (the phase line in samples from lo, as over the run)."""
+    q = _lockin(y, fs, f, wa, wb, 1.0)
+    i = np.arange(wa - lo, wb - lo)
+    k = slice(pa - wa, pb - wa)
     line = np.polyfit(i[k], np.unwrap(np.angle(q[k])), 1)  # the phase's slope: what f misses (noise)
     r = q * np.exp(-1j * np.polyval(line, i))
     r = r / np.abs(q[k]).mean()
     ok = (np.abs(np.abs(r) - 1.0) <= min(tol, RAMP_TOL)) & (np.abs(np.angle(r)) <= 1.5 * tol)
-    a, b = pa - lo, pb - lo
+    a, b = pa - wa, pb - wa
     while a > 0 and ok[a - 1]:
         a -= 1
     while b < len(ok) and ok[b]:
         b += 1
-    return lo + a, lo + b
+    return wa + a, wa + b
 
 
 def _candidates(y: np.ndarray, fs: float, on: np.ndarray | None = None):
