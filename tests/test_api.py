@@ -93,10 +93,25 @@ def test_fit_forced(run_his, tmp_path):
     assert (tmp_path / "api" / "table4.csv").read_text() == (tmp_path / "cli" / "table4.csv").read_text()
 
 
-def test_diagnose(run_his, tmp_path):
+def test_diagnose(run_his, tmp_path, monkeypatch):
+    """The CLI's diagnosis is api.diagnose(CONFIG, MOUNT) with the api's defaults, written: its one call is
+    recorded with what it returned (the diagnosis once, not again by hand: 11 CPU-s each, deterministic)."""
+    import inspect
+
+    real, calls = api.diagnose, []
+
+    def recorded(config, recordings, **kw):
+        calls.append((config, list(recordings), kw, real(config, recordings, **kw)))
+        return calls[-1][-1]
+
+    monkeypatch.setattr(api, "diagnose", recorded)
     code, _, err = run_his("diagnose", CONFIG, *MOUNT, "--no-figures", "--out", tmp_path / "cli")
     assert code == 0, err
-    res = api.diagnose(CONFIG, MOUNT)
+    ((config, recordings, kw, res),) = calls
+    assert Path(config) == CONFIG and [Path(p) for p in recordings] == MOUNT
+    defaults = {k: p.default for k, p in inspect.signature(real).parameters.items() if k in kw}
+    assert {k: v for k, v in kw.items() if k != "progress"} == {k: v for k, v in defaults.items()
+                                                              if k != "progress"}
     assert isinstance(res, DiagnosisResult)
     assert res.outcome == "named" and res.named_effects == ["top_mount_compliance"]  # the campaign's outcome
     same(res, tmp_path / "cli", tmp_path, drop=("config_out",))  # the folder's own path
