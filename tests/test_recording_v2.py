@@ -225,8 +225,10 @@ def test_v2_with_lvdt_and_pressures_goes_through_every_command(run_his, config_p
         res = tmp_path / f"results-{v}"
         runs = {"fit-free": [files[v, "fd"]], "fit-forced": [files[v, "ss"]],
                 "diagnose": [files[v, "ss"], files[v, "fd"]]}
+        # v1's figures are every other test's (four accelerometers); v2's, with the drive and pressures, drawn
+        figures = ["--no-figures"] if v == "v1" else []
         for cmd, inputs in runs.items():
-            code, _, err = run_his(cmd, config_path, *inputs, "--out", res / cmd)
+            code, _, err = run_his(cmd, config_path, *inputs, *figures, "--out", res / cmd)
             assert code == 0, (cmd, v, err)
             summaries[v, cmd] = json.loads((res / cmd / "summary.json").read_text())
         code, _, err = run_his("report", res, "--out", res / "report")
