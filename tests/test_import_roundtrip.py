@@ -22,6 +22,33 @@ def _his(*args):
     return code
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_rig_run_for_every_format():
+    """`simulate --daq FMT` runs the same seeded rig for every format (its physics never sees the format):
+    the module runs it once per test kind, and each format's file, map and truth are still written by the
+    command from a copy of that run."""
+    import hiscli.rig.daq as daq
+
+    with pytest.MonkeyPatch.context() as mp:
+        for name in ("daq_free_decay", "daq_stepped_sine"):
+            mp.setattr(daq, name, _memoised(getattr(daq, name)))
+        yield
+
+
+def _memoised(fn):
+    import copy
+
+    runs = {}
+
+    def run(cfg, *args, **kwargs):
+        key = (cfg.model_dump_json(), repr(args), repr(sorted(kwargs.items())))
+        if key not in runs:
+            runs[key] = fn(cfg, *args, **kwargs)
+        return copy.deepcopy(runs[key])
+
+    return run
+
+
 @pytest.fixture(scope="module")
 def direct(tmp_path_factory, config_path):
     d = tmp_path_factory.mktemp("direct")
