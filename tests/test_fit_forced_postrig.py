@@ -44,6 +44,8 @@ def test_kv_from_post_rig_sweeps(run_his, tmp_path):
             paths.append(tmp_path / f"{name}_{bar}bar.h5")
             write_recording(rec, paths[-1])
     out = tmp_path / "fit"
-    code, _, err = run_his("fit-forced", FULLCAR, *paths, "--kv", "1.5e9 kg/s/m^4", "--out", out)
+    # the numbers only: a vehicle fit's figures are test_fit_forced_vehicle's
+    code, _, err = run_his("fit-forced", FULLCAR, *paths, "--kv", "1.5e9 kg/s/m^4", "--no-figures",
+                           "--out", out)
     assert code == 0, err
     _check(json.loads((out / "summary.json").read_text()))
