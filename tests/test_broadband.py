@@ -194,18 +194,32 @@ def test_rig_broadband_channels(cfg):
 # ------------------------------------------------------- issue 12, acceptance 6: Theory 2 from broadband
 
 
+COMMON = ["--mass-config", "4", "--arrangement", "anti-oppositional", "--pressure", "20 bar",
+          "--sample-rate", "200", "--seed", "3"]
+CHIRP = ["--kind", "broadband", "--excitation", "chirp", "--duration", "60 s"]
+
+
+@pytest.fixture(scope="module")
+def chirp(tmp_path_factory, config_path):
+    """The 60 s chirp run (4 runs, 20 bar, seed 3): fitted by the two tests below, simulated once."""
+    from hiscli.cli.main import main
+
+    h5 = tmp_path_factory.mktemp("chirp") / "chirp.h5"
+    assert main(["simulate", str(config_path), *CHIRP, *COMMON, "--out", str(h5)]) == 0
+    return h5
+
+
 @pytest.mark.slow
-def test_random_and_chirp_give_the_stepped_sine_k_v(run_his, config_path, tmp_path):
-    common = ["--mass-config", "4", "--arrangement", "anti-oppositional", "--pressure", "20 bar",
-              "--sample-rate", "200", "--seed", "3"]
+def test_random_and_chirp_give_the_stepped_sine_k_v(run_his, config_path, tmp_path, chirp):
     files = {"sine": ["--kind", "stepped-sine"],
              "random": ["--kind", "broadband", "--excitation", "random", "--duration", "120 s"],
-             "chirp": ["--kind", "broadband", "--excitation", "chirp", "--duration", "60 s"]}
+             "chirp": None}
     k_v = {}
     for name, args in files.items():
-        h5 = tmp_path / f"{name}.h5"
-        code, _, err = run_his("simulate", config_path, *args, *common, "--out", h5)
-        assert code == 0, err
+        h5 = chirp if args is None else tmp_path / f"{name}.h5"
+        if args is not None:
+            code, _, err = run_his("simulate", config_path, *args, *COMMON, "--out", h5)
+            assert code == 0, err
         code, _, err = run_his("fit-forced", config_path, h5, "--no-figures",
                                "--out", tmp_path / f"ff-{name}")
         assert code == 0, err
@@ -220,11 +234,8 @@ def test_random_and_chirp_give_the_stepped_sine_k_v(run_his, config_path, tmp_pa
 
 
 @pytest.mark.slow
-def test_use_phase_recovers_k_v_from_broadband(run_his, config_path, tmp_path):
-    h5 = tmp_path / "chirp.h5"
-    assert run_his("simulate", config_path, "--kind", "broadband", "--excitation", "chirp", "--mass-config",
-                   "4", "--pressure", "20 bar", "--sample-rate", "200", "--duration", "60 s",
-                   "--out", h5)[0] == 0
+def test_use_phase_recovers_k_v_from_broadband(run_his, config_path, tmp_path, chirp):
+    h5 = chirp  # seed 3 (was the default 0): the k_v of either form agrees at any seed
     out = {}
     for flag in ([], ["--use-phase"]):
         d = tmp_path / f"ff{len(flag)}"
