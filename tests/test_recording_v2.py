@@ -225,8 +225,11 @@ def test_v2_with_lvdt_and_pressures_goes_through_every_command(run_his, config_p
         res = tmp_path / f"results-{v}"
         runs = {"fit-free": [files[v, "fd"]], "fit-forced": [files[v, "ss"]],
                 "diagnose": [files[v, "ss"], files[v, "fd"]]}
-        # v1's figures are every other test's (four accelerometers); v2's, with the drive and pressures, drawn
+        # v1 is the control whose numbers v2's are compared with: its figures, and a diagnosis (compared with
+        # nothing), are every other test's (rig_data/ is format 1); v2's, with the drive and pressures, run
         figures = ["--no-figures"] if v == "v1" else []
+        if v == "v1":
+            del runs["diagnose"]
         for cmd, inputs in runs.items():
             code, _, err = run_his(cmd, config_path, *inputs, *figures, "--out", res / cmd)
             assert code == 0, (cmd, v, err)
