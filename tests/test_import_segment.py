@@ -151,3 +151,17 @@ def test_a_plateau_grows_on_its_window_as_on_the_whole_run():
         got = _extend(y, FS, f, pa, pb, 0, len(y), 0.01)
         assert got == _grow(y, FS, f, pa, pb, 0, len(y), 0, 0.01)
         assert got[0] <= s + 2 * FS / f and got[1] >= e - 2 * FS / f  # to within 2 cycles of its ends
+
+
+def test_the_closing_of_a_mask_is_scipys():
+    """`_closing` (window counts) against `scipy.ndimage.binary_closing` with a line of k: random masks of
+    1-300 samples, k of 1-80 (odd and even, longer than the mask too), sparse to dense."""
+    from scipy.ndimage import binary_closing
+
+    from hiscli.io.segment import _closing
+
+    rng = np.random.default_rng(11)
+    for _ in range(600):
+        n, k = int(rng.integers(1, 300)), int(rng.integers(1, 80))
+        mask = rng.random(n) < rng.random()
+        np.testing.assert_array_equal(_closing(mask, k), binary_closing(mask, np.ones(k, bool)), str((n, k)))

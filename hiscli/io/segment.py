@@ -42,7 +42,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import binary_closing, maximum_filter1d, uniform_filter1d
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from scipy.signal import hilbert
 
 F_LO = 0.2  # Hz: below this a wheel acceleration is not turned into displacement
@@ -268,12 +268,26 @@ def _steady(phi: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
         ok = (np.abs(fa - fb) < tol) & (np.abs(fa - f) < tol) & (np.abs(fb - f) < tol) & (f > 0)
         if hs != STEADY_SCALES_S[0]:
             ok &= f * 2 * hs >= 2.0
-        ok = binary_closing(ok, np.ones(max(1, h // 2), bool))  # bridge noisy instants (a junction: a 4h gap)
+        ok = _closing(ok, max(1, h // 2))  # bridge noisy instants (a junction: a 4h gap)
         ok[:2 * h] = ok[-2 * h:] = False
         new = ok & ~steady
         floc[new] = f[new]
         steady |= ok
     return steady, floc
+
+
+def _closing(mask: np.ndarray, k: int) -> np.ndarray:
+    """`scipy.ndimage.binary_closing(mask, np.ones(k, bool))` of a 1-D mask (outside it False) by window
+    counts, O(n) for any k (scipy's is O(n k): 0.07 s a call at k = 500 on a 79-step record): dilated where
+    [i − ⌊(k−1)/2⌋, +k) holds a True, then eroded where [i − ⌊k/2⌋, +k) lies inside and holds k."""
+    n = len(mask)
+    i = np.arange(n)
+
+    def count(y: np.ndarray, start: np.ndarray) -> np.ndarray:
+        c = np.concatenate([[0], np.cumsum(y, dtype=np.int64)])
+        return c[np.clip(start + k, 0, n)] - c[np.clip(start, 0, n)]
+
+    return count(count(np.asarray(mask, bool), i - (k - 1) // 2) > 0, i - k // 2) == k
 
 
 def _lockin(y: np.ndarray, fs: float, f: float, a: int, b: int, cycles: float,
@@ -434,7 +448,7 @@ def _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s) -> Span
     mid = e[len(e) // 3: max(len(e) // 3 + 1, 2 * len(e) // 3)]
     med = float(np.median(mid))
     tol_e = max(PLATEAU_TOL, 4.0 * float(np.median(np.abs(mid - med))) / med)
-    flat = binary_closing(np.abs(e - med) <= tol_e * med, np.ones(max(1, int(min(fs, (b - a) / 4))), bool))
+    flat = _closing(np.abs(e - med) <= tol_e * med, max(1, int(min(fs, (b - a) / 4))))
     runs = [r for r in _runs(flat) if r[1] - r[0] >= 2 * fs / fc]
     if not runs:
         return Span(a, b, frequency_hz=fc, info={**why, "why": "transient (no plateau of the drive "
@@ -452,7 +466,7 @@ def _step(y, ref, fs, responses, fc, a, b, lo, hi, min_step_s, settle_s) -> Span
     if settle_s is not None:
         s0 = pa + int(round(settle_s * fs))
     else:
-        s1 = _settle_index(np.column_stack([ref, responses]), fs, f, pa, pb)
+        s1 = pa + _settle_index(np.column_stack([ref[pa:pb], responses[pa:pb]]), fs, f, 0, pb - pa)
         s0 = min(pa + 2 * (s1 - pa), pa + (pb - pa) // 2)
     n_cyc = max(0, math.floor((pb - s0) * f / fs))
     end = s0 + int(round(n_cyc * fs / f))
