@@ -279,9 +279,10 @@ def _store_points(folder: Path) -> int:
 @pytest.mark.slow
 @pytest.mark.parametrize("engine", [["--serial"], ["--workers", "2"]], ids=["serial", "local"])
 def test_a_killed_study_resumes_without_recomputing_its_points(run_his, tmp_path, engine):
-    n = 20 if engine == ["--serial"] else 40
-    study = grid_study(tmp_path, n, 20, chunk=10)
-    total = 20 * n
+    # 400 points on either engine: on the LocalCluster (load 4) the 60th is stored at 5.2 s and the run ends
+    # at 10 s, a margin of 100 polls for the kill (the 800 it had on the cluster cost 4 CPU-s more)
+    study = grid_study(tmp_path, 20, 20, chunk=10)
+    total = 400
     out = tmp_path / "o"
     proc = subprocess.Popen([str(HIS), "study", str(study), *engine, "--no-figures", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
