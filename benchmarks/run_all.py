@@ -9,7 +9,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 MODULES = ["cli_start", "frf", "fullcar_frf", "rig", "fit_free", "fit_forced", "import_speed", "study_speed",
-           "uncertainty_speed", "decay_noise"]
+           "uncertainty_speed", "decay_noise", "fixed_point"]
 
 
 def main() -> int:

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from hiscli.model.vehicle import CircuitModel, Vehicle
 
 C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
+ANDERSON_DEPTH = 3  # past iterations each frequency's Anderson mixing uses (`fixed_point`; 0: plain relaxation)
 
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
@@ -176,9 +177,17 @@ class _Scales:
             out = np.maximum(out, np.abs(val - self.values[k]) / np.abs(self.values[k]))
         return out
 
-    def relax(self, new: dict, w: np.ndarray) -> None:
-        for k, val in new.items():
-            self.values[k] = self.values[k] + w * (val - self.values[k])
+    def coords(self, new: dict | None = None) -> np.ndarray:
+        """The iterated coordinates (n, nkey): the multipliers themselves (`new`'s, else the current)."""
+        d = self.values if new is None else new
+        return np.stack([d[k] for k in self.values], axis=1)
+
+    def set(self, x: np.ndarray) -> None:
+        self.values = {k: x[:, i].copy() for i, k in enumerate(self.values)}
+
+    @staticmethod
+    def valid(x: np.ndarray) -> np.ndarray:
+        return np.all(x > 0.0, axis=1)
 
 
 @dataclass
@@ -206,13 +215,11 @@ class _ValveScales(_Scales):
     fns: tuple = ()
 
     def target(self, step: Step) -> dict:
-        out = {}
-        for k, c in enumerate(step.car.circuits):
-            valves = np.abs(step.flows(k)["valves"])
-            for j in range(len(c.chambers)):
-                dfs = [f(valves[:, j]) for f in self.fns]
-                out[c.branch_key(j)] = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
-        return out
+        circuits = step.car.circuits
+        valves = np.concatenate([np.abs(step.flows(k)["valves"]) for k in range(len(circuits))], axis=1)
+        dfs = [f(valves.T.reshape(-1)).reshape(valves.shape[1], -1) for f in self.fns]  # every branch at once
+        df = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
+        return dict(zip([c.branch_key(j) for c in circuits for j in range(len(c.chambers))], df, strict=True))
 
 
 @dataclass
@@ -236,10 +243,17 @@ class _StrutDamping:
     def change(self, new: np.ndarray) -> np.ndarray:
         return np.max(np.abs(new / (new + C_REF) - self.c / (self.c + C_REF)), axis=1)
 
-    def relax(self, new: np.ndarray, w: np.ndarray) -> None:
-        phi_old, phi_new = self.c / (self.c + C_REF), new / (new + C_REF)
-        phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
+    def coords(self, new: np.ndarray | None = None) -> np.ndarray:
+        c = self.c if new is None else new
+        return c / (c + C_REF)
+
+    def set(self, phi: np.ndarray) -> None:
+        phi = np.minimum(phi, 1.0 - 1e-12)
         self.c = C_REF * phi / (1.0 - phi)
+
+    @staticmethod
+    def valid(phi: np.ndarray) -> np.ndarray:
+        return np.all(phi >= 0.0, axis=1)
 
 
 def _describing_functions(v: Vehicle, n: int, start: dict | None):
@@ -302,10 +316,10 @@ def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: f
 
 
 def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, tol: float = 1e-6,
-                max_iter: int = 400, relax: float = 0.5, start: dict | None = None):
+                max_iter: int = 400, relax: float = 0.5, start: dict | None = None, depth: int | None = None):
     """The describing functions' fixed point: y = solve(model at the DFs, strut damping), each DF's target
-    from y, relaxed per frequency (halved where the change grows) until every change is below `tol`.
-    Returns (y, model, info, P)."""
+    from y, until every change is below `tol`; the steps Anderson-mixed per frequency over the last `depth`
+    iterations (`_anderson`; 0: plain relaxation, halved where the change grows).  Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
@@ -318,6 +332,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     model = _with_scales(v, valve, gas)
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
+    depth, history = ANDERSON_DEPTH if depth is None else depth, []
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
         step = Step(v, model, s, omega, y, P, amplitude)
@@ -329,15 +344,43 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         if np.all(change < tol):
             break  # y is the response at these describing functions, each within tol of its target
         w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
+        x = [df.coords() for df in dfs]
+        g = [df.coords(new) - xi for df, new, xi in zip(dfs, targets, x, strict=True)]
+        plain = [xi + w[:, None] * gi for xi, gi in zip(x, g, strict=True)]
+        if depth:
+            mixed, history = _anderson(np.concatenate(x, 1), np.concatenate(g, 1), w, history, depth,
+                                       change > prev)
+            mixed = np.split(mixed, np.cumsum([xi.shape[1] for xi in x])[:-1], axis=1)
+            ok = ~(change > prev) & (change >= tol) & np.all([df.valid(m) for df, m in zip(dfs, mixed)], axis=0)
+            plain = [np.where(ok[:, None], m, p) for m, p in zip(mixed, plain, strict=True)]
         prev = change
-        for df, new in zip(dfs, targets, strict=True):
-            df.relax(new, w)
+        for df, xi in zip(dfs, plain, strict=True):
+            df.set(xi)
         model = _with_scales(v, valve, gas)
     else:  # not converged: the response at the last relaxed describing functions
         y, P = solve(model, strut.damping)
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                 max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
     return y, model, info, P
+
+
+def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: list, depth: int, reset: np.ndarray):
+    r"""Anderson mixing per frequency of the iterates x (n, m) and their residuals g = F(x) − x:
+
+        x⁺ = x + w g − (ΔX + w ΔG) γ,   γ = argmin_γ ‖g − ΔG γ‖   (per frequency, least squares),
+
+    ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth` iterates and residuals (the secant of F − I
+    over the steps taken; for a linear F it ends within m + 1 steps).  Frequencies in `reset` forget their
+    history.  Returns (x⁺, the history kept)."""
+    for hx, hg in history:
+        hx[reset], hg[reset] = x[reset], g[reset]
+    history = [*history, (x.copy(), g.copy())][-(depth + 1):]
+    if len(history) < 2:
+        return x + w[:, None] * g, history
+    dX = np.stack([b[0] - a[0] for a, b in zip(history, history[1:])], axis=2)
+    dG = np.stack([b[1] - a[1] for a, b in zip(history, history[1:])], axis=2)
+    gamma = np.linalg.pinv(dG) @ g[:, :, None]
+    return x + w[:, None] * g - ((dX + w[:, None, None] * dG) @ gamma)[:, :, 0], history
 
 
 def junction_pressures(model: Vehicle, omega: np.ndarray, y: np.ndarray, P: np.ndarray) -> dict:
