@@ -1,8 +1,8 @@
 """The describing functions' fixed point as a diagnosis's fits call it (`diagnosis.data.solve_describing`,
 tol `DF_TOL`, each solve warm-started from the last): a fit's moves and finite-difference columns (steps of
 1e-3, the selection's `diff_step`) over a smooth valve's and a dry friction's parameters at three drive
-amplitudes on an 18-step axis, with the Anderson-mixed iteration
-against the plain relaxation (`ANDERSON_DEPTH` = 0), measured in the same run.  Target ratio: <= 0.7 (1.7× measured at this commit; 2× was the aim)."""
+amplitudes on an 18-step axis, with the Anderson-mixed iteration against the plain relaxation
+(`ANDERSON_DEPTH` = 0), measured in the same run.  Target ratio: <= 0.7 (0.6 when written; 0.5 the aim)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,7 @@ from _common import best_time, report  # noqa: E402
 from hiscli.config import load_config  # noqa: E402
 from hiscli.diagnosis.data import DF_TOL, solve_describing  # noqa: E402
 from hiscli.diagnosis.effects import with_effects  # noqa: E402
-from hiscli.model import halfcar_from_config  # noqa: E402
-from hiscli.model import vehicle_effects  # noqa: E402
+from hiscli.model import halfcar_from_config, vehicle_effects  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OMEGA = 2 * np.pi * np.arange(0.5, 19.6, 1.0)  # the outside-law campaigns' sweep steps
@@ -64,7 +63,7 @@ def run() -> list[dict]:
     t = best_time(lambda: sweep(cars), repeat=5)
     err = max(float(np.max(np.abs(a - b) / np.abs(b))) for a, b in zip(sweep(cars), plain, strict=True))
     print(f"largest relative difference of y from the plain iteration's: {err:.1e}")
-    return [report("describing-function fixed point (FD sweep, 18 steps)", t, "plain relaxation", t_base, 0.7)]
+    return [report("describing-function fixed point (a fit's solves)", t, "plain relaxation", t_base, 0.7)]
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from hiscli.model.vehicle import CircuitModel, Vehicle
 
 C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
-ANDERSON_DEPTH = 3  # past iterations each frequency's Anderson mixing uses (`fixed_point`; 0: plain relaxation)
+ANDERSON_DEPTH = 3  # iterations each frequency's Anderson mixing looks back on (`fixed_point`; 0: plain)
 
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
@@ -318,8 +318,10 @@ def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: f
 def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, tol: float = 1e-6,
                 max_iter: int = 400, relax: float = 0.5, start: dict | None = None, depth: int | None = None):
     """The describing functions' fixed point: y = solve(model at the DFs, strut damping), each DF's target
-    from y, until every change is below `tol`; the steps Anderson-mixed per frequency over the last `depth`
-    iterations (`_anderson`; 0: plain relaxation, halved where the change grows).  Returns (y, model, info, P)."""
+    from y, until every change is below `tol`.  Each step x⁺ = x + w g (g = target − x, w per frequency,
+    halved where the change grows) is Anderson-mixed per frequency over the last `depth` iterations
+    (`_anderson`; 0: the plain relaxation), except where the change grew, is already below `tol`, or the
+    mixed step leaves the DFs' domain.  Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
@@ -351,7 +353,8 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
             mixed, history = _anderson(np.concatenate(x, 1), np.concatenate(g, 1), w, history, depth,
                                        change > prev)
             mixed = np.split(mixed, np.cumsum([xi.shape[1] for xi in x])[:-1], axis=1)
-            ok = ~(change > prev) & (change >= tol) & np.all([df.valid(m) for df, m in zip(dfs, mixed)], axis=0)
+            valid = np.all([df.valid(m) for df, m in zip(dfs, mixed, strict=True)], axis=0)
+            ok = ~(change > prev) & (change >= tol) & valid
             plain = [np.where(ok[:, None], m, p) for m, p in zip(mixed, plain, strict=True)]
         prev = change
         for df, xi in zip(dfs, plain, strict=True):
@@ -377,8 +380,8 @@ def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: list, depth:
     history = [*history, (x.copy(), g.copy())][-(depth + 1):]
     if len(history) < 2:
         return x + w[:, None] * g, history
-    dX = np.stack([b[0] - a[0] for a, b in zip(history, history[1:])], axis=2)
-    dG = np.stack([b[1] - a[1] for a, b in zip(history, history[1:])], axis=2)
+    dX = np.stack([b[0] - a[0] for a, b in zip(history[:-1], history[1:], strict=True)], axis=2)
+    dG = np.stack([b[1] - a[1] for a, b in zip(history[:-1], history[1:], strict=True)], axis=2)
     gamma = np.linalg.pinv(dG) @ g[:, :, None]
     return x + w[:, None] * g - ((dX + w[:, None, None] * dG) @ gamma)[:, :, 0], history
 
