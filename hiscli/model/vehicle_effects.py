@@ -40,6 +40,9 @@ if TYPE_CHECKING:
 
 C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
 ANDERSON_DEPTH = 3  # iterations each frequency's Anderson mixing looks back on (`fixed_point`; 0: plain)
+# the mixed iteration stops at this fraction of `tol`: a plain step's geometric overshoot leaves its error
+# well below tol, a mixed one's need not, and the finite differences of a fit difference those errors
+MIXED_MARGIN = 0.1
 
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
@@ -321,7 +324,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     from y, until every change is below `tol`.  Each step x⁺ = x + w g (g = target − x, w per frequency,
     halved where the change grows) is Anderson-mixed per frequency over the last `depth` iterations
     (`_anderson`; 0: the plain relaxation), except where the change grew, is already below `tol`, or the
-    mixed step leaves the DFs' domain.  Returns (y, model, info, P)."""
+    mixed step leaves the DFs' domain; mixed, it stops at `MIXED_MARGIN` tol.  Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
@@ -335,6 +338,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
     depth, history = ANDERSON_DEPTH if depth is None else depth, []
+    tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
         step = Step(v, model, s, omega, y, P, amplitude)
