@@ -337,7 +337,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     model = _with_scales(v, valve, gas)
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
-    depth, history = ANDERSON_DEPTH if depth is None else depth, []
+    depth, history = ANDERSON_DEPTH if depth is None else depth, ()
     tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
@@ -371,23 +371,32 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     return y, model, info, P
 
 
-def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: list, depth: int, reset: np.ndarray):
+def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth: int, reset: np.ndarray):
     r"""Anderson mixing per frequency of the iterates x (n, m) and their residuals g = F(x) − x:
 
-        x⁺ = x + w g − (ΔX + w ΔG) γ,   γ = argmin_γ ‖g − ΔG γ‖   (per frequency, least squares),
+        x⁺ = x + w g − (ΔX + w ΔG) γ,   (ΔGᵀ ΔG + λ I) γ = ΔGᵀ g   (per frequency, least squares),
 
     ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth` iterates and residuals (the secant of F − I
-    over the steps taken; for a linear F it ends within m + 1 steps).  Frequencies in `reset` forget their
-    history.  Returns (x⁺, the history kept)."""
-    for hx, hg in history:
-        hx[reset], hg[reset] = x[reset], g[reset]
-    history = [*history, (x.copy(), g.copy())][-(depth + 1):]
-    if len(history) < 2:
-        return x + w[:, None] * g, history
-    dX = np.stack([b[0] - a[0] for a, b in zip(history[:-1], history[1:], strict=True)], axis=2)
-    dG = np.stack([b[1] - a[1] for a, b in zip(history[:-1], history[1:], strict=True)], axis=2)
-    gamma = np.linalg.pinv(dG) @ g[:, :, None]
-    return x + w[:, None] * g - ((dX + w[:, None, None] * dG) @ gamma)[:, :, 0], history
+    over the steps taken; for a linear F it ends within m + 1 steps), λ = 1e-12 tr(ΔGᵀ ΔG) a ridge that
+    keeps γ smooth where the differences are nearly dependent.  Frequencies in `reset` forget their
+    history.  `history` is (x, g, ΔX, ΔG) of the last call (() at first); returns (x⁺, the new one)."""
+    step = x + w[:, None] * g
+    if not history:
+        return step, (x, g, None, None)
+    x0, g0, dX, dG = history
+
+    def append(D, d):
+        return d[:, :, None] if D is None else np.concatenate([D, d[:, :, None]], axis=2)[:, :, -depth:]
+
+    dX, dG = append(dX, x - x0), append(dG, g - g0)
+    if reset.any():
+        dX[reset], dG[reset] = 0.0, 0.0
+    dGt = np.swapaxes(dG, 1, 2)
+    A = dGt @ dG
+    p = np.arange(A.shape[1])
+    A[:, p, p] += 1e-12 * np.trace(A, axis1=1, axis2=2)[:, None] + 1e-300
+    gamma = np.linalg.solve(A, dGt @ g[:, :, None])
+    return step - ((dX + w[:, None, None] * dG) @ gamma)[:, :, 0], (x, g, dX, dG)
 
 
 def junction_pressures(model: Vehicle, omega: np.ndarray, y: np.ndarray, P: np.ndarray) -> dict:
