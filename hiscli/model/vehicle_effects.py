@@ -337,7 +337,8 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     model = _with_scales(v, valve, gas)
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
-    depth, history = ANDERSON_DEPTH if depth is None else depth, ()
+    depth = ANDERSON_DEPTH if depth is None else depth
+    history = _secant_of(start, omega.size, sum(df.coords().shape[1] for df in dfs), depth)
     tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
@@ -368,7 +369,18 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         y, P = solve(model, strut.damping)
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                 max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
+    if history and history[2] is not None:
+        info["secant"] = history[2:]
     return y, model, info, P
+
+
+def _secant_of(start: dict | None, n: int, m: int, depth: int) -> tuple:
+    """The mixing's history to begin with: the differences (ΔX, ΔG) a warm start's solve ended with (a
+    nearby model's secant of F − I, its first step then mixed too), if they fit; else none."""
+    sec = (start or {}).get("secant")
+    if not depth or sec is None or sec[0].shape[:2] != (n, m):
+        return ()
+    return None, None, sec[0][:, :, -depth:].copy(), sec[1][:, :, -depth:].copy()
 
 
 def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth: int, reset: np.ndarray):
@@ -379,7 +391,8 @@ def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth
     ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth` iterates and residuals (the secant of F − I
     over the steps taken; for a linear F it ends within m + 1 steps), λ = 1e-12 tr(ΔGᵀ ΔG) a ridge that
     keeps γ smooth where the differences are nearly dependent.  Frequencies in `reset` forget their
-    history.  `history` is (x, g, ΔX, ΔG) of the last call (() at first); returns (x⁺, the new one)."""
+    history.  `history` is (x, g, ΔX, ΔG) of the last call (() at first; x, g None: only a warm start's
+    ΔX, ΔG); returns (x⁺, the new one)."""
     step = x + w[:, None] * g
     if not history:
         return step, (x, g, None, None)
@@ -388,7 +401,8 @@ def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth
     def append(D, d):
         return d[:, :, None] if D is None else np.concatenate([D, d[:, :, None]], axis=2)[:, :, -depth:]
 
-    dX, dG = append(dX, x - x0), append(dG, g - g0)
+    if x0 is not None:  # else a warm start's differences, of a nearby model
+        dX, dG = append(dX, x - x0), append(dG, g - g0)
     if reset.any():
         dX[reset], dG[reset] = 0.0, 0.0
     dGt = np.swapaxes(dG, 1, 2)
