@@ -24,7 +24,10 @@ response y: strut compressions ĉ = |P y| X, chamber outflows q = S s c (less wh
 take, q − Y Z′ q), the valve and accumulator flows of each circuit, suspension deflections |E y| X.  They
 set the gas law's stiffening r(ε) per circuit (ε = |q_acc/s|/V_m, `hiscli.model.describing`), the
 valves' k_eq/k_v per branch (`Vehicle.valve_df`) and the struts' equivalent damping (`Vehicle.strut_df`),
-updated with relaxation until the largest relative change is below `tol` at every frequency.
+updated until the largest relative change is below `tol` at every frequency.  Per frequency the DFs x
+(n, m: the multipliers, and φ = c/(c + c_ref) for the struts) and their residuals g = F(x) − x take the
+relaxed step x + w g, Anderson-mixed over the last few steps (`_anderson`): a secant solve of F(x) = x
+that a warm start carries on to the nearby model's solve.
 """
 
 from __future__ import annotations
