@@ -341,7 +341,8 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
     depth = ANDERSON_DEPTH if depth is None else depth
-    history = _secant_of(start, omega.size, sum(df.coords().shape[1] for df in dfs), depth)
+    layout = tuple((type(df).__name__, df.coords().shape) for df in dfs)  # what a secant's rows are
+    history = _secant_of(start, layout, depth)
     tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
@@ -373,17 +374,17 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                 max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
     if history and history[2] is not None:
-        info["secant"] = history[2:]
+        info["secant"] = (layout, *history[2:])
     return y, model, info, P
 
 
-def _secant_of(start: dict | None, n: int, m: int, depth: int) -> tuple:
+def _secant_of(start: dict | None, layout: tuple, depth: int) -> tuple:
     """The mixing's history to begin with: the differences (ΔX, ΔG) a warm start's solve ended with (a
-    nearby model's secant of F − I, its first step then mixed too), if they fit; else none."""
+    nearby model's secant of F − I, its first step then mixed too), if its DFs are laid out alike."""
     sec = (start or {}).get("secant")
-    if not depth or sec is None or sec[0].shape[:2] != (n, m):
+    if not depth or sec is None or sec[0] != layout:
         return ()
-    return None, None, sec[0][:, :, -depth:].copy(), sec[1][:, :, -depth:].copy()
+    return None, None, sec[1][:, :, -depth:].copy(), sec[2][:, :, -depth:].copy()
 
 
 def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth: int, reset: np.ndarray):
