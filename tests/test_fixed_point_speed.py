@@ -68,3 +68,22 @@ def test_finite_differences_of_the_fixed_point_are_the_plain_relaxations(cfg, pl
         d, d_plain = derivative(amp), plain(derivative, amp)
         assert np.abs(d_plain).max() > 1e-6  # the step moves |T|
         np.testing.assert_allclose(d, d_plain, rtol=0, atol=1e-4 * np.abs(d_plain).max())
+
+
+@pytest.mark.parametrize("case", list(STEPS))
+def test_a_fits_default_step_differences_the_fixed_point_cleanly(cfg, plain, case):
+    """At `least_squares_fit`'s default step (relative 1e-6) the mixed solves at `DF_TOL` give d|T|/dθ
+    within 1e-3 of the exact fixed point's (the plain relaxation at 1e-14); the plain one at `DF_TOL` was
+    off by up to 4e-2 when this was written."""
+    eff, key = STEPS[case]
+    base = CASES[case]
+    models = [car(cfg, base), car(cfg, {**base, eff: {**base[eff], key: base[eff][key] * (1 + 1e-6)}})]
+    e0 = plain(models[0].response, OMEGA, 2.6e-3, tol=1e-14, max_iter=3000)
+    e1 = plain(models[1].response, OMEGA, 2.6e-3, tol=1e-14, max_iter=3000, start=e0.info)
+    exact = np.abs(e1.transmissibility.series()) - np.abs(e0.transmissibility.series())
+    near = solve_describing(car(cfg, {**base, eff: {**base[eff], key: base[eff][key] * 1.01}}), OMEGA, 2.6e-3,
+                            DF_TOL)  # where a fit came from
+    r0 = solve_describing(models[0], OMEGA, 2.6e-3, DF_TOL, near.info)
+    r1 = solve_describing(models[1], OMEGA, 2.6e-3, DF_TOL, r0.info)
+    d = np.abs(r1.transmissibility.series()) - np.abs(r0.transmissibility.series())
+    np.testing.assert_allclose(d, exact, rtol=0, atol=1e-3 * np.abs(exact).max())
