@@ -342,6 +342,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     prev = np.full(omega.size, np.inf)
     depth = ANDERSON_DEPTH if depth is None else depth
     layout = tuple((type(df).__name__, df.coords().shape) for df in dfs)  # what a secant's rows are
+    cuts = np.cumsum([shape[1] for _, shape in layout])[:-1]  # each DF's columns of x
     history = _secant_of(start, layout, depth)
     tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
@@ -355,18 +356,16 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         if np.all(change < tol):
             break  # y is the response at these describing functions, each within tol of its target
         w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
-        x = [df.coords() for df in dfs]
-        g = [df.coords(new) - xi for df, new, xi in zip(dfs, targets, x, strict=True)]
-        plain = [xi + w[:, None] * gi for xi, gi in zip(x, g, strict=True)]
+        x = np.concatenate([df.coords() for df in dfs], axis=1)
+        g = np.concatenate([df.coords(new) for df, new in zip(dfs, targets, strict=True)], axis=1) - x
+        x_new = x + w[:, None] * g
         if depth:
-            mixed, history = _anderson(np.concatenate(x, 1), np.concatenate(g, 1), w, history, depth,
-                                       change > prev)
-            mixed = np.split(mixed, np.cumsum([xi.shape[1] for xi in x])[:-1], axis=1)
-            valid = np.all([df.valid(m) for df, m in zip(dfs, mixed, strict=True)], axis=0)
-            ok = ~(change > prev) & (change >= tol) & valid
-            plain = [np.where(ok[:, None], m, p) for m, p in zip(mixed, plain, strict=True)]
+            mixed, history = _anderson(x, g, w, history, depth, change > prev)
+            valid = [df.valid(m) for df, m in zip(dfs, np.split(mixed, cuts, axis=1), strict=True)]
+            ok = ~(change > prev) & (change >= tol) & np.all(valid, axis=0)
+            x_new = np.where(ok[:, None], mixed, x_new)
         prev = change
-        for df, xi in zip(dfs, plain, strict=True):
+        for df, xi in zip(dfs, np.split(x_new, cuts, axis=1), strict=True):
             df.set(xi)
         model = _with_scales(v, valve, gas)
     else:  # not converged: the response at the last relaxed describing functions
