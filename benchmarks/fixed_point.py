@@ -2,7 +2,7 @@
 tol `DF_TOL`, each solve warm-started from the last): a fit's moves and finite-difference columns (steps of
 1e-3, the selection's `diff_step`) over a smooth valve's and a dry friction's parameters at three drive
 amplitudes on an 18-step axis, with the Anderson-mixed iteration against the plain relaxation
-(`ANDERSON_DEPTH` = 0), measured in the same run.  Target ratio: <= 0.9 (0.82 when written; 0.5 the aim)."""
+(`ANDERSON_DEPTH` = 0), measured in the same run.  Target ratio: <= 0.8 (0.66 when written; 0.5 the aim)."""
 
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ def run() -> list[dict]:
     t = best_time(lambda: sweep(cars), repeat=5)
     err = max(float(np.max(np.abs(a - b) / np.abs(b))) for a, b in zip(sweep(cars), plain, strict=True))
     print(f"largest relative difference of y from the plain iteration's: {err:.1e}")
-    return [report("describing-function fixed point (a fit's solves)", t, "plain relaxation", t_base, 0.9)]
+    return [report("describing-function fixed point (a fit's solves)", t, "plain relaxation", t_base, 0.8)]
 
 
 if __name__ == "__main__":
