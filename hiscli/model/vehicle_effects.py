@@ -24,7 +24,10 @@ response y: strut compressions ĉ = |P y| X, chamber outflows q = S s c (less wh
 take, q − Y Z′ q), the valve and accumulator flows of each circuit, suspension deflections |E y| X.  They
 set the gas law's stiffening r(ε) per circuit (ε = |q_acc/s|/V_m, `hiscli.model.describing`), the
 valves' k_eq/k_v per branch (`Vehicle.valve_df`) and the struts' equivalent damping (`Vehicle.strut_df`),
-updated with relaxation until the largest relative change is below `tol` at every frequency.
+updated until the largest relative change is below `tol` at every frequency.  Per frequency the DFs x
+(n, m: the multipliers, and φ = c/(c + c_ref) for the struts) and their residuals g = F(x) − x take the
+relaxed step x + w g, Anderson-mixed over the last few steps (`_anderson`): a secant solve of F(x) = x
+that a warm start carries on to the nearby model's solve.
 """
 
 from __future__ import annotations
@@ -39,6 +42,10 @@ if TYPE_CHECKING:
     from hiscli.model.vehicle import CircuitModel, Vehicle
 
 C_REF = 1e3  # N s/m: the scale on which friction's equivalent damping is compared while iterating
+ANDERSON_DEPTH = 3  # iterations each frequency's Anderson mixing looks back on (`fixed_point`; 0: plain)
+# the mixed iteration stops at this fraction of `tol`: a plain step's geometric overshoot leaves its error
+# well below tol, a mixed one's need not, and the finite differences of a fit difference those errors
+MIXED_MARGIN = 0.1
 
 
 def congruence(X: np.ndarray, P: np.ndarray, Q: np.ndarray | None = None) -> np.ndarray:
@@ -176,9 +183,17 @@ class _Scales:
             out = np.maximum(out, np.abs(val - self.values[k]) / np.abs(self.values[k]))
         return out
 
-    def relax(self, new: dict, w: np.ndarray) -> None:
-        for k, val in new.items():
-            self.values[k] = self.values[k] + w * (val - self.values[k])
+    def coords(self, new: dict | None = None) -> np.ndarray:
+        """The iterated coordinates (n, nkey): the multipliers themselves (`new`'s, else the current)."""
+        d = self.values if new is None else new
+        return np.stack([d[k] for k in self.values], axis=1)
+
+    def set(self, x: np.ndarray) -> None:
+        self.values = {k: x[:, i].copy() for i, k in enumerate(self.values)}
+
+    @staticmethod
+    def valid(x: np.ndarray) -> np.ndarray:
+        return np.all(x > 0.0, axis=1)
 
 
 @dataclass
@@ -206,13 +221,11 @@ class _ValveScales(_Scales):
     fns: tuple = ()
 
     def target(self, step: Step) -> dict:
-        out = {}
-        for k, c in enumerate(step.car.circuits):
-            valves = np.abs(step.flows(k)["valves"])
-            for j in range(len(c.chambers)):
-                dfs = [f(valves[:, j]) for f in self.fns]
-                out[c.branch_key(j)] = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
-        return out
+        circuits = step.car.circuits
+        valves = np.concatenate([np.abs(step.flows(k)["valves"]) for k in range(len(circuits))], axis=1)
+        dfs = [f(valves.T.reshape(-1)).reshape(valves.shape[1], -1) for f in self.fns]  # every branch at once
+        df = dfs[0] if len(dfs) == 1 else np.prod(dfs, axis=0)
+        return dict(zip([c.branch_key(j) for c in circuits for j in range(len(c.chambers))], df, strict=True))
 
 
 @dataclass
@@ -236,10 +249,17 @@ class _StrutDamping:
     def change(self, new: np.ndarray) -> np.ndarray:
         return np.max(np.abs(new / (new + C_REF) - self.c / (self.c + C_REF)), axis=1)
 
-    def relax(self, new: np.ndarray, w: np.ndarray) -> None:
-        phi_old, phi_new = self.c / (self.c + C_REF), new / (new + C_REF)
-        phi = np.minimum(phi_old + w[:, None] * (phi_new - phi_old), 1.0 - 1e-12)
+    def coords(self, new: np.ndarray | None = None) -> np.ndarray:
+        c = self.c if new is None else new
+        return c / (c + C_REF)
+
+    def set(self, phi: np.ndarray) -> None:
+        phi = np.minimum(phi, 1.0 - 1e-12)
         self.c = C_REF * phi / (1.0 - phi)
+
+    @staticmethod
+    def valid(phi: np.ndarray) -> np.ndarray:
+        return np.all(phi >= 0.0, axis=1)
 
 
 def _describing_functions(v: Vehicle, n: int, start: dict | None):
@@ -302,10 +322,12 @@ def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: f
 
 
 def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, tol: float = 1e-6,
-                max_iter: int = 400, relax: float = 0.5, start: dict | None = None):
+                max_iter: int = 400, relax: float = 0.5, start: dict | None = None, depth: int | None = None):
     """The describing functions' fixed point: y = solve(model at the DFs, strut damping), each DF's target
-    from y, relaxed per frequency (halved where the change grows) until every change is below `tol`.
-    Returns (y, model, info, P)."""
+    from y, until every change is below `tol`.  Each step x⁺ = x + w g (g = target − x, w per frequency,
+    halved where the change grows) is Anderson-mixed per frequency over the last `depth` iterations
+    (`_anderson`; 0: the plain relaxation), except where the change grew, is already below `tol`, or the
+    mixed step leaves the DFs' domain; mixed, it stops at `MIXED_MARGIN` tol.  Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
@@ -318,6 +340,11 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     model = _with_scales(v, valve, gas)
     w = np.full(omega.size, relax)  # per-frequency relaxation, halved where the iteration oscillates
     prev = np.full(omega.size, np.inf)
+    depth = ANDERSON_DEPTH if depth is None else depth
+    layout = tuple((type(df).__name__, df.coords().shape) for df in dfs)  # what a secant's rows are
+    cuts = np.cumsum([shape[1] for _, shape in layout])[:-1]  # each DF's columns of x
+    history = _secant_of(start, layout, depth)
+    tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
         step = Step(v, model, s, omega, y, P, amplitude)
@@ -329,15 +356,64 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         if np.all(change < tol):
             break  # y is the response at these describing functions, each within tol of its target
         w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
+        x = np.concatenate([df.coords() for df in dfs], axis=1)
+        g = np.concatenate([df.coords(new) for df, new in zip(dfs, targets, strict=True)], axis=1) - x
+        x_new = x + w[:, None] * g
+        if depth:
+            mixed, history = _anderson(x, g, w, history, depth, change > prev)
+            valid = [df.valid(m) for df, m in zip(dfs, np.split(mixed, cuts, axis=1), strict=True)]
+            ok = ~(change > prev) & (change >= tol) & np.all(valid, axis=0)
+            x_new = np.where(ok[:, None], mixed, x_new)
         prev = change
-        for df, new in zip(dfs, targets, strict=True):
-            df.relax(new, w)
+        for df, xi in zip(dfs, np.split(x_new, cuts, axis=1), strict=True):
+            df.set(xi)
         model = _with_scales(v, valve, gas)
     else:  # not converged: the response at the last relaxed describing functions
         y, P = solve(model, strut.damping)
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
                 max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
+    if history and history[2] is not None:
+        info["secant"] = (layout, *history[2:])
     return y, model, info, P
+
+
+def _secant_of(start: dict | None, layout: tuple, depth: int) -> tuple:
+    """The mixing's history to begin with: the differences (ΔX, ΔG) a warm start's solve ended with (a
+    nearby model's secant of F − I, its first step then mixed too), if its DFs are laid out alike."""
+    sec = (start or {}).get("secant")
+    if not depth or sec is None or sec[0] != layout:
+        return ()
+    return None, None, sec[1][:, :, -depth:].copy(), sec[2][:, :, -depth:].copy()
+
+
+def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth: int, reset: np.ndarray):
+    r"""Anderson mixing per frequency of the iterates x (n, m) and their residuals g = F(x) − x:
+
+        x⁺ = x + w g − (ΔX + w ΔG) γ,   (ΔGᵀ ΔG + λ I) γ = ΔGᵀ g   (per frequency, least squares),
+
+    ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth` iterates and residuals (the secant of F − I
+    over the steps taken; for a linear F it ends within m + 1 steps), λ = 1e-12 tr(ΔGᵀ ΔG) a ridge that
+    keeps γ smooth where the differences are nearly dependent.  Frequencies in `reset` forget their
+    history.  `history` is (x, g, ΔX, ΔG) of the last call (() at first; x, g None: only a warm start's
+    ΔX, ΔG); returns (x⁺, the new one)."""
+    step = x + w[:, None] * g
+    if not history:
+        return step, (x, g, None, None)
+    x0, g0, dX, dG = history
+
+    def append(D, d):
+        return d[:, :, None] if D is None else np.concatenate([D, d[:, :, None]], axis=2)[:, :, -depth:]
+
+    if x0 is not None:  # else a warm start's differences, of a nearby model
+        dX, dG = append(dX, x - x0), append(dG, g - g0)
+    if reset.any():
+        dX[reset], dG[reset] = 0.0, 0.0
+    dGt = np.swapaxes(dG, 1, 2)
+    A = dGt @ dG
+    p = np.arange(A.shape[1])
+    A[:, p, p] += 1e-12 * np.trace(A, axis1=1, axis2=2)[:, None] + 1e-300
+    gamma = np.linalg.solve(A, dGt @ g[:, :, None])
+    return step - ((dX + w[:, None, None] * dG) @ gamma)[:, :, 0], (x, g, dX, dG)
 
 
 def junction_pressures(model: Vehicle, omega: np.ndarray, y: np.ndarray, P: np.ndarray) -> dict:
