@@ -66,6 +66,7 @@ def test_look_alike_pairs_name_the_shared_member_and_leave_the_others_ambiguous(
     assert names == ["damping"] and sorted(alone.effects) == ["damping"]
     assert tie["ambiguous"] == ["gas", "volume"] and tie["beside"] == "damping"
     assert one.chi2_test == pytest.approx(9.0 * float(ok[0][0].chi2_test))  # the shared member alone
+    assert alone.effects["damping"] is ok[0][1].effects["damping"]  # at its value beside the look-alike
 
 
 def test_pairs_the_data_tell_apart_are_named_as_the_best_pair():

@@ -345,8 +345,9 @@ class Selector(Screening, Judge):
     def _pair_look_alike(self, ok: list, state: ModelState, step: int) -> tuple | None:
         """The best two accepted pairs (`ok`, best first) when they share one member and the held-out data
         cannot tell them apart (`outcomes.told_apart`), as `_look_alikes` judges two singles: the shared
-        member is named alone (its state refit without the others) and the step says `ambiguous` between
-        the other two when both pairs close the held-out gap, a `tie` naming neither when they do not.
+        member is named at its value in the best pair, its look-alike taken out (refit alone, the value
+        would take up what the look-alike explains), and the step says `ambiguous` between the other two
+        when both pairs close the held-out gap, a `tie` naming neither when they do not.
         None when the best pair may be named."""
         if len(ok) < 2:
             return None
@@ -355,11 +356,11 @@ class Selector(Screening, Judge):
         if len(shared) != 1 or told_apart(self.residuals(new, self.test), self.residuals(new2, self.test)):
             return None
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
-        start = ModelState(state.k_v, {**state.effects, keep: new.effects[keep]}, state.held)
-        alone, rep = self.fit(start, [])
-        te = self.chi2(alone, self.test)
-        one = replace(sc, name=keep, params=dict(new.effects[keep]), chi2_train=float(rep.chi2), chi2_test=te,
-                      stderr={k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)})
+        alone = ModelState(new.k_v, {k: v for k, v in new.effects.items() if k != x},
+                           frozenset(h for h in new.held if not h.startswith(f"{x}.")))
+        one = replace(sc, name=keep, params=dict(new.effects[keep]), chi2_train=self.chi2(alone, "train"),
+                      chi2_test=self.chi2(alone, self.test),
+                      stderr={k: v for k, v in sc.stderr.items() if not k.startswith(f"{x}.")})
         both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
         tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
                {"step": step, "tie": [x, y], "beside": keep,
