@@ -95,6 +95,14 @@ def _warm(state: ModelState, a: str, b: str, starts: dict, fitted: dict) -> tupl
     return ModelState(single.k_v, state.effects, state.held), (a, b), {**starts, n: single.effects[n]}
 
 
+def _without(state: ModelState, name: str, stderr: dict) -> tuple[ModelState, dict]:
+    """`state` with candidate `name` taken out, the others at their values (no refit), and `stderr` without
+    its parameters: what is named beside a look-alike, at the values it has with either."""
+    held = frozenset(h for h in state.held if not h.startswith(f"{name}."))
+    return (ModelState(state.k_v, {k: v for k, v in state.effects.items() if k != name}, held),
+            {k: v for k, v in stderr.items() if not k.startswith(f"{name}.")})
+
+
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
 _SNAP: tuple = ()  # its evaluator's warm starts and cache when the workers were forked
 
@@ -356,11 +364,9 @@ class Selector(Screening, Judge):
         if len(shared) != 1 or told_apart(self.residuals(new, self.test), self.residuals(new2, self.test)):
             return None
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
-        alone = ModelState(new.k_v, {k: v for k, v in new.effects.items() if k != x},
-                           frozenset(h for h in new.held if not h.startswith(f"{x}.")))
+        alone, se = _without(new, x, sc.stderr)
         one = replace(sc, name=keep, params=dict(new.effects[keep]), chi2_train=self.chi2(alone, "train"),
-                      chi2_test=self.chi2(alone, self.test),
-                      stderr={k: v for k, v in sc.stderr.items() if not k.startswith(f"{x}.")})
+                      chi2_test=self.chi2(alone, self.test), stderr=se)
         both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
         tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
                {"step": step, "tie": [x, y], "beside": keep,
@@ -432,6 +438,9 @@ class Selector(Screening, Judge):
                 if "ambiguous" in tie:
                     ambiguous_keys = tie["ambiguous"]
                     ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
+                    if named:  # the names at their values beside the look-alikes, as for pairs
+                        state, se = _without(best_state, best.name, best.stderr)
+                        chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
                 break
             named.append(best.name)
             steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
