@@ -71,6 +71,24 @@ def test_simulate_refuses_bad_effects_and_existing_outputs(run_his, tmp_path, co
     assert code == 2 and "exists" in err and out.read_bytes() == b"keep"
 
 
+def test_frequencies_set_the_steps_and_bad_ones_exit_2(run_his, tmp_path, config_path):
+    """--frequencies START,STOP,STEP (Hz; unit strings too, 3000 mHz is 3 Hz): the steps at those
+    frequencies; a wrong form, order, unit or kind: exit 2, one line naming the option, nothing written."""
+    out = tmp_path / "f.h5"
+    code, printed, err = run_his("simulate", config_path, "--kind", "stepped-sine", "--mass-config", "4",
+                                 "--sample-rate", "200", "--frequencies", "2 Hz,8,3000 mHz", "--out", out)
+    assert code == 0, err
+    rec = read_recording(out)
+    assert "3 steps" in printed and [s.frequency_hz for s in rec.steps] == pytest.approx([2.0, 5.0, 8.0])
+    for kind, value in (("stepped-sine", "2,8"), ("stepped-sine", "8,2,1"), ("stepped-sine", "2,8,0"),
+                        ("stepped-sine", "2 kg,8,1"), ("free-decay", "2,8,1")):
+        bad = tmp_path / "bad.h5"
+        code, _, err = run_his("simulate", config_path, "--kind", kind, "--mass-config", "4",
+                               "--frequencies", value, "--out", bad)
+        assert code == 2 and "--frequencies" in err and len(err.strip().splitlines()) == 1, (value, err)
+        assert not bad.exists()
+
+
 @pytest.mark.slow
 def test_theory2_recovers_the_simulated_kv_and_ignores_the_truth(run_his, sweep, tmp_path, config_path):
     code, out1, err = run_his("fit-forced", config_path, sweep, "--no-figures", "--out", tmp_path / "a")

@@ -41,7 +41,7 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
              noise: str | float = "0.02", amplitude: str = "2.6 mm", excitation: str = "random",
              sweep: str = "log", band: str = "0.5,20", duration: str = "60 s", n_runs: int = 4,
              extra_channels: str = "", daq: str | None = None, overrides=(), drive: str | None = None,
-             n_events: int | None = None) -> Simulation:
+             n_events: int | None = None, frequencies: str | None = None) -> Simulation:
     """A free-decay, stepped-sine or broadband experiment on the virtual rig (`his simulate`), options as
     the CLI's (`effects` as `--effect` strings, `name:param=value,...`); `daq` (csv, tdms, uff, mdf) makes a
     whole DAQ test instead.  A vehicle topology config (top-level `stations:`) goes to the four-post rig
@@ -63,6 +63,7 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
     if drive is not None:
         raise InputError("--drive", "applies to vehicle topology configs (the four-post rig); the half-car "
                          "rig drives its left wheel")
+    steps = _frequency_steps(frequencies, kind, daq)
     if daq is not None:
         return _simulate_daq(daq, config, kind, mass_config, arrangement, pressure, effects, seed,
                              sample_rate, noise, amplitude, overrides, extra_channels)
@@ -79,7 +80,7 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
     if kind == "free-decay":
         rec, truth = simulate_free_decay(cfg, mass_config, **common)
     elif kind == "stepped-sine":
-        rec, truth = simulate_stepped_sine(cfg, mass_config, amplitude=amp, **common)
+        rec, truth = simulate_stepped_sine(cfg, mass_config, amplitude=amp, **steps, **common)
     else:
         lo_hi, dur = _broadband_options(band, duration)
         rec, truth = simulate_broadband(cfg, mass_config, excitation=excitation, band_hz=lo_hi, amplitude=amp,
@@ -275,6 +276,26 @@ def parse_effects(items) -> dict:
                 raise InputError("--effect", f"{item!r}: expected name:param=value")
             params[key.strip()] = value.strip()
     return out
+
+
+def _frequency_steps(frequencies: str | None, kind: str, daq: str | None) -> dict:
+    """--frequencies "START,STOP,STEP" (Hz, numbers or unit strings) as `SineSteps` fields ({}: the rig's
+    programme, 0.5-20 Hz in 0.25 Hz)."""
+    if frequencies is None:
+        return {}
+    if kind != "stepped-sine" or daq is not None:
+        raise InputError("--frequencies", "applies to a stepped sine recording (not a free decay, broadband "
+                         "runs or a --daq test)")
+    parts = [f.strip() for f in frequencies.split(",")]
+    try:
+        if len(parts) != 3:
+            raise ValueError(f"{frequencies!r}: expected START,STOP,STEP")
+        f0, f1, df = (parse_quantity(f, "frequency") for f in parts)
+    except ValueError as exc:
+        raise InputError("--frequencies", str(exc)) from None
+    if not (0 < f0 <= f1 and df > 0):
+        raise InputError("--frequencies", f"need 0 < START ≤ STOP and STEP > 0, got {frequencies!r}")
+    return dict(f_start=f0, f_stop=f1, f_step=df)
 
 
 def _broadband_options(band: str, duration: str) -> tuple[tuple[float, float], float]:

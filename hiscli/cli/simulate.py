@@ -42,6 +42,9 @@ def effects_help() -> str:
               help="Broadband: band-limited random or a swept sine (chirp).")
 @click.option("--sweep", type=click.Choice(["log", "linear"]), default="log", show_default=True,
               help="Broadband chirp: logarithmic or linear sweep.")
+@click.option("--frequencies", default=None, metavar="START,STOP,STEP",
+              help="Stepped sine: the steps' frequencies (Hz), START to STOP in STEP [default: the rig of "
+                   "record's programme, 0.5,20,0.25].")
 @click.option("--band", default="0.5,20", show_default=True, metavar="LOW,HIGH",
               help="Broadband: the excited band (Hz).")
 @click.option("--duration", default="60 s", show_default=True, help="Broadband: length of each run.")
@@ -61,8 +64,8 @@ def effects_help() -> str:
               help="Recording to write (.h5); its truth goes beside it as .truth.json.")
 @click.option("--force", is_flag=True, help="Replace the recording if it exists.")
 def command(config, kind, mass_config, drive, arrangement, pressure, effects, n_events, seed, sample_rate,
-            noise, amplitude, excitation, sweep, band, duration, n_runs, extra_channels, daq, overrides, out,
-            force):
+            noise, amplitude, excitation, sweep, frequencies, band, duration, n_runs, extra_channels, daq,
+            overrides, out, force):
     """Simulate a free-decay, stepped-sine or broadband experiment on the virtual rig.
 
     The rig integrates the nonlinear equations of motion in time (gas law, valve law, friction, top
@@ -97,6 +100,8 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, n_
     from hiscli.rig.daq import map_path
 
     if is_vehicle_config(config):
+        if frequencies is not None:
+            raise click.UsageError("Option '--frequencies' applies to the half-car rig's stepped sines.")
         return _vehicle(config, kind, mass_config, drive, arrangement, pressure, effects, seed, sample_rate,
                         noise, amplitude, extra_channels, daq, overrides, out, force,
                         dict(excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs,
@@ -114,7 +119,7 @@ def command(config, kind, mass_config, drive, arrangement, pressure, effects, n_
     sim = simulate(config, kind=kind, mass_config=mass_config, arrangement=arrangement, pressure=pressure,
                    effects=effects, seed=seed, sample_rate=sample_rate, noise=noise, amplitude=amplitude,
                    excitation=excitation, sweep=sweep, band=band, duration=duration, n_runs=n_runs,
-                   extra_channels=extra_channels, daq=daq, overrides=overrides)
+                   extra_channels=extra_channels, daq=daq, overrides=overrides, frequencies=frequencies)
     sim.write(out, force)
     fx = sim.truth["effects_requested"]
     if daq is not None:
