@@ -279,34 +279,33 @@ def parse_effects(items) -> dict:
 
 
 def _frequency_steps(frequencies: str | None, kind: str, daq: str | None) -> dict:
-    """--frequencies "START,STOP,STEP" (Hz, numbers or unit strings) as `SineSteps` fields ({}: the rig's
-    programme, 0.5-20 Hz in 0.25 Hz)."""
+    """--frequencies "START,STOP,STEP" as `SineSteps` fields ({}: the rig's programme, 0.5-20 Hz in
+    0.25 Hz)."""
     if frequencies is None:
         return {}
     if kind != "stepped-sine" or daq is not None:
         raise InputError("--frequencies", "applies to a stepped sine recording (not a free decay, broadband "
                          "runs or a --daq test)")
-    parts = [f.strip() for f in frequencies.split(",")]
-    try:
-        if len(parts) != 3:
-            raise ValueError(f"{frequencies!r}: expected START,STOP,STEP")
-        f0, f1, df = (parse_quantity(f, "frequency") for f in parts)
-    except ValueError as exc:
-        raise InputError("--frequencies", str(exc)) from None
+    f0, f1, df = _frequencies_hz(frequencies, "--frequencies", "START,STOP,STEP")
     if not (0 < f0 <= f1 and df > 0):
         raise InputError("--frequencies", f"need 0 < START ≤ STOP and STEP > 0, got {frequencies!r}")
     return dict(f_start=f0, f_stop=f1, f_step=df)
 
 
+def _frequencies_hz(text: str, option: str, form: str) -> list[float]:
+    """`text` as comma-separated frequencies in Hz (numbers or unit strings), as many as `form` names."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        if len(parts) != form.count(",") + 1:
+            raise ValueError(f"{text!r}: expected {form}")
+        return [parse_quantity(p, "frequency") for p in parts]
+    except ValueError as exc:
+        raise InputError(option, str(exc)) from None
+
+
 def _broadband_options(band: str, duration: str) -> tuple[tuple[float, float], float]:
     """--band "LOW,HIGH" (Hz, numbers or unit strings) and --duration (s)."""
-    parts = [b.strip() for b in band.split(",")]
-    try:
-        if len(parts) != 2:
-            raise ValueError(f"{band!r}: expected LOW,HIGH")
-        lo, hi = (parse_quantity(b, "frequency") for b in parts)
-    except ValueError as exc:
-        raise InputError("--band", str(exc)) from None
+    lo, hi = _frequencies_hz(band, "--band", "LOW,HIGH")
     try:
         dur = parse_quantity(duration, "time")
     except ValueError as exc:
