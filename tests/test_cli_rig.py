@@ -87,6 +87,12 @@ def test_frequencies_set_the_steps_and_bad_ones_exit_2(run_his, tmp_path, config
                                "--frequencies", value, "--out", bad)
         assert code == 2 and "--frequencies" in err and len(err.strip().splitlines()) == 1, (value, err)
         assert not bad.exists()
+    from hiscli import api
+    from hiscli.errors import InputError
+
+    with pytest.raises(InputError, match="--frequencies"):  # the api, like the CLI, on a vehicle config
+        api.simulate(config_path.parents[0] / "vehicles" / "fullcar-roll-his.yaml", kind="stepped-sine",
+                     drive="roll", frequencies="1,2,1")
 
 
 @pytest.mark.slow

@@ -48,6 +48,8 @@ def simulate(config, *, kind: str, mass_config: int | None = None, arrangement: 
     (`simulate_vehicle`; `drive` its pattern, `n_events` its free decay's pushes).  `.write(path)` writes
     it."""
     if isinstance(config, str | Path) and is_vehicle_config(config):
+        if frequencies is not None:
+            raise InputError("--frequencies", "applies to the half-car rig's stepped sines")
         given = {"--mass-config": mass_config is not None, "--arrangement": arrangement is not None,
                  "--daq": daq is not None}
         return simulate_vehicle(config, kind=kind, drive=drive, pressure=pressure, effects=effects,
