@@ -237,9 +237,10 @@ def effect_text(s: DiagnosisResult, name: str, values: Callable[[dict], str] = v
 def outcome_sentence(s: DiagnosisResult, named: str | None = None) -> str:
     """The decision in one sentence; `named`: the named effects as the caller words them (their names)."""
     named = ", ".join(s.effects) if named is None else named
+    amb = " and ".join(s.ambiguous or []) or DASH
     return {"named": f"Named {named}.", "partial": f"Named {named}, but a gap remains.",
-            "ambiguous": (f"Named {named}; beside it, " if s.effects else "")
-            + f"{'a' if s.effects else 'A'}mbiguous between {' and '.join(s.ambiguous or []) or DASH}.",
+            "ambiguous": (f"Named {named}; beside it, ambiguous between {amb}." if s.effects
+                          else f"Ambiguous between {amb}."),
             "unexplained": "A gap remains that no candidate effect closes.",
             "none": "Model and measurement agree to the noise: no effect is missing."
             }.get(s.outcome or "", f"Outcome: {s.outcome or DASH}.")
