@@ -38,8 +38,8 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
    are: the shared member is named, the other two are `ambiguous` beside it (or a `tie`, gap open).
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
-   when effects were named but it stays above; `unexplained` when no candidate closes a significant gap;
-   `none` when there is no gap.
+   when effects were named but it stays above; `ambiguous` when look-alikes each close the gap (beside
+   any names); `unexplained` when no candidate closes a significant gap; `none` when there is no gap.
 """
 
 from __future__ import annotations
