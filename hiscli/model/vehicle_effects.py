@@ -172,7 +172,7 @@ class Step:
 
 @dataclass
 class _Scales:
-    """Multipliers per key over the axis, compared relatively and relaxed key by key."""
+    """Multipliers per key over the axis, compared relatively and iterated as one array (`coords`, `set`)."""
 
     values: dict[str, np.ndarray]
     active: bool = True
@@ -355,14 +355,15 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         info.update(iterations=it, converged=change < tol)
         if np.all(change < tol):
             break  # y is the response at these describing functions, each within tol of its target
-        w = np.where(change > prev, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
+        grew = change > prev
+        w = np.where(grew, np.maximum(0.5 * w, 0.02), np.minimum(1.25 * w, relax))
         x = np.concatenate([df.coords() for df in dfs], axis=1)
         g = np.concatenate([df.coords(new) for df, new in zip(dfs, targets, strict=True)], axis=1) - x
         x_new = x + w[:, None] * g
         if depth:
-            mixed, history = _anderson(x, g, w, history, depth, change > prev)
+            mixed, history = _anderson(x, g, w, history, depth, grew)
             valid = [df.valid(m) for df, m in zip(dfs, np.split(mixed, cuts, axis=1), strict=True)]
-            ok = ~(change > prev) & (change >= tol) & np.all(valid, axis=0)
+            ok = ~grew & (change >= tol) & np.all(valid, axis=0)
             x_new = np.where(ok[:, None], mixed, x_new)
         prev = change
         for df, xi in zip(dfs, np.split(x_new, cuts, axis=1), strict=True):
