@@ -8,7 +8,6 @@ second method."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from hiscli.diagnosis.outcomes import ALPHA_APART, gap_threshold
 from hiscli.diagnosis.selection import CandidateScore, ModelState, Selector
@@ -62,11 +61,35 @@ def campaign(shift: float, scale: float = 1.0):
 def test_look_alike_pairs_name_the_shared_member_and_leave_the_others_ambiguous():
     sel, ok, v = campaign(shift=0.02)
     assert v < 2.326 and ALPHA_APART == 0.01  # not told apart at 1 %, one-sided
-    names, one, alone, tie = sel._pair_look_alike(ok, ModelState(KV), step=1)
-    assert names == ["damping"] and sorted(alone.effects) == ["damping"]
-    assert tie["ambiguous"] == ["gas", "volume"] and tie["beside"] == "damping"
-    assert one.chi2_test == pytest.approx(9.0 * float(ok[0][0].chi2_test))  # the shared member alone
-    assert alone.effects["damping"] is ok[0][1].effects["damping"]  # at its value beside the look-alike
+    names, one, full, tie = sel._pair_look_alike(ok, ModelState(KV), step=1)
+    assert names == ["damping"] and full is ok[0][1]  # the best pair, its look-alike still in
+    assert tie["ambiguous"] == ["gas", "volume"] and tie["beside"] == "damping" and tie["aside"] == "gas"
+    assert one.name == "damping" and one.chi2_test == ok[0][0].chi2_test
+
+
+class Judged(Stand):
+    """`backward` records what it judged and drops nothing."""
+
+    def backward(self, state, named, steps, se, fixed=()):
+        self.seen = (state, list(named), list(fixed))
+        return state, named, se, {n: 1.0 for n in named if n not in fixed}
+
+
+def test_a_name_beside_look_alikes_is_judged_with_the_best_look_alike_in_then_without_it():
+    """Refit or judged alone, a weak name beside a look-alike is measured against the gap the look-alike
+    closes (a suspension damping of 7.7 N s/m beside a gas index: held-out χ²/n 13.1 with it, 15.2 without,
+    short of the drop test's margin, so it was dropped); beside the best look-alike it is judged as it
+    was added, and named at that model's values."""
+    stand, ok, _ = campaign(shift=0.02)
+    sel = Judged(stand._r)
+    _, _, full, tie = sel._pair_look_alike(ok, ModelState(KV), step=1)
+    se = {"k_v_cyl": 1.0, "damping.p": 0.1, "gas.p": 0.2}
+    state, named, se_out, drops = sel._judged(full, ["damping"], [], se, [], tie["aside"])
+    assert sorted(sel.seen[0].effects) == ["damping", "gas"] and sel.seen[1:] == (["damping", "gas"], ["gas"])
+    assert named == ["damping"] and sorted(state.effects) == ["damping"] and drops == {"damping": 1.0}
+    assert state.effects["damping"] is full.effects["damping"]
+    assert se_out == {"k_v_cyl": 1.0, "damping.p": 0.1}
+    assert sel._judged(full, ["damping", "gas"], [], se, [], None)[1] == ["damping", "gas"]
 
 
 def test_pairs_the_data_tell_apart_are_named_as_the_best_pair():

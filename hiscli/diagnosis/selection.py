@@ -36,7 +36,8 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
    pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  The
    best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
-   are: the shared member is named, the other two are `ambiguous` beside it (or a `tie`, gap open).
+   are: the shared member is named, the other two are `ambiguous` beside it (or a `tie`, gap open);
+   names beside look-alikes face the drop-one check with the best look-alike in the model.
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
    when effects were named but it stays above; `ambiguous` when look-alikes each close the gap (beside
    any names); `unexplained` when no candidate closes a significant gap; `none` when there is no gap.
@@ -353,9 +354,10 @@ class Selector(Screening, Judge):
     def _pair_look_alike(self, ok: list, state: ModelState, step: int) -> tuple | None:
         """The best two accepted pairs (`ok`, best first) when they share one member and the held-out data
         cannot tell them apart (`outcomes.told_apart`), as `_look_alikes` judges two singles: the shared
-        member is named at its value in the best pair, its look-alike taken out (refit alone, the value
-        would take up what the look-alike explains), and the step says `ambiguous` between the other two
-        when both pairs close the held-out gap, a `tie` naming neither when they do not.
+        member is named, and the step says `ambiguous` between the other two when both pairs close the
+        held-out gap, a `tie` naming neither when they do not.  Returned: ([shared], the best pair's score
+        and state, the step); the step's `aside` is the best pair's look-alike, in the state until the
+        backward check has judged the shared member beside it (`run`), then taken out (`_without`).
         None when the best pair may be named."""
         if len(ok) < 2:
             return None
@@ -364,14 +366,11 @@ class Selector(Screening, Judge):
         if len(shared) != 1 or told_apart(self.residuals(new, self.test), self.residuals(new2, self.test)):
             return None
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
-        alone, se = _without(new, x, sc.stderr)
-        one = replace(sc, name=keep, params=dict(new.effects[keep]), chi2_train=self.chi2(alone, "train"),
-                      chi2_test=self.chi2(alone, self.test), stderr=se)
         both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
         tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
                {"step": step, "tie": [x, y], "beside": keep,
                 "why": "look-alike pairs that leave the held-out gap above the practical threshold"})
-        return [keep], one, alone, tie
+        return [keep], replace(sc, name=keep, params=dict(new.effects[keep])), new, {**tie, "aside": x}
 
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
@@ -388,6 +387,7 @@ class Selector(Screening, Judge):
         gap0 = bool(gap)
         ambiguous: list[str] = []
         ambiguous_keys: list[str] = []
+        aside = None  # the best look-alike beside names: in the backward check, then taken out
         steps, named, candidates = [], [], []
         state, chi_tr, chi_te, se = base, chi_tr0, chi_te0, {}
         if start:
@@ -425,6 +425,7 @@ class Selector(Screening, Judge):
                 more = self.above_noise(chi_te)
                 if tie:
                     steps.append(tie)
+                    aside = tie["aside"]
                     ambiguous_keys = tie.get("ambiguous", [])
                     ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
                     break
@@ -438,15 +439,14 @@ class Selector(Screening, Judge):
                 if "ambiguous" in tie:
                     ambiguous_keys = tie["ambiguous"]
                     ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
-                    if named:  # the names at their values beside the look-alikes, as for pairs
-                        state, se = _without(best_state, best.name, best.stderr)
-                        chi_tr, chi_te = self.chi2(state, "train"), self.chi2(state, self.test)
+                    if named:  # the names judged beside the best look-alike, as for pairs
+                        state, se, aside = best_state, best.stderr, best.name
                 break
             named.append(best.name)
             steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
             state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
             more = self.above_noise(chi_te)
-        state, named, se, drops = self.backward(state, named, steps, se, fixed=list(start or ()))
+        state, named, se, drops = self._judged(state, named, steps, se, list(start or ()), aside)
         se_model = model_error_stderr(self, state) if named else {}
         eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
         chi_tr = self.chi2(state, "train")
@@ -461,6 +461,17 @@ class Selector(Screening, Judge):
             ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
             drop_test=tuple(drops.items()), stderr=tuple(se.items()) if named else (),
             stderr_model=tuple(se_model.items()))
+
+    def _judged(self, state: ModelState, named: list[str], steps: list, se: dict, fixed: list[str],
+                aside: str | None) -> tuple[ModelState, list[str], dict, dict]:
+        """The backward check; beside an ambiguity with the best look-alike `aside` in the model and not
+        judged (either look-alike closes the gap: a name must matter beside one), then `aside` taken out,
+        the names at their values beside it (refit alone, they would take up what it explains)."""
+        if aside is None:
+            return self.backward(state, named, steps, se, fixed=fixed)
+        state, judged, se, drops = self.backward(state, [*named, aside], steps, se, fixed=[*fixed, aside])
+        state, se = _without(state, aside, se)
+        return state, [n for n in judged if n != aside], se, drops
 
     def _from_start(self, base: ModelState, start: dict) -> tuple[ModelState, float, float, dict]:
         """The baseline with the faults found before the selection, refitted: (state, χ²_train, χ²_test,
