@@ -84,6 +84,7 @@ classes:
       mechanics.suspension_damping.right: up
       mechanics.tyre_damping.right: up      # the left wheel is driven: its tyre moves no |T|
       sprung_sensor_offset: up            # the true offset against the stated 0.6 m: sensor_offset_error
+      hydraulics.circuits.B.accumulator.gas_volume: down  # one circuit's gas at 4 σ and 8 σ (gas_loss: -30 %)
     levels: [moderate, double]            # 4 σ and 8 σ, stopping at the declared bound
     seeds: 1                              # per key and level
     target: recalibrate:<key> (the offset's sensor_offset_error) first >= 90 %; confidently wrong <= 5 %

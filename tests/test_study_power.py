@@ -177,7 +177,7 @@ def test_the_real_world_classes_load_with_their_kinds_levels_and_truths():
     for c in cases:
         by.setdefault(c["class"], []).append(c)
     rec = by["recalibration"]
-    assert len(rec) == 7 * 2 and {c["level"] for c in rec} == {"moderate", "double"}
+    assert len(rec) == 8 * 2 and {c["level"] for c in rec} == {"moderate", "double"}
     roll = next(c for c in rec
                 if c["truth"] == "recalibrate:mass_configs.4.roll_inertia" and c["level"] == "double")
     assert roll["sets"] == {"mass_configs.4.roll_inertia": 101.0} and roll["expect"] == [roll["truth"]]
