@@ -78,7 +78,7 @@ from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, impo
     outcome_of,
 )
 from hiscli.diagnosis.screening import Screening, one_sided_lm  # noqa: F401
-from hiscli.diagnosis.shapes import shape_freed
+from hiscli.diagnosis.shapes import free_shapes, held_shapes, shape_freed
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
@@ -446,6 +446,8 @@ class Selector(Screening, Judge):
             steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
             state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
             more = self.above_noise(chi_te)
+        if named and aside is None and self.above_noise(chi_te):
+            state, se = self._final_shapes(state, named, steps, se)
         state, named, se, drops = self._judged(state, named, steps, se, list(start or ()), aside)
         se_model = model_error_stderr(self, state) if named else {}
         eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
@@ -461,6 +463,22 @@ class Selector(Screening, Judge):
             ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
             drop_test=tuple(drops.items()), stderr=tuple(se.items()) if named else (),
             stderr_model=tuple(se_model.items()))
+
+    def _final_shapes(self, state: ModelState, named: list[str], steps: list, se: dict
+                      ) -> tuple[ModelState, dict]:
+        """A model left above the noise: the law-shape rounds of `shapes.free_shapes` over every named
+        effect at once (a pair's members, and effects named before the step that asked for more, never
+        had theirs tried), each freed shape by the same tests.  The state and its standard errors."""
+        if not held_shapes(self, tuple(named), state):
+            return state, se
+        self.progress("law shapes of the named effects")
+        cur, rep = self.fit(state, [])
+        cur, rep, ce, freed, tried, why = free_shapes(self, tuple(named), cur, rep, self.chi2(cur, self.test))
+        steps.append({"step": "shapes", "freed": [f"{n}.{p.name}" for n, p in freed], "chi2_test": ce,
+                      "tried": tried, "why": why})
+        if not freed:
+            return state, se
+        return cur, {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
 
     def _judged(self, state: ModelState, named: list[str], steps: list, se: dict, fixed: list[str],
                 aside: str | None) -> tuple[ModelState, list[str], dict, dict]:

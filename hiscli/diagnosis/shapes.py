@@ -38,10 +38,30 @@ def shape_refit(sel: Selector, name, names: tuple[str, ...], new: ModelState, re
     parameter more, held-out χ² falling by `MIN_HELDOUT_GAIN` of its excess), until none passes or the
     held-out χ² is at the noise.  None: nothing to free.  A freed parameter that returns to a physical limit
     reduces the law to it (`at_limit`)."""
-    held = [(n, p) for n in names for p in shape_params(sel.library[n])
-            if not shape_freed(p, new.effects[n][p.name])]
-    if not held:
+    if not held_shapes(sel, names, new):
         return None
+    cur, cur_rep, cur_ce, freed, tried, why = free_shapes(sel, names, new, rep, ce)
+    if not freed:
+        return None
+    sc = sel._judge(name, names, cur, cur_rep, cur_ce, sel.epsilon(cur, sel.test), lm, chi_tr, chi_te, step)
+    sc.shape = {"freed": [f"{n}.{p.name}" for n, p in freed], "kept": True,
+                "values": {f"{n}.{p.name}": cur.effects[n][p.name] for n, p in freed},
+                "chi2_test_default_shape": ce, "chi2_test_shaped": cur_ce, "tried": tried, "why": why,
+                "at_limit": {f"{n}.{p.name}": p.limit_at(cur.effects[n][p.name]) for n, p in freed
+                             if p.limit_at(cur.effects[n][p.name])}}
+    return sc, cur
+
+
+def held_shapes(sel: Selector, names: tuple[str, ...], state: ModelState) -> list:
+    """(name, parameter) of each law-shape parameter of `names` held at today's law in `state`."""
+    return [(n, p) for n in names for p in shape_params(sel.library[n])
+            if not shape_freed(p, state.effects[n][p.name])]
+
+
+def free_shapes(sel: Selector, names: tuple[str, ...], new: ModelState, rep: FitReport, ce: float) -> tuple:
+    """The forward rounds of `shape_refit` from the fit `new` (its `rep`, held-out χ² `ce`): (state, report,
+    held-out χ², the freed (name, parameter)s, every try, why it stopped)."""
+    held = held_shapes(sel, names, new)
     cur, cur_rep, cur_ce, freed, tried, why = new, rep, ce, [], [], ""
     while held and sel.above_noise(cur_ce):
         res = [_shape_try(sel, cur, cur_rep, cur_ce, n, p) for n, p in held]  # inside a refit: serial
@@ -54,15 +74,7 @@ def shape_refit(sel: Selector, name, names: tuple[str, ...], new: ModelState, re
         i = ok[0][1]
         cur, cur_rep, cur_ce = res[i][0], res[i][1], res[i][2]
         freed.append(held.pop(i))
-    if not freed:
-        return None
-    sc = sel._judge(name, names, cur, cur_rep, cur_ce, sel.epsilon(cur, sel.test), lm, chi_tr, chi_te, step)
-    sc.shape = {"freed": [f"{n}.{p.name}" for n, p in freed], "kept": True,
-                "values": {f"{n}.{p.name}": cur.effects[n][p.name] for n, p in freed},
-                "chi2_test_default_shape": ce, "chi2_test_shaped": cur_ce, "tried": tried, "why": why,
-                "at_limit": {f"{n}.{p.name}": p.limit_at(cur.effects[n][p.name]) for n, p in freed
-                             if p.limit_at(cur.effects[n][p.name])}}
-    return sc, cur
+    return cur, cur_rep, cur_ce, freed, tried, why
 
 
 def _shape_try(sel: Selector, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
