@@ -28,11 +28,17 @@ CASES = {
                    "hydraulics.circuits.B.accumulator.gas_volume", 168.7e-6),
 }
 OFFSET_TRUE, OFFSET_STATED = 0.63, 0.6  # m: the sprung accelerometers sit 3 cm further out than stated
+# Hz between the sweeps' steps (rig_data/'s 0.25): at 1 Hz every family is named and recovered as at 0.25 Hz
+# (to 0.02-0.1 %, within 0.36-0.94 standard errors, gas one circuit still `partial`, 3.8 off) for ~25 % less
+# CPU, but the right spring's value is 0.23 % off (limit 0.2 %): its campaign keeps rig_data's steps
+F_STEP = 1.0
+F_STEP_KEPT = {"suspension_stiffness": 0.25}
 
 
-def make_campaign(out: Path, sets: list[str], seed: int, offset: float = OFFSET_STATED) -> list[Path]:
-    """rig_data/'s programme on the truth config (`sets` on the rig of record); the recordings state the
-    offset 0.6 m whatever the true `offset`."""
+def make_campaign(out: Path, sets: list[str], seed: int, offset: float = OFFSET_STATED,
+                  f_step: float = F_STEP) -> list[Path]:
+    """rig_data/'s programme on the truth config (`sets` on the rig of record), its sweeps' steps `f_step`
+    apart; the recordings state the offset 0.6 m whatever the true `offset`."""
     from hiscli.config import load_config
     from hiscli.io.recording import write_recording
     from hiscli.rig.campaign import FS, NOISE, STEPPED
@@ -49,7 +55,8 @@ def make_campaign(out: Path, sets: list[str], seed: int, offset: float = OFFSET_
     for j, arr in enumerate(("anti-oppositional", "anti-synchronous")):
         for k, bar in enumerate((15, 20, 25)):
             rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=base + 10 + 3 * j + k, fs=FS,
-                                           noise_std=NOISE, sprung_sensor_offset_m=offset, **STEPPED)
+                                           noise_std=NOISE, sprung_sensor_offset_m=offset, f_step=f_step,
+                                           **STEPPED)
             paths.append(_write(rec, out / f"stepped-sine_mc4_{arr[5:9]}_{bar}bar.h5", write_recording))
     return paths
 

@@ -2,10 +2,12 @@
 and diagnosed with the nominal rig of record, is named `recalibrate:<key>` with its value.
 
 Reference: the truth of each synthetic campaign (tests/recal_helpers.py).  One campaign per key family of
-the rig of record's `uncertain:` block (~6 CPU-s simulated, ~4 CPU-s diagnosed each).
+the rig of record's `uncertain:` block (~2 CPU-s simulated, ~3 CPU-s diagnosed each; the sweeps' steps 1 Hz
+apart, `recal_helpers.F_STEP`, but the right spring's campaign at rig_data's 0.25 Hz).
 
-The value is recovered to 0.02-0.16 % of the truth.  Its standard error from the noise alone is smaller
-still: 5e-4 of the value and less (4-7 of them off; the suspension stiffness 2.4).  That one is honest about
+At rig_data's 0.25 Hz steps the value is recovered to 0.02-0.16 % of the truth (at 1 Hz 0.02-0.1 %).  Its
+standard error from the noise alone is smaller still: 5e-4 of the value and less (4-7 of them off; the
+suspension stiffness 2.4; at 1 Hz 1.8-2.6 of them off).  That one is honest about
 the noise (the harmonic fit's σ of |T| is within 1 % of the spread over rig seeds; over 9 seeds of the roll
 inertia's campaign the value scatters by 0.86 of it), but the point is biased: the linear frequency-domain
 model and the nonlinear rig differ by the gas law's second-order response that its first-harmonic
@@ -22,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from recal_helpers import CASES, OFFSET_TRUE, diagnose, make_campaign
+from recal_helpers import CASES, F_STEP, F_STEP_KEPT, OFFSET_TRUE, diagnose, make_campaign
 
 pytestmark = pytest.mark.slow
 FAMILIES = [*CASES, "offset"]
@@ -46,7 +48,7 @@ def campaigns(tmp_path_factory):
                 name, truth = "sensor_offset_error", OFFSET_TRUE
             else:
                 sets, key, truth = CASES[family]
-                paths = make_campaign(base / "rec", sets, 1)
+                paths = make_campaign(base / "rec", sets, 1, f_step=F_STEP_KEPT.get(family, F_STEP))
                 name = f"recalibrate:{key}"
             s = diagnose(paths, base / "diag")
             done[family] = (s, name, truth, base / "diag")
