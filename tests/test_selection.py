@@ -14,6 +14,10 @@ from hiscli.diagnosis.instruments import inject_fault, instrument_library, measu
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "rig_data" / "nominal"
+# `_six_sweeps`' steps: at 1 Hz (0.5-19.5 Hz) the pairs are named as at 0.5 Hz (friction 4.25, 0.49, 10.07 N
+# against 4.24, 0.50, 9.99; held-out χ² after 0.35, 0.83, 0.76 against 0.50, 0.96, 0.86), the tyre damping
+# too, for ~15 % less CPU
+F_STEP = 1.0
 
 
 def _faulty_campaign(folder: Path, **fault) -> list[Path]:
@@ -231,7 +235,7 @@ PAIRS = {  # hidden together; the second pair's members are each outscored alone
 @pytest.mark.slow
 @pytest.mark.parametrize("pair", list(PAIRS))
 def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, pair):
-    """Two effects hidden together (virtual rig, 6 sweeps at 0.5 Hz steps): those that matter on the
+    """Two effects hidden together (virtual rig, 6 sweeps at 1 Hz steps): those that matter on the
     held-out data named (the keys of the pair's values), nothing else.  Friction 0.5 N with fluid
     compliance B = 8.5e9 Pa ended `ambiguous` (gas index vs a wheel gain) before pairs were screened and
     refit together; both are named since σ is the noise's (the floors of `diagnosis.data`)."""
@@ -246,7 +250,7 @@ def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, 
 
 
 def _six_sweeps(cfg, folder: Path, seed: int, effects: dict) -> list[Path]:
-    """Virtual-rig sweeps (6, at 0.5 Hz steps) of both arrangements at 15, 20 and 25 bar (no truth file)."""
+    """Virtual-rig sweeps (6, `F_STEP` apart) of both arrangements at 15, 20 and 25 bar (no truth file)."""
     from hiscli.io.recording import write_recording
     from hiscli.rig.experiments import simulate_stepped_sine
 
@@ -254,7 +258,7 @@ def _six_sweeps(cfg, folder: Path, seed: int, effects: dict) -> list[Path]:
     setups = [(a, b) for a in ("anti-oppositional", "anti-synchronous") for b in (15, 20, 25)]
     for k, (arr, bar) in enumerate(setups):
         rec, _ = simulate_stepped_sine(cfg, 4, arr, bar * 1e5, seed=seed + k, fs=200.0, noise_std=0.02,
-                                       f_step=0.5, min_record_s=2.0, min_cycles=6.0, effects=effects)
+                                       f_step=F_STEP, min_record_s=2.0, min_cycles=6.0, effects=effects)
         files.append(folder / f"ss_{arr[:6]}_{bar}.h5")
         write_recording(rec, files[-1])  # no truth sidecar is written
     return files
