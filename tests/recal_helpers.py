@@ -29,8 +29,9 @@ CASES = {
 }
 OFFSET_TRUE, OFFSET_STATED = 0.63, 0.6  # m: the sprung accelerometers sit 3 cm further out than stated
 # Hz between the sweeps' steps (rig_data/'s 0.25): at 1 Hz every family is named and recovered as at 0.25 Hz
-# (to 0.02-0.1 %, within 0.36-0.94 standard errors, gas one circuit still `partial`, 3.8 off) for ~25 % less
-# CPU, but the right spring's value is 0.23 % off (limit 0.2 %): its campaign keeps rig_data's steps
+# (to 0.02-0.1 %, within 0.36-0.94 standard errors, gas one circuit still `partial`, 3.8 off; a spring 12 %
+# stiff named on its range's edge) for ~20 % less CPU a campaign, but the right spring's value is 0.23 % off
+# (limit 0.2 %): its campaign keeps rig_data's steps
 F_STEP = 1.0
 F_STEP_KEPT = {"suspension_stiffness": 0.25}
 
@@ -67,9 +68,22 @@ def _write(rec, path: Path, write) -> Path:
     return path
 
 
-def diagnose(paths: list[Path], out: Path) -> dict:
-    """`his diagnose` of the campaign with the nominal rig of record; its summary."""
+def diagnose(paths: list[Path], out: Path, work: list | None = None) -> dict:
+    """`his diagnose` of the campaign with the nominal rig of record; its summary.  `work`: a list to which
+    the command's `Diagnosis` (its result's `.work`) is appended."""
+    import pytest
+
+    import hiscli.api
+    from hiscli.api.diagnosis import diagnose as api_diagnose
     from hiscli.cli.main import main
 
-    assert main(["diagnose", str(CONFIG), *map(str, paths), "--no-figures", "--out", str(out)]) == 0
+    def kept(*args, **kwargs):
+        result = api_diagnose(*args, **kwargs)
+        work.append(result.work)
+        return result
+
+    with pytest.MonkeyPatch.context() as mp:
+        if work is not None:  # the command looks `diagnose` up in hiscli.api when it runs
+            mp.setattr(hiscli.api, "diagnose", kept, raising=False)
+        assert main(["diagnose", str(CONFIG), *map(str, paths), "--no-figures", "--out", str(out)]) == 0
     return json.loads((out / "summary.json").read_text())

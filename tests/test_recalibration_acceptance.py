@@ -50,8 +50,9 @@ def campaigns(tmp_path_factory):
                 sets, key, truth = CASES[family]
                 paths = make_campaign(base / "rec", sets, 1, f_step=F_STEP_KEPT.get(family, F_STEP))
                 name = f"recalibrate:{key}"
-            s = diagnose(paths, base / "diag")
-            done[family] = (s, name, truth, base / "diag")
+            work = []
+            s = diagnose(paths, base / "diag", work)
+            done[family] = (s, name, truth, base / "diag", work[0])
         return done[family]
 
     return get
@@ -71,7 +72,7 @@ def _fitted(s: dict, name: str) -> tuple[float, float]:
     strict=True, reason="partial: the model's gas law leaves a gap")) if f in NOT_ALONE else f
     for f in FAMILIES])
 def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
-    s, name, truth, out = campaigns(family)
+    s, name, truth, out, _ = campaigns(family)
     assert s["outcome"] == "named" and s["named_effects"] == [name], s["named_effects"]
     v, _ = _fitted(s, name)
     assert abs(v / truth - 1) < 2e-3  # recovered to 0.2 %
@@ -93,7 +94,7 @@ def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
     strict=True, reason="partial: the value is biased beyond its standard error")) if f in BIASED else f
     for f in FAMILIES])
 def test_the_value_is_within_three_standard_errors(campaigns, family):
-    s, name, truth, _ = campaigns(family)
+    s, name, truth, _, _ = campaigns(family)
     v, se = _fitted(s, name)
     assert abs(v - truth) <= 3 * se, (v, truth, se)
 
@@ -109,11 +110,9 @@ def test_the_model_errors_step_is_what_a_refit_moves(campaigns):
     from hiscli.diagnosis.data import DF_FLOOR
     from hiscli.diagnosis.model_error import MODEL_ERROR_Z, model_error_stderr
     from hiscli.diagnosis.selection import Selector
-    from hiscli.diagnosis.workflow import run_diagnosis
 
-    _, name, _, out = campaigns("roll_inertia")
+    _, name, _, _, d = campaigns("roll_inertia")  # the `his diagnose` run's Diagnosis
     cfg = load_config(CONFIG)
-    d = run_diagnosis(cfg, sorted((out.parent / "rec").glob("*.h5")), jobs=1)
     assert d.named == [name]
     state = d.selection.state
 
