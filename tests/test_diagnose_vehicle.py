@@ -4,11 +4,11 @@ rig (the nonlinear time-domain rig, independent of the frequency-domain model th
 sweep held out.  (a) Coulomb friction hidden in every strut is named, its force within 15 % of the rig's;
 (b) without it the outcome is `none`; (c) a corner's spring stiffness 10 % below the config's (declared
 uncertain, with a second corner's as a rival) is named as that station's recalibration; (d) config_out.yaml
-carries the named friction in its `effects:` block, and diagnosed again the campaign is `none`.  The sweeps
-are sampled at 1 kHz: at 200 Hz friction's odd harmonics (the rig's accelerometers have no anti-alias
-filter) alias onto the fundamental, 0.5–0.8 % of |T| on the wheels at 4–5 Hz (benchmarks/diagnose_vehicle.py's
-docstring; the rig's step plan, once one 5 ms ETDRK4 step missing the friction by 1–1.5 % at 10 N, now
-follows friction's slope: hiscli.rig.stepping)."""
+carries the named friction in its `effects:` block, and diagnosed again the campaign is `none`.  The friction
+campaign's sweeps are sampled at 1 kHz (the others at 200 Hz, `FS_NO_FRICTION`): at 200 Hz friction's odd
+harmonics (the rig's accelerometers have no anti-alias filter) alias onto the fundamental, 0.5–0.8 % of |T|
+on the wheels at 4–5 Hz (benchmarks/diagnose_vehicle.py's docstring; the rig's step plan, once one 5 ms
+ETDRK4 step missing the friction by 1–1.5 % at 10 N, now follows friction's slope: hiscli.rig.stepping)."""
 
 from __future__ import annotations
 
@@ -24,13 +24,17 @@ FULLCAR = "configs/vehicles/fullcar-roll-his.yaml"
 PATTERNS = ("bounce", "roll", "pitch", "warp")
 FRICTION_N = 10.0  # per strut (the benchmark names 10, 20 and 40 N on 79-step sweeps)
 FS = 1000.0  # Hz (the module docstring)
+# the campaigns without friction at rig_data's 200 Hz: nothing there aliases as friction does (the nominal one
+# `none`, held-out χ² 0.74 against 0.52 at 1 kHz; the spring named, 0.002 % off against 0.03 %) for a third
+# of the CPU of their simulation and diagnosis
+FS_NO_FRICTION = 200.0
 K_CONFIG = 18e3  # N/m, the config's fl spring
 K_TRUE = K_CONFIG / 1.1  # the rig's: the config's value is 10 % high
 UNCERTAIN = ["uncertain.stations.fl.spring.stiffness=±20 %", "uncertain.stations.rr.spring.stiffness=±20 %"]
 
 
-def _campaign(folder, sets=(), effects=None) -> list:
-    """Four sweeps of the post rig (one staggered batch), written as format-3 recordings."""
+def _campaign(folder, sets=(), effects=None, fs=FS) -> list:
+    """Four sweeps of the post rig (one staggered batch) sampled at `fs`, written as format-3 recordings."""
     from hiscli.rig.post.experiments import post_stepped_sines
     from hiscli.rig.settings import SineSteps
 
@@ -38,7 +42,7 @@ def _campaign(folder, sets=(), effects=None) -> list:
     pos = station_positions(cfg)
     steps = SineSteps(f_start=0.5, f_stop=19.5, f_step=1.0, min_record_s=2.0, min_cycles=8.0)
     sweeps = post_stepped_sines(cfg, [drive_pattern(p, pos) for p in PATTERNS], steps=steps, seed=3,
-                                fs=FS, effects=effects)
+                                fs=fs, effects=effects)
     folder.mkdir()
     paths = [folder / f"{p}.h5" for p in PATTERNS]
     for (rec, _), path in zip(sweeps, paths, strict=True):
@@ -50,8 +54,9 @@ def _campaign(folder, sets=(), effects=None) -> list:
 def campaigns(tmp_path_factory):
     root = tmp_path_factory.mktemp("vehicle_campaigns")
     return {"friction": _campaign(root / "friction", effects={"coulomb_friction": {"force": FRICTION_N}}),
-            "nominal": _campaign(root / "nominal"),
-            "spring": _campaign(root / "spring", [f"stations.fl.spring.stiffness={K_TRUE} N/m"])}
+            "nominal": _campaign(root / "nominal", fs=FS_NO_FRICTION),
+            "spring": _campaign(root / "spring", [f"stations.fl.spring.stiffness={K_TRUE} N/m"],
+                                fs=FS_NO_FRICTION)}
 
 
 def _diagnose(paths, overrides=()):
