@@ -249,6 +249,25 @@ def test_a_pair_of_effects_is_named_without_a_third(tmp_path, config_path, cfg, 
     assert_honest(s)
 
 
+@pytest.mark.slow
+def test_a_pair_whose_member_needs_its_law_shape_frees_it(tmp_path, config_path):
+    """A top mount with 2 kg of hardware mass at each strut beside a sprung mass 1.9 % heavier than the
+    config's (virtual rig, the rig's own mount law).  The pair is refit at today's massless mount, and the
+    roll inertia was named for the mount's mass (2mb² of it), `partial` in roll at 15-20 Hz; the final
+    model's held shapes are now tried (`Selector._final_shapes`): the truth's two named, at their values."""
+    from hiscli.config.load import load_config
+
+    rig = load_config(config_path, ["mass_configs.4.sprung_mass=611 kg"])
+    effects = {"top_mount_compliance": {"stiffness": 8e6, "mass": 2.0}}
+    s = _diagnose(config_path, _six_sweeps(rig, tmp_path, 53_000, effects), tmp_path / "out")
+    assert s["outcome"] == "named", s["steps"]
+    assert sorted(s["named_keys"]) == ["recalibrate:mass_configs.4.sprung_mass", "top_mount_compliance"]
+    mount = s["effects"]["top_mount_compliance"]
+    assert mount["mass"] == pytest.approx(2.0, rel=0.1) and mount["stiffness"] == pytest.approx(8e6, rel=0.05)
+    assert s["effects"]["recalibrate:mass_configs.4.sprung_mass"]["value"] == pytest.approx(611.0, rel=2e-3)
+    assert_honest(s)
+
+
 def _six_sweeps(cfg, folder: Path, seed: int, effects: dict) -> list[Path]:
     """Virtual-rig sweeps (6, `F_STEP` apart) of both arrangements at 15, 20 and 25 bar (no truth file)."""
     from hiscli.io.recording import write_recording
