@@ -13,6 +13,7 @@ ETDRK4 step missing the friction by 1–1.5 % at 10 N, now follows friction's sl
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,13 +51,30 @@ def _campaign(folder, sets=(), effects=None, fs=FS) -> list:
     return paths
 
 
+CAMPAIGNS = {  # name -> (the truth's --set overrides, its hidden effects, the sampling rate)
+    "friction": ((), {"coulomb_friction": {"force": FRICTION_N}}, FS),
+    "nominal": ((), None, FS_NO_FRICTION),
+    "spring": ([f"stations.fl.spring.stiffness={K_TRUE} N/m"], None, FS_NO_FRICTION),
+}
+
+
+class _Campaigns(dict):
+    """The module's campaigns, each simulated when a test first asks for it (`make check` leaves out the
+    slow friction tests, and so the friction campaign)."""
+
+    def __init__(self, root: Path):
+        super().__init__()
+        self.root = root
+
+    def __missing__(self, name: str) -> list:
+        sets, effects, fs = CAMPAIGNS[name]
+        self[name] = _campaign(self.root / name, sets, effects, fs)
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def campaigns(tmp_path_factory):
-    root = tmp_path_factory.mktemp("vehicle_campaigns")
-    return {"friction": _campaign(root / "friction", effects={"coulomb_friction": {"force": FRICTION_N}}),
-            "nominal": _campaign(root / "nominal", fs=FS_NO_FRICTION),
-            "spring": _campaign(root / "spring", [f"stations.fl.spring.stiffness={K_TRUE} N/m"],
-                                fs=FS_NO_FRICTION)}
+    return _Campaigns(tmp_path_factory.mktemp("vehicle_campaigns"))
 
 
 def _diagnose(paths, overrides=()):
@@ -73,6 +91,7 @@ def friction_diagnosis(campaigns, tmp_path_factory):
     return r, out / "config_out.yaml"
 
 
+@pytest.mark.slow
 def test_friction_in_every_strut_is_named(friction_diagnosis):
     r, _ = friction_diagnosis
     assert r.outcome == "named" and r.named_effects == ["coulomb_friction"], r.candidates
@@ -85,6 +104,7 @@ def test_friction_in_every_strut_is_named(friction_diagnosis):
     assert "warp" in r.hold_out and [s.split for s in r.splits] == ["train"] * 3 + ["test"]
 
 
+@pytest.mark.slow
 def test_config_out_carries_the_friction_and_rediagnosed_is_none(campaigns, friction_diagnosis):
     """config_out.yaml's effects: block is the named friction (the fitted force, SI), and as the starting
     model of a second diagnosis of the same campaign it leaves the gap at the noise: `none`."""

@@ -168,6 +168,7 @@ def python_block(doc: Path, name: str) -> tuple[str, str]:
     return m.group(1), m.group(2)
 
 
+@pytest.mark.slow
 def test_the_api_page_runs_a_diagnosis_prints_its_table_and_saves_its_figure(tmp_path):
     """docs/api.md's block, run as it stands in a fresh folder: exit 0, the lines it shows, its figure and
     the output folder written."""
