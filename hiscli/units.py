@@ -99,45 +99,52 @@ def parse_quantity(value: object, dimension: str) -> float:
         except OverflowError:
             raise ValueError(f"{value!r} is beyond the range of a float") from None
     elif isinstance(value, str):
-        text = value.strip()
-        if not text:
-            raise ValueError(f"expected a {dimension} quantity, got an empty string")
-        if len(text) > 100 or "**" in text or text.count("^") > 2:
-            raise ValueError(f"{value!r} is not a plain quantity (number and unit)")
-        _refuse_ambiguous_numerals(text)
-        try:
-            number = float(text)  # a plain number in a string ("2e-5"): SI
-        except (ValueError, OverflowError):
-            number = None
-        if number is not None:
-            return _finite(number, value)
-        try:
-            q = ureg().Quantity(text)
-        except OverflowError:
-            raise ValueError(f"{value!r} is beyond the range of a float") from None
-        except pint.UndefinedUnitError as exc:
-            if not any("0" <= ch <= "9" for ch in text):  # no number at all ('lots'): not a unit typo
-                raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
-                                 f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
-            raise ValueError(_unknown_unit(text, exc, dimension)) from None
-        except Exception:  # pint raises several types for unparsable text
-            raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
-                             f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
-        target = DIMENSIONS[dimension]
-        if not isinstance(q, pint.Quantity):  # a bare number in a string
-            out = float(q)
-        else:
-            try:
-                out = float(q.to(target).magnitude)
-            except OverflowError:
-                raise ValueError(f"{value!r} is beyond the range of a float") from None
-            except pint.DimensionalityError:
-                raise ValueError(
-                    f"{value!r} is not {article(dimension)} {dimension} (expected units compatible with "
-                    f"{target})"
-                ) from None
+        return _parse_text(value, dimension)
     else:
         raise ValueError(f"expected a number or a unit string for a {dimension}, got {type(value).__name__}")
+    return _finite(out, value)
+
+
+@lru_cache(maxsize=4096)
+def _parse_text(value: str, dimension: str) -> float:
+    """`parse_quantity` of a string (pint's parse, a few ms, made once per string: configs repeat them)."""
+    text = value.strip()
+    if not text:
+        raise ValueError(f"expected a {dimension} quantity, got an empty string")
+    if len(text) > 100 or "**" in text or text.count("^") > 2:
+        raise ValueError(f"{value!r} is not a plain quantity (number and unit)")
+    _refuse_ambiguous_numerals(text)
+    try:
+        number = float(text)  # a plain number in a string ("2e-5"): SI
+    except (ValueError, OverflowError):
+        number = None
+    if number is not None:
+        return _finite(number, value)
+    try:
+        q = ureg().Quantity(text)
+    except OverflowError:
+        raise ValueError(f"{value!r} is beyond the range of a float") from None
+    except pint.UndefinedUnitError as exc:
+        if not any("0" <= ch <= "9" for ch in text):  # no number at all ('lots'): not a unit typo
+            raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
+                             f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
+        raise ValueError(_unknown_unit(text, exc, dimension)) from None
+    except Exception:  # pint raises several types for unparsable text
+        raise ValueError(f"cannot read {value!r} as a quantity (a number and a unit, e.g. "
+                         f"{EXAMPLES.get(dimension, '20 bar')!r})") from None
+    target = DIMENSIONS[dimension]
+    if not isinstance(q, pint.Quantity):  # a bare number in a string
+        out = float(q)
+    else:
+        try:
+            out = float(q.to(target).magnitude)
+        except OverflowError:
+            raise ValueError(f"{value!r} is beyond the range of a float") from None
+        except pint.DimensionalityError:
+            raise ValueError(
+                f"{value!r} is not {article(dimension)} {dimension} (expected units compatible with "
+                f"{target})"
+            ) from None
     return _finite(out, value)
 
 

@@ -18,6 +18,7 @@ from hiscli.config.schema import EffectsBlock, RigConfig, plausibility
 from hiscli.errors import InputError, read_text
 
 log = logging.getLogger("hiscli")
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's, ten times faster, where built
 
 
 def read_yaml(path: Path) -> dict:
@@ -25,7 +26,7 @@ def read_yaml(path: Path) -> dict:
     path = Path(path)
     text = read_text(path)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=SAFE_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

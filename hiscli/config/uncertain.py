@@ -26,6 +26,7 @@ import re
 import types
 import typing
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, TypeAdapter, ValidationError
@@ -207,10 +208,23 @@ def _bound(adapter: TypeAdapter, text: str) -> float:
         raise ValueError(msg.removeprefix("Value error, ")) from None
 
 
+def _adapter(annotation: Any) -> TypeAdapter:
+    """The validator of a quantity type (building one costs ~0.4 ms; a config asks for the same few)."""
+    try:
+        return _cached_adapter(annotation)
+    except TypeError:  # an unhashable annotation: built each time
+        return TypeAdapter(annotation)
+
+
+@lru_cache(maxsize=64)
+def _cached_adapter(annotation: Any) -> TypeAdapter:
+    return TypeAdapter(annotation)
+
+
 def parse_range(text: str, value: float, annotation: Any) -> tuple[float, float]:
     """(lower, upper) in SI of a range as written, for a value `value` of the quantity type `annotation`."""
     s = str(text).strip()
-    adapter = TypeAdapter(annotation)
+    adapter = _adapter(annotation)
     m = _REL.match(s)
     if m:
         r = float(m.group(1)) / 100.0
