@@ -93,6 +93,7 @@ def test_fit_forced(run_his, tmp_path):
     assert (tmp_path / "api" / "table4.csv").read_text() == (tmp_path / "cli" / "table4.csv").read_text()
 
 
+@pytest.mark.slow  # among make check's longest (2-6 CPU-s); make test runs it
 def test_diagnose(run_his, tmp_path, monkeypatch):
     """The CLI's diagnosis is api.diagnose(CONFIG, MOUNT) with the api's defaults, written: its one call is
     recorded with what it returned (the diagnosis once, not again by hand: 11 CPU-s each, deterministic)."""

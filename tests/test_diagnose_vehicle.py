@@ -150,6 +150,7 @@ def test_nominal_campaign_is_none(campaigns):
     assert r.reduced_chi2_test_before < 2.0
 
 
+@pytest.mark.slow  # among make check's longest (2-6 CPU-s); make test runs it
 def test_spring_recalibration_named_with_its_station(campaigns, run_his, tmp_path):
     """Through the CLI: summary.json's contract keys, and config_out.yaml a vehicle config with the value."""
     out = tmp_path / "diag"

@@ -124,6 +124,7 @@ def test_circuit_pressures_of_the_recording_are_used(cfg):
     assert wrong.epsilon > 5 * fit.epsilon and wrong.reduced_chi2 > 5
 
 
+@pytest.mark.slow  # among make check's longest (2-6 CPU-s); make test runs it
 def test_step_covariance_against_monte_carlo(cfg):
     """The covariance of one step's |T| (the reference's error shared by every output, the body's through
     L) against 400 seeded noise draws of the same step: variances and correlations agree, for the outputs

@@ -15,6 +15,8 @@ from hiscli.config.topology import load_vehicle_config
 from hiscli.rig.physical import RigOptions
 from hiscli.rig.post.experiments import post_stepped_sines
 
+pytestmark = pytest.mark.slow  # its `reference` fixture: among make check's longest (4-6 CPU-s)
+
 CFG = Path(__file__).resolve().parents[1] / "configs" / "vehicles" / "fullcar-roll-his.yaml"
 FREQS = np.array([5.0, 9.0, 13.0])
 TOL = 1e-3  # relative, on |T| of every accelerometer channel at every frequency

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy.signal import csd, welch
 
 from hiscli.config.topology import load_vehicle_config
@@ -17,6 +18,7 @@ from hiscli.rig.post.experiments import post_broadband
 VEHICLES = Path(__file__).resolve().parents[1] / "configs" / "vehicles"
 
 
+@pytest.mark.slow  # among make check's longest (2-6 CPU-s); make test runs it
 def test_random_pitch_drive_h1_against_the_model():
     cfg = load_vehicle_config(VEHICLES / "fullcar-roll-pitch-his.yaml")
     veh = vehicle_from_config(cfg)

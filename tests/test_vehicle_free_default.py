@@ -26,6 +26,7 @@ from hiscli.model.vehicle import vehicle_from_config
 CONFIG = "configs/vehicles/fullcar-roll-his.yaml"
 
 
+@pytest.mark.slow  # among make check's longest (2-6 CPU-s); make test runs it
 @pytest.mark.parametrize("seed", [3, 11])
 def test_default_campaign_meets_acceptance_2(tmp_path, seed):
     rec = tmp_path / "d.h5"

@@ -24,6 +24,8 @@ import pytest
 from hiscli.config.topology import load_vehicle_config
 from hiscli.io.recording import write_recording
 
+pytestmark = pytest.mark.slow  # its `summary` fixture: among make check's longest (3-4 CPU-s)
+
 CONFIG = "configs/vehicles/fullcar-roll-his.yaml"
 
 
