@@ -426,3 +426,13 @@ def test_an_intervals_ends_are_told_apart():
     assert apart(2.622e9, 2.640e9) == 4
     assert apart(2.99970e9, 2.99990e9) == 5 and kv9(2.99970e9, 5) != kv9(2.99990e9, 5)
     assert apart(3e9, 3e9) == 8  # ends alike at every precision: the most digits
+
+
+def test_a_value_within_its_error_of_zero_has_its_error_absolute_not_in_per_cent():
+    """A thermal rate at its limit 0 (adiabatic), 1.66e-14 ± 0.9 1/s, was printed "± 5.4e+13 %"; a value
+    larger than its error keeps the per cent (the committed gas campaign's n 1.35 ± 0.034 %)."""
+    from hiscli.report.findings import _value_pm
+
+    assert _value_pm("thermal_rate", 1.66e-14, 0.9, "1/s") == "thermal_rate 1.66 × 10⁻¹⁴ 1/s ± 0.9 1/s"
+    assert _value_pm("n", 1.35, 4.6e-4, "") == f"n 1.35 ± {100 * 4.6e-4 / 1.35:.2g} %" == "n 1.35 ± 0.034 %"
+    assert _value_pm("damping", 208.4, 280.0, "N s/m").endswith("± 280 N s/m")

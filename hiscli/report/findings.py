@@ -336,12 +336,20 @@ def _named_effect_text(s: DiagnosisResult, name: str) -> str:
     text = f"{label}: {effect_text(s, name, lambda p: params_text(p, name))}"
     c = next((c for c in s.candidates if c.name == name and c.accepted), None)
     if c is not None:
-        rel = [f"{k} {qty(val, unit_of(k, name))} ± {100 * abs(se / val):.2g} %"
+        rel = [_value_pm(k, val, se, unit_of(k, name))
                for k, val in c.fit_params.items() if val and (se := _stderr(s, c, name, k)) is not None]
         if rel and set(c.fit_params) != set(s.effects.get(name, {})):
             whole = ", the model's own error included" if s.stderr else ""
             text += f" (fitted as {', '.join(rel)}, ± one standard error{whole})"
     return text
+
+
+def _value_pm(k: str, val: float, se: float, unit: str) -> str:
+    """`k value ± se`: in per cent of the value, or absolute where the error exceeds the value (a value
+    at its null or limit, e.g. a thermal rate of 1e-14 ± 0.9 1/s, is not "± 5e13 %")."""
+    if abs(se) <= abs(val):
+        return f"{k} {qty(val, unit)} ± {100 * abs(se / val):.2g} %"
+    return f"{k} {qty(val, unit)} ± {qty(abs(se), unit)}"
 
 
 def _stderr(s: DiagnosisResult, c: CandidateSummary, name: str, k: str) -> float | None:
