@@ -361,7 +361,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
         g = np.concatenate([df.coords(new) for df, new in zip(dfs, targets, strict=True)], axis=1) - x
         x_new = x + w[:, None] * g
         if depth:
-            mixed, history = _anderson(x, g, w, history, depth, grew)
+            mixed, history = _anderson(x, g, w, x_new, history, depth, grew)
             valid = [df.valid(m) for df, m in zip(dfs, np.split(mixed, cuts, axis=1), strict=True)]
             ok = ~grew & (change >= tol) & np.all(valid, axis=0)
             x_new = np.where(ok[:, None], mixed, x_new)
@@ -387,17 +387,17 @@ def _secant_of(start: dict | None, layout: tuple, depth: int) -> tuple:
     return None, None, sec[1][:, :, -depth:].copy(), sec[2][:, :, -depth:].copy()
 
 
-def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, history: tuple, depth: int, reset: np.ndarray):
+def _anderson(x: np.ndarray, g: np.ndarray, w: np.ndarray, step: np.ndarray, history: tuple, depth: int,
+              reset: np.ndarray):
     r"""Anderson mixing per frequency of the iterates x (n, m) and their residuals g = F(x) − x:
 
         x⁺ = x + w g − (ΔX + w ΔG) γ,   (ΔGᵀ ΔG + λ I) γ = ΔGᵀ g   (per frequency, least squares),
 
-    ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth` iterates and residuals (the secant of F − I
-    over the steps taken; for a linear F it ends within m + 1 steps), λ = 1e-12 tr(ΔGᵀ ΔG) a ridge that
-    keeps γ smooth where the differences are nearly dependent.  Frequencies in `reset` forget their
-    history.  `history` is (x, g, ΔX, ΔG) of the last call (() at first; x, g None: only a warm start's
-    ΔX, ΔG); returns (x⁺, the new one)."""
-    step = x + w[:, None] * g
+    `step` the relaxed x + w g (the caller's), ΔX, ΔG (n, m, p) the differences of the last p ≤ `depth`
+    iterates and residuals (the secant of F − I over the steps taken; for a linear F it ends within m + 1
+    steps), λ = 1e-12 tr(ΔGᵀ ΔG) a ridge that keeps γ smooth where the differences are nearly dependent.
+    Frequencies in `reset` forget their history.  `history` is (x, g, ΔX, ΔG) of the last call (() at
+    first; x, g None: only a warm start's ΔX, ΔG); returns (x⁺, the new one)."""
     if not history:
         return step, (x, g, None, None)
     x0, g0, dX, dG = history
