@@ -3,7 +3,8 @@ damping with a gas index, or with one circuit's gas volume: the same n·p/V to f
 two single look-alikes are: the shared member is named alone, the other two are `ambiguous` when both
 pairs close the held-out gap, a `tie` naming neither when they do not.  The selector's judgement on
 stand-in residuals: Vuong's statistic of `outcomes.told_apart` decides, computed here by hand as the
-second method."""
+second method.  When all the data (the fitted points and the decays as well) prefer one of two pairs that
+each close the held-out gap, that pair is named (`outcomes.preferred`)."""
 
 from __future__ import annotations
 
@@ -23,13 +24,22 @@ def score(name: str, chi2_test: float) -> CandidateScore:
 
 
 class Stand(Selector):
-    """A selector whose residuals are given per state (no model): `fit` keeps its start."""
+    """A selector whose residuals are given per state (no model): held out (`residuals`) and fitted
+    (`fitted`, by default the same for every state); each effect has one fitted parameter (`k`, by
+    default); `fit` keeps its start."""
 
-    def __init__(self, residuals: dict):
+    def __init__(self, residuals: dict, fitted: dict | None = None, k: dict | None = None):
         self.test, self.n_test, self._r = "test", N, residuals
+        self._fitted, self._k = fitted or {}, k or {}
 
     def residuals(self, state, which):
-        return self._r[tuple(sorted(state.effects))]
+        key = tuple(sorted(state.effects))
+        if which == "all":
+            return np.concatenate([self._r[key], self._fitted.get(key, np.zeros(2 * N))])
+        return self._r[key]
+
+    def n_fitted(self, state, name):
+        return self._k.get(name, 1)
 
     def chi2(self, state, which):
         return float(np.sum(self.residuals(state, which) ** 2))
@@ -109,3 +119,38 @@ def test_pairs_without_a_shared_member_are_left_to_the_singles():
     sel, ok, _ = campaign(shift=0.02)
     ok[1] = (ok[1][0], ModelState(KV, {"valve": {}, "volume": {}}), ["valve", "volume"])
     assert sel._pair_look_alike(ok, ModelState(KV), step=1) is None
+
+
+def test_pairs_the_fitted_data_tell_apart_are_named_as_the_pair_they_prefer():
+    """The held-out data cannot tell damping+gas from damping+volume; the fitted points (the decays, the
+    other pressures) prefer damping+volume, the held-out second: it is named, and the step says why."""
+    stand, ok, v = campaign(shift=0.02)
+    rng = np.random.default_rng(11)
+    base = rng.standard_normal(2 * N)
+    worse = base + 0.3 * rng.standard_normal(2 * N)
+    by_hand = vuong(np.concatenate([stand._r[("damping", "volume")], base]),
+                    np.concatenate([stand._r[("damping", "gas")], worse]))
+    assert v < 2.326 < by_hand
+    sel = Stand(stand._r, fitted={("damping", "gas"): worse, ("damping", "volume"): base})
+    names, sc, full, choice = sel._pair_look_alike(ok, ModelState(KV), step=1)
+    assert names == ["damping", "volume"] and full is ok[1][1] and sc is ok[1][0]
+    assert choice["chosen"] == "volume" and choice["over"] == "gas"
+    assert np.isclose(choice["vuong_all"], by_hand, rtol=1e-9) and choice["vuong_held_out"] < 0
+
+
+def test_schwarz_correction_asks_a_pair_with_more_parameters_for_more():
+    """The same residuals, but the preferred pair's member has four fitted parameters against one: the
+    correction (k_a − k_b) ln n = 3 ln 1332 ≈ 21.6 in χ² takes a preference of about 44 below the test's
+    quantile, and the pairs stay `ambiguous`."""
+    stand, ok, _ = campaign(shift=0.02)
+    rng = np.random.default_rng(11)
+    base = rng.standard_normal(2 * N)
+    worse = base + 0.25 * rng.standard_normal(2 * N)
+    fitted = {("damping", "gas"): worse, ("damping", "volume"): base}
+    ell = np.concatenate([stand._r[("damping", "gas")] ** 2 - stand._r[("damping", "volume")] ** 2,
+                          worse**2 - base**2])
+    gain, sd, n = ell.sum(), ell.std(ddof=1), ell.size
+    assert gain / (np.sqrt(n) * sd) > 2.326 > (gain - 3 * np.log(n)) / (np.sqrt(n) * sd)
+    assert Stand(stand._r, fitted)._pair_look_alike(ok, ModelState(KV), step=1)[3]["chosen"] == "volume"
+    tie = Stand(stand._r, fitted, k={"volume": 4})._pair_look_alike(ok, ModelState(KV), step=1)[3]
+    assert tie["ambiguous"] == ["gas", "volume"]

@@ -17,8 +17,12 @@ candidate's `CandidateParam`s (null, bounds, `plausible`, `limits`).
   and by more than G − 1, the threshold's margin over the noise (χ²/n = 1), in units of the full model's
   overdispersion ĉ = max(1, χ²/n) (a `partial` far above the noise must gain in proportion):
   χ²_drop/n > G and (χ²_drop/n − χ²/n)/ĉ > G − 1.
-- `ambiguous` needs every candidate of it to close the held-out gap: χ²_test/n ≤ G (`closes`), and the
-  held-out data unable to tell the two apart (`told_apart`, Vuong's test for non-nested models).
+- `ambiguous` needs every candidate of it to close the held-out gap: χ²_test/n ≤ G (`closes`), the
+  held-out data unable to tell the two apart (`told_apart`, Vuong's test for non-nested models), and the
+  two explaining all the data equally well (`preferred`: the same test on every point, the fitted ones
+  and the decays with the held-out ones, with Schwarz's correction for the parameters fitted).  The
+  decays and the other pressures often tell what one held-out pressure cannot: a roll inertia from a
+  sprung mass by the decays' roll frequency.
 """
 
 from __future__ import annotations
@@ -48,17 +52,33 @@ def closes(chi2_test: float, n_test: int) -> bool:
     return bool(chi2_test / max(n_test, 1) <= gap_threshold(n_test))
 
 
-def told_apart(r_best: np.ndarray, r_rival: np.ndarray) -> bool:
-    """Do the held-out data prefer the better of two non-nested models significantly (Vuong 1989)?  With
-    the noise-weighted residuals of both on the same points, ℓᵢ = r_rival,i² − r_best,i² (twice the
-    log-likelihood ratio per point) and V = Σℓᵢ/(√n·s_ℓ) against the normal's 1 − α quantile (α =
-    `ALPHA_APART`).  A relative rule on χ² cannot say this: 444 points at χ²/n = 1.0 against 1.1 differ by
-    44, far beyond the noise, while two look-alikes far above the noise may differ by more by chance."""
-    ell = np.asarray(r_rival, float) ** 2 - np.asarray(r_best, float) ** 2
+def vuong(r_a: np.ndarray, r_b: np.ndarray, k_a: int = 0, k_b: int = 0) -> float:
+    """Vuong's statistic (1989) of model a against a non-nested model b, from their noise-weighted
+    residuals on the same n points: ℓᵢ = r_b,i² − r_a,i² (twice the log-likelihood ratio per point) and
+    V = (Σℓᵢ − (k_a − k_b) ln n)/(√n·s_ℓ), Schwarz's correction for the fitted parameters k (none for
+    points no fit has seen).  V > 0 favours a; 0 when the two do not differ."""
+    ell = np.asarray(r_b, float) ** 2 - np.asarray(r_a, float) ** 2
     sd = float(np.std(ell, ddof=1)) if ell.size > 1 else 0.0
     if not sd > 0:
-        return False
-    return bool(ell.sum() / (np.sqrt(ell.size) * sd) > norm_ppf(1.0 - ALPHA_APART))
+        return 0.0
+    return float((ell.sum() - (k_a - k_b) * np.log(ell.size)) / (np.sqrt(ell.size) * sd))
+
+
+def told_apart(r_best: np.ndarray, r_rival: np.ndarray) -> bool:
+    """Do the held-out data prefer the better of two non-nested models significantly (`vuong` against the
+    normal's 1 − α quantile, α = `ALPHA_APART`)?  A relative rule on χ² cannot say this: 444 points at
+    χ²/n = 1.0 against 1.1 differ by 44, far beyond the noise, while two look-alikes far above the noise
+    may differ by more by chance."""
+    return vuong(r_best, r_rival) > norm_ppf(1.0 - ALPHA_APART)
+
+
+def preferred(v_all: float) -> int:
+    """Look-alikes that each close the held-out gap, which the held-out data cannot tell apart: +1 (−1)
+    when all the data, the fitted points and the decays with the held-out ones, prefer the first (the
+    second) significantly (`vuong` with Schwarz's correction, the same α), 0 when they explain the data
+    equally well, and are `ambiguous` (effects.md)."""
+    z = norm_ppf(1.0 - ALPHA_APART)
+    return 1 if v_all > z else -1 if v_all < -z else 0
 
 
 def limits(cand, values: dict[str, float]) -> dict[str, float]:

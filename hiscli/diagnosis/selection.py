@@ -56,7 +56,15 @@ import numpy as np
 from hiscli.diagnosis.data import DiagnosisData, Evaluator, describing_change
 from hiscli.diagnosis.judge import Judge
 from hiscli.diagnosis.model_error import model_error_stderr
-from hiscli.diagnosis.outcomes import closes, drop_reasons, gap_threshold, told_apart, value_reasons
+from hiscli.diagnosis.outcomes import (
+    closes,
+    drop_reasons,
+    gap_threshold,
+    preferred,
+    told_apart,
+    value_reasons,
+    vuong,
+)
 from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, imported from here
     ALPHA,
     AMBIGUITY,
@@ -348,7 +356,11 @@ class Selector(Screening, Judge):
                      if sc.accepted], key=lambda r: r[0].chi2_test)
         if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
             sc, new, names = ok[0]
-            return self._pair_look_alike(ok, state, step) or (names, sc, new, {})
+            look = self._pair_look_alike(ok, state, step)
+            if look is not None and "chosen" in look[3]:
+                steps.append(look[3])
+                return (*look[:3], {})
+            return look or (names, sc, new, {})
         return None
 
     def _pair_look_alike(self, ok: list, state: ModelState, step: int) -> tuple | None:
@@ -358,6 +370,7 @@ class Selector(Screening, Judge):
         held-out gap, a `tie` naming neither when they do not.  Returned: ([shared], the best pair's score
         and state, the step); the step's `aside` is the best pair's look-alike, in the state until the
         backward check has judged the shared member beside it (`run`), then taken out (`_without`).
+        When all the data prefer one pair (`_by_all_data`), that pair with the step saying so (`chosen`).
         None when the best pair may be named."""
         if len(ok) < 2:
             return None
@@ -367,6 +380,8 @@ class Selector(Screening, Judge):
             return None
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
         both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
+        if both and (choice := self._by_all_data(step, (x, new), (y, new2))):
+            return (pa, sc, new, choice) if choice["chosen"] == x else (pb, sc2, new2, choice)
         tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
                {"step": step, "tie": [x, y], "beside": keep,
                 "why": "look-alike pairs that leave the held-out gap above the practical threshold"})
@@ -434,6 +449,10 @@ class Selector(Screening, Judge):
                 break
             best, best_state = ok[0]
             tie = self._look_alikes(ok, step)
+            if tie is not None and "chosen" in tie:
+                steps.append(tie)
+                best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
+                tie = None
             if tie is not None:
                 steps.append(tie)
                 if "ambiguous" in tie:
@@ -502,7 +521,7 @@ class Selector(Screening, Judge):
         """The best two accepted candidates (`ok`, best first) that the held-out data cannot tell apart
         (`outcomes.told_apart`) and not both needed: the step that ends the forward search (`ambiguous`
         when both close the held-out gap, a `tie` naming neither when the best leaves it open); None when
-        the best may be named."""
+        the best may be named; a step `chosen` when all the data prefer one of the two (`_by_all_data`)."""
         best, best_state = ok[0]
         if len(ok) < 2 or told_apart(self.residuals(best_state, self.test),
                                      self.residuals(ok[1][1], self.test)):
@@ -519,11 +538,26 @@ class Selector(Screening, Judge):
         if both_te <= best.chi2_test * (1 - AMBIGUITY):
             return None
         if all(closes(c.chi2_test, self.n_test) for c in (best, rival)):
-            return {"step": step, "ambiguous": [best.name, rival.name]}
+            return (self._by_all_data(step, (best.name, best_state), (rival.name, ok[1][1]))
+                    or {"step": step, "ambiguous": [best.name, rival.name]})
         if not closes(best.chi2_test, self.n_test):  # never "equally good": name neither
             return {"step": step, "tie": [best.name, rival.name], "why": (
                 "look-alikes that leave the held-out gap above the practical threshold")}
         return None
+
+    def _by_all_data(self, step: int, a: tuple[str, ModelState], b: tuple[str, ModelState]) -> dict | None:
+        """Two look-alikes (name, state) that each close the held-out gap and that the held-out data cannot
+        tell apart: the step naming the one all the data prefer (`outcomes.preferred`, Vuong's V of the
+        first against the second on every point), None when they explain the data equally well."""
+        (na, sa), (nb, sb) = a, b
+        k = [sum(self.n_fitted(s, n) for n in s.effects) for s in (sa, sb)]
+        v_all = vuong(self.residuals(sa, "all"), self.residuals(sb, "all"), *k)
+        pick = preferred(v_all)
+        if not pick:
+            return None
+        chosen, over = (na, nb) if pick > 0 else (nb, na)
+        return {"step": step, "chosen": chosen, "over": over, "vuong_all": pick * v_all,
+                "vuong_held_out": pick * vuong(self.residuals(sa, self.test), self.residuals(sb, self.test))}
 
     def _config_kv(self) -> float:
         return self.models.config_kv(self.cfg)
