@@ -8,6 +8,9 @@ each close the held-out gap, that pair is named (`outcomes.preferred`)."""
 
 from __future__ import annotations
 
+from collections import defaultdict
+from types import SimpleNamespace
+
 import numpy as np
 
 from hiscli.diagnosis.outcomes import ALPHA_APART, gap_threshold
@@ -31,6 +34,8 @@ class Stand(Selector):
     def __init__(self, residuals: dict, fitted: dict | None = None, k: dict | None = None):
         self.test, self.n_test, self._r = "test", N, residuals
         self._fitted, self._k = fitted or {}, k or {}
+        self.library = defaultdict(lambda: SimpleNamespace(params=[]))  # no law shapes to free
+        self.ev = SimpleNamespace(n_points=lambda which: 3 * N)
 
     def residuals(self, state, which):
         key = tuple(sorted(state.effects))
@@ -154,3 +159,49 @@ def test_schwarz_correction_asks_a_pair_with_more_parameters_for_more():
     assert Stand(stand._r, fitted)._pair_look_alike(ok, ModelState(KV), step=1)[3]["chosen"] == "volume"
     tie = Stand(stand._r, fitted, k={"volume": 4})._pair_look_alike(ok, ModelState(KV), step=1)[3]
     assert tie["ambiguous"] == ["gas", "volume"]
+
+
+def test_a_name_chosen_over_a_look_alike_says_so_with_both_statistics():
+    """The result's note for a name that all the data chose over a look-alike the held-out data could
+    not tell from it (`results.effect_notes`)."""
+    from hiscli.config.load import load_config
+    from hiscli.diagnosis.effects import library
+    from hiscli.diagnosis.results import effect_notes
+
+    lib = {c.name: c for c in library(load_config("configs/uts-halfcar.yaml"))}
+    step = {"step": 1, "chosen": "gas_polytropic", "over": "fluid_compliance", "vuong_all": 3.51,
+            "vuong_held_out": 0.73}
+    state = ModelState(KV, {"gas_polytropic": {"n": 1.397, "thermal_rate": 0.0}})
+    diag = SimpleNamespace(library=lib, named=("gas_polytropic",),
+                           selection=SimpleNamespace(state=state, steps=({"step": 1, "pairs": []}, step)))
+    note = effect_notes(diag)["gas_polytropic"]
+    assert "chosen over fluid_compliance" in note and "V 0.73" in note and "(3.51)" in note
+    diag.selection.steps = ()
+    assert "chosen" not in effect_notes(diag).get("gas_polytropic", "")
+
+
+def test_look_alikes_are_compared_at_the_law_shapes_all_the_data_ask_for():
+    """`shapes.shaped_for_all_data` frees a held shape only when χ² over all the data falls by more than
+    ln n, Schwarz's price of a parameter (n = 1332: 7.19): a build-up worth 10 is freed, a viscous part
+    worth 5 more is not."""
+    from hiscli.diagnosis.shapes import shaped_for_all_data
+
+    shape = [SimpleNamespace(name=n, null=0.0, scale=1.0, start=1.0, shape=True) for n in ("build", "visc")]
+    gain = {"build": 10.0, "visc": 5.0}
+
+    class Shaped(Stand):
+        def fit(self, base, names, max_nfev=40):
+            return base, None
+
+        def chi2(self, state, which):
+            assert which == "all"
+            return 1400.0 - sum(g for n, g in gain.items() if state.effects["friction"][n] != 0.0)
+
+    sel = Shaped({})
+    sel.library = {"friction": SimpleNamespace(params=shape)}
+    start = ModelState(KV, {"friction": {"force": 0.5, "build": 0.0, "visc": 0.0}})
+    out = shaped_for_all_data(sel, start)
+    assert out.effects["friction"] == {"force": 0.5, "build": 1.0, "visc": 0.0} and np.log(3 * N) > 5.0
+    assert start.effects["friction"]["build"] == 0.0  # the state the held-out rules chose is kept
+    gain["build"] = 7.0
+    assert shaped_for_all_data(sel, start).effects["friction"]["build"] == 0.0

@@ -192,11 +192,22 @@ def named_effects(diag) -> dict[str, dict]:
 def effect_notes(diag) -> dict[str, str]:
     """Named effects -> what their values do not say (`effect_note`); those with nothing left out."""
     lib, state, out = diag.library, diag.selection.state, {}
+    chosen = {st["chosen"]: st for st in diag.selection.steps if "chosen" in st}
     for k, n in _named_keys(diag).items():
         held = [h.split(".", 1)[1] for h in state.held if h.split(".", 1)[0] == n]
-        if note := effect_note(lib[n], state.effects[n], held):
+        note = "; ".join(filter(None, [effect_note(lib[n], state.effects[n], held),
+                                       chosen_words(chosen.get(n))]))
+        if note:
             out[k] = note
     return out
+
+
+def chosen_words(step: dict | None) -> str:
+    """Why a name was taken over a look-alike (a selection step `chosen`), or ""."""
+    if not step:
+        return ""
+    return (f"chosen over {step['over']}: the held-out data alone cannot tell the two apart (Vuong's V "
+            f"{step['vuong_held_out']:.2f}), all the data prefer this one ({step['vuong_all']:.2f})")
 
 
 # --- the diagnosis in words ------------------------------------------------------------------------

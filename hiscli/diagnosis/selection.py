@@ -86,7 +86,7 @@ from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, impo
     outcome_of,
 )
 from hiscli.diagnosis.screening import Screening, one_sided_lm  # noqa: F401
-from hiscli.diagnosis.shapes import free_shapes, held_shapes, shape_freed
+from hiscli.diagnosis.shapes import free_shapes, held_shapes, shape_freed, shaped_for_all_data
 from hiscli.fitting.params import FitReport, Param, least_squares_fit
 
 if TYPE_CHECKING:
@@ -548,8 +548,10 @@ class Selector(Screening, Judge):
     def _by_all_data(self, step: int, a: tuple[str, ModelState], b: tuple[str, ModelState]) -> dict | None:
         """Two look-alikes (name, state) that each close the held-out gap and that the held-out data cannot
         tell apart: the step naming the one all the data prefer (`outcomes.preferred`, Vuong's V of the
-        first against the second on every point), None when they explain the data equally well."""
-        (na, sa), (nb, sb) = a, b
+        first against the second on every point, each at the law shapes all the data ask for,
+        `shapes.shaped_for_all_data`), None when they explain the data equally well.  The name keeps the
+        state the held-out rules chose."""
+        na, sa, nb, sb = a[0], shaped_for_all_data(self, a[1]), b[0], shaped_for_all_data(self, b[1])
         k = [sum(self.n_fitted(s, n) for n in s.effects) for s in (sa, sb)]
         v_all = vuong(self.residuals(sa, "all"), self.residuals(sb, "all"), *k)
         pick = preferred(v_all)
@@ -557,7 +559,7 @@ class Selector(Screening, Judge):
             return None
         chosen, over = (na, nb) if pick > 0 else (nb, na)
         return {"step": step, "chosen": chosen, "over": over, "vuong_all": pick * v_all,
-                "vuong_held_out": pick * vuong(self.residuals(sa, self.test), self.residuals(sb, self.test))}
+                "vuong_held_out": pick * vuong(*(self.residuals(x[1], self.test) for x in (a, b)))}
 
     def _config_kv(self) -> float:
         return self.models.config_kv(self.cfg)

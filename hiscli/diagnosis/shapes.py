@@ -77,12 +77,44 @@ def free_shapes(sel: Selector, names: tuple[str, ...], new: ModelState, rep: Fit
     return cur, cur_rep, cur_ce, freed, tried, why
 
 
-def _shape_try(sel: Selector, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
-    """`cur` refit with shape parameter `p` of `n` freed: (state, report, held-out χ², why not: [])."""
-    from hiscli.diagnosis.selection import ModelState, aicc, boundary_p, c_hat
+def shaped_for_all_data(sel: Selector, state: ModelState) -> ModelState:
+    """`state` with the held law shapes that all the data ask for, forward one at a time: each freed shape
+    (the whole model refit on the fitted data) must lower χ² over all the data by more than ln n, Schwarz's
+    price of a parameter.  Look-alikes are compared on all the data at their best laws
+    (`Selector._by_all_data`): a Stribeck friction at the Coulomb law lost to a valve by V = 2.4, with its
+    build-up freed (χ² 1469 → 1438 over 1344 points) the two are even (0.7)."""
+    price = float(np.log(max(sel.ev.n_points("all"), 2)))
+    cur, chi, held = state, sel.chi2(state, "all"), held_shapes(sel, tuple(state.effects), state)
+    while held:
+        tries = []
+        for i, (n, p) in enumerate(held):
+            try:
+                new, _ = sel.fit(_freed(cur, n, p), [])
+            except Exception:  # noqa: BLE001 - a shape that cannot be fitted is not kept
+                continue
+            tries.append((sel.chi2(new, "all"), i, new))
+        best = min(tries, key=lambda t: t[0], default=None)
+        if best is None or not chi - best[0] > price:
+            return cur
+        chi, cur = best[0], best[2]
+        held.pop(best[1])
+    return cur
+
+
+def _freed(cur: ModelState, n: str, p) -> ModelState:
+    """A copy of `cur` with shape parameter `p` of `n` at its `start` (off today's law: fitted)."""
+    from hiscli.diagnosis.selection import ModelState
 
     start = ModelState(cur.k_v, {k: dict(v) for k, v in cur.effects.items()}, cur.held)
     start.effects[n][p.name] = p.start
+    return start
+
+
+def _shape_try(sel: Selector, cur: ModelState, rep: FitReport, ce: float, n: str, p) -> tuple:
+    """`cur` refit with shape parameter `p` of `n` freed: (state, report, held-out χ², why not: [])."""
+    from hiscli.diagnosis.selection import aicc, boundary_p, c_hat
+
+    start = _freed(cur, n, p)
     try:
         new, rep2 = sel.fit(start, [])
         ct2, ce2 = float(rep2.chi2), sel.chi2(new, sel.test)
