@@ -178,6 +178,11 @@ def test_a_name_chosen_over_a_look_alike_says_so_with_both_statistics():
     assert "chosen over fluid_compliance" in note and "V 0.73" in note and "(3.51)" in note
     diag.selection.steps = ()
     assert "chosen" not in effect_notes(diag).get("gas_polytropic", "")
+    from hiscli.diagnosis.results import effect_text
+
+    said = "the config's roll inertia of mass config 4 looks 0.6 % low"
+    res = SimpleNamespace(statement=lambda n: said, effect_notes={"r": note}, effects={"r": {}})
+    assert effect_text(res, "r") == f"{said}; {note}"  # a recalibration's statement keeps its note
 
 
 def test_look_alikes_are_compared_at_the_law_shapes_all_the_data_ask_for():

@@ -237,12 +237,9 @@ def effect_note(c, values: dict[str, float], held: list[str]) -> str:
 
 
 def effect_text(s: DiagnosisResult, name: str, values: Callable[[dict], str] = values_text) -> str:
-    """A named effect in words: a recalibration's statement, else its values and its note."""
-    statement = s.statement(name)
-    if statement:
-        return statement
+    """A named effect in words: a recalibration's statement, else its values; and its note."""
     note = (s.effect_notes or {}).get(name, "")
-    return values(s.effects.get(name, {})) + (f"; {note}" if note else "")
+    return (s.statement(name) or values(s.effects.get(name, {}))) + (f"; {note}" if note else "")
 
 
 def outcome_sentence(s: DiagnosisResult, named: str | None = None) -> str:

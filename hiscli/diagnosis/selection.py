@@ -29,8 +29,10 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    lifts the held-out reduced χ² above the practical threshold, `outcomes.drop_reasons`), else it is
    removed and the check repeats.  Two accepted candidates that the held-out data cannot tell apart
    (Vuong's test, `outcomes.told_apart`), that are not both needed and that each close the held-out gap,
-   give `ambiguous`; if the best of such look-alikes leaves the gap open, neither is named
-   (`partial`/`unexplained`).
+   give `ambiguous`, unless all the data (the fitted sweeps and the decays with the held-out ones) prefer
+   one by the same test with Schwarz's correction, each at the law shapes all the data ask for
+   (`_by_all_data`): that one is named, with a step `chosen`.  If the best of such look-alikes leaves the
+   gap open, neither is named (`partial`/`unexplained`).
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
