@@ -12,6 +12,7 @@ from collections import defaultdict
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from hiscli.diagnosis.outcomes import ALPHA_APART, gap_threshold
 from hiscli.diagnosis.selection import CandidateScore, ModelState, Selector
@@ -116,8 +117,11 @@ def test_pairs_the_data_tell_apart_are_named_as_the_best_pair():
 def test_look_alike_pairs_that_leave_the_gap_open_name_neither_other():
     sel, ok, v = campaign(shift=0.02, scale=1.5)  # χ²/n ≈ 2.25, above the threshold
     assert ok[0][0].chi2_test / N > gap_threshold(N) and v < 2.326
-    tie = sel._pair_look_alike(ok, ModelState(KV), step=1)[3]
-    assert tie["tie"] == ["gas", "volume"] and "ambiguous" not in tie
+    names, one, alone, tie = sel._pair_look_alike(ok, ModelState(KV), step=1)
+    assert tie["tie"] == ["gas", "volume"] and "ambiguous" not in tie and "aside" not in tie
+    # nothing is claimed beside the shared member: it is refit alone, not left at the pair's values
+    assert names == ["damping"] and sorted(alone.effects) == ["damping"]
+    assert one.chi2_test == pytest.approx(float(np.sum(sel._r[("damping",)] ** 2)))
 
 
 def test_pairs_without_a_shared_member_are_left_to_the_singles():

@@ -371,7 +371,10 @@ class Selector(Screening, Judge):
         member is named, and the step says `ambiguous` between the other two when both pairs close the
         held-out gap, a `tie` naming neither when they do not.  Returned: ([shared], the best pair's score
         and state, the step); the step's `aside` is the best pair's look-alike, in the state until the
-        backward check has judged the shared member beside it (`run`), then taken out (`_without`).
+        backward check has judged the shared member beside it (`run`), then taken out (`_without`).  With
+        a `tie` the shared member is refit alone: nothing is claimed beside it, and at the pair's values
+        it would carry what the look-alike took up (one circuit's gas volume −30 % beside a gas index
+        that tied with a sensor gain: held-out χ²/n 241 at the pair's volume, 7.9 refit alone).
         When all the data prefer one pair (`_by_all_data`), that pair with the step saying so (`chosen`).
         None when the best pair may be named."""
         if len(ok) < 2:
@@ -381,13 +384,17 @@ class Selector(Screening, Judge):
         if len(shared) != 1 or told_apart(self.residuals(new, self.test), self.residuals(new2, self.test)):
             return None
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
-        both = all(closes(c.chi2_test, self.n_test) for c in (sc, sc2))
-        if both and (choice := self._by_all_data(step, (x, new), (y, new2))):
+        if not all(closes(c.chi2_test, self.n_test) for c in (sc, sc2)):
+            alone, rep = self.fit(_without(new, x, {})[0], [])
+            return [keep], replace(sc, name=keep, params=dict(alone.effects[keep]), chi2_train=rep.chi2,
+                                   chi2_test=self.chi2(alone, self.test),
+                                   stderr=dict(zip(rep.names, map(float, rep.stderr), strict=True))), alone, {
+                "step": step, "tie": [x, y], "beside": keep,
+                "why": "look-alike pairs that leave the held-out gap above the practical threshold"}
+        if choice := self._by_all_data(step, (x, new), (y, new2)):
             return (pa, sc, new, choice) if choice["chosen"] == x else (pb, sc2, new2, choice)
-        tie = ({"step": step, "ambiguous": [x, y], "beside": keep} if both else
-               {"step": step, "tie": [x, y], "beside": keep,
-                "why": "look-alike pairs that leave the held-out gap above the practical threshold"})
-        return [keep], replace(sc, name=keep, params=dict(new.effects[keep])), new, {**tie, "aside": x}
+        return [keep], replace(sc, name=keep, params=dict(new.effects[keep])), new, {
+            "step": step, "ambiguous": [x, y], "beside": keep, "aside": x}
 
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
@@ -442,7 +449,7 @@ class Selector(Screening, Judge):
                 more = self.above_noise(chi_te)
                 if tie:
                     steps.append(tie)
-                    aside = tie["aside"]
+                    aside = tie.get("aside")
                     ambiguous_keys = tie.get("ambiguous", [])
                     ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
                     break
