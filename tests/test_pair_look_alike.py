@@ -214,3 +214,22 @@ def test_look_alikes_are_compared_at_the_law_shapes_all_the_data_ask_for():
     assert start.effects["friction"]["build"] == 0.0  # the state the held-out rules chose is kept
     gain["build"] = 7.0
     assert shaped_for_all_data(sel, start).effects["friction"]["build"] == 0.0
+
+
+def test_single_look_alikes_the_fitted_data_tell_apart_name_the_one_they_prefer():
+    """Two singles, as two pairs: the held-out data cannot tell a roll inertia from a sprung mass, the
+    fitted points prefer the held-out second; `_look_alikes` says `chosen` (and `run` names it)."""
+    rng = np.random.default_rng(5)
+    noise = rng.standard_normal(N)
+    rival = noise + 0.02 * rng.standard_normal(N)
+    base = rng.standard_normal(2 * N)
+    worse = base + 0.3 * rng.standard_normal(2 * N)
+    r = {("inertia",): noise, ("mass",): rival, ("inertia", "mass"): noise}
+    sel = Stand(r, fitted={("inertia",): worse, ("mass",): base})
+    ok = [(score("inertia", float(noise @ noise)), ModelState(KV, {"inertia": {"p": 1.0}})),
+          (score("mass", float(rival @ rival)), ModelState(KV, {"mass": {"p": 1.0}}))]
+    step = sel._look_alikes(ok, step=1)
+    assert step["chosen"] == "mass" and step["over"] == "inertia" and step["vuong_all"] > 2.326
+    assert "ambiguous" not in step
+    sel = Stand(r)  # the fitted points alike: ambiguous, as the held-out data say
+    assert sel._look_alikes(ok, step=1) == {"step": 1, "ambiguous": ["inertia", "mass"]}

@@ -374,7 +374,7 @@ class Selector(Screening, Judge):
         backward check has judged the shared member beside it (`run`), then taken out (`_without`).  With
         a `tie` the shared member is refit alone: nothing is claimed beside it, and at the pair's values
         it would carry what the look-alike took up (one circuit's gas volume −30 % beside a gas index
-        that tied with a sensor gain: held-out χ²/n 241 at the pair's volume, 7.9 refit alone).
+        that tied with a sensor gain: held-out χ²/n 241 at the pair's volume, 5.5 refit alone).
         When all the data prefer one pair (`_by_all_data`), that pair with the step saying so (`chosen`).
         None when the best pair may be named."""
         if len(ok) < 2:
