@@ -209,11 +209,12 @@ def test_look_alikes_are_compared_at_the_law_shapes_all_the_data_ask_for():
     sel = Shaped({})
     sel.library = {"friction": SimpleNamespace(params=shape)}
     start = ModelState(KV, {"friction": {"force": 0.5, "build": 0.0, "visc": 0.0}})
-    out = shaped_for_all_data(sel, start)
+    out = shaped_for_all_data(sel, start, ("friction",))
     assert out.effects["friction"] == {"force": 0.5, "build": 1.0, "visc": 0.0} and np.log(3 * N) > 5.0
     assert start.effects["friction"]["build"] == 0.0  # the state the held-out rules chose is kept
     gain["build"] = 7.0
-    assert shaped_for_all_data(sel, start).effects["friction"]["build"] == 0.0
+    assert shaped_for_all_data(sel, start, ("friction",)).effects["friction"]["build"] == 0.0
+    assert shaped_for_all_data(sel, start, ()) is start  # only the look-alike's own shapes
 
 
 def test_single_look_alikes_the_fitted_data_tell_apart_name_the_one_they_prefer():

@@ -557,10 +557,10 @@ class Selector(Screening, Judge):
     def _by_all_data(self, step: int, a: tuple[str, ModelState], b: tuple[str, ModelState]) -> dict | None:
         """Two look-alikes (name, state) that each close the held-out gap and that the held-out data cannot
         tell apart: the step naming the one all the data prefer (`outcomes.preferred`, Vuong's V of the
-        first against the second on every point, each at the law shapes all the data ask for,
-        `shapes.shaped_for_all_data`), None when they explain the data equally well.  The name keeps the
-        state the held-out rules chose."""
-        na, sa, nb, sb = a[0], shaped_for_all_data(self, a[1]), b[0], shaped_for_all_data(self, b[1])
+        first against the second on every point, each at the law shapes all the data ask for of its own,
+        `shapes.shaped_for_all_data`; what both states hold is as the held-out rules left it), None when
+        they explain the data equally well.  The name keeps the state the held-out rules chose."""
+        (na, sa), (nb, sb) = ((n, shaped_for_all_data(self, s, (n,))) for n, s in (a, b))
         k = [sum(self.n_fitted(s, n) for n in s.effects) for s in (sa, sb)]
         v_all = vuong(self.residuals(sa, "all"), self.residuals(sb, "all"), *k)
         pick = preferred(v_all)

@@ -77,14 +77,14 @@ def free_shapes(sel: Selector, names: tuple[str, ...], new: ModelState, rep: Fit
     return cur, cur_rep, cur_ce, freed, tried, why
 
 
-def shaped_for_all_data(sel: Selector, state: ModelState) -> ModelState:
-    """`state` with the held law shapes that all the data ask for, forward one at a time: each freed shape
+def shaped_for_all_data(sel: Selector, state: ModelState, names: tuple[str, ...]) -> ModelState:
+    """`state` with the held law shapes of `names` that all the data ask for, one at a time: each freed shape
     (the whole model refit on the fitted data) must lower χ² over all the data by more than ln n, Schwarz's
     price of a parameter.  Look-alikes are compared on all the data at their best laws
     (`Selector._by_all_data`): a Stribeck friction at the Coulomb law lost to a valve by V = 2.4, with its
     build-up freed (χ² 1469 → 1438 over 1344 points) the two are even (0.7)."""
     price = float(np.log(max(sel.ev.n_points("all"), 2)))
-    cur, chi, held = state, sel.chi2(state, "all"), held_shapes(sel, tuple(state.effects), state)
+    cur, chi, held = state, sel.chi2(state, "all"), held_shapes(sel, names, state)
     while held:
         tries = []
         for i, (n, p) in enumerate(held):
