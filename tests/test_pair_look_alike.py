@@ -234,3 +234,31 @@ def test_single_look_alikes_the_fitted_data_tell_apart_name_the_one_they_prefer(
     assert "ambiguous" not in step
     sel = Stand(r)  # the fitted points alike: ambiguous, as the held-out data say
     assert sel._look_alikes(ok, step=1) == {"step": 1, "ambiguous": ["inertia", "mass"]}
+
+
+def test_a_roll_inertia_and_a_sprung_mass_are_parted_by_the_decays_of_their_mass_config():
+    """The experiment recommended for these look-alikes (`workflow.separating_experiment`) rests on the
+    symmetric half-car's decoupling: bounce moves no roll, so in the sweeps' own mass configuration the
+    bounce frequency follows the sprung mass alone and the roll frequency the roll inertia alone
+    (cross-elasticities 0 by symmetry; each own elasticity near the rigid body's −1/2)."""
+    from hiscli.config.load import load_config
+    from hiscli.diagnosis.workflow import separating_experiment
+    from hiscli.model import halfcar_from_config
+    from hiscli.model.modes import solve_modes
+
+    said = separating_experiment("recalibrate:mass_configs.4.roll_inertia",
+                                 "recalibrate:mass_configs.4.sprung_mass")
+    assert said.startswith("free decays in the sweeps' own mass configuration")
+    cfg = load_config("configs/uts-halfcar.yaml")
+
+    def omegas(key: str, factor: float) -> np.ndarray:
+        d = cfg.model_dump()
+        d["mass_configs"][4][key] *= factor
+        m = solve_modes(halfcar_from_config(type(cfg).model_validate(d), 4, "anti-oppositional", 20e5))
+        return np.array([abs(m["bounce"].s), abs(m["roll"].s)])
+
+    base = omegas("sprung_mass", 1.0)
+    e_mass, e_inertia = (np.log(omegas(k, 1.01) / base) / np.log(1.01)
+                         for k in ("sprung_mass", "roll_inertia"))
+    assert abs(e_mass[1]) < 1e-3 and abs(e_inertia[0]) < 1e-3
+    assert -0.6 < e_mass[0] < -0.4 and -0.6 < e_inertia[1] < -0.4

@@ -60,12 +60,20 @@ SEPARATING = {  # the experiment that tells two look-alike effects apart
         {"coulomb_friction", "gas_polytropic"}
     ): "free decays at several push strengths, or sweeps at a smaller drive amplitude (friction damps "
     "small motions more; a gas index acts alike at every amplitude)",
+    frozenset(
+        {"roll_inertia", "sprung_mass"}
+    ): "free decays in the sweeps' own mass configuration (its bounce frequency follows the sprung mass, its "
+    "roll frequency the roll inertia), or the body weighed and its roll inertia measured apart",
 }
 
 
 def separating_experiment(a: str, b: str) -> str:
-    def kind(name: str) -> str:  # a circuit's declared gas volume, whichever circuit
-        return "gas_volume" if name.endswith("accumulator.gas_volume") else name
+    def kind(name: str) -> str:  # a declared gas volume or mass property, whichever circuit or mass config
+        last = name.rsplit(".", 1)[-1]
+        if name.endswith("accumulator.gas_volume") or (name.startswith("recalibrate:mass_configs.")
+                                                      and last in ("roll_inertia", "sprung_mass")):
+            return last
+        return name
 
     return SEPARATING.get(
         frozenset({kind(a), kind(b)}), "a sweep at a second drive amplitude and at another mean pressure"
