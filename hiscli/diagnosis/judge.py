@@ -19,6 +19,7 @@ from hiscli.diagnosis.scores import (
     c_hat,
     effect_name,
     failed_score,
+    stderr_of,
 )
 from hiscli.diagnosis.shapes import shape_refit
 from hiscli.distributions import chi2_sf
@@ -75,7 +76,7 @@ class Judge:
         sc = CandidateScore(
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,
-            stderr={k_: float(v) for k_, v in zip(rep.names, rep.stderr, strict=True)}, step=step,
+            stderr=stderr_of(rep), step=step,
             delta_qaicc=float(dq), c_hat=ch, effect=eff, reduced=list(reduced),
         )
         sc.reasons = self._why_not(sc.p_value, dq, ce, chi_te, ch)
@@ -129,7 +130,7 @@ class Judge:
             held = frozenset(h for h in state.held if h.split(".", 1)[0] != name)
             reduced, rep = self.fit(ModelState(state.k_v, {k: v for k, v in state.effects.items()
                                                             if k != name}, held), [])
-            se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+            se = stderr_of(rep)
             return reduced, float(rep.chi2), self.chi2(reduced, self.test), "", se
         except Exception as exc:  # noqa: BLE001
             return None, np.inf, np.inf, f"{type(exc).__name__}: {exc}", {}

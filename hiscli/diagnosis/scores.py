@@ -165,6 +165,11 @@ def outcome_of(named: Sequence[str], gap: bool, ambiguous: Sequence[str], chi2_a
     return "ambiguous" if ambiguous else "unexplained"
 
 
+def stderr_of(rep: FitReport) -> dict[str, float]:
+    """A fit's standard errors by parameter name ("k_v_cyl", "<candidate>.<param>")."""
+    return {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+
+
 def aicc(chi2: float, k: int, n: int) -> float:
     return chi2 + 2 * k + (2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else np.inf)
 

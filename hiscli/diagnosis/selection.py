@@ -86,6 +86,7 @@ from hiscli.diagnosis.scores import (  # noqa: F401 - the selector's names, impo
     failed_score,
     is_instrument,
     outcome_of,
+    stderr_of,
 )
 from hiscli.diagnosis.screening import Screening, one_sided_lm  # noqa: F401
 from hiscli.diagnosis.shapes import free_shapes, held_shapes, shape_freed, shaped_for_all_data
@@ -386,11 +387,10 @@ class Selector(Screening, Judge):
         keep, (x,), (y,) = shared[0], [n for n in pa if n != shared[0]], [n for n in pb if n != shared[0]]
         if not all(closes(c.chi2_test, self.n_test) for c in (sc, sc2)):
             alone, rep = self.fit(_without(new, x, {})[0], [])
-            return [keep], replace(sc, name=keep, params=dict(alone.effects[keep]), chi2_train=rep.chi2,
-                                   chi2_test=self.chi2(alone, self.test),
-                                   stderr=dict(zip(rep.names, map(float, rep.stderr), strict=True))), alone, {
-                "step": step, "tie": [x, y], "beside": keep,
-                "why": "look-alike pairs that leave the held-out gap above the practical threshold"}
+            one = replace(sc, name=keep, params=dict(alone.effects[keep]), chi2_train=rep.chi2,
+                          chi2_test=self.chi2(alone, self.test), stderr=stderr_of(rep))
+            return [keep], one, alone, {"step": step, "tie": [x, y], "beside": keep, "why": (
+                "look-alike pairs that leave the held-out gap above the practical threshold")}
         if choice := self._by_all_data(step, (x, new), (y, new2)):
             return (pa, sc, new, choice) if choice["chosen"] == x else (pb, sc2, new2, choice)
         return [keep], replace(sc, name=keep, params=dict(new.effects[keep])), new, {
@@ -506,7 +506,7 @@ class Selector(Screening, Judge):
                       "tried": tried, "why": why})
         if not freed:
             return state, se
-        return cur, {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+        return cur, stderr_of(rep)
 
     def _judged(self, state: ModelState, named: list[str], steps: list, se: dict, fixed: list[str],
                 aside: str | None) -> tuple[ModelState, list[str], dict, dict]:
@@ -523,7 +523,7 @@ class Selector(Screening, Judge):
         """The baseline with the faults found before the selection, refitted: (state, χ²_train, χ²_test,
         standard errors)."""
         state, rep = self.fit(ModelState(base.k_v, {k: dict(v) for k, v in start.items()}), [])
-        se = {k: float(v) for k, v in zip(rep.names, rep.stderr, strict=True)}
+        se = stderr_of(rep)
         return state, float(rep.chi2), self.chi2(state, self.test), se
 
     def _look_alikes(self, ok: list, step: int) -> dict | None:
