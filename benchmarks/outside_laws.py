@@ -111,13 +111,21 @@ def simulate_campaign(cfg, law: RigLaw, name: str, out_dir: Path, seed: int = 0,
 
 
 def main(argv: list[str]) -> int:
+    import argparse
+
     from hiscli.config import load_config
     from hiscli.diagnosis.workflow import run_diagnosis
 
+    ap = argparse.ArgumentParser(description="Simulate and diagnose one campaign per reviewer's law.")
+    ap.add_argument("out", type=Path, help="folder for the (synthetic) campaigns")
+    ap.add_argument("laws", nargs="*", help=f"default: every law ({', '.join(LAWS)})")
+    args = ap.parse_args(argv)
+    if unknown := [n for n in args.laws if n not in LAWS]:
+        ap.error(f"unknown law {unknown[0]!r}: one of {', '.join(LAWS)}")
     root = Path(__file__).resolve().parents[1]
     cfg = load_config(root / "configs" / "uts-halfcar.yaml")
-    out = Path(argv[0])
-    for name in argv[1:] or list(LAWS):
+    out = args.out
+    for name in args.laws or list(LAWS):
         make, expect = LAWS[name]
         paths = simulate_campaign(cfg, make(), name, out / name)
         d = run_diagnosis(cfg, paths, jobs=1)
