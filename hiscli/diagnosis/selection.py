@@ -38,8 +38,11 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
    pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  The
    best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
-   are: the shared member is named, the other two are `ambiguous` beside it (or a `tie`, gap open);
-   names beside look-alikes face the drop-one check with the best look-alike in the model.
+   are: the shared member is named, the other two are `ambiguous` beside it, or, when both pairs leave
+   the gap open, a `tie`: the shared member alone is named and the search goes on beside it (a spring off
+   beside a smooth valve knee, the valve's pairs with a sensor gain and a gas index tied: the spring
+   was found at the next step); names beside look-alikes face the drop-one check with the best
+   look-alike in the model.
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
    when effects were named but it stays above; `ambiguous` when look-alikes each close the gap (beside
    any names); `unexplained` when no candidate closes a significant gap; `none` when there is no gap.
@@ -449,11 +452,11 @@ class Selector(Screening, Judge):
                 more = self.above_noise(chi_te)
                 if tie:
                     steps.append(tie)
-                    aside = tie.get("aside")
-                    ambiguous_keys = tie.get("ambiguous", [])
+                if "ambiguous" in tie:
+                    aside, ambiguous_keys = tie["aside"], tie["ambiguous"]
                     ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
                     break
-                continue
+                continue  # a tie names the shared member alone, and the search goes on beside it
             if not ok:
                 break
             best, best_state = ok[0]

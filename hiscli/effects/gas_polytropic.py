@@ -18,7 +18,9 @@ equation with heat exchange,
 whose linearisation is the n(s) above (τ is the constant-pressure thermal time constant m c_p/(hA); the
 constant-volume one is τ/n).  Without τ the gas is p = p_m (V_m/V)^n.
 
-Candidate: `n` and the thermal rate 1/τ (1/s, null 0: no heat exchange within a cycle).
+Candidate: `n` and the thermal rate 1/τ (1/s, null 0: no heat exchange within a cycle).  n is fitted
+in 1..1.67 and plausible up to `N_PLAUSIBLE_MAX` (or the config's own index, if higher): at n = 1.65 the
+gas spring is 18 % stiffer, as one with 15 % less gas, which is the accumulator's volume, not its process.
 """
 
 from __future__ import annotations
@@ -34,6 +36,10 @@ from hiscli.quantities import Pos, Strict, _q, _within
 
 NAME = "gas_polytropic"
 N_RANGE = (1.0, 1.67)  # isothermal to monatomic
+# the plausible n of an accumulator's nitrogen: between isothermal (1) and its isentropic exponent, which
+# real-gas effects raise above the ideal 1.40 (Peng-Robinson at 20 °C: 1.42 at 12 bar, 1.44 at 27 bar,
+# 1.48 at 50 bar absolute); a fit above it is a stiffer gas spring asked of the index, not a gas process
+N_PLAUSIBLE_MAX = 1.5
 TAU_RANGE = (1e-4, 1e4)  # s, what the schema accepts
 RATE_MAX = 100.0  # 1/s: the candidate's upper bound of 1/τ (isothermal below ~16 Hz·n)
 
@@ -105,7 +111,8 @@ def candidate(cfg) -> Candidate:
 
     return Candidate(
         NAME,
-        (CandidateParam("n", n0, N_RANGE[0], N_RANGE[1], 0.1, n0 - 0.05, ""),
+        (CandidateParam("n", n0, N_RANGE[0], N_RANGE[1], 0.1, n0 - 0.05, "",
+                        plausible=(N_RANGE[0], max(N_PLAUSIBLE_MAX, n0))),
          CandidateParam("thermal_rate", 0.0, 0.0, RATE_MAX, 1.0, 1.0, "1/s",
                         limits=((0.0, "the adiabatic gas (no heat exchange)"),))),
         to_effect,

@@ -1,0 +1,85 @@
+"""Combinations the power study does not hold, as an outside campaign would bring them (synthetic data: the
+virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
+
+- Both circuits short of gas (a shared precharge leak).  To first order a gas spring's stiffness is
+  n p_m/V_m, so a gas index 17.6 % high mimics 15 % less gas.  The index a nitrogen accumulator can have is
+  bounded by the gas's isentropic exponent (`gas_polytropic.N_PLAUSIBLE_MAX`, checked here against a
+  Peng-Robinson nitrogen as the second method); above it the index is implausible and the two circuits'
+  volumes are named.
+- A suspension spring off beside a valve with a smooth knee.  In this campaign the first step's pairs tie
+  (the valve beside a sensor gain or beside a gas index, each leaving the held-out gap open): the valve is
+  named alone and the search goes on beside it, where it finds the spring.  Seed 3 is one where the tie
+  happens (at seeds 1 and 2 the right pair is found at once); before the search went on, it ended
+  `partial` with the valve alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from recal_helpers import CONFIG, diagnose, make_campaign
+from scipy.optimize import brentq
+
+from hiscli.config import load_config
+from hiscli.diagnosis.outcomes import implausible
+from hiscli.effects import gas_polytropic
+
+GAS = "hydraulics.circuits.{}.accumulator.gas_volume"
+KNEE = {"knee_flow": 8e-5, "slope_ratio": 0.5, "sharpness": 0.6}
+
+
+def nitrogen_isentropic_exponent(p_abs: float, T: float = 293.15) -> float:
+    """k = γ·(−(V/p)(∂p/∂V)_T) of nitrogen on the Peng-Robinson equation of state, p = RT/(V − b) −
+    a(T)/(V² + 2bV − b²), with c_v = 5R/2 + T a''(T) L, L = ln[(V + (1+√2)b)/(V + (1−√2)b)]/(2√2 b), and
+    c_p = c_v − T (∂p/∂T)²/(∂p/∂V)."""
+    R, Tc, Pc, w = 8.314462, 126.19, 33.958e5, 0.0372
+    kap = 0.37464 + 1.54226 * w - 0.26992 * w**2
+    b = 0.07780 * R * Tc / Pc
+
+    def a(t):
+        return 0.45724 * R**2 * Tc**2 / Pc * (1 + kap * (1 - np.sqrt(t / Tc))) ** 2
+
+    def p(t, v):
+        return R * t / (v - b) - a(t) / (v * v + 2 * b * v - b * b)
+
+    v, h = brentq(lambda x: p(T, x) - p_abs, 1.01 * b, 10 * R * T / p_abs), 1e-2
+    ln = np.log((v + (1 + np.sqrt(2)) * b) / (v + (1 - np.sqrt(2)) * b)) / (2 * np.sqrt(2) * b)
+    cv = 2.5 * R + T * (a(T + h) - 2 * a(T) + a(T - h)) / h**2 * ln
+    dpdt = (p(T + h, v) - p(T - h, v)) / (2 * h)
+    dpdv = (p(T, v * (1 + 1e-6)) - p(T, v * (1 - 1e-6))) / (2e-6 * v)
+    return (cv - T * dpdt**2 / dpdv) / cv * (-v / p_abs) * dpdv
+
+
+def test_the_plausible_gas_index_holds_nitrogen_at_the_rigs_pressures_and_not_a_lost_volume():
+    assert nitrogen_isentropic_exponent(1e5) == pytest.approx(1.40, abs=2e-3)  # the ideal diatomic gas
+    k27, k100 = nitrogen_isentropic_exponent(27e5), nitrogen_isentropic_exponent(100e5)  # 25 bar gauge
+    assert k27 < gas_polytropic.N_PLAUSIBLE_MAX < k100
+    cand = gas_polytropic.EFFECT.candidate(load_config(CONFIG))
+    assert implausible(cand, {"n": k27, "thermal_rate": 0.0}) == []
+    # the index that mimics 15 % less gas: n₀/0.85
+    assert implausible(cand, {"n": 1.4 / 0.85, "thermal_rate": 0.0}) == ["n = 1.647 outside 1..1.5"]
+
+
+@pytest.mark.slow
+def test_both_circuits_short_of_gas_name_both_volumes_not_a_gas_index(tmp_path):
+    paths = make_campaign(tmp_path / "rec", ["hydraulics.accumulator.gas_volume=205 cm^3"], seed=1)
+    s = diagnose(paths, tmp_path / "diag")
+    assert s["outcome"] == "named"
+    assert sorted(s["named_effects"]) == ["recalibrate:" + GAS.format(c) for c in "AB"]
+    for c in "AB":
+        assert s["effects"]["recalibrate:" + GAS.format(c)]["value"] == pytest.approx(205e-6, rel=5e-3)
+
+
+@pytest.mark.slow
+def test_a_spring_off_beside_a_smooth_knee_is_found_after_a_tie(tmp_path):
+    sets = ["mechanics.suspension_stiffness.left=19.6 kN/m",
+            *(f"effects.valve_nonlinearity.{k}={v}" for k, v in KNEE.items())]
+    s = diagnose(make_campaign(tmp_path / "rec", sets, seed=3, f_step=0.5), tmp_path / "diag")
+    assert any("tie" in st for st in s["steps"]), "the path under test: a tie beside the valve"
+    assert s["outcome"] == "named"
+    assert s["named_effects"] == ["valve_nonlinearity", "recalibrate:mechanics.suspension_stiffness.left"]
+    spring = s["effects"]["recalibrate:mechanics.suspension_stiffness.left"]["value"]
+    assert spring == pytest.approx(19.6e3, rel=1e-2)
+    valve = s["effects"]["valve_nonlinearity"]
+    for k, v in KNEE.items():
+        assert valve[k] == pytest.approx(v, rel=0.05), k
