@@ -94,6 +94,7 @@ def test_gas_law_describing_function_brings_theory2_to_the_noise_at_25_bar(cfg):
 def test_nominal_campaign_gives_none(diagnosed):
     s, _ = diagnosed("nominal")
     assert s["outcome"] == "none" and s["named_effects"] == []
+    assert s["unseen_decays"] == []  # no decay of mass configs 1-3 is off the model
 
 
 @pytest.mark.slow
@@ -103,6 +104,8 @@ def test_hidden_effect_is_named_first_and_the_held_out_gap_halves(diagnosed, eff
     assert s["outcome"] == "named", s
     assert s["named_effects"][0] == effect
     assert s["epsilon_after"] <= 0.5 * s["epsilon_before"]
+    # an effect every decay shares moves them together (friction in the linear modes: z to −3)
+    assert s["unseen_decays"] == []
     assert (d / "config_out.yaml").exists() and (d / "report.md").read_text().startswith("# Diagnosis")
 
 

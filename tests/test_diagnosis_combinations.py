@@ -11,6 +11,9 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   named alone and the search goes on beside it, where it finds the spring.  Seed 3 is one where the tie
   happens (at seeds 1 and 2 the right pair is found at once); before the search went on, it ended
   `partial` with the valve alone.
+- A roll inertia off in a mass config that only a free decay holds.  The held-out sweeps (mass config 4)
+  cannot see it, so the outcome is `none`; the decay's miss is reported with the value it would ask for,
+  never named (`hiscli.diagnosis.unseen`).
 """
 
 from __future__ import annotations
@@ -83,3 +86,20 @@ def test_a_spring_off_beside_a_smooth_knee_is_found_after_a_tie(tmp_path):
     valve = s["effects"]["valve_nonlinearity"]
     for k, v in KNEE.items():
         assert valve[k] == pytest.approx(v, rel=0.05), k
+
+
+@pytest.mark.slow
+def test_a_roll_inertia_off_where_only_a_decay_sees_it_is_reported_not_named(tmp_path):
+    from hiscli.diagnosis.unseen import UNSEEN_Z
+
+    s = diagnose(make_campaign(tmp_path / "rec", ["mass_configs.2.roll_inertia=288 kg*m^2"], seed=1),
+                 tmp_path / "diag")
+    assert s["outcome"] == "none" and s["named_effects"] == []  # the held-out sweeps are at the noise
+    (miss,) = s["unseen_decays"]
+    assert (miss["mass_config"], miss["mode"]) == (2, "roll") and abs(miss["z"]) > UNSEEN_Z
+    # ω ∝ I^(−1/2) about: 6 % more inertia, 3 % lower
+    assert miss["omega_n_measured_rad_s"] / miss["omega_n_model_rad_s"] == pytest.approx(
+        (271.7 / 288) ** 0.5, abs=5e-3)
+    assert miss["would"]["mass_configs.2.roll_inertia"] == pytest.approx(288.0, rel=1.5e-2)
+    assert miss["would"]["mass_configs.2.sprung_mass"] is None  # no sprung mass in range moves the roll
+    assert miss["words"] in s["warnings"] and "mass config 2" in s["recommendation"]

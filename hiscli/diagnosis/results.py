@@ -125,6 +125,8 @@ class DiagnosisResult(Result):
     splits: list[Split] = []
     config_out: str | None = None
     warnings: list[str] = []
+    # decay modes of mass configs no held-out sweep holds, off the final model (`unseen.UnseenMiss`)
+    unseen_decays: list[dict[str, Any]] = []
     import_warnings: dict[str, list[str]] = {}  # input file -> the warnings of the `his import` that made it
 
     @classmethod
@@ -151,7 +153,7 @@ class DiagnosisResult(Result):
             splits=[Split(file=d.source, setup=d.label(), split=sp)
                     for d, sp in zip(diag.data.frf, diag.data.split, strict=True)],
             config_out=config_out, warnings=diag.warnings, import_warnings=diag.data.import_warnings(),
-            provenance=provenance)
+            unseen_decays=[u.as_dict() for u in getattr(diag, "unseen", [])], provenance=provenance)
 
     def statement(self, name: str) -> str | None:
         """A named recalibration in words ("the config's roll inertia … looks 6 % low …"), else None."""
@@ -295,4 +297,5 @@ def printout(s: DiagnosisResult, out: str) -> list[str]:
         lines.append(s.remainder_text)
     if s.recommendation:
         lines.append(recommendation_sentence(s))
+    lines += [f"warning: {u['words']}" for u in s.unseen_decays]
     return lines

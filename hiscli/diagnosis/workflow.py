@@ -30,6 +30,7 @@ from hiscli.diagnosis.instruments import (
 from hiscli.diagnosis.outcomes import REMAINDER_RED_CHI2, closes, gap_threshold
 from hiscli.diagnosis.recalibration import non_effect_candidates, superseded
 from hiscli.diagnosis.selection import SelectionResult, Selector, effect_name
+from hiscli.diagnosis.unseen import unseen_misses
 from hiscli.errors import InputError
 
 if TYPE_CHECKING:
@@ -104,6 +105,7 @@ class Diagnosis:
     remainder: list = field(default_factory=list)  # partial/unexplained: where the gap sits, largest first
     phase: list = field(default_factory=list)  # polarity and delay per output from complex data
     polarity: list = field(default_factory=list)  # sprung channels: χ² as recorded vs with the sign flipped
+    unseen: list = field(default_factory=list)  # decay modes no held-out sweep checks, off the model
 
     @property
     def named_effects(self) -> list[str]:
@@ -353,6 +355,12 @@ def run_diagnosis(
     if found.outcome in ("unexplained", "partial"):
         recommendation = ("inspect the remainder's bands on the residual map; check the fixture's modes and "
                           "the sensors' calibration in those bands")
+    unseen = unseen_misses(sel, found.state, data)
+    warnings += [u.words for u in unseen]
+    if unseen and not recommendation:
+        mcs = ", ".join(sorted({str(u.mass_config) for u in unseen}))
+        recommendation = (f"sweeps in mass config {mcs}, where the held-out data would test what its decays "
+                          "say, or its sprung mass and roll inertia measured apart")
     if progress:
         progress("model curves and tables")
     base_cfg = found.baseline_state.config(cfg, sel.library)
@@ -391,6 +399,7 @@ def run_diagnosis(
         remainder=rem,
         phase=phase,
         polarity=polarity_check(sel, found.state),
+        unseen=unseen,
     )
 
 
