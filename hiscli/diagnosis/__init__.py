@@ -10,6 +10,7 @@
 - `shapes.py`: law-shape parameters freed one at a time where the held-out data ask;
 - `outcomes.py`: the honest-outcome rules (physical limits, the drop test, the null, plausible ranges);
 - `workflow.py`: `run_diagnosis`, the outcome and the remainder;
+- `unseen.py`: free decays of mass configs no held-out sweep holds, off the model: reported, never named;
 - `results.py`: `DiagnosisResult`, `his diagnose`'s typed result, and the diagnosis in words from it (for
   the CLI, report.md and the HTML: `report/` reads results alone).
 """

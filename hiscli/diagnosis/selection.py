@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import TYPE_CHECKING
 
@@ -120,6 +120,25 @@ def _without(state: ModelState, name: str, stderr: dict) -> tuple[ModelState, di
 
 _ACTIVE: Selector | None = None  # the selector a forked worker process works for
 _SNAP: tuple = ()  # its evaluator's warm starts and cache when the workers were forked
+
+
+AGAIN = 1  # forward searches after the first, each beside the names the backward check kept
+
+
+@dataclass
+class _Forward:
+    """The forward search's path (`Selector._forward`), carried across a second search."""
+
+    state: ModelState
+    named: list[str]
+    steps: list
+    candidates: list
+    chi_tr: float
+    chi_te: float
+    se: dict
+    ambiguous: list[str] = field(default_factory=list)
+    ambiguous_keys: list[str] = field(default_factory=list)
+    aside: str | None = None  # the best look-alike beside names: in the backward check, then taken out
 
 
 def _worker(task: tuple) -> object:
@@ -402,7 +421,10 @@ class Selector(Screening, Judge):
     # --- the whole selection ---------------------------------------------------------------------
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
         """The selection; `start` holds faults found before it (a reversed polarity), in the model from the
-        first step on and named (they face the drop-one check like the rest)."""
+        first step on and named (they face the drop-one check like the rest).  When the backward check
+        removes a name and the held-out gap stays above the noise with a slot free, the forward search
+        runs once more beside the names kept, without the names removed (a sensor gain that came in as a
+        pair's member and did not matter took the last slot from a friction)."""
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
         chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, self.test)
@@ -410,90 +432,102 @@ class Selector(Screening, Judge):
         eps0 = self.epsilon(base, self.test)
         red_test0 = chi_te0 / max(self.n_test, 1)
         eps_noise = self.ev.noise_epsilon(self.test)
-        gap = red_test0 > gap_threshold(self.n_test)
-        gap0 = bool(gap)
-        ambiguous: list[str] = []
-        ambiguous_keys: list[str] = []
-        aside = None  # the best look-alike beside names: in the backward check, then taken out
-        steps, named, candidates = [], [], []
-        state, chi_tr, chi_te, se = base, chi_tr0, chi_te0, {}
+        gap0 = bool(red_test0 > gap_threshold(self.n_test))
+        fw = _Forward(base, [], [], [], chi_tr0, chi_te0, {})
         if start:
             state, chi_tr, chi_te, se = self._from_start(base, start)
-            named = list(start)
-            steps = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
-            gap = not closes(chi_te, self.n_test)
-        more = self.above_noise(chi_te) if named else gap
-        while more and len(named) < MAX_EFFECTS:
-            remaining = [n for n in self.library if n not in named]
-            step = len(named) + 1
-            self.progress(f"screening {len(remaining)} candidates")
-            r0J0 = self.base_jacobian(state)
-            screened = self._map("safe_score", [(state, n, r0J0) for n in remaining])
-            scores = dict(zip(remaining, screened, strict=True))
-            ok_names = [n for n in remaining if not scores[n][2]]
-            short = sorted(ok_names, key=lambda n: -scores[n][0])[:SHORTLIST]
-            self.progress(f"refit with {', '.join(short)}")
-            results = self._map("refit", [(state, n, scores[n][1], scores[n][0], chi_tr, chi_te, step)
-                                          for n in short])
-            candidates += [failed_score(n, effect_name(self.library[n]), state, chi_tr, chi_te, step,
-                                        scores[n][0], scores[n][2] or "not shortlisted")
-                           for n in remaining if n not in short]
-            candidates += [sc for sc, _ in results]
-            ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
-            pair = (self.pair_step(state, ok_names, scores, r0J0, (chi_tr, chi_te, step),
-                                   ok[0][0] if ok else None, steps, results)
-                    if len(named) + 2 <= MAX_EFFECTS else None)
-            if pair is not None:
-                pair_names, sc, new, tie = pair
-                named += pair_names
-                steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
-                          for n in pair_names]
-                state, chi_tr, chi_te, se = new, sc.chi2_train, sc.chi2_test, sc.stderr
-                more = self.above_noise(chi_te)
-                if tie:
-                    steps.append(tie)
-                if "ambiguous" in tie:
-                    aside, ambiguous_keys = tie["aside"], tie["ambiguous"]
-                    ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
-                    break
-                continue  # a tie names the shared member alone, and the search goes on beside it
-            if not ok:
+            polarity = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
+            fw = _Forward(state, list(start), polarity, [], chi_tr, chi_te, se)
+        more = self.above_noise(fw.chi_te) if fw.named else gap0 and not closes(fw.chi_te, self.n_test)
+        removed: list[str] = []
+        for again in range(1 + AGAIN):
+            self._forward(fw, more, removed)
+            if fw.named and fw.aside is None and self.above_noise(fw.chi_te):
+                fw.state, fw.se = self._final_shapes(fw.state, fw.named, fw.steps, fw.se)
+            before = list(fw.named)
+            kept = self._judged(fw.state, fw.named, fw.steps, fw.se, list(start or ()), fw.aside)
+            removed += [n for n in before if n not in kept[1]]
+            fw.state, fw.named, fw.se, drops = kept
+            fw.chi_tr, fw.chi_te = self.chi2(fw.state, "train"), self.chi2(fw.state, self.test)
+            more = (len(removed) > 0 and not fw.ambiguous and fw.aside is None and again < AGAIN
+                    and self.above_noise(fw.chi_te) and len(fw.named) < MAX_EFFECTS)
+            if not more:
                 break
-            best, best_state = ok[0]
-            tie = self._look_alikes(ok, step)
-            if tie is not None and "chosen" in tie:
-                steps.append(tie)
-                best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
-                tie = None
-            if tie is not None:
-                steps.append(tie)
-                if "ambiguous" in tie:
-                    ambiguous_keys = tie["ambiguous"]
-                    ambiguous = [effect_name(self.library[n]) for n in ambiguous_keys]
-                    if named:  # the names judged beside the best look-alike, as for pairs
-                        state, se, aside = best_state, best.stderr, best.name
-                break
-            named.append(best.name)
-            steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
-            state, chi_tr, chi_te, se = best_state, best.chi2_train, best.chi2_test, best.stderr
-            more = self.above_noise(chi_te)
-        if named and aside is None and self.above_noise(chi_te):
-            state, se = self._final_shapes(state, named, steps, se)
-        state, named, se, drops = self._judged(state, named, steps, se, list(start or ()), aside)
+            fw.steps.append({"step": "again", "beside": list(fw.named), "without": list(removed)})
+        state, named, se = fw.state, fw.named, fw.se
         se_model = model_error_stderr(self, state) if named else {}
         eps_after, chi_te = self.epsilon(state, self.test), self.gap_chi2(state)
         chi_tr = self.chi2(state, "train")
         return SelectionResult(
-            outcome=outcome_of(named, gap0, ambiguous, chi_te, self.n_test),
+            outcome=outcome_of(named, gap0, fw.ambiguous, chi_te, self.n_test),
             named=tuple(named), state=state, baseline_state=base, baseline_fit=rep0,
-            candidates=tuple(candidates), steps=tuple(steps), gap=gap0,
+            candidates=tuple(fw.candidates), steps=tuple(fw.steps), gap=gap0,
             chi2_train_before=float(chi_tr0), chi2_test_before=float(chi_te0), epsilon_before=float(eps0),
             reduced_chi2_test_before=float(red_test0), epsilon_noise=eps_noise,
             chi2_train_after=chi_tr, chi2_test_after=chi_te, epsilon_after=eps_after, n_train=self.n_train,
             n_test=self.n_test,
-            ambiguous=tuple(ambiguous), ambiguous_keys=tuple(ambiguous_keys),
+            ambiguous=tuple(fw.ambiguous), ambiguous_keys=tuple(fw.ambiguous_keys),
             drop_test=tuple(drops.items()), stderr=tuple(se.items()) if named else (),
             stderr_model=tuple(se_model.items()))
+
+    def _forward(self, fw: _Forward, more: bool, skip: Sequence[str] = ()) -> None:
+        """The forward search from `fw` (updated in place): a step at a time, each the best single or pair
+        (`pair_step`), until the held-out gap is at the noise, `MAX_EFFECTS` are named or no candidate is
+        accepted; a look-alike ends it (`ambiguous`, or a `tie` naming neither).  `skip`: names not tried."""
+        while more and len(fw.named) < MAX_EFFECTS:
+            remaining = [n for n in self.library if n not in fw.named and n not in skip]
+            step = len(fw.named) + 1
+            self.progress(f"screening {len(remaining)} candidates")
+            r0J0 = self.base_jacobian(fw.state)
+            screened = self._map("safe_score", [(fw.state, n, r0J0) for n in remaining])
+            scores = dict(zip(remaining, screened, strict=True))
+            ok_names = [n for n in remaining if not scores[n][2]]
+            short = sorted(ok_names, key=lambda n: -scores[n][0])[:SHORTLIST]
+            self.progress(f"refit with {', '.join(short)}")
+            results = self._map("refit", [(fw.state, n, scores[n][1], scores[n][0], fw.chi_tr, fw.chi_te,
+                                           step) for n in short])
+            fw.candidates += [failed_score(n, effect_name(self.library[n]), fw.state, fw.chi_tr, fw.chi_te,
+                                           step, scores[n][0], scores[n][2] or "not shortlisted")
+                              for n in remaining if n not in short]
+            fw.candidates += [sc for sc, _ in results]
+            ok = sorted([(sc, new) for sc, new in results if sc.accepted], key=lambda x: x[0].chi2_test)
+            pair = (self.pair_step(fw.state, ok_names, scores, r0J0, (fw.chi_tr, fw.chi_te, step),
+                                   ok[0][0] if ok else None, fw.steps, results)
+                    if len(fw.named) + 2 <= MAX_EFFECTS else None)
+            if pair is not None:
+                pair_names, sc, new, tie = pair
+                fw.named += pair_names
+                fw.steps += [{"step": step, "added": n, "from": "pair", "chi2_test": sc.chi2_test}
+                             for n in pair_names]
+                fw.state, fw.chi_tr, fw.chi_te, fw.se = new, sc.chi2_train, sc.chi2_test, sc.stderr
+                more = self.above_noise(fw.chi_te)
+                if tie:
+                    fw.steps.append(tie)
+                if "ambiguous" in tie:
+                    fw.aside, fw.ambiguous_keys = tie["aside"], tie["ambiguous"]
+                    fw.ambiguous = [effect_name(self.library[n]) for n in fw.ambiguous_keys]
+                    return
+                continue  # a tie names the shared member alone, and the search goes on beside it
+            if not ok:
+                return
+            best, best_state = ok[0]
+            tie = self._look_alikes(ok, step)
+            if tie is not None and "chosen" in tie:
+                fw.steps.append(tie)
+                best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
+                tie = None
+            if tie is not None:
+                fw.steps.append(tie)
+                if "ambiguous" in tie:
+                    fw.ambiguous_keys = tie["ambiguous"]
+                    fw.ambiguous = [effect_name(self.library[n]) for n in fw.ambiguous_keys]
+                    if fw.named:  # the names judged beside the best look-alike, as for pairs
+                        fw.state, fw.se, fw.aside = best_state, best.stderr, best.name
+                return
+            fw.named.append(best.name)
+            fw.steps.append({"step": step, "added": best.name, "chi2_test": best.chi2_test})
+            fw.state, fw.chi_tr, fw.chi_te, fw.se = best_state, best.chi2_train, best.chi2_test, best.stderr
+            more = self.above_noise(fw.chi_te)
 
     def _final_shapes(self, state: ModelState, named: list[str], steps: list, se: dict
                       ) -> tuple[ModelState, dict]:
