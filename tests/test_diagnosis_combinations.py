@@ -11,6 +11,10 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   named alone and the search goes on beside it, where it finds the spring.  Seed 3 is one where the tie
   happens (at seeds 1 and 2 the right pair is found at once); before the search went on, it ended
   `partial` with the valve alone.
+- A fluid compliance beside a roll inertia off.  The two close the held-out gap (χ²/n 1.27 against the
+  practical threshold of 1.33 at n = 216) and leave it just above the noise, where a gas index and a gain
+  on wheel_right are look-alikes of the rest.  Neither is needed, so the outcome is `named`, not
+  `ambiguous` (it was, at a held-out χ²/n of 1.70 once the look-alike was taken out).
 - A roll inertia off in a mass config that only a free decay holds.  The held-out sweeps (mass config 4)
   cannot see it, so the outcome is `none`; the decay's miss is reported with the value it would ask for,
   never named (`hiscli.diagnosis.unseen`).
@@ -103,3 +107,15 @@ def test_a_roll_inertia_off_where_only_a_decay_sees_it_is_reported_not_named(tmp
     assert miss["would"]["mass_configs.2.roll_inertia"] == pytest.approx(288.0, rel=1.5e-2)
     assert miss["would"]["mass_configs.2.sprung_mass"] is None  # no sprung mass in range moves the roll
     assert miss["words"] in s["warnings"] and "mass config 2" in s["recommendation"]
+
+
+@pytest.mark.slow
+def test_look_alikes_beside_names_that_close_the_gap_leave_it_named(tmp_path):
+    sets = ["effects.fluid_compliance.bulk_modulus=8e8", "mass_configs.4.roll_inertia=251 kg*m^2"]
+    s = diagnose(make_campaign(tmp_path / "rec", sets, seed=1, f_step=0.5), tmp_path / "diag")
+    assert [st["unneeded"] for st in s["steps"] if "unneeded" in st], "the path under test"
+    assert s["outcome"] == "named" and s["ambiguous"] is None
+    assert s["named_effects"] == ["fluid_compliance", "recalibrate:mass_configs.4.roll_inertia"]
+    assert s["reduced_chi2_test_after"] <= s["gap_threshold_reduced_chi2"]
+    assert s["effects"]["fluid_compliance"]["bulk_modulus"] == pytest.approx(8e8, rel=0.05)
+    assert s["effects"]["recalibrate:mass_configs.4.roll_inertia"]["value"] == pytest.approx(251, rel=2e-3)

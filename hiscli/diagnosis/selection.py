@@ -32,7 +32,9 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    give `ambiguous`, unless all the data (the fitted sweeps and the decays with the held-out ones) prefer
    one by the same test with Schwarz's correction, each at the law shapes all the data ask for
    (`_by_all_data`): that one is named, with a step `chosen`.  If the best of such look-alikes leaves the
-   gap open, neither is named (`partial`/`unexplained`).
+   gap open, neither is named (`partial`/`unexplained`); if the names before them had closed it already
+   (the search goes on while the held-out χ² is above the noise), neither is needed and the step says
+   `unneeded`.
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
@@ -516,6 +518,11 @@ class Selector(Screening, Judge):
                 fw.steps.append(tie)
                 best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
                 tie = None
+            if tie is not None and "ambiguous" in tie and fw.named and closes(fw.chi_te, self.n_test):
+                # the gap was closed before this step: look-alikes of what is left close nothing
+                fw.steps.append({"step": step, "unneeded": tie["ambiguous"], "why": (
+                    "look-alikes beside names that already close the held-out gap: neither is needed")})
+                return
             if tie is not None:
                 fw.steps.append(tie)
                 if "ambiguous" in tie:
