@@ -12,7 +12,7 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   happens (at seeds 1 and 2 the right pair is found at once); before the search went on, it ended
   `partial` with the valve alone.
 - A fluid compliance beside a roll inertia off.  The two close the held-out gap (χ²/n 1.27 against the
-  practical threshold of 1.33 at n = 216) and leave it just above the noise, where a gas index and a gain
+  practical threshold of 1.32 at n = 222) and leave it just above the noise, where a gas index and a gain
   on wheel_right are look-alikes of the rest.  Neither is needed, so the outcome is `named`, not
   `ambiguous` (it was, at a held-out χ²/n of 1.70 once the look-alike was taken out).
 - A roll inertia off in a mass config that only a free decay holds.  The held-out sweeps (mass config 4)
