@@ -97,6 +97,29 @@ def test_valve_describing_function_is_the_first_harmonic_of_its_law(w, a):
     np.testing.assert_allclose(vn.valve_df(q, knee, r, w, a), first_harmonic(law, q), rtol=0, atol=2e-5)
 
 
+def test_the_first_harmonic_cannot_tell_which_way_a_one_way_valve_blows_off(cfg):
+    """a → −a swaps the knees of the two half-periods, and b₁ sums the halves: the describing function
+    (checked against the law's first harmonic above) is even in a, so the model of every output, the
+    pressures too, is the same for ±a, exactly, while a itself matters.  The candidate fits a ≥ 0, and its
+    words say that the direction is not seen."""
+    from hiscli.diagnosis.shapes import shape_words
+
+    q = np.geomspace(0.3e-4, 3e-3, 40)
+    np.testing.assert_array_equal(vn.valve_df(q, 6e-5, 0.5, 0.4, 0.3), vn.valve_df(q, 6e-5, 0.5, 0.4, -0.3))
+    out = []
+    for a in (0.3, -0.3, 0.0):
+        c = with_effects(cfg, {"valve_nonlinearity": {"knee_flow": 6e-5, "slope_ratio": 0.5, "asymmetry": a}})
+        t = halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(OMEGA, 2.6e-3)
+        out.append(np.concatenate([t.magnitudes().ravel(), np.abs(t.pressure_of("pressure_A"))]))
+    np.testing.assert_array_equal(out[0], out[1])
+    assert np.max(np.abs(out[0] / out[2] - 1)) > 0.01
+    cand = next(c for c in library(cfg) if c.name == "valve_nonlinearity")
+    a = next(p for p in cand.params if p.name == "asymmetry")
+    assert (a.lower, a.upper) == (0.0, 1.0)
+    words = shape_words(cand, {"knee_flow": 6e-5, "slope_ratio": 0.5, "sharpness": 0.0, "asymmetry": 0.3})
+    assert "asymmetry = 0.3 (from the data; which flow direction blows off first" in words
+
+
 def test_smooth_knee_tends_to_the_sharp_one_and_softens_the_blow_off():
     q = np.geomspace(0.3e-4, 3e-3, 30)
     sharp = vn.valve_df(q, 9e-5, 0.5)

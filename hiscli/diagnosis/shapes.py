@@ -138,7 +138,8 @@ def shape_words(c, values: dict[str, float]) -> str:
         if limit:
             parts.append(f"{p.name} at {limit}" + ("" if shape_freed(p, v) else " (held: today's law)"))
         elif shape_freed(p, v):
-            parts.append(f"{p.name} = {v:.4g}{' ' + p.unit if p.unit else ''} (from the data)")
+            parts.append(f"{p.name} = {v:.4g}{' ' + p.unit if p.unit else ''} (from the data"
+                         + (f"; {p.note})" if p.note else ")"))
         else:
             parts.append(f"{p.name} held at {v:g} (today's law)")
     return "law shape: " + "; ".join(parts) if parts else ""

@@ -71,6 +71,8 @@ class CandidateParam:
     # the bounds are a declared range (a lab's uncertainty of a config value), not the law's: a fit at
     # one is the best value the declaration allows, named with that said, never rejected as pinned
     declared: bool = False
+    # what a fitted value does not say, added to its words when the data free it ("" : nothing)
+    note: str = ""
 
     def limit_of(self, value: float, rtol: float = 1e-6) -> tuple[float, str] | None:
         """The physical limit that `value` sits at (its value, the simpler law), within rtol · scale."""

@@ -26,7 +26,8 @@ below the knee, r k_v above), ε = √(ε_rig² + w²), ε_rig the rig's `valve_
 
 Candidate: the knee exists only when r < 1 (alt-only); the screen holds it on a grid.  The shape
 parameters are held at their defaults unless freeing them improves the held-out fit (`shape`); w = 0 is
-the sharp knee, a = ±1 a valve that blows off one way only (physical limits).
+the sharp knee, a = 1 a valve that blows off one way only (physical limits).  The asymmetry is fitted in
+[0, 1]: k_eq above is even in a, so its sign (outflow or inflow) is not identified by first harmonics.
 """
 
 from __future__ import annotations
@@ -48,6 +49,9 @@ KNEE_GRID = (3e-5, 1e-4, 3e-4)  # m³/s: knees the screen holds fixed (the knee 
 
 
 SHARPNESS_MAX = 3.0  # knee widths of up to 3 q_k
+# k_eq is even in a (swapping a → −a swaps the two half-periods' knees), so no first-harmonic datum, the
+# pressures included, tells outflow from inflow: the candidate fits a ≥ 0 and says so
+DIRECTION = "which flow direction blows off first, the first harmonic cannot tell"
 N_PHI = 256  # quadrature points over a quarter period (smooth knee)
 _PHI = (np.arange(N_PHI) + 0.5) * (0.5 * np.pi / N_PHI)  # midpoints on (0, π/2)
 _SIN = np.sin(_PHI)
@@ -177,8 +181,8 @@ def candidate(cfg) -> Candidate:
             CandidateParam("slope_ratio", 1.0, 0.05, 1.0, 0.1, 0.7, ""),
             CandidateParam("sharpness", 0.0, 0.0, SHARPNESS_MAX, 0.3, 0.5, "", alt_only=True, shape=True,
                            limits=((0.0, "a sharp knee"),)),
-            CandidateParam("asymmetry", 0.0, -1.0, 1.0, 0.3, 0.3, "", alt_only=True, shape=True,
-                           limits=((1.0, "blow-off on outflow only"), (-1.0, "blow-off on inflow only"))),
+            CandidateParam("asymmetry", 0.0, 0.0, 1.0, 0.3, 0.3, "", alt_only=True, shape=True,
+                           limits=((1.0, "blow-off one way only"),), note=DIRECTION),
         ),
         _to_effect,
         "cylinder damper valves (bleed → blow-off past a knee flow)",
