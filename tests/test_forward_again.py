@@ -1,9 +1,9 @@
 """The forward search runs once more when the backward check removes a name and the held-out gap stays
-above the noise (`Selector.run`, `AGAIN`): on the virtual rig, both circuits 25 % short of gas with a
-1 N friction (3 decays, 6 sweeps at 0.5 Hz steps) came out as the two volumes and a sensor gain as a pair's
-member; the gain did not matter and was removed, and the friction, which the three slots had no room
-for, stayed out (`partial`, held-out χ²/n 2.7).  Searched again beside the volumes without the gain, the
-friction is named (0.81 N) and the gap closes.
+open, above the practical threshold (`Selector.run`, `AGAIN`).  On the virtual rig, both circuits 25 % short
+of gas with a 1 N friction (3 decays, 6 sweeps at 0.5 Hz steps) came out as the two volumes and a sensor
+gain as a pair's member; the gain did not matter and was removed, and the friction, which the three slots
+had no room for, stayed out (`partial`, held-out χ²/n 2.7).  Searched again beside the volumes without
+the gain, the friction is named (0.81 N) and the gap closes.
 
 Here the selector's control flow on a scripted stand-in (no model): each named set has its held-out χ²,
 the forward search adds what its script says, the backward check removes the gain."""
@@ -16,6 +16,7 @@ import pytest
 from scipy.stats import chi2 as chi2_dist
 
 from hiscli.diagnosis import selection
+from hiscli.diagnosis.outcomes import gap_threshold
 from hiscli.diagnosis.selection import AGAIN, ModelState, Selector
 
 KV, N = 3.0e9, 444
@@ -83,13 +84,16 @@ def test_a_name_removed_with_the_gap_open_gives_the_search_a_second_go_without_i
     assert {"step": "again", "beside": ["volumes"], "without": ["gain"]} in res.steps
 
 
-def test_no_second_go_when_the_gap_is_at_the_noise_after_the_removal():
-    # the held-out χ² without the gain has a noise probability of 0.5: nothing left to search for
+@pytest.mark.parametrize("p", [0.5, 1e-4])
+def test_no_second_go_when_the_gap_is_closed_after_the_removal(p):
+    """At a noise probability of 0.5, or of 1e-4 (above the noise, as the first search goes on, but
+    within the practical threshold: χ²/n 1.17 against 1.3), there is no gap left to search for."""
     held_out = {frozenset(): 100 * NOISE, frozenset({"volumes", "gain"}): NOISE,
-                frozenset({"volumes"}): chi2_at(0.5)}
+                frozenset({"volumes"}): chi2_at(p)}
+    assert chi2_at(p) / N <= gap_threshold(N)
     sel = Scripted([["volumes", "gain"], ["friction"]], held_out)
     res = sel.run()
-    assert len(sel.calls) == 1 and res.named == ("volumes",)
+    assert len(sel.calls) == 1 and res.named == ("volumes",) and res.outcome == "named"
 
 
 def test_the_search_goes_again_at_most_once():

@@ -424,9 +424,9 @@ class Selector(Screening, Judge):
     def run(self, start: dict[str, dict[str, float]] | None = None) -> SelectionResult:
         """The selection; `start` holds faults found before it (a reversed polarity), in the model from the
         first step on and named (they face the drop-one check like the rest).  When the backward check
-        removes a name and the held-out gap stays above the noise with a slot free, the forward search
-        runs once more beside the names kept, without the names removed (a sensor gain that came in as a
-        pair's member and did not matter took the last slot from a friction)."""
+        removes a name and the held-out gap stays open (above the practical threshold) with a slot free,
+        the forward search runs once more beside the names kept, without the names removed (a sensor gain
+        that came in as a pair's member and did not matter took the last slot from a friction)."""
         self.progress("baseline fit")
         base, rep0 = self.fit(ModelState(k_v=self._config_kv()), [])
         chi_tr0, chi_te0 = rep0.chi2, self.chi2(base, self.test)
@@ -452,7 +452,7 @@ class Selector(Screening, Judge):
             fw.state, fw.named, fw.se, drops = kept
             fw.chi_tr, fw.chi_te = self.chi2(fw.state, "train"), self.chi2(fw.state, self.test)
             more = (len(removed) > 0 and not fw.ambiguous and fw.aside is None and again < AGAIN
-                    and self.above_noise(fw.chi_te) and len(fw.named) < MAX_EFFECTS)
+                    and not closes(fw.chi_te, self.n_test) and len(fw.named) < MAX_EFFECTS)
             if not more:
                 break
             fw.steps.append({"step": "again", "beside": list(fw.named), "without": list(removed)})
@@ -496,6 +496,11 @@ class Selector(Screening, Judge):
             pair = (self.pair_step(fw.state, ok_names, scores, r0J0, (fw.chi_tr, fw.chi_te, step),
                                    ok[0][0] if ok else None, fw.steps, results)
                     if len(fw.named) + 2 <= MAX_EFFECTS else None)
+            closed = bool(fw.named) and closes(fw.chi_te, self.n_test)  # the search goes on above the noise
+            if pair is not None and closed and "ambiguous" in pair[3]:
+                fw.steps.append({"step": step, "unneeded": pair[3]["ambiguous"], "beside": pair[0], "why": (
+                    "look-alike pairs beside names that already close the held-out gap: none is needed")})
+                return
             if pair is not None:
                 pair_names, sc, new, tie = pair
                 fw.named += pair_names
@@ -518,7 +523,7 @@ class Selector(Screening, Judge):
                 fw.steps.append(tie)
                 best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
                 tie = None
-            if tie is not None and "ambiguous" in tie and fw.named and closes(fw.chi_te, self.n_test):
+            if tie is not None and "ambiguous" in tie and closed:
                 # the gap was closed before this step: look-alikes of what is left close nothing
                 fw.steps.append({"step": step, "unneeded": tie["ambiguous"], "why": (
                     "look-alikes beside names that already close the held-out gap: neither is needed")})
