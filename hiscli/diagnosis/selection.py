@@ -143,6 +143,13 @@ class _Forward:
     aside: str | None = None  # the best look-alike beside names: in the backward check, then taken out
 
 
+def _unneeded(step: int, keys: list[str], beside: list[str] | None = None) -> dict:
+    """The step of look-alikes (singles, or pairs' other members) beside names that had already closed the
+    held-out gap: they close nothing, so neither is named and the outcome is not `ambiguous`."""
+    return {"step": step, "unneeded": list(keys), **({"beside": beside} if beside else {}), "why": (
+        "look-alikes beside names that already close the held-out gap: neither is needed")}
+
+
 def _worker(task: tuple) -> object:
     from threadpoolctl import threadpool_limits
 
@@ -440,7 +447,7 @@ class Selector(Screening, Judge):
             state, chi_tr, chi_te, se = self._from_start(base, start)
             polarity = [{"step": 0, "added": n, "from": "polarity check"} for n in start]
             fw = _Forward(state, list(start), polarity, [], chi_tr, chi_te, se)
-        more = self.above_noise(fw.chi_te) if fw.named else gap0 and not closes(fw.chi_te, self.n_test)
+        more = self.above_noise(fw.chi_te) if fw.named else gap0
         removed: list[str] = []
         for again in range(1 + AGAIN):
             self._forward(fw, more, removed)
@@ -450,11 +457,12 @@ class Selector(Screening, Judge):
             kept = self._judged(fw.state, fw.named, fw.steps, fw.se, list(start or ()), fw.aside)
             removed += [n for n in before if n not in kept[1]]
             fw.state, fw.named, fw.se, drops = kept
-            fw.chi_tr, fw.chi_te = self.chi2(fw.state, "train"), self.chi2(fw.state, self.test)
             more = (len(removed) > 0 and not fw.ambiguous and fw.aside is None and again < AGAIN
-                    and not closes(fw.chi_te, self.n_test) and len(fw.named) < MAX_EFFECTS)
+                    and len(fw.named) < MAX_EFFECTS
+                    and not closes(self.chi2(fw.state, self.test), self.n_test))
             if not more:
                 break
+            fw.chi_tr, fw.chi_te = self.chi2(fw.state, "train"), self.chi2(fw.state, self.test)
             fw.steps.append({"step": "again", "beside": list(fw.named), "without": list(removed)})
         state, named, se = fw.state, fw.named, fw.se
         se_model = model_error_stderr(self, state) if named else {}
@@ -475,7 +483,9 @@ class Selector(Screening, Judge):
     def _forward(self, fw: _Forward, more: bool, skip: Sequence[str] = ()) -> None:
         """The forward search from `fw` (updated in place): a step at a time, each the best single or pair
         (`pair_step`), until the held-out gap is at the noise, `MAX_EFFECTS` are named or no candidate is
-        accepted; a look-alike ends it (`ambiguous`, or a `tie` naming neither).  `skip`: names not tried."""
+        accepted.  Look-alikes end it: `ambiguous`, a `tie` of singles naming neither, or `unneeded` beside
+        names that already close the gap (a `tie` of pairs names their shared member and goes on).
+        `skip`: names not tried."""
         while more and len(fw.named) < MAX_EFFECTS:
             remaining = [n for n in self.library if n not in fw.named and n not in skip]
             step = len(fw.named) + 1
@@ -498,8 +508,7 @@ class Selector(Screening, Judge):
                     if len(fw.named) + 2 <= MAX_EFFECTS else None)
             closed = bool(fw.named) and closes(fw.chi_te, self.n_test)  # the search goes on above the noise
             if pair is not None and closed and "ambiguous" in pair[3]:
-                fw.steps.append({"step": step, "unneeded": pair[3]["ambiguous"], "beside": pair[0], "why": (
-                    "look-alike pairs beside names that already close the held-out gap: none is needed")})
+                fw.steps.append(_unneeded(step, pair[3]["ambiguous"], pair[0]))
                 return
             if pair is not None:
                 pair_names, sc, new, tie = pair
@@ -524,9 +533,7 @@ class Selector(Screening, Judge):
                 best, best_state = next(r for r in ok if r[0].name == tie["chosen"])
                 tie = None
             if tie is not None and "ambiguous" in tie and closed:
-                # the gap was closed before this step: look-alikes of what is left close nothing
-                fw.steps.append({"step": step, "unneeded": tie["ambiguous"], "why": (
-                    "look-alikes beside names that already close the held-out gap: neither is needed")})
+                fw.steps.append(_unneeded(step, tie["ambiguous"]))
                 return
             if tie is not None:
                 fw.steps.append(tie)

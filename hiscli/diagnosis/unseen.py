@@ -23,10 +23,10 @@ import numpy as np
 from scipy.optimize import brentq
 
 from hiscli.diagnosis.recalibration import PREFIX
+from hiscli.diagnosis.scores import ModelState
 
 if TYPE_CHECKING:
     from hiscli.diagnosis.data import DiagnosisData, ModalTarget
-    from hiscli.diagnosis.scores import ModelState
 
 UNSEEN_Z = 5.0  # standard errors of ω_n, from the final model and from the other mass configs' decays
 XTOL = 1e-6  # relative, of a value solved for
@@ -81,8 +81,6 @@ def unseen_misses(sel, state: ModelState, data: DiagnosisData) -> list[UnseenMis
 def _would(sel, state: ModelState, t: ModalTarget, mode: str) -> dict[str, float | None]:
     """Each declared value of `t`'s mass config -> the value that puts the model's ω_n of `mode` on the
     measured one, within the declared range (None where the range does not reach it)."""
-    from hiscli.diagnosis.scores import ModelState
-
     target = t.values[mode]["omega_n"]
     out = {}
     for name, cand in sel.library.items():
