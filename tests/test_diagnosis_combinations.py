@@ -22,6 +22,8 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from recal_helpers import CONFIG, diagnose, make_campaign
@@ -107,6 +109,19 @@ def test_a_roll_inertia_off_where_only_a_decay_sees_it_is_reported_not_named(tmp
     assert miss["would"]["mass_configs.2.roll_inertia"] == pytest.approx(288.0, rel=1.5e-2)
     assert miss["would"]["mass_configs.2.sprung_mass"] is None  # no sprung mass in range moves the roll
     assert miss["words"] in s["warnings"] and "mass config 2" in s["recommendation"]
+
+
+def test_a_decay_miss_no_declared_value_reaches_says_so():
+    """A roll inertia 57 % high in mass config 3 (an outside campaign: ω_n 21 % low, 82 σ) is beyond its
+    declared ±10 %: the words say that no value in range closes it, rather than stopping short."""
+    from hiscli.diagnosis.unseen import UnseenMiss
+
+    miss = UnseenMiss("MC3 anti-oppositional, 10 bar (free decay)", 3, "roll", 14.85, 18.87, -82.1,
+                      {"mass_configs.3.sprung_mass": None, "mass_configs.3.roll_inertia": None})
+    words = miss.sentence({})
+    assert "(-21 %, 82 σ)" in words
+    assert "no declared value of mass config 3 within its range closes it" in words
+    assert "no declared value" not in replace(miss, would={}).sentence({})
 
 
 @pytest.mark.slow

@@ -51,7 +51,11 @@ class UnseenMiss:
                 f"{self.model:.4g} ({pct:+.2g} %, {abs(self.z):.2g} σ); no held-out sweep is in mass config "
                 f"{self.mass_config}, so nothing is named for it")
         fits = [library[PREFIX + k].describe(v) for k, v in self.would.items() if v is not None]
-        return head + (f"; the decay alone would say {' or '.join(fits)}" if fits else "")
+        if fits:
+            return head + f"; the decay alone would say {' or '.join(fits)}"
+        return head + (f"; no declared value of mass config {self.mass_config} within its range closes it "
+                       "(a value beyond its declared range, or an effect of that mass config alone)"
+                       if self.would else "")
 
     def as_dict(self) -> dict:
         return {"setup": self.setup, "mass_config": self.mass_config, "mode": self.mode,
