@@ -374,7 +374,12 @@ class Selector(Screening, Judge):
         look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
         accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
         (or no single is accepted): (its two names, its score, its state).  Each member then faces the
-        drop-one check like any named effect."""
+        drop-one check like any named effect.  When the best single is itself a member of the best pair,
+        no look-alike of the sum is at work: the single is named alone (a step `pair_declined`) and the
+        next step screens every candidate beside it, where the partner's look-alikes are judged (the pair's
+        second member was ranked by a joint LM linearised at the baseline, far from the single's fit: a
+        roll inertia 8 % off with a regularised friction came out as the roll inertia and a valve whose
+        knee sits below the flows, a friction in disguise; beside the roll inertia, the friction)."""
         chi_tr, chi_te, step = at
         tries = self.pair_screen([n for n in names if scores[n][3]], scores, base)
         if not tries:
@@ -388,6 +393,11 @@ class Selector(Screening, Judge):
              "why": "; ".join(sc.reasons)} for sc, _ in res]})
         ok = sorted([(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)
                      if sc.accepted], key=lambda r: r[0].chi2_test)
+        if ok and best is not None and best.name in ok[0][2]:
+            steps.append({"step": step, "pair_declined": ok[0][2], "why": (
+                f"the best single, {best.name}, is a member of the best pair: it is named alone and its "
+                "partner searched for beside it")})
+            return None
         if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
             sc, new, names = ok[0]
             look = self._pair_look_alike(ok, state, step)
