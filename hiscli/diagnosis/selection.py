@@ -374,12 +374,9 @@ class Selector(Screening, Judge):
         look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
         accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
         (or no single is accepted): (its two names, its score, its state).  Each member then faces the
-        drop-one check like any named effect.  When the best single is itself a member of the best pair,
-        no look-alike of the sum is at work: the single is named alone (a step `pair_declined`) and the
-        next step screens every candidate beside it, where the partner's look-alikes are judged (the pair's
-        second member was ranked by a joint LM linearised at the baseline, far from the single's fit: a
-        roll inertia 8 % off with a regularised friction came out as the roll inertia and a valve whose
-        knee sits below the flows, a friction in disguise; beside the roll inertia, the friction)."""
+        drop-one check like any named effect.  When the best single is a member of the best pair, its
+        partners are also screened beside the single's own fit (`_partners`): the joint LM, linearised at
+        the baseline far from that fit, can miss the true partner."""
         chi_tr, chi_te, step = at
         tries = self.pair_screen([n for n in names if scores[n][3]], scores, base)
         if not tries:
@@ -388,16 +385,14 @@ class Selector(Screening, Judge):
         fitted = {sc.name: (sc, new) for sc, new in singles if new is not None}
         res = self._map("refit", [(*_warm(state, a, b, st, fitted), lm, chi_tr, chi_te, step)
                                   for a, b, lm, st in tries])
+        pairs = [(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)]
+        ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
+        if ok and best is not None and best.name in ok[0][2] and best.name in fitted:
+            pairs += self._partners(state, fitted[best.name][1], best.name, names, ok_pairs=pairs, at=at)
+            ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
         steps.append({"step": step, "pairs": [
             {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
-             "why": "; ".join(sc.reasons)} for sc, _ in res]})
-        ok = sorted([(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)
-                     if sc.accepted], key=lambda r: r[0].chi2_test)
-        if ok and best is not None and best.name in ok[0][2]:
-            steps.append({"step": step, "pair_declined": ok[0][2], "why": (
-                f"the best single, {best.name}, is a member of the best pair: it is named alone and its "
-                "partner searched for beside it")})
-            return None
+             "why": "; ".join(sc.reasons)} for sc, _, _ in pairs]})
         if ok and (best is None or ok[0][0].chi2_test < best.chi2_test * (1 - AMBIGUITY)):
             sc, new, names = ok[0]
             look = self._pair_look_alike(ok, state, step)
@@ -406,6 +401,29 @@ class Selector(Screening, Judge):
                 return (*look[:3], {})
             return look or (names, sc, new, {})
         return None
+
+    def _partners(self, state: ModelState, alone: ModelState, single: str, names: Sequence[str],
+                  ok_pairs: list, at: tuple) -> list:
+        """The pairs of `single` with the `SHORTLIST` candidates that screen best beside its own fit
+        (`alone`), those not refit yet, refit from there: [(score, state, [single, partner])].  A roll
+        inertia 8 % off with a regularised friction of 0.8 N: at the baseline the joint LM ranked the
+        roll inertia with a valve whose knee sits below the flows (a friction in disguise) and never
+        tried the friction; beside the roll inertia's fit the friction screens first."""
+        chi_tr, chi_te, step = at
+        others = [n for n in names if n != single]
+        base = self.base_jacobian(alone)
+        screened = self._map("safe_score", [(alone, n, base) for n in others])
+        top = sorted([(sc[0], n, sc[1]) for n, sc in zip(others, screened, strict=True) if not sc[2]],
+                     key=lambda t: -t[0])[:SHORTLIST]
+        done = {frozenset(p) for _, _, p in ok_pairs}
+        new = [(lm, n, st) for lm, n, st in top if frozenset((single, n)) not in done]
+        if not new:
+            return []
+        self.progress(f"refit in pairs beside {single}: {', '.join(n for _, n, _ in new)}")
+        start = ModelState(alone.k_v, state.effects, state.held)
+        res = self._map("refit", [(start, (single, n), {single: alone.effects[single], n: st}, lm, chi_tr,
+                                   chi_te, step) for lm, n, st in new])
+        return [(sc, fit, [single, n]) for (sc, fit), (_, n, _) in zip(res, new, strict=True)]
 
     def _pair_look_alike(self, ok: list, state: ModelState, step: int) -> tuple | None:
         """The best two accepted pairs (`ok`, best first) when they share one member and the held-out data
