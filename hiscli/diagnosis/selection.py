@@ -38,7 +38,10 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    Pairs: two effects present together can each be outscored alone by a look-alike of their sum.  So at a
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
-   pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  The
+   pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  When
+   the best single is a member of the best pair, the rest are screened again beside its own fit and the
+   `SHORTLIST` best refit with it as pairs (`_partners`: a roll inertia 8 % off ranked its partners at a
+   baseline far from its fit, and a friction's pair was never tried).  The
    best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
    are: the shared member is named, the other two are `ambiguous` beside it, or, when both pairs leave
    the gap open, a `tie`: the shared member alone is named and the search goes on beside it (a spring off
