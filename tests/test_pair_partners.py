@@ -1,8 +1,9 @@
 """A pair's partner searched for beside the best single's own fit (`Selector._partners`).  The pair step
 ranks pairs by a joint LM linearised at the baseline.  When one member is far off (a large recalibration),
 that point is far from the member's own fit, and the ranking of its partners there is poor.  So when the
-best single is a member of the best pair, the candidates are screened again beside the single's fit, and
-the `SHORTLIST` best that were not tried are refit as pairs with it.
+best single is a member of the best pair and that pair leaves the held-out gap open, the candidates are
+screened again beside the single's fit, and the `SHORTLIST` best that were not tried are refit as pairs
+with it.
 
 An outside campaign (virtual rig, 3 decays and 6 sweeps at 0.5 Hz steps) is the case.  Mass config 4's
 roll inertia was 8 % off, with a regularised friction of 0.8 N.  It came out as the roll inertia and a valve
@@ -76,6 +77,13 @@ def test_the_partner_the_baseline_missed_is_found_beside_the_single():
     assert sel.refit[3:] == [("inertia", "friction"), ("inertia", "gain")]
     assert out is not None and out[0] == ["inertia", "friction"]
     assert len(steps[0]["pairs"]) == 5
+
+
+def test_a_best_pair_that_closes_the_gap_is_not_searched_further():
+    sel = Pairs({**REFITS, frozenset(("inertia", "valve")): 1.1 * N},
+                [("inertia", "valve"), ("inertia", "gas"), ("gas", "valve")], BESIDE)
+    out, _ = step_of(sel, score("inertia", 3.9 * N))
+    assert sel.screened_at == [] and out[0] == ["inertia", "valve"]
 
 
 def test_a_best_single_outside_the_best_pair_is_not_screened_again():

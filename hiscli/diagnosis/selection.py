@@ -39,14 +39,14 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    step with two slots left, the joint (one-sided) LM of every pair comes from the same screening columns,
    the `PAIRS` largest are refit together and judged by the same tests as a block, and the best accepted
    pair is added at once when its held-out χ² is below the best single's by more than `AMBIGUITY`.  When
-   the best single is a member of the best pair, the rest are screened again beside its own fit and the
-   `SHORTLIST` best refit with it as pairs (`_partners`: a roll inertia 8 % off ranked its partners at a
-   baseline far from its fit, and a friction's pair was never tried).  The
-   best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as two singles
-   are: the shared member is named, the other two are `ambiguous` beside it, or, when both pairs leave
-   the gap open, a `tie`: the shared member alone is named and the search goes on beside it (a spring off
-   beside a smooth valve knee, the valve's pairs with a sensor gain and a gas index tied: the spring
-   was found at the next step); names beside look-alikes face the drop-one check with the best
+   the best single is a member of the best pair and that pair leaves the held-out gap open, the rest are
+   screened again beside its own fit and the `SHORTLIST` best refit with it as pairs (`_partners`: a roll
+   inertia 8 % off ranked its partners at a baseline far from its fit, and a friction's pair was never
+   tried).  The best two pairs sharing a member that the held-out data cannot tell apart are look-alikes as
+   two singles are: the shared member is named, the other two are `ambiguous` beside it, or, when both pairs
+   leave the gap open, a `tie`: the shared member alone is named and the search goes on beside it (a spring
+   off beside a smooth valve knee, the valve's pairs with a sensor gain and a gas index tied: the spring was
+   found at the next step); names beside look-alikes face the drop-one check with the best
    look-alike in the model.
 7. Outcome: `named` when the held-out reduced χ² of the final model is at most `gap_threshold`; `partial`
    when effects were named but it stays above; `ambiguous` when look-alikes each close the gap (beside
@@ -377,9 +377,10 @@ class Selector(Screening, Judge):
         look-alike of their sum): the `PAIRS` pairs of largest joint LM are refit together, and the best
         accepted one is taken when its held-out χ² is below the best single's by more than `AMBIGUITY`
         (or no single is accepted): (its two names, its score, its state).  Each member then faces the
-        drop-one check like any named effect.  When the best single is a member of the best pair, its
-        partners are also screened beside the single's own fit (`_partners`): the joint LM, linearised at
-        the baseline far from that fit, can miss the true partner."""
+        drop-one check like any named effect.  When the best single is a member of the best pair and that
+        pair leaves the held-out gap open, its partners are also screened beside the single's own fit
+        (`_partners`): the joint LM, linearised at the baseline far from that fit, can miss the true
+        partner."""
         chi_tr, chi_te, step = at
         tries = self.pair_screen([n for n in names if scores[n][3]], scores, base)
         if not tries:
@@ -390,7 +391,8 @@ class Selector(Screening, Judge):
                                   for a, b, lm, st in tries])
         pairs = [(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)]
         ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
-        if ok and best is not None and best.name in ok[0][2] and best.name in fitted:
+        if (ok and best is not None and best.name in ok[0][2] and best.name in fitted
+                and not closes(ok[0][0].chi2_test, self.n_test)):
             pairs += self._partners(state, fitted[best.name][1], best.name, names, ok_pairs=pairs, at=at)
             ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
         steps.append({"step": step, "pairs": [
