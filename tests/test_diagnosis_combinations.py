@@ -15,6 +15,11 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   practical threshold of 1.32 at n = 222) and leave it just above the noise, where a gas index and a gain
   on wheel_right are look-alikes of the rest.  Neither is needed, so the outcome is `named`, not
   `ambiguous` (it was, at a held-out χ²/n of 1.70 once the look-alike was taken out).
+- A roll inertia 8 % off beside a regularised friction (0.8 N, built up over 4 mm/s).  At seed 2 the
+  pair first ranked was the roll inertia with a valve whose knee sat at 1.003e-5 ± 2.0e-6 m³/s, a
+  standard error from the 1e-5 below which a valve is a friction in disguise; it was named (held-out
+  χ²/n 0.93).  Now that knee is pinned at its bound (`judge._pinned`), and the friction is found among
+  the roll inertia's partners screened beside its own fit (`Selector._partners`).
 - A roll inertia off in a mass config that only a free decay holds.  The held-out sweeps (mass config 4)
   cannot see it, so the outcome is `none`; the decay's miss is reported with the value it would ask for,
   never named (`hiscli.diagnosis.unseen`).
@@ -109,6 +114,19 @@ def test_a_roll_inertia_off_where_only_a_decay_sees_it_is_reported_not_named(tmp
     assert miss["would"]["mass_configs.2.roll_inertia"] == pytest.approx(288.0, rel=1.5e-2)
     assert miss["would"]["mass_configs.2.sprung_mass"] is None  # no sprung mass in range moves the roll
     assert miss["words"] in s["warnings"] and "mass config 2" in s["recommendation"]
+
+
+@pytest.mark.slow
+def test_a_roll_inertia_off_beside_a_regularised_friction_names_the_friction_not_a_valve(tmp_path):
+    sets = ["mass_configs.4.roll_inertia=240 kg*m^2", "effects.coulomb_friction.force=0.8",
+            "effects.coulomb_friction.build_up_velocity=0.004"]
+    s = diagnose(make_campaign(tmp_path / "rec", sets, seed=2, f_step=1.0), tmp_path / "diag")
+    pairs = [p for st in s["steps"] if "pairs" in st for p in st["pairs"]]
+    assert any("pinned at a bound: valve_nonlinearity.knee_flow" in p["why"] for p in pairs), "the path"
+    assert s["outcome"] == "named"
+    assert sorted(s["named_effects"]) == ["coulomb_friction", "recalibrate:mass_configs.4.roll_inertia"]
+    assert s["effects"]["coulomb_friction"]["force"] == pytest.approx(0.8, rel=0.05)
+    assert s["effects"]["recalibrate:mass_configs.4.roll_inertia"]["value"] == pytest.approx(240, rel=2e-3)
 
 
 def test_a_decay_miss_no_declared_value_reaches_says_so():
