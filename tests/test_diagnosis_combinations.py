@@ -6,11 +6,12 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   bounded by the gas's isentropic exponent (`gas_polytropic.N_PLAUSIBLE_MAX`, checked here against a
   Peng-Robinson nitrogen as the second method); above it the index is implausible and the two circuits'
   volumes are named.
-- A suspension spring off beside a valve with a smooth knee.  In this campaign the first step's pairs tie
-  (the valve beside a sensor gain or beside a gas index, each leaving the held-out gap open): the valve is
-  named alone and the search goes on beside it, where it finds the spring.  Seed 3 is one where the tie
-  happens (at seeds 1 and 2 the right pair is found at once); before the search went on, it ended
-  `partial` with the valve alone.
+- A suspension spring off beside a valve with a smooth knee.  At seed 3 the pairs first ranked are the
+  valve beside a sensor gain and beside a gas index, which tie, each leaving the held-out gap open (at
+  seeds 1 and 2 the right pair is found at once).  At 6ae49a9 the search ended there, `partial` with the
+  valve alone; at 031343f the valve was named alone and the next step found the spring.  Now the spring is
+  among the valve's partners screened beside its own fit (`Selector._partners`), and the pair is named
+  at the first step (the tie itself: `tests/test_pair_look_alike.py`).
 - A fluid compliance beside a roll inertia off.  The two close the held-out gap (χ²/n 1.27 against the
   practical threshold of 1.32 at n = 222) and leave it just above the noise, where a gas index and a gain
   on wheel_right are look-alikes of the rest.  Neither is needed, so the outcome is `named`, not
@@ -85,11 +86,13 @@ def test_both_circuits_short_of_gas_name_both_volumes_not_a_gas_index(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_spring_off_beside_a_smooth_knee_is_found_after_a_tie(tmp_path):
+def test_a_spring_off_beside_a_smooth_knee_is_found_among_the_valves_partners(tmp_path):
     sets = ["mechanics.suspension_stiffness.left=19.6 kN/m",
             *(f"effects.valve_nonlinearity.{k}={v}" for k, v in KNEE.items())]
     s = diagnose(make_campaign(tmp_path / "rec", sets, seed=3, f_step=0.5), tmp_path / "diag")
-    assert any("tie" in st for st in s["steps"]), "the path under test: a tie beside the valve"
+    first = [p["pair"] for st in s["steps"] if st.get("step") == 1 and "pairs" in st for p in st["pairs"]]
+    assert "valve_nonlinearity+recalibrate:mechanics.suspension_stiffness.left" in first, "the path"
+    assert [st["from"] for st in s["steps"] if "added" in st] == ["pair", "pair"]
     assert s["outcome"] == "named"
     assert s["named_effects"] == ["valve_nonlinearity", "recalibrate:mechanics.suspension_stiffness.left"]
     spring = s["effects"]["recalibrate:mechanics.suspension_stiffness.left"]["value"]
