@@ -16,11 +16,11 @@ virtual rig on rig_data/'s programme, `recal_helpers.make_campaign`).
   practical threshold of 1.32 at n = 222) and leave it just above the noise, where a gas index and a gain
   on wheel_right are look-alikes of the rest.  Neither is needed, so the outcome is `named`, not
   `ambiguous` (it was, at a held-out χ²/n of 1.70 once the look-alike was taken out).
-- A roll inertia 8 % off beside a regularised friction (0.8 N, built up over 4 mm/s).  At seed 2 the
-  pair first ranked was the roll inertia with a valve whose knee sat at 1.003e-5 ± 2.0e-6 m³/s, a
-  standard error from the 1e-5 below which a valve is a friction in disguise; it was named (held-out
-  χ²/n 0.93).  Now that knee is pinned at its bound (`judge._pinned`), and the friction is found among
-  the roll inertia's partners screened beside its own fit (`Selector._partners`).
+- A roll inertia 8 % off beside a regularised friction (0.8 N, built up over 4 mm/s).  At seed 2 the pair
+  first ranked was the roll inertia with a valve whose knee sat at 1.003e-5 ± 2.0e-6 m³/s, a standard error
+  from the 1e-5 below which a valve is a friction in disguise; it was named (held-out χ²/n 0.93).  Now that
+  knee is pinned at its bound (`outcomes.pinned_at_bound`), and the friction is found among the roll
+  inertia's partners screened beside its own fit (`Selector._partners`).
 - A roll inertia off in a mass config that only a free decay holds.  The held-out sweeps (mass config 4)
   cannot see it, so the outcome is `none`; the decay's miss is reported with the value it would ask for,
   never named (`hiscli.diagnosis.unseen`).

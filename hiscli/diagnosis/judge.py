@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from hiscli.diagnosis.outcomes import limits, value_reasons
+from hiscli.diagnosis.outcomes import limits, pinned_at_bound, value_reasons
 from hiscli.diagnosis.scores import (
     ALPHA,
     MIN_DAICC,
@@ -24,21 +24,6 @@ from hiscli.diagnosis.scores import (
 from hiscli.diagnosis.shapes import shape_refit
 from hiscli.distributions import chi2_sf
 from hiscli.fitting.params import FitReport
-
-
-def _pinned(q, value: float, se: float, at_bound: bool) -> bool:
-    """Is a fitted value pinned at a bound that is neither its null nor a physical limit of the law (nor a
-    declared range's edge)?  At it (`FitReport.at_bound`), or within its standard error of it: the fit
-    would go past it.  A valve's knee at 1.003e-5 ± 2.0e-6 m³/s against the 1e-5 below which a valve is a
-    friction in disguise (`valve_nonlinearity.KNEE_MIN`) was named for a regularised friction."""
-    if q.declared:
-        return False
-    for b in (q.lower, q.upper):
-        near = at_bound and np.isclose(value, b, rtol=0, atol=1e-4 * q.scale) or (
-            np.isfinite(se) and abs(value - b) < se)
-        if near and not np.isclose(b, q.null) and not q.limit_at(b):
-            return True
-    return False
 
 
 class Judge:
@@ -85,9 +70,9 @@ class Judge:
         dq = aicc(ct / ch, k_all, self.n_train) - aicc(chi_tr / ch, k_all - k, self.n_train)
         vals = (new.effects[name] if isinstance(name, str)
                 else {f"{n}.{q}": v for n in names for q, v in new.effects[n].items()})
-        se, at = dict(zip(rep.names, rep.stderr, strict=True)), rep.at_bound()
-        pinned = [pk for n in names for q in self.library[n].params if (pk := f"{n}.{q.name}") in se
-                  and _pinned(q, new.effects[n][q.name], se[pk], pk in at)]
+        se = dict(zip(rep.names, rep.stderr, strict=True))
+        pinned = [f"{n}.{q.name}" for n in names for q in self.library[n].params
+                  if pinned_at_bound(q, new.effects[n][q.name], se.get(f"{n}.{q.name}"))]
         sc = CandidateScore(
             name=key, params=vals, k_v=new.k_v, chi2_train=ct, chi2_test=ce, epsilon_test=eps, lm=lm,
             lrt=lrt, p_value=boundary_p(lrt / ch, k), delta_aicc=float(daicc), at_bound=pinned,

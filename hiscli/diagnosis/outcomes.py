@@ -5,6 +5,8 @@ candidate's `CandidateParam`s (null, bounds, `plausible`, `limits`).
 - A value that is a physical limit (`limits`: a thermal rate of 0, the adiabatic gas; a sharp knee) is the
   candidate's simpler law: a fit that stops there is held at it and judged with one parameter fewer
   (`limits`), never rejected as pinned.
+- A fitted value at a bound, or within its standard error of one, that is neither its null nor a physical
+  limit nor a declared range's edge is pinned there, and its candidate is not named (`pinned_at_bound`).
 - A candidate is named only when some free parameter of it lies more than one standard error from its null
   (|θ − θ₀| > se; alt-only parameters have no null and do not count): `at_null`.
 - A fitted value outside the parameter's plausible range (default: its bounds) is implausible, not named.
@@ -86,6 +88,19 @@ def limits(cand, values: dict[str, float]) -> dict[str, float]:
     within BOUND_RTOL of its scale): name -> that value."""
     hits = {p.name: p.limit_of(values[p.name], BOUND_RTOL) for p in cand.params}
     return {n: hit[0] for n, hit in hits.items() if hit}
+
+
+def pinned_at_bound(p, value: float, se: float | None) -> bool:
+    """Is a fitted value pinned at a bound that is neither its null nor a physical limit of the law (nor a
+    declared range's edge)?  At it (within BOUND_RTOL of its scale, as `FitReport.at_bound`), or within its
+    standard error of it: the fit would go past it.  A valve's knee at 1.003e-5 ± 2.0e-6 m³/s against the
+    1e-5 below which a valve is a friction in disguise (`valve_nonlinearity.KNEE_MIN`) was named for a
+    regularised friction."""
+    if p.declared or se is None:  # held (not fitted), or declared
+        return False
+    tol = max(BOUND_RTOL * p.scale, se if np.isfinite(se) else 0.0)
+    return any(abs(value - b) <= tol and not np.isclose(b, p.null) and not p.limit_at(b)
+               for b in (p.lower, p.upper))
 
 
 def plausible(p) -> tuple[float, float]:

@@ -16,12 +16,12 @@ r"""The selector: from a calibrated baseline, which candidate effects (if any) t
    parameter "buys" a large Λ.  The likelihood is scaled by the overdispersion of the current model,
    ĉ = max(1, χ²_min/(n − k)) (quasi-likelihood), so Λ/ĉ is tested against ½χ²_{k−1} + ½χ²_k and
    QAICc = χ²/ĉ + 2k + 2k(k+1)/(n − k − 1) is compared; a parameter must buy more than ĉ-sized gains.
-6. Naming: an effect is accepted when Λ/ĉ is significant after Bonferroni over the candidates, ΔQAICc ≤
-   −10, the held-out χ² falls by at least `MIN_HELDOUT_GAIN` of its excess over the noise, and no parameter
-   is pinned at, or within its standard error of, a bound other than its null (`judge._pinned`; a bound
-   that is a physical limit, `CandidateParam.limits`, is the candidate's simpler law: the parameter is
-   held there and the candidate judged without it), no
-   value lies outside its plausible range and not all lie within a standard error of their null
+6. Naming: an effect is accepted when Λ/ĉ is significant after Bonferroni over the candidates, ΔQAICc ≤ −10,
+   the held-out χ² falls by at least `MIN_HELDOUT_GAIN` of its excess over the noise, and no parameter is
+   pinned at, or within its standard error of, a bound other than its null (`outcomes.pinned_at_bound`; a
+   bound that is a physical limit, `CandidateParam.limits`, is the candidate's simpler law: the parameter is
+   held there and the candidate judged without it), no value lies outside its plausible range and not all lie
+   within a standard error of their null
    (`outcomes`).  Effects are added forward (≤ 3), each step re-screening the
    rest while the held-out χ² is still significantly above the noise (P(χ²_{n_test} ≥ χ²_test) < α: a
    second effect can be asked for below the practical threshold, where the model is near the noise and
