@@ -392,9 +392,8 @@ class Selector(Screening, Judge):
                                   for a, b, lm, st in tries])
         pairs = [(sc, new, [a, b]) for (sc, new), (a, b, _, _) in zip(res, tries, strict=True)]
         ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
-        if (ok and best is not None and best.name in ok[0][2] and best.name in fitted
-                and not closes(ok[0][0].chi2_test, self.n_test)):
-            pairs += self._partners(state, fitted[best.name][1], best.name, names, ok_pairs=pairs, at=at)
+        if ok and best is not None and best.name in ok[0][2] and not closes(ok[0][0].chi2_test, self.n_test):
+            pairs += self._partners(state, fitted[best.name][1], best.name, names, pairs, at)
             ok = sorted([r for r in pairs if r[0].accepted], key=lambda r: r[0].chi2_test)
         steps.append({"step": step, "pairs": [
             {"pair": sc.name, "chi2_test": sc.chi2_test, "accepted": sc.accepted,
@@ -409,7 +408,7 @@ class Selector(Screening, Judge):
         return None
 
     def _partners(self, state: ModelState, alone: ModelState, single: str, names: Sequence[str],
-                  ok_pairs: list, at: tuple) -> list:
+                  tried: list, at: tuple) -> list:
         """The pairs of `single` with the `SHORTLIST` candidates that screen best beside its own fit
         (`alone`), those not refit yet, refit from there: [(score, state, [single, partner])].  A roll
         inertia 8 % off with a regularised friction of 0.8 N: at the baseline the joint LM ranked the
@@ -421,7 +420,7 @@ class Selector(Screening, Judge):
         screened = self._map("safe_score", [(alone, n, base) for n in others])
         top = sorted([(sc[0], n, sc[1]) for n, sc in zip(others, screened, strict=True) if not sc[2]],
                      key=lambda t: -t[0])[:SHORTLIST]
-        done = {frozenset(p) for _, _, p in ok_pairs}
+        done = {frozenset(p) for _, _, p in tried}
         new = [(lm, n, st) for lm, n, st in top if frozenset((single, n)) not in done]
         if not new:
             return []
