@@ -120,6 +120,43 @@ def test_the_first_harmonic_cannot_tell_which_way_a_one_way_valve_blows_off(cfg)
     assert "asymmetry = 0.3 (from the data; which flow direction blows off first" in words
 
 
+def test_a_one_way_valve_looks_like_a_two_way_valve_at_a_higher_slope_and_its_note_says_so(cfg):
+    """Blowing off one way only (a = 1) at slope r₁ halves the excess of each period: its first harmonic
+    (by FFT of the time-domain law, a second method) is a two-way valve's at r₂ = (1 + r₁)/2, at every
+    amplitude, and so is the whole model's, pressures included.  A named valve's note gives the other one
+    (in an outside campaign a one-way valve of slope 0.6 was named at 0.80, its asymmetry held at 0)."""
+    from hiscli.diagnosis.results import effect_note
+
+    knee, r1 = 6e-5, 0.6
+    q = np.geomspace(0.3 * knee, 30 * knee, 25)
+
+    def one_way(q):
+        return r1 * q + (1 - r1) * np.where(q >= 0, knee * _sat(q / knee), q)
+
+    def two_way(q):
+        return 0.8 * q + 0.2 * knee * _sat(q / knee)
+
+    np.testing.assert_allclose(first_harmonic(one_way, q), first_harmonic(two_way, q), rtol=0, atol=1e-12)
+    out = []
+    for a, r in ((1.0, r1), (0.0, 0.8), (0.0, r1)):
+        c = with_effects(cfg, {"valve_nonlinearity": {"knee_flow": knee, "slope_ratio": r, "asymmetry": a}})
+        t = halfcar_from_config(c, 4, "anti-oppositional", 20e5).transmissibility(OMEGA, 2.6e-3)
+        out.append(np.concatenate([t.magnitudes().ravel(), np.abs(t.pressure_of("pressure_A"))]))
+    np.testing.assert_allclose(out[0], out[1], rtol=1e-9)
+    assert np.max(np.abs(out[0] / out[2] - 1)) > 0.01
+    cand = next(c for c in library(cfg) if c.name == "valve_nonlinearity")
+    vals = {"knee_flow": knee, "sharpness": 0.0}
+    assert effect_note(cand, {**vals, "slope_ratio": 0.8, "asymmetry": 0.0}, []).endswith(
+        "a valve that blows off one way only (asymmetry 1) has the same first harmonic at slope_ratio "
+        "2r − 1 = 0.6")
+    def note(r, a):
+        return effect_note(cand, {**vals, "slope_ratio": r, "asymmetry": a}, [])
+
+    assert "(1 + r)/2 = 0.8" in note(0.6, 1.0)
+    assert "both flow directions blow off" in note(0.4, 0.0)
+    assert "same first harmonic" not in note(0.6, 0.5)
+
+
 def test_smooth_knee_tends_to_the_sharp_one_and_softens_the_blow_off():
     q = np.geomspace(0.3e-4, 3e-3, 30)
     sharp = vn.valve_df(q, 9e-5, 0.5)

@@ -226,8 +226,9 @@ def values_text(params: dict) -> str:
 
 def effect_note(c, values: dict[str, float], held: list[str]) -> str:
     """What a named candidate's values do not say: that it is the measurement chain, the parameters held at
-    a physical limit (its simpler law) and how its law's shape came out (`shapes.shape_words`).  Made where
-    the candidate is at hand (`DiagnosisResult.from_diagnosis`) and kept in the result's `effect_notes`."""
+    a physical limit (its simpler law), how its law's shape came out (`shapes.shape_words`) and which other
+    values of its law look the same (`Candidate.look_alike`).  Made where the candidate is at hand
+    (`DiagnosisResult.from_diagnosis`) and kept in the result's `effect_notes`."""
     from hiscli.diagnosis.scores import is_instrument
     from hiscli.diagnosis.shapes import shape_words
 
@@ -235,7 +236,8 @@ def effect_note(c, values: dict[str, float], held: list[str]) -> str:
     if held:
         parts.append(f"the simpler law: {', '.join(sorted(held))} at its physical limit")
     shape = shape_words(c, values)
-    return "; ".join([*parts, shape] if shape else parts)
+    alike = c.look_alike(values) if getattr(c, "look_alike", None) else ""
+    return "; ".join(filter(None, [*parts, shape, alike]))
 
 
 def effect_text(s: DiagnosisResult, name: str, values: Callable[[dict], str] = values_text) -> str:

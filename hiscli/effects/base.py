@@ -103,7 +103,8 @@ class Candidate(Fitted):
 
     `to_effect` maps fitted values to the effect's config parameters, or None when they are (near) the
     null; it never returns values the config validator refuses.  `screen_grid` holds values of alt-only
-    parameters to fix while screening (empty: none to fix)."""
+    parameters to fix while screening (empty: none to fix).  `look_alike` says, in words, which other
+    values of its own law give the model the same response ("" : none), e.g. a one-way valve's."""
 
     name: str
     params: tuple[CandidateParam, ...]
@@ -111,6 +112,7 @@ class Candidate(Fitted):
     where: str  # where it acts, in words
     signature: str  # what it does to the data, in words
     screen_grid: tuple[dict[str, float], ...] = ()
+    look_alike: Callable[[dict[str, float]], str] | None = None
 
     def is_null(self, values: dict[str, float], rtol: float = 1e-6) -> bool:
         """At the null, or near enough that the effect maps to absent."""

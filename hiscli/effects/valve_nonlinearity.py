@@ -27,7 +27,8 @@ below the knee, r k_v above), ε = √(ε_rig² + w²), ε_rig the rig's `valve_
 Candidate: the knee exists only when r < 1 (alt-only); the screen holds it on a grid.  The shape
 parameters are held at their defaults unless freeing them improves the held-out fit (`shape`); w = 0 is
 the sharp knee, a = 1 a valve that blows off one way only (physical limits).  The asymmetry is fitted in
-[0, 1]: k_eq above is even in a, so its sign (outflow or inflow) is not identified by first harmonics.
+[0, 1]: k_eq above is even in a, so its sign (outflow or inflow) is not identified by first harmonics;
+nor is a = 1 at slope r told from a = 0 at (1 + r)/2 (`look_alike`), which the named valve's note says.
 """
 
 from __future__ import annotations
@@ -173,6 +174,22 @@ def _to_effect(v: dict) -> dict | None:
     return out
 
 
+def look_alike(v: dict[str, float]) -> str:
+    r"""The valve of the other kind with the same first harmonic, in words ("" : none).  A valve that blows
+    off one way only (a = 1) has k_eq/k_v = r₁ + (1 − r₁)·½[N + 1] = (1 + r₁)/2 + (1 − r₁)/2·N (`valve_df`),
+    a two-way valve's r₂ + (1 − r₂)N at r₂ = (1 + r₁)/2, the same knee, at every amplitude: the two are
+    told apart only by the one-way valve's mean pressure, which first harmonics do not carry."""
+    r, a = float(v["slope_ratio"]), float(v.get("asymmetry", 0.0))
+    if r >= 1.0 or 0.0 < a < 1.0:
+        return ""
+    if a >= 1.0:
+        return f"a two-way valve has the same first harmonic at slope_ratio (1 + r)/2 = {(1 + r) / 2:.3g}"
+    if r <= 0.5:
+        return "both flow directions blow off (a valve that blows off one way only keeps over half its loss)"
+    return ("a valve that blows off one way only (asymmetry 1) has the same first harmonic at slope_ratio "
+            f"2r − 1 = {2 * r - 1:.3g}")
+
+
 def candidate(cfg) -> Candidate:
     return Candidate(
         NAME,
@@ -188,6 +205,7 @@ def candidate(cfg) -> Candidate:
         "cylinder damper valves (bleed → blow-off past a knee flow)",
         "damping falls at high flow: wheel-hop and resonant peaks rise with amplitude",
         screen_grid=tuple({"knee_flow": q} for q in KNEE_GRID),
+        look_alike=look_alike,
     )
 
 
