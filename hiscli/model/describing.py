@@ -6,7 +6,8 @@ the model iterates all of them to a fixed point (`vehicle_effects.response`, `Ha
 - Gas law, p = p_m (V_m/V)^n with V = V_m − V̂ sin φ (ε = V̂/V_m):
       r(ε) = (1/(π n ε)) ∫₀^{2π} (1 − ε sin φ)^{−n} sin φ dφ = ₂F₁((n+1)/2, (n+2)/2; 2; ε²)
            = 1 + (n+1)(n+2) ε²/8 + O(ε⁴),
-  the stiffening of the gas spring at volume swing ε (first harmonic; the mean shift is dropped).  The
+  the stiffening of the gas spring at volume swing ε (first harmonic; the mean pressure's rise and the
+  mean volume it sets: `vehicle_effects.mean_gas_volumes`).  The
   series: expand (1 − x)^{−n} = Σ (n)_k x^k/k!; only odd k = 2m+1 survive the period, with
   ∫ sin^{2m+2} φ dφ = 2π (½)_{m+1}/(m+1)!, and the terms are those of ₂F₁ in ε².
 """

@@ -22,7 +22,9 @@ branch's valve flow, the flow leaving its chamber and the lines before its first
 Describing functions (`response`).  At the drive amplitude X the element amplitudes follow from the
 response y: strut compressions ĉ = |P y| X, chamber outflows q = S s c (less what the chamber admittances
 take, q − Y Z′ q), the valve and accumulator flows of each circuit, suspension deflections |E y| X.  They
-set the gas law's stiffening r(ε) per circuit (ε = |q_acc/s|/V_m, `hiscli.model.describing`), the
+set the gas law's stiffening r(ε) per circuit (ε = |q_acc/s|/V̄, `hiscli.model.describing`, about the
+mean gas volume V̄ that the cycle's mean pressure rise sets through the static stiffness:
+`mean_gas_volumes`), the
 valves' k_eq/k_v per branch (`Vehicle.valve_df`) and the struts' equivalent damping (`Vehicle.strut_df`),
 updated until the largest relative change is below `tol` at every frequency.  Per frequency the DFs x
 (n, m: the multipliers, and φ = c/(c + c_ref) for the struts) and their residuals g = F(x) − x take the
@@ -140,7 +142,8 @@ def solve_driven(v: Vehicle, s: np.ndarray, driven: int, strut_damping: np.ndarr
 
 @dataclass
 class Step:
-    """One iteration's response and the element amplitudes it implies (computed once, when asked)."""
+    """One iteration's response and the element amplitudes it implies (computed once, when asked); `held`:
+    the dof a drive holds (their mean displacement 0)."""
 
     car: Vehicle  # the model without describing functions
     model: Vehicle  # the model at the current describing functions
@@ -149,6 +152,7 @@ class Step:
     y: np.ndarray
     P: np.ndarray
     amplitude: float
+    held: tuple = ()
     _flows: dict = field(default_factory=dict)
 
     def chamber_flows(self) -> np.ndarray:
@@ -198,20 +202,66 @@ class _Scales:
 
 @dataclass
 class _GasScales(_Scales):
-    """The gas law's stiffening r(ε) per circuit at the accumulator's volume swing ε = |q_acc/s|/V_m."""
+    """The gas spring's first-harmonic stiffness per circuit over the linear n p_m/V_m: r(ε̄)(V_m/V̄)^(n₀+1),
+    at the accumulator's volume swing ε̄ = |q_acc/s|/V̄ about its mean gas volume V̄ (`mean_gas_volumes`);
+    n₀ is the gas index at rest (the quasi-static process: 1 where heat flows, n where none does)."""
 
     eps_max: float = 0.0
 
     def target(self, step: Step) -> dict:
         from hiscli.model.describing import gas_law_df
 
-        out, self.eps_max = {}, 0.0
-        for k, c in enumerate(step.car.circuits):
-            acc = c.accumulator
-            e = np.abs(step.flows(k)["accumulator"] / step.s) / acc.mean_volume
-            self.eps_max = max(self.eps_max, float(e.max()))
-            out[c.name] = gas_law_df(e, acc.polytropic_index)
+        circuits = step.car.circuits
+        eps = {c.name: np.abs(step.flows(k)["accumulator"] / step.s) / c.accumulator.mean_volume
+               for k, c in enumerate(circuits)}
+        ratio = mean_gas_volumes(step, eps)
+        out = {}
+        for c in circuits:
+            acc, e = c.accumulator, eps[c.name] * ratio[c.name]
+            n0 = float(np.real(np.asarray(acc.index(np.array([S_STATIC])))).reshape(-1)[0])
+            out[c.name] = gas_law_df(e, acc.polytropic_index) * ratio[c.name] ** (n0 + 1.0)
+        self.eps_max = max((float(np.max(eps[c.name] * ratio[c.name])) for c in circuits), default=0.0)
         return out
+
+
+S_STATIC = 1e-3j  # rad/s: where B(s) is taken as the static stiffness B(0) (its error O(s²) ~ 1e-6 M)
+
+
+def mean_gas_volumes(step: Step, eps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    r"""V_m/V̄ per circuit and frequency: the mean gas volume that the oscillation itself sets.
+
+    The gas pressure p = p_m (V_m/V)^n averages above p_m over a cycle at a fixed mean volume:
+    mean (1 − ε sin φ)^(−n) = m(ε) = ₂F₁(n/2, (n+1)/2; 1; ε²) = 1 + n(n+1)ε²/4 + O(ε⁴).  The rise
+    δp_c = p_m,abs (m(ε_c) − 1) acts on every chamber of circuit c, a mean force −Gᵀ δp on the mechanics,
+    and the static stiffness (springs, tyres, the gas springs: B(0), the drive held at its mean) moves
+    them by ȳ = −B(0)⁻¹ Gᵀ δp, which takes V̄_c = V_m − Σ_{i∈c} (G ȳ)_i of gas volume.  Unequal circuits
+    rise unequally: a mean roll that an equal-circuit first-harmonic model has not got (circuit A at 181
+    cm³ against B's 241: its model error at 25 bar χ²/n 10.6 → 0.85 against the rig)."""
+    from scipy.special import hyp2f1
+
+    car = step.car
+    dp = np.zeros((step.s.size, len(car.chambers)))
+    for c in car.circuits:
+        acc, n = c.accumulator, c.accumulator.polytropic_index
+        e = np.minimum(eps[c.name], 0.9)
+        rise = acc.mean_pressure_abs * (hyp2f1(0.5 * n, 0.5 * (n + 1.0), 1.0, e * e) - 1.0)
+        dp[:, list(c.chambers)] = rise[:, None]
+    free, B0 = _static(car, step.held)
+    y = np.zeros((step.s.size, len(car.dof)))
+    y[:, free] = np.linalg.solve(B0, -(dp @ car.G)[:, free].T).T
+    q = y @ car.G.T  # the chambers' mean outflows: liquid into the accumulators
+    vm = {c.name: c.accumulator.mean_volume for c in car.circuits}
+    return {c.name: vm[c.name] / (vm[c.name] - q[:, list(c.chambers)].sum(axis=1)) for c in car.circuits}
+
+
+def _static(car: Vehicle, held: tuple) -> tuple[list[int], np.ndarray]:
+    """The free dof (all but `held`, the driven ones) and B(0) on them, cached on the model."""
+    key = ("static", held)
+    if key not in car._cache:
+        free = [i for i in range(len(car.dof)) if i not in held]
+        B0 = np.real(car.assemble(np.array([S_STATIC]))[0][0])
+        car._cache[key] = (free, B0[np.ix_(free, free)])
+    return car._cache[key]
 
 
 @dataclass
@@ -303,7 +353,7 @@ def response(v: Vehicle, omega: np.ndarray, driven: int, amplitude: float | None
     omega = np.asarray(omega, dtype=float).reshape(-1)
     s = 1j * omega
     return fixed_point(v, omega, lambda model, damping: solve_driven(model, s, driven, damping), amplitude,
-                       tol=tol, max_iter=max_iter, relax=relax, start=start)
+                       tol=tol, max_iter=max_iter, relax=relax, start=start, held=(driven,))
 
 
 def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: float | None = None,
@@ -322,7 +372,8 @@ def road_response(v: Vehicle, omega: np.ndarray, gains: np.ndarray, amplitude: f
 
 
 def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, tol: float = 1e-6,
-                max_iter: int = 400, relax: float = 0.5, start: dict | None = None, depth: int | None = None):
+                max_iter: int = 400, relax: float = 0.5, start: dict | None = None, depth: int | None = None,
+                held: tuple = ()):
     """The describing functions' fixed point: y = solve(model at the DFs, strut damping), each DF's target
     from y, until every change is below `tol`.  Each step x⁺ = x + w g (g = target − x, w per frequency,
     halved where the change grows) is Anderson-mixed per frequency over the last `depth` iterations
@@ -347,7 +398,7 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     tol = tol * MIXED_MARGIN if depth else tol
     for it in range(1, max_iter + 1):
         y, P = solve(model, strut.damping)
-        step = Step(v, model, s, omega, y, P, amplitude)
+        step = Step(v, model, s, omega, y, P, amplitude, held)
         targets = [df.target(step) for df in dfs]
         change = np.zeros(omega.size)
         for df, new in zip(dfs, targets, strict=True):
