@@ -239,10 +239,11 @@ def test_residual_map_tells_two_drive_amplitudes_apart():
 
 def test_nominal_held_out_chi2_is_the_noise(cfg):
     """The nominal campaign's sweeps against the rig's own config (its truth), σ as the diagnosis takes it
-    (noise and floors): the held-out χ²/n (20 bar) within the 95 % interval of χ²_n/n; with the old uniform
-    floor of 5e-4 it was 0.66, hiding weak effects under the practical threshold.  The training sweeps at 25
-    bar, where the first-harmonic model is furthest off the rig, are near 1 too (2.3 and 1.8 with the noise
-    alone)."""
+    (noise and floors): the held-out χ²/n (20 bar) within the 95 % interval of χ²_n/n (0.88); with the old
+    uniform floor of 5e-4 it was 0.66, hiding weak effects under the practical threshold, and with κ = 3 %
+    after the gas springs' mean volume was modelled 0.85.  The training sweeps at 25 bar, where the
+    first-harmonic model is furthest off the rig, are near 1 too (0.85 and 1.01; 0.93 and 1.12 with the
+    noise alone, 2.3 and 1.8 before the mean volume)."""
     from hiscli.diagnosis.data import DiagnosisData, Evaluator, describing_change, hold_out
     from hiscli.diagnosis.workflow import load_inputs
     from hiscli.distributions import chi2_isf
@@ -257,29 +258,32 @@ def test_nominal_held_out_chi2_is_the_noise(cfg):
     at25 = [i for i, d in enumerate(frf) if round(d.mean_pressure_Pa) == 25e5]
     for i in at25:
         r = (ev.outputs(i, ev.curves(cfg, "all")[i]) - frf[i].outputs()) / ev.data.output_sigma(i)
-        assert np.mean(r**2) < chi2_isf(0.025, r.size) / r.size + 0.2  # 1.08-1.27 (noise alone: 1.8-2.3)
+        assert np.mean(r**2) < chi2_isf(0.025, r.size) / r.size + 0.2  # 0.85-1.01 (noise alone: 0.93-1.12)
 
 
 def test_the_describing_floor_bounds_the_first_harmonic_models_error(cfg):
     """Reference: the noise-free virtual rig (nonlinear gas law in time) at 25 bar, where the describing
     functions matter most.  The model's error there is a small fraction of what the describing functions
-    change (|T(A)| − |T(A → 0)|): 8.7 % of it over these steps (κ = DF_FLOOR = 3 % is the compromise with
-    20 bar, where it is less), the median step's change ~14 times its error: the floor scales with the
-    nonlinearity, not with |T|."""
+    change (|T(A)| − |T(A → 0)|) over these steps: 0.4 % anti-oppositional, 5 % anti-synchronous (at its
+    3.5 Hz peak), κ = DF_FLOOR = 2 % between them; the median step's change is over 50 times its error: the
+    floor scales with the nonlinearity, not with |T|.  Before the gas springs' mean volume was modelled the
+    anti-oppositional error was 8.7 %."""
     from hiscli.analysis.stepped_sine import process_stepped_sine
     from hiscli.diagnosis.data import DF_FLOOR, describing_change, solve_describing
     from hiscli.fitting.forced import FRFData
     from hiscli.rig.experiments import simulate_stepped_sine
     from hiscli.rig.settings import RigRun, SineSteps
 
-    f = np.array([5.0, 9.0, 13.0, 17.0])
-    rec, _ = simulate_stepped_sine(cfg, 4, "anti-oppositional", 25e5, steps=SineSteps(frequencies_hz=f),
-                                   run=RigRun(seed=1, fs=200.0, noise_std=0.0))
-    res = process_stepped_sine(rec)
-    rig = FRFData.from_stepped_sine(rec, res)
-    change = describing_change(cfg, [rig])[0]
-    model = halfcar_from_config(cfg, 4, "anti-oppositional", 25e5)
-    err = solve_describing(model, rig.omega, rig.amplitude_m, 1e-9).transmissibility.magnitudes()
-    err = err - rig.magnitude
-    assert DF_FLOOR < np.linalg.norm(err) / np.linalg.norm(change) < 5 * DF_FLOOR
-    assert np.median(np.abs(change) / np.abs(err)) > 10
+    f = np.array([2.5, 3.5, 4.5, 7.0, 11.0])
+    ratio = {}
+    for arr in ("anti-oppositional", "anti-synchronous"):
+        rec, _ = simulate_stepped_sine(cfg, 4, arr, 25e5, steps=SineSteps(frequencies_hz=f),
+                                       run=RigRun(seed=1, fs=200.0, noise_std=0.0))
+        rig = FRFData.from_stepped_sine(rec, process_stepped_sine(rec))
+        change = describing_change(cfg, [rig])[0]
+        model = halfcar_from_config(cfg, 4, arr, 25e5)
+        err = solve_describing(model, rig.omega, rig.amplitude_m, 1e-9).transmissibility.magnitudes()
+        err = err - rig.magnitude
+        ratio[arr] = np.linalg.norm(err) / np.linalg.norm(change)
+        assert np.median(np.abs(change) / np.abs(err)) > 50
+    assert ratio["anti-oppositional"] < DF_FLOOR < ratio["anti-synchronous"] < 10 * DF_FLOOR, ratio

@@ -28,12 +28,9 @@ from recal_helpers import CASES, F_STEP, F_STEP_KEPT, OFFSET_TRUE, diagnose, mak
 
 pytestmark = pytest.mark.slow
 FAMILIES = [*CASES, "offset"]
-# a `partial` fit: the model misses what unequal circuits do, and the value more than its standard error
-BIASED = {"gas_volume"}
-# one circuit's gas -30 %: the model's describing functions miss 2 % (∝ amplitude², at 4.5 Hz, ±2.6 mm) of
-# what unequal circuits do on the rig; the circuit's volume is named, the gap stays (`partial`: wheel_right
-# and bounce 3-8 Hz at 25 bar, reduced χ² 35)
-NOT_ALONE = {"gas_volume"}
+# one circuit's gas -30 % was a strict xfail (`partial`, the value biased) until the gas springs' mean volume
+# was modelled (`vehicle_effects.mean_gas_volumes`): the model's describing functions had missed 2 % (∝
+# amplitude², at 4.5 Hz, ±2.6 mm) of what unequal circuits do on the rig
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +65,7 @@ def _fitted(s: dict, name: str) -> tuple[float, float]:
     return v, se["total"]
 
 
-@pytest.mark.parametrize("family", [pytest.param(f, marks=pytest.mark.xfail(
-    strict=True, reason="partial: the model's gas law leaves a gap")) if f in NOT_ALONE else f
-    for f in FAMILIES])
+@pytest.mark.parametrize("family", FAMILIES)
 def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
     s, name, truth, out, _ = campaigns(family)
     assert s["outcome"] == "named" and s["named_effects"] == [name], s["named_effects"]
@@ -90,9 +85,7 @@ def test_a_wrong_value_is_named_by_its_key_and_recovered(campaigns, family):
         assert config_value(back.model_dump(), fx["key"].split(".")) == pytest.approx(v, rel=1e-5)
 
 
-@pytest.mark.parametrize("family", [pytest.param(f, marks=pytest.mark.xfail(
-    strict=True, reason="partial: the value is biased beyond its standard error")) if f in BIASED else f
-    for f in FAMILIES])
+@pytest.mark.parametrize("family", FAMILIES)
 def test_the_value_is_within_three_standard_errors(campaigns, family):
     s, name, truth, _, _ = campaigns(family)
     v, se = _fitted(s, name)

@@ -43,21 +43,23 @@ if TYPE_CHECKING:
     from hiscli.config.schema import RigConfig
     from hiscli.io.types import Recording
 
-# The describing-function model against the noise-free rig (mass config 4, the 2.6 mm drive) is off by RMS
-# 0.3-0.8e-4 of |T| at 15 bar, 1-2.7e-4 at 20 bar, 2.5-5e-4 at 25 bar (∝ amplitude²: the first harmonic's
-# error, not the rig's integrator), 2-9 % of what its describing functions change (ΔT_DF).  The harmonic
-# fit's σ of |T| is unbiased (within 1 % of the spread over seeds).  A uniform floor of 5e-4, above the
-# noise of wheel_right from 8 Hz up, put the nominal held-out χ²/n at 0.66; these floors give 0.94 held out
-# (rig_data/nominal, n = 444: 95 % of χ²_n/n in 0.87-1.14) and 1.0-1.27 at 25 bar (1.8-2.3 with the noise
-# alone), so that the gas law's second-order response neither hides effects nor weighs on the fits
-MODEL_FLOOR = 1e-4  # ρ, relative to |T|
+# The describing-function model against the noise-free rig (mass config 4, the 2.6 mm drive, 0.5-19.5 Hz) is
+# off by RMS 0.05-1.1e-4 of |T| at 15-20 bar and 0.4e-4 (anti-oppositional) to 1.1e-3 (anti-synchronous) at
+# 25 bar, 0.1-5.3 % of what its describing functions change (ΔT_DF; 1 % at 20 bar, held out).  Before the gas
+# springs' mean volume was modelled (`vehicle_effects.mean_gas_volumes`) it was 1-6e-4 and 3-9 %, and a
+# nominal campaign's 25 bar sweeps gave χ²/n 1.8-2.3 with the noise alone (now 0.93-1.12).  The harmonic
+# fit's σ of |T| is unbiased (within 1 % of the spread over seeds).  With these floors the nominal campaign's
+# held-out χ²/n is 0.88 (rig_data/nominal, n = 444: 95 % of χ²_n/n in 0.87-1.14; 0.90 with the noise alone),
+# its 25 bar sweeps 0.85 and 1.01, so that the model's remaining error neither hides effects nor weighs on
+# the fits (κ = 1 %, the median setup's, left the fluid compliance's own law 1.33 held out, past G₀)
+MODEL_FLOOR = 5e-5  # ρ, relative to |T|
 # a broadband run's H1 estimate is biased by its bins (the transmissibility varies across the DFT lines
 # averaged in a bin, most near the modes): 8 nominal chirp runs' mean (20 bar, 2 runs of 60 s each) is off
 # the model by 0.1-0.6 % of |T| from 3 Hz up, 0.6 σ RMS beyond its noise (whose σ from the coherence is
 # not low: the seeds' spread is 0.69-1.03 of it); a nominal campaign of a chirp (held out) and a sweep gave
 # held-out χ²/n 1.34 with ρ = 1e-4, 0.85-0.93 with this (3 seeds; 0.68-0.73 with 3e-3)
 BROADBAND_FLOOR = 2e-3  # ρ of a broadband estimate, relative to |T|
-DF_FLOOR = 0.03  # κ, of ΔT_DF
+DF_FLOOR = 0.02  # κ, of ΔT_DF: the RMS over the six setups (0.1-5.3 %)
 HALF = 0.5  # the second amplitude of `describing_change`, of the drive's
 # the circuit pressures' own: the model's |T_p| against the rig's is off by 0.06-0.24 % RMS (15-25 bar), far
 # above their noise (1.2e-4 of |T_p|), 6-27 % of what the describing functions change there (ΔT_p,DF: 0.26-

@@ -4,7 +4,8 @@ The noise gives each fitted value a standard error, but the model has an error o
 functions (the gas law's first harmonic) miss part of what the nonlinear rig does, and a value fitted to
 many points absorbs that error without a trace in the residuals.  Its shape is what the describing
 functions change, ΔT_DF ≈ |T(A)| − |T(A → 0)| (`data.describing_change`), and its size a fraction of it:
-on the noise-free rig 2–9 % (`data.DF_FLOOR` = 3 % is the floor's share).  So the model error is taken as
+on the noise-free rig 0.1–5 % (`data.DF_FLOOR` = 2 % is the floor's share; 2–9 % before the gas springs'
+mean volume was modelled).  So the model error is taken as
 
     e = z · κ ΔT_DF / σ    (`DiagnosisData.describing_error`: κ = DF_FLOOR for |T|, PRESSURE_DF_FLOOR for
                             the pressures),
@@ -13,10 +14,10 @@ one z for the whole campaign, z ~ N(0, Z²) with Z = `MODEL_ERROR_Z`.  A linear 
 parameters by δ = (JᵀJ)⁻¹Jᵀe, J the noise-weighted training Jacobian at the final model, so each value's
 standard error from the model is Z·|δ₁| (δ₁ for z = 1), and its whole one sqrt(se_noise² + se_model²).
 
-Measured (synthetic campaigns, tests/recal_helpers.py, one wrong config value each): the values of the
-roll inertia, sprung mass, tyre stiffness and suspension damping sit 4–7 noise standard errors off their
-truths, all in the direction that z = 1.3–2.9 explains (κ ΔT_DF with κ of 4–9 %, as on the noise-free
-rig).  Z = 2 covers them within 1.5 standard errors.
+Measured before the mean volume was modelled (synthetic campaigns, tests/recal_helpers.py, one wrong config
+value each): the values of the roll inertia, sprung mass, tyre stiffness and suspension damping sat 4–7
+noise standard errors off their truths, all in the direction that z = 1.3–2.9 explained (κ ΔT_DF with κ of
+4–9 %, as on the noise-free rig then); Z = 2 covered them within 1.5 standard errors.
 """
 
 from __future__ import annotations

@@ -207,6 +207,7 @@ class _GasScales(_Scales):
     n₀ is the gas index at rest (the quasi-static process: 1 where heat flows, n where none does)."""
 
     eps_max: float = 0.0
+    mean_pressure: dict = field(default_factory=dict)  # circuit -> the gas's mean pressure rise (Pa, per ω)
 
     def target(self, step: Step) -> dict:
         from hiscli.model.describing import gas_law_df
@@ -215,13 +216,29 @@ class _GasScales(_Scales):
         eps = {c.name: np.abs(step.flows(k)["accumulator"] / step.s) / c.accumulator.mean_volume
                for k, c in enumerate(circuits)}
         ratio = mean_gas_volumes(step, eps)
-        out = {}
+        out, self.mean_pressure = {}, {}
         for c in circuits:
             acc, e = c.accumulator, eps[c.name] * ratio[c.name]
-            n0 = float(np.real(np.asarray(acc.index(np.array([S_STATIC])))).reshape(-1)[0])
-            out[c.name] = gas_law_df(e, acc.polytropic_index) * ratio[c.name] ** (n0 + 1.0)
+            n, n0 = acc.polytropic_index, _index_at_rest(acc)
+            out[c.name] = gas_law_df(e, n) * ratio[c.name] ** (n0 + 1.0)
+            self.mean_pressure[c.name] = acc.mean_pressure_abs * (ratio[c.name] ** n0 * mean_rise(e, n) - 1.0)
         self.eps_max = max((float(np.max(eps[c.name] * ratio[c.name])) for c in circuits), default=0.0)
         return out
+
+
+def _index_at_rest(acc) -> float:
+    """The gas's quasi-static index n₀ = n(s → 0): 1 where heat flows within a slow cycle, else n."""
+    return float(np.real(np.asarray(acc.index(np.array([S_STATIC])))).ravel()[0])
+
+
+def mean_rise(eps: np.ndarray, n: float) -> np.ndarray:
+    """m(ε) = mean over a cycle of (1 − ε sin φ)^(−n) = ₂F₁(n/2, (n+1)/2; 1; ε²) (`mean_gas_volumes`)."""
+    from scipy.special import hyp2f1
+
+    from hiscli.model.describing import EPS_MAX
+
+    e = np.minimum(np.asarray(eps, dtype=float), EPS_MAX)
+    return hyp2f1(0.5 * n, 0.5 * (n + 1.0), 1.0, e * e)
 
 
 S_STATIC = 1e-3j  # rad/s: where B(s) is taken as the static stiffness B(0) (its error O(s²) ~ 1e-6 M)
@@ -237,14 +254,11 @@ def mean_gas_volumes(step: Step, eps: dict[str, np.ndarray]) -> dict[str, np.nda
     them by ȳ = −B(0)⁻¹ Gᵀ δp, which takes V̄_c = V_m − Σ_{i∈c} (G ȳ)_i of gas volume.  Unequal circuits
     rise unequally: a mean roll that an equal-circuit first-harmonic model has not got (circuit A at 181
     cm³ against B's 241: its model error at 25 bar χ²/n 10.6 → 0.85 against the rig)."""
-    from scipy.special import hyp2f1
-
     car = step.car
     dp = np.zeros((step.s.size, len(car.chambers)))
     for c in car.circuits:
-        acc, n = c.accumulator, c.accumulator.polytropic_index
-        e = np.minimum(eps[c.name], 0.9)
-        rise = acc.mean_pressure_abs * (hyp2f1(0.5 * n, 0.5 * (n + 1.0), 1.0, e * e) - 1.0)
+        acc = c.accumulator
+        rise = acc.mean_pressure_abs * (mean_rise(eps[c.name], acc.polytropic_index) - 1.0)
         dp[:, list(c.chambers)] = rise[:, None]
     free, B0 = _static(car, step.held)
     y = np.zeros((step.s.size, len(car.dof)))
@@ -423,7 +437,8 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     else:  # not converged: the response at the last relaxed describing functions
         y, P = solve(model, strut.damping)
     info.update(valve_scale=valve.values, gas_scale=gas.values, strut_damping=strut.c,
-                max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX)
+                max_gas_swing=gas.eps_max, gas_swing_valid=gas.eps_max < EPS_MAX,
+                mean_pressure_rise=gas.mean_pressure)
     if history and history[2] is not None:
         info["secant"] = (layout, *history[2:])
     return y, model, info, P
