@@ -4,6 +4,8 @@ The second method is the virtual rig, which integrates the gas law in time (synt
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -13,6 +15,7 @@ from hiscli.model import halfcar_from_config
 from hiscli.model import vehicle_effects as ve
 from hiscli.rig.experiments import simulate_stepped_sine
 
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "uts-halfcar.yaml"
 FREQS = np.array([2.5, 3.5, 4.5])  # through the 25 bar bounce and roll peaks (±2.6 mm)
 PRESSURES = ("pressure_A", "pressure_B")
 
@@ -29,7 +32,7 @@ def test_mean_rise_is_the_cycle_average_of_the_gas_law():
 @pytest.fixture(scope="module")
 def unequal():
     """Circuit A's gas at 181 cm³ (B's 241): the rig's stepped sine at 25 bar, and the model's response."""
-    cfg = load_config("configs/uts-halfcar.yaml", ["hydraulics.circuits.A.accumulator.gas_volume=181 cm^3"])
+    cfg = load_config(CONFIG, ["hydraulics.circuits.A.accumulator.gas_volume=181 cm^3"])
     rec, _ = simulate_stepped_sine(cfg, 4, "anti-oppositional", 25e5, frequencies_hz=FREQS, amplitude=2.6e-3,
                                    noise_std=0.0, extra_channels=PRESSURES, fs=500.0)
     return process_stepped_sine(rec), cfg
@@ -40,7 +43,8 @@ def test_the_mean_pressure_rise_of_each_circuit_is_the_rigs(unequal):
     both circuits though their gas differs (the static balance moves their volumes); the model's within
     2 % of the rise."""
     rig, cfg = unequal
-    rise = halfcar_from_config(cfg, 4, "anti-oppositional", 25e5).response(2 * np.pi * FREQS, 2.6e-3).info["mean_pressure_rise"]
+    model = halfcar_from_config(cfg, 4, "anti-oppositional", 25e5)
+    rise = model.response(2 * np.pi * FREQS, 2.6e-3).info["mean_pressure_rise"]
     for j, c in enumerate("AB"):
         measured = rig.pressure_mean[:, j] - 25e5
         assert measured.max() > 3e4
@@ -61,5 +65,5 @@ def test_unequal_circuits_transmit_as_on_the_rig_only_with_the_mean_volume(unequ
         return halfcar_from_config(cfg, 4, "anti-oppositional", 25e5).transmissibility(w, 2.6e-3)
 
     assert worst(model()) < 3e-3
-    monkeypatch.setattr(ve, "mean_gas_volumes", lambda step, eps: {k: np.ones_like(e) for k, e in eps.items()})
+    monkeypatch.setattr(ve, "mean_gas_volumes", lambda step, eps: {k: 1.0 + 0 * x for k, x in eps.items()})
     assert worst(model()) > 1e-2
