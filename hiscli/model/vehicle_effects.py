@@ -392,7 +392,8 @@ def fixed_point(v: Vehicle, omega: np.ndarray, solve, amplitude: float | None, t
     from y, until every change is below `tol`.  Each step x⁺ = x + w g (g = target − x, w per frequency,
     halved where the change grows) is Anderson-mixed per frequency over the last `depth` iterations
     (`_anderson`; 0: the plain relaxation), except where the change grew, is already below `tol`, or the
-    mixed step leaves the DFs' domain; mixed, it stops at `MIXED_MARGIN` tol.  Returns (y, model, info, P)."""
+    mixed step leaves the DFs' domain; mixed, it stops at `MIXED_MARGIN` tol.  `held`: the dof a drive holds
+    (their mean 0 in the gas springs' static balance, `mean_gas_volumes`).  Returns (y, model, info, P)."""
     from hiscli.model.describing import EPS_MAX
 
     info = {"iterations": 0, "converged": np.ones(omega.shape, bool), "amplitude_m": amplitude}
