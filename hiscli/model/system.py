@@ -47,6 +47,13 @@ class AccumulatorSpec:
         """Isothermal charging: V_m = V_0 p_0 / p_m (absolute pressures)."""
         return self.gas_volume * self.precharge_abs / self.mean_pressure_abs
 
+    @property
+    def index_at_rest(self) -> float:
+        """The quasi-static index n(0): 1 where heat flows within a slow cycle (an index law), else n."""
+        if self.index_law is None:
+            return self.polytropic_index
+        return float(np.real(self.index_law(np.zeros(1, complex)))[0])
+
     def index(self, s: np.ndarray) -> np.ndarray | float:
         """Effective polytropic index: the constant n, or an effect's law n(s) (heat transfer)."""
         return self.polytropic_index if self.index_law is None else self.index_law(s)

@@ -219,16 +219,11 @@ class _GasScales(_Scales):
         out, self.mean_pressure = {}, {}
         for c in circuits:
             acc, e = c.accumulator, eps[c.name] * ratio[c.name]
-            n, n0 = acc.polytropic_index, _index_at_rest(acc)
+            n, n0 = acc.polytropic_index, acc.index_at_rest
             out[c.name] = gas_law_df(e, n) * ratio[c.name] ** (n0 + 1.0)
             self.mean_pressure[c.name] = acc.mean_pressure_abs * (ratio[c.name] ** n0 * mean_rise(e, n) - 1.0)
         self.eps_max = max((float(np.max(eps[c.name] * ratio[c.name])) for c in circuits), default=0.0)
         return out
-
-
-def _index_at_rest(acc) -> float:
-    """The gas's quasi-static index n₀ = n(s → 0): 1 where heat flows within a slow cycle, else n."""
-    return float(np.real(np.asarray(acc.index(np.array([S_STATIC])))).ravel()[0])
 
 
 def mean_rise(eps: np.ndarray, n: float) -> np.ndarray:
@@ -239,9 +234,6 @@ def mean_rise(eps: np.ndarray, n: float) -> np.ndarray:
 
     e = np.minimum(np.asarray(eps, dtype=float), EPS_MAX)
     return hyp2f1(0.5 * n, 0.5 * (n + 1.0), 1.0, e * e)
-
-
-S_STATIC = 1e-3j  # rad/s: where B(s) is taken as the static stiffness B(0) (its error O(s²) ~ 1e-6 M)
 
 
 def mean_gas_volumes(step: Step, eps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -269,12 +261,12 @@ def mean_gas_volumes(step: Step, eps: dict[str, np.ndarray]) -> dict[str, np.nda
 
 
 def _static(car: Vehicle, held: tuple) -> tuple[list[int], np.ndarray]:
-    """The free dof (all but `held`, the driven ones) and B(0) on them, cached on the model."""
+    """The free dof (all but `held`, the driven ones) and B(0) on them (`Vehicle.static_stiffness`), cached
+    on the model."""
     key = ("static", held)
     if key not in car._cache:
         free = [i for i in range(len(car.dof)) if i not in held]
-        B0 = np.real(car.assemble(np.array([S_STATIC]))[0][0])
-        car._cache[key] = (free, B0[np.ix_(free, free)])
+        car._cache[key] = (free, car.static_stiffness()[np.ix_(free, free)])
     return car._cache[key]
 
 
