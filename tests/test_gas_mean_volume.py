@@ -13,6 +13,7 @@ from hiscli.analysis.stepped_sine import process_stepped_sine
 from hiscli.config import load_config
 from hiscli.model import halfcar_from_config
 from hiscli.model import vehicle_effects as ve
+from hiscli.model.describing import gas_law_mean
 from hiscli.rig.experiments import simulate_stepped_sine
 
 CONFIG = Path(__file__).resolve().parents[1] / "configs" / "uts-halfcar.yaml"
@@ -20,13 +21,13 @@ FREQS = np.array([2.5, 3.5, 4.5])  # through the 25 bar bounce and roll peaks (�
 PRESSURES = ("pressure_A", "pressure_B")
 
 
-def test_mean_rise_is_the_cycle_average_of_the_gas_law():
+def test_the_gas_laws_mean_is_its_cycle_average():
     """m(ε) = ⟨(1 − ε sin φ)^(−n)⟩ by quadrature over a period, and 1 + n(n+1)ε²/4 for small swings."""
     phi = 2 * np.pi * (np.arange(4096) + 0.5) / 4096
     for n in (1.0, 1.4):
         for e in (0.05, 0.3, 0.6):
-            assert ve.mean_rise(e, n) == pytest.approx(np.mean((1 - e * np.sin(phi)) ** -n), rel=1e-10)
-        assert ve.mean_rise(1e-3, n) - 1 == pytest.approx(n * (n + 1) / 4 * 1e-6, rel=1e-5)
+            assert gas_law_mean(e, n) == pytest.approx(np.mean((1 - e * np.sin(phi)) ** -n), rel=1e-10)
+        assert gas_law_mean(1e-3, n) - 1 == pytest.approx(n * (n + 1) / 4 * 1e-6, rel=1e-5)
 
 
 @pytest.fixture(scope="module")

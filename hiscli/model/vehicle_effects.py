@@ -210,47 +210,39 @@ class _GasScales(_Scales):
     mean_pressure: dict = field(default_factory=dict)  # circuit -> the gas's mean pressure rise (Pa, per ω)
 
     def target(self, step: Step) -> dict:
-        from hiscli.model.describing import gas_law_df
+        from hiscli.model.describing import gas_law_df, gas_law_mean
 
         circuits = step.car.circuits
         eps = {c.name: np.abs(step.flows(k)["accumulator"] / step.s) / c.accumulator.mean_volume
                for k, c in enumerate(circuits)}
         ratio = mean_gas_volumes(step, eps)
-        out, self.mean_pressure = {}, {}
+        out, self.mean_pressure, self.eps_max = {}, {}, 0.0
         for c in circuits:
-            acc, e = c.accumulator, eps[c.name] * ratio[c.name]
+            acc, e, x = c.accumulator, eps[c.name] * ratio[c.name], ratio[c.name]
             n, n0 = acc.polytropic_index, acc.index_at_rest
-            out[c.name] = gas_law_df(e, n) * ratio[c.name] ** (n0 + 1.0)
-            self.mean_pressure[c.name] = acc.mean_pressure_abs * (ratio[c.name] ** n0 * mean_rise(e, n) - 1.0)
-        self.eps_max = max((float(np.max(eps[c.name] * ratio[c.name])) for c in circuits), default=0.0)
+            out[c.name] = gas_law_df(e, n) * x ** (n0 + 1.0)
+            self.mean_pressure[c.name] = acc.mean_pressure_abs * (x**n0 * gas_law_mean(e, n) - 1.0)
+            self.eps_max = max(self.eps_max, float(e.max()))
         return out
-
-
-def mean_rise(eps: np.ndarray, n: float) -> np.ndarray:
-    """m(ε) = mean over a cycle of (1 − ε sin φ)^(−n) = ₂F₁(n/2, (n+1)/2; 1; ε²) (`mean_gas_volumes`)."""
-    from scipy.special import hyp2f1
-
-    from hiscli.model.describing import EPS_MAX
-
-    e = np.minimum(np.asarray(eps, dtype=float), EPS_MAX)
-    return hyp2f1(0.5 * n, 0.5 * (n + 1.0), 1.0, e * e)
 
 
 def mean_gas_volumes(step: Step, eps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     r"""V_m/V̄ per circuit and frequency: the mean gas volume that the oscillation itself sets.
 
-    The gas pressure p = p_m (V_m/V)^n averages above p_m over a cycle at a fixed mean volume:
-    mean (1 − ε sin φ)^(−n) = m(ε) = ₂F₁(n/2, (n+1)/2; 1; ε²) = 1 + n(n+1)ε²/4 + O(ε⁴).  The rise
+    The gas pressure p = p_m (V_m/V)^n averages above p_m over a cycle at a fixed mean volume, by m(ε)
+    (`describing.gas_law_mean`).  The rise
     δp_c = p_m,abs (m(ε_c) − 1) acts on every chamber of circuit c, a mean force −Gᵀ δp on the mechanics,
     and the static stiffness (springs, tyres, the gas springs: B(0), the drive held at its mean) moves
     them by ȳ = −B(0)⁻¹ Gᵀ δp, which takes V̄_c = V_m − Σ_{i∈c} (G ȳ)_i of gas volume.  Unequal circuits
     rise unequally: a mean roll that an equal-circuit first-harmonic model has not got (circuit A at 181
     cm³ against B's 241: its model error at 25 bar χ²/n 10.6 → 0.85 against the rig)."""
+    from hiscli.model.describing import gas_law_mean
+
     car = step.car
     dp = np.zeros((step.s.size, len(car.chambers)))
     for c in car.circuits:
         acc = c.accumulator
-        rise = acc.mean_pressure_abs * (mean_rise(eps[c.name], acc.polytropic_index) - 1.0)
+        rise = acc.mean_pressure_abs * (gas_law_mean(eps[c.name], acc.polytropic_index) - 1.0)
         dp[:, list(c.chambers)] = rise[:, None]
     free, B0 = _static(car, step.held)
     y = np.zeros((step.s.size, len(car.dof)))
